@@ -1,0 +1,78 @@
+//! Command-line arguments.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// softkin — kinematic models of soft pneumatic actuators: conventional and extended PCC and
+/// the cubic Hermite spline, fitted to simulated or measured deformations.
+#[derive(Debug, Parser)]
+#[command(name = "softkin", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Fit kinematic representations to every sample of a dataset and print the error table.
+    ///
+    /// Writes one softkin-fits JSON file per model. A sample that cannot be used (malformed,
+    /// fewer than 3 paths, a missing tip marker…) is listed on stderr with the reason and in the
+    /// fits file's `rejected` list; the other samples are still fitted and written, and the exit
+    /// status is then 2 (0 with --allow-rejected).
+    Fit(FitArgs),
+    /// Run the main job end to end on built-in shapes and print the paper-style comparison.
+    Demo(DemoArgs),
+}
+
+/// The representations `fit` can use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModelChoice {
+    /// Conventional PCC: one arc (κ, φ, ℓ).
+    Pcc,
+    /// Extended PCC: straight base, arc, straight tip.
+    Epcc,
+    /// The cubic Hermite spline (paper eqs. 2–8).
+    Hermite,
+    /// All three.
+    All,
+}
+
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// Representation to fit.
+    #[arg(long, value_enum)]
+    pub model: ModelChoice,
+    /// Dataset: a softkin-dataset JSON file, or a samples.csv (with points.csv beside it), or a
+    /// folder holding samples.csv and points.csv.
+    #[arg(long)]
+    pub input: PathBuf,
+    /// Fits file to write. For a single model, exactly this path; for `--model all`, the model's
+    /// name goes before the extension (fits.json → fits.pcc.json, fits.epcc.json,
+    /// fits.hermite.json). Default: `<input stem>.<model>.fits.json` in the current folder.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+    /// Exit 0 even when some samples were rejected (they are still reported).
+    #[arg(long)]
+    pub allow_rejected: bool,
+    /// What the Hermite fit minimises: the mean deviation (default) or the sum of squared
+    /// deviations (faster; what the paper's least-squares solver did).
+    #[arg(long, value_enum, default_value_t = ObjectiveChoice::Mean)]
+    pub objective: ObjectiveChoice,
+}
+
+/// `--objective` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ObjectiveChoice {
+    /// Minimise the mean deviation.
+    Mean,
+    /// Minimise the sum of squared deviations.
+    LeastSquares,
+}
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Folder the demo writes its files into (created if missing).
+    #[arg(long, default_value = "softkin-demo")]
+    pub output: PathBuf,
+}

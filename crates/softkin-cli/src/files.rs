@@ -1,0 +1,92 @@
+//! Reading datasets and writing result files.
+
+use anyhow::{bail, Context, Result};
+use softkin::{Dataset, LoadedDataset};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Read a dataset: softkin-dataset JSON, or the CSV pair (a samples.csv path with points.csv
+/// beside it, or a folder holding both).
+pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
+    let csv_dir = if path.is_dir() {
+        Some(path.to_path_buf())
+    } else if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+    {
+        Some(
+            path.parent()
+                .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+        )
+    } else {
+        None
+    };
+    if let Some(dir) = csv_dir {
+        let samples_path = if path.is_dir() {
+            dir.join("samples.csv")
+        } else {
+            path.to_path_buf()
+        };
+        let points_path = dir.join("points.csv");
+        let samples = std::fs::read_to_string(&samples_path)
+            .with_context(|| format!("cannot read {}", samples_path.display()))?;
+        let points = std::fs::read_to_string(&points_path).with_context(|| {
+            format!(
+                "cannot read {} (the CSV form is samples.csv plus points.csv in the same folder)",
+                points_path.display()
+            )
+        })?;
+        return Dataset::from_csv_str(&samples, &points)
+            .with_context(|| format!("{} is not a valid dataset", dir.display()));
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read dataset {}", path.display()))?;
+    Dataset::from_json_str(&text).with_context(|| format!("{}", path.display()))
+}
+
+/// Write `contents` to `path` atomically: a temporary file in the same folder, then a rename,
+/// so an existing file is never left half-written.
+pub fn write_atomic(path: &Path, contents: &str) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "cannot write {}: the folder {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    let name = path
+        .file_name()
+        .with_context(|| format!("{} is not a file path", path.display()))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(contents.as_bytes())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("cannot write {}", path.display()));
+    }
+    Ok(())
+}
+
+/// `fits.json` → `fits.<model>.json`.
+pub fn with_model(path: &Path, model: &str) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}.{model}.{}", ext.to_string_lossy()),
+        None => format!("{stem}.{model}"),
+    };
+    path.with_file_name(name)
+}

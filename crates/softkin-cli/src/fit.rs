@@ -1,0 +1,148 @@
+//! `softkin fit`.
+
+use crate::args::{FitArgs, ModelChoice, ObjectiveChoice};
+use crate::files::{read_dataset, with_model, write_atomic};
+use crate::table::summary_table;
+use anyhow::Result;
+use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use softkin::{
+    fit_sample, FitError, FitOptions, FitsFile, Model, Objective, RejectedSample, Sample,
+    SampleFit, FITS_FORMAT,
+};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Datasets at least this large get a progress bar (on a terminal).
+const PROGRESS_FROM: usize = 500;
+
+pub fn run(a: &FitArgs) -> Result<ExitCode> {
+    let loaded = read_dataset(&a.input)?;
+    let models: Vec<Model> = match a.model {
+        ModelChoice::Pcc => vec![Model::Pcc],
+        ModelChoice::Epcc => vec![Model::Epcc],
+        ModelChoice::Hermite => vec![Model::Hermite],
+        ModelChoice::All => Model::ALL.to_vec(),
+    };
+    let options = FitOptions {
+        objective: match a.objective {
+            ObjectiveChoice::Mean => Objective::MeanDeviation,
+            ObjectiveChoice::LeastSquares => Objective::LeastSquares,
+        },
+        ..FitOptions::default()
+    };
+    let samples = &loaded.dataset.samples;
+    let total = samples.len() + loaded.rejected.len();
+    // Problems every model shares: the file's own rejections and samples that cannot be
+    // condensed to a backbone and reference frame.
+    let mut rejected = loaded.rejected.clone();
+    let mut usable: Vec<&Sample> = Vec::with_capacity(samples.len());
+    for (index, s) in samples.iter().enumerate() {
+        match s.condense() {
+            Ok(_) => usable.push(s),
+            Err(e) => rejected.push(RejectedSample {
+                index,
+                id: Some(s.id.clone()),
+                reason: e.to_string(),
+            }),
+        }
+    }
+    for r in &rejected {
+        eprintln!("rejected: {r}");
+    }
+    let mut any_rejected = !rejected.is_empty();
+    for model in models {
+        let output = output_path(a, model);
+        let results = fit_all(&usable, model, &options);
+        let mut fits = Vec::with_capacity(results.len());
+        let mut model_rejected = rejected.clone();
+        for (s, r) in usable.iter().zip(results) {
+            match r {
+                Ok(f) => fits.push(f),
+                Err(e) => {
+                    let index = samples.iter().position(|x| x.id == s.id).unwrap_or(0);
+                    let r = RejectedSample {
+                        index,
+                        id: Some(s.id.clone()),
+                        reason: format!("{model} fit failed: {e}"),
+                    };
+                    eprintln!("rejected: {r}");
+                    model_rejected.push(r);
+                    any_rejected = true;
+                }
+            }
+        }
+        model_rejected.sort_by_key(|r| r.index);
+        let file = FitsFile {
+            format: FITS_FORMAT.into(),
+            version: 1,
+            model,
+            dataset: serde_json::json!({
+                "file": a.input.display().to_string(),
+                "samples": total,
+                "source": loaded.dataset.source,
+            }),
+            samples: fits,
+            rejected: model_rejected,
+        };
+        write_atomic(&output, &file.to_json_string())?;
+        let unconverged = file.samples.iter().filter(|f| !f.converged).count();
+        println!(
+            "{model}: {} of {total} samples fitted{} → {}",
+            file.samples.len(),
+            if unconverged > 0 {
+                format!(" ({unconverged} did not meet the convergence test; see `converged`)")
+            } else {
+                String::new()
+            },
+            output.display()
+        );
+        if !file.samples.is_empty() {
+            println!("{}", summary_table(&file.samples));
+        }
+    }
+    if any_rejected && !a.allow_rejected {
+        eprintln!(
+            "some samples were rejected (listed above, and under `rejected` in the fits files); \
+             the others were fitted and written. Exit status 2; pass --allow-rejected for 0."
+        );
+        return Ok(ExitCode::from(2));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Fit all samples on all cores, with a progress bar for large datasets.
+pub fn fit_all(
+    samples: &[&Sample],
+    model: Model,
+    options: &FitOptions,
+) -> Vec<Result<SampleFit, FitError>> {
+    let work = samples.par_iter().map(|s| fit_sample(s, model, options));
+    if samples.len() >= PROGRESS_FROM {
+        let bar = ProgressBar::new(samples.len() as u64).with_style(
+            ProgressStyle::with_template(&format!(
+                "{model:>8} {{bar:40}} {{pos}}/{{len}} samples, {{elapsed}} elapsed, ETA {{eta}}"
+            ))
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        let out = work.progress_with(bar.clone()).collect();
+        bar.finish_and_clear();
+        out
+    } else {
+        work.collect()
+    }
+}
+
+fn output_path(a: &FitArgs, model: Model) -> PathBuf {
+    match &a.output {
+        Some(p) if a.model == ModelChoice::All => with_model(p, model.name()),
+        Some(p) => p.clone(),
+        None => {
+            let stem = a
+                .input
+                .file_stem()
+                .map_or_else(|| "dataset".into(), |s| s.to_string_lossy().into_owned());
+            Path::new(&format!("{stem}.{}.fits.json", model.name())).to_path_buf()
+        }
+    }
+}

@@ -1,0 +1,28 @@
+//! `softkin`: the command line of the softkin toolkit. Thin: parses arguments, reads and writes
+//! files, prints tables; all modelling lives in the `softkin` library.
+
+mod args;
+mod demo;
+mod files;
+mod fit;
+mod table;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    match run(args::Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        args::Command::Fit(a) => fit::run(&a),
+        args::Command::Demo(a) => demo::run(&a),
+    }
+}

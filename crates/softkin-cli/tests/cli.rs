@@ -1,0 +1,353 @@
+//! The real `softkin` binary on files in a temporary folder, good input and bad.
+
+use serde_json::{json, Value};
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn softkin(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_softkin"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run softkin")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Three paths around an arc bending toward −x, n points each.
+fn arc_paths(n: usize, kappa: f64) -> Value {
+    let r = 0.0175;
+    let paths: Vec<Value> = [180.0f64, 300.0, 60.0]
+        .iter()
+        .map(|a| {
+            let a = a.to_radians();
+            let pts: Vec<Value> = (0..n)
+                .map(|i| {
+                    let s = 0.1 * i as f64 / (n - 1) as f64;
+                    let th = kappa * s;
+                    // Backbone bends toward −x: x = −(1 − cos)/κ, z = sin/κ; frame n = (cos th,0,−sin th)·(−1)...
+                    let (bx, bz) = (-(1.0 - th.cos()) / kappa, th.sin() / kappa);
+                    let nvec = [th.cos(), 0.0, th.sin()]; // RMF normal (starts +x)
+                    let (c, sn) = (a.cos(), a.sin());
+                    json!([bx + r * c * nvec[0], r * sn, bz + r * c * nvec[2]])
+                })
+                .collect();
+            Value::Array(pts)
+        })
+        .collect();
+    Value::Array(paths)
+}
+
+fn dataset(samples: Vec<Value>) -> String {
+    json!({ "format": "softkin-dataset", "version": 1, "source": { "kind": "measured" }, "samples": samples })
+        .to_string()
+}
+
+fn good_sample(id: &str, kappa: f64) -> Value {
+    json!({ "id": id, "pressure": [23000.0, 0.0, 0.0], "paths": arc_paths(20, kappa) })
+}
+
+#[test]
+fn fit_all_writes_three_files_and_a_table() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("d.json"),
+        dataset(vec![good_sample("a", 5.0), good_sample("b", 8.0)]),
+    )
+    .unwrap();
+    let o = softkin(
+        &[
+            "fit",
+            "--model",
+            "all",
+            "--input",
+            "d.json",
+            "--output",
+            "fits.json",
+        ],
+        dir.path(),
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "stdout {out}\nstderr {err}");
+    for m in ["pcc", "epcc", "hermite"] {
+        let f: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(format!("fits.{m}.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(f["format"], "softkin-fits");
+        assert_eq!(f["model"], m);
+        assert_eq!(f["samples"].as_array().unwrap().len(), 2);
+        assert!(
+            out.contains(&format!("{m}: 2 of 2 samples fitted")),
+            "{out}"
+        );
+    }
+    // On exact arcs PCC is exact: its mean deviation is 0 to print precision.
+    let pcc: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("fits.pcc.json")).unwrap())
+            .unwrap();
+    let kappa = pcc["samples"][0]["params"]["kappa"].as_f64().unwrap();
+    assert!((kappa - 5.0).abs() < 1e-9, "κ {kappa}");
+    let phi = pcc["samples"][0]["params"]["phi"].as_f64().unwrap();
+    assert!(
+        (phi.abs() - std::f64::consts::PI).abs() < 1e-9,
+        "bends toward −x: φ {phi}"
+    );
+    assert!(
+        out.contains("mean deviation [mm]") && out.contains("tip binormal error [°]"),
+        "{out}"
+    );
+}
+
+#[test]
+fn default_output_name_and_single_model() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("run7.json"),
+        dataset(vec![good_sample("a", 5.0)]),
+    )
+    .unwrap();
+    let o = softkin(
+        &["fit", "--model", "hermite", "--input", "run7.json"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(dir.path().join("run7.hermite.fits.json").is_file());
+    let o = softkin(
+        &[
+            "fit",
+            "--model",
+            "pcc",
+            "--input",
+            "run7.json",
+            "--output",
+            "exact.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success());
+    assert!(dir.path().join("exact.json").is_file());
+}
+
+fn expect_exit_2(dir: &Path, args: &[&str], needles: &[&str]) -> String {
+    let o = softkin(args, dir);
+    let (out, err) = text(&o);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "args {args:?}\nstdout {out}\nstderr {err}"
+    );
+    for n in needles {
+        assert!(err.contains(n), "stderr lacks {n:?}:\n{err}");
+    }
+    err
+}
+
+#[test]
+fn malformed_json_exits_2_naming_the_line_and_keeps_old_output() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("fits.json"), "precious").unwrap();
+    std::fs::write(dir.path().join("bad.json"), "{\n  \"format\": \"softkin-dataset\",\n  \"samples\": [ {\"id\": \"a\", \"paths\": [[[0, 0, NaN]]]} ]\n}").unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "fit",
+            "--model",
+            "pcc",
+            "--input",
+            "bad.json",
+            "--output",
+            "fits.json",
+        ],
+        &["bad.json", "line 3"],
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("fits.json")).unwrap(),
+        "precious"
+    );
+}
+
+#[test]
+fn bad_samples_are_named_and_the_good_ones_still_fitted() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut unequal = good_sample("unequal", 5.0);
+    unequal["paths"][1].as_array_mut().unwrap().pop();
+    let mut two = good_sample("two-paths", 5.0);
+    two["paths"].as_array_mut().unwrap().pop();
+    let mut stringy = good_sample("stringy", 5.0);
+    stringy["paths"][2][4][1] = json!("NaN");
+    let samples = vec![
+        good_sample("ok-1", 4.0),
+        unequal,
+        two,
+        stringy,
+        good_sample("ok-2", 6.0),
+    ];
+    std::fs::write(dir.path().join("d.json"), dataset(samples)).unwrap();
+    let err = expect_exit_2(
+        dir.path(),
+        &["fit", "--model", "hermite", "--input", "d.json", "--output", "f.json"],
+        &[
+            "sample 1 (\"unequal\"): paths[1] has 19 points but paths[0] has 20",
+            "sample 2 (\"two-paths\"): paths: 2 path(s) given; a backbone needs at least 3",
+            "sample 3 (\"stringy\"): paths[2][4][1] must be a finite number, found the string \"NaN\"",
+            "--allow-rejected",
+        ],
+    );
+    let f: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
+    let ids: Vec<&str> = f["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids, ["ok-1", "ok-2"], "{err}");
+    assert_eq!(f["rejected"].as_array().unwrap().len(), 3);
+    let o = softkin(
+        &[
+            "fit",
+            "--model",
+            "hermite",
+            "--input",
+            "d.json",
+            "--output",
+            "f.json",
+            "--allow-rejected",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success());
+}
+
+#[test]
+fn whole_file_problems_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("empty.json"), dataset(vec![])).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["fit", "--model", "pcc", "--input", "empty.json"],
+        &["no samples"],
+    );
+    std::fs::write(
+        dir.path().join("fits.json"),
+        json!({"format": "softkin-fits", "samples": []}).to_string(),
+    )
+    .unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["fit", "--model", "pcc", "--input", "fits.json"],
+        &["softkin-fits file is not a dataset"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &["fit", "--model", "pcc", "--input", "missing.json"],
+        &["cannot read dataset missing.json"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &["fit", "--model", "circle", "--input", "empty.json"],
+        &["circle"],
+    );
+    std::fs::write(
+        dir.path().join("d.json"),
+        dataset(vec![good_sample("a", 5.0)]),
+    )
+    .unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "fit",
+            "--model",
+            "pcc",
+            "--input",
+            "d.json",
+            "--output",
+            "no/such/dir/f.json",
+        ],
+        &["does not exist"],
+    );
+}
+
+#[test]
+fn csv_with_missing_markers_and_a_bad_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut samples = String::from("id,p0,p1,p2,gx,gy,gz\n");
+    let mut points = String::from("id,path,point,x,y,z\n");
+    for (id, kappa) in [("m1", 5.0), ("m2", 7.0), ("tipless", 6.0), ("broken", 6.0)] {
+        samples.push_str(&format!("{id},23000,0,0,0,-9.81,0\n"));
+        let paths = arc_paths(12, kappa);
+        for (k, path) in paths.as_array().unwrap().iter().enumerate() {
+            for (i, p) in path.as_array().unwrap().iter().enumerate() {
+                let missing = (id == "m1" && k == 1 && (i == 4 || i == 5))
+                    || (id == "tipless" && k == 2 && i == 11);
+                if missing {
+                    points.push_str(&format!("{id},{k},{i},,,\n"));
+                } else if id == "broken" && k == 0 && i == 3 {
+                    points.push_str(&format!("{id},{k},{i},nan,0,0\n"));
+                } else {
+                    points.push_str(&format!("{id},{k},{i},{},{},{}\n", p[0], p[1], p[2]));
+                }
+            }
+        }
+    }
+    std::fs::write(dir.path().join("samples.csv"), samples).unwrap();
+    std::fs::write(dir.path().join("points.csv"), points).unwrap();
+    let err = expect_exit_2(
+        dir.path(),
+        &[
+            "fit",
+            "--model",
+            "pcc",
+            "--input",
+            "samples.csv",
+            "--output",
+            "f.json",
+        ],
+        &[
+            "(\"tipless\"): path 2's tip point (point 11) is missing",
+            "(\"broken\"): points.csv line",
+            "x is \"nan\"",
+        ],
+    );
+    let f: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
+    let fits = f["samples"].as_array().unwrap();
+    assert_eq!(fits.len(), 2, "{err}");
+    // The markers missing at two indices of m1 do not pull the backbone off the arc.
+    let m1 = fits.iter().find(|s| s["id"] == "m1").unwrap();
+    assert!(m1["mean_deviation"].as_f64().unwrap() < 2e-5, "{m1}");
+    assert!((m1["params"]["kappa"].as_f64().unwrap() - 5.0).abs() < 1e-9);
+    // The folder form reads the same pair.
+    let o = softkin(
+        &[
+            "fit",
+            "--model",
+            "pcc",
+            "--input",
+            ".",
+            "--output",
+            "g.json",
+            "--allow-rejected",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+}
+
+#[test]
+fn demo_runs_and_prints_the_comparison() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(&["demo", "--output", "out"], dir.path());
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(dir.path().join("out/dataset.json").is_file());
+    for m in ["pcc", "epcc", "hermite"] {
+        assert!(out.contains(m), "{out}");
+    }
+}

@@ -1,0 +1,870 @@
+//! The `softkin-dataset` file format (JSON, and the CSV pair for spreadsheets and motion capture).
+//!
+//! Parsing is done once, here: every sample becomes a checked [`Sample`] or a [`RejectedSample`]
+//! that says what is wrong with it, so one bad sample does not cost the others.
+
+use crate::backbone::{Backbone, BackboneError, ReferenceFrame};
+use crate::frames::{frame_from_column_major, frame_to_column_major};
+use crate::{Frame, Point3, Vector3};
+use serde_json::{json, Map, Value};
+use std::collections::{BTreeMap, HashSet};
+
+/// The `format` tag of dataset files.
+pub const DATASET_FORMAT: &str = "softkin-dataset";
+/// The dataset format version this crate reads and writes.
+pub const DATASET_VERSION: u64 = 1;
+
+/// A whole-file problem: nothing in the file can be used.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// The text is not valid JSON.
+    #[error("not valid JSON at line {line}, column {column}: {message}")]
+    Json {
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What the JSON parser says.
+        message: String,
+    },
+    /// The JSON is not a softkin dataset (wrong or missing top-level field).
+    #[error("{0}")]
+    Format(String),
+    /// The dataset has no samples.
+    #[error("the dataset has no samples (the field `samples` is an empty list); a dataset needs at least one sample")]
+    Empty,
+    /// A CSV file is malformed.
+    #[error("{file}: line {line}: {message}")]
+    Csv {
+        /// `samples.csv` or `points.csv`.
+        file: &'static str,
+        /// 1-based line.
+        line: u64,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// One deformation sample, checked: every number finite, paths of equal length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    /// Identifier, unique in its dataset.
+    pub id: String,
+    /// Chamber pressures `[Pa]`, one per chamber; empty for measured data without them.
+    pub pressure: Vec<f64>,
+    /// Other actuation inputs (tendon forces, motor angles…), named in the dataset's
+    /// `source.input_names`; empty for pressure-driven samples.
+    pub inputs: Vec<f64>,
+    /// Gravity in the base frame `[m/s²]`; zero when not given.
+    pub gravity: Vector3,
+    /// Surface paths (k ≥ 3, or none), each base → tip with the same number of points;
+    /// `None` is a missing marker.
+    pub paths: Vec<Vec<Option<Point3>>>,
+    /// A backbone given by the sample itself (≥ 2 points, base → tip); it takes precedence over
+    /// the mean of the paths.
+    pub backbone: Option<Vec<Point3>>,
+    /// A measured tip pose.
+    pub tip_frame: Option<Frame>,
+}
+
+/// A case that a simulator or FEA run could not solve, recorded in the dataset instead of a sample.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FailedCase {
+    /// Identifier of the case.
+    pub id: String,
+    /// Chamber pressures of the case `[Pa]`.
+    #[serde(default)]
+    pub pressure: Vec<f64>,
+    /// Gravity of the case `[m/s²]`.
+    #[serde(default)]
+    pub gravity: [f64; 3],
+    /// Why it failed (e.g. "not converged: residual 3.2e-4 after 50 iterations").
+    pub reason: String,
+}
+
+/// A sample that could not be used, and why.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RejectedSample {
+    /// 0-based position of the sample in the file (`samples[index]`, or the order of first
+    /// appearance in `samples.csv`).
+    pub index: usize,
+    /// Its id, when it has one.
+    pub id: Option<String>,
+    /// What is wrong, naming the field (and line, for CSV) and what would be valid.
+    pub reason: String,
+}
+
+impl std::fmt::Display for RejectedSample {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.id {
+            Some(id) => write!(f, "sample {} ({id:?}): {}", self.index, self.reason),
+            None => write!(f, "sample {}: {}", self.index, self.reason),
+        }
+    }
+}
+
+/// A set of samples with its provenance.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Dataset {
+    /// Free-form provenance (`kind`: simulate | fea | measured, design, solver, seed, …).
+    pub source: Value,
+    /// The samples.
+    pub samples: Vec<Sample>,
+    /// Cases that could not be solved.
+    pub failed: Vec<FailedCase>,
+}
+
+/// A parsed dataset: the usable samples and the rejected ones.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoadedDataset {
+    /// The dataset of valid samples.
+    pub dataset: Dataset,
+    /// Samples that were left out, with the reason.
+    pub rejected: Vec<RejectedSample>,
+}
+
+impl Sample {
+    /// A sample that gives only a backbone (measured data: markers or disks along the body).
+    pub fn from_backbone(id: impl Into<String>, backbone: Vec<Point3>) -> Sample {
+        Sample {
+            id: id.into(),
+            pressure: Vec::new(),
+            inputs: Vec::new(),
+            gravity: Vector3::zeros(),
+            paths: Vec::new(),
+            backbone: Some(backbone),
+            tip_frame: None,
+        }
+    }
+
+    /// A sample of complete surface paths.
+    pub fn from_paths(id: impl Into<String>, paths: Vec<Vec<Point3>>) -> Sample {
+        Sample {
+            id: id.into(),
+            pressure: Vec::new(),
+            inputs: Vec::new(),
+            gravity: Vector3::zeros(),
+            paths: paths
+                .into_iter()
+                .map(|p| p.into_iter().map(Some).collect())
+                .collect(),
+            backbone: None,
+            tip_frame: None,
+        }
+    }
+
+    /// The sample's backbone and reference tip frame.
+    ///
+    /// The backbone is the sample's own, or else the mean of its paths ([`Backbone::from_paths`]).
+    /// The reference frame comes from the paths' tip points when there are paths, else from
+    /// `tip_frame`, else the tangent is estimated from the backbone and n_ref, b_ref are absent.
+    /// With paths and a `tip_frame` both given, the measured `tip_frame` wins.
+    pub fn condense(&self) -> Result<(Backbone, ReferenceFrame), BackboneError> {
+        let backbone = match &self.backbone {
+            Some(points) => Backbone {
+                points: points.clone(),
+            },
+            None => Backbone::from_paths(&self.paths),
+        };
+        if backbone.points.len() < 2 {
+            return Err(BackboneError::TooFewPoints(backbone.points.len()));
+        }
+        let reference = if let Some(frame) = &self.tip_frame {
+            ReferenceFrame::from_tip_frame(frame)
+        } else if !self.paths.is_empty() {
+            let mut tips = Vec::with_capacity(self.paths.len());
+            for (k, path) in self.paths.iter().enumerate() {
+                match path.last().copied().flatten() {
+                    Some(p) => tips.push(p),
+                    None => {
+                        return Err(BackboneError::MissingTip {
+                            path: k,
+                            point: path.len().saturating_sub(1),
+                        })
+                    }
+                }
+            }
+            let tip = backbone.points[backbone.points.len() - 1];
+            ReferenceFrame::from_tip_points(&tips, &tip)?
+        } else {
+            ReferenceFrame::from_backbone(&backbone.points)?
+        };
+        // With paths, the backbone's last point must be the tip index.
+        if self.backbone.is_none() && !self.paths.is_empty() {
+            let n = self.paths[0].len();
+            let last_present = (0..self.paths.len()).any(|k| self.paths[k][n - 1].is_some());
+            if !last_present {
+                return Err(BackboneError::MissingTip {
+                    path: 0,
+                    point: n - 1,
+                });
+            }
+        }
+        Ok((backbone, reference))
+    }
+}
+
+/// Read a JSON point `[x, y, z]` (finite numbers).
+fn point(v: &Value, field: &str) -> Result<Point3, String> {
+    let a = v.as_array().ok_or_else(|| {
+        format!(
+            "{field} must be a point [x, y, z] of numbers in metres, found {}",
+            kind(v)
+        )
+    })?;
+    if a.len() != 3 {
+        return Err(format!(
+            "{field} must have 3 coordinates [x, y, z], found {}",
+            a.len()
+        ));
+    }
+    let mut c = [0.0; 3];
+    for (j, x) in a.iter().enumerate() {
+        c[j] = finite(x, &format!("{field}[{j}]"))?;
+    }
+    Ok(Point3::new(c[0], c[1], c[2]))
+}
+
+fn finite(v: &Value, field: &str) -> Result<f64, String> {
+    match v.as_f64() {
+        Some(x) if x.is_finite() => Ok(x),
+        _ => Err(format!(
+            "{field} must be a finite number, found {}",
+            kind(v)
+        )),
+    }
+}
+
+fn numbers(v: &Value, field: &str) -> Result<Vec<f64>, String> {
+    let a = v
+        .as_array()
+        .ok_or_else(|| format!("{field} must be a list of numbers, found {}", kind(v)))?;
+    a.iter()
+        .enumerate()
+        .map(|(j, x)| finite(x, &format!("{field}[{j}]")))
+        .collect()
+}
+
+fn kind(v: &Value) -> String {
+    match v {
+        Value::Null => "null".into(),
+        Value::Bool(b) => format!("{b}"),
+        Value::Number(n) => format!("the number {n}"),
+        Value::String(s) => format!("the string {s:?}"),
+        Value::Array(a) => format!("a list of {} item(s)", a.len()),
+        Value::Object(_) => "an object".into(),
+    }
+}
+
+/// Check a sample's parts that do not depend on the file format.
+fn check_geometry(
+    paths: &[Vec<Option<Point3>>],
+    backbone: &Option<Vec<Point3>>,
+) -> Result<(), String> {
+    if !paths.is_empty() {
+        if paths.len() < 3 {
+            return Err(format!(
+                "paths: {} path(s) given; a backbone needs at least 3 surface paths (or give `backbone` instead)",
+                paths.len()
+            ));
+        }
+        let n = paths[0].len();
+        for (k, p) in paths.iter().enumerate() {
+            if p.len() != n {
+                return Err(format!(
+                    "paths[{k}] has {} points but paths[0] has {n}: all paths of a sample must have the same number of points",
+                    p.len()
+                ));
+            }
+        }
+        if n < 2 {
+            return Err(format!(
+                "paths have {n} point(s) each; at least 2 (base and tip) are needed"
+            ));
+        }
+    }
+    match backbone {
+        Some(b) if b.len() < 2 => Err(format!(
+            "backbone has {} point(s); at least 2 (base and tip) are needed",
+            b.len()
+        )),
+        None if paths.is_empty() => {
+            Err("the sample has neither `paths` (k ≥ 3 surface paths) nor a `backbone`".into())
+        }
+        _ => Ok(()),
+    }
+}
+
+fn sample_from_json(v: &Value, index: usize) -> Result<Sample, RejectedSample> {
+    let reject = |id: Option<String>, reason: String| RejectedSample { index, id, reason };
+    let obj = v.as_object().ok_or_else(|| {
+        reject(
+            None,
+            format!("a sample must be an object, found {}", kind(v)),
+        )
+    })?;
+    let id = match obj.get("id") {
+        None | Some(Value::Null) => format!("sample-{:04}", index + 1),
+        Some(Value::String(s)) if !s.is_empty() => s.clone(),
+        Some(other) => {
+            return Err(reject(
+                None,
+                format!("id must be a non-empty string, found {}", kind(other)),
+            ))
+        }
+    };
+    let r = |reason: String| reject(Some(id.clone()), reason);
+    let opt_numbers = |field: &str| -> Result<Vec<f64>, RejectedSample> {
+        match obj.get(field) {
+            None | Some(Value::Null) => Ok(Vec::new()),
+            Some(v) => numbers(v, field).map_err(r),
+        }
+    };
+    let pressure = opt_numbers("pressure")?;
+    let inputs = opt_numbers("inputs")?;
+    let gravity = match obj.get("gravity") {
+        None | Some(Value::Null) => Vector3::zeros(),
+        Some(v) => point(v, "gravity").map_err(r)?.coords,
+    };
+    let mut paths = Vec::new();
+    if let Some(pv) = obj.get("paths").filter(|v| !v.is_null()) {
+        let list = pv
+            .as_array()
+            .ok_or_else(|| r(format!("paths must be a list of paths, found {}", kind(pv))))?;
+        for (k, path) in list.iter().enumerate() {
+            let pts = path.as_array().ok_or_else(|| {
+                r(format!(
+                    "paths[{k}] must be a list of points, found {}",
+                    kind(path)
+                ))
+            })?;
+            let mut out = Vec::with_capacity(pts.len());
+            for (i, p) in pts.iter().enumerate() {
+                out.push(if p.is_null() {
+                    None
+                } else {
+                    Some(point(p, &format!("paths[{k}][{i}]")).map_err(r)?)
+                });
+            }
+            paths.push(out);
+        }
+    }
+    let backbone = match obj.get("backbone").filter(|v| !v.is_null()) {
+        None => None,
+        Some(bv) => {
+            let pts = bv.as_array().ok_or_else(|| {
+                r(format!(
+                    "backbone must be a list of points, found {}",
+                    kind(bv)
+                ))
+            })?;
+            Some(
+                pts.iter()
+                    .enumerate()
+                    .map(|(i, p)| point(p, &format!("backbone[{i}]")))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(r)?,
+            )
+        }
+    };
+    let tip_frame =
+        match obj.get("tip_frame").filter(|v| !v.is_null()) {
+            None => None,
+            Some(tv) => {
+                let m = numbers(tv, "tip_frame").map_err(r)?;
+                let m: [f64; 16] = m.try_into().map_err(|m: Vec<f64>| {
+                    r(format!(
+                        "tip_frame must be a 4×4 matrix as 16 numbers, column-major; found {}",
+                        m.len()
+                    ))
+                })?;
+                Some(frame_from_column_major(&m).ok_or_else(|| {
+                    r("tip_frame is not a rigid transform: its rotation block must be orthonormal \
+                   with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)"
+                    .into())
+                })?)
+            }
+        };
+    check_geometry(&paths, &backbone).map_err(r)?;
+    Ok(Sample {
+        id,
+        pressure,
+        inputs,
+        gravity,
+        paths,
+        backbone,
+        tip_frame,
+    })
+}
+
+/// Keep the first sample of each id; reject later duplicates.
+fn dedup(samples: Vec<(usize, Sample)>, rejected: &mut Vec<RejectedSample>) -> Vec<Sample> {
+    let mut seen = HashSet::new();
+    let mut out = Vec::with_capacity(samples.len());
+    for (index, s) in samples {
+        if seen.insert(s.id.clone()) {
+            out.push(s);
+        } else {
+            rejected.push(RejectedSample {
+                index,
+                id: Some(s.id.clone()),
+                reason: "id is used by an earlier sample; ids must be unique".into(),
+            });
+        }
+    }
+    out
+}
+
+fn point_json(p: &Point3) -> Value {
+    json!([p.x, p.y, p.z])
+}
+
+impl Dataset {
+    /// Parse a `softkin-dataset` JSON text.
+    ///
+    /// Whole-file problems (not JSON, wrong `format` or `version`, no `samples` list, no samples
+    /// at all) are errors; a sample that is malformed (a missing or non-finite coordinate, fewer
+    /// than 3 paths, paths of unequal length, neither paths nor backbone, a bad `tip_frame`, a
+    /// duplicate id) is rejected with a reason and the rest are kept. A point may be `null`: a
+    /// missing marker.
+    pub fn from_json_str(text: &str) -> Result<LoadedDataset, DatasetError> {
+        let root: Value = serde_json::from_str(text).map_err(|e| DatasetError::Json {
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        })?;
+        let obj = root.as_object().ok_or_else(|| {
+            DatasetError::Format(format!(
+                "a dataset must be a JSON object with \"format\": \"{DATASET_FORMAT}\", found {}",
+                kind(&root)
+            ))
+        })?;
+        match obj.get("format") {
+            Some(Value::String(f)) if f == DATASET_FORMAT => {}
+            Some(other) => {
+                return Err(DatasetError::Format(format!(
+                    "format is {}, but a dataset must say \"format\": \"{DATASET_FORMAT}\" (a softkin-fits file is not a dataset)",
+                    kind(other)
+                )))
+            }
+            None => {
+                return Err(DatasetError::Format(format!(
+                    "the top-level field format is missing; a dataset says \"format\": \"{DATASET_FORMAT}\""
+                )))
+            }
+        }
+        match obj.get("version") {
+            None => {}
+            Some(v) if v.as_u64() == Some(DATASET_VERSION) => {}
+            Some(v) => {
+                return Err(DatasetError::Format(format!(
+                    "version is {}, but this softkin reads dataset version {DATASET_VERSION}",
+                    kind(v)
+                )))
+            }
+        }
+        let samples = match obj.get("samples") {
+            Some(Value::Array(a)) => a,
+            Some(other) => {
+                return Err(DatasetError::Format(format!(
+                    "samples must be a list of samples, found {}",
+                    kind(other)
+                )))
+            }
+            None => {
+                return Err(DatasetError::Format(
+                    "the top-level field samples is missing".into(),
+                ))
+            }
+        };
+        if samples.is_empty() {
+            return Err(DatasetError::Empty);
+        }
+        let mut rejected = Vec::new();
+        let mut good = Vec::with_capacity(samples.len());
+        for (index, v) in samples.iter().enumerate() {
+            match sample_from_json(v, index) {
+                Ok(s) => good.push((index, s)),
+                Err(e) => rejected.push(e),
+            }
+        }
+        let failed = match obj.get("failed") {
+            None | Some(Value::Null) => Vec::new(),
+            Some(v) => serde_json::from_value(v.clone()).map_err(|e| {
+                DatasetError::Format(format!(
+                    "failed must be a list of {{\"id\", \"pressure\", \"gravity\", \"reason\"}} records: {e}"
+                ))
+            })?,
+        };
+        Ok(LoadedDataset {
+            dataset: Dataset {
+                source: obj.get("source").cloned().unwrap_or_else(|| json!({})),
+                samples: dedup(good, &mut rejected),
+                failed,
+            },
+            rejected,
+        })
+    }
+
+    /// The dataset as `softkin-dataset` JSON text (one sample per line, for diffable files).
+    pub fn to_json_string(&self) -> String {
+        let mut out = String::with_capacity(256 + self.samples.len() * 4096);
+        let mut head = Map::new();
+        head.insert("format".into(), json!(DATASET_FORMAT));
+        head.insert("version".into(), json!(DATASET_VERSION));
+        head.insert("source".into(), self.source.clone());
+        out.push_str("{\n");
+        for (key, value) in &head {
+            out.push_str(&format!("  {}: {},\n", json!(key), value));
+        }
+        out.push_str("  \"samples\": [");
+        for (j, s) in self.samples.iter().enumerate() {
+            let mut o = Map::new();
+            o.insert("id".into(), json!(s.id));
+            if !s.pressure.is_empty() || s.inputs.is_empty() {
+                o.insert("pressure".into(), json!(s.pressure));
+            }
+            if !s.inputs.is_empty() {
+                o.insert("inputs".into(), json!(s.inputs));
+            }
+            o.insert(
+                "gravity".into(),
+                json!([s.gravity.x, s.gravity.y, s.gravity.z]),
+            );
+            if !s.paths.is_empty() {
+                let paths: Vec<Value> = s
+                    .paths
+                    .iter()
+                    .map(|p| {
+                        Value::Array(
+                            p.iter()
+                                .map(|q| q.as_ref().map_or(Value::Null, point_json))
+                                .collect(),
+                        )
+                    })
+                    .collect();
+                o.insert("paths".into(), Value::Array(paths));
+            }
+            if let Some(b) = &s.backbone {
+                o.insert(
+                    "backbone".into(),
+                    Value::Array(b.iter().map(point_json).collect()),
+                );
+            }
+            if let Some(f) = &s.tip_frame {
+                o.insert("tip_frame".into(), json!(frame_to_column_major(f)));
+            }
+            out.push_str(if j == 0 { "\n    " } else { ",\n    " });
+            out.push_str(&Value::Object(o).to_string());
+        }
+        out.push_str("\n  ],\n  \"failed\": [");
+        for (j, f) in self.failed.iter().enumerate() {
+            out.push_str(if j == 0 { "\n    " } else { ",\n    " });
+            out.push_str(&serde_json::to_string(f).unwrap_or_default());
+        }
+        out.push_str(if self.failed.is_empty() {
+            "]\n}\n"
+        } else {
+            "\n  ]\n}\n"
+        });
+        out
+    }
+
+    /// Parse the CSV pair: `samples.csv` (`id,p0,p1,…,gx,gy,gz`; pressures `p<k>` `[Pa]` and
+    /// gravity `[m/s²]` optional) and `points.csv` (`id,path,point,x,y,z`).
+    ///
+    /// In `points.csv`, `path` is the path number (0, 1, 2, …) or `backbone` for a sample's own
+    /// backbone, `point` the 0-based index base → tip, and an empty x, y, z is a missing marker; a
+    /// row that is absent is a missing marker too. Every sample of `samples.csv` must have
+    /// points. Errors in a row reject that row's sample, naming the file and line.
+    pub fn from_csv_str(
+        samples_csv: &str,
+        points_csv: &str,
+    ) -> Result<LoadedDataset, DatasetError> {
+        let mut rejected = Vec::new();
+        // --- samples.csv
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_reader(samples_csv.as_bytes());
+        let header = reader
+            .headers()
+            .map_err(|e| csv_error("samples.csv", &e))?
+            .clone();
+        let mut id_col = None;
+        let mut p_cols: BTreeMap<usize, usize> = BTreeMap::new();
+        let mut g_cols = [None; 3];
+        for (c, name) in header.iter().enumerate() {
+            match name {
+                "id" => id_col = Some(c),
+                "gx" => g_cols[0] = Some(c),
+                "gy" => g_cols[1] = Some(c),
+                "gz" => g_cols[2] = Some(c),
+                _ => match name.strip_prefix('p').and_then(|k| k.parse::<usize>().ok()) {
+                    Some(k) => {
+                        p_cols.insert(k, c);
+                    }
+                    None => {
+                        return Err(DatasetError::Csv {
+                            file: "samples.csv",
+                            line: 1,
+                            message: format!(
+                                "unknown column {name:?}; the columns are id, p0, p1, … (pressures in Pa) and gx, gy, gz (gravity in m/s²)"
+                            ),
+                        })
+                    }
+                },
+            }
+        }
+        let id_col = id_col.ok_or(DatasetError::Csv {
+            file: "samples.csv",
+            line: 1,
+            message: "the header has no id column (expected id,p0,p1,p2,gx,gy,gz)".into(),
+        })?;
+        if p_cols.keys().enumerate().any(|(j, &k)| j != k) {
+            return Err(DatasetError::Csv {
+                file: "samples.csv",
+                line: 1,
+                message: "pressure columns must be p0, p1, … without gaps".into(),
+            });
+        }
+        if g_cols.iter().any(Option::is_some) && g_cols.iter().any(Option::is_none) {
+            return Err(DatasetError::Csv {
+                file: "samples.csv",
+                line: 1,
+                message: "give all three gravity columns gx, gy, gz or none".into(),
+            });
+        }
+        struct Pending {
+            index: usize,
+            sample: Sample,
+            error: Option<String>,
+            paths: BTreeMap<usize, BTreeMap<usize, Option<Point3>>>,
+            backbone: BTreeMap<usize, Option<Point3>>,
+        }
+        let mut pending: Vec<Pending> = Vec::new();
+        let mut by_id: std::collections::HashMap<String, usize> = Default::default();
+        for (j, rec) in reader.records().enumerate() {
+            let rec = rec.map_err(|e| csv_error("samples.csv", &e))?;
+            let line = rec.position().map_or(j as u64 + 2, |p| p.line());
+            let id = rec.get(id_col).unwrap_or("").to_string();
+            if id.is_empty() {
+                return Err(DatasetError::Csv {
+                    file: "samples.csv",
+                    line,
+                    message: "the id is empty".into(),
+                });
+            }
+            let mut error = None;
+            let mut num = |c: usize, what: &str| -> f64 {
+                let cell = rec.get(c).unwrap_or("");
+                match cell.parse::<f64>() {
+                    Ok(v) if v.is_finite() => v,
+                    _ => {
+                        error.get_or_insert(format!(
+                            "samples.csv line {line}: {what} is {cell:?}, not a finite number"
+                        ));
+                        0.0
+                    }
+                }
+            };
+            let pressure: Vec<f64> = p_cols
+                .iter()
+                .map(|(k, &c)| num(c, &format!("p{k}")))
+                .collect();
+            let gravity = match g_cols {
+                [Some(a), Some(b), Some(c)] => {
+                    Vector3::new(num(a, "gx"), num(b, "gy"), num(c, "gz"))
+                }
+                _ => Vector3::zeros(),
+            };
+            if by_id.contains_key(&id) {
+                rejected.push(RejectedSample {
+                    index: pending.len(),
+                    id: Some(id),
+                    reason: format!(
+                        "samples.csv line {line}: id is used by an earlier row; ids must be unique"
+                    ),
+                });
+                continue;
+            }
+            by_id.insert(id.clone(), pending.len());
+            pending.push(Pending {
+                index: pending.len(),
+                sample: Sample {
+                    id,
+                    pressure,
+                    inputs: Vec::new(),
+                    gravity,
+                    paths: Vec::new(),
+                    backbone: None,
+                    tip_frame: None,
+                },
+                error,
+                paths: BTreeMap::new(),
+                backbone: BTreeMap::new(),
+            });
+        }
+        if pending.is_empty() {
+            return Err(DatasetError::Empty);
+        }
+        // --- points.csv
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_reader(points_csv.as_bytes());
+        let header = reader
+            .headers()
+            .map_err(|e| csv_error("points.csv", &e))?
+            .clone();
+        let col = |name: &str| {
+            header
+                .iter()
+                .position(|h| h == name)
+                .ok_or(DatasetError::Csv {
+                    file: "points.csv",
+                    line: 1,
+                    message: format!(
+                        "the header has no {name} column (expected id,path,point,x,y,z)"
+                    ),
+                })
+        };
+        let cols = [
+            col("id")?,
+            col("path")?,
+            col("point")?,
+            col("x")?,
+            col("y")?,
+            col("z")?,
+        ];
+        let mut orphans: BTreeMap<String, u64> = BTreeMap::new();
+        for (j, rec) in reader.records().enumerate() {
+            let rec = rec.map_err(|e| csv_error("points.csv", &e))?;
+            let line = rec.position().map_or(j as u64 + 2, |p| p.line());
+            let cell = |c: usize| rec.get(cols[c]).unwrap_or("");
+            let Some(&slot) = by_id.get(cell(0)) else {
+                orphans.entry(cell(0).to_string()).or_insert(line);
+                continue;
+            };
+            let p = &mut pending[slot];
+            if p.error.is_some() {
+                continue;
+            }
+            let path = match cell(1) {
+                "backbone" => None,
+                s => match s.parse::<usize>() {
+                    Ok(k) => Some(k),
+                    Err(_) => {
+                        p.error = Some(format!(
+                            "points.csv line {line}: path is {s:?}; it must be a path number 0, 1, 2, … or \"backbone\""
+                        ));
+                        continue;
+                    }
+                },
+            };
+            let Ok(point) = cell(2).parse::<usize>() else {
+                p.error = Some(format!(
+                    "points.csv line {line}: point is {:?}; it must be a 0-based index (0 at the base)",
+                    cell(2)
+                ));
+                continue;
+            };
+            let xyz = [cell(3), cell(4), cell(5)];
+            let value = if xyz.iter().all(|c| c.is_empty()) {
+                None
+            } else {
+                let mut c = [0.0; 3];
+                let mut bad = None;
+                for (a, name) in ["x", "y", "z"].iter().enumerate() {
+                    match xyz[a].parse::<f64>() {
+                        Ok(v) if v.is_finite() => c[a] = v,
+                        _ => {
+                            bad = Some(format!(
+                                "points.csv line {line}: {name} is {:?}, not a finite number (leave x, y and z all empty for a missing marker)",
+                                xyz[a]
+                            ));
+                            break;
+                        }
+                    }
+                }
+                if let Some(b) = bad {
+                    p.error = Some(b);
+                    continue;
+                }
+                Some(Point3::new(c[0], c[1], c[2]))
+            };
+            let target = match path {
+                Some(k) => p.paths.entry(k).or_default(),
+                None => &mut p.backbone,
+            };
+            if target.insert(point, value).is_some() {
+                p.error = Some(format!(
+                    "points.csv line {line}: a second row for path {}, point {point}",
+                    cell(1)
+                ));
+            }
+        }
+        if let Some((id, line)) = orphans.into_iter().next() {
+            return Err(DatasetError::Csv {
+                file: "points.csv",
+                line,
+                message: format!("id {id:?} is not listed in samples.csv"),
+            });
+        }
+        let mut good = Vec::with_capacity(pending.len());
+        for p in pending {
+            let (index, id) = (p.index, p.sample.id.clone());
+            let reject = |reason: String| RejectedSample {
+                index,
+                id: Some(id.clone()),
+                reason,
+            };
+            if let Some(e) = p.error {
+                rejected.push(reject(e));
+                continue;
+            }
+            if p.paths.is_empty() && p.backbone.is_empty() {
+                rejected.push(reject("points.csv has no points for this sample".into()));
+                continue;
+            }
+            let mut sample = p.sample;
+            let n = p
+                .paths
+                .values()
+                .filter_map(|m| m.keys().next_back())
+                .max()
+                .map_or(0, |&m| m + 1);
+            let k = p.paths.keys().next_back().map_or(0, |&m| m + 1);
+            sample.paths = (0..k)
+                .map(|kk| {
+                    (0..n)
+                        .map(|i| p.paths.get(&kk).and_then(|m| m.get(&i)).copied().flatten())
+                        .collect()
+                })
+                .collect();
+            if !p.backbone.is_empty() {
+                let points: Vec<Point3> = p.backbone.values().filter_map(|v| *v).collect();
+                sample.backbone = Some(points);
+            }
+            match check_geometry(&sample.paths, &sample.backbone) {
+                Ok(()) => good.push((p.index, sample)),
+                Err(e) => rejected.push(reject(e)),
+            }
+        }
+        rejected.sort_by_key(|r| r.index);
+        Ok(LoadedDataset {
+            dataset: Dataset {
+                source: json!({ "kind": "measured", "format": "csv" }),
+                samples: good.into_iter().map(|(_, s)| s).collect(),
+                failed: Vec::new(),
+            },
+            rejected,
+        })
+    }
+}
+
+fn csv_error(file: &'static str, e: &csv::Error) -> DatasetError {
+    DatasetError::Csv {
+        file,
+        line: e.position().map_or(0, |p| p.line()),
+        message: e.to_string(),
+    }
+}

@@ -1,0 +1,520 @@
+//! Fitting configurations to samples, and the `softkin-fits` file format.
+
+use crate::backbone::{Backbone, BackboneError, ReferenceFrame};
+use crate::curve::DEFAULT_ACCURACY;
+use crate::evaluate::{evaluate, Evaluation, TipErrors};
+use crate::frames::{frame_to_column_major, rmf};
+use crate::hermite::{HermiteSpline, Objective};
+use crate::{CcArc, Curve, ExtendedArc, Frame, Nearest, Point3, RejectedSample, Sample, Vector3};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{storage::Owned, DVector, Dyn, OMatrix, Unit, Vector1, U1};
+use std::cell::Cell;
+
+/// The `format` tag of fits files.
+pub const FITS_FORMAT: &str = "softkin-fits";
+
+/// Why a fit failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum FitError {
+    /// The sample cannot be condensed to a backbone and reference frame.
+    #[error(transparent)]
+    Backbone(#[from] BackboneError),
+    /// The shape admits no configuration of this kind.
+    #[error("{0}")]
+    Degenerate(String),
+    /// The optimiser stopped without a usable result.
+    #[error("the fit did not converge after {iterations} iterations ({reason})")]
+    NotConverged {
+        /// Iterations done.
+        iterations: usize,
+        /// The solver's reason.
+        reason: String,
+    },
+}
+
+/// A kinematic representation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Model {
+    /// Conventional PCC: one arc (κ, φ, ℓ).
+    Pcc,
+    /// Extended PCC: straight base, arc, straight tip.
+    Epcc,
+    /// The cubic Hermite spline (tip, tip tangent, m0, m1).
+    Hermite,
+}
+
+impl Model {
+    /// All models, in the order tables list them.
+    pub const ALL: [Model; 3] = [Model::Pcc, Model::Epcc, Model::Hermite];
+
+    /// The model's name in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Pcc => "pcc",
+            Model::Epcc => "epcc",
+            Model::Hermite => "hermite",
+        }
+    }
+}
+
+impl std::fmt::Display for Model {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Model {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "pcc" => Ok(Model::Pcc),
+            "epcc" => Ok(Model::Epcc),
+            "hermite" => Ok(Model::Hermite),
+            other => Err(format!(
+                "unknown model {other:?}; the models are pcc, epcc and hermite"
+            )),
+        }
+    }
+}
+
+/// A fitted configuration of any of the three kinds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Configuration {
+    /// Conventional PCC.
+    Pcc(CcArc),
+    /// Extended PCC.
+    Epcc(ExtendedArc),
+    /// Cubic Hermite spline.
+    Hermite(HermiteSpline),
+}
+
+macro_rules! delegate {
+    ($self:ident, $c:ident => $e:expr) => {
+        match $self {
+            Configuration::Pcc($c) => $e,
+            Configuration::Epcc($c) => $e,
+            Configuration::Hermite($c) => $e,
+        }
+    };
+}
+
+impl Curve for Configuration {
+    fn eval(&self, u: f64) -> Point3 {
+        delegate!(self, c => c.eval(u))
+    }
+    fn deriv(&self, u: f64) -> Vector3 {
+        delegate!(self, c => c.deriv(u))
+    }
+    fn deriv2(&self, u: f64) -> Vector3 {
+        delegate!(self, c => c.deriv2(u))
+    }
+    fn arclen(&self, accuracy: f64) -> f64 {
+        delegate!(self, c => c.arclen(accuracy))
+    }
+    fn nearest(&self, p: &Point3, accuracy: f64) -> Nearest {
+        delegate!(self, c => c.nearest(p, accuracy))
+    }
+    fn frame(&self, u: f64) -> Frame {
+        delegate!(self, c => c.frame(u))
+    }
+}
+
+impl Configuration {
+    /// Which model this is.
+    pub fn model(&self) -> Model {
+        match self {
+            Configuration::Pcc(_) => Model::Pcc,
+            Configuration::Epcc(_) => Model::Epcc,
+            Configuration::Hermite(_) => Model::Hermite,
+        }
+    }
+
+    /// Frames at the parameters `us` (each in `[0, 1]`): closed form for the arcs, the
+    /// rotation-minimising frame by double reflection with `steps` steps per unit parameter for
+    /// the spline.
+    pub fn frames(&self, us: &[f64], steps: usize) -> Vec<Frame> {
+        match self {
+            Configuration::Hermite(h) => rmf(h, us, steps),
+            other => us.iter().map(|&u| other.frame(u)).collect(),
+        }
+    }
+
+    /// The configuration parameters as stored in fits files.
+    pub fn params(&self) -> Params {
+        match *self {
+            Configuration::Pcc(CcArc { kappa, phi, length }) => Params::Pcc { kappa, phi, length },
+            Configuration::Epcc(e) => Params::Epcc {
+                kappa: e.kappa,
+                phi: e.phi,
+                arc_length: e.arc_length,
+                base_length: e.base_length,
+                tip_length: e.tip_length,
+            },
+            Configuration::Hermite(h) => Params::Hermite {
+                tip: h.tip().coords.into(),
+                tip_tangent: h.tip_tangent().into_inner().into(),
+                m0: h.m0(),
+                m1: h.m1(),
+            },
+        }
+    }
+}
+
+/// Configuration parameters as they appear in `softkin-fits` files (SI units: 1/m, rad, m).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(untagged)]
+pub enum Params {
+    /// Extended PCC (listed first so that untagged reading tries the larger key set first).
+    Epcc {
+        /// Curvature of the middle arc `[1/m]`.
+        kappa: f64,
+        /// Bending-plane angle `[rad]`.
+        phi: f64,
+        /// Length of the arc `[m]`.
+        arc_length: f64,
+        /// Length of the straight base segment `[m]`.
+        base_length: f64,
+        /// Length of the straight tip segment `[m]`.
+        tip_length: f64,
+    },
+    /// Conventional PCC.
+    Pcc {
+        /// Curvature `[1/m]`.
+        kappa: f64,
+        /// Bending-plane angle `[rad]`.
+        phi: f64,
+        /// Arc length `[m]`.
+        length: f64,
+    },
+    /// Cubic Hermite spline.
+    Hermite {
+        /// Tip position `[m]`.
+        tip: [f64; 3],
+        /// Unit tip tangent.
+        tip_tangent: [f64; 3],
+        /// Base tangent scale `[m]`.
+        m0: f64,
+        /// Tip tangent scale `[m]`.
+        m1: f64,
+    },
+}
+
+impl Params {
+    /// The configuration these parameters describe; `None` when a number is not finite or a
+    /// length, curvature or tangent is out of range.
+    pub fn configuration(&self) -> Option<Configuration> {
+        let ok = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        match *self {
+            Params::Pcc { kappa, phi, length } => {
+                (ok(&[kappa, phi, length]) && kappa >= 0.0 && length > 0.0)
+                    .then_some(Configuration::Pcc(CcArc { kappa, phi, length }))
+            }
+            Params::Epcc {
+                kappa,
+                phi,
+                arc_length,
+                base_length,
+                tip_length,
+            } => (ok(&[kappa, phi, arc_length, base_length, tip_length])
+                && kappa >= 0.0
+                && arc_length >= 0.0
+                && base_length >= 0.0
+                && tip_length >= 0.0)
+                .then_some(Configuration::Epcc(ExtendedArc {
+                    kappa,
+                    phi,
+                    arc_length,
+                    base_length,
+                    tip_length,
+                })),
+            Params::Hermite {
+                tip,
+                tip_tangent,
+                m0,
+                m1,
+            } => {
+                let t = Vector3::from(tip_tangent);
+                (ok(&tip) && ok(&tip_tangent) && m0.is_finite() && m1.is_finite() && t.norm() > 0.0)
+                    .then(|| {
+                        Configuration::Hermite(HermiteSpline::new(
+                            Point3::from(tip),
+                            Unit::new_normalize(t),
+                            m0,
+                            m1,
+                        ))
+                    })
+            }
+        }
+    }
+}
+
+/// Options of a fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitOptions {
+    /// Accuracy of distances and nearest points, relative to the backbone's length.
+    /// Default 1e-9 (DESIGN.md asks 1e-6 or better).
+    pub relative_accuracy: f64,
+    /// Double-reflection steps per unit parameter for the spline's frames. Default 64: on a
+    /// twisted shape of varying curvature the tip angles are then within 4e-8° of a 8192-step
+    /// frame (error O(h⁴): 1e-5° at 16 steps, 6e-7° at 32; see the tests).
+    pub frame_steps: usize,
+    /// What the Hermite fit minimises (default: the mean deviation).
+    pub objective: Objective,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            relative_accuracy: DEFAULT_ACCURACY * 10.0,
+            frame_steps: 64,
+            objective: Objective::MeanDeviation,
+        }
+    }
+}
+
+/// The fit of one sample, as stored in `softkin-fits` files.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SampleFit {
+    /// The sample's id.
+    pub id: String,
+    /// Configuration parameters.
+    pub params: Params,
+    /// Mean distance of the backbone points to the model curve `[m]`.
+    pub mean_deviation: f64,
+    /// Largest distance of a backbone point to the model curve `[m]`.
+    pub max_deviation: f64,
+    /// Distance between the model's tip and the backbone's tip `[m]`.
+    pub tip_position_error: f64,
+    /// Tip angle errors `[deg]`.
+    pub tip_error_deg: TipErrors,
+    /// The model's tip frame, 4×4 column-major.
+    pub tip_frame: [f64; 16],
+    /// Optimiser iterations (0 for closed forms).
+    pub iterations: usize,
+    /// Whether the optimiser met its convergence test (true for closed forms).
+    pub converged: bool,
+}
+
+/// A `softkin-fits` file.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FitsFile {
+    /// Always [`FITS_FORMAT`].
+    pub format: String,
+    /// Format version, 1.
+    pub version: u32,
+    /// The model fitted.
+    pub model: Model,
+    /// Where the samples came from: the dataset's file and `source`, and its sample count.
+    #[serde(default)]
+    pub dataset: serde_json::Value,
+    /// One fit per usable sample.
+    pub samples: Vec<SampleFit>,
+    /// Samples that could not be fitted, with the reason.
+    #[serde(default)]
+    pub rejected: Vec<RejectedSample>,
+}
+
+impl FitsFile {
+    /// The file as JSON text: the header pretty-printed, one sample per line.
+    pub fn to_json_string(&self) -> String {
+        let mut out = String::with_capacity(512 + 700 * self.samples.len());
+        out.push_str(&format!(
+            "{{\n  \"format\": {},\n  \"version\": {},\n  \"model\": \"{}\",\n  \"dataset\": {},\n  \"samples\": [",
+            serde_json::json!(self.format),
+            self.version,
+            self.model,
+            self.dataset
+        ));
+        let line =
+            |v: String, j: usize| format!("{}{v}", if j == 0 { "\n    " } else { ",\n    " });
+        for (j, s) in self.samples.iter().enumerate() {
+            out.push_str(&line(serde_json::to_string(s).unwrap_or_default(), j));
+        }
+        out.push_str(if self.samples.is_empty() {
+            "],\n  \"rejected\": ["
+        } else {
+            "\n  ],\n  \"rejected\": ["
+        });
+        for (j, r) in self.rejected.iter().enumerate() {
+            out.push_str(&line(serde_json::to_string(r).unwrap_or_default(), j));
+        }
+        out.push_str(if self.rejected.is_empty() {
+            "]\n}\n"
+        } else {
+            "\n  ]\n}\n"
+        });
+        out
+    }
+}
+
+/// Fit `model` to one sample: condense it ([`Sample::condense`]) and fit the backbone.
+pub fn fit_sample(
+    sample: &Sample,
+    model: Model,
+    options: &FitOptions,
+) -> Result<SampleFit, FitError> {
+    let (backbone, reference) = sample.condense()?;
+    let length: f64 = polyline_length(&backbone.points);
+    let accuracy = options.relative_accuracy * length;
+    let (config, iterations, converged, e) = if model == Model::Hermite {
+        // The fit's own final nearest points are the deviations, to the same accuracy.
+        let (h, report) =
+            HermiteSpline::fit(&backbone.points, reference.t, accuracy, options.objective)?;
+        let tip = rmf(&h, &[1.0], options.frame_steps)[0];
+        let deviations = report.nearest.iter().map(|n| n.distance).collect();
+        let e = Evaluation::from_deviations(deviations, &tip, &backbone, &reference);
+        (
+            Configuration::Hermite(h),
+            report.iterations,
+            report.converged,
+            e,
+        )
+    } else {
+        let (config, iterations, converged) = fit_backbone(&backbone, &reference, model, options)?;
+        let tip = config.frame(1.0);
+        let e = evaluate(&config, &tip, &backbone, &reference, accuracy);
+        (config, iterations, converged, e)
+    };
+    let tip = Frame::from_parts(e.tip_translation.into(), e.tip_rotation);
+    Ok(SampleFit {
+        id: sample.id.clone(),
+        params: config.params(),
+        mean_deviation: e.mean_deviation,
+        max_deviation: e.max_deviation,
+        tip_position_error: e.tip_position_error,
+        tip_error_deg: e.tip_error_deg,
+        tip_frame: frame_to_column_major(&tip),
+        iterations,
+        converged,
+    })
+}
+
+pub(crate) fn polyline_length(points: &[Point3]) -> f64 {
+    points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// Fit `model` to a backbone with its reference frame. Returns the configuration, the
+/// optimiser's iteration count and whether it converged.
+///
+/// - pcc: the closed-form arc through the backbone tip ([`CcArc::through_tip`]);
+/// - epcc: the conventional arc's φ and θ kept, the straight-end length s chosen by
+///   Levenberg–Marquardt on the distances (from the best of 16 evenly spaced starts);
+/// - hermite: [`HermiteSpline::fit`] with the reference tip tangent.
+pub fn fit_backbone(
+    backbone: &Backbone,
+    reference: &ReferenceFrame,
+    model: Model,
+    options: &FitOptions,
+) -> Result<(Configuration, usize, bool), FitError> {
+    let tip = backbone
+        .tip()
+        .ok_or_else(|| FitError::Degenerate("the backbone has no points".into()))?;
+    let accuracy = options.relative_accuracy * polyline_length(&backbone.points);
+    match model {
+        Model::Pcc => Ok((Configuration::Pcc(CcArc::through_tip(&tip)?), 0, true)),
+        Model::Epcc => {
+            let pcc = CcArc::through_tip(&tip)?;
+            let (e, it, ok) = fit_epcc(&pcc, &backbone.points);
+            Ok((Configuration::Epcc(e), it, ok))
+        }
+        Model::Hermite => {
+            let (h, report) =
+                HermiteSpline::fit(&backbone.points, reference.t, accuracy, options.objective)?;
+            Ok((
+                Configuration::Hermite(h),
+                report.iterations,
+                report.converged,
+            ))
+        }
+    }
+}
+
+fn fit_epcc(pcc: &CcArc, points: &[Point3]) -> (ExtendedArc, usize, bool) {
+    let s_max = ExtendedArc::max_straight_length(pcc);
+    if pcc.theta() < 1e-9 || s_max <= 0.0 {
+        return (ExtendedArc::from_pcc(pcc, 0.0), 0, true);
+    }
+    let sum_sq = |s: f64| {
+        let e = ExtendedArc::from_pcc(pcc, s);
+        points
+            .iter()
+            .map(|p| e.nearest(p, 0.0).distance.powi(2))
+            .sum::<f64>()
+    };
+    let starts = 16;
+    let s0 = (0..=starts)
+        .map(|j| s_max * j as f64 / starts as f64)
+        .min_by(|a, b| sum_sq(*a).total_cmp(&sum_sq(*b)))
+        .unwrap_or(0.0);
+    let problem = EpccProblem {
+        pcc: *pcc,
+        points,
+        s_max,
+        s: s0,
+        jacobians: Cell::new(0),
+    };
+    let (problem, report) = LevenbergMarquardt::new()
+        .with_ftol(1e-12)
+        .with_xtol(1e-10)
+        .with_gtol(1e-12)
+        .minimize(problem);
+    // LM works on the clamped parameter; keep the better of its result and the start.
+    let s = if sum_sq(problem.s) <= sum_sq(s0) {
+        problem.s
+    } else {
+        s0
+    };
+    (
+        ExtendedArc::from_pcc(pcc, s),
+        problem.jacobians.get(),
+        report.termination.was_successful(),
+    )
+}
+
+/// Least squares in the straight-end length s ∈ [0, s_max] of the extended arc.
+struct EpccProblem<'a> {
+    pcc: CcArc,
+    points: &'a [Point3],
+    s_max: f64,
+    s: f64,
+    jacobians: Cell<usize>,
+}
+
+impl EpccProblem<'_> {
+    fn distances(&self, s: f64) -> DVector<f64> {
+        let e = ExtendedArc::from_pcc(&self.pcc, s);
+        DVector::from_iterator(
+            self.points.len(),
+            self.points.iter().map(|p| e.nearest(p, 0.0).distance),
+        )
+    }
+}
+
+impl LeastSquaresProblem<f64, Dyn, U1> for EpccProblem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, U1>;
+    type ParameterStorage = Owned<f64, U1>;
+
+    fn set_params(&mut self, x: &Vector1<f64>) {
+        self.s = x.x.clamp(0.0, self.s_max);
+    }
+
+    fn params(&self) -> Vector1<f64> {
+        Vector1::new(self.s)
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        Some(self.distances(self.s))
+    }
+
+    fn jacobian(&self) -> Option<OMatrix<f64, Dyn, U1>> {
+        self.jacobians.set(self.jacobians.get() + 1);
+        // Central differences (one-sided at the bounds); the distances are piecewise smooth in s.
+        let h = 1e-7 * self.s_max;
+        let lo = (self.s - h).max(0.0);
+        let hi = (self.s + h).min(self.s_max);
+        let d = (self.distances(hi) - self.distances(lo)) / (hi - lo);
+        Some(OMatrix::<f64, Dyn, U1>::from_column_slice(d.as_slice()))
+    }
+}

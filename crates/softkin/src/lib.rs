@@ -1,0 +1,76 @@
+//! # softkin
+//!
+//! Kinematic models of soft pneumatic continuum actuators, after Wiese, Rüstmann and Raatz,
+//! "Kinematic Modeling of a Soft Pneumatic Actuator Using Cubic Hermite Splines" (IROS 2019).
+//!
+//! The pipeline this crate implements (the paper's Section III):
+//!
+//! 1. a deformation sample — k ≥ 3 surface paths, or a measured backbone — is condensed to a
+//!    [`Backbone`] (paper eq. 1) and a [`ReferenceFrame`] at the tip (eqs. 14–16);
+//! 2. a configuration is fitted to it: conventional PCC ([`CcArc`]), extended PCC
+//!    ([`ExtendedArc`]) or the cubic Hermite spline ([`HermiteSpline`], eqs. 2–8);
+//! 3. every configuration is a [`Curve`] with frames along it — closed-form torsion-free frames for
+//!    the arcs, rotation-minimising frames by [`double_reflection`] for the spline (eqs. 9–13);
+//! 4. every configuration is evaluated the same way ([`evaluate`]): the distance of each backbone
+//!    point to the model curve (mean and max deviation) and the tip angle errors of t, n and b.
+//!
+//! Conventions (see `DESIGN.md`): SI units everywhere (m, rad, Pa); the actuator is clamped at the
+//! origin with its undeformed axis along +z and the base frame equal to the identity
+//! (n₀ = +x, b₀ = +y, t₀ = +z); frames are `R = [n b t]`.
+//!
+//! The library does no file I/O and prints nothing: datasets are parsed from text
+//! ([`Dataset::from_json_str`], [`Dataset::from_csv_str`]) and fits are plain values.
+//!
+//! ```
+//! use softkin::{fit_sample, FitOptions, Model, Point3, Sample};
+//!
+//! // A backbone sampled from an exact arc of curvature 5 /m bending toward +x.
+//! let kappa = 5.0_f64;
+//! let backbone: Vec<Point3> = (0..20)
+//!     .map(|i| {
+//!         let s = 0.1 * i as f64 / 19.0;
+//!         Point3::new((1.0 - (kappa * s).cos()) / kappa, 0.0, (kappa * s).sin() / kappa)
+//!     })
+//!     .collect();
+//! let sample = Sample::from_backbone("arc", backbone);
+//! let fit = fit_sample(&sample, Model::Pcc, &FitOptions::default()).unwrap();
+//! assert!(fit.mean_deviation < 1e-12);
+//! ```
+
+pub use nalgebra;
+
+mod backbone;
+mod curve;
+mod dataset;
+mod epcc;
+mod evaluate;
+mod fit;
+mod frames;
+mod hermite;
+mod pcc;
+mod synth;
+
+pub use backbone::{Backbone, BackboneError, ReferenceFrame, TangentSource};
+pub use curve::{Curve, Nearest, DEFAULT_ACCURACY};
+pub use dataset::{
+    Dataset, DatasetError, FailedCase, LoadedDataset, RejectedSample, Sample, DATASET_FORMAT,
+};
+pub use epcc::ExtendedArc;
+pub use evaluate::{angle_between, evaluate, Evaluation, Summary, TipErrors};
+pub use fit::{
+    fit_backbone, fit_sample, Configuration, FitError, FitOptions, FitsFile, Model, Params,
+    SampleFit, FITS_FORMAT,
+};
+pub use frames::{double_reflection, frame_from_column_major, frame_to_column_major, rmf};
+pub use hermite::{HermiteSpline, Objective, ScaleFitReport};
+pub use pcc::CcArc;
+pub use synth::{integrate_profile, path_angle, surface_paths, surface_paths_along};
+
+/// A point in the base frame `[m]`.
+pub type Point3 = nalgebra::Point3<f64>;
+/// A vector in the base frame (displacement `[m]` or direction).
+pub type Vector3 = nalgebra::Vector3<f64>;
+/// A unit direction in the base frame.
+pub type UnitVector3 = nalgebra::Unit<nalgebra::Vector3<f64>>;
+/// A rigid frame: rotation `R = [n b t]` and origin `x` `[m]`, i.e. the transform `T = [[R, x], [0, 1]]`.
+pub type Frame = nalgebra::Isometry3<f64>;

@@ -1,0 +1,356 @@
+//! The kinematic core against closed forms: exact arcs, arcs with straight ends, helices.
+
+use softkin::nalgebra::{Rotation3, UnitQuaternion};
+use softkin::{
+    angle_between, fit_sample, rmf, surface_paths, CcArc, Curve, ExtendedArc, FitOptions, Frame,
+    Model, Params, Point3, Sample, Vector3,
+};
+use std::f64::consts::PI;
+
+const R: f64 = 0.0175; // actuator radius [m]
+
+fn arc_sample(arc: &CcArc, points: usize) -> Sample {
+    Sample::from_paths("arc", surface_paths(arc, R, 3, points, 2048))
+}
+
+fn rotation_error(a: &Frame, b: &Frame) -> f64 {
+    a.rotation.angle_to(&b.rotation)
+}
+
+#[test]
+fn pcc_recovers_exact_arcs_to_1e9() {
+    for &theta_deg in &[0.0, 1e-6, 30.0, 90.0, 135.0, 179.0, 181.0, 270.0, 340.0] {
+        for &phi in &[0.0, 0.7, PI, -2.0] {
+            let length = 0.1;
+            let kappa = f64::to_radians(theta_deg) / length;
+            let want = CcArc {
+                kappa,
+                phi: if kappa == 0.0 { 0.0 } else { phi },
+                length,
+            };
+            let fit =
+                fit_sample(&arc_sample(&want, 50), Model::Pcc, &FitOptions::default()).unwrap();
+            let Params::Pcc {
+                kappa: k,
+                phi: p,
+                length: l,
+            } = fit.params
+            else {
+                panic!("pcc params")
+            };
+            let dphi = if kappa * length < 1e-6 {
+                0.0
+            } else {
+                (p - want.phi + PI).rem_euclid(2.0 * PI) - PI
+            };
+            assert!(
+                (k - kappa).abs() < 1e-9 * kappa.max(1.0),
+                "θ {theta_deg}°: κ wanted {kappa}, got {k}"
+            );
+            assert!(
+                dphi.abs() < 1e-9,
+                "θ {theta_deg}°: φ wanted {}, got {p}",
+                want.phi
+            );
+            assert!(
+                (l - length).abs() < 1e-9 * length,
+                "θ {theta_deg}°: ℓ wanted {length}, got {l}"
+            );
+            assert!(
+                fit.mean_deviation < 1e-9 * length,
+                "θ {theta_deg}°: mean deviation {}",
+                fit.mean_deviation
+            );
+            let e = fit.tip_error_deg;
+            assert!(
+                e.tangent < 1e-6 && e.normal.unwrap() < 1e-6 && e.binormal.unwrap() < 1e-6,
+                "θ {theta_deg}°, φ {phi}: tip errors {e:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn pcc_transform_is_webster_jones() {
+    let arc = CcArc {
+        kappa: 12.0,
+        phi: 0.4,
+        length: 0.1,
+    };
+    for i in 0..=10 {
+        let s = 0.01 * i as f64;
+        let t = arc.transform(s);
+        let rz = |a: f64| Rotation3::from_axis_angle(&Vector3::z_axis(), a);
+        let ry = Rotation3::from_axis_angle(&Vector3::y_axis(), arc.kappa * s);
+        let want = rz(arc.phi) * ry * rz(-arc.phi);
+        let diff = (t.rotation.to_rotation_matrix().matrix() - want.matrix())
+            .abs()
+            .max();
+        assert!(diff < 1e-14, "s {s}: rotation differs by {diff}");
+        let (k, p) = (arc.kappa, arc.phi);
+        let want_x = Vector3::new(
+            p.cos() * (1.0 - (k * s).cos()) / k,
+            p.sin() * (1.0 - (k * s).cos()) / k,
+            (k * s).sin() / k,
+        );
+        assert!((t.translation.vector - want_x).norm() < 1e-15, "s {s}");
+        // The tangent is the frame's third column.
+        let tangent = arc.deriv(s / arc.length).normalize();
+        assert!(angle_between(&tangent, &(t.rotation * Vector3::z())) < 1e-14);
+    }
+}
+
+#[test]
+fn epcc_recovers_straight_ends() {
+    for &(theta_deg, frac) in &[
+        (30.0, 0.1),
+        (90.0, 0.25),
+        (90.0, 0.05),
+        (150.0, 0.15),
+        (200.0, 0.2),
+    ] {
+        let length = 0.1;
+        let pcc = CcArc {
+            kappa: f64::to_radians(theta_deg) / length,
+            phi: -2.5,
+            length,
+        };
+        let s_true = frac * ExtendedArc::max_straight_length(&pcc).min(length);
+        let shape = ExtendedArc::from_pcc(&pcc, s_true);
+        // The shape keeps the arc's tip frame.
+        let tip_err = rotation_error(&shape.tip_frame(), &pcc.tip_frame());
+        assert!(tip_err < 1e-12, "tip frame differs by {tip_err}");
+        assert!((shape.end() - pcc.end()).norm() < 1e-15 * 1e3);
+        let fit = fit_sample(
+            &Sample::from_paths("e", surface_paths(&shape, R, 3, 60, 4096)),
+            Model::Epcc,
+            &FitOptions::default(),
+        )
+        .unwrap();
+        let Params::Epcc {
+            base_length,
+            tip_length,
+            kappa,
+            ..
+        } = fit.params
+        else {
+            panic!()
+        };
+        eprintln!("θ {theta_deg}°: s wanted {s_true:.9}, got base {base_length:.9} tip {tip_length:.9}; mean dev {:.2e} m, {} it", fit.mean_deviation, fit.iterations);
+        assert!(
+            (base_length - s_true).abs() < 1e-7 * length,
+            "θ {theta_deg}°: base_length wanted {s_true}, got {base_length}"
+        );
+        assert!((tip_length - s_true).abs() < 1e-7 * length);
+        assert!((kappa - shape.kappa).abs() < 1e-5 * shape.kappa);
+        assert!(
+            fit.mean_deviation < 1e-8 * length,
+            "mean deviation {}",
+            fit.mean_deviation
+        );
+    }
+}
+
+#[test]
+fn hermite_on_exact_arcs() {
+    // How close a cubic comes to an exact arc: the classic Bézier arc (tangents 4r·tan(θ/4)) has
+    // a radial error of about 2.7e-4·r at 90°, growing like θ⁶; the fitted spline must do at
+    // least as well (bounds relative to ℓ = rθ: 30° → 3.7e-7·r/ℓ·…, rounded up).
+    for &(theta_deg, bound) in &[(30.0, 1e-6), (90.0, 2e-4), (180.0, 5e-3)] {
+        let length = 0.1;
+        let arc = CcArc {
+            kappa: f64::to_radians(theta_deg) / length,
+            phi: 1.0,
+            length,
+        };
+        let fit = fit_sample(
+            &arc_sample(&arc, 50),
+            Model::Hermite,
+            &FitOptions::default(),
+        )
+        .unwrap();
+        let rel = fit.mean_deviation / length;
+        eprintln!(
+            "Hermite on a {theta_deg}° arc: mean deviation {:.3e} m ({rel:.2e} of ℓ), max {:.3e} m, tip errors {:?}, {} iterations",
+            fit.mean_deviation, fit.max_deviation, fit.tip_error_deg, fit.iterations
+        );
+        assert!(fit.converged);
+        assert!(
+            rel < bound,
+            "θ {theta_deg}°: mean deviation {rel:e} of ℓ, bound {bound:e}"
+        );
+        assert!(fit.tip_error_deg.tangent < 1e-9);
+    }
+}
+
+/// Unit-speed helix of radius a and pitch parameter b: x(s) = (a cos(s/c), a sin(s/c), b s/c).
+struct Helix {
+    a: f64,
+    b: f64,
+    len: f64,
+}
+
+impl Helix {
+    fn c(&self) -> f64 {
+        self.a.hypot(self.b)
+    }
+    fn frenet(&self, s: f64) -> (Vector3, Vector3, Vector3) {
+        let (c, w) = (self.c(), s / self.c());
+        let t = Vector3::new(-self.a * w.sin(), self.a * w.cos(), self.b) / c;
+        let n = Vector3::new(-w.cos(), -w.sin(), 0.0);
+        (t, n, t.cross(&n))
+    }
+}
+
+impl Curve for Helix {
+    fn eval(&self, u: f64) -> Point3 {
+        let w = u * self.len / self.c();
+        Point3::new(self.a * w.cos(), self.a * w.sin(), self.b * w)
+    }
+    fn deriv(&self, u: f64) -> Vector3 {
+        self.frenet(u * self.len).0 * self.len
+    }
+    fn deriv2(&self, u: f64) -> Vector3 {
+        let w = u * self.len / self.c();
+        Vector3::new(-w.cos(), -w.sin(), 0.0)
+            * (self.a * self.len * self.len / (self.c() * self.c()))
+    }
+}
+
+#[test]
+fn double_reflection_on_a_helix_is_fourth_order() {
+    // The RMF normal turns against the Frenet normal at the rate −τ, τ = b/c².
+    let h = Helix {
+        a: 0.03,
+        b: 0.02,
+        len: 0.3,
+    };
+    let tau = h.b / (h.c() * h.c());
+    let (t0, n0, b0) = h.frenet(0.0);
+    let exact = |s: f64| {
+        let (_, n, b) = h.frenet(s);
+        let ang = -tau * s;
+        n * ang.cos() + b * ang.sin()
+    };
+    let points_for = |steps: usize| -> Vec<(Point3, Vector3)> {
+        (0..=steps)
+            .map(|i| {
+                let u = i as f64 / steps as f64;
+                (h.eval(u), h.deriv(u).normalize())
+            })
+            .collect()
+    };
+    let start = softkin::Frame::from_parts(
+        Point3::origin().coords.into(),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[n0, b0, t0])),
+    );
+    let mut errors = Vec::new();
+    for &steps in &[8usize, 16, 32, 64] {
+        let samples = points_for(steps);
+        let (pts, tans): (Vec<Point3>, Vec<Vector3>) = samples.into_iter().unzip();
+        let frames = softkin::double_reflection(&pts, &tans, &start);
+        let n_end = frames.last().unwrap().rotation * Vector3::x();
+        let err = angle_between(&n_end, &exact(h.len));
+        errors.push(err);
+        // Frames stay orthonormal and right-handed, with t the curve tangent.
+        for (f, t) in frames.iter().zip(&tans) {
+            assert!(angle_between(&(f.rotation * Vector3::z()), t) < 1e-12);
+        }
+    }
+    let orders: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    eprintln!("helix RMF end-normal errors {errors:?}, observed orders {orders:.3?}");
+    for o in &orders {
+        assert!((3.7..4.3).contains(o), "observed order {o}, expected 4");
+    }
+}
+
+#[test]
+fn rmf_agrees_with_the_pcc_transform_on_an_arc() {
+    for &theta_deg in &[10.0, 90.0, 180.0, 300.0] {
+        let arc = CcArc {
+            kappa: f64::to_radians(theta_deg) / 0.1,
+            phi: 2.2,
+            length: 0.1,
+        };
+        let us: Vec<f64> = (0..=20).map(|i| i as f64 / 20.0).collect();
+        let frames = rmf(&arc, &us, 256);
+        let worst = us
+            .iter()
+            .zip(&frames)
+            .map(|(&u, f)| rotation_error(f, &arc.transform(u * arc.length)))
+            .fold(0.0, f64::max);
+        eprintln!("θ {theta_deg}°: max RMF vs closed-form rotation difference {worst:.2e} rad (256 steps)");
+        assert!(
+            worst < 1e-9,
+            "θ {theta_deg}°: RMF and PCC transform differ by {worst} rad"
+        );
+    }
+}
+
+#[test]
+fn hermite_tip_frame_accuracy_with_the_default_steps() {
+    let arc = CcArc {
+        kappa: PI / 0.1,
+        phi: 0.3,
+        length: 0.1,
+    };
+    let sample = arc_sample(&arc, 50);
+    let coarse = fit_sample(&sample, Model::Hermite, &FitOptions::default()).unwrap();
+    let fine = fit_sample(
+        &sample,
+        Model::Hermite,
+        &FitOptions {
+            frame_steps: 4096,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let dn = (coarse.tip_error_deg.normal.unwrap() - fine.tip_error_deg.normal.unwrap()).abs();
+    eprintln!(
+        "180° spline: tip normal error {} ° (128 steps) vs {} ° (4096): difference {dn:.2e}°",
+        coarse.tip_error_deg.normal.unwrap(),
+        fine.tip_error_deg.normal.unwrap()
+    );
+    assert!(
+        dn < 1e-6,
+        "default frame steps change the tip normal error by {dn}°"
+    );
+}
+
+#[test]
+fn hermite_tip_frame_steps_on_a_twisted_shape() {
+    // A shape with varying curvature and a turning bending plane: the spline's RMF is not an
+    // arc's, so the double reflection error shows; the default steps must be well below 1e-6°.
+    let (pts, tans) =
+        softkin::integrate_profile(0.1, 50, |s| (20.0 * (1.0 - 8.0 * s), 0.5 + 8.0 * s));
+    let sample = Sample::from_paths("twist", softkin::surface_paths_along(&pts, &tans, R, 3));
+    let reference = fit_sample(
+        &sample,
+        Model::Hermite,
+        &FitOptions {
+            frame_steps: 8192,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    for &steps in &[16usize, 32, 64, 128] {
+        let fit = fit_sample(
+            &sample,
+            Model::Hermite,
+            &FitOptions {
+                frame_steps: steps,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let dn =
+            (fit.tip_error_deg.normal.unwrap() - reference.tip_error_deg.normal.unwrap()).abs();
+        eprintln!(
+            "{steps} steps: tip normal error {:.9}° (differs from 8192 steps by {dn:.2e}°)",
+            fit.tip_error_deg.normal.unwrap()
+        );
+        if steps == FitOptions::default().frame_steps {
+            assert!(dn < 1e-6, "{steps} steps: {dn}°");
+        }
+    }
+}
