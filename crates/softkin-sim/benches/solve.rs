@@ -1,0 +1,87 @@
+//! Solve time of the built-in simulator on the default actuator.
+//!
+//! `cargo bench -p softkin-sim` (figures in BENCHMARKS.md). Short measurement windows: the
+//! build machine has 2 shared cores.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use softkin_sim::{default_design, latin_hypercube, solve, LoadCase, Simulator, SolveOptions};
+use std::hint::black_box;
+use std::time::Duration;
+
+const MBAR: f64 = 100.0;
+
+fn cases() -> Vec<(&'static str, LoadCase)> {
+    vec![
+        (
+            "230mbar-ch0",
+            LoadCase::pressures(vec![230.0 * MBAR, 0.0, 0.0]),
+        ),
+        (
+            "232mbar-ch0-ch1-gravity",
+            LoadCase::pressures(vec![232.0 * MBAR, 232.0 * MBAR, 0.0])
+                .with_gravity([0.0, -9.81, 0.0]),
+        ),
+    ]
+}
+
+fn single(c: &mut Criterion) {
+    let design = default_design();
+    let opts = SolveOptions::default();
+    let sim = Simulator::new(&design, &opts).expect("default design");
+    let mut g = c.benchmark_group("solve");
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1));
+    for (name, case) in cases() {
+        let sol = sim.solve(&case).expect("converges");
+        assert!(sol.residual <= 1e-8);
+        g.bench_function(format!("simulator/{name}"), |b| {
+            b.iter(|| sim.solve(black_box(&case)))
+        });
+    }
+    let (name, case) = &cases()[1];
+    g.bench_function(format!("with-setup/{name}"), |b| {
+        b.iter(|| solve(black_box(&design), black_box(case), &opts))
+    });
+    for steps in [50, 200] {
+        let sim = Simulator::new(
+            &design,
+            &SolveOptions {
+                steps,
+                ..opts.clone()
+            },
+        )
+        .expect("default");
+        g.bench_function(format!("steps-{steps}/{name}"), |b| {
+            b.iter(|| sim.solve(black_box(case)))
+        });
+    }
+    g.finish();
+}
+
+fn sweep(c: &mut Criterion) {
+    let sim = Simulator::new(&default_design(), &SolveOptions::default()).expect("default design");
+    let pressures = latin_hypercube(1000, &[(0.0, 232.0 * MBAR); 3], 1);
+    let cases: Vec<LoadCase> = pressures
+        .into_iter()
+        .map(|p| LoadCase::pressures(p).with_gravity([0.0, -9.81, 0.0]))
+        .collect();
+    let mut g = c.benchmark_group("sweep");
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(8))
+        .warm_up_time(Duration::from_secs(1));
+    g.bench_function("1000-lhs-gravity/sequential", |b| {
+        b.iter(|| {
+            let mut worst: f64 = 0.0;
+            for case in &cases {
+                let sol = sim.solve(black_box(case)).expect("converges");
+                worst = worst.max(sol.residual);
+            }
+            worst
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, single, sweep);
+criterion_main!(benches);

@@ -1,0 +1,1047 @@
+//! Actuator design files: geometry and materials of a chambered soft actuator (TOML, SI units).
+//!
+//! # File format
+//!
+//! ```toml
+//! name = "3-chamber bending actuator"   # optional, free text
+//! length = 0.100          # m, base to tip, cap included                          (required, > 0)
+//! outer_radius = 0.0175   # m; or [base, tip] for a conical actuator (linear in s)  (required, > 0)
+//! base_length = 0.005     # m of solid body material before the chambers start     (required, >= 0)
+//! cap_length = 0.010      # m of cap material at the tip                           (required, >= 0)
+//!
+//! [body]                  # the chambered part and the solid base                  (required)
+//! yeoh = [19000.0, 900.0, 0.0]   # Pa: C10, C20, C30 (1 to 3 numbers, missing ones are 0)
+//! # or: neo_hookean = 19000.0    # Pa: C10
+//! # or: youngs_modulus = 1.1e5   # Pa: E (linear elastic)
+//! poisson_ratio = 0.49    # in (-1, 0.5)                                           (required)
+//! density = 1070.0        # kg/m^3, >= 0                                           (required)
+//!
+//! [cap]                   # same keys as [body]; required when cap_length > 0
+//! neo_hookean = 100000.0
+//! poisson_ratio = 0.49
+//! density = 1080.0
+//!
+//! [[chambers]]            # one table per chamber; none = a plain rod
+//! angle_deg = 0.0         # degrees, position of the sector's centre about +z (chamber 0 on +x)
+//! inner_radius = 0.005    # m, >= 0
+//! outer_radius = 0.0100   # m, > inner_radius, < the actuator's outer radius
+//! span_deg = 66.0         # degrees, in (0, 360)
+//!
+//! [mesh]                  # optional, for the FEA engine
+//! size = 0.004            # m, > 0 (default 0.004)
+//! order = 2               # 1 or 2 (default 2)
+//! ```
+//!
+//! Integers are accepted where numbers are expected (`length = 1` is 1 m). Unknown keys are
+//! rejected (a misspelt key is an error, not a silently ignored one). Every error names the key.
+//!
+//! # Model of the geometry
+//!
+//! The actuator is a straight prism along +z of length `length`, circular cross-section of radius
+//! r(s) varying linearly from the base radius to the tip radius. Along the arc length s it has up to
+//! three *sections*: the solid base `[0, base_length]` (body material), the chambered part
+//! `[base_length, length - cap_length]` (body material with the chambers cut out), and the solid cap
+//! `[length - cap_length, length]` (cap material). Each chamber is a closed prismatic cavity through
+//! the whole chambered part whose cross-section is an annular sector ("kidney") between
+//! `inner_radius` and `outer_radius`, centred at `angle_deg`, `span_deg` wide. Chamber radii are
+//! absolute and constant along the length (for a conical actuator they must fit inside the smallest
+//! outer radius of the chambered part).
+
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+
+use thiserror::Error;
+use toml::{Table, Value};
+
+/// The default design file, `designs/bending-actuator.toml`, as text.
+pub const DEFAULT_DESIGN_TOML: &str = include_str!("../../../designs/bending-actuator.toml");
+
+/// The default actuator: `designs/bending-actuator.toml` (three Ecoflex 00-50 chambers between 5 and
+/// 10 mm radius, 66° wide, outer radius 17.5 mm, length 100 mm, 5 mm solid base, 10 mm Dragon Skin
+/// cap).
+///
+/// ```
+/// let d = softkin_sim::default_design();
+/// assert_eq!(d.chambers.len(), 3);
+/// assert!((d.length - 0.100).abs() < 1e-12);
+/// ```
+pub fn default_design() -> Design {
+    // The file is part of the crate and checked by the test suite; failing here is a build defect.
+    Design::from_toml_str(DEFAULT_DESIGN_TOML)
+        .expect("designs/bending-actuator.toml is a valid design (checked by the tests)")
+}
+
+/// Why a design file was rejected. Every variant names the offending key (e.g.
+/// `chambers[1].outer_radius`), see [`DesignError::key`].
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum DesignError {
+    /// The text is not valid TOML.
+    #[error("TOML syntax: {0}")]
+    Syntax(String),
+    /// A required key is absent.
+    #[error("{key}: missing key ({what})")]
+    Missing {
+        /// The key, with its table path.
+        key: String,
+        /// What the key should hold.
+        what: &'static str,
+    },
+    /// A key holds a value of the wrong TOML type.
+    #[error("{key}: expected {expected}, found {found}")]
+    WrongType {
+        /// The key, with its table path.
+        key: String,
+        /// The type that would be valid.
+        expected: &'static str,
+        /// The TOML type that was found.
+        found: &'static str,
+    },
+    /// A number is NaN or infinite.
+    #[error("{key}: {value} is not a finite number")]
+    NotFinite {
+        /// The key, with its table path.
+        key: String,
+        /// The value found.
+        value: f64,
+    },
+    /// A key that this format does not know (often a misspelling).
+    #[error("{key}: unknown key; valid keys here are {known}")]
+    UnknownKey {
+        /// The key, with its table path.
+        key: String,
+        /// The keys valid in that table, comma-separated.
+        known: String,
+    },
+    /// A material table names a material model this crate does not know.
+    #[error(
+        "{key}: unknown material model `{model}`; give exactly one of \
+         yeoh = [C10, C20, C30], neo_hookean = C10 or youngs_modulus = E (Pa)"
+    )]
+    UnknownMaterialModel {
+        /// The material table (`body` or `cap`).
+        key: String,
+        /// The unrecognised model key.
+        model: String,
+    },
+    /// A value is out of its valid range or inconsistent with another one.
+    #[error("{key}: {message}")]
+    Invalid {
+        /// The key, with its table path.
+        key: String,
+        /// What is wrong and what would be valid.
+        message: String,
+    },
+}
+
+impl DesignError {
+    /// The key the error is about (`None` for a TOML syntax error, whose message carries the line).
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            DesignError::Syntax(_) => None,
+            DesignError::Missing { key, .. }
+            | DesignError::WrongType { key, .. }
+            | DesignError::NotFinite { key, .. }
+            | DesignError::UnknownKey { key, .. }
+            | DesignError::UnknownMaterialModel { key, .. }
+            | DesignError::Invalid { key, .. } => Some(key),
+        }
+    }
+}
+
+fn invalid(key: impl Into<String>, message: impl Into<String>) -> DesignError {
+    DesignError::Invalid {
+        key: key.into(),
+        message: message.into(),
+    }
+}
+
+/// A hyperelastic (or linear-elastic) material law, coefficients in Pa.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MaterialModel {
+    /// Yeoh: W = C10 (I1 − 3) + C20 (I1 − 3)² + C30 (I1 − 3)³ (+ volumetric term), coefficients in Pa.
+    Yeoh {
+        /// C10 `[Pa]`, > 0.
+        c10: f64,
+        /// C20 `[Pa]`.
+        c20: f64,
+        /// C30 `[Pa]`.
+        c30: f64,
+    },
+    /// Neo-Hookean: W = C10 (I1 − 3) (+ volumetric term), C10 in Pa.
+    NeoHookean {
+        /// C10 `[Pa]`, > 0.
+        c10: f64,
+    },
+    /// Linear elastic with Young's modulus E `[Pa]`, > 0.
+    LinearElastic {
+        /// Young's modulus E `[Pa]`.
+        youngs_modulus: f64,
+    },
+}
+
+/// A material: its law, Poisson's ratio and density.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// The material law.
+    pub model: MaterialModel,
+    /// Poisson's ratio ν (small-strain), in (−1, 0.5).
+    pub poisson_ratio: f64,
+    /// Density ρ `[kg/m³]`, ≥ 0.
+    pub density: f64,
+}
+
+impl Material {
+    /// Small-strain (initial) shear modulus μ `[Pa]`: μ = 2·C10 for Yeoh and neo-Hookean (the
+    /// higher Yeoh terms vanish at I1 = 3), μ = E / (2(1 + ν)) for a linear-elastic material.
+    pub fn shear_modulus(&self) -> f64 {
+        match self.model {
+            MaterialModel::Yeoh { c10, .. } | MaterialModel::NeoHookean { c10 } => 2.0 * c10,
+            MaterialModel::LinearElastic { youngs_modulus } => {
+                youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+            }
+        }
+    }
+
+    /// Small-strain Young's modulus E `[Pa]`: E = 2μ(1 + ν) = 4·C10·(1 + ν) for Yeoh and
+    /// neo-Hookean (≈ 6·C10 as ν → 0.5; with ν = 0.49 it is 5.96·C10), the given E otherwise.
+    pub fn youngs_modulus(&self) -> f64 {
+        match self.model {
+            MaterialModel::Yeoh { c10, .. } | MaterialModel::NeoHookean { c10 } => {
+                4.0 * c10 * (1.0 + self.poisson_ratio)
+            }
+            MaterialModel::LinearElastic { youngs_modulus } => youngs_modulus,
+        }
+    }
+}
+
+/// One chamber: a prismatic cavity through the chambered part with an annular-sector cross-section.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chamber {
+    /// Angle of the sector's centre line about +z, from +x `[rad]` (chamber 0 at 0, on +x).
+    pub angle: f64,
+    /// Inner radius of the sector `[m]`, ≥ 0.
+    pub inner_radius: f64,
+    /// Outer radius of the sector `[m]`, > `inner_radius`.
+    pub outer_radius: f64,
+    /// Angular width of the sector `[rad]`, in (0, 2π).
+    pub span: f64,
+}
+
+impl Chamber {
+    /// Cross-section area `[m²]` of the annular sector: A = (α/2)(r_o² − r_i²), α = span.
+    pub fn area(&self) -> f64 {
+        0.5 * self.span * (self.outer_radius.powi(2) - self.inner_radius.powi(2))
+    }
+
+    /// Radial distance of the sector's centroid from the axis `[m]`:
+    /// r_c = (2/3)·(r_o³ − r_i³)/(r_o² − r_i²)·sin(α/2)/(α/2).
+    pub fn centroid_radius(&self) -> f64 {
+        let (ri, ro, h) = (self.inner_radius, self.outer_radius, 0.5 * self.span);
+        2.0 / 3.0 * (ro.powi(3) - ri.powi(3)) / (ro.powi(2) - ri.powi(2)) * h.sin() / h
+    }
+
+    /// Centroid (x, y) of the cross-section in the section plane `[m]`: r_c·(cos θ, sin θ).
+    pub fn centroid(&self) -> [f64; 2] {
+        let rc = self.centroid_radius();
+        [rc * self.angle.cos(), rc * self.angle.sin()]
+    }
+
+    /// Second moments of the sector's area about the actuator axis `[m⁴]`, as
+    /// `[∫y² dA, ∫x² dA, ∫xy dA]` (I_xx, I_yy, I_xy).
+    ///
+    /// In the sector's own frame (x′ along its centre line) ∫x′² dA = (r_o⁴ − r_i⁴)/8·(α + sin α),
+    /// ∫y′² dA = (r_o⁴ − r_i⁴)/8·(α − sin α), ∫x′y′ dA = 0; rotated by θ:
+    /// ∫x² = a cos²θ + b sin²θ, ∫y² = a sin²θ + b cos²θ, ∫xy = (a − b) sin θ cos θ.
+    pub fn second_moments(&self) -> [f64; 3] {
+        let q = (self.outer_radius.powi(4) - self.inner_radius.powi(4)) / 8.0;
+        let (a, b) = (
+            q * (self.span + self.span.sin()),
+            q * (self.span - self.span.sin()),
+        );
+        let (s, c) = self.angle.sin_cos();
+        [
+            a * s * s + b * c * c,
+            a * c * c + b * s * s,
+            (a - b) * s * c,
+        ]
+    }
+}
+
+/// Mesh settings for the FEA engine (parsed and validated here, used by the FEA engine).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mesh {
+    /// Characteristic element size `[m]`, > 0. Default 0.004.
+    pub size: f64,
+    /// Element order, 1 (linear) or 2 (quadratic). Default 2.
+    pub order: u8,
+}
+
+impl Default for Mesh {
+    fn default() -> Self {
+        Mesh {
+            size: 0.004,
+            order: 2,
+        }
+    }
+}
+
+/// Which part of the actuator a point of the axis belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SectionKind {
+    /// The solid base `[0, base_length]`, body material.
+    Base,
+    /// The chambered part, body material with the chambers cut out.
+    Chambered,
+    /// The solid tip cap, cap material.
+    Cap,
+}
+
+/// Cross-section properties at one point of the axis (the reference line is the actuator's
+/// geometric axis; x, y are the section's material axes, x towards chamber 0's side).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionProperties {
+    /// Which part of the actuator.
+    pub kind: SectionKind,
+    /// Local outer radius r(s) `[m]`.
+    pub outer_radius: f64,
+    /// Material area A = πr² − Σ A_chamber `[m²]`.
+    pub area: f64,
+    /// Centroid of the material area (x̄, ȳ) `[m]`; (0, 0) for a symmetric section.
+    pub centroid: [f64; 2],
+    /// Second moments of the material area about the centroid `[m⁴]`, `[I_xx, I_yy, I_xy]` with
+    /// I_xx = ∫(y − ȳ)² dA (bending about x), I_yy = ∫(x − x̄)² dA, I_xy = ∫(x − x̄)(y − ȳ) dA
+    /// (parallel-axis theorem from the moments about the axis: disc πr⁴/4 minus the chambers').
+    pub second_moment: [f64; 3],
+    /// Torsion constant J `[m⁴]`, approximated by the centroidal polar moment I_xx + I_yy (exact for a
+    /// solid disc or concentric annulus; an upper bound for a holed section).
+    pub torsion_constant: f64,
+    /// Small-strain Young's modulus E `[Pa]` (see [`Material::youngs_modulus`]).
+    pub youngs_modulus: f64,
+    /// Small-strain shear modulus G = E/(2(1 + ν)) `[Pa]`.
+    pub shear_modulus: f64,
+    /// Timoshenko shear coefficient k of a solid circle (Cowper 1966): k = 6(1 + ν)/(7 + 6ν).
+    pub shear_coefficient: f64,
+    /// Axial stiffness EA `[N]`.
+    pub axial_stiffness: f64,
+    /// Bending stiffness about the centroid `[N·m²]`, `[E·I_xx, E·I_yy, E·I_xy]`.
+    pub bending_stiffness: [f64; 3],
+    /// Torsional stiffness G·J `[N·m²]`.
+    pub torsional_stiffness: f64,
+    /// Shear stiffness G·A·k `[N]` (both directions).
+    pub shear_stiffness: f64,
+    /// Mass per unit (undeformed) length ρA `[kg/m]`.
+    pub mass_per_length: f64,
+}
+
+/// An actuator design: geometry, materials and FEA mesh settings (SI units; angles in rad).
+///
+/// Fields are public for reading and for building designs in code; [`Design::validate`] checks a
+/// design built by hand, [`Design::from_toml_str`] parses and validates a file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    /// Free-text name.
+    pub name: String,
+    /// Length from base to tip, cap included `[m]`, > 0.
+    pub length: f64,
+    /// Outer radius at the base (s = 0) `[m]`, > 0.
+    pub outer_radius_base: f64,
+    /// Outer radius at the tip (s = length) `[m]`, > 0; equal to the base radius unless conical.
+    pub outer_radius_tip: f64,
+    /// Length of solid body material at the base before the chambers start `[m]`, ≥ 0.
+    pub base_length: f64,
+    /// Length of the cap at the tip `[m]`, ≥ 0; base_length + cap_length < length.
+    pub cap_length: f64,
+    /// Material of the chambered part and the base.
+    pub body: Material,
+    /// Material of the cap; required when `cap_length > 0`.
+    pub cap: Option<Material>,
+    /// The chambers (none: a plain rod).
+    pub chambers: Vec<Chamber>,
+    /// Mesh settings for the FEA engine.
+    pub mesh: Mesh,
+}
+
+impl Design {
+    /// Parse and validate a design file (TOML text, format in the [module docs](self)).
+    ///
+    /// ```
+    /// use softkin_sim::Design;
+    /// let text = "length = 1.0\nouter_radius = 0.01\nbase_length = 0.0\ncap_length = 0.0\n\
+    ///             [body]\nyoungs_modulus = 1e6\npoisson_ratio = 0.3\ndensity = 1000.0\n";
+    /// let rod = Design::from_toml_str(text)?;
+    /// assert!(rod.chambers.is_empty());
+    /// let err = Design::from_toml_str(&text.replace("length = 1.0", "length = -1.0")).unwrap_err();
+    /// assert_eq!(err.to_string(), "length: -1 must be positive");
+    /// let err = Design::from_toml_str("length = 1.0").unwrap_err();
+    /// assert_eq!(err.key(), Some("outer_radius"));
+    /// # Ok::<(), softkin_sim::DesignError>(())
+    /// ```
+    pub fn from_toml_str(text: &str) -> Result<Design, DesignError> {
+        let root: Table = text
+            .parse::<Table>()
+            .map_err(|e| DesignError::Syntax(e.to_string().trim_end().to_owned()))?;
+        let design = parse_design(&root)?;
+        design.validate()?;
+        Ok(design)
+    }
+
+    /// Check every range and consistency rule (the same checks as [`Design::from_toml_str`]);
+    /// use it on designs built in code.
+    pub fn validate(&self) -> Result<(), DesignError> {
+        positive("length", self.length)?;
+        positive("outer_radius[0]", self.outer_radius_base)?;
+        positive("outer_radius[1]", self.outer_radius_tip)?;
+        non_negative("base_length", self.base_length)?;
+        non_negative("cap_length", self.cap_length)?;
+        if self.base_length + self.cap_length >= self.length {
+            let key = if self.cap_length > 0.0 {
+                "cap_length"
+            } else {
+                "base_length"
+            };
+            return Err(invalid(
+                key,
+                format!(
+                    "base_length + cap_length = {} m must be less than length {} m \
+                     (nothing would be left for the chambered part)",
+                    self.base_length + self.cap_length,
+                    self.length
+                ),
+            ));
+        }
+        validate_material("body", &self.body)?;
+        match (&self.cap, self.cap_length > 0.0) {
+            (Some(cap), _) => validate_material("cap", cap)?,
+            (None, true) => {
+                return Err(DesignError::Missing {
+                    key: "cap".into(),
+                    what: "a [cap] material table is required when cap_length > 0",
+                })
+            }
+            (None, false) => {}
+        }
+        let (s0, s1) = self.chambered_range();
+        let (r0, r1) = (self.outer_radius_at(s0), self.outer_radius_at(s1));
+        let (r_min, s_min) = if r0 <= r1 { (r0, s0) } else { (r1, s1) };
+        for (i, c) in self.chambers.iter().enumerate() {
+            let key = |k: &str| format!("chambers[{i}].{k}");
+            finite(&key("angle_deg"), c.angle)?;
+            non_negative(&key("inner_radius"), c.inner_radius)?;
+            positive(&key("outer_radius"), c.outer_radius)?;
+            if c.inner_radius >= c.outer_radius {
+                return Err(invalid(
+                    key("inner_radius"),
+                    format!(
+                        "{} m must be less than the chamber's outer_radius {} m",
+                        c.inner_radius, c.outer_radius
+                    ),
+                ));
+            }
+            if c.outer_radius >= r_min {
+                let at = if self.is_conical() {
+                    format!(" (at s = {s_min} m, the narrow end of the chambered part)")
+                } else {
+                    String::new()
+                };
+                let verb = if c.outer_radius > r_min {
+                    "lies outside"
+                } else {
+                    "leaves no wall: it equals"
+                };
+                return Err(invalid(
+                    key("outer_radius"),
+                    format!(
+                        "{} m {verb} the actuator's outer radius {r_min} m{at}",
+                        c.outer_radius
+                    ),
+                ));
+            }
+            finite(&key("span_deg"), c.span)?;
+            if !(c.span > 0.0 && c.span < 2.0 * PI) {
+                return Err(invalid(
+                    key("span_deg"),
+                    format!("{}° must lie in (0, 360)", c.span.to_degrees()),
+                ));
+            }
+        }
+        for (j, b) in self.chambers.iter().enumerate() {
+            for (i, a) in self.chambers.iter().enumerate().take(j) {
+                let radial =
+                    a.inner_radius.max(b.inner_radius) <= a.outer_radius.min(b.outer_radius);
+                let d = angle_distance(a.angle, b.angle);
+                let gap = d - 0.5 * (a.span + b.span);
+                if radial && gap <= 0.0 {
+                    return Err(invalid(
+                        format!("chambers[{j}]"),
+                        format!(
+                            "overlaps chambers[{i}]: their centres are {:.6}° apart but their \
+                             half-spans add up to {:.6}° (the sectors need a wall between them)",
+                            d.to_degrees(),
+                            (0.5 * (a.span + b.span)).to_degrees()
+                        ),
+                    ));
+                }
+            }
+        }
+        positive("mesh.size", self.mesh.size)?;
+        if !(self.mesh.order == 1 || self.mesh.order == 2) {
+            return Err(invalid(
+                "mesh.order",
+                format!("{} must be 1 or 2", self.mesh.order),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether the outer radius varies along the length.
+    pub fn is_conical(&self) -> bool {
+        self.outer_radius_base != self.outer_radius_tip
+    }
+
+    /// Outer radius r(s) at arc length s `[m]` (linear between base and tip radius).
+    pub fn outer_radius_at(&self, s: f64) -> f64 {
+        let t = (s / self.length).clamp(0.0, 1.0);
+        self.outer_radius_base + (self.outer_radius_tip - self.outer_radius_base) * t
+    }
+
+    /// The arc-length interval of the chambered part, `(base_length, length − cap_length)` `[m]`.
+    pub fn chambered_range(&self) -> (f64, f64) {
+        (self.base_length, self.length - self.cap_length)
+    }
+
+    /// The sections along the length as `(kind, s_start, s_end)` `[m]`, base to tip, without the
+    /// empty ones.
+    pub fn sections(&self) -> Vec<(SectionKind, f64, f64)> {
+        let (s0, s1) = self.chambered_range();
+        [
+            (SectionKind::Base, 0.0, s0),
+            (SectionKind::Chambered, s0, s1),
+            (SectionKind::Cap, s1, self.length),
+        ]
+        .into_iter()
+        .filter(|&(_, a, b)| b > a)
+        .collect()
+    }
+
+    /// The section kind at arc length s `[m]`; a point on a boundary belongs to the section that
+    /// starts there (the tip s = length to the last section).
+    pub fn section_kind_at(&self, s: f64) -> SectionKind {
+        let secs = self.sections();
+        secs.iter()
+            .find(|&&(_, a, b)| s >= a && s < b)
+            .or(secs.last())
+            .map_or(SectionKind::Chambered, |&(k, _, _)| k)
+    }
+
+    /// The material of a section kind.
+    pub fn material(&self, kind: SectionKind) -> &Material {
+        match (kind, &self.cap) {
+            (SectionKind::Cap, Some(cap)) => cap,
+            _ => &self.body,
+        }
+    }
+
+    /// Cross-section properties at arc length s `[m]` (see [`SectionProperties`] for the formulas).
+    ///
+    /// ```
+    /// let d = softkin_sim::default_design();
+    /// let p = d.section_properties(0.05);
+    /// assert_eq!(p.kind, softkin_sim::SectionKind::Chambered);
+    /// assert!(p.centroid[0].abs() < 1e-15); // three equal chambers: centroid on the axis
+    /// ```
+    pub fn section_properties(&self, s: f64) -> SectionProperties {
+        self.section_properties_of(self.section_kind_at(s), s)
+    }
+
+    /// Cross-section properties of a given section kind at arc length s `[m]` (used at section
+    /// boundaries, where the two sides differ).
+    pub fn section_properties_of(&self, kind: SectionKind, s: f64) -> SectionProperties {
+        let r = self.outer_radius_at(s);
+        let mat = self.material(kind);
+        let disc_i = PI * r.powi(4) / 4.0;
+        let (mut a, mut sx, mut sy) = (PI * r * r, 0.0, 0.0);
+        let (mut ixx, mut iyy, mut ixy) = (disc_i, disc_i, 0.0);
+        if kind == SectionKind::Chambered {
+            for c in &self.chambers {
+                let ac = c.area();
+                let [xc, yc] = c.centroid();
+                let [cxx, cyy, cxy] = c.second_moments();
+                a -= ac;
+                sy -= ac * xc;
+                sx -= ac * yc;
+                ixx -= cxx;
+                iyy -= cyy;
+                ixy -= cxy;
+            }
+        }
+        let (xb, yb) = (sy / a, sx / a);
+        let second = [ixx - a * yb * yb, iyy - a * xb * xb, ixy - a * xb * yb];
+        let e = mat.youngs_modulus();
+        let nu = mat.poisson_ratio;
+        let g = e / (2.0 * (1.0 + nu));
+        let k = 6.0 * (1.0 + nu) / (7.0 + 6.0 * nu);
+        let j = second[0] + second[1];
+        SectionProperties {
+            kind,
+            outer_radius: r,
+            area: a,
+            centroid: [xb, yb],
+            second_moment: second,
+            torsion_constant: j,
+            youngs_modulus: e,
+            shear_modulus: g,
+            shear_coefficient: k,
+            axial_stiffness: e * a,
+            bending_stiffness: [e * second[0], e * second[1], e * second[2]],
+            torsional_stiffness: g * j,
+            shear_stiffness: g * a * k,
+            mass_per_length: mat.density * a,
+        }
+    }
+
+    /// Total mass `[kg]` (exact for the linear taper: the disc area is quadratic in s).
+    pub fn mass(&self) -> f64 {
+        self.sections()
+            .into_iter()
+            .map(|(kind, a, b)| {
+                // Simpson's rule is exact for the quadratic mass per length.
+                let f = |s| self.section_properties_of(kind, s).mass_per_length;
+                (b - a) / 6.0 * (f(a) + 4.0 * f(0.5 * (a + b)) + f(b))
+            })
+            .sum()
+    }
+
+    /// The design as TOML text in the format [`Design::from_toml_str`] reads (round-trips up to
+    /// the last digit of the numbers, which Rust prints shortest-exact).
+    pub fn to_toml_string(&self) -> String {
+        let mut t = String::new();
+        let _ = writeln!(t, "name = {}", Value::from(self.name.clone()));
+        let _ = writeln!(t, "length = {:?}", self.length);
+        if self.is_conical() {
+            let _ = writeln!(
+                t,
+                "outer_radius = [{:?}, {:?}]",
+                self.outer_radius_base, self.outer_radius_tip
+            );
+        } else {
+            let _ = writeln!(t, "outer_radius = {:?}", self.outer_radius_base);
+        }
+        let _ = writeln!(t, "base_length = {:?}", self.base_length);
+        let _ = writeln!(t, "cap_length = {:?}", self.cap_length);
+        let mut material = |name: &str, m: &Material| {
+            let _ = writeln!(t, "\n[{name}]");
+            match m.model {
+                MaterialModel::Yeoh { c10, c20, c30 } => {
+                    let _ = writeln!(t, "yeoh = [{c10:?}, {c20:?}, {c30:?}]");
+                }
+                MaterialModel::NeoHookean { c10 } => {
+                    let _ = writeln!(t, "neo_hookean = {c10:?}");
+                }
+                MaterialModel::LinearElastic { youngs_modulus } => {
+                    let _ = writeln!(t, "youngs_modulus = {youngs_modulus:?}");
+                }
+            }
+            let _ = writeln!(t, "poisson_ratio = {:?}", m.poisson_ratio);
+            let _ = writeln!(t, "density = {:?}", m.density);
+        };
+        material("body", &self.body);
+        if let Some(cap) = &self.cap {
+            material("cap", cap);
+        }
+        for c in &self.chambers {
+            let _ = writeln!(t, "\n[[chambers]]");
+            let _ = writeln!(t, "angle_deg = {:?}", c.angle.to_degrees());
+            let _ = writeln!(t, "inner_radius = {:?}", c.inner_radius);
+            let _ = writeln!(t, "outer_radius = {:?}", c.outer_radius);
+            let _ = writeln!(t, "span_deg = {:?}", c.span.to_degrees());
+        }
+        let _ = writeln!(t, "\n[mesh]");
+        let _ = writeln!(t, "size = {:?}", self.mesh.size);
+        let _ = writeln!(t, "order = {}", self.mesh.order);
+        t
+    }
+}
+
+/// Smallest angle between two directions `[rad]`, in [0, π].
+fn angle_distance(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(2.0 * PI);
+    d.min(2.0 * PI - d)
+}
+
+fn finite(key: &str, v: f64) -> Result<f64, DesignError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(DesignError::NotFinite {
+            key: key.into(),
+            value: v,
+        })
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<f64, DesignError> {
+    finite(key, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(key, format!("{v} must be positive")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<f64, DesignError> {
+    finite(key, v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(key, format!("{v} must not be negative")))
+    }
+}
+
+fn validate_material(table: &str, m: &Material) -> Result<(), DesignError> {
+    match m.model {
+        MaterialModel::Yeoh { c10, c20, c30 } => {
+            positive(&format!("{table}.yeoh[0]"), c10)?;
+            finite(&format!("{table}.yeoh[1]"), c20)?;
+            finite(&format!("{table}.yeoh[2]"), c30)?;
+        }
+        MaterialModel::NeoHookean { c10 } => {
+            positive(&format!("{table}.neo_hookean"), c10)?;
+        }
+        MaterialModel::LinearElastic { youngs_modulus } => {
+            positive(&format!("{table}.youngs_modulus"), youngs_modulus)?;
+        }
+    }
+    let key = format!("{table}.poisson_ratio");
+    finite(&key, m.poisson_ratio)?;
+    if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
+        return Err(invalid(
+            key,
+            format!("{} must lie in (-1, 0.5)", m.poisson_ratio),
+        ));
+    }
+    non_negative(&format!("{table}.density"), m.density)?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// TOML reading: typed access with the key path in every error.
+
+fn type_name(v: &Value) -> &'static str {
+    match v {
+        Value::String(_) => "a string",
+        Value::Integer(_) => "an integer",
+        Value::Float(_) => "a float",
+        Value::Boolean(_) => "a boolean",
+        Value::Datetime(_) => "a datetime",
+        Value::Array(_) => "an array",
+        Value::Table(_) => "a table",
+    }
+}
+
+fn join(prefix: &str, key: &str) -> String {
+    if prefix.is_empty() {
+        key.to_owned()
+    } else {
+        format!("{prefix}.{key}")
+    }
+}
+
+fn check_keys(table: &Table, prefix: &str, known: &[&str]) -> Result<(), DesignError> {
+    for k in table.keys() {
+        if !known.contains(&k.as_str()) {
+            return Err(DesignError::UnknownKey {
+                key: join(prefix, k),
+                known: known.join(", "),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn as_number(v: &Value, key: &str) -> Result<f64, DesignError> {
+    let x = match v {
+        Value::Float(x) => *x,
+        Value::Integer(i) => *i as f64,
+        other => {
+            return Err(DesignError::WrongType {
+                key: key.into(),
+                expected: "a number",
+                found: type_name(other),
+            })
+        }
+    };
+    finite(key, x)
+}
+
+fn opt_number(t: &Table, prefix: &str, key: &str) -> Result<Option<f64>, DesignError> {
+    t.get(key)
+        .map(|v| as_number(v, &join(prefix, key)))
+        .transpose()
+}
+
+fn req_number(t: &Table, prefix: &str, key: &str, what: &'static str) -> Result<f64, DesignError> {
+    opt_number(t, prefix, key)?.ok_or_else(|| DesignError::Missing {
+        key: join(prefix, key),
+        what,
+    })
+}
+
+fn opt_table<'a>(t: &'a Table, prefix: &str, key: &str) -> Result<Option<&'a Table>, DesignError> {
+    match t.get(key) {
+        None => Ok(None),
+        Some(Value::Table(tab)) => Ok(Some(tab)),
+        Some(other) => Err(DesignError::WrongType {
+            key: join(prefix, key),
+            expected: "a table",
+            found: type_name(other),
+        }),
+    }
+}
+
+fn number_array(v: &Value, key: &str, min: usize, max: usize) -> Result<Vec<f64>, DesignError> {
+    let arr = match v {
+        Value::Array(a) => a,
+        other => {
+            return Err(DesignError::WrongType {
+                key: key.into(),
+                expected: "an array of numbers",
+                found: type_name(other),
+            })
+        }
+    };
+    if arr.len() < min || arr.len() > max {
+        return Err(invalid(
+            key,
+            format!(
+                "{} numbers given; give {}",
+                arr.len(),
+                if min == max {
+                    format!("{min}")
+                } else {
+                    format!("{min} to {max}")
+                }
+            ),
+        ));
+    }
+    arr.iter()
+        .enumerate()
+        .map(|(i, x)| as_number(x, &format!("{key}[{i}]")))
+        .collect()
+}
+
+const ROOT_KEYS: &[&str] = &[
+    "name",
+    "length",
+    "outer_radius",
+    "base_length",
+    "cap_length",
+    "body",
+    "cap",
+    "chambers",
+    "mesh",
+];
+const MATERIAL_KEYS: &[&str] = &[
+    "yeoh",
+    "neo_hookean",
+    "youngs_modulus",
+    "poisson_ratio",
+    "density",
+];
+const MODEL_KEYS: &[&str] = &["yeoh", "neo_hookean", "youngs_modulus"];
+const CHAMBER_KEYS: &[&str] = &["angle_deg", "inner_radius", "outer_radius", "span_deg"];
+const MESH_KEYS: &[&str] = &["size", "order"];
+
+fn parse_design(root: &Table) -> Result<Design, DesignError> {
+    check_keys(root, "", ROOT_KEYS)?;
+    let name = match root.get("name") {
+        None => "unnamed design".to_owned(),
+        Some(Value::String(s)) => s.clone(),
+        Some(other) => {
+            return Err(DesignError::WrongType {
+                key: "name".into(),
+                expected: "a string",
+                found: type_name(other),
+            })
+        }
+    };
+    let length = req_number(root, "", "length", "the actuator's length base to tip, m")?;
+    let (outer_radius_base, outer_radius_tip) = match root.get("outer_radius") {
+        None => {
+            return Err(DesignError::Missing {
+                key: "outer_radius".into(),
+                what: "the outer radius in m, or [base, tip] for a conical actuator",
+            })
+        }
+        Some(v @ Value::Array(_)) => {
+            let r = number_array(v, "outer_radius", 2, 2)?;
+            (r[0], r[1])
+        }
+        Some(v) => {
+            let r = as_number(v, "outer_radius")?;
+            (r, r)
+        }
+    };
+    let base_length = req_number(
+        root,
+        "",
+        "base_length",
+        "length of solid material at the base, m (0 for none)",
+    )?;
+    let cap_length = req_number(
+        root,
+        "",
+        "cap_length",
+        "length of the tip cap, m (0 for none)",
+    )?;
+    let body = match opt_table(root, "", "body")? {
+        Some(t) => parse_material(t, "body")?,
+        None => {
+            return Err(DesignError::Missing {
+                key: "body".into(),
+                what: "the [body] material table",
+            })
+        }
+    };
+    let cap = opt_table(root, "", "cap")?
+        .map(|t| parse_material(t, "cap"))
+        .transpose()?;
+    let chambers = match root.get("chambers") {
+        None => Vec::new(),
+        Some(Value::Array(arr)) => arr
+            .iter()
+            .enumerate()
+            .map(|(i, v)| match v {
+                Value::Table(t) => parse_chamber(t, &format!("chambers[{i}]")),
+                other => Err(DesignError::WrongType {
+                    key: format!("chambers[{i}]"),
+                    expected: "a table ([[chambers]])",
+                    found: type_name(other),
+                }),
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        Some(other) => {
+            return Err(DesignError::WrongType {
+                key: "chambers".into(),
+                expected: "an array of tables ([[chambers]])",
+                found: type_name(other),
+            })
+        }
+    };
+    let mesh = match opt_table(root, "", "mesh")? {
+        None => Mesh::default(),
+        Some(t) => parse_mesh(t)?,
+    };
+    Ok(Design {
+        name,
+        length,
+        outer_radius_base,
+        outer_radius_tip,
+        base_length,
+        cap_length,
+        body,
+        cap,
+        chambers,
+        mesh,
+    })
+}
+
+fn parse_material(t: &Table, prefix: &str) -> Result<Material, DesignError> {
+    let given: Vec<&str> = MODEL_KEYS
+        .iter()
+        .copied()
+        .filter(|k| t.contains_key(*k))
+        .collect();
+    if let Some(unknown) = t.keys().find(|k| !MATERIAL_KEYS.contains(&k.as_str())) {
+        // A stray key in a table without a known model is most likely a model we do not know.
+        return Err(if given.is_empty() {
+            DesignError::UnknownMaterialModel {
+                key: prefix.into(),
+                model: unknown.clone(),
+            }
+        } else {
+            DesignError::UnknownKey {
+                key: join(prefix, unknown),
+                known: MATERIAL_KEYS.join(", "),
+            }
+        });
+    }
+    let model = match given.as_slice() {
+        [] => {
+            return Err(DesignError::Missing {
+                key: join(prefix, "yeoh"),
+                what: "a material model: yeoh = [C10, C20, C30], neo_hookean = C10 or \
+                       youngs_modulus = E (Pa)",
+            })
+        }
+        ["neo_hookean"] => MaterialModel::NeoHookean {
+            c10: req_number(t, prefix, "neo_hookean", "C10, Pa")?,
+        },
+        ["youngs_modulus"] => MaterialModel::LinearElastic {
+            youngs_modulus: req_number(t, prefix, "youngs_modulus", "E, Pa")?,
+        },
+        [_yeoh] => {
+            let key = join(prefix, "yeoh");
+            let c = match t.get("yeoh") {
+                Some(v @ Value::Array(_)) => number_array(v, &key, 1, 3)?,
+                Some(v) => vec![as_number(v, &key)?],
+                None => Vec::new(),
+            };
+            MaterialModel::Yeoh {
+                c10: c.first().copied().unwrap_or(0.0),
+                c20: c.get(1).copied().unwrap_or(0.0),
+                c30: c.get(2).copied().unwrap_or(0.0),
+            }
+        }
+        [first, second, ..] => {
+            return Err(invalid(
+                join(prefix, second),
+                format!(
+                    "conflicts with {}; give exactly one material model",
+                    join(prefix, first)
+                ),
+            ))
+        }
+    };
+    Ok(Material {
+        model,
+        poisson_ratio: req_number(t, prefix, "poisson_ratio", "Poisson's ratio in (-1, 0.5)")?,
+        density: req_number(t, prefix, "density", "density, kg/m^3")?,
+    })
+}
+
+fn parse_chamber(t: &Table, prefix: &str) -> Result<Chamber, DesignError> {
+    check_keys(t, prefix, CHAMBER_KEYS)?;
+    Ok(Chamber {
+        angle: req_number(t, prefix, "angle_deg", "angle about +z from +x, degrees")?.to_radians(),
+        inner_radius: req_number(t, prefix, "inner_radius", "inner radius of the sector, m")?,
+        outer_radius: req_number(t, prefix, "outer_radius", "outer radius of the sector, m")?,
+        span: req_number(
+            t,
+            prefix,
+            "span_deg",
+            "angular width of the sector, degrees",
+        )?
+        .to_radians(),
+    })
+}
+
+fn parse_mesh(t: &Table) -> Result<Mesh, DesignError> {
+    check_keys(t, "mesh", MESH_KEYS)?;
+    let d = Mesh::default();
+    let size = opt_number(t, "mesh", "size")?.unwrap_or(d.size);
+    let order = match t.get("order") {
+        None => d.order,
+        Some(Value::Integer(i)) if *i == 1 || *i == 2 => *i as u8,
+        Some(Value::Integer(i)) => {
+            return Err(invalid("mesh.order", format!("{i} must be 1 or 2")));
+        }
+        Some(other) => {
+            return Err(DesignError::WrongType {
+                key: "mesh.order".into(),
+                expected: "an integer (1 or 2)",
+                found: type_name(other),
+            })
+        }
+    };
+    Ok(Mesh { size, order })
+}

@@ -1,0 +1,38 @@
+//! softkin's built-in simulator: a static Cosserat-rod model of a multi-chamber soft pneumatic
+//! actuator, solved by shooting, milliseconds per load case, nothing to install.
+//!
+//! * [`design`]: the actuator design file (TOML, SI units), its validation, the cross-section
+//!   properties of the chambered ("kidney") sections, and the default design
+//!   [`default_design`] (`designs/bending-actuator.toml`).
+//! * [`rod`]: the shearable, extensible (Simo–Reissner) rod with chamber pressure, gravity and tip
+//!   loads, RK4 + Levenberg–Marquardt shooting: [`solve`], [`Simulator`].
+//! * [`sampling`]: load-case sweeps, [`latin_hypercube`] and [`grid`], with a seeded PRNG.
+//!
+//! Conventions (softkin's DESIGN.md): SI units everywhere; the base frame is the identity with the
+//! undeformed axis along +z; chamber 0 on +x, chambers numbered counter-clockwise about +z; surface
+//! path 0 on −x (180°), then 300°, 60° for three paths; every curve runs base → tip. The library
+//! does no file I/O and prints nothing.
+//!
+//! ```
+//! use softkin_sim::{default_design, LoadCase, Simulator, SolveOptions};
+//! let sim = Simulator::new(&default_design(), &SolveOptions::default())?;
+//! let sol = sim.solve(&LoadCase::pressures(vec![23e3, 0.0, 0.0]).with_gravity([0.0, -9.81, 0.0]))?;
+//! assert_eq!(sol.paths.len(), 3);
+//! assert!(sol.residual <= 1e-10);
+//! # Ok::<(), softkin_sim::SimError>(())
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod design;
+pub mod rod;
+pub mod sampling;
+
+pub use nalgebra;
+
+pub use design::{
+    default_design, Chamber, Design, DesignError, Material, MaterialModel, Mesh, SectionKind,
+    SectionProperties, DEFAULT_DESIGN_TOML,
+};
+pub use rod::{path_angle, solve, LoadCase, SimError, Simulator, Solution, SolveOptions};
+pub use sampling::{grid, latin_hypercube, Rng};

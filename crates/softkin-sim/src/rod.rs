@@ -1,0 +1,975 @@
+//! The static Cosserat rod of the actuator, solved by shooting.
+//!
+//! # Model: a shearable, extensible (Simo–Reissner) rod
+//!
+//! The actuator's axis is a Cosserat rod: a centre line p(s) and a material frame R(s) = [d1 d2 d3]
+//! (d3 normal to the cross-section, d1 towards chamber 0's side) over the undeformed arc length
+//! s ∈ [0, L]. The cross-sections stay plane and rigid (no ballooning). The equilibrium equations
+//! (Antman, *Nonlinear Problems of Elasticity*, ch. 8; Rucker & Webster, IEEE T-RO 27(6), 2011) are
+//!
+//! ```text
+//! p' = R v            R' = R û          (v: shear/stretch, u: curvature & twist, material frame)
+//! n' = −f             m' = −p' × n − l  (n, m: internal force and moment, base frame)
+//! ```
+//!
+//! with n(s), m(s) the force and moment (about p(s)) that the part (s, L] exerts on [0, s]. The
+//! shearable, extensible (Simo–Reissner) form is used rather than Kirchhoff's (v ≡ d3) because
+//! chamber pressure *stretches* the actuator: the axial strain is first order in the pressure
+//! (≈ 1 % at 230 mbar for the default design) and the fluid's axial force would be lost by an
+//! inextensible rod; shear costs nothing extra and lets the same code reproduce Timoshenko
+//! corrections. Kirchhoff's elastica is recovered for slender rods (checked against closed forms in
+//! the tests, where the extensibility correction is ~1e-5).
+//!
+//! ## Constitutive law (small strain, about the geometric axis)
+//!
+//! The reference line is the geometric axis of the outer cylinder (so surface points are at the
+//! outer radius around it). A fibre at (x, y) of the section has axial strain
+//! e = ε + u₁·y − u₂·x (ε = v₃ − 1), stress σ = E·e, so the material's axial force and bending
+//! moments about the reference line are
+//!
+//! ```text
+//! [N ]     [  A    S_x  −S_y ] [ε ]     S_x = ∫y dA, S_y = ∫x dA,
+//! [M1] = E [ S_x  I_xx  −I_xy] [u1]     I_xx = ∫y² dA, I_yy = ∫x² dA, I_xy = ∫xy dA
+//! [M2]     [−S_y −I_xy   I_yy] [u2]     (over the material area: disc minus the chambers)
+//! ```
+//!
+//! which contains the neutral-axis shift and the product term of a holed, asymmetric section
+//! (for a symmetric one S = 0, I_xy = 0 and it decouples into EA, EI). Shear and torsion:
+//! n₁,₂ = G·A·k·v₁,₂ (k: Cowper's coefficient of a solid circle) and M3 = G·J·u₃ with J the
+//! centroidal polar moment (see [`crate::SectionProperties`]). E and G are the small-strain moduli of
+//! the hyperelastic law, [`crate::Material::youngs_modulus`] (E = 4·C10·(1 + ν)) and
+//! G = E/(2(1 + ν)) = 2·C10.
+//!
+//! *What a nonlinear material changes:* Yeoh's C20, C30 stiffen the material at large stretch; a
+//! hyperelastic rod would replace the linear law by N = ∂W/∂ε etc. of a strain-energy density
+//! integrated over the section, which matters when fibre strains exceed ~10 % (here ~1–3 %).
+//! Ballooning of thin chamber walls — the dominant nonlinearity of real actuators — is a change of
+//! the section itself and is out of reach of any rod model; that is the FEA engine's job.
+//!
+//! ## Chamber pressure
+//!
+//! Cut the actuator at s inside the chambered part and take the distal piece *together with the
+//! fluid in it* as a free body. Pressure on the chamber walls and on the closing cap is internal
+//! to it; the only new load at the cut is the proximal fluid pushing on the distal fluid: a
+//! pressure p on the chamber's cut area A, i.e. the force p·A·d3 at the chamber centroid r_c. So
+//! the *total* resultants (material + fluid) obey the equilibrium equations above with the external
+//! loads only, and the material carries
+//!
+//! ```text
+//! n_mat = n + Σ p·A·d3                          (tension: pressure elongates the actuator)
+//! m_mat = m + Σ (R r_c) × (p·A·d3)              (bends it away from the pressurised chamber)
+//! ```
+//!
+//! This is the "effective tension" of pressurised pipes (Sparks, J. Energy Resour. Technol.
+//! 106(1), 1984) and the pressure load used for fluidic continuum actuators (e.g. Trivedi, Lotfi &
+//! Rahn, IEEE T-RO 24(4), 2008): in a closed chamber the fluid contributes p·A along the tangent at
+//! the chamber centroid to the section's internal force. The end-cap forces are thereby included:
+//! the jump of n_mat at the chambers' ends *is* the pressure on the closing walls; nothing is added
+//! at the tip, where n(L) = tip force, m(L) = tip moment. Chamber 0 on +x gives
+//! m_mat = −p·A·r_c·d2, a curvature u₂ < 0: the actuator bends towards −x. Without external loads
+//! n = m = 0 and the curvature is exactly constant in the chambered part and zero in the solid base
+//! and cap.
+//!
+//! ## Other loads
+//!
+//! Gravity: f = ρ·A(s)·g per unit undeformed length (material area of each section, base and cap
+//! included), acting at the material centroid, hence l = (R c̄) × f. Tip force and tip moment: dead
+//! loads in the base frame.
+//!
+//! ## Shooting
+//!
+//! The base is clamped (p(0) = 0, R(0) = I); the unknown base wrench n(0), m(0) (6 numbers,
+//! scaled by EI/L² and EI/L of the most flexible section) is found by Levenberg–Marquardt
+//! (`levenberg-marquardt` crate, forward-difference Jacobian) such that n(L), m(L) match the
+//! applied tip force and moment. The ODEs are integrated with a classical fixed-step RK4 whose step
+//! boundaries include the section boundaries (so the coefficients are smooth on every step and the
+//! method keeps its 4th order); R is carried as a quaternion, renormalised after every step. The
+//! initial guess is the base wrench that balances the loads on the undeformed rod; for dead loads
+//! its force part is already exact.
+
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::storage::Owned;
+use nalgebra::{Matrix3, Matrix6, SVector, Vector3, Vector6, U6};
+use thiserror::Error;
+
+use crate::design::{Design, DesignError, SectionKind};
+
+type State = SVector<f64, 13>;
+
+/// Why a solve was refused or failed.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SimError {
+    /// The design does not pass [`Design::validate`].
+    #[error("invalid design: {0}")]
+    Design(#[from] DesignError),
+    /// The load case does not fit the design or holds a non-finite number.
+    #[error("bad load case: {field}: {message}")]
+    BadLoad {
+        /// The load-case field (`pressure`, `pressure[1]`, `gravity`, `tip_force`, `tip_moment`).
+        field: String,
+        /// What is wrong and what would be valid.
+        message: String,
+    },
+    /// A solver option is out of range.
+    #[error("bad option: {option}: {message}")]
+    BadOptions {
+        /// The option's name.
+        option: &'static str,
+        /// What is wrong and what would be valid.
+        message: String,
+    },
+    /// The shooting method did not reach the tolerance; no solution is returned.
+    #[error(
+        "shooting did not converge: residual {residual:e} after {iterations} iterations \
+         (try more max_iterations, a looser tolerance or a smaller load)"
+    )]
+    NotConverged {
+        /// Best dimensionless tip residual reached (see [`Solution::residual`]).
+        residual: f64,
+        /// Levenberg–Marquardt iterations (Jacobian evaluations) spent, all attempts together.
+        iterations: usize,
+    },
+}
+
+/// One static load case. All vectors are in the base frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LoadCase {
+    /// Gauge pressure in each chamber `[Pa]`, one value per chamber of the design (empty for a rod).
+    pub pressure: Vec<f64>,
+    /// Gravitational acceleration `[m/s²]`, e.g. `[0.0, -9.81, 0.0]`; zero for none.
+    pub gravity: [f64; 3],
+    /// Dead force applied at the tip centre `[N]`.
+    pub tip_force: [f64; 3],
+    /// Dead moment applied at the tip `[N·m]`.
+    pub tip_moment: [f64; 3],
+}
+
+impl LoadCase {
+    /// Pressures only `[Pa]`, no gravity, no tip load.
+    pub fn pressures(pressure: Vec<f64>) -> LoadCase {
+        LoadCase {
+            pressure,
+            ..LoadCase::default()
+        }
+    }
+
+    /// The same case with gravity `g` `[m/s²]`.
+    #[must_use]
+    pub fn with_gravity(self, g: [f64; 3]) -> LoadCase {
+        LoadCase { gravity: g, ..self }
+    }
+
+    /// The same case with a tip force `[N]`.
+    #[must_use]
+    pub fn with_tip_force(self, f: [f64; 3]) -> LoadCase {
+        LoadCase {
+            tip_force: f,
+            ..self
+        }
+    }
+
+    /// The same case with a tip moment `[N·m]`.
+    #[must_use]
+    pub fn with_tip_moment(self, m: [f64; 3]) -> LoadCase {
+        LoadCase {
+            tip_moment: m,
+            ..self
+        }
+    }
+
+    fn check(&self, chambers: usize) -> Result<(), SimError> {
+        if self.pressure.len() != chambers {
+            return Err(SimError::BadLoad {
+                field: "pressure".into(),
+                message: format!(
+                    "{} values given, the design has {chambers} chambers; give one pressure (Pa) \
+                     per chamber",
+                    self.pressure.len()
+                ),
+            });
+        }
+        for (i, p) in self.pressure.iter().enumerate() {
+            if !p.is_finite() {
+                return Err(SimError::BadLoad {
+                    field: format!("pressure[{i}]"),
+                    message: format!("{p} is not a finite number of Pa"),
+                });
+            }
+        }
+        for (name, v) in [
+            ("gravity", self.gravity),
+            ("tip_force", self.tip_force),
+            ("tip_moment", self.tip_moment),
+        ] {
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(SimError::BadLoad {
+                    field: name.into(),
+                    message: format!("{v:?} holds a non-finite number"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Solver settings. Check them with [`SolveOptions::check`] (done by [`Simulator::new`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolveOptions {
+    /// Points per output curve (backbone and each path), uniform in undeformed arc length, ≥ 2.
+    /// Default 50.
+    pub points: usize,
+    /// Number of surface paths, ≥ 3, equally spaced starting at 180° (path 0 on −x). Default 3.
+    pub paths: usize,
+    /// Total RK4 steps over the length, shared among the sections in proportion to their length
+    /// (at least one each), ≥ 1. Default 100 (for the default design the tip moves by ~1e-11 m
+    /// against 1 000 steps).
+    pub steps: usize,
+    /// Largest accepted dimensionless tip residual (see [`Solution::residual`]), > 0. Default 1e-10.
+    pub tolerance: f64,
+    /// Most Levenberg–Marquardt iterations per attempt, ≥ 1. Default 50.
+    pub max_iterations: usize,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions {
+            points: 50,
+            paths: 3,
+            steps: 100,
+            tolerance: 1e-10,
+            max_iterations: 50,
+        }
+    }
+}
+
+impl SolveOptions {
+    /// Check every option's range.
+    pub fn check(&self) -> Result<(), SimError> {
+        let bad = |option, message: &str| {
+            Err(SimError::BadOptions {
+                option,
+                message: message.into(),
+            })
+        };
+        if self.points < 2 {
+            return bad("points", "must be at least 2 (base and tip)");
+        }
+        if self.paths < 3 {
+            return bad(
+                "paths",
+                "must be at least 3 (the reference tip frame needs 3)",
+            );
+        }
+        if self.steps == 0 {
+            return bad("steps", "must be at least 1");
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return bad("tolerance", "must be a positive finite number");
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", "must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// The deformed actuator of one load case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// Undeformed arc length of each output point `[m]`, `points` values uniform in [0, L].
+    pub s: Vec<f64>,
+    /// Centre line p(s) at the output points, base to tip `[m]` (base frame).
+    pub backbone: Vec<[f64; 3]>,
+    /// Surface paths: `paths` curves of `points` points each, base to tip `[m]`, on the outer
+    /// surface at the local outer radius, at material-frame angles 180° + 360°·k/paths (path 0 on
+    /// −x, counter-clockwise about +z). Their mean is the backbone (exactly, up to rounding).
+    pub paths: Vec<Vec<[f64; 3]>>,
+    /// Curvature and twist u(s) in the material frame at the output points `[rad/m]`; at a section
+    /// boundary the value of the section that starts there.
+    pub curvature: Vec<[f64; 3]>,
+    /// Shear and stretch v(s) in the material frame at the output points `[-]` (v = [0, 0, 1]
+    /// undeformed).
+    pub strain: Vec<[f64; 3]>,
+    /// Tip pose T = [[R, p], [0, 1]] as a column-major 4×4 matrix (16 numbers, m).
+    pub tip_frame: [f64; 16],
+    /// Force the actuator exerts on its clamp, n(0) `[N]` (base frame); the clamp's reaction is the
+    /// negative. For dead loads it equals the sum of the applied forces.
+    pub base_force: [f64; 3],
+    /// Moment about the origin the actuator exerts on its clamp, m(0) `[N·m]` (base frame).
+    pub base_moment: [f64; 3],
+    /// Dimensionless tip residual: ‖(n(L) − F_tip)·L²/EI, (m(L) − M_tip)·L/EI‖₂ with EI the
+    /// smallest principal bending stiffness along the actuator.
+    pub residual: f64,
+    /// Levenberg–Marquardt iterations (Jacobian evaluations); 0 if the initial guess was exact.
+    pub iterations: usize,
+}
+
+impl Solution {
+    /// Tip position `[m]`.
+    pub fn tip_position(&self) -> [f64; 3] {
+        [self.tip_frame[12], self.tip_frame[13], self.tip_frame[14]]
+    }
+
+    /// Unit tip tangent d3(L) (third column of the tip frame).
+    pub fn tip_tangent(&self) -> [f64; 3] {
+        [self.tip_frame[8], self.tip_frame[9], self.tip_frame[10]]
+    }
+
+    /// Bending angle at the tip `[rad]`: the angle between the tip tangent and +z.
+    pub fn tip_angle(&self) -> f64 {
+        self.tip_frame[10].clamp(-1.0, 1.0).acos()
+    }
+}
+
+/// The angle of surface path `k` of `count` about +z in the material frame `[rad]`, in [0, 2π):
+/// π + 2πk/count (180°, 300°, 60° for three paths; path 0 on −x).
+///
+/// ```
+/// let deg: Vec<f64> = (0..3).map(|k| softkin_sim::path_angle(k, 3).to_degrees()).collect();
+/// assert!((deg[0] - 180.0).abs() < 1e-12 && (deg[1] - 300.0).abs() < 1e-12);
+/// assert!((deg[2] - 60.0).abs() < 1e-12);
+/// ```
+pub fn path_angle(k: usize, count: usize) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    (PI + TAU * k as f64 / count.max(1) as f64).rem_euclid(TAU)
+}
+
+/// Solve one load case: a convenience for `Simulator::new(design, opts)?.solve(case)`. For many
+/// cases build a [`Simulator`] once.
+///
+/// ```
+/// use softkin_sim::{default_design, solve, LoadCase, SolveOptions};
+/// let sol = solve(&default_design(), &LoadCase::pressures(vec![23e3, 0.0, 0.0]),
+///                 &SolveOptions::default())?;
+/// assert!(sol.tip_position()[0] < 0.0); // bends away from chamber 0 (+x)
+/// # Ok::<(), softkin_sim::SimError>(())
+/// ```
+pub fn solve(design: &Design, case: &LoadCase, opts: &SolveOptions) -> Result<Solution, SimError> {
+    Simulator::new(design, opts)?.solve(case)
+}
+
+/// Section-dependent ODE coefficients at one arc length (load-independent).
+#[derive(Debug, Clone, Copy)]
+struct Coeffs {
+    /// Compliance (N, M1, M2) → (ε, u1, u2) about the reference axis `[1/N, 1/(N·m)…]`.
+    cb: Matrix3<f64>,
+    /// 1/(G·A·k) `[1/N]`.
+    inv_shear: f64,
+    /// 1/(G·J) `[1/(N·m²)]`.
+    inv_torsion: f64,
+    /// ρ·A `[kg/m]`.
+    rho_a: f64,
+    /// Material centroid in the section frame `[m]`.
+    centroid: Vector3<f64>,
+    /// Index of the section (into `Simulator::sections`).
+    section: usize,
+}
+
+#[derive(Debug, Clone)]
+struct Step {
+    s: f64,
+    h: f64,
+    section: usize,
+    /// Coefficients at s, s + h/2, s + h (the latter as the left limit inside the section).
+    c: [Coeffs; 3],
+}
+
+/// Where an output point lies on the step grid, with its coefficients (load-independent).
+#[derive(Debug, Clone)]
+struct SamplePoint {
+    /// The step it starts from (`steps.len()`: the tip, after the last step).
+    step: usize,
+    /// Distance from that step's start `[m]`.
+    d: f64,
+    /// Stage coefficients of the partial step (None: the point is the node itself).
+    partial: Option<[Coeffs; 3]>,
+    /// Coefficients at the point (for u, v).
+    at: Coeffs,
+    /// Outer radius at the point `[m]`.
+    radius: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Section {
+    kind: SectionKind,
+    s0: f64,
+    s1: f64,
+}
+
+/// Load-case dependent data for the integrator.
+#[derive(Debug, Clone, Copy)]
+struct Loads {
+    g: Vector3<f64>,
+    /// Fluid force and moment on the cut, section frame, per section (zero outside the chambers).
+    fluid_n: [Vector3<f64>; 3],
+    fluid_m: [Vector3<f64>; 3],
+    tip_force: Vector3<f64>,
+    tip_moment: Vector3<f64>,
+}
+
+impl Loads {
+    fn scaled(&self, t: f64) -> Loads {
+        Loads {
+            g: self.g * t,
+            fluid_n: self.fluid_n.map(|v| v * t),
+            fluid_m: self.fluid_m.map(|v| v * t),
+            tip_force: self.tip_force * t,
+            tip_moment: self.tip_moment * t,
+        }
+    }
+}
+
+/// A design prepared for solving: geometry, section coefficients at every RK4 stage and the output
+/// sampling, computed once and shared by all load cases.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    design: Design,
+    opts: SolveOptions,
+    sections: Vec<Section>,
+    steps: Vec<Step>,
+    /// (area `[m²]`, centroid in the section frame `[m]`) per chamber.
+    chambers: Vec<(f64, Vector3<f64>)>,
+    /// Bending stiffness used for scaling `[N·m²]`.
+    ei_ref: f64,
+    samples: Vec<f64>,
+    plan: Vec<SamplePoint>,
+    path_dirs: Vec<(f64, f64)>,
+}
+
+impl Simulator {
+    /// Validate the design and the options and precompute the section coefficients.
+    pub fn new(design: &Design, opts: &SolveOptions) -> Result<Simulator, SimError> {
+        design.validate()?;
+        opts.check()?;
+        let secs: Vec<Section> = design
+            .sections()
+            .into_iter()
+            .map(|(kind, s0, s1)| Section { kind, s0, s1 })
+            .collect();
+        if opts.steps < secs.len() {
+            return Err(SimError::BadOptions {
+                option: "steps",
+                message: format!(
+                    "{} steps cannot cover {} sections; give at least one per section",
+                    opts.steps,
+                    secs.len()
+                ),
+            });
+        }
+        let length = design.length;
+        // Steps per section in proportion to length, at least one each, summing to opts.steps.
+        let mut counts: Vec<usize> = secs
+            .iter()
+            .map(|s| (((s.s1 - s.s0) / length * opts.steps as f64).round() as usize).max(1))
+            .collect();
+        while counts.iter().sum::<usize>() > opts.steps {
+            if let Some(c) = counts.iter_mut().filter(|c| **c > 1).max() {
+                *c -= 1;
+            }
+        }
+        while counts.iter().sum::<usize>() < opts.steps {
+            if let Some((i, _)) = secs.iter().enumerate().max_by(|a, b| {
+                let ha = (a.1.s1 - a.1.s0) / counts[a.0] as f64;
+                let hb = (b.1.s1 - b.1.s0) / counts[b.0] as f64;
+                ha.total_cmp(&hb)
+            }) {
+                counts[i] += 1;
+            }
+        }
+        let mut sim = Simulator {
+            design: design.clone(),
+            opts: opts.clone(),
+            sections: secs.clone(),
+            steps: Vec::with_capacity(opts.steps),
+            chambers: design
+                .chambers
+                .iter()
+                .map(|c| {
+                    let [x, y] = c.centroid();
+                    (c.area(), Vector3::new(x, y, 0.0))
+                })
+                .collect(),
+            ei_ref: f64::INFINITY,
+            samples: (0..opts.points)
+                .map(|i| length * i as f64 / (opts.points - 1) as f64)
+                .collect(),
+            plan: Vec::with_capacity(opts.points),
+            path_dirs: (0..opts.paths)
+                .map(|k| {
+                    let a = path_angle(k, opts.paths);
+                    (a.cos(), a.sin())
+                })
+                .collect(),
+        };
+        for (i, (sec, &n)) in secs.iter().zip(&counts).enumerate() {
+            let h = (sec.s1 - sec.s0) / n as f64;
+            for j in 0..n {
+                let s = sec.s0 + h * j as f64;
+                let s_end = if j + 1 == n { sec.s1 } else { s + h };
+                sim.steps.push(Step {
+                    s,
+                    h: s_end - s,
+                    section: i,
+                    c: [
+                        sim.coeffs(i, s)?,
+                        sim.coeffs(i, 0.5 * (s + s_end))?,
+                        sim.coeffs(i, s_end)?,
+                    ],
+                });
+            }
+            for s in [sec.s0, 0.5 * (sec.s0 + sec.s1), sec.s1] {
+                let p = design.section_properties_of(sec.kind, s);
+                let [a, b, c] = p.bending_stiffness;
+                let ei_min = 0.5 * (a + b) - (0.25 * (a - b).powi(2) + c * c).sqrt();
+                sim.ei_ref = sim.ei_ref.min(ei_min);
+            }
+        }
+        let eps = 1e-9 * length;
+        let last = sim.sections.len() - 1;
+        for &s in &sim.samples {
+            let found = sim
+                .steps
+                .iter()
+                .enumerate()
+                .find(|(_, st)| s >= st.s - eps && s < st.s + st.h - eps);
+            let sp = match found {
+                Some((k, st)) => {
+                    let d = (s - st.s).max(0.0);
+                    let partial = if d <= eps {
+                        None
+                    } else {
+                        Some([
+                            sim.coeffs(st.section, st.s)?,
+                            sim.coeffs(st.section, st.s + 0.5 * d)?,
+                            sim.coeffs(st.section, st.s + d)?,
+                        ])
+                    };
+                    SamplePoint {
+                        step: k,
+                        d,
+                        partial,
+                        at: sim.coeffs(st.section, s)?,
+                        radius: design.outer_radius_at(s),
+                    }
+                }
+                None => SamplePoint {
+                    step: sim.steps.len(),
+                    d: 0.0,
+                    partial: None,
+                    at: sim.coeffs(last, length)?,
+                    radius: design.outer_radius_at(length),
+                },
+            };
+            sim.plan.push(sp);
+        }
+        Ok(sim)
+    }
+
+    /// The design this simulator solves.
+    pub fn design(&self) -> &Design {
+        &self.design
+    }
+
+    /// The options it was built with.
+    pub fn options(&self) -> &SolveOptions {
+        &self.opts
+    }
+
+    /// The bending stiffness that scales the residual `[N·m²]` (smallest principal EI).
+    pub fn reference_bending_stiffness(&self) -> f64 {
+        self.ei_ref
+    }
+
+    fn coeffs(&self, section: usize, s: f64) -> Result<Coeffs, SimError> {
+        let p = self
+            .design
+            .section_properties_of(self.sections[section].kind, s);
+        let (a, [xb, yb]) = (p.area, p.centroid);
+        let [ixx, iyy, ixy] = p.second_moment;
+        let (sx, sy) = (a * yb, a * xb);
+        // Moments about the reference axis from the centroidal ones (parallel axes).
+        let (ixx_r, iyy_r, ixy_r) = (ixx + a * yb * yb, iyy + a * xb * xb, ixy + a * xb * yb);
+        let k = p.youngs_modulus * Matrix3::new(a, sx, -sy, sx, ixx_r, -ixy_r, -sy, -ixy_r, iyy_r);
+        let cb = k.try_inverse().ok_or_else(|| {
+            SimError::Design(DesignError::Invalid {
+                key: "chambers".into(),
+                message: format!("the section at s = {s} m has a singular stiffness"),
+            })
+        })?;
+        Ok(Coeffs {
+            cb,
+            inv_shear: 1.0 / p.shear_stiffness,
+            inv_torsion: 1.0 / p.torsional_stiffness,
+            rho_a: p.mass_per_length,
+            centroid: Vector3::new(xb, yb, 0.0),
+            section,
+        })
+    }
+
+    fn loads(&self, case: &LoadCase) -> Loads {
+        let mut l = Loads {
+            g: Vector3::from(case.gravity),
+            fluid_n: [Vector3::zeros(); 3],
+            fluid_m: [Vector3::zeros(); 3],
+            tip_force: Vector3::from(case.tip_force),
+            tip_moment: Vector3::from(case.tip_moment),
+        };
+        for (i, sec) in self.sections.iter().enumerate() {
+            if sec.kind == SectionKind::Chambered {
+                for (&(area, rc), &p) in self.chambers.iter().zip(&case.pressure) {
+                    // The proximal fluid pushes the distal one with p·A along d3; the reaction on
+                    // the proximal part, −p·A·d3 at r_c, is the fluid's share of (n, m).
+                    let f = Vector3::new(0.0, 0.0, -p * area);
+                    l.fluid_n[i] += f;
+                    l.fluid_m[i] += rc.cross(&f);
+                }
+            }
+        }
+        l
+    }
+
+    /// Solve one load case (see the [module docs](self) for the model).
+    ///
+    /// Errors: [`SimError::BadLoad`] if the pressures do not match the chambers or a number is not
+    /// finite; [`SimError::NotConverged`] if the residual stays above the tolerance (after a direct
+    /// attempt and a load-stepping continuation) — never a solution that misses the tolerance.
+    pub fn solve(&self, case: &LoadCase) -> Result<Solution, SimError> {
+        case.check(self.design.chambers.len())?;
+        let loads = self.loads(case);
+        let mut iterations = 0;
+        // Best residual reached under the full load (the direct attempt always gets there).
+        let mut best = f64::INFINITY;
+        // A direct attempt, then continuation from the unloaded rod in 4 and in 16 load steps.
+        for substeps in [1usize, 4, 16] {
+            let mut x = Vector6::zeros();
+            let mut residual = f64::INFINITY;
+            let mut reached = true;
+            for k in 1..=substeps {
+                let l = loads.scaled(k as f64 / substeps as f64);
+                let guess = self.initial_guess(&l);
+                if k == 1 {
+                    x = guess;
+                } else {
+                    // The force part of the guess is exact for dead loads; keep the last moment.
+                    x.fixed_rows_mut::<3>(0)
+                        .copy_from(&guess.fixed_rows::<3>(0));
+                }
+                let (xk, r, it) = self.shoot_solve(&l, x);
+                iterations += it;
+                x = xk;
+                residual = r;
+                if k == substeps {
+                    best = best.min(r);
+                }
+                // (NaN compares false: a blown-up attempt fails too.)
+                if r.is_nan() || r > self.opts.tolerance {
+                    reached = false;
+                    break;
+                }
+            }
+            if reached {
+                return Ok(self.sample(&x, &loads, residual, iterations));
+            }
+        }
+        Err(SimError::NotConverged {
+            residual: best,
+            iterations,
+        })
+    }
+
+    /// Levenberg–Marquardt from `x0`; returns (best x, its residual norm, iterations).
+    fn shoot_solve(&self, loads: &Loads, x0: Vector6<f64>) -> (Vector6<f64>, f64, usize) {
+        let problem = Shooting::new(self, loads, x0);
+        if problem.best_norm <= self.opts.tolerance {
+            return (problem.best_x, problem.best_norm, 0);
+        }
+        let lm = LevenbergMarquardt::new().with_patience(4 * self.opts.max_iterations + 10);
+        let (problem, _report) = lm.minimize(problem);
+        (
+            problem.best_x,
+            problem.best_norm,
+            problem.jacobians.get().min(self.opts.max_iterations),
+        )
+    }
+
+    fn scale_force(&self) -> f64 {
+        self.ei_ref / (self.design.length * self.design.length)
+    }
+
+    fn scale_moment(&self) -> f64 {
+        self.ei_ref / self.design.length
+    }
+
+    /// Base wrench balancing the loads on the undeformed straight rod (scaled unknowns).
+    fn initial_guess(&self, loads: &Loads) -> Vector6<f64> {
+        let mut n = loads.tip_force;
+        let mut m = loads.tip_moment + Vector3::new(0.0, 0.0, self.design.length).cross(&n);
+        for st in &self.steps {
+            // Simpson's rule on each step (exact for the quadratic ρA of a taper).
+            let w = [st.h / 6.0, 4.0 * st.h / 6.0, st.h / 6.0];
+            for (j, c) in st.c.iter().enumerate() {
+                let s = st.s + 0.5 * st.h * j as f64;
+                let f = loads.g * c.rho_a;
+                n += f * w[j];
+                m += (Vector3::new(0.0, 0.0, s) + c.centroid).cross(&f) * w[j];
+            }
+        }
+        let mut x = Vector6::zeros();
+        x.fixed_rows_mut::<3>(0)
+            .copy_from(&(n / self.scale_force()));
+        x.fixed_rows_mut::<3>(3)
+            .copy_from(&(m / self.scale_moment()));
+        x
+    }
+
+    fn base_state(&self, x: &Vector6<f64>) -> State {
+        let mut y = State::zeros();
+        y[3] = 1.0;
+        let (fs, ms) = (self.scale_force(), self.scale_moment());
+        for i in 0..3 {
+            y[7 + i] = x[i] * fs;
+            y[10 + i] = x[3 + i] * ms;
+        }
+        y
+    }
+
+    /// Integrate from the base to the tip (no allocation).
+    fn shoot(&self, x: &Vector6<f64>, loads: &Loads) -> State {
+        let mut y = self.base_state(x);
+        for st in &self.steps {
+            y = rk4(&y, st.h, &st.c, loads);
+        }
+        y
+    }
+
+    /// Scaled tip residual for the scaled base wrench `x`.
+    fn residual(&self, x: &Vector6<f64>, loads: &Loads) -> Vector6<f64> {
+        let y = self.shoot(x, loads);
+        let (fs, ms) = (self.scale_force(), self.scale_moment());
+        let mut r = Vector6::zeros();
+        for i in 0..3 {
+            r[i] = (y[7 + i] - loads.tip_force[i]) / fs;
+            r[3 + i] = (y[10 + i] - loads.tip_moment[i]) / ms;
+        }
+        r
+    }
+
+    /// Integrate the converged solution once more and sample the outputs.
+    fn sample(
+        &self,
+        x: &Vector6<f64>,
+        loads: &Loads,
+        residual: f64,
+        iterations: usize,
+    ) -> Solution {
+        let npts = self.samples.len();
+        let mut sol = Solution {
+            s: self.samples.clone(),
+            backbone: Vec::with_capacity(npts),
+            paths: vec![Vec::with_capacity(npts); self.path_dirs.len()],
+            curvature: Vec::with_capacity(npts),
+            strain: Vec::with_capacity(npts),
+            tip_frame: [0.0; 16],
+            base_force: [0.0; 3],
+            base_moment: [0.0; 3],
+            residual,
+            iterations,
+        };
+        let y0 = self.base_state(x);
+        for i in 0..3 {
+            sol.base_force[i] = y0[7 + i];
+            sol.base_moment[i] = y0[10 + i];
+        }
+        let emit = |sol: &mut Solution, y: &State, sp: &SamplePoint| {
+            let (r, v, u) = strains(y, &sp.at, loads);
+            let p = Vector3::new(y[0], y[1], y[2]);
+            sol.backbone.push(p.into());
+            sol.curvature.push(u.into());
+            sol.strain.push(v.into());
+            for (path, &(cs, sn)) in sol.paths.iter_mut().zip(&self.path_dirs) {
+                let q = p + r * Vector3::new(sp.radius * cs, sp.radius * sn, 0.0);
+                path.push(q.into());
+            }
+        };
+        let mut y = y0;
+        let mut plan = self.plan.iter().peekable();
+        for (k, st) in self.steps.iter().enumerate() {
+            while let Some(sp) = plan.next_if(|sp| sp.step == k) {
+                match &sp.partial {
+                    None => emit(&mut sol, &y, sp),
+                    // Dense output: one partial RK4 step from the node (same order as the steps).
+                    Some(c) => emit(&mut sol, &rk4(&y, sp.d, c, loads), sp),
+                }
+            }
+            y = rk4(&y, st.h, &st.c, loads);
+        }
+        for sp in plan {
+            emit(&mut sol, &y, sp);
+        }
+        let r = rotation(&y);
+        for c in 0..3 {
+            for row in 0..3 {
+                sol.tip_frame[4 * c + row] = r[(row, c)];
+            }
+        }
+        sol.tip_frame[12] = y[0];
+        sol.tip_frame[13] = y[1];
+        sol.tip_frame[14] = y[2];
+        sol.tip_frame[15] = 1.0;
+        sol
+    }
+}
+
+/// Rotation matrix of the (not necessarily unit) quaternion y[3..7] = (w, x, y, z).
+#[inline(always)]
+fn rotation(y: &State) -> Matrix3<f64> {
+    let (w, x, yy, z) = (y[3], y[4], y[5], y[6]);
+    let s = 2.0 / (w * w + x * x + yy * yy + z * z);
+    let (xx, yy2, zz) = (s * x * x, s * yy * yy, s * z * z);
+    let (xy, xz, yz) = (s * x * yy, s * x * z, s * yy * z);
+    let (wx, wy, wz) = (s * w * x, s * w * yy, s * w * z);
+    Matrix3::new(
+        1.0 - yy2 - zz,
+        xy - wz,
+        xz + wy,
+        xy + wz,
+        1.0 - xx - zz,
+        yz - wx,
+        xz - wy,
+        yz + wx,
+        1.0 - xx - yy2,
+    )
+}
+
+/// R, v, u at a state (the constitutive law with the fluid's share removed).
+#[inline(always)]
+fn strains(y: &State, c: &Coeffs, l: &Loads) -> (Matrix3<f64>, Vector3<f64>, Vector3<f64>) {
+    let r = rotation(y);
+    let n = Vector3::new(y[7], y[8], y[9]);
+    let m = Vector3::new(y[10], y[11], y[12]);
+    let nl = r.tr_mul(&n) - l.fluid_n[c.section];
+    let ml = r.tr_mul(&m) - l.fluid_m[c.section];
+    let e = c.cb * Vector3::new(nl.z, ml.x, ml.y);
+    let v = Vector3::new(nl.x * c.inv_shear, nl.y * c.inv_shear, 1.0 + e.x);
+    let u = Vector3::new(e.y, e.z, ml.z * c.inv_torsion);
+    (r, v, u)
+}
+
+/// Right-hand side of the rod ODEs.
+#[inline(always)]
+fn deriv(y: &State, c: &Coeffs, l: &Loads) -> State {
+    let (r, v, u) = strains(y, c, l);
+    let pd = r * v;
+    let (w, qx, qy, qz) = (y[3], y[4], y[5], y[6]);
+    // q' = ½ q ⊗ (0, u)
+    let qd = [
+        -0.5 * (qx * u.x + qy * u.y + qz * u.z),
+        0.5 * (w * u.x + qy * u.z - qz * u.y),
+        0.5 * (w * u.y + qz * u.x - qx * u.z),
+        0.5 * (w * u.z + qx * u.y - qy * u.x),
+    ];
+    let n = Vector3::new(y[7], y[8], y[9]);
+    let f = l.g * c.rho_a;
+    let md = -pd.cross(&n) - (r * c.centroid).cross(&f);
+    State::from_column_slice(&[
+        pd.x, pd.y, pd.z, qd[0], qd[1], qd[2], qd[3], -f.x, -f.y, -f.z, md.x, md.y, md.z,
+    ])
+}
+
+/// One classical RK4 step of length h with coefficients at the start, middle and end.
+#[inline(always)]
+fn rk4(y: &State, h: f64, c: &[Coeffs; 3], l: &Loads) -> State {
+    let k1 = deriv(y, &c[0], l);
+    let k2 = deriv(&(y + k1 * (0.5 * h)), &c[1], l);
+    let k3 = deriv(&(y + k2 * (0.5 * h)), &c[1], l);
+    let k4 = deriv(&(y + k3 * h), &c[2], l);
+    let mut out = y + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+    let qn = (out[3] * out[3] + out[4] * out[4] + out[5] * out[5] + out[6] * out[6]).sqrt();
+    for i in 3..7 {
+        out[i] /= qn;
+    }
+    out
+}
+
+/// The shooting problem for Levenberg–Marquardt: unknown scaled base wrench, residual the scaled
+/// tip wrench mismatch. Keeps the best point seen.
+struct Shooting<'a> {
+    sim: &'a Simulator,
+    loads: &'a Loads,
+    x: Vector6<f64>,
+    r: Vector6<f64>,
+    best_x: Vector6<f64>,
+    best_norm: f64,
+    jacobians: std::cell::Cell<usize>,
+}
+
+impl<'a> Shooting<'a> {
+    fn new(sim: &'a Simulator, loads: &'a Loads, x: Vector6<f64>) -> Shooting<'a> {
+        let mut s = Shooting {
+            sim,
+            loads,
+            x,
+            r: Vector6::zeros(),
+            best_x: x,
+            best_norm: f64::INFINITY,
+            jacobians: std::cell::Cell::new(0),
+        };
+        s.set_params(&x);
+        s
+    }
+}
+
+/// Stand-in residual for a shot that left the finite numbers: large, so the trust region shrinks.
+const BLOWN_UP: f64 = 1e6;
+
+impl LeastSquaresProblem<f64, U6, U6> for Shooting<'_> {
+    type ResidualStorage = Owned<f64, U6>;
+    type JacobianStorage = Owned<f64, U6, U6>;
+    type ParameterStorage = Owned<f64, U6>;
+
+    fn set_params(&mut self, x: &Vector6<f64>) {
+        self.x = *x;
+        let r = self.sim.residual(x, self.loads);
+        self.r = if r.iter().all(|v| v.is_finite()) {
+            r
+        } else {
+            Vector6::repeat(BLOWN_UP)
+        };
+        let norm = self.r.norm();
+        if norm < self.best_norm {
+            self.best_norm = norm;
+            self.best_x = *x;
+        }
+    }
+
+    fn params(&self) -> Vector6<f64> {
+        self.x
+    }
+
+    fn residuals(&self) -> Option<Vector6<f64>> {
+        Some(self.r)
+    }
+
+    fn jacobian(&self) -> Option<Matrix6<f64>> {
+        // Stop once the tolerance is met or the iteration budget is spent.
+        if self.best_norm <= self.sim.opts.tolerance
+            || self.jacobians.get() >= self.sim.opts.max_iterations
+        {
+            return None;
+        }
+        self.jacobians.set(self.jacobians.get() + 1);
+        let mut j = Matrix6::zeros();
+        for k in 0..6 {
+            let h = 1e-7 * self.x[k].abs().max(1.0);
+            let mut xp = self.x;
+            xp[k] += h;
+            let rp = self.sim.residual(&xp, self.loads);
+            j.set_column(k, &((rp - self.r) / h));
+        }
+        if j.iter().all(|v| v.is_finite()) {
+            Some(j)
+        } else {
+            None
+        }
+    }
+}
