@@ -21,7 +21,14 @@ pub enum Command {
     /// fits file's `rejected` list; the other samples are still fitted and written, and the exit
     /// status is then 2 (0 with --allow-rejected).
     Fit(FitArgs),
-    /// Run the main job end to end on built-in shapes and print the paper-style comparison.
+    /// Simulate an actuator design with the built-in Cosserat-rod solver: one load case, or a
+    /// sweep of pressures (Latin hypercube with --cases/--seed, or a grid with --grid).
+    ///
+    /// Pressures accept unit suffixes: 23000, 23000Pa, 23kPa, 230mbar, 0.23bar. A case that does
+    /// not converge is reported on stderr and recorded under `failed` in the dataset.
+    Simulate(SimulateArgs),
+    /// The main job: simulate the paper's two load cases and a seeded sweep of the built-in
+    /// actuator, fit the three representations, and print the paper-style comparison table.
     Demo(DemoArgs),
 }
 
@@ -68,6 +75,41 @@ pub enum ObjectiveChoice {
     Mean,
     /// Minimise the sum of squared deviations.
     LeastSquares,
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Actuator design (TOML). Default: the built-in design (designs/bending-actuator.toml).
+    #[arg(long)]
+    pub design: Option<PathBuf>,
+    /// Chamber pressures, one per chamber, comma-separated (e.g. 230mbar,0,0). For a sweep: the
+    /// upper end of each chamber's range (default 250mbar each).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub pressure: Option<Vec<String>>,
+    /// Gravity in the base frame [m/s²], e.g. 0,-9.81,0. Default: none.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub gravity: Option<Vec<f64>>,
+    /// Dead tip force in the base frame [N].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub tip_force: Option<Vec<f64>>,
+    /// Dead tip moment in the base frame [N·m].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub tip_moment: Option<Vec<f64>>,
+    /// Points per surface path (and backbone), base to tip.
+    #[arg(long, default_value_t = 50)]
+    pub points: usize,
+    /// Sweep: this many load cases, Latin hypercube over [0, pressure] per chamber.
+    #[arg(long, conflicts_with = "grid")]
+    pub cases: Option<usize>,
+    /// Seed of the Latin hypercube (same seed, same cases, identical file).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Sweep: a grid of this many pressures per chamber over [0, pressure].
+    #[arg(long)]
+    pub grid: Option<usize>,
+    /// Dataset file to write (softkin-dataset JSON).
+    #[arg(long)]
+    pub output: PathBuf,
 }
 
 #[derive(Debug, Args)]

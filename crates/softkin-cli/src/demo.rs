@@ -1,70 +1,136 @@
-//! `softkin demo`: the main job end to end.
+//! `softkin demo`: the main job end to end on the built-in simulator.
 
 use crate::args::DemoArgs;
-use crate::files::write_atomic;
-use crate::table::comparison_table;
-use anyhow::{Context, Result};
-use softkin::{
-    fit_sample, integrate_profile, surface_paths_along, Dataset, FitOptions, Model, Sample, Vector3,
-};
+use crate::files::{with_model, write_atomic};
+use crate::fit::fit_all;
+use crate::simulate::run_cases;
+use crate::table::{comparison_table, summary_table};
+use anyhow::{bail, Context, Result};
+use softkin::{Dataset, FitOptions, FitsFile, Model, SampleFit, FITS_FORMAT};
+use softkin_sim::{default_design, LoadCase, Simulator, SolveOptions};
+use std::path::Path;
 use std::process::ExitCode;
 
-/// Actuator radius of the demo shapes `[m]`.
-const RADIUS: f64 = 0.0175;
-
-/// A curvature profile: arc length `[m]` → (κ `[1/m]`, bending direction `[rad]`).
-type Profile = Box<dyn Fn(f64) -> (f64, f64)>;
+/// Gravity across the actuator in the paper's second case `[m/s²]`.
+const GRAVITY: [f64; 3] = [0.0, -9.81, 0.0];
+/// Cases in the demo's sweep, its seed, and its pressure range per chamber `[Pa]`.
+const SWEEP_CASES: usize = 200;
+const SWEEP_SEED: u64 = 1;
+const SWEEP_MAX: f64 = 25_000.0;
 
 pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create the output folder {}", a.output.display()))?;
-    // Until the built-in simulator lands, the demo uses two analytic shapes that stand for the
-    // paper's cases: constant curvature between straight ends (pressure alone) and a curvature
-    // that falls toward the tip in a turning bending plane (pressure plus gravity across it).
-    let length = 0.1;
-    let cases: Vec<(&str, Vector3, Profile)> = vec![
+    let design = default_design();
+    let sim = Simulator::new(&design, &SolveOptions::default())?;
+    let paper = vec![
         (
-            "constant curvature, straight ends",
-            Vector3::zeros(),
-            Box::new(move |s: f64| {
-                let bending = s > 0.005 && s < 0.09;
-                (if bending { 6.0 } else { 0.0 }, std::f64::consts::PI)
-            }),
+            "paper-1: 230 mbar ch0, no gravity".to_string(),
+            LoadCase::pressures(vec![23_000.0, 0.0, 0.0]),
         ),
         (
-            "sagging across the bending plane",
-            Vector3::new(0.0, -9.81, 0.0),
-            Box::new(move |s: f64| (9.0 * (1.0 - 6.0 * s), 2.6 - 9.0 * s)),
+            "paper-2: 232 mbar ch0+1, gravity −y".to_string(),
+            LoadCase::pressures(vec![23_200.0, 23_200.0, 0.0]).with_gravity(GRAVITY),
         ),
     ];
-    let mut dataset = Dataset {
-        source: serde_json::json!({ "kind": "synthetic", "generator": "softkin demo" }),
-        ..Dataset::default()
+    let sweep: Vec<(String, LoadCase)> =
+        softkin_sim::latin_hypercube(SWEEP_CASES, &[(0.0, SWEEP_MAX); 3], SWEEP_SEED)
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                (
+                    format!("sweep-{:04}", i + 1),
+                    LoadCase::pressures(p).with_gravity(GRAVITY),
+                )
+            })
+            .collect();
+    println!(
+        "softkin demo — design {:?} (built-in), simulator: static Cosserat rod\n",
+        design.name
+    );
+    let source = |what: &str| {
+        serde_json::json!({
+            "kind": "simulate", "what": what, "design": design.to_toml_string(),
+            "solver": "softkin-sim static Simo–Reissner rod (RK4 100 steps, LM shooting)",
+            "sweep": { "kind": "latin_hypercube", "cases": SWEEP_CASES, "seed": SWEEP_SEED, "max_pressure": SWEEP_MAX },
+        })
     };
-    for (j, (_, gravity, profile)) in cases.iter().enumerate() {
-        let (pts, tans) = integrate_profile(length, 50, profile);
-        let mut s = Sample::from_paths(
-            format!("case-{}", j + 1),
-            surface_paths_along(&pts, &tans, RADIUS, 3),
-        );
-        s.gravity = *gravity;
-        dataset.samples.push(s);
-    }
-    let dataset_path = a.output.join("dataset.json");
-    write_atomic(&dataset_path, &dataset.to_json_string())?;
-    let mut rows = Vec::new();
-    let mut fits = Vec::new();
-    for (s, (name, _, _)) in dataset.samples.iter().zip(&cases) {
+    let mut outputs = Vec::new();
+    let mut paper_fits: Vec<(Model, Vec<SampleFit>)> = Vec::new();
+    for (name, cases) in [("paper-cases", &paper), ("sweep", &sweep)] {
+        let (samples, failed) = run_cases(&sim, cases);
+        for f in &failed {
+            eprintln!("failed: {}: {}", f.id, f.reason);
+        }
+        if name == "paper-cases" && !failed.is_empty() {
+            bail!("the built-in simulator failed on the paper's cases (see above)");
+        }
+        let dataset = Dataset {
+            source: source(name),
+            samples,
+            failed,
+        };
+        let path = a.output.join(format!("{name}.json"));
+        write_atomic(&path, &dataset.to_json_string())?;
+        outputs.push(path.clone());
+        let usable: Vec<_> = dataset.samples.iter().collect();
         for model in Model::ALL {
-            let f = fit_sample(s, model, &FitOptions::default())
-                .with_context(|| format!("fitting {model} to {}", s.id))?;
-            fits.push((name.to_string(), model.name().to_string(), f));
+            let mut fits = Vec::new();
+            for (s, r) in usable
+                .iter()
+                .zip(fit_all(&usable, model, &FitOptions::default()))
+            {
+                fits.push(r.with_context(|| format!("fitting {model} to {}", s.id))?);
+            }
+            let file = FitsFile {
+                format: FITS_FORMAT.into(),
+                version: 1,
+                model,
+                dataset: serde_json::json!({ "file": path.display().to_string(), "samples": dataset.samples.len() }),
+                samples: fits.clone(),
+                rejected: Vec::new(),
+            };
+            let fits_path = with_model(&a.output.join(format!("fits-{name}.json")), model.name());
+            write_atomic(&fits_path, &file.to_json_string())?;
+            outputs.push(fits_path);
+            if name == "paper-cases" {
+                paper_fits.push((model, fits));
+            } else {
+                println!("sweep of {} cases (seeded Latin hypercube, 0–250 mbar per chamber, gravity −y): {model}", dataset.samples.len());
+                println!("{}", summary_table(&file.samples));
+            }
+        }
+        if name == "paper-cases" {
+            for (s, (label, _)) in dataset.samples.iter().zip(&paper) {
+                let tip = s
+                    .paths
+                    .iter()
+                    .filter_map(|p| p.last().copied().flatten())
+                    .fold(softkin::Vector3::zeros(), |acc, p| acc + p.coords)
+                    / s.paths.len() as f64;
+                println!(
+                    "{label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm",
+                    tip.x * 1e3,
+                    tip.y * 1e3,
+                    tip.z * 1e3
+                );
+            }
+            let mut rows = Vec::new();
+            for (j, (label, _)) in paper.iter().enumerate() {
+                for (model, fits) in &paper_fits {
+                    rows.push((label.clone(), model.name().to_string(), &fits[j]));
+                }
+            }
+            println!("\n{}", comparison_table(&rows));
         }
     }
-    for (case, model, f) in &fits {
-        rows.push((case.clone(), model.clone(), f));
+    println!("files:");
+    for p in &outputs {
+        println!("  {}", display(p));
     }
-    println!("softkin demo — wrote {}", dataset_path.display());
-    println!("{}", comparison_table(&rows));
     Ok(ExitCode::SUCCESS)
+}
+
+fn display(p: &Path) -> String {
+    p.display().to_string()
 }

@@ -5,6 +5,7 @@ mod args;
 mod demo;
 mod files;
 mod fit;
+mod simulate;
 mod table;
 
 use clap::Parser;
@@ -23,6 +24,7 @@ fn main() -> ExitCode {
 fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         args::Command::Fit(a) => fit::run(&a),
+        args::Command::Simulate(a) => simulate::run(&a),
         args::Command::Demo(a) => demo::run(&a),
     }
 }

@@ -341,13 +341,130 @@ fn csv_with_missing_markers_and_a_bad_row() {
 }
 
 #[test]
-fn demo_runs_and_prints_the_comparison() {
+fn demo_hermite_beats_pcc_under_gravity() {
     let dir = tempfile::tempdir().unwrap();
     let o = softkin(&["demo", "--output", "out"], dir.path());
     let (out, err) = text(&o);
     assert!(o.status.success(), "{out}\n{err}");
-    assert!(dir.path().join("out/dataset.json").is_file());
-    for m in ["pcc", "epcc", "hermite"] {
-        assert!(out.contains(m), "{out}");
+    for needle in [
+        "paper-1: 230 mbar ch0, no gravity",
+        "paper-2: 232 mbar ch0+1, gravity −y",
+        "mean dev [mm]",
+        "out/sweep.json",
+    ] {
+        assert!(out.contains(needle), "demo output lacks {needle:?}:\n{out}");
     }
+    let read = |m: &str| -> Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(format!("out/fits-paper-cases.{m}.json")))
+                .unwrap(),
+        )
+        .unwrap()
+    };
+    let (pcc, hermite) = (read("pcc"), read("hermite"));
+    let dev = |f: &Value, j: usize| f["samples"][j]["mean_deviation"].as_f64().unwrap();
+    // Case 2 is the gravity case: the spline follows the varying curvature, the arc cannot.
+    assert!(
+        dev(&hermite, 1) < 0.2 * dev(&pcc, 1),
+        "hermite {} vs pcc {}",
+        dev(&hermite, 1),
+        dev(&pcc, 1)
+    );
+    // Pressure alone bends the actuator away from chamber 0: the tip moves toward −x.
+    let tip_x = pcc["samples"][0]["tip_frame"][12].as_f64().unwrap();
+    assert!(tip_x < -1e-3, "tip x {tip_x}");
+}
+
+#[test]
+fn simulate_one_case_and_a_seeded_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(
+        &[
+            "simulate",
+            "--pressure",
+            "230mbar,0,0",
+            "--points",
+            "30",
+            "--output",
+            "one.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let d: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("one.json")).unwrap())
+            .unwrap();
+    assert_eq!(d["format"], "softkin-dataset");
+    let s = &d["samples"][0];
+    assert_eq!(s["pressure"], json!([23000.0, 0.0, 0.0]));
+    assert_eq!(s["paths"].as_array().unwrap().len(), 3);
+    assert_eq!(s["paths"][0].as_array().unwrap().len(), 30);
+    for name in ["a.json", "b.json"] {
+        let o = softkin(
+            &[
+                "simulate",
+                "--cases",
+                "20",
+                "--seed",
+                "7",
+                "--gravity",
+                "0,-9.81,0",
+                "--output",
+                name,
+            ],
+            dir.path(),
+        );
+        assert!(o.status.success(), "{:?}", text(&o));
+    }
+    let a = std::fs::read(dir.path().join("a.json")).unwrap();
+    assert_eq!(
+        a,
+        std::fs::read(dir.path().join("b.json")).unwrap(),
+        "same seed, same file"
+    );
+    let d: Value = serde_json::from_slice(&a).unwrap();
+    assert_eq!(d["samples"].as_array().unwrap().len(), 20);
+    // The sweep's dataset fits.
+    let o = softkin(
+        &[
+            "fit", "--model", "hermite", "--input", "a.json", "--output", "fa.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+}
+
+#[test]
+fn simulate_bad_input_exits_2_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["simulate", "--pressure", "1,2", "--output", "x.json"],
+        &["3 chamber(s)"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &["simulate", "--pressure", "lots,0,0", "--output", "x.json"],
+        &["\"lots\" is not a pressure"],
+    );
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../designs/bending-actuator.toml"
+    ))
+    .unwrap();
+    let bad = good.replace("length = 0.100", "length = -0.1");
+    std::fs::write(dir.path().join("neg.toml"), bad).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["simulate", "--design", "neg.toml", "--output", "x.json"],
+        &["neg.toml", "length"],
+    );
+    let outside = good.replacen("outer_radius = 0.0100", "outer_radius = 0.0200", 1);
+    std::fs::write(dir.path().join("out.toml"), outside).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["simulate", "--design", "out.toml", "--output", "x.json"],
+        &["chambers[0].outer_radius"],
+    );
+    assert!(!dir.path().join("x.json").exists());
 }

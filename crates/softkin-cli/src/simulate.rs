@@ -1,0 +1,199 @@
+//! `softkin simulate`: the built-in simulator, one case or a sweep.
+
+use crate::args::SimulateArgs;
+use crate::files::write_atomic;
+use anyhow::{bail, Context, Result};
+use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use softkin::{Dataset, FailedCase, Point3, Sample, Vector3};
+use softkin_sim::{default_design, Design, LoadCase, SimError, Simulator, Solution, SolveOptions};
+use std::process::ExitCode;
+
+/// Default upper end of a sweep's pressure range `[Pa]` (250 mbar).
+const SWEEP_MAX_PRESSURE: f64 = 25_000.0;
+
+/// A pressure with an optional unit suffix (Pa, kPa, mbar, bar) → Pa.
+pub fn parse_pressure(text: &str) -> Result<f64> {
+    let t = text.trim();
+    let (number, scale) = [("kPa", 1e3), ("mbar", 100.0), ("bar", 1e5), ("Pa", 1.0)]
+        .iter()
+        .find_map(|(suffix, scale)| t.strip_suffix(suffix).map(|n| (n, *scale)))
+        .unwrap_or((t, 1.0));
+    match number.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v * scale),
+        _ => bail!(
+            "--pressure: {text:?} is not a pressure; give a number in Pa or with a unit: 23000, 23kPa, 230mbar, 0.23bar"
+        ),
+    }
+}
+
+fn vec3(v: &Option<Vec<f64>>, flag: &str) -> Result<[f64; 3]> {
+    match v {
+        None => Ok([0.0; 3]),
+        Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => Ok([v[0], v[1], v[2]]),
+        Some(v) => bail!(
+            "{flag} needs three finite numbers X,Y,Z, got {} value(s)",
+            v.len()
+        ),
+    }
+}
+
+/// Read and check a design file, or the built-in design.
+pub fn load_design(path: Option<&std::path::Path>) -> Result<Design> {
+    match path {
+        None => Ok(default_design()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read design {}", p.display()))?;
+            Design::from_toml_str(&text).with_context(|| format!("design {}", p.display()))
+        }
+    }
+}
+
+/// A simulated solution as a dataset sample.
+pub fn to_sample(id: String, case: &LoadCase, solution: &Solution) -> Sample {
+    Sample {
+        id,
+        pressure: case.pressure.clone(),
+        inputs: Vec::new(),
+        gravity: Vector3::from(case.gravity),
+        paths: solution
+            .paths
+            .iter()
+            .map(|p| p.iter().map(|q| Some(Point3::from(*q))).collect())
+            .collect(),
+        backbone: None,
+        tip_frame: None,
+    }
+}
+
+/// Solve `cases` on all cores (progress bar for long sweeps); failures become [`FailedCase`]s.
+pub fn run_cases(sim: &Simulator, cases: &[(String, LoadCase)]) -> (Vec<Sample>, Vec<FailedCase>) {
+    let work = cases.par_iter().map(|(id, c)| (id, c, sim.solve(c)));
+    let results: Vec<_> = if cases.len() >= 200 {
+        let bar = ProgressBar::new(cases.len() as u64).with_style(
+            ProgressStyle::with_template(
+                "simulate {bar:40} {pos}/{len} cases, {elapsed} elapsed, ETA {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        let out = work.progress_with(bar.clone()).collect();
+        bar.finish_and_clear();
+        out
+    } else {
+        work.collect()
+    };
+    let mut samples = Vec::new();
+    let mut failed = Vec::new();
+    for (id, case, r) in results {
+        match r {
+            Ok(sol) => samples.push(to_sample(id.clone(), case, &sol)),
+            Err(e) => failed.push(FailedCase {
+                id: id.clone(),
+                pressure: case.pressure.clone(),
+                gravity: case.gravity,
+                reason: match e {
+                    SimError::NotConverged {
+                        residual,
+                        iterations,
+                    } => format!(
+                        "not converged: residual {residual:.3e} after {iterations} iterations"
+                    ),
+                    other => other.to_string(),
+                },
+            }),
+        }
+    }
+    (samples, failed)
+}
+
+pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
+    let design = load_design(a.design.as_deref())?;
+    let chambers = design.chambers.len();
+    let gravity = vec3(&a.gravity, "--gravity")?;
+    let tip_force = vec3(&a.tip_force, "--tip-force")?;
+    let tip_moment = vec3(&a.tip_moment, "--tip-moment")?;
+    let pressures: Option<Vec<f64>> = a
+        .pressure
+        .as_ref()
+        .map(|v| v.iter().map(|p| parse_pressure(p)).collect::<Result<_>>())
+        .transpose()?;
+    if let Some(p) = &pressures {
+        if p.len() != chambers {
+            bail!(
+                "--pressure gives {} value(s) but the design {:?} has {chambers} chamber(s)",
+                p.len(),
+                design.name
+            );
+        }
+    }
+    let options = SolveOptions {
+        points: a.points,
+        ..SolveOptions::default()
+    };
+    let sim = Simulator::new(&design, &options).context("cannot set up the simulator")?;
+    let make = |p: Vec<f64>| LoadCase {
+        pressure: p,
+        gravity,
+        tip_force,
+        tip_moment,
+    };
+    let sweep_max = pressures
+        .clone()
+        .unwrap_or_else(|| vec![SWEEP_MAX_PRESSURE; chambers]);
+    let ranges: Vec<(f64, f64)> = sweep_max.iter().map(|&m| (0.0, m)).collect();
+    let (cases, sweep): (Vec<Vec<f64>>, serde_json::Value) = match (a.cases, a.grid) {
+        (Some(n), _) => {
+            if n == 0 {
+                bail!("--cases must be at least 1");
+            }
+            (
+                softkin_sim::latin_hypercube(n, &ranges, a.seed),
+                serde_json::json!({ "kind": "latin_hypercube", "cases": n, "seed": a.seed, "max_pressure": sweep_max }),
+            )
+        }
+        (None, Some(k)) => (
+            softkin_sim::grid(&ranges, &vec![k; chambers]).context("--grid")?,
+            serde_json::json!({ "kind": "grid", "per_chamber": k, "max_pressure": sweep_max }),
+        ),
+        (None, None) => (
+            vec![pressures.clone().unwrap_or_else(|| vec![0.0; chambers])],
+            serde_json::json!({ "kind": "single" }),
+        ),
+    };
+    let width = cases.len().to_string().len().max(4);
+    let cases: Vec<(String, LoadCase)> = cases
+        .into_iter()
+        .enumerate()
+        .map(|(i, p)| (format!("case-{:0width$}", i + 1), make(p)))
+        .collect();
+    let (samples, failed) = run_cases(&sim, &cases);
+    for f in &failed {
+        eprintln!(
+            "failed: {} (pressure {:?} Pa): {}",
+            f.id, f.pressure, f.reason
+        );
+    }
+    let dataset = Dataset {
+        source: serde_json::json!({
+            "kind": "simulate",
+            "solver": format!("softkin-sim {}: static Simo–Reissner rod, RK4 {} steps, LM shooting to residual {:e}", env!("CARGO_PKG_VERSION"), options.steps, options.tolerance),
+            "design": design.to_toml_string(),
+            "design_name": design.name,
+            "sweep": sweep,
+            "tip_force": tip_force,
+            "tip_moment": tip_moment,
+        }),
+        samples,
+        failed,
+    };
+    write_atomic(&a.output, &dataset.to_json_string())?;
+    println!(
+        "simulated {} case(s): {} solved, {} failed → {}",
+        cases.len(),
+        dataset.samples.len(),
+        dataset.failed.len(),
+        a.output.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
