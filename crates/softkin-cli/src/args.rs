@@ -98,6 +98,12 @@ pub struct SimulateArgs {
     /// Points per surface path (and backbone), base to tip.
     #[arg(long, default_value_t = 50)]
     pub points: usize,
+    /// RK4 steps along the rod (the solver's resolution; error falls as steps⁻⁴).
+    #[arg(long, default_value_t = 100)]
+    pub steps: usize,
+    /// Levenberg–Marquardt iterations allowed per shooting attempt before a case is failed.
+    #[arg(long, default_value_t = 50)]
+    pub max_iterations: usize,
     /// Sweep: this many load cases, Latin hypercube over [0, pressure] per chamber.
     #[arg(long, conflicts_with = "grid")]
     pub cases: Option<usize>,

@@ -62,7 +62,8 @@ pub fn to_sample(id: String, case: &LoadCase, solution: &Solution) -> Sample {
             .iter()
             .map(|p| p.iter().map(|q| Some(Point3::from(*q))).collect())
             .collect(),
-        backbone: None,
+        // The rod's centre line; for equally spaced paths it equals their mean (paper eq. 1).
+        backbone: Some(solution.backbone.iter().map(|p| Point3::from(*p)).collect()),
         tip_frame: None,
     }
 }
@@ -129,6 +130,8 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     }
     let options = SolveOptions {
         points: a.points,
+        steps: a.steps,
+        max_iterations: a.max_iterations,
         ..SolveOptions::default()
     };
     let sim = Simulator::new(&design, &options).context("cannot set up the simulator")?;

@@ -468,3 +468,17 @@ fn simulate_bad_input_exits_2_naming_the_key() {
     );
     assert!(!dir.path().join("x.json").exists());
 }
+
+#[test]
+fn unconverged_cases_are_recorded_as_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    // One iteration is too few for any case with gravity across the actuator.
+    let o = softkin(&["simulate", "--cases", "3", "--gravity", "0,-9.81,0", "--max-iterations", "1", "--output", "f.json"], dir.path());
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(err.contains("failed: case-0001") && err.contains("not converged: residual"), "{err}");
+    let d: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
+    assert_eq!(d["samples"].as_array().unwrap().len() + d["failed"].as_array().unwrap().len(), 3);
+    assert!(!d["failed"].as_array().unwrap().is_empty());
+    assert!(out.contains("failed"), "{out}");
+}

@@ -1,0 +1,178 @@
+//! Dataset files and condensing samples: round trips, missing markers, backbone-only data,
+//! measured tip frames, more than three paths.
+
+use softkin::nalgebra::{Rotation3, UnitQuaternion};
+use softkin::{
+    fit_sample, frame_to_column_major, surface_paths, CcArc, Curve, Dataset, FailedCase,
+    FitOptions, Frame, Model, Point3, ReferenceFrame, Sample, TangentSource, Vector3,
+};
+
+fn arc() -> CcArc {
+    CcArc { kappa: 9.0, phi: 2.0, length: 0.1 }
+}
+
+#[test]
+fn json_round_trip_keeps_every_field() {
+    let mut s = Sample::from_paths("c1", surface_paths(&arc(), 0.0175, 3, 8, 256));
+    s.paths[1][3] = None;
+    s.pressure = vec![23_000.0, 0.0, 0.0];
+    s.gravity = Vector3::new(0.0, -9.81, 0.0);
+    let mut b = Sample::from_backbone("c2", (0..5).map(|i| arc().eval(i as f64 / 4.0)).collect());
+    b.tip_frame = Some(arc().tip_frame());
+    b.inputs = vec![1.5, -0.25];
+    let d = Dataset {
+        source: serde_json::json!({ "kind": "measured", "input_names": ["tendon", "motor"] }),
+        samples: vec![s, b],
+        failed: vec![FailedCase { id: "c3".into(), pressure: vec![1.0, 2.0, 3.0], gravity: [0.0; 3], reason: "limit point".into() }],
+    };
+    let text = d.to_json_string();
+    let back = Dataset::from_json_str(&text).unwrap();
+    assert!(back.rejected.is_empty(), "{:?}", back.rejected);
+    let (a, b) = (&d.samples, &back.dataset.samples);
+    assert_eq!(a[0], b[0]);
+    assert_eq!(a[1].id, b[1].id);
+    assert_eq!(a[1].backbone, b[1].backbone);
+    assert_eq!(a[1].inputs, b[1].inputs);
+    let (fa, fb) = (a[1].tip_frame.unwrap(), b[1].tip_frame.unwrap());
+    assert!(fa.rotation.angle_to(&fb.rotation) < 1e-12);
+    assert_eq!(back.dataset.failed, d.failed);
+    assert_eq!(back.dataset.source, d.source);
+}
+
+#[test]
+fn per_sample_problems_are_rejected_with_the_field() {
+    let text = r#"{"format": "softkin-dataset", "version": 1, "samples": [
+        {"id": "ok", "backbone": [[0,0,0],[0,0,0.05],[0,0,0.1]]},
+        {"id": "short", "backbone": [[0,0,0]]},
+        {"id": "none"},
+        {"id": "frame", "backbone": [[0,0,0],[0,0,0.1]], "tip_frame": [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0.1,1]},
+        {"id": "grav", "backbone": [[0,0,0],[0,0,0.1]], "gravity": [0, -9.81]},
+        {"id": "ok", "backbone": [[0,0,0],[0,0,0.1]]},
+        42
+    ]}"#;
+    let d = Dataset::from_json_str(text).unwrap();
+    assert_eq!(d.dataset.samples.len(), 1);
+    let reasons: Vec<String> = d.rejected.iter().map(|r| r.to_string()).collect();
+    let want = [
+        "sample 1 (\"short\"): backbone has 1 point(s)",
+        "sample 2 (\"none\"): the sample has neither `paths`",
+        "sample 3 (\"frame\"): tip_frame is not a rigid transform",
+        "sample 4 (\"grav\"): gravity must have 3 coordinates",
+        "sample 6: a sample must be an object, found the number 42",
+        "sample 5 (\"ok\"): id is used by an earlier sample",
+    ];
+    for w in want {
+        assert!(reasons.iter().any(|r| r.starts_with(w)), "no rejection {w:?} in {reasons:#?}");
+    }
+}
+
+#[test]
+fn whole_file_errors() {
+    let e = Dataset::from_json_str("{\"format\": \"softkin-dataset\", \"samples\": [}").unwrap_err();
+    assert!(e.to_string().contains("line 1, column"), "{e}");
+    let e = Dataset::from_json_str("{\"format\": \"softkin-dataset\", \"version\": 2, \"samples\": []}").unwrap_err();
+    assert!(e.to_string().contains("version"), "{e}");
+    let e = Dataset::from_json_str("{\"samples\": []}").unwrap_err();
+    assert!(e.to_string().contains("format is missing"), "{e}");
+    let e = Dataset::from_json_str("{\"format\": \"softkin-dataset\", \"samples\": []}").unwrap_err();
+    assert!(e.to_string().contains("no samples"), "{e}");
+    let e = Dataset::from_csv_str("id,p0,flow\n", "id,path,point,x,y,z\n").unwrap_err();
+    assert!(e.to_string().contains("unknown column \"flow\""), "{e}");
+}
+
+#[test]
+fn missing_markers_do_not_pull_the_backbone() {
+    // One marker of three missing at index 7 of a bent actuator: the plain mean of the two others
+    // lies r/2 = 8.75 mm off the centre line; the offset-corrected mean must stay on it.
+    let a = arc();
+    let n = 15;
+    let full = surface_paths(&a, 0.0175, 3, n, 1024);
+    let mut paths: Vec<Vec<Option<Point3>>> = full.iter().map(|p| p.iter().copied().map(Some).collect()).collect();
+    paths[0][7] = None;
+    paths[2][9] = None;
+    paths[1][2] = None;
+    let bb = softkin::Backbone::from_paths(&paths);
+    assert_eq!(bb.points.len(), n);
+    let mut worst: f64 = 0.0;
+    for (i, p) in bb.points.iter().enumerate() {
+        worst = worst.max((p - a.eval(i as f64 / (n - 1) as f64)).norm());
+    }
+    let naive = Point3::from((full[1][7].coords + full[2][7].coords) / 2.0);
+    let naive_err = (naive - a.eval(7.0 / 14.0)).norm();
+    eprintln!("backbone error with 3 missing markers: {worst:.2e} m (a plain mean of the remaining markers: {naive_err:.2e} m)");
+    assert!(naive_err > 8e-3);
+    assert!(worst < 1e-4, "offset-corrected backbone off by {worst} m");
+    // Every marker missing at one index drops that index.
+    paths[0][4] = None;
+    paths[1][4] = None;
+    paths[2][4] = None;
+    assert_eq!(softkin::Backbone::from_paths(&paths).points.len(), n - 1);
+}
+
+#[test]
+fn backbone_only_samples_estimate_the_tangent_and_leave_normals_unavailable() {
+    // The chord-length quadratic through the last three points: error O(h²).
+    let a = arc();
+    let true_t = a.deriv(1.0).normalize();
+    let mut errors = Vec::new();
+    for &n in &[10usize, 20, 40] {
+        let points: Vec<Point3> = (0..n).map(|i| a.eval(i as f64 / (n - 1) as f64)).collect();
+        let r = ReferenceFrame::from_backbone(&points).unwrap();
+        assert_eq!(r.source, TangentSource::Backbone);
+        assert!(r.n.is_none() && r.b.is_none());
+        errors.push(softkin::angle_between(&r.t, &true_t));
+    }
+    let orders: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).ln() / (19.0f64 / 9.0).ln().max((39.0f64 / 19.0).ln())).collect();
+    eprintln!("backbone tangent estimate errors {errors:?} rad, orders ≈ {orders:?}");
+    assert!(errors[2] < errors[0] / 10.0 && errors[2] < 1e-3);
+    let points: Vec<Point3> = (0..20).map(|i| a.eval(i as f64 / 19.0)).collect();
+    let fit = fit_sample(&Sample::from_backbone("m", points), Model::Hermite, &FitOptions::default()).unwrap();
+    assert!(fit.tip_error_deg.normal.is_none() && fit.tip_error_deg.binormal.is_none());
+    let json = serde_json::to_value(&fit).unwrap();
+    assert!(json["tip_error_deg"]["normal"].is_null(), "unavailable errors are null, not invented");
+}
+
+#[test]
+fn a_measured_tip_frame_is_the_reference() {
+    let a = arc();
+    let points: Vec<Point3> = (0..20).map(|i| a.eval(i as f64 / 19.0)).collect();
+    let mut s = Sample::from_backbone("m", points);
+    // A sensor frame turned 3° about the tip tangent: the normal error must read 3°.
+    let tip = a.tip_frame();
+    let twist = UnitQuaternion::from_axis_angle(&(tip.rotation * Vector3::z_axis()), 3f64.to_radians());
+    s.tip_frame = Some(Frame::from_parts(tip.translation, twist * tip.rotation));
+    let fit = fit_sample(&s, Model::Pcc, &FitOptions::default()).unwrap();
+    assert!(fit.tip_error_deg.tangent < 1e-9);
+    assert!((fit.tip_error_deg.normal.unwrap() - 3.0).abs() < 1e-9, "{:?}", fit.tip_error_deg);
+    let _ = frame_to_column_major(&tip);
+    let _ = Rotation3::<f64>::identity();
+}
+
+#[test]
+fn more_than_three_paths_give_the_same_reference() {
+    let a = arc();
+    for k in [3usize, 4, 6, 8] {
+        let s = Sample::from_paths("k", surface_paths(&a, 0.0175, k, 20, 1024));
+        let fit = fit_sample(&s, Model::Pcc, &FitOptions::default()).unwrap();
+        let e = fit.tip_error_deg;
+        assert!(e.tangent < 1e-6 && e.normal.unwrap() < 1e-6 && e.binormal.unwrap() < 1e-6, "{k} paths: {e:?}");
+        assert!(fit.mean_deviation < 1e-12, "{k} paths");
+    }
+}
+
+#[test]
+fn csv_backbone_rows() {
+    let samples = "id,p0\nb1,100\n";
+    let mut points = String::from("id,path,point,x,y,z\n");
+    for i in 0..10 {
+        let p = arc().eval(i as f64 / 9.0);
+        points.push_str(&format!("b1,backbone,{i},{},{},{}\n", p.x, p.y, p.z));
+    }
+    let d = Dataset::from_csv_str(samples, &points).unwrap();
+    assert!(d.rejected.is_empty(), "{:?}", d.rejected);
+    let s = &d.dataset.samples[0];
+    assert_eq!(s.pressure, vec![100.0]);
+    assert_eq!(s.backbone.as_ref().unwrap().len(), 10);
+    let fit = fit_sample(s, Model::Pcc, &FitOptions::default()).unwrap();
+    assert!(fit.mean_deviation < 1e-12);
+}
