@@ -27,6 +27,10 @@ pub enum Command {
     /// Pressures accept unit suffixes: 23000, 23000Pa, 23kPa, 230mbar, 0.23bar. A case that does
     /// not converge is reported on stderr and recorded under `failed` in the dataset.
     Simulate(SimulateArgs),
+    /// Draw figures from softkin's files: a sample's shape with fitted models, error
+    /// distributions, training curves. SVG or PNG by the output's extension.
+    #[command(subcommand)]
+    Plot(PlotCommand),
     /// The main job: simulate the paper's two load cases and a seeded sweep of the built-in
     /// actuator, fit the three representations, and print the paper-style comparison table.
     Demo(DemoArgs),
@@ -123,4 +127,72 @@ pub struct DemoArgs {
     /// Folder the demo writes its files into (created if missing).
     #[arg(long, default_value = "softkin-demo")]
     pub output: PathBuf,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum PlotCommand {
+    /// One sample: backbone, surface paths and each fitted model in x–z, y–z, x–y and
+    /// isometric views (equal scales, mm), with tip frames as t/n/b arrows.
+    Shape(PlotShapeArgs),
+    /// Per model, box plots over the dataset of the mean deviation and tip angle errors.
+    Errors(PlotErrorsArgs),
+    /// Training and validation loss per epoch of a trained model.
+    Training(PlotTrainingArgs),
+}
+
+/// Figure size in pixels, `WIDTHxHEIGHT`.
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once('x').ok_or_else(|| {
+        format!("{s:?} is not a size; write WIDTHxHEIGHT in pixels, e.g. 1400x1100")
+    })?;
+    let px = |v: &str| match v.trim().parse::<u32>() {
+        Ok(n) if (100..=10_000).contains(&n) => Ok(n),
+        _ => Err(format!("{v:?} is not a pixel count between 100 and 10000")),
+    };
+    Ok((px(w)?, px(h)?))
+}
+
+#[derive(Debug, Args)]
+pub struct PlotShapeArgs {
+    /// The dataset the fits were made from.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// One or more softkin-fits files (one per model).
+    #[arg(long, num_args = 1.., required = true)]
+    pub fits: Vec<PathBuf>,
+    /// The sample to draw (default: the first sample of the dataset).
+    #[arg(long)]
+    pub sample: Option<String>,
+    /// Figure file, .svg or .png.
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Size in pixels.
+    #[arg(long, default_value = "1400x1100", value_parser = parse_size)]
+    pub size: (u32, u32),
+}
+
+#[derive(Debug, Args)]
+pub struct PlotErrorsArgs {
+    /// One or more softkin-fits files (one per model).
+    #[arg(long, num_args = 1.., required = true)]
+    pub fits: Vec<PathBuf>,
+    /// Figure file, .svg or .png.
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Size in pixels.
+    #[arg(long, default_value = "1200x900", value_parser = parse_size)]
+    pub size: (u32, u32),
+}
+
+#[derive(Debug, Args)]
+pub struct PlotTrainingArgs {
+    /// A model folder written by `softkin train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Figure file, .svg or .png.
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Size in pixels.
+    #[arg(long, default_value = "1000x650", value_parser = parse_size)]
+    pub size: (u32, u32),
 }

@@ -3,10 +3,12 @@
 use crate::args::DemoArgs;
 use crate::files::{with_model, write_atomic};
 use crate::fit::fit_all;
+use crate::plot::{error_series, shape_plot};
 use crate::simulate::run_cases;
 use crate::table::{comparison_table, summary_table};
 use anyhow::{bail, Context, Result};
 use softkin::{Dataset, FitOptions, FitsFile, Model, SampleFit, FITS_FORMAT};
+use softkin_plot::{render_errors, render_shape};
 use softkin_sim::{default_design, LoadCase, Simulator, SolveOptions};
 use std::path::Path;
 use std::process::ExitCode;
@@ -23,13 +25,17 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
         .with_context(|| format!("cannot create the output folder {}", a.output.display()))?;
     let design = default_design();
     let sim = Simulator::new(&design, &SolveOptions::default())?;
+    let labels = [
+        "paper-1: 230 mbar ch0, no gravity",
+        "paper-2: 232 mbar ch0+1, gravity −y",
+    ];
     let paper = vec![
         (
-            "paper-1: 230 mbar ch0, no gravity".to_string(),
+            "paper-1".to_string(),
             LoadCase::pressures(vec![23_000.0, 0.0, 0.0]),
         ),
         (
-            "paper-2: 232 mbar ch0+1, gravity −y".to_string(),
+            "paper-2".to_string(),
             LoadCase::pressures(vec![23_200.0, 23_200.0, 0.0]).with_gravity(GRAVITY),
         ),
     ];
@@ -101,7 +107,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
             }
         }
         if name == "paper-cases" {
-            for (s, (label, _)) in dataset.samples.iter().zip(&paper) {
+            for (s, label) in dataset.samples.iter().zip(labels) {
                 let tip = s
                     .paths
                     .iter()
@@ -116,14 +122,34 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
                 );
             }
             let mut rows = Vec::new();
-            for (j, (label, _)) in paper.iter().enumerate() {
+            for (j, label) in labels.iter().enumerate() {
                 for (model, fits) in &paper_fits {
-                    rows.push((label.clone(), model.name().to_string(), &fits[j]));
+                    rows.push((label.to_string(), model.name().to_string(), &fits[j]));
                 }
             }
             println!("\n{}", comparison_table(&rows));
         }
     }
+    // Figures: the paper's two cases, and the sweep's error distributions.
+    let fits_of = |name: &str| -> Vec<std::path::PathBuf> {
+        Model::ALL
+            .iter()
+            .map(|m| with_model(&a.output.join(format!("fits-{name}.json")), m.name()))
+            .collect()
+    };
+    for id in ["paper-1", "paper-2"] {
+        let plot = shape_plot(
+            &a.output.join("paper-cases.json"),
+            &fits_of("paper-cases"),
+            Some(id),
+        )?;
+        let path = a.output.join(format!("shape-{id}.png"));
+        render_shape(&plot, &path, (1400, 1100))?;
+        outputs.push(path);
+    }
+    let path = a.output.join("errors-sweep.png");
+    render_errors(&error_series(&fits_of("sweep"))?, &path, (1200, 900))?;
+    outputs.push(path);
     println!("files:");
     for p in &outputs {
         println!("  {}", display(p));

@@ -5,6 +5,7 @@ mod args;
 mod demo;
 mod files;
 mod fit;
+mod plot;
 mod simulate;
 mod table;
 
@@ -25,6 +26,7 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         args::Command::Fit(a) => fit::run(&a),
         args::Command::Simulate(a) => simulate::run(&a),
+        args::Command::Plot(c) => plot::run(&c),
         args::Command::Demo(a) => demo::run(&a),
     }
 }

@@ -473,12 +473,195 @@ fn simulate_bad_input_exits_2_naming_the_key() {
 fn unconverged_cases_are_recorded_as_failed() {
     let dir = tempfile::tempdir().unwrap();
     // One iteration is too few for any case with gravity across the actuator.
-    let o = softkin(&["simulate", "--cases", "3", "--gravity", "0,-9.81,0", "--max-iterations", "1", "--output", "f.json"], dir.path());
+    let o = softkin(
+        &[
+            "simulate",
+            "--cases",
+            "3",
+            "--gravity",
+            "0,-9.81,0",
+            "--max-iterations",
+            "1",
+            "--output",
+            "f.json",
+        ],
+        dir.path(),
+    );
     let (out, err) = text(&o);
     assert!(o.status.success(), "{out}\n{err}");
-    assert!(err.contains("failed: case-0001") && err.contains("not converged: residual"), "{err}");
-    let d: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
-    assert_eq!(d["samples"].as_array().unwrap().len() + d["failed"].as_array().unwrap().len(), 3);
+    assert!(
+        err.contains("failed: case-0001") && err.contains("not converged: residual"),
+        "{err}"
+    );
+    let d: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
+    assert_eq!(
+        d["samples"].as_array().unwrap().len() + d["failed"].as_array().unwrap().len(),
+        3
+    );
     assert!(!d["failed"].as_array().unwrap().is_empty());
     assert!(out.contains("failed"), "{out}");
+}
+
+#[test]
+fn plot_commands_and_their_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(&["demo", "--output", "d"], dir.path());
+    assert!(o.status.success(), "{:?}", text(&o));
+    for f in ["shape-paper-1.png", "shape-paper-2.png", "errors-sweep.png"] {
+        assert!(dir.path().join("d").join(f).is_file(), "demo figure {f}");
+    }
+    let fits: Vec<String> = ["pcc", "epcc", "hermite"]
+        .iter()
+        .map(|m| format!("d/fits-paper-cases.{m}.json"))
+        .collect();
+    let mut args = vec![
+        "plot",
+        "shape",
+        "--dataset",
+        "d/paper-cases.json",
+        "--sample",
+        "paper-2",
+        "--output",
+        "s.svg",
+        "--fits",
+    ];
+    args.extend(fits.iter().map(String::as_str));
+    let o = softkin(&args, dir.path());
+    assert!(o.status.success(), "{:?}", text(&o));
+    let svg = std::fs::read_to_string(dir.path().join("s.svg")).unwrap();
+    assert!(
+        svg.contains("hermite (mean dev.") && svg.contains("x–z"),
+        "legend and views"
+    );
+    let o = softkin(
+        &[
+            "plot",
+            "errors",
+            "--output",
+            "e.png",
+            "--fits",
+            "d/fits-sweep.pcc.json",
+            "d/fits-sweep.hermite.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    // Unknown sample.
+    expect_exit_2(
+        dir.path(),
+        &[
+            "plot",
+            "shape",
+            "--dataset",
+            "d/paper-cases.json",
+            "--fits",
+            "d/fits-paper-cases.pcc.json",
+            "--sample",
+            "nope",
+            "--output",
+            "x.png",
+        ],
+        &["no sample \"nope\"", "paper-1"],
+    );
+    // Fits from another dataset: same ids, other shapes.
+    let o = softkin(
+        &[
+            "simulate",
+            "--cases",
+            "2",
+            "--seed",
+            "5",
+            "--output",
+            "other.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success());
+    let o = softkin(
+        &[
+            "simulate",
+            "--cases",
+            "2",
+            "--seed",
+            "6",
+            "--output",
+            "mine.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success());
+    let o = softkin(
+        &[
+            "fit",
+            "--model",
+            "hermite",
+            "--input",
+            "other.json",
+            "--output",
+            "other-fits.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success());
+    expect_exit_2(
+        dir.path(),
+        &[
+            "plot",
+            "shape",
+            "--dataset",
+            "mine.json",
+            "--fits",
+            "other-fits.json",
+            "--output",
+            "x.png",
+        ],
+        &["was not fitted to this dataset"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &[
+            "plot",
+            "shape",
+            "--dataset",
+            "d/paper-cases.json",
+            "--fits",
+            "d/paper-cases.json",
+            "--output",
+            "x.png",
+        ],
+        &["not a softkin-fits file"],
+    );
+    // Unwritable output, and a format plotters cannot write.
+    expect_exit_2(
+        dir.path(),
+        &[
+            "plot",
+            "errors",
+            "--fits",
+            "d/fits-sweep.pcc.json",
+            "--output",
+            "no/dir/e.png",
+        ],
+        &["cannot draw"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &[
+            "plot",
+            "errors",
+            "--fits",
+            "d/fits-sweep.pcc.json",
+            "--output",
+            "e.pdf",
+        ],
+        &[".svg or .png"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &[
+            "plot", "training", "--model", "nowhere", "--output", "t.png",
+        ],
+        &["model folder"],
+    );
 }

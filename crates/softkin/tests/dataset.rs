@@ -8,7 +8,11 @@ use softkin::{
 };
 
 fn arc() -> CcArc {
-    CcArc { kappa: 9.0, phi: 2.0, length: 0.1 }
+    CcArc {
+        kappa: 9.0,
+        phi: 2.0,
+        length: 0.1,
+    }
 }
 
 #[test]
@@ -23,7 +27,12 @@ fn json_round_trip_keeps_every_field() {
     let d = Dataset {
         source: serde_json::json!({ "kind": "measured", "input_names": ["tendon", "motor"] }),
         samples: vec![s, b],
-        failed: vec![FailedCase { id: "c3".into(), pressure: vec![1.0, 2.0, 3.0], gravity: [0.0; 3], reason: "limit point".into() }],
+        failed: vec![FailedCase {
+            id: "c3".into(),
+            pressure: vec![1.0, 2.0, 3.0],
+            gravity: [0.0; 3],
+            reason: "limit point".into(),
+        }],
     };
     let text = d.to_json_string();
     let back = Dataset::from_json_str(&text).unwrap();
@@ -62,19 +71,27 @@ fn per_sample_problems_are_rejected_with_the_field() {
         "sample 5 (\"ok\"): id is used by an earlier sample",
     ];
     for w in want {
-        assert!(reasons.iter().any(|r| r.starts_with(w)), "no rejection {w:?} in {reasons:#?}");
+        assert!(
+            reasons.iter().any(|r| r.starts_with(w)),
+            "no rejection {w:?} in {reasons:#?}"
+        );
     }
 }
 
 #[test]
 fn whole_file_errors() {
-    let e = Dataset::from_json_str("{\"format\": \"softkin-dataset\", \"samples\": [}").unwrap_err();
+    let e =
+        Dataset::from_json_str("{\"format\": \"softkin-dataset\", \"samples\": [}").unwrap_err();
     assert!(e.to_string().contains("line 1, column"), "{e}");
-    let e = Dataset::from_json_str("{\"format\": \"softkin-dataset\", \"version\": 2, \"samples\": []}").unwrap_err();
+    let e = Dataset::from_json_str(
+        "{\"format\": \"softkin-dataset\", \"version\": 2, \"samples\": []}",
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("version"), "{e}");
     let e = Dataset::from_json_str("{\"samples\": []}").unwrap_err();
     assert!(e.to_string().contains("format is missing"), "{e}");
-    let e = Dataset::from_json_str("{\"format\": \"softkin-dataset\", \"samples\": []}").unwrap_err();
+    let e =
+        Dataset::from_json_str("{\"format\": \"softkin-dataset\", \"samples\": []}").unwrap_err();
     assert!(e.to_string().contains("no samples"), "{e}");
     let e = Dataset::from_csv_str("id,p0,flow\n", "id,path,point,x,y,z\n").unwrap_err();
     assert!(e.to_string().contains("unknown column \"flow\""), "{e}");
@@ -87,7 +104,10 @@ fn missing_markers_do_not_pull_the_backbone() {
     let a = arc();
     let n = 15;
     let full = surface_paths(&a, 0.0175, 3, n, 1024);
-    let mut paths: Vec<Vec<Option<Point3>>> = full.iter().map(|p| p.iter().copied().map(Some).collect()).collect();
+    let mut paths: Vec<Vec<Option<Point3>>> = full
+        .iter()
+        .map(|p| p.iter().copied().map(Some).collect())
+        .collect();
     paths[0][7] = None;
     paths[2][9] = None;
     paths[1][2] = None;
@@ -122,14 +142,25 @@ fn backbone_only_samples_estimate_the_tangent_and_leave_normals_unavailable() {
         assert!(r.n.is_none() && r.b.is_none());
         errors.push(softkin::angle_between(&r.t, &true_t));
     }
-    let orders: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).ln() / (19.0f64 / 9.0).ln().max((39.0f64 / 19.0).ln())).collect();
+    let orders: Vec<f64> = errors
+        .windows(2)
+        .map(|w| (w[0] / w[1]).ln() / (19.0f64 / 9.0).ln().max((39.0f64 / 19.0).ln()))
+        .collect();
     eprintln!("backbone tangent estimate errors {errors:?} rad, orders ≈ {orders:?}");
     assert!(errors[2] < errors[0] / 10.0 && errors[2] < 1e-3);
     let points: Vec<Point3> = (0..20).map(|i| a.eval(i as f64 / 19.0)).collect();
-    let fit = fit_sample(&Sample::from_backbone("m", points), Model::Hermite, &FitOptions::default()).unwrap();
+    let fit = fit_sample(
+        &Sample::from_backbone("m", points),
+        Model::Hermite,
+        &FitOptions::default(),
+    )
+    .unwrap();
     assert!(fit.tip_error_deg.normal.is_none() && fit.tip_error_deg.binormal.is_none());
     let json = serde_json::to_value(&fit).unwrap();
-    assert!(json["tip_error_deg"]["normal"].is_null(), "unavailable errors are null, not invented");
+    assert!(
+        json["tip_error_deg"]["normal"].is_null(),
+        "unavailable errors are null, not invented"
+    );
 }
 
 #[test]
@@ -139,11 +170,16 @@ fn a_measured_tip_frame_is_the_reference() {
     let mut s = Sample::from_backbone("m", points);
     // A sensor frame turned 3° about the tip tangent: the normal error must read 3°.
     let tip = a.tip_frame();
-    let twist = UnitQuaternion::from_axis_angle(&(tip.rotation * Vector3::z_axis()), 3f64.to_radians());
+    let twist =
+        UnitQuaternion::from_axis_angle(&(tip.rotation * Vector3::z_axis()), 3f64.to_radians());
     s.tip_frame = Some(Frame::from_parts(tip.translation, twist * tip.rotation));
     let fit = fit_sample(&s, Model::Pcc, &FitOptions::default()).unwrap();
     assert!(fit.tip_error_deg.tangent < 1e-9);
-    assert!((fit.tip_error_deg.normal.unwrap() - 3.0).abs() < 1e-9, "{:?}", fit.tip_error_deg);
+    assert!(
+        (fit.tip_error_deg.normal.unwrap() - 3.0).abs() < 1e-9,
+        "{:?}",
+        fit.tip_error_deg
+    );
     let _ = frame_to_column_major(&tip);
     let _ = Rotation3::<f64>::identity();
 }
@@ -155,7 +191,10 @@ fn more_than_three_paths_give_the_same_reference() {
         let s = Sample::from_paths("k", surface_paths(&a, 0.0175, k, 20, 1024));
         let fit = fit_sample(&s, Model::Pcc, &FitOptions::default()).unwrap();
         let e = fit.tip_error_deg;
-        assert!(e.tangent < 1e-6 && e.normal.unwrap() < 1e-6 && e.binormal.unwrap() < 1e-6, "{k} paths: {e:?}");
+        assert!(
+            e.tangent < 1e-6 && e.normal.unwrap() < 1e-6 && e.binormal.unwrap() < 1e-6,
+            "{k} paths: {e:?}"
+        );
         assert!(fit.mean_deviation < 1e-12, "{k} paths");
     }
 }

@@ -1,0 +1,194 @@
+//! `softkin plot`.
+
+use crate::args::{PlotCommand, PlotErrorsArgs, PlotShapeArgs, PlotTrainingArgs};
+use crate::files::read_dataset;
+use anyhow::{bail, Context, Result};
+use softkin::{FitsFile, FITS_FORMAT};
+use softkin_plot::{
+    render_errors, render_shape, render_training, ErrorSeries, LossHistory, ShapePlot,
+};
+use std::path::Path;
+use std::process::ExitCode;
+
+pub fn run(c: &PlotCommand) -> Result<ExitCode> {
+    match c {
+        PlotCommand::Shape(a) => shape(a)?,
+        PlotCommand::Errors(a) => errors(a)?,
+        PlotCommand::Training(a) => training(a)?,
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Read a softkin-fits file.
+pub fn read_fits(path: &Path) -> Result<FitsFile> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read fits file {}", path.display()))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    if value.get("format").and_then(|f| f.as_str()) != Some(FITS_FORMAT) {
+        bail!(
+            "{} is not a softkin-fits file (its format field must be \"{FITS_FORMAT}\")",
+            path.display()
+        );
+    }
+    serde_json::from_value(value)
+        .with_context(|| format!("{} is a malformed fits file", path.display()))
+}
+
+fn shape(a: &PlotShapeArgs) -> Result<()> {
+    let plot = shape_plot(&a.dataset, &a.fits, a.sample.as_deref())?;
+    render_shape(&plot, &a.output, a.size)?;
+    println!("wrote {}", a.output.display());
+    Ok(())
+}
+
+/// The shape figure of one sample of `dataset` with the fits of `fits` files.
+pub fn shape_plot(
+    dataset: &Path,
+    fits: &[std::path::PathBuf],
+    sample: Option<&str>,
+) -> Result<ShapePlot> {
+    let loaded = read_dataset(dataset)?;
+    let samples = &loaded.dataset.samples;
+    let s = match sample {
+        Some(id) => samples.iter().find(|s| s.id == id).with_context(|| {
+            let ids: Vec<&str> = samples.iter().take(5).map(|s| s.id.as_str()).collect();
+            format!(
+                "{} has no sample {id:?} (its samples are {}{})",
+                dataset.display(),
+                ids.join(", "),
+                if samples.len() > 5 { ", …" } else { "" }
+            )
+        })?,
+        None => samples
+            .first()
+            .with_context(|| format!("{} has no usable sample", dataset.display()))?,
+    };
+    let mut chosen = Vec::new();
+    for f in fits {
+        let file = read_fits(f)?;
+        let fit = file
+            .samples
+            .iter()
+            .find(|x| x.id == s.id)
+            .with_context(|| {
+                format!(
+                    "{} has no fit of sample {:?}: was it fitted to {}?",
+                    f.display(),
+                    s.id,
+                    dataset.display()
+                )
+            })?;
+        chosen.push((f.display().to_string(), fit.clone()));
+    }
+    let title = format!(
+        "{} — sample {}{}",
+        dataset
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        s.id,
+        if s.pressure.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", pressure [{}] mbar",
+                s.pressure
+                    .iter()
+                    .map(|p| format!("{:.0}", p / 100.0))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        } + &if s.gravity.norm() > 0.0 {
+            format!(
+                ", gravity ({:.2}, {:.2}, {:.2}) m/s²",
+                s.gravity.x, s.gravity.y, s.gravity.z
+            )
+        } else {
+            String::new()
+        }
+    );
+    Ok(ShapePlot::from_fits(title, s, &chosen)?)
+}
+
+/// Per-model error series of `fits` files.
+pub fn error_series(fits: &[std::path::PathBuf]) -> Result<Vec<ErrorSeries>> {
+    let mut series = Vec::new();
+    for f in fits {
+        let file = read_fits(f)?;
+        series.push(ErrorSeries {
+            name: file.model.to_string(),
+            mean_deviation: file.samples.iter().map(|s| s.mean_deviation).collect(),
+            tangent: file
+                .samples
+                .iter()
+                .map(|s| s.tip_error_deg.tangent)
+                .collect(),
+            normal: file
+                .samples
+                .iter()
+                .filter_map(|s| s.tip_error_deg.normal)
+                .collect(),
+            binormal: file
+                .samples
+                .iter()
+                .filter_map(|s| s.tip_error_deg.binormal)
+                .collect(),
+        });
+    }
+    Ok(series)
+}
+
+fn errors(a: &PlotErrorsArgs) -> Result<()> {
+    render_errors(&error_series(&a.fits)?, &a.output, a.size)?;
+    println!("wrote {}", a.output.display());
+    Ok(())
+}
+
+/// The loss history stored in a model folder's `model.json`.
+pub fn loss_history(dir: &Path) -> Result<LossHistory> {
+    let path = dir.join("model.json");
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "cannot read {} (is {} a model folder written by softkin train?)",
+            path.display(),
+            dir.display()
+        )
+    })?;
+    let meta: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    let history = meta
+        .get("history")
+        .and_then(|h| h.as_array())
+        .with_context(|| format!("{} has no training history (field history)", path.display()))?;
+    let num = |e: &serde_json::Value, keys: &[&str]| {
+        keys.iter().find_map(|k| e.get(*k).and_then(|v| v.as_f64()))
+    };
+    let mut h = LossHistory {
+        title: format!(
+            "training of {} ({})",
+            dir.display(),
+            meta.get("representation")
+                .and_then(|r| r.as_str())
+                .unwrap_or("model")
+        ),
+        ..LossHistory::default()
+    };
+    for (i, e) in history.iter().enumerate() {
+        h.epochs.push(num(e, &["epoch"]).unwrap_or(i as f64 + 1.0));
+        h.train
+            .push(num(e, &["train_loss", "training_loss", "train"]).unwrap_or(f64::NAN));
+        if let Some(v) = num(e, &["validation_loss", "val_loss", "validation"]) {
+            h.validation.push(v);
+        }
+    }
+    if h.validation.len() != h.epochs.len() {
+        h.validation.clear();
+    }
+    Ok(h)
+}
+
+fn training(a: &PlotTrainingArgs) -> Result<()> {
+    render_training(&loss_history(&a.model)?, &a.output, a.size)?;
+    println!("wrote {}", a.output.display());
+    Ok(())
+}

@@ -1,0 +1,170 @@
+//! Error distributions over a dataset, per model: box plots.
+
+use crate::{draw_err, font, series_colour, with_backend, PlotError};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One model's errors over a dataset.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ErrorSeries {
+    /// The model's name.
+    pub name: String,
+    /// Mean deviation per sample `[m]`.
+    pub mean_deviation: Vec<f64>,
+    /// Tip tangent error per sample `[deg]`.
+    pub tangent: Vec<f64>,
+    /// Tip normal error per sample `[deg]` (samples without a reference normal left out).
+    pub normal: Vec<f64>,
+    /// Tip binormal error per sample `[deg]`.
+    pub binormal: Vec<f64>,
+}
+
+/// Quartiles and extremes of `v` (sorted copy), `None` when empty.
+fn five(v: &[f64]) -> Option<[f64; 5]> {
+    let mut v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let pos = p * (v.len() - 1) as f64;
+        let (i, f) = (pos.floor() as usize, pos - pos.floor());
+        v[i] * (1.0 - f) + v[(i + 1).min(v.len() - 1)] * f
+    };
+    Some([v[0], q(0.25), q(0.5), q(0.75), v[v.len() - 1]])
+}
+
+/// Box plots (min, quartiles, median, max) per model of the mean deviation (mm) and the three
+/// tip angle errors (°), all on log axes: the models differ by orders of magnitude. Values below
+/// 1e-6 of the panel's largest value (a spline's tip tangent error is ~1e-14°) are drawn at that
+/// floor, which the axis label says.
+pub fn render_errors(
+    series: &[ErrorSeries],
+    path: &Path,
+    size: (u32, u32),
+) -> Result<(), PlotError> {
+    if series.is_empty() || series.iter().all(|s| s.mean_deviation.is_empty()) {
+        return Err(PlotError::Empty("no fitted samples to summarise".into()));
+    }
+    with_backend!(path, size, |root| draw(&root, series, path))
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    series: &[ErrorSeries],
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
+    root.fill(&WHITE).map_err(&e)?;
+    let counts: Vec<String> = series
+        .iter()
+        .map(|s| format!("{} ({} samples)", s.name, s.mean_deviation.len()))
+        .collect();
+    let (top, rest) = root.split_vertically(40);
+    top.draw(&Text::new(
+        format!("errors over the dataset: {}", counts.join(", ")),
+        (15, 12),
+        font(18),
+    ))
+    .map_err(&e)?;
+    let panels = rest.split_evenly((2, 2));
+    let names: Vec<String> = series.iter().map(|s| s.name.clone()).collect();
+    let quantities: [(&str, Box<dyn Fn(&ErrorSeries) -> Vec<f64>>); 4] = [
+        (
+            "mean deviation [mm]",
+            Box::new(|s| s.mean_deviation.iter().map(|v| v * 1e3).collect()),
+        ),
+        ("tip tangent error [°]", Box::new(|s| s.tangent.clone())),
+        ("tip normal error [°]", Box::new(|s| s.normal.clone())),
+        ("tip binormal error [°]", Box::new(|s| s.binormal.clone())),
+    ];
+    for (panel, (label, get)) in panels.iter().zip(quantities.iter()) {
+        let stats: Vec<Option<[f64; 5]>> = series.iter().map(|s| five(&get(s))).collect();
+        let hi = stats.iter().flatten().map(|f| f[4]).fold(0.0f64, f64::max);
+        if hi <= 0.0 {
+            panel
+                .draw(&Text::new(
+                    format!("{label}: no values"),
+                    (20, 20),
+                    font(15),
+                ))
+                .map_err(&e)?;
+            continue;
+        }
+        let floor = hi * 1e-6;
+        let lo = stats
+            .iter()
+            .flatten()
+            .map(|f| f[0])
+            .fold(hi, f64::min)
+            .max(floor)
+            // At least a decade and a half, so that the log axis shows labelled decades.
+            .min(hi / 30.0);
+        let clamp = |v: f64| v.max(floor);
+        let n = series.len();
+        let names = names.clone();
+        let mut chart = ChartBuilder::on(panel)
+            .margin(12)
+            .x_label_area_size(35)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, (lo / 2.0..hi * 2.0).log_scale())
+            .map_err(&e)?;
+        let desc = if stats.iter().flatten().any(|f| f[0] < floor) {
+            format!("{label} (values below {floor:.0e} drawn at it)")
+        } else {
+            label.to_string()
+        };
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&move |x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 {
+                    names.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_labels(10)
+            .y_label_formatter(&|v| crate::tick(*v))
+            .y_desc(desc)
+            .label_style(font(13))
+            .axis_desc_style(font(14))
+            .draw()
+            .map_err(&e)?;
+        for (i, f) in stats.iter().enumerate() {
+            let Some([min, q1, med, q3, max]) = *f else {
+                continue;
+            };
+            let x = i as f64;
+            let c = series_colour(i);
+            let w = 0.22;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x - w, clamp(q1)), (x + w, clamp(q3))],
+                    c.mix(0.35).filled(),
+                )))
+                .map_err(&e)?;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x - w, clamp(q1)), (x + w, clamp(q3))],
+                    c.stroke_width(2),
+                )))
+                .map_err(&e)?;
+            for seg in [
+                vec![(x - w, clamp(med)), (x + w, clamp(med))],
+                vec![(x, clamp(q3)), (x, clamp(max))],
+                vec![(x, clamp(q1)), (x, clamp(min))],
+                vec![(x - w / 2.0, clamp(max)), (x + w / 2.0, clamp(max))],
+                vec![(x - w / 2.0, clamp(min)), (x + w / 2.0, clamp(min))],
+            ] {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(seg, c.stroke_width(2))))
+                    .map_err(&e)?;
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,135 @@
+//! Figures for softkin, drawn with plotters to SVG or PNG (chosen by the file extension):
+//!
+//! * [`render_shape`]: one sample's backbone, surface paths and fitted models in three
+//!   orthographic views (x–z, y–z, x–y) and an isometric view, equal axis scales, mm, a legend
+//!   naming each model with its mean deviation, and tip frames as t/n/b arrows (paper Figs. 4–5);
+//! * [`render_errors`]: per model, box plots over a dataset of the mean deviation (log scale) and
+//!   of the tip tangent, normal and binormal errors;
+//! * [`render_training`]: training and validation loss per epoch (log scale).
+//!
+//! PNG text uses DejaVu Sans, embedded in the binary (`fonts/`, Bitstream Vera licence), so no
+//! system font discovery and no desktop are needed.
+
+mod errors;
+mod shape;
+mod training;
+
+pub use errors::{render_errors, ErrorSeries};
+pub use shape::{render_shape, ModelCurve, ShapePlot, TipTriad};
+pub use training::{render_training, LossHistory};
+
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Why a figure could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The output extension is neither `.svg` nor `.png`.
+    #[error("{0}: the figure's file name must end in .svg or .png")]
+    Format(String),
+    /// The figure has nothing to draw.
+    #[error("nothing to draw: {0}")]
+    Empty(String),
+    /// A fits file does not belong to the dataset it is drawn with.
+    #[error("{0}")]
+    Mismatch(String),
+    /// Drawing or writing failed.
+    #[error("cannot draw {path}: {message}")]
+    Draw {
+        /// The output file.
+        path: String,
+        /// What the backend says.
+        message: String,
+    },
+}
+
+/// The embedded DejaVu Sans.
+static FONT: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The font is valid TrueType shipped with the crate; a failure here would only lose
+        // PNG text, which the tests would catch.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// Which backend a path asks for.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Svg,
+    Png,
+}
+
+fn kind_of(path: &Path) -> Result<Kind, PlotError> {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("svg") => Ok(Kind::Svg),
+        Some("png") => Ok(Kind::Png),
+        _ => Err(PlotError::Format(path.display().to_string())),
+    }
+}
+
+/// Convert a backend error for `path`.
+fn draw_err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
+    move |e| PlotError::Draw {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Run `draw` on an SVG or PNG drawing area for `path`, `size` pixels.
+macro_rules! with_backend {
+    ($path:expr, $size:expr, |$root:ident| $body:expr) => {{
+        crate::register_font();
+        match crate::kind_of($path)? {
+            crate::Kind::Svg => {
+                let $root = plotters::prelude::SVGBackend::new($path, $size).into_drawing_area();
+                $body?;
+                $root.present().map_err(crate::draw_err($path))
+            }
+            crate::Kind::Png => {
+                let $root = plotters::prelude::BitMapBackend::new($path, $size).into_drawing_area();
+                $body?;
+                $root.present().map_err(crate::draw_err($path))
+            }
+        }
+    }};
+}
+pub(crate) use with_backend;
+
+/// The colour of the `i`-th model series.
+pub(crate) fn series_colour(i: usize) -> RGBColor {
+    const C: [RGBColor; 6] = [
+        RGBColor(214, 39, 40),
+        RGBColor(255, 127, 14),
+        RGBColor(31, 119, 180),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+    ];
+    C[i % C.len()]
+}
+
+/// A figure font of `size` pixels.
+pub(crate) fn font(size: u32) -> TextStyle<'static> {
+    ("sans-serif", size).into_font().color(&BLACK)
+}
+
+/// A tick label for log axes: plain decimals between 0.01 and 10 000, else scientific.
+pub(crate) fn tick(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if (1e-2..1e4).contains(&a) {
+        let s = format!("{v:.4}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.0e}")
+    }
+}

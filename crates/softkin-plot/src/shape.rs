@@ -1,0 +1,408 @@
+//! One sample's shape with the fitted models (paper Figs. 4–5), in four views.
+
+use crate::{draw_err, font, series_colour, with_backend, PlotError};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use softkin::{Point3, Vector3};
+use std::path::Path;
+
+/// A tip frame drawn as short arrows: tangent t, normal n, binormal b (each optional but t).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TipTriad {
+    /// Where the arrows start `[m]`.
+    pub origin: Point3,
+    /// Unit tangent.
+    pub t: Vector3,
+    /// Unit normal, if defined.
+    pub n: Option<Vector3>,
+    /// Unit binormal, if defined.
+    pub b: Option<Vector3>,
+}
+
+/// A fitted model's curve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelCurve {
+    /// Name shown in the legend.
+    pub name: String,
+    /// Points along the curve, base → tip `[m]` (dense enough to look smooth).
+    pub points: Vec<Point3>,
+    /// Mean deviation from the backbone `[m]`, shown in the legend.
+    pub mean_deviation: f64,
+    /// The model's tip frame.
+    pub tip: TipTriad,
+}
+
+/// Everything [`render_shape`] draws.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShapePlot {
+    /// Title (e.g. dataset and sample id).
+    pub title: String,
+    /// Backbone points `[m]`.
+    pub backbone: Vec<Point3>,
+    /// Surface paths; `None` is a missing marker (the line breaks there).
+    pub paths: Vec<Vec<Option<Point3>>>,
+    /// The reference tip frame of the data.
+    pub reference: TipTriad,
+    /// The fitted models.
+    pub models: Vec<ModelCurve>,
+}
+
+impl ShapePlot {
+    /// The figure of one `sample` with its `fits` (one per model, all of this sample), each
+    /// model's curve sampled at 200 points and its tip frame from the fit.
+    ///
+    /// A fit whose id is not the sample's, or whose tip does not meet the sample's backbone tip
+    /// (every representation passes through it by construction), comes from another dataset: an
+    /// error that says so.
+    pub fn from_fits(
+        title: String,
+        sample: &softkin::Sample,
+        fits: &[(String, softkin::SampleFit)],
+    ) -> Result<ShapePlot, PlotError> {
+        let (backbone, reference) = sample.condense().map_err(|e| {
+            PlotError::Empty(format!("sample {:?} cannot be drawn: {e}", sample.id))
+        })?;
+        let tip = *backbone
+            .points
+            .last()
+            .ok_or_else(|| PlotError::Empty("no backbone".into()))?;
+        let length: f64 = backbone
+            .points
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .sum();
+        let mut models = Vec::new();
+        for (source, fit) in fits {
+            if fit.id != sample.id {
+                return Err(PlotError::Mismatch(format!(
+                    "{source}: the fit is of sample {:?}, not {:?}",
+                    fit.id, sample.id
+                )));
+            }
+            let config = fit.params.configuration().ok_or_else(|| {
+                PlotError::Mismatch(format!(
+                    "{source}: sample {:?} has invalid parameters",
+                    fit.id
+                ))
+            })?;
+            let frame = softkin::frame_from_column_major(&fit.tip_frame).ok_or_else(|| {
+                PlotError::Mismatch(format!(
+                    "{source}: sample {:?} has an invalid tip_frame",
+                    fit.id
+                ))
+            })?;
+            let model_tip = softkin::Curve::end(&config);
+            let gap = (model_tip - tip).norm();
+            if gap > 1e-6 * length.max(1e-3) {
+                return Err(PlotError::Mismatch(format!(
+                    "{source} was not fitted to this dataset: its {} tip for sample {:?} lies {:.3} mm from the sample's backbone tip",
+                    config.model(),
+                    fit.id,
+                    gap * 1e3
+                )));
+            }
+            let r = frame.rotation.to_rotation_matrix();
+            let col = |j: usize| r.matrix().column(j).into_owned();
+            models.push(ModelCurve {
+                name: config.model().to_string(),
+                points: (0..=200)
+                    .map(|i| softkin::Curve::eval(&config, i as f64 / 200.0))
+                    .collect(),
+                mean_deviation: fit.mean_deviation,
+                tip: TipTriad {
+                    origin: Point3::from(frame.translation.vector),
+                    t: col(2),
+                    n: Some(col(0)),
+                    b: Some(col(1)),
+                },
+            });
+        }
+        Ok(ShapePlot {
+            title,
+            backbone: backbone.points.clone(),
+            paths: sample.paths.clone(),
+            reference: TipTriad {
+                origin: tip,
+                t: reference.t.into_inner(),
+                n: reference.n.map(|n| n.into_inner()),
+                b: reference.b.map(|b| b.into_inner()),
+            },
+            models,
+        })
+    }
+}
+
+/// Height of the title and legend band `[px]`.
+const BAND: u32 = 72;
+
+/// A 2-D view of 3-D points.
+#[derive(Clone, Copy)]
+enum View {
+    Xz,
+    Yz,
+    Xy,
+    Iso,
+}
+
+impl View {
+    fn project(self, p: &Vector3) -> (f64, f64) {
+        match self {
+            View::Xz => (p.x, p.z),
+            View::Yz => (p.y, p.z),
+            View::Xy => (p.x, p.y),
+            View::Iso => {
+                // Orthographic view from azimuth −60°, elevation 25°.
+                let (az, el) = ((-60f64).to_radians(), 25f64.to_radians());
+                let right = Vector3::new(-az.sin(), az.cos(), 0.0);
+                let up = Vector3::new(-el.sin() * az.cos(), -el.sin() * az.sin(), el.cos());
+                (p.dot(&right), p.dot(&up))
+            }
+        }
+    }
+
+    fn caption(self) -> &'static str {
+        match self {
+            View::Xz => "x–z (front)",
+            View::Yz => "y–z (side)",
+            View::Xy => "x–y (top)",
+            View::Iso => "isometric",
+        }
+    }
+
+    fn labels(self) -> (&'static str, &'static str) {
+        match self {
+            View::Xz => ("x [mm]", "z [mm]"),
+            View::Yz => ("y [mm]", "z [mm]"),
+            View::Xy => ("x [mm]", "y [mm]"),
+            View::Iso => ("", ""),
+        }
+    }
+}
+
+/// Draw `plot` to `path` (.svg or .png) at `size` pixels.
+pub fn render_shape(plot: &ShapePlot, path: &Path, size: (u32, u32)) -> Result<(), PlotError> {
+    if plot.backbone.is_empty() {
+        return Err(PlotError::Empty("the sample has no backbone points".into()));
+    }
+    with_backend!(path, size, |root| draw(&root, plot, path))
+}
+
+fn mm(p: &Point3) -> Vector3 {
+    p.coords * 1e3
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    plot: &ShapePlot,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
+    root.fill(&WHITE).map_err(&e)?;
+    let (band, rest) = root.split_vertically(BAND);
+    legend(&band, plot).map_err(&e)?;
+    // Arrow length: 15 % of the largest extent of the data.
+    let all: Vec<Vector3> = plot
+        .backbone
+        .iter()
+        .chain(plot.paths.iter().flatten().flatten())
+        .chain(plot.models.iter().flat_map(|m| m.points.iter()))
+        .map(mm)
+        .collect();
+    let extent = (0..3)
+        .map(|k| {
+            let (lo, hi) = all
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                    (l.min(p[k]), h.max(p[k]))
+                });
+            hi - lo
+        })
+        .fold(0.0f64, f64::max)
+        .max(1.0);
+    let arrow = 0.15 * extent;
+    let panels = rest.split_evenly((2, 2));
+    for (panel, view) in panels.iter().zip([View::Xz, View::Yz, View::Xy, View::Iso]) {
+        draw_view(panel, plot, view, arrow).map_err(&e)?;
+    }
+    Ok(())
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+fn legend<DB: DrawingBackend>(band: &DrawingArea<DB, Shift>, plot: &ShapePlot) -> DrawResult<DB> {
+    band.draw(&Text::new(plot.title.clone(), (15, 8), font(20)))?;
+    let mut x = 15;
+    let y = 46;
+    band.draw(&Circle::new((x + 6, y), 3, BLACK.stroke_width(1)))?;
+    band.draw(&Text::new("backbone", (x + 16, y - 8), font(15)))?;
+    x += 100;
+    band.draw(&PathElement::new(
+        vec![(x, y), (x + 22, y)],
+        RGBColor(150, 150, 150).stroke_width(1),
+    ))?;
+    band.draw(&Text::new("surface paths", (x + 28, y - 8), font(15)))?;
+    x += 135;
+    for (i, m) in plot.models.iter().enumerate() {
+        let c = series_colour(i);
+        band.draw(&PathElement::new(
+            vec![(x, y), (x + 22, y)],
+            c.stroke_width(3),
+        ))?;
+        let label = format!("{} (mean dev. {:.3} mm)", m.name, m.mean_deviation * 1e3);
+        let w = 28 + 8 * label.chars().count() as i32;
+        band.draw(&Text::new(label, (x + 28, y - 8), font(15)))?;
+        x += w + 14;
+    }
+    band.draw(&Text::new(
+        "tip arrows t, n, b: reference in black, models in their colour",
+        (x, y - 8),
+        font(13),
+    ))?;
+    Ok(())
+}
+
+fn draw_view<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    plot: &ShapePlot,
+    view: View,
+    arrow: f64,
+) -> DrawResult<DB> {
+    let p2 = |p: &Vector3| view.project(p);
+    // Everything drawn, for the ranges.
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    let triads = std::iter::once(&plot.reference).chain(plot.models.iter().map(|m| &m.tip));
+    for tri in triads.clone() {
+        let o = mm(&tri.origin);
+        pts.push(p2(&o));
+        for v in [Some(tri.t), tri.n, tri.b].into_iter().flatten() {
+            pts.push(p2(&(o + v * arrow)));
+        }
+    }
+    pts.extend(plot.backbone.iter().map(|p| p2(&mm(p))));
+    pts.extend(plot.paths.iter().flatten().flatten().map(|p| p2(&mm(p))));
+    pts.extend(
+        plot.models
+            .iter()
+            .flat_map(|m| m.points.iter())
+            .map(|p| p2(&mm(p))),
+    );
+    if matches!(view, View::Iso) {
+        for axis in [Vector3::x(), Vector3::y(), Vector3::z()] {
+            pts.push(p2(&(axis * arrow)));
+        }
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = pts.iter().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), (x, y)| (a.min(*x), b.max(*x), c.min(*y), d.max(*y)),
+    );
+    // Equal scales: widen the narrower range to the plotting area's aspect.
+    let iso = matches!(view, View::Iso);
+    let (margin, xl, yl, cap) = (
+        10u32,
+        if iso { 0 } else { 38 },
+        if iso { 0 } else { 55 },
+        26u32,
+    );
+    let (w, h) = panel.dim_in_pixel();
+    let pw = (w.saturating_sub(2 * margin + yl)).max(10) as f64;
+    let ph = (h.saturating_sub(2 * margin + xl + cap)).max(10) as f64;
+    let pad = 0.06 * (x1 - x0).max(y1 - y0).max(1.0);
+    x0 -= pad;
+    x1 += pad;
+    y0 -= pad;
+    y1 += pad;
+    let scale = ((x1 - x0) / pw).max((y1 - y0) / ph);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let (hx, hy) = (0.5 * scale * pw, 0.5 * scale * ph);
+    let mut chart = ChartBuilder::on(panel)
+        .margin(margin)
+        .caption(view.caption(), font(16))
+        .x_label_area_size(xl)
+        .y_label_area_size(yl)
+        .build_cartesian_2d(cx - hx..cx + hx, cy - hy..cy + hy)?;
+    if !iso {
+        let (xd, yd) = view.labels();
+        chart
+            .configure_mesh()
+            .x_desc(xd)
+            .y_desc(yd)
+            .light_line_style(RGBColor(235, 235, 235))
+            .label_style(font(12))
+            .axis_desc_style(font(13))
+            .draw()?;
+    } else {
+        for (axis, name) in [
+            (Vector3::x(), "x"),
+            (Vector3::y(), "y"),
+            (Vector3::z(), "z"),
+        ] {
+            let end = p2(&(axis * arrow));
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(0.0, 0.0), end],
+                RGBColor(120, 120, 120).stroke_width(1),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(name, end, font(13))))?;
+        }
+    }
+    let grey = RGBColor(160, 160, 160);
+    for path in &plot.paths {
+        for run in path.split(Option::is_none) {
+            let line: Vec<(f64, f64)> = run.iter().flatten().map(|p| p2(&mm(p))).collect();
+            if line.len() > 1 {
+                chart.draw_series(std::iter::once(PathElement::new(
+                    line,
+                    grey.stroke_width(1),
+                )))?;
+            }
+        }
+    }
+    for (i, m) in plot.models.iter().enumerate() {
+        let line: Vec<(f64, f64)> = m.points.iter().map(|p| p2(&mm(p))).collect();
+        chart.draw_series(std::iter::once(PathElement::new(
+            line,
+            series_colour(i).stroke_width(2),
+        )))?;
+    }
+    chart.draw_series(
+        plot.backbone
+            .iter()
+            .map(|p| Circle::new(p2(&mm(p)), 3, BLACK.stroke_width(1))),
+    )?;
+    // Tip frames: models first, the reference on top with letters.
+    for (i, m) in plot.models.iter().enumerate() {
+        triad(&mut chart, &m.tip, series_colour(i), arrow, view, false)?;
+    }
+    triad(&mut chart, &plot.reference, BLACK, arrow, view, true)?;
+    Ok(())
+}
+
+fn triad<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    tri: &TipTriad,
+    colour: RGBColor,
+    arrow: f64,
+    view: View,
+    letters: bool,
+) -> DrawResult<DB> {
+    let o = mm(&tri.origin);
+    for (v, name) in [(Some(tri.t), "t"), (tri.n, "n"), (tri.b, "b")] {
+        let Some(v) = v else { continue };
+        let end = view.project(&(o + v * arrow));
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![view.project(&o), end],
+            colour.stroke_width(if letters { 2 } else { 1 }),
+        )))?;
+        if letters {
+            chart.draw_series(std::iter::once(Text::new(name, end, font(13))))?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,102 @@
+//! Training curves.
+
+use crate::{draw_err, font, series_colour, with_backend, PlotError};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Loss per epoch of a training run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LossHistory {
+    /// Title of the figure (e.g. the model folder and representation).
+    pub title: String,
+    /// Epoch numbers.
+    pub epochs: Vec<f64>,
+    /// Training loss per epoch (standardised units).
+    pub train: Vec<f64>,
+    /// Validation loss per epoch; may be empty.
+    pub validation: Vec<f64>,
+}
+
+/// Draw training and validation loss against the epoch, log scale, to `path` (.svg or .png).
+pub fn render_training(h: &LossHistory, path: &Path, size: (u32, u32)) -> Result<(), PlotError> {
+    if h.epochs.is_empty() || h.train.len() != h.epochs.len() {
+        return Err(PlotError::Empty(
+            "the training history has no epochs".into(),
+        ));
+    }
+    with_backend!(path, size, |root| draw(&root, h, path))
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    h: &LossHistory,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
+    root.fill(&WHITE).map_err(&e)?;
+    let values = h
+        .train
+        .iter()
+        .chain(&h.validation)
+        .copied()
+        .filter(|v| v.is_finite() && *v > 0.0);
+    let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    if !lo.is_finite() {
+        return Err(PlotError::Empty("no positive finite loss to draw".into()));
+    }
+    let (x0, x1) = (
+        h.epochs[0],
+        h.epochs[h.epochs.len() - 1].max(h.epochs[0] + 1.0),
+    );
+    let mut chart = ChartBuilder::on(root)
+        .margin(15)
+        .caption(&h.title, font(20))
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, (lo / 1.5..hi * 1.5).log_scale())
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .x_desc("epoch")
+        .y_labels(10)
+        .y_label_formatter(&|v| crate::tick(*v))
+        .y_desc("loss (mean squared error, standardised)")
+        .label_style(font(14))
+        .axis_desc_style(font(15))
+        .draw()
+        .map_err(&e)?;
+    for (j, (name, series)) in [("training", &h.train), ("validation", &h.validation)]
+        .into_iter()
+        .enumerate()
+    {
+        if series.is_empty() {
+            continue;
+        }
+        let c = series_colour(2 * j + 2);
+        chart
+            .draw_series(LineSeries::new(
+                h.epochs
+                    .iter()
+                    .zip(series.iter())
+                    .filter(|(_, v)| v.is_finite() && **v > 0.0)
+                    .map(|(x, y)| (*x, *y)),
+                c.stroke_width(2),
+            ))
+            .map_err(&e)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(font(14))
+        .draw()
+        .map_err(&e)?;
+    Ok(())
+}

@@ -1,0 +1,188 @@
+//! Each figure kind rendered to SVG and PNG from small fixtures, and the files checked.
+
+use softkin::{integrate_profile, surface_paths_along, Point3, Vector3};
+use softkin_plot::{
+    render_errors, render_shape, render_training, ErrorSeries, LossHistory, ModelCurve, ShapePlot,
+    TipTriad,
+};
+use std::path::Path;
+
+fn shape_fixture() -> ShapePlot {
+    let (pts, tans) = integrate_profile(0.1, 25, |s| (8.0 * (1.0 - 5.0 * s), 2.5 - 8.0 * s));
+    let paths = surface_paths_along(&pts, &tans, 0.0175, 3);
+    let tip = *pts.last().unwrap();
+    let t = *tans.last().unwrap();
+    let n = (Vector3::x() - t * t.x).normalize();
+    let shifted = |dx: f64| -> Vec<Point3> {
+        pts.iter()
+            .map(|p| p + Vector3::new(dx, 0.0, 0.0) * (p.z / 0.1))
+            .collect()
+    };
+    ShapePlot {
+        title: "fixture: sample case-1".into(),
+        backbone: pts.clone(),
+        paths: paths
+            .into_iter()
+            .map(|p| p.into_iter().map(Some).collect())
+            .collect(),
+        reference: TipTriad {
+            origin: tip,
+            t,
+            n: Some(n),
+            b: Some(t.cross(&n)),
+        },
+        models: ["pcc", "epcc", "hermite"]
+            .iter()
+            .enumerate()
+            .map(|(i, name)| ModelCurve {
+                name: name.to_string(),
+                points: shifted(0.002 * (2 - i) as f64),
+                mean_deviation: 1e-3 / (1 + i) as f64,
+                tip: TipTriad {
+                    origin: tip,
+                    t,
+                    n: Some(n),
+                    b: None,
+                },
+            })
+            .collect(),
+    }
+}
+
+fn errors_fixture() -> Vec<ErrorSeries> {
+    (0..3)
+        .map(|i| ErrorSeries {
+            name: ["pcc", "epcc", "hermite"][i].into(),
+            mean_deviation: (0..40)
+                .map(|k| 1e-4 * (1.0 + k as f64 / 10.0) / (1 + 5 * i) as f64)
+                .collect(),
+            tangent: (0..40)
+                .map(|k| if i == 2 { 1e-14 } else { 5.0 + k as f64 * 0.1 })
+                .collect(),
+            normal: (0..40).map(|k| 0.1 + k as f64 * 0.01).collect(),
+            binormal: (0..40).map(|k| 7.0 - k as f64 * 0.1).collect(),
+        })
+        .collect()
+}
+
+fn training_fixture() -> LossHistory {
+    LossHistory {
+        title: "training of a hermite model".into(),
+        epochs: (1..=50).map(f64::from).collect(),
+        train: (1..=50).map(|e| 1.0 / f64::from(e)).collect(),
+        validation: (1..=50).map(|e| 1.2 / f64::from(e) + 0.01).collect(),
+    }
+}
+
+/// Set `SOFTKIN_KEEP_FIGURES=DIR` to keep the rendered fixtures for a look.
+fn keep(path: &Path) {
+    if let Ok(dir) = std::env::var("SOFTKIN_KEEP_FIGURES") {
+        let _ = std::fs::copy(path, Path::new(&dir).join(path.file_name().unwrap()));
+    }
+}
+
+fn check_svg(path: &Path, labels: &[&str], min_paths: usize) {
+    let svg = std::fs::read_to_string(path).unwrap();
+    assert!(
+        svg.starts_with("<svg") || svg.contains("<svg"),
+        "not an SVG"
+    );
+    assert!(svg.trim_end().ends_with("</svg>"), "SVG not closed");
+    for l in labels {
+        assert!(svg.contains(l), "SVG lacks label {l:?}");
+    }
+    let lines = svg.matches("<polyline").count()
+        + svg.matches("<path").count()
+        + svg.matches("<line").count();
+    assert!(
+        lines >= min_paths,
+        "SVG has {lines} line elements, expected ≥ {min_paths}"
+    );
+}
+
+/// Width, height and the share of pixels that are not white, from a PNG file.
+fn png_stats(path: &Path) -> (u32, u32, f64) {
+    keep(path);
+    let img = image::open(path).unwrap().to_rgb8();
+    let (w, h) = img.dimensions();
+    let ink = img.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    (w, h, ink as f64 / (w * h) as f64)
+}
+
+#[test]
+fn shape_plot_svg_and_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let plot = shape_fixture();
+    let svg = dir.path().join("shape.svg");
+    render_shape(&plot, &svg, (1400, 1100)).unwrap();
+    // 3 paths + 3 models in 4 views, plus arrows.
+    check_svg(
+        &svg,
+        &[
+            "x [mm]",
+            "z [mm]",
+            "y [mm]",
+            "isometric",
+            "pcc (mean dev. 1.000 mm)",
+            "hermite (mean dev. 0.333 mm)",
+        ],
+        24,
+    );
+    let png = dir.path().join("shape.png");
+    render_shape(&plot, &png, (1400, 1100)).unwrap();
+    let (w, h, ink) = png_stats(&png);
+    assert_eq!((w, h), (1400, 1100));
+    assert!(ink > 0.01 && ink < 0.6, "PNG ink fraction {ink}");
+}
+
+#[test]
+fn errors_plot_svg_and_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("errors.svg");
+    render_errors(&errors_fixture(), &svg, (1200, 900)).unwrap();
+    check_svg(
+        &svg,
+        &[
+            "mean deviation [mm]",
+            "tip tangent error",
+            "hermite",
+            "drawn at it",
+        ],
+        12,
+    );
+    let png = dir.path().join("errors.png");
+    render_errors(&errors_fixture(), &png, (1000, 800)).unwrap();
+    let (w, h, ink) = png_stats(&png);
+    assert_eq!((w, h), (1000, 800));
+    assert!(ink > 0.01, "PNG ink fraction {ink}");
+}
+
+#[test]
+fn training_plot_svg_and_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("t.svg");
+    render_training(&training_fixture(), &svg, (900, 600)).unwrap();
+    check_svg(&svg, &["epoch", "training", "validation"], 2);
+    let png = dir.path().join("t.png");
+    render_training(&training_fixture(), &png, (800, 500)).unwrap();
+    let (w, h, ink) = png_stats(&png);
+    assert_eq!((w, h), (800, 500));
+    assert!(ink > 0.005, "PNG ink fraction {ink}");
+}
+
+#[test]
+fn bad_requests_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let e =
+        render_training(&training_fixture(), &dir.path().join("t.jpg"), (100, 100)).unwrap_err();
+    assert!(e.to_string().contains(".svg or .png"), "{e}");
+    let e = render_errors(&[], &dir.path().join("e.svg"), (100, 100)).unwrap_err();
+    assert!(e.to_string().contains("nothing to draw"), "{e}");
+    let e = render_shape(
+        &shape_fixture(),
+        &dir.path().join("no/such/dir/s.png"),
+        (800, 600),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("cannot draw"), "{e}");
+}
