@@ -70,14 +70,13 @@ fn draw<DB: DrawingBackend>(
     .map_err(&e)?;
     let panels = rest.split_evenly((2, 2));
     let names: Vec<String> = series.iter().map(|s| s.name.clone()).collect();
-    let quantities: [(&str, Box<dyn Fn(&ErrorSeries) -> Vec<f64>>); 4] = [
-        (
-            "mean deviation [mm]",
-            Box::new(|s| s.mean_deviation.iter().map(|v| v * 1e3).collect()),
-        ),
-        ("tip tangent error [°]", Box::new(|s| s.tangent.clone())),
-        ("tip normal error [°]", Box::new(|s| s.normal.clone())),
-        ("tip binormal error [°]", Box::new(|s| s.binormal.clone())),
+    let quantities: [(&str, fn(&ErrorSeries) -> Vec<f64>); 4] = [
+        ("mean deviation [mm]", |s| {
+            s.mean_deviation.iter().map(|v| v * 1e3).collect()
+        }),
+        ("tip tangent error [°]", |s| s.tangent.clone()),
+        ("tip normal error [°]", |s| s.normal.clone()),
+        ("tip binormal error [°]", |s| s.binormal.clone()),
     ];
     for (panel, (label, get)) in panels.iter().zip(quantities.iter()) {
         let stats: Vec<Option<[f64; 5]>> = series.iter().map(|s| five(&get(s))).collect();
