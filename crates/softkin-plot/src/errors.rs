@@ -20,6 +20,9 @@ pub struct ErrorSeries {
     pub binormal: Vec<f64>,
 }
 
+/// A panel: its axis label and how to read its values from a series.
+type Quantity = (&'static str, fn(&ErrorSeries) -> Vec<f64>);
+
 /// Quartiles and extremes of `v` (sorted copy), `None` when empty.
 fn five(v: &[f64]) -> Option<[f64; 5]> {
     let mut v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
@@ -70,7 +73,7 @@ fn draw<DB: DrawingBackend>(
     .map_err(&e)?;
     let panels = rest.split_evenly((2, 2));
     let names: Vec<String> = series.iter().map(|s| s.name.clone()).collect();
-    let quantities: [(&str, fn(&ErrorSeries) -> Vec<f64>); 4] = [
+    let quantities: [Quantity; 4] = [
         ("mean deviation [mm]", |s| {
             s.mean_deviation.iter().map(|v| v * 1e3).collect()
         }),
