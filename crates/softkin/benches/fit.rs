@@ -3,7 +3,9 @@
 //! `cargo bench -p softkin --bench fit`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use softkin::{fit_sample, integrate_profile, surface_paths_along, FitOptions, Model, Sample};
+use softkin::{
+    fit_sample, integrate_profile, surface_paths_along, FitOptions, Model, Objective, Sample,
+};
 use std::hint::black_box;
 
 /// A bent, twisted shape no model represents exactly: curvature falling from κ0 at the base to
@@ -25,6 +27,13 @@ fn bench(c: &mut Criterion) {
             b.iter(|| fit_sample(black_box(&one), m, &options).unwrap())
         });
     }
+    let least_squares = FitOptions {
+        objective: Objective::LeastSquares,
+        ..options
+    };
+    group.bench_function("hermite, least squares", |b| {
+        b.iter(|| fit_sample(black_box(&one), Model::Hermite, &least_squares).unwrap())
+    });
     group.finish();
 
     let batch: Vec<Sample> = (0..10_000)

@@ -190,9 +190,9 @@ impl ReferenceFrame {
     /// The reference tangent estimated from a backbone alone; no normal or binormal.
     ///
     /// The tangent is the end derivative of the quadratic that interpolates the last three
-    /// points with chord-length parameters (second-order accurate in the point spacing h: on an
-    /// arc of curvature κ its angle error is about κ²h²/6... see the tests for measured figures);
-    /// with two points, the last chord.
+    /// points with chord-length parameters. Measured on a 52° arc of 0.1 m its angle error is
+    /// 2.5e-4 rad with 10 points, 2.7e-5 with 20 and 3.1e-6 with 40 (order ≈ 3; see the tests).
+    /// With two points, the last chord.
     pub fn from_backbone(points: &[Point3]) -> Result<Self, BackboneError> {
         let n = points.len();
         if n < 2 {
