@@ -27,6 +27,15 @@ pub enum Command {
     /// Pressures accept unit suffixes: 23000, 23000Pa, 23kPa, 230mbar, 0.23bar. A case that does
     /// not converge is reported on stderr and recorded under `failed` in the dataset.
     Simulate(SimulateArgs),
+    /// Learn the map from actuation (pressures, and gravity when it varies) to configuration
+    /// parameters with a neural network; writes a model folder (safetensors + JSON metadata).
+    Train(TrainArgs),
+    /// Predict the configuration for given pressures with a trained model; prints it and
+    /// writes the predicted backbone and tip frame as JSON.
+    Predict(PredictArgs),
+    /// Judge a trained model on a test dataset by the shape error of its predictions against
+    /// the true backbones (mean deviation, tip position and angle errors).
+    Evaluate(EvaluateArgs),
     /// Draw figures from softkin's files: a sample's shape with fitted models, error
     /// distributions, training curves. SVG or PNG by the output's extension.
     #[command(subcommand)]
@@ -195,4 +204,98 @@ pub struct PlotTrainingArgs {
     /// Size in pixels.
     #[arg(long, default_value = "1000x650", value_parser = parse_size)]
     pub size: (u32, u32),
+}
+
+/// A representation to learn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LearnModel {
+    /// Conventional PCC (κ, φ, ℓ).
+    Pcc,
+    /// Extended PCC.
+    Epcc,
+    /// Cubic Hermite spline.
+    Hermite,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Training dataset (softkin-dataset JSON or the CSV pair); its samples are fitted first.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Representation whose parameters the network predicts.
+    #[arg(long, value_enum)]
+    pub model: LearnModel,
+    /// Hidden layer widths, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "64,64")]
+    pub hidden: Vec<usize>,
+    /// Activation: tanh, relu, gelu or silu.
+    #[arg(long, default_value = "tanh")]
+    pub activation: String,
+    /// Maximum epochs (early stopping on the validation loss usually ends sooner).
+    #[arg(long, default_value_t = 2000)]
+    pub epochs: usize,
+    /// Mini-batch size.
+    #[arg(long, default_value_t = 32)]
+    pub batch_size: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 3e-3)]
+    pub learning_rate: f64,
+    /// Fraction of the samples held out for validation and early stopping.
+    #[arg(long, default_value_t = 0.15)]
+    pub validation_fraction: f64,
+    /// Epochs without validation improvement before training stops.
+    #[arg(long, default_value_t = 200)]
+    pub patience: usize,
+    /// Seed of the initial weights, the validation split and the batch order.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Model folder to write (created if missing).
+    #[arg(long)]
+    pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct PredictArgs {
+    /// Model folder written by `softkin train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Chamber pressures (units as for simulate: 23000, 23kPa, 230mbar).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with = "inputs"
+    )]
+    pub pressure: Option<Vec<String>>,
+    /// Actuation inputs of a model trained on `inputs` instead of pressures.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub inputs: Option<Vec<f64>>,
+    /// Gravity in the base frame [m/s²] (needed when the model takes gravity as an input).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub gravity: Option<Vec<f64>>,
+    /// Refuse a model of another representation (a guard for scripts).
+    #[arg(long, value_enum)]
+    pub representation: Option<LearnModel>,
+    /// Points of the predicted backbone, base to tip.
+    #[arg(long, default_value_t = 50)]
+    pub points: usize,
+    /// JSON file for the predicted backbone and tip frame. Default: prediction.json.
+    #[arg(long, default_value = "prediction.json")]
+    pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// Model folder written by `softkin train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Test dataset (not used in training).
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Refuse a model of another representation (a guard for scripts).
+    #[arg(long, value_enum)]
+    pub representation: Option<LearnModel>,
+    /// JSON file for the per-sample results and the summary.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
 }

@@ -1,14 +1,17 @@
 //! `softkin demo`: the main job end to end on the built-in simulator.
 
 use crate::args::DemoArgs;
+use crate::files::read_dataset;
 use crate::files::{with_model, write_atomic};
 use crate::fit::fit_all;
-use crate::plot::{error_series, shape_plot};
+use crate::learn::{evaluate_on, train_model};
+use crate::plot::{error_series, loss_history, shape_plot};
 use crate::simulate::run_cases;
 use crate::table::{comparison_table, summary_table};
 use anyhow::{bail, Context, Result};
 use softkin::{Dataset, FitOptions, FitsFile, Model, SampleFit, FITS_FORMAT};
-use softkin_plot::{render_errors, render_shape};
+use softkin_learn::TrainParams;
+use softkin_plot::{render_errors, render_shape, render_training};
 use softkin_sim::{default_design, LoadCase, Simulator, SolveOptions};
 use std::path::Path;
 use std::process::ExitCode;
@@ -19,6 +22,9 @@ const GRAVITY: [f64; 3] = [0.0, -9.81, 0.0];
 const SWEEP_CASES: usize = 200;
 const SWEEP_SEED: u64 = 1;
 const SWEEP_MAX: f64 = 25_000.0;
+/// Held-out cases for judging the learned models, and their seed.
+const HELD_OUT_CASES: usize = 50;
+const HELD_OUT_SEED: u64 = 2;
 
 pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&a.output)
@@ -129,6 +135,60 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
             }
             println!("\n{}", comparison_table(&rows));
         }
+    }
+    // Learning (paper Sec. VI): the map pressure → configuration under gravity, for PCC and the
+    // spline, judged by the shape error of the predictions on held-out cases.
+    let held_out: Vec<(String, LoadCase)> =
+        softkin_sim::latin_hypercube(HELD_OUT_CASES, &[(0.0, SWEEP_MAX); 3], HELD_OUT_SEED)
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                (
+                    format!("test-{:04}", i + 1),
+                    LoadCase::pressures(p).with_gravity(GRAVITY),
+                )
+            })
+            .collect();
+    let (test_samples, test_failed) = run_cases(&sim, &held_out);
+    let test = Dataset {
+        source: source("held-out"),
+        samples: test_samples,
+        failed: test_failed,
+    };
+    let test_path = a.output.join("held-out.json");
+    write_atomic(&test_path, &test.to_json_string())?;
+    outputs.push(test_path);
+    let sweep_data = read_dataset(&a.output.join("sweep.json"))?.dataset;
+    let params = TrainParams {
+        epochs: 600,
+        patience: 100,
+        seed: SWEEP_SEED,
+        ..TrainParams::default()
+    };
+    let mut learned = Vec::new();
+    for model in [Model::Pcc, Model::Hermite] {
+        let dir = a.output.join(format!("model-{model}"));
+        let trained = train_model(&sweep_data, model, &params, &dir)?;
+        let e = evaluate_on(
+            &trained,
+            &test,
+            &format!(
+                "learned {model} (trained on the sweep, {} epochs)",
+                trained.metadata().training.epochs_run
+            ),
+        )?;
+        learned.push((model, e.summary.mean_deviation));
+        let path = a.output.join(format!("training-{model}.png"));
+        render_training(&loss_history(&dir)?, &path, (1000, 650))?;
+        outputs.push(dir);
+        outputs.push(path);
+    }
+    if let [(_, pcc), (_, hermite)] = learned.as_slice() {
+        println!(
+            "learned models on held-out cases: mean deviation {:.4} mm (pcc) vs {:.4} mm (hermite)\n",
+            pcc.mean * 1e3,
+            hermite.mean * 1e3
+        );
     }
     // Figures: the paper's two cases, and the sweep's error distributions.
     let fits_of = |name: &str| -> Vec<std::path::PathBuf> {

@@ -5,6 +5,7 @@ mod args;
 mod demo;
 mod files;
 mod fit;
+mod learn;
 mod plot;
 mod simulate;
 mod table;
@@ -26,6 +27,9 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         args::Command::Fit(a) => fit::run(&a),
         args::Command::Simulate(a) => simulate::run(&a),
+        args::Command::Train(a) => learn::train(&a),
+        args::Command::Predict(a) => learn::predict(&a),
+        args::Command::Evaluate(a) => learn::evaluate(&a),
         args::Command::Plot(c) => plot::run(&c),
         args::Command::Demo(a) => demo::run(&a),
     }

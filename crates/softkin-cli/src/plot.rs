@@ -157,9 +157,15 @@ pub fn loss_history(dir: &Path) -> Result<LossHistory> {
     let meta: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", path.display()))?;
     let history = meta
-        .get("history")
+        .pointer("/training/history")
+        .or_else(|| meta.get("history"))
         .and_then(|h| h.as_array())
-        .with_context(|| format!("{} has no training history (field history)", path.display()))?;
+        .with_context(|| {
+            format!(
+                "{} has no training history (field training.history)",
+                path.display()
+            )
+        })?;
     let num = |e: &serde_json::Value, keys: &[&str]| {
         keys.iter().find_map(|k| e.get(*k).and_then(|v| v.as_f64()))
     };

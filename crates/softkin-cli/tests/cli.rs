@@ -665,3 +665,174 @@ fn plot_commands_and_their_bad_input() {
         &["model folder"],
     );
 }
+
+#[test]
+fn train_predict_evaluate_and_their_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let ok = |args: &[&str]| {
+        let o = softkin(args, dir.path());
+        assert!(o.status.success(), "{args:?}: {:?}", text(&o));
+        text(&o).0
+    };
+    ok(&[
+        "simulate",
+        "--cases",
+        "60",
+        "--seed",
+        "3",
+        "--pressure",
+        "1bar,1bar,1bar",
+        "--points",
+        "20",
+        "--output",
+        "train.json",
+    ]);
+    ok(&[
+        "simulate",
+        "--cases",
+        "10",
+        "--seed",
+        "4",
+        "--pressure",
+        "1bar,1bar,1bar",
+        "--points",
+        "20",
+        "--output",
+        "test.json",
+    ]);
+    let out = ok(&[
+        "train",
+        "--dataset",
+        "train.json",
+        "--model",
+        "hermite",
+        "--hidden",
+        "16,16",
+        "--epochs",
+        "150",
+        "--seed",
+        "1",
+        "--output",
+        "m",
+    ]);
+    assert!(
+        out.contains("hermite model: 3 inputs (p0, p1, p2) → 8 outputs"),
+        "{out}"
+    );
+    for f in ["model.json", "model.safetensors"] {
+        assert!(dir.path().join("m").join(f).is_file(), "{f}");
+    }
+    let out = ok(&[
+        "predict",
+        "--model",
+        "m",
+        "--pressure",
+        "500mbar,0,0",
+        "--output",
+        "p.json",
+    ]);
+    assert!(out.contains("hermite configuration"), "{out}");
+    let p: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("p.json")).unwrap()).unwrap();
+    assert_eq!(p["backbone"].as_array().unwrap().len(), 50);
+    assert_eq!(p["tip_frame"].as_array().unwrap().len(), 16);
+    // Pressure in chamber 0 bends away from it: the predicted tip lies at x < 0.
+    assert!(p["tip_frame"][12].as_f64().unwrap() < 0.0, "{p}");
+    let out = ok(&[
+        "evaluate",
+        "--model",
+        "m",
+        "--dataset",
+        "test.json",
+        "--output",
+        "e.json",
+    ]);
+    assert!(
+        out.contains("mean deviation [mm]") && out.contains("p95") && out.contains("spread"),
+        "{out}"
+    );
+    let e: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("e.json")).unwrap()).unwrap();
+    assert_eq!(e["samples"].as_array().unwrap().len(), 10);
+    ok(&["plot", "training", "--model", "m", "--output", "t.svg"]);
+    // Bad input.
+    expect_exit_2(
+        dir.path(),
+        &[
+            "predict",
+            "--model",
+            "m",
+            "--pressure",
+            "1,2",
+            "--output",
+            "x.json",
+        ],
+        &["3"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &["predict", "--model", "nowhere", "--pressure", "1,2,3"],
+        &["nowhere"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &[
+            "predict",
+            "--model",
+            "m",
+            "--representation",
+            "pcc",
+            "--pressure",
+            "1,2,3",
+        ],
+        &["hermite"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &[
+            "evaluate",
+            "--model",
+            "m",
+            "--representation",
+            "epcc",
+            "--dataset",
+            "test.json",
+        ],
+        &["hermite"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &[
+            "train",
+            "--dataset",
+            "train.json",
+            "--model",
+            "pcc",
+            "--learning-rate",
+            "0",
+            "--output",
+            "m2",
+        ],
+        &["learning_rate"],
+    );
+    let measured = json!({ "format": "softkin-dataset", "version": 1, "samples": [good_sample("a", 5.0), good_sample("b", 6.0)] });
+    let mut measured = measured;
+    for s in measured["samples"].as_array_mut().unwrap() {
+        s.as_object_mut().unwrap().remove("pressure");
+    }
+    std::fs::write(dir.path().join("measured.json"), measured.to_string()).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "train",
+            "--dataset",
+            "measured.json",
+            "--model",
+            "pcc",
+            "--output",
+            "m3",
+        ],
+        &["no pressures"],
+    );
+    assert!(!dir.path().join("m3").exists());
+}

@@ -1,0 +1,248 @@
+//! `softkin train`, `predict` and `evaluate`.
+
+use crate::args::{EvaluateArgs, LearnModel, PredictArgs, TrainArgs};
+use crate::files::{read_dataset, write_atomic};
+use crate::simulate::parse_pressure;
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use softkin::{frame_to_column_major, Curve, Dataset, FitOptions, Model, Summary};
+use softkin_learn::{
+    evaluate_model, fit_with, shape_spread, Activation, ModelEvaluation, TrainParams, TrainedModel,
+    TrainingSet,
+};
+use std::path::Path;
+use std::process::ExitCode;
+
+fn model_of(m: LearnModel) -> Model {
+    match m {
+        LearnModel::Pcc => Model::Pcc,
+        LearnModel::Epcc => Model::Epcc,
+        LearnModel::Hermite => Model::Hermite,
+    }
+}
+
+/// Fit `dataset`, train, save to `dir`; the progress bar shows the losses.
+pub fn train_model(
+    dataset: &Dataset,
+    model: Model,
+    params: &TrainParams,
+    dir: &Path,
+) -> Result<TrainedModel> {
+    params.check()?;
+    let set = TrainingSet::from_dataset(dataset, model, &FitOptions::default())
+        .context("cannot build the training set")?;
+    for r in set.rejected() {
+        eprintln!("left out of training: {r}");
+    }
+    let bar = ProgressBar::new(params.epochs as u64).with_style(
+        ProgressStyle::with_template("train {bar:30} epoch {pos}/{len} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let trained = fit_with(&set, params, |e| {
+        bar.set_position(e.epoch as u64);
+        bar.set_message(match e.validation_loss {
+            Some(v) => format!("loss {:.3e}, validation {v:.3e}", e.train_loss),
+            None => format!("loss {:.3e}", e.train_loss),
+        });
+    });
+    bar.finish_and_clear();
+    let trained = trained.context("training failed")?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    trained
+        .save(dir)
+        .with_context(|| format!("cannot save the model to {}", dir.display()))?;
+    Ok(trained)
+}
+
+pub fn train(a: &TrainArgs) -> Result<ExitCode> {
+    let loaded = read_dataset(&a.dataset)?;
+    for r in &loaded.rejected {
+        eprintln!("rejected: {r}");
+    }
+    let activation: Activation = a
+        .activation
+        .parse()
+        .map_err(|e| anyhow::anyhow!("--activation: {e}"))?;
+    let params = TrainParams {
+        hidden: a.hidden.clone(),
+        activation,
+        epochs: a.epochs,
+        batch_size: a.batch_size,
+        learning_rate: a.learning_rate,
+        validation_fraction: a.validation_fraction,
+        patience: a.patience,
+        seed: a.seed,
+        ..TrainParams::default()
+    };
+    let model = model_of(a.model);
+    let trained = train_model(&loaded.dataset, model, &params, &a.output)?;
+    let t = &trained.metadata().training;
+    println!(
+        "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
+         {} epochs, best validation loss {:.3e} at epoch {}{} → {}",
+        trained.input_spec().len(),
+        trained.input_spec().names.join(", "),
+        trained.metadata().output_names.len(),
+        params.hidden,
+        t.train_rows,
+        t.validation_rows,
+        t.epochs_run,
+        t.best_loss,
+        t.best_epoch,
+        if t.stopped_early { " (stopped early)" } else { "" },
+        a.output.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn vec3(v: &Option<Vec<f64>>) -> Result<Option<[f64; 3]>> {
+    match v {
+        None => Ok(None),
+        Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => Ok(Some([v[0], v[1], v[2]])),
+        Some(v) => bail!(
+            "--gravity needs three finite numbers GX,GY,GZ, got {} value(s)",
+            v.len()
+        ),
+    }
+}
+
+/// Load a model folder, checking its representation when one is required.
+fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedModel> {
+    let model = match representation {
+        Some(r) => TrainedModel::load_for(dir, model_of(r)),
+        None => TrainedModel::load(dir),
+    };
+    model.with_context(|| format!("cannot load the model {}", dir.display()))
+}
+
+pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
+    let model = load(&a.model, a.representation)?;
+    let spec = model.input_spec();
+    let actuation: Vec<f64> = match (&a.pressure, &a.inputs) {
+        (Some(p), _) => p.iter().map(|s| parse_pressure(s)).collect::<Result<_>>()?,
+        (None, Some(u)) => u.clone(),
+        (None, None) => bail!("give --pressure (or --inputs for a model trained on other inputs)"),
+    };
+    let gravity = vec3(&a.gravity)?;
+    if spec.gravity_input && gravity.is_none() {
+        bail!("this model takes gravity as an input: give --gravity GX,GY,GZ");
+    }
+    if let (Some(trained), Some(g)) = (spec.gravity, gravity) {
+        if trained != g {
+            eprintln!(
+                "warning: the model was trained under gravity {trained:?} m/s² only; --gravity {g:?} is ignored"
+            );
+        }
+    }
+    let inputs = spec
+        .assemble(&actuation, gravity.unwrap_or_default())
+        .context("the input does not fit the model")?;
+    let config = model.predictor().predict(&inputs)?;
+    if a.points < 2 {
+        bail!("--points must be at least 2");
+    }
+    let backbone: Vec<[f64; 3]> = (0..a.points)
+        .map(|i| config.eval(i as f64 / (a.points - 1) as f64).coords.into())
+        .collect();
+    let tip = match &config {
+        softkin::Configuration::Hermite(h) => {
+            softkin::rmf(h, &[1.0], FitOptions::default().frame_steps)[0]
+        }
+        other => other.frame(1.0),
+    };
+    let params = config.params();
+    let out = serde_json::json!({
+        "format": "softkin-prediction",
+        "version": 1,
+        "model": a.model.display().to_string(),
+        "representation": config.model(),
+        "input_names": spec.names,
+        "inputs": inputs,
+        "params": params,
+        "backbone": backbone,
+        "tip_frame": frame_to_column_major(&tip),
+    });
+    write_atomic(&a.output, &(serde_json::to_string_pretty(&out)? + "\n"))?;
+    let p = tip.translation.vector * 1e3;
+    println!(
+        "{} configuration: {}",
+        config.model(),
+        serde_json::to_string(&params)?
+    );
+    println!(
+        "tip at ({:.3}, {:.3}, {:.3}) mm; backbone ({} points) and tip frame → {}",
+        p.x,
+        p.y,
+        p.z,
+        a.points,
+        a.output.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The evaluation table: mean, median, p95 and max of each error.
+pub fn evaluation_table(e: &ModelEvaluation) -> String {
+    let mut out = format!(
+        "{:<26} {:>10} {:>10} {:>10} {:>10}\n",
+        "", "mean", "median", "p95", "max"
+    );
+    let s = &e.summary;
+    let rows: [(&str, Option<&Summary>, f64); 6] = [
+        ("mean deviation [mm]", Some(&s.mean_deviation), 1e3),
+        ("max deviation [mm]", Some(&s.max_deviation), 1e3),
+        ("tip position error [mm]", Some(&s.tip_position_error), 1e3),
+        ("tip tangent error [°]", Some(&s.tip_tangent_deg), 1.0),
+        ("tip normal error [°]", s.tip_normal_deg.as_ref(), 1.0),
+        ("tip binormal error [°]", s.tip_binormal_deg.as_ref(), 1.0),
+    ];
+    for (label, v, k) in rows {
+        match v {
+            Some(v) => out.push_str(&format!(
+                "{label:<26} {:>10.4} {:>10.4} {:>10.4} {:>10.4}\n",
+                v.mean * k,
+                v.median * k,
+                v.p95 * k,
+                v.max * k
+            )),
+            None => out.push_str(&format!("{label:<26} {:>10}\n", "— (no reference)")),
+        }
+    }
+    out
+}
+
+/// Evaluate `model` on `dataset`; prints the table with the data's spread for scale.
+pub fn evaluate_on(
+    model: &TrainedModel,
+    dataset: &Dataset,
+    label: &str,
+) -> Result<ModelEvaluation> {
+    let e = evaluate_model(model, dataset, &FitOptions::default())
+        .context("cannot evaluate the model")?;
+    for r in &e.rejected {
+        eprintln!("not evaluated: {r}");
+    }
+    let spread = shape_spread(dataset).map_or_else(String::new, |s| {
+        format!("; the test shapes' spread is {:.3} mm", s * 1e3)
+    });
+    println!(
+        "{label}: {} model on {} test samples (shape error of the predicted configuration against the true backbone{spread})",
+        e.model,
+        e.samples.len()
+    );
+    println!("{}", evaluation_table(&e));
+    Ok(e)
+}
+
+pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
+    let model = load(&a.model, a.representation)?;
+    let loaded = read_dataset(&a.dataset)?;
+    for r in &loaded.rejected {
+        eprintln!("rejected: {r}");
+    }
+    let e = evaluate_on(&model, &loaded.dataset, &a.model.display().to_string())?;
+    if let Some(out) = &a.output {
+        write_atomic(out, &(serde_json::to_string_pretty(&e)? + "\n"))?;
+        println!("per-sample results → {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

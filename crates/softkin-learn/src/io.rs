@@ -1,0 +1,163 @@
+//! Saving and loading models: the only file I/O of this crate.
+//!
+//! A model folder holds two files:
+//! - `model.safetensors`: for each layer `i` (input layer 0), `layers.{i}.weight`
+//!   (f32, shape `[outputs, inputs]`) and `layers.{i}.bias` (f32, shape `[outputs]`);
+//! - `model.json`: the [`ModelMetadata`] (format tag `softkin-model`, version, representation,
+//!   inputs, normalisation, architecture, training parameters and history, provenance).
+
+use crate::network::LayerWeights;
+use crate::{LearnError, ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};
+use candle_core::{DType, Device, Tensor};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// The weights' file name in a model folder.
+pub const WEIGHTS_FILE: &str = "model.safetensors";
+/// The metadata's file name in a model folder.
+pub const METADATA_FILE: &str = "model.json";
+
+fn file_error(what: String) -> LearnError {
+    LearnError::ModelFile(what)
+}
+
+impl TrainedModel {
+    /// Write the model to the folder `dir` (created if missing; existing model files are
+    /// replaced): `model.safetensors` and `model.json`.
+    pub fn save(&self, dir: impl AsRef<Path>) -> Result<(), LearnError> {
+        let dir = dir.as_ref();
+        std::fs::create_dir_all(dir).map_err(|e| {
+            file_error(format!(
+                "cannot create the model folder {}: {e}",
+                dir.display()
+            ))
+        })?;
+        let mut tensors = HashMap::new();
+        for (i, l) in self.layers().iter().enumerate() {
+            tensors.insert(
+                format!("layers.{i}.weight"),
+                Tensor::from_slice(&l.weight, (l.outputs, l.inputs), &Device::Cpu)?,
+            );
+            tensors.insert(
+                format!("layers.{i}.bias"),
+                Tensor::from_slice(&l.bias, l.outputs, &Device::Cpu)?,
+            );
+        }
+        let weights = dir.join(WEIGHTS_FILE);
+        candle_core::safetensors::save(&tensors, &weights)
+            .map_err(|e| file_error(format!("cannot write {}: {e}", weights.display())))?;
+        let json = serde_json::to_string_pretty(self.metadata())
+            .map_err(|e| file_error(format!("cannot serialise the model's metadata: {e}")))?;
+        let meta = dir.join(METADATA_FILE);
+        std::fs::write(&meta, json + "\n")
+            .map_err(|e| file_error(format!("cannot write {}: {e}", meta.display())))?;
+        Ok(())
+    }
+
+    /// Read a model folder written by [`TrainedModel::save`]. Errors say which folder or file is
+    /// missing, unreadable or corrupt, or how the metadata and the weights disagree.
+    pub fn load(dir: impl AsRef<Path>) -> Result<TrainedModel, LearnError> {
+        let dir = dir.as_ref();
+        if !dir.is_dir() {
+            return Err(file_error(if dir.exists() {
+                format!(
+                    "{} is not a folder; a model is a folder with {METADATA_FILE} and {WEIGHTS_FILE}",
+                    dir.display()
+                )
+            } else {
+                format!("the model folder {} does not exist", dir.display())
+            }));
+        }
+        let meta_path = dir.join(METADATA_FILE);
+        let weights_path = dir.join(WEIGHTS_FILE);
+        for p in [&meta_path, &weights_path] {
+            if !p.is_file() {
+                return Err(file_error(format!(
+                    "{} has no {}: is it a model folder written by `softkin train`?",
+                    dir.display(),
+                    p.file_name().and_then(|n| n.to_str()).unwrap_or_default()
+                )));
+            }
+        }
+        let text = std::fs::read_to_string(&meta_path)
+            .map_err(|e| file_error(format!("cannot read {}: {e}", meta_path.display())))?;
+        let value: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| file_error(format!("{} is not valid JSON: {e}", meta_path.display())))?;
+        match value.get("format").and_then(|f| f.as_str()) {
+            Some(MODEL_FORMAT) => {}
+            other => {
+                return Err(file_error(format!(
+                    "{} is not a softkin model: its `format` is {}, not \"{MODEL_FORMAT}\"",
+                    meta_path.display(),
+                    other.map_or("missing".into(), |f| format!("{f:?}"))
+                )))
+            }
+        }
+        match value.get("version").and_then(|v| v.as_u64()) {
+            Some(v) if v == MODEL_VERSION as u64 => {}
+            other => {
+                return Err(file_error(format!(
+                    "{} has model format version {}; this softkin reads version {MODEL_VERSION}",
+                    meta_path.display(),
+                    other.map_or("(missing)".into(), |v| v.to_string())
+                )))
+            }
+        }
+        let metadata: ModelMetadata = serde_json::from_value(value).map_err(|e| {
+            file_error(format!(
+                "{} is not valid model metadata: {e}",
+                meta_path.display()
+            ))
+        })?;
+        let bytes = std::fs::read(&weights_path)
+            .map_err(|e| file_error(format!("cannot read {}: {e}", weights_path.display())))?;
+        let corrupt = |e: String| file_error(format!("{} is corrupt: {e}", weights_path.display()));
+        let tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
+            .map_err(|e| corrupt(e.to_string()))?;
+        let shapes = metadata.architecture.layer_shapes();
+        let expected: usize = 2 * shapes.len();
+        if tensors.len() != expected {
+            return Err(corrupt(format!(
+                "it holds {} tensors; the metadata's architecture needs {expected}",
+                tensors.len()
+            )));
+        }
+        let mut layers = Vec::with_capacity(shapes.len());
+        for (i, &(inputs, outputs)) in shapes.iter().enumerate() {
+            let get = |name: String, dims: &[usize]| -> Result<Vec<f32>, LearnError> {
+                let t = tensors.get(&name).ok_or_else(|| {
+                    corrupt(format!(
+                        "it has no tensor {name} (the metadata's architecture needs it)"
+                    ))
+                })?;
+                if t.dtype() != DType::F32 || t.dims() != dims {
+                    return Err(corrupt(format!(
+                        "{name} is {:?} {:?}; the metadata's architecture needs F32 {dims:?}",
+                        t.dtype(),
+                        t.dims()
+                    )));
+                }
+                Ok(t.flatten_all()?.to_vec1::<f32>()?)
+            };
+            layers.push(LayerWeights {
+                inputs,
+                outputs,
+                weight: get(format!("layers.{i}.weight"), &[outputs, inputs])?,
+                bias: get(format!("layers.{i}.bias"), &[outputs])?,
+            });
+        }
+        TrainedModel::from_parts(metadata, layers)
+            .map_err(|e| file_error(format!("{}: {e}", dir.display())))
+    }
+
+    /// Load a model folder and check that it predicts `model` (see
+    /// [`TrainedModel::require_representation`]).
+    pub fn load_for(
+        dir: impl AsRef<Path>,
+        model: softkin::Model,
+    ) -> Result<TrainedModel, LearnError> {
+        let m = TrainedModel::load(dir)?;
+        m.require_representation(model)?;
+        Ok(m)
+    }
+}

@@ -1,0 +1,63 @@
+//! # softkin-learn
+//!
+//! The learning stage of softkin (paper Section VI): a small multi-layer perceptron learns the
+//! actuator-specific map from chamber pressures (and gravity, when it varies) to the parameters
+//! of a kinematic representation — conventional PCC, extended PCC or the cubic Hermite spline —
+//! so that a controller gets the shape in about a microsecond instead of running a simulation.
+//!
+//! 1. [`TrainingSet::from_dataset`] fits every sample of a [`softkin::Dataset`]
+//!    ([`softkin::fit_sample`]) and encodes the fitted parameters as network targets
+//!    ([`encoding`]: the curvature vector `(κ cos φ, κ sin φ)` instead of the angle φ, the
+//!    Hermite tangent as a vector normalised on decoding, log tangent scales);
+//! 2. [`fit`] trains the network on candle (CPU, f32) with standardised inputs and targets,
+//!    Adam, mini-batches, a validation split with early stopping and an explicit seed
+//!    ([`TrainParams`], checked once by [`TrainParams::check`]); the same seed and data give a
+//!    bit-identical model;
+//! 3. [`TrainedModel::save`] / [`TrainedModel::load`] write and read a model folder
+//!    (`model.safetensors` + `model.json`);
+//! 4. [`Predictor`] is the plain forward function in f64 nalgebra that allocates nothing per
+//!    call: pressures `[Pa]` → [`softkin::Configuration`];
+//! 5. [`evaluate_model`] judges a model by the shape error of its predictions against a test
+//!    dataset's true backbones.
+//!
+//! Units are SI throughout (Pa, m/s², m, 1/m, rad). The library prints nothing; file I/O is
+//! confined to saving and loading models (module `io`).
+//!
+//! ```
+//! use softkin_learn::{fit, TrainParams, TrainingSet};
+//! // y = x², learned on 64 points.
+//! let x: Vec<Vec<f64>> = (0..64).map(|i| vec![i as f64 / 32.0 - 1.0]).collect();
+//! let y: Vec<Vec<f64>> = x.iter().map(|x| vec![x[0] * x[0]]).collect();
+//! let set = TrainingSet::new(&x, &y)?;
+//! let params = TrainParams { hidden: vec![16], epochs: 500, batch_size: 8, seed: 1, ..Default::default() };
+//! let model = fit(&set, &params)?;
+//! let y = model.predict_raw(&[0.5])?[0];
+//! assert!((y - 0.25).abs() < 0.05, "{y}");
+//! # Ok::<(), softkin_learn::LearnError>(())
+//! ```
+
+#![warn(missing_docs)]
+
+pub use softkin;
+
+mod data;
+pub mod encoding;
+mod error;
+mod evaluate;
+mod io;
+mod model;
+mod network;
+mod predictor;
+mod rng;
+mod train;
+
+pub use data::{input_spec, InputKind, InputSpec, TrainingSet};
+pub use error::LearnError;
+pub use evaluate::{
+    evaluate_model, shape_spread, EvaluationSummary, ModelEvaluation, SampleEvaluation,
+};
+pub use io::{METADATA_FILE, WEIGHTS_FILE};
+pub use model::{ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};
+pub use network::{Activation, Architecture, LayerWeights, Normalisation};
+pub use predictor::Predictor;
+pub use train::{fit, fit_with, EpochReport, TrainParams, TrainingSummary};

@@ -1,0 +1,228 @@
+//! The network's structure: activation, architecture, normalisation and weights.
+
+use crate::LearnError;
+
+/// The hidden layers' activation function.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// tanh(x) (the default: smooth, so the learned map is smooth, which suits the smooth
+    /// pressure → shape map).
+    #[default]
+    Tanh,
+    /// max(0, x).
+    Relu,
+    /// GELU, tanh approximation: ½x(1 + tanh(√(2/π)(x + 0.044715x³))) (as candle's `gelu`).
+    Gelu,
+    /// SiLU (swish): x·σ(x) = x / (1 + e⁻ˣ).
+    Silu,
+}
+
+impl Activation {
+    /// All activations.
+    pub const ALL: [Activation; 4] = [
+        Activation::Tanh,
+        Activation::Relu,
+        Activation::Gelu,
+        Activation::Silu,
+    ];
+
+    /// The name in model files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Tanh => "tanh",
+            Activation::Relu => "relu",
+            Activation::Gelu => "gelu",
+            Activation::Silu => "silu",
+        }
+    }
+
+    /// The activation of `x`, in f64 (the [`crate::Predictor`]'s arithmetic). tanh is
+    /// computed as `(e − 1)/(e + 1)` with `e = exp(2x)` (x clamped to ±20, where tanh is 1 to
+    /// f64 precision): absolute error about 1e-16, at a third of the cost of `f64::tanh`.
+    #[inline]
+    pub fn apply(self, x: f64) -> f64 {
+        match self {
+            Activation::Tanh => fast_tanh(x),
+            Activation::Relu => x.max(0.0),
+            Activation::Gelu => {
+                const SQRT_TWO_OVER_PI: f64 = 0.797_884_560_802_865_4;
+                0.5 * x * (1.0 + fast_tanh(SQRT_TWO_OVER_PI * x * (1.0 + 0.044715 * x * x)))
+            }
+            Activation::Silu => x / (1.0 + (-x).exp()),
+        }
+    }
+
+    pub(crate) fn tensor(
+        self,
+        x: &candle_core::Tensor,
+    ) -> candle_core::Result<candle_core::Tensor> {
+        match self {
+            Activation::Tanh => x.tanh(),
+            Activation::Relu => x.relu(),
+            Activation::Gelu => x.gelu(),
+            Activation::Silu => x.silu(),
+        }
+    }
+}
+
+/// tanh(x) = (e − 1)/(e + 1), e = exp(2x), for |x| ≤ 20 (±1 beyond, exact in f64): absolute
+/// error a few 1e-17 (the relative error grows near 0, where the absolute one is what a layer
+/// sees).
+#[inline]
+fn fast_tanh(x: f64) -> f64 {
+    let e = (2.0 * x.clamp(-20.0, 20.0)).exp();
+    (e - 1.0) / (e + 1.0)
+}
+
+impl std::fmt::Display for Activation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Activation {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Activation::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| {
+                format!("unknown activation {s:?}; the activations are tanh, relu, gelu and silu")
+            })
+    }
+}
+
+/// The layer sizes of a multi-layer perceptron: `inputs → hidden[0] → … → outputs`, the
+/// activation after every hidden layer, the output layer linear.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Architecture {
+    /// Number of inputs.
+    pub inputs: usize,
+    /// Width of each hidden layer.
+    pub hidden: Vec<usize>,
+    /// Number of outputs.
+    pub outputs: usize,
+    /// The hidden layers' activation.
+    pub activation: Activation,
+}
+
+impl Architecture {
+    /// `(fan_in, fan_out)` of each linear layer, input to output.
+    pub fn layer_shapes(&self) -> Vec<(usize, usize)> {
+        let mut sizes = vec![self.inputs];
+        sizes.extend(&self.hidden);
+        sizes.push(self.outputs);
+        sizes.windows(2).map(|w| (w[0], w[1])).collect()
+    }
+
+    /// Number of weights and biases.
+    pub fn parameter_count(&self) -> usize {
+        self.layer_shapes().iter().map(|(i, o)| (i + 1) * o).sum()
+    }
+}
+
+/// Per-feature standardisation from the training set: the network sees
+/// `(x − input_mean) / input_std` and predicts `(y − output_mean) / output_std`. A feature with
+/// zero spread gets std 1 (so a constant input is mapped to 0 and a constant target is
+/// reproduced exactly by the bias).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Normalisation {
+    /// Mean of each input over the training rows (input units).
+    pub input_mean: Vec<f64>,
+    /// Standard deviation of each input (population; 1 where it is 0).
+    pub input_std: Vec<f64>,
+    /// Mean of each encoded target.
+    pub output_mean: Vec<f64>,
+    /// Standard deviation of each encoded target (population; 1 where it is 0).
+    pub output_std: Vec<f64>,
+}
+
+pub(crate) fn mean_std(rows: &[f64], width: usize, which: &[usize]) -> (Vec<f64>, Vec<f64>) {
+    let n = which.len().max(1) as f64;
+    let mut mean = vec![0.0; width];
+    for &r in which {
+        for (m, v) in mean.iter_mut().zip(&rows[r * width..(r + 1) * width]) {
+            *m += v;
+        }
+    }
+    mean.iter_mut().for_each(|m| *m /= n);
+    let mut var = vec![0.0; width];
+    for &r in which {
+        for ((s, v), m) in var
+            .iter_mut()
+            .zip(&rows[r * width..(r + 1) * width])
+            .zip(&mean)
+        {
+            *s += (v - m) * (v - m);
+        }
+    }
+    let std = var
+        .iter()
+        .zip(&mean)
+        .map(|(s, m)| {
+            let sd = (s / n).sqrt();
+            // A spread at rounding level of the mean is no spread.
+            if sd > 1e-12 * m.abs() && sd > 0.0 && sd.is_finite() {
+                sd
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    (mean, std)
+}
+
+impl Normalisation {
+    pub(crate) fn check(&self, arch: &Architecture) -> Result<(), LearnError> {
+        let ok = |v: &[f64], n: usize, positive: bool| {
+            v.len() == n && v.iter().all(|x| x.is_finite() && (!positive || *x > 0.0))
+        };
+        if !(ok(&self.input_mean, arch.inputs, false)
+            && ok(&self.input_std, arch.inputs, true)
+            && ok(&self.output_mean, arch.outputs, false)
+            && ok(&self.output_std, arch.outputs, true))
+        {
+            return Err(LearnError::ModelFile(format!(
+                "the normalisation does not match the architecture ({} inputs, {} outputs) or has \
+                 a non-finite or non-positive value",
+                arch.inputs, arch.outputs
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The weights of one linear layer `y = W x + b`, in f32 (the training precision).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerWeights {
+    /// Fan-in.
+    pub inputs: usize,
+    /// Fan-out.
+    pub outputs: usize,
+    /// W, row-major `outputs × inputs` (the PyTorch / candle `Linear` layout).
+    pub weight: Vec<f32>,
+    /// b, `outputs` values.
+    pub bias: Vec<f32>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_tanh_matches_tanh() {
+        let mut worst: f64 = 0.0;
+        for i in -400_000..=400_000 {
+            let x = i as f64 * 1e-4;
+            worst = worst.max((fast_tanh(x) - x.tanh()).abs());
+        }
+        assert!(worst < 1e-15, "largest absolute error {worst:e}");
+        assert_eq!(fast_tanh(1e300), 1.0);
+        assert_eq!(fast_tanh(-1e300), -1.0);
+        assert_eq!(fast_tanh(0.0), 0.0);
+        assert!(fast_tanh(f64::NAN).is_nan());
+    }
+}

@@ -1,0 +1,436 @@
+//! Training: hyper-parameters, the training loop on candle (CPU, f32), early stopping.
+
+use crate::network::{mean_std, Activation, Architecture, LayerWeights, Normalisation};
+use crate::rng::Rng;
+use crate::{LearnError, ModelMetadata, TrainedModel, TrainingSet, MODEL_FORMAT, MODEL_VERSION};
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+
+/// Hyper-parameters of [`fit`], checked once by [`TrainParams::check`].
+///
+/// The defaults suit the pressure → configuration maps of softkin's datasets (a few hundred to a
+/// few thousand samples, 3–6 inputs, 3–8 outputs).
+/// In model files a missing field takes its default.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct TrainParams {
+    /// Width of each hidden layer, input side first; 0 to 16 layers of 1 to 4096 units.
+    /// Default `[64, 64]`.
+    pub hidden: Vec<usize>,
+    /// Activation of the hidden layers. Default tanh.
+    pub activation: Activation,
+    /// Most epochs (passes over the training rows), ≥ 1. Default 2000; early stopping usually
+    /// ends training before.
+    pub epochs: usize,
+    /// Rows per mini-batch, ≥ 1 (the last batch of an epoch may be smaller). Default 32.
+    pub batch_size: usize,
+    /// Adam step size, in (0, 1]. Default 3e-3.
+    pub learning_rate: f64,
+    /// The learning rate is multiplied by this factor, in (0, 1], whenever the monitored loss
+    /// has not improved for `patience / 4` epochs (reduce-on-plateau; 1 disables it).
+    /// Default 0.5.
+    pub lr_decay: f64,
+    /// Decoupled weight decay (AdamW), in [0, 1). Default 0 (plain Adam).
+    pub weight_decay: f64,
+    /// Adam's first-moment decay β₁, in [0, 1). Default 0.9.
+    pub beta1: f64,
+    /// Adam's second-moment decay β₂, in [0, 1). Default 0.999.
+    pub beta2: f64,
+    /// Share of the rows held out for validation and early stopping, in [0, 0.5]. Default 0.15.
+    /// With 0 (or too few rows to hold one out) the training loss is monitored instead.
+    pub validation_fraction: f64,
+    /// Stop after this many epochs (≥ 1) without a new best monitored loss; the best weights
+    /// are kept. Default 200.
+    pub patience: usize,
+    /// Seed of the weight initialisation, the validation split and the batch order. The same
+    /// seed and the same training set give a bit-identical model. Default 0.
+    pub seed: u64,
+}
+
+impl Default for TrainParams {
+    fn default() -> Self {
+        TrainParams {
+            hidden: vec![64, 64],
+            activation: Activation::Tanh,
+            epochs: 2000,
+            batch_size: 32,
+            learning_rate: 3e-3,
+            lr_decay: 0.5,
+            weight_decay: 0.0,
+            beta1: 0.9,
+            beta2: 0.999,
+            validation_fraction: 0.15,
+            patience: 200,
+            seed: 0,
+        }
+    }
+}
+
+impl TrainParams {
+    /// Check every hyper-parameter; the error says which is out of range and what is valid.
+    pub fn check(&self) -> Result<(), LearnError> {
+        let bad = |m: String| Err(LearnError::InvalidParams(m));
+        if self.hidden.len() > 16 {
+            return bad(format!(
+                "hidden may have at most 16 layers: got {}",
+                self.hidden.len()
+            ));
+        }
+        if let Some(w) = self.hidden.iter().find(|&&w| !(1..=4096).contains(&w)) {
+            return bad(format!(
+                "each hidden layer must have 1 to 4096 units: got {w}"
+            ));
+        }
+        if self.epochs == 0 {
+            return bad("epochs must be at least 1: got 0".into());
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size must be at least 1: got 0".into());
+        }
+        let in_range = |v: f64, lo: f64, hi: f64, lo_open: bool, hi_open: bool| {
+            v.is_finite()
+                && if lo_open { v > lo } else { v >= lo }
+                && if hi_open { v < hi } else { v <= hi }
+        };
+        let checks = [
+            (
+                "learning_rate",
+                self.learning_rate,
+                0.0,
+                1.0,
+                true,
+                false,
+                "(0, 1]",
+            ),
+            ("lr_decay", self.lr_decay, 0.0, 1.0, true, false, "(0, 1]"),
+            (
+                "weight_decay",
+                self.weight_decay,
+                0.0,
+                1.0,
+                false,
+                true,
+                "[0, 1)",
+            ),
+            ("beta1", self.beta1, 0.0, 1.0, false, true, "[0, 1)"),
+            ("beta2", self.beta2, 0.0, 1.0, false, true, "[0, 1)"),
+            (
+                "validation_fraction",
+                self.validation_fraction,
+                0.0,
+                0.5,
+                false,
+                false,
+                "[0, 0.5]",
+            ),
+        ];
+        for (name, v, lo, hi, lo_open, hi_open, range) in checks {
+            if !in_range(v, lo, hi, lo_open, hi_open) {
+                return bad(format!("{name} must be in {range}: got {v}"));
+            }
+        }
+        if self.patience == 0 {
+            return bad("patience must be at least 1: got 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// What one epoch of training reports (to the callback of [`fit_with`], and in the history).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpochReport {
+    /// The epoch, from 1.
+    pub epoch: usize,
+    /// Mean squared error on the standardised targets over the epoch's mini-batches
+    /// (dimensionless; 1 is the error of predicting the mean).
+    pub train_loss: f64,
+    /// Mean squared error on the standardised targets of the validation rows after the epoch;
+    /// `None` without a validation split.
+    pub validation_loss: Option<f64>,
+    /// The learning rate of the epoch.
+    pub learning_rate: f64,
+    /// Whether the monitored loss (validation, else training) reached a new best.
+    pub best: bool,
+}
+
+/// How training went, stored in the model's metadata.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainingSummary {
+    /// Rows trained on.
+    pub train_rows: usize,
+    /// Rows held out for validation.
+    pub validation_rows: usize,
+    /// Ids of the validation rows' samples.
+    pub validation_ids: Vec<String>,
+    /// Epochs run.
+    pub epochs_run: usize,
+    /// The epoch whose weights were kept (the best monitored loss).
+    pub best_epoch: usize,
+    /// The best monitored loss (validation loss if there is a validation split).
+    pub best_loss: f64,
+    /// Whether early stopping ended training before `epochs`.
+    pub stopped_early: bool,
+    /// One report per epoch.
+    pub history: Vec<EpochReport>,
+}
+
+/// Train a network on `set` with `params` (see [`fit_with`]).
+pub fn fit(set: &TrainingSet, params: &TrainParams) -> Result<TrainedModel, LearnError> {
+    fit_with(set, params, |_| {})
+}
+
+/// Glorot (Xavier) uniform for tanh, He uniform for the ReLU family: U(−a, a) with
+/// a = √(6 / (fan_in + fan_out)), resp. √(6 / fan_in). Biases 0.
+fn init_layer(rng: &mut Rng, fan_in: usize, fan_out: usize, act: Activation) -> LayerWeights {
+    let a = match act {
+        Activation::Tanh => (6.0 / (fan_in + fan_out) as f64).sqrt(),
+        _ => (6.0 / fan_in as f64).sqrt(),
+    };
+    LayerWeights {
+        inputs: fan_in,
+        outputs: fan_out,
+        weight: (0..fan_in * fan_out)
+            .map(|_| (a * (2.0 * rng.uniform() - 1.0)) as f32)
+            .collect(),
+        bias: vec![0.0; fan_out],
+    }
+}
+
+fn forward(layers: &[(Var, Var)], act: Activation, x: &Tensor) -> candle_core::Result<Tensor> {
+    let mut h = x.clone();
+    for (i, (w, b)) in layers.iter().enumerate() {
+        h = h.matmul(&w.t()?)?.broadcast_add(b)?;
+        if i + 1 < layers.len() {
+            h = act.tensor(&h)?;
+        }
+    }
+    Ok(h)
+}
+
+fn mse(pred: &Tensor, y: &Tensor) -> candle_core::Result<Tensor> {
+    (pred - y)?.sqr()?.mean_all()
+}
+
+/// Standardised rows `which` of a row-major table, as an f32 tensor.
+fn table(
+    rows: &[f64],
+    width: usize,
+    which: &[usize],
+    mean: &[f64],
+    std: &[f64],
+) -> candle_core::Result<Tensor> {
+    let mut v = Vec::with_capacity(which.len() * width);
+    for &r in which {
+        for (j, x) in rows[r * width..(r + 1) * width].iter().enumerate() {
+            v.push(((x - mean[j]) / std[j]) as f32);
+        }
+    }
+    Tensor::from_vec(v, (which.len(), width), &Device::Cpu)
+}
+
+/// Train a multi-layer perceptron on `set`: check `params`; split off the validation rows
+/// (seeded shuffle); standardise inputs and targets from the training rows; initialise the
+/// weights from the seed (Glorot/He uniform, by softkin's own PRNG, not candle's); run Adam
+/// (candle's AdamW, decoupled weight decay) on mean squared error of the standardised targets in
+/// seeded-shuffled mini-batches, halving the step on plateaus; stop early after `patience`
+/// epochs without improvement and keep the best weights. `on_epoch` is called after every
+/// epoch (e.g. for a progress bar); the library prints nothing.
+///
+/// Deterministic: candle's CPU kernels do not depend on thread scheduling, so the same seed
+/// and set give a bit-identical model.
+pub fn fit_with(
+    set: &TrainingSet,
+    params: &TrainParams,
+    mut on_epoch: impl FnMut(&EpochReport),
+) -> Result<TrainedModel, LearnError> {
+    params.check()?;
+    let n = set.len();
+    if n == 0 {
+        return Err(LearnError::Dataset("the training set has no rows".into()));
+    }
+    let mut rng = Rng::new(params.seed);
+    let mut order: Vec<usize> = (0..n).collect();
+    rng.shuffle(&mut order);
+    let n_val = ((params.validation_fraction * n as f64).round() as usize).min(n - 1);
+    let (val_rows, train_rows) = order.split_at(n_val);
+    let mut train_rows = train_rows.to_vec();
+    let val_rows = val_rows.to_vec();
+    let (n_in, n_out) = (set.input_len(), set.output_len());
+    let (input_mean, input_std) = mean_std(set.inputs(), n_in, &train_rows);
+    let (output_mean, output_std) = mean_std(set.targets(), n_out, &train_rows);
+    let norm = Normalisation {
+        input_mean,
+        input_std,
+        output_mean,
+        output_std,
+    };
+    let arch = Architecture {
+        inputs: n_in,
+        hidden: params.hidden.clone(),
+        outputs: n_out,
+        activation: params.activation,
+    };
+
+    // Tensors of the whole training and validation tables, indexed by position.
+    let all: Vec<usize> = (0..n).collect();
+    let x_all = table(set.inputs(), n_in, &all, &norm.input_mean, &norm.input_std)?;
+    let y_all = table(
+        set.targets(),
+        n_out,
+        &all,
+        &norm.output_mean,
+        &norm.output_std,
+    )?;
+    let to_index = |rows: &[usize]| -> candle_core::Result<Tensor> {
+        let idx: Vec<u32> = rows.iter().map(|&r| r as u32).collect();
+        Tensor::from_vec(idx, rows.len(), &Device::Cpu)
+    };
+    let (x_val, y_val) = if n_val > 0 {
+        let idx = to_index(&val_rows)?;
+        (
+            Some(x_all.index_select(&idx, 0)?),
+            Some(y_all.index_select(&idx, 0)?),
+        )
+    } else {
+        (None, None)
+    };
+
+    let mut layers = Vec::new();
+    for (fan_in, fan_out) in arch.layer_shapes() {
+        let l = init_layer(&mut rng, fan_in, fan_out, params.activation);
+        let w = Var::from_tensor(&Tensor::from_vec(
+            l.weight,
+            (fan_out, fan_in),
+            &Device::Cpu,
+        )?)?;
+        let b = Var::from_tensor(&Tensor::from_vec(l.bias, fan_out, &Device::Cpu)?)?;
+        layers.push((w, b));
+    }
+    let vars: Vec<Var> = layers
+        .iter()
+        .flat_map(|(w, b)| [w.clone(), b.clone()])
+        .collect();
+    let mut opt = AdamW::new(
+        vars,
+        ParamsAdamW {
+            lr: params.learning_rate,
+            beta1: params.beta1,
+            beta2: params.beta2,
+            eps: 1e-8,
+            weight_decay: params.weight_decay,
+        },
+    )?;
+
+    let snapshot = |layers: &[(Var, Var)]| -> candle_core::Result<Vec<(Tensor, Tensor)>> {
+        layers
+            .iter()
+            .map(|(w, b)| Ok((w.as_tensor().copy()?, b.as_tensor().copy()?)))
+            .collect()
+    };
+    let mut best = snapshot(&layers)?;
+    let mut best_loss = f64::INFINITY;
+    let mut best_epoch = 0;
+    let mut since_best = 0;
+    let mut since_decay = 0;
+    let decay_every = (params.patience / 4).max(1);
+    let mut history = Vec::new();
+    let mut lr = params.learning_rate;
+    for epoch in 1..=params.epochs {
+        rng.shuffle(&mut train_rows);
+        let mut sum = 0.0;
+        for chunk in train_rows.chunks(params.batch_size) {
+            let idx = to_index(chunk)?;
+            let xb = x_all.index_select(&idx, 0)?;
+            let yb = y_all.index_select(&idx, 0)?;
+            let loss = mse(&forward(&layers, params.activation, &xb)?, &yb)?;
+            opt.backward_step(&loss)?;
+            sum += loss.to_scalar::<f32>()? as f64 * chunk.len() as f64;
+        }
+        let train_loss = sum / train_rows.len() as f64;
+        let validation_loss = match (&x_val, &y_val) {
+            (Some(x), Some(y)) => Some(
+                mse(&forward(&layers, params.activation, x)?, y)?
+                    .to_dtype(DType::F64)?
+                    .to_scalar::<f64>()?,
+            ),
+            _ => None,
+        };
+        let monitored = validation_loss.unwrap_or(train_loss);
+        if !monitored.is_finite() || !train_loss.is_finite() {
+            return Err(LearnError::Diverged {
+                epoch,
+                loss: if train_loss.is_finite() {
+                    monitored
+                } else {
+                    train_loss
+                },
+                learning_rate: params.learning_rate,
+            });
+        }
+        let is_best = monitored < best_loss;
+        let report = EpochReport {
+            epoch,
+            train_loss,
+            validation_loss,
+            learning_rate: lr,
+            best: is_best,
+        };
+        history.push(report);
+        on_epoch(&report);
+        if is_best {
+            best_loss = monitored;
+            best_epoch = epoch;
+            best = snapshot(&layers)?;
+            since_best = 0;
+            since_decay = 0;
+        } else {
+            since_best += 1;
+            since_decay += 1;
+            if since_best >= params.patience {
+                break;
+            }
+            if params.lr_decay < 1.0 && since_decay >= decay_every {
+                lr *= params.lr_decay;
+                opt.set_learning_rate(lr);
+                since_decay = 0;
+            }
+        }
+    }
+
+    let weights = best
+        .iter()
+        .map(|(w, b)| {
+            let (outputs, inputs) = w.dims2()?;
+            Ok(LayerWeights {
+                inputs,
+                outputs,
+                weight: w.flatten_all()?.to_vec1::<f32>()?,
+                bias: b.to_vec1::<f32>()?,
+            })
+        })
+        .collect::<candle_core::Result<Vec<_>>>()?;
+    let epochs_run = history.len();
+    let metadata = ModelMetadata {
+        format: MODEL_FORMAT.to_string(),
+        version: MODEL_VERSION,
+        representation: set.model(),
+        inputs: set.input_spec().clone(),
+        output_names: set.output_names().to_vec(),
+        architecture: arch,
+        normalisation: norm,
+        train_params: params.clone(),
+        training: TrainingSummary {
+            train_rows: train_rows.len(),
+            validation_rows: n_val,
+            validation_ids: val_rows.iter().map(|&r| set.ids()[r].clone()).collect(),
+            epochs_run,
+            best_epoch,
+            best_loss,
+            stopped_early: epochs_run < params.epochs,
+            history,
+        },
+        rejected: set.rejected().to_vec(),
+        source: set.source().clone(),
+    };
+    TrainedModel::from_parts(metadata, weights)
+}

@@ -1,0 +1,339 @@
+//! The network as a plain regressor: accuracy on a known smooth function, reproducibility,
+//! save → load, hyper-parameter checks and model-folder errors.
+
+use softkin_learn::{
+    fit, fit_with, Activation, LearnError, TrainParams, TrainedModel, TrainingSet,
+};
+
+/// A deterministic quasi-random point in [-1.5, 1.5]³ (Halton bases 2, 3, 5).
+fn halton(i: usize) -> Vec<f64> {
+    let radical = |mut n: usize, b: usize| {
+        let (mut f, mut r) = (1.0, 0.0);
+        while n > 0 {
+            f /= b as f64;
+            r += f * (n % b) as f64;
+            n /= b;
+        }
+        r
+    };
+    [2, 3, 5]
+        .iter()
+        .map(|&b| 3.0 * radical(i + 1, b) - 1.5)
+        .collect()
+}
+
+fn target(x: &[f64]) -> f64 {
+    x[0].sin() * x[1].cos() + x[2] * x[2]
+}
+
+fn smooth_set(range: std::ops::Range<usize>) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let x: Vec<Vec<f64>> = range.map(halton).collect();
+    let y = x.iter().map(|x| vec![target(x)]).collect();
+    (x, y)
+}
+
+fn params(seed: u64) -> TrainParams {
+    TrainParams {
+        hidden: vec![32, 32],
+        epochs: 600,
+        batch_size: 32,
+        patience: 100,
+        seed,
+        ..TrainParams::default()
+    }
+}
+
+/// RMS error on `m` held-out points (Halton indices past the training ones).
+fn held_out_rms(model: &TrainedModel, from: usize, m: usize) -> f64 {
+    let mut p = model.predictor();
+    let sq: f64 = (from..from + m)
+        .map(|i| {
+            let x = halton(i);
+            (p.predict_raw(&x).unwrap()[0] - target(&x)).powi(2)
+        })
+        .sum();
+    (sq / m as f64).sqrt()
+}
+
+#[test]
+fn fits_a_known_smooth_function_on_held_out_points() {
+    // y = sin(x0)·cos(x1) + x2² on [-1.5, 1.5]³: range 0 … 3.25, std ≈ 0.75.
+    let (x, y) = smooth_set(0..400);
+    let set = TrainingSet::new(&x, &y).unwrap();
+    let mut epochs = 0;
+    let model = fit_with(&set, &params(1), |r| epochs = r.epoch).unwrap();
+    let rms = held_out_rms(&model, 1000, 500);
+    let summary = &model.metadata().training;
+    eprintln!(
+        "smooth function: held-out RMS {rms:.4e} after {epochs} epochs (best {}, loss {:.3e})",
+        summary.best_epoch, summary.best_loss
+    );
+    assert_eq!(epochs, summary.epochs_run);
+    assert_eq!(model.history().len(), epochs);
+    assert!(
+        rms < 0.02,
+        "held-out RMS error: wanted < 0.02, got {rms:.4e}"
+    );
+
+    // The f64 predictor agrees with candle's f32 forward pass: the validation loss it
+    // recomputes (standardised MSE on the validation rows) is the recorded best loss.
+    let norm = &model.metadata().normalisation;
+    let mut p = model.predictor();
+    let ids = &summary.validation_ids;
+    assert_eq!(ids.len(), 60);
+    let loss = ids
+        .iter()
+        .map(|id| {
+            let r: usize = id.parse().unwrap();
+            let e =
+                (p.predict_raw(set.input(r)).unwrap()[0] - set.target(r)[0]) / norm.output_std[0];
+            e * e
+        })
+        .sum::<f64>()
+        / ids.len() as f64;
+    assert!(
+        (loss - summary.best_loss).abs() < 1e-3 * summary.best_loss,
+        "validation loss: recorded {:.6e}, recomputed in f64 {loss:.6e}",
+        summary.best_loss
+    );
+}
+
+#[test]
+fn every_activation_learns() {
+    let (x, y) = smooth_set(0..200);
+    let set = TrainingSet::new(&x, &y).unwrap();
+    for activation in Activation::ALL {
+        let p = TrainParams {
+            activation,
+            epochs: 150,
+            ..params(2)
+        };
+        let model = fit(&set, &p).unwrap();
+        let rms = held_out_rms(&model, 1000, 200);
+        eprintln!("{activation}: held-out RMS {rms:.3e}");
+        assert!(rms < 0.15, "{activation}: held-out RMS {rms:.3e}");
+        assert_eq!(model.metadata().architecture.activation, activation);
+    }
+}
+
+#[test]
+fn same_seed_same_bits_other_seed_other_model() {
+    let (x, y) = smooth_set(0..150);
+    let set = TrainingSet::new(&x, &y).unwrap();
+    let p = TrainParams {
+        epochs: 30,
+        ..params(7)
+    };
+    let a = fit(&set, &p).unwrap();
+    let b = fit(&set, &p).unwrap();
+    for (la, lb) in a.layers().iter().zip(b.layers()) {
+        let bits = |v: &[f32]| v.iter().map(|w| w.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&la.weight), bits(&lb.weight));
+        assert_eq!(bits(&la.bias), bits(&lb.bias));
+    }
+    assert_eq!(a, b);
+    let c = fit(&set, &TrainParams { seed: 8, ..p }).unwrap();
+    assert_ne!(a.layers()[0].weight, c.layers()[0].weight);
+}
+
+#[test]
+fn save_then_load_gives_identical_predictions() {
+    let (x, y) = smooth_set(0..100);
+    let set = TrainingSet::new(&x, &y).unwrap();
+    let model = fit(
+        &set,
+        &TrainParams {
+            epochs: 20,
+            ..params(3)
+        },
+    )
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model");
+    model.save(&path).unwrap();
+    let loaded = TrainedModel::load(&path).unwrap();
+    assert_eq!(loaded, model);
+    let (mut p, mut q) = (model.predictor(), loaded.predictor());
+    for i in 0..50 {
+        let x = halton(500 + i);
+        let (a, b) = (p.predict_raw(&x).unwrap()[0], q.predict_raw(&x).unwrap()[0]);
+        assert_eq!(a.to_bits(), b.to_bits(), "input {x:?}: {a} vs {b}");
+    }
+    // The metadata is readable JSON with the format tag.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path.join("model.json")).unwrap()).unwrap();
+    assert_eq!(json["format"], "softkin-model");
+    assert_eq!(json["train_params"]["seed"], 3);
+    assert!(json["representation"].is_null());
+}
+
+#[test]
+fn hyper_parameters_are_checked_with_what_is_valid() {
+    let cases: Vec<(TrainParams, &str)> = vec![
+        (
+            TrainParams {
+                learning_rate: 0.0,
+                ..Default::default()
+            },
+            "learning_rate must be in (0, 1]: got 0",
+        ),
+        (
+            TrainParams {
+                learning_rate: f64::NAN,
+                ..Default::default()
+            },
+            "learning_rate must be in (0, 1]: got NaN",
+        ),
+        (
+            TrainParams {
+                epochs: 0,
+                ..Default::default()
+            },
+            "epochs must be at least 1: got 0",
+        ),
+        (
+            TrainParams {
+                batch_size: 0,
+                ..Default::default()
+            },
+            "batch_size must be at least 1",
+        ),
+        (
+            TrainParams {
+                hidden: vec![64, 0],
+                ..Default::default()
+            },
+            "each hidden layer must have 1 to 4096 units: got 0",
+        ),
+        (
+            TrainParams {
+                validation_fraction: 0.7,
+                ..Default::default()
+            },
+            "validation_fraction must be in [0, 0.5]: got 0.7",
+        ),
+        (
+            TrainParams {
+                beta2: 1.0,
+                ..Default::default()
+            },
+            "beta2 must be in [0, 1)",
+        ),
+        (
+            TrainParams {
+                patience: 0,
+                ..Default::default()
+            },
+            "patience must be at least 1",
+        ),
+        (
+            TrainParams {
+                lr_decay: 1.5,
+                ..Default::default()
+            },
+            "lr_decay must be in (0, 1]: got 1.5",
+        ),
+        (
+            TrainParams {
+                weight_decay: -0.1,
+                ..Default::default()
+            },
+            "weight_decay must be in [0, 1)",
+        ),
+    ];
+    assert!(TrainParams::default().check().is_ok());
+    let (x, y) = smooth_set(0..10);
+    let set = TrainingSet::new(&x, &y).unwrap();
+    for (p, want) in cases {
+        let err = p.check().unwrap_err().to_string();
+        assert!(err.contains(want), "wanted {want:?} in {err:?}");
+        let err = fit(&set, &p).unwrap_err();
+        assert!(matches!(err, LearnError::InvalidParams(_)), "{err}");
+    }
+}
+
+#[test]
+fn bad_training_sets_are_errors() {
+    let err = TrainingSet::new(&[], &[]).unwrap_err().to_string();
+    assert!(err.contains("at least one"), "{err}");
+    let err = TrainingSet::new(&[vec![1.0], vec![1.0, 2.0]], &[vec![0.0], vec![0.0]])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("row 1 has 2 inputs"), "{err}");
+    let err = TrainingSet::new(&[vec![f64::NAN]], &[vec![0.0]])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("not finite"), "{err}");
+    // One row: no validation split possible; the training loss is monitored.
+    let set = TrainingSet::new(&[vec![1.0]], &[vec![2.0]]).unwrap();
+    let model = fit(
+        &set,
+        &TrainParams {
+            epochs: 5,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(model.metadata().training.validation_rows, 0);
+    assert!(model.history().iter().all(|r| r.validation_loss.is_none()));
+}
+
+#[test]
+fn model_folder_errors_are_clear() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope");
+    let err = TrainedModel::load(&missing).unwrap_err().to_string();
+    assert!(err.contains("does not exist"), "{err}");
+
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let err = TrainedModel::load(&empty).unwrap_err().to_string();
+    assert!(err.contains("has no model.json"), "{err}");
+
+    let (x, y) = smooth_set(0..20);
+    let model = fit(
+        &TrainingSet::new(&x, &y).unwrap(),
+        &TrainParams {
+            epochs: 2,
+            hidden: vec![4],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let good = dir.path().join("good");
+    model.save(&good).unwrap();
+
+    // Corrupt weights.
+    let bad = dir.path().join("corrupt");
+    model.save(&bad).unwrap();
+    std::fs::write(bad.join("model.safetensors"), b"not a safetensors file").unwrap();
+    let err = TrainedModel::load(&bad).unwrap_err().to_string();
+    assert!(err.contains("model.safetensors is corrupt"), "{err}");
+
+    // Corrupt metadata.
+    std::fs::write(bad.join("model.json"), "{ not json").unwrap();
+    let err = TrainedModel::load(&bad).unwrap_err().to_string();
+    assert!(err.contains("is not valid JSON"), "{err}");
+    std::fs::write(
+        bad.join("model.json"),
+        r#"{"format": "softkin-fits", "version": 1}"#,
+    )
+    .unwrap();
+    let err = TrainedModel::load(&bad).unwrap_err().to_string();
+    assert!(err.contains("is not a softkin model"), "{err}");
+
+    // Metadata that does not match the weights: another architecture.
+    let mismatched = dir.path().join("mismatched");
+    model.save(&mismatched).unwrap();
+    let text = std::fs::read_to_string(mismatched.join("model.json")).unwrap();
+    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    json["architecture"]["hidden"] = serde_json::json!([5]);
+    std::fs::write(mismatched.join("model.json"), json.to_string()).unwrap();
+    let err = TrainedModel::load(&mismatched).unwrap_err().to_string();
+    assert!(
+        err.contains("the metadata's architecture needs F32 [5, 3]"),
+        "{err}"
+    );
+
+    assert_eq!(TrainedModel::load(&good).unwrap(), model);
+}
