@@ -27,6 +27,12 @@ pub enum Command {
     /// Pressures accept unit suffixes: 23000, 23000Pa, 23kPa, 230mbar, 0.23bar. A case that does
     /// not converge is reported on stderr and recorded under `failed` in the dataset.
     Simulate(SimulateArgs),
+    /// Real FEA: mesh the design with gmsh and solve load cases with CalculiX, in a resumable
+    /// campaign folder (one subfolder per case); `softkin fea collect` merges it into a dataset.
+    ///
+    /// Needs `gmsh` and `ccx` (Debian: apt-get install -y gmsh calculix-ccx). Rerunning the
+    /// same command resumes: finished cases are kept, an interrupted one is redone.
+    Fea(FeaArgs),
     /// Learn the map from actuation (pressures, and gravity when it varies) to configuration
     /// parameters with a neural network; writes a model folder (safetensors + JSON metadata).
     Train(TrainArgs),
@@ -136,6 +142,80 @@ pub struct DemoArgs {
     /// Folder the demo writes its files into (created if missing).
     #[arg(long, default_value = "softkin-demo")]
     pub output: PathBuf,
+    /// Also solve the paper's two cases with CalculiX (needs gmsh and ccx; minutes) and print
+    /// the FEA comparison beside the built-in simulator's.
+    #[arg(long)]
+    pub fea: bool,
+    /// Element size of the demo's FEA mesh [m].
+    #[arg(long, default_value_t = 0.008)]
+    pub fea_mesh_size: f64,
+}
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct FeaArgs {
+    #[command(subcommand)]
+    pub command: Option<FeaCommand>,
+    #[command(flatten)]
+    pub run: FeaRunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum FeaCommand {
+    /// Merge a campaign's finished cases (all shards) into a softkin-dataset; failed cases are
+    /// listed under `failed` with their reason.
+    Collect(FeaCollectArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FeaCollectArgs {
+    /// The campaign folder.
+    #[arg(long)]
+    pub campaign: PathBuf,
+    /// Dataset file to write.
+    #[arg(long)]
+    pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct FeaRunArgs {
+    /// Actuator design (TOML). Default: the built-in design.
+    #[arg(long)]
+    pub design: Option<PathBuf>,
+    /// One load case: chamber pressures (23000, 23kPa, 230mbar…). For --cases: the upper end
+    /// of each chamber's range (default 200mbar).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub pressure: Option<Vec<String>>,
+    /// A seeded Latin hypercube of this many cases over [0, pressure] per chamber.
+    #[arg(long, conflicts_with = "cases_file")]
+    pub cases: Option<usize>,
+    /// Seed of the Latin hypercube.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Cases from a CSV file (columns p0,p1,… in Pa and optionally gx,gy,gz).
+    #[arg(long)]
+    pub cases_file: Option<PathBuf>,
+    /// Gravity in the base frame [m/s²] for every case (a CSV's own gravity columns win).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub gravity: Option<Vec<f64>>,
+    /// Element size [m] (default: the design's [mesh] size).
+    #[arg(long)]
+    pub mesh_size: Option<f64>,
+    /// Points per output path.
+    #[arg(long, default_value_t = 50)]
+    pub points: usize,
+    /// Cases solved at the same time; each ccx gets cores/jobs threads.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Run only every N-th case, starting at i (`i/N`), for a cluster's job array.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Wall-clock limit of one ccx run [s].
+    #[arg(long, default_value_t = 3600.0)]
+    pub timeout: f64,
+    /// The campaign folder (created, or resumed when it holds the same campaign).
+    #[arg(long)]
+    pub campaign: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]

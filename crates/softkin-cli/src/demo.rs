@@ -136,6 +136,9 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
             println!("\n{}", comparison_table(&rows));
         }
     }
+    if a.fea {
+        fea_cases(a, &design, &paper, &labels, &paper_fits, &mut outputs)?;
+    }
     // Learning (paper Sec. VI): the map pressure → configuration under gravity, for PCC and the
     // spline, judged by the shape error of the predictions on held-out cases.
     let held_out: Vec<(String, LoadCase)> =
@@ -219,4 +222,98 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
 
 fn display(p: &Path) -> String {
     p.display().to_string()
+}
+
+/// The paper's two cases through CalculiX on a coarse mesh, compared with the built-in simulator.
+fn fea_cases(
+    a: &DemoArgs,
+    design: &softkin_sim::Design,
+    paper: &[(String, LoadCase)],
+    labels: &[&str],
+    sim_fits: &[(Model, Vec<SampleFit>)],
+    outputs: &mut Vec<std::path::PathBuf>,
+) -> Result<()> {
+    let dir = a.output.join("fea-campaign");
+    let cases: Vec<softkin_fea::LoadCase> = paper
+        .iter()
+        .map(|(_, c)| softkin_fea::LoadCase {
+            pressure: c.pressure.clone(),
+            gravity: c.gravity,
+        })
+        .collect();
+    let mut mesh = softkin_fea::MeshSettings::from_design(design, 3);
+    mesh.size = a.fea_mesh_size;
+    let jobs = 2;
+    let options = softkin_fea::FeaOptions {
+        threads: softkin_fea::threads_per_job(jobs),
+        ..softkin_fea::FeaOptions::default()
+    };
+    let run = softkin_fea::RunOptions {
+        jobs,
+        threads: softkin_fea::threads_per_job(jobs),
+        shard: softkin_fea::Shard::ALL,
+    };
+    println!(
+        "FEA: the paper's two cases with CalculiX, {:.0} mm elements (minutes; resumable in {})",
+        a.fea_mesh_size * 1e3,
+        dir.display()
+    );
+    crate::fea::run_fea(&dir, design, &mesh, &options, &cases, &run)?;
+    let dataset = softkin_fea::collect(&dir)?;
+    let path = a.output.join("fea-paper-cases.json");
+    write_atomic(&path, &dataset.to_json_string())?;
+    outputs.push(path);
+    let mut rows = Vec::new();
+    let mut fits = Vec::new();
+    for (j, label) in labels.iter().enumerate() {
+        let id = softkin_fea::case_id(j);
+        let Some(s) = dataset.samples.iter().find(|s| s.id == id) else {
+            let reason = dataset
+                .failed
+                .iter()
+                .find(|f| f.id == id)
+                .map_or("not finished".to_string(), |f| f.reason.clone());
+            println!("FEA {label}: failed — {reason}");
+            continue;
+        };
+        let tip = s
+            .backbone
+            .as_ref()
+            .and_then(|b| b.last().copied())
+            .or_else(|| softkin::Backbone::from_paths(&s.paths).tip())
+            .unwrap_or_default();
+        let sim_tip = sim_fits
+            .first()
+            .and_then(|(_, f)| f.get(j))
+            .map(|f| [f.tip_frame[12], f.tip_frame[13], f.tip_frame[14]])
+            .unwrap_or_default();
+        println!(
+            "FEA {label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm; built-in simulator ({:.2}, {:.2}, {:.2}) mm",
+            tip.x * 1e3,
+            tip.y * 1e3,
+            tip.z * 1e3,
+            sim_tip[0] * 1e3,
+            sim_tip[1] * 1e3,
+            sim_tip[2] * 1e3
+        );
+        for model in Model::ALL {
+            let f = softkin::fit_sample(s, model, &FitOptions::default())
+                .with_context(|| format!("fitting {model} to the FEA case {id}"))?;
+            fits.push((format!("FEA {label}"), model.name().to_string(), f));
+        }
+        for (model, f) in sim_fits {
+            fits.push((
+                format!("sim {label}"),
+                model.name().to_string(),
+                f[j].clone(),
+            ));
+        }
+    }
+    for (case, model, f) in &fits {
+        rows.push((case.clone(), model.clone(), f));
+    }
+    if !rows.is_empty() {
+        println!("\n{}", comparison_table(&rows));
+    }
+    Ok(())
 }

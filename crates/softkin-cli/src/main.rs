@@ -3,6 +3,7 @@
 
 mod args;
 mod demo;
+mod fea;
 mod files;
 mod fit;
 mod learn;
@@ -27,6 +28,7 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         args::Command::Fit(a) => fit::run(&a),
         args::Command::Simulate(a) => simulate::run(&a),
+        args::Command::Fea(a) => fea::run(&a),
         args::Command::Train(a) => learn::train(&a),
         args::Command::Predict(a) => learn::predict(&a),
         args::Command::Evaluate(a) => learn::evaluate(&a),

@@ -836,3 +836,127 @@ fn train_predict_evaluate_and_their_bad_input() {
     );
     assert!(!dir.path().join("m3").exists());
 }
+
+/// Whether gmsh and ccx are installed; with `SOFTKIN_FEA_TESTS=1` (CI) their absence fails.
+fn fea_tools() -> bool {
+    let have = ["gmsh", "ccx"].iter().all(|t| {
+        std::env::var_os("PATH")
+            .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(t).is_file()))
+    });
+    if !have {
+        assert!(
+            std::env::var("SOFTKIN_FEA_TESTS").as_deref() != Ok("1"),
+            "SOFTKIN_FEA_TESTS=1 but gmsh/ccx are missing"
+        );
+        eprintln!("note: gmsh/ccx not installed; skipping the real FEA run (apt-get install -y gmsh calculix-ccx)");
+    }
+    have
+}
+
+#[test]
+fn fea_without_the_tools_says_how_to_install_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_softkin"))
+        .args(["fea", "--pressure", "100mbar,0,0", "--campaign", "c"])
+        .current_dir(dir.path())
+        .env("PATH", "/nonexistent")
+        .output()
+        .unwrap();
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("apt-get install -y gmsh calculix-ccx"),
+        "{err}"
+    );
+    expect_exit_2(dir.path(), &["fea", "--campaign", "c"], &["--pressure"]);
+    expect_exit_2(
+        dir.path(),
+        &[
+            "fea",
+            "collect",
+            "--campaign",
+            "nowhere",
+            "--output",
+            "d.json",
+        ],
+        &["nowhere"],
+    );
+}
+
+#[test]
+fn fea_campaign_end_to_end_on_a_coarse_mesh() {
+    if !fea_tools() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "fea",
+        "--pressure",
+        "100mbar,0,0",
+        "--gravity",
+        "0,-9.81,0",
+        "--mesh-size",
+        "0.010",
+        "--points",
+        "20",
+        "--campaign",
+        "c",
+    ];
+    let o = softkin(&args, dir.path());
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(text(&o).0.contains("1 done, 0 failed"), "{:?}", text(&o));
+    // Rerunning resumes: nothing is recomputed.
+    let o = softkin(&args, dir.path());
+    assert!(
+        text(&o).0.contains("0 done, 0 failed, 1 already finished"),
+        "{:?}",
+        text(&o)
+    );
+    let o = softkin(
+        &["fea", "collect", "--campaign", "c", "--output", "fea.json"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let d: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("fea.json")).unwrap())
+            .unwrap();
+    let full = d["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["id"] == "case-0001")
+        .expect("full-load sample");
+    assert_eq!(full["paths"].as_array().unwrap().len(), 3);
+    let tip = full["paths"][0].as_array().unwrap().last().unwrap().clone();
+    assert!(
+        tip[1].as_f64().unwrap() < -5e-3,
+        "gravity −y sags the tip: {tip}"
+    );
+    let o = softkin(
+        &[
+            "fit", "--model", "all", "--input", "fea.json", "--output", "f.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let h: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.hermite.json")).unwrap())
+            .unwrap();
+    let p: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.pcc.json")).unwrap())
+            .unwrap();
+    let last = |f: &Value| {
+        f["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["id"] == "case-0001")
+            .unwrap()["mean_deviation"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(
+        last(&h) < last(&p),
+        "under gravity the spline beats the arc on FEA data too"
+    );
+}

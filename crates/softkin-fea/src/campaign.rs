@@ -1,0 +1,745 @@
+//! Campaigns: many load cases of one design, each in its own folder, run in parallel, resumable
+//! and shardable, merged into one dataset by [`collect`].
+//!
+//! # Layout
+//!
+//! ```text
+//! CAMPAIGN/
+//!   campaign.json        design (TOML text), mesh and FEA settings, number of cases
+//!   mesh/                mesh.geo, mesh.inp, gmsh.log (meshed once, shared by all cases)
+//!   case-0001/
+//!     case.json          {"id", "pressure" [Pa], "gravity" [m/s²]}
+//!     status.json        {"state": pending | running | done | failed, "reason", timings, provenance}
+//!     samples.json       the case's samples (softkin-dataset JSON), when any converged
+//!     job.inp, job.dat, job.frd, job.sta, ccx.log
+//! ```
+//!
+//! Rerunning a campaign resumes it: `done` and `failed` cases are kept, `pending` ones run, and a
+//! case left `running` (the run was interrupted) is redone. A shard `i/N` runs the cases whose
+//! 0-based index is ≡ i (mod N), so that a cluster job array can split a campaign; [`collect`]
+//! merges whatever all shards have finished.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::OnceLock;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use softkin::{Dataset, FailedCase};
+use softkin_sim::Design;
+
+use crate::deck::LoadCase;
+use crate::error::FeaError;
+use crate::geometry::MeshSettings;
+use crate::solve::{
+    load_mesh, mesh_design, solve_case, CaseOutcome, FeaOptions, MeshedModel, Provenance, MESH_FILE,
+};
+use crate::tools::Tools;
+
+/// `format` tag of `campaign.json`.
+pub const CAMPAIGN_FORMAT: &str = "softkin-fea-campaign";
+
+/// One case of a campaign.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CaseSpec {
+    /// Its id, `case-0001` … (also its folder name).
+    pub id: String,
+    /// Its load.
+    #[serde(flatten)]
+    pub load: LoadCase,
+}
+
+/// Where a case stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CaseState {
+    /// Not run yet.
+    Pending,
+    /// Running, or interrupted while running (redone on resume).
+    Running,
+    /// Converged to the full load.
+    Done,
+    /// Did not reach the full load, or a tool failed; see the reason.
+    Failed,
+}
+
+/// The content of a case's `status.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CaseStatus {
+    /// The state.
+    pub state: CaseState,
+    /// Why it failed (for `failed`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// When the last run started `[s since the Unix epoch]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub started: Option<f64>,
+    /// When it ended `[s since the Unix epoch]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finished: Option<f64>,
+    /// Wall time of the case (deck, solve, read) `[s]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seconds: Option<f64>,
+    /// The fraction of the ramp reached.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub converged_fraction: Option<f64>,
+    /// Samples written to `samples.json`.
+    #[serde(default)]
+    pub samples: usize,
+    /// Mesh and solver facts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Provenance>,
+}
+
+impl CaseStatus {
+    fn pending() -> CaseStatus {
+        CaseStatus {
+            state: CaseState::Pending,
+            reason: None,
+            started: None,
+            finished: None,
+            seconds: None,
+            converged_fraction: None,
+            samples: 0,
+            provenance: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct CampaignFile {
+    format: String,
+    version: u32,
+    design_name: String,
+    design_toml: String,
+    mesh_size: f64,
+    mesh_order: u8,
+    options: FeaOptions,
+    cases: usize,
+}
+
+/// A campaign folder and what it holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Campaign {
+    /// The campaign folder.
+    pub dir: PathBuf,
+    /// The design.
+    pub design: Design,
+    /// The mesh settings.
+    pub mesh: MeshSettings,
+    /// The FEA settings (`threads` is set per run from [`RunOptions`]).
+    pub options: FeaOptions,
+    /// The cases, in order.
+    pub cases: Vec<CaseSpec>,
+}
+
+fn now_unix() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn read_text(path: &Path) -> Result<String, FeaError> {
+    std::fs::read_to_string(path).map_err(|e| FeaError::io(path, e))
+}
+
+/// Write a file atomically (temporary file in the same folder, then rename).
+fn write_atomic(path: &Path, text: &str) -> Result<(), FeaError> {
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, text).map_err(|e| FeaError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| FeaError::io(path, e))
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, FeaError> {
+    let text = read_text(path)?;
+    serde_json::from_str(&text)
+        .map_err(|e| FeaError::parse(path.display().to_string(), e.line(), e.to_string()))
+}
+
+fn to_json<T: Serialize>(v: &T) -> String {
+    // Plain data without maps keyed by non-strings: serialisation cannot fail.
+    serde_json::to_string_pretty(v).unwrap_or_default() + "\n"
+}
+
+/// Case id of the `i`-th case (0-based): `case-0001`, …
+pub fn case_id(i: usize) -> String {
+    format!("case-{:04}", i + 1)
+}
+
+impl Campaign {
+    /// Create a campaign folder, or reopen it for a resume when it already holds the same
+    /// campaign (same design, mesh, settings and cases; the thread count and time limits may
+    /// differ). A folder holding a different campaign is an error that says so.
+    pub fn create_or_resume(
+        dir: &Path,
+        design: &Design,
+        mesh: &MeshSettings,
+        options: &FeaOptions,
+        cases: &[LoadCase],
+    ) -> Result<Campaign, FeaError> {
+        crate::geometry::check_design(design)?;
+        mesh.check(design)?;
+        options.check()?;
+        if mesh.paths != options.paths {
+            return Err(FeaError::invalid(
+                "paths",
+                format!(
+                    "mesh settings have {} paths, FEA options {}",
+                    mesh.paths, options.paths
+                ),
+            ));
+        }
+        if cases.is_empty() {
+            return Err(FeaError::invalid("cases", "no load case given"));
+        }
+        let specs: Vec<CaseSpec> = cases
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                c.check(design, &case_id(i))?;
+                Ok(CaseSpec {
+                    id: case_id(i),
+                    load: c.clone(),
+                })
+            })
+            .collect::<Result<_, FeaError>>()?;
+        let wanted = Campaign {
+            dir: dir.to_path_buf(),
+            design: design.clone(),
+            mesh: mesh.clone(),
+            options: options.clone(),
+            cases: specs,
+        };
+        if dir.join("campaign.json").exists() {
+            let existing = Campaign::open(dir)?;
+            let mismatch = if existing.design != wanted.design {
+                Some("its design differs")
+            } else if existing.mesh != wanted.mesh {
+                Some("its mesh settings differ")
+            } else if !same_settings(&existing.options, &wanted.options) {
+                Some("its FEA settings differ (paths, points, resampling or step)")
+            } else if existing.cases != wanted.cases {
+                Some("its load cases differ")
+            } else {
+                None
+            };
+            return match mismatch {
+                None => Ok(existing),
+                Some(why) => Err(FeaError::Campaign {
+                    dir: dir.to_path_buf(),
+                    message: format!(
+                        "the folder holds another campaign: {why}; choose a new --campaign folder \
+                         (or delete this one to start over)"
+                    ),
+                }),
+            };
+        }
+        std::fs::create_dir_all(dir).map_err(|e| FeaError::io(dir, e))?;
+        for c in &wanted.cases {
+            let cdir = dir.join(&c.id);
+            std::fs::create_dir_all(&cdir).map_err(|e| FeaError::io(&cdir, e))?;
+            write_atomic(&cdir.join("case.json"), &to_json(c))?;
+            if !cdir.join("status.json").exists() {
+                write_atomic(&cdir.join("status.json"), &to_json(&CaseStatus::pending()))?;
+            }
+        }
+        let file = CampaignFile {
+            format: CAMPAIGN_FORMAT.into(),
+            version: 1,
+            design_name: design.name.clone(),
+            design_toml: design.to_toml_string(),
+            mesh_size: mesh.size,
+            mesh_order: mesh.order,
+            options: options.clone(),
+            cases: wanted.cases.len(),
+        };
+        // Written last: a folder with campaign.json is complete.
+        write_atomic(&dir.join("campaign.json"), &to_json(&file))?;
+        Ok(wanted)
+    }
+
+    /// Open an existing campaign folder.
+    pub fn open(dir: &Path) -> Result<Campaign, FeaError> {
+        let path = dir.join("campaign.json");
+        let file: CampaignFile = read_json(&path)?;
+        let name = path.display().to_string();
+        if file.format != CAMPAIGN_FORMAT {
+            return Err(FeaError::parse(
+                name,
+                0,
+                format!("format is `{}`, expected `{CAMPAIGN_FORMAT}`", file.format),
+            ));
+        }
+        let design = Design::from_toml_str(&file.design_toml).map_err(|e| FeaError::Design {
+            field: e.key().unwrap_or("design_toml").to_owned(),
+            message: format!("{name}: design_toml: {e}"),
+        })?;
+        let mut cases = Vec::with_capacity(file.cases);
+        for i in 0..file.cases {
+            let id = case_id(i);
+            let spec: CaseSpec = read_json(&dir.join(&id).join("case.json"))?;
+            if spec.id != id {
+                return Err(FeaError::parse(
+                    dir.join(&id).join("case.json").display().to_string(),
+                    0,
+                    format!("id is `{}`, expected `{id}`", spec.id),
+                ));
+            }
+            cases.push(spec);
+        }
+        Ok(Campaign {
+            dir: dir.to_path_buf(),
+            mesh: MeshSettings {
+                size: file.mesh_size,
+                order: file.mesh_order,
+                paths: file.options.paths,
+            },
+            design,
+            options: file.options,
+            cases,
+        })
+    }
+
+    /// The folder of a case.
+    pub fn case_dir(&self, id: &str) -> PathBuf {
+        self.dir.join(id)
+    }
+
+    /// The status of a case (`pending` when it has no `status.json` yet).
+    pub fn status(&self, id: &str) -> Result<CaseStatus, FeaError> {
+        let path = self.case_dir(id).join("status.json");
+        if !path.exists() {
+            return Ok(CaseStatus::pending());
+        }
+        read_json(&path)
+    }
+
+    fn write_status(&self, id: &str, status: &CaseStatus) -> Result<(), FeaError> {
+        write_atomic(&self.case_dir(id).join("status.json"), &to_json(status))
+    }
+}
+
+fn same_settings(a: &FeaOptions, b: &FeaOptions) -> bool {
+    a.paths == b.paths && a.points == b.points && a.resample == b.resample && a.step == b.step
+}
+
+/// One shard of a campaign: the cases with 0-based index ≡ `index` (mod `count`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, in `0..count`.
+    pub index: usize,
+    /// Number of shards, ≥ 1.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole campaign (`0/1`).
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parse `i/N` (0 ≤ i < N).
+    ///
+    /// ```
+    /// let s = softkin_fea::Shard::parse("2/8")?;
+    /// assert_eq!((s.index, s.count), (2, 8));
+    /// assert!(softkin_fea::Shard::parse("8/8").is_err());
+    /// # Ok::<(), softkin_fea::FeaError>(())
+    /// ```
+    pub fn parse(text: &str) -> Result<Shard, FeaError> {
+        let bad = || {
+            FeaError::invalid(
+                "shard",
+                format!("`{text}` is not of the form i/N with 0 <= i < N (e.g. 0/4)"),
+            )
+        };
+        let (i, n) = text.split_once('/').ok_or_else(bad)?;
+        let index: usize = i.trim().parse().map_err(|_| bad())?;
+        let count: usize = n.trim().parse().map_err(|_| bad())?;
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// Whether the shard holds the case of 0-based index `i`.
+    pub fn contains(&self, i: usize) -> bool {
+        i % self.count == self.index
+    }
+}
+
+/// How a campaign is run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunOptions {
+    /// Cases solved at the same time, ≥ 1.
+    pub jobs: usize,
+    /// Threads per ccx run, ≥ 1 (see [`threads_per_job`]).
+    pub threads: usize,
+    /// Which shard to run.
+    pub shard: Shard,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            jobs: 1,
+            threads: threads_per_job(1),
+            shard: Shard::ALL,
+        }
+    }
+}
+
+/// Threads per ccx run so that `jobs` × threads fits the machine's cores (at least 1).
+pub fn threads_per_job(jobs: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (cores / jobs.max(1)).max(1)
+}
+
+/// What solves a case: CalculiX ([`CalculixRunner`]) or, in tests, a fake.
+pub trait CaseRunner: Sync {
+    /// Called once per [`run_campaign`] before any case runs, when there is a case to run (the
+    /// CalculiX runner meshes the design here).
+    fn prepare(&self, campaign: &Campaign) -> Result<(), FeaError> {
+        let _ = campaign;
+        Ok(())
+    }
+
+    /// Solve one case in its folder `dir` with `threads` threads.
+    fn run(
+        &self,
+        campaign: &Campaign,
+        case: &CaseSpec,
+        dir: &Path,
+        threads: usize,
+    ) -> Result<CaseOutcome, FeaError>;
+}
+
+/// The real runner: gmsh once per campaign (into `CAMPAIGN/mesh/`, reused when present), then
+/// ccx per case.
+#[derive(Debug)]
+pub struct CalculixRunner {
+    tools: Tools,
+    model: OnceLock<MeshedModel>,
+}
+
+impl CalculixRunner {
+    /// A runner with located tools ([`Tools::locate`]).
+    pub fn new(tools: Tools) -> CalculixRunner {
+        CalculixRunner {
+            tools,
+            model: OnceLock::new(),
+        }
+    }
+
+    /// The meshed model, once [`CaseRunner::prepare`] has run.
+    pub fn model(&self) -> Option<&MeshedModel> {
+        self.model.get()
+    }
+}
+
+impl CaseRunner for CalculixRunner {
+    fn prepare(&self, campaign: &Campaign) -> Result<(), FeaError> {
+        if self.model.get().is_some() {
+            return Ok(());
+        }
+        let mesh_dir = campaign.dir.join("mesh");
+        let model = if mesh_dir.join(MESH_FILE).exists() {
+            let mut m = load_mesh(&campaign.design, &campaign.mesh, &mesh_dir)?;
+            m.gmsh_version = self.tools.gmsh_version.clone();
+            m
+        } else {
+            // Mesh into a private folder and rename it into place, so that shards starting
+            // together on a shared file system do not trip over each other.
+            let tmp = campaign.dir.join(format!("mesh.tmp{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&tmp);
+            let m = mesh_design(
+                &campaign.design,
+                &campaign.mesh,
+                &tmp,
+                &self.tools,
+                campaign.options.mesh_timeout_s,
+            )?;
+            if std::fs::rename(&tmp, &mesh_dir).is_err() {
+                // Another shard won the race: use its mesh.
+                let _ = std::fs::remove_dir_all(&tmp);
+                let mut m = load_mesh(&campaign.design, &campaign.mesh, &mesh_dir)?;
+                m.gmsh_version = self.tools.gmsh_version.clone();
+                m
+            } else {
+                m
+            }
+        };
+        let _ = self.model.set(model);
+        Ok(())
+    }
+
+    fn run(
+        &self,
+        campaign: &Campaign,
+        case: &CaseSpec,
+        dir: &Path,
+        threads: usize,
+    ) -> Result<CaseOutcome, FeaError> {
+        self.prepare(campaign)?;
+        let model = self
+            .model
+            .get()
+            .ok_or_else(|| FeaError::Mesh("the design was not meshed".into()))?;
+        let mut opts = campaign.options.clone();
+        opts.threads = threads;
+        solve_case(model, &case.id, &case.load, dir, &self.tools, &opts)
+    }
+}
+
+/// A progress event of [`run_campaign`], for a progress bar (the library prints nothing).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Progress {
+    /// The run starts: `total` cases in this shard, `to_run` of them not finished yet.
+    Started {
+        /// Cases in this shard.
+        total: usize,
+        /// Cases that will run (pending or interrupted).
+        to_run: usize,
+    },
+    /// A case starts.
+    CaseStarted {
+        /// Its id.
+        id: String,
+    },
+    /// A case ended.
+    CaseFinished {
+        /// Its id.
+        id: String,
+        /// `Done` or `Failed`.
+        state: CaseState,
+        /// Its wall time `[s]`.
+        seconds: f64,
+        /// Why it failed.
+        reason: Option<String>,
+        /// Cases of this run finished so far (including this one).
+        finished: usize,
+        /// Cases of this run in all.
+        to_run: usize,
+    },
+}
+
+/// What a [`run_campaign`] call did.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RunSummary {
+    /// Cases of the shard already finished before (skipped).
+    pub skipped: usize,
+    /// Cases that converged in this run.
+    pub done: usize,
+    /// Cases that failed in this run.
+    pub failed: usize,
+    /// Wall time `[s]`.
+    pub seconds: f64,
+}
+
+/// Run the unfinished cases of a campaign's shard, `opts.jobs` at a time (see the module docs
+/// for resuming). Errors only for problems with the campaign itself (unwritable folder,
+/// meshing); a case that fails is recorded as `failed` with its reason and the run goes on.
+pub fn run_campaign(
+    campaign: &Campaign,
+    runner: &dyn CaseRunner,
+    opts: &RunOptions,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<RunSummary, FeaError> {
+    if opts.jobs == 0 || opts.threads == 0 {
+        return Err(FeaError::invalid(
+            "jobs",
+            "jobs and threads must be at least 1",
+        ));
+    }
+    let start = Instant::now();
+    let mut todo = Vec::new();
+    let mut total = 0;
+    for (i, c) in campaign.cases.iter().enumerate() {
+        if !opts.shard.contains(i) {
+            continue;
+        }
+        total += 1;
+        match campaign.status(&c.id)?.state {
+            CaseState::Done | CaseState::Failed => {}
+            CaseState::Pending | CaseState::Running => todo.push(c),
+        }
+    }
+    let to_run = todo.len();
+    progress(&Progress::Started { total, to_run });
+    let mut summary = RunSummary {
+        skipped: total - to_run,
+        ..RunSummary::default()
+    };
+    if todo.is_empty() {
+        return Ok(summary);
+    }
+    runner.prepare(campaign)?;
+    let finished = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    // A panicking runner (a bug, or a test simulating a killed process) stops the campaign
+    // like a kill would: no new case starts, the case it was solving stays `running`.
+    let stop = AtomicBool::new(false);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs)
+        .build()
+        .map_err(|e| {
+            FeaError::invalid("jobs", format!("cannot start {} workers: {e}", opts.jobs))
+        })?;
+    let results: Vec<Result<(), FeaError>> = pool.install(|| {
+        use rayon::prelude::*;
+        todo.par_iter()
+            .map(|c| {
+                if stop.load(Ordering::SeqCst) {
+                    return Ok(());
+                }
+                let dir = campaign.case_dir(&c.id);
+                let t0 = Instant::now();
+                let started = now_unix();
+                let mut status = CaseStatus {
+                    state: CaseState::Running,
+                    started: Some(started),
+                    ..CaseStatus::pending()
+                };
+                campaign.write_status(&c.id, &status)?;
+                let _ = std::fs::remove_file(dir.join("samples.json"));
+                progress(&Progress::CaseStarted { id: c.id.clone() });
+                let outcome = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    runner.run(campaign, c, &dir, opts.threads)
+                })) {
+                    Ok(o) => o,
+                    Err(panic) => {
+                        stop.store(true, Ordering::SeqCst);
+                        std::panic::resume_unwind(panic)
+                    }
+                };
+                status.finished = Some(now_unix());
+                status.seconds = Some(t0.elapsed().as_secs_f64());
+                match outcome {
+                    Ok(out) => {
+                        if !out.points.is_empty() {
+                            let ds = Dataset {
+                                source: json!({ "kind": "fea", "case": c.id }),
+                                samples: out.points.iter().map(|p| p.sample.clone()).collect(),
+                                failed: Vec::new(),
+                            };
+                            write_atomic(&dir.join("samples.json"), &ds.to_json_string())?;
+                        }
+                        status.samples = out.points.len();
+                        status.converged_fraction = Some(out.converged_fraction);
+                        status.provenance = Some(out.provenance);
+                        match out.failure {
+                            None => status.state = CaseState::Done,
+                            Some(reason) => {
+                                status.state = CaseState::Failed;
+                                status.reason = Some(reason);
+                            }
+                        }
+                    }
+                    Err(e) => {
+                        status.state = CaseState::Failed;
+                        status.reason = Some(format!("failed: {e}"));
+                    }
+                }
+                campaign.write_status(&c.id, &status)?;
+                if status.state == CaseState::Done {
+                    done.fetch_add(1, Ordering::SeqCst);
+                }
+                let n = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                progress(&Progress::CaseFinished {
+                    id: c.id.clone(),
+                    state: status.state,
+                    seconds: status.seconds.unwrap_or(0.0),
+                    reason: status.reason.clone(),
+                    finished: n,
+                    to_run,
+                });
+                Ok(())
+            })
+            .collect()
+    });
+    results.into_iter().collect::<Result<Vec<()>, FeaError>>()?;
+    summary.done = done.load(Ordering::SeqCst);
+    summary.failed = finished.load(Ordering::SeqCst) - summary.done;
+    summary.seconds = start.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// Merge a campaign's finished cases (all shards) into one dataset: the samples of `done`
+/// cases, the converged output points below the failure of `failed` ones (they are real
+/// equilibria at their own, lower load), and every failed case under `failed` with its reason.
+/// Cases not finished yet are listed in `source.unfinished`. `source` also records the solver,
+/// mesher, design, mesh and per-case increments and solve times.
+pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
+    let campaign = Campaign::open(dir)?;
+    let mut samples = Vec::new();
+    let mut failed = Vec::new();
+    let mut unfinished = Vec::new();
+    let mut cases = Vec::new();
+    let mut versions: Option<(String, String)> = None;
+    let mut mesh_counts = None;
+    for c in &campaign.cases {
+        let status = campaign.status(&c.id)?;
+        if matches!(status.state, CaseState::Pending | CaseState::Running) {
+            unfinished.push(c.id.clone());
+            continue;
+        }
+        if status.samples > 0 {
+            let path = campaign.case_dir(&c.id).join("samples.json");
+            let loaded = Dataset::from_json_str(&read_text(&path)?)
+                .map_err(|e| FeaError::parse(path.display().to_string(), 0, e.to_string()))?;
+            if let Some(r) = loaded.rejected.first() {
+                return Err(FeaError::parse(
+                    path.display().to_string(),
+                    0,
+                    r.to_string(),
+                ));
+            }
+            samples.extend(loaded.dataset.samples);
+        }
+        if status.state == CaseState::Failed {
+            failed.push(FailedCase {
+                id: c.id.clone(),
+                pressure: c.load.pressure.clone(),
+                gravity: c.load.gravity,
+                reason: status.reason.clone().unwrap_or_else(|| "failed".into()),
+            });
+        }
+        if let Some(p) = &status.provenance {
+            versions.get_or_insert((p.ccx_version.clone(), p.gmsh_version.clone()));
+            mesh_counts.get_or_insert((p.elements, p.nodes, p.element_type.clone()));
+            cases.push(json!({
+                "id": c.id,
+                "state": status.state,
+                "increments": p.increments,
+                "iterations": p.iterations,
+                "cutbacks": p.cutbacks,
+                "solve_seconds": p.solve_seconds,
+                "threads": p.threads,
+            }));
+        } else {
+            cases.push(json!({ "id": c.id, "state": status.state }));
+        }
+    }
+    let (ccx, gmsh) = versions.unwrap_or_default();
+    let (elements, nodes, element_type) = mesh_counts.unwrap_or_default();
+    let source = json!({
+        "kind": "fea",
+        "solver": format!("CalculiX {ccx}"),
+        "mesher": format!("gmsh {gmsh}"),
+        "design": campaign.design.name,
+        "mesh": {
+            "size": campaign.mesh.size,
+            "order": campaign.mesh.order,
+            "element_type": element_type,
+            "elements": elements,
+            "nodes": nodes,
+        },
+        "load_fractions": campaign.options.step.fractions(),
+        "cases": cases,
+        "unfinished": unfinished,
+    });
+    Ok(Dataset {
+        source,
+        samples,
+        failed,
+    })
+}

@@ -1,0 +1,402 @@
+//! Mesh + load case → CalculiX input deck (`job.inp`, Abaqus-style keywords).
+//!
+//! The model: the body and cap element sets with their materials (Yeoh or neo-Hookean with the
+//! compressibility D1 = 2/K₀ from the Poisson ratio, or linear elastic), density, the base
+//! clamped (all three displacements of the nodes at z = 0), follower pressure (`*DLOAD`, `P1..P4`
+//! on element faces: it acts on the deformed surface) on each chamber's walls, and gravity
+//! (`GRAV`). One or two `*STATIC, NLGEOM` steps:
+//!
+//! * with pressure and gravity: step 1 applies gravity alone, step 2 ramps the pressures with
+//!   gravity held (so every output point has the full gravity);
+//! * otherwise one step ramps whichever load there is.
+//!
+//! The increment is capped at [`StepOptions::max_increment`] of the ramp, and the iteration
+//! controls are relaxed (`*CONTROLS`): CalculiX's static Newton iterations lack the tangent of the
+//! follower pressure, so they converge linearly, not quadratically. `*NODE PRINT` (the `.dat`
+//! table, for the path nodes) and `*NODE FILE` (the `.frd`, all nodes) write the displacements at
+//! the ramp's [`StepOptions::load_fractions`] (`*TIME POINTS`): one solve gives several samples.
+
+use std::fmt::Write as _;
+
+use softkin_sim::{Design, Material, MaterialModel};
+
+use crate::error::FeaError;
+use crate::mesh::{FeMesh, ModelSets, Part};
+
+/// One load case: chamber pressures and gravity.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LoadCase {
+    /// Chamber pressures `[Pa]`, one per chamber of the design (gauge, ≥ 0 inflates).
+    pub pressure: Vec<f64>,
+    /// Gravity in the base frame `[m/s²]` (e.g. `[0, −9.81, 0]`).
+    #[serde(default)]
+    pub gravity: [f64; 3],
+}
+
+impl LoadCase {
+    /// Pressures only, no gravity.
+    pub fn pressures(pressure: Vec<f64>) -> LoadCase {
+        LoadCase {
+            pressure,
+            gravity: [0.0; 3],
+        }
+    }
+
+    /// The same case with gravity `[m/s²]`.
+    pub fn with_gravity(mut self, gravity: [f64; 3]) -> LoadCase {
+        self.gravity = gravity;
+        self
+    }
+
+    /// Check the case against a design: one finite pressure per chamber, finite gravity.
+    /// `name` prefixes the field in errors (e.g. `case-0003`).
+    pub fn check(&self, design: &Design, name: &str) -> Result<(), FeaError> {
+        if self.pressure.len() != design.chambers.len() {
+            return Err(FeaError::invalid(
+                format!("{name}.pressure"),
+                format!(
+                    "{} pressures given; the design has {} chambers (give one pressure per \
+                     chamber, Pa)",
+                    self.pressure.len(),
+                    design.chambers.len()
+                ),
+            ));
+        }
+        if let Some((i, p)) = self
+            .pressure
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !p.is_finite())
+        {
+            return Err(FeaError::invalid(
+                format!("{name}.pressure[{i}]"),
+                format!("{p} is not a finite number"),
+            ));
+        }
+        if let Some((i, g)) = self
+            .gravity
+            .iter()
+            .enumerate()
+            .find(|(_, g)| !g.is_finite())
+        {
+            return Err(FeaError::invalid(
+                format!("{name}.gravity[{i}]"),
+                format!("{g} is not a finite number"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether any chamber is pressurised.
+    pub fn has_pressure(&self) -> bool {
+        self.pressure.iter().any(|&p| p != 0.0)
+    }
+
+    /// Whether gravity is non-zero.
+    pub fn has_gravity(&self) -> bool {
+        self.gravity.iter().any(|&g| g != 0.0)
+    }
+
+    /// Which load the output step ramps.
+    pub fn ramp(&self) -> Ramp {
+        if self.has_pressure() || !self.has_gravity() {
+            Ramp::Pressure
+        } else {
+            Ramp::Gravity
+        }
+    }
+
+    /// The load at fraction `t` of the ramp: pressures × t with full gravity for a pressure ramp,
+    /// gravity × t for a gravity-only case.
+    pub fn at_fraction(&self, t: f64) -> LoadCase {
+        match self.ramp() {
+            Ramp::Pressure => LoadCase {
+                pressure: self.pressure.iter().map(|p| p * t).collect(),
+                gravity: self.gravity,
+            },
+            Ramp::Gravity => LoadCase {
+                pressure: self.pressure.clone(),
+                gravity: self.gravity.map(|g| g * t),
+            },
+        }
+    }
+}
+
+/// Which load the output step ramps from 0 to 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ramp {
+    /// The pressures ramp (gravity, if any, is applied in full in a step before).
+    Pressure,
+    /// Gravity ramps (no pressure in the case).
+    Gravity,
+}
+
+/// Settings of the static step(s).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StepOptions {
+    /// Fractions of the ramp at which results are written (`*TIME POINTS`), increasing, in
+    /// (0, 1]; 1 is always added. Default `[0.25, 0.5, 0.75, 1.0]`.
+    pub load_fractions: Vec<f64>,
+    /// Largest increment, as a fraction of the ramp, in (0, 1]. Default 0.1.
+    pub max_increment: f64,
+    /// Smallest increment before CalculiX gives up (the limit-point detector), in
+    /// (0, `max_increment`]. Default 1e-3.
+    pub min_increment: f64,
+}
+
+impl Default for StepOptions {
+    fn default() -> Self {
+        StepOptions {
+            load_fractions: vec![0.25, 0.5, 0.75, 1.0],
+            max_increment: 0.1,
+            min_increment: 1e-3,
+        }
+    }
+}
+
+impl StepOptions {
+    /// Check the settings (see the field docs for the ranges).
+    pub fn check(&self) -> Result<(), FeaError> {
+        let mut prev = 0.0;
+        for (i, &t) in self.load_fractions.iter().enumerate() {
+            if !(t.is_finite() && t > prev && t <= 1.0) {
+                return Err(FeaError::invalid(
+                    format!("load_fractions[{i}]"),
+                    format!("{t} must be in (0, 1] and greater than the one before"),
+                ));
+            }
+            prev = t;
+        }
+        if !(self.max_increment > 0.0 && self.max_increment <= 1.0) {
+            return Err(FeaError::invalid(
+                "max_increment",
+                format!("{} must be in (0, 1]", self.max_increment),
+            ));
+        }
+        if !(self.min_increment > 0.0 && self.min_increment <= self.max_increment) {
+            return Err(FeaError::invalid(
+                "min_increment",
+                format!(
+                    "{} must be in (0, max_increment = {}]",
+                    self.min_increment, self.max_increment
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The output fractions with 1 appended if missing.
+    pub fn fractions(&self) -> Vec<f64> {
+        let mut f = self.load_fractions.clone();
+        if f.last().map_or(true, |&t| t < 1.0) {
+            f.push(1.0);
+        }
+        f
+    }
+}
+
+/// Compressibility D1 = 2/K₀ `[1/Pa]` of a hyperelastic material from its small-strain shear
+/// modulus μ₀ = 2·C10 and Poisson ratio ν: K₀ = 2μ₀(1 + ν)/(3(1 − 2ν)). Always finite and
+/// positive for ν < 0.5 (CalculiX would read D1 = 0 as ν = 0.475).
+///
+/// ```
+/// // Ecoflex-like: C10 = 19 kPa, ν = 0.49 → K₀ = 1.887 MPa, D1 = 1.06e-6 /Pa.
+/// let d1 = softkin_fea::compressibility_d1(19e3, 0.49);
+/// assert!((d1 - 2.0 / (2.0 * 38e3 * 1.49 / (3.0 * 0.02))).abs() < 1e-15);
+/// ```
+pub fn compressibility_d1(c10: f64, poisson_ratio: f64) -> f64 {
+    let mu = 2.0 * c10;
+    let k = 2.0 * mu * (1.0 + poisson_ratio) / (3.0 * (1.0 - 2.0 * poisson_ratio));
+    2.0 / k
+}
+
+fn num(x: f64) -> String {
+    format!("{x:.12e}")
+}
+
+fn write_material(w: &mut String, name: &str, m: &Material) {
+    let _ = writeln!(w, "*MATERIAL, NAME={name}");
+    match m.model {
+        MaterialModel::Yeoh { c10, c20, c30 } => {
+            let d1 = compressibility_d1(c10, m.poisson_ratio);
+            let _ = writeln!(w, "*HYPERELASTIC, YEOH");
+            let _ = writeln!(
+                w,
+                "{}, {}, {}, {}, 0., 0.",
+                num(c10),
+                num(c20),
+                num(c30),
+                num(d1)
+            );
+        }
+        MaterialModel::NeoHookean { c10 } => {
+            let d1 = compressibility_d1(c10, m.poisson_ratio);
+            let _ = writeln!(w, "*HYPERELASTIC, NEO HOOKE");
+            let _ = writeln!(w, "{}, {}", num(c10), num(d1));
+        }
+        MaterialModel::LinearElastic { youngs_modulus } => {
+            let _ = writeln!(w, "*ELASTIC");
+            let _ = writeln!(w, "{}, {}", num(youngs_modulus), num(m.poisson_ratio));
+        }
+    }
+    let _ = writeln!(w, "*DENSITY");
+    let _ = writeln!(w, "{}", num(m.density));
+}
+
+fn write_id_list(w: &mut String, ids: impl Iterator<Item = u32>) {
+    let mut n = 0;
+    for id in ids {
+        let _ = write!(w, "{}{id}", if n % 16 == 0 { "" } else { ", " });
+        n += 1;
+        if n % 16 == 0 {
+            w.push('\n');
+        }
+    }
+    if n % 16 != 0 {
+        w.push('\n');
+    }
+}
+
+/// Node set name of surface path `k` in the deck.
+pub fn path_set_name(k: usize) -> String {
+    format!("PATH{k}")
+}
+
+/// Write the CalculiX deck of a load case (see the module docs).
+///
+/// Errors if the case does not fit the design or the options are out of range.
+pub fn write_deck(
+    design: &Design,
+    mesh: &FeMesh,
+    sets: &ModelSets,
+    case: &LoadCase,
+    opts: &StepOptions,
+) -> Result<String, FeaError> {
+    case.check(design, "case")?;
+    opts.check()?;
+    let mut w = String::with_capacity(64 * (mesh.node_count() + mesh.element_count()));
+    let _ = writeln!(w, "*HEADING");
+    let _ = writeln!(w, "softkin-fea: {}", design.name.replace(['\n', '*'], " "));
+    let _ = writeln!(w, "*NODE");
+    for (id, x) in mesh.node_ids.iter().zip(&mesh.coordinates) {
+        let _ = writeln!(w, "{id}, {}, {}, {}", num(x[0]), num(x[1]), num(x[2]));
+    }
+    let has_cap = mesh.parts.contains(&Part::Cap);
+    for (part, set) in [(Part::Body, "BODY"), (Part::Cap, "CAP")] {
+        if !mesh.parts.contains(&part) {
+            continue;
+        }
+        let _ = writeln!(
+            w,
+            "*ELEMENT, TYPE={}, ELSET={set}",
+            mesh.element_type.name()
+        );
+        for (e, conn) in mesh.connectivity.iter().enumerate() {
+            if mesh.parts[e] != part {
+                continue;
+            }
+            let _ = write!(w, "{}", mesh.element_ids[e]);
+            for &n in conn {
+                let _ = write!(w, ", {}", mesh.node_ids[n]);
+            }
+            w.push('\n');
+        }
+    }
+    let _ = writeln!(w, "*NSET, NSET=BASE");
+    write_id_list(&mut w, sets.base.iter().map(|&i| mesh.node_ids[i]));
+    for (k, path) in sets.paths.iter().enumerate() {
+        let _ = writeln!(w, "*NSET, NSET={}", path_set_name(k));
+        write_id_list(&mut w, path.iter().map(|&i| mesh.node_ids[i]));
+    }
+    write_material(&mut w, "MBODY", &design.body);
+    let _ = writeln!(w, "*SOLID SECTION, ELSET=BODY, MATERIAL=MBODY");
+    if has_cap {
+        let cap = design.cap.as_ref().unwrap_or(&design.body);
+        write_material(&mut w, "MCAP", cap);
+        let _ = writeln!(w, "*SOLID SECTION, ELSET=CAP, MATERIAL=MCAP");
+    }
+    let _ = writeln!(w, "*BOUNDARY");
+    let _ = writeln!(w, "BASE, 1, 3");
+    let fractions = opts.fractions();
+    let _ = writeln!(w, "*TIME POINTS, NAME=OUT");
+    for chunk in fractions.chunks(8) {
+        let line: Vec<String> = chunk.iter().map(|&t| format!("{t:?}")).collect();
+        let _ = writeln!(w, "{}", line.join(", "));
+    }
+    let gravity = |w: &mut String| {
+        let g = case.gravity;
+        let mag = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        let _ = writeln!(w, "*DLOAD");
+        for set in ["BODY", "CAP"].iter().take(if has_cap { 2 } else { 1 }) {
+            let _ = writeln!(
+                w,
+                "{set}, GRAV, {}, {}, {}, {}",
+                num(mag),
+                num(g[0] / mag),
+                num(g[1] / mag),
+                num(g[2] / mag)
+            );
+        }
+    };
+    let controls = |w: &mut String| {
+        // Linear (not quadratic) convergence: allow more iterations before the logarithmic
+        // divergence check and in all, and accept a looser correction ratio.
+        let _ = writeln!(w, "*CONTROLS, PARAMETERS=TIME INCREMENTATION");
+        let _ = writeln!(w, "8, 20, 9, 40, 16, 6, , 10");
+        let _ = writeln!(w, "*CONTROLS, PARAMETERS=FIELD");
+        let _ = writeln!(w, "0.005, 0.02, , , 0.02");
+    };
+    let static_card = |w: &mut String| {
+        let _ = writeln!(w, "*STATIC");
+        let _ = writeln!(
+            w,
+            "{}, 1.0, {}, {}",
+            num(opts.max_increment),
+            num(opts.min_increment),
+            num(opts.max_increment)
+        );
+    };
+    let ramp = case.ramp();
+    if ramp == Ramp::Pressure && case.has_gravity() {
+        let _ = writeln!(w, "** step 1: gravity alone");
+        let _ = writeln!(w, "*STEP, NLGEOM, INC=1000");
+        static_card(&mut w);
+        controls(&mut w);
+        gravity(&mut w);
+        let _ = writeln!(w, "*END STEP");
+    }
+    let _ = writeln!(
+        w,
+        "** output step: the {} ramps",
+        match ramp {
+            Ramp::Pressure => "pressure",
+            Ramp::Gravity => "gravity",
+        }
+    );
+    let _ = writeln!(w, "*STEP, NLGEOM, INC=1000");
+    static_card(&mut w);
+    controls(&mut w);
+    if ramp == Ramp::Gravity {
+        gravity(&mut w);
+    }
+    if case.has_pressure() {
+        let _ = writeln!(w, "*DLOAD");
+        for (faces, &p) in sets.chamber_faces.iter().zip(&case.pressure) {
+            if p == 0.0 {
+                continue;
+            }
+            for &(e, f) in faces {
+                let _ = writeln!(w, "{}, P{}, {}", mesh.element_ids[e], f + 1, num(p));
+            }
+        }
+    }
+    let path_sets: Vec<String> = (0..sets.paths.len()).map(path_set_name).collect();
+    for set in &path_sets {
+        let _ = writeln!(w, "*NODE PRINT, NSET={set}, TIME POINTS=OUT");
+        let _ = writeln!(w, "U");
+    }
+    let _ = writeln!(w, "*NODE FILE, TIME POINTS=OUT");
+    let _ = writeln!(w, "U");
+    let _ = writeln!(w, "*END STEP");
+    Ok(w)
+}

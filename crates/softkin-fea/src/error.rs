@@ -1,0 +1,120 @@
+//! The FEA engine's error type.
+
+use std::path::PathBuf;
+
+use thiserror::Error;
+
+/// The install command printed when gmsh or ccx is missing.
+pub const INSTALL_HINT: &str = "apt-get install -y gmsh calculix-ccx";
+
+/// Everything that can go wrong between a design and a dataset. Every variant names the file,
+/// line, field or case it is about.
+#[derive(Debug, Error)]
+pub enum FeaError {
+    /// An external tool (gmsh or ccx) is not installed or not on `PATH`.
+    #[error("`{tool}` was not found on PATH; install it with `{INSTALL_HINT}` (Debian/Ubuntu)")]
+    ToolMissing {
+        /// The executable looked for.
+        tool: &'static str,
+    },
+    /// The design cannot be meshed (e.g. a chamber open at the base or tip).
+    #[error("design: {field}: {message}")]
+    Design {
+        /// The design key concerned.
+        field: String,
+        /// What is wrong and what would be valid.
+        message: String,
+    },
+    /// An option or load case is out of range.
+    #[error("{field}: {message}")]
+    Invalid {
+        /// The option or field concerned (e.g. `load_fractions[2]`, `case-0003.pressure`).
+        field: String,
+        /// What is wrong and what would be valid.
+        message: String,
+    },
+    /// A file or folder could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The path concerned.
+        path: PathBuf,
+        /// The operating-system error.
+        source: std::io::Error,
+    },
+    /// A file that this crate reads (mesh `.inp`, `.dat`, `.frd`, `.sta`, campaign JSON, CSV) is
+    /// malformed.
+    #[error("{file}: line {line}: {message}")]
+    Parse {
+        /// The file (name or path).
+        file: String,
+        /// 1-based line number (0 when the problem is with the file as a whole).
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// gmsh ran but did not produce a usable mesh.
+    #[error("gmsh failed (exit status {status}) in {}: {message}", dir.display())]
+    Mesher {
+        /// The folder it ran in (holds `mesh.geo` and `gmsh.log`).
+        dir: PathBuf,
+        /// Its exit status (`-1` when killed by a signal).
+        status: i32,
+        /// The last lines of its output.
+        message: String,
+    },
+    /// The mesh lacks something the model needs (e.g. no node on a surface path).
+    #[error("mesh: {0}")]
+    Mesh(String),
+    /// ccx ran but failed for a reason other than a limit point (input error, crash).
+    #[error("ccx failed (exit status {status}) in {}: {message}", dir.display())]
+    Solver {
+        /// The case folder (holds `job.inp` and `ccx.log`).
+        dir: PathBuf,
+        /// Its exit status (`-1` when killed by a signal).
+        status: i32,
+        /// The error lines of its output.
+        message: String,
+    },
+    /// An external tool ran longer than its wall-clock limit and was killed.
+    #[error("{tool} ran past its wall-clock limit of {limit_s} s in {} and was killed", dir.display())]
+    Timeout {
+        /// `gmsh` or `ccx`.
+        tool: &'static str,
+        /// The limit `[s]`.
+        limit_s: f64,
+        /// The folder it ran in.
+        dir: PathBuf,
+    },
+    /// A campaign folder does not match the campaign asked for (different design or cases).
+    #[error("campaign {}: {message}", dir.display())]
+    Campaign {
+        /// The campaign folder.
+        dir: PathBuf,
+        /// What does not match, and what to do.
+        message: String,
+    },
+}
+
+impl FeaError {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> FeaError {
+        FeaError::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    pub(crate) fn parse(file: impl Into<String>, line: usize, message: impl Into<String>) -> Self {
+        FeaError::Parse {
+            file: file.into(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        FeaError::Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}

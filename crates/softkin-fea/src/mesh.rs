@@ -1,0 +1,411 @@
+//! The finite-element mesh: reading gmsh's Abaqus-style `.inp` export, and the node, element and
+//! face sets the model needs (clamped base, chamber walls, surface paths).
+
+use std::collections::HashMap;
+
+use softkin_sim::Design;
+
+use crate::error::FeaError;
+use crate::geometry::{BODY_SET, CAP_SET};
+
+/// Element type of a tetrahedral mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ElementType {
+    /// 4-node linear tetrahedron (locks in bending; for checks only).
+    C3D4,
+    /// 10-node quadratic tetrahedron (the default).
+    C3D10,
+}
+
+impl ElementType {
+    /// Nodes per element.
+    pub fn node_count(self) -> usize {
+        match self {
+            ElementType::C3D4 => 4,
+            ElementType::C3D10 => 10,
+        }
+    }
+
+    /// The CalculiX / Abaqus name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ElementType::C3D4 => "C3D4",
+            ElementType::C3D10 => "C3D10",
+        }
+    }
+
+    /// Local (0-based) node indices of face `f` (0-based; CalculiX's face `f + 1`), corners
+    /// first, then the midside nodes for C3D10. CalculiX numbers tetrahedron faces
+    /// 1: 1-2-3, 2: 1-4-2, 3: 2-4-3, 4: 3-4-1 (1-based nodes; midside nodes 5..10 on the edges
+    /// 1-2, 2-3, 3-1, 1-4, 2-4, 3-4).
+    pub fn face_nodes(self, f: usize) -> &'static [usize] {
+        const LIN: [[usize; 3]; 4] = [[0, 1, 2], [0, 3, 1], [1, 3, 2], [2, 3, 0]];
+        const QUAD: [[usize; 6]; 4] = [
+            [0, 1, 2, 4, 5, 6],
+            [0, 3, 1, 7, 8, 4],
+            [1, 3, 2, 8, 9, 5],
+            [2, 3, 0, 9, 7, 6],
+        ];
+        match self {
+            ElementType::C3D4 => &LIN[f % 4],
+            ElementType::C3D10 => &QUAD[f % 4],
+        }
+    }
+}
+
+/// Which part of the actuator an element belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Part {
+    /// The body (solid base and chambered part), body material.
+    Body,
+    /// The tip cap, cap material.
+    Cap,
+}
+
+/// A tetrahedral mesh in SI units (coordinates in m), as read from gmsh's `.inp` export.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeMesh {
+    /// Node ids, in file order.
+    pub node_ids: Vec<u32>,
+    /// Undeformed node coordinates `[m]`, same order as `node_ids`.
+    pub coordinates: Vec<[f64; 3]>,
+    /// The element type (one type per mesh).
+    pub element_type: ElementType,
+    /// Element ids.
+    pub element_ids: Vec<u32>,
+    /// Element connectivity as indices into `node_ids` (not ids), `element_type.node_count()`
+    /// per element, in CalculiX order.
+    pub connectivity: Vec<Vec<usize>>,
+    /// The part of each element.
+    pub parts: Vec<Part>,
+}
+
+fn parse_num<T: std::str::FromStr>(
+    s: &str,
+    file: &str,
+    line: usize,
+    what: &str,
+) -> Result<T, FeaError> {
+    s.trim().parse::<T>().map_err(|_| {
+        FeaError::parse(
+            file,
+            line,
+            format!("{what}: `{}` is not a number", s.trim()),
+        )
+    })
+}
+
+fn keyword_param(line: &str, name: &str) -> Option<String> {
+    line.split(',').skip(1).find_map(|p| {
+        let (k, v) = p.split_once('=')?;
+        (k.trim().eq_ignore_ascii_case(name)).then(|| v.trim().to_owned())
+    })
+}
+
+impl FeMesh {
+    /// Parse gmsh's `.inp` export (`*NODE`, `*ELEMENT, type=C3D10|C3D4`, `*ELSET` for the
+    /// physical volumes `BODY` and `CAP`). `file` names the file in errors. Elements in no
+    /// physical volume set are rejected (export physical volumes only: `Mesh.SaveAll = 0`).
+    pub fn from_inp_str(text: &str, file: &str) -> Result<FeMesh, FeaError> {
+        #[derive(PartialEq)]
+        enum Block {
+            None,
+            Node,
+            Element,
+            Elset(Part),
+            OtherSet,
+        }
+        let mut block = Block::None;
+        let mut node_ids = Vec::new();
+        let mut coordinates = Vec::new();
+        let mut element_type: Option<ElementType> = None;
+        let mut elements: Vec<(u32, Vec<u32>, usize)> = Vec::new();
+        let mut part_of: HashMap<u32, Part> = HashMap::new();
+        let mut pending: Vec<u32> = Vec::new();
+        for (i, raw) in text.lines().enumerate() {
+            let line_no = i + 1;
+            let line = raw.trim();
+            if line.is_empty() || line.starts_with("**") {
+                continue;
+            }
+            if line.starts_with('*') {
+                let kw = line
+                    .split(',')
+                    .next()
+                    .unwrap_or("")
+                    .trim()
+                    .to_ascii_uppercase();
+                block = match kw.as_str() {
+                    "*NODE" => Block::Node,
+                    "*ELEMENT" => {
+                        let ty = keyword_param(line, "type").unwrap_or_default();
+                        let ty = match ty.to_ascii_uppercase().as_str() {
+                            "C3D10" => ElementType::C3D10,
+                            "C3D4" => ElementType::C3D4,
+                            other => {
+                                return Err(FeaError::parse(
+                                    file,
+                                    line_no,
+                                    format!(
+                                        "element type `{other}` is not supported; the mesh must \
+                                         hold tetrahedra only (C3D4 or C3D10): export physical \
+                                         volumes only"
+                                    ),
+                                ))
+                            }
+                        };
+                        if element_type.is_some_and(|t| t != ty) {
+                            return Err(FeaError::parse(
+                                file,
+                                line_no,
+                                "mixed element types (C3D4 and C3D10) in one mesh",
+                            ));
+                        }
+                        element_type = Some(ty);
+                        Block::Element
+                    }
+                    "*ELSET" => match keyword_param(line, "elset")
+                        .unwrap_or_default()
+                        .to_ascii_uppercase()
+                        .as_str()
+                    {
+                        BODY_SET => Block::Elset(Part::Body),
+                        CAP_SET => Block::Elset(Part::Cap),
+                        _ => Block::OtherSet,
+                    },
+                    _ => Block::None,
+                };
+                continue;
+            }
+            match &block {
+                Block::Node => {
+                    let f: Vec<&str> = line.split(',').collect();
+                    if f.len() < 4 {
+                        return Err(FeaError::parse(
+                            file,
+                            line_no,
+                            "a *NODE line needs an id and three coordinates",
+                        ));
+                    }
+                    let id: u32 = parse_num(f[0], file, line_no, "node id")?;
+                    let mut x = [0.0; 3];
+                    for (k, v) in x.iter_mut().enumerate() {
+                        let c: f64 = parse_num(f[k + 1], file, line_no, "node coordinate")?;
+                        *v = c;
+                        if !c.is_finite() {
+                            return Err(FeaError::parse(file, line_no, "non-finite coordinate"));
+                        }
+                    }
+                    node_ids.push(id);
+                    coordinates.push(x);
+                }
+                Block::Element => {
+                    let n = element_type.map_or(10, ElementType::node_count);
+                    for v in line.split(',').filter(|s| !s.trim().is_empty()) {
+                        pending.push(parse_num(v, file, line_no, "element id or node")?);
+                    }
+                    // Abaqus allows continuation lines; gmsh writes one element per line.
+                    while pending.len() > n {
+                        let rest = pending.split_off(n + 1);
+                        let id = pending[0];
+                        elements.push((id, pending[1..].to_vec(), line_no));
+                        pending = rest;
+                    }
+                }
+                Block::Elset(part) => {
+                    for v in line.split(',').filter(|s| !s.trim().is_empty()) {
+                        let id: u32 = parse_num(v, file, line_no, "element id")?;
+                        part_of.insert(id, *part);
+                    }
+                }
+                Block::None | Block::OtherSet => {}
+            }
+        }
+        if !pending.is_empty() {
+            return Err(FeaError::parse(
+                file,
+                0,
+                "the last element has too few nodes (truncated file?)",
+            ));
+        }
+        let element_type =
+            element_type.ok_or_else(|| FeaError::parse(file, 0, "no *ELEMENT block"))?;
+        if node_ids.is_empty() {
+            return Err(FeaError::parse(file, 0, "no *NODE block"));
+        }
+        let index: HashMap<u32, usize> = node_ids
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, i))
+            .collect();
+        if index.len() != node_ids.len() {
+            return Err(FeaError::parse(file, 0, "duplicate node ids"));
+        }
+        let mut element_ids = Vec::with_capacity(elements.len());
+        let mut connectivity = Vec::with_capacity(elements.len());
+        let mut parts = Vec::with_capacity(elements.len());
+        for (id, nodes, line_no) in elements {
+            let conn = nodes
+                .iter()
+                .map(|n| {
+                    index.get(n).copied().ok_or_else(|| {
+                        FeaError::parse(
+                            file,
+                            line_no,
+                            format!("element {id} uses unknown node {n}"),
+                        )
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let part = *part_of.get(&id).ok_or_else(|| {
+                FeaError::parse(
+                    file,
+                    line_no,
+                    format!("element {id} is in neither the {BODY_SET} nor the {CAP_SET} set"),
+                )
+            })?;
+            element_ids.push(id);
+            connectivity.push(conn);
+            parts.push(part);
+        }
+        Ok(FeMesh {
+            node_ids,
+            coordinates,
+            element_type,
+            element_ids,
+            connectivity,
+            parts,
+        })
+    }
+
+    /// Number of nodes.
+    pub fn node_count(&self) -> usize {
+        self.node_ids.len()
+    }
+
+    /// Number of elements.
+    pub fn element_count(&self) -> usize {
+        self.element_ids.len()
+    }
+
+    /// Boundary faces: `(element index, face index 0..4)` of the faces that belong to exactly one
+    /// element.
+    pub fn boundary_faces(&self) -> Vec<(usize, usize)> {
+        let mut count: HashMap<[usize; 3], (usize, usize, u32)> = HashMap::new();
+        for (e, conn) in self.connectivity.iter().enumerate() {
+            for f in 0..4 {
+                let nodes = self.element_type.face_nodes(f);
+                let mut key = [conn[nodes[0]], conn[nodes[1]], conn[nodes[2]]];
+                key.sort_unstable();
+                count
+                    .entry(key)
+                    .and_modify(|c| c.2 += 1)
+                    .or_insert((e, f, 1));
+            }
+        }
+        let mut faces: Vec<(usize, usize)> = count
+            .into_values()
+            .filter(|c| c.2 == 1)
+            .map(|c| (c.0, c.1))
+            .collect();
+        faces.sort_unstable();
+        faces
+    }
+}
+
+/// The sets the CalculiX model needs, built from the geometry of the design.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelSets {
+    /// Node indices on the clamped base (z = 0).
+    pub base: Vec<usize>,
+    /// Per chamber, the wall faces `(element index, face index 0..4)`.
+    pub chamber_faces: Vec<Vec<(usize, usize)>>,
+    /// Per surface path, the node indices on it ordered base → tip (by z).
+    pub paths: Vec<Vec<usize>>,
+}
+
+impl ModelSets {
+    /// Find the sets of a design's mesh with `paths` surface paths. Points count as on a
+    /// surface when within 1e-6 of the length (gmsh puts them there to ~1e-12).
+    ///
+    /// Errors if the base, a chamber or a path gets no node/face, or a path is missing its base
+    /// or tip node (the mesh does not belong to the design, or the lines were not fragmented in).
+    pub fn build(design: &Design, mesh: &FeMesh, paths: usize) -> Result<ModelSets, FeaError> {
+        let tol = 1e-6 * design.length;
+        let base: Vec<usize> = (0..mesh.node_count())
+            .filter(|&i| mesh.coordinates[i][2].abs() <= tol)
+            .collect();
+        if base.is_empty() {
+            return Err(FeaError::Mesh("no node at z = 0 to clamp".into()));
+        }
+        let (zb, zc) = design.chambered_range();
+        let boundary = mesh.boundary_faces();
+        let mut chamber_faces = Vec::with_capacity(design.chambers.len());
+        for (ci, c) in design.chambers.iter().enumerate() {
+            let inside = |p: &[f64; 3]| {
+                let r = p[0].hypot(p[1]);
+                if r < c.inner_radius - tol || r > c.outer_radius + tol {
+                    return false;
+                }
+                if p[2] < zb - tol || p[2] > zc + tol {
+                    return false;
+                }
+                if r <= tol {
+                    return true;
+                }
+                let d = (p[1].atan2(p[0]) - c.angle).rem_euclid(std::f64::consts::TAU);
+                let d = d.min(std::f64::consts::TAU - d);
+                d * r <= 0.5 * c.span * r + tol
+            };
+            let faces: Vec<(usize, usize)> = boundary
+                .iter()
+                .copied()
+                .filter(|&(e, f)| {
+                    mesh.element_type
+                        .face_nodes(f)
+                        .iter()
+                        .all(|&k| inside(&mesh.coordinates[mesh.connectivity[e][k]]))
+                })
+                .collect();
+            if faces.is_empty() {
+                return Err(FeaError::Mesh(format!(
+                    "no boundary face found on the wall of chamber {ci}"
+                )));
+            }
+            chamber_faces.push(faces);
+        }
+        let mut path_sets = Vec::with_capacity(paths);
+        for k in 0..paths {
+            let phi = softkin_sim::path_angle(k, paths);
+            let (s, c) = phi.sin_cos();
+            let mut on: Vec<usize> = (0..mesh.node_count())
+                .filter(|&i| {
+                    let p = &mesh.coordinates[i];
+                    if p[2] < -tol || p[2] > design.length + tol {
+                        return false;
+                    }
+                    let r = design.outer_radius_at(p[2]);
+                    (p[0] - r * c).hypot(p[1] - r * s) <= tol
+                })
+                .collect();
+            on.sort_by(|&a, &b| mesh.coordinates[a][2].total_cmp(&mesh.coordinates[b][2]));
+            let ok = on.len() >= 2
+                && mesh.coordinates[on[0]][2].abs() <= tol
+                && (mesh.coordinates[on[on.len() - 1]][2] - design.length).abs() <= tol;
+            if !ok {
+                return Err(FeaError::Mesh(format!(
+                    "surface path {k} (at {:.1}°) has {} mesh nodes and does not run from the \
+                     base to the tip; was the path line fragmented into the geometry?",
+                    phi.to_degrees(),
+                    on.len()
+                )));
+            }
+            path_sets.push(on);
+        }
+        Ok(ModelSets {
+            base,
+            chamber_faces,
+            paths: path_sets,
+        })
+    }
+}

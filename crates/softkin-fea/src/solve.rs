@@ -1,0 +1,634 @@
+//! Run gmsh and CalculiX for a design and a load case, and turn the results into
+//! `softkin::Sample`s.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::Duration;
+
+use softkin::{Point3, Sample, Vector3};
+use softkin_sim::Design;
+
+use crate::deck::{path_set_name, write_deck, LoadCase, Ramp, StepOptions};
+use crate::error::FeaError;
+use crate::geometry::{geometry_script, MeshSettings};
+use crate::mesh::{FeMesh, ModelSets};
+use crate::results::{converged_displacement_increments, parse_dat, parse_sta, DatTable, StaRow};
+use crate::tools::{run_logged, tail, Tools};
+
+/// How the deformed paths are resampled to [`FeaOptions::points`] points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Resample {
+    /// Uniform in the *undeformed* arc length: the same material points in every sample, as the
+    /// built-in simulator gives them (the default).
+    #[default]
+    UndeformedArcLength,
+    /// Uniform in the arc length of the deformed path polyline.
+    DeformedArcLength,
+}
+
+/// Settings of an FEA run. [`FeaOptions::check`] validates them.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FeaOptions {
+    /// Number of surface paths k ≥ 3 (DESIGN.md angles: 180°, 300°, 60° for 3). Default 3.
+    pub paths: usize,
+    /// Points per output path, ≥ 2. Default 50.
+    pub points: usize,
+    /// How the paths are resampled. Default [`Resample::UndeformedArcLength`].
+    pub resample: Resample,
+    /// The static step settings (load fractions written, increment limits).
+    pub step: StepOptions,
+    /// Threads of one ccx run (`OMP_NUM_THREADS`), ≥ 1. Default 1.
+    pub threads: usize,
+    /// Wall-clock limit of one gmsh run `[s]`, > 0. Default 600.
+    pub mesh_timeout_s: f64,
+    /// Wall-clock limit of one ccx run `[s]`, > 0. Default 3600.
+    pub solve_timeout_s: f64,
+}
+
+impl Default for FeaOptions {
+    fn default() -> Self {
+        FeaOptions {
+            paths: 3,
+            points: 50,
+            resample: Resample::default(),
+            step: StepOptions::default(),
+            threads: 1,
+            mesh_timeout_s: 600.0,
+            solve_timeout_s: 3600.0,
+        }
+    }
+}
+
+impl FeaOptions {
+    /// Check the settings (ranges in the field docs).
+    pub fn check(&self) -> Result<(), FeaError> {
+        if self.paths < 3 {
+            return Err(FeaError::invalid(
+                "paths",
+                format!("{} given; at least 3", self.paths),
+            ));
+        }
+        if self.points < 2 {
+            return Err(FeaError::invalid(
+                "points",
+                format!("{} given; at least 2", self.points),
+            ));
+        }
+        if self.threads < 1 {
+            return Err(FeaError::invalid("threads", "0 given; at least 1"));
+        }
+        for (name, v) in [
+            ("mesh_timeout_s", self.mesh_timeout_s),
+            ("solve_timeout_s", self.solve_timeout_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(FeaError::invalid(name, format!("{v} s must be positive")));
+            }
+        }
+        self.step.check()
+    }
+}
+
+/// A meshed design: the mesh, its sets and where it came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshedModel {
+    /// The design.
+    pub design: Design,
+    /// The mesh settings used.
+    pub settings: MeshSettings,
+    /// The mesh (SI units).
+    pub mesh: FeMesh,
+    /// Base, chamber-wall and path sets.
+    pub sets: ModelSets,
+    /// gmsh's version.
+    pub gmsh_version: String,
+}
+
+/// File names inside a mesh folder.
+pub const GEO_FILE: &str = "mesh.geo";
+/// The mesh gmsh writes.
+pub const MESH_FILE: &str = "mesh.inp";
+
+/// Write `dir/mesh.geo`, run gmsh in `dir` (one thread, killed after `timeout_s`) and read
+/// `dir/mesh.inp`.
+pub fn mesh_design(
+    design: &Design,
+    settings: &MeshSettings,
+    dir: &Path,
+    tools: &Tools,
+    timeout_s: f64,
+) -> Result<MeshedModel, FeaError> {
+    let geo = geometry_script(design, settings)?;
+    std::fs::create_dir_all(dir).map_err(|e| FeaError::io(dir, e))?;
+    let geo_path = dir.join(GEO_FILE);
+    std::fs::write(&geo_path, geo).map_err(|e| FeaError::io(&geo_path, e))?;
+    let order = settings.order.to_string();
+    let report = run_logged(
+        "gmsh",
+        &tools.gmsh,
+        &[
+            "-3", "-order", &order, "-nt", "1", GEO_FILE, "-format", "inp", "-o", MESH_FILE,
+        ],
+        dir,
+        "gmsh.log",
+        &[],
+        Duration::from_secs_f64(timeout_s),
+    )?;
+    let log = std::fs::read_to_string(dir.join("gmsh.log")).unwrap_or_default();
+    if report.status != 0 || log.contains("Error") {
+        let errors: Vec<&str> = log.lines().filter(|l| l.contains("Error")).collect();
+        return Err(FeaError::Mesher {
+            dir: dir.to_path_buf(),
+            status: report.status,
+            message: if errors.is_empty() {
+                tail(&log, 5)
+            } else {
+                errors.join("\n")
+            },
+        });
+    }
+    let mut model = load_mesh(design, settings, dir)?;
+    model.gmsh_version = tools.gmsh_version.clone();
+    Ok(model)
+}
+
+/// Read an existing `dir/mesh.inp` of a design (made by [`mesh_design`]) and build its sets.
+pub fn load_mesh(
+    design: &Design,
+    settings: &MeshSettings,
+    dir: &Path,
+) -> Result<MeshedModel, FeaError> {
+    let path = dir.join(MESH_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| FeaError::io(&path, e))?;
+    let mesh = FeMesh::from_inp_str(&text, &path.display().to_string())?;
+    let sets = ModelSets::build(design, &mesh, settings.paths)?;
+    Ok(MeshedModel {
+        design: design.clone(),
+        settings: settings.clone(),
+        mesh,
+        sets,
+        gmsh_version: String::new(),
+    })
+}
+
+/// Where a sample or a case came from.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Provenance {
+    /// Largest element size `[m]`.
+    pub mesh_size: f64,
+    /// Element order (1 or 2).
+    pub element_order: u8,
+    /// Element type (`C3D10`).
+    pub element_type: String,
+    /// Number of elements.
+    pub elements: usize,
+    /// Number of nodes.
+    pub nodes: usize,
+    /// Converged increments (all steps).
+    pub increments: usize,
+    /// Newton iterations (all attempts, converged or not).
+    pub iterations: usize,
+    /// Increment attempts that were cut back.
+    pub cutbacks: usize,
+    /// Wall time of the ccx run `[s]`.
+    pub solve_seconds: f64,
+    /// Threads of the ccx run.
+    pub threads: usize,
+    /// CalculiX version.
+    pub ccx_version: String,
+    /// gmsh version.
+    pub gmsh_version: String,
+}
+
+/// One converged output point of a case's ramp.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadPoint {
+    /// The fraction of the ramp, in (0, 1].
+    pub fraction: f64,
+    /// The sample at that load (id `case` at 1, `case@0.25` below; pressure and gravity the
+    /// load at that point).
+    pub sample: Sample,
+}
+
+/// The result of one load case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseOutcome {
+    /// The converged output points (all of them when the case converged to the full load).
+    pub points: Vec<LoadPoint>,
+    /// `None` when the full load was reached; else why not (`failed: limit point near p = …`).
+    pub failure: Option<String>,
+    /// The fraction of the ramp reached (1 when converged).
+    pub converged_fraction: f64,
+    /// Mesh and solver facts.
+    pub provenance: Provenance,
+}
+
+/// Sample id of output point `fraction` of case `id`: `id` itself at 1, else `id@0.25`.
+pub fn sample_id(id: &str, fraction: f64) -> String {
+    if (fraction - 1.0).abs() < 1e-9 {
+        id.to_owned()
+    } else {
+        format!("{id}@{fraction:.2}")
+    }
+}
+
+/// Resample a polyline (`deformed`, with its `undeformed` counterpart) to `n` points, uniform in
+/// arc length of the undeformed or the deformed polyline.
+pub fn resample_path(
+    undeformed: &[Point3],
+    deformed: &[Point3],
+    n: usize,
+    how: Resample,
+) -> Vec<Point3> {
+    let basis = match how {
+        Resample::UndeformedArcLength => undeformed,
+        Resample::DeformedArcLength => deformed,
+    };
+    let m = basis.len().min(deformed.len());
+    if m == 0 {
+        return Vec::new();
+    }
+    let mut s = Vec::with_capacity(m);
+    s.push(0.0);
+    for i in 1..m {
+        let ds = (basis[i] - basis[i - 1]).norm();
+        s.push(s[i - 1] + ds);
+    }
+    let total = s[m - 1];
+    let mut out = Vec::with_capacity(n);
+    let mut seg = 0;
+    for j in 0..n {
+        let target = if n > 1 {
+            total * j as f64 / (n - 1) as f64
+        } else {
+            0.0
+        };
+        while seg + 2 < m && s[seg + 1] < target {
+            seg += 1;
+        }
+        if m == 1 {
+            out.push(deformed[0]);
+            continue;
+        }
+        let (a, b) = (s[seg], s[seg + 1]);
+        let t = if b > a {
+            ((target - a) / (b - a)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        out.push(deformed[seg] + (deformed[seg + 1] - deformed[seg]) * t);
+    }
+    out
+}
+
+/// File name of the deck in a case folder (`job.inp`; results `job.dat`, `job.frd`, `job.sta`).
+pub const JOB: &str = "job";
+
+/// Solve one load case of a meshed design in `dir` (created if needed): write `job.inp`, run
+/// ccx (killed after `opts.solve_timeout_s`), read `job.dat` and `job.sta`.
+///
+/// A ramp that stops short of the full load gives `Ok` with [`CaseOutcome::failure`] set
+/// (`failed: limit point near p = …`) and the converged output points below it; errors of the
+/// tools themselves (bad input, crash, timeout) give `Err`.
+pub fn solve_case(
+    model: &MeshedModel,
+    id: &str,
+    case: &LoadCase,
+    dir: &Path,
+    tools: &Tools,
+    opts: &FeaOptions,
+) -> Result<CaseOutcome, FeaError> {
+    opts.check()?;
+    let deck = write_deck(&model.design, &model.mesh, &model.sets, case, &opts.step)?;
+    std::fs::create_dir_all(dir).map_err(|e| FeaError::io(dir, e))?;
+    for ext in ["dat", "sta", "frd", "cvg"] {
+        let _ = std::fs::remove_file(dir.join(format!("{JOB}.{ext}")));
+    }
+    let inp = dir.join(format!("{JOB}.inp"));
+    std::fs::write(&inp, deck).map_err(|e| FeaError::io(&inp, e))?;
+    let threads = opts.threads.to_string();
+    let report = run_logged(
+        "ccx",
+        &tools.ccx,
+        &["-i", JOB],
+        dir,
+        "ccx.log",
+        &[
+            ("OMP_NUM_THREADS", threads.clone()),
+            ("CCX_NPROC_EQUATION_SOLVER", threads.clone()),
+            ("CCX_NPROC_STIFFNESS", threads.clone()),
+            ("CCX_NPROC_RESULTS", threads),
+        ],
+        Duration::from_secs_f64(opts.solve_timeout_s),
+    )?;
+    let log = std::fs::read_to_string(dir.join("ccx.log")).unwrap_or_default();
+    let sta_path = dir.join(format!("{JOB}.sta"));
+    let rows = match std::fs::read_to_string(&sta_path) {
+        Ok(text) => parse_sta(&text, &sta_path.display().to_string())?,
+        Err(_) => Vec::new(),
+    };
+    let two_steps = case.ramp() == Ramp::Pressure && case.has_gravity() && case.has_pressure();
+    let out_step = if two_steps { 2 } else { 1 };
+    let reached = rows
+        .iter()
+        .filter(|r| r.converged && r.step == out_step)
+        .map(|r| r.step_time)
+        .fold(0.0, f64::max);
+    let finished = log.contains("Job finished");
+    let error_lines: Vec<&str> = log.lines().filter(|l| l.contains("*ERROR")).collect();
+    let mut provenance = Provenance {
+        mesh_size: model.settings.size,
+        element_order: model.settings.order,
+        element_type: model.mesh.element_type.name().to_owned(),
+        elements: model.mesh.element_count(),
+        nodes: model.mesh.node_count(),
+        increments: rows.iter().filter(|r| r.converged).count(),
+        iterations: rows.iter().map(|r| r.iterations as usize).sum(),
+        cutbacks: rows.iter().filter(|r| !r.converged).count(),
+        solve_seconds: report.seconds,
+        threads: opts.threads,
+        ccx_version: tools.ccx_version.clone(),
+        gmsh_version: model.gmsh_version.clone(),
+    };
+    if provenance.gmsh_version.is_empty() {
+        provenance.gmsh_version = tools.gmsh_version.clone();
+    }
+    let converged = finished && error_lines.is_empty() && reached >= 1.0 - 1e-6;
+    if !converged
+        && rows.iter().all(|r| !r.converged)
+        && !error_lines.is_empty()
+        && !has_divergence(&log)
+    {
+        // Nothing converged and ccx complains: an input or setup error, not mechanics.
+        return Err(FeaError::Solver {
+            dir: dir.to_path_buf(),
+            status: report.status,
+            message: error_lines.join("\n"),
+        });
+    }
+    if !converged && rows.is_empty() && error_lines.is_empty() {
+        return Err(FeaError::Solver {
+            dir: dir.to_path_buf(),
+            status: report.status,
+            message: tail(&log, 8),
+        });
+    }
+    let dat_path = dir.join(format!("{JOB}.dat"));
+    let tables = match std::fs::read_to_string(&dat_path) {
+        Ok(text) => parse_dat(&text, &dat_path.display().to_string())?,
+        Err(e) if converged => return Err(FeaError::io(&dat_path, e)),
+        Err(_) => Vec::new(),
+    };
+    let mut points = Vec::new();
+    for &fraction in &opts.step.fractions() {
+        if fraction > reached + 1e-6 {
+            break;
+        }
+        let Some(paths) = deformed_paths(model, &tables, fraction, two_steps, opts) else {
+            continue;
+        };
+        let load = case.at_fraction(fraction);
+        let mut sample = Sample::from_paths(sample_id(id, fraction), paths?);
+        sample.pressure = load.pressure.clone();
+        sample.gravity = Vector3::from(load.gravity);
+        points.push(LoadPoint { fraction, sample });
+    }
+    let failure = if converged {
+        if points
+            .last()
+            .map_or(true, |p| (p.fraction - 1.0).abs() > 1e-9)
+        {
+            return Err(FeaError::parse(
+                dat_path.display().to_string(),
+                0,
+                "ccx converged but the .dat holds no full-load displacement table for the paths",
+            ));
+        }
+        None
+    } else {
+        let growth = compliance_growth(&rows, &converged_displacement_increments(&log), out_step);
+        Some(limit_point_reason(
+            case,
+            reached,
+            two_steps,
+            &rows,
+            &error_lines,
+            growth,
+        ))
+    };
+    Ok(CaseOutcome {
+        points,
+        failure,
+        converged_fraction: if converged { 1.0 } else { reached },
+        provenance,
+    })
+}
+
+fn has_divergence(log: &str) -> bool {
+    log.contains("divergence")
+        || log.contains("too many cutbacks")
+        || log.contains("increment size smaller")
+}
+
+/// Growth of the tangent compliance (largest displacement increment per load increment) from
+/// the first to the last converged increment of the output step; `None` when the log and the
+/// `.sta` do not pair up or the step has fewer than two converged increments.
+fn compliance_growth(rows: &[StaRow], disp: &[f64], out_step: u32) -> Option<f64> {
+    let converged: Vec<&StaRow> = rows.iter().filter(|r| r.converged).collect();
+    if converged.len() != disp.len() {
+        return None;
+    }
+    let c: Vec<f64> = converged
+        .iter()
+        .zip(disp)
+        .filter(|(r, _)| r.step == out_step && r.increment_size > 0.0)
+        .map(|(r, d)| d / r.increment_size)
+        .collect();
+    match (c.first(), c.last()) {
+        (Some(&a), Some(&b)) if c.len() >= 2 && a > 0.0 => Some(b / a),
+        _ => None,
+    }
+}
+
+/// Compliance growth over the ramp above which a stop counts as a limit point (the structure
+/// softening towards zero stiffness) rather than stalled Newton iterations.
+pub const LIMIT_POINT_COMPLIANCE_GROWTH: f64 = 5.0;
+
+fn limit_point_reason(
+    case: &LoadCase,
+    reached: f64,
+    two_steps: bool,
+    rows: &[StaRow],
+    errors: &[&str],
+    growth: Option<f64>,
+) -> String {
+    let why = errors
+        .first()
+        .map(|e| {
+            e.trim()
+                .trim_start_matches("*ERROR")
+                .trim_start_matches(':')
+                .trim()
+                .to_owned()
+        })
+        .filter(|e| !e.is_empty())
+        .unwrap_or_else(|| "ccx stopped".into());
+    if two_steps
+        && !rows.iter().any(|r| r.step == 2 && r.converged)
+        && rows.iter().all(|r| r.step == 1)
+    {
+        let g = rows
+            .iter()
+            .filter(|r| r.converged)
+            .map(|r| r.step_time)
+            .fold(0.0, f64::max);
+        return format!(
+            "failed: no equilibrium under gravity alone beyond {:.3} of it ({why})",
+            g
+        );
+    }
+    match case.ramp() {
+        Ramp::Pressure => {
+            let p: Vec<String> = case
+                .pressure
+                .iter()
+                .map(|p| format!("{:.2}", p * reached / 1e3))
+                .collect();
+            let pmax = case.pressure.iter().fold(0.0_f64, |a, &b| a.max(b.abs())) * reached;
+            let what = match growth {
+                Some(g) if g < LIMIT_POINT_COMPLIANCE_GROWTH => format!(
+                    "failed: no convergence beyond p = {:.2} kPa ({reached:.3} of the load: [{}] \
+                     kPa; {why}); not a limit point: the compliance grew only {g:.1}x over the \
+                     ramp, the Newton iterations stalled (try a finer mesh)",
+                    pmax / 1e3,
+                    p.join(", ")
+                ),
+                _ => format!(
+                    "failed: limit point near p = {:.2} kPa ({reached:.3} of the load: [{}] kPa; \
+                     {why}{})",
+                    pmax / 1e3,
+                    p.join(", "),
+                    growth.map_or(String::new(), |g| format!("; compliance grew {g:.1}x"))
+                ),
+            };
+            what
+        }
+        Ramp::Gravity => format!(
+            "failed: limit point near {reached:.3} of gravity [{}, {}, {}] m/s² ({why})",
+            case.gravity[0], case.gravity[1], case.gravity[2]
+        ),
+    }
+}
+
+/// The deformed paths at `fraction` of the ramp from the `.dat` tables; `None` when the tables
+/// hold no output at that fraction.
+fn deformed_paths(
+    model: &MeshedModel,
+    tables: &[DatTable],
+    fraction: f64,
+    two_steps: bool,
+    opts: &FeaOptions,
+) -> Option<Result<Vec<Vec<Point3>>, FeaError>> {
+    let matches = |t: f64| {
+        // The time printed is the step time or (in step 2) the total time: accept both.
+        (t - fraction).abs() < 1e-5 || (two_steps && (t - 1.0 - fraction).abs() < 1e-5)
+    };
+    let mut out = Vec::with_capacity(model.sets.paths.len());
+    for (k, nodes) in model.sets.paths.iter().enumerate() {
+        let name = path_set_name(k);
+        // The last table of that set at that time (a repeated time point prints once more at the
+        // end of the step).
+        let table = tables
+            .iter()
+            .rev()
+            .find(|t| t.set.eq_ignore_ascii_case(&name) && matches(t.time))?;
+        let u: HashMap<u32, [f64; 3]> = table.values.iter().copied().collect();
+        let mut undeformed = Vec::with_capacity(nodes.len());
+        let mut deformed = Vec::with_capacity(nodes.len());
+        for &n in nodes {
+            let id = model.mesh.node_ids[n];
+            let Some(d) = u.get(&id) else {
+                return Some(Err(FeaError::parse(
+                    "job.dat",
+                    0,
+                    format!(
+                        "node {id} of {name} is missing from the table at time {}",
+                        table.time
+                    ),
+                )));
+            };
+            let x = model.mesh.coordinates[n];
+            let p = Point3::new(x[0], x[1], x[2]);
+            undeformed.push(p);
+            deformed.push(p + Vector3::new(d[0], d[1], d[2]));
+        }
+        out.push(resample_path(
+            &undeformed,
+            &deformed,
+            opts.points,
+            opts.resample,
+        ));
+    }
+    Some(Ok(out))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(step: u32, converged: bool, size: f64) -> StaRow {
+        StaRow {
+            step,
+            increment: 1,
+            converged,
+            iterations: 3,
+            total_time: 0.0,
+            step_time: 0.0,
+            increment_size: size,
+        }
+    }
+
+    #[test]
+    fn stalled_iterations_are_not_called_a_limit_point() {
+        let case = LoadCase::pressures(vec![20e3, 0.0, 0.0]);
+        let rows = [row(1, true, 0.1), row(1, true, 0.1), row(1, false, 0.1)];
+        // Compliance doubles: stalled Newton iterations.
+        let g = compliance_growth(&rows, &[1e-4, 2e-4], 1);
+        assert_eq!(g, Some(2.0));
+        let r = limit_point_reason(
+            &case,
+            0.5,
+            false,
+            &rows,
+            &["*ERROR: increment size smaller than minimum"],
+            g,
+        );
+        assert!(
+            r.starts_with("failed: no convergence beyond p = 10.00 kPa"),
+            "{r}"
+        );
+        assert!(r.contains("not a limit point"), "{r}");
+        // Compliance ×20: the structure softens toward a limit point.
+        let g = compliance_growth(&rows, &[1e-4, 2e-3], 1);
+        let r = limit_point_reason(&case, 0.5, false, &rows, &[], g);
+        assert!(
+            r.starts_with("failed: limit point near p = 10.00 kPa"),
+            "{r}"
+        );
+        // Unpaired data: a limit point is assumed (the safe reading: no result either way).
+        assert_eq!(compliance_growth(&rows, &[1e-4], 1), None);
+        // Only the output step counts.
+        let two = [row(1, true, 1.0), row(2, true, 0.1), row(2, true, 0.1)];
+        let g = compliance_growth(&two, &[5.0, 1e-4, 3e-4], 2).unwrap();
+        assert!((g - 3.0).abs() < 1e-12, "{g}");
+    }
+
+    #[test]
+    fn log_pairs_displacements_with_convergence() {
+        let log = " largest increment of disp= 1.0e-04\n no convergence\n \
+                   largest increment of disp= 2.0e-04\n convergence\n \
+                   largest increment of disp= 3.0e-04\n convergence; the increment size is \
+                   increased to 1.5e-01\n";
+        assert_eq!(converged_displacement_increments(log), vec![2e-4, 3e-4]);
+    }
+}

@@ -1,0 +1,410 @@
+//! Tests that run the real gmsh and CalculiX.
+//!
+//! Without the tools these tests print a note and pass; with `SOFTKIN_FEA_TESTS=1` a missing
+//! tool is a failure (CI installs them: `apt-get install -y gmsh calculix-ccx`). The ccx runs
+//! are serialised (one at a time, one thread each).
+
+use std::path::Path;
+use std::sync::Mutex;
+
+use softkin_fea::{
+    collect, mesh_design, parse_dat, parse_frd, run_campaign, solve_case, CalculixRunner, Campaign,
+    CaseState, FeaOptions, LoadCase, MeshSettings, RunOptions, Shard, StepOptions, Tools,
+};
+use softkin_sim::Design;
+
+static CCX: Mutex<()> = Mutex::new(());
+
+/// The tools, or `None` (with a printed note) when they are missing and not required.
+fn tools() -> Option<Tools> {
+    match Tools::locate() {
+        Ok(t) => Some(t),
+        Err(e) => {
+            if std::env::var("SOFTKIN_FEA_TESTS").is_ok_and(|v| v == "1") {
+                panic!("SOFTKIN_FEA_TESTS=1 but {e}");
+            }
+            eprintln!("note: skipping this FEA test: {e} (SOFTKIN_FEA_TESTS=1 makes it a failure)");
+            None
+        }
+    }
+}
+
+fn tip(sample: &softkin::Sample) -> [f64; 3] {
+    let k = sample.paths.len() as f64;
+    let mut t = [0.0; 3];
+    for p in &sample.paths {
+        let q = p.last().copied().flatten().expect("complete paths");
+        t[0] += q.x / k;
+        t[1] += q.y / k;
+        t[2] += q.z / k;
+    }
+    t
+}
+
+/// The default actuator on a coarse mesh (10 mm, quadratic): chamber 0 at 10 kPa under
+/// gravity −y. Pressure in chamber 0 must bend it away from chamber 0 (tip x < 0), gravity must
+/// make the tip sag along −y; the `.frd` must agree with the `.dat`.
+#[test]
+fn coarse_actuator_end_to_end() {
+    let Some(tools) = tools() else { return };
+    let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let mut design = softkin_sim::default_design();
+    design.mesh.size = 0.010;
+    let settings = MeshSettings::from_design(&design, 3);
+    let model = mesh_design(&design, &settings, &dir.path().join("mesh"), &tools, 300.0).unwrap();
+    assert!(
+        model.mesh.element_count() > 100,
+        "{} elements",
+        model.mesh.element_count()
+    );
+    let opts = FeaOptions {
+        step: StepOptions {
+            load_fractions: vec![0.5, 1.0],
+            ..StepOptions::default()
+        },
+        ..FeaOptions::default()
+    };
+    let case = LoadCase::pressures(vec![10e3, 0.0, 0.0]).with_gravity([0.0, -9.81, 0.0]);
+    let case_dir = dir.path().join("case");
+    let out = solve_case(&model, "e2e", &case, &case_dir, &tools, &opts).unwrap();
+    assert_eq!(out.failure, None);
+    assert_eq!(out.points.len(), 2);
+    let half = &out.points[0].sample;
+    let full = &out.points[1].sample;
+    assert_eq!(full.id, "e2e");
+    assert_eq!(half.id, "e2e@0.50");
+    assert_eq!(half.pressure, vec![5e3, 0.0, 0.0]);
+    assert_eq!(full.gravity.y, -9.81);
+    for s in [half, full] {
+        assert_eq!(s.paths.len(), 3);
+        for p in &s.paths {
+            assert_eq!(p.len(), 50);
+            let base = p[0].unwrap();
+            assert!(
+                base.z.abs() < 1e-9,
+                "path starts at the clamped base: {base}"
+            );
+            assert!(
+                (base.coords.norm() - 0.0175).abs() < 1e-9,
+                "base point on the outer radius"
+            );
+        }
+    }
+    let (t_half, t_full) = (tip(half), tip(full));
+    eprintln!(
+        "coarse actuator ({} elements, {} nodes): tip at 5 kPa {:?} mm, at 10 kPa {:?} mm; {} \
+         increments, {:.1} s",
+        model.mesh.element_count(),
+        model.mesh.node_count(),
+        t_half.map(|x| x * 1e3),
+        t_full.map(|x| x * 1e3),
+        out.provenance.increments,
+        out.provenance.solve_seconds
+    );
+    assert!(
+        t_full[0] < -1e-4,
+        "pressure in chamber 0 bends toward -x: tip {t_full:?}"
+    );
+    assert!(
+        t_full[0] < t_half[0],
+        "more pressure, more bending: {t_half:?} → {t_full:?}"
+    );
+    assert!(
+        t_full[1] < -1e-3,
+        "gravity -y makes the tip sag along -y: {t_full:?}"
+    );
+    assert!(t_full[2] > 0.09, "tip near z = L: {t_full:?}");
+    assert!(
+        out.provenance.increments >= 10,
+        "increment capped at 0.1 of the load"
+    );
+    assert_eq!(out.provenance.ccx_version, tools.ccx_version);
+
+    // The .frd agrees with the .dat for the path nodes at full load.
+    let frd = parse_frd(
+        &std::fs::read_to_string(case_dir.join("job.frd")).unwrap(),
+        "job.frd",
+    )
+    .unwrap();
+    assert_eq!(frd.nodes.len(), model.mesh.node_count());
+    let last = frd.displacements().last().expect("a DISP block");
+    let dat = parse_dat(
+        &std::fs::read_to_string(case_dir.join("job.dat")).unwrap(),
+        "job.dat",
+    )
+    .unwrap();
+    let table = dat.iter().rev().find(|t| t.set == "PATH0").unwrap();
+    for (id, u) in &table.values {
+        let v = &last.values[id];
+        for (a, b) in u.iter().zip(v) {
+            assert!(
+                (a - b).abs() <= 1e-5 * a.abs().max(1e-6),
+                "node {id}: dat {u:?} frd {v:?}"
+            );
+        }
+    }
+    // The sample fits: the kinematic core takes it as it is.
+    let fit = softkin::fit_sample(
+        full,
+        softkin::Model::Hermite,
+        &softkin::FitOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        fit.mean_deviation < 1e-3,
+        "Hermite fit mean deviation {} m",
+        fit.mean_deviation
+    );
+}
+
+/// A straight neo-Hookean-free, linear-elastic cantilever (Ø10 mm × 100 mm rod, E = 20 MPa,
+/// ν = 0.3, ρ = 1000 kg/m³) under its own weight (g = 9.81 m/s² along −y) against Timoshenko
+/// beam theory: δ = qL⁴/(8EI) + qL²/(2κGA), q = ρgA, κ = 6(1 + ν)/(7 + 6ν). The deflection
+/// is ~1 % of the length (geometric nonlinearity is negligible); the tolerance is 3 % (the
+/// clamp fixes the base section's Poisson contraction, which beam theory ignores).
+#[test]
+fn cantilever_under_gravity_matches_beam_theory() {
+    let Some(tools) = tools() else { return };
+    let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
+    let design = Design::from_toml_str(
+        "name = \"cantilever\"\nlength = 0.1\nouter_radius = 0.005\nbase_length = 0.0\n\
+         cap_length = 0.0\n[body]\nyoungs_modulus = 2.0e7\npoisson_ratio = 0.3\n\
+         density = 1000.0\n[mesh]\nsize = 0.0025\norder = 2\n",
+    )
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let settings = MeshSettings::from_design(&design, 3);
+    let model = mesh_design(&design, &settings, &dir.path().join("mesh"), &tools, 300.0).unwrap();
+    let case = LoadCase::pressures(vec![]).with_gravity([0.0, -9.81, 0.0]);
+    let out = solve_case(
+        &model,
+        "beam",
+        &case,
+        &dir.path().join("case"),
+        &tools,
+        &FeaOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(out.failure, None);
+    let full = &out.points.last().unwrap().sample;
+    let got = -tip(full)[1];
+    let (r, l, e, nu, rho, g) = (0.005_f64, 0.1_f64, 2.0e7_f64, 0.3_f64, 1000.0, 9.81);
+    let area = std::f64::consts::PI * r * r;
+    let inertia = std::f64::consts::PI * r.powi(4) / 4.0;
+    let q = rho * g * area;
+    let kappa = 6.0 * (1.0 + nu) / (7.0 + 6.0 * nu);
+    let shear = e / (2.0 * (1.0 + nu));
+    let want = q * l.powi(4) / (8.0 * e * inertia) + q * l * l / (2.0 * kappa * shear * area);
+    eprintln!(
+        "cantilever ({} elements): tip deflection {:.5} mm, Timoshenko {:.5} mm ({:+.2} %)",
+        model.mesh.element_count(),
+        got * 1e3,
+        want * 1e3,
+        100.0 * (got / want - 1.0)
+    );
+    assert!(
+        (got / want - 1.0).abs() < 0.03,
+        "tip deflection: wanted {want:e} m, got {got:e} m"
+    );
+    // Gravity-only cases ramp gravity: the half-load sample has half the gravity and, in this
+    // linear regime, about half the deflection.
+    let half = &out
+        .points
+        .iter()
+        .find(|p| (p.fraction - 0.5).abs() < 1e-12)
+        .unwrap()
+        .sample;
+    assert!((half.gravity.y + 4.905).abs() < 1e-12);
+    let ratio = tip(half)[1] / tip(full)[1];
+    assert!(
+        (ratio - 0.5).abs() < 0.01,
+        "half gravity, half deflection: ratio {ratio}"
+    );
+}
+
+/// A tiny rod meshed coarsely: cheap enough for a real campaign.
+fn tiny_rod() -> Design {
+    Design::from_toml_str(
+        "name = \"tiny rod\"\nlength = 0.02\nouter_radius = 0.005\nbase_length = 0.0\n\
+         cap_length = 0.0\n[body]\nneo_hookean = 1.0e5\npoisson_ratio = 0.45\n\
+         density = 1000.0\n[mesh]\nsize = 0.01\norder = 1\n",
+    )
+    .unwrap()
+}
+
+/// A real (tiny) campaign with the CalculiX runner: two gravity cases, then collect.
+#[test]
+fn real_campaign_runs_and_collects() {
+    let Some(tools) = tools() else { return };
+    let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let design = tiny_rod();
+    let opts = FeaOptions {
+        points: 5,
+        ..FeaOptions::default()
+    };
+    let cases = vec![
+        LoadCase::pressures(vec![]).with_gravity([0.0, -9.81, 0.0]),
+        LoadCase::pressures(vec![]).with_gravity([9.81, 0.0, 0.0]),
+    ];
+    let campaign = Campaign::create_or_resume(
+        dir.path(),
+        &design,
+        &MeshSettings::from_design(&design, 3),
+        &opts,
+        &cases,
+    )
+    .unwrap();
+    let runner = CalculixRunner::new(tools);
+    let run = RunOptions {
+        jobs: 1,
+        threads: 1,
+        shard: Shard::ALL,
+    };
+    let summary = run_campaign(&campaign, &runner, &run, &|_| {}).unwrap();
+    assert_eq!((summary.done, summary.failed), (2, 0), "{summary:?}");
+    assert!(dir.path().join("mesh/mesh.inp").exists());
+    assert_eq!(campaign.status("case-0002").unwrap().state, CaseState::Done);
+    let ds = collect(dir.path()).unwrap();
+    assert_eq!(ds.samples.len(), 2 * 4, "4 load fractions per case");
+    assert!(ds.failed.is_empty());
+    assert_eq!(ds.source["kind"], "fea");
+    let y = tip(ds.samples.iter().find(|s| s.id == "case-0001").unwrap())[1];
+    let x = tip(ds.samples.iter().find(|s| s.id == "case-0002").unwrap())[0];
+    assert!(y < 0.0 && x > 0.0, "sags along gravity: {y} {x}");
+    // Rerun: nothing left to do.
+    let again = run_campaign(&campaign, &runner, &run, &|_| {}).unwrap();
+    assert_eq!((again.skipped, again.done), (2, 0));
+}
+
+/// The shipped `.frd` fixture is what this CalculiX writes for the shipped deck
+/// (`tests/fixtures/tet10.inp`: one C3D10 tetrahedron under gravity, two time points).
+#[test]
+fn frd_fixture_is_what_ccx_writes() {
+    let Some(tools) = tools() else { return };
+    let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(fixtures.join("tet10.inp"), dir.path().join("tet10.inp")).unwrap();
+    let status = std::process::Command::new(&tools.ccx)
+        .args(["-i", "tet10"])
+        .current_dir(dir.path())
+        .env("OMP_NUM_THREADS", "1")
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let read = |d: &Path| {
+        parse_frd(
+            &std::fs::read_to_string(d.join("tet10.frd")).unwrap(),
+            "tet10.frd",
+        )
+        .unwrap()
+    };
+    let (fresh, shipped) = (read(dir.path()), read(&fixtures));
+    assert_eq!(fresh.nodes, shipped.nodes);
+    assert_eq!(fresh.blocks.len(), shipped.blocks.len());
+    for (a, b) in fresh.blocks.iter().zip(&shipped.blocks) {
+        assert_eq!((a.name.as_str(), a.time), (b.name.as_str(), b.time));
+        for (id, u) in &a.values {
+            for (x, y) in u.iter().zip(&b.values[id]) {
+                assert!((x - y).abs() <= 1e-4 * x.abs() + 1e-12, "node {id}");
+            }
+        }
+    }
+}
+
+/// The paper's two load cases on the default design at the mesh sizes of
+/// `SOFTKIN_FEA_PAPER_MESH` (m, comma-separated; default `0.008,0.004`), printed as a table with
+/// the built-in simulator's tips beside them. Slow (minutes): run by hand with `--ignored
+/// --nocapture`.
+#[test]
+#[ignore = "minutes of CalculiX; run by hand"]
+fn paper_cases_report() {
+    let tools = Tools::locate().unwrap();
+    let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
+    let sizes: Vec<f64> = std::env::var("SOFTKIN_FEA_PAPER_MESH")
+        .unwrap_or_else(|_| "0.008,0.004".into())
+        .split(',')
+        .map(|s| s.trim().parse().unwrap())
+        .collect();
+    let cases = [
+        (
+            "230 mbar in chamber 0, no gravity",
+            LoadCase::pressures(vec![23e3, 0.0, 0.0]),
+        ),
+        (
+            "232 mbar in chambers 0 and 1, gravity -y",
+            LoadCase::pressures(vec![23.2e3, 23.2e3, 0.0]).with_gravity([0.0, -9.81, 0.0]),
+        ),
+    ];
+    let sim = softkin_sim::Simulator::new(
+        &softkin_sim::default_design(),
+        &softkin_sim::SolveOptions::default(),
+    )
+    .unwrap();
+    let root = std::env::var("SOFTKIN_FEA_PAPER_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| std::env::temp_dir().join("softkin-fea-paper"));
+    for &size in &sizes {
+        let mut design = softkin_sim::default_design();
+        design.mesh.size = size;
+        let dir = root.join(format!("mesh-{:.0}mm", size * 1e3));
+        let model = mesh_design(
+            &design,
+            &MeshSettings::from_design(&design, 3),
+            &dir.join("mesh"),
+            &tools,
+            600.0,
+        )
+        .unwrap();
+        for (i, (name, case)) in cases.iter().enumerate() {
+            let out = solve_case(
+                &model,
+                &format!("paper-{i}"),
+                case,
+                &dir.join(format!("case-{i}")),
+                &tools,
+                &FeaOptions::default(),
+            )
+            .unwrap();
+            let sim_tip = {
+                let s = sim
+                    .solve(
+                        &softkin_sim::LoadCase::pressures(case.pressure.clone())
+                            .with_gravity(case.gravity),
+                    )
+                    .unwrap();
+                s.backbone.last().copied().unwrap()
+            };
+            println!(
+                "mesh {:.1} mm: {} elements, {} nodes | {name}: {} | {} increments, {} iterations, {} cutbacks, {:.1} s",
+                size * 1e3,
+                model.mesh.element_count(),
+                model.mesh.node_count(),
+                out.failure.clone().unwrap_or_else(|| "converged".into()),
+                out.provenance.increments,
+                out.provenance.iterations,
+                out.provenance.cutbacks,
+                out.provenance.solve_seconds,
+            );
+            for p in &out.points {
+                let t = tip(&p.sample);
+                println!(
+                    "    {:>4.0} % load: FEA tip ({:.2}, {:.2}, {:.2}) mm",
+                    p.fraction * 100.0,
+                    t[0] * 1e3,
+                    t[1] * 1e3,
+                    t[2] * 1e3
+                );
+            }
+            println!(
+                "    simulator tip at full load: ({:.2}, {:.2}, {:.2}) mm",
+                sim_tip[0] * 1e3,
+                sim_tip[1] * 1e3,
+                sim_tip[2] * 1e3
+            );
+        }
+    }
+}

@@ -1,0 +1,314 @@
+//! Campaign bookkeeping with a fake solver: resume after a kill, shards, collect, failures.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use softkin::{Point3, Sample, Vector3};
+use softkin_fea::{
+    collect, latin_hypercube_cases, run_campaign, sample_id, Campaign, CaseOutcome, CaseRunner,
+    CaseSpec, CaseState, FeaError, FeaOptions, LoadCase, LoadPoint, MeshSettings, Progress,
+    Provenance, RunOptions, Shard,
+};
+
+/// A fake solver: a straight actuator that leans by the pressure; records the cases it ran;
+/// can fail one case (limit point) and "die" (panic, like a killed process) on the n-th call.
+struct Fake {
+    calls: AtomicUsize,
+    ran: Mutex<Vec<String>>,
+    die_on_call: Option<usize>,
+    limit_point: Option<String>,
+}
+
+impl Fake {
+    fn new() -> Fake {
+        Fake {
+            calls: AtomicUsize::new(0),
+            ran: Mutex::new(Vec::new()),
+            die_on_call: None,
+            limit_point: None,
+        }
+    }
+
+    fn ran(&self) -> Vec<String> {
+        let mut v = self.ran.lock().unwrap().clone();
+        v.sort();
+        v
+    }
+}
+
+fn sample(id: &str, load: &LoadCase) -> Sample {
+    let lean = load.pressure.first().copied().unwrap_or(0.0) * 1e-7;
+    let paths = (0..3)
+        .map(|k| {
+            let phi = softkin_sim::path_angle(k, 3);
+            (0..5)
+                .map(|i| {
+                    let z = 0.025 * i as f64;
+                    Point3::new(0.0175 * phi.cos() - lean * z, 0.0175 * phi.sin(), z)
+                })
+                .collect()
+        })
+        .collect();
+    let mut s = Sample::from_paths(id, paths);
+    s.pressure = load.pressure.clone();
+    s.gravity = Vector3::from(load.gravity);
+    s
+}
+
+impl CaseRunner for Fake {
+    fn run(
+        &self,
+        _c: &Campaign,
+        case: &CaseSpec,
+        dir: &Path,
+        _threads: usize,
+    ) -> Result<CaseOutcome, FeaError> {
+        assert!(dir.ends_with(&case.id));
+        let n = self.calls.fetch_add(1, Ordering::SeqCst) + 1;
+        if self.die_on_call == Some(n) {
+            panic!("killed while solving {}", case.id);
+        }
+        self.ran.lock().unwrap().push(case.id.clone());
+        let fractions: &[f64] = if self.limit_point.as_deref() == Some(case.id.as_str()) {
+            &[0.25, 0.5]
+        } else {
+            &[0.5, 1.0]
+        };
+        let points = fractions
+            .iter()
+            .map(|&f| LoadPoint {
+                fraction: f,
+                sample: sample(&sample_id(&case.id, f), &case.load.at_fraction(f)),
+            })
+            .collect();
+        let reached = *fractions.last().unwrap();
+        Ok(CaseOutcome {
+            points,
+            failure: (reached < 1.0).then(|| {
+                format!(
+                    "failed: limit point near p = {:.2} kPa",
+                    reached * case.load.pressure[0] / 1e3
+                )
+            }),
+            converged_fraction: reached,
+            provenance: Provenance {
+                increments: 10,
+                ccx_version: "fake".into(),
+                ..Provenance::default()
+            },
+        })
+    }
+}
+
+fn setup(dir: &Path, n: usize) -> Campaign {
+    let design = softkin_sim::default_design();
+    let cases = latin_hypercube_cases(
+        n,
+        &[(0.0, 2e4), (0.0, 2e4), (0.0, 2e4)],
+        [0.0, -9.81, 0.0],
+        1,
+    )
+    .unwrap();
+    Campaign::create_or_resume(
+        dir,
+        &design,
+        &MeshSettings::from_design(&design, 3),
+        &FeaOptions::default(),
+        &cases,
+    )
+    .unwrap()
+}
+
+fn one_job() -> RunOptions {
+    RunOptions {
+        jobs: 1,
+        threads: 1,
+        shard: Shard::ALL,
+    }
+}
+
+#[test]
+fn a_killed_campaign_resumes_without_recomputing_finished_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 4);
+    // First run: case-0001 finishes, then the process "dies" while solving case-0002.
+    let dying = Fake {
+        die_on_call: Some(2),
+        ..Fake::new()
+    };
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_campaign(&campaign, &dying, &one_job(), &|_| {})
+    }));
+    assert!(killed.is_err(), "the fake solver died");
+    assert_eq!(dying.ran(), ["case-0001"]);
+    assert_eq!(campaign.status("case-0001").unwrap().state, CaseState::Done);
+    assert_eq!(
+        campaign.status("case-0002").unwrap().state,
+        CaseState::Running,
+        "left running"
+    );
+    assert_eq!(
+        campaign.status("case-0003").unwrap().state,
+        CaseState::Pending
+    );
+
+    // The same command again (create_or_resume on the same folder with the same inputs).
+    let campaign = setup(dir.path(), 4);
+    let fresh = Fake::new();
+    let events = Mutex::new(Vec::new());
+    let summary = run_campaign(&campaign, &fresh, &one_job(), &|p| {
+        events.lock().unwrap().push(p.clone())
+    })
+    .unwrap();
+    assert_eq!(
+        fresh.ran(),
+        ["case-0002", "case-0003", "case-0004"],
+        "case-0001 is not recomputed"
+    );
+    assert_eq!((summary.skipped, summary.done, summary.failed), (1, 3, 0));
+    let events = events.into_inner().unwrap();
+    assert_eq!(
+        events[0],
+        Progress::Started {
+            total: 4,
+            to_run: 3
+        }
+    );
+    assert!(matches!(
+        events.last(),
+        Some(Progress::CaseFinished {
+            finished: 3,
+            to_run: 3,
+            ..
+        })
+    ));
+    let ds = collect(dir.path()).unwrap();
+    assert_eq!(ds.samples.len(), 8);
+    assert!(ds.failed.is_empty());
+    assert_eq!(ds.source["unfinished"].as_array().unwrap().len(), 0);
+}
+
+#[test]
+fn shards_split_the_cases_and_collect_merges_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 5);
+    let runners: Vec<Fake> = (0..2).map(|_| Fake::new()).collect();
+    let shard = |i| RunOptions {
+        jobs: 2,
+        threads: 1,
+        shard: Shard { index: i, count: 2 },
+    };
+    run_campaign(&campaign, &runners[1], &shard(1), &|_| {}).unwrap();
+    assert_eq!(runners[1].ran(), ["case-0002", "case-0004"]);
+    let partial = collect(dir.path()).unwrap();
+    assert_eq!(partial.samples.len(), 4);
+    assert_eq!(
+        partial.source["unfinished"],
+        serde_json::json!(["case-0001", "case-0003", "case-0005"])
+    );
+    run_campaign(&campaign, &runners[0], &shard(0), &|_| {}).unwrap();
+    assert_eq!(runners[0].ran(), ["case-0001", "case-0003", "case-0005"]);
+    let ds = collect(dir.path()).unwrap();
+    assert_eq!(ds.samples.len(), 10);
+    let mut ids: Vec<&str> = ds.samples.iter().map(|s| s.id.as_str()).collect();
+    ids.dedup();
+    assert_eq!(ids.len(), 10, "unique sample ids");
+    // The dataset round-trips through the softkin-dataset format.
+    let back = softkin::Dataset::from_json_str(&ds.to_json_string()).unwrap();
+    assert!(back.rejected.is_empty());
+    assert_eq!(back.dataset.samples.len(), 10);
+}
+
+#[test]
+fn failures_are_listed_and_kept_out_of_the_full_load_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 3);
+    let fake = Fake {
+        limit_point: Some("case-0002".into()),
+        ..Fake::new()
+    };
+    let summary = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
+    assert_eq!((summary.done, summary.failed), (2, 1));
+    let status = campaign.status("case-0002").unwrap();
+    assert_eq!(status.state, CaseState::Failed);
+    assert!(status
+        .reason
+        .as_deref()
+        .unwrap()
+        .starts_with("failed: limit point near p ="));
+    let ds = collect(dir.path()).unwrap();
+    assert_eq!(ds.failed.len(), 1);
+    assert_eq!(ds.failed[0].id, "case-0002");
+    assert!(
+        ds.samples.iter().all(|s| s.id != "case-0002"),
+        "no full-load sample of a failed case"
+    );
+    assert!(
+        ds.samples.iter().any(|s| s.id == "case-0002@0.50"),
+        "its converged points are kept"
+    );
+    // A failed case is finished: a rerun does not retry it.
+    let again = Fake::new();
+    run_campaign(&campaign, &again, &one_job(), &|_| {}).unwrap();
+    assert!(again.ran().is_empty());
+}
+
+#[test]
+fn a_folder_with_another_campaign_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    setup(dir.path(), 3);
+    let design = softkin_sim::default_design();
+    let other = vec![LoadCase::pressures(vec![1.0, 2.0, 3.0])];
+    let err = Campaign::create_or_resume(
+        dir.path(),
+        &design,
+        &MeshSettings::from_design(&design, 3),
+        &FeaOptions::default(),
+        &other,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("load cases differ"), "{err}");
+    // Wrong number of pressures names the case.
+    let dir2 = tempfile::tempdir().unwrap();
+    let bad = vec![LoadCase::pressures(vec![1.0])];
+    let err = Campaign::create_or_resume(
+        dir2.path(),
+        &design,
+        &MeshSettings::from_design(&design, 3),
+        &FeaOptions::default(),
+        &bad,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("case-0001.pressure"), "{err}");
+}
+
+#[test]
+fn a_runner_error_is_a_failed_case_with_its_reason() {
+    struct Broken;
+    impl CaseRunner for Broken {
+        fn run(
+            &self,
+            _: &Campaign,
+            _: &CaseSpec,
+            dir: &Path,
+            _: usize,
+        ) -> Result<CaseOutcome, FeaError> {
+            Err(FeaError::Timeout {
+                tool: "ccx",
+                limit_s: 1.0,
+                dir: dir.to_path_buf(),
+            })
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 1);
+    let s = run_campaign(&campaign, &Broken, &one_job(), &|_| {}).unwrap();
+    assert_eq!(s.failed, 1);
+    let ds = collect(dir.path()).unwrap();
+    assert!(
+        ds.failed[0].reason.contains("wall-clock limit"),
+        "{}",
+        ds.failed[0].reason
+    );
+}
