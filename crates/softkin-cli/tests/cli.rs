@@ -459,7 +459,7 @@ fn simulate_bad_input_exits_2_naming_the_key() {
         &["simulate", "--design", "neg.toml", "--output", "x.json"],
         &["neg.toml", "length"],
     );
-    let outside = good.replacen("outer_radius = 0.0100", "outer_radius = 0.0200", 1);
+    let outside = good.replacen("outer_radius = 0.0095", "outer_radius = 0.0200", 1);
     std::fs::write(dir.path().join("out.toml"), outside).unwrap();
     expect_exit_2(
         dir.path(),

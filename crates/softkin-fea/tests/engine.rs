@@ -31,13 +31,13 @@ fn geometry_script_of_the_default_design() {
     // Path 0 starts on −x at the base and ends on −x at the tip (mm).
     assert!(geo.contains("Point(1000) = {-17.5, "), "{geo}");
     assert!(geo.contains(", 100.0};"), "{geo}");
-    // Chamber sectors from z = 5 mm, 85 mm long, between r = 5 and 10 mm.
+    // Chamber sectors from z = 10 mm, 80 mm long, between r = 5 and 9.5 mm.
     assert!(
-        geo.contains("Cylinder(100) = {0, 0, 5.0, 0, 0, 85.0, 10.0, "),
+        geo.contains("Cylinder(100) = {0, 0, 10.0, 0, 0, 80.0, 9.5, "),
         "{geo}"
     );
     assert!(
-        geo.contains("Cylinder(101) = {0, 0, 5.0, 0, 0, 85.0, 5.0, "),
+        geo.contains("Cylinder(101) = {0, 0, 10.0, 0, 0, 80.0, 5.0, "),
         "{geo}"
     );
 }

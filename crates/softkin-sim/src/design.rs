@@ -57,7 +57,7 @@ use toml::{Table, Value};
 pub const DEFAULT_DESIGN_TOML: &str = include_str!("../../../designs/bending-actuator.toml");
 
 /// The default actuator: `designs/bending-actuator.toml` (three Ecoflex 00-50 chambers between 5 and
-/// 10 mm radius, 66° wide, outer radius 17.5 mm, length 100 mm, 5 mm solid base, 10 mm Dragon Skin
+/// 9.5 mm radius, 66° wide, outer radius 17.5 mm, length 100 mm, 10 mm solid base, 10 mm Dragon Skin
 /// cap).
 ///
 /// ```

@@ -34,7 +34,7 @@ fn default_design_is_the_documented_actuator() {
     assert_eq!(d.name, "3-chamber bending actuator");
     assert_eq!(
         (d.length, d.outer_radius_base, d.base_length, d.cap_length),
-        (0.1, 0.0175, 0.005, 0.01)
+        (0.1, 0.0175, 0.01, 0.01)
     );
     assert_eq!(
         d.body.model,
@@ -60,7 +60,8 @@ fn default_design_is_the_documented_actuator() {
     assert_eq!((d.mesh.size, d.mesh.order), (0.004, 2));
     assert_eq!(d.sections().len(), 3);
     assert_eq!(d.section_kind_at(0.0), SectionKind::Base);
-    assert_eq!(d.section_kind_at(0.005), SectionKind::Chambered);
+    assert_eq!(d.section_kind_at(0.005), SectionKind::Base);
+    assert_eq!(d.section_kind_at(0.010), SectionKind::Chambered);
     assert_eq!(d.section_kind_at(0.095), SectionKind::Cap);
     assert_eq!(d.section_kind_at(0.1), SectionKind::Cap);
 }
@@ -186,7 +187,7 @@ fn bad_numbers_are_named() {
         "cap_length",
     );
     assert_key(
-        &err(&edit("base_length = 0.005", "base_length = -0.005")),
+        &err(&edit("base_length = 0.010", "base_length = -0.005")),
         "base_length",
     );
     assert_key(
@@ -225,7 +226,7 @@ fn bad_numbers_are_named() {
 
 #[test]
 fn chamber_outside_the_radius_is_named() {
-    let e = err(&edit("outer_radius = 0.0100   # m", "outer_radius = 0.02"));
+    let e = err(&edit("outer_radius = 0.0095   # m", "outer_radius = 0.02"));
     assert_key(&e, "chambers[0].outer_radius");
     assert_eq!(
         e.to_string(),
@@ -264,7 +265,7 @@ fn overlapping_chambers_are_named() {
     );
     // Radially nested sectors at the same angle do not overlap.
     let nested = edit(
-        "angle_deg = 120.0\ninner_radius = 0.005\nouter_radius = 0.0100",
+        "angle_deg = 120.0\ninner_radius = 0.005\nouter_radius = 0.0095",
         "angle_deg = 0.0\ninner_radius = 0.011\nouter_radius = 0.013",
     );
     assert!(Design::from_toml_str(&nested).is_ok());
