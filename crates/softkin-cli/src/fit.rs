@@ -36,10 +36,15 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
     // Problems every model shares: the file's own rejections and samples that cannot be
     // condensed to a backbone and reference frame.
     let mut rejected = loaded.rejected.clone();
+    let file_index = loaded.file_indices();
     let mut usable: Vec<&Sample> = Vec::with_capacity(samples.len());
-    for (index, s) in samples.iter().enumerate() {
+    let mut usable_index: Vec<usize> = Vec::with_capacity(samples.len());
+    for (s, &index) in samples.iter().zip(&file_index) {
         match s.condense() {
-            Ok(_) => usable.push(s),
+            Ok(_) => {
+                usable.push(s);
+                usable_index.push(index);
+            }
             Err(e) => rejected.push(RejectedSample {
                 index,
                 id: Some(s.id.clone()),
@@ -56,11 +61,10 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         let results = fit_all(&usable, model, &options);
         let mut fits = Vec::with_capacity(results.len());
         let mut model_rejected = rejected.clone();
-        for (s, r) in usable.iter().zip(results) {
+        for ((s, &index), r) in usable.iter().zip(&usable_index).zip(results) {
             match r {
                 Ok(f) => fits.push(f),
                 Err(e) => {
-                    let index = samples.iter().position(|x| x.id == s.id).unwrap_or(0);
                     let r = RejectedSample {
                         index,
                         id: Some(s.id.clone()),

@@ -12,6 +12,9 @@ use std::process::ExitCode;
 /// Default upper end of a sweep's pressure range `[Pa]` (250 mbar).
 const SWEEP_MAX_PRESSURE: f64 = 25_000.0;
 
+/// The most load cases one `simulate` call runs (10 million; a sweep's dataset then holds ~60 GB).
+const MAX_CASES: usize = 10_000_000;
+
 /// A pressure with an optional unit suffix (Pa, kPa, mbar, bar) → Pa.
 pub fn parse_pressure(text: &str) -> Result<f64> {
     let t = text.trim();
@@ -128,6 +131,9 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
             );
         }
     }
+    if a.points > 100_000 || a.steps > 1_000_000 {
+        bail!("--points is at most 100000 and --steps at most 1000000");
+    }
     let options = SolveOptions {
         points: a.points,
         steps: a.steps,
@@ -147,8 +153,8 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     let ranges: Vec<(f64, f64)> = sweep_max.iter().map(|&m| (0.0, m)).collect();
     let (cases, sweep): (Vec<Vec<f64>>, serde_json::Value) = match (a.cases, a.grid) {
         (Some(n), _) => {
-            if n == 0 {
-                bail!("--cases must be at least 1");
+            if n == 0 || n > MAX_CASES {
+                bail!("--cases must be between 1 and {MAX_CASES}");
             }
             (
                 softkin_sim::latin_hypercube(n, &ranges, a.seed),
@@ -156,7 +162,13 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
             )
         }
         (None, Some(k)) => (
-            softkin_sim::grid(&ranges, &vec![k; chambers]).context("--grid")?,
+            {
+                let total = (k as f64).powi(chambers as i32);
+                if total > MAX_CASES as f64 {
+                    bail!("--grid {k} gives {total:e} cases for {chambers} chambers; at most {MAX_CASES}");
+                }
+                softkin_sim::grid(&ranges, &vec![k; chambers]).context("--grid")?
+            },
             serde_json::json!({ "kind": "grid", "per_chamber": k, "max_pressure": sweep_max }),
         ),
         (None, None) => (
@@ -198,5 +210,9 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         dataset.failed.len(),
         a.output.display()
     );
+    if dataset.samples.is_empty() {
+        eprintln!("no case was solved (see the failures above); the dataset holds only `failed`");
+        return Ok(ExitCode::from(2));
+    }
     Ok(ExitCode::SUCCESS)
 }

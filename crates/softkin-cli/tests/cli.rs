@@ -488,19 +488,88 @@ fn unconverged_cases_are_recorded_as_failed() {
         dir.path(),
     );
     let (out, err) = text(&o);
-    assert!(o.status.success(), "{out}\n{err}");
     assert!(
         err.contains("failed: case-0001") && err.contains("not converged: residual"),
         "{err}"
     );
     let d: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
-    assert_eq!(
-        d["samples"].as_array().unwrap().len() + d["failed"].as_array().unwrap().len(),
-        3
+    let (solved, failed) = (
+        d["samples"].as_array().unwrap().len(),
+        d["failed"].as_array().unwrap().len(),
     );
-    assert!(!d["failed"].as_array().unwrap().is_empty());
+    assert_eq!(solved + failed, 3);
+    assert!(failed > 0);
+    // A dataset without a single solved case is written (failures recorded) but exits 2.
+    assert_eq!(
+        o.status.code(),
+        Some(if solved == 0 { 2 } else { 0 }),
+        "{out}\n{err}"
+    );
     assert!(out.contains("failed"), "{out}");
+}
+
+#[test]
+fn hostile_numbers_and_indices_are_rejected_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut huge = good_sample("huge", 5.0);
+    huge["paths"][0][3] = json!([0.0, 0.0, 1e200]);
+    let mut tipless = good_sample("tipless", 5.0);
+    tipless["paths"][1][19] = Value::Null;
+    let mut two = good_sample("two", 5.0);
+    two["paths"].as_array_mut().unwrap().pop();
+    std::fs::write(
+        dir.path().join("d.json"),
+        dataset(vec![two, tipless, huge, good_sample("ok", 5.0)]),
+    )
+    .unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "fit", "--model", "epcc", "--input", "d.json", "--output", "f.json",
+        ],
+        &[
+            "sample 0 (\"two\")",
+            "sample 1 (\"tipless\"): path 1's tip point",
+            "sample 2 (\"huge\"): paths[0][3][2] is 1e200 m",
+        ],
+    );
+    let f: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
+    assert_eq!(f["samples"].as_array().unwrap().len(), 1);
+    std::fs::write(dir.path().join("samples.csv"), "id,p0\na,1\nb,1\n").unwrap();
+    let mut points = String::from("id,path,point,x,y,z\na,0,18446744073709551615,0,0,0\n");
+    for i in 0..3 {
+        points.push_str(&format!("b,backbone,{i},0,0,{}\n", 0.05 * i as f64));
+    }
+    points.push_str("b,backbone,3,,,\n");
+    std::fs::write(dir.path().join("points.csv"), points).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "fit",
+            "--model",
+            "pcc",
+            "--input",
+            "samples.csv",
+            "--output",
+            "g.json",
+        ],
+        &[
+            "(\"a\"): points.csv line 2: point is",
+            "(\"b\"): the backbone's tip point is a missing marker",
+        ],
+    );
+    expect_exit_2(
+        dir.path(),
+        &["simulate", "--grid", "100000", "--output", "x.json"],
+        &["at most"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &["simulate", "--cases", "100000000000", "--output", "x.json"],
+        &["between 1 and"],
+    );
 }
 
 #[test]

@@ -11,7 +11,7 @@ use softkin::{Configuration, Model, Params};
 /// [`Predictor::predict`] standardises the inputs, runs the layers (`h ← act(W h + b)`, the last
 /// layer linear), de-standardises the outputs and decodes them to a configuration
 /// ([`crate::encoding::decode`]). It allocates nothing per call (a test counts allocations), and
-/// takes about a microsecond for a 3→64→64→8 network (see `BENCHMARKS.md`). Its outputs differ
+/// takes about 2 µs for a 3→64→64→8 network (see `BENCHMARKS.md`). Its outputs differ
 /// from candle's f32 forward pass by f32 rounding only; two predictors of the same model give
 /// identical outputs.
 ///

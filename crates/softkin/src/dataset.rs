@@ -123,6 +123,19 @@ pub struct LoadedDataset {
     pub rejected: Vec<RejectedSample>,
 }
 
+impl LoadedDataset {
+    /// The position in the file (`samples[i]`, or the row order of `samples.csv`) of each usable
+    /// sample of [`LoadedDataset::dataset`], in order: for messages that name a sample by its
+    /// place in the file.
+    pub fn file_indices(&self) -> Vec<usize> {
+        let skipped: HashSet<usize> = self.rejected.iter().map(|r| r.index).collect();
+        (0..)
+            .filter(|i| !skipped.contains(i))
+            .take(self.dataset.samples.len())
+            .collect()
+    }
+}
+
 impl Sample {
     /// A sample that gives only a backbone (measured data: markers or disks along the body).
     pub fn from_backbone(id: impl Into<String>, backbone: Vec<Point3>) -> Sample {
@@ -220,9 +233,26 @@ fn point(v: &Value, field: &str) -> Result<Point3, String> {
     }
     let mut c = [0.0; 3];
     for (j, x) in a.iter().enumerate() {
-        c[j] = finite(x, &format!("{field}[{j}]"))?;
+        c[j] = coordinate(x, &format!("{field}[{j}]"))?;
     }
     Ok(Point3::new(c[0], c[1], c[2]))
+}
+
+/// The largest coordinate magnitude accepted `[m]`: no actuator is a kilometre long, and far
+/// larger numbers overflow the geometry (squared lengths) into ∞.
+pub const MAX_COORDINATE: f64 = 1e3;
+
+/// The largest point or path index accepted in `points.csv`.
+const MAX_INDEX: usize = 1_000_000;
+
+fn coordinate(v: &Value, field: &str) -> Result<f64, String> {
+    let x = finite(v, field)?;
+    if x.abs() > MAX_COORDINATE {
+        return Err(format!(
+            "{field} is {x:e} m; coordinates are in metres and at most {MAX_COORDINATE:e} in magnitude"
+        ));
+    }
+    Ok(x)
 }
 
 fn finite(v: &Value, field: &str) -> Result<f64, String> {
@@ -679,7 +709,7 @@ impl Dataset {
             };
             if by_id.contains_key(&id) {
                 rejected.push(RejectedSample {
-                    index: pending.len(),
+                    index: j,
                     id: Some(id),
                     reason: format!(
                         "samples.csv line {line}: id is used by an earlier row; ids must be unique"
@@ -689,7 +719,7 @@ impl Dataset {
             }
             by_id.insert(id.clone(), pending.len());
             pending.push(Pending {
-                index: pending.len(),
+                index: j,
                 sample: Sample {
                     id,
                     pressure,
@@ -751,18 +781,18 @@ impl Dataset {
             let path = match cell(1) {
                 "backbone" => None,
                 s => match s.parse::<usize>() {
-                    Ok(k) => Some(k),
-                    Err(_) => {
+                    Ok(k) if k <= MAX_INDEX => Some(k),
+                    _ => {
                         p.error = Some(format!(
-                            "points.csv line {line}: path is {s:?}; it must be a path number 0, 1, 2, … or \"backbone\""
+                            "points.csv line {line}: path is {s:?}; it must be a path number 0, 1, 2, … (at most {MAX_INDEX}) or \"backbone\""
                         ));
                         continue;
                     }
                 },
             };
-            let Ok(point) = cell(2).parse::<usize>() else {
+            let Some(point) = cell(2).parse::<usize>().ok().filter(|&i| i <= MAX_INDEX) else {
                 p.error = Some(format!(
-                    "points.csv line {line}: point is {:?}; it must be a 0-based index (0 at the base)",
+                    "points.csv line {line}: point is {:?}; it must be a 0-based index (0 at the base, at most {MAX_INDEX})",
                     cell(2)
                 ));
                 continue;
@@ -775,10 +805,10 @@ impl Dataset {
                 let mut bad = None;
                 for (a, name) in ["x", "y", "z"].iter().enumerate() {
                     match xyz[a].parse::<f64>() {
-                        Ok(v) if v.is_finite() => c[a] = v,
+                        Ok(v) if v.is_finite() && v.abs() <= MAX_COORDINATE => c[a] = v,
                         _ => {
                             bad = Some(format!(
-                                "points.csv line {line}: {name} is {:?}, not a finite number (leave x, y and z all empty for a missing marker)",
+                                "points.csv line {line}: {name} is {:?}, not a finite coordinate in metres of at most 1e3 in magnitude (leave x, y and z all empty for a missing marker)",
                                 xyz[a]
                             ));
                             break;
@@ -841,6 +871,13 @@ impl Dataset {
                 })
                 .collect();
             if !p.backbone.is_empty() {
+                if p.backbone.values().next_back().is_some_and(Option::is_none) {
+                    rejected.push(reject(
+                        "the backbone's tip point is a missing marker; the tip is needed".into(),
+                    ));
+                    continue;
+                }
+                // Interior missing backbone markers are left out of the backbone.
                 let points: Vec<Point3> = p.backbone.values().filter_map(|v| *v).collect();
                 sample.backbone = Some(points);
             }

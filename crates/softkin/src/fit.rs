@@ -235,7 +235,13 @@ impl Params {
                 m1,
             } => {
                 let t = Vector3::from(tip_tangent);
-                (ok(&tip) && ok(&tip_tangent) && m0.is_finite() && m1.is_finite() && t.norm() > 0.0)
+                (ok(&tip)
+                    && ok(&tip_tangent)
+                    && m0.is_finite()
+                    && m1.is_finite()
+                    && m0 > 0.0
+                    && m1 > 0.0
+                    && t.norm() > 0.0)
                     .then(|| {
                         Configuration::Hermite(HermiteSpline::new(
                             Point3::from(tip),
@@ -377,7 +383,7 @@ pub fn fit_sample(
         (config, iterations, converged, e)
     };
     let tip = Frame::from_parts(e.tip_translation.into(), e.tip_rotation);
-    Ok(SampleFit {
+    let fit = SampleFit {
         id: sample.id.clone(),
         params: config.params(),
         mean_deviation: e.mean_deviation,
@@ -387,7 +393,26 @@ pub fn fit_sample(
         tip_frame: frame_to_column_major(&tip),
         iterations,
         converged,
-    })
+    };
+    let json = serde_json::to_value(&fit).unwrap_or_default();
+    if !all_finite(&json) {
+        return Err(FitError::Degenerate(format!(
+            "the {model} fit produced non-finite numbers (coordinates this large or small are not an actuator in metres)"
+        )));
+    }
+    Ok(fit)
+}
+
+/// Whether every number in a JSON value is finite (serde_json writes NaN and ±∞ as null).
+fn all_finite(v: &serde_json::Value) -> bool {
+    match v {
+        serde_json::Value::Null => false,
+        serde_json::Value::Array(a) => a.iter().all(all_finite),
+        serde_json::Value::Object(o) => o
+            .iter()
+            .all(|(k, v)| all_finite(v) || (v.is_null() && (k == "normal" || k == "binormal"))),
+        _ => true,
+    }
 }
 
 pub(crate) fn polyline_length(points: &[Point3]) -> f64 {
@@ -431,7 +456,8 @@ pub fn fit_backbone(
 }
 
 fn fit_epcc(pcc: &CcArc, points: &[Point3]) -> (ExtendedArc, usize, bool) {
-    let s_max = ExtendedArc::max_straight_length(pcc);
+    // At s_max itself the arc shrinks to a corner and its length rounds to zero; stay inside.
+    let s_max = ExtendedArc::max_straight_length(pcc) * (1.0 - 1e-6);
     if pcc.theta() < 1e-9 || s_max <= 0.0 {
         return (ExtendedArc::from_pcc(pcc, 0.0), 0, true);
     }
@@ -444,9 +470,12 @@ fn fit_epcc(pcc: &CcArc, points: &[Point3]) -> (ExtendedArc, usize, bool) {
     };
     let starts = 16;
     let s0 = (0..=starts)
-        .map(|j| s_max * j as f64 / starts as f64)
-        .min_by(|a, b| sum_sq(*a).total_cmp(&sum_sq(*b)))
-        .unwrap_or(0.0);
+        .map(|j| {
+            let s = s_max * j as f64 / starts as f64;
+            (s, sum_sq(s))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0.0, |(s, _)| s);
     let problem = EpccProblem {
         pcc: *pcc,
         points,

@@ -137,8 +137,14 @@ impl HermiteSpline {
             ));
         }
         let mut problem = ScaleProblem::new(backbone, tip, tip_tangent, length, accuracy);
-        let converged = problem.minimise(objective);
+        let mut converged = problem.minimise(objective);
         let spline = problem.spline(&problem.mu);
+        // The distances only see the curve near the backbone points; a spline that runs far
+        // away between them (a backbone that does not start at the clamped base, say) is not a
+        // converged fit of this actuator.
+        if spline.arclen(1e-9 * length) > 3.0 * length {
+            converged = false;
+        }
         if !spline.m0.is_finite() || !spline.m1.is_finite() {
             return Err(FitError::NotConverged {
                 iterations: problem.evaluations,

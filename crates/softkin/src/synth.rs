@@ -7,7 +7,8 @@ use crate::{Curve, Frame, Point3, Vector3};
 /// The angle of surface path `k` of `count` about +z `[rad]` (DESIGN.md: path 0 at 180°, opposite
 /// chamber 0, the others counter-clockwise and equally spaced: 180°, 300°, 60° for three).
 pub fn path_angle(k: usize, count: usize) -> f64 {
-    std::f64::consts::PI + std::f64::consts::TAU * k as f64 / count as f64
+    (std::f64::consts::PI + std::f64::consts::TAU * k as f64 / count as f64)
+        .rem_euclid(std::f64::consts::TAU)
 }
 
 /// `count` surface paths of `points` points each at distance `radius` `[m]` around `curve`,

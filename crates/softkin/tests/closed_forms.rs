@@ -354,3 +354,36 @@ fn hermite_tip_frame_steps_on_a_twisted_shape() {
         }
     }
 }
+
+#[test]
+fn epcc_on_a_corner_stays_an_arc_through_the_tip() {
+    // An L-shaped backbone (the limit s → s_max, where the arc shrinks to a corner): the fit
+    // must still end on the tip with the conventional arc's tip frame, never collapse to a rod.
+    let mut pts: Vec<Point3> = (0..=10)
+        .map(|i| Point3::new(0.0, 0.0, 0.005 * i as f64))
+        .collect();
+    let d = Vector3::new(1.0, 0.0, 1.0).normalize();
+    pts.extend((1..=10).map(|i| Point3::new(0.0, 0.0, 0.05) + d * (0.005 * i as f64)));
+    let fit = fit_sample(
+        &Sample::from_backbone("corner", pts.clone()),
+        Model::Epcc,
+        &FitOptions::default(),
+    )
+    .unwrap();
+    let config = fit.params.configuration().unwrap();
+    let tip = *pts.last().unwrap();
+    assert!(
+        (config.end() - tip).norm() < 1e-9,
+        "tip misses by {}",
+        (config.end() - tip).norm()
+    );
+    let Params::Epcc { kappa, .. } = fit.params else {
+        panic!()
+    };
+    assert!(kappa.is_finite() && kappa < 1e7, "κ′ {kappa}");
+    assert!(
+        fit.mean_deviation < 1e-3,
+        "mean deviation {}",
+        fit.mean_deviation
+    );
+}
