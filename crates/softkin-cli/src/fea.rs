@@ -2,7 +2,7 @@
 
 use crate::args::{FeaArgs, FeaCommand, FeaRunArgs};
 use crate::files::write_atomic;
-use crate::simulate::{load_design, parse_pressure};
+use crate::simulate::{design_pressures, load_design, vec3};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use softkin_fea::{
@@ -35,17 +35,6 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         None => campaign(&a.run),
-    }
-}
-
-fn gravity(v: &Option<Vec<f64>>) -> Result<[f64; 3]> {
-    match v {
-        None => Ok([0.0; 3]),
-        Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => Ok([v[0], v[1], v[2]]),
-        Some(v) => bail!(
-            "--gravity needs three finite numbers GX,GY,GZ, got {} value(s)",
-            v.len()
-        ),
     }
 }
 
@@ -102,21 +91,8 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     };
     let design = load_design(a.design.as_deref())?;
     let chambers = design.chambers.len();
-    let g = gravity(&a.gravity)?;
-    let pressures: Option<Vec<f64>> = a
-        .pressure
-        .as_ref()
-        .map(|v| v.iter().map(|p| parse_pressure(p)).collect::<Result<_>>())
-        .transpose()?;
-    if let Some(p) = &pressures {
-        if p.len() != chambers {
-            bail!(
-                "--pressure gives {} value(s) but the design {:?} has {chambers} chamber(s)",
-                p.len(),
-                design.name
-            );
-        }
-    }
+    let g = vec3(&a.gravity, "--gravity")?;
+    let pressures = design_pressures(&a.pressure, &design)?;
     let cases: Vec<LoadCase> = match (a.cases, &a.cases_file) {
         (Some(n), _) => {
             let max = pressures.unwrap_or_else(|| vec![CAMPAIGN_MAX_PRESSURE; chambers]);

@@ -2,7 +2,7 @@
 
 use crate::args::{EvaluateArgs, LearnModel, PredictArgs, TrainArgs};
 use crate::files::{read_dataset, write_atomic};
-use crate::simulate::parse_pressure;
+use crate::simulate::{parse_pressure, vec3};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use softkin::{frame_to_column_major, Curve, Dataset, FitOptions, Model, Summary};
@@ -95,17 +95,6 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn vec3(v: &Option<Vec<f64>>) -> Result<Option<[f64; 3]>> {
-    match v {
-        None => Ok(None),
-        Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => Ok(Some([v[0], v[1], v[2]])),
-        Some(v) => bail!(
-            "--gravity needs three finite numbers GX,GY,GZ, got {} value(s)",
-            v.len()
-        ),
-    }
-}
-
 /// Load a model folder, checking its representation when one is required.
 fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedModel> {
     let model = match representation {
@@ -123,7 +112,11 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
         (None, Some(u)) => u.clone(),
         (None, None) => bail!("give --pressure (or --inputs for a model trained on other inputs)"),
     };
-    let gravity = vec3(&a.gravity)?;
+    let gravity = a
+        .gravity
+        .as_ref()
+        .map(|_| vec3(&a.gravity, "--gravity"))
+        .transpose()?;
     if spec.gravity_input && gravity.is_none() {
         bail!("this model takes gravity as an input: give --gravity GX,GY,GZ");
     }

@@ -30,7 +30,26 @@ pub fn parse_pressure(text: &str) -> Result<f64> {
     }
 }
 
-fn vec3(v: &Option<Vec<f64>>, flag: &str) -> Result<[f64; 3]> {
+/// `--pressure` values (with units) for `design`: one per chamber.
+pub fn design_pressures(list: &Option<Vec<String>>, design: &Design) -> Result<Option<Vec<f64>>> {
+    let Some(list) = list else { return Ok(None) };
+    let p: Vec<f64> = list
+        .iter()
+        .map(|p| parse_pressure(p))
+        .collect::<Result<_>>()?;
+    let chambers = design.chambers.len();
+    if p.len() != chambers {
+        bail!(
+            "--pressure gives {} value(s) but the design {:?} has {chambers} chamber(s)",
+            p.len(),
+            design.name
+        );
+    }
+    Ok(Some(p))
+}
+
+/// A three-number flag (`X,Y,Z`); zero when absent.
+pub fn vec3(v: &Option<Vec<f64>>, flag: &str) -> Result<[f64; 3]> {
     match v {
         None => Ok([0.0; 3]),
         Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => Ok([v[0], v[1], v[2]]),
@@ -117,20 +136,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     let gravity = vec3(&a.gravity, "--gravity")?;
     let tip_force = vec3(&a.tip_force, "--tip-force")?;
     let tip_moment = vec3(&a.tip_moment, "--tip-moment")?;
-    let pressures: Option<Vec<f64>> = a
-        .pressure
-        .as_ref()
-        .map(|v| v.iter().map(|p| parse_pressure(p)).collect::<Result<_>>())
-        .transpose()?;
-    if let Some(p) = &pressures {
-        if p.len() != chambers {
-            bail!(
-                "--pressure gives {} value(s) but the design {:?} has {chambers} chamber(s)",
-                p.len(),
-                design.name
-            );
-        }
-    }
+    let pressures = design_pressures(&a.pressure, &design)?;
     if a.points > 100_000 || a.steps > 1_000_000 {
         bail!("--points is at most 100000 and --steps at most 1000000");
     }
