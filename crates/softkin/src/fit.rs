@@ -321,6 +321,52 @@ pub struct FitsFile {
     pub rejected: Vec<RejectedSample>,
 }
 
+impl Params {
+    /// The parameters as plain numbers, in the order of their fields.
+    fn numbers(&self) -> Vec<f64> {
+        match *self {
+            Params::Pcc { kappa, phi, length } => vec![kappa, phi, length],
+            Params::Epcc {
+                kappa,
+                phi,
+                arc_length,
+                base_length,
+                tip_length,
+            } => vec![kappa, phi, arc_length, base_length, tip_length],
+            Params::Hermite {
+                tip,
+                tip_tangent,
+                m0,
+                m1,
+            } => tip
+                .iter()
+                .chain(&tip_tangent)
+                .copied()
+                .chain([m0, m1])
+                .collect(),
+        }
+    }
+}
+
+impl SampleFit {
+    /// Whether every number of the fit is finite (absent normal/binormal errors aside).
+    pub fn is_finite(&self) -> bool {
+        let e = &self.tip_error_deg;
+        self.params.numbers().iter().all(|v| v.is_finite())
+            && [
+                self.mean_deviation,
+                self.max_deviation,
+                self.tip_position_error,
+                e.tangent,
+            ]
+            .iter()
+            .chain(e.normal.iter())
+            .chain(e.binormal.iter())
+            .chain(self.tip_frame.iter())
+            .all(|v| v.is_finite())
+    }
+}
+
 impl FitsFile {
     /// The file as JSON text: the header pretty-printed, one sample per line.
     pub fn to_json_string(&self) -> String {
@@ -394,25 +440,12 @@ pub fn fit_sample(
         iterations,
         converged,
     };
-    let json = serde_json::to_value(&fit).unwrap_or_default();
-    if !all_finite(&json) {
+    if !fit.is_finite() {
         return Err(FitError::Degenerate(format!(
             "the {model} fit produced non-finite numbers (coordinates this large or small are not an actuator in metres)"
         )));
     }
     Ok(fit)
-}
-
-/// Whether every number in a JSON value is finite (serde_json writes NaN and ±∞ as null).
-fn all_finite(v: &serde_json::Value) -> bool {
-    match v {
-        serde_json::Value::Null => false,
-        serde_json::Value::Array(a) => a.iter().all(all_finite),
-        serde_json::Value::Object(o) => o
-            .iter()
-            .all(|(k, v)| all_finite(v) || (v.is_null() && (k == "normal" || k == "binormal"))),
-        _ => true,
-    }
 }
 
 pub(crate) fn polyline_length(points: &[Point3]) -> f64 {
