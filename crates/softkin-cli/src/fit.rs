@@ -4,7 +4,6 @@ use crate::args::{FitArgs, ModelChoice, ObjectiveChoice};
 use crate::files::{read_dataset, with_model, write_atomic};
 use crate::table::summary_table;
 use anyhow::Result;
-use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use softkin::{
     fit_sample, FitError, FitOptions, FitsFile, Model, Objective, RejectedSample, Sample,
@@ -122,19 +121,7 @@ pub fn fit_all(
     options: &FitOptions,
 ) -> Vec<Result<SampleFit, FitError>> {
     let work = samples.par_iter().map(|s| fit_sample(s, model, options));
-    if samples.len() >= PROGRESS_FROM {
-        let bar = ProgressBar::new(samples.len() as u64).with_style(
-            ProgressStyle::with_template(&format!(
-                "{model:>8} {{bar:40}} {{pos}}/{{len}} samples, {{elapsed}} elapsed, ETA {{eta}}"
-            ))
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        let out = work.progress_with(bar.clone()).collect();
-        bar.finish_and_clear();
-        out
-    } else {
-        work.collect()
-    }
+    crate::progress::collect(work, samples.len(), PROGRESS_FROM, model.name(), "samples")
 }
 
 fn output_path(a: &FitArgs, model: Model) -> PathBuf {

@@ -8,6 +8,7 @@ mod files;
 mod fit;
 mod learn;
 mod plot;
+mod progress;
 mod simulate;
 mod table;
 

@@ -3,7 +3,6 @@
 use crate::args::SimulateArgs;
 use crate::files::write_atomic;
 use anyhow::{bail, Context, Result};
-use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use softkin::{Dataset, FailedCase, Point3, Sample, Vector3};
 use softkin_sim::{default_design, Design, LoadCase, SimError, Simulator, Solution, SolveOptions};
@@ -93,19 +92,7 @@ pub fn to_sample(id: String, case: &LoadCase, solution: &Solution) -> Sample {
 /// Solve `cases` on all cores (progress bar for long sweeps); failures become [`FailedCase`]s.
 pub fn run_cases(sim: &Simulator, cases: &[(String, LoadCase)]) -> (Vec<Sample>, Vec<FailedCase>) {
     let work = cases.par_iter().map(|(id, c)| (id, c, sim.solve(c)));
-    let results: Vec<_> = if cases.len() >= 200 {
-        let bar = ProgressBar::new(cases.len() as u64).with_style(
-            ProgressStyle::with_template(
-                "simulate {bar:40} {pos}/{len} cases, {elapsed} elapsed, ETA {eta}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        let out = work.progress_with(bar.clone()).collect();
-        bar.finish_and_clear();
-        out
-    } else {
-        work.collect()
-    };
+    let results = crate::progress::collect(work, cases.len(), 200, "simulate", "cases");
     let mut samples = Vec::new();
     let mut failed = Vec::new();
     for (id, case, r) in results {

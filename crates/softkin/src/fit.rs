@@ -204,23 +204,19 @@ impl Params {
     /// The configuration these parameters describe; `None` when a number is not finite or a
     /// length, curvature or tangent is out of range.
     pub fn configuration(&self) -> Option<Configuration> {
-        let ok = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !self.numbers().iter().all(|x| x.is_finite()) {
+            return None;
+        }
         match *self {
-            Params::Pcc { kappa, phi, length } => {
-                (ok(&[kappa, phi, length]) && kappa >= 0.0 && length > 0.0)
-                    .then_some(Configuration::Pcc(CcArc { kappa, phi, length }))
-            }
+            Params::Pcc { kappa, phi, length } => (kappa >= 0.0 && length > 0.0)
+                .then_some(Configuration::Pcc(CcArc { kappa, phi, length })),
             Params::Epcc {
                 kappa,
                 phi,
                 arc_length,
                 base_length,
                 tip_length,
-            } => (ok(&[kappa, phi, arc_length, base_length, tip_length])
-                && kappa >= 0.0
-                && arc_length >= 0.0
-                && base_length >= 0.0
-                && tip_length >= 0.0)
+            } => (kappa >= 0.0 && arc_length >= 0.0 && base_length >= 0.0 && tip_length >= 0.0)
                 .then_some(Configuration::Epcc(ExtendedArc {
                     kappa,
                     phi,
@@ -235,21 +231,14 @@ impl Params {
                 m1,
             } => {
                 let t = Vector3::from(tip_tangent);
-                (ok(&tip)
-                    && ok(&tip_tangent)
-                    && m0.is_finite()
-                    && m1.is_finite()
-                    && m0 > 0.0
-                    && m1 > 0.0
-                    && t.norm() > 0.0)
-                    .then(|| {
-                        Configuration::Hermite(HermiteSpline::new(
-                            Point3::from(tip),
-                            Unit::new_normalize(t),
-                            m0,
-                            m1,
-                        ))
-                    })
+                (m0 > 0.0 && m1 > 0.0 && t.norm() > 0.0).then(|| {
+                    Configuration::Hermite(HermiteSpline::new(
+                        Point3::from(tip),
+                        Unit::new_normalize(t),
+                        m0,
+                        m1,
+                    ))
+                })
             }
         }
     }
