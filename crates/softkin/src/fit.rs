@@ -204,7 +204,7 @@ impl Params {
     /// The configuration these parameters describe; `None` when a number is not finite or a
     /// length, curvature or tangent is out of range.
     pub fn configuration(&self) -> Option<Configuration> {
-        if !self.numbers().iter().all(|x| x.is_finite()) {
+        if !self.is_finite() {
             return None;
         }
         match *self {
@@ -311,29 +311,50 @@ pub struct FitsFile {
 }
 
 impl Params {
-    /// The parameters as plain numbers, in the order of their fields.
-    fn numbers(&self) -> Vec<f64> {
+    /// The parameters as plain numbers, in the order of their fields (at most 8; the rest of
+    /// the array is zero), and how many there are. No allocation: decoding a network output in a
+    /// control loop goes through here.
+    fn numbers(&self) -> ([f64; 8], usize) {
         match *self {
-            Params::Pcc { kappa, phi, length } => vec![kappa, phi, length],
+            Params::Pcc { kappa, phi, length } => {
+                ([kappa, phi, length, 0.0, 0.0, 0.0, 0.0, 0.0], 3)
+            }
             Params::Epcc {
                 kappa,
                 phi,
                 arc_length,
                 base_length,
                 tip_length,
-            } => vec![kappa, phi, arc_length, base_length, tip_length],
+            } => (
+                [
+                    kappa,
+                    phi,
+                    arc_length,
+                    base_length,
+                    tip_length,
+                    0.0,
+                    0.0,
+                    0.0,
+                ],
+                5,
+            ),
             Params::Hermite {
                 tip,
                 tip_tangent,
                 m0,
                 m1,
-            } => tip
-                .iter()
-                .chain(&tip_tangent)
-                .copied()
-                .chain([m0, m1])
-                .collect(),
+            } => {
+                let [x, y, z] = tip;
+                let [tx, ty, tz] = tip_tangent;
+                ([x, y, z, tx, ty, tz, m0, m1], 8)
+            }
         }
+    }
+
+    /// Whether every parameter is finite.
+    fn is_finite(&self) -> bool {
+        let (v, n) = self.numbers();
+        v[..n].iter().all(|x| x.is_finite())
     }
 }
 
@@ -341,7 +362,7 @@ impl SampleFit {
     /// Whether every number of the fit is finite (absent normal/binormal errors aside).
     pub fn is_finite(&self) -> bool {
         let e = &self.tip_error_deg;
-        self.params.numbers().iter().all(|v| v.is_finite())
+        self.params.is_finite()
             && [
                 self.mean_deviation,
                 self.max_deviation,
