@@ -15,8 +15,8 @@
 //!    bit-identical model;
 //! 3. [`TrainedModel::save`] / [`TrainedModel::load`] write and read a model folder
 //!    (`model.safetensors` + `model.json`);
-//! 4. [`Predictor`] is the plain forward function in f64 nalgebra that allocates nothing per
-//!    call: pressures `[Pa]` → [`softkin::Configuration`];
+//! 4. [`Predictor`] is the plain forward function in f64 (SIMD, about 1 µs) that allocates
+//!    nothing per call: pressures `[Pa]` → [`softkin::Configuration`];
 //! 5. [`evaluate_model`] judges a model by the shape error of its predictions against a test
 //!    dataset's true backbones.
 //!

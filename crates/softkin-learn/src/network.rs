@@ -55,6 +55,16 @@ impl Activation {
         }
     }
 
+    /// [`Activation::apply`] on every element of `xs`, in place.
+    #[inline(always)]
+    pub(crate) fn apply_slice(self, xs: &mut [f64]) {
+        // One loop per activation (the match outside), so each loop runs in SIMD lanes.
+        match self {
+            Activation::Tanh => xs.iter_mut().for_each(|x| *x = fast_tanh(*x)),
+            other => xs.iter_mut().for_each(|x| *x = other.apply(*x)),
+        }
+    }
+
     pub(crate) fn tensor(
         self,
         x: &candle_core::Tensor,
@@ -69,12 +79,51 @@ impl Activation {
 }
 
 /// tanh(x) = (e − 1)/(e + 1), e = exp(2x), for |x| ≤ 20 (±1 beyond, exact in f64): absolute
-/// error a few 1e-17 (the relative error grows near 0, where the absolute one is what a layer
-/// sees).
-#[inline]
+/// error a few 1e-16 (the relative error grows near 0, where the absolute one is what a layer
+/// sees). Branch-free (selects, [`exp_poly`]), so a loop over a slice runs in SIMD lanes.
+#[inline(always)]
 fn fast_tanh(x: f64) -> f64 {
-    let e = (2.0 * x.clamp(-20.0, 20.0)).exp();
+    // `clamp` is two selects (NaN stays NaN).
+    let e = exp_poly(2.0 * x.clamp(-20.0, 20.0));
     (e - 1.0) / (e + 1.0)
+}
+
+/// eˣ for |x| ≤ 40 without a library call: x = k ln 2 + r with k = round(x / ln 2) (the
+/// 1.5·2⁵² rounding trick) and |r| ≤ ln 2 / 2 (Cody–Waite: ln 2 split so k·ln2_hi is exact),
+/// eʳ by its Taylor series to r¹³ (remainder r¹⁴/14! < 5e-18), times 2ᵏ built in the exponent
+/// bits. Relative error within a few ulp of `f64::exp` (tested).
+#[inline(always)]
+fn exp_poly(x: f64) -> f64 {
+    const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 · 2⁵²
+    const LN2_HI: f64 = 0.693_147_180_369_123_8; // ln 2 to 32 bits: k · LN2_HI exact for |k| < 2²⁰
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10; // ln 2 − LN2_HI
+    let t = x * std::f64::consts::LOG2_E + ROUND;
+    let k = t - ROUND;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    // Horner on 1/n!, n = 13 … 0.
+    const C: [f64; 14] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5_040.0,
+        1.0 / 40_320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    let mut p = C[13];
+    for &c in C[..13].iter().rev() {
+        p = p * r + c;
+    }
+    // The low bits of t hold k (two's complement): (k + 1023) << 52 is 2ᵏ.
+    let scale = f64::from_bits((t.to_bits() << 52).wrapping_add(1023 << 52));
+    p * scale
 }
 
 impl std::fmt::Display for Activation {
@@ -224,5 +273,26 @@ mod tests {
         assert_eq!(fast_tanh(-1e300), -1.0);
         assert_eq!(fast_tanh(0.0), 0.0);
         assert!(fast_tanh(f64::NAN).is_nan());
+        // The slice form (what the predictor runs) is the scalar form element by element.
+        let mut xs: Vec<f64> = (-3000..3000).map(|i| i as f64 * 7.3e-3).collect();
+        let expected: Vec<f64> = xs.iter().map(|&x| fast_tanh(x)).collect();
+        Activation::Tanh.apply_slice(&mut xs);
+        assert_eq!(xs, expected);
+    }
+
+    #[test]
+    fn exp_poly_matches_exp_to_a_few_ulp() {
+        let mut worst: f64 = 0.0;
+        for i in -400_000..=400_000 {
+            let x = i as f64 * 1e-4;
+            let (got, want) = (exp_poly(x), x.exp());
+            worst = worst.max(((got - want) / want).abs());
+        }
+        assert!(
+            worst < 4.0 * f64::EPSILON,
+            "largest relative error {worst:e}"
+        );
+        assert_eq!(exp_poly(0.0), 1.0);
+        assert!(exp_poly(f64::NAN).is_nan());
     }
 }

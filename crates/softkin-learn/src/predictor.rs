@@ -1,19 +1,21 @@
-//! The plain forward function for control loops: f64 nalgebra weights, no allocation per call.
+//! The plain forward function for control loops: f64 weights, SIMD layers, no allocation per
+//! call.
 
 use crate::encoding::decode;
 use crate::{Activation, LearnError, TrainedModel};
-use nalgebra::{DMatrix, DVector};
 use softkin::{Configuration, Model, Params};
 
-/// A trained network as plain f64 nalgebra matrices with preallocated scratch buffers: the
-/// forward function for control loops.
+/// A trained network as plain f64 weights with preallocated scratch buffers: the forward
+/// function for control loops.
 ///
 /// [`Predictor::predict`] standardises the inputs, runs the layers (`h ← act(W h + b)`, the last
 /// layer linear), de-standardises the outputs and decodes them to a configuration
 /// ([`crate::encoding::decode`]). It allocates nothing per call (a test counts allocations), and
-/// takes about 2 µs for a 3→64→64→8 network (see `BENCHMARKS.md`). Its outputs differ
-/// from candle's f32 forward pass by f32 rounding only; two predictors of the same model give
-/// identical outputs.
+/// takes about 1 µs for a 3→64→64→8 tanh network (see `BENCHMARKS.md`): the layers run across
+/// outputs in SIMD lanes (AVX2 code when the CPU has it, chosen at run time), tanh without a
+/// library call. Its outputs differ from candle's f32 forward pass by f32 rounding only; the
+/// AVX2 and baseline code sum in the same order without fused multiply-adds, so every predictor
+/// of a model gives bit-identical outputs on any x86-64 machine.
 ///
 /// ```
 /// # use softkin_learn::{fit, TrainParams, TrainingSet};
@@ -33,40 +35,80 @@ pub struct Predictor {
     model: Option<Model>,
     names: Vec<String>,
     activation: Activation,
-    /// Wᵀ of each layer (`inputs × outputs`, column-major): column j is row j of W, contiguous,
-    /// so each output is one dot product.
-    weights: Vec<DMatrix<f64>>,
-    biases: Vec<DVector<f64>>,
+    layers: Vec<Dense>,
+    /// Whether the CPU runs AVX2 (checked once): the same kernel compiled for it, same order of
+    /// operations, so the outputs are bit-identical to the baseline path.
+    avx2: bool,
     input_mean: Vec<f64>,
     input_std: Vec<f64>,
     output_mean: Vec<f64>,
     output_std: Vec<f64>,
     /// `buffers[0]` the standardised input, `buffers[i + 1]` the output of layer i.
-    buffers: Vec<DVector<f64>>,
+    buffers: Vec<Vec<f64>>,
     output: Vec<f64>,
 }
 
-/// The dot product of two equally long slices, with four independent accumulators (so the
-/// compiler can vectorise and pipeline it).
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0; 4];
-    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = a4
-        .remainder()
-        .iter()
-        .zip(b4.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in a4.zip(b4) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
+/// One dense layer stored input-major: row k (contiguous) holds the weights from input k to
+/// every output, so `out = b + Σₖ h[k]·rowₖ` streams through memory and runs across outputs in
+/// SIMD lanes, each output summed in the same order (bias, then k = 0, 1, …) in every code path.
+#[derive(Clone, Debug)]
+struct Dense {
+    outputs: usize,
+    /// `inputs × outputs`, row-major.
+    weights: Vec<f64>,
+    bias: Vec<f64>,
+}
+
+/// `out[c..c + B] = b + Σₖ h[k]·w[k][c..c + B]` with the B sums held in registers.
+#[inline(always)]
+fn affine_block<const B: usize>(dense: &Dense, h: &[f64], c: usize, out: &mut [f64]) {
+    let mut acc: [f64; B] = dense.bias[c..c + B]
+        .try_into()
+        .expect("block inside the layer");
+    for (row, &hk) in dense.weights.chunks_exact(dense.outputs).zip(h) {
+        let row: &[f64; B] = row[c..c + B].try_into().expect("block inside the row");
+        for j in 0..B {
+            acc[j] += hk * row[j];
+        }
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    out[c..c + B].copy_from_slice(&acc);
+}
+
+/// `out = act(b + Wh)` (no activation when `act` is `None`), in blocks of 16, 8, 4 and single
+/// outputs.
+#[inline(always)]
+fn layer(dense: &Dense, h: &[f64], out: &mut [f64], act: Option<Activation>) {
+    let n = dense.outputs;
+    let mut c = 0;
+    while c + 16 <= n {
+        affine_block::<16>(dense, h, c, out);
+        c += 16;
+    }
+    if c + 8 <= n {
+        affine_block::<8>(dense, h, c, out);
+        c += 8;
+    }
+    if c + 4 <= n {
+        affine_block::<4>(dense, h, c, out);
+        c += 4;
+    }
+    while c < n {
+        affine_block::<1>(dense, h, c, out);
+        c += 1;
+    }
+    if let Some(act) = act {
+        act.apply_slice(out);
+    }
+}
+
+/// [`layer`] compiled for AVX2 (no FMA: the rounding stays that of the baseline path).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn layer_avx2(dense: &Dense, h: &[f64], out: &mut [f64], act: Option<Activation>) {
+    layer(dense, h, out, act)
 }
 
 impl Predictor {
@@ -74,34 +116,56 @@ impl Predictor {
     pub fn new(model: &TrainedModel) -> Predictor {
         let meta = model.metadata();
         let norm = &meta.normalisation;
-        let weights: Vec<DMatrix<f64>> = model
+        // candle's layout: weight[o · inputs + i] is W[o][i]; stored here input-major.
+        let layers: Vec<Dense> = model
             .layers()
             .iter()
-            .map(|l| {
-                DMatrix::from_fn(l.inputs, l.outputs, |r, c| {
-                    l.weight[c * l.inputs + r] as f64
-                })
+            .map(|l| Dense {
+                outputs: l.outputs,
+                weights: (0..l.inputs * l.outputs)
+                    .map(|n| l.weight[(n % l.outputs) * l.inputs + n / l.outputs] as f64)
+                    .collect(),
+                bias: l.bias.iter().map(|&b| b as f64).collect(),
             })
             .collect();
-        let biases = model
-            .layers()
-            .iter()
-            .map(|l| DVector::from_iterator(l.outputs, l.bias.iter().map(|&b| b as f64)))
-            .collect();
-        let mut buffers = vec![DVector::zeros(meta.architecture.inputs)];
-        buffers.extend(weights.iter().map(|w| DVector::zeros(w.ncols())));
+        let mut buffers = vec![vec![0.0; meta.architecture.inputs]];
+        buffers.extend(layers.iter().map(|l| vec![0.0; l.outputs]));
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false;
         Predictor {
             model: meta.representation,
             names: meta.inputs.names.clone(),
             activation: meta.architecture.activation,
-            weights,
-            biases,
+            layers,
+            avx2,
             input_mean: norm.input_mean.clone(),
             input_std: norm.input_std.clone(),
             output_mean: norm.output_mean.clone(),
             output_std: norm.output_std.clone(),
             buffers,
             output: vec![0.0; meta.architecture.outputs],
+        }
+    }
+
+    /// Runs the layers on `buffers[0]` (AVX2 code when the CPU has it): an affine map, then
+    /// the activation on every hidden layer.
+    fn forward(&mut self) {
+        let last = self.layers.len() - 1;
+        for (i, dense) in self.layers.iter().enumerate() {
+            let (done, rest) = self.buffers.split_at_mut(i + 1);
+            let (h, out) = (done[i].as_slice(), rest[0].as_mut_slice());
+            let act = (i < last).then_some(self.activation);
+            #[cfg(target_arch = "x86_64")]
+            if self.avx2 {
+                // SAFETY: `avx2` is true only when the CPU reported AVX2 support.
+                unsafe { layer_avx2(dense, h, out, act) }
+            } else {
+                layer(dense, h, out, act)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            layer(dense, h, out, act);
         }
     }
 
@@ -141,19 +205,8 @@ impl Predictor {
         for (j, x) in self.buffers[0].iter_mut().enumerate() {
             *x = (inputs[j] - self.input_mean[j]) / self.input_std[j];
         }
-        let last = self.weights.len() - 1;
-        for (i, (w, b)) in self.weights.iter().zip(&self.biases).enumerate() {
-            let (done, rest) = self.buffers.split_at_mut(i + 1);
-            let (h, out) = (done[i].as_slice(), rest[0].as_mut_slice());
-            for ((o, col), bias) in out.iter_mut().zip(w.column_iter()).zip(b.iter()) {
-                *o = bias + dot(col.as_slice(), h);
-            }
-            if i < last {
-                let act = self.activation;
-                out.iter_mut().for_each(|v| *v = act.apply(*v));
-            }
-        }
-        let y = &self.buffers[last + 1];
+        self.forward();
+        let y = &self.buffers[self.layers.len()];
         for (j, o) in self.output.iter_mut().enumerate() {
             *o = y[j] * self.output_std[j] + self.output_mean[j];
         }
@@ -190,5 +243,55 @@ impl Predictor {
     /// thread.
     pub fn into_fn(mut self) -> impl FnMut(&[f64]) -> Result<Configuration, LearnError> + Send {
         move |inputs| self.predict(inputs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A layer of odd size (37 outputs: blocks of 16, 16, 4 and one single output) with
+    /// pseudo-random weights, and an input.
+    fn odd_layer() -> (Dense, Vec<f64>) {
+        let (inputs, outputs) = (7, 37);
+        let mut state = 7u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let dense = Dense {
+            outputs,
+            weights: (0..inputs * outputs).map(|_| next()).collect(),
+            bias: (0..outputs).map(|_| next()).collect(),
+        };
+        let h = (0..inputs).map(|_| 3.0 * next()).collect();
+        (dense, h)
+    }
+
+    #[test]
+    fn blocked_layer_is_the_plain_sum_in_input_order_bit_for_bit() {
+        let (dense, h) = odd_layer();
+        // The reference: out[j] = b[j] + h[0]·w[0][j] + h[1]·w[1][j] + … summed left to right.
+        let expected: Vec<f64> = (0..dense.outputs)
+            .map(|j| {
+                let mut acc = dense.bias[j];
+                for (k, hk) in h.iter().enumerate() {
+                    acc += hk * dense.weights[k * dense.outputs + j];
+                }
+                Activation::Tanh.apply(acc)
+            })
+            .collect();
+        let mut out = vec![0.0; dense.outputs];
+        layer(&dense, &h, &mut out, Some(Activation::Tanh));
+        assert_eq!(out, expected);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let mut simd = vec![0.0; dense.outputs];
+            // SAFETY: AVX2 support checked just above.
+            unsafe { layer_avx2(&dense, &h, &mut simd, Some(Activation::Tanh)) };
+            assert_eq!(simd, expected);
+        }
     }
 }
