@@ -82,10 +82,13 @@ impl HermiteSpline {
     ///
     /// **Deviations.** dᵢ(m) = min_u |x(u, m) − qᵢ| is the distance of backbone point qᵢ to the
     /// spline itself. Its nearest parameter uᵢ* is found by Newton's method on
-    /// ψ_u = (x − qᵢ)·x_u = 0 (ψ = ½|x − qᵢ|²) to `accuracy` `[m]`, warm-started from the
-    /// previous iterate's uᵢ* moved by the first-order prediction ∂uᵢ*/∂μ·Δμ (one or two Newton
-    /// steps), with the full search of [`Curve::nearest`] as the fallback; the very first
-    /// guesses are the points' chord-length positions mapped onto the starting spline's length.
+    /// ψ_u = (x − qᵢ)·x_u = 0 (ψ = ½|x − qᵢ|²), warm-started from the previous iterate's uᵢ*
+    /// moved by the first-order prediction ∂uᵢ*/∂μ·Δμ: three Newton steps for all points at once
+    /// (SIMD lanes, AVX2/AVX-512 code where the CPU has it, bit-identical to the baseline), the
+    /// last shorter than `accuracy` `[m]`; a point that has not settled so (or lies on the
+    /// spline) gets the safeguarded Newton iteration with the full search of [`Curve::nearest`]
+    /// as its fallback. The very first guesses are the points' chord-length positions mapped
+    /// onto the starting spline's length.
     ///
     /// **Derivatives.** The scales are optimised as `m = ℓ·exp(μ)`, ℓ the backbone's polyline
     /// length, which keeps them positive. The spline (eqs. 2–7) is linear in m: x_μ0 = m0·h2(u)·ẑ,
@@ -105,19 +108,24 @@ impl HermiteSpline {
     /// than half their distance are modelled exactly to first order, dᵢ ≈ |wᵢ + Jᵢ·Δμ| with
     /// wᵢ = (dᵢ, 0) and Jᵢ = [∇dᵢᵀ; (b·x_μ)ᵀ] in the normal plane, the rest by its quadratic
     /// model; this small convex model is minimised by Newton on √(|v|² + η²) with η lowered to
-    /// 1e-3·`accuracy`.
+    /// 1e-3·`accuracy`, or exactly at a kink's vertex when that meets the optimality condition.
     ///
     /// **Solver.** From `m0 = m1 = ℓ` (exact for a straight actuator and close for arcs: the
-    /// classic cubic arc of angle θ has m = 4r·tan(θ/4) ≈ ℓ), Newton steps on Σ dᵢ² to 1e-6
-    /// (the mean's minimum is near: its mean is within about 1 %), then on the mean itself.
+    /// classic cubic arc of angle θ has m = 4r·tan(θ/4) ≈ ℓ), Newton steps on Σ dᵢ² until the
+    /// predicted decrease is below 1 % (the mean's minimum is near: its mean is within about
+    /// 1 %), then on the mean itself.
     /// Steps are Newton steps (Hessian shifted where not positive definite), no longer than a
     /// radius that is cut by quadratic backtracking after a failed step and doubled (up to a
     /// factor e in the scales) after a well-predicted one, so every accepted step lowers the
     /// objective and the last steps converge quadratically. It stops when the predicted
     /// remaining decrease (the Newton decrement ½∇FᵀH⁻¹∇F, or the kink model's decrease) is
-    /// below 1e-13 of the objective: the objective is then within about 1e-13 relative of its
-    /// (local) minimum. A pattern search around the result on 120 twisted shapes and 12 exact
-    /// arcs lowered the mean by at most 1.2e-9 relative. `iterations` counts evaluations of the
+    /// below 1e-13 of the objective (the objective is then within about 1e-13 relative of its
+    /// local minimum), or when a step fails although it was predicted to gain less than 1e-10
+    /// of the objective (the noise of its evaluation). A pattern search around the converged
+    /// results on 120 twisted and 12 planar shapes lowered the mean by at most 1e-13 relative
+    /// (only a nearly straight one, whose mean deviation of 2e-13 m is round-off, by more);
+    /// planar shapes bent past 90° toward a fixed direction (L-shapes, best fitted by m1 → 0)
+    /// are reported not converged. `iterations` counts evaluations of the
     /// objective with its gradient and Hessian (one projection of every point each: typically
     /// 5–10 for the mean, 4–8 for least squares; more on near-planar shapes whose mean minimum
     /// lies on many kinks); nothing is allocated per iteration.
@@ -151,12 +159,13 @@ impl HermiteSpline {
                 reason: "the tangent scales are not finite".into(),
             });
         }
-        let nearest = problem
-            .current
-            .iter()
-            .map(|s| Nearest {
-                u: s.u,
-                distance: s.distance,
+        let nearest = (0..problem.current.n)
+            .map(|i| {
+                let s = problem.current.state(i);
+                Nearest {
+                    u: s.u,
+                    distance: s.distance,
+                }
             })
             .collect();
         Ok((
@@ -225,16 +234,14 @@ pub enum Objective {
     LeastSquares,
 }
 
-/// One backbone point's state in the scale fit: its nearest point, how that moves with μ, and
-/// the first-order model of its offset from the spline.
+/// One backbone point's state in the scale fit: its nearest point and the first-order model
+/// of its offset from the spline (read from [`Results`]).
 #[derive(Clone, Copy, Debug, Default)]
 struct PointState {
     /// Nearest parameter u*.
     u: f64,
     /// Distance to the nearest point `[m]`.
     distance: f64,
-    /// ∂u*/∂μ, for predicting u* at the next trial point.
-    du_dmu: [f64; 2],
     /// ∇d = e·x_μ `[m]`: the offset's rate along e = (x − q)/d.
     grad: Vector2<f64>,
     /// b·x_μ `[m]`: the offset's rate along the binormal b = e × x̂_u of the normal plane.
@@ -250,22 +257,23 @@ struct Taylor {
 }
 
 /// The minimisation problem of eq. 8 in the log-scales μ = ln(m/ℓ).
-struct ScaleProblem<'a> {
-    points: &'a [Point3],
+struct ScaleProblem {
     tip: Point3,
     tip_tangent: UnitVector3,
     length: f64,
     accuracy: f64,
     /// The accepted iterate.
     mu: Vector2<f64>,
-    /// Nearest points at the accepted iterate.
-    current: Vec<PointState>,
-    /// Nearest points at the trial iterate.
-    trial: Vec<PointState>,
+    /// Nearest points and their terms at the accepted iterate.
+    current: Results,
+    /// Nearest points and their terms at the trial iterate.
+    trial: Results,
     /// Objective evaluations (with gradient and Hessian) so far.
     evaluations: usize,
     /// Scratch: the points modelled near their kinks in the current step.
     kinks: Vec<(usize, Kink)>,
+    /// Scratch of [`ScaleProblem::evaluate`], one array per quantity.
+    lanes: Lanes,
 }
 
 /// Scales beyond e^±8 of the length are never a sane actuator; clamping keeps exp finite.
@@ -274,8 +282,11 @@ const MU_BOUND: f64 = 8.0;
 const MAX_EVALUATIONS: usize = 100;
 /// Stop when the predicted remaining decrease is below this fraction of the objective.
 const DECREMENT_TOL: f64 = 1e-13;
+/// A failed step whose predicted decrease is below this fraction of the objective ends the
+/// minimisation: the objective is not evaluated more accurately than that.
+const NOISE_TOL: f64 = 1e-10;
 /// The least-squares phase that starts the mean's stops at this relative decrement.
-const LEAST_SQUARES_START_TOL: f64 = 1e-6;
+const LEAST_SQUARES_START_TOL: f64 = 1e-2;
 
 /// A point modelled near its kink: distance ≈ |w + J·δ|, w = (d, 0), J = [∇dᵀ; (b·x_μ)ᵀ].
 #[derive(Clone, Copy, Debug, Default)]
@@ -284,37 +295,32 @@ struct Kink {
     j: Matrix2<f64>,
 }
 
-impl<'a> ScaleProblem<'a> {
+impl ScaleProblem {
     fn new(
-        points: &'a [Point3],
+        points: &[Point3],
         tip: Point3,
         tip_tangent: UnitVector3,
         length: f64,
         accuracy: f64,
     ) -> Self {
         // First guesses: the points' chord-length positions along the backbone.
+        let mut current = Results::new(points.len());
         let mut acc = 0.0;
         let mut prev = points[0];
-        let current: Vec<PointState> = points
-            .iter()
-            .map(|p| {
-                acc += (p - prev).norm();
-                prev = *p;
-                PointState {
-                    u: acc / length,
-                    ..Default::default()
-                }
-            })
-            .collect();
+        for (u, p) in current.column_mut(U).iter_mut().zip(points) {
+            acc += (p - prev).norm();
+            prev = *p;
+            *u = acc / length;
+        }
         ScaleProblem {
-            points,
             tip,
             tip_tangent,
             length,
             accuracy,
             mu: Vector2::zeros(),
             trial: current.clone(),
-            kinks: Vec::with_capacity(current.len()),
+            kinks: Vec::with_capacity(points.len()),
+            lanes: Lanes::new(points),
             current,
             evaluations: 0,
         }
@@ -342,8 +348,8 @@ impl<'a> ScaleProblem<'a> {
             return;
         }
         let mut k = 0;
-        for s in self.current.iter_mut() {
-            let target = s.u * total;
+        for u in self.current.column_mut(U) {
+            let target = *u * total;
             while k < CHORDS - 1 && cumulative[k + 1] < target {
                 k += 1;
             }
@@ -353,7 +359,7 @@ impl<'a> ScaleProblem<'a> {
             } else {
                 0.0
             };
-            s.u = (k as f64 + w) / CHORDS as f64;
+            *u = (k as f64 + w) / CHORDS as f64;
         }
     }
 
@@ -369,49 +375,66 @@ impl<'a> ScaleProblem<'a> {
     /// Projects every point on the spline of `mu` (warm-started from `self.current`, moved by
     /// `step` = `mu` − the current iterate) into `self.trial`, and returns both objectives with
     /// their gradients and Hessians there: (Σ dᵢ², Σ dᵢ).
+    ///
+    /// The projections and per-point terms run point-parallel over [`Lanes`] (SIMD; AVX2 or
+    /// AVX-512 code when the CPU has it, the same operations in the same order, so
+    /// bit-identical results); a point whose Newton steps did not settle is projected again by
+    /// [`project`]. The sums run in a fixed order ([`sum4`]).
     fn evaluate(&mut self, mu: &Vector2<f64>, step: &Vector2<f64>) -> [Taylor; 2] {
         self.evaluations += 1;
         let spline = self.spline(mu);
-        let (m0, m1) = (spline.m0, spline.m1);
         let t1 = self.tip_tangent.into_inner();
-        let zero = Taylor {
-            f: 0.0,
-            g: Vector2::zeros(),
-            h: Matrix2::zeros(),
-        };
-        let (mut ls, mut mean) = (zero, zero);
-        for ((q, old), new) in self
-            .points
-            .iter()
-            .zip(&self.current)
-            .zip(self.trial.iter_mut())
+        let n = self.current.n;
         {
-            let guess = old.u + old.du_dmu[0] * step.x + old.du_dmu[1] * step.y;
-            let (u, x, xu, xuu) = project(&spline, q, guess.clamp(0.0, 1.0), self.accuracy);
-            let r = x - q.coords;
-            let d = r.norm();
-            *new = PointState {
-                u,
-                distance: d,
-                ..Default::default()
-            };
-            ls.f += d * d;
-            mean.f += d;
-            if let Some((grad, cone, du, rest)) = point_terms(u, &r, d, &xu, &xuu, m0, m1, &t1) {
-                new.grad = grad;
-                new.cone = cone;
-                new.du_dmu = [du.x, du.y];
-                // ∇d² = 2d∇d, ∇²d² = 2(∇d∇dᵀ + d∇²d), d∇²d = (b·x_μ)(b·x_μ)ᵀ + d·rest.
-                let cc = cone * cone.transpose();
-                ls.g += grad * (2.0 * d);
-                ls.h += (grad * grad.transpose() + cc + rest * d) * 2.0;
-                mean.g += grad;
-                mean.h += rest;
-                if d > 0.0 {
-                    mean.h += cc / d;
-                }
+            let (u, du0, du1) = (
+                self.current.column(U),
+                self.current.column(DU),
+                self.current.column(DU + 1),
+            );
+            let guess = &mut self.lanes.column_mut(GUESS)[..n];
+            let (u, du0, du1) = (&u[..n], &du0[..n], &du1[..n]);
+            for i in 0..n {
+                guess[i] = (u[i] + du0[i] * step.x + du1[i] * step.y).clamp(0.0, 1.0);
             }
         }
+        let coefficients = LaneSpline::new(&spline, &t1);
+        project_lanes(&coefficients, &self.lanes, &mut self.trial, self.accuracy);
+        for i in 0..n {
+            if self.trial.column(U)[i].is_nan() {
+                // Not settled in the Newton steps, or on the curve: the safeguarded projection.
+                let q = Point3::from(self.lanes.point(i));
+                let guess = self.lanes.column(GUESS)[i];
+                let (u, x, xu, xuu) = project(&spline, &q, guess, self.accuracy);
+                let t = lane_terms::<true>(
+                    &coefficients,
+                    u,
+                    x.into(),
+                    xu.into(),
+                    xuu.into(),
+                    [q.x, q.y, q.z],
+                );
+                self.trial.set(i, &t.to_array());
+            }
+        }
+        self.trial.contributions();
+        // The sums, four partial sums per quantity in a fixed order (the same in every code
+        // path).
+        let sum = |k: usize| sum4(self.trial.column(k));
+        let ls = Taylor {
+            f: sum(LS),
+            g: Vector2::new(sum(LS + 1), sum(LS + 2)),
+            h: Matrix2::new(sum(LS + 3), sum(LS + 4), sum(LS + 4), sum(LS + 5)),
+        };
+        let mean = Taylor {
+            f: sum(DISTANCE),
+            g: Vector2::new(sum(GRAD), sum(GRAD + 1)),
+            h: Matrix2::new(
+                sum(MEAN_H),
+                sum(MEAN_H + 1),
+                sum(MEAN_H + 1),
+                sum(MEAN_H + 2),
+            ),
+        };
         [ls, mean]
     }
 
@@ -421,9 +444,10 @@ impl<'a> ScaleProblem<'a> {
     /// distance is poor and a kink may be crossed.
     fn collect_kinks(&mut self, step: &Vector2<f64>) {
         self.kinks.clear();
-        for (i, s) in self.current.iter().enumerate() {
+        for i in 0..self.current.n {
+            let s = self.current.state(i);
             let moved = Vector2::new(s.grad.dot(step), s.cone.dot(step));
-            if moved != Vector2::zeros() && moved.norm() > 0.5 * s.distance {
+            if moved != Vector2::zeros() && moved.norm_squared() > 0.25 * s.distance * s.distance {
                 self.kinks.push((
                     i,
                     Kink {
@@ -498,23 +522,23 @@ impl<'a> ScaleProblem<'a> {
                 let mut g = here.g;
                 let mut h = here.h;
                 for (i, _) in &self.kinks {
-                    let s = &self.current[*i];
+                    let s = self.current.state(*i);
                     g -= s.grad;
                     if s.distance > 0.0 {
                         h -= s.cone * s.cone.transpose() / s.distance;
                     }
                 }
-                let kinks = &self.kinks;
                 // A positive definite smooth part keeps the model convex (the norms alone are
                 // flat along their kinks).
                 let shift = definite_shift(&h, scale);
                 step = solve_kink_model(
                     &g,
                     &(h + Matrix2::identity() * shift),
-                    kinks,
+                    &self.kinks,
                     radius,
                     eta_min,
                 );
+                let kinks = &self.kinks;
                 // Not past the radius (the model is convex: a shorter step still descends).
                 if step.amax() > radius {
                     step *= radius / step.amax();
@@ -552,8 +576,10 @@ impl<'a> ScaleProblem<'a> {
                     radius = 0.5 * length;
                 }
             } else {
-                if predicted <= tol * here.f {
-                    // The decrease is below round-off: the current iterate is the minimum.
+                if predicted <= tol.max(NOISE_TOL) * here.f {
+                    // A step that fails where the model promises less than the objective's
+                    // evaluation noise (the projections' accuracy, round-off in the sums): the
+                    // current iterate is the minimum to that noise.
                     return true;
                 }
                 // The minimum of the quadratic through f(0), f'(0) ≈ −predicted-ish slope and
@@ -579,77 +605,397 @@ fn definite_shift(h: &Matrix2<f64>, scale: f64) -> f64 {
     }
 }
 
-/// `(∇d, b·x_μ, ∂u*/∂μ, ∇²d − (b·x_μ)(b·x_μ)ᵀ/d)` of one point (see [`point_terms`]).
-type PointTerms = (Vector2<f64>, Vector2<f64>, Vector2<f64>, Matrix2<f64>);
-
-/// One point's derivatives for the mean at its nearest point u (offset r = x − q, d = |r|,
-/// x_u, x_uu): `(∇d, b·x_μ, ∂u*/∂μ, ∇²d − (b·x_μ)(b·x_μ)ᵀ/d)`, the last free of the 1/d of the
-/// cone (see [`HermiteSpline::fit`]); `None` at an end of the spline, where d does not depend
-/// on m.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn point_terms(
-    u: f64,
-    r: &Vector3,
-    d: f64,
-    xu: &Vector3,
-    xuu: &Vector3,
-    m0: f64,
-    m1: f64,
-    t1: &Vector3,
-) -> Option<PointTerms> {
-    if u <= 0.0 || u >= 1.0 {
-        return None;
-    }
-    let tt = xu.norm_squared();
-    if tt <= 0.0 {
-        return None;
-    }
-    // The normal plane's basis: e along the offset (any normal if the point is on the curve),
-    // b = e × x̂_u.
-    let tangent = xu / tt.sqrt();
-    let e = if d > 0.0 {
-        r / d
-    } else {
-        let any = if tangent.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        (any - tangent * tangent.dot(&any)).normalize()
-    };
-    let b = e.cross(&tangent);
-    // x_μ = (a0 ẑ, a1 v̂1), x_μu = (b0 ẑ, b1 v̂1).
-    let (u2, u3) = (u * u, u * u * u);
-    let a0 = m0 * (u - 2.0 * u2 + u3);
-    let a1 = m1 * (u3 - u2);
-    let b0 = m0 * (1.0 - 4.0 * u + 3.0 * u2);
-    let b1 = m1 * (3.0 * u2 - 2.0 * u);
-    let (et, bt, ut) = (e.dot(t1), b.dot(t1), xu.dot(t1));
-    let grad = Vector2::new(a0 * e.z, a1 * et);
-    let cone = Vector2::new(a0 * b.z, a1 * bt);
-    let p = Vector2::new(a0 * xu.z, a1 * ut);
-    let k = Vector2::new(b0 * e.z, b1 * et);
-    let cu = e.dot(xuu);
-    let mut psi_uu = tt + d * cu;
-    if psi_uu <= 1e-3 * tt {
-        // Not a strict minimum in u (a focal point): keep the model bounded.
-        psi_uu = 1e-3 * tt;
-    }
-    let psi_muu = p + k * d;
-    let du = -psi_muu / psi_uu;
-    let pk = p * k.transpose();
-    let rest = (p * p.transpose() * cu - (pk + pk.transpose() + k * k.transpose() * d) * tt)
-        / (tt * psi_uu)
-        + Matrix2::from_diagonal(&grad);
-    Some((grad, cone, du, rest))
+/// The inputs of one evaluation, one array per quantity (structure of arrays, in one
+/// allocation), so that [`project_lanes`] runs point-parallel in SIMD lanes: the points' x, y,
+/// z `[m]` and the first guesses of their nearest parameters.
+#[derive(Clone, Debug)]
+struct Lanes {
+    n: usize,
+    data: Vec<f64>,
 }
 
-/// Minimises the local model gᵀδ + ½δᵀHδ + Σₖ |wₖ + Jₖδ| over |δ|∞ ≤ `radius`: Newton on the
-/// smoothed norms √(|v|² + η²) (its Hessian shifted where it is not positive definite, steps
-/// kept inside the box, backtracking on the model), η lowered tenfold each time Newton has
-/// converged, down to `eta_min`. The model is a few 2×2 operations per kink: cheap next to a
-/// projection of the points.
+/// Newton steps of the point-parallel projection (3 settle all but a few points of a warm
+/// start; the rest go to [`project`]).
+const LANE_NEWTON_STEPS: usize = 3;
+/// Column of the first guesses in [`Lanes`].
+const GUESS: usize = 3;
+
+impl Lanes {
+    fn new(points: &[Point3]) -> Lanes {
+        let n = points.len();
+        let mut data = vec![0.0; n * (GUESS + 1)];
+        for (i, p) in points.iter().enumerate() {
+            for k in 0..3 {
+                data[k * n + i] = p[k];
+            }
+        }
+        Lanes { n, data }
+    }
+
+    fn column(&self, k: usize) -> &[f64] {
+        &self.data[k * self.n..(k + 1) * self.n]
+    }
+
+    fn column_mut(&mut self, k: usize) -> &mut [f64] {
+        &mut self.data[k * self.n..(k + 1) * self.n]
+    }
+
+    /// Point i.
+    fn point(&self, i: usize) -> [f64; 3] {
+        [0, 1, 2].map(|k| self.data[k * self.n + i])
+    }
+}
+
+/// Each point's nearest point, terms and contributions to the objectives' sums at one iterate,
+/// a column per quantity (in one allocation), in the order of [`LaneTerms::to_array`].
+#[derive(Clone, Debug)]
+struct Results {
+    n: usize,
+    data: Vec<f64>,
+}
+
+/// Columns of [`Results`]: the [`TERMS`] terms of [`LaneTerms`] — u (NaN where the
+/// point-parallel projection did not settle), d, ∇d (2), b·x_μ (2), ∂u*/∂μ (2), rest (3:
+/// entries (0,0), (0,1), (1,1)) — then the contributions to Σ dᵢ² (value, gradient 2, Hessian
+/// 3) and to the Hessian of Σ dᵢ (3); the mean's value and gradient are the d and ∇d columns.
+const U: usize = 0;
+const DISTANCE: usize = 1;
+const GRAD: usize = 2;
+const CONE: usize = 4;
+const DU: usize = 6;
+const REST: usize = 8;
+const TERMS: usize = 11;
+const LS: usize = 11;
+const MEAN_H: usize = 17;
+const RESULT_COLUMNS: usize = 20;
+
+impl Results {
+    fn new(n: usize) -> Results {
+        Results {
+            n,
+            data: vec![0.0; n * RESULT_COLUMNS],
+        }
+    }
+
+    fn column(&self, k: usize) -> &[f64] {
+        &self.data[k * self.n..(k + 1) * self.n]
+    }
+
+    fn column_mut(&mut self, k: usize) -> &mut [f64] {
+        &mut self.data[k * self.n..(k + 1) * self.n]
+    }
+
+    /// Point i's nearest point and offset model.
+    fn state(&self, i: usize) -> PointState {
+        let at = |k: usize| self.data[k * self.n + i];
+        PointState {
+            u: at(U),
+            distance: at(DISTANCE),
+            grad: Vector2::new(at(GRAD), at(GRAD + 1)),
+            cone: Vector2::new(at(CONE), at(CONE + 1)),
+        }
+    }
+
+    /// Sets point i's terms.
+    fn set(&mut self, i: usize, terms: &[f64; TERMS]) {
+        for (k, &v) in terms.iter().enumerate() {
+            self.data[k * self.n + i] = v;
+        }
+    }
+
+    /// Each point's contributions to the sums from its terms (a loop over columns: SIMD).
+    ///
+    /// ∇d² = 2d∇d, ∇²d² = 2(∇d∇dᵀ + d∇²d), d∇²d = (b·x_μ)(b·x_μ)ᵀ + d·rest; the mean's Hessian
+    /// term ∇²d = rest + (b·x_μ)(b·x_μ)ᵀ/d (the cone is zero where d = 0: at the ends, where
+    /// all terms are zero).
+    #[inline(always)]
+    fn contributions(&mut self) {
+        let n = self.n;
+        let (terms, sums) = self.data.split_at_mut(TERMS * n);
+        let column = |k: usize| &terms[k * n..(k + 1) * n];
+        let (d, g0, g1, c0, c1) = (
+            column(DISTANCE),
+            column(GRAD),
+            column(GRAD + 1),
+            column(CONE),
+            column(CONE + 1),
+        );
+        let (r0, r1, r2) = (column(REST), column(REST + 1), column(REST + 2));
+        let mut out = sums.chunks_exact_mut(n.max(1));
+        let mut next = || out.next().map(|c| &mut c[..n]).unwrap_or_default();
+        let (ls_f, ls_g0, ls_g1, ls_h0, ls_h1, ls_h2) =
+            (next(), next(), next(), next(), next(), next());
+        let (mean_h0, mean_h1, mean_h2) = (next(), next(), next());
+        for i in 0..n.min(d.len()) {
+            let (d, g0, g1, c0, c1) = (d[i], g0[i], g1[i], c0[i], c1[i]);
+            ls_f[i] = d * d;
+            ls_g0[i] = 2.0 * d * g0;
+            ls_g1[i] = 2.0 * d * g1;
+            ls_h0[i] = 2.0 * (g0 * g0 + c0 * c0 + r0[i] * d);
+            ls_h1[i] = 2.0 * (g0 * g1 + c0 * c1 + r1[i] * d);
+            ls_h2[i] = 2.0 * (g1 * g1 + c1 * c1 + r2[i] * d);
+            let inv_d = if d > 0.0 { 1.0 / d } else { 0.0 };
+            mean_h0[i] = r0[i] + c0 * c0 * inv_d;
+            mean_h1[i] = r1[i] + c0 * c1 * inv_d;
+            mean_h2[i] = r2[i] + c1 * c1 * inv_d;
+        }
+    }
+}
+
+/// Σ xs in a fixed order: four interleaved partial sums, then ((s0 + s1) + (s2 + s3)), then the
+/// remainder — vectorisable, and the same in every code path.
+#[inline]
+fn sum4(xs: &[f64]) -> f64 {
+    let chunks = xs.chunks_exact(4);
+    let tail: f64 = chunks.remainder().iter().sum();
+    let mut acc = [0.0; 4];
+    for c in chunks {
+        for j in 0..4 {
+            acc[j] += c[j];
+        }
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + tail
+}
+
+/// The spline's power basis and the tangent-scale data, as plain numbers for the lanes.
+#[derive(Clone, Copy, Debug)]
+struct LaneSpline {
+    c1: [f64; 3],
+    c2: [f64; 3],
+    c3: [f64; 3],
+    m0: f64,
+    m1: f64,
+    t1: [f64; 3],
+}
+
+impl LaneSpline {
+    fn new(spline: &HermiteSpline, t1: &Vector3) -> LaneSpline {
+        LaneSpline {
+            c1: spline.c1.into(),
+            c2: spline.c2.into(),
+            c3: spline.c3.into(),
+            m0: spline.m0,
+            m1: spline.m1,
+            t1: (*t1).into(),
+        }
+    }
+
+    /// Position, first and second derivative at `u` (as [`HermiteSpline::jet`]).
+    #[inline(always)]
+    fn jet(&self, u: f64) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        let (c1, c2, c3) = (self.c1, self.c2, self.c3);
+        let x = std::array::from_fn(|k| ((c3[k] * u + c2[k]) * u + c1[k]) * u);
+        let xu = std::array::from_fn(|k| (c3[k] * (3.0 * u) + c2[k] * 2.0) * u + c1[k]);
+        let xuu = std::array::from_fn(|k| c3[k] * (6.0 * u) + c2[k] * 2.0);
+        (x, xu, xuu)
+    }
+}
+
+#[inline(always)]
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// One point's nearest parameter, distance and derivatives for the objectives (see
+/// [`HermiteSpline::fit`]).
+#[derive(Clone, Copy, Debug)]
+struct LaneTerms {
+    u: f64,
+    distance: f64,
+    /// ∇d = e·x_μ.
+    grad: [f64; 2],
+    /// b·x_μ.
+    cone: [f64; 2],
+    /// ∂u*/∂μ.
+    du: [f64; 2],
+    /// ∇²d − (b·x_μ)(b·x_μ)ᵀ/d, entries (0,0), (0,1), (1,1).
+    rest: [f64; 3],
+}
+
+impl LaneTerms {
+    /// The point's terms, in the order of the first [`TERMS`] columns of [`Results`].
+    #[inline(always)]
+    fn to_array(self) -> [f64; TERMS] {
+        [
+            self.u,
+            self.distance,
+            self.grad[0],
+            self.grad[1],
+            self.cone[0],
+            self.cone[1],
+            self.du[0],
+            self.du[1],
+            self.rest[0],
+            self.rest[1],
+            self.rest[2],
+        ]
+    }
+}
+
+/// One point's terms for the mean at its nearest point u (position x, derivatives x_u, x_uu,
+/// point q): distance, ∇d, b·x_μ, ∂u*/∂μ and ∇²d − (b·x_μ)(b·x_μ)ᵀ/d, the last free of the 1/d
+/// of the cone (see [`HermiteSpline::fit`]); all derivatives zero at an end of the spline, where
+/// d does not depend on m. Where the point lies on the curve (d = 0) the offset direction e is
+/// any normal with `ANY_NORMAL`, else NaN (the point-parallel code leaves such points to the
+/// scalar path). Without `ANY_NORMAL` branch-free (selects), so a loop over points runs in SIMD
+/// lanes.
+#[inline(always)]
+fn lane_terms<const ANY_NORMAL: bool>(
+    c: &LaneSpline,
+    u: f64,
+    x: [f64; 3],
+    xu: [f64; 3],
+    xuu: [f64; 3],
+    q: [f64; 3],
+) -> LaneTerms {
+    let r: [f64; 3] = std::array::from_fn(|k| x[k] - q[k]);
+    let d = dot3(&r, &r).sqrt();
+    let tt = dot3(&xu, &xu);
+    let inside = u > 0.0 && u < 1.0 && tt > 0.0;
+    // The normal plane's basis: e along the offset (any normal if the point is on the curve),
+    // b = e × x̂_u.
+    let inv_t = 1.0 / tt.sqrt();
+    let tangent: [f64; 3] = std::array::from_fn(|k| xu[k] * inv_t);
+    let inv_d = 1.0 / d;
+    let e: [f64; 3] = if ANY_NORMAL && d == 0.0 {
+        let any = if tangent[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let along = dot3(&tangent, &any);
+        let normal: [f64; 3] = std::array::from_fn(|k| any[k] - tangent[k] * along);
+        let inv_normal = 1.0 / dot3(&normal, &normal).sqrt();
+        normal.map(|v| v * inv_normal)
+    } else {
+        r.map(|v| v * inv_d)
+    };
+    let b = [
+        e[1] * tangent[2] - e[2] * tangent[1],
+        e[2] * tangent[0] - e[0] * tangent[2],
+        e[0] * tangent[1] - e[1] * tangent[0],
+    ];
+    // x_μ = (a0 ẑ, a1 v̂1), x_μu = (b0 ẑ, b1 v̂1).
+    let (u2, u3) = (u * u, u * u * u);
+    let a0 = c.m0 * (u - 2.0 * u2 + u3);
+    let a1 = c.m1 * (u3 - u2);
+    let b0 = c.m0 * (1.0 - 4.0 * u + 3.0 * u2);
+    let b1 = c.m1 * (3.0 * u2 - 2.0 * u);
+    let (et, bt, ut) = (dot3(&e, &c.t1), dot3(&b, &c.t1), dot3(&xu, &c.t1));
+    let grad = [a0 * e[2], a1 * et];
+    let cone = [a0 * b[2], a1 * bt];
+    let p = [a0 * xu[2], a1 * ut];
+    let k = [b0 * e[2], b1 * et];
+    let cu = dot3(&e, &xuu);
+    // Not a strict minimum in u (a focal point): keep the model bounded.
+    let psi_uu = (tt + d * cu).max(1e-3 * tt);
+    let inv_psi = 1.0 / psi_uu;
+    let psi_muu = [p[0] + k[0] * d, p[1] + k[1] * d];
+    let du = [-psi_muu[0] * inv_psi, -psi_muu[1] * inv_psi];
+    // rest = (p pᵀ·cu − (p kᵀ + k pᵀ + k kᵀ·d)·tt) / (tt·ψ_uu) + diag(∇d).
+    let scale = inv_psi * inv_t * inv_t;
+    let entry = |i: usize, j: usize| {
+        (p[i] * p[j] * cu - (p[i] * k[j] + k[i] * p[j] + k[i] * k[j] * d) * tt) * scale
+    };
+    let rest = [entry(0, 0) + grad[0], entry(0, 1), entry(1, 1) + grad[1]];
+    let keep = |v: f64| if inside { v } else { 0.0 };
+    LaneTerms {
+        u,
+        distance: d,
+        grad: grad.map(keep),
+        cone: cone.map(keep),
+        du: du.map(keep),
+        rest: rest.map(keep),
+    }
+}
+
+/// Two Newton steps of [`project`] from each point's guess, then its [`lane_terms`], into
+/// the result columns; u is NaN where the steps did not settle (a curvature ψ_uu ≤ 0 on the
+/// way, a last step longer than `accuracy` `[m]`, or a wander of more than 0.1 from the guess)
+/// or the point lies on the curve, and the scalar path decides. Branch-free over the points: SIMD lanes.
+#[inline(always)]
+fn project_lanes_generic(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accuracy: f64) {
+    let n = lanes.n;
+    let (qx, qy, qz, guess) = (
+        lanes.column(0),
+        lanes.column(1),
+        lanes.column(2),
+        lanes.column(GUESS),
+    );
+    let (qx, qy, qz, guess) = (&qx[..n], &qy[..n], &qz[..n], &guess[..n]);
+    let out = &mut out.data[..TERMS * n];
+    let accuracy2 = accuracy * accuracy;
+    for i in 0..n {
+        let q = [qx[i], qy[i], qz[i]];
+        let mut u = guess[i];
+        let mut settled = true;
+        let mut last = 0.0;
+        for _ in 0..LANE_NEWTON_STEPS {
+            let (x, xu, xuu) = c.jet(u);
+            let e: [f64; 3] = std::array::from_fn(|k| x[k] - q[k]);
+            let g = dot3(&e, &xu);
+            let tt = dot3(&xu, &xu);
+            let dg = tt + dot3(&e, &xuu);
+            settled &= dg > 0.0;
+            let next = (u - g / dg).clamp(0.0, 1.0);
+            last = (next - u) * (next - u) * tt;
+            u = next;
+        }
+        settled &= last < accuracy2 && (u - guess[i]).abs() <= 0.1;
+        let (x, xu, xuu) = c.jet(u);
+        let mut t = lane_terms::<false>(c, u, x, xu, xuu, q);
+        // e is NaN on the curve (d = 0), which reaches the kept terms only inside (u ∈ (0, 1)).
+        if !settled || t.rest[0].is_nan() {
+            t.u = f64::NAN;
+        }
+        for (k, v) in t.to_array().into_iter().enumerate() {
+            out[k * n + i] = v;
+        }
+    }
+}
+
+/// [`project_lanes_generic`] compiled for AVX2 (no FMA: the rounding is the baseline's).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn project_lanes_avx2(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accuracy: f64) {
+    project_lanes_generic(c, lanes, out, accuracy)
+}
+
+/// [`project_lanes_generic`] compiled for AVX-512.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn project_lanes_avx512(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accuracy: f64) {
+    project_lanes_generic(c, lanes, out, accuracy)
+}
+
+/// [`project_lanes_generic`], in AVX2 code when the CPU has it.
+fn project_lanes(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accuracy: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        return unsafe { project_lanes_avx512(c, lanes, out, accuracy) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 support checked just above.
+        return unsafe { project_lanes_avx2(c, lanes, out, accuracy) };
+    }
+    project_lanes_generic(c, lanes, out, accuracy)
+}
+
+/// Minimises the local model F(δ) = gᵀδ + ½δᵀHδ + Σₖ |wₖ + Jₖδ| over |δ|∞ ≤ `radius` (H
+/// positive definite: F is convex): Newton on the smoothed norms √(|v|² + η²) (its Hessian
+/// shifted where it is not positive definite, steps kept inside the box, backtracking on the
+/// model), η lowered tenfold each time Newton has converged, down to `eta_min` — or straight to
+/// `eta_min` when no norm is within 100η of its kink, where smoothing no longer matters. Each
+/// time a stage has converged, the kink nearest its vertex is tried exactly (see
+/// [`kink_vertex`]): a vertex that meets the optimality condition ends the solve. The model is a
+/// few 2×2 operations per kink: cheap next to a projection of the points.
 fn solve_kink_model(
     g: &Vector2<f64>,
     h: &Matrix2<f64>,
@@ -657,30 +1003,42 @@ fn solve_kink_model(
     radius: f64,
     eta_min: f64,
 ) -> Vector2<f64> {
+    let smooth = |x: &Vector2<f64>| g.dot(x) + 0.5 * x.dot(&(h * x));
     let value = |x: &Vector2<f64>, eta2: f64| {
-        g.dot(x)
-            + 0.5 * x.dot(&(h * x))
+        smooth(x)
             + kinks
                 .iter()
                 .map(|(_, k)| ((k.w + k.j * x).norm_squared() + eta2).sqrt())
                 .sum::<f64>()
+    };
+    // Value, gradient and Hessian of the smoothed model, and the smallest |v| (one pass).
+    let expand = |x: &Vector2<f64>, eta2: f64| {
+        let mut f = smooth(x);
+        let mut grad = g + h * x;
+        let mut hess = *h;
+        let mut nearest = (f64::INFINITY, usize::MAX);
+        for (index, (_, k)) in kinks.iter().enumerate() {
+            let v = k.w + k.j * x;
+            let v2 = v.norm_squared();
+            if v2 < nearest.0 {
+                nearest = (v2, index);
+            }
+            let phi = (v2 + eta2).sqrt();
+            f += phi;
+            let jtv = k.j.transpose() * v;
+            grad += jtv / phi;
+            hess += (k.j.transpose() * k.j) / phi - jtv * jtv.transpose() / (phi * phi * phi);
+        }
+        (f, grad, hess, nearest.0.sqrt(), nearest.1)
     };
     let mut x = Vector2::zeros();
     let mut eta = kinks
         .iter()
         .map(|(_, k)| k.w.norm())
         .fold(eta_min, f64::max);
+    let (mut f, mut grad, mut hess, mut nearest, mut nearest_index) = expand(&x, eta * eta);
     for _ in 0..60 {
         let eta2 = eta * eta;
-        let mut grad = g + h * x;
-        let mut hess = *h;
-        for (_, k) in kinks {
-            let v = k.w + k.j * x;
-            let phi = (v.norm_squared() + eta2).sqrt();
-            let jtv = k.j.transpose() * v;
-            grad += jtv / phi;
-            hess += (k.j.transpose() * k.j) / phi - jtv * jtv.transpose() / (phi * phi * phi);
-        }
         let scale = hess[(0, 0)]
             .abs()
             .max(hess[(1, 1)].abs())
@@ -703,29 +1061,77 @@ fn solve_kink_model(
         if room < 1.0 {
             s *= room.max(0.0);
         }
-        if decrement <= 1e-3 * eta || s.amax() == 0.0 {
-            if eta <= eta_min {
-                break;
-            }
-            eta = (eta * 0.1).max(eta_min);
-            continue;
-        }
-        let f0 = value(&x, eta2);
         let slope = grad.dot(&s);
         let mut t = 1.0;
-        while t > 1e-12 && value(&(x + s * t), eta2) > f0 + 0.25 * t * slope {
-            t *= 0.5;
+        let mut stalled = decrement <= 1e-3 * eta || s.amax() == 0.0;
+        if !stalled {
+            loop {
+                let trial = x + s * t;
+                let ft = value(&trial, eta2);
+                if ft <= f + 0.25 * t * slope {
+                    x = trial;
+                    break;
+                }
+                t *= 0.5;
+                if t <= 1e-12 {
+                    stalled = true;
+                    break;
+                }
+            }
         }
-        if t <= 1e-12 {
+        if stalled {
+            // This stage has converged: try the vertex of the kink nearest to it, then sharpen.
+            if let Some(vertex) = kink_vertex(g, h, kinks, nearest_index, radius) {
+                return vertex;
+            }
             if eta <= eta_min {
                 break;
             }
-            eta = (eta * 0.1).max(eta_min);
-            continue;
+            eta = if nearest > 100.0 * eta {
+                eta_min
+            } else {
+                (eta * 0.1).max(eta_min)
+            };
         }
-        x += s * t;
+        (f, grad, hess, nearest, nearest_index) = expand(&x, eta * eta);
     }
     x
+}
+
+/// The exact minimum of the kink model at kink `k`'s vertex, if it is one: the point
+/// δ* = −Jₖ⁻¹wₖ where that norm vanishes (Jₖ well conditioned, δ* inside the box) is the
+/// minimum of the convex model iff 0 lies in its subdifferential, ∇S(δ*) + Jₖᵀu = 0 with
+/// |u| ≤ 1, S the model without kink k (smooth at δ*).
+fn kink_vertex(
+    g: &Vector2<f64>,
+    h: &Matrix2<f64>,
+    kinks: &[(usize, Kink)],
+    k: usize,
+    radius: f64,
+) -> Option<Vector2<f64>> {
+    let j = kinks.get(k)?.1.j;
+    let det = j.determinant();
+    if det.is_nan() || det.abs() <= 1e-8 * j.norm_squared() {
+        return None;
+    }
+    let inv = j.try_inverse()?;
+    let vertex = -(inv * kinks[k].1.w);
+    if vertex.iter().any(|v| v.is_nan()) || vertex.amax() > radius {
+        return None;
+    }
+    let mut grad = g + h * vertex;
+    for (index, (_, kink)) in kinks.iter().enumerate() {
+        if index != k {
+            let v = kink.w + kink.j * vertex;
+            let norm = v.norm();
+            if norm == 0.0 {
+                return None;
+            }
+            grad += kink.j.transpose() * v / norm;
+        }
+    }
+    let u = -(inv.transpose() * grad);
+    (u.norm() <= 1.0).then_some(vertex)
 }
 
 /// The nearest point of `spline` to `p` by Newton's method from `u_guess`, with the position and
@@ -785,7 +1191,7 @@ mod tests {
     }
 
     /// The problem with its accepted state at `mu` (nearest points found from scratch).
-    fn problem_at<'a>(points: &'a [Point3], t: UnitVector3, mu: &Vector2<f64>) -> ScaleProblem<'a> {
+    fn problem_at(points: &[Point3], t: UnitVector3, mu: &Vector2<f64>) -> ScaleProblem {
         let length: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
         let tip = *points.last().unwrap();
         let mut p = ScaleProblem::new(points, tip, t, length, 1e-14 * length);
@@ -814,8 +1220,8 @@ mod tests {
             let mut p = problem_at(&points, t, &mu);
             // Away from kinks: every interior point well off the spline at this μ.
             let length = p.length;
-            let n = p.current.len();
-            let min_d = p.current[1..n - 1].iter().map(|s| s.distance).fold(f64::INFINITY, f64::min);
+            let n = p.current.n;
+            let min_d = p.current.column(DISTANCE)[1..n - 1].iter().fold(f64::INFINITY, |a, &b| a.min(b));
             prop_assume!(min_d > 1e-4 * length);
             let at = p.evaluate(&mu, &Vector2::zeros());
             let h = 1e-5;
@@ -823,9 +1229,9 @@ mod tests {
                 let mut e = Vector2::zeros();
                 e[k] = h;
                 let plus = p.evaluate(&(mu + e), &e);
-                let u_plus: Vec<f64> = p.trial.iter().map(|s| s.u).collect();
+                let u_plus = p.trial.column(U).to_vec();
                 let minus = p.evaluate(&(mu - e), &-e);
-                let u_minus: Vec<f64> = p.trial.iter().map(|s| s.u).collect();
+                let u_minus = p.trial.column(U).to_vec();
                 for (which, name) in [(0, "Σd²"), (1, "Σd")] {
                     let g_fd = (plus[which].f - minus[which].f) / (2.0 * h);
                     let g = at[which].g[k];
@@ -842,22 +1248,88 @@ mod tests {
                         "{name} Hessian column {k}: analytic {h_col:?}, differences {h_fd:?}"
                     );
                 }
-                for (i, s) in p.current.iter().enumerate() {
+                for (i, &du) in p.current.column(DU + k).iter().enumerate() {
                     let du_fd = (u_plus[i] - u_minus[i]) / (2.0 * h);
                     prop_assert!(
-                        (s.du_dmu[k] - du_fd).abs() <= 1e-5 * (1.0 + du_fd.abs()),
-                        "point {i}: ∂u*/∂μ{k} analytic {}, differences {du_fd}", s.du_dmu[k]
+                        (du - du_fd).abs() <= 1e-5 * (1.0 + du_fd.abs()),
+                        "point {i}: ∂u*/∂μ{k} analytic {du}, differences {du_fd}"
                     );
                 }
             }
         }
     }
 
+    /// The point-parallel projection gives bit-identical results in every code path (baseline,
+    /// AVX2, AVX-512) and agrees with the scalar projection.
+    #[test]
+    fn lane_projection_is_the_same_in_every_code_path() {
+        let (points, t) = backbone(15.0, 0.5, 0.6, 37);
+        let mu = Vector2::new(-0.1, 0.2);
+        let mut p = problem_at(&points, t, &mu);
+        let spline = p.spline(&mu);
+        let accuracy = 1e-9 * p.length; // the fit's default
+        let c = LaneSpline::new(&spline, &t.into_inner());
+        // Guesses a little off the nearest parameters, as a warm start gives them.
+        let guesses: Vec<f64> = (0..p.current.n)
+            .map(|i| (p.current.column(U)[i] + 1e-3 * (i as f64 * 0.7).sin()).clamp(0.0, 1.0))
+            .collect();
+        p.lanes.column_mut(GUESS).copy_from_slice(&guesses);
+        let mut baseline = Results::new(p.current.n);
+        project_lanes_generic(&c, &p.lanes, &mut baseline, accuracy);
+        let bits = |r: &Results| {
+            r.data[..TERMS * r.n]
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut avx2 = Results::new(p.current.n);
+                // SAFETY: AVX2 support checked just above.
+                unsafe { project_lanes_avx2(&c, &p.lanes, &mut avx2, accuracy) };
+                assert_eq!(bits(&avx2), bits(&baseline));
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                let mut avx512 = Results::new(p.current.n);
+                // SAFETY: AVX-512F support checked just above.
+                unsafe { project_lanes_avx512(&c, &p.lanes, &mut avx512, accuracy) };
+                assert_eq!(bits(&avx512), bits(&baseline));
+            }
+        }
+        let mut settled = 0;
+        for (i, q) in points.iter().enumerate() {
+            let u = baseline.column(U)[i];
+            if u.is_nan() {
+                continue; // left to the scalar path
+            }
+            settled += 1;
+            let (u_ref, ..) = project(&spline, q, guesses[i], 1e-3 * accuracy);
+            let d_ref = (spline.eval(u_ref) - q).norm();
+            assert!(
+                (baseline.column(DISTANCE)[i] - d_ref).abs() <= 1e-12,
+                "point {i}"
+            );
+        }
+        assert!(
+            settled >= points.len() - 2,
+            "{settled} of {} settled",
+            points.len()
+        );
+    }
+
     /// The fit's optimum is a minimum: a pattern search around it does not lower the mean, and
     /// the least-squares optimum has a vanishing gradient.
     #[test]
     fn fit_is_a_minimum_on_twisted_shapes() {
-        for &(kappa0, phi, twist) in &[(15.0, 0.5, 0.6), (5.0, -1.0, 1.5), (22.0, 2.0, 0.3)] {
+        for &(kappa0, phi, twist) in &[
+            (15.0, 0.5, 0.6),
+            (5.0, -1.0, 1.5),
+            (22.0, 2.0, 0.3),
+            // Planar and nearly planar: the mean's minimum lies on kinks.
+            (12.0, 1.0, 0.0),
+            (3.0, 0.0, 0.02),
+        ] {
             let (points, t) = backbone(kappa0, phi, twist, 50);
             let length: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
             let accuracy = 1e-9 * length;
