@@ -272,8 +272,12 @@ struct ScaleProblem {
     evaluations: usize,
     /// Scratch: the points modelled near their kinks in the current step.
     kinks: Vec<(usize, Kink)>,
-    /// Scratch of [`ScaleProblem::evaluate`], one array per quantity.
+    /// The points, one array per coordinate.
     lanes: Lanes,
+    /// Scratch of [`ScaleProblem::evaluate`]: the first guesses of the nearest parameters.
+    guess: Vec<f64>,
+    /// Scratch of the kink model's solve.
+    kink_columns: KinkColumns,
 }
 
 /// Scales beyond e^±8 of the length are never a sane actuator; clamping keeps exp finite.
@@ -321,6 +325,8 @@ impl ScaleProblem {
             trial: current.clone(),
             kinks: Vec::with_capacity(points.len()),
             lanes: Lanes::new(points),
+            guess: vec![0.0; points.len()],
+            kink_columns: KinkColumns::default(),
             current,
             evaluations: 0,
         }
@@ -384,39 +390,15 @@ impl ScaleProblem {
         self.evaluations += 1;
         let spline = self.spline(mu);
         let t1 = self.tip_tangent.into_inner();
-        let n = self.current.n;
-        {
-            let (u, du0, du1) = (
-                self.current.column(U),
-                self.current.column(DU),
-                self.current.column(DU + 1),
-            );
-            let guess = &mut self.lanes.column_mut(GUESS)[..n];
-            let (u, du0, du1) = (&u[..n], &du0[..n], &du1[..n]);
-            for i in 0..n {
-                guess[i] = (u[i] + du0[i] * step.x + du1[i] * step.y).clamp(0.0, 1.0);
-            }
-        }
         let coefficients = LaneSpline::new(&spline, &t1);
-        project_lanes(&coefficients, &self.lanes, &mut self.trial, self.accuracy);
-        for i in 0..n {
-            if self.trial.column(U)[i].is_nan() {
-                // Not settled in the Newton steps, or on the curve: the safeguarded projection.
-                let q = Point3::from(self.lanes.point(i));
-                let guess = self.lanes.column(GUESS)[i];
-                let (u, x, xu, xuu) = project(&spline, &q, guess, self.accuracy);
-                let t = lane_terms::<true>(
-                    &coefficients,
-                    u,
-                    x.into(),
-                    xu.into(),
-                    xuu.into(),
-                    [q.x, q.y, q.z],
-                );
-                self.trial.set(i, &t.to_array());
-            }
-        }
-        self.trial.contributions();
+        let points = Points {
+            spline: &spline,
+            lanes: &self.lanes,
+            current: &self.current,
+            step,
+            accuracy: self.accuracy,
+        };
+        project_points(&coefficients, &points, &mut self.guess, &mut self.trial);
         // The sums, four partial sums per quantity in a fixed order (the same in every code
         // path).
         let sum = |k: usize| sum4(self.trial.column(k));
@@ -537,6 +519,7 @@ impl ScaleProblem {
                     &self.kinks,
                     radius,
                     eta_min,
+                    &mut self.kink_columns,
                 );
                 let kinks = &self.kinks;
                 // Not past the radius (the model is convex: a shorter step still descends).
@@ -605,9 +588,8 @@ fn definite_shift(h: &Matrix2<f64>, scale: f64) -> f64 {
     }
 }
 
-/// The inputs of one evaluation, one array per quantity (structure of arrays, in one
-/// allocation), so that [`project_lanes`] runs point-parallel in SIMD lanes: the points' x, y,
-/// z `[m]` and the first guesses of their nearest parameters.
+/// The backbone points, one array per coordinate (structure of arrays, in one allocation), so
+/// that [`project_points`] runs point-parallel in SIMD lanes.
 #[derive(Clone, Debug)]
 struct Lanes {
     n: usize,
@@ -617,13 +599,11 @@ struct Lanes {
 /// Newton steps of the point-parallel projection (3 settle all but a few points of a warm
 /// start; the rest go to [`project`]).
 const LANE_NEWTON_STEPS: usize = 3;
-/// Column of the first guesses in [`Lanes`].
-const GUESS: usize = 3;
 
 impl Lanes {
     fn new(points: &[Point3]) -> Lanes {
         let n = points.len();
-        let mut data = vec![0.0; n * (GUESS + 1)];
+        let mut data = vec![0.0; n * 3];
         for (i, p) in points.iter().enumerate() {
             for k in 0..3 {
                 data[k * n + i] = p[k];
@@ -634,15 +614,6 @@ impl Lanes {
 
     fn column(&self, k: usize) -> &[f64] {
         &self.data[k * self.n..(k + 1) * self.n]
-    }
-
-    fn column_mut(&mut self, k: usize) -> &mut [f64] {
-        &mut self.data[k * self.n..(k + 1) * self.n]
-    }
-
-    /// Point i.
-    fn point(&self, i: usize) -> [f64; 3] {
-        [0, 1, 2].map(|k| self.data[k * self.n + i])
     }
 }
 
@@ -914,44 +885,73 @@ fn lane_terms<const ANY_NORMAL: bool>(
 /// way, a last step longer than `accuracy` `[m]`, or a wander of more than 0.1 from the guess)
 /// or the point lies on the curve, and the scalar path decides. Branch-free over the points: SIMD lanes.
 #[inline(always)]
-fn project_lanes_generic(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accuracy: f64) {
+fn project_lanes_generic(c: &LaneSpline, points: &Points, guess: &mut [f64], out: &mut Results) {
+    let (lanes, current, step) = (points.lanes, points.current, points.step);
     let n = lanes.n;
-    let (qx, qy, qz, guess) = (
-        lanes.column(0),
-        lanes.column(1),
-        lanes.column(2),
-        lanes.column(GUESS),
-    );
-    let (qx, qy, qz, guess) = (&qx[..n], &qy[..n], &qz[..n], &guess[..n]);
-    let out = &mut out.data[..TERMS * n];
-    let accuracy2 = accuracy * accuracy;
-    for i in 0..n {
-        let q = [qx[i], qy[i], qz[i]];
-        let mut u = guess[i];
-        let mut settled = true;
-        let mut last = 0.0;
-        for _ in 0..LANE_NEWTON_STEPS {
-            let (x, xu, xuu) = c.jet(u);
-            let e: [f64; 3] = std::array::from_fn(|k| x[k] - q[k]);
-            let g = dot3(&e, &xu);
-            let tt = dot3(&xu, &xu);
-            let dg = tt + dot3(&e, &xuu);
-            settled &= dg > 0.0;
-            let next = (u - g / dg).clamp(0.0, 1.0);
-            last = (next - u) * (next - u) * tt;
-            u = next;
-        }
-        settled &= last < accuracy2 && (u - guess[i]).abs() <= 0.1;
-        let (x, xu, xuu) = c.jet(u);
-        let mut t = lane_terms::<false>(c, u, x, xu, xuu, q);
-        // e is NaN on the curve (d = 0), which reaches the kept terms only inside (u ∈ (0, 1)).
-        if !settled || t.rest[0].is_nan() {
-            t.u = f64::NAN;
-        }
-        for (k, v) in t.to_array().into_iter().enumerate() {
-            out[k * n + i] = v;
+    let (qx, qy, qz) = (lanes.column(0), lanes.column(1), lanes.column(2));
+    let (qx, qy, qz, guess) = (&qx[..n], &qy[..n], &qz[..n], &mut guess[..n]);
+    {
+        let (u, du0, du1) = (
+            current.column(U),
+            current.column(DU),
+            current.column(DU + 1),
+        );
+        let (u, du0, du1) = (&u[..n], &du0[..n], &du1[..n]);
+        for i in 0..n {
+            guess[i] = (u[i] + du0[i] * step.x + du1[i] * step.y).clamp(0.0, 1.0);
         }
     }
+    let accuracy2 = points.accuracy * points.accuracy;
+    {
+        let out = &mut out.data[..TERMS * n];
+        for i in 0..n {
+            let q = [qx[i], qy[i], qz[i]];
+            let mut u = guess[i];
+            let mut settled = true;
+            let mut last = 0.0;
+            for _ in 0..LANE_NEWTON_STEPS {
+                let (x, xu, xuu) = c.jet(u);
+                let e: [f64; 3] = std::array::from_fn(|k| x[k] - q[k]);
+                let g = dot3(&e, &xu);
+                let tt = dot3(&xu, &xu);
+                let dg = tt + dot3(&e, &xuu);
+                settled &= dg > 0.0;
+                let next = (u - g / dg).clamp(0.0, 1.0);
+                last = (next - u) * (next - u) * tt;
+                u = next;
+            }
+            settled &= last < accuracy2 && (u - guess[i]).abs() <= 0.1;
+            let (x, xu, xuu) = c.jet(u);
+            let mut t = lane_terms::<false>(c, u, x, xu, xuu, q);
+            // e is NaN on the curve (d = 0), which reaches the kept terms only inside.
+            if !settled || t.rest[0].is_nan() {
+                t.u = f64::NAN;
+            }
+            for (k, v) in t.to_array().into_iter().enumerate() {
+                out[k * n + i] = v;
+            }
+        }
+    }
+    for i in 0..n {
+        if out.column(U)[i].is_nan() {
+            // Not settled in the Newton steps, or on the curve: the safeguarded projection.
+            let q = Point3::new(qx[i], qy[i], qz[i]);
+            let (u, x, xu, xuu) = project(points.spline, &q, guess[i], points.accuracy);
+            let t = lane_terms::<true>(c, u, x.into(), xu.into(), xuu.into(), [q.x, q.y, q.z]);
+            out.set(i, &t.to_array());
+        }
+    }
+    out.contributions();
+}
+
+/// What [`project_points`] reads: the spline, the points, the accepted iterate's results (for
+/// the warm start, moved by `step`) and the projection accuracy `[m]`.
+struct Points<'a> {
+    spline: &'a HermiteSpline,
+    lanes: &'a Lanes,
+    current: &'a Results,
+    step: &'a Vector2<f64>,
+    accuracy: f64,
 }
 
 /// [`project_lanes_generic`] compiled for AVX2 (no FMA: the rounding is the baseline's).
@@ -960,32 +960,47 @@ fn project_lanes_generic(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accur
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn project_lanes_avx2(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accuracy: f64) {
-    project_lanes_generic(c, lanes, out, accuracy)
+unsafe fn project_lanes_avx2(
+    c: &LaneSpline,
+    points: &Points,
+    guess: &mut [f64],
+    out: &mut Results,
+) {
+    project_lanes_generic(c, points, guess, out)
 }
 
-/// [`project_lanes_generic`] compiled for AVX-512.
+/// [`project_lanes_generic`] compiled for AVX-512F (no FMA either).
 ///
 /// # Safety
 /// The CPU must support AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn project_lanes_avx512(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accuracy: f64) {
-    project_lanes_generic(c, lanes, out, accuracy)
+unsafe fn project_lanes_avx512(
+    c: &LaneSpline,
+    points: &Points,
+    guess: &mut [f64],
+    out: &mut Results,
+) {
+    project_lanes_generic(c, points, guess, out)
 }
 
-/// [`project_lanes_generic`], in AVX2 code when the CPU has it.
-fn project_lanes(c: &LaneSpline, lanes: &Lanes, out: &mut Results, accuracy: f64) {
+/// Projects every point and fills `out` with its terms and contributions: the warm-start
+/// guesses (into `guess`), [`LANE_NEWTON_STEPS`] Newton steps and [`lane_terms`] for all points
+/// at once, the safeguarded [`project`] for a point that did not settle, then
+/// [`Results::contributions`] — in AVX-512 or AVX2 code when the CPU has it.
+fn project_points(c: &LaneSpline, points: &Points, guess: &mut [f64], out: &mut Results) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        return unsafe { project_lanes_avx512(c, lanes, out, accuracy) };
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: AVX-512F support checked just above.
+            return unsafe { project_lanes_avx512(c, points, guess, out) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 support checked just above.
+            return unsafe { project_lanes_avx2(c, points, guess, out) };
+        }
     }
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 support checked just above.
-        return unsafe { project_lanes_avx2(c, lanes, out, accuracy) };
-    }
-    project_lanes_generic(c, lanes, out, accuracy)
+    project_lanes_generic(c, points, guess, out)
 }
 
 /// Minimises the local model F(δ) = gᵀδ + ½δᵀHδ + Σₖ |wₖ + Jₖδ| over |δ|∞ ≤ `radius` (H
@@ -1002,41 +1017,28 @@ fn solve_kink_model(
     kinks: &[(usize, Kink)],
     radius: f64,
     eta_min: f64,
+    columns: &mut KinkColumns,
 ) -> Vector2<f64> {
+    columns.load(kinks);
     let smooth = |x: &Vector2<f64>| g.dot(x) + 0.5 * x.dot(&(h * x));
-    let value = |x: &Vector2<f64>, eta2: f64| {
-        smooth(x)
-            + kinks
-                .iter()
-                .map(|(_, k)| ((k.w + k.j * x).norm_squared() + eta2).sqrt())
-                .sum::<f64>()
-    };
-    // Value, gradient and Hessian of the smoothed model, and the smallest |v| (one pass).
-    let expand = |x: &Vector2<f64>, eta2: f64| {
-        let mut f = smooth(x);
-        let mut grad = g + h * x;
-        let mut hess = *h;
-        let mut nearest = (f64::INFINITY, usize::MAX);
-        for (index, (_, k)) in kinks.iter().enumerate() {
-            let v = k.w + k.j * x;
-            let v2 = v.norm_squared();
-            if v2 < nearest.0 {
-                nearest = (v2, index);
-            }
-            let phi = (v2 + eta2).sqrt();
-            f += phi;
-            let jtv = k.j.transpose() * v;
-            grad += jtv / phi;
-            hess += (k.j.transpose() * k.j) / phi - jtv * jtv.transpose() / (phi * phi * phi);
-        }
-        (f, grad, hess, nearest.0.sqrt(), nearest.1)
+    // Value, gradient and Hessian of the smoothed model, and the kink nearest its vertex.
+    let expand = |x: &Vector2<f64>, eta2: f64, columns: &mut KinkColumns| {
+        let e = columns.expand(x, eta2);
+        (
+            smooth(x) + e.f,
+            g + h * x + e.g,
+            h + e.h,
+            e.nearest,
+            e.nearest_index,
+        )
     };
     let mut x = Vector2::zeros();
     let mut eta = kinks
         .iter()
         .map(|(_, k)| k.w.norm())
         .fold(eta_min, f64::max);
-    let (mut f, mut grad, mut hess, mut nearest, mut nearest_index) = expand(&x, eta * eta);
+    let (mut f, mut grad, mut hess, mut nearest, mut nearest_index) =
+        expand(&x, eta * eta, columns);
     for _ in 0..60 {
         let eta2 = eta * eta;
         let scale = hess[(0, 0)]
@@ -1067,7 +1069,7 @@ fn solve_kink_model(
         if !stalled {
             loop {
                 let trial = x + s * t;
-                let ft = value(&trial, eta2);
+                let ft = smooth(&trial) + columns.value(&trial, eta2);
                 if ft <= f + 0.25 * t * slope {
                     x = trial;
                     break;
@@ -1093,9 +1095,112 @@ fn solve_kink_model(
                 (eta * 0.1).max(eta_min)
             };
         }
-        (f, grad, hess, nearest, nearest_index) = expand(&x, eta * eta);
+        (f, grad, hess, nearest, nearest_index) = expand(&x, eta * eta, columns);
     }
     x
+}
+
+/// The kinks of one model, a column per quantity (so its sums run in SIMD lanes): w = (d, 0)
+/// as d, J's entries, the entries of JᵀJ, and per-kink scratch.
+#[derive(Clone, Debug, Default)]
+struct KinkColumns {
+    d: Vec<f64>,
+    /// J row-major: j[0] = J₀₀, j[1] = J₀₁, j[2] = J₁₀, j[3] = J₁₁.
+    j: [Vec<f64>; 4],
+    /// JᵀJ: (0,0), (0,1), (1,1).
+    jtj: [Vec<f64>; 3],
+    /// Per kink: φ, the gradient (2) and the Hessian (3) of √(|v|² + η²), |v|².
+    terms: [Vec<f64>; 7],
+}
+
+/// The smoothed norms' sum with its gradient and Hessian, and the kink nearest its vertex.
+struct KinkExpansion {
+    f: f64,
+    g: Vector2<f64>,
+    h: Matrix2<f64>,
+    /// The smallest |v|.
+    nearest: f64,
+    nearest_index: usize,
+}
+
+impl KinkColumns {
+    fn load(&mut self, kinks: &[(usize, Kink)]) {
+        let n = kinks.len();
+        let columns = std::iter::once(&mut self.d)
+            .chain(self.j.iter_mut())
+            .chain(self.jtj.iter_mut())
+            .chain(self.terms.iter_mut());
+        for c in columns {
+            c.clear();
+            c.resize(n, 0.0);
+        }
+        for (i, (_, k)) in kinks.iter().enumerate() {
+            self.d[i] = k.w.x;
+            let (a, b, c, e) = (k.j[(0, 0)], k.j[(0, 1)], k.j[(1, 0)], k.j[(1, 1)]);
+            for (column, v) in self.j.iter_mut().zip([a, b, c, e]) {
+                column[i] = v;
+            }
+            self.jtj[0][i] = a * a + c * c;
+            self.jtj[1][i] = a * b + c * e;
+            self.jtj[2][i] = b * b + e * e;
+        }
+    }
+
+    /// Σ √(|wₖ + Jₖx|² + η²).
+    fn value(&mut self, x: &Vector2<f64>, eta2: f64) -> f64 {
+        let n = self.d.len();
+        let phi = &mut self.terms[0][..n];
+        let (d, [ja, jb, jc, je]) = (&self.d[..n], &self.j);
+        let (ja, jb, jc, je) = (&ja[..n], &jb[..n], &jc[..n], &je[..n]);
+        for i in 0..n {
+            let v0 = d[i] + ja[i] * x.x + jb[i] * x.y;
+            let v1 = jc[i] * x.x + je[i] * x.y;
+            phi[i] = (v0 * v0 + v1 * v1 + eta2).sqrt();
+        }
+        sum4(phi)
+    }
+
+    fn expand(&mut self, x: &Vector2<f64>, eta2: f64) -> KinkExpansion {
+        let n = self.d.len();
+        let [phi, g0, g1, h00, h01, h11, v2] = &mut self.terms;
+        let (phi, g0, g1) = (&mut phi[..n], &mut g0[..n], &mut g1[..n]);
+        let (h00, h01, h11, v2) = (&mut h00[..n], &mut h01[..n], &mut h11[..n], &mut v2[..n]);
+        let (d, [ja, jb, jc, je], [a00, a01, a11]) = (&self.d[..n], &self.j, &self.jtj);
+        let (ja, jb, jc, je) = (&ja[..n], &jb[..n], &jc[..n], &je[..n]);
+        let (a00, a01, a11) = (&a00[..n], &a01[..n], &a11[..n]);
+        for i in 0..n {
+            let v0 = d[i] + ja[i] * x.x + jb[i] * x.y;
+            let v1 = jc[i] * x.x + je[i] * x.y;
+            let norm2 = v0 * v0 + v1 * v1;
+            let p = (norm2 + eta2).sqrt();
+            let ip = 1.0 / p;
+            let ip3 = ip * ip * ip;
+            // Jᵀv.
+            let t0 = ja[i] * v0 + jc[i] * v1;
+            let t1 = jb[i] * v0 + je[i] * v1;
+            v2[i] = norm2;
+            phi[i] = p;
+            g0[i] = t0 * ip;
+            g1[i] = t1 * ip;
+            h00[i] = a00[i] * ip - t0 * t0 * ip3;
+            h01[i] = a01[i] * ip - t0 * t1 * ip3;
+            h11[i] = a11[i] * ip - t1 * t1 * ip3;
+        }
+        let (mut nearest, mut nearest_index) = (f64::INFINITY, usize::MAX);
+        for (i, &v) in v2.iter().enumerate() {
+            if v < nearest {
+                (nearest, nearest_index) = (v, i);
+            }
+        }
+        let h01 = sum4(h01);
+        KinkExpansion {
+            f: sum4(phi),
+            g: Vector2::new(sum4(g0), sum4(g1)),
+            h: Matrix2::new(sum4(h00), h01, h01, sum4(h11)),
+            nearest: nearest.sqrt(),
+            nearest_index,
+        }
+    }
 }
 
 /// The exact minimum of the kink model at kink `k`'s vertex, if it is one: the point
@@ -1260,7 +1365,7 @@ mod tests {
     }
 
     /// The point-parallel projection gives bit-identical results in every code path (baseline,
-    /// AVX2, AVX-512) and agrees with the scalar projection.
+    /// AVX2, AVX-512) and the distances of the scalar projection.
     #[test]
     fn lane_projection_is_the_same_in_every_code_path() {
         let (points, t) = backbone(15.0, 0.5, 0.6, 37);
@@ -1270,52 +1375,43 @@ mod tests {
         let accuracy = 1e-9 * p.length; // the fit's default
         let c = LaneSpline::new(&spline, &t.into_inner());
         // Guesses a little off the nearest parameters, as a warm start gives them.
-        let guesses: Vec<f64> = (0..p.current.n)
+        let n = p.current.n;
+        let guesses: Vec<f64> = (0..n)
             .map(|i| (p.current.column(U)[i] + 1e-3 * (i as f64 * 0.7).sin()).clamp(0.0, 1.0))
             .collect();
-        p.lanes.column_mut(GUESS).copy_from_slice(&guesses);
-        let mut baseline = Results::new(p.current.n);
-        project_lanes_generic(&c, &p.lanes, &mut baseline, accuracy);
-        let bits = |r: &Results| {
-            r.data[..TERMS * r.n]
-                .iter()
-                .map(|v| v.to_bits())
-                .collect::<Vec<_>>()
+        p.current.column_mut(U).copy_from_slice(&guesses);
+        let points_in = Points {
+            spline: &spline,
+            lanes: &p.lanes,
+            current: &p.current,
+            step: &Vector2::zeros(),
+            accuracy,
         };
+        let mut guess = vec![0.0; n];
+        let mut baseline = Results::new(n);
+        project_lanes_generic(&c, &points_in, &mut guess, &mut baseline);
+        let bits = |r: &Results| r.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
-                let mut avx2 = Results::new(p.current.n);
+                let mut avx2 = Results::new(n);
                 // SAFETY: AVX2 support checked just above.
-                unsafe { project_lanes_avx2(&c, &p.lanes, &mut avx2, accuracy) };
+                unsafe { project_lanes_avx2(&c, &points_in, &mut guess, &mut avx2) };
                 assert_eq!(bits(&avx2), bits(&baseline));
             }
             if std::arch::is_x86_feature_detected!("avx512f") {
-                let mut avx512 = Results::new(p.current.n);
+                let mut avx512 = Results::new(n);
                 // SAFETY: AVX-512F support checked just above.
-                unsafe { project_lanes_avx512(&c, &p.lanes, &mut avx512, accuracy) };
+                unsafe { project_lanes_avx512(&c, &points_in, &mut guess, &mut avx512) };
                 assert_eq!(bits(&avx512), bits(&baseline));
             }
         }
-        let mut settled = 0;
         for (i, q) in points.iter().enumerate() {
-            let u = baseline.column(U)[i];
-            if u.is_nan() {
-                continue; // left to the scalar path
-            }
-            settled += 1;
             let (u_ref, ..) = project(&spline, q, guesses[i], 1e-3 * accuracy);
             let d_ref = (spline.eval(u_ref) - q).norm();
-            assert!(
-                (baseline.column(DISTANCE)[i] - d_ref).abs() <= 1e-12,
-                "point {i}"
-            );
+            let d = baseline.column(DISTANCE)[i];
+            assert!((d - d_ref).abs() <= 1e-12, "point {i}: {d:e} vs {d_ref:e}");
         }
-        assert!(
-            settled >= points.len() - 2,
-            "{settled} of {} settled",
-            points.len()
-        );
     }
 
     /// The fit's optimum is a minimum: a pattern search around it does not lower the mean, and
