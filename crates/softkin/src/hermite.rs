@@ -553,6 +553,15 @@ impl ScaleProblem {
                 self.mu = mu_trial;
                 *at = trial;
                 std::mem::swap(&mut self.current, &mut self.trial);
+                // A full (uncapped) step that gained less than the tolerance, as its model
+                // predicted to 10 %: Newton's method is in its quadratic regime (or the kink
+                // model at its vertex), and what remains is far below the tolerance.
+                if (rho - 1.0).abs() <= 0.1
+                    && length < 0.999 * radius
+                    && actual <= tol.max(NOISE_TOL) * here.f
+                {
+                    return true;
+                }
                 if rho > 0.75 {
                     radius = (2.0 * radius).min(1.0);
                 } else if rho < 0.25 {
@@ -596,8 +605,8 @@ struct Lanes {
     data: Vec<f64>,
 }
 
-/// Newton steps of the point-parallel projection (3 settle all but a few points of a warm
-/// start; the rest go to [`project`]).
+/// Newton steps of the point-parallel projection (3 settle all but about 1 % of the points of a
+/// warm start; the rest go to [`project`]).
 const LANE_NEWTON_STEPS: usize = 3;
 
 impl Lanes {
@@ -908,7 +917,8 @@ fn project_lanes_generic(c: &LaneSpline, points: &Points, guess: &mut [f64], out
             let q = [qx[i], qy[i], qz[i]];
             let mut u = guess[i];
             let mut settled = true;
-            let mut last = 0.0;
+            // The last two steps' squared lengths `[m²]`.
+            let (mut before, mut last) = (0.0, 0.0);
             for _ in 0..LANE_NEWTON_STEPS {
                 let (x, xu, xuu) = c.jet(u);
                 let e: [f64; 3] = std::array::from_fn(|k| x[k] - q[k]);
@@ -917,10 +927,15 @@ fn project_lanes_generic(c: &LaneSpline, points: &Points, guess: &mut [f64], out
                 let dg = tt + dot3(&e, &xuu);
                 settled &= dg > 0.0;
                 let next = (u - g / dg).clamp(0.0, 1.0);
+                before = last;
                 last = (next - u) * (next - u) * tt;
                 u = next;
             }
-            settled &= last < accuracy2 && (u - guess[i]).abs() <= 0.1;
+            // Settled: the last step was shorter than the accuracy, or Newton's quadratic
+            // convergence (error after a step ≈ C·step², C estimated from the last two steps:
+            // next error ≈ s₂³/s₁²) puts the error after it below the accuracy.
+            let quadratic = last * last * last <= accuracy2 * before * before;
+            settled &= (last < accuracy2 || quadratic) && (u - guess[i]).abs() <= 0.1;
             let (x, xu, xuu) = c.jet(u);
             let mut t = lane_terms::<false>(c, u, x, xu, xuu, q);
             // e is NaN on the curve (d = 0), which reaches the kept terms only inside.
