@@ -26,14 +26,16 @@ pub fn double_reflection(points: &[Point3], tangents: &[Vector3], initial: &Fram
     frames.push(frame_from_nt(&points[0], &n, &t));
     for i in 0..points.len() - 1 {
         let (n_next, t_next) = reflect_step(&points[i], &points[i + 1], &n, &t, &tangents[i + 1]);
-        n = n_next;
+        n = orthonormalise(&n_next, &t_next);
         t = t_next;
         frames.push(frame_from_nt(&points[i + 1], &n, &t));
     }
     frames
 }
 
-/// One double-reflection step from (x_i, n_i, t_i) to x_{i+1} with tangent t_{i+1}.
+/// One double-reflection step from (x_i, n_i, t_i) to x_{i+1} with tangent t_{i+1} (the two
+/// reflections are orthogonal maps: n stays a unit normal up to round-off, see
+/// [`orthonormalise`]).
 #[inline]
 fn reflect_step(
     x_i: &Point3,
@@ -59,10 +61,19 @@ fn reflect_step(
     } else {
         n_l
     };
-    // Re-orthonormalise against round-off drift over many steps.
-    let n_next = (n_next - t_next * t_next.dot(&n_next)).normalize();
     (n_next, *t_next)
 }
+
+/// `n` made a unit vector normal to the unit tangent `t`: against the round-off drift of many
+/// reflection steps.
+#[inline]
+fn orthonormalise(n: &Vector3, t: &Vector3) -> Vector3 {
+    (n - t * t.dot(n)).normalize()
+}
+
+/// Reflection steps between re-orthonormalisations in [`rmf`] (each step's drift is a few
+/// ulp; the normalisation is the slow part of a step).
+const ORTHONORMALISE_EVERY: usize = 8;
 
 /// The frame with normal `n`, tangent `t` and binormal `b = t × n`, at `x`.
 pub(crate) fn frame_from_nt(x: &Point3, n: &Vector3, t: &Vector3) -> Frame {
@@ -108,8 +119,13 @@ pub fn rmf<C: Curve + ?Sized>(curve: &C, us: &[f64], steps_per_unit: usize) -> V
             u = u_next;
             x = x_next;
             t = t_next;
-            n = n_next;
+            n = if j % ORTHONORMALISE_EVERY == 0 {
+                orthonormalise(&n_next, &t)
+            } else {
+                n_next
+            };
         }
+        n = orthonormalise(&n, &t);
         out[k] = frame_from_nt(&x, &n, &t);
     }
     out
