@@ -1023,8 +1023,9 @@ fn project_points(c: &LaneSpline, points: &Points, guess: &mut [f64], out: &mut 
 /// shifted where it is not positive definite, steps kept inside the box, backtracking on the
 /// model), η lowered tenfold each time Newton has converged, down to `eta_min` — or straight to
 /// `eta_min` when no norm is within 100η of its kink, where smoothing no longer matters. Each
-/// time a stage has converged, the kink nearest its vertex is tried exactly (see
-/// [`kink_vertex`]): a vertex that meets the optimality condition ends the solve. The model is a
+/// time a stage has converged or the nearest kink is within 10η of its vertex, that vertex is
+/// tried exactly (see [`kink_vertex`]): a vertex that meets the optimality condition ends the
+/// solve. The model is a
 /// few 2×2 operations per kink: cheap next to a projection of the points.
 fn solve_kink_model(
     g: &Vector2<f64>,
@@ -1096,11 +1097,15 @@ fn solve_kink_model(
                 }
             }
         }
-        if stalled {
-            // This stage has converged: try the vertex of the kink nearest to it, then sharpen.
+        if stalled || nearest <= 10.0 * eta {
+            // This stage has converged, or a kink is within reach of its vertex: try that
+            // vertex exactly.
             if let Some(vertex) = kink_vertex(g, h, kinks, nearest_index, radius) {
                 return vertex;
             }
+        }
+        if stalled {
+            // Sharpen.
             if eta <= eta_min {
                 break;
             }
