@@ -125,7 +125,7 @@ impl HermiteSpline {
     /// results on 120 twisted and 12 planar shapes lowered the mean by at most 1e-13 relative
     /// (only a nearly straight one, whose mean deviation of 2e-13 m is round-off, by more);
     /// planar shapes bent past 90° toward a fixed direction (L-shapes, best fitted by m1 → 0)
-    /// are reported not converged. `iterations` counts evaluations of the
+    /// end at the scales' bound e^±8 and are reported not converged. `iterations` counts evaluations of the
     /// objective with its gradient and Hessian (one projection of every point each: typically
     /// 5–10 for the mean, 4–8 for least squares; more on near-planar shapes whose mean minimum
     /// lies on many kinks); nothing is allocated per iteration.
@@ -146,6 +146,11 @@ impl HermiteSpline {
         }
         let mut problem = ScaleProblem::new(backbone, tip, tip_tangent, length, accuracy);
         let mut converged = problem.minimise(objective);
+        // A scale at its bound (e^±8 of the length): the optimum lies beyond any sane
+        // actuator (an L-shaped backbone wants m1 → 0, say).
+        if problem.mu.amax() >= MU_BOUND {
+            converged = false;
+        }
         let spline = problem.spline(&problem.mu);
         // The distances only see the curve near the backbone points; a spline that runs far
         // away between them (a backbone that does not start at the clamped base, say) is not a
@@ -511,11 +516,14 @@ impl ScaleProblem {
                     }
                 }
                 // A positive definite smooth part keeps the model convex (the norms alone are
-                // flat along their kinks).
-                let shift = definite_shift(&h, scale);
+                // flat along their kinks): its eigenvalues are raised to a floor, not shifted
+                // all alike — the norms bound the model, and an isotropic shift would damp
+                // every direction (a concave smooth part, as the distances from the concave
+                // side have, then crawled along a valley of kinks at a fixed step: 100
+                // evaluations where 23 do now).
                 step = solve_kink_model(
                     &g,
-                    &(h + Matrix2::identity() * shift),
+                    &convex_clip(&h, scale),
                     &self.kinks,
                     radius,
                     eta_min,
@@ -595,6 +603,18 @@ fn definite_shift(h: &Matrix2<f64>, scale: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// `h` (symmetric) with its eigenvalues raised to at least 1e-9·`scale`: positive definite,
+/// and unchanged along the directions where it already was.
+fn convex_clip(h: &Matrix2<f64>, scale: f64) -> Matrix2<f64> {
+    let floor = 1e-9 * scale;
+    let eigen = nalgebra::SymmetricEigen::new(*h);
+    if eigen.eigenvalues.iter().all(|&l| l >= floor) {
+        return *h;
+    }
+    let clipped = eigen.eigenvalues.map(|l| l.max(floor));
+    eigen.eigenvectors * Matrix2::from_diagonal(&clipped) * eigen.eigenvectors.transpose()
 }
 
 /// The backbone points, one array per coordinate (structure of arrays, in one allocation), so
@@ -1442,7 +1462,11 @@ mod tests {
             (15.0, 0.5, 0.6),
             (5.0, -1.0, 1.5),
             (22.0, 2.0, 0.3),
-            // Planar and nearly planar: the mean's minimum lies on kinks.
+            // Planar and nearly planar: the mean's minimum lies on kinks (the first two crawled
+            // along a valley of kinks for 38 and 100 evaluations before the smooth part's
+            // eigenvalues were clipped instead of shifted).
+            (12.0, 3.0, 0.0),
+            (20.0, 0.0, 0.0),
             (12.0, 1.0, 0.0),
             (3.0, 0.0, 0.02),
         ] {
@@ -1452,6 +1476,11 @@ mod tests {
             for objective in [Objective::MeanDeviation, Objective::LeastSquares] {
                 let (h, report) = HermiteSpline::fit(&points, t, accuracy, objective).unwrap();
                 assert!(report.converged, "{objective:?} on {kappa0}/{phi}/{twist}");
+                assert!(
+                    report.iterations <= 30,
+                    "{objective:?} on {kappa0}/{phi}/{twist}: {} evaluations",
+                    report.iterations
+                );
                 let f = |m0: f64, m1: f64| {
                     let s = HermiteSpline::new(h.tip(), h.tip_tangent(), m0, m1);
                     points
