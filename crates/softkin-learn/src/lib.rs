@@ -3,7 +3,7 @@
 //! The learning stage of softkin (paper Section VI): a small multi-layer perceptron learns the
 //! actuator-specific map from chamber pressures (and gravity, when it varies) to the parameters
 //! of a kinematic representation — conventional PCC, extended PCC or the cubic Hermite spline —
-//! so that a controller gets the shape in about 2 µs (see BENCHMARKS.md) instead of running a simulation.
+//! so that a controller gets the shape in about 1 µs (see BENCHMARKS.md) instead of running a simulation.
 //!
 //! 1. [`TrainingSet::from_dataset`] fits every sample of a [`softkin::Dataset`]
 //!    ([`softkin::fit_sample`]) and encodes the fitted parameters as network targets
