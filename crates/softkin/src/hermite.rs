@@ -83,11 +83,12 @@ impl HermiteSpline {
     /// **Deviations.** dᵢ(m) = min_u |x(u, m) − qᵢ| is the distance of backbone point qᵢ to the
     /// spline itself. Its nearest parameter uᵢ* is found by Newton's method on
     /// ψ_u = (x − qᵢ)·x_u = 0 (ψ = ½|x − qᵢ|²), warm-started from the previous iterate's uᵢ*
-    /// moved by the first-order prediction ∂uᵢ*/∂μ·Δμ: three Newton steps for all points at once
-    /// (SIMD lanes, AVX2/AVX-512 code where the CPU has it, bit-identical to the baseline), the
-    /// last shorter than `accuracy` `[m]`; a point that has not settled so (or lies on the
-    /// spline) gets the safeguarded Newton iteration with the full search of [`Curve::nearest`]
-    /// as its fallback. The very first guesses are the points' chord-length positions mapped
+    /// moved by the first-order prediction ∂uᵢ*/∂μ·Δμ: two Halley steps (Newton's method with
+    /// the second derivative of ψ_u, cubically convergent) for all points at once (SIMD lanes,
+    /// AVX2/AVX-512 code where the CPU has it, bit-identical to the baseline), settled when the
+    /// error after the last step, estimated from the last two, is below `accuracy` `[m]`; a
+    /// point that has not settled so (or lies on the spline) gets the safeguarded Newton
+    /// iteration with the full search of [`Curve::nearest`] as its fallback. The very first guesses are the points' chord-length positions mapped
     /// onto the starting spline's length.
     ///
     /// **Derivatives.** The scales are optimised as `m = ℓ·exp(μ)`, ℓ the backbone's polyline
@@ -390,7 +391,7 @@ impl ScaleProblem {
     ///
     /// The projections and per-point terms run point-parallel over [`Lanes`] (SIMD; AVX2 or
     /// AVX-512 code when the CPU has it, the same operations in the same order, so
-    /// bit-identical results); a point whose Newton steps did not settle is projected again by
+    /// bit-identical results); a point whose Halley steps did not settle is projected again by
     /// [`project`]. The sums run in a fixed order ([`sum4`]).
     fn evaluate(&mut self, mu: &Vector2<f64>, step: &Vector2<f64>) -> [Taylor; 2] {
         self.evaluations += 1;
@@ -626,9 +627,9 @@ struct Lanes {
     data: Vec<f64>,
 }
 
-/// Newton steps of the point-parallel projection (3 settle all but about 1 % of the points of a
-/// warm start; the rest go to [`project`]).
-const LANE_NEWTON_STEPS: usize = 3;
+/// Halley steps of the point-parallel projection (2 settle all but a few points in a thousand
+/// of a warm start; the rest go to [`project`]).
+const LANE_STEPS: usize = 2;
 
 impl Lanes {
     fn new(points: &[Point3]) -> Lanes {
@@ -767,6 +768,8 @@ struct LaneSpline {
     m0: f64,
     m1: f64,
     t1: [f64; 3],
+    /// x_uuu = 6 c3.
+    xuuu: [f64; 3],
 }
 
 impl LaneSpline {
@@ -778,6 +781,7 @@ impl LaneSpline {
             m0: spline.m0,
             m1: spline.m1,
             t1: (*t1).into(),
+            xuuu: (spline.c3 * 6.0).into(),
         }
     }
 
@@ -910,10 +914,11 @@ fn lane_terms<const ANY_NORMAL: bool>(
     }
 }
 
-/// Two Newton steps of [`project`] from each point's guess, then its [`lane_terms`], into
-/// the result columns; u is NaN where the steps did not settle (a curvature ψ_uu ≤ 0 on the
-/// way, a last step longer than `accuracy` `[m]`, or a wander of more than 0.1 from the guess)
-/// or the point lies on the curve, and the scalar path decides. Branch-free over the points: SIMD lanes.
+/// Each point's warm-start guess, [`LANE_STEPS`] Halley steps from it, then its
+/// [`lane_terms`] into the result columns; where the steps did not settle (a curvature
+/// ψ_uu ≤ 0 on the way, an estimated remaining error above `accuracy` `[m]`, or a wander of more
+/// than 0.1 from the guess) or the point lies on the curve, the scalar [`project`] decides.
+/// Then the per-point contributions. Branch-free over the points: SIMD lanes.
 #[inline(always)]
 fn project_lanes_generic(c: &LaneSpline, points: &Points, guess: &mut [f64], out: &mut Results) {
     let (lanes, current, step) = (points.lanes, points.current, points.step);
@@ -940,21 +945,24 @@ fn project_lanes_generic(c: &LaneSpline, points: &Points, guess: &mut [f64], out
             let mut settled = true;
             // The last two steps' squared lengths `[m²]`.
             let (mut before, mut last) = (0.0, 0.0);
-            for _ in 0..LANE_NEWTON_STEPS {
+            for _ in 0..LANE_STEPS {
                 let (x, xu, xuu) = c.jet(u);
                 let e: [f64; 3] = std::array::from_fn(|k| x[k] - q[k]);
                 let g = dot3(&e, &xu);
                 let tt = dot3(&xu, &xu);
                 let dg = tt + dot3(&e, &xuu);
                 settled &= dg > 0.0;
-                let next = (u - g / dg).clamp(0.0, 1.0);
+                // Halley's step (cubic convergence): g'' = 3 x_u·x_uu + e·x_uuu.
+                let ddg = 3.0 * dot3(&xu, &xuu) + dot3(&e, &c.xuuu);
+                let next = (u - 2.0 * g * dg / (2.0 * dg * dg - g * ddg)).clamp(0.0, 1.0);
                 before = last;
                 last = (next - u) * (next - u) * tt;
                 u = next;
             }
-            // Settled: the last step was shorter than the accuracy, or Newton's quadratic
-            // convergence (error after a step ≈ C·step², C estimated from the last two steps:
-            // next error ≈ s₂³/s₁²) puts the error after it below the accuracy.
+            // Settled: the last step was shorter than the accuracy, or the convergence rate puts
+            // the error after it below the accuracy (estimated as for quadratic convergence,
+            // error ≈ C·step² with C from the last two steps: s₂³/s₁² — conservative for
+            // Halley's cubic rate).
             let quadratic = last * last * last <= accuracy2 * before * before;
             settled &= (last < accuracy2 || quadratic) && (u - guess[i]).abs() <= 0.1;
             let (x, xu, xuu) = c.jet(u);
@@ -970,7 +978,7 @@ fn project_lanes_generic(c: &LaneSpline, points: &Points, guess: &mut [f64], out
     }
     for i in 0..n {
         if out.column(U)[i].is_nan() {
-            // Not settled in the Newton steps, or on the curve: the safeguarded projection.
+            // Not settled in the Halley steps, or on the curve: the safeguarded projection.
             let q = Point3::new(qx[i], qy[i], qz[i]);
             let (u, x, xu, xuu) = project(points.spline, &q, guess[i], points.accuracy);
             let t = lane_terms::<true>(c, u, x.into(), xu.into(), xuu.into(), [q.x, q.y, q.z]);
@@ -1021,7 +1029,7 @@ unsafe fn project_lanes_avx512(
 }
 
 /// Projects every point and fills `out` with its terms and contributions: the warm-start
-/// guesses (into `guess`), [`LANE_NEWTON_STEPS`] Newton steps and [`lane_terms`] for all points
+/// guesses (into `guess`), [`LANE_STEPS`] Halley steps and [`lane_terms`] for all points
 /// at once, the safeguarded [`project`] for a point that did not settle, then
 /// [`Results::contributions`] — in AVX-512 or AVX2 code when the CPU has it.
 fn project_points(c: &LaneSpline, points: &Points, guess: &mut [f64], out: &mut Results) {
