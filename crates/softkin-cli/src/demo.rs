@@ -171,10 +171,11 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let mut learned = Vec::new();
     for model in [Model::Pcc, Model::Hermite] {
         let dir = a.output.join(format!("model-{model}"));
-        let trained = train_model(&sweep_data, model, &params, &dir)?;
+        let trained = train_model(&sweep_data, None, model, &params, &dir)?;
         let e = evaluate_on(
             &trained,
             &test,
+            None,
             &format!(
                 "learned {model} (trained on the sweep, {} epochs)",
                 trained.metadata().training.epochs_run

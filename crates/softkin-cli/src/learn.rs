@@ -5,7 +5,7 @@ use crate::files::{read_dataset, write_atomic};
 use crate::simulate::{parse_pressure, vec3};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use softkin::{frame_to_column_major, Curve, Dataset, FitOptions, Model, Summary};
+use softkin::{frame_to_column_major, Curve, Dataset, FitOptions, Model, RejectedSample, Summary};
 use softkin_learn::{
     evaluate_model, fit_with, shape_spread, Activation, ModelEvaluation, TrainParams, TrainedModel,
     TrainingSet,
@@ -21,9 +21,22 @@ fn model_of(m: LearnModel) -> Model {
     }
 }
 
-/// Fit `dataset`, train, save to `dir`; the progress bar shows the losses.
+/// `r` with its index (a position in the usable samples) made the sample's position in the
+/// file, `positions` being [`softkin::LoadedDataset::file_indices`] (`None`: the dataset was
+/// not read from a file with rejected samples, the positions are the same).
+fn at_file_position(r: &RejectedSample, positions: Option<&[usize]>) -> RejectedSample {
+    let mut r = r.clone();
+    if let Some(&p) = positions.and_then(|p| p.get(r.index)) {
+        r.index = p;
+    }
+    r
+}
+
+/// Fit `dataset`, train, save to `dir`; the progress bar shows the losses. Samples left out
+/// are named by their position in the file (`positions`, see [`at_file_position`]).
 pub fn train_model(
     dataset: &Dataset,
+    positions: Option<&[usize]>,
     model: Model,
     params: &TrainParams,
     dir: &Path,
@@ -32,7 +45,7 @@ pub fn train_model(
     let set = TrainingSet::from_dataset(dataset, model, &FitOptions::default())
         .context("cannot build the training set")?;
     for r in set.rejected() {
-        eprintln!("left out of training: {r}");
+        eprintln!("left out of training: {}", at_file_position(r, positions));
     }
     let bar = ProgressBar::new(params.epochs as u64).with_style(
         ProgressStyle::with_template("train {bar:30} epoch {pos}/{len} {msg}")
@@ -75,7 +88,8 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         ..TrainParams::default()
     };
     let model = model_of(a.model);
-    let trained = train_model(&loaded.dataset, model, &params, &a.output)?;
+    let positions = loaded.file_indices();
+    let trained = train_model(&loaded.dataset, Some(&positions), model, &params, &a.output)?;
     let t = &trained.metadata().training;
     println!(
         "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
@@ -203,15 +217,19 @@ pub fn evaluation_table(e: &ModelEvaluation) -> String {
     out
 }
 
-/// Evaluate `model` on `dataset`; prints the table with the data's spread for scale.
+/// Evaluate `model` on `dataset`; prints the table with the data's spread for scale. Samples
+/// not evaluated are named by their position in the file (`positions`, see
+/// [`at_file_position`]), on stderr and in the result.
 pub fn evaluate_on(
     model: &TrainedModel,
     dataset: &Dataset,
+    positions: Option<&[usize]>,
     label: &str,
 ) -> Result<ModelEvaluation> {
-    let e = evaluate_model(model, dataset, &FitOptions::default())
+    let mut e = evaluate_model(model, dataset, &FitOptions::default())
         .context("cannot evaluate the model")?;
-    for r in &e.rejected {
+    for r in e.rejected.iter_mut() {
+        *r = at_file_position(r, positions);
         eprintln!("not evaluated: {r}");
     }
     let spread = shape_spread(dataset).map_or_else(String::new, |s| {
@@ -232,7 +250,13 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");
     }
-    let e = evaluate_on(&model, &loaded.dataset, &a.model.display().to_string())?;
+    let positions = loaded.file_indices();
+    let e = evaluate_on(
+        &model,
+        &loaded.dataset,
+        Some(&positions),
+        &a.model.display().to_string(),
+    )?;
     if let Some(out) = &a.output {
         write_atomic(out, &(serde_json::to_string_pretty(&e)? + "\n"))?;
         println!("per-sample results → {}", out.display());

@@ -1029,3 +1029,67 @@ fn fea_campaign_end_to_end_on_a_coarse_mesh() {
         "under gravity the spline beats the arc on FEA data too"
     );
 }
+
+/// Samples left out of training or evaluation are named by their position in the file, also
+/// when samples before them were rejected on reading.
+#[test]
+fn samples_left_out_of_training_are_named_by_file_position() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut samples: Vec<Value> = Vec::new();
+    // File position 0: two paths only, rejected on reading.
+    let mut two_paths = good_sample("two-paths", 5.0);
+    two_paths["paths"].as_array_mut().unwrap().truncate(2);
+    samples.push(two_paths);
+    for i in 1..14 {
+        let mut s = good_sample(&format!("ok-{i}"), 2.0 + i as f64);
+        s["pressure"] = json!([1000.0 * (2.0 + i as f64), 0.0, 0.0]);
+        samples.push(s);
+    }
+    // File position 5: reads fine, but its backbone has no length: no fit.
+    let flat: Vec<Value> = (0..3)
+        .map(|_| Value::Array((0..20).map(|_| json!([0.0, 0.0, 0.0])).collect()))
+        .collect();
+    samples[5] = json!({ "id": "flat", "pressure": [7000.0, 0.0, 0.0], "paths": flat });
+    std::fs::write(dir.path().join("data.json"), dataset(samples)).unwrap();
+    let o = softkin(
+        &[
+            "train",
+            "--dataset",
+            "data.json",
+            "--model",
+            "hermite",
+            "--hidden",
+            "8",
+            "--epochs",
+            "20",
+            "--output",
+            "m",
+        ],
+        dir.path(),
+    );
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("rejected: sample 0 (\"two-paths\")"), "{err}");
+    assert!(
+        err.contains("left out of training: sample 5 (\"flat\")"),
+        "{err}"
+    );
+    let o = softkin(
+        &[
+            "evaluate",
+            "--model",
+            "m",
+            "--dataset",
+            "data.json",
+            "--output",
+            "e.json",
+        ],
+        dir.path(),
+    );
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("not evaluated: sample 5 (\"flat\")"), "{err}");
+    let e: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("e.json")).unwrap()).unwrap();
+    assert_eq!(e["rejected"][0]["index"], json!(5), "{e}");
+}
