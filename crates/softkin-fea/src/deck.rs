@@ -219,10 +219,14 @@ fn write_material(w: &mut String, name: &str, m: &Material) {
     match m.model {
         MaterialModel::Yeoh { c10, c20, c30 } => {
             let d1 = compressibility_d1(c10, m.poisson_ratio);
+            // D2 and D3 (the (J − 1)⁴ and (J − 1)⁶ terms of the volumetric energy) must not be
+            // 0: CalculiX replaces a 0 by a default of ~1e-11 /Pa, a volumetric stiffness of
+            // 1e11 Pa that blows up the first Newton iteration of any large deformation. 1 /Pa
+            // makes them negligible: the material is Yeoh with the D1 compressibility only.
             let _ = writeln!(w, "*HYPERELASTIC, YEOH");
             let _ = writeln!(
                 w,
-                "{}, {}, {}, {}, 0., 0.",
+                "{}, {}, {}, {}, 1., 1.",
                 num(c10),
                 num(c20),
                 num(c30),
@@ -241,6 +245,43 @@ fn write_material(w: &mut String, name: &str, m: &Material) {
     }
     let _ = writeln!(w, "*DENSITY");
     let _ = writeln!(w, "{}", num(m.density));
+}
+
+/// The hoop-reinforced skin: an orthotropic linear-elastic layer (St Venant–Kirchhoff under
+/// NLGEOM) in a cylindrical system about the z axis (CalculiX: local 1 radial, 2 tangential,
+/// 3 axial). Radially and axially it is the body's small-strain modulus E with Poisson ratio
+/// 0.45; around the circumference the fibres' `hoop_modulus` E_θ. The Poisson ratios out of the
+/// stiff direction are scaled by E/E_θ so that the compliance matrix stays symmetric and
+/// positive definite (ν_θr = ν_θz = 0.45); the shear moduli are the body's E/(2(1 + 0.45)).
+fn write_skin(w: &mut String, body: &Material, r: &softkin_sim::Reinforcement) {
+    const NU: f64 = 0.45;
+    let e = body.youngs_modulus();
+    let et = r.hoop_modulus;
+    let g = e / (2.0 * (1.0 + NU));
+    let _ = writeln!(w, "*MATERIAL, NAME=MSKIN");
+    let _ = writeln!(w, "*ELASTIC, TYPE=ENGINEERING CONSTANTS");
+    // E1 (r), E2 (θ), E3 (z), ν12 (rθ), ν13 (rz), ν23 (θz), G12, G13 / G23.
+    let _ = writeln!(
+        w,
+        "{}, {}, {}, {}, {}, {}, {}, {}",
+        num(e),
+        num(et),
+        num(e),
+        num(NU * e / et),
+        num(NU),
+        num(NU),
+        num(g),
+        num(g)
+    );
+    let _ = writeln!(w, "{}", num(g));
+    let _ = writeln!(w, "*DENSITY");
+    let _ = writeln!(w, "{}", num(body.density));
+    let _ = writeln!(w, "*ORIENTATION, NAME=OCYL, SYSTEM=CYLINDRICAL");
+    let _ = writeln!(w, "0., 0., 0., 0., 0., 1.");
+    let _ = writeln!(
+        w,
+        "*SOLID SECTION, ELSET=SKIN, MATERIAL=MSKIN, ORIENTATION=OCYL"
+    );
 }
 
 fn write_id_list(w: &mut String, ids: impl Iterator<Item = u32>) {
@@ -282,7 +323,12 @@ pub fn write_deck(
         let _ = writeln!(w, "{id}, {}, {}, {}", num(x[0]), num(x[1]), num(x[2]));
     }
     let has_cap = mesh.parts.contains(&Part::Cap);
-    for (part, set) in [(Part::Body, "BODY"), (Part::Cap, "CAP")] {
+    let has_skin = mesh.parts.contains(&Part::Skin);
+    for (part, set) in [
+        (Part::Body, "BODY"),
+        (Part::Skin, "SKIN"),
+        (Part::Cap, "CAP"),
+    ] {
         if !mesh.parts.contains(&part) {
             continue;
         }
@@ -295,9 +341,12 @@ pub fn write_deck(
             if mesh.parts[e] != part {
                 continue;
             }
+            // At most 16 entries a line (CalculiX): a 20-node element continues on a second
+            // line after a trailing comma.
             let _ = write!(w, "{}", mesh.element_ids[e]);
-            for &n in conn {
-                let _ = write!(w, ", {}", mesh.node_ids[n]);
+            for (k, &n) in conn.iter().enumerate() {
+                let sep = if k == 15 { ",\n" } else { ", " };
+                let _ = write!(w, "{sep}{}", mesh.node_ids[n]);
             }
             w.push('\n');
         }
@@ -310,6 +359,12 @@ pub fn write_deck(
     }
     write_material(&mut w, "MBODY", &design.body);
     let _ = writeln!(w, "*SOLID SECTION, ELSET=BODY, MATERIAL=MBODY");
+    if has_skin {
+        let reinforcement = design.reinforcement.ok_or_else(|| {
+            FeaError::Mesh("the mesh has a SKIN set but the design no [reinforcement]".into())
+        })?;
+        write_skin(&mut w, &design.body, &reinforcement);
+    }
     if has_cap {
         let cap = design.cap.as_ref().unwrap_or(&design.body);
         write_material(&mut w, "MCAP", cap);
@@ -323,11 +378,18 @@ pub fn write_deck(
         let line: Vec<String> = chunk.iter().map(|&t| format!("{t:?}")).collect();
         let _ = writeln!(w, "{}", line.join(", "));
     }
+    let mut loaded_sets = vec!["BODY"];
+    if has_skin {
+        loaded_sets.push("SKIN");
+    }
+    if has_cap {
+        loaded_sets.push("CAP");
+    }
     let gravity = |w: &mut String| {
         let g = case.gravity;
         let mag = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
         let _ = writeln!(w, "*DLOAD");
-        for set in ["BODY", "CAP"].iter().take(if has_cap { 2 } else { 1 }) {
+        for set in &loaded_sets {
             let _ = writeln!(
                 w,
                 "{set}, GRAV, {}, {}, {}, {}",
