@@ -27,9 +27,19 @@
 //! outer_radius = 0.0100   # m, > inner_radius, < the actuator's outer radius
 //! span_deg = 66.0         # degrees, in (0, 360)
 //!
+//! [reinforcement]         # optional: a hoop-stiff outer skin of the base and chambered part
+//! thickness = 0.001       # m, > 0, outside the chambers                            (required)
+//! hoop_modulus = 2.0e7    # Pa, around the circumference, >= the body's E          (required)
+//!
+//! [range]                 # optional: the measured working range (softkin fea)
+//! max_pressure = 50000.0  # Pa, > 0: every case with each chamber in [0, max] converges
+//! limit_pressure = 6.0e4  # Pa, optional, >= max_pressure: one chamber's limit point
+//!
 //! [mesh]                  # optional, for the FEA engine
-//! size = 0.004            # m, > 0 (default 0.004)
+//! size = 0.004            # m, > 0 (default 0.004); in the cross-section when extruded
 //! order = 2               # 1 or 2 (default 2)
+//! kind = "extruded"       # "tetrahedra" (default) or "extruded" (hexahedra in layers)
+//! axial_size = 0.004      # m, > 0, layer thickness of an extruded mesh (default 2 x size)
 //! ```
 //!
 //! Integers are accepted where numbers are expected (`length = 1` is 1 m). Unknown keys are
@@ -228,6 +238,14 @@ pub struct Chamber {
 }
 
 impl Chamber {
+    /// Whether the point at radius `r` `[m]` and angle `angle` `[rad]` about +z lies inside the
+    /// sector (boundary included).
+    pub fn contains(&self, r: f64, angle: f64) -> bool {
+        r >= self.inner_radius
+            && r <= self.outer_radius
+            && angle_distance(angle, self.angle) <= 0.5 * self.span
+    }
+
     /// Cross-section area `[m²]` of the annular sector: A = (α/2)(r_o² − r_i²), α = span.
     pub fn area(&self) -> f64 {
         0.5 * self.span * (self.outer_radius.powi(2) - self.inner_radius.powi(2))
@@ -267,13 +285,62 @@ impl Chamber {
     }
 }
 
+/// How the FEA engine meshes the design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MeshKind {
+    /// Free tetrahedra of the whole solid (C3D4 / C3D10), `kind = "tetrahedra"` (the default
+    /// when the key is absent).
+    #[default]
+    Tetrahedra,
+    /// The cross-section meshed in quadrilaterals and extruded along the axis in layers:
+    /// hexahedra (C3D8 / C3D20R), `kind = "extruded"`. Suits the prismatic actuator: thin walls
+    /// get elements through their thickness without refining the length, and a reinforcement
+    /// skin is a layer of its own.
+    Extruded,
+}
+
+impl MeshKind {
+    /// The key's value in a design file.
+    pub fn name(self) -> &'static str {
+        match self {
+            MeshKind::Tetrahedra => "tetrahedra",
+            MeshKind::Extruded => "extruded",
+        }
+    }
+}
+
+/// The design's measured working range (`[range]`), written by whoever measured it (with
+/// `softkin fea`, see the design file's comments).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorkingRange {
+    /// The largest chamber pressure `[Pa]`, > 0, such that every case with each chamber in
+    /// `[0, max_pressure]` converges in FEA (checked at the corners of that cube, with and
+    /// without gravity): sweeps default to it and warn beyond it.
+    pub max_pressure: f64,
+    /// The lowest pressure of one chamber alone at which FEA finds a limit point `[Pa]`
+    /// (ballooning), if one was found; ≥ `max_pressure`.
+    pub limit_pressure: Option<f64>,
+}
+
 /// Mesh settings for the FEA engine (parsed and validated here, used by the FEA engine).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mesh {
-    /// Characteristic element size `[m]`, > 0. Default 0.004.
+    /// Characteristic element size `[m]`, > 0 (in the cross-section for an extruded mesh).
+    /// Default 0.004.
     pub size: f64,
     /// Element order, 1 (linear) or 2 (quadratic). Default 2.
     pub order: u8,
+    /// Tetrahedra or an extruded hexahedral mesh. Default [`MeshKind::Tetrahedra`].
+    pub kind: MeshKind,
+    /// Layer thickness along the axis of an extruded mesh `[m]`, > 0; `None`: 2 × `size`.
+    pub axial_size: Option<f64>,
+}
+
+impl Mesh {
+    /// The layer thickness of an extruded mesh `[m]` (`axial_size`, or 2 × `size`).
+    pub fn axial_size(&self) -> f64 {
+        self.axial_size.unwrap_or(2.0 * self.size)
+    }
 }
 
 impl Default for Mesh {
@@ -281,8 +348,27 @@ impl Default for Mesh {
         Mesh {
             size: 0.004,
             order: 2,
+            kind: MeshKind::Tetrahedra,
+            axial_size: None,
         }
     }
+}
+
+/// A hoop reinforcement of the body: the outer `thickness` of the solid base and the chambered
+/// part is a fibre-wound skin, homogenised as an orthotropic layer that is stiff around the
+/// circumference (`hoop_modulus`) and as soft as the body along the axis and through the
+/// thickness — what keeps real actuators' chamber walls from ballooning (fibre-reinforced
+/// actuators, e.g. Polygerinos et al., Adv. Eng. Mater. 2015). Only the FEA engine models the
+/// layer itself; the rod model's sections are rigid (they cannot balloon), and since the skin's
+/// axial modulus is the body's, its bending and axial stiffness are the plain section's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reinforcement {
+    /// Radial thickness of the skin, measured inwards from the outer surface `[m]`, > 0; it
+    /// must stay outside the chambers.
+    pub thickness: f64,
+    /// Young's modulus of the homogenised skin around the circumference `[Pa]`, at least the
+    /// body's small-strain modulus.
+    pub hoop_modulus: f64,
 }
 
 /// Which part of the actuator a point of the axis belongs to.
@@ -357,6 +443,10 @@ pub struct Design {
     pub cap: Option<Material>,
     /// The chambers (none: a plain rod).
     pub chambers: Vec<Chamber>,
+    /// Hoop reinforcement of the body's outer skin (`[reinforcement]`), if any.
+    pub reinforcement: Option<Reinforcement>,
+    /// The measured working range (`[range]`), if recorded.
+    pub range: Option<WorkingRange>,
     /// Mesh settings for the FEA engine.
     pub mesh: Mesh,
 }
@@ -483,11 +573,78 @@ impl Design {
                 }
             }
         }
+        if let Some(r) = &self.reinforcement {
+            self.validate_reinforcement(r)?;
+        }
+        if let Some(r) = &self.range {
+            positive("range.max_pressure", r.max_pressure)?;
+            if let Some(l) = r.limit_pressure {
+                finite("range.limit_pressure", l)?;
+                if l < r.max_pressure {
+                    return Err(invalid(
+                        "range.limit_pressure",
+                        format!(
+                            "{l} Pa lies below range.max_pressure = {} Pa; the working range \
+                             ends at or before the first limit point",
+                            r.max_pressure
+                        ),
+                    ));
+                }
+            }
+        }
         positive("mesh.size", self.mesh.size)?;
+        if let Some(a) = self.mesh.axial_size {
+            positive("mesh.axial_size", a)?;
+        }
         if !(self.mesh.order == 1 || self.mesh.order == 2) {
             return Err(invalid(
                 "mesh.order",
                 format!("{} must be 1 or 2", self.mesh.order),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_reinforcement(&self, r: &Reinforcement) -> Result<(), DesignError> {
+        positive("reinforcement.thickness", r.thickness)?;
+        finite("reinforcement.hoop_modulus", r.hoop_modulus)?;
+        let e = self.body.youngs_modulus();
+        if r.hoop_modulus < e {
+            return Err(invalid(
+                "reinforcement.hoop_modulus",
+                format!(
+                    "{} Pa is softer than the body ({e:.6e} Pa small-strain Young's modulus); a \
+                     hoop reinforcement is at least as stiff as the body around the circumference",
+                    r.hoop_modulus
+                ),
+            ));
+        }
+        let r_min = self.outer_radius_base.min(self.outer_radius_tip);
+        let inner = r_min - r.thickness;
+        if let Some((i, c)) = self
+            .chambers
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.outer_radius >= inner)
+        {
+            return Err(invalid(
+                "reinforcement.thickness",
+                format!(
+                    "{} m reaches into chamber {i} (outer radius {} m, outer radius of the \
+                     actuator {r_min} m); the skin must lie outside the chambers: at most {:e} m",
+                    r.thickness,
+                    c.outer_radius,
+                    r_min - c.outer_radius
+                ),
+            ));
+        }
+        if inner <= 0.0 {
+            return Err(invalid(
+                "reinforcement.thickness",
+                format!(
+                    "{} m is not less than the outer radius {r_min} m",
+                    r.thickness
+                ),
             ));
         }
         Ok(())
@@ -611,6 +768,34 @@ impl Design {
             .sum()
     }
 
+    /// A fingerprint of the design's physics, `fnv1a64:` and 16 hex digits: the FNV-1a hash of
+    /// its canonical TOML ([`Design::to_toml_string`]) without the name, the `[mesh]` table and
+    /// the `[range]` table (settings and measurements, not the actuator). Datasets record it
+    /// beside the design's name, so that data of one design is never taken for another's.
+    ///
+    /// ```
+    /// let a = softkin_sim::default_design();
+    /// let mut b = a.clone();
+    /// b.mesh.size *= 2.0;
+    /// b.name = "renamed".into();
+    /// assert_eq!(a.physics_hash(), b.physics_hash());
+    /// b.length *= 1.01;
+    /// assert_ne!(a.physics_hash(), b.physics_hash());
+    /// ```
+    pub fn physics_hash(&self) -> String {
+        let mut d = self.clone();
+        d.name = String::new();
+        d.mesh = Mesh::default();
+        d.range = None;
+        let text = d.to_toml_string();
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in text.bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        format!("fnv1a64:{h:016x}")
+    }
+
     /// The design as TOML text in the format [`Design::from_toml_str`] reads (round-trips up to
     /// the last digit of the numbers, which Rust prints shortest-exact).
     pub fn to_toml_string(&self) -> String {
@@ -655,9 +840,27 @@ impl Design {
             let _ = writeln!(t, "outer_radius = {:?}", c.outer_radius);
             let _ = writeln!(t, "span_deg = {:?}", c.span.to_degrees());
         }
+        if let Some(r) = &self.reinforcement {
+            let _ = writeln!(t, "\n[reinforcement]");
+            let _ = writeln!(t, "thickness = {:?}", r.thickness);
+            let _ = writeln!(t, "hoop_modulus = {:?}", r.hoop_modulus);
+        }
+        if let Some(r) = &self.range {
+            let _ = writeln!(t, "\n[range]");
+            let _ = writeln!(t, "max_pressure = {:?}", r.max_pressure);
+            if let Some(l) = r.limit_pressure {
+                let _ = writeln!(t, "limit_pressure = {l:?}");
+            }
+        }
         let _ = writeln!(t, "\n[mesh]");
         let _ = writeln!(t, "size = {:?}", self.mesh.size);
         let _ = writeln!(t, "order = {}", self.mesh.order);
+        if self.mesh.kind != MeshKind::default() {
+            let _ = writeln!(t, "kind = \"{}\"", self.mesh.kind.name());
+        }
+        if let Some(a) = self.mesh.axial_size {
+            let _ = writeln!(t, "axial_size = {a:?}");
+        }
         t
     }
 }
@@ -838,6 +1041,8 @@ const ROOT_KEYS: &[&str] = &[
     "body",
     "cap",
     "chambers",
+    "reinforcement",
+    "range",
     "mesh",
 ];
 const MATERIAL_KEYS: &[&str] = &[
@@ -849,7 +1054,9 @@ const MATERIAL_KEYS: &[&str] = &[
 ];
 const MODEL_KEYS: &[&str] = &["yeoh", "neo_hookean", "youngs_modulus"];
 const CHAMBER_KEYS: &[&str] = &["angle_deg", "inner_radius", "outer_radius", "span_deg"];
-const MESH_KEYS: &[&str] = &["size", "order"];
+const MESH_KEYS: &[&str] = &["size", "order", "kind", "axial_size"];
+const REINFORCEMENT_KEYS: &[&str] = &["thickness", "hoop_modulus"];
+const RANGE_KEYS: &[&str] = &["max_pressure", "limit_pressure"];
 
 fn parse_design(root: &Table) -> Result<Design, DesignError> {
     check_keys(root, "", ROOT_KEYS)?;
@@ -927,6 +1134,23 @@ fn parse_design(root: &Table) -> Result<Design, DesignError> {
             })
         }
     };
+    let reinforcement = opt_table(root, "", "reinforcement")?
+        .map(parse_reinforcement)
+        .transpose()?;
+    let range = opt_table(root, "", "range")?
+        .map(|t| -> Result<WorkingRange, DesignError> {
+            check_keys(t, "range", RANGE_KEYS)?;
+            Ok(WorkingRange {
+                max_pressure: req_number(
+                    t,
+                    "range",
+                    "max_pressure",
+                    "the largest chamber pressure of the working range, Pa",
+                )?,
+                limit_pressure: opt_number(t, "range", "limit_pressure")?,
+            })
+        })
+        .transpose()?;
     let mesh = match opt_table(root, "", "mesh")? {
         None => Mesh::default(),
         Some(t) => parse_mesh(t)?,
@@ -941,7 +1165,27 @@ fn parse_design(root: &Table) -> Result<Design, DesignError> {
         body,
         cap,
         chambers,
+        reinforcement,
+        range,
         mesh,
+    })
+}
+
+fn parse_reinforcement(t: &Table) -> Result<Reinforcement, DesignError> {
+    check_keys(t, "reinforcement", REINFORCEMENT_KEYS)?;
+    Ok(Reinforcement {
+        thickness: req_number(
+            t,
+            "reinforcement",
+            "thickness",
+            "radial thickness of the hoop-stiff skin, m",
+        )?,
+        hoop_modulus: req_number(
+            t,
+            "reinforcement",
+            "hoop_modulus",
+            "Young's modulus of the skin around the circumference, Pa",
+        )?,
     })
 }
 
@@ -1043,5 +1287,29 @@ fn parse_mesh(t: &Table) -> Result<Mesh, DesignError> {
             })
         }
     };
-    Ok(Mesh { size, order })
+    let kind = match t.get("kind") {
+        None => d.kind,
+        Some(Value::String(k)) if k == "tetrahedra" => MeshKind::Tetrahedra,
+        Some(Value::String(k)) if k == "extruded" => MeshKind::Extruded,
+        Some(Value::String(k)) => {
+            return Err(invalid(
+                "mesh.kind",
+                format!("`{k}` is not a mesh kind; use \"tetrahedra\" or \"extruded\""),
+            ));
+        }
+        Some(other) => {
+            return Err(DesignError::WrongType {
+                key: "mesh.kind".into(),
+                expected: "a string (\"tetrahedra\" or \"extruded\")",
+                found: type_name(other),
+            })
+        }
+    };
+    let axial_size = opt_number(t, "mesh", "axial_size")?;
+    Ok(Mesh {
+        size,
+        order,
+        kind,
+        axial_size,
+    })
 }

@@ -31,8 +31,8 @@ pub mod sampling;
 pub use nalgebra;
 
 pub use design::{
-    default_design, Chamber, Design, DesignError, Material, MaterialModel, Mesh, SectionKind,
-    SectionProperties, DEFAULT_DESIGN_TOML,
+    default_design, Chamber, Design, DesignError, Material, MaterialModel, Mesh, MeshKind,
+    Reinforcement, SectionKind, SectionProperties, WorkingRange, DEFAULT_DESIGN_TOML,
 };
 pub use rod::{path_angle, solve, LoadCase, SimError, Simulator, Solution, SolveOptions};
 pub use sampling::{grid, latin_hypercube, Rng};
