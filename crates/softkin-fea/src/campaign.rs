@@ -27,13 +27,14 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use softkin::{Dataset, FailedCase};
-use softkin_sim::Design;
+use softkin_sim::{Design, MeshKind};
 
 use crate::deck::LoadCase;
 use crate::error::FeaError;
 use crate::geometry::MeshSettings;
 use crate::solve::{
-    load_mesh, mesh_design, solve_case, CaseOutcome, FeaOptions, MeshedModel, Provenance, MESH_FILE,
+    load_mesh, mesh_design, solve_case, CaseOutcome, FeaOptions, LimitPoint, MeshedModel,
+    Provenance, MESH_FILE,
 };
 use crate::tools::Tools;
 
@@ -60,7 +61,11 @@ pub enum CaseState {
     Running,
     /// Converged to the full load.
     Done,
-    /// Did not reach the full load, or a tool failed; see the reason.
+    /// Stopped at a limit point of the design (ballooning, snap-through) before the full load:
+    /// a property of the design at that load, not a failure; see `limit` for where.
+    Limit,
+    /// Did not reach the full load for another reason (stalled iterations, a tool failed);
+    /// see the reason.
     Failed,
 }
 
@@ -69,9 +74,13 @@ pub enum CaseState {
 pub struct CaseStatus {
     /// The state.
     pub state: CaseState,
-    /// Why it failed (for `failed`).
+    /// Why it failed (for `failed`), or where it stopped (for `limit`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// The limit point (for `limit`): the bracket of the ramp fraction and the pressures at
+    /// its ends `[Pa]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<LimitPoint>,
     /// When the last run started `[s since the Unix epoch]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub started: Option<f64>,
@@ -97,6 +106,7 @@ impl CaseStatus {
         CaseStatus {
             state: CaseState::Pending,
             reason: None,
+            limit: None,
             started: None,
             finished: None,
             seconds: None,
@@ -115,6 +125,12 @@ struct CampaignFile {
     design_toml: String,
     mesh_size: f64,
     mesh_order: u8,
+    /// `tetrahedra` (absent in campaigns written before extruded meshes) or `extruded`.
+    #[serde(default = "tetrahedra")]
+    mesh_kind: String,
+    /// Layer thickness of an extruded mesh `[m]`.
+    #[serde(default)]
+    mesh_axial_size: f64,
     options: FeaOptions,
     cases: usize,
 }
@@ -132,6 +148,10 @@ pub struct Campaign {
     pub options: FeaOptions,
     /// The cases, in order.
     pub cases: Vec<CaseSpec>,
+}
+
+fn tetrahedra() -> String {
+    MeshKind::Tetrahedra.name().to_owned()
 }
 
 fn now_unix() -> f64 {
@@ -251,6 +271,8 @@ impl Campaign {
             design_toml: design.to_toml_string(),
             mesh_size: mesh.size,
             mesh_order: mesh.order,
+            mesh_kind: mesh.kind.name().to_owned(),
+            mesh_axial_size: mesh.axial_size,
             options: options.clone(),
             cases: wanted.cases.len(),
         };
@@ -288,12 +310,29 @@ impl Campaign {
             }
             cases.push(spec);
         }
+        let kind = match file.mesh_kind.as_str() {
+            "tetrahedra" => MeshKind::Tetrahedra,
+            "extruded" => MeshKind::Extruded,
+            other => {
+                return Err(FeaError::parse(
+                    name,
+                    0,
+                    format!("mesh_kind is `{other}`, expected `tetrahedra` or `extruded`"),
+                ))
+            }
+        };
         Ok(Campaign {
             dir: dir.to_path_buf(),
             mesh: MeshSettings {
                 size: file.mesh_size,
                 order: file.mesh_order,
                 paths: file.options.paths,
+                kind,
+                axial_size: if file.mesh_axial_size > 0.0 {
+                    file.mesh_axial_size
+                } else {
+                    2.0 * file.mesh_size
+                },
             },
             design,
             options: file.options,
@@ -509,7 +548,7 @@ pub enum Progress {
     CaseFinished {
         /// Its id.
         id: String,
-        /// `Done` or `Failed`.
+        /// `Done`, `Limit` or `Failed`.
         state: CaseState,
         /// Its wall time `[s]`.
         seconds: f64,
@@ -529,7 +568,9 @@ pub struct RunSummary {
     pub skipped: usize,
     /// Cases that converged in this run.
     pub done: usize,
-    /// Cases that failed in this run.
+    /// Cases that stopped at a limit point of the design in this run.
+    pub limit: usize,
+    /// Cases that failed in this run (limit points not counted).
     pub failed: usize,
     /// Wall time `[s]`.
     pub seconds: f64,
@@ -559,7 +600,7 @@ pub fn run_campaign(
         }
         total += 1;
         match campaign.status(&c.id)?.state {
-            CaseState::Done | CaseState::Failed => {}
+            CaseState::Done | CaseState::Limit | CaseState::Failed => {}
             CaseState::Pending | CaseState::Running => todo.push(c),
         }
     }
@@ -575,6 +616,7 @@ pub fn run_campaign(
     runner.prepare(campaign)?;
     let finished = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
+    let limits = AtomicUsize::new(0);
     // A panicking runner (a bug, or a test simulating a killed process) stops the campaign
     // like a kill would: no new case starts, the case it was solving stays `running`.
     let stop = AtomicBool::new(false);
@@ -626,9 +668,14 @@ pub fn run_campaign(
                         status.samples = out.points.len();
                         status.converged_fraction = Some(out.converged_fraction);
                         status.provenance = Some(out.provenance);
-                        match out.failure {
-                            None => status.state = CaseState::Done,
-                            Some(reason) => {
+                        match (out.failure, out.limit) {
+                            (None, _) => status.state = CaseState::Done,
+                            (Some(reason), Some(limit)) => {
+                                status.state = CaseState::Limit;
+                                status.reason = Some(reason);
+                                status.limit = Some(limit);
+                            }
+                            (Some(reason), None) => {
                                 status.state = CaseState::Failed;
                                 status.reason = Some(reason);
                             }
@@ -640,8 +687,14 @@ pub fn run_campaign(
                     }
                 }
                 campaign.write_status(&c.id, &status)?;
-                if status.state == CaseState::Done {
-                    done.fetch_add(1, Ordering::SeqCst);
+                match status.state {
+                    CaseState::Done => {
+                        done.fetch_add(1, Ordering::SeqCst);
+                    }
+                    CaseState::Limit => {
+                        limits.fetch_add(1, Ordering::SeqCst);
+                    }
+                    _ => {}
                 }
                 let n = finished.fetch_add(1, Ordering::SeqCst) + 1;
                 progress(&Progress::CaseFinished {
@@ -658,21 +711,25 @@ pub fn run_campaign(
     });
     results.into_iter().collect::<Result<Vec<()>, FeaError>>()?;
     summary.done = done.load(Ordering::SeqCst);
-    summary.failed = finished.load(Ordering::SeqCst) - summary.done;
+    summary.limit = limits.load(Ordering::SeqCst);
+    summary.failed = finished.load(Ordering::SeqCst) - summary.done - summary.limit;
     summary.seconds = start.elapsed().as_secs_f64();
     Ok(summary)
 }
 
 /// Merge a campaign's finished cases (all shards) into one dataset: the samples of `done`
-/// cases, the converged output points below the failure of `failed` ones (they are real
-/// equilibria at their own, lower load), and every failed case under `failed` with its reason.
-/// Cases not finished yet are listed in `source.unfinished`. `source` also records the solver,
+/// cases, the converged output points below the stop of `limit` and `failed` ones (they are
+/// real equilibria at their own, lower load), and every case without a full-load sample under
+/// `failed` with its reason (a limit point's reason starts with `limit point near`). Limit
+/// points are also listed in `source.limits` (id, ramp-fraction bracket, pressures at both
+/// ends, gravity). Cases not finished yet are listed in `source.unfinished`. `source` also records the solver,
 /// mesher, design, mesh and per-case increments and solve times.
 pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
     let campaign = Campaign::open(dir)?;
     let mut samples = Vec::new();
     let mut failed = Vec::new();
     let mut unfinished = Vec::new();
+    let mut limits = Vec::new();
     let mut cases = Vec::new();
     let mut versions: Option<(String, String)> = None;
     let mut mesh_counts = None;
@@ -695,7 +752,16 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
             }
             samples.extend(loaded.dataset.samples);
         }
-        if status.state == CaseState::Failed {
+        if let Some(l) = &status.limit {
+            limits.push(json!({
+                "id": c.id,
+                "fraction": [l.fraction, l.upper_fraction],
+                "pressure": l.pressure,
+                "upper_pressure": l.upper_pressure,
+                "gravity": c.load.gravity,
+            }));
+        }
+        if matches!(status.state, CaseState::Failed | CaseState::Limit) {
             failed.push(FailedCase {
                 id: c.id.clone(),
                 pressure: c.load.pressure.clone(),
@@ -726,6 +792,7 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
         "solver": format!("CalculiX {ccx}"),
         "mesher": format!("gmsh {gmsh}"),
         "design": campaign.design.name,
+        "design_hash": campaign.design.physics_hash(),
         "mesh": {
             "size": campaign.mesh.size,
             "order": campaign.mesh.order,
@@ -735,6 +802,7 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
         },
         "load_fractions": campaign.options.step.fractions(),
         "cases": cases,
+        "limits": limits,
         "unfinished": unfinished,
     });
     Ok(Dataset {

@@ -10,7 +10,7 @@
 
 use std::fmt::Write as _;
 
-use softkin_sim::Design;
+use softkin_sim::{Design, MeshKind};
 
 use crate::error::FeaError;
 
@@ -18,6 +18,8 @@ use crate::error::FeaError;
 pub const BODY_SET: &str = "BODY";
 /// Element set of the tip cap.
 pub const CAP_SET: &str = "CAP";
+/// Element set of the hoop-reinforced skin (extruded meshes of designs with `[reinforcement]`).
+pub const SKIN_SET: &str = "SKIN";
 
 /// What gmsh is asked for.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,6 +30,10 @@ pub struct MeshSettings {
     pub order: u8,
     /// Number of surface paths k ≥ 3, at the angles of [`softkin_sim::path_angle`].
     pub paths: usize,
+    /// Tetrahedra or an extruded hexahedral mesh (the design's `mesh.kind`).
+    pub kind: MeshKind,
+    /// Layer thickness along the axis of an extruded mesh `[m]`, > 0 (unused for tetrahedra).
+    pub axial_size: f64,
 }
 
 impl MeshSettings {
@@ -37,6 +43,8 @@ impl MeshSettings {
             size: design.mesh.size,
             order: design.mesh.order,
             paths,
+            kind: design.mesh.kind,
+            axial_size: design.mesh.axial_size(),
         }
     }
 
@@ -66,6 +74,47 @@ impl MeshSettings {
                 "mesh.order",
                 format!("{} must be 1 or 2", self.order),
             ));
+        }
+        if self.kind == MeshKind::Extruded
+            && !(self.axial_size.is_finite()
+                && self.axial_size > 0.0
+                && design.length / self.axial_size <= 1.0e4)
+        {
+            return Err(FeaError::invalid(
+                "mesh.axial_size",
+                format!(
+                    "{} m must be positive and give at most 10 000 layers along the {} m length",
+                    self.axial_size, design.length
+                ),
+            ));
+        }
+        if self.kind == MeshKind::Tetrahedra && design.reinforcement.is_some() {
+            return Err(FeaError::invalid(
+                "mesh.kind",
+                "a design with [reinforcement] needs kind = \"extruded\": the skin is a layer of \
+                 the extruded cross-section",
+            ));
+        }
+        if self.kind == MeshKind::Extruded && design.is_conical() {
+            return Err(FeaError::invalid(
+                "mesh.kind",
+                "an extruded mesh needs a prismatic actuator (one outer_radius); mesh a conical \
+                 one with kind = \"tetrahedra\"",
+            ));
+        }
+        if self.kind == MeshKind::Extruded {
+            if let Some((i, _)) = design
+                .chambers
+                .iter()
+                .enumerate()
+                .find(|(_, c)| c.inner_radius <= 0.0)
+            {
+                return Err(FeaError::invalid(
+                    format!("chambers[{i}].inner_radius"),
+                    "an extruded mesh needs chambers off the axis (inner_radius > 0): its core \
+                     is a disc inside the smallest inner radius; use kind = \"tetrahedra\"",
+                ));
+            }
         }
         if self.paths < 3 {
             return Err(FeaError::invalid(
@@ -124,6 +173,9 @@ fn mm(x: f64) -> String {
 pub fn geometry_script(design: &Design, settings: &MeshSettings) -> Result<String, FeaError> {
     check_design(design)?;
     settings.check(design)?;
+    if settings.kind == MeshKind::Extruded {
+        return Ok(extruded_script(design, settings));
+    }
     let mut g = String::new();
     let w = &mut g;
     let l = design.length;
@@ -267,4 +319,256 @@ pub fn geometry_script(design: &Design, settings: &MeshSettings) -> Result<Strin
         let _ = writeln!(w, "Physical Volume(\"{CAP_SET}\") = cap();");
     }
     Ok(g)
+}
+
+/// Angles of the cross-section's radial grid lines, sorted in [0, 2π): every chamber's edges
+/// and centre, every surface path's (so that mesh nodes lie on the paths), and more so that no
+/// interval spans more than 60°.
+fn grid_angles(design: &Design, paths: usize) -> Vec<f64> {
+    use std::f64::consts::{PI, TAU};
+    let mut a: Vec<f64> = (0..paths)
+        .map(|k| softkin_sim::path_angle(k, paths))
+        .chain(
+            design
+                .chambers
+                .iter()
+                .flat_map(|c| [c.angle, c.angle - 0.5 * c.span, c.angle + 0.5 * c.span]),
+        )
+        .map(|x| x.rem_euclid(TAU))
+        .collect();
+    a.push(0.0);
+    a.sort_by(f64::total_cmp);
+    a.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
+    if a.len() > 1 && TAU - a[a.len() - 1] < 1e-9 {
+        a.pop();
+    }
+    let mut out = Vec::new();
+    for i in 0..a.len() {
+        let next = if i + 1 < a.len() {
+            a[i + 1]
+        } else {
+            a[0] + TAU
+        };
+        let n = ((next - a[i]) / (PI / 3.0) - 1e-9).ceil().max(1.0) as usize;
+        for k in 0..n {
+            out.push(a[i] + (next - a[i]) * k as f64 / n as f64);
+        }
+    }
+    out
+}
+
+/// Radii of the cross-section's rings, increasing: the core's (the smallest chamber inner
+/// radius, or half the outer radius for a plain rod), every chamber's inner and outer radius,
+/// the skin's inner radius, the outer radius.
+fn grid_radii(design: &Design) -> Vec<f64> {
+    let r_out = design.outer_radius_base;
+    let mut r: Vec<f64> = design
+        .chambers
+        .iter()
+        .flat_map(|c| [c.inner_radius, c.outer_radius])
+        .filter(|&x| x > 0.0)
+        .collect();
+    if r.is_empty() {
+        r.push(0.5 * r_out);
+    }
+    if let Some(s) = &design.reinforcement {
+        r.push(r_out - s.thickness);
+    }
+    r.push(r_out);
+    r.sort_by(f64::total_cmp);
+    r.dedup_by(|x, y| (*x - *y).abs() < 1e-9 * r_out);
+    r
+}
+
+/// Which part of the section a grid cell is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Region {
+    Material,
+    Skin,
+    Chamber,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    Base,
+    Chambered,
+    Cap,
+}
+
+/// Segments for a curve of `length` at element size `size`: ⌈length / size⌉, at least 1.
+fn segments(length: f64, size: f64) -> usize {
+    ((length / size - 1e-9).ceil() as usize).max(1)
+}
+
+/// The extruded mesh (see [`MeshKind::Extruded`]). The cross-section is a polar grid: rings
+/// between [`grid_radii`] and sectors between [`grid_angles`], each cell a structured
+/// (transfinite) patch that is material, skin or chamber, and inside the innermost ring a core
+/// disc meshed freely in quadrilaterals (convex: good quads). The section is extruded in three
+/// stages (solid base, chambered part, cap); every stage extrudes every surface, so the stages
+/// share their interfaces node for node; the chamber cells of the chambered stage belong to no
+/// physical volume and are not written (they are the cavities).
+fn extruded_script(design: &Design, settings: &MeshSettings) -> String {
+    let mut g = String::new();
+    let r_out = design.outer_radius_base;
+    let (zb, zc) = design.chambered_range();
+    let l = design.length;
+    let h = settings.size;
+    let _ = writeln!(
+        g,
+        "// softkin-fea: {} (lengths in mm), extruded hexahedra",
+        design.name.replace('\n', " ")
+    );
+    for line in [
+        "Mesh.RecombineAll = 1;".to_owned(),
+        "Mesh.Algorithm = 6;".to_owned(),
+        // Blossom recombination: the structured cells are quadrilaterals by construction, the
+        // core disc (convex, an even number of boundary segments) recombines completely.
+        "Mesh.RecombinationAlgorithm = 1;".to_owned(),
+        format!("Mesh.ElementOrder = {};", settings.order),
+        "Mesh.SecondOrderIncomplete = 1;".to_owned(),
+        format!("Mesh.CharacteristicLengthMax = {};", mm(h)),
+        "Mesh.SaveAll = 0;".to_owned(),
+        "Mesh.ScalingFactor = 0.001;".to_owned(),
+    ] {
+        let _ = writeln!(g, "{line}");
+    }
+    let angles = grid_angles(design, settings.paths);
+    let radii = grid_radii(design);
+    let (na, nr) = (angles.len(), radii.len());
+    let interval = |j: usize| (angles[(j + 1) % na] - angles[j]).rem_euclid(std::f64::consts::TAU);
+    // Points: the centre (1), then point(k, j) = 2 + k·na + j.
+    let point = |k: usize, j: usize| 2 + k * na + (j % na);
+    let _ = writeln!(g, "Point(1) = {{0, 0, 0, {}}};", mm(h));
+    for (k, &r) in radii.iter().enumerate() {
+        for (j, &a) in angles.iter().enumerate() {
+            let (s, c) = a.sin_cos();
+            let _ = writeln!(
+                g,
+                "Point({}) = {{{}, {}, 0, {}}};",
+                point(k, j),
+                mm(r * c),
+                mm(r * s),
+                mm(h)
+            );
+        }
+    }
+    // Curves: arc(k, j) from point(k, j) to point(k, j + 1); line(k, j) from point(k, j) to
+    // point(k + 1, j). Every cell is a structured patch, so an arc's count is its sector's on
+    // every ring: the arc length at the middle radius of the grid over the element size (arcs
+    // outside it are coarser, inside finer, by at most the ratio of the radii).
+    let r_ref = 0.5 * (radii[0] + r_out);
+    let mut sector_counts: Vec<usize> = (0..na).map(|j| segments(r_ref * interval(j), h)).collect();
+    if sector_counts.iter().sum::<usize>() % 2 == 1 {
+        // The free-meshed core disc recombines into quadrilaterals only when its boundary has
+        // an even number of segments: refine the widest sector by one.
+        let widest = (0..na)
+            .max_by(|&a, &b| interval(a).total_cmp(&interval(b)))
+            .unwrap_or(0);
+        sector_counts[widest] += 1;
+    }
+    let arc_count = |_k: usize, j: usize| sector_counts[j];
+    let arc = |k: usize, j: usize| 1 + k * na + j;
+    let line = |k: usize, j: usize| 1 + nr * na + k * na + j;
+    for k in 0..nr {
+        for j in 0..na {
+            let _ = writeln!(
+                g,
+                "Circle({}) = {{{}, 1, {}}};",
+                arc(k, j),
+                point(k, j),
+                point(k, j + 1)
+            );
+            let _ = writeln!(
+                g,
+                "Transfinite Curve{{{}}} = {};",
+                arc(k, j),
+                arc_count(k, j) + 1
+            );
+        }
+    }
+    for k in 0..nr - 1 {
+        let n = segments(radii[k + 1] - radii[k], h) + 1;
+        for j in 0..na {
+            let _ = writeln!(
+                g,
+                "Line({}) = {{{}, {}}};",
+                line(k, j),
+                point(k, j),
+                point(k + 1, j)
+            );
+            let _ = writeln!(g, "Transfinite Curve{{{}}} = {n};", line(k, j));
+        }
+    }
+    // Surfaces, with their boundary-curve counts (Extrude returns, per surface, [top, volume,
+    // one lateral surface per boundary curve]) and regions.
+    let mut surfaces: Vec<(usize, usize, Region)> = Vec::new();
+    let core: Vec<String> = (0..na).map(|j| arc(0, j).to_string()).collect();
+    let _ = writeln!(g, "Curve Loop(1) = {{{}}};", core.join(", "));
+    let _ = writeln!(g, "Plane Surface(1) = {{1}};");
+    surfaces.push((1, na, Region::Material));
+    let skin_ring = design.reinforcement.map(|_| nr - 2);
+    for k in 0..nr - 1 {
+        for (j, &a0) in angles.iter().enumerate() {
+            let t = 2 + k * na + j;
+            let _ = writeln!(
+                g,
+                "Curve Loop({t}) = {{{}, {}, -{}, -{}}};",
+                arc(k, j),
+                line(k, (j + 1) % na),
+                arc(k + 1, j),
+                line(k, j)
+            );
+            let _ = writeln!(g, "Plane Surface({t}) = {{{t}}};");
+            let _ = writeln!(g, "Transfinite Surface{{{t}}};");
+            let (rm, am) = (0.5 * (radii[k] + radii[k + 1]), a0 + 0.5 * interval(j));
+            let region = if skin_ring == Some(k) {
+                Region::Skin
+            } else if design.chambers.iter().any(|c| c.contains(rm, am)) {
+                Region::Chamber
+            } else {
+                Region::Material
+            };
+            surfaces.push((t, 4, region));
+        }
+    }
+    let stages = [
+        (0.0, zb, Stage::Base),
+        (zb, zc, Stage::Chambered),
+        (zc, l, Stage::Cap),
+    ];
+    let mut current: Vec<String> = surfaces.iter().map(|s| s.0.to_string()).collect();
+    let mut groups: [Vec<String>; 3] = Default::default(); // body, skin, cap
+    for (k, &(z0, z1, stage)) in stages.iter().enumerate() {
+        if z1 - z0 <= 0.0 {
+            continue;
+        }
+        let layers = ((z1 - z0) / settings.axial_size - 1e-9).ceil().max(1.0) as usize;
+        let name = format!("ex{k}");
+        let _ = writeln!(
+            g,
+            "{name}[] = Extrude{{0, 0, {}}}{{ Surface{{{}}}; Layers{{{layers}}}; Recombine; }};",
+            mm(z1 - z0),
+            current.join(", ")
+        );
+        let mut offset = 0;
+        let mut next = Vec::with_capacity(surfaces.len());
+        for &(_, n_curves, region) in &surfaces {
+            let vol = format!("{name}[{}]", offset + 1);
+            next.push(format!("{name}[{offset}]"));
+            match (stage, region) {
+                (Stage::Cap, _) => groups[2].push(vol),
+                (Stage::Chambered, Region::Chamber) => {}
+                (_, Region::Skin) => groups[1].push(vol),
+                (_, _) => groups[0].push(vol),
+            }
+            offset += 2 + n_curves;
+        }
+        current = next;
+    }
+    for (set, vols) in [BODY_SET, SKIN_SET, CAP_SET].iter().zip(&groups) {
+        if !vols.is_empty() {
+            let _ = writeln!(g, "Physical Volume(\"{set}\") = {{{}}};", vols.join(", "));
+        }
+    }
+    g
 }

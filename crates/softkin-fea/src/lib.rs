@@ -19,7 +19,8 @@
 //!    fractions via `*TIME POINTS`).
 //! 3. [`solve_case`]: run ccx with a wall-clock limit, read the `.dat` tables ([`parse_dat`]) and
 //!    the `.sta` summary ([`parse_sta`]; an `.frd` reader is [`parse_frd`]), detect a ramp that
-//!    stops short ("failed: limit point near p = …"), and return the deformed paths, resampled,
+//!    stops short at a limit point of the design ("limit point near p = …", a [`LimitPoint`]) or
+//!    fails otherwise, and return the deformed paths, resampled,
 //!    as [`softkin::Sample`]s with [`Provenance`].
 //! 4. [`Campaign`], [`run_campaign`], [`collect`]: many cases, each in its own folder, in
 //!    parallel, resumable, shardable ([`Shard`]), merged into a [`softkin::Dataset`]. The solver
@@ -52,7 +53,7 @@ pub use campaign::{
 pub use cases::{cases_from_csv, latin_hypercube_cases};
 pub use deck::{compressibility_d1, path_set_name, write_deck, LoadCase, Ramp, StepOptions};
 pub use error::{FeaError, INSTALL_HINT};
-pub use geometry::{check_design, geometry_script, MeshSettings, BODY_SET, CAP_SET};
+pub use geometry::{check_design, geometry_script, MeshSettings, BODY_SET, CAP_SET, SKIN_SET};
 pub use mesh::{ElementType, FeMesh, ModelSets, Part};
 pub use results::{
     converged_displacement_increments, parse_dat, parse_frd, parse_sta, DatTable, Frd, FrdBlock,
@@ -60,7 +61,7 @@ pub use results::{
 };
 pub use solve::{
     load_mesh, mesh_design, resample_path, sample_id, solve_case, CaseOutcome, FeaOptions,
-    LoadPoint, MeshedModel, Provenance, Resample, GEO_FILE, JOB, LIMIT_POINT_COMPLIANCE_GROWTH,
-    MESH_FILE,
+    LimitPoint, LoadPoint, MeshedModel, Provenance, Resample, GEO_FILE, JOB,
+    LIMIT_POINT_COMPLIANCE_GROWTH, MESH_FILE,
 };
 pub use tools::{find_tool, Tools};

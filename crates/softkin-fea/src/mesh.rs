@@ -6,15 +6,21 @@ use std::collections::HashMap;
 use softkin_sim::Design;
 
 use crate::error::FeaError;
-use crate::geometry::{BODY_SET, CAP_SET};
+use crate::geometry::{BODY_SET, CAP_SET, SKIN_SET};
 
-/// Element type of a tetrahedral mesh.
+/// Element type of a mesh (one type per mesh).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ElementType {
     /// 4-node linear tetrahedron (locks in bending; for checks only).
     C3D4,
-    /// 10-node quadratic tetrahedron (the default).
+    /// 10-node quadratic tetrahedron (the default of a tetrahedral mesh).
     C3D10,
+    /// 8-node linear hexahedron of an extruded mesh, solved as C3D8I (incompatible modes,
+    /// which removes the shear locking of plain C3D8 in bending).
+    C3D8,
+    /// 20-node quadratic hexahedron of an extruded mesh (the default there), solved as C3D20R
+    /// (reduced integration: no volumetric locking of the nearly incompressible silicone).
+    C3D20,
 }
 
 impl ElementType {
@@ -23,14 +29,44 @@ impl ElementType {
         match self {
             ElementType::C3D4 => 4,
             ElementType::C3D10 => 10,
+            ElementType::C3D8 => 8,
+            ElementType::C3D20 => 20,
         }
     }
 
-    /// The CalculiX / Abaqus name.
+    /// The name in the mesh file (gmsh's `.inp` export).
+    pub fn mesh_name(self) -> &'static str {
+        match self {
+            ElementType::C3D4 => "C3D4",
+            ElementType::C3D10 => "C3D10",
+            ElementType::C3D8 => "C3D8",
+            ElementType::C3D20 => "C3D20",
+        }
+    }
+
+    /// The CalculiX element the deck uses (see the variants).
     pub fn name(self) -> &'static str {
         match self {
             ElementType::C3D4 => "C3D4",
             ElementType::C3D10 => "C3D10",
+            ElementType::C3D8 => "C3D8I",
+            ElementType::C3D20 => "C3D20R",
+        }
+    }
+
+    /// Number of faces (4 for tetrahedra, 6 for hexahedra).
+    pub fn face_count(self) -> usize {
+        match self {
+            ElementType::C3D4 | ElementType::C3D10 => 4,
+            ElementType::C3D8 | ElementType::C3D20 => 6,
+        }
+    }
+
+    /// Number of corner nodes of a face (3 or 4).
+    pub fn face_corners(self) -> usize {
+        match self {
+            ElementType::C3D4 | ElementType::C3D10 => 3,
+            ElementType::C3D8 | ElementType::C3D20 => 4,
         }
     }
 
@@ -38,6 +74,10 @@ impl ElementType {
     /// first, then the midside nodes for C3D10. CalculiX numbers tetrahedron faces
     /// 1: 1-2-3, 2: 1-4-2, 3: 2-4-3, 4: 3-4-1 (1-based nodes; midside nodes 5..10 on the edges
     /// 1-2, 2-3, 3-1, 1-4, 2-4, 3-4).
+    ///
+    /// Hexahedron faces (CalculiX): 1: 1-2-3-4, 2: 5-8-7-6, 3: 1-5-6-2, 4: 2-6-7-3, 5: 3-7-8-4,
+    /// 6: 4-8-5-1 (midside nodes 9..20 on the edges 1-2, 2-3, 3-4, 4-1, 5-6, 6-7, 7-8, 8-5,
+    /// 1-5, 2-6, 3-7, 4-8).
     pub fn face_nodes(self, f: usize) -> &'static [usize] {
         const LIN: [[usize; 3]; 4] = [[0, 1, 2], [0, 3, 1], [1, 3, 2], [2, 3, 0]];
         const QUAD: [[usize; 6]; 4] = [
@@ -46,9 +86,27 @@ impl ElementType {
             [1, 3, 2, 8, 9, 5],
             [2, 3, 0, 9, 7, 6],
         ];
+        const HEX8: [[usize; 4]; 6] = [
+            [0, 1, 2, 3],
+            [4, 7, 6, 5],
+            [0, 4, 5, 1],
+            [1, 5, 6, 2],
+            [2, 6, 7, 3],
+            [3, 7, 4, 0],
+        ];
+        const HEX20: [[usize; 8]; 6] = [
+            [0, 1, 2, 3, 8, 9, 10, 11],
+            [4, 7, 6, 5, 15, 14, 13, 12],
+            [0, 4, 5, 1, 16, 12, 17, 8],
+            [1, 5, 6, 2, 17, 13, 18, 9],
+            [2, 6, 7, 3, 18, 14, 19, 10],
+            [3, 7, 4, 0, 19, 15, 16, 11],
+        ];
         match self {
             ElementType::C3D4 => &LIN[f % 4],
             ElementType::C3D10 => &QUAD[f % 4],
+            ElementType::C3D8 => &HEX8[f % 6],
+            ElementType::C3D20 => &HEX20[f % 6],
         }
     }
 }
@@ -60,9 +118,11 @@ pub enum Part {
     Body,
     /// The tip cap, cap material.
     Cap,
+    /// The hoop-reinforced skin of the body (orthotropic, see `softkin_sim::Reinforcement`).
+    Skin,
 }
 
-/// A tetrahedral mesh in SI units (coordinates in m), as read from gmsh's `.inp` export.
+/// A tetrahedral or hexahedral mesh in SI units (coordinates in m), as read from gmsh's `.inp` export.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FeMesh {
     /// Node ids, in file order.
@@ -142,23 +202,29 @@ impl FeMesh {
                         let ty = match ty.to_ascii_uppercase().as_str() {
                             "C3D10" => ElementType::C3D10,
                             "C3D4" => ElementType::C3D4,
+                            "C3D20" => ElementType::C3D20,
+                            "C3D8" => ElementType::C3D8,
                             other => {
                                 return Err(FeaError::parse(
                                     file,
                                     line_no,
                                     format!(
                                         "element type `{other}` is not supported; the mesh must \
-                                         hold tetrahedra only (C3D4 or C3D10): export physical \
-                                         volumes only"
+                                         hold tetrahedra (C3D4, C3D10) or hexahedra (C3D8, \
+                                         C3D20) of one type: export physical volumes only"
                                     ),
                                 ))
                             }
                         };
-                        if element_type.is_some_and(|t| t != ty) {
+                        if let Some(t) = element_type.filter(|&t| t != ty) {
                             return Err(FeaError::parse(
                                 file,
                                 line_no,
-                                "mixed element types (C3D4 and C3D10) in one mesh",
+                                format!(
+                                    "mixed element types ({} and {}) in one mesh",
+                                    t.mesh_name(),
+                                    ty.mesh_name()
+                                ),
                             ));
                         }
                         element_type = Some(ty);
@@ -171,6 +237,7 @@ impl FeMesh {
                     {
                         BODY_SET => Block::Elset(Part::Body),
                         CAP_SET => Block::Elset(Part::Cap),
+                        SKIN_SET => Block::Elset(Part::Skin),
                         _ => Block::OtherSet,
                     },
                     _ => Block::None,
@@ -261,13 +328,16 @@ impl FeMesh {
                 FeaError::parse(
                     file,
                     line_no,
-                    format!("element {id} is in neither the {BODY_SET} nor the {CAP_SET} set"),
+                    format!(
+                        "element {id} is in none of the {BODY_SET}, {SKIN_SET} and {CAP_SET} sets"
+                    ),
                 )
             })?;
             element_ids.push(id);
             connectivity.push(conn);
             parts.push(part);
         }
+        let (node_ids, coordinates) = drop_free_nodes(node_ids, coordinates, &mut connectivity);
         Ok(FeMesh {
             node_ids,
             coordinates,
@@ -288,14 +358,18 @@ impl FeMesh {
         self.element_ids.len()
     }
 
-    /// Boundary faces: `(element index, face index 0..4)` of the faces that belong to exactly one
+    /// Boundary faces: `(element index, face index)` of the faces that belong to exactly one
     /// element.
     pub fn boundary_faces(&self) -> Vec<(usize, usize)> {
-        let mut count: HashMap<[usize; 3], (usize, usize, u32)> = HashMap::new();
+        let ty = self.element_type;
+        let mut count: HashMap<[usize; 4], (usize, usize, u32)> = HashMap::new();
         for (e, conn) in self.connectivity.iter().enumerate() {
-            for f in 0..4 {
-                let nodes = self.element_type.face_nodes(f);
-                let mut key = [conn[nodes[0]], conn[nodes[1]], conn[nodes[2]]];
+            for f in 0..ty.face_count() {
+                let nodes = ty.face_nodes(f);
+                let mut key = [usize::MAX; 4];
+                for (k, &n) in nodes[..ty.face_corners()].iter().enumerate() {
+                    key[k] = conn[n];
+                }
                 key.sort_unstable();
                 count
                     .entry(key)
@@ -313,12 +387,42 @@ impl FeMesh {
     }
 }
 
+/// Remove the nodes that no element uses (gmsh writes the nodes of unsaved volumes too: the
+/// cavities of an extruded mesh), renumbering the connectivity.
+fn drop_free_nodes(
+    node_ids: Vec<u32>,
+    coordinates: Vec<[f64; 3]>,
+    connectivity: &mut [Vec<usize>],
+) -> (Vec<u32>, Vec<[f64; 3]>) {
+    let mut used = vec![false; node_ids.len()];
+    for &n in connectivity.iter().flatten() {
+        used[n] = true;
+    }
+    if used.iter().all(|&u| u) {
+        return (node_ids, coordinates);
+    }
+    let mut new_index = vec![usize::MAX; node_ids.len()];
+    let mut ids = Vec::new();
+    let mut xs = Vec::new();
+    for (i, (&id, &x)) in node_ids.iter().zip(&coordinates).enumerate() {
+        if used[i] {
+            new_index[i] = ids.len();
+            ids.push(id);
+            xs.push(x);
+        }
+    }
+    for n in connectivity.iter_mut().flatten() {
+        *n = new_index[*n];
+    }
+    (ids, xs)
+}
+
 /// The sets the CalculiX model needs, built from the geometry of the design.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelSets {
     /// Node indices on the clamped base (z = 0).
     pub base: Vec<usize>,
-    /// Per chamber, the wall faces `(element index, face index 0..4)`.
+    /// Per chamber, the wall faces `(element index, face index)`.
     pub chamber_faces: Vec<Vec<(usize, usize)>>,
     /// Per surface path, the node indices on it ordered base → tip (by z).
     pub paths: Vec<Vec<usize>>,

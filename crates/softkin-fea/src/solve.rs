@@ -210,6 +210,22 @@ pub struct LoadPoint {
     pub sample: Sample,
 }
 
+/// A limit point of a load ramp: the load beyond which the design has no nearby equilibrium
+/// (ballooning, snap-through), bracketed by the last converged increment and the smallest
+/// increment beyond it that CalculiX tried.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LimitPoint {
+    /// The last converged fraction of the ramp (the bracket's lower end), in [0, 1).
+    pub fraction: f64,
+    /// The upper end of the bracket: the last converged fraction plus the last attempted
+    /// increment, ≤ 1.
+    pub upper_fraction: f64,
+    /// The chamber pressures at the lower end `[Pa]` (for a gravity ramp: the case's pressures).
+    pub pressure: Vec<f64>,
+    /// The chamber pressures at the upper end `[Pa]`.
+    pub upper_pressure: Vec<f64>,
+}
+
 /// The result of one load case.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CaseOutcome {
@@ -217,6 +233,9 @@ pub struct CaseOutcome {
     pub points: Vec<LoadPoint>,
     /// `None` when the full load was reached; else why not (`failed: limit point near p = …`).
     pub failure: Option<String>,
+    /// The limit point, when the ramp stopped at one (then `failure` says so too); `None` when
+    /// the full load was reached or the solve failed for another reason.
+    pub limit: Option<LimitPoint>,
     /// The fraction of the ramp reached (1 when converged).
     pub converged_fraction: f64,
     /// Mesh and solver facts.
@@ -393,6 +412,7 @@ pub fn solve_case(
         sample.gravity = Vector3::from(load.gravity);
         points.push(LoadPoint { fraction, sample });
     }
+    let mut limit = None;
     let failure = if converged {
         if points
             .last()
@@ -407,18 +427,25 @@ pub fn solve_case(
         None
     } else {
         let growth = compliance_growth(&rows, &converged_displacement_increments(&log), out_step);
-        Some(limit_point_reason(
-            case,
-            reached,
-            two_steps,
-            &rows,
-            &error_lines,
-            growth,
-        ))
+        let (reason, is_limit) =
+            limit_point_reason(case, reached, two_steps, &rows, &error_lines, growth);
+        if is_limit {
+            let upper = (reached
+                + last_attempt(&rows, out_step).unwrap_or(opts.step.min_increment))
+            .min(1.0);
+            limit = Some(LimitPoint {
+                fraction: reached,
+                upper_fraction: upper,
+                pressure: case.at_fraction(reached).pressure,
+                upper_pressure: case.at_fraction(upper).pressure,
+            });
+        }
+        Some(reason)
     };
     Ok(CaseOutcome {
         points,
         failure,
+        limit,
         converged_fraction: if converged { 1.0 } else { reached },
         provenance,
     })
@@ -454,6 +481,20 @@ fn compliance_growth(rows: &[StaRow], disp: &[f64], out_step: u32) -> Option<f64
 /// softening towards zero stiffness) rather than stalled Newton iterations.
 pub const LIMIT_POINT_COMPLIANCE_GROWTH: f64 = 5.0;
 
+/// The size of the last increment attempted in the output step after its last converged one
+/// (the step CalculiX could not take), if any.
+fn last_attempt(rows: &[StaRow], out_step: u32) -> Option<f64> {
+    let last_ok = rows.iter().rposition(|r| r.converged && r.step == out_step);
+    rows.iter()
+        .enumerate()
+        .filter(|&(i, r)| !r.converged && r.step == out_step && last_ok.map_or(true, |k| i > k))
+        .map(|(_, r)| r.increment_size)
+        .filter(|&d| d > 0.0)
+        .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.min(d))))
+}
+
+/// Why a ramp stopped short, and whether the stop is a limit point of the design (`true`) or a
+/// failure (stalled iterations, no equilibrium under gravity alone).
 fn limit_point_reason(
     case: &LoadCase,
     reached: f64,
@@ -461,7 +502,7 @@ fn limit_point_reason(
     rows: &[StaRow],
     errors: &[&str],
     growth: Option<f64>,
-) -> String {
+) -> (String, bool) {
     let why = errors
         .first()
         .map(|e| {
@@ -482,9 +523,9 @@ fn limit_point_reason(
             .filter(|r| r.converged)
             .map(|r| r.step_time)
             .fold(0.0, f64::max);
-        return format!(
-            "failed: no equilibrium under gravity alone beyond {:.3} of it ({why})",
-            g
+        return (
+            format!("failed: no equilibrium under gravity alone beyond {g:.3} of it ({why})"),
+            false,
         );
     }
     match case.ramp() {
@@ -495,27 +536,35 @@ fn limit_point_reason(
                 .map(|p| format!("{:.2}", p * reached / 1e3))
                 .collect();
             let pmax = case.pressure.iter().fold(0.0_f64, |a, &b| a.max(b.abs())) * reached;
-            let what = match growth {
-                Some(g) if g < LIMIT_POINT_COMPLIANCE_GROWTH => format!(
-                    "failed: no convergence beyond p = {:.2} kPa ({reached:.3} of the load: [{}] \
-                     kPa; {why}); not a limit point: the compliance grew only {g:.1}x over the \
-                     ramp, the Newton iterations stalled (try a finer mesh)",
-                    pmax / 1e3,
-                    p.join(", ")
+            match growth {
+                Some(g) if g < LIMIT_POINT_COMPLIANCE_GROWTH => (
+                    format!(
+                        "failed: no convergence beyond p = {:.2} kPa ({reached:.3} of the load: \
+                         [{}] kPa; {why}); not a limit point: the compliance grew only {g:.1}x \
+                         over the ramp, the Newton iterations stalled (try a finer mesh)",
+                        pmax / 1e3,
+                        p.join(", ")
+                    ),
+                    false,
                 ),
-                _ => format!(
-                    "failed: limit point near p = {:.2} kPa ({reached:.3} of the load: [{}] kPa; \
-                     {why}{})",
-                    pmax / 1e3,
-                    p.join(", "),
-                    growth.map_or(String::new(), |g| format!("; compliance grew {g:.1}x"))
+                _ => (
+                    format!(
+                        "limit point near p = {:.2} kPa ({reached:.3} of the load: [{}] kPa; \
+                         {why}{})",
+                        pmax / 1e3,
+                        p.join(", "),
+                        growth.map_or(String::new(), |g| format!("; compliance grew {g:.1}x"))
+                    ),
+                    true,
                 ),
-            };
-            what
+            }
         }
-        Ramp::Gravity => format!(
-            "failed: limit point near {reached:.3} of gravity [{}, {}, {}] m/s² ({why})",
-            case.gravity[0], case.gravity[1], case.gravity[2]
+        Ramp::Gravity => (
+            format!(
+                "limit point near {reached:.3} of gravity [{}, {}, {}] m/s² ({why})",
+                case.gravity[0], case.gravity[1], case.gravity[2]
+            ),
+            true,
         ),
     }
 }
@@ -604,23 +653,40 @@ mod tests {
             g,
         );
         assert!(
-            r.starts_with("failed: no convergence beyond p = 10.00 kPa"),
-            "{r}"
+            r.0.starts_with("failed: no convergence beyond p = 10.00 kPa"),
+            "{}",
+            r.0
         );
-        assert!(r.contains("not a limit point"), "{r}");
+        assert!(r.0.contains("not a limit point"), "{}", r.0);
+        assert!(!r.1, "a failure, not a limit point");
         // Compliance ×20: the structure softens toward a limit point.
         let g = compliance_growth(&rows, &[1e-4, 2e-3], 1);
         let r = limit_point_reason(&case, 0.5, false, &rows, &[], g);
-        assert!(
-            r.starts_with("failed: limit point near p = 10.00 kPa"),
-            "{r}"
-        );
+        assert!(r.0.starts_with("limit point near p = 10.00 kPa"), "{}", r.0);
+        assert!(r.1, "a limit point");
         // Unpaired data: a limit point is assumed (the safe reading: no result either way).
         assert_eq!(compliance_growth(&rows, &[1e-4], 1), None);
         // Only the output step counts.
         let two = [row(1, true, 1.0), row(2, true, 0.1), row(2, true, 0.1)];
         let g = compliance_growth(&two, &[5.0, 1e-4, 3e-4], 2).unwrap();
         assert!((g - 3.0).abs() < 1e-12, "{g}");
+    }
+
+    #[test]
+    fn the_bracket_ends_at_the_smallest_failed_attempt_after_the_last_converged_one() {
+        let rows = [
+            row(1, true, 0.1),
+            row(1, false, 0.1),
+            row(1, true, 0.05),
+            row(1, false, 0.05),
+            row(1, false, 0.0125),
+            row(1, false, 0.003),
+        ];
+        assert_eq!(last_attempt(&rows, 1), Some(0.003));
+        // Failed attempts before the last converged increment do not count.
+        assert_eq!(last_attempt(&rows[..3], 1), None);
+        // Only the output step counts.
+        assert_eq!(last_attempt(&rows, 2), None);
     }
 
     #[test]

@@ -158,68 +158,173 @@ fn coarse_actuator_end_to_end() {
     );
 }
 
-/// A straight neo-Hookean-free, linear-elastic cantilever (Ø10 mm × 100 mm rod, E = 20 MPa,
-/// ν = 0.3, ρ = 1000 kg/m³) under its own weight (g = 9.81 m/s² along −y) against Timoshenko
-/// beam theory: δ = qL⁴/(8EI) + qL²/(2κGA), q = ρgA, κ = 6(1 + ν)/(7 + 6ν). The deflection
-/// is ~1 % of the length (geometric nonlinearity is negligible); the tolerance is 3 % (the
-/// clamp fixes the base section's Poisson contraction, which beam theory ignores).
+/// A straight linear-elastic cantilever (Ø10 mm × 100 mm rod, E = 20 MPa, ν = 0.3,
+/// ρ = 1000 kg/m³) under its own weight (g = 9.81 m/s² along −y) against Timoshenko beam
+/// theory: δ = qL⁴/(8EI) + qL²/(2κGA), q = ρgA, κ = 6(1 + ν)/(7 + 6ν). The deflection is ~1 %
+/// of the length (geometric nonlinearity is negligible); the tolerance is 3 % (the clamp fixes
+/// the base section's Poisson contraction, which beam theory ignores). Both mesh kinds: free
+/// quadratic tetrahedra and extruded 20-node hexahedra.
 #[test]
 fn cantilever_under_gravity_matches_beam_theory() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
-    let design = Design::from_toml_str(
-        "name = \"cantilever\"\nlength = 0.1\nouter_radius = 0.005\nbase_length = 0.0\n\
-         cap_length = 0.0\n[body]\nyoungs_modulus = 2.0e7\npoisson_ratio = 0.3\n\
-         density = 1000.0\n[mesh]\nsize = 0.0025\norder = 2\n",
+    for kind in ["tetrahedra", "extruded"] {
+        let design = Design::from_toml_str(&format!(
+            "name = \"cantilever\"\nlength = 0.1\nouter_radius = 0.005\nbase_length = 0.0\n\
+             cap_length = 0.0\n[body]\nyoungs_modulus = 2.0e7\npoisson_ratio = 0.3\n\
+             density = 1000.0\n[mesh]\nsize = 0.0025\norder = 2\nkind = \"{kind}\"\n\
+             axial_size = 0.005\n"
+        ))
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let settings = MeshSettings::from_design(&design, 3);
+        let model =
+            mesh_design(&design, &settings, &dir.path().join("mesh"), &tools, 300.0).unwrap();
+        let case = LoadCase::pressures(vec![]).with_gravity([0.0, -9.81, 0.0]);
+        let out = solve_case(
+            &model,
+            "beam",
+            &case,
+            &dir.path().join("case"),
+            &tools,
+            &FeaOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(out.failure, None, "{kind}");
+        let full = &out.points.last().unwrap().sample;
+        let got = -tip(full)[1];
+        let (r, l, e, nu, rho, g) = (0.005_f64, 0.1_f64, 2.0e7_f64, 0.3_f64, 1000.0, 9.81);
+        let area = std::f64::consts::PI * r * r;
+        let inertia = std::f64::consts::PI * r.powi(4) / 4.0;
+        let q = rho * g * area;
+        let kappa = 6.0 * (1.0 + nu) / (7.0 + 6.0 * nu);
+        let shear = e / (2.0 * (1.0 + nu));
+        let want = q * l.powi(4) / (8.0 * e * inertia) + q * l * l / (2.0 * kappa * shear * area);
+        eprintln!(
+            "cantilever, {kind} ({} {} elements, {} nodes): tip deflection {:.5} mm, \
+             Timoshenko {:.5} mm ({:+.2} %)",
+            model.mesh.element_count(),
+            model.mesh.element_type.name(),
+            model.mesh.node_count(),
+            got * 1e3,
+            want * 1e3,
+            100.0 * (got / want - 1.0)
+        );
+        assert!(
+            (got / want - 1.0).abs() < 0.03,
+            "{kind}: tip deflection: wanted {want:e} m, got {got:e} m"
+        );
+        // Gravity-only cases ramp gravity: the half-load sample has half the gravity and, in
+        // this linear regime, about half the deflection.
+        let half = &out
+            .points
+            .iter()
+            .find(|p| (p.fraction - 0.5).abs() < 1e-12)
+            .unwrap()
+            .sample;
+        assert!((half.gravity.y + 4.905).abs() < 1e-12);
+        let ratio = tip(half)[1] / tip(full)[1];
+        assert!(
+            (ratio - 0.5).abs() < 0.01,
+            "{kind}: half gravity, half deflection: ratio {ratio}"
+        );
+    }
+}
+
+/// The largest hoop strain of the outer surface over chamber 0 (|θ| ≤ 45°) at mid-length, from
+/// the `.frd` at full load: chord lengths between neighbouring outer-surface nodes of one
+/// section, deformed over undeformed.
+fn outer_hoop_strain(case_dir: &Path, r_out: f64, z: f64) -> f64 {
+    let frd = parse_frd(
+        &std::fs::read_to_string(case_dir.join("job.frd")).unwrap(),
+        "job.frd",
     )
     .unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let settings = MeshSettings::from_design(&design, 3);
-    let model = mesh_design(&design, &settings, &dir.path().join("mesh"), &tools, 300.0).unwrap();
-    let case = LoadCase::pressures(vec![]).with_gravity([0.0, -9.81, 0.0]);
-    let out = solve_case(
-        &model,
-        "beam",
-        &case,
-        &dir.path().join("case"),
-        &tools,
-        &FeaOptions::default(),
-    )
-    .unwrap();
-    assert_eq!(out.failure, None);
-    let full = &out.points.last().unwrap().sample;
-    let got = -tip(full)[1];
-    let (r, l, e, nu, rho, g) = (0.005_f64, 0.1_f64, 2.0e7_f64, 0.3_f64, 1000.0, 9.81);
-    let area = std::f64::consts::PI * r * r;
-    let inertia = std::f64::consts::PI * r.powi(4) / 4.0;
-    let q = rho * g * area;
-    let kappa = 6.0 * (1.0 + nu) / (7.0 + 6.0 * nu);
-    let shear = e / (2.0 * (1.0 + nu));
-    let want = q * l.powi(4) / (8.0 * e * inertia) + q * l * l / (2.0 * kappa * shear * area);
-    eprintln!(
-        "cantilever ({} elements): tip deflection {:.5} mm, Timoshenko {:.5} mm ({:+.2} %)",
-        model.mesh.element_count(),
-        got * 1e3,
-        want * 1e3,
-        100.0 * (got / want - 1.0)
-    );
-    assert!(
-        (got / want - 1.0).abs() < 0.03,
-        "tip deflection: wanted {want:e} m, got {got:e} m"
-    );
-    // Gravity-only cases ramp gravity: the half-load sample has half the gravity and, in this
-    // linear regime, about half the deflection.
-    let half = &out
-        .points
+    let u = &frd.displacements().last().unwrap().values;
+    let mut ring: Vec<(f64, [f64; 3], [f64; 3])> = frd
+        .nodes
         .iter()
-        .find(|p| (p.fraction - 0.5).abs() < 1e-12)
-        .unwrap()
-        .sample;
-    assert!((half.gravity.y + 4.905).abs() < 1e-12);
-    let ratio = tip(half)[1] / tip(full)[1];
+        .filter(|(_, x)| (x[0].hypot(x[1]) - r_out).abs() < 1e-5 && (x[2] - z).abs() < 1e-5)
+        .map(|(id, x)| {
+            let d = &u[id];
+            (
+                x[1].atan2(x[0]),
+                *x,
+                [x[0] + d[0], x[1] + d[1], x[2] + d[2]],
+            )
+        })
+        .collect();
+    ring.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let dist = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    ring.windows(2)
+        .filter(|w| w[0].0.abs() <= 0.79 && w[1].0.abs() <= 0.79)
+        .map(|w| (dist(w[0].2, w[1].2) / dist(w[0].1, w[1].1) - 1.0).abs())
+        .fold(0.0, f64::max)
+}
+
+/// The hoop reinforcement does what fibres do: with it, the outer wall over the pressurised
+/// chamber hardly stretches around the circumference (it balloons without), while the
+/// actuator still bends (the skin is as soft as the body along the axis). A skin oriented
+/// wrongly (stiff along the axis) would stop the bending instead.
+#[test]
+fn hoop_reinforcement_stops_ballooning_not_bending() {
+    let Some(tools) = tools() else { return };
+    let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
+    let text = "length = 0.1\nouter_radius = 0.0175\nbase_length = 0.006\ncap_length = 0.01\n\
+         [body]\nyeoh = [19000.0, 900.0, 0.0]\npoisson_ratio = 0.49\ndensity = 1070.0\n\
+         [cap]\nneo_hookean = 100000.0\npoisson_ratio = 0.49\ndensity = 1080.0\n\
+         [[chambers]]\nangle_deg = 0.0\ninner_radius = 0.0055\nouter_radius = 0.0145\n\
+         span_deg = 90.0\n\
+         [[chambers]]\nangle_deg = 120.0\ninner_radius = 0.0055\nouter_radius = 0.0145\n\
+         span_deg = 90.0\n\
+         [[chambers]]\nangle_deg = 240.0\ninner_radius = 0.0055\nouter_radius = 0.0145\n\
+         span_deg = 90.0\n\
+         [reinforcement]\nthickness = 0.001\nhoop_modulus = 2.0e7\n\
+         [mesh]\nsize = 0.006\norder = 2\nkind = \"extruded\"\naxial_size = 0.014\n";
+    let reinforced = Design::from_toml_str(text).unwrap();
+    let mut plain = reinforced.clone();
+    plain.reinforcement = None;
+    let case = LoadCase::pressures(vec![5e3, 0.0, 0.0]);
+    let opts = FeaOptions {
+        step: StepOptions {
+            load_fractions: vec![1.0],
+            max_increment: 0.25,
+            ..StepOptions::default()
+        },
+        ..FeaOptions::default()
+    };
+    let mut results = Vec::new();
+    for (name, design) in [("reinforced", &reinforced), ("plain", &plain)] {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = MeshSettings::from_design(design, 3);
+        let model =
+            mesh_design(design, &settings, &dir.path().join("mesh"), &tools, 300.0).unwrap();
+        let case_dir = dir.path().join("case");
+        let out = solve_case(&model, name, &case, &case_dir, &tools, &opts).unwrap();
+        assert_eq!(out.failure, None, "{name}");
+        // Mid-length of the chambered part lies on a layer boundary: 6 + 6 × 14 / 2 mm.
+        let strain = outer_hoop_strain(&case_dir, 0.0175, 0.048);
+        let bend = -tip(&out.points.last().unwrap().sample)[0];
+        eprintln!(
+            "{name} ({} elements): hoop strain over chamber 0 {:.3} %, tip −x {:.2} mm",
+            model.mesh.element_count(),
+            100.0 * strain,
+            bend * 1e3
+        );
+        results.push((strain, bend));
+    }
+    let ((s_r, b_r), (s_p, b_p)) = (results[0], results[1]);
+    assert!(s_r < 0.005, "reinforced hoop strain {s_r}");
     assert!(
-        (ratio - 0.5).abs() < 0.01,
-        "half gravity, half deflection: ratio {ratio}"
+        s_r < s_p / 3.0,
+        "the skin stops the ballooning: {s_r} vs {s_p}"
+    );
+    assert!(b_r > 0.0 && b_p > 0.0, "both bend away from chamber 0");
+    assert!(
+        b_r > 0.5 * b_p,
+        "the skin keeps most of the bending: {b_r} vs {b_p} m"
     );
 }
 

@@ -7,8 +7,8 @@ use std::sync::Mutex;
 use softkin::{Point3, Sample, Vector3};
 use softkin_fea::{
     collect, latin_hypercube_cases, run_campaign, sample_id, Campaign, CaseOutcome, CaseRunner,
-    CaseSpec, CaseState, FeaError, FeaOptions, LoadCase, LoadPoint, MeshSettings, Progress,
-    Provenance, RunOptions, Shard,
+    CaseSpec, CaseState, FeaError, FeaOptions, LimitPoint, LoadCase, LoadPoint, MeshSettings,
+    Progress, Provenance, RunOptions, Shard,
 };
 
 /// A fake solver: a straight actuator that leans by the pressure; records the cases it ran;
@@ -87,9 +87,15 @@ impl CaseRunner for Fake {
             points,
             failure: (reached < 1.0).then(|| {
                 format!(
-                    "failed: limit point near p = {:.2} kPa",
+                    "limit point near p = {:.2} kPa",
                     reached * case.load.pressure[0] / 1e3
                 )
+            }),
+            limit: (reached < 1.0).then(|| LimitPoint {
+                fraction: reached,
+                upper_fraction: reached + 0.01,
+                pressure: case.load.at_fraction(reached).pressure,
+                upper_pressure: case.load.at_fraction(reached + 0.01).pressure,
             }),
             converged_fraction: reached,
             provenance: Provenance {
@@ -221,7 +227,7 @@ fn shards_split_the_cases_and_collect_merges_them() {
 }
 
 #[test]
-fn failures_are_listed_and_kept_out_of_the_full_load_samples() {
+fn limit_points_are_a_state_of_their_own_and_kept_out_of_the_full_load_samples() {
     let dir = tempfile::tempdir().unwrap();
     let campaign = setup(dir.path(), 3);
     let fake = Fake {
@@ -229,17 +235,26 @@ fn failures_are_listed_and_kept_out_of_the_full_load_samples() {
         ..Fake::new()
     };
     let summary = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
-    assert_eq!((summary.done, summary.failed), (2, 1));
+    assert_eq!((summary.done, summary.limit, summary.failed), (2, 1, 0));
     let status = campaign.status("case-0002").unwrap();
-    assert_eq!(status.state, CaseState::Failed);
+    assert_eq!(status.state, CaseState::Limit);
     assert!(status
         .reason
         .as_deref()
         .unwrap()
-        .starts_with("failed: limit point near p ="));
+        .starts_with("limit point near p ="));
+    let limit = status.limit.as_ref().expect("the limit point is recorded");
+    assert_eq!(limit.fraction, 0.5);
+    let p = &campaign.cases[1].load.pressure;
+    assert!((limit.pressure[0] - 0.5 * p[0]).abs() <= 1e-9 * p[0]);
+    assert!(limit.upper_pressure[0] > limit.pressure[0] || p[0] == 0.0);
     let ds = collect(dir.path()).unwrap();
     assert_eq!(ds.failed.len(), 1);
     assert_eq!(ds.failed[0].id, "case-0002");
+    let limits = ds.source["limits"].as_array().unwrap();
+    assert_eq!(limits.len(), 1);
+    assert_eq!(limits[0]["id"], "case-0002");
+    assert_eq!(limits[0]["fraction"][0], 0.5);
     assert!(
         ds.samples.iter().all(|s| s.id != "case-0002"),
         "no full-load sample of a failed case"

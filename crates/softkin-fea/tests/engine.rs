@@ -149,7 +149,7 @@ fn deck_holds_the_model() {
     assert!(d1.is_finite() && d1 > 0.0);
     assert!(
         deck.contains(&format!(
-            "*HYPERELASTIC, YEOH\n{:.12e}, {:.12e}, {:.12e}, {:.12e}, 0., 0.\n",
+            "*HYPERELASTIC, YEOH\n{:.12e}, {:.12e}, {:.12e}, {:.12e}, 1., 1.\n",
             19e3, 900.0, 0.0, d1
         )),
         "{deck}"
@@ -353,4 +353,260 @@ fn shards() {
     let s = Shard::parse("1/3").unwrap();
     let mine: Vec<usize> = (0..8).filter(|&i| s.contains(i)).collect();
     assert_eq!(mine, [1, 4, 7]);
+}
+
+/// A hoop-reinforced design meshed as extruded hexahedra.
+fn reinforced_design() -> softkin_sim::Design {
+    softkin_sim::Design::from_toml_str(
+        "length = 0.1\nouter_radius = 0.0175\nbase_length = 0.006\ncap_length = 0.01\n\
+         [body]\nyeoh = [19000.0, 900.0, 0.0]\npoisson_ratio = 0.49\ndensity = 1070.0\n\
+         [cap]\nneo_hookean = 100000.0\npoisson_ratio = 0.49\ndensity = 1080.0\n\
+         [[chambers]]\nangle_deg = 0.0\ninner_radius = 0.004\nouter_radius = 0.0145\nspan_deg = 90.0\n\
+         [[chambers]]\nangle_deg = 120.0\ninner_radius = 0.004\nouter_radius = 0.0145\nspan_deg = 90.0\n\
+         [[chambers]]\nangle_deg = 240.0\ninner_radius = 0.004\nouter_radius = 0.0145\nspan_deg = 90.0\n\
+         [reinforcement]\nthickness = 0.001\nhoop_modulus = 2.0e7\n\
+         [mesh]\nsize = 0.004\norder = 2\nkind = \"extruded\"\naxial_size = 0.008\n",
+    )
+    .unwrap()
+}
+
+#[test]
+fn extruded_geometry_is_a_polar_grid_in_three_stages() {
+    let d = reinforced_design();
+    let geo = geometry_script(&d, &MeshSettings::from_design(&d, 3)).unwrap();
+    for needle in [
+        "Mesh.RecombineAll = 1;",
+        "Mesh.RecombinationAlgorithm = 1;",
+        "Mesh.SecondOrderIncomplete = 1;",
+        "Mesh.ElementOrder = 2;",
+        "Mesh.ScalingFactor = 0.001;",
+        "Physical Volume(\"BODY\") = {",
+        "Physical Volume(\"SKIN\") = {",
+        "Physical Volume(\"CAP\") = {",
+        // Base 6 mm in 1 layer, the chambered part 84 mm in 11 layers of ≤ 8 mm, the cap in 2.
+        "ex0[] = Extrude{0, 0, 6.0}",
+        "Layers{1}; Recombine; };",
+        "ex1[] = Extrude{0, 0, 84.0}",
+        "Layers{11}; Recombine; };",
+        "ex2[] = Extrude{0, 0, 10.0}",
+        "Layers{2}; Recombine; };",
+    ] {
+        assert!(geo.contains(needle), "missing `{needle}` in\n{geo}");
+    }
+    assert!(!geo.contains("OpenCASCADE"), "the built-in kernel extrudes");
+    // Grid points on the outer radius at every path angle: path 0 on −x (180°).
+    assert!(geo.contains("= {-17.5, 0.0, 0, 4.0};"), "{geo}");
+    // Rings at the chambers' radii and the skin's inner radius.
+    for r in [
+        "4.0, 0.0, 0",
+        "14.5, 0.0, 0",
+        "16.5, 0.0, 0",
+        "17.5, 0.0, 0",
+    ] {
+        assert!(
+            geo.contains(&format!("= {{{r}, 4.0}};")),
+            "ring at {r}: {geo}"
+        );
+    }
+    // Every cell of the grid is a structured patch (the core disc is the one free surface).
+    let cells = geo.matches("Transfinite Surface{").count();
+    let surfaces = geo.matches("Plane Surface(").count();
+    assert_eq!(cells + 1, surfaces, "{geo}");
+    // The chamber cells of the chambered stage are cavities: in no physical volume. 3 rings
+    // (chamber, wall, skin) × 12 sectors + the core; 3 chambers × 2 sectors are cavities.
+    assert_eq!(surfaces, 1 + 3 * 12);
+    let body = geo
+        .lines()
+        .find(|l| l.starts_with("Physical Volume(\"BODY\")"))
+        .unwrap();
+    let skin = geo
+        .lines()
+        .find(|l| l.starts_with("Physical Volume(\"SKIN\")"))
+        .unwrap();
+    let cap = geo
+        .lines()
+        .find(|l| l.starts_with("Physical Volume(\"CAP\")"))
+        .unwrap();
+    let count = |l: &str| l.matches("ex").count();
+    assert_eq!(
+        count(skin),
+        2 * 12,
+        "the skin ring in the base and chambered stages"
+    );
+    assert_eq!(count(cap), 37, "the whole section in the cap stage");
+    assert_eq!(
+        count(body),
+        (37 - 12) + (37 - 12 - 6),
+        "base: all but the skin; chambered: all but the skin and the cavities"
+    );
+}
+
+#[test]
+fn extruded_meshes_need_a_prismatic_actuator_and_reinforcement_needs_them() {
+    let mut d = reinforced_design();
+    d.mesh.kind = softkin_sim::MeshKind::Tetrahedra;
+    let e = geometry_script(&d, &MeshSettings::from_design(&d, 3)).unwrap_err();
+    assert!(e.to_string().contains("mesh.kind"), "{e}");
+    let mut d = reinforced_design();
+    d.outer_radius_tip = 0.016;
+    let e = geometry_script(&d, &MeshSettings::from_design(&d, 3)).unwrap_err();
+    assert!(e.to_string().contains("prismatic"), "{e}");
+    let mut d = reinforced_design();
+    d.reinforcement = None;
+    d.chambers[1].inner_radius = 0.0;
+    let e = geometry_script(&d, &MeshSettings::from_design(&d, 3)).unwrap_err();
+    assert!(e.to_string().contains("chambers[1].inner_radius"), "{e}");
+    let d = reinforced_design();
+    let mut s = MeshSettings::from_design(&d, 3);
+    s.axial_size = 0.0;
+    let e = geometry_script(&d, &s).unwrap_err();
+    assert!(e.to_string().contains("mesh.axial_size"), "{e}");
+}
+
+/// One 20-node hexahedron (a 10 mm cube) in the skin and one in the body.
+fn hex_model() -> (FeMesh, ModelSets) {
+    let mut coords = Vec::new();
+    let corners = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [1.0, 0.0, 1.0],
+        [1.0, 1.0, 1.0],
+        [0.0, 1.0, 1.0],
+    ];
+    let edges = [
+        (0, 1),
+        (1, 2),
+        (2, 3),
+        (3, 0),
+        (4, 5),
+        (5, 6),
+        (6, 7),
+        (7, 4),
+        (0, 4),
+        (1, 5),
+        (2, 6),
+        (3, 7),
+    ];
+    for c in corners {
+        coords.push(c.map(|x| 0.01 * x));
+    }
+    for (a, b) in edges {
+        let (p, q) = (coords[a], coords[b]);
+        coords.push([
+            0.5 * (p[0] + q[0]),
+            0.5 * (p[1] + q[1]),
+            0.5 * (p[2] + q[2]),
+        ]);
+    }
+    let n = coords.len();
+    let mesh = FeMesh {
+        node_ids: (1..=n as u32).collect(),
+        coordinates: coords,
+        element_type: ElementType::C3D20,
+        element_ids: vec![7, 8],
+        connectivity: vec![(0..20).collect(), (0..20).collect()],
+        parts: vec![Part::Skin, Part::Body],
+    };
+    let sets = ModelSets {
+        base: vec![0, 1, 2, 3],
+        chamber_faces: vec![vec![(1, 2)], vec![], vec![]],
+        paths: vec![vec![0, 4], vec![1, 5], vec![2, 6]],
+    };
+    (mesh, sets)
+}
+
+#[test]
+fn hexahedral_decks_hold_the_skin() {
+    let d = reinforced_design();
+    let (mesh, sets) = hex_model();
+    assert_eq!(
+        mesh.boundary_faces().len(),
+        0,
+        "two coincident cubes share every face"
+    );
+    let case = LoadCase::pressures(vec![1e4, 0.0, 0.0]).with_gravity([0.0, -9.81, 0.0]);
+    let deck = write_deck(&d, &mesh, &sets, &case, &StepOptions::default()).unwrap();
+    // C3D20R, 16 entries a line at most: the element continues after a trailing comma.
+    assert!(
+        deck.contains(
+            "*ELEMENT, TYPE=C3D20R, ELSET=SKIN\n7, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15,\n16, 17, 18, 19, 20\n"
+        ),
+        "{deck}"
+    );
+    assert!(
+        deck.contains("*ELEMENT, TYPE=C3D20R, ELSET=BODY\n8, "),
+        "{deck}"
+    );
+    for line in deck.lines() {
+        let entries = line.split(',').filter(|s| !s.trim().is_empty()).count();
+        assert!(entries <= 16, "too many entries: {line}");
+    }
+    // The skin: orthotropic in a cylindrical system about z, stiff around the circumference.
+    let e = 4.0 * 19e3 * 1.49;
+    assert!(
+        deck.contains(&format!(
+            "*ELASTIC, TYPE=ENGINEERING CONSTANTS\n{e:.12e}, {:.12e}, {e:.12e}, ",
+            2.0e7
+        )),
+        "{deck}"
+    );
+    assert!(deck.contains("*ORIENTATION, NAME=OCYL, SYSTEM=CYLINDRICAL\n0., 0., 0., 0., 0., 1.\n"));
+    assert!(deck.contains("*SOLID SECTION, ELSET=SKIN, MATERIAL=MSKIN, ORIENTATION=OCYL\n"));
+    assert!(
+        deck.contains("SKIN, GRAV, "),
+        "gravity acts on the skin too"
+    );
+    // D2 and D3 are given (1 /Pa), never 0: ccx would replace a 0 by a ~1e-11 default.
+    assert!(deck.contains(", 1., 1.\n"), "{deck}");
+    // Pressure on hexahedron face 3 (1-5-6-2) of element 8.
+    assert!(deck.contains("8, P3, 1.000000000000e4\n"), "{deck}");
+    // The compliance of the skin is positive definite: 1 − ν12ν21 − ν23ν32 − ν13ν31 − 2ν21ν32ν13.
+    let (nu, k) = (0.45, 2.0e7 / e);
+    let (n12, n21, n23, n32, n13) = (nu / k, nu, nu, nu / k, nu);
+    assert!(1.0 - n12 * n21 - n23 * n32 - n13 * n13 - 2.0 * n21 * n32 * n13 > 0.0);
+}
+
+#[test]
+fn hexahedron_faces_are_calculix_faces() {
+    let (mut mesh, _) = hex_model();
+    mesh.connectivity.truncate(1);
+    mesh.element_ids.truncate(1);
+    mesh.parts.truncate(1);
+    let faces = mesh.boundary_faces();
+    assert_eq!(faces.len(), 6);
+    // Each face's 8 nodes lie on one face of the cube, corners first, then midside nodes on the
+    // edges between consecutive corners; the corners' right-hand normal points into the cube.
+    let x = &mesh.coordinates;
+    for f in 0..6 {
+        let nodes = ElementType::C3D20.face_nodes(f);
+        assert_eq!(nodes.len(), 8);
+        for k in 0..4 {
+            let (a, b, m) = (x[nodes[k]], x[nodes[(k + 1) % 4]], x[nodes[4 + k]]);
+            for i in 0..3 {
+                assert!(
+                    (m[i] - 0.5 * (a[i] + b[i])).abs() < 1e-15,
+                    "face {f} edge {k}"
+                );
+            }
+        }
+        let (p0, p1, p3) = (x[nodes[0]], x[nodes[1]], x[nodes[3]]);
+        let u = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
+        let v = [p3[0] - p0[0], p3[1] - p0[1], p3[2] - p0[2]];
+        let n = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let c: Vec<f64> = (0..3)
+            .map(|i| nodes[..4].iter().map(|&j| x[j][i]).sum::<f64>() / 4.0 - 0.005)
+            .collect();
+        let out = n[0] * c[0] + n[1] * c[1] + n[2] * c[2];
+        assert!(
+            out < 0.0,
+            "face {f}: normal by the node order points inwards"
+        );
+    }
 }

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use softkin_fea::{parse_dat, parse_frd, parse_sta, FeMesh, FeaError};
+use softkin_fea::{parse_dat, parse_frd, parse_sta, ElementType, FeMesh, FeaError, Part};
 
 fn fixture(name: &str) -> String {
     std::fs::read_to_string(
@@ -200,7 +200,8 @@ fn mesh_reader_reads_and_rejects() {
     // An element outside the physical sets, an unknown node, a surface element.
     let e = FeMesh::from_inp_str(&inp.replace("*ELSET,ELSET=BODY\n1,\n", ""), "m.inp").unwrap_err();
     assert!(
-        e.to_string().contains("neither the BODY nor the CAP"),
+        e.to_string()
+            .contains("none of the BODY, SKIN and CAP sets"),
         "{e}"
     );
     let e =
@@ -213,4 +214,59 @@ fn mesh_reader_reads_and_rejects() {
     );
     let e = FeMesh::from_inp_str(&inp.replace("2, 1, 0, 0", "2, 1, zero, 0"), "m.inp").unwrap_err();
     assert!(e.to_string().contains("m.inp: line 5"), "{e}");
+    // Mixed element types are refused by name.
+    let mixed = inp.replace(
+        "*ELSET,ELSET=BODY
+1,
+",
+        "*ELEMENT, type=C3D10, ELSET=Volume2
+2, 1, 2, 3, 4, 1, 2, 3, 4, 1, 2
+*ELSET,ELSET=BODY
+1, 2
+",
+    );
+    let e = FeMesh::from_inp_str(&mixed, "m.inp").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("mixed element types (C3D4 and C3D10)"),
+        "{e}"
+    );
+}
+
+#[test]
+fn mesh_reader_reads_hexahedra_and_drops_free_nodes() {
+    // One 8-node hexahedron (the unit cube) in the SKIN set, one 20-node one would need
+    // continuation lines: gmsh writes 16 entries a line and continues.
+    let mut inp = String::from(
+        "*NODE
+",
+    );
+    let corners = [
+        (0, 0, 0),
+        (1, 0, 0),
+        (1, 1, 0),
+        (0, 1, 0),
+        (0, 0, 1),
+        (1, 0, 1),
+        (1, 1, 1),
+        (0, 1, 1),
+    ];
+    for (i, c) in corners.iter().enumerate() {
+        inp.push_str(&format!("{}, {}, {}, {}\n", i + 1, c.0, c.1, c.2));
+    }
+    // A node no element uses (gmsh writes those of the cavities of an extruded mesh).
+    inp.push_str("99, 5, 5, 5\n");
+    inp.push_str("*ELEMENT, type=C3D8, ELSET=Volume1\n7, 1, 2, 3, 4, 5, 6, 7, 8\n");
+    inp.push_str("*ELSET,ELSET=SKIN\n7,\n");
+    let m = FeMesh::from_inp_str(&inp, "h.inp").unwrap();
+    assert_eq!(m.element_type, ElementType::C3D8);
+    assert_eq!(m.element_type.name(), "C3D8I");
+    assert_eq!(
+        (m.node_count(), m.element_count()),
+        (8, 1),
+        "node 99 dropped"
+    );
+    assert!(!m.node_ids.contains(&99));
+    assert_eq!(m.parts, vec![Part::Skin]);
+    assert_eq!(m.boundary_faces().len(), 6);
 }
