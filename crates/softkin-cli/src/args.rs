@@ -102,7 +102,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub design: Option<PathBuf>,
     /// Chamber pressures, one per chamber, comma-separated (e.g. 230mbar,0,0). For a sweep: the
-    /// upper end of each chamber's range (default 250mbar each).
+    /// upper end of each chamber's range (default: the design's working range, [range] max_pressure, or 250mbar).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub pressure: Option<Vec<String>>,
     /// Gravity in the base frame [m/s²], e.g. 0,-9.81,0. Default: none.
@@ -183,7 +183,8 @@ pub struct FeaRunArgs {
     #[arg(long)]
     pub design: Option<PathBuf>,
     /// One load case: chamber pressures (23000, 23kPa, 230mbar…). For --cases: the upper end
-    /// of each chamber's range (default 200mbar).
+    /// of each chamber's range (default: the design's working range, [range] max_pressure, or
+    /// 250mbar).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub pressure: Option<Vec<String>>,
     /// A seeded Latin hypercube of this many cases over [0, pressure] per chamber.
@@ -213,6 +214,16 @@ pub struct FeaRunArgs {
     /// Wall-clock limit of one ccx run [s].
     #[arg(long, default_value_t = 3600.0)]
     pub timeout: f64,
+    /// Layer thickness of an extruded mesh along the axis [m] (default: the design's
+    /// [mesh] axial_size, or 2 × the element size).
+    #[arg(long)]
+    pub axial_size: Option<f64>,
+    /// Find the limit point along the load direction of --pressure (with --gravity if given):
+    /// ramp the load to --pressure with increments down to 1e-4 of it and report the
+    /// bracket where equilibrium is lost (ballooning, snap-through), or that there is none up
+    /// to --pressure. Such a case ends in the state `limit`, not `failed`.
+    #[arg(long, conflicts_with_all = ["cases", "cases_file"])]
+    pub find_limit: bool,
     /// The campaign folder (created, or resumed when it holds the same campaign).
     #[arg(long)]
     pub campaign: Option<PathBuf>,

@@ -2,19 +2,16 @@
 
 use crate::args::{FeaArgs, FeaCommand, FeaRunArgs};
 use crate::files::write_atomic;
-use crate::simulate::{design_pressures, load_design, vec3};
+use crate::simulate::{design_pressures, load_design, sweep_max_pressure, vec3};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use softkin_fea::{
     cases_from_csv, collect, latin_hypercube_cases, run_campaign, threads_per_job, CalculixRunner,
-    Campaign, FeaOptions, LoadCase, MeshSettings, Progress, RunOptions, RunSummary, Shard, Tools,
+    Campaign, CaseState, FeaOptions, LoadCase, MeshSettings, Progress, RunOptions, RunSummary,
+    Shard, Tools,
 };
 use std::path::Path;
 use std::process::ExitCode;
-
-/// Default upper end of a campaign's pressure range `[Pa]` (200 mbar: below the limit point of
-/// soft silicone designs).
-const CAMPAIGN_MAX_PRESSURE: f64 = 20_000.0;
 
 pub fn run(a: &FeaArgs) -> Result<ExitCode> {
     match &a.command {
@@ -22,15 +19,21 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
             let dataset = collect(&c.campaign)
                 .with_context(|| format!("cannot collect the campaign {}", c.campaign.display()))?;
             write_atomic(&c.output, &dataset.to_json_string())?;
+            let limits = dataset.source["limits"].as_array().map_or(0, Vec::len);
             println!(
-                "collected {} sample(s) and {} failed case(s) from {} → {}",
+                "collected {} sample(s), {} case(s) at a limit point and {} failed case(s) from {} → {}",
                 dataset.samples.len(),
-                dataset.failed.len(),
+                limits,
+                dataset.failed.len() - limits.min(dataset.failed.len()),
                 c.campaign.display(),
                 c.output.display()
             );
             for f in &dataset.failed {
-                eprintln!("failed: {}: {}", f.id, f.reason);
+                if f.reason.starts_with("limit point") {
+                    eprintln!("limit: {}: {}", f.id, f.reason);
+                } else {
+                    eprintln!("failed: {}: {}", f.id, f.reason);
+                }
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -95,7 +98,7 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     let pressures = design_pressures(&a.pressure, &design)?;
     let cases: Vec<LoadCase> = match (a.cases, &a.cases_file) {
         (Some(n), _) => {
-            let max = pressures.unwrap_or_else(|| vec![CAMPAIGN_MAX_PRESSURE; chambers]);
+            let max = sweep_max_pressure(&pressures, &design);
             let ranges: Vec<(f64, f64)> = max.iter().map(|&m| (0.0, m)).collect();
             latin_hypercube_cases(n, &ranges, g, a.seed)?
         }
@@ -117,13 +120,26 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     let mut mesh = MeshSettings::from_design(&design, 3);
     if let Some(size) = a.mesh_size {
         mesh.size = size;
+        if design.mesh.axial_size.is_none() && a.axial_size.is_none() {
+            mesh.axial_size = 2.0 * size;
+        }
     }
-    let options = FeaOptions {
+    if let Some(axial) = a.axial_size {
+        mesh.axial_size = axial;
+    }
+    let mut options = FeaOptions {
         points: a.points,
         solve_timeout_s: a.timeout,
         threads: threads_per_job(a.jobs),
         ..FeaOptions::default()
     };
+    if a.find_limit {
+        if a.pressure.is_none() {
+            bail!("--find-limit needs the load direction and its upper end: --pressure P0,P1,P2");
+        }
+        options.step.max_increment = 0.05;
+        options.step.min_increment = 1e-4;
+    }
     let run = RunOptions {
         jobs: a.jobs,
         threads: threads_per_job(a.jobs),
@@ -134,13 +150,54 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     };
     let summary = run_fea(dir, &design, &mesh, &options, &cases, &run)?;
     println!(
-        "{}: {} done, {} failed, {} already finished (skipped), {:.0} s; merge with `softkin fea collect --campaign {} --output DATASET`",
+        "{}: {} done, {} at a limit point, {} failed, {} already finished (skipped), {:.0} s; merge with `softkin fea collect --campaign {} --output DATASET`",
         dir.display(),
         summary.done,
+        summary.limit,
         summary.failed,
         summary.skipped,
         summary.seconds,
         dir.display()
     );
+    if a.find_limit {
+        report_limit(dir)?;
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Print where the single case of a `--find-limit` campaign lost equilibrium.
+fn report_limit(dir: &Path) -> Result<()> {
+    let campaign = Campaign::open(dir)?;
+    let Some(case) = campaign.cases.first() else {
+        return Ok(());
+    };
+    let status = campaign.status(&case.id)?;
+    let kpa = |p: &[f64]| {
+        p.iter()
+            .map(|x| format!("{:.2}", x / 1e3))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match (&status.state, &status.limit) {
+        (CaseState::Limit, Some(l)) => println!(
+            "limit point between [{}] kPa and [{}] kPa ({:.4}–{:.4} of the ramp to [{}] kPa)",
+            kpa(&l.pressure),
+            kpa(&l.upper_pressure),
+            l.fraction,
+            l.upper_fraction,
+            kpa(&case.load.pressure)
+        ),
+        (CaseState::Done, _) => println!(
+            "no limit point up to [{}] kPa: the ramp converged to the full load",
+            kpa(&case.load.pressure)
+        ),
+        _ => println!(
+            "the ramp stopped without a limit point: {}",
+            status
+                .reason
+                .as_deref()
+                .unwrap_or("see the case's status.json")
+        ),
+    }
+    Ok(())
 }

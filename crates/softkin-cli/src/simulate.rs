@@ -8,8 +8,38 @@ use softkin::{Dataset, FailedCase, Point3, Sample, Vector3};
 use softkin_sim::{default_design, Design, LoadCase, SimError, Simulator, Solution, SolveOptions};
 use std::process::ExitCode;
 
-/// Default upper end of a sweep's pressure range `[Pa]` (250 mbar).
+/// Default upper end of a sweep's pressure range `[Pa]` for a design without a recorded
+/// working range (250 mbar).
 const SWEEP_MAX_PRESSURE: f64 = 25_000.0;
+
+/// The upper end of each chamber's range in a sweep (`simulate` and `fea` alike): the given
+/// `--pressure`, or the design's working range (`[range] max_pressure`), or 250 mbar. Warns on
+/// stderr, before any work starts, when the sweep reaches beyond the recorded working range.
+pub fn sweep_max_pressure(given: &Option<Vec<f64>>, design: &Design) -> Vec<f64> {
+    let chambers = design.chambers.len();
+    let default = design.range.map_or(SWEEP_MAX_PRESSURE, |r| r.max_pressure);
+    let max = given.clone().unwrap_or_else(|| vec![default; chambers]);
+    if let Some(r) = design.range {
+        if let Some((i, &p)) = max
+            .iter()
+            .enumerate()
+            .find(|(_, &p)| p > r.max_pressure * (1.0 + 1e-12))
+        {
+            eprintln!(
+                "warning: the sweep reaches {:.1} mbar in chamber {i}, beyond the design's working \
+                 range ([range] max_pressure = {:.1} mbar){}: cases above it may stop at a limit \
+                 point",
+                p / 100.0,
+                r.max_pressure / 100.0,
+                r.limit_pressure.map_or(String::new(), |l| format!(
+                    "; one chamber alone balloons near {:.1} mbar",
+                    l / 100.0
+                ))
+            );
+        }
+    }
+    max
+}
 
 /// The most load cases one `simulate` call runs (10 million; a sweep's dataset then holds ~60 GB).
 const MAX_CASES: usize = 10_000_000;
@@ -140,9 +170,13 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         tip_force,
         tip_moment,
     };
-    let sweep_max = pressures
-        .clone()
-        .unwrap_or_else(|| vec![SWEEP_MAX_PRESSURE; chambers]);
+    let sweep_max = if a.cases.is_some() || a.grid.is_some() {
+        sweep_max_pressure(&pressures, &design)
+    } else {
+        pressures
+            .clone()
+            .unwrap_or_else(|| vec![SWEEP_MAX_PRESSURE; chambers])
+    };
     let ranges: Vec<(f64, f64)> = sweep_max.iter().map(|&m| (0.0, m)).collect();
     let (cases, sweep): (Vec<Vec<f64>>, serde_json::Value) = match (a.cases, a.grid) {
         (Some(n), _) => {
@@ -188,6 +222,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
             "solver": format!("softkin-sim {}: static Simo–Reissner rod, RK4 {} steps, LM shooting to residual {:e}", env!("CARGO_PKG_VERSION"), options.steps, options.tolerance),
             "design": design.to_toml_string(),
             "design_name": design.name,
+            "design_hash": design.physics_hash(),
             "sweep": sweep,
             "tip_force": tip_force,
             "tip_moment": tip_moment,

@@ -424,6 +424,10 @@ fn simulate_one_case_and_a_seeded_sweep() {
     );
     let d: Value = serde_json::from_slice(&a).unwrap();
     assert_eq!(d["samples"].as_array().unwrap().len(), 20);
+    // The dataset names its design and the fingerprint of the design's physics.
+    let hash = softkin_sim::default_design().physics_hash();
+    assert_eq!(d["source"]["design_hash"], json!(hash));
+    assert!(hash.starts_with("fnv1a64:") && hash.len() == 24, "{hash}");
     // The sweep's dataset fits.
     let o = softkin(
         &[
@@ -432,6 +436,52 @@ fn simulate_one_case_and_a_seeded_sweep() {
         dir.path(),
     );
     assert!(o.status.success(), "{:?}", text(&o));
+}
+
+/// A design with a recorded working range: sweeps default to it, and a sweep beyond it is
+/// warned about before it starts.
+#[test]
+fn sweeps_default_to_the_working_range_and_warn_beyond_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let design = format!(
+        "{}\n[range]\nmax_pressure = 10000.0\nlimit_pressure = 15000.0\n",
+        softkin_sim::DEFAULT_DESIGN_TOML
+    );
+    std::fs::write(dir.path().join("d.toml"), &design).unwrap();
+    let o = softkin(
+        &[
+            "simulate", "--design", "d.toml", "--cases", "4", "--output", "s.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(!text(&o).1.contains("warning"), "{:?}", text(&o));
+    let d: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("s.json")).unwrap()).unwrap();
+    assert_eq!(d["source"]["sweep"]["max_pressure"], json!([1e4, 1e4, 1e4]));
+    let o = softkin(
+        &[
+            "simulate",
+            "--design",
+            "d.toml",
+            "--cases",
+            "4",
+            "--pressure",
+            "200mbar,0,0",
+            "--output",
+            "b.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let err = text(&o).1;
+    assert!(
+        err.contains(
+            "warning: the sweep reaches 200.0 mbar in chamber 0, beyond the design's \
+                      working range ([range] max_pressure = 100.0 mbar)"
+        ) && err.contains("balloons near 150.0 mbar"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -973,11 +1023,17 @@ fn fea_campaign_end_to_end_on_a_coarse_mesh() {
     ];
     let o = softkin(&args, dir.path());
     assert!(o.status.success(), "{:?}", text(&o));
-    assert!(text(&o).0.contains("1 done, 0 failed"), "{:?}", text(&o));
+    assert!(
+        text(&o).0.contains("1 done, 0 at a limit point, 0 failed"),
+        "{:?}",
+        text(&o)
+    );
     // Rerunning resumes: nothing is recomputed.
     let o = softkin(&args, dir.path());
     assert!(
-        text(&o).0.contains("0 done, 0 failed, 1 already finished"),
+        text(&o)
+            .0
+            .contains("0 done, 0 at a limit point, 0 failed, 1 already finished"),
         "{:?}",
         text(&o)
     );
