@@ -1,7 +1,11 @@
-//! Design → gmsh geometry script (`.geo`, OpenCASCADE kernel).
+//! Design → gmsh geometry script (`.geo`).
 //!
-//! The script builds the body as a cylinder (or cone frustum) from z = 0 to the cap, minus one
-//! prismatic chamber per design chamber (an annular sector between its inner and outer radius,
+//! Two mesh kinds (the design's `mesh.kind`): free tetrahedra of the solid (below), and an
+//! extruded hexahedral mesh of the cross-section (`extruded_script`: a polar grid of
+//! structured patches, extruded in layers with the built-in kernel).
+//!
+//! For tetrahedra (OpenCASCADE kernel) the script builds the body as a cylinder (or cone
+//! frustum) from z = 0 to the cap, minus one prismatic chamber per design chamber (an annular sector between its inner and outer radius,
 //! from `base_length` to `length − cap_length`), plus the cap volume, and fragments the lot with
 //! one straight line per surface path on the outer surface (DESIGN.md path angles: 180°, 300°,
 //! 60° for three paths) so that mesh nodes lie exactly on the paths. Body and cap share their
@@ -26,7 +30,8 @@ pub const SKIN_SET: &str = "SKIN";
 pub struct MeshSettings {
     /// Largest element size `[m]`, > 0 (the design's `mesh.size` by default).
     pub size: f64,
-    /// Element order: 1 (C3D4, locks in bending: for checks only) or 2 (C3D10, the default).
+    /// Element order: 1 (C3D4 / C3D8I; C3D4 locks in bending: for checks only) or 2 (C3D10 /
+    /// C3D20R, the default).
     pub order: u8,
     /// Number of surface paths k ≥ 3, at the angles of [`softkin_sim::path_angle`].
     pub paths: usize,

@@ -8,12 +8,17 @@
 //!
 //! The pipeline, one module per stage:
 //!
-//! 1. [`geometry_script`]: design → gmsh `.geo` (OpenCASCADE: cylinder or cone minus the
-//!    annular-sector chambers, plus the cap; the surface-path lines fragmented in so that nodes
-//!    lie on them). [`mesh_design`] runs gmsh (`-3 -order 2`, HXT, high-order optimisation) and
-//!    reads the mesh ([`FeMesh`]) and its sets ([`ModelSets`]: clamped base, chamber-wall faces,
-//!    path nodes base → tip).
-//! 2. [`write_deck`]: mesh + [`LoadCase`] → CalculiX deck (Yeoh / neo-Hookean with a finite D1
+//! 1. [`geometry_script`]: design → gmsh `.geo`. Tetrahedra (`mesh.kind = "tetrahedra"`, the
+//!    default): OpenCASCADE, cylinder or cone minus the annular-sector chambers, plus the cap,
+//!    the surface-path lines fragmented in so that nodes lie on them, C3D10. Extruded
+//!    (`"extruded"`): the cross-section as a polar grid of structured quadrilateral patches
+//!    around a free core disc (grid lines at the chambers' radii and edges, the skin of a
+//!    `[reinforcement]`, and the surface paths), extruded in layers through the base, the
+//!    chambered part and the cap into C3D20R. [`mesh_design`] runs gmsh and reads the mesh
+//!    ([`FeMesh`]) and its sets ([`ModelSets`]: clamped base, chamber-wall faces, path nodes
+//!    base → tip).
+//! 2. [`write_deck`]: mesh + [`LoadCase`] → CalculiX deck (the skin orthotropic in a
+//!    cylindrical orientation; Yeoh / neo-Hookean with a finite D1
 //!    from the Poisson ratio, density, clamped base, `*DLOAD` follower pressure and `GRAV`,
 //!    `*STATIC` NLGEOM with the increment capped, relaxed `*CONTROLS`, results at several load
 //!    fractions via `*TIME POINTS`).

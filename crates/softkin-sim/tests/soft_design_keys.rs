@@ -146,3 +146,25 @@ fn chamber_containment_is_the_sector() {
     assert!(!c.contains(0.003, 0.0), "inside the inner radius");
     assert!(!c.contains(0.015, 0.0), "outside the outer radius");
 }
+
+#[test]
+fn every_design_file_in_the_repository_is_valid() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../designs");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let d =
+                Design::from_toml_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert_eq!(Design::from_toml_str(&d.to_toml_string()).unwrap(), d);
+            n += 1;
+        }
+    }
+    assert!(n >= 2, "{n} design files in {}", dir.display());
+    let soft =
+        Design::from_toml_str(&std::fs::read_to_string(dir.join("soft-reinforced.toml")).unwrap())
+            .unwrap();
+    assert!(soft.reinforcement.is_some());
+    assert_eq!(soft.mesh.kind, MeshKind::Extruded);
+}
