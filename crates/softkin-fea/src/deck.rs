@@ -1,18 +1,19 @@
 //! Mesh + load case → CalculiX input deck (`job.inp`, Abaqus-style keywords).
 //!
-//! The model: the body and cap element sets with their materials (Yeoh or neo-Hookean with the
-//! compressibility D1 = 2/K₀ from the Poisson ratio, or linear elastic), density, the base
-//! clamped (all three displacements of the nodes at z = 0), follower pressure (`*DLOAD`, `P1..P4`
-//! on element faces: it acts on the deformed surface) on each chamber's walls, and gravity
-//! (`GRAV`). One or two `*STATIC, NLGEOM` steps:
+//! The model: the body, skin and cap element sets with their materials (Yeoh or neo-Hookean
+//! with the compressibility D1 = 2/K₀ from the Poisson ratio, or linear elastic; the skin
+//! orthotropic), density, the base clamped (all three displacements of the nodes at z = 0),
+//! follower pressure (`*DLOAD`, `P1..P6` on element faces: it acts on the deformed surface) on
+//! each chamber's walls, and gravity (`GRAV`). One or two `*STATIC, NLGEOM` steps:
 //!
 //! * with pressure and gravity: step 1 applies gravity alone, step 2 ramps the pressures with
 //!   gravity held (so every output point has the full gravity);
 //! * otherwise one step ramps whichever load there is.
 //!
 //! The increment is capped at [`StepOptions::max_increment`] of the ramp, and the iteration
-//! controls are relaxed (`*CONTROLS`): CalculiX's static Newton iterations lack the tangent of the
-//! follower pressure, so they converge linearly, not quadratically. `*NODE PRINT` (the `.dat`
+//! controls are relaxed (`*CONTROLS`): the iterations converge linearly, not quadratically, on
+//! these decks (CalculiX 2.20 adds only the symmetric part of the follower pressure's stiffness,
+//! `e_c3d.f`; whether that is the whole reason was not established). `*NODE PRINT` (the `.dat`
 //! table, for the path nodes) and `*NODE FILE` (the `.frd`, all nodes) write the displacements at
 //! the ramp's [`StepOptions::load_fractions`] (`*TIME POINTS`): one solve gives several samples.
 
