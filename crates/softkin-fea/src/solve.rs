@@ -231,7 +231,8 @@ pub struct LimitPoint {
 pub struct CaseOutcome {
     /// The converged output points (all of them when the case converged to the full load).
     pub points: Vec<LoadPoint>,
-    /// `None` when the full load was reached; else why not (`failed: limit point near p = …`).
+    /// `None` when the full load was reached; else why not (`limit point near p = …` for a
+    /// limit point, `failed: …` otherwise).
     pub failure: Option<String>,
     /// The limit point, when the ramp stopped at one (then `failure` says so too); `None` when
     /// the full load was reached or the solve failed for another reason.
