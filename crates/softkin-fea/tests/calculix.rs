@@ -328,6 +328,73 @@ fn hoop_reinforcement_stops_ballooning_not_bending() {
     );
 }
 
+/// A plain-Ecoflex actuator balloons: its ramp ends at a limit point of the design (state
+/// `limit` with a bracket), not in a failure. The geometry of `designs/soft-plain.toml` on a
+/// coarser mesh (8 mm section, 21 mm layers, 408 elements; about 3 minutes of ccx); its limit
+/// on the 6 mm / 14 mm mesh is 127 mbar.
+#[test]
+fn ballooning_ends_at_a_limit_point() {
+    let Some(tools) = tools() else { return };
+    let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../designs/soft-plain.toml"),
+    )
+    .unwrap();
+    let mut design = Design::from_toml_str(&text).unwrap();
+    design.mesh.size = 0.008;
+    design.mesh.axial_size = Some(0.021);
+    let dir = tempfile::tempdir().unwrap();
+    let settings = MeshSettings::from_design(&design, 3);
+    let model = mesh_design(&design, &settings, &dir.path().join("mesh"), &tools, 300.0).unwrap();
+    let case = LoadCase::pressures(vec![20e3, 0.0, 0.0]);
+    let opts = FeaOptions {
+        step: StepOptions {
+            load_fractions: vec![0.25, 1.0],
+            ..StepOptions::default()
+        },
+        ..FeaOptions::default()
+    };
+    let out = solve_case(
+        &model,
+        "plain",
+        &case,
+        &dir.path().join("case"),
+        &tools,
+        &opts,
+    )
+    .unwrap();
+    let reason = out
+        .failure
+        .clone()
+        .expect("the ramp stops short of 200 mbar");
+    let limit = out
+        .limit
+        .clone()
+        .unwrap_or_else(|| panic!("not a limit point: {reason}"));
+    eprintln!(
+        "plain Ecoflex ({} elements): {reason}; bracket {:.4}-{:.4} of 200 mbar, {:.1} s",
+        model.mesh.element_count(),
+        limit.fraction,
+        limit.upper_fraction,
+        out.provenance.solve_seconds
+    );
+    assert!(reason.starts_with("limit point near p = "), "{reason}");
+    assert!(limit.fraction < limit.upper_fraction);
+    // 126.6 mbar on this mesh when written; 127.1 mbar on the 6 mm / 14 mm mesh.
+    assert!(
+        (limit.pressure[0] / 12.71e3 - 1.0).abs() < 0.1,
+        "the limit lies within 10 % of the 127 mbar of the finer mesh: {:?}",
+        limit.pressure
+    );
+    assert_eq!(limit.pressure[1], 0.0);
+    assert!(
+        out.points
+            .iter()
+            .all(|p| p.fraction <= limit.fraction + 1e-9),
+        "no sample beyond the limit"
+    );
+}
+
 /// A tiny rod meshed coarsely: cheap enough for a real campaign.
 fn tiny_rod() -> Design {
     Design::from_toml_str(
