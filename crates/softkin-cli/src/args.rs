@@ -102,7 +102,8 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub design: Option<PathBuf>,
     /// Chamber pressures, one per chamber, comma-separated (e.g. 230mbar,0,0). For a sweep: the
-    /// upper end of each chamber's range (default: the design's working range, [range] max_pressure, or 250mbar).
+    /// upper end of each chamber's range (default: the design's working range, [range]
+    /// max_pressure, or 250mbar).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub pressure: Option<Vec<String>>,
     /// Gravity in the base frame [m/s²], e.g. 0,-9.81,0. Default: none.

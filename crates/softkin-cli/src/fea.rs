@@ -19,17 +19,22 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
             let dataset = collect(&c.campaign)
                 .with_context(|| format!("cannot collect the campaign {}", c.campaign.display()))?;
             write_atomic(&c.output, &dataset.to_json_string())?;
-            let limits = dataset.source["limits"].as_array().map_or(0, Vec::len);
+            let limit_ids: Vec<&str> =
+                dataset.source["limits"].as_array().map_or(Vec::new(), |l| {
+                    l.iter().filter_map(|x| x["id"].as_str()).collect()
+                });
+            let is_limit = |id: &str| limit_ids.contains(&id);
+            let limits = dataset.failed.iter().filter(|f| is_limit(&f.id)).count();
             println!(
                 "collected {} sample(s), {} case(s) at a limit point and {} failed case(s) from {} → {}",
                 dataset.samples.len(),
                 limits,
-                dataset.failed.len() - limits.min(dataset.failed.len()),
+                dataset.failed.len() - limits,
                 c.campaign.display(),
                 c.output.display()
             );
             for f in &dataset.failed {
-                if f.reason.starts_with("limit point") {
+                if is_limit(&f.id) {
                     eprintln!("limit: {}: {}", f.id, f.reason);
                 } else {
                     eprintln!("failed: {}: {}", f.id, f.reason);

@@ -310,17 +310,16 @@ impl Campaign {
             }
             cases.push(spec);
         }
-        let kind = match file.mesh_kind.as_str() {
-            "tetrahedra" => MeshKind::Tetrahedra,
-            "extruded" => MeshKind::Extruded,
-            other => {
-                return Err(FeaError::parse(
-                    name,
-                    0,
-                    format!("mesh_kind is `{other}`, expected `tetrahedra` or `extruded`"),
-                ))
-            }
-        };
+        let kind = MeshKind::from_name(&file.mesh_kind).ok_or_else(|| {
+            FeaError::parse(
+                &name,
+                0,
+                format!(
+                    "mesh_kind is `{}`, expected `tetrahedra` or `extruded`",
+                    file.mesh_kind
+                ),
+            )
+        })?;
         Ok(Campaign {
             dir: dir.to_path_buf(),
             mesh: MeshSettings {

@@ -307,6 +307,13 @@ impl MeshKind {
             MeshKind::Extruded => "extruded",
         }
     }
+
+    /// The kind a design file's value names (`"tetrahedra"` or `"extruded"`), if any.
+    pub fn from_name(name: &str) -> Option<MeshKind> {
+        [MeshKind::Tetrahedra, MeshKind::Extruded]
+            .into_iter()
+            .find(|k| k.name() == name)
+    }
 }
 
 /// The design's measured working range (`[range]`), written by whoever measured it (with
@@ -1289,14 +1296,12 @@ fn parse_mesh(t: &Table) -> Result<Mesh, DesignError> {
     };
     let kind = match t.get("kind") {
         None => d.kind,
-        Some(Value::String(k)) if k == "tetrahedra" => MeshKind::Tetrahedra,
-        Some(Value::String(k)) if k == "extruded" => MeshKind::Extruded,
-        Some(Value::String(k)) => {
-            return Err(invalid(
+        Some(Value::String(k)) => MeshKind::from_name(k).ok_or_else(|| {
+            invalid(
                 "mesh.kind",
                 format!("`{k}` is not a mesh kind; use \"tetrahedra\" or \"extruded\""),
-            ));
-        }
+            )
+        })?,
         Some(other) => {
             return Err(DesignError::WrongType {
                 key: "mesh.kind".into(),
