@@ -46,6 +46,14 @@ pub enum Command {
     /// distributions, training curves. SVG or PNG by the output's extension.
     #[command(subcommand)]
     Plot(PlotCommand),
+    /// Fit the built-in rod model's calibration terms (bending and axial stiffness factors, the
+    /// chamber force and its growth with pressure) to an FEA dataset of the same design; writes
+    /// the design with a [calibration] table and a per-sample report (JSON).
+    ///
+    /// The dataset must record the design's hash (`softkin fea collect` and `softkin simulate`
+    /// do) and hold only finished solves. Solves listed in the dataset's `source.holdout` are
+    /// left out of the fit and reported as held out.
+    Calibrate(CalibrateArgs),
     /// The main job: simulate the paper's two load cases and a seeded sweep of the built-in
     /// actuator, fit the three representations, and print the paper-style comparison table.
     Demo(DemoArgs),
@@ -94,6 +102,28 @@ pub enum ObjectiveChoice {
     Mean,
     /// Minimise the sum of squared deviations.
     LeastSquares,
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Actuator design (TOML) the dataset was made of. Default: the built-in design.
+    #[arg(long)]
+    pub design: Option<PathBuf>,
+    /// The FEA dataset (softkin-dataset JSON, e.g. from `softkin fea collect`).
+    #[arg(long)]
+    pub fea: PathBuf,
+    /// The calibrated design file to write (the design's text with its [calibration] table).
+    #[arg(long)]
+    pub output: PathBuf,
+    /// The per-sample report to write. Default: the output's name with `.report.json`.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// RK4 steps along the rod in every solve.
+    #[arg(long, default_value_t = 100)]
+    pub steps: usize,
+    /// Levenberg–Marquardt iterations allowed for the fit.
+    #[arg(long, default_value_t = 60)]
+    pub max_iterations: usize,
 }
 
 #[derive(Debug, Args)]

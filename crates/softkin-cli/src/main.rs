@@ -2,6 +2,7 @@
 //! files, prints tables; all modelling lives in the `softkin` library.
 
 mod args;
+mod calibrate;
 mod demo;
 mod fea;
 mod files;
@@ -34,6 +35,7 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
         args::Command::Predict(a) => learn::predict(&a),
         args::Command::Evaluate(a) => learn::evaluate(&a),
         args::Command::Plot(c) => plot::run(&c),
+        args::Command::Calibrate(a) => calibrate::run(&a),
         args::Command::Demo(a) => demo::run(&a),
     }
 }

@@ -93,10 +93,23 @@ pub fn vec3(v: &Option<Vec<f64>>, flag: &str) -> Result<[f64; 3]> {
 pub fn load_design(path: Option<&std::path::Path>) -> Result<Design> {
     match path {
         None => Ok(default_design()),
+        Some(_) => Ok(load_design_text(path)?.1),
+    }
+}
+
+/// A design file's text and the design (the built-in design's text when `path` is `None`).
+pub fn load_design_text(path: Option<&std::path::Path>) -> Result<(String, Design)> {
+    match path {
+        None => Ok((
+            softkin_sim::DEFAULT_DESIGN_TOML.to_owned(),
+            default_design(),
+        )),
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read design {}", p.display()))?;
-            Design::from_toml_str(&text).with_context(|| format!("design {}", p.display()))
+            let design =
+                Design::from_toml_str(&text).with_context(|| format!("design {}", p.display()))?;
+            Ok((text, design))
         }
     }
 }

@@ -35,6 +35,18 @@
 //! max_pressure = 50000.0  # Pa, > 0: every case with each chamber in [0, max] converges
 //! limit_pressure = 6.0e4  # Pa, optional, >= max_pressure: one chamber's limit point
 //!
+//! [calibration]           # optional: rod-model terms fitted to FEA (softkin calibrate)
+//! bending_stiffness = 0.9 # factor on the chambered part's E·I, > 0 (default 1)
+//! axial_stiffness = 0.8   # factor on its E·A, > 0 (default 1)
+//! chamber_force = 1.1     # factor on the chamber force p·A, > 0 (default 1)
+//! chamber_force_growth = 2.0  # >= 0 (default 0): force x (1 + growth·|p|/E_body)
+//!
+//! [calibration.provenance]    # optional, written by softkin calibrate: what it was fitted to
+//! dataset = "fea.json"    # the dataset file, its hash, sample and solve counts, the fit's
+//! dataset_hash = "fnv1a64:0123456789abcdef"   # errors on the held-out solves, the report
+//! samples = 96            # (keys: dataset, dataset_hash, samples, solves, held_out_solves,
+//! solves = 24             #  tip_error_mean, tip_error_max, tangent_error_mean_deg, report)
+//!
 //! [mesh]                  # optional, for the FEA engine
 //! size = 0.004            # m, > 0 (default 0.004); in the cross-section when extruded
 //! order = 2               # 1 or 2 (default 2)
@@ -378,6 +390,108 @@ pub struct Reinforcement {
     pub hoop_modulus: f64,
 }
 
+/// Terms of the rod model fitted to FEA of the same design (`[calibration]`, written by
+/// `softkin calibrate`). The rod's sections are rigid: they cannot balloon, and the chambered
+/// part of a soft actuator is softer and its chamber force larger than the plain section's
+/// small-strain numbers say. These terms carry that into the rod model; the FEA engine ignores
+/// them (and so does [`Design::physics_hash`]).
+///
+/// In the chambered part, the section's stiffness matrix K = E·[[A, S], [Sᵀ, I]] (axial force and
+/// bending moments against axial strain and curvatures) becomes D·K·D with
+/// D = diag(√`axial_stiffness`, √`bending_stiffness`, √`bending_stiffness`), i.e. E·A scales by
+/// `axial_stiffness` and E·I by `bending_stiffness`; each chamber's force p·A on a cut becomes
+/// `chamber_force`·p·A·(1 + `chamber_force_growth`·|p|/E) with E the body's small-strain Young's
+/// modulus — a force that grows with pressure as ballooning chambers widen, and never falls.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// Factor on the chambered part's bending stiffness E·I, > 0.
+    pub bending_stiffness: f64,
+    /// Factor on the chambered part's axial stiffness E·A, > 0.
+    pub axial_stiffness: f64,
+    /// Factor on the chamber force p·A at small pressure, > 0.
+    pub chamber_force: f64,
+    /// Growth of the chamber force with pressure relative to the body's Young's modulus, ≥ 0.
+    pub chamber_force_growth: f64,
+    /// Where the terms came from (`[calibration.provenance]`), if recorded.
+    pub provenance: Option<CalibrationProvenance>,
+}
+
+impl Calibration {
+    /// No change: every factor 1, no growth (the uncalibrated rod).
+    pub fn identity() -> Calibration {
+        Calibration {
+            bending_stiffness: 1.0,
+            axial_stiffness: 1.0,
+            chamber_force: 1.0,
+            chamber_force_growth: 0.0,
+            provenance: None,
+        }
+    }
+
+    /// The chamber force factor at gauge pressure `p` `[Pa]` for a body of Young's modulus `e`
+    /// `[Pa]`: `chamber_force`·(1 + `chamber_force_growth`·|p|/e).
+    pub fn force_factor(&self, p: f64, e: f64) -> f64 {
+        self.chamber_force * (1.0 + self.chamber_force_growth * p.abs() / e)
+    }
+
+    /// The `[calibration]` table (and its `[calibration.provenance]`) as TOML text, the way
+    /// [`Design::to_toml_string`] writes it.
+    pub fn to_toml_string(&self) -> String {
+        let mut t = String::new();
+        let _ = writeln!(t, "[calibration]");
+        let _ = writeln!(t, "bending_stiffness = {:?}", self.bending_stiffness);
+        let _ = writeln!(t, "axial_stiffness = {:?}", self.axial_stiffness);
+        let _ = writeln!(t, "chamber_force = {:?}", self.chamber_force);
+        let _ = writeln!(t, "chamber_force_growth = {:?}", self.chamber_force_growth);
+        if let Some(p) = &self.provenance {
+            let _ = writeln!(t, "\n[calibration.provenance]");
+            let _ = writeln!(t, "dataset = {}", Value::from(p.dataset.clone()));
+            let _ = writeln!(t, "dataset_hash = {}", Value::from(p.dataset_hash.clone()));
+            let _ = writeln!(t, "samples = {}", p.samples);
+            let _ = writeln!(t, "solves = {}", p.solves);
+            let _ = writeln!(t, "held_out_solves = {}", p.held_out_solves);
+            for (key, v) in [
+                ("tip_error_mean", p.tip_error_mean),
+                ("tip_error_max", p.tip_error_max),
+                ("tangent_error_mean_deg", p.tangent_error_mean_deg),
+            ] {
+                if let Some(v) = v {
+                    let _ = writeln!(t, "{key} = {v:?}");
+                }
+            }
+            if let Some(r) = &p.report {
+                let _ = writeln!(t, "report = {}", Value::from(r.clone()));
+            }
+        }
+        t
+    }
+}
+
+/// Provenance of a calibration (`[calibration.provenance]`): the FEA dataset it was fitted to
+/// and how well the calibrated rod reproduces it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationProvenance {
+    /// The dataset file, as given to `softkin calibrate`.
+    pub dataset: String,
+    /// FNV-1a hash of the dataset file's bytes (`fnv1a64:` and 16 hex digits).
+    pub dataset_hash: String,
+    /// Samples (load levels) fitted.
+    pub samples: usize,
+    /// Solves (FEA cases) fitted.
+    pub solves: usize,
+    /// Solves held out of the fit and used to check it (0: none).
+    pub held_out_solves: usize,
+    /// Mean tip position error on the held-out solves (the fitted ones when none), fraction of
+    /// the length.
+    pub tip_error_mean: Option<f64>,
+    /// Largest tip position error there, fraction of the length.
+    pub tip_error_max: Option<f64>,
+    /// Mean tip tangent error there `[deg]`.
+    pub tangent_error_mean_deg: Option<f64>,
+    /// The per-sample report written beside the design, if any.
+    pub report: Option<String>,
+}
+
 /// Which part of the actuator a point of the axis belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SectionKind {
@@ -454,6 +568,8 @@ pub struct Design {
     pub reinforcement: Option<Reinforcement>,
     /// The measured working range (`[range]`), if recorded.
     pub range: Option<WorkingRange>,
+    /// Rod-model terms fitted to FEA (`[calibration]`), if any.
+    pub calibration: Option<Calibration>,
     /// Mesh settings for the FEA engine.
     pub mesh: Mesh,
 }
@@ -597,6 +713,46 @@ impl Design {
                         ),
                     ));
                 }
+            }
+        }
+        if let Some(c) = &self.calibration {
+            for (key, v, what) in [
+                (
+                    "calibration.bending_stiffness",
+                    c.bending_stiffness,
+                    "bending stiffness",
+                ),
+                (
+                    "calibration.axial_stiffness",
+                    c.axial_stiffness,
+                    "axial stiffness",
+                ),
+                (
+                    "calibration.chamber_force",
+                    c.chamber_force,
+                    "chamber force",
+                ),
+            ] {
+                finite(key, v)?;
+                if v <= 0.0 {
+                    return Err(invalid(
+                        key,
+                        format!(
+                            "{v} must be positive: it multiplies the rod's {what} (1 = \
+                             uncalibrated)"
+                        ),
+                    ));
+                }
+            }
+            let g = finite("calibration.chamber_force_growth", c.chamber_force_growth)?;
+            if g < 0.0 {
+                return Err(invalid(
+                    "calibration.chamber_force_growth",
+                    format!(
+                        "{g} would make the chamber force fall as the pressure rises; it must be \
+                         >= 0 (0: a force proportional to the pressure)"
+                    ),
+                ));
             }
         }
         positive("mesh.size", self.mesh.size)?;
@@ -776,8 +932,9 @@ impl Design {
     }
 
     /// A fingerprint of the design's physics, `fnv1a64:` and 16 hex digits: the FNV-1a hash of
-    /// its canonical TOML ([`Design::to_toml_string`]) without the name, the `[mesh]` table and
-    /// the `[range]` table (settings and measurements, not the actuator). Datasets record it
+    /// its canonical TOML ([`Design::to_toml_string`]) without the name, the `[mesh]` table, the
+    /// `[range]` table and the `[calibration]` terms (settings, measurements and fits, not the
+    /// actuator). Datasets record it
     /// beside the design's name, so that data of one design is never taken for another's.
     ///
     /// ```
@@ -794,6 +951,7 @@ impl Design {
         d.name = String::new();
         d.mesh = Mesh::default();
         d.range = None;
+        d.calibration = None;
         let text = d.to_toml_string();
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
         for b in text.bytes() {
@@ -858,6 +1016,10 @@ impl Design {
             if let Some(l) = r.limit_pressure {
                 let _ = writeln!(t, "limit_pressure = {l:?}");
             }
+        }
+        if let Some(c) = &self.calibration {
+            t.push('\n');
+            t.push_str(&c.to_toml_string());
         }
         let _ = writeln!(t, "\n[mesh]");
         let _ = writeln!(t, "size = {:?}", self.mesh.size);
@@ -1050,6 +1212,7 @@ const ROOT_KEYS: &[&str] = &[
     "chambers",
     "reinforcement",
     "range",
+    "calibration",
     "mesh",
 ];
 const MATERIAL_KEYS: &[&str] = &[
@@ -1064,6 +1227,24 @@ const CHAMBER_KEYS: &[&str] = &["angle_deg", "inner_radius", "outer_radius", "sp
 const MESH_KEYS: &[&str] = &["size", "order", "kind", "axial_size"];
 const REINFORCEMENT_KEYS: &[&str] = &["thickness", "hoop_modulus"];
 const RANGE_KEYS: &[&str] = &["max_pressure", "limit_pressure"];
+const CALIBRATION_KEYS: &[&str] = &[
+    "bending_stiffness",
+    "axial_stiffness",
+    "chamber_force",
+    "chamber_force_growth",
+    "provenance",
+];
+const PROVENANCE_KEYS: &[&str] = &[
+    "dataset",
+    "dataset_hash",
+    "samples",
+    "solves",
+    "held_out_solves",
+    "tip_error_mean",
+    "tip_error_max",
+    "tangent_error_mean_deg",
+    "report",
+];
 
 fn parse_design(root: &Table) -> Result<Design, DesignError> {
     check_keys(root, "", ROOT_KEYS)?;
@@ -1158,6 +1339,9 @@ fn parse_design(root: &Table) -> Result<Design, DesignError> {
             })
         })
         .transpose()?;
+    let calibration = opt_table(root, "", "calibration")?
+        .map(parse_calibration)
+        .transpose()?;
     let mesh = match opt_table(root, "", "mesh")? {
         None => Mesh::default(),
         Some(t) => parse_mesh(t)?,
@@ -1174,7 +1358,60 @@ fn parse_design(root: &Table) -> Result<Design, DesignError> {
         chambers,
         reinforcement,
         range,
+        calibration,
         mesh,
+    })
+}
+
+fn parse_calibration(t: &Table) -> Result<Calibration, DesignError> {
+    check_keys(t, "calibration", CALIBRATION_KEYS)?;
+    let factor = |key: &str| -> Result<f64, DesignError> {
+        Ok(opt_number(t, "calibration", key)?.unwrap_or(1.0))
+    };
+    let provenance = opt_table(t, "calibration", "provenance")?
+        .map(|p| -> Result<CalibrationProvenance, DesignError> {
+            let pre = "calibration.provenance";
+            check_keys(p, pre, PROVENANCE_KEYS)?;
+            let text = |key: &str| -> Result<Option<String>, DesignError> {
+                match p.get(key) {
+                    None => Ok(None),
+                    Some(Value::String(s)) => Ok(Some(s.clone())),
+                    Some(other) => Err(DesignError::WrongType {
+                        key: join(pre, key),
+                        expected: "a string",
+                        found: type_name(other),
+                    }),
+                }
+            };
+            let count = |key: &str| -> Result<usize, DesignError> {
+                let v = opt_number(p, pre, key)?.unwrap_or(0.0);
+                if v < 0.0 || v.fract() != 0.0 {
+                    return Err(invalid(
+                        join(pre, key),
+                        format!("{v} must be a whole number >= 0"),
+                    ));
+                }
+                Ok(v as usize)
+            };
+            Ok(CalibrationProvenance {
+                dataset: text("dataset")?.unwrap_or_default(),
+                dataset_hash: text("dataset_hash")?.unwrap_or_default(),
+                samples: count("samples")?,
+                solves: count("solves")?,
+                held_out_solves: count("held_out_solves")?,
+                tip_error_mean: opt_number(p, pre, "tip_error_mean")?,
+                tip_error_max: opt_number(p, pre, "tip_error_max")?,
+                tangent_error_mean_deg: opt_number(p, pre, "tangent_error_mean_deg")?,
+                report: text("report")?,
+            })
+        })
+        .transpose()?;
+    Ok(Calibration {
+        bending_stiffness: factor("bending_stiffness")?,
+        axial_stiffness: factor("axial_stiffness")?,
+        chamber_force: factor("chamber_force")?,
+        chamber_force_growth: opt_number(t, "calibration", "chamber_force_growth")?.unwrap_or(0.0),
+        provenance,
     })
 }
 

@@ -24,15 +24,20 @@
 
 #![warn(missing_docs)]
 
+pub mod calibrate;
 pub mod design;
 pub mod rod;
 pub mod sampling;
 
 pub use nalgebra;
 
+pub use calibrate::{
+    calibrate, tip_errors, CalibrateError, CalibrateOptions, CalibrationFit, Reference, TipError,
+};
 pub use design::{
-    default_design, Chamber, Design, DesignError, Material, MaterialModel, Mesh, MeshKind,
-    Reinforcement, SectionKind, SectionProperties, WorkingRange, DEFAULT_DESIGN_TOML,
+    default_design, Calibration, CalibrationProvenance, Chamber, Design, DesignError, Material,
+    MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind, SectionProperties, WorkingRange,
+    DEFAULT_DESIGN_TOML,
 };
 pub use rod::{path_angle, solve, LoadCase, SimError, Simulator, Solution, SolveOptions};
 pub use sampling::{grid, latin_hypercube, Rng};

@@ -589,7 +589,20 @@ impl Simulator {
         let (sx, sy) = (a * yb, a * xb);
         // Moments about the reference axis from the centroidal ones (parallel axes).
         let (ixx_r, iyy_r, ixy_r) = (ixx + a * yb * yb, iyy + a * xb * xb, ixy + a * xb * yb);
-        let k = p.youngs_modulus * Matrix3::new(a, sx, -sy, sx, ixx_r, -ixy_r, -sy, -ixy_r, iyy_r);
+        let mut k =
+            p.youngs_modulus * Matrix3::new(a, sx, -sy, sx, ixx_r, -ixy_r, -sy, -ixy_r, iyy_r);
+        if let (Some(c), SectionKind::Chambered) =
+            (&self.design.calibration, self.sections[section].kind)
+        {
+            // D·K·D: E·A × axial_stiffness, E·I × bending_stiffness, the coupling × their
+            // geometric mean (positive definite whenever K is).
+            let d = Matrix3::from_diagonal(&Vector3::new(
+                c.axial_stiffness.sqrt(),
+                c.bending_stiffness.sqrt(),
+                c.bending_stiffness.sqrt(),
+            ));
+            k = d * k * d;
+        }
         let cb = k.try_inverse().ok_or_else(|| {
             SimError::Design(DesignError::Invalid {
                 key: "chambers".into(),
@@ -616,10 +629,17 @@ impl Simulator {
         };
         for (i, sec) in self.sections.iter().enumerate() {
             if sec.kind == SectionKind::Chambered {
+                let e = self.design.body.youngs_modulus();
                 for (&(area, rc), &p) in self.chambers.iter().zip(&case.pressure) {
                     // The proximal fluid pushes the distal one with p·A along d3; the reaction on
-                    // the proximal part, −p·A·d3 at r_c, is the fluid's share of (n, m).
-                    let f = Vector3::new(0.0, 0.0, -p * area);
+                    // the proximal part, −p·A·d3 at r_c, is the fluid's share of (n, m). A
+                    // calibration scales the force (ballooning chambers push harder).
+                    let factor = self
+                        .design
+                        .calibration
+                        .as_ref()
+                        .map_or(1.0, |c| c.force_factor(p, e));
+                    let f = Vector3::new(0.0, 0.0, -p * area * factor);
                     l.fluid_n[i] += f;
                     l.fluid_m[i] += rc.cross(&f);
                 }

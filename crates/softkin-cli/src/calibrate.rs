@@ -1,0 +1,366 @@
+//! `softkin calibrate`: fit the rod model's calibration terms to an FEA dataset of the same
+//! design and write the calibrated design and a per-sample report.
+
+use crate::args::CalibrateArgs;
+use crate::files::{fnv1a64, read_dataset, same_file, write_atomic};
+use crate::simulate::load_design_text;
+use anyhow::{anyhow, bail, Context, Result};
+use serde_json::{json, Value};
+use softkin_sim::{
+    calibrate, tip_errors, CalibrateOptions, Calibration, CalibrationProvenance, Design, Reference,
+    SolveOptions, TipError,
+};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// `D-calibrated.toml` → `D-calibrated.report.json`.
+fn default_report(output: &Path) -> PathBuf {
+    let stem = output.file_stem().map_or_else(
+        || "calibration".into(),
+        |s| s.to_string_lossy().into_owned(),
+    );
+    output.with_file_name(format!("{stem}.report.json"))
+}
+
+/// The solve a sample belongs to: its id up to the load level (`case-0007@0.50` → `case-0007`).
+pub fn solve_of(id: &str) -> &str {
+    id.split('@').next().unwrap_or(id)
+}
+
+/// Reference samples of a dataset for calibrating `design` (checks the design hash, failed and
+/// unfinished cases, the samples' pressures and poses); returns (fitted, held out) and the
+/// held-out solve ids.
+pub fn references(
+    ds: &softkin::Dataset,
+    design: &Design,
+    name: &str,
+) -> Result<(Vec<Reference>, Vec<Reference>)> {
+    let hash = design.physics_hash();
+    match ds.source.get("design_hash").and_then(Value::as_str) {
+        None => bail!(
+            "{name} records no design_hash in its source, so nothing says which design it was \
+             made of; datasets of `softkin fea collect` and `softkin simulate` record it"
+        ),
+        Some(h) if h != hash => bail!(
+            "{name} was made of another design ({} with hash {h}); this design ({}) hashes to \
+             {hash}: calibrate a design on its own FEA",
+            ds.source
+                .get("design")
+                .and_then(Value::as_str)
+                .unwrap_or("unnamed"),
+            design.name
+        ),
+        Some(_) => {}
+    }
+    if let Some(f) = ds.failed.first() {
+        bail!(
+            "{name}: case {} did not finish ({}){}; calibrate on a dataset whose every solve \
+             finished (rerun or drop the case and collect again)",
+            f.id,
+            f.reason,
+            if ds.failed.len() > 1 {
+                format!(", and {} more", ds.failed.len() - 1)
+            } else {
+                String::new()
+            }
+        );
+    }
+    if let Some(u) = ds
+        .source
+        .get("unfinished")
+        .and_then(Value::as_array)
+        .and_then(|a| a.first())
+    {
+        bail!(
+            "{name}: case {} is missing (not finished when the campaign was collected); finish \
+             the campaign and collect again",
+            u.as_str().unwrap_or("?")
+        );
+    }
+    let holdout: BTreeSet<String> = match ds.source.get("holdout") {
+        None | Some(Value::Null) => BTreeSet::new(),
+        Some(Value::Array(a)) => a
+            .iter()
+            .map(|v| {
+                v.as_str().map(str::to_owned).ok_or_else(|| {
+                    anyhow!("{name}: source.holdout must list solve ids (strings), found {v}")
+                })
+            })
+            .collect::<Result<_>>()?,
+        Some(other) => bail!("{name}: source.holdout must be an array of solve ids, found {other}"),
+    };
+    let solves: BTreeSet<&str> = ds.samples.iter().map(|s| solve_of(&s.id)).collect();
+    if let Some(h) = holdout.iter().find(|h| !solves.contains(h.as_str())) {
+        bail!("{name}: source.holdout names solve {h}, which has no sample in the dataset");
+    }
+    let (mut fit, mut held) = (Vec::new(), Vec::new());
+    for s in &ds.samples {
+        if s.pressure.len() != design.chambers.len() {
+            bail!(
+                "{name}: sample {}: {} pressures for a design with {} chambers",
+                s.id,
+                s.pressure.len(),
+                design.chambers.len()
+            );
+        }
+        let (backbone, frame) = s
+            .condense()
+            .map_err(|e| anyhow!("{name}: sample {}: {e}", s.id))?;
+        let tip = backbone
+            .tip()
+            .ok_or_else(|| anyhow!("{name}: sample {} has no backbone point", s.id))?;
+        let r = Reference {
+            id: s.id.clone(),
+            solve: solve_of(&s.id).to_owned(),
+            pressure: s.pressure.clone(),
+            gravity: [s.gravity.x, s.gravity.y, s.gravity.z],
+            tip_position: [tip.x, tip.y, tip.z],
+            tip_tangent: [frame.t.x, frame.t.y, frame.t.z],
+        };
+        if holdout.contains(&r.solve) {
+            held.push(r);
+        } else {
+            fit.push(r);
+        }
+    }
+    if fit.is_empty() {
+        bail!("{name} has no samples to fit (every solve is held out, or there are none)");
+    }
+    Ok((fit, held))
+}
+
+/// Mean and maximum tip error (fraction of `length`) and mean tangent error (degrees).
+fn summary(errors: &[TipError], length: f64) -> Value {
+    if errors.is_empty() {
+        return Value::Null;
+    }
+    let n = errors.len() as f64;
+    let tip: Vec<f64> = errors.iter().map(|e| e.position / length).collect();
+    let ang: Vec<f64> = errors.iter().map(|e| e.tangent.to_degrees()).collect();
+    json!({
+        "samples": errors.len(),
+        "tip_error_mean": tip.iter().sum::<f64>() / n,
+        "tip_error_max": tip.iter().copied().fold(0.0, f64::max),
+        "tangent_error_mean_deg": ang.iter().sum::<f64>() / n,
+        "tangent_error_max_deg": ang.iter().copied().fold(0.0, f64::max),
+    })
+}
+
+/// The design text with its `[calibration]` tables replaced by `table` (comments elsewhere
+/// kept).
+pub fn with_calibration(text: &str, table: &str) -> String {
+    let mut out = String::new();
+    let mut skipping = false;
+    for line in text.lines() {
+        let head = line.trim_start();
+        if head.starts_with('[') {
+            let name = head
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim();
+            skipping = name == "calibration" || name.starts_with("calibration.");
+        }
+        if !skipping {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    while out.ends_with("\n\n") {
+        out.pop();
+    }
+    out.push_str(
+        "\n# Rod-model terms fitted to FEA of this design by `softkin calibrate` (see its report).\n",
+    );
+    out.push_str(table);
+    out
+}
+
+fn row(label: &str, v: &Value) -> String {
+    if v.is_null() {
+        return format!("{label:<26} {:>9} {:>9} {:>10} {:>10}", "-", "-", "-", "-");
+    }
+    let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    format!(
+        "{label:<26} {:>8.2}% {:>8.2}% {:>9.2}° {:>9.2}°",
+        100.0 * f("tip_error_mean"),
+        100.0 * f("tip_error_max"),
+        f("tangent_error_mean_deg"),
+        f("tangent_error_max_deg")
+    )
+}
+
+pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
+    let report_path = a
+        .report
+        .clone()
+        .unwrap_or_else(|| default_report(&a.output));
+    let mut inputs: Vec<&Path> = vec![&a.fea];
+    if let Some(d) = &a.design {
+        inputs.push(d);
+    }
+    for out in [&a.output, &report_path] {
+        if let Some(i) = inputs.iter().find(|i| same_file(i, out)) {
+            bail!(
+                "{} is an input of this command ({}); write the calibration to another file",
+                out.display(),
+                i.display()
+            );
+        }
+    }
+    if same_file(&a.output, &report_path) {
+        bail!(
+            "--output and --report name the same file {}",
+            a.output.display()
+        );
+    }
+    let (design_text, design) = load_design_text(a.design.as_deref())?;
+    let name = a.fea.display().to_string();
+    let bytes = std::fs::read(&a.fea).with_context(|| format!("cannot read dataset {name}"))?;
+    let loaded = read_dataset(&a.fea)?;
+    if let Some(r) = loaded.rejected.first() {
+        bail!("{name}: {r}; calibrate on a dataset whose every sample is valid");
+    }
+    let ds = loaded.dataset;
+    let (fit_refs, held_refs) = references(&ds, &design, &name)?;
+    let solve = SolveOptions {
+        steps: a.steps,
+        ..SolveOptions::default()
+    };
+    let opts = CalibrateOptions {
+        solve: solve.clone(),
+        max_iterations: a.max_iterations,
+        ..CalibrateOptions::default()
+    };
+    let fit = calibrate(&design, &fit_refs, &opts).map_err(|e| anyhow!("{name}: {e}"))?;
+    let mut uncal = design.clone();
+    uncal.calibration = None;
+    let mut cal = design.clone();
+    cal.calibration = Some(fit.terms.clone());
+    let held_cal = tip_errors(&cal, &held_refs, &solve).map_err(|e| anyhow!("{name}: {e}"))?;
+    let held_uncal = tip_errors(&uncal, &held_refs, &solve).map_err(|e| anyhow!("{name}: {e}"))?;
+    let length = design.length;
+    let fitted_solves: BTreeSet<&str> = fit_refs.iter().map(|r| r.solve.as_str()).collect();
+    let held_solves: BTreeSet<&str> = held_refs.iter().map(|r| r.solve.as_str()).collect();
+    let check = if held_cal.is_empty() {
+        &fit.fitted
+    } else {
+        &held_cal
+    };
+    let s_check = summary(check, length);
+    let provenance = CalibrationProvenance {
+        dataset: name.clone(),
+        dataset_hash: fnv1a64(&bytes),
+        samples: fit_refs.len(),
+        solves: fitted_solves.len(),
+        held_out_solves: held_solves.len(),
+        tip_error_mean: s_check["tip_error_mean"].as_f64(),
+        tip_error_max: s_check["tip_error_max"].as_f64(),
+        tangent_error_mean_deg: s_check["tangent_error_mean_deg"].as_f64(),
+        report: Some(report_path.display().to_string()),
+    };
+    let terms = Calibration {
+        provenance: Some(provenance),
+        ..fit.terms.clone()
+    };
+    let text = with_calibration(&design_text, &terms.to_toml_string());
+    // The file must read back as the design with exactly these terms.
+    let back = Design::from_toml_str(&text)
+        .map_err(|e| anyhow!("internal: the calibrated design does not read back: {e}"))?;
+    if back.calibration.as_ref() != Some(&terms) || back.physics_hash() != design.physics_hash() {
+        bail!("internal: the calibrated design does not read back with the fitted terms");
+    }
+    let sample_rows = |refs: &[Reference], c: &[TipError], u: &[TipError], split: &str| {
+        refs.iter()
+            .zip(c.iter().zip(u))
+            .map(|(r, (c, u))| {
+                json!({
+                    "id": r.id,
+                    "solve": r.solve,
+                    "split": split,
+                    "pressure": r.pressure,
+                    "gravity": r.gravity,
+                    "tip_error": c.position,
+                    "tip_error_fraction": c.position / length,
+                    "tangent_error_deg": c.tangent.to_degrees(),
+                    "uncalibrated_tip_error": u.position,
+                    "uncalibrated_tip_error_fraction": u.position / length,
+                    "uncalibrated_tangent_error_deg": u.tangent.to_degrees(),
+                })
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut samples = sample_rows(&fit_refs, &fit.fitted, &fit.fitted_uncalibrated, "fitted");
+    samples.extend(sample_rows(&held_refs, &held_cal, &held_uncal, "held_out"));
+    let t = &fit.terms;
+    let report = json!({
+        "format": "softkin-calibration-report",
+        "version": 1,
+        "design": design.name,
+        "design_hash": design.physics_hash(),
+        "dataset": name,
+        "dataset_hash": fnv1a64(&bytes),
+        "terms": {
+            "bending_stiffness": t.bending_stiffness,
+            "axial_stiffness": t.axial_stiffness,
+            "chamber_force": t.chamber_force,
+            "chamber_force_growth": t.chamber_force_growth,
+        },
+        "fit": { "evaluations": fit.iterations, "rms_scaled_residual": fit.rms },
+        "summary": {
+            "fitted": {
+                "solves": fitted_solves.len(),
+                "calibrated": summary(&fit.fitted, length),
+                "uncalibrated": summary(&fit.fitted_uncalibrated, length),
+            },
+            "held_out": {
+                "solves": held_solves.len(),
+                "calibrated": summary(&held_cal, length),
+                "uncalibrated": summary(&held_uncal, length),
+            },
+        },
+        "samples": samples,
+    });
+    let report_text = serde_json::to_string_pretty(&report)? + "\n";
+    write_atomic(&a.output, &text)?;
+    write_atomic(&report_path, &report_text)?;
+    println!(
+        "calibrated {} on {} samples of {} solves ({} held out): bending_stiffness {:.4}, \
+         axial_stiffness {:.4}, chamber_force {:.4}, chamber_force_growth {:.4}",
+        design.name,
+        fit_refs.len(),
+        fitted_solves.len(),
+        held_solves.len(),
+        t.bending_stiffness,
+        t.axial_stiffness,
+        t.chamber_force,
+        t.chamber_force_growth
+    );
+    println!(
+        "{:<26} {:>9} {:>9} {:>10} {:>10}",
+        "rod against FEA", "tip mean", "tip max", "angle mean", "angle max"
+    );
+    let r = &report["summary"];
+    println!(
+        "{}",
+        row("fitted, uncalibrated", &r["fitted"]["uncalibrated"])
+    );
+    println!("{}", row("fitted, calibrated", &r["fitted"]["calibrated"]));
+    println!(
+        "{}",
+        row("held out, uncalibrated", &r["held_out"]["uncalibrated"])
+    );
+    println!(
+        "{}",
+        row("held out, calibrated", &r["held_out"]["calibrated"])
+    );
+    println!(
+        "wrote {} and {} (tip errors in % of the length {} m)",
+        a.output.display(),
+        report_path.display(),
+        length
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,253 @@
+//! The `[calibration]` terms of the rod model and their fit to reference tip poses
+//! (`softkin_sim::calibrate`): what the terms do to a solve (closed forms), that the fit recovers
+//! known terms, and that data which cannot determine them is refused, naming the terms.
+
+use softkin_sim::{
+    calibrate, default_design, CalibrateError, CalibrateOptions, Calibration, Design, LoadCase,
+    Reference, SectionKind, Simulator, SolveOptions,
+};
+
+const MBAR: f64 = 100.0;
+
+fn with_terms(d: &Design, b: f64, a: f64, f: f64, g: f64) -> Design {
+    let mut d = d.clone();
+    d.calibration = Some(Calibration {
+        bending_stiffness: b,
+        axial_stiffness: a,
+        chamber_force: f,
+        chamber_force_growth: g,
+        provenance: None,
+    });
+    d
+}
+
+/// Curvature and axial strain at the middle of the chambered part.
+fn mid_strains(d: &Design, case: &LoadCase) -> (f64, f64) {
+    let sol = Simulator::new(d, &SolveOptions::default())
+        .unwrap()
+        .solve(case)
+        .unwrap();
+    let (a, b) = d.chambered_range();
+    let mid = 0.5 * (a + b);
+    let k = sol
+        .s
+        .iter()
+        .enumerate()
+        .min_by(|x, y| (x.1 - mid).abs().total_cmp(&(y.1 - mid).abs()))
+        .unwrap()
+        .0;
+    assert_eq!(d.section_kind_at(sol.s[k]), SectionKind::Chambered);
+    let u = sol.curvature[k];
+    (u[0].hypot(u[1]), sol.strain[k][2] - 1.0)
+}
+
+#[test]
+fn terms_scale_curvature_and_stretch_as_the_closed_form_says() {
+    // One chamber, no gravity: the material carries F = c·p·A·(1 + g·p/E) at the chamber
+    // centroid, so the (constant) curvature is F·r_c/(b·E·I) and the axial strain F/(a·E·A):
+    // against the uncalibrated rod, exactly c(1 + g·p/E)/b and c(1 + g·p/E)/a.
+    let d = default_design();
+    let p = 230.0 * MBAR;
+    let case = LoadCase::pressures(vec![p, 0.0, 0.0]);
+    let (k0, e0) = mid_strains(&d, &case);
+    let (b, a, c, g) = (0.7, 1.3, 1.2, 2.5);
+    let (k1, e1) = mid_strains(&with_terms(&d, b, a, c, g), &case);
+    let force = c * (1.0 + g * p / d.body.youngs_modulus());
+    println!("curvature {k0:.6} → {k1:.6} 1/m, axial strain {e0:.3e} → {e1:.3e}");
+    assert!(
+        (k1 / k0 - force / b).abs() < 1e-9 * force / b,
+        "curvature ratio {} against {}",
+        k1 / k0,
+        force / b
+    );
+    assert!(
+        (e1 / e0 - force / a).abs() < 1e-9 * force / a,
+        "strain ratio {} against {}",
+        e1 / e0,
+        force / a
+    );
+    // The identity changes nothing, to the last digit.
+    let same = mid_strains(&with_terms(&d, 1.0, 1.0, 1.0, 0.0), &case);
+    assert_eq!(same, (k0, e0));
+}
+
+#[test]
+fn terms_parse_validate_round_trip_and_leave_the_hash() {
+    let d = default_design();
+    let text = format!(
+        "{}\n[calibration]\nbending_stiffness = 0.8\nchamber_force_growth = 1.5\n\n\
+         [calibration.provenance]\ndataset = \"fea.json\"\nsamples = 12\ntip_error_mean = 0.004\n",
+        softkin_sim::DEFAULT_DESIGN_TOML
+    );
+    let c = Design::from_toml_str(&text).unwrap();
+    let t = c.calibration.as_ref().unwrap();
+    assert_eq!(
+        (
+            t.bending_stiffness,
+            t.axial_stiffness,
+            t.chamber_force,
+            t.chamber_force_growth
+        ),
+        (0.8, 1.0, 1.0, 1.5),
+        "absent factors are 1, absent growth 0"
+    );
+    let p = t.provenance.as_ref().unwrap();
+    assert_eq!(
+        (p.dataset.as_str(), p.samples, p.tip_error_mean),
+        ("fea.json", 12, Some(0.004))
+    );
+    assert_eq!(
+        c.physics_hash(),
+        d.physics_hash(),
+        "calibration is not physics"
+    );
+    let back = Design::from_toml_str(&c.to_toml_string()).unwrap();
+    assert_eq!(back, c);
+    for (key, bad, word) in [
+        ("bending_stiffness", "-0.5", "positive"),
+        ("axial_stiffness", "0.0", "positive"),
+        ("chamber_force", "-1.0", "positive"),
+        ("chamber_force_growth", "-0.1", "fall"),
+    ] {
+        let t = format!(
+            "{}\n[calibration]\n{key} = {bad}\n",
+            softkin_sim::DEFAULT_DESIGN_TOML
+        );
+        let e = Design::from_toml_str(&t).unwrap_err();
+        let full = format!("calibration.{key}");
+        assert_eq!(e.key(), Some(full.as_str()), "{e}");
+        assert!(e.to_string().contains(word), "{e}");
+    }
+    let t = format!(
+        "{}\n[calibration]\nbending = 0.5\n",
+        softkin_sim::DEFAULT_DESIGN_TOML
+    );
+    let e = Design::from_toml_str(&t).unwrap_err();
+    assert_eq!(e.key(), Some("calibration.bending"), "{e}");
+}
+
+/// Reference samples made by the rod with known terms: pressure sweeps with and without gravity,
+/// two load levels per solve.
+fn references(truth: &Design, gravity: bool) -> Vec<Reference> {
+    let sim = Simulator::new(truth, &SolveOptions::default()).unwrap();
+    let combos = [
+        [150.0, 0.0, 0.0],
+        [0.0, 200.0, 40.0],
+        [120.0, 120.0, 0.0],
+        [60.0, 0.0, 210.0],
+        [200.0, 80.0, 150.0],
+        [30.0, 170.0, 90.0],
+    ];
+    let mut out = Vec::new();
+    for (i, c) in combos.iter().enumerate() {
+        for level in [0.5, 1.0] {
+            let g = if gravity && i % 2 == 1 {
+                [0.0, -9.81, 0.0]
+            } else {
+                [0.0; 3]
+            };
+            let p: Vec<f64> = c.iter().map(|x| x * MBAR * level).collect();
+            let sol = sim
+                .solve(&LoadCase::pressures(p.clone()).with_gravity(g))
+                .unwrap();
+            out.push(Reference {
+                id: format!("case-{i:04}@{level:.2}"),
+                solve: format!("case-{i:04}"),
+                pressure: p,
+                gravity: g,
+                tip_position: sol.tip_position(),
+                tip_tangent: sol.tip_tangent(),
+            });
+        }
+    }
+    out
+}
+
+#[test]
+fn the_fit_recovers_known_terms() {
+    let d = default_design();
+    let truth = with_terms(&d, 0.75, 1.4, 1.25, 3.0);
+    let refs = references(&truth, true);
+    let fit = calibrate(&d, &refs, &CalibrateOptions::default()).unwrap();
+    let t = &fit.terms;
+    println!(
+        "fitted {:.8} {:.8} {:.8} {:.8} in {} evaluations, rms {:.1e}",
+        t.bending_stiffness,
+        t.axial_stiffness,
+        t.chamber_force,
+        t.chamber_force_growth,
+        fit.iterations,
+        fit.rms
+    );
+    for (got, want, name) in [
+        (t.bending_stiffness, 0.75, "bending_stiffness"),
+        (t.axial_stiffness, 1.4, "axial_stiffness"),
+        (t.chamber_force, 1.25, "chamber_force"),
+        (t.chamber_force_growth, 3.0, "chamber_force_growth"),
+    ] {
+        assert!(
+            (got - want).abs() < 1e-5 * want,
+            "{name}: {got} against {want}"
+        );
+    }
+    let worst = fit.fitted.iter().map(|e| e.position).fold(0.0, f64::max);
+    assert!(worst < 1e-8, "worst tip error {worst} m");
+    let before = fit
+        .fitted_uncalibrated
+        .iter()
+        .map(|e| e.position)
+        .fold(0.0, f64::max);
+    assert!(
+        before > 1e-3,
+        "the uncalibrated rod should be off: {before} m"
+    );
+}
+
+#[test]
+fn the_growth_stays_at_zero_when_the_force_is_proportional() {
+    let d = default_design();
+    let truth = with_terms(&d, 1.1, 0.9, 0.95, 0.0);
+    let fit = calibrate(&d, &references(&truth, true), &CalibrateOptions::default()).unwrap();
+    assert!(
+        fit.terms.chamber_force_growth.abs() < 1e-6,
+        "{:?}",
+        fit.terms
+    );
+    assert!(
+        (fit.terms.bending_stiffness - 1.1).abs() < 1e-5,
+        "{:?}",
+        fit.terms
+    );
+}
+
+#[test]
+fn data_that_cannot_separate_the_terms_is_refused() {
+    let d = default_design();
+    let truth = with_terms(&d, 0.8, 1.0, 1.0, 0.0);
+    // Without gravity a stiffer section and a weaker chamber force bend alike.
+    let e = calibrate(&d, &references(&truth, false), &CalibrateOptions::default()).unwrap_err();
+    match &e {
+        CalibrateError::Undetermined(msg) => {
+            assert!(msg.contains("bending_stiffness"), "{msg}");
+            assert!(msg.contains("chamber_force"), "{msg}");
+        }
+        other => panic!("wanted Undetermined, got {other}"),
+    }
+    // One solve is too few.
+    let refs: Vec<Reference> = references(&truth, true).into_iter().take(2).collect();
+    let e = calibrate(&d, &refs, &CalibrateOptions::default()).unwrap_err();
+    assert!(matches!(e, CalibrateError::Undetermined(_)), "{e}");
+    // A non-finite number is named with its sample.
+    let mut refs = references(&truth, true);
+    refs[3].tip_position[1] = f64::NAN;
+    let e = calibrate(&d, &refs, &CalibrateOptions::default()).unwrap_err();
+    assert!(
+        e.to_string().starts_with(&format!("sample {}", refs[3].id)),
+        "{e}"
+    );
+    // So is a sample with the wrong number of pressures.
+    let mut refs = references(&truth, true);
+    refs[0].pressure.pop();
+    let e = calibrate(&d, &refs, &CalibrateOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("2 pressures"), "{e}");
+}
