@@ -3,6 +3,7 @@
 
 use crate::args::CalibrateArgs;
 use crate::files::{fnv1a64, read_dataset, same_file, write_atomic};
+use crate::output::outln;
 use crate::simulate::load_design_text;
 use anyhow::{anyhow, bail, Context, Result};
 use serde_json::{json, Value};
@@ -326,7 +327,7 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
     let report_text = serde_json::to_string_pretty(&report)? + "\n";
     write_atomic(&a.output, &text)?;
     write_atomic(&report_path, &report_text)?;
-    println!(
+    outln!(
         "calibrated {} on {} samples of {} solves ({} held out): bending_stiffness {:.4}, \
          axial_stiffness {:.4}, chamber_force {:.4}, chamber_force_growth {:.4}",
         design.name,
@@ -338,25 +339,29 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
         t.chamber_force,
         t.chamber_force_growth
     );
-    println!(
+    outln!(
         "{:<26} {:>9} {:>9} {:>10} {:>10}",
-        "rod against FEA", "tip mean", "tip max", "angle mean", "angle max"
+        "rod against FEA",
+        "tip mean",
+        "tip max",
+        "angle mean",
+        "angle max"
     );
     let r = &report["summary"];
-    println!(
+    outln!(
         "{}",
         row("fitted, uncalibrated", &r["fitted"]["uncalibrated"])
     );
-    println!("{}", row("fitted, calibrated", &r["fitted"]["calibrated"]));
-    println!(
+    outln!("{}", row("fitted, calibrated", &r["fitted"]["calibrated"]));
+    outln!(
         "{}",
         row("held out, uncalibrated", &r["held_out"]["uncalibrated"])
     );
-    println!(
+    outln!(
         "{}",
         row("held out, calibrated", &r["held_out"]["calibrated"])
     );
-    println!(
+    outln!(
         "wrote {} and {} (tip errors in % of the length {} m)",
         a.output.display(),
         report_path.display(),

@@ -5,6 +5,7 @@ use crate::files::read_dataset;
 use crate::files::{with_model, write_atomic};
 use crate::fit::fit_all;
 use crate::learn::{evaluate_on, train_model};
+use crate::output::outln;
 use crate::plot::{error_series, loss_history, shape_plot};
 use crate::simulate::run_cases;
 use crate::table::{comparison_table, summary_table};
@@ -56,7 +57,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
                 )
             })
             .collect();
-    println!(
+    outln!(
         "softkin demo — design {:?} (built-in), simulator: static Cosserat rod\n",
         design.name
     );
@@ -108,8 +109,8 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
             if name == "paper-cases" {
                 paper_fits.push((model, fits));
             } else {
-                println!("sweep of {} cases (seeded Latin hypercube, 0–250 mbar per chamber, gravity −y): {model}", dataset.samples.len());
-                println!("{}", summary_table(&file.samples));
+                outln!("sweep of {} cases (seeded Latin hypercube, 0–250 mbar per chamber, gravity −y): {model}", dataset.samples.len());
+                outln!("{}", summary_table(&file.samples));
             }
         }
         if name == "paper-cases" {
@@ -120,7 +121,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
                     .filter_map(|p| p.last().copied().flatten())
                     .fold(softkin::Vector3::zeros(), |acc, p| acc + p.coords)
                     / s.paths.len() as f64;
-                println!(
+                outln!(
                     "{label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm",
                     tip.x * 1e3,
                     tip.y * 1e3,
@@ -133,7 +134,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
                     rows.push((label.to_string(), model.name().to_string(), &fits[j]));
                 }
             }
-            println!("\n{}", comparison_table(&rows));
+            outln!("\n{}", comparison_table(&rows));
         }
     }
     if a.fea {
@@ -188,7 +189,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
         outputs.push(path);
     }
     if let [(_, pcc), (_, hermite)] = learned.as_slice() {
-        println!(
+        outln!(
             "learned models on held-out cases: mean deviation {:.4} mm (pcc) vs {:.4} mm (hermite)\n",
             pcc.mean * 1e3,
             hermite.mean * 1e3
@@ -214,9 +215,9 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let path = a.output.join("errors-sweep.png");
     render_errors(&error_series(&fits_of("sweep"))?, &path, (1200, 900))?;
     outputs.push(path);
-    println!("files:");
+    outln!("files:");
     for p in &outputs {
-        println!("  {}", display(p));
+        outln!("  {}", display(p));
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -254,7 +255,7 @@ fn fea_cases(
         threads: softkin_fea::threads_per_job(jobs),
         shard: softkin_fea::Shard::ALL,
     };
-    println!(
+    outln!(
         "FEA: the paper's two cases with CalculiX, {:.0} mm elements (minutes; resumable in {})",
         a.fea_mesh_size * 1e3,
         dir.display()
@@ -274,7 +275,7 @@ fn fea_cases(
                 .iter()
                 .find(|f| f.id == id)
                 .map_or("not finished".to_string(), |f| f.reason.clone());
-            println!("FEA {label}: failed — {reason}");
+            outln!("FEA {label}: failed — {reason}");
             continue;
         };
         let tip = s
@@ -288,7 +289,7 @@ fn fea_cases(
             .and_then(|(_, f)| f.get(j))
             .map(|f| [f.tip_frame[12], f.tip_frame[13], f.tip_frame[14]])
             .unwrap_or_default();
-        println!(
+        outln!(
             "FEA {label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm; built-in simulator ({:.2}, {:.2}, {:.2}) mm",
             tip.x * 1e3,
             tip.y * 1e3,
@@ -314,7 +315,7 @@ fn fea_cases(
         rows.push((case.clone(), model.clone(), f));
     }
     if !rows.is_empty() {
-        println!("\n{}", comparison_table(&rows));
+        outln!("\n{}", comparison_table(&rows));
     }
     Ok(())
 }

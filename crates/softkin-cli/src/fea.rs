@@ -2,6 +2,7 @@
 
 use crate::args::{FeaArgs, FeaCommand, FeaRunArgs};
 use crate::files::write_atomic;
+use crate::output::outln;
 use crate::simulate::{design_pressures, load_design, sweep_max_pressure, vec3};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -25,7 +26,7 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
                 });
             let is_limit = |id: &str| limit_ids.contains(&id);
             let limits = dataset.failed.iter().filter(|f| is_limit(&f.id)).count();
-            println!(
+            outln!(
                 "collected {} sample(s), {} case(s) at a limit point and {} failed case(s) from {} → {}",
                 dataset.samples.len(),
                 limits,
@@ -154,7 +155,7 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
         },
     };
     let summary = run_fea(dir, &design, &mesh, &options, &cases, &run)?;
-    println!(
+    outln!(
         "{}: {} done, {} at a limit point, {} failed, {} already finished (skipped), {:.0} s; merge with `softkin fea collect --campaign {} --output DATASET`",
         dir.display(),
         summary.done,
@@ -184,7 +185,7 @@ fn report_limit(dir: &Path) -> Result<()> {
             .join(", ")
     };
     match (&status.state, &status.limit) {
-        (CaseState::Limit, Some(l)) => println!(
+        (CaseState::Limit, Some(l)) => outln!(
             "limit point between [{}] kPa and [{}] kPa ({:.4}–{:.4} of the ramp to [{}] kPa)",
             kpa(&l.pressure),
             kpa(&l.upper_pressure),
@@ -192,11 +193,11 @@ fn report_limit(dir: &Path) -> Result<()> {
             l.upper_fraction,
             kpa(&case.load.pressure)
         ),
-        (CaseState::Done, _) => println!(
+        (CaseState::Done, _) => outln!(
             "no limit point up to [{}] kPa: the ramp converged to the full load",
             kpa(&case.load.pressure)
         ),
-        _ => println!(
+        _ => outln!(
             "the ramp stopped without a limit point: {}",
             status
                 .reason

@@ -2,6 +2,7 @@
 
 use crate::args::{FitArgs, ModelChoice, ObjectiveChoice};
 use crate::files::{read_dataset, with_model, write_atomic};
+use crate::output::outln;
 use crate::table::summary_table;
 use anyhow::Result;
 use rayon::prelude::*;
@@ -90,7 +91,7 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         };
         write_atomic(&output, &file.to_json_string())?;
         let unconverged = file.samples.iter().filter(|f| !f.converged).count();
-        println!(
+        outln!(
             "{model}: {} of {total} samples fitted{} → {}",
             file.samples.len(),
             if unconverged > 0 {
@@ -101,7 +102,7 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
             output.display()
         );
         if !file.samples.is_empty() {
-            println!("{}", summary_table(&file.samples));
+            outln!("{}", summary_table(&file.samples));
         }
     }
     if any_rejected && !a.allow_rejected {

@@ -2,6 +2,7 @@
 
 use crate::args::{EvaluateArgs, LearnModel, PredictArgs, TrainArgs};
 use crate::files::{read_dataset, write_atomic};
+use crate::output::outln;
 use crate::simulate::{parse_pressure, vec3};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -91,7 +92,7 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     let positions = loaded.file_indices();
     let trained = train_model(&loaded.dataset, Some(&positions), model, &params, &a.output)?;
     let t = &trained.metadata().training;
-    println!(
+    outln!(
         "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
          {} epochs, best validation loss {:.3e} at epoch {}{} → {}",
         trained.input_spec().len(),
@@ -171,12 +172,12 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
     });
     write_atomic(&a.output, &(serde_json::to_string_pretty(&out)? + "\n"))?;
     let p = tip.translation.vector * 1e3;
-    println!(
+    outln!(
         "{} configuration: {}",
         config.model(),
         serde_json::to_string(&params)?
     );
-    println!(
+    outln!(
         "tip at ({:.3}, {:.3}, {:.3}) mm; backbone ({} points) and tip frame → {}",
         p.x,
         p.y,
@@ -235,12 +236,12 @@ pub fn evaluate_on(
     let spread = shape_spread(dataset).map_or_else(String::new, |s| {
         format!("; the test shapes' spread is {:.3} mm", s * 1e3)
     });
-    println!(
+    outln!(
         "{label}: {} model on {} test samples (shape error of the predicted configuration against the true backbone{spread})",
         e.model,
         e.samples.len()
     );
-    println!("{}", evaluation_table(&e));
+    outln!("{}", evaluation_table(&e));
     Ok(e)
 }
 
@@ -259,7 +260,7 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
     )?;
     if let Some(out) = &a.output {
         write_atomic(out, &(serde_json::to_string_pretty(&e)? + "\n"))?;
-        println!("per-sample results → {}", out.display());
+        outln!("per-sample results → {}", out.display());
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -8,6 +8,7 @@ mod fea;
 mod files;
 mod fit;
 mod learn;
+mod output;
 mod plot;
 mod progress;
 mod simulate;

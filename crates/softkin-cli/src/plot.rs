@@ -2,6 +2,7 @@
 
 use crate::args::{PlotCommand, PlotErrorsArgs, PlotShapeArgs, PlotTrainingArgs};
 use crate::files::read_dataset;
+use crate::output::outln;
 use anyhow::{bail, Context, Result};
 use softkin::{FitsFile, FITS_FORMAT};
 use softkin_plot::{
@@ -38,7 +39,7 @@ pub fn read_fits(path: &Path) -> Result<FitsFile> {
 fn shape(a: &PlotShapeArgs) -> Result<()> {
     let plot = shape_plot(&a.dataset, &a.fits, a.sample.as_deref())?;
     render_shape(&plot, &a.output, a.size)?;
-    println!("wrote {}", a.output.display());
+    outln!("wrote {}", a.output.display());
     Ok(())
 }
 
@@ -140,7 +141,7 @@ pub fn error_series(fits: &[std::path::PathBuf]) -> Result<Vec<ErrorSeries>> {
 
 fn errors(a: &PlotErrorsArgs) -> Result<()> {
     render_errors(&error_series(&a.fits)?, &a.output, a.size)?;
-    println!("wrote {}", a.output.display());
+    outln!("wrote {}", a.output.display());
     Ok(())
 }
 
@@ -195,6 +196,6 @@ pub fn loss_history(dir: &Path) -> Result<LossHistory> {
 
 fn training(a: &PlotTrainingArgs) -> Result<()> {
     render_training(&loss_history(&a.model)?, &a.output, a.size)?;
-    println!("wrote {}", a.output.display());
+    outln!("wrote {}", a.output.display());
     Ok(())
 }

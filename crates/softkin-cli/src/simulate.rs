@@ -2,6 +2,7 @@
 
 use crate::args::SimulateArgs;
 use crate::files::write_atomic;
+use crate::output::outln;
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
 use softkin::{Dataset, FailedCase, Point3, Sample, Vector3};
@@ -244,7 +245,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         failed,
     };
     write_atomic(&a.output, &dataset.to_json_string())?;
-    println!(
+    outln!(
         "simulated {} case(s): {} solved, {} failed → {}",
         cases.len(),
         dataset.samples.len(),

@@ -1149,3 +1149,48 @@ fn samples_left_out_of_training_are_named_by_file_position() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("e.json")).unwrap()).unwrap();
     assert_eq!(e["rejected"][0]["index"], json!(5), "{e}");
 }
+
+#[test]
+fn a_closed_stdout_pipe_loses_no_file_and_no_exit_status() {
+    // `softkin fit --model all … | head -0`: the reader is gone before the first line.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("d.json"),
+        dataset(vec![good_sample("a", 5.0), good_sample("b", 8.0)]),
+    )
+    .unwrap();
+    let run = |args: &[&str]| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_softkin"))
+            .args(args)
+            .current_dir(dir.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("run softkin");
+        drop(child.stdout.take()); // close the pipe's read end
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{args:?}: {:?}\n{err}", out.status);
+        assert!(!err.contains("panicked"), "{err}");
+    };
+    run(&[
+        "fit",
+        "--model",
+        "all",
+        "--input",
+        "d.json",
+        "--output",
+        "fits.json",
+    ]);
+    for m in ["pcc", "epcc", "hermite"] {
+        assert!(dir.path().join(format!("fits.{m}.json")).exists(), "{m}");
+    }
+    run(&[
+        "simulate",
+        "--pressure",
+        "230mbar,0,0",
+        "--output",
+        "one.json",
+    ]);
+    assert!(dir.path().join("one.json").exists());
+}

@@ -46,6 +46,12 @@
 //! Ballooning of thin chamber walls — the dominant nonlinearity of real actuators — is a change of
 //! the section itself and is out of reach of any rod model; that is the FEA engine's job.
 //!
+//! *Calibration:* a design's `[calibration]` terms ([`crate::Calibration`], fitted to FEA by
+//! `softkin calibrate`) scale this law in the chambered part — E·A by `axial_stiffness`, E·I by
+//! `bending_stiffness` (the matrix becomes D·K·D, D = diag(√a, √b, √b)) — and each chamber's force
+//! below by `chamber_force`·(1 + `chamber_force_growth`·|p|/E): what a rigid section cannot see of
+//! ballooning chambers, learned from FEA of the same design.
+//!
 //! ## Chamber pressure
 //!
 //! Cut the actuator at s inside the chambered part and take the distal piece *together with the
