@@ -18,6 +18,12 @@ fn shape(kappa0: f64, phi: f64, twist: f64, points: usize) -> Sample {
     Sample::from_paths("bench", surface_paths_along(&pts, &tans, 0.0175, 3))
 }
 
+/// Curvature rising from 4 /m at the base to 12 /m at the tip in a fixed plane.
+fn shape_rising(points: usize) -> Sample {
+    let (pts, tans) = integrate_profile(0.1, points, |s| (4.0 + 80.0 * s, 0.5));
+    Sample::from_paths("rising", surface_paths_along(&pts, &tans, 0.0175, 3))
+}
+
 fn bench(c: &mut Criterion) {
     let options = FitOptions::default();
     let one = shape(15.0, 0.5, 0.6, 50);
@@ -31,6 +37,12 @@ fn bench(c: &mut Criterion) {
         objective: Objective::LeastSquares,
         ..options
     };
+    // A shape whose best straight ends are interior (curvature rising toward the tip): the
+    // EPCC search refines a kinked minimum there rather than stopping at s = 0.
+    let rising = shape_rising(50);
+    group.bench_function("epcc, interior minimum", |b| {
+        b.iter(|| fit_sample(black_box(&rising), Model::Epcc, &options).unwrap())
+    });
     group.bench_function("hermite, least squares", |b| {
         b.iter(|| fit_sample(black_box(&one), Model::Hermite, &least_squares).unwrap())
     });

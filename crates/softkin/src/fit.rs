@@ -6,9 +6,7 @@ use crate::evaluate::{evaluate, Evaluation, TipErrors};
 use crate::frames::{frame_to_column_major, rmf};
 use crate::hermite::{HermiteSpline, Objective};
 use crate::{CcArc, Curve, ExtendedArc, Frame, Nearest, Point3, RejectedSample, Sample, Vector3};
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra::{storage::Owned, DVector, Dyn, OMatrix, Unit, Vector1, U1};
-use std::cell::Cell;
+use nalgebra::Unit;
 
 /// The `format` tag of fits files.
 pub const FITS_FORMAT: &str = "softkin-fits";
@@ -466,8 +464,8 @@ pub(crate) fn polyline_length(points: &[Point3]) -> f64 {
 /// optimiser's iteration count and whether it converged.
 ///
 /// - pcc: the closed-form arc through the backbone tip ([`CcArc::through_tip`]);
-/// - epcc: the conventional arc's φ and θ kept, the straight-end length s chosen by
-///   Levenberg–Marquardt on the distances (from the best of 16 evenly spaced starts);
+/// - epcc: the conventional arc's φ and θ kept, the straight-end length s minimising the mean
+///   deviation ([`ExtendedArc::fit`]; the iteration count is its number of mean evaluations);
 /// - hermite: [`HermiteSpline::fit`] with the reference tip tangent.
 pub fn fit_backbone(
     backbone: &Backbone,
@@ -483,8 +481,8 @@ pub fn fit_backbone(
         Model::Pcc => Ok((Configuration::Pcc(CcArc::through_tip(&tip)?), 0, true)),
         Model::Epcc => {
             let pcc = CcArc::through_tip(&tip)?;
-            let (e, it, ok) = fit_epcc(&pcc, &backbone.points);
-            Ok((Configuration::Epcc(e), it, ok))
+            let (e, evaluations) = ExtendedArc::fit(&pcc, &backbone.points);
+            Ok((Configuration::Epcc(e), evaluations, true))
         }
         Model::Hermite => {
             let (h, report) =
@@ -495,98 +493,5 @@ pub fn fit_backbone(
                 report.converged,
             ))
         }
-    }
-}
-
-fn fit_epcc(pcc: &CcArc, points: &[Point3]) -> (ExtendedArc, usize, bool) {
-    // At s_max itself the arc shrinks to a corner and its length rounds to zero; stay inside.
-    let s_max = ExtendedArc::max_straight_length(pcc) * (1.0 - 1e-6);
-    if pcc.theta() < 1e-9 || s_max <= 0.0 {
-        return (ExtendedArc::from_pcc(pcc, 0.0), 0, true);
-    }
-    let sum_sq = |s: f64| {
-        let e = ExtendedArc::from_pcc(pcc, s);
-        points
-            .iter()
-            .map(|p| e.nearest(p, 0.0).distance.powi(2))
-            .sum::<f64>()
-    };
-    let starts = 16;
-    let s0 = (0..=starts)
-        .map(|j| {
-            let s = s_max * j as f64 / starts as f64;
-            (s, sum_sq(s))
-        })
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or(0.0, |(s, _)| s);
-    let problem = EpccProblem {
-        pcc: *pcc,
-        points,
-        s_max,
-        s: s0,
-        jacobians: Cell::new(0),
-    };
-    let (problem, report) = LevenbergMarquardt::new()
-        .with_ftol(1e-12)
-        .with_xtol(1e-10)
-        .with_gtol(1e-12)
-        .minimize(problem);
-    // LM works on the clamped parameter; keep the better of its result and the start.
-    let s = if sum_sq(problem.s) <= sum_sq(s0) {
-        problem.s
-    } else {
-        s0
-    };
-    (
-        ExtendedArc::from_pcc(pcc, s),
-        problem.jacobians.get(),
-        report.termination.was_successful(),
-    )
-}
-
-/// Least squares in the straight-end length s ∈ [0, s_max] of the extended arc.
-struct EpccProblem<'a> {
-    pcc: CcArc,
-    points: &'a [Point3],
-    s_max: f64,
-    s: f64,
-    jacobians: Cell<usize>,
-}
-
-impl EpccProblem<'_> {
-    fn distances(&self, s: f64) -> DVector<f64> {
-        let e = ExtendedArc::from_pcc(&self.pcc, s);
-        DVector::from_iterator(
-            self.points.len(),
-            self.points.iter().map(|p| e.nearest(p, 0.0).distance),
-        )
-    }
-}
-
-impl LeastSquaresProblem<f64, Dyn, U1> for EpccProblem<'_> {
-    type ResidualStorage = Owned<f64, Dyn>;
-    type JacobianStorage = Owned<f64, Dyn, U1>;
-    type ParameterStorage = Owned<f64, U1>;
-
-    fn set_params(&mut self, x: &Vector1<f64>) {
-        self.s = x.x.clamp(0.0, self.s_max);
-    }
-
-    fn params(&self) -> Vector1<f64> {
-        Vector1::new(self.s)
-    }
-
-    fn residuals(&self) -> Option<DVector<f64>> {
-        Some(self.distances(self.s))
-    }
-
-    fn jacobian(&self) -> Option<OMatrix<f64, Dyn, U1>> {
-        self.jacobians.set(self.jacobians.get() + 1);
-        // Central differences (one-sided at the bounds); the distances are piecewise smooth in s.
-        let h = 1e-7 * self.s_max;
-        let lo = (self.s - h).max(0.0);
-        let hi = (self.s + h).min(self.s_max);
-        let d = (self.distances(hi) - self.distances(lo)) / (hi - lo);
-        Some(OMatrix::<f64, Dyn, U1>::from_column_slice(d.as_slice()))
     }
 }

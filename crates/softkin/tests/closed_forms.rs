@@ -387,3 +387,82 @@ fn epcc_on_a_corner_stays_an_arc_through_the_tip() {
         fit.mean_deviation
     );
 }
+
+/// The mean deviation of backbone points from the extended arc of `pcc` with straight ends `s`,
+/// by the public nearest-point query (the definition the fit must minimise).
+fn epcc_mean(pcc: &CcArc, points: &[Point3], s: f64) -> f64 {
+    let e = ExtendedArc::from_pcc(pcc, s);
+    points
+        .iter()
+        .map(|p| e.nearest(p, 0.0).distance)
+        .sum::<f64>()
+        / points.len() as f64
+}
+
+#[test]
+fn epcc_minimises_the_mean_deviation() {
+    // Shapes no extended arc matches: curvature falling or rising along the body, a bending
+    // plane that turns, bending from 20° to 300°. A scan of 2 000 values of s, each of the
+    // five best refined by golden sections, finds no mean lower than the fit's by 1e-9.
+    let shapes: [(f64, f64, f64, f64); 8] = [
+        (4.0, 0.8, 0.5, 0.0),
+        (15.0, -7.0, 0.5, 0.6),
+        (20.0, 8.0, -2.0, 0.0),
+        (35.0, -30.0, 1.0, -0.4),
+        (45.0, 5.0, 3.0, 0.2),
+        (60.0, -40.0, 2.2, 0.0),
+        (9.0, 60.0, 0.0, 0.0),
+        (50.0, 0.0, -1.0, 0.9),
+    ];
+    for (k0, slope, phi, twist) in shapes {
+        let (pts, tans) =
+            softkin::integrate_profile(0.1, 50, |s| (k0 + slope * s, phi + twist * s / 0.1));
+        let sample = Sample::from_paths("s", softkin::surface_paths_along(&pts, &tans, R, 3));
+        let fit = fit_sample(&sample, Model::Epcc, &FitOptions::default()).unwrap();
+        let (backbone, _) = sample.condense().unwrap();
+        let pcc = CcArc::through_tip(&backbone.tip().unwrap()).unwrap();
+        let Params::Epcc { base_length, .. } = fit.params else {
+            panic!()
+        };
+        let f_fit = epcc_mean(&pcc, &backbone.points, base_length);
+        assert!(
+            (f_fit - fit.mean_deviation).abs() <= 1e-12 * f_fit,
+            "the reported mean {} is the objective {f_fit}",
+            fit.mean_deviation
+        );
+        let s_max = ExtendedArc::max_straight_length(&pcc) * (1.0 - 1e-6);
+        let n = 2000;
+        let scan: Vec<(f64, f64)> = (0..=n)
+            .map(|j| {
+                let s = s_max * j as f64 / n as f64;
+                (s, epcc_mean(&pcc, &backbone.points, s))
+            })
+            .collect();
+        let mut order: Vec<usize> = (0..=n).collect();
+        order.sort_by(|&a, &b| scan[a].1.total_cmp(&scan[b].1));
+        let mut brute = scan[order[0]].1;
+        for &j in order.iter().take(5) {
+            let (mut a, mut b) = (scan[j.saturating_sub(1)].0, scan[(j + 1).min(n)].0);
+            let g = 0.5 * (5f64.sqrt() - 1.0);
+            for _ in 0..100 {
+                let (x1, x2) = (b - g * (b - a), a + g * (b - a));
+                if epcc_mean(&pcc, &backbone.points, x1) < epcc_mean(&pcc, &backbone.points, x2) {
+                    b = x2;
+                } else {
+                    a = x1;
+                }
+            }
+            brute = brute.min(epcc_mean(&pcc, &backbone.points, 0.5 * (a + b)));
+        }
+        eprintln!(
+            "θ {:.0}°: fit mean {f_fit:.6e} m ({} evaluations), brute force {brute:.6e} m",
+            pcc.theta().to_degrees(),
+            fit.iterations
+        );
+        assert!(
+            f_fit <= brute * (1.0 + 1e-9),
+            "θ {:.1}°: fit mean {f_fit:e} above the brute-force {brute:e}",
+            pcc.theta().to_degrees()
+        );
+    }
+}
