@@ -31,7 +31,11 @@ pub enum Command {
     /// campaign folder (one subfolder per case); `softkin fea collect` merges it into a dataset.
     ///
     /// Needs `gmsh` and `ccx` (Debian: apt-get install -y gmsh calculix-ccx). Rerunning the
-    /// same command resumes: finished cases are kept, an interrupted one is redone.
+    /// same command resumes: finished cases are kept, an interrupted one (or one whose files
+    /// are corrupt) is redone, failed ones with --retry-failed.
+    ///
+    /// Exit status: 0 when every case run ended done or at a limit point of the design, 3 when
+    /// a case failed in this run (its reason is in its status.json and printed), 2 for bad input.
     Fea(FeaArgs),
     /// Learn the map from actuation (pressures, and gravity when it varies) to configuration
     /// parameters with a neural network; writes a model folder (safetensors + JSON metadata).
@@ -195,6 +199,11 @@ pub struct FeaArgs {
 pub enum FeaCommand {
     /// Merge a campaign's finished cases (all shards) into a softkin-dataset; failed cases are
     /// listed under `failed` with their reason.
+    ///
+    /// Prints the cases by state (done, limit, failed, interrupted, pending, corrupt). Exit
+    /// status 0 when every case is done or at its limit point (or with --partial), 3 otherwise
+    /// (the dataset is written either way); a case whose files cannot be read is skipped and
+    /// listed, never the reason the whole campaign fails.
     Collect(FeaCollectArgs),
 }
 
@@ -206,6 +215,14 @@ pub struct FeaCollectArgs {
     /// Dataset file to write.
     #[arg(long)]
     pub output: PathBuf,
+    /// Write the dataset even when cases are unfinished, failed or corrupt (exit status 0);
+    /// without it such a campaign is still collected but the exit status is 3.
+    #[arg(long)]
+    pub partial: bool,
+    /// Hold out every K-th solve (case-000K, case-00(2K), …) for checking a calibration:
+    /// listed in the dataset's `source.holdout`, which `softkin calibrate` leaves out of its fit.
+    #[arg(long)]
+    pub holdout_every: Option<usize>,
 }
 
 #[derive(Debug, Args)]
@@ -255,6 +272,10 @@ pub struct FeaRunArgs {
     /// to --pressure. Such a case ends in the state `limit`, not `failed`.
     #[arg(long, conflicts_with_all = ["cases", "cases_file"])]
     pub find_limit: bool,
+    /// Redo the cases that failed in an earlier run (with this run's --timeout, --jobs: options
+    /// that do not change the physics). Cases at a limit point are kept: that is the design.
+    #[arg(long)]
+    pub retry_failed: bool,
     /// The campaign folder (created, or resumed when it holds the same campaign).
     #[arg(long)]
     pub campaign: Option<PathBuf>,

@@ -254,6 +254,7 @@ fn fea_cases(
         jobs,
         threads: softkin_fea::threads_per_job(jobs),
         shard: softkin_fea::Shard::ALL,
+        retry_failed: false,
     };
     outln!(
         "FEA: the paper's two cases with CalculiX, {:.0} mm elements (minutes; resumable in {})",

@@ -17,22 +17,40 @@ use std::process::ExitCode;
 pub fn run(a: &FeaArgs) -> Result<ExitCode> {
     match &a.command {
         Some(FeaCommand::Collect(c)) => {
-            let dataset = collect(&c.campaign)
+            let mut dataset = collect(&c.campaign)
                 .with_context(|| format!("cannot collect the campaign {}", c.campaign.display()))?;
+            if let Some(k) = c.holdout_every {
+                if k == 0 {
+                    bail!("--holdout-every: give K >= 1 (every K-th solve is held out)");
+                }
+                let ids: Vec<String> = Campaign::open(&c.campaign)?
+                    .cases
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| (i + 1) % k == 0)
+                    .map(|(_, case)| case.id.clone())
+                    .collect();
+                dataset.source["holdout"] = serde_json::json!(ids);
+            }
             write_atomic(&c.output, &dataset.to_json_string())?;
             let limit_ids: Vec<&str> =
                 dataset.source["limits"].as_array().map_or(Vec::new(), |l| {
                     l.iter().filter_map(|x| x["id"].as_str()).collect()
                 });
             let is_limit = |id: &str| limit_ids.contains(&id);
-            let limits = dataset.failed.iter().filter(|f| is_limit(&f.id)).count();
+            let n = |k: &str| dataset.source["counts"][k].as_u64().unwrap_or(0);
             outln!(
-                "collected {} sample(s), {} case(s) at a limit point and {} failed case(s) from {} → {}",
+                "collected {} sample(s) from {} → {}; cases: {} done, {} at a limit point, {} failed, \
+                 {} interrupted, {} pending, {} corrupt",
                 dataset.samples.len(),
-                limits,
-                dataset.failed.len() - limits,
                 c.campaign.display(),
-                c.output.display()
+                c.output.display(),
+                n("done"),
+                n("limit"),
+                n("failed"),
+                n("interrupted"),
+                n("pending"),
+                n("corrupt")
             );
             for f in &dataset.failed {
                 if is_limit(&f.id) {
@@ -40,6 +58,21 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
                 } else {
                     eprintln!("failed: {}: {}", f.id, f.reason);
                 }
+            }
+            for x in dataset.source["corrupt"].as_array().into_iter().flatten() {
+                eprintln!(
+                    "corrupt (skipped): {}: {}",
+                    x["id"].as_str().unwrap_or("?"),
+                    x["reason"].as_str().unwrap_or("?")
+                );
+            }
+            let incomplete = n("failed") + n("interrupted") + n("pending") + n("corrupt");
+            if incomplete > 0 && !c.partial {
+                eprintln!(
+                    "{incomplete} case(s) neither done nor at a limit point: the dataset is \
+                     partial (exit status 3; --partial makes it 0)"
+                );
+                return Ok(ExitCode::from(3));
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -153,6 +186,7 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
             Some(s) => Shard::parse(s)?,
             None => Shard::ALL,
         },
+        retry_failed: a.retry_failed,
     };
     let summary = run_fea(dir, &design, &mesh, &options, &cases, &run)?;
     outln!(
@@ -167,6 +201,14 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     );
     if a.find_limit {
         report_limit(dir)?;
+    }
+    if summary.failed > 0 {
+        eprintln!(
+            "{} case(s) failed in this run (exit status 3); their reasons are in their \
+             status.json; `--retry-failed` redoes them",
+            summary.failed
+        );
+        return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -264,3 +264,38 @@ fn bad_datasets_are_refused_and_nothing_is_written() {
     assert!(!dir.path().join("cal.toml").exists());
     assert!(!dir.path().join("cal.report.json").exists());
 }
+
+#[test]
+fn fea_collect_exits_3_on_a_partial_campaign_and_writes_the_holdout() {
+    let dir = tempfile::tempdir().unwrap();
+    let design = softkin_sim::default_design();
+    let cases: Vec<softkin_fea::LoadCase> = (0..4)
+        .map(|i| softkin_fea::LoadCase {
+            pressure: vec![1e3 * i as f64, 0.0, 0.0],
+            gravity: [0.0; 3],
+        })
+        .collect();
+    softkin_fea::Campaign::create_or_resume(
+        &dir.path().join("camp"),
+        &design,
+        &softkin_fea::MeshSettings::from_design(&design, 3),
+        &softkin_fea::FeaOptions::default(),
+        &cases,
+    )
+    .unwrap();
+    let collect = |extra: &[&str]| {
+        let mut args = vec!["fea", "collect", "--campaign", "camp", "--output", "d.json"];
+        args.extend(extra);
+        softkin(&args, dir.path())
+    };
+    let o = collect(&["--holdout-every", "2"]);
+    assert_eq!(o.status.code(), Some(3), "{o:?}");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("0 done") && out.contains("4 pending"), "{out}");
+    let d: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("d.json")).unwrap()).unwrap();
+    assert_eq!(d["source"]["holdout"], serde_json::json!(["case-0002", "case-0004"]));
+    assert_eq!(d["source"]["counts"]["pending"], 4);
+    let o = collect(&["--partial"]);
+    assert!(o.status.success(), "{o:?}");
+}

@@ -245,7 +245,14 @@ impl Campaign {
                 None
             };
             return match mismatch {
-                None => Ok(existing),
+                // The time limits and threads are how to run, not what: the new ones apply.
+                None => {
+                    let mut existing = existing;
+                    existing.options.solve_timeout_s = wanted.options.solve_timeout_s;
+                    existing.options.mesh_timeout_s = wanted.options.mesh_timeout_s;
+                    existing.options.threads = wanted.options.threads;
+                    Ok(existing)
+                }
                 Some(why) => Err(FeaError::Campaign {
                     dir: dir.to_path_buf(),
                     message: format!(
@@ -353,6 +360,41 @@ impl Campaign {
         read_json(&path)
     }
 
+    /// The status of a case whose files are sound: `status.json` parses, and a case with
+    /// samples has a `samples.json` that reads as a dataset of that many valid samples. An
+    /// error names the file and what is wrong with it (the case is then redone on resume and
+    /// skipped by [`collect`]).
+    pub fn health(&self, id: &str) -> Result<CaseStatus, FeaError> {
+        let status = self.status(id)?;
+        if status.samples > 0 && !matches!(status.state, CaseState::Pending | CaseState::Running) {
+            self.samples(id, &status)?;
+        }
+        Ok(status)
+    }
+
+    /// The samples of a finished case (checked against its status's count).
+    fn samples(&self, id: &str, status: &CaseStatus) -> Result<Vec<softkin::Sample>, FeaError> {
+        let path = self.case_dir(id).join("samples.json");
+        let name = path.display().to_string();
+        let loaded = Dataset::from_json_str(&read_text(&path)?)
+            .map_err(|e| FeaError::parse(name.clone(), 0, e.to_string()))?;
+        if let Some(r) = loaded.rejected.first() {
+            return Err(FeaError::parse(name, 0, r.to_string()));
+        }
+        if loaded.dataset.samples.len() != status.samples {
+            return Err(FeaError::parse(
+                name,
+                0,
+                format!(
+                    "holds {} samples where status.json counts {}",
+                    loaded.dataset.samples.len(),
+                    status.samples
+                ),
+            ));
+        }
+        Ok(loaded.dataset.samples)
+    }
+
     fn write_status(&self, id: &str, status: &CaseStatus) -> Result<(), FeaError> {
         write_atomic(&self.case_dir(id).join("status.json"), &to_json(status))
     }
@@ -414,6 +456,8 @@ pub struct RunOptions {
     pub threads: usize,
     /// Which shard to run.
     pub shard: Shard,
+    /// Redo the cases that failed before (a limit point is not a failure and is kept).
+    pub retry_failed: bool,
 }
 
 impl Default for RunOptions {
@@ -422,6 +466,7 @@ impl Default for RunOptions {
             jobs: 1,
             threads: threads_per_job(1),
             shard: Shard::ALL,
+            retry_failed: false,
         }
     }
 }
@@ -598,9 +643,14 @@ pub fn run_campaign(
             continue;
         }
         total += 1;
-        match campaign.status(&c.id)?.state {
-            CaseState::Done | CaseState::Limit | CaseState::Failed => {}
-            CaseState::Pending | CaseState::Running => todo.push(c),
+        match campaign.health(&c.id) {
+            // A finished case whose files cannot be read is redone.
+            Err(_) => todo.push(c),
+            Ok(status) => match status.state {
+                CaseState::Done | CaseState::Limit => {}
+                CaseState::Failed if !opts.retry_failed => {}
+                CaseState::Failed | CaseState::Pending | CaseState::Running => todo.push(c),
+            },
         }
     }
     let to_run = todo.len();
@@ -721,8 +771,11 @@ pub fn run_campaign(
 /// real equilibria at their own, lower load), and every case without a full-load sample under
 /// `failed` with its reason (a limit point's reason starts with `limit point near`). Limit
 /// points are also listed in `source.limits` (id, ramp-fraction bracket, pressures at both
-/// ends, gravity). Cases not finished yet are listed in `source.unfinished`. `source` also records the solver,
-/// mesher, design, mesh and per-case increments and solve times.
+/// ends, gravity). Cases not finished yet (pending, or interrupted while running) are listed in
+/// `source.unfinished`; a case whose files cannot be read is skipped and listed, with what is
+/// wrong, in `source.corrupt`; `source.counts` counts the cases by state (done, limit, failed,
+/// interrupted, pending, corrupt). `source` also records the solver, mesher, design, mesh and
+/// per-case increments and solve times.
 pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
     let campaign = Campaign::open(dir)?;
     let mut samples = Vec::new();
@@ -732,24 +785,34 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
     let mut cases = Vec::new();
     let mut versions: Option<(String, String)> = None;
     let mut mesh_counts = None;
+    let mut corrupt = Vec::new();
+    let mut counts = json!({ "done": 0, "limit": 0, "failed": 0, "interrupted": 0, "pending": 0,
+        "corrupt": 0 });
+    let mut count = |key: &str| {
+        counts[key] = json!(counts[key].as_u64().unwrap_or(0) + 1);
+    };
     for c in &campaign.cases {
-        let status = campaign.status(&c.id)?;
+        let status = match campaign.health(&c.id) {
+            Ok(s) => s,
+            Err(e) => {
+                count("corrupt");
+                corrupt.push(json!({ "id": c.id, "reason": e.to_string() }));
+                continue;
+            }
+        };
+        match status.state {
+            CaseState::Pending => count("pending"),
+            CaseState::Running => count("interrupted"),
+            CaseState::Done => count("done"),
+            CaseState::Limit => count("limit"),
+            CaseState::Failed => count("failed"),
+        }
         if matches!(status.state, CaseState::Pending | CaseState::Running) {
             unfinished.push(c.id.clone());
             continue;
         }
         if status.samples > 0 {
-            let path = campaign.case_dir(&c.id).join("samples.json");
-            let loaded = Dataset::from_json_str(&read_text(&path)?)
-                .map_err(|e| FeaError::parse(path.display().to_string(), 0, e.to_string()))?;
-            if let Some(r) = loaded.rejected.first() {
-                return Err(FeaError::parse(
-                    path.display().to_string(),
-                    0,
-                    r.to_string(),
-                ));
-            }
-            samples.extend(loaded.dataset.samples);
+            samples.extend(campaign.samples(&c.id, &status)?);
         }
         if let Some(l) = &status.limit {
             limits.push(json!({
@@ -803,6 +866,8 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
         "cases": cases,
         "limits": limits,
         "unfinished": unfinished,
+        "corrupt": corrupt,
+        "counts": counts,
     });
     Ok(Dataset {
         source,

@@ -433,6 +433,7 @@ fn real_campaign_runs_and_collects() {
         jobs: 1,
         threads: 1,
         shard: Shard::ALL,
+        retry_failed: false,
     };
     let summary = run_campaign(&campaign, &runner, &run, &|_| {}).unwrap();
     assert_eq!((summary.done, summary.failed), (2, 0), "{summary:?}");

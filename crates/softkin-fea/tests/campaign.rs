@@ -131,6 +131,7 @@ fn one_job() -> RunOptions {
         jobs: 1,
         threads: 1,
         shard: Shard::ALL,
+        retry_failed: false,
     }
 }
 
@@ -204,6 +205,7 @@ fn shards_split_the_cases_and_collect_merges_them() {
         jobs: 2,
         threads: 1,
         shard: Shard { index: i, count: 2 },
+        retry_failed: false,
     };
     run_campaign(&campaign, &runners[1], &shard(1), &|_| {}).unwrap();
     assert_eq!(runners[1].ran(), ["case-0002", "case-0004"]);
@@ -325,5 +327,102 @@ fn a_runner_error_is_a_failed_case_with_its_reason() {
         ds.failed[0].reason.contains("wall-clock limit"),
         "{}",
         ds.failed[0].reason
+    );
+}
+
+#[test]
+fn failed_cases_are_redone_only_with_retry_failed_and_a_resume_takes_the_new_timeout() {
+    struct Broken;
+    impl CaseRunner for Broken {
+        fn run(
+            &self,
+            c: &Campaign,
+            _: &CaseSpec,
+            dir: &Path,
+            _: usize,
+        ) -> Result<CaseOutcome, FeaError> {
+            Err(FeaError::Timeout {
+                tool: "ccx",
+                limit_s: c.options.solve_timeout_s,
+                dir: dir.to_path_buf(),
+            })
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 3);
+    let s = run_campaign(&campaign, &Broken, &one_job(), &|_| {}).unwrap();
+    assert_eq!(s.failed, 3);
+    // A plain resume leaves them; --retry-failed redoes them, with the resumed run's timeout.
+    let fake = Fake::new();
+    let s = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
+    assert_eq!((s.skipped, fake.ran().len()), (3, 0));
+    let design = softkin_sim::default_design();
+    let longer = FeaOptions {
+        solve_timeout_s: 7200.0,
+        ..FeaOptions::default()
+    };
+    let resumed = Campaign::create_or_resume(
+        dir.path(),
+        &design,
+        &MeshSettings::from_design(&design, 3),
+        &longer,
+        &campaign
+            .cases
+            .iter()
+            .map(|c| c.load.clone())
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    assert_eq!(resumed.options.solve_timeout_s, 7200.0);
+    let retry = RunOptions {
+        retry_failed: true,
+        ..one_job()
+    };
+    let s = run_campaign(&resumed, &fake, &retry, &|_| {}).unwrap();
+    assert_eq!((s.done, s.failed, s.skipped), (3, 0, 0));
+    assert_eq!(fake.ran(), ["case-0001", "case-0002", "case-0003"]);
+}
+
+#[test]
+fn a_corrupt_case_is_redone_on_resume_and_skipped_by_collect() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 4);
+    run_campaign(&campaign, &Fake::new(), &one_job(), &|_| {}).unwrap();
+    // Truncate one case's samples, garble another's status.
+    let samples = dir.path().join("case-0002").join("samples.json");
+    let text = std::fs::read_to_string(&samples).unwrap();
+    std::fs::write(&samples, &text[..text.len() / 2]).unwrap();
+    std::fs::write(
+        dir.path().join("case-0003").join("status.json"),
+        "{ not json",
+    )
+    .unwrap();
+    let ds = collect(dir.path()).unwrap();
+    assert_eq!(ds.samples.len(), 4, "the two sound cases' samples");
+    let corrupt: Vec<&str> = ds.source["corrupt"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(corrupt, ["case-0002", "case-0003"]);
+    assert!(
+        ds.source["corrupt"][0]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("samples.json"),
+        "{}",
+        ds.source["corrupt"]
+    );
+    assert_eq!(ds.source["counts"]["done"], 2);
+    assert_eq!(ds.source["counts"]["corrupt"], 2);
+    let fake = Fake::new();
+    let s = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
+    assert_eq!(fake.ran(), ["case-0002", "case-0003"]);
+    assert_eq!((s.done, s.skipped), (2, 2));
+    let ds = collect(dir.path()).unwrap();
+    assert_eq!(
+        (ds.samples.len(), ds.source["counts"]["done"].as_u64()),
+        (8, Some(4))
     );
 }
