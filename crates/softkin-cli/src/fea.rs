@@ -188,7 +188,27 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
         },
         retry_failed: a.retry_failed,
     };
-    let summary = run_fea(dir, &design, &mesh, &options, &cases, &run)?;
+    softkin_fea::stop_on_signals();
+    let summary = match run_fea(dir, &design, &mesh, &options, &cases, &run) {
+        Ok(s) => s,
+        Err(e)
+            if matches!(
+                e.downcast_ref(),
+                Some(softkin_fea::FeaError::Interrupted { .. })
+            ) =>
+        {
+            eprintln!(
+                "{}: stopped by a signal; the running case(s) stay `running` and are redone when \
+                 the same command is run again",
+                dir.display()
+            );
+            return Ok(ExitCode::from(130));
+        }
+        Err(e) => return Err(e),
+    };
+    for l in &summary.locked {
+        eprintln!("skipped: {l}");
+    }
     outln!(
         "{}: {} done, {} at a limit point, {} failed, {} already finished (skipped), {:.0} s; merge with `softkin fea collect --campaign {} --output DATASET`",
         dir.display(),

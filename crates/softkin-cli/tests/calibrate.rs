@@ -294,7 +294,10 @@ fn fea_collect_exits_3_on_a_partial_campaign_and_writes_the_holdout() {
     assert!(out.contains("0 done") && out.contains("4 pending"), "{out}");
     let d: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("d.json")).unwrap()).unwrap();
-    assert_eq!(d["source"]["holdout"], serde_json::json!(["case-0002", "case-0004"]));
+    assert_eq!(
+        d["source"]["holdout"],
+        serde_json::json!(["case-0002", "case-0004"])
+    );
     assert_eq!(d["source"]["counts"]["pending"], 4);
     let o = collect(&["--partial"]);
     assert!(o.status.success(), "{o:?}");

@@ -1194,3 +1194,92 @@ fn a_closed_stdout_pipe_loses_no_file_and_no_exit_status() {
     ]);
     assert!(dir.path().join("one.json").exists());
 }
+
+/// Fake `gmsh` and `ccx` on PATH: versions on request, otherwise record their pid and sleep
+/// (a mesher that never finishes), for the signal and orphan tests.
+#[cfg(target_os = "linux")]
+fn fake_tools(dir: &Path) -> String {
+    use std::os::unix::fs::PermissionsExt;
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    for (name, version) in [("gmsh", "4.8.4"), ("ccx", "This is Version 2.20")] {
+        let p = bin.join(name);
+        std::fs::write(
+            &p,
+            format!(
+                "#!/bin/sh\ncase \"$1\" in --version|-v) echo '{version}'; exit 0;; esac\n\
+                 echo $$ > {}/{name}.pid\nexec sleep 60\n",
+                dir.display()
+            ),
+        )
+        .unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    )
+}
+
+#[cfg(target_os = "linux")]
+fn wait_for_pid(file: &Path) -> u32 {
+    for _ in 0..200 {
+        if let Ok(t) = std::fs::read_to_string(file) {
+            if let Ok(p) = t.trim().parse() {
+                return p;
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(25));
+    }
+    panic!("{} never appeared", file.display());
+}
+
+#[cfg(target_os = "linux")]
+fn gone(pid: u32) -> bool {
+    for _ in 0..200 {
+        let alive = std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .map(|s| !s.contains(") Z "))
+            .unwrap_or(false);
+        if !alive {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(25));
+    }
+    false
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn fea_stops_its_tools_on_sigterm_and_leaves_no_orphan_when_killed() {
+    for signal in ["-TERM", "-INT", "-KILL"] {
+        let dir = tempfile::tempdir().unwrap();
+        let path = fake_tools(dir.path());
+        let child = Command::new(env!("CARGO_BIN_EXE_softkin"))
+            .args(["fea", "--pressure", "100mbar,0,0", "--campaign", "c"])
+            .current_dir(dir.path())
+            .env("PATH", &path)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let gmsh = wait_for_pid(&dir.path().join("gmsh.pid"));
+        let ok = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        if signal == "-KILL" {
+            assert_eq!(out.status.code(), None, "killed by the signal");
+        } else {
+            assert_eq!(out.status.code(), Some(130), "{signal}: {err}");
+            assert!(err.contains("stopped by a signal"), "{err}");
+        }
+        assert!(
+            gone(gmsh),
+            "{signal}: the fake gmsh (pid {gmsh}) outlived softkin"
+        );
+    }
+}

@@ -400,6 +400,99 @@ impl Campaign {
     }
 }
 
+/// The lock of a case folder while a runner solves it (`lock`: pid, host and start time);
+/// removed when dropped.
+pub struct CaseLock {
+    path: PathBuf,
+}
+
+impl Drop for CaseLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct LockFile {
+    pid: u32,
+    host: String,
+    started: f64,
+}
+
+fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_owned())
+        .unwrap_or_else(|_| "unknown".into())
+}
+
+fn pid_alive(pid: u32) -> bool {
+    // Signal 0 checks existence; EPERM means it exists under another user.
+    // SAFETY: kill with signal 0 sends nothing.
+    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+impl Campaign {
+    /// Lock a case folder for this process. A lock held by a live process on this host, or by
+    /// another host and younger than the case's time limits, refuses ([`FeaError::Locked`],
+    /// naming the holder); a lock whose process is gone (same host) or that is older than the
+    /// limits is stale and taken over.
+    pub fn lock_case(&self, id: &str) -> Result<CaseLock, FeaError> {
+        let path = self.case_dir(id).join("lock");
+        let me = LockFile {
+            pid: std::process::id(),
+            host: host_name(),
+            started: now_unix(),
+        };
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    use std::io::Write;
+                    f.write_all(to_json(&me).as_bytes())
+                        .map_err(|e| FeaError::io(&path, e))?;
+                    return Ok(CaseLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let held: Option<LockFile> = std::fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|t| serde_json::from_str(&t).ok());
+                    let limit = self.options.solve_timeout_s + self.options.mesh_timeout_s;
+                    let live = held.as_ref().is_some_and(|h| {
+                        let young = now_unix() - h.started < limit;
+                        if h.host == me.host {
+                            young && pid_alive(h.pid)
+                        } else {
+                            young
+                        }
+                    });
+                    if let (true, Some(h)) = (live, &held) {
+                        return Err(FeaError::Locked {
+                            message: format!(
+                                "{id} is being solved by process {} on {} since {:.0} s ago \
+                                 (its lock {}); leave it to that runner",
+                                h.pid,
+                                h.host,
+                                now_unix() - h.started,
+                                path.display()
+                            ),
+                        });
+                    }
+                    // Stale (its process is gone, or older than the time limits): take it over.
+                    let _ = std::fs::remove_file(&path);
+                }
+                Err(e) => return Err(FeaError::io(&path, e)),
+            }
+        }
+        Err(FeaError::Locked {
+            message: format!("{id}: cannot take over the stale lock {}", path.display()),
+        })
+    }
+}
+
 fn same_settings(a: &FeaOptions, b: &FeaOptions) -> bool {
     a.paths == b.paths && a.points == b.points && a.resample == b.resample && a.step == b.step
 }
@@ -616,6 +709,8 @@ pub struct RunSummary {
     pub limit: usize,
     /// Cases that failed in this run (limit points not counted).
     pub failed: usize,
+    /// Cases left alone because another runner holds their lock: who holds each.
+    pub locked: Vec<String>,
     /// Wall time `[s]`.
     pub seconds: f64,
 }
@@ -669,6 +764,7 @@ pub fn run_campaign(
     // A panicking runner (a bug, or a test simulating a killed process) stops the campaign
     // like a kill would: no new case starts, the case it was solving stays `running`.
     let stop = AtomicBool::new(false);
+    let locked = std::sync::Mutex::new(Vec::new());
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
         .build()
@@ -679,9 +775,17 @@ pub fn run_campaign(
         use rayon::prelude::*;
         todo.par_iter()
             .map(|c| {
-                if stop.load(Ordering::SeqCst) {
+                if stop.load(Ordering::SeqCst) || crate::tools::interrupted() {
                     return Ok(());
                 }
+                let _lock = match campaign.lock_case(&c.id) {
+                    Ok(l) => l,
+                    Err(FeaError::Locked { message }) => {
+                        locked.lock().map(|mut l| l.push(message)).ok();
+                        return Ok(());
+                    }
+                    Err(e) => return Err(e),
+                };
                 let dir = campaign.case_dir(&c.id);
                 let t0 = Instant::now();
                 let started = now_unix();
@@ -730,6 +834,12 @@ pub fn run_campaign(
                             }
                         }
                     }
+                    // Stopped by a signal: the case stays `running` (interrupted), redone on
+                    // resume; no new case starts.
+                    Err(e @ FeaError::Interrupted { .. }) => {
+                        stop.store(true, Ordering::SeqCst);
+                        return Err(e);
+                    }
                     Err(e) => {
                         status.state = CaseState::Failed;
                         status.reason = Some(format!("failed: {e}"));
@@ -759,6 +869,13 @@ pub fn run_campaign(
             .collect()
     });
     results.into_iter().collect::<Result<Vec<()>, FeaError>>()?;
+    if crate::tools::interrupted() {
+        return Err(FeaError::Interrupted {
+            tool: "softkin fea",
+            dir: campaign.dir.clone(),
+        });
+    }
+    summary.locked = locked.into_inner().unwrap_or_default();
     summary.done = done.load(Ordering::SeqCst);
     summary.limit = limits.load(Ordering::SeqCst);
     summary.failed = finished.load(Ordering::SeqCst) - summary.done - summary.limit;

@@ -85,6 +85,20 @@ pub enum FeaError {
         /// The folder it ran in.
         dir: PathBuf,
     },
+    /// The run was interrupted by a signal (SIGINT, SIGTERM, SIGHUP); the tool was stopped.
+    #[error("interrupted by a signal while {tool} ran in {}; the case stays `running` and is redone on resume", dir.display())]
+    Interrupted {
+        /// `gmsh` or `ccx`.
+        tool: &'static str,
+        /// The folder it ran in.
+        dir: PathBuf,
+    },
+    /// A case folder is locked by another runner.
+    #[error("{}", message)]
+    Locked {
+        /// Who holds it.
+        message: String,
+    },
     /// A campaign folder does not match the campaign asked for (different design or cases).
     #[error("campaign {}: {message}", dir.display())]
     Campaign {

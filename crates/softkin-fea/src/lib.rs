@@ -69,4 +69,4 @@ pub use solve::{
     LimitPoint, LoadPoint, MeshedModel, Provenance, Resample, GEO_FILE, JOB,
     LIMIT_POINT_COMPLIANCE_GROWTH, MESH_FILE,
 };
-pub use tools::{find_tool, Tools};
+pub use tools::{find_tool, interrupted, stop_on_signals, Tools};

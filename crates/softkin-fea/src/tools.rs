@@ -3,6 +3,7 @@
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::error::FeaError;
@@ -78,8 +79,34 @@ pub(crate) struct RunReport {
     pub seconds: f64,
 }
 
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    INTERRUPTED.store(true, Ordering::SeqCst);
+}
+
+/// Make SIGINT, SIGTERM and SIGHUP stop the campaign cleanly instead of killing the process: the
+/// running tools are stopped, their cases stay `running` (redone on resume), no new case
+/// starts, and [`crate::run_campaign`] returns [`FeaError::Interrupted`]. Call it once before a
+/// run (the CLI does); a second signal after that still only sets the flag.
+pub fn stop_on_signals() {
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        unsafe {
+            libc::signal(sig, on_signal as *const () as libc::sighandler_t);
+        }
+    }
+}
+
+/// Whether a stop signal arrived (see [`stop_on_signals`]).
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
 /// Run `exe args` in `dir` with stdout and stderr to `dir/log`, the environment extended by
-/// `env`, killed after `limit` (→ [`FeaError::Timeout`]).
+/// `env`, killed after `limit` (→ [`FeaError::Timeout`]) or when a stop signal arrives
+/// (→ [`FeaError::Interrupted`]). The child gets SIGKILL when the thread that started it dies
+/// (Linux `PR_SET_PDEATHSIG`): a runner killed with SIGKILL leaves no orphaned ccx or gmsh.
 pub(crate) fn run_logged(
     tool: &'static str,
     exe: &Path,
@@ -101,6 +128,19 @@ pub(crate) fn run_logged(
     for (k, v) in env {
         cmd.env(k, v);
     }
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+        unsafe {
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+    }
     let start = Instant::now();
     let mut child = cmd.spawn().map_err(|e| FeaError::io(exe, e))?;
     loop {
@@ -112,6 +152,14 @@ pub(crate) fn run_logged(
                 })
             }
             Ok(None) => {
+                if interrupted() {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return Err(FeaError::Interrupted {
+                        tool,
+                        dir: dir.to_path_buf(),
+                    });
+                }
                 if start.elapsed() > limit {
                     let _ = child.kill();
                     let _ = child.wait();

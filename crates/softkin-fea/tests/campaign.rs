@@ -426,3 +426,39 @@ fn a_corrupt_case_is_redone_on_resume_and_skipped_by_collect() {
         (8, Some(4))
     );
 }
+
+#[test]
+fn a_locked_case_is_left_to_its_holder_and_a_stale_lock_is_taken_over() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 3);
+    // A live holder (this very process, just now) keeps case-0002 from a second runner.
+    let held = campaign.lock_case("case-0002").unwrap();
+    let e = campaign
+        .lock_case("case-0002")
+        .err()
+        .expect("a second lock is refused");
+    assert!(
+        e.to_string()
+            .contains(&format!("process {}", std::process::id())),
+        "{e}"
+    );
+    let fake = Fake::new();
+    let s = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
+    assert_eq!(fake.ran(), ["case-0001", "case-0003"]);
+    assert_eq!(s.locked.len(), 1, "{s:?}");
+    assert!(s.locked[0].starts_with("case-0002"), "{:?}", s.locked);
+    drop(held);
+    assert!(!dir.path().join("case-0002").join("lock").exists());
+    // A lock left by a process that is gone (a SIGKILLed runner) is stale.
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_owned())
+        .unwrap_or_else(|_| "unknown".into());
+    std::fs::write(
+        dir.path().join("case-0002").join("lock"),
+        format!("{{\"pid\": 4000000, \"host\": \"{host}\", \"started\": 1e12}}"),
+    )
+    .unwrap();
+    let s = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
+    assert_eq!((s.done, s.locked.len()), (1, 0), "{s:?}");
+    assert!(!dir.path().join("case-0002").join("lock").exists());
+}
