@@ -17,13 +17,34 @@ use std::process::ExitCode;
 const PROGRESS_FROM: usize = 500;
 
 pub fn run(a: &FitArgs) -> Result<ExitCode> {
-    let loaded = read_dataset(&a.input)?;
     let models: Vec<Model> = match a.model {
         ModelChoice::Pcc => vec![Model::Pcc],
         ModelChoice::Epcc => vec![Model::Epcc],
         ModelChoice::Hermite => vec![Model::Hermite],
         ModelChoice::All => Model::ALL.to_vec(),
     };
+    // Never overwrite the dataset being fitted (or, for CSV input, its points.csv).
+    for &m in &models {
+        let out = output_path(a, m);
+        let mut inputs = vec![a.input.clone()];
+        if a.input.is_dir() {
+            inputs.extend([a.input.join("samples.csv"), a.input.join("points.csv")]);
+        } else if a
+            .input
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+        {
+            inputs.push(a.input.with_file_name("points.csv"));
+        }
+        if inputs.iter().any(|i| crate::files::same_file(i, &out)) {
+            anyhow::bail!(
+                "--output {} would overwrite the input dataset {}; give another file name",
+                out.display(),
+                a.input.display()
+            );
+        }
+    }
+    let loaded = read_dataset(&a.input)?;
     let options = FitOptions {
         objective: match a.objective {
             ObjectiveChoice::Mean => Objective::MeanDeviation,

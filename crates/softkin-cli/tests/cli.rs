@@ -1283,3 +1283,59 @@ fn fea_stops_its_tools_on_sigterm_and_leaves_no_orphan_when_killed() {
         );
     }
 }
+
+#[test]
+fn fit_refuses_to_overwrite_its_input_and_a_failed_plot_keeps_the_old_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(vec![good_sample("a", 5.0), good_sample("b", 8.0)]);
+    std::fs::write(dir.path().join("d.json"), &data).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "fit", "--model", "pcc", "--input", "d.json", "--output", "./d.json",
+        ],
+        &["overwrite the input"],
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("d.json")).unwrap(),
+        data
+    );
+    // A figure, then a plot that fails (a sample that is not there): the figure stays.
+    let o = softkin(
+        &[
+            "fit", "--model", "pcc", "--input", "d.json", "--output", "f.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let plot = |sample: &str| {
+        softkin(
+            &[
+                "plot",
+                "shape",
+                "--dataset",
+                "d.json",
+                "--fits",
+                "f.json",
+                "--sample",
+                sample,
+                "--output",
+                "shape.svg",
+            ],
+            dir.path(),
+        )
+    };
+    let o = plot("a");
+    assert!(o.status.success(), "{:?}", text(&o));
+    let before = std::fs::read(dir.path().join("shape.svg")).unwrap();
+    assert!(before.len() > 1000);
+    let o = plot("nosuch");
+    assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
+    assert_eq!(std::fs::read(dir.path().join("shape.svg")).unwrap(), before);
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}

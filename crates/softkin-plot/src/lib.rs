@@ -83,22 +83,75 @@ fn draw_err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
     }
 }
 
-/// Run `draw` on an SVG or PNG drawing area for `path`, `size` pixels.
+/// Where a figure for `path` is drawn before it replaces `path`: `.NAME.tmpPID.EXT` in the same
+/// folder (same extension, so the backend picks the same format). Refuses a folder that does
+/// not exist with a plain message.
+pub(crate) fn temp_path(path: &Path) -> Result<std::path::PathBuf, PlotError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        return Err(PlotError::Draw {
+            path: path.display().to_string(),
+            message: format!("the folder {} does not exist", dir.display()),
+        });
+    }
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let ext = path
+        .extension()
+        .map_or_else(String::new, |e| e.to_string_lossy().into_owned());
+    Ok(dir.join(format!(".{name}.tmp{}.{ext}", std::process::id())))
+}
+
+/// Move a finished figure into place, or remove the temporary file of a failed one: an
+/// existing figure is never replaced by a blank or half-written one.
+pub(crate) fn finish(
+    result: Result<(), PlotError>,
+    tmp: &Path,
+    path: &Path,
+) -> Result<(), PlotError> {
+    match result {
+        Ok(()) => std::fs::rename(tmp, path).map_err(|e| {
+            let _ = std::fs::remove_file(tmp);
+            PlotError::Draw {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            }
+        }),
+        Err(e) => {
+            let _ = std::fs::remove_file(tmp);
+            Err(e)
+        }
+    }
+}
+
+/// Run `draw` on an SVG or PNG drawing area for `path`, `size` pixels: drawn into a temporary
+/// file beside it, renamed into place only when complete.
 macro_rules! with_backend {
     ($path:expr, $size:expr, |$root:ident| $body:expr) => {{
         crate::register_font();
-        match crate::kind_of($path)? {
-            crate::Kind::Svg => {
-                let $root = plotters::prelude::SVGBackend::new($path, $size).into_drawing_area();
-                $body?;
-                $root.present().map_err(crate::draw_err($path))
+        let final_path: &std::path::Path = $path;
+        let kind = crate::kind_of(final_path)?;
+        let tmp = crate::temp_path(final_path)?;
+        let result = (|| -> Result<(), crate::PlotError> {
+            match kind {
+                crate::Kind::Svg => {
+                    let $root = plotters::prelude::SVGBackend::new(&tmp, $size).into_drawing_area();
+                    $body?;
+                    $root.present().map_err(crate::draw_err(final_path))
+                }
+                crate::Kind::Png => {
+                    let $root =
+                        plotters::prelude::BitMapBackend::new(&tmp, $size).into_drawing_area();
+                    $body?;
+                    $root.present().map_err(crate::draw_err(final_path))
+                }
             }
-            crate::Kind::Png => {
-                let $root = plotters::prelude::BitMapBackend::new($path, $size).into_drawing_area();
-                $body?;
-                $root.present().map_err(crate::draw_err($path))
-            }
-        }
+        })();
+        crate::finish(result, &tmp, final_path)
     }};
 }
 pub(crate) use with_backend;

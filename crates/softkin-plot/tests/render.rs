@@ -186,3 +186,32 @@ fn bad_requests_are_errors() {
     .unwrap_err();
     assert!(e.to_string().contains("cannot draw"), "{e}");
 }
+
+#[test]
+fn a_figure_that_fails_while_drawing_leaves_the_old_file_untouched() {
+    // The history has epochs but no drawable loss: the failure comes after the backend is
+    // made, which used to truncate the file to a blank figure.
+    let dir = tempfile::tempdir().unwrap();
+    let bad = softkin_plot::LossHistory {
+        title: "bad".into(),
+        epochs: vec![1.0, 2.0],
+        train: vec![f64::NAN, -1.0],
+        validation: vec![],
+    };
+    for name in ["fig.svg", "fig.png"] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, b"the old figure").unwrap();
+        let e = softkin_plot::render_training(&bad, &path, (400, 300)).unwrap_err();
+        assert!(e.to_string().contains("no positive finite loss"), "{e}");
+        assert_eq!(std::fs::read(&path).unwrap(), b"the old figure");
+    }
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "no temporary file is left: {names:?}");
+    // A folder that does not exist is named plainly.
+    let e = softkin_plot::render_training(&bad, &dir.path().join("no/such/fig.svg"), (400, 300))
+        .unwrap_err();
+    assert!(e.to_string().contains("does not exist"), "{e}");
+}
