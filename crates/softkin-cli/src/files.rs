@@ -28,9 +28,8 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
             path.to_path_buf()
         };
         let points_path = dir.join("points.csv");
-        let samples = std::fs::read_to_string(&samples_path)
-            .with_context(|| format!("cannot read {}", samples_path.display()))?;
-        let points = std::fs::read_to_string(&points_path).with_context(|| {
+        let samples = read_utf8(&samples_path)?;
+        let points = read_utf8(&points_path).with_context(|| {
             format!(
                 "cannot read {} (the CSV form is samples.csv plus points.csv in the same folder)",
                 points_path.display()
@@ -39,9 +38,28 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
         return Dataset::from_csv_str(&samples, &points)
             .with_context(|| format!("{} is not a valid dataset", dir.display()));
     }
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read dataset {}", path.display()))?;
+    let text = read_utf8(path).map_err(|e| {
+        if path.exists() {
+            e
+        } else {
+            anyhow::anyhow!("cannot read dataset {}: no such file", path.display())
+        }
+    })?;
     Dataset::from_json_str(&text).with_context(|| format!("{}", path.display()))
+}
+
+/// Read a text file, naming the byte where it stops being UTF-8.
+pub fn read_utf8(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let b = e.as_bytes()[at];
+        anyhow::anyhow!(
+            "{}: byte {at} (0x{b:02x}) is not UTF-8; softkin reads UTF-8 text (re-save the file \
+             as UTF-8)",
+            path.display()
+        )
+    })
 }
 
 /// Write `contents` to `path` atomically: a temporary file in the same folder, then a rename,

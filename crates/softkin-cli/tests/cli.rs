@@ -1339,3 +1339,18 @@ fn fit_refuses_to_overwrite_its_input_and_a_failed_plot_keeps_the_old_figure() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+#[test]
+fn a_non_utf8_dataset_is_named_with_its_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = dataset(vec![good_sample("a", 5.0)]).into_bytes();
+    bytes.splice(10..10, [0xff]);
+    std::fs::write(dir.path().join("d.json"), bytes).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "fit", "--model", "pcc", "--input", "d.json", "--output", "f.json",
+        ],
+        &["byte 10 (0xff) is not UTF-8"],
+    );
+}

@@ -458,11 +458,9 @@ impl Dataset {
     /// duplicate id) is rejected with a reason and the rest are kept. A point may be `null`: a
     /// missing marker.
     pub fn from_json_str(text: &str) -> Result<LoadedDataset, DatasetError> {
-        let root: Value = serde_json::from_str(text).map_err(|e| DatasetError::Json {
-            line: e.line(),
-            column: e.column(),
-            message: e.to_string(),
-        })?;
+        // A UTF-8 byte-order mark (what some Windows editors write) is not part of the JSON.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let root: Value = serde_json::from_str(text).map_err(|e| json_error(text, &e))?;
         let obj = root.as_object().ok_or_else(|| {
             DatasetError::Format(format!(
                 "a dataset must be a JSON object with \"format\": \"{DATASET_FORMAT}\", found {}",
@@ -611,6 +609,9 @@ impl Dataset {
         samples_csv: &str,
         points_csv: &str,
     ) -> Result<LoadedDataset, DatasetError> {
+        // Byte-order marks (spreadsheet exports) are not part of the first header name.
+        let samples_csv = samples_csv.strip_prefix('\u{feff}').unwrap_or(samples_csv);
+        let points_csv = points_csv.strip_prefix('\u{feff}').unwrap_or(points_csv);
         let mut rejected = Vec::new();
         // --- samples.csv
         let mut reader = csv::ReaderBuilder::new()
@@ -903,5 +904,39 @@ fn csv_error(file: &'static str, e: &csv::Error) -> DatasetError {
         file,
         line: e.position().map_or(0, |p| p.line()),
         message: e.to_string(),
+    }
+}
+
+/// A JSON syntax error, with the tokens Python's `json.dumps` writes for non-finite floats
+/// (`NaN`, `Infinity`, `-Infinity`) named: JSON has no such numbers.
+fn json_error(text: &str, e: &serde_json::Error) -> DatasetError {
+    let (line, column) = (e.line(), e.column());
+    let at = text
+        .lines()
+        .nth(line.saturating_sub(1))
+        .map(|l| {
+            let start = l
+                .char_indices()
+                .nth(column.saturating_sub(1))
+                .map_or(l.len(), |(i, _)| i);
+            // The parser stops at the token's first character, or one past it.
+            let from = l[..start].rfind(|c: char| !c.is_ascii_alphanumeric() && c != '-');
+            l[from.map_or(0, |i| i + 1)..].to_owned()
+        })
+        .unwrap_or_default();
+    let token = ["-Infinity", "Infinity", "NaN"]
+        .into_iter()
+        .find(|t| at.starts_with(t));
+    let message = match token {
+        Some(t) => format!(
+            "{t} is not a JSON number (JSON has no NaN or Infinity; Python's json.dumps writes \
+             them unless allow_nan=False): write a finite number, or null for a missing marker"
+        ),
+        None => e.to_string(),
+    };
+    DatasetError::Json {
+        line,
+        column,
+        message,
     }
 }

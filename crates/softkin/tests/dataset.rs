@@ -215,3 +215,37 @@ fn csv_backbone_rows() {
     let fit = fit_sample(s, Model::Pcc, &FitOptions::default()).unwrap();
     assert!(fit.mean_deviation < 1e-12);
 }
+
+#[test]
+fn nan_tokens_bom_and_their_messages() {
+    let good = r#"{"format": "softkin-dataset", "version": 1, "source": {}, "samples": [
+        {"id": "a", "paths": [[[0,0,0],[0,0,0.1]],[[0.01,0,0],[0.01,0,0.1]],[[0,0.01,0],[0,0.01,0.1]]]}]}"#;
+    assert!(softkin::Dataset::from_json_str(good).is_ok());
+    // What Python's json.dumps writes for float('nan') and float('inf').
+    for (token, bad) in [
+        ("NaN", good.replacen("0.1]", "NaN]", 1)),
+        ("-Infinity", good.replacen("0.1]", "-Infinity]", 1)),
+        ("Infinity", good.replacen("0.1]", "Infinity]", 1)),
+    ] {
+        let e = softkin::Dataset::from_json_str(&bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&format!("{token} is not a JSON number")), "{e}");
+        assert!(e.contains("line 2"), "{e}");
+    }
+    // A UTF-8 byte-order mark is accepted, in JSON and in CSV.
+    let bom = format!("\u{feff}{good}");
+    assert_eq!(
+        softkin::Dataset::from_json_str(&bom)
+            .unwrap()
+            .dataset
+            .samples
+            .len(),
+        1
+    );
+    let samples = "\u{feff}id,p0\na,1\n";
+    let points = "\u{feff}id,path,point,x,y,z\na,0,0,0,0,0\na,0,1,0,0,0.1\na,1,0,0.01,0,0\n\
+                  a,1,1,0.01,0,0.1\na,2,0,0,0.01,0\na,2,1,0,0.01,0.1\n";
+    let d = softkin::Dataset::from_csv_str(samples, points).unwrap();
+    assert_eq!((d.dataset.samples.len(), d.rejected.len()), (1, 0));
+}
