@@ -395,6 +395,10 @@ pub struct TrainArgs {
     /// Model folder to write (created if missing).
     #[arg(long)]
     pub output: PathBuf,
+    /// Exit 0 even when some samples were rejected or left out of training (they are still
+    /// reported); without it the exit status is then 2, as for `fit`.
+    #[arg(long)]
+    pub allow_rejected: bool,
 }
 
 #[derive(Debug, Args)]
@@ -441,4 +445,8 @@ pub struct EvaluateArgs {
     /// JSON file for the per-sample results and the summary.
     #[arg(long)]
     pub output: Option<PathBuf>,
+    /// Exit 0 even when some samples were rejected or could not be evaluated (they are still
+    /// reported); without it the exit status is then 2, as for `fit`.
+    #[arg(long)]
+    pub allow_rejected: bool,
 }

@@ -172,7 +172,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let mut learned = Vec::new();
     for model in [Model::Pcc, Model::Hermite] {
         let dir = a.output.join(format!("model-{model}"));
-        let trained = train_model(&sweep_data, None, model, &params, &dir)?;
+        let (trained, _) = train_model(&sweep_data, None, model, &params, &dir)?;
         let e = evaluate_on(
             &trained,
             &test,

@@ -41,13 +41,14 @@ pub fn train_model(
     model: Model,
     params: &TrainParams,
     dir: &Path,
-) -> Result<TrainedModel> {
+) -> Result<(TrainedModel, usize)> {
     params.check()?;
     let set = TrainingSet::from_dataset(dataset, model, &FitOptions::default())
         .context("cannot build the training set")?;
     for r in set.rejected() {
         eprintln!("left out of training: {}", at_file_position(r, positions));
     }
+    let left_out = set.rejected().len();
     let bar = ProgressBar::new(params.epochs as u64).with_style(
         ProgressStyle::with_template("train {bar:30} epoch {pos}/{len} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
@@ -65,7 +66,7 @@ pub fn train_model(
     trained
         .save(dir)
         .with_context(|| format!("cannot save the model to {}", dir.display()))?;
-    Ok(trained)
+    Ok((trained, left_out))
 }
 
 pub fn train(a: &TrainArgs) -> Result<ExitCode> {
@@ -90,7 +91,8 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     };
     let model = model_of(a.model);
     let positions = loaded.file_indices();
-    let trained = train_model(&loaded.dataset, Some(&positions), model, &params, &a.output)?;
+    let (trained, left_out) =
+        train_model(&loaded.dataset, Some(&positions), model, &params, &a.output)?;
     let t = &trained.metadata().training;
     outln!(
         "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
@@ -107,7 +109,23 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         if t.stopped_early { " (stopped early)" } else { "" },
         a.output.display()
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(rejected_status(
+        loaded.rejected.len() + left_out,
+        a.allow_rejected,
+    ))
+}
+
+/// Exit status 2 when samples were rejected (reported on stderr above), unless allowed — the
+/// rule `fit` follows.
+fn rejected_status(rejected: usize, allowed: bool) -> ExitCode {
+    if rejected > 0 && !allowed {
+        eprintln!(
+            "{rejected} sample(s) rejected (listed above): exit status 2 (--allow-rejected makes it 0)"
+        );
+        ExitCode::from(2)
+    } else {
+        ExitCode::SUCCESS
+    }
 }
 
 /// Load a model folder, checking its representation when one is required.
@@ -262,5 +280,8 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
         write_atomic(out, &(serde_json::to_string_pretty(&e)? + "\n"))?;
         outln!("per-sample results → {}", out.display());
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(rejected_status(
+        loaded.rejected.len() + e.rejected.len(),
+        a.allow_rejected,
+    ))
 }

@@ -1354,3 +1354,55 @@ fn a_non_utf8_dataset_is_named_with_its_byte() {
         &["byte 10 (0xff) is not UTF-8"],
     );
 }
+
+#[test]
+fn train_and_evaluate_exit_2_on_rejected_samples_like_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(
+        &[
+            "simulate", "--cases", "20", "--seed", "5", "--points", "15", "--output", "t.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let mut d: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("t.json")).unwrap()).unwrap();
+    d["samples"][3]["paths"][1].as_array_mut().unwrap().pop();
+    std::fs::write(dir.path().join("bad.json"), d.to_string()).unwrap();
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--dataset",
+            "bad.json",
+            "--model",
+            "pcc",
+            "--hidden",
+            "8",
+            "--epochs",
+            "3",
+            "--output",
+            "m",
+        ];
+        args.extend(extra);
+        softkin(&args, dir.path())
+    };
+    let o = train(&[]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("case-0004") && err.contains("--allow-rejected"),
+        "{err}"
+    );
+    assert!(
+        dir.path().join("m").join("model.json").exists(),
+        "the model is still written"
+    );
+    assert!(train(&["--allow-rejected"]).status.success());
+    let eval = |extra: &[&str]| {
+        let mut args = vec!["evaluate", "--model", "m", "--dataset", "bad.json"];
+        args.extend(extra);
+        softkin(&args, dir.path())
+    };
+    assert_eq!(eval(&[]).status.code(), Some(2));
+    assert!(eval(&["--allow-rejected"]).status.success());
+}
