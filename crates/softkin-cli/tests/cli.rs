@@ -1124,7 +1124,9 @@ fn samples_left_out_of_training_are_named_by_file_position() {
         dir.path(),
     );
     let (_, err) = text(&o);
-    assert!(o.status.success(), "{err}");
+    // Rejected samples make the exit status 2 (as for fit); the model is still written.
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(dir.path().join("m").join("model.json").exists());
     assert!(err.contains("rejected: sample 0 (\"two-paths\")"), "{err}");
     assert!(
         err.contains("left out of training: sample 5 (\"flat\")"),
@@ -1143,7 +1145,7 @@ fn samples_left_out_of_training_are_named_by_file_position() {
         dir.path(),
     );
     let (_, err) = text(&o);
-    assert!(o.status.success(), "{err}");
+    assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("not evaluated: sample 5 (\"flat\")"), "{err}");
     let e: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("e.json")).unwrap()).unwrap();
