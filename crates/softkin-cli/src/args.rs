@@ -132,6 +132,10 @@ pub struct CalibrateArgs {
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
+    /// Solve pressures beyond the design's plausible bound (twice its recorded working range,
+    /// or ten times the body's Young's modulus without one); refused by default.
+    #[arg(long)]
+    pub allow_beyond_range: bool,
     /// Actuator design (TOML). Default: the built-in design (designs/bending-actuator.toml).
     #[arg(long)]
     pub design: Option<PathBuf>,
@@ -227,6 +231,10 @@ pub struct FeaCollectArgs {
 
 #[derive(Debug, Args)]
 pub struct FeaRunArgs {
+    /// Solve pressures beyond the design's plausible bound (twice its recorded working range,
+    /// or ten times the body's Young's modulus without one); refused by default.
+    #[arg(long)]
+    pub allow_beyond_range: bool,
     /// Actuator design (TOML). Default: the built-in design.
     #[arg(long)]
     pub design: Option<PathBuf>,

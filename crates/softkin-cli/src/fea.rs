@@ -134,7 +134,7 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     let design = load_design(a.design.as_deref())?;
     let chambers = design.chambers.len();
     let g = vec3(&a.gravity, "--gravity")?;
-    let pressures = design_pressures(&a.pressure, &design)?;
+    let pressures = design_pressures(&a.pressure, &design, a.allow_beyond_range)?;
     let cases: Vec<LoadCase> = match (a.cases, &a.cases_file) {
         (Some(n), _) => {
             let max = sweep_max_pressure(&pressures, &design);

@@ -61,7 +61,11 @@ pub fn parse_pressure(text: &str) -> Result<f64> {
 }
 
 /// `--pressure` values (with units) for `design`: one per chamber.
-pub fn design_pressures(list: &Option<Vec<String>>, design: &Design) -> Result<Option<Vec<f64>>> {
+pub fn design_pressures(
+    list: &Option<Vec<String>>,
+    design: &Design,
+    allow_beyond_range: bool,
+) -> Result<Option<Vec<f64>>> {
     let Some(list) = list else { return Ok(None) };
     let p: Vec<f64> = list
         .iter()
@@ -74,6 +78,29 @@ pub fn design_pressures(list: &Option<Vec<String>>, design: &Design) -> Result<O
             p.len(),
             design.name
         );
+    }
+    for (i, &v) in p.iter().enumerate() {
+        if v < -softkin_sim::ATMOSPHERE {
+            bail!(
+                "--pressure: {v} Pa in chamber {i} is below vacuum; gauge pressures cannot fall \
+                 below -1 atm (-101325 Pa)"
+            );
+        }
+        let bound = design.pressure_bound();
+        if v > bound && !allow_beyond_range {
+            bail!(
+                "--pressure: {:.1} mbar in chamber {i} is beyond what the design {:?} can take \
+                 ({:.1} mbar: {}); --allow-beyond-range solves it anyway",
+                v / 100.0,
+                design.name,
+                bound / 100.0,
+                if design.range.is_some() {
+                    "twice its working range [range] max_pressure, or its limit point"
+                } else {
+                    "ten times the body's Young's modulus, with no [range] recorded"
+                }
+            );
+        }
     }
     Ok(Some(p))
 }
@@ -167,7 +194,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     let gravity = vec3(&a.gravity, "--gravity")?;
     let tip_force = vec3(&a.tip_force, "--tip-force")?;
     let tip_moment = vec3(&a.tip_moment, "--tip-moment")?;
-    let pressures = design_pressures(&a.pressure, &design)?;
+    let pressures = design_pressures(&a.pressure, &design, a.allow_beyond_range)?;
     if a.points > 100_000 || a.steps > 1_000_000 {
         bail!("--points is at most 100000 and --steps at most 1000000");
     }

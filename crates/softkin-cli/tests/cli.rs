@@ -1408,3 +1408,67 @@ fn train_and_evaluate_exit_2_on_rejected_samples_like_fit() {
     assert_eq!(eval(&[]).status.code(), Some(2));
     assert!(eval(&["--allow-rejected"]).status.success());
 }
+
+#[test]
+fn physically_impossible_input_is_refused_with_the_key_or_flag_named() {
+    let dir = tempfile::tempdir().unwrap();
+    // Below vacuum, and far beyond any elastomer (the rod would stretch 100 mm to a metre).
+    expect_exit_2(
+        dir.path(),
+        &["simulate", "--pressure", "-5bar,0,0", "--output", "a.json"],
+        &["below vacuum"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &["simulate", "--pressure", "1e12,0,0", "--output", "a.json"],
+        &["--allow-beyond-range"],
+    );
+    let o = softkin(
+        &[
+            "simulate",
+            "--pressure",
+            "20bar,0,0",
+            "--allow-beyond-range",
+            "--output",
+            "a.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    // A design written in millimetres, and a Yeoh law that softens.
+    let mm = softkin_sim::DEFAULT_DESIGN_TOML.replace("length = 0.100", "length = 100.0");
+    std::fs::write(dir.path().join("mm.toml"), mm).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "simulate",
+            "--design",
+            "mm.toml",
+            "--pressure",
+            "0,0,0",
+            "--output",
+            "a.json",
+        ],
+        &["length", "millimetres"],
+    );
+    let soft = softkin_sim::DEFAULT_DESIGN_TOML.replacen(
+        "yeoh = [19000.0, 900.0, 0.0]",
+        "yeoh = [19000, -90000, 0]",
+        1,
+    );
+    assert_ne!(soft, softkin_sim::DEFAULT_DESIGN_TOML);
+    std::fs::write(dir.path().join("soft.toml"), soft).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "simulate",
+            "--design",
+            "soft.toml",
+            "--pressure",
+            "0,0,0",
+            "--output",
+            "a.json",
+        ],
+        &["body.yeoh", "unstable"],
+    );
+}

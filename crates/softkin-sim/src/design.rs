@@ -604,6 +604,30 @@ impl Design {
         positive("length", self.length)?;
         positive("outer_radius[0]", self.outer_radius_base)?;
         positive("outer_radius[1]", self.outer_radius_tip)?;
+        if self.length > 10.0 {
+            return Err(invalid(
+                "length",
+                format!(
+                    "{} m is longer than 10 m: is the file in millimetres? Design files are in \
+                     SI units (length = 0.1 for 100 mm)",
+                    self.length
+                ),
+            ));
+        }
+        for (key, r) in [
+            ("outer_radius[0]", self.outer_radius_base),
+            ("outer_radius[1]", self.outer_radius_tip),
+        ] {
+            if !(1e-4..=1.0).contains(&r) {
+                return Err(invalid(
+                    key,
+                    format!(
+                        "{r} m is outside 0.1 mm .. 1 m: is the file in other units? Design \
+                         files are in SI units (outer_radius = 0.0175 for 17.5 mm)"
+                    ),
+                ));
+            }
+        }
         non_negative("base_length", self.base_length)?;
         non_negative("cap_length", self.cap_length)?;
         if self.base_length + self.cap_length >= self.length {
@@ -811,6 +835,18 @@ impl Design {
             ));
         }
         Ok(())
+    }
+
+    /// The largest chamber pressure that is physically plausible for this design `[Pa]`: twice
+    /// the recorded working range (`[range] max_pressure`, or its limit point if that is
+    /// higher), or, without a range, ten times the body's small-strain Young's modulus (where
+    /// any elastomer actuator has long burst). Sweeps and single cases beyond it are refused
+    /// by the CLI unless `--allow-beyond-range` is given.
+    pub fn pressure_bound(&self) -> f64 {
+        match self.range {
+            Some(r) => (2.0 * r.max_pressure).max(r.limit_pressure.unwrap_or(0.0)),
+            None => 10.0 * self.body.youngs_modulus(),
+        }
     }
 
     /// Whether the outer radius varies along the length.
@@ -1075,6 +1111,28 @@ fn validate_material(table: &str, m: &Material) -> Result<(), DesignError> {
             positive(&format!("{table}.yeoh[0]"), c10)?;
             finite(&format!("{table}.yeoh[1]"), c20)?;
             finite(&format!("{table}.yeoh[2]"), c30)?;
+            // Stable in the stretches an actuator sees: the uniaxial nominal stress
+            // P = 2(λ − λ⁻²)·∂W/∂I₁ must rise with the stretch over λ ∈ [0.3, 3].
+            let p = |l: f64| {
+                let x = l * l + 2.0 / l - 3.0;
+                2.0 * (l - 1.0 / (l * l)) * (c10 + 2.0 * c20 * x + 3.0 * c30 * x * x)
+            };
+            let mut prev = p(0.3);
+            for k in 1..=270 {
+                let l = 0.3 + 0.01 * k as f64;
+                let v = p(l);
+                if v <= prev {
+                    return Err(invalid(
+                        format!("{table}.yeoh"),
+                        format!(
+                            "[{c10}, {c20}, {c30}] Pa is unstable: the uniaxial stress falls as \
+                             the stretch rises near λ = {l:.2} (a real elastomer stiffens); check \
+                             the signs of C20 and C30"
+                        ),
+                    ));
+                }
+                prev = v;
+            }
         }
         MaterialModel::NeoHookean { c10 } => {
             positive(&format!("{table}.neo_hookean"), c10)?;

@@ -31,6 +31,9 @@ pub mod sampling;
 
 pub use nalgebra;
 
+/// One standard atmosphere `[Pa]`: a gauge pressure cannot fall below −1 atm (vacuum).
+pub const ATMOSPHERE: f64 = 101_325.0;
+
 pub use calibrate::{
     calibrate, tip_errors, CalibrateError, CalibrateOptions, CalibrationFit, Reference, TipError,
 };

@@ -201,6 +201,15 @@ impl LoadCase {
                     message: format!("{p} is not a finite number of Pa"),
                 });
             }
+            if *p < -crate::ATMOSPHERE {
+                return Err(SimError::BadLoad {
+                    field: format!("pressure[{i}]"),
+                    message: format!(
+                        "{p} Pa is below vacuum: gauge pressures cannot fall below -1 atm \
+                         (-101325 Pa)"
+                    ),
+                });
+            }
         }
         for (name, v) in [
             ("gravity", self.gravity),
