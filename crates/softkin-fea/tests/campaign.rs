@@ -107,6 +107,25 @@ impl CaseRunner for Fake {
     }
 }
 
+/// A solver that always runs out of time (the campaign's time limit).
+struct Broken;
+
+impl CaseRunner for Broken {
+    fn run(
+        &self,
+        c: &Campaign,
+        _: &CaseSpec,
+        dir: &Path,
+        _: usize,
+    ) -> Result<CaseOutcome, FeaError> {
+        Err(FeaError::Timeout {
+            tool: "ccx",
+            limit_s: c.options.solve_timeout_s,
+            dir: dir.to_path_buf(),
+        })
+    }
+}
+
 fn setup(dir: &Path, n: usize) -> Campaign {
     let design = softkin_sim::default_design();
     let cases = latin_hypercube_cases(
@@ -302,22 +321,6 @@ fn a_folder_with_another_campaign_is_refused() {
 
 #[test]
 fn a_runner_error_is_a_failed_case_with_its_reason() {
-    struct Broken;
-    impl CaseRunner for Broken {
-        fn run(
-            &self,
-            _: &Campaign,
-            _: &CaseSpec,
-            dir: &Path,
-            _: usize,
-        ) -> Result<CaseOutcome, FeaError> {
-            Err(FeaError::Timeout {
-                tool: "ccx",
-                limit_s: 1.0,
-                dir: dir.to_path_buf(),
-            })
-        }
-    }
     let dir = tempfile::tempdir().unwrap();
     let campaign = setup(dir.path(), 1);
     let s = run_campaign(&campaign, &Broken, &one_job(), &|_| {}).unwrap();
@@ -332,22 +335,6 @@ fn a_runner_error_is_a_failed_case_with_its_reason() {
 
 #[test]
 fn failed_cases_are_redone_only_with_retry_failed_and_a_resume_takes_the_new_timeout() {
-    struct Broken;
-    impl CaseRunner for Broken {
-        fn run(
-            &self,
-            c: &Campaign,
-            _: &CaseSpec,
-            dir: &Path,
-            _: usize,
-        ) -> Result<CaseOutcome, FeaError> {
-            Err(FeaError::Timeout {
-                tool: "ccx",
-                limit_s: c.options.solve_timeout_s,
-                dir: dir.to_path_buf(),
-            })
-        }
-    }
     let dir = tempfile::tempdir().unwrap();
     let campaign = setup(dir.path(), 3);
     let s = run_campaign(&campaign, &Broken, &one_job(), &|_| {}).unwrap();
