@@ -542,7 +542,9 @@ fn limit_point_reason(
                     format!(
                         "failed: no convergence beyond p = {:.2} kPa ({reached:.3} of the load: \
                          [{}] kPa; {why}); not a limit point: the compliance grew only {g:.1}x \
-                         over the ramp, the Newton iterations stalled (try a finer mesh)",
+                         over the ramp, the Newton iterations stalled (a bifurcation of the \
+                         model, or a mesh failing locally: rerun on a finer mesh to tell them \
+                         apart — a stop at the same load is the model's)",
                         pmax / 1e3,
                         p.join(", ")
                     ),
