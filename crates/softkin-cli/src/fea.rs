@@ -144,7 +144,32 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
         (None, Some(file)) => {
             let text = std::fs::read_to_string(file)
                 .with_context(|| format!("cannot read {}", file.display()))?;
-            cases_from_csv(&text, &file.display().to_string(), chambers, g)?
+            let cases = cases_from_csv(&text, &file.display().to_string(), chambers, g)?;
+            let bound = design.pressure_bound();
+            for (i, c) in cases.iter().enumerate() {
+                if let Some(p) = c.pressure.iter().find(|&&p| p < -softkin_sim::ATMOSPHERE) {
+                    bail!(
+                        "{}: case {} (data row {}): {p} Pa is below vacuum (-101325 Pa gauge)",
+                        file.display(),
+                        softkin_fea::case_id(i),
+                        i + 1
+                    );
+                }
+                if let Some(p) = c.pressure.iter().find(|&&p| p > bound) {
+                    if !a.allow_beyond_range {
+                        bail!(
+                            "{}: case {} (data row {}): {:.1} mbar is beyond what the design can \
+                             take ({:.1} mbar); --allow-beyond-range solves it anyway",
+                            file.display(),
+                            softkin_fea::case_id(i),
+                            i + 1,
+                            p / 100.0,
+                            bound / 100.0
+                        );
+                    }
+                }
+            }
+            cases
         }
         (None, None) => match pressures {
             Some(p) => vec![LoadCase {

@@ -1435,6 +1435,17 @@ fn physically_impossible_input_is_refused_with_the_key_or_flag_named() {
         dir.path(),
     );
     assert!(o.status.success(), "{:?}", text(&o));
+    // The same bound for FEA cases from a CSV file, named by row, before any tool runs.
+    std::fs::write(
+        dir.path().join("cases.csv"),
+        "p0,p1,p2\n1000,0,0\n1e12,0,0\n",
+    )
+    .unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["fea", "--cases-file", "cases.csv", "--campaign", "c"],
+        &["case-0002 (data row 2)", "--allow-beyond-range"],
+    );
     // A design written in millimetres, and a Yeoh law that softens.
     let mm = softkin_sim::DEFAULT_DESIGN_TOML.replace("length = 0.100", "length = 100.0");
     std::fs::write(dir.path().join("mm.toml"), mm).unwrap();
