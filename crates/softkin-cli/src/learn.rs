@@ -49,6 +49,24 @@ pub fn train_model(
         eprintln!("left out of training: {}", at_file_position(r, positions));
     }
     let left_out = set.rejected().len();
+    // A network fitted to a handful of shapes answers far outside them without a word.
+    const MIN_SAMPLES: usize = 10;
+    if set.len() < MIN_SAMPLES {
+        anyhow::bail!(
+            "{} usable training sample(s); a model needs at least {MIN_SAMPLES} (more than 10 per \
+             network input is better)",
+            set.len()
+        );
+    }
+    if set.len() < 10 * set.input_len() {
+        eprintln!(
+            "warning: {} training samples for {} network inputs ({}): fewer than 10 per input, \
+             expect a poor fit away from the samples",
+            set.len(),
+            set.input_len(),
+            set.input_spec().names.join(", ")
+        );
+    }
     let bar = ProgressBar::new(params.epochs as u64).with_style(
         ProgressStyle::with_template("train {bar:30} epoch {pos}/{len} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),

@@ -1483,3 +1483,29 @@ fn physically_impossible_input_is_refused_with_the_key_or_flag_named() {
         &["body.yeoh", "unstable"],
     );
 }
+
+#[test]
+fn train_refuses_fewer_than_ten_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(
+        &[
+            "simulate", "--cases", "5", "--points", "15", "--output", "few.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    expect_exit_2(
+        dir.path(),
+        &[
+            "train",
+            "--dataset",
+            "few.json",
+            "--model",
+            "pcc",
+            "--output",
+            "m",
+        ],
+        &["5 usable training sample(s)", "at least 10"],
+    );
+    assert!(!dir.path().join("m").exists(), "nothing is written");
+}
