@@ -2,11 +2,12 @@
 //! design and write the calibrated design and a per-sample report.
 
 use crate::args::CalibrateArgs;
-use crate::files::{fnv1a64, read_dataset, same_file, write_atomic};
+use crate::files::{same_file, utf8, write_atomic};
 use crate::output::outln;
 use crate::simulate::load_design_text;
 use anyhow::{anyhow, bail, Context, Result};
 use serde_json::{json, Value};
+use softkin_sim::design::fnv1a64;
 use softkin_sim::{
     calibrate, tip_errors, CalibrateOptions, Calibration, CalibrationProvenance, Design, Reference,
     SolveOptions, TipError,
@@ -219,8 +220,12 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
     }
     let (design_text, design) = load_design_text(a.design.as_deref())?;
     let name = a.fea.display().to_string();
+    // One read: the bytes are hashed for the provenance and parsed (a calibration dataset is
+    // JSON: only JSON records the design hash it needs).
     let bytes = std::fs::read(&a.fea).with_context(|| format!("cannot read dataset {name}"))?;
-    let loaded = read_dataset(&a.fea)?;
+    let hash = fnv1a64(&bytes);
+    let loaded =
+        softkin::Dataset::from_json_str(&utf8(&a.fea, bytes)?).with_context(|| name.clone())?;
     if let Some(r) = loaded.rejected.first() {
         bail!("{name}: {r}; calibrate on a dataset whose every sample is valid");
     }
@@ -253,7 +258,7 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
     let s_check = summary(check, length);
     let provenance = CalibrationProvenance {
         dataset: name.clone(),
-        dataset_hash: fnv1a64(&bytes),
+        dataset_hash: hash.clone(),
         samples: fit_refs.len(),
         solves: fitted_solves.len(),
         held_out_solves: held_solves.len(),
@@ -302,7 +307,7 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
         "design": design.name,
         "design_hash": design.physics_hash(),
         "dataset": name,
-        "dataset_hash": fnv1a64(&bytes),
+        "dataset_hash": hash,
         "terms": {
             "bending_stiffness": t.bending_stiffness,
             "axial_stiffness": t.axial_stiffness,

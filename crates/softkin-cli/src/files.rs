@@ -51,6 +51,11 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
 /// Read a text file, naming the byte where it stops being UTF-8.
 pub fn read_utf8(path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    utf8(path, bytes)
+}
+
+/// A file's bytes as text, naming the byte where they stop being UTF-8.
+pub fn utf8(path: &Path, bytes: Vec<u8>) -> Result<String> {
     String::from_utf8(bytes).map_err(|e| {
         let at = e.utf8_error().valid_up_to();
         let b = e.as_bytes()[at];
@@ -126,15 +131,4 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
         (Some(x), Some(y)) => x == y,
         _ => a == b,
     }
-}
-
-/// FNV-1a hash of bytes, as `fnv1a64:` and 16 hex digits (how designs and datasets are
-/// fingerprinted in provenance).
-pub fn fnv1a64(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("fnv1a64:{h:016x}")
 }

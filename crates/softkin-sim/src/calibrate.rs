@@ -29,7 +29,7 @@
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
-use nalgebra::{DMatrix, DVector, Dyn, Vector4, U4};
+use nalgebra::{DMatrix, DVector, Dyn, Vector3, Vector4, U4};
 use rayon::prelude::*;
 use thiserror::Error;
 
@@ -161,20 +161,19 @@ fn params_of(c: &Calibration) -> Vector4<f64> {
 /// A tip position and unit tangent.
 type TipPose = ([f64; 3], [f64; 3]);
 
-/// The rod's tip pose for every sample under a design (its own calibration included);
-/// `None` for a sample the rod does not solve.
+/// The rod's tip pose for every sample under a design (its own calibration included), or why
+/// the rod does not solve it.
 fn rod_tips(
     design: &Design,
     refs: &[Reference],
     opts: &SolveOptions,
-) -> Result<Vec<Option<TipPose>>, SimError> {
+) -> Result<Vec<Result<TipPose, SimError>>, SimError> {
     let sim = Simulator::new(design, opts)?;
     Ok(refs
         .par_iter()
         .map(|r| {
             let case = LoadCase::pressures(r.pressure.clone()).with_gravity(r.gravity);
             sim.solve(&case)
-                .ok()
                 .map(|s| (s.tip_position(), s.tip_tangent()))
         })
         .collect())
@@ -189,43 +188,24 @@ pub fn tip_errors(
     refs: &[Reference],
     opts: &SolveOptions,
 ) -> Result<Vec<TipError>, CalibrateError> {
-    let tips = rod_tips(design, refs, opts)?;
     refs.iter()
-        .zip(tips)
+        .zip(rod_tips(design, refs, opts)?)
         .map(|(r, t)| match t {
-            Some((x, t)) => Ok(error_of(r, &x, &t)),
-            None => {
-                let case = LoadCase::pressures(r.pressure.clone()).with_gravity(r.gravity);
-                let source = Simulator::new(design, opts)?.solve(&case).err().unwrap_or(
-                    SimError::NotConverged {
-                        residual: f64::NAN,
-                        iterations: 0,
-                    },
-                );
-                Err(CalibrateError::Unsolved {
-                    id: r.id.clone(),
-                    source,
-                })
-            }
+            Ok((x, t)) => Ok(error_of(r, &x, &t)),
+            Err(source) => Err(CalibrateError::Unsolved {
+                id: r.id.clone(),
+                source,
+            }),
         })
         .collect()
 }
 
 fn error_of(r: &Reference, x: &[f64; 3], t: &[f64; 3]) -> TipError {
-    let d = (0..3)
-        .map(|i| (x[i] - r.tip_position[i]).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    let dot = (0..3).map(|i| t[i] * r.tip_tangent[i]).sum::<f64>();
-    let cross = [
-        t[1] * r.tip_tangent[2] - t[2] * r.tip_tangent[1],
-        t[2] * r.tip_tangent[0] - t[0] * r.tip_tangent[2],
-        t[0] * r.tip_tangent[1] - t[1] * r.tip_tangent[0],
-    ];
-    let s = cross.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let (x, t) = (Vector3::from(*x), Vector3::from(*t));
+    let (xr, tr) = (Vector3::from(r.tip_position), Vector3::from(r.tip_tangent));
     TipError {
-        position: d,
-        tangent: s.atan2(dot),
+        position: (x - xr).norm(),
+        tangent: t.cross(&tr).norm().atan2(t.dot(&tr)),
     }
 }
 
@@ -289,13 +269,13 @@ impl Problem<'_> {
         let mut r = DVector::zeros(6 * self.refs.len());
         for (k, (rf, tip)) in self.refs.iter().zip(tips).enumerate() {
             match tip {
-                Some((x, t)) => {
+                Ok((x, t)) => {
                     for i in 0..3 {
                         r[6 * k + i] = (x[i] - rf.tip_position[i]) / self.scale.0;
                         r[6 * k + 3 + i] = (t[i] - rf.tip_tangent[i]) / self.scale.1;
                     }
                 }
-                None => r.rows_mut(6 * k, 6).fill(UNSOLVED),
+                Err(_) => r.rows_mut(6 * k, 6).fill(UNSOLVED),
             }
         }
         r
@@ -439,8 +419,7 @@ pub fn calibrate(
             }
         }
     }
-    let mut terms = terms_of(&x);
-    terms.provenance = None;
+    let terms = terms_of(&x);
     let mut cal = design.clone();
     cal.calibration = Some(terms.clone());
     let fitted = tip_errors(&cal, refs, &opts.solve)?;

@@ -988,13 +988,7 @@ impl Design {
         d.mesh = Mesh::default();
         d.range = None;
         d.calibration = None;
-        let text = d.to_toml_string();
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in text.bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        format!("fnv1a64:{h:016x}")
+        fnv1a64(d.to_toml_string().as_bytes())
     }
 
     /// The design as TOML text in the format [`Design::from_toml_str`] reads (round-trips up to
@@ -1068,6 +1062,21 @@ impl Design {
         }
         t
     }
+}
+
+/// The FNV-1a hash of bytes as `fnv1a64:` and 16 hex digits: how designs
+/// ([`Design::physics_hash`]) and dataset files (calibration provenance) are fingerprinted.
+///
+/// ```
+/// assert_eq!(softkin_sim::design::fnv1a64(b""), "fnv1a64:cbf29ce484222325");
+/// ```
+pub fn fnv1a64(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("fnv1a64:{h:016x}")
 }
 
 /// Smallest angle between two directions `[rad]`, in [0, π].
