@@ -60,13 +60,14 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
     let file_index = loaded.file_indices();
     let mut usable: Vec<&Sample> = Vec::with_capacity(samples.len());
     let mut usable_index: Vec<usize> = Vec::with_capacity(samples.len());
-    for (s, &index) in samples.iter().zip(&file_index) {
-        match s.condense() {
-            Ok(_) => {
+    let condensed: Vec<_> = samples.par_iter().map(|s| s.condense().err()).collect();
+    for ((s, &index), e) in samples.iter().zip(&file_index).zip(condensed) {
+        match e {
+            None => {
                 usable.push(s);
                 usable_index.push(index);
             }
-            Err(e) => rejected.push(RejectedSample {
+            Some(e) => rejected.push(RejectedSample {
                 index,
                 id: Some(s.id.clone()),
                 reason: e.to_string(),

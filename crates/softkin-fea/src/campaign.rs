@@ -179,7 +179,7 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, FeaError>
 
 fn to_json<T: Serialize>(v: &T) -> String {
     // Plain data without maps keyed by non-strings: serialisation cannot fail.
-    serde_json::to_string_pretty(v).unwrap_or_default() + "\n"
+    serde_json::to_string_pretty(v).expect("campaign records serialise to JSON") + "\n"
 }
 
 /// Case id of the `i`-th case (0-based): `case-0001`, …

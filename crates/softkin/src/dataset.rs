@@ -9,6 +9,8 @@ use crate::{Frame, Point3, Vector3};
 use serde_json::{json, Map, Value};
 use std::collections::{BTreeMap, HashSet};
 
+mod typed;
+
 /// The `format` tag of dataset files.
 pub const DATASET_FORMAT: &str = "softkin-dataset";
 /// The dataset format version this crate reads and writes.
@@ -449,6 +451,59 @@ fn point_json(p: &Point3) -> Value {
     json!([p.x, p.y, p.z])
 }
 
+/// The top-level `format` and `version` of a dataset.
+fn check_header(obj: &Map<String, Value>) -> Result<(), DatasetError> {
+    match obj.get("format") {
+        Some(Value::String(f)) if f == DATASET_FORMAT => {}
+        Some(other) => {
+            return Err(DatasetError::Format(format!(
+                "format is {}, but a dataset must say \"format\": \"{DATASET_FORMAT}\" (a softkin-fits file is not a dataset)",
+                kind(other)
+            )))
+        }
+        None => {
+            return Err(DatasetError::Format(format!(
+                "the top-level field format is missing; a dataset says \"format\": \"{DATASET_FORMAT}\""
+            )))
+        }
+    }
+    match obj.get("version") {
+        None => Ok(()),
+        Some(v) if v.as_u64() == Some(DATASET_VERSION) => Ok(()),
+        Some(v) => Err(DatasetError::Format(format!(
+            "version is {}, but this softkin reads dataset version {DATASET_VERSION}",
+            kind(v)
+        ))),
+    }
+}
+
+/// The top-level `samples`: a non-empty list.
+fn samples_list(v: Option<&Value>) -> Result<&Vec<Value>, DatasetError> {
+    match v {
+        Some(Value::Array(a)) if a.is_empty() => Err(DatasetError::Empty),
+        Some(Value::Array(a)) => Ok(a),
+        Some(other) => Err(DatasetError::Format(format!(
+            "samples must be a list of samples, found {}",
+            kind(other)
+        ))),
+        None => Err(DatasetError::Format(
+            "the top-level field samples is missing".into(),
+        )),
+    }
+}
+
+/// The top-level `failed`: the cases a solver could not solve.
+fn failed_cases(v: Option<&Value>) -> Result<Vec<FailedCase>, DatasetError> {
+    match v {
+        None | Some(Value::Null) => Ok(Vec::new()),
+        Some(v) => serde_json::from_value(v.clone()).map_err(|e| {
+            DatasetError::Format(format!(
+                "failed must be a list of {{\"id\", \"pressure\", \"gravity\", \"reason\"}} records: {e}"
+            ))
+        }),
+    }
+}
+
 impl Dataset {
     /// Parse a `softkin-dataset` JSON text.
     ///
@@ -457,9 +512,37 @@ impl Dataset {
     /// than 3 paths, paths of unequal length, neither paths nor backbone, a bad `tip_frame`, a
     /// duplicate id) is rejected with a reason and the rest are kept. A point may be `null`: a
     /// missing marker.
+    ///
+    /// Samples are read on all cores, straight into typed fields; the messages are those of a
+    /// reading through a `serde_json::Value` tree, which takes over for any sample (or file) that
+    /// is not well-formed.
+    ///
+    /// ```
+    /// use softkin::Dataset;
+    /// let text = r#"{"format": "softkin-dataset", "version": 1, "samples": [
+    ///     {"id": "s1", "backbone": [[0, 0, 0], [0, 0.01, 0.1]]},
+    ///     {"id": "s2", "backbone": [[0, 0, 0]]}
+    /// ]}"#;
+    /// let loaded = Dataset::from_json_str(text)?;
+    /// assert_eq!(loaded.dataset.samples[0].id, "s1");
+    /// assert_eq!(loaded.rejected[0].id.as_deref(), Some("s2"));
+    /// assert!(loaded.rejected[0].reason.contains("backbone has 1 point(s)"));
+    /// # Ok::<(), softkin::DatasetError>(())
+    /// ```
     pub fn from_json_str(text: &str) -> Result<LoadedDataset, DatasetError> {
         // A UTF-8 byte-order mark (what some Windows editors write) is not part of the JSON.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        // Typed, in parallel, without a `Value` tree; anything unusual about the file as a
+        // whole is left to the tree reader, whose messages are the reference.
+        match typed::read(text) {
+            Some(loaded) => loaded,
+            None => Self::from_json_tree(text),
+        }
+    }
+
+    /// [`Dataset::from_json_str`] through a `serde_json::Value` tree: slower, and the reference
+    /// for every message; the typed reader defers to it for any whole-file problem.
+    fn from_json_tree(text: &str) -> Result<LoadedDataset, DatasetError> {
         let root: Value = serde_json::from_str(text).map_err(|e| json_error(text, &e))?;
         let obj = root.as_object().ok_or_else(|| {
             DatasetError::Format(format!(
@@ -467,47 +550,8 @@ impl Dataset {
                 kind(&root)
             ))
         })?;
-        match obj.get("format") {
-            Some(Value::String(f)) if f == DATASET_FORMAT => {}
-            Some(other) => {
-                return Err(DatasetError::Format(format!(
-                    "format is {}, but a dataset must say \"format\": \"{DATASET_FORMAT}\" (a softkin-fits file is not a dataset)",
-                    kind(other)
-                )))
-            }
-            None => {
-                return Err(DatasetError::Format(format!(
-                    "the top-level field format is missing; a dataset says \"format\": \"{DATASET_FORMAT}\""
-                )))
-            }
-        }
-        match obj.get("version") {
-            None => {}
-            Some(v) if v.as_u64() == Some(DATASET_VERSION) => {}
-            Some(v) => {
-                return Err(DatasetError::Format(format!(
-                    "version is {}, but this softkin reads dataset version {DATASET_VERSION}",
-                    kind(v)
-                )))
-            }
-        }
-        let samples = match obj.get("samples") {
-            Some(Value::Array(a)) => a,
-            Some(other) => {
-                return Err(DatasetError::Format(format!(
-                    "samples must be a list of samples, found {}",
-                    kind(other)
-                )))
-            }
-            None => {
-                return Err(DatasetError::Format(
-                    "the top-level field samples is missing".into(),
-                ))
-            }
-        };
-        if samples.is_empty() {
-            return Err(DatasetError::Empty);
-        }
+        check_header(obj)?;
+        let samples = samples_list(obj.get("samples"))?;
         let mut rejected = Vec::new();
         let mut good = Vec::with_capacity(samples.len());
         for (index, v) in samples.iter().enumerate() {
@@ -516,19 +560,11 @@ impl Dataset {
                 Err(e) => rejected.push(e),
             }
         }
-        let failed = match obj.get("failed") {
-            None | Some(Value::Null) => Vec::new(),
-            Some(v) => serde_json::from_value(v.clone()).map_err(|e| {
-                DatasetError::Format(format!(
-                    "failed must be a list of {{\"id\", \"pressure\", \"gravity\", \"reason\"}} records: {e}"
-                ))
-            })?,
-        };
         Ok(LoadedDataset {
             dataset: Dataset {
                 source: obj.get("source").cloned().unwrap_or_else(|| json!({})),
                 samples: dedup(good, &mut rejected),
-                failed,
+                failed: failed_cases(obj.get("failed"))?,
             },
             rejected,
         })
@@ -588,7 +624,10 @@ impl Dataset {
         out.push_str("\n  ],\n  \"failed\": [");
         for (j, f) in self.failed.iter().enumerate() {
             out.push_str(if j == 0 { "\n    " } else { ",\n    " });
-            out.push_str(&serde_json::to_string(f).unwrap_or_default());
+            out.push_str(
+                &serde_json::to_string(f)
+                    .expect("a failed case (strings and numbers) serialises to JSON"),
+            );
         }
         out.push_str(if self.failed.is_empty() {
             "]\n}\n"

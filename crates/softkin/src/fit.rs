@@ -7,6 +7,7 @@ use crate::frames::{frame_to_column_major, rmf};
 use crate::hermite::{HermiteSpline, Objective};
 use crate::{CcArc, Curve, ExtendedArc, Frame, Nearest, Point3, RejectedSample, Sample, Vector3};
 use nalgebra::Unit;
+use rayon::prelude::*;
 
 /// The `format` tag of fits files.
 pub const FITS_FORMAT: &str = "softkin-fits";
@@ -388,8 +389,9 @@ impl FitsFile {
         ));
         let line =
             |v: String, j: usize| format!("{}{v}", if j == 0 { "\n    " } else { ",\n    " });
-        for (j, s) in self.samples.iter().enumerate() {
-            out.push_str(&line(serde_json::to_string(s).unwrap_or_default(), j));
+        let records: Vec<String> = self.samples.par_iter().map(record).collect();
+        for (j, r) in records.into_iter().enumerate() {
+            out.push_str(&line(r, j));
         }
         out.push_str(if self.samples.is_empty() {
             "],\n  \"rejected\": ["
@@ -397,7 +399,7 @@ impl FitsFile {
             "\n  ],\n  \"rejected\": ["
         });
         for (j, r) in self.rejected.iter().enumerate() {
-            out.push_str(&line(serde_json::to_string(r).unwrap_or_default(), j));
+            out.push_str(&line(record(r), j));
         }
         out.push_str(if self.rejected.is_empty() {
             "]\n}\n"
@@ -406,6 +408,13 @@ impl FitsFile {
         });
         out
     }
+}
+
+/// One record of a fits file as JSON text.
+fn record<T: serde::Serialize>(r: &T) -> String {
+    // Plain structs of numbers, strings and lists: serde_json cannot fail on them (a
+    // non-finite number becomes `null`, which the readers refuse by name).
+    serde_json::to_string(r).expect("a fits record serialises to JSON")
 }
 
 /// Fit `model` to one sample: condense it ([`Sample::condense`]) and fit the backbone.
