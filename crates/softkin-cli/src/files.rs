@@ -1,8 +1,7 @@
 //! Reading datasets and writing result files.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use softkin::{Dataset, LoadedDataset};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Read a dataset: softkin-dataset JSON, or the CSV pair (a samples.csv path with points.csv
@@ -67,39 +66,11 @@ pub fn utf8(path: &Path, bytes: Vec<u8>) -> Result<String> {
     })
 }
 
-/// Write `contents` to `path` atomically: a temporary file in the same folder, then a rename,
-/// so an existing file is never left half-written.
+/// Write `contents` to `path` atomically ([`softkin::files::write_atomic`]: an existing file is
+/// never left half-written or lost).
 pub fn write_atomic(path: &Path, contents: &str) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    if !dir.is_dir() {
-        bail!(
-            "cannot write {}: the folder {} does not exist",
-            path.display(),
-            dir.display()
-        );
-    }
-    let name = path
-        .file_name()
-        .with_context(|| format!("{} is not a file path", path.display()))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(contents.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e).with_context(|| format!("cannot write {}", path.display()));
-    }
-    Ok(())
+    softkin::files::write_atomic(path, contents.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// `fits.json` → `fits.<model>.json`.

@@ -60,7 +60,11 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
     let file_index = loaded.file_indices();
     let mut usable: Vec<&Sample> = Vec::with_capacity(samples.len());
     let mut usable_index: Vec<usize> = Vec::with_capacity(samples.len());
-    let condensed: Vec<_> = samples.par_iter().map(|s| s.condense().err()).collect();
+    let condensed: Vec<_> = if samples.len() < 2 {
+        samples.iter().map(|s| s.condense().err()).collect()
+    } else {
+        samples.par_iter().map(|s| s.condense().err()).collect()
+    };
     for ((s, &index), e) in samples.iter().zip(&file_index).zip(condensed) {
         match e {
             None => {
@@ -143,6 +147,12 @@ pub fn fit_all(
     model: Model,
     options: &FitOptions,
 ) -> Vec<Result<SampleFit, FitError>> {
+    if samples.len() < 2 {
+        return samples
+            .iter()
+            .map(|s| fit_sample(s, model, options))
+            .collect();
+    }
     let work = samples.par_iter().map(|s| fit_sample(s, model, options));
     crate::progress::collect(work, samples.len(), PROGRESS_FROM, model.name(), "samples")
 }

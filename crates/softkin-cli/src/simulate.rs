@@ -162,8 +162,13 @@ pub fn to_sample(id: String, case: &LoadCase, solution: &Solution) -> Sample {
 
 /// Solve `cases` on all cores (progress bar for long sweeps); failures become [`FailedCase`]s.
 pub fn run_cases(sim: &Simulator, cases: &[(String, LoadCase)]) -> (Vec<Sample>, Vec<FailedCase>) {
-    let work = cases.par_iter().map(|(id, c)| (id, c, sim.solve(c)));
-    let results = crate::progress::collect(work, cases.len(), 200, "simulate", "cases");
+    // One case needs no thread pool (starting one costs more than the solve).
+    let results: Vec<_> = if cases.len() == 1 {
+        cases.iter().map(|(id, c)| (id, c, sim.solve(c))).collect()
+    } else {
+        let work = cases.par_iter().map(|(id, c)| (id, c, sim.solve(c)));
+        crate::progress::collect(work, cases.len(), 200, "simulate", "cases")
+    };
     let mut samples = Vec::new();
     let mut failed = Vec::new();
     for (id, case, r) in results {

@@ -164,11 +164,10 @@ fn read_text(path: &Path) -> Result<String, FeaError> {
     std::fs::read_to_string(path).map_err(|e| FeaError::io(path, e))
 }
 
-/// Write a file atomically (temporary file in the same folder, then rename).
+/// Write a file atomically ([`softkin::files::write_atomic`]). Campaign records are not synced
+/// when new: a record lost in a crash is found by [`Campaign::health`] and its case redone.
 fn write_atomic(path: &Path, text: &str) -> Result<(), FeaError> {
-    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-    std::fs::write(&tmp, text).map_err(|e| FeaError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| FeaError::io(path, e))
+    softkin::files::write_atomic(path, text.as_bytes()).map_err(|e| FeaError::io(path, e))
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, FeaError> {

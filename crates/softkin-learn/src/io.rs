@@ -9,6 +9,7 @@
 use crate::network::LayerWeights;
 use crate::{LearnError, ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};
 use candle_core::{DType, Device, Tensor};
+use softkin::files::AtomicFile;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -43,14 +44,22 @@ impl TrainedModel {
                 Tensor::from_slice(&l.bias, l.outputs, &Device::Cpu)?,
             );
         }
+        // Both files are written beside their targets first and renamed into place only when
+        // both are complete (softkin::files).
         let weights = dir.join(WEIGHTS_FILE);
-        candle_core::safetensors::save(&tensors, &weights)
-            .map_err(|e| file_error(format!("cannot write {}: {e}", weights.display())))?;
+        let cannot = |p: &Path, e: &dyn std::fmt::Display| {
+            file_error(format!("cannot write {}: {e}", p.display()))
+        };
+        let new_weights = AtomicFile::new(&weights).map_err(|e| cannot(&weights, &e))?;
+        candle_core::safetensors::save(&tensors, new_weights.temp_path())
+            .map_err(|e| cannot(&weights, &e))?;
         let json = serde_json::to_string_pretty(self.metadata())
             .map_err(|e| file_error(format!("cannot serialise the model's metadata: {e}")))?;
         let meta = dir.join(METADATA_FILE);
-        std::fs::write(&meta, json + "\n")
-            .map_err(|e| file_error(format!("cannot write {}: {e}", meta.display())))?;
+        let new_meta = AtomicFile::new(&meta).map_err(|e| cannot(&meta, &e))?;
+        std::fs::write(new_meta.temp_path(), json + "\n").map_err(|e| cannot(&meta, &e))?;
+        new_weights.commit().map_err(|e| cannot(&weights, &e))?;
+        new_meta.commit().map_err(|e| cannot(&meta, &e))?;
         Ok(())
     }
 

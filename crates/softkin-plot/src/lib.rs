@@ -83,49 +83,28 @@ fn draw_err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
     }
 }
 
-/// Where a figure for `path` is drawn before it replaces `path`: `.NAME.tmpPID.EXT` in the same
-/// folder (same extension, so the backend picks the same format). Refuses a folder that does
-/// not exist with a plain message.
-pub(crate) fn temp_path(path: &Path) -> Result<std::path::PathBuf, PlotError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    if !dir.is_dir() {
-        return Err(PlotError::Draw {
-            path: path.display().to_string(),
-            message: format!("the folder {} does not exist", dir.display()),
-        });
-    }
-    let name = path
-        .file_name()
-        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    let ext = path
-        .extension()
-        .map_or_else(String::new, |e| e.to_string_lossy().into_owned());
-    Ok(dir.join(format!(".{name}.tmp{}.{ext}", std::process::id())))
+/// The replacement of the figure `path` ([`softkin::files::AtomicFile`]): drawn into its
+/// temporary file (same extension, so the backend picks the same format), renamed into place
+/// only when complete. Refuses a folder that does not exist with a plain message.
+pub(crate) fn replacement(path: &Path) -> Result<softkin::files::AtomicFile, PlotError> {
+    softkin::files::AtomicFile::new(path).map_err(|e| PlotError::Draw {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
 }
 
-/// Move a finished figure into place, or remove the temporary file of a failed one: an
-/// existing figure is never replaced by a blank or half-written one.
+/// Move a finished figure into place; a failed one's temporary file is removed with `file`, so
+/// an existing figure is never replaced by a blank or half-written one.
 pub(crate) fn finish(
     result: Result<(), PlotError>,
-    tmp: &Path,
-    path: &Path,
+    file: softkin::files::AtomicFile,
 ) -> Result<(), PlotError> {
-    match result {
-        Ok(()) => std::fs::rename(tmp, path).map_err(|e| {
-            let _ = std::fs::remove_file(tmp);
-            PlotError::Draw {
-                path: path.display().to_string(),
-                message: e.to_string(),
-            }
-        }),
-        Err(e) => {
-            let _ = std::fs::remove_file(tmp);
-            Err(e)
-        }
-    }
+    result?;
+    let path = file.path().display().to_string();
+    file.commit().map_err(|e| PlotError::Draw {
+        path,
+        message: e.to_string(),
+    })
 }
 
 /// Run `draw` on an SVG or PNG drawing area for `path`, `size` pixels: drawn into a temporary
@@ -135,7 +114,8 @@ macro_rules! with_backend {
         crate::register_font();
         let final_path: &std::path::Path = $path;
         let kind = crate::kind_of(final_path)?;
-        let tmp = crate::temp_path(final_path)?;
+        let file = crate::replacement(final_path)?;
+        let tmp = file.temp_path().to_path_buf();
         let result = (|| -> Result<(), crate::PlotError> {
             match kind {
                 crate::Kind::Svg => {
@@ -151,7 +131,7 @@ macro_rules! with_backend {
                 }
             }
         })();
-        crate::finish(result, &tmp, final_path)
+        crate::finish(result, file)
     }};
 }
 pub(crate) use with_backend;

@@ -389,7 +389,11 @@ impl FitsFile {
         ));
         let line =
             |v: String, j: usize| format!("{}{v}", if j == 0 { "\n    " } else { ",\n    " });
-        let records: Vec<String> = self.samples.par_iter().map(record).collect();
+        let records: Vec<String> = if self.samples.len() < 256 {
+            self.samples.iter().map(record).collect()
+        } else {
+            self.samples.par_iter().map(record).collect()
+        };
         for (j, r) in records.into_iter().enumerate() {
             out.push_str(&line(r, j));
         }

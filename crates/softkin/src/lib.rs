@@ -18,8 +18,9 @@
 //! origin with its undeformed axis along +z and the base frame equal to the identity
 //! (n₀ = +x, b₀ = +y, t₀ = +z); frames are `R = [n b t]`.
 //!
-//! The library does no file I/O and prints nothing: datasets are parsed from text
-//! ([`Dataset::from_json_str`], [`Dataset::from_csv_str`]) and fits are plain values.
+//! The library prints nothing and reads no files: datasets are parsed from text
+//! ([`Dataset::from_json_str`], [`Dataset::from_csv_str`]) and fits are plain values. Its one
+//! file operation is [`files::write_atomic`], the write helper every softkin tool shares.
 //!
 //! ```
 //! use softkin::{fit_sample, FitOptions, Model, Point3, Sample};
@@ -44,6 +45,7 @@ mod curve;
 mod dataset;
 mod epcc;
 mod evaluate;
+pub mod files;
 mod fit;
 mod frames;
 mod hermite;

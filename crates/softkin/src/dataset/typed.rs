@@ -45,6 +45,9 @@ struct TypedSample<'a> {
     tip_frame: Option<Vec<f64>>,
 }
 
+/// Files smaller than this are read on the calling thread: no thread pool for a few samples.
+const PARALLEL_FROM: usize = 1 << 20;
+
 /// Samples parsed per task: enough to amortise a task, few enough to keep both cores busy.
 const BATCH: usize = 64;
 
@@ -60,38 +63,51 @@ pub(super) fn read<'t>(text: &'t str) -> Option<Result<LoadedDataset, DatasetErr
     // list: the tree reader says what is wrong, with the line and column.
     let batches = std::sync::Mutex::new(Vec::<(usize, Vec<Parsed>)>::new());
     let mut count = 0;
-    let top = rayon::scope(|scope| {
-        let mut batch: Vec<&'t str> = Vec::with_capacity(BATCH);
-        let spawn = |batch: Vec<&'t str>, first: usize| {
-            let batches = &batches;
-            scope.spawn(move |_| {
-                let parsed: Vec<Parsed> = batch
-                    .iter()
-                    .enumerate()
-                    .map(|(j, raw)| parse_sample(raw, first + j))
-                    .collect();
-                batches
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push((first, parsed));
-            });
-        };
+    let top = if text.len() < PARALLEL_FROM {
+        let mut parsed = Vec::new();
         let top = split(text, &mut |raw| {
-            batch.push(raw);
+            parsed.push(parse_sample(raw, count));
             count += 1;
-            if batch.len() == BATCH {
-                spawn(
-                    std::mem::replace(&mut batch, Vec::with_capacity(BATCH)),
-                    count - BATCH,
-                );
-            }
         });
-        if !batch.is_empty() {
-            let first = count - batch.len();
-            spawn(batch, first);
-        }
+        batches
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((0, parsed));
         top
-    })?;
+    } else {
+        rayon::scope(|scope| {
+            let mut batch: Vec<&'t str> = Vec::with_capacity(BATCH);
+            let spawn = |batch: Vec<&'t str>, first: usize| {
+                let batches = &batches;
+                scope.spawn(move |_| {
+                    let parsed: Vec<Parsed> = batch
+                        .iter()
+                        .enumerate()
+                        .map(|(j, raw)| parse_sample(raw, first + j))
+                        .collect();
+                    batches
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .push((first, parsed));
+                });
+            };
+            let top = split(text, &mut |raw| {
+                batch.push(raw);
+                count += 1;
+                if batch.len() == BATCH {
+                    spawn(
+                        std::mem::replace(&mut batch, Vec::with_capacity(BATCH)),
+                        count - BATCH,
+                    );
+                }
+            });
+            if !batch.is_empty() {
+                let first = count - batch.len();
+                spawn(batch, first);
+            }
+            top
+        })
+    }?;
     let mut header = Map::new();
     let mut samples_given = false;
     for (key, raw) in top {
