@@ -466,3 +466,116 @@ fn epcc_minimises_the_mean_deviation() {
         );
     }
 }
+
+/// The mean distance of `points` to the spline through `tip` with tip tangent `t1` and scales
+/// (m0, m1), each distance by the robust search of [`Curve::nearest`].
+fn spline_mean(points: &[Point3], tip: Point3, t1: softkin::UnitVector3, m: (f64, f64)) -> f64 {
+    let h = softkin::HermiteSpline::new(tip, t1, m.0, m.1);
+    points
+        .iter()
+        .map(|q| h.nearest(q, 1e-15).distance)
+        .sum::<f64>()
+        / points.len() as f64
+}
+
+#[test]
+fn hermite_on_exact_arcs_reaches_the_brute_force_optimum() {
+    // Exact arcs of 20°–300°, and arcs with straight ends: the fitted scales' mean deviation
+    // is within 0.1 % of the best of a 200 × 200 grid of (m0, m1) around the fit (a factor
+    // e^±0.3 each), refined by a compass search (eight directions: the mean has ridges along
+    // its kinks) from the fit itself and from the grid's three best cells.
+    use rayon::prelude::*;
+    let length = 0.1;
+    let mut shapes: Vec<(String, Sample)> = (2..=30)
+        .map(|k| {
+            let deg = 10.0 * k as f64;
+            let arc = CcArc {
+                kappa: deg.to_radians() / length,
+                phi: 0.4,
+                length,
+            };
+            (format!("{deg}° arc"), arc_sample(&arc, 50))
+        })
+        .collect();
+    for (deg, straight) in [(90.0f64, 0.1), (180.0, 0.15), (270.0, 0.05)] {
+        let kappa = deg.to_radians() / (length * (1.0 - 2.0 * straight));
+        let (pts, tans) = softkin::integrate_profile(length, 50, |s| {
+            let inside = s > straight * length && s < (1.0 - straight) * length;
+            (if inside { kappa } else { 0.0 }, 0.4)
+        });
+        shapes.push((
+            format!("{deg}° arc with straight ends of {straight}·ℓ"),
+            Sample::from_paths("s", softkin::surface_paths_along(&pts, &tans, R, 3)),
+        ));
+    }
+    for (name, sample) in shapes {
+        let fit = fit_sample(&sample, Model::Hermite, &FitOptions::default()).unwrap();
+        let Params::Hermite {
+            tip,
+            tip_tangent,
+            m0,
+            m1,
+        } = fit.params
+        else {
+            panic!("hermite params")
+        };
+        let (backbone, _) = sample.condense().unwrap();
+        let points = &backbone.points;
+        let tip = Point3::from(tip);
+        let t1 = softkin::UnitVector3::new_normalize(Vector3::from(tip_tangent));
+        let f = |m: (f64, f64)| spline_mean(points, tip, t1, m);
+        let f_fit = f((m0, m1));
+        let n = 200;
+        let at = |j: usize| (0.6 * j as f64 / (n - 1) as f64 - 0.3).exp();
+        let grid: Vec<(f64, (f64, f64))> = (0..n * n)
+            .into_par_iter()
+            .map(|k| {
+                let m = (m0 * at(k / n), m1 * at(k % n));
+                (f(m), m)
+            })
+            .collect();
+        let mut order: Vec<usize> = (0..grid.len()).collect();
+        order.sort_by(|&a, &b| grid[a].0.total_cmp(&grid[b].0));
+        let mut brute = grid[order[0]].0;
+        let starts =
+            std::iter::once((f_fit, (m0, m1))).chain(order.iter().take(3).map(|&k| grid[k]));
+        for (mut best, mut m) in starts {
+            let mut step = 0.6 / (n - 1) as f64;
+            while step > 1e-7 {
+                let moves = [
+                    (step, 0.0),
+                    (-step, 0.0),
+                    (0.0, step),
+                    (0.0, -step),
+                    (step, step),
+                    (-step, -step),
+                    (step, -step),
+                    (-step, step),
+                ];
+                match moves
+                    .iter()
+                    .map(|&(a, b)| {
+                        let t = (m.0 * f64::exp(a), m.1 * f64::exp(b));
+                        (f(t), t)
+                    })
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                {
+                    Some((v, t)) if v < best => (best, m) = (v, t),
+                    _ => step *= 0.5,
+                }
+            }
+            brute = brute.min(best);
+        }
+        eprintln!(
+            "{name}: fit mean {f_fit:.6e} m (reported {:.6e}, {} evaluations, converged {}), brute force {brute:.6e} m ({:+.3} %)",
+            fit.mean_deviation,
+            fit.iterations,
+            fit.converged,
+            100.0 * (f_fit / brute - 1.0)
+        );
+        assert!(
+            f_fit <= brute * (1.0 + 1e-3),
+            "{name}: fit mean {f_fit:e} more than 0.1 % above the brute-force optimum {brute:e}"
+        );
+    }
+}
