@@ -70,6 +70,8 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     };
     let mut outputs = Vec::new();
     let mut paper_fits: Vec<(Model, Vec<SampleFit>)> = Vec::new();
+    // The simulator's own backbone tips of the paper's cases (not a model's fitted tip).
+    let mut paper_tips: Vec<softkin::Vector3> = Vec::new();
     for (name, cases) in [("paper-cases", &paper), ("sweep", &sweep)] {
         let (samples, failed) = run_cases(&sim, cases);
         for f in &failed {
@@ -121,6 +123,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
                     .filter_map(|p| p.last().copied().flatten())
                     .fold(softkin::Vector3::zeros(), |acc, p| acc + p.coords)
                     / s.paths.len() as f64;
+                paper_tips.push(tip);
                 outln!(
                     "{label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm",
                     tip.x * 1e3,
@@ -138,7 +141,14 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
         }
     }
     if a.fea {
-        fea_cases(a, &design, &paper, &labels, &paper_fits, &mut outputs)?;
+        fea_cases(
+            a,
+            &design,
+            &paper,
+            &labels,
+            (&paper_fits, &paper_tips),
+            &mut outputs,
+        )?;
     }
     // Learning (paper Sec. VI): the map pressure → configuration under gravity, for PCC and the
     // spline, judged by the shape error of the predictions on held-out cases.
@@ -232,7 +242,7 @@ fn fea_cases(
     design: &softkin_sim::Design,
     paper: &[(String, LoadCase)],
     labels: &[&str],
-    sim_fits: &[(Model, Vec<SampleFit>)],
+    (sim_fits, sim_tips): (&[(Model, Vec<SampleFit>)], &[softkin::Vector3]),
     outputs: &mut Vec<std::path::PathBuf>,
 ) -> Result<()> {
     let dir = a.output.join("fea-campaign");
@@ -285,11 +295,7 @@ fn fea_cases(
             .and_then(|b| b.last().copied())
             .or_else(|| softkin::Backbone::from_paths(&s.paths).tip())
             .unwrap_or_default();
-        let sim_tip = sim_fits
-            .first()
-            .and_then(|(_, f)| f.get(j))
-            .map(|f| [f.tip_frame[12], f.tip_frame[13], f.tip_frame[14]])
-            .unwrap_or_default();
+        let sim_tip = sim_tips.get(j).copied().unwrap_or_default();
         outln!(
             "FEA {label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm; built-in simulator ({:.2}, {:.2}, {:.2}) mm",
             tip.x * 1e3,

@@ -189,7 +189,7 @@ impl StepOptions {
     /// The output fractions with 1 appended if missing.
     pub fn fractions(&self) -> Vec<f64> {
         let mut f = self.load_fractions.clone();
-        if f.last().map_or(true, |&t| t < 1.0) {
+        if f.last().is_none_or(|&t| t < 1.0) {
             f.push(1.0);
         }
         f

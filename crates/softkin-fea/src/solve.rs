@@ -417,7 +417,7 @@ pub fn solve_case(
     let failure = if converged {
         if points
             .last()
-            .map_or(true, |p| (p.fraction - 1.0).abs() > 1e-9)
+            .is_none_or(|p| (p.fraction - 1.0).abs() > 1e-9)
         {
             return Err(FeaError::parse(
                 dat_path.display().to_string(),
@@ -488,7 +488,7 @@ fn last_attempt(rows: &[StaRow], out_step: u32) -> Option<f64> {
     let last_ok = rows.iter().rposition(|r| r.converged && r.step == out_step);
     rows.iter()
         .enumerate()
-        .filter(|&(i, r)| !r.converged && r.step == out_step && last_ok.map_or(true, |k| i > k))
+        .filter(|&(i, r)| !r.converged && r.step == out_step && last_ok.is_none_or(|k| i > k))
         .map(|(_, r)| r.increment_size)
         .filter(|&d| d > 0.0)
         .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.min(d))))

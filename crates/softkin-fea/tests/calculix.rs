@@ -489,8 +489,10 @@ fn frd_fixture_is_what_ccx_writes() {
 }
 
 /// The paper's two load cases on the default design at the mesh sizes of
-/// `SOFTKIN_FEA_PAPER_MESH` (m, comma-separated; default `0.008,0.004`), printed as a table with
-/// the built-in simulator's tips beside them. Slow (minutes): run by hand with `--ignored
+/// `SOFTKIN_FEA_PAPER_MESH` (m, comma-separated, coarse to fine; default `0.008,0.004`), printed
+/// as a table with the built-in simulator's tips beside them. Asserts that every case reaches
+/// full load and that each finer mesh moves the tip by less than 1 % of the length (the mesh
+/// convergence DESIGN.md asks of a default mesh). Slow (minutes): run by hand with `--ignored
 /// --nocapture`.
 #[test]
 #[ignore = "minutes of CalculiX; run by hand"]
@@ -520,7 +522,9 @@ fn paper_cases_report() {
     let root = std::env::var("SOFTKIN_FEA_PAPER_DIR")
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|_| std::env::temp_dir().join("softkin-fea-paper"));
+    let mut tips: Vec<Vec<[f64; 3]>> = Vec::new();
     for &size in &sizes {
+        let mut full_load = Vec::new();
         let mut design = softkin_sim::default_design();
         design.mesh.size = size;
         let dir = root.join(format!("mesh-{:.0}mm", size * 1e3));
@@ -577,6 +581,32 @@ fn paper_cases_report() {
                 sim_tip[0] * 1e3,
                 sim_tip[1] * 1e3,
                 sim_tip[2] * 1e3
+            );
+            assert!(
+                out.failure.is_none(),
+                "{name}, mesh {size} m: {:?}",
+                out.failure
+            );
+            let last = out.points.last().expect("a converged case has points");
+            assert_eq!(last.fraction, 1.0, "{name}, mesh {size} m: stopped early");
+            full_load.push(tip(&last.sample));
+        }
+        tips.push(full_load);
+    }
+    let length = softkin_sim::default_design().length;
+    for (w, pair) in tips.windows(2).zip(sizes.windows(2)) {
+        for (c, (a, b)) in w[0].iter().zip(&w[1]).enumerate() {
+            let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+            println!(
+                "case {c}: mesh {} → {} m moves the tip by {:.3} mm ({:.2} % of L)",
+                pair[0],
+                pair[1],
+                d * 1e3,
+                100.0 * d / length
+            );
+            assert!(
+                d < 0.01 * length,
+                "case {c}: the tip moved {d} m between meshes"
             );
         }
     }

@@ -296,7 +296,7 @@ mod tests {
         for arc in arcs() {
             for frac in [0.0, 0.3, 0.9] {
                 let s = frac * ExtendedArc::max_straight_length(&arc);
-                let c = Configuration::Epcc(ExtendedArc::from_pcc(&arc, s));
+                let c = Configuration::Epcc(ExtendedArc::from_pcc(&arc, s).unwrap());
                 let back = round_trip(c);
                 same_shape(&c, &back, 1e-13);
                 // The tip is the conventional arc's tip.

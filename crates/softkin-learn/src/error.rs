@@ -54,14 +54,16 @@ pub enum LearnError {
         reason: String,
     },
     /// The loss became NaN or infinite.
-    #[error("training diverged at epoch {epoch} (loss {loss}); lower learning_rate (now {learning_rate})")]
+    #[error("training diverged at epoch {epoch} (loss {loss}, learning rate {learning_rate} after decay); lower learning_rate (now {initial_learning_rate})")]
     Diverged {
         /// The epoch (from 1).
         epoch: usize,
         /// The loss reached.
         loss: f64,
-        /// The learning rate trained with.
+        /// The learning rate of that epoch (after any decay).
         learning_rate: f64,
+        /// The `learning_rate` training started from (the parameter to lower).
+        initial_learning_rate: f64,
     },
     /// Training failed inside candle (should not happen on the CPU with checked inputs).
     #[error("training failed: {0}")]

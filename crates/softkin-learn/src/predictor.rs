@@ -101,7 +101,9 @@ fn layer(dense: &Dense, h: &[f64], out: &mut [f64], act: Option<Activation>) {
     }
 }
 
-/// [`layer`] compiled for AVX2 (no FMA: the rounding stays that of the baseline path).
+/// [`layer`] compiled for AVX2. The invariant is that no `a * b + c` is fused into an FMA (Rust
+/// never contracts floating-point operations, and this code calls no `mul_add`), so the
+/// results are bit-identical to the baseline path's.
 ///
 /// # Safety
 /// The CPU must support AVX2.

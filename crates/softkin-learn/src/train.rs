@@ -364,7 +364,8 @@ pub fn fit_with(
                 } else {
                     train_loss
                 },
-                learning_rate: params.learning_rate,
+                learning_rate: lr,
+                initial_learning_rate: params.learning_rate,
             });
         }
         let is_best = monitored < best_loss;

@@ -178,7 +178,9 @@ mod tests {
     #[test]
     fn uniform_in_unit_interval() {
         let mut r = Rng::new(42);
-        let mean: f64 = (0..10_000).map(|_| r.uniform()).sum::<f64>() / 10_000.0;
+        let draws: Vec<f64> = (0..10_000).map(|_| r.uniform()).collect();
+        assert!(draws.iter().all(|u| (0.0..1.0).contains(u)));
+        let mean: f64 = draws.iter().sum::<f64>() / 10_000.0;
         assert!((mean - 0.5).abs() < 0.02, "mean {mean}");
     }
 }

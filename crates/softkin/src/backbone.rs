@@ -20,6 +20,9 @@ pub enum BackboneError {
     /// Too few points to estimate a tangent.
     #[error("the backbone has {0} point(s); at least 2 are needed")]
     TooFewPoints(usize),
+    /// The backbone's last points coincide, so they give no tip tangent.
+    #[error("the backbone's last points coincide, so they give no tip tangent; remove repeated tip points or give `tip_frame`")]
+    ZeroTangent,
 }
 
 /// A backbone curve: points base → tip `[m]` (paper eq. 1).
@@ -191,7 +194,8 @@ impl ReferenceFrame {
     ///
     /// The tangent is the end derivative of the quadratic that interpolates the last three
     /// points with chord-length parameters. Measured on a 52° arc of 0.1 m its angle error is
-    /// 2.5e-4 rad with 10 points, 2.7e-5 with 20 and 3.1e-6 with 40 (order ≈ 3; see the tests).
+    /// 2.5e-4 rad with 10 points, 2.7e-5 with 20 and 3.1e-6 with 40: order 3 on an arc (equal
+    /// chords), O(h²) for a general shape (asserted in the tests).
     /// With two points, the last chord.
     pub fn from_backbone(points: &[Point3]) -> Result<Self, BackboneError> {
         let n = points.len();
@@ -210,7 +214,7 @@ impl ReferenceFrame {
             }
         }
         if t.norm().is_nan() || t.norm() <= 0.0 {
-            return Err(BackboneError::TooFewPoints(n));
+            return Err(BackboneError::ZeroTangent);
         }
         Ok(ReferenceFrame {
             t: Unit::new_normalize(t),

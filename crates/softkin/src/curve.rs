@@ -60,13 +60,14 @@ pub trait Curve {
     /// The frame `[n b t]` at parameter `u`, with origin on the curve.
     ///
     /// The default is the rotation-minimising frame started from the base frame (identity
-    /// rotation), propagated by the double reflection method in 256 uniform steps per unit of
-    /// parameter (see [`rmf`]); it assumes the curve leaves the base along +z.
+    /// rotation), propagated by the double reflection method in
+    /// [`DEFAULT_FRAME_STEPS`](crate::DEFAULT_FRAME_STEPS) uniform steps per unit of parameter
+    /// (see [`rmf`]); it assumes the curve leaves the base along +z.
     fn frame(&self, u: f64) -> Frame
     where
         Self: Sized,
     {
-        rmf(self, &[u], 256)[0]
+        rmf(self, &[u], crate::frames::DEFAULT_FRAME_STEPS)[0]
     }
 
     /// The frame at the tip, `frame(1)`.

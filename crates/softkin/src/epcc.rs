@@ -48,8 +48,25 @@ impl ExtendedArc {
     /// a = b = s and r′ = r − s·cot(θ/2). In the stable form used here, with
     /// g = (θ/2)·cot(θ/2): arc length ℓ′ = ℓ − 2 s g and κ′ = θ / ℓ′.
     ///
-    /// `s` must lie in `[0, s_max(pcc)]` (see [`ExtendedArc::max_straight_length`]).
-    pub fn from_pcc(pcc: &CcArc, s: f64) -> ExtendedArc {
+    /// `None` unless `s` lies in `[0, s_max(pcc)]` (see [`ExtendedArc::max_straight_length`];
+    /// an `s` above s_max by rounding, 1e-12 relative, is taken as s_max): beyond s_max no
+    /// extended arc has `pcc`'s tip frame.
+    ///
+    /// ```
+    /// use softkin::{CcArc, ExtendedArc};
+    /// let pcc = CcArc { kappa: 10.0, phi: 0.0, length: 0.1 };
+    /// let s_max = ExtendedArc::max_straight_length(&pcc);
+    /// let e = ExtendedArc::from_pcc(&pcc, 0.5 * s_max).unwrap();
+    /// assert!((e.kappa * e.arc_length - 1.0).abs() < 1e-12); // the same bending angle θ
+    /// assert!(ExtendedArc::from_pcc(&pcc, 1.01 * s_max).is_none());
+    /// ```
+    pub fn from_pcc(pcc: &CcArc, s: f64) -> Option<ExtendedArc> {
+        let s_max = ExtendedArc::max_straight_length(pcc);
+        (s >= 0.0 && s <= s_max * (1.0 + 1e-12)).then(|| ExtendedArc::from_pcc_within(pcc, s))
+    }
+
+    /// [`ExtendedArc::from_pcc`] for an `s` known to lie in `[0, s_max]` up to rounding.
+    fn from_pcc_within(pcc: &CcArc, s: f64) -> ExtendedArc {
         let theta = pcc.theta();
         let arc_length = (pcc.length - 2.0 * s * half_cot(theta)).max(0.0);
         let kappa = if arc_length > 0.0 {
@@ -216,7 +233,7 @@ impl MeanDeviation {
     }
 
     fn at(&self, s: f64) -> f64 {
-        let e = ExtendedArc::from_pcc(&self.pcc, s);
+        let e = ExtendedArc::from_pcc_within(&self.pcc, s);
         let (kappa, len, base) = (e.kappa, e.arc_length, e.base_length);
         let theta = kappa * len;
         let (st, ct) = theta.sin_cos();
@@ -361,7 +378,7 @@ impl ExtendedArc {
         // At s_max itself the arc shrinks to a corner and its length rounds to zero; stay inside.
         let s_max = ExtendedArc::max_straight_length(pcc) * (1.0 - 1e-6);
         if pcc.theta() < 1e-9 || s_max.is_nan() || s_max <= 0.0 || points.is_empty() {
-            return (ExtendedArc::from_pcc(pcc, 0.0), 0);
+            return (ExtendedArc::from_pcc_within(pcc, 0.0), 0);
         }
         let mean = MeanDeviation::new(pcc, points);
         const N: usize = 6;
@@ -403,7 +420,7 @@ impl ExtendedArc {
                 best = (s, f);
             }
         }
-        (ExtendedArc::from_pcc(pcc, best.0), evals)
+        (ExtendedArc::from_pcc_within(pcc, best.0), evals)
     }
 }
 

@@ -1,7 +1,6 @@
 //! Fitting configurations to samples, and the `softkin-fits` file format.
 
 use crate::backbone::{Backbone, BackboneError, ReferenceFrame};
-use crate::curve::DEFAULT_ACCURACY;
 use crate::evaluate::{evaluate, Evaluation, TipErrors};
 use crate::frames::{frame_to_column_major, rmf};
 use crate::hermite::{HermiteSpline, Objective};
@@ -21,6 +20,9 @@ pub enum FitError {
     /// The shape admits no configuration of this kind.
     #[error("{0}")]
     Degenerate(String),
+    /// The fit options are out of range ([`FitOptions::check`]).
+    #[error("invalid fit options: {0}")]
+    Options(String),
     /// The optimiser stopped without a usable result.
     #[error("the fit did not converge after {iterations} iterations ({reason})")]
     NotConverged {
@@ -246,22 +248,45 @@ impl Params {
 /// Options of a fit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitOptions {
-    /// Accuracy of distances and nearest points, relative to the backbone's length.
-    /// Default 1e-9 (DESIGN.md asks 1e-6 or better).
+    /// Accuracy of distances and nearest points, relative to the backbone's length, in
+    /// (0, 1e-3]. Default [`DEFAULT_RELATIVE_ACCURACY`] (DESIGN.md asks 1e-6 or better).
     pub relative_accuracy: f64,
-    /// Double-reflection steps per unit parameter for the spline's frames. Default 64: on a
-    /// twisted shape of varying curvature the tip angles are then within 4e-8° of a 8192-step
-    /// frame (error O(h⁴): 1e-5° at 16 steps, 6e-7° at 32; see the tests).
+    /// Double-reflection steps per unit parameter for the spline's frames, 1 to 1 000 000.
+    /// Default [`DEFAULT_FRAME_STEPS`](crate::DEFAULT_FRAME_STEPS) (64).
     pub frame_steps: usize,
     /// What the Hermite fit minimises (default: the mean deviation).
     pub objective: Objective,
 }
 
+/// The default accuracy of distances and nearest points in fits, relative to the backbone's
+/// length (1e-9: 0.1 nm on a 100 mm actuator).
+pub const DEFAULT_RELATIVE_ACCURACY: f64 = 1e-9;
+
+impl FitOptions {
+    /// Refuse options no fit can honour, naming the field and its valid range.
+    pub fn check(&self) -> Result<(), FitError> {
+        let a = self.relative_accuracy;
+        if !(a > 0.0 && a <= 1e-3) {
+            return Err(FitError::Options(format!(
+                "relative_accuracy is {a:e}; it must lie in (0, 1e-3] (default {DEFAULT_RELATIVE_ACCURACY:e})"
+            )));
+        }
+        if !(1..=1_000_000).contains(&self.frame_steps) {
+            return Err(FitError::Options(format!(
+                "frame_steps is {}; it must be 1 to 1000000 (default {})",
+                self.frame_steps,
+                crate::frames::DEFAULT_FRAME_STEPS
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl Default for FitOptions {
     fn default() -> Self {
         FitOptions {
-            relative_accuracy: DEFAULT_ACCURACY * 10.0,
-            frame_steps: 64,
+            relative_accuracy: DEFAULT_RELATIVE_ACCURACY,
+            frame_steps: crate::frames::DEFAULT_FRAME_STEPS,
             objective: Objective::MeanDeviation,
         }
     }
@@ -427,6 +452,7 @@ pub fn fit_sample(
     model: Model,
     options: &FitOptions,
 ) -> Result<SampleFit, FitError> {
+    options.check()?;
     let (backbone, reference) = sample.condense()?;
     let length: f64 = polyline_length(&backbone.points);
     let accuracy = options.relative_accuracy * length;

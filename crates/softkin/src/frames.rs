@@ -85,6 +85,12 @@ pub(crate) fn frame_from_nt(x: &Point3, n: &Vector3, t: &Vector3) -> Frame {
     )
 }
 
+/// Double-reflection steps per unit parameter wherever softkin does not say otherwise (the
+/// spline's frames in fits, [`crate::Curve::frame`]): on a twisted shape of varying curvature
+/// the tip frame is then within 7e-10 rad of a 4 096-step one (the error falls as steps⁻⁴:
+/// 1.8e-7 rad at 16 steps, 1.1e-8 at 32; asserted in the tests).
+pub const DEFAULT_FRAME_STEPS: usize = 64;
+
 /// Rotation-minimising frames of `curve` at the parameters `us` (any order, each in `[0, 1]`),
 /// started from the base frame (identity rotation) at `u = 0` and propagated by
 /// [`double_reflection`] in uniform parameter steps no longer than `1 / steps_per_unit`.

@@ -998,7 +998,9 @@ struct Points<'a> {
     accuracy: f64,
 }
 
-/// [`project_lanes_generic`] compiled for AVX2 (no FMA: the rounding is the baseline's).
+/// [`project_lanes_generic`] compiled for AVX2. The invariant is that no `a * b + c` is fused into an FMA (Rust
+/// never contracts floating-point operations, and this code calls no `mul_add`), so every
+/// result is bit-identical to the baseline's.
 ///
 /// # Safety
 /// The CPU must support AVX2.
@@ -1013,7 +1015,8 @@ unsafe fn project_lanes_avx2(
     project_lanes_generic(c, points, guess, out)
 }
 
-/// [`project_lanes_generic`] compiled for AVX-512F (no FMA either).
+/// [`project_lanes_generic`] compiled for AVX-512F; as for AVX2, no `a * b + c` is fused, so
+/// the results are bit-identical to the baseline's.
 ///
 /// # Safety
 /// The CPU must support AVX-512F.

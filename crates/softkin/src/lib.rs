@@ -61,9 +61,11 @@ pub use epcc::ExtendedArc;
 pub use evaluate::{angle_between, evaluate, Evaluation, Summary, TipErrors};
 pub use fit::{
     fit_backbone, fit_sample, Configuration, FitError, FitOptions, FitsFile, Model, Params,
-    SampleFit, FITS_FORMAT,
+    SampleFit, DEFAULT_RELATIVE_ACCURACY, FITS_FORMAT,
 };
-pub use frames::{double_reflection, frame_from_column_major, frame_to_column_major, rmf};
+pub use frames::{
+    double_reflection, frame_from_column_major, frame_to_column_major, rmf, DEFAULT_FRAME_STEPS,
+};
 pub use hermite::{HermiteSpline, Objective, ScaleFitReport};
 pub use pcc::CcArc;
 pub use synth::{integrate_profile, path_angle, surface_paths, surface_paths_along};

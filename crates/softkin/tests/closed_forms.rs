@@ -116,7 +116,7 @@ fn epcc_recovers_straight_ends() {
             length,
         };
         let s_true = frac * ExtendedArc::max_straight_length(&pcc).min(length);
-        let shape = ExtendedArc::from_pcc(&pcc, s_true);
+        let shape = ExtendedArc::from_pcc(&pcc, s_true).unwrap();
         // The shape keeps the arc's tip frame.
         let tip_err = rotation_error(&shape.tip_frame(), &pcc.tip_frame());
         assert!(tip_err < 1e-12, "tip frame differs by {tip_err}");
@@ -320,20 +320,12 @@ fn hermite_tip_frame_accuracy_with_the_default_steps() {
 #[test]
 fn hermite_tip_frame_steps_on_a_twisted_shape() {
     // A shape with varying curvature and a turning bending plane: the spline's RMF is not an
-    // arc's, so the double reflection error shows; the default steps must be well below 1e-6°.
+    // arc's, so the double reflection error shows. The default steps put the tip frame within
+    // 1e-9 rad of a 4 096-step one, and the error falls as steps⁻⁴.
     let (pts, tans) =
         softkin::integrate_profile(0.1, 50, |s| (20.0 * (1.0 - 8.0 * s), 0.5 + 8.0 * s));
     let sample = Sample::from_paths("twist", softkin::surface_paths_along(&pts, &tans, R, 3));
-    let reference = fit_sample(
-        &sample,
-        Model::Hermite,
-        &FitOptions {
-            frame_steps: 8192,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    for &steps in &[16usize, 32, 64, 128] {
+    let tip_frame = |steps: usize| {
         let fit = fit_sample(
             &sample,
             Model::Hermite,
@@ -343,15 +335,24 @@ fn hermite_tip_frame_steps_on_a_twisted_shape() {
             },
         )
         .unwrap();
-        let dn =
-            (fit.tip_error_deg.normal.unwrap() - reference.tip_error_deg.normal.unwrap()).abs();
-        eprintln!(
-            "{steps} steps: tip normal error {:.9}° (differs from 8192 steps by {dn:.2e}°)",
-            fit.tip_error_deg.normal.unwrap()
-        );
-        if steps == FitOptions::default().frame_steps {
-            assert!(dn < 1e-6, "{steps} steps: {dn}°");
+        softkin::frame_from_column_major(&fit.tip_frame).unwrap()
+    };
+    let reference = tip_frame(4096);
+    let mut errors = Vec::new();
+    for &steps in &[16usize, 32, 64, 128] {
+        let e = rotation_error(&tip_frame(steps), &reference);
+        eprintln!("{steps} steps: tip frame {e:.2e} rad from 4096 steps");
+        if steps == softkin::DEFAULT_FRAME_STEPS {
+            assert!(e < 1e-9, "{steps} steps: {e} rad");
         }
+        errors.push(e);
+    }
+    for w in errors.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!(
+            (3.7..4.3).contains(&order),
+            "observed order {order} ({errors:?})"
+        );
     }
 }
 
@@ -391,7 +392,7 @@ fn epcc_on_a_corner_stays_an_arc_through_the_tip() {
 /// The mean deviation of backbone points from the extended arc of `pcc` with straight ends `s`,
 /// by the public nearest-point query (the definition the fit must minimise).
 fn epcc_mean(pcc: &CcArc, points: &[Point3], s: f64) -> f64 {
-    let e = ExtendedArc::from_pcc(pcc, s);
+    let e = ExtendedArc::from_pcc(pcc, s).unwrap();
     points
         .iter()
         .map(|p| e.nearest(p, 0.0).distance)

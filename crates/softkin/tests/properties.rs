@@ -2,7 +2,7 @@
 //! the outputs.
 
 use proptest::prelude::*;
-use softkin::nalgebra::{Rotation3, Unit, UnitQuaternion};
+use softkin::nalgebra::{Unit, UnitQuaternion};
 use softkin::{
     fit_sample, integrate_profile, rmf, surface_paths, surface_paths_along, CcArc, Curve,
     FitOptions, HermiteSpline, Model, Params, Point3, Sample, Vector3,
@@ -112,5 +112,4 @@ fn arc_paths_are_reproduced() {
         let want = arc.eval(i as f64 / 19.0);
         assert!((p - want).norm() < 1e-15, "point {i}");
     }
-    let _ = Rotation3::<f64>::identity();
 }
