@@ -58,6 +58,14 @@ pub enum Command {
     /// do) and hold only finished solves. Solves listed in the dataset's `source.holdout` are
     /// left out of the fit and reported as held out.
     Calibrate(CalibrateArgs),
+    /// Convert a dataset between its forms: JSON, NumPy (.npz) and the CSV pair, chosen by each
+    /// path's extension (`.csv`, or an existing folder, for samples.csv + points.csv).
+    ///
+    /// Every sample is checked as by any command that reads a dataset; rejected samples are
+    /// listed and left out, and the exit status is then 2 (nothing is written) unless
+    /// --allow-rejected. Forms that cannot hold the dataset are refused, naming the sample
+    /// (NPZ: samples of unequal shape; CSV: inputs or tip frames).
+    Convert(ConvertArgs),
     /// The main job: simulate the paper's two load cases and a seeded sweep of the built-in
     /// actuator, fit the three representations, and print the paper-style comparison table.
     Demo(DemoArgs),
@@ -77,12 +85,23 @@ pub enum ModelChoice {
 }
 
 #[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// The dataset to read (.json, .npz, .csv or a folder with samples.csv and points.csv).
+    pub input: PathBuf,
+    /// The dataset to write (.json, .npz, .csv or an existing folder).
+    pub output: PathBuf,
+    /// Write the usable samples even when some were rejected (exit status 0).
+    #[arg(long)]
+    pub allow_rejected: bool,
+}
+
+#[derive(Debug, Args)]
 pub struct FitArgs {
     /// Representation to fit.
     #[arg(long, value_enum)]
     pub model: ModelChoice,
-    /// Dataset: a softkin-dataset JSON file, or a samples.csv (with points.csv beside it), or a
-    /// folder holding samples.csv and points.csv.
+    /// Dataset: a softkin-dataset JSON file, a NumPy `.npz`, a samples.csv (with points.csv
+    /// beside it), or a folder holding samples.csv and points.csv.
     #[arg(long)]
     pub input: PathBuf,
     /// Fits file to write. For a single model, exactly this path; for `--model all`, the model's
@@ -171,7 +190,7 @@ pub struct SimulateArgs {
     /// Sweep: a grid of this many pressures per chamber over [0, pressure].
     #[arg(long)]
     pub grid: Option<usize>,
-    /// Dataset file to write (softkin-dataset JSON).
+    /// Dataset file to write: softkin-dataset JSON, or the NumPy form for a `.npz` name.
     #[arg(long)]
     pub output: PathBuf,
 }
@@ -216,7 +235,7 @@ pub struct FeaCollectArgs {
     /// The campaign folder.
     #[arg(long)]
     pub campaign: PathBuf,
-    /// Dataset file to write.
+    /// Dataset file to write: softkin-dataset JSON, or the NumPy form for a `.npz` name.
     #[arg(long)]
     pub output: PathBuf,
     /// Write the dataset even when cases are unfinished, failed or corrupt (exit status 0);

@@ -1,7 +1,6 @@
 //! `softkin fea` and `softkin fea collect`.
 
 use crate::args::{FeaArgs, FeaCommand, FeaRunArgs};
-use crate::files::write_atomic;
 use crate::output::outln;
 use crate::simulate::{design_pressures, load_design, sweep_max_pressure, vec3};
 use anyhow::{bail, Context, Result};
@@ -32,7 +31,7 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
                     .collect();
                 dataset.source["holdout"] = serde_json::json!(ids);
             }
-            write_atomic(&c.output, &dataset.to_json_string())?;
+            crate::files::write_dataset(&c.output, &dataset)?;
             let limit_ids: Vec<&str> =
                 dataset.source["limits"].as_array().map_or(Vec::new(), |l| {
                     l.iter().filter_map(|x| x["id"].as_str()).collect()

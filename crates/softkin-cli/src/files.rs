@@ -4,8 +4,8 @@ use anyhow::{Context, Result};
 use softkin::{Dataset, LoadedDataset};
 use std::path::{Path, PathBuf};
 
-/// Read a dataset: softkin-dataset JSON, or the CSV pair (a samples.csv path with points.csv
-/// beside it, or a folder holding both).
+/// Read a dataset: softkin-dataset JSON, the NumPy form (`.npz`), or the CSV pair (a
+/// samples.csv path with points.csv beside it, or a folder holding both).
 pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
     let csv_dir = if path.is_dir() {
         Some(path.to_path_buf())
@@ -37,6 +37,16 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
         return Dataset::from_csv_str(&samples, &points)
             .with_context(|| format!("{} is not a valid dataset", dir.display()));
     }
+    if has_extension(path, "npz") {
+        let bytes = std::fs::read(path).map_err(|e| {
+            if path.exists() {
+                anyhow::anyhow!("cannot read {}: {e}", path.display())
+            } else {
+                anyhow::anyhow!("cannot read dataset {}: no such file", path.display())
+            }
+        })?;
+        return Dataset::from_npz_bytes(&bytes).with_context(|| format!("{}", path.display()));
+    }
     let text = read_utf8(path).map_err(|e| {
         if path.exists() {
             e
@@ -64,6 +74,37 @@ pub fn utf8(path: &Path, bytes: Vec<u8>) -> Result<String> {
             path.display()
         )
     })
+}
+
+fn has_extension(path: &Path, ext: &str) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case(ext))
+}
+
+/// Write a dataset in the form its path names: `.npz` the NumPy form, `.csv` (or an existing
+/// folder) the CSV pair `samples.csv` + `points.csv` in that folder, anything else JSON.
+pub fn write_dataset(path: &Path, dataset: &Dataset) -> Result<()> {
+    let refuse = |e: String| anyhow::anyhow!("cannot write {}: {e}", path.display());
+    if has_extension(path, "npz") {
+        let bytes = dataset.to_npz_bytes().map_err(refuse)?;
+        return softkin::files::write_atomic(path, &bytes)
+            .with_context(|| format!("cannot write {}", path.display()));
+    }
+    if has_extension(path, "csv") || path.is_dir() {
+        let (samples, points) = dataset.to_csv_strings().map_err(refuse)?;
+        let (samples_path, dir) = if path.is_dir() {
+            (path.join("samples.csv"), path.to_path_buf())
+        } else {
+            let dir = path
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+            (path.to_path_buf(), dir)
+        };
+        write_atomic(&dir.join("points.csv"), &points)?;
+        return write_atomic(&samples_path, &samples);
+    }
+    write_atomic(path, &dataset.to_json_string())
 }
 
 /// Write `contents` to `path` atomically ([`softkin::files::write_atomic`]: an existing file is

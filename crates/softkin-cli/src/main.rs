@@ -3,6 +3,7 @@
 
 mod args;
 mod calibrate;
+mod convert;
 mod demo;
 mod fea;
 mod files;
@@ -37,6 +38,7 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
         args::Command::Evaluate(a) => learn::evaluate(&a),
         args::Command::Plot(c) => plot::run(&c),
         args::Command::Calibrate(a) => calibrate::run(&a),
+        args::Command::Convert(a) => convert::run(&a),
         args::Command::Demo(a) => demo::run(&a),
     }
 }

@@ -1,7 +1,6 @@
 //! `softkin simulate`: the built-in simulator, one case or a sweep.
 
 use crate::args::SimulateArgs;
-use crate::files::write_atomic;
 use crate::output::outln;
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
@@ -276,7 +275,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         samples,
         failed,
     };
-    write_atomic(&a.output, &dataset.to_json_string())?;
+    crate::files::write_dataset(&a.output, &dataset)?;
     outln!(
         "simulated {} case(s): {} solved, {} failed → {}",
         cases.len(),

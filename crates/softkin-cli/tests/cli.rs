@@ -1509,3 +1509,72 @@ fn train_refuses_fewer_than_ten_samples() {
     );
     assert!(!dir.path().join("m").exists(), "nothing is written");
 }
+
+#[test]
+fn npz_and_csv_forms_through_simulate_convert_and_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = softkin(
+        &[
+            "simulate",
+            "--cases",
+            "4",
+            "--gravity",
+            "0,-9.81,0",
+            "--output",
+            "s.npz",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    // NPZ → JSON → CSV → NPZ: the same samples, so the same fits.
+    for (from, to) in [("s.npz", "s.json"), ("s.json", "s.csv"), ("s.csv", "t.npz")] {
+        let o = softkin(&["convert", from, to], d);
+        assert!(o.status.success(), "{from} → {to}: {:?}", text(&o));
+    }
+    assert!(d.join("points.csv").is_file());
+    let fit = |input: &str, out: &str| {
+        let o = softkin(
+            &["fit", "--model", "pcc", "--input", input, "--output", out],
+            d,
+        );
+        assert!(o.status.success(), "{:?}", text(&o));
+        let v: Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(out)).unwrap()).unwrap();
+        v["samples"].clone()
+    };
+    let from_npz = fit("s.npz", "a.json");
+    assert_eq!(from_npz.as_array().unwrap().len(), 4);
+    assert_eq!(from_npz, fit("s.json", "b.json"));
+    assert_eq!(from_npz, fit("t.npz", "c.json"));
+    // Bad input: not an NPZ, the output the input, a form that cannot hold the data.
+    std::fs::write(d.join("bad.npz"), b"PK\x03\x04 not really").unwrap();
+    let o = softkin(&["convert", "bad.npz", "x.json"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o).1.contains("bad.npz") && text(&o).1.contains("not an NPZ file"),
+        "{:?}",
+        text(&o)
+    );
+    assert!(!d.join("x.json").exists());
+    let o = softkin(&["convert", "s.json", "s.json"], d);
+    assert_eq!(o.status.code(), Some(2));
+    let before = std::fs::read(d.join("s.json")).unwrap();
+    assert_eq!(std::fs::read(d.join("s.json")).unwrap(), before);
+    let mut v: Value = serde_json::from_slice(&before).unwrap();
+    v["samples"][1]["paths"][0].as_array_mut().unwrap().pop();
+    v["samples"][1]["paths"][1].as_array_mut().unwrap().pop();
+    v["samples"][1]["paths"][2].as_array_mut().unwrap().pop();
+    v["samples"][1]["backbone"].as_array_mut().unwrap().pop();
+    std::fs::write(d.join("ragged.json"), v.to_string()).unwrap();
+    let o = softkin(&["convert", "ragged.json", "r.npz"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o)
+            .1
+            .contains("sample 1 (\"case-0002\") differs from sample 0"),
+        "{:?}",
+        text(&o)
+    );
+    assert!(!d.join("r.npz").exists());
+}

@@ -9,6 +9,7 @@ use crate::{Frame, Point3, Vector3};
 use serde_json::{json, Map, Value};
 use std::collections::{BTreeMap, HashSet};
 
+mod npz;
 mod typed;
 
 /// The `format` tag of dataset files.
@@ -40,7 +41,7 @@ pub enum DatasetError {
     Csv {
         /// `samples.csv` or `points.csv`.
         file: &'static str,
-        /// 1-based line.
+        /// 1-based line; 0 when the CSV reader cannot say where (an I/O or UTF-8 error).
         line: u64,
         /// What is wrong.
         message: String,
@@ -635,6 +636,72 @@ impl Dataset {
             "\n  ]\n}\n"
         });
         out
+    }
+
+    /// The dataset as the CSV pair (`samples.csv`, `points.csv`) that
+    /// [`Dataset::from_csv_str`] reads: numbers in their shortest exact form, a missing marker
+    /// as empty x, y, z. The CSV form has no place for `inputs`, `tip_frame`, the provenance or
+    /// the failed cases: a dataset with inputs or tip frames is refused, naming the sample.
+    pub fn to_csv_strings(&self) -> Result<(String, String), String> {
+        use std::fmt::Write as _;
+        let chambers = self
+            .samples
+            .iter()
+            .map(|s| s.pressure.len())
+            .max()
+            .unwrap_or(0);
+        let mut samples = String::from("id");
+        for k in 0..chambers {
+            let _ = write!(samples, ",p{k}");
+        }
+        samples.push_str(",gx,gy,gz\n");
+        let mut points = String::from("id,path,point,x,y,z\n");
+        let quote = |id: &str| {
+            if id.contains([',', '"', '\n', '\r']) || id.trim() != id {
+                format!("\"{}\"", id.replace('"', "\"\""))
+            } else {
+                id.to_string()
+            }
+        };
+        for (i, s) in self.samples.iter().enumerate() {
+            if !s.inputs.is_empty() || s.tip_frame.is_some() {
+                return Err(format!(
+                    "sample {i} ({:?}) has {}; the CSV form holds pressures, gravity, paths and backbones only (use JSON or NPZ)",
+                    s.id,
+                    if s.inputs.is_empty() { "a tip_frame" } else { "inputs" }
+                ));
+            }
+            if s.pressure.len() != chambers {
+                return Err(format!(
+                    "sample {i} ({:?}) has {} pressure(s) where others have {chambers}; the CSV form needs one count (use JSON)",
+                    s.id,
+                    s.pressure.len()
+                ));
+            }
+            let id = quote(&s.id);
+            samples.push_str(&id);
+            for p in &s.pressure {
+                let _ = write!(samples, ",{p}");
+            }
+            let g = s.gravity;
+            let _ = writeln!(samples, ",{},{},{}", g.x, g.y, g.z);
+            for (k, path) in s.paths.iter().enumerate() {
+                for (j, q) in path.iter().enumerate() {
+                    match q {
+                        Some(q) => {
+                            let _ = writeln!(points, "{id},{k},{j},{},{},{}", q.x, q.y, q.z);
+                        }
+                        None => {
+                            let _ = writeln!(points, "{id},{k},{j},,,");
+                        }
+                    }
+                }
+            }
+            for (j, q) in s.backbone.iter().flatten().enumerate() {
+                let _ = writeln!(points, "{id},backbone,{j},{},{},{}", q.x, q.y, q.z);
+            }
+        }
+        Ok((samples, points))
     }
 
     /// Parse the CSV pair: `samples.csv` (`id,p0,p1,…,gx,gy,gz`; pressures `p<k>` `[Pa]` and

@@ -1,7 +1,7 @@
 //! Dataset files and condensing samples: round trips, missing markers, backbone-only data,
 //! measured tip frames, more than three paths.
 
-use softkin::nalgebra::{Rotation3, UnitQuaternion};
+use softkin::nalgebra::UnitQuaternion;
 use softkin::{
     fit_sample, frame_to_column_major, surface_paths, CcArc, Curve, Dataset, FailedCase,
     FitOptions, Frame, Model, Point3, ReferenceFrame, Sample, TangentSource, Vector3,
@@ -131,22 +131,33 @@ fn missing_markers_do_not_pull_the_backbone() {
 
 #[test]
 fn backbone_only_samples_estimate_the_tangent_and_leave_normals_unavailable() {
-    // The chord-length quadratic through the last three points: error O(h²).
+    // The chord-length quadratic through the last three points: its end derivative is O(h²) in
+    // general; on an arc (equal chords) it is O(h³), and the observed order must show it.
     let a = arc();
     let true_t = a.deriv(1.0).normalize();
     let mut errors = Vec::new();
-    for &n in &[10usize, 20, 40] {
+    let counts = [10usize, 20, 40];
+    for &n in &counts {
         let points: Vec<Point3> = (0..n).map(|i| a.eval(i as f64 / (n - 1) as f64)).collect();
         let r = ReferenceFrame::from_backbone(&points).unwrap();
         assert_eq!(r.source, TangentSource::Backbone);
         assert!(r.n.is_none() && r.b.is_none());
         errors.push(softkin::angle_between(&r.t, &true_t));
     }
-    let orders: Vec<f64> = errors
-        .windows(2)
-        .map(|w| (w[0] / w[1]).ln() / (19.0f64 / 9.0).ln().max((39.0f64 / 19.0).ln()))
+    // h = 1/(n − 1): the order between two counts is ln(e₁/e₂) / ln(h₁/h₂).
+    let orders: Vec<f64> = (0..2)
+        .map(|j| {
+            let h = |n: usize| 1.0 / (n - 1) as f64;
+            (errors[j] / errors[j + 1]).ln() / (h(counts[j]) / h(counts[j + 1])).ln()
+        })
         .collect();
-    eprintln!("backbone tangent estimate errors {errors:?} rad, orders ≈ {orders:?}");
+    eprintln!("backbone tangent estimate errors {errors:?} rad, orders {orders:?}");
+    for o in &orders {
+        assert!(
+            (2.8..3.3).contains(o),
+            "observed order {o}, expected 3 on an arc"
+        );
+    }
     assert!(errors[2] < errors[0] / 10.0 && errors[2] < 1e-3);
     let points: Vec<Point3> = (0..20).map(|i| a.eval(i as f64 / 19.0)).collect();
     let fit = fit_sample(
@@ -181,7 +192,6 @@ fn a_measured_tip_frame_is_the_reference() {
         fit.tip_error_deg
     );
     let _ = frame_to_column_major(&tip);
-    let _ = Rotation3::<f64>::identity();
 }
 
 #[test]
@@ -248,4 +258,143 @@ fn nan_tokens_bom_and_their_messages() {
                   a,1,1,0.01,0,0.1\na,2,0,0,0.01,0\na,2,1,0,0.01,0.1\n";
     let d = softkin::Dataset::from_csv_str(samples, points).unwrap();
     assert_eq!((d.dataset.samples.len(), d.rejected.len()), (1, 0));
+}
+
+fn data(name: &str) -> Vec<u8> {
+    std::fs::read(format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+#[test]
+fn npz_round_trip_keeps_every_field() {
+    // Samples of one shape: paths with a missing marker, backbones, tip frames, pressures.
+    let samples: Vec<Sample> = (0..3)
+        .map(|i| {
+            let a = CcArc {
+                kappa: 3.0 * i as f64,
+                ..arc()
+            };
+            let mut s = Sample::from_paths(format!("c{i}"), surface_paths(&a, 0.0175, 3, 8, 256));
+            s.backbone = Some((0..8).map(|j| a.eval(j as f64 / 7.0)).collect());
+            s.tip_frame = Some(a.tip_frame());
+            s.pressure = vec![1000.0 * i as f64, 0.5, 1.0 / 3.0];
+            s.gravity = Vector3::new(0.0, -9.81, 0.1 * i as f64);
+            s
+        })
+        .collect();
+    let mut samples = samples;
+    samples[1].paths[2][5] = None;
+    let d = Dataset {
+        source: serde_json::json!({ "kind": "simulate", "design": "ünïcode ✓" }),
+        samples,
+        failed: vec![FailedCase {
+            id: "c9".into(),
+            pressure: vec![1.0, 2.0, 3.0],
+            gravity: [0.0, -9.81, 0.0],
+            reason: "limit point".into(),
+        }],
+    };
+    let bytes = d.to_npz_bytes().unwrap();
+    let back = Dataset::from_npz_bytes(&bytes).unwrap();
+    assert!(back.rejected.is_empty(), "{:?}", back.rejected);
+    // Numbers bit for bit; tip frames to rounding (a frame is stored as its matrix, read back
+    // as a quaternion), as in JSON.
+    let same_frames = |a: &Dataset, b: &Dataset| {
+        a.samples.iter().zip(&b.samples).all(|(x, y)| {
+            let (p, q) = (x.tip_frame.unwrap(), y.tip_frame.unwrap());
+            p.rotation.angle_to(&q.rotation) < 1e-15 && p.translation == q.translation
+        })
+    };
+    let without_frames = |a: &Dataset| {
+        let mut a = a.clone();
+        a.samples.iter_mut().for_each(|s| s.tip_frame = None);
+        a
+    };
+    assert!(same_frames(&back.dataset, &d));
+    assert_eq!(without_frames(&back.dataset), without_frames(&d));
+    // And through JSON: the same dataset.
+    let json = Dataset::from_json_str(&back.dataset.to_json_string()).unwrap();
+    assert!(same_frames(&json.dataset, &d));
+    assert_eq!(without_frames(&json.dataset), without_frames(&d));
+}
+
+#[test]
+fn npz_written_by_numpy_is_read() {
+    // np.savez: two samples of three 4-point paths, one marker NaN (missing).
+    let d = Dataset::from_npz_bytes(&data("numpy-savez.npz")).unwrap();
+    assert!(d.rejected.is_empty());
+    let s = &d.dataset.samples;
+    assert_eq!((s[0].id.as_str(), s[1].id.as_str()), ("m-1", "m-2"));
+    assert_eq!(s[1].paths[2][1], None);
+    assert_eq!(s[1].paths[2][2].unwrap().z, 0.1 * 2.0 / 3.0);
+    assert_eq!(s[0].paths[0][3].unwrap(), Point3::new(0.0175, 0.0, 0.1));
+    assert_eq!(s[1].pressure, vec![0.0, 23000.0, 0.0]);
+    assert_eq!(s[0].gravity, Vector3::new(0.0, -9.81, 0.0));
+    assert_eq!(d.dataset.source["rig"], "mocap");
+    // np.savez_compressed: backbones and inputs; the second sample's backbone has a NaN point
+    // (a mean over a missing marker), which a backbone cannot have.
+    let d = Dataset::from_npz_bytes(&data("numpy-savez-compressed.npz")).unwrap();
+    assert_eq!(d.dataset.samples.len(), 1);
+    assert_eq!(d.dataset.samples[0].inputs, vec![0.5, 1.0]);
+    assert_eq!(
+        d.dataset.source["input_names"],
+        serde_json::json!(["tendon_a", "tendon_b"])
+    );
+    assert_eq!(d.rejected[0].id.as_deref(), Some("m-2"));
+    assert!(
+        d.rejected[0]
+            .reason
+            .contains("backbone[1][1][0] must be a finite number"),
+        "{}",
+        d.rejected[0].reason
+    );
+}
+
+#[test]
+fn npz_bad_files_are_refused_by_name() {
+    let msg = |bytes: &[u8]| Dataset::from_npz_bytes(bytes).unwrap_err().to_string();
+    let f32 = msg(&data("numpy-float32.npz"));
+    assert!(
+        f32.contains("paths.npy has dtype \"<f4\"") && f32.contains("float64"),
+        "{f32}"
+    );
+    let object = msg(&data("numpy-object-ids.npz"));
+    assert!(object.contains("ids.npy holds Python objects"), "{object}");
+    let full = data("numpy-savez.npz");
+    let truncated = msg(&full[..full.len() / 2]);
+    assert!(truncated.contains("not an NPZ file"), "{truncated}");
+    assert!(msg(b"{}").contains("not an NPZ file"));
+    // A well-formed file of the wrong arrays or shapes.
+    let mut d = Dataset::from_npz_bytes(&full).unwrap().dataset;
+    d.samples[1].backbone = Some(vec![Point3::origin(), Point3::new(0.0, 0.0, 0.1)]);
+    let e = d.to_npz_bytes().unwrap_err();
+    assert!(
+        e.contains("sample 1 (\"m-2\") differs from sample 0 in its backbone"),
+        "{e}"
+    );
+    let e = msg(&Dataset::default().to_npz_bytes().unwrap());
+    assert!(e.contains("no samples"), "{e}");
+}
+
+#[test]
+fn csv_round_trip() {
+    let mut s = Sample::from_paths("c,1", surface_paths(&arc(), 0.0175, 3, 8, 256));
+    s.paths[1][3] = None;
+    s.pressure = vec![23_000.0, 0.0, 1.0 / 3.0];
+    s.gravity = Vector3::new(0.0, -9.81, 0.0);
+    let mut b = Sample::from_paths("c2", surface_paths(&arc(), 0.0175, 3, 8, 256));
+    b.backbone = Some((0..5).map(|i| arc().eval(i as f64 / 4.0)).collect());
+    b.pressure = vec![0.0, 1.0, 2.0];
+    let d = Dataset {
+        source: serde_json::json!({}),
+        samples: vec![s, b],
+        failed: vec![],
+    };
+    let (samples, points) = d.to_csv_strings().unwrap();
+    let back = Dataset::from_csv_str(&samples, &points).unwrap();
+    assert!(back.rejected.is_empty(), "{:?}", back.rejected);
+    assert_eq!(back.dataset.samples, d.samples);
+    let mut with_inputs = d.clone();
+    with_inputs.samples[1].inputs = vec![1.0];
+    let e = with_inputs.to_csv_strings().unwrap_err();
+    assert!(e.contains("sample 1 (\"c2\") has inputs"), "{e}");
 }

@@ -1,0 +1,631 @@
+//! The NumPy form of a dataset (`.npz`, DESIGN.md): a zip of `.npy` arrays, no pickled objects.
+//!
+//! | array | dtype | shape | |
+//! |---|---|---|---|
+//! | `ids` | unicode | (N,) | |
+//! | `paths` | float64 | (N, k, n, 3) | NaN (all three coordinates) for a missing marker |
+//! | `backbone` | float64 | (N, n, 3) | optional; a row of NaN: the sample has none |
+//! | `tip_frame` | float64 | (N, 16) | optional, column-major; a row of NaN: none |
+//! | `pressure`, `inputs` | float64 | (N, c) | optional |
+//! | `input_names` | unicode | (c,) | with `inputs` |
+//! | `gravity` | float64 | (N, 3) | optional (zero) |
+//! | `source` | unicode | () | JSON text |
+//! | `failed` | unicode | () | JSON text, the unsolved cases; optional |
+//!
+//! `np.savez` and `np.savez_compressed` files are both read. Each sample is checked as in the
+//! JSON form, and a bad one is rejected with a reason naming the array, sample and point.
+
+use super::{
+    check_geometry, dedup, Dataset, DatasetError, FailedCase, LoadedDataset, RejectedSample,
+    Sample, MAX_COORDINATE,
+};
+use crate::frames::{frame_from_column_major, frame_to_column_major};
+use crate::{Point3, Vector3};
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::io::{Cursor, Read, Write};
+
+/// One array of the file: its shape and its elements.
+enum Array {
+    F64 {
+        shape: Vec<usize>,
+        data: Vec<f64>,
+    },
+    Str {
+        shape: Vec<usize>,
+        data: Vec<String>,
+    },
+}
+
+fn err(message: String) -> DatasetError {
+    DatasetError::Format(message)
+}
+
+impl Array {
+    fn shape(&self) -> &[usize] {
+        match self {
+            Array::F64 { shape, .. } | Array::Str { shape, .. } => shape,
+        }
+    }
+}
+
+/// The `.npy` header dictionary: (descr, fortran_order, shape).
+fn parse_header(name: &str, h: &str) -> Result<(String, bool, Vec<usize>), DatasetError> {
+    let bad = || {
+        err(format!(
+            "{name}: the .npy header {:?} is not a NumPy array header",
+            h.trim()
+        ))
+    };
+    let value_of = |key: &str| -> Option<&str> {
+        let at = h.find(&format!("'{key}'"))? + key.len() + 2;
+        let rest = h[at..].trim_start().strip_prefix(':')?.trim_start();
+        Some(rest)
+    };
+    let descr = value_of("descr").ok_or_else(bad)?;
+    let quote = descr.chars().next().ok_or_else(bad)?;
+    if quote != '\'' && quote != '"' {
+        // A structured dtype (a list of fields).
+        return Err(err(format!(
+            "{name}: a structured dtype ({}) is not a plain array; save plain float64 or unicode arrays",
+            descr.split('}').next().unwrap_or(descr).trim()
+        )));
+    }
+    let descr = descr[1..].split(quote).next().ok_or_else(bad)?.to_string();
+    let fortran = value_of("fortran_order")
+        .ok_or_else(bad)?
+        .starts_with("True");
+    let shape_text = value_of("shape").ok_or_else(bad)?;
+    let inner = shape_text
+        .strip_prefix('(')
+        .and_then(|s| s.split(')').next())
+        .ok_or_else(bad)?;
+    let shape = inner
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.trim_end_matches('L').parse::<usize>().map_err(|_| bad()))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((descr, fortran, shape))
+}
+
+/// Parse one `.npy` entry.
+fn parse_npy(name: &str, bytes: &[u8]) -> Result<Array, DatasetError> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err(err(format!(
+            "{name} is not a .npy array (no \\x93NUMPY magic)"
+        )));
+    }
+    let (header_len, start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+        v => return Err(err(format!("{name}: .npy format version {v} is not known"))),
+    };
+    let header = bytes
+        .get(start..start + header_len)
+        .and_then(|h| std::str::from_utf8(h).ok())
+        .ok_or_else(|| err(format!("{name}: the .npy header is truncated or not text")))?;
+    let (descr, fortran, shape) = parse_header(name, header)?;
+    let count: usize = shape.iter().product();
+    let body = &bytes[start + header_len..];
+    let shape_text = format!("{shape:?}");
+    if fortran && shape.len() > 1 {
+        return Err(err(format!(
+            "{name} is stored in Fortran order; save it C-contiguous (np.ascontiguousarray)"
+        )));
+    }
+    let truncated = |item: usize| {
+        err(format!(
+            "{name}: shape {shape_text} of {item}-byte items needs {} bytes, the file has {} (truncated?)",
+            count * item,
+            body.len()
+        ))
+    };
+    match descr.as_str() {
+        "<f8" | ">f8" => {
+            if body.len() != count * 8 {
+                return Err(truncated(8));
+            }
+            let little = descr.starts_with('<');
+            let data = body
+                .chunks_exact(8)
+                .map(|c| {
+                    let b: [u8; 8] = c.try_into().expect("8 bytes");
+                    if little {
+                        f64::from_le_bytes(b)
+                    } else {
+                        f64::from_be_bytes(b)
+                    }
+                })
+                .collect();
+            Ok(Array::F64 { shape, data })
+        }
+        d if d.starts_with("<U") || d.starts_with(">U") => {
+            let width: usize = d[2..]
+                .parse()
+                .map_err(|_| err(format!("{name}: dtype {d:?} is not a unicode dtype")))?;
+            if body.len() != count * width * 4 {
+                return Err(truncated(width * 4));
+            }
+            let little = d.starts_with('<');
+            let mut data = Vec::with_capacity(count);
+            for (j, item) in body
+                .chunks_exact((width * 4).max(1))
+                .take(count)
+                .enumerate()
+            {
+                let mut s = String::with_capacity(width);
+                for c in item.chunks_exact(4) {
+                    let b: [u8; 4] = c.try_into().expect("4 bytes");
+                    let u = if little {
+                        u32::from_le_bytes(b)
+                    } else {
+                        u32::from_be_bytes(b)
+                    };
+                    if u == 0 {
+                        break;
+                    }
+                    s.push(char::from_u32(u).ok_or_else(|| {
+                        err(format!(
+                            "{name}[{j}] holds {u:#x}, which is not a character"
+                        ))
+                    })?);
+                }
+                data.push(s);
+            }
+            if width == 0 {
+                data.resize(count, String::new());
+            }
+            Ok(Array::Str { shape, data })
+        }
+        "|O" | "O" => Err(err(format!(
+            "{name} holds Python objects (dtype object), which softkin does not unpickle; save \
+             strings as a unicode array (np.array(ids, dtype=str)) and numbers as float64"
+        ))),
+        d => Err(err(format!(
+            "{name} has dtype {d:?}; softkin reads float64 ('<f8') numbers and unicode ('<U') \
+             strings (convert with .astype(np.float64) or .astype(str))"
+        ))),
+    }
+}
+
+/// The arrays of an NPZ file by name (without `.npy`).
+fn read_arrays(bytes: &[u8]) -> Result<BTreeMap<String, Array>, DatasetError> {
+    let mut zip = zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| {
+        err(format!(
+            "not an NPZ file (a zip of .npy arrays, as np.savez writes): {e}"
+        ))
+    })?;
+    let mut arrays = BTreeMap::new();
+    for i in 0..zip.len() {
+        let mut entry = zip
+            .by_index(i)
+            .map_err(|e| err(format!("entry {i} of the NPZ file cannot be read: {e}")))?;
+        let name = entry
+            .name()
+            .map_err(|e| {
+                err(format!(
+                    "entry {i} of the NPZ file has an unreadable name: {e}"
+                ))
+            })?
+            .to_string();
+        let Some(key) = name.strip_suffix(".npy") else {
+            continue;
+        };
+        let mut data = Vec::with_capacity(entry.size().min(1 << 32) as usize);
+        entry.read_to_end(&mut data).map_err(|e| {
+            err(format!(
+                "{name} cannot be read from the NPZ file: {e} (truncated?)"
+            ))
+        })?;
+        arrays.insert(key.to_string(), parse_npy(&name, &data)?);
+    }
+    Ok(arrays)
+}
+
+/// A float64 array's shape and data.
+type Floats<'a> = (&'a [usize], &'a [f64]);
+
+/// A float64 array's data, after checking its shape against `want` (`None`: any extent).
+fn floats<'a>(
+    arrays: &'a BTreeMap<String, Array>,
+    key: &str,
+    want: &[Option<usize>],
+    meaning: &str,
+) -> Result<Option<Floats<'a>>, DatasetError> {
+    let Some(a) = arrays.get(key) else {
+        return Ok(None);
+    };
+    let Array::F64 { shape, data } = a else {
+        return Err(err(format!(
+            "{key} is a unicode array; it must be float64 of shape {meaning}"
+        )));
+    };
+    let fits = shape.len() == want.len()
+        && shape
+            .iter()
+            .zip(want)
+            .all(|(s, w)| w.is_none_or(|w| w == *s));
+    if !fits {
+        return Err(err(format!(
+            "{key} has shape {shape:?}; it must be {meaning}"
+        )));
+    }
+    Ok(Some((shape, data)))
+}
+
+fn json_string(arrays: &BTreeMap<String, Array>, key: &str) -> Result<Option<Value>, DatasetError> {
+    match arrays.get(key) {
+        None => Ok(None),
+        Some(Array::Str { shape, data }) if shape.is_empty() => serde_json::from_str(&data[0])
+            .map(Some)
+            .map_err(|e| err(format!("{key} is not valid JSON text: {e}"))),
+        Some(a) => Err(err(format!(
+            "{key} must be a 0-d unicode array holding JSON text (np.array(json.dumps(...))), found shape {:?}",
+            a.shape()
+        ))),
+    }
+}
+
+/// Check one point of `array`; `None` for a missing marker (all NaN) where that is allowed.
+fn point(c: &[f64], field: &str, nan_is_missing: bool) -> Result<Option<Point3>, String> {
+    let nan = c.iter().filter(|x| x.is_nan()).count();
+    if nan == 3 && nan_is_missing {
+        return Ok(None);
+    }
+    for (j, x) in c.iter().enumerate() {
+        if !x.is_finite() {
+            return Err(if nan_is_missing && x.is_nan() {
+                format!("{field}[{j}] is NaN while the point's other coordinates are not; a missing marker is NaN in all three")
+            } else {
+                format!("{field}[{j}] must be a finite number, found {x}")
+            });
+        }
+        if x.abs() > MAX_COORDINATE {
+            return Err(format!(
+                "{field}[{j}] is {x:e} m; coordinates are in metres and at most {MAX_COORDINATE:e} in magnitude"
+            ));
+        }
+    }
+    Ok(Some(Point3::new(c[0], c[1], c[2])))
+}
+
+impl Dataset {
+    /// Parse the NumPy form (`.npz` bytes; see the module table in DESIGN.md).
+    ///
+    /// Whole-file problems (not a zip of `.npy` arrays, a missing `ids`, a wrong dtype or shape,
+    /// a truncated array, no samples) are errors naming the array; a sample with a bad value (a
+    /// non-finite number, a coordinate beyond 1 km, a point NaN in some coordinates only, a
+    /// `tip_frame` that is not rigid, an empty or repeated id) is rejected with a reason, and
+    /// the rest are kept, as for JSON.
+    pub fn from_npz_bytes(bytes: &[u8]) -> Result<LoadedDataset, DatasetError> {
+        let arrays = read_arrays(bytes)?;
+        let ids = match arrays.get("ids") {
+            Some(Array::Str { shape, data }) if shape.len() == 1 => data,
+            Some(a) => {
+                return Err(err(format!(
+                    "ids must be a 1-d unicode array (N,), found shape {:?}{}",
+                    a.shape(),
+                    if matches!(a, Array::F64 { .. }) { " of numbers" } else { "" }
+                )))
+            }
+            None => {
+                return Err(err(format!(
+                    "the NPZ file has no array ids (found: {}); a dataset has ids (N,) and paths (N, k, n, 3) or backbone (N, n, 3)",
+                    arrays.keys().cloned().collect::<Vec<_>>().join(", ")
+                )))
+            }
+        };
+        let n_samples = ids.len();
+        if n_samples == 0 {
+            return Err(DatasetError::Empty);
+        }
+        if arrays.contains_key("segment_paths") {
+            return Err(err(
+                "segment_paths (robot samples) are not read by this softkin yet; use one actuator's paths".into(),
+            ));
+        }
+        let nn = Some(n_samples);
+        let paths = floats(
+            &arrays,
+            "paths",
+            &[nn, None, None, Some(3)],
+            "(N, k, n, 3) with N the length of ids",
+        )?;
+        let backbone = floats(
+            &arrays,
+            "backbone",
+            &[nn, None, Some(3)],
+            "(N, n, 3) with N the length of ids",
+        )?;
+        let tip_frame = floats(
+            &arrays,
+            "tip_frame",
+            &[nn, Some(16)],
+            "(N, 16), column-major 4×4 frames",
+        )?;
+        let pressure = floats(
+            &arrays,
+            "pressure",
+            &[nn, None],
+            "(N, c): one pressure per chamber, Pa",
+        )?;
+        let inputs = floats(
+            &arrays,
+            "inputs",
+            &[nn, None],
+            "(N, c): one value per input",
+        )?;
+        let gravity = floats(&arrays, "gravity", &[nn, Some(3)], "(N, 3), m/s²")?;
+        if paths.is_none() && backbone.is_none() {
+            return Err(err(
+                "the NPZ file has neither paths (N, k, n, 3) nor backbone (N, n, 3)".into(),
+            ));
+        }
+        let mut source = json_string(&arrays, "source")?.unwrap_or_else(|| json!({}));
+        if let Some(a) = arrays.get("input_names") {
+            let Array::Str { shape, data } = a else {
+                return Err(err("input_names must be a unicode array (c,)".into()));
+            };
+            if shape.len() != 1 {
+                return Err(err(format!(
+                    "input_names must be 1-d (c,), found shape {shape:?}"
+                )));
+            }
+            if let Value::Object(o) = &mut source {
+                o.entry("input_names").or_insert_with(|| json!(data));
+            }
+        }
+        let failed: Vec<FailedCase> = match json_string(&arrays, "failed")? {
+            None => Vec::new(),
+            Some(v) => serde_json::from_value(v).map_err(|e| {
+                err(format!("failed must hold a JSON list of {{\"id\", \"pressure\", \"gravity\", \"reason\"}} records: {e}"))
+            })?,
+        };
+        fn row<'a>(
+            a: Option<(&'a [usize], &'a [f64])>,
+            i: usize,
+        ) -> Option<(&'a [usize], &'a [f64])> {
+            a.map(|(shape, data)| {
+                let w: usize = shape[1..].iter().product();
+                (&shape[1..], &data[i * w..(i + 1) * w])
+            })
+        }
+        let mut rejected = Vec::new();
+        let mut good = Vec::with_capacity(n_samples);
+        for (i, id) in ids.iter().enumerate() {
+            let sample = (|| -> Result<Sample, String> {
+                if id.is_empty() {
+                    return Err(format!("ids[{i}] is empty; ids must be non-empty strings"));
+                }
+                let mut s = Sample::from_paths(id.clone(), Vec::new());
+                if let Some((shape, data)) = row(paths, i) {
+                    let n = shape[1];
+                    for k in 0..shape[0] {
+                        let path = (0..n)
+                            .map(|j| {
+                                let at = 3 * (k * n + j);
+                                point(&data[at..at + 3], &format!("paths[{i}][{k}][{j}]"), true)
+                            })
+                            .collect::<Result<Vec<_>, _>>()?;
+                        s.paths.push(path);
+                    }
+                }
+                if let Some((_, data)) = row(backbone, i) {
+                    if !data.iter().all(|x| x.is_nan()) {
+                        let pts = data
+                            .chunks_exact(3)
+                            .enumerate()
+                            .map(|(j, c)| {
+                                point(c, &format!("backbone[{i}][{j}]"), false)
+                                    .map(|p| p.expect("no missing points"))
+                            })
+                            .collect::<Result<Vec<_>, _>>()?;
+                        s.backbone = Some(pts);
+                    }
+                }
+                if let Some((_, m)) = row(tip_frame, i) {
+                    if !m.iter().all(|x| x.is_nan()) {
+                        let m: [f64; 16] = m.try_into().expect("16 numbers");
+                        s.tip_frame = Some(frame_from_column_major(&m).ok_or_else(|| {
+                            format!("tip_frame[{i}] is not a rigid transform: its rotation block must be orthonormal with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)")
+                        })?);
+                    }
+                }
+                let numbers =
+                    |a: Option<(&[usize], &[f64])>, key: &str| -> Result<Vec<f64>, String> {
+                        let Some((_, v)) = row(a, i) else {
+                            return Ok(Vec::new());
+                        };
+                        match v.iter().position(|x| !x.is_finite()) {
+                            Some(j) => Err(format!(
+                                "{key}[{i}][{j}] must be a finite number, found {}",
+                                v[j]
+                            )),
+                            None => Ok(v.to_vec()),
+                        }
+                    };
+                s.pressure = numbers(pressure, "pressure")?;
+                s.inputs = numbers(inputs, "inputs")?;
+                if let Some((_, g)) = row(gravity, i) {
+                    s.gravity = Vector3::from(
+                        point(g, &format!("gravity[{i}]"), false)?
+                            .expect("no missing points")
+                            .coords,
+                    );
+                }
+                check_geometry(&s.paths, &s.backbone)?;
+                Ok(s)
+            })();
+            match sample {
+                Ok(s) => good.push((i, s)),
+                Err(reason) => rejected.push(RejectedSample {
+                    index: i,
+                    id: (!id.is_empty()).then(|| id.clone()),
+                    reason,
+                }),
+            }
+        }
+        Ok(LoadedDataset {
+            dataset: Dataset {
+                source,
+                samples: dedup(good, &mut rejected),
+                failed,
+            },
+            rejected,
+        })
+    }
+
+    /// The dataset in the NumPy form (`.npz`, uncompressed as `np.savez` writes it).
+    ///
+    /// One file holds samples of one shape only: every sample needs the same number of paths
+    /// and points, and a backbone, `tip_frame`, pressures or inputs in all samples or in none.
+    /// Otherwise the error names the first sample that differs (such datasets stay in JSON).
+    pub fn to_npz_bytes(&self) -> Result<Vec<u8>, String> {
+        let s = &self.samples;
+        let first = s.first();
+        let differs = |what: &str, i: usize| {
+            format!(
+                "sample {i} ({:?}) differs from sample 0 in {what}; an NPZ file holds samples of one shape only (use JSON)",
+                s[i].id
+            )
+        };
+        let same = |what: &str, f: &dyn Fn(&Sample) -> usize| -> Result<usize, String> {
+            let want = first.map_or(0, f);
+            match s.iter().position(|x| f(x) != want) {
+                Some(i) => Err(differs(what, i)),
+                None => Ok(want),
+            }
+        };
+        let k = same("its number of paths", &|x| x.paths.len())?;
+        let n = same("its points per path", &|x| {
+            x.paths.first().map_or(0, Vec::len)
+        })?;
+        let nb = same("its backbone (present, and its points)", &|x| {
+            x.backbone.as_ref().map_or(0, |b| b.len() + 1)
+        })?;
+        let has_tip = same("having a tip_frame", &|x| {
+            usize::from(x.tip_frame.is_some())
+        })? == 1;
+        let c = same("its number of pressures", &|x| x.pressure.len())?;
+        let ci = same("its number of inputs", &|x| x.inputs.len())?;
+        let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
+        let big = s.len();
+        files.push(("ids", npy_str(&[big], s.iter().map(|x| x.id.as_str()))));
+        if k > 0 {
+            let data = s.iter().flat_map(|x| {
+                x.paths.iter().flatten().flat_map(|p| match p {
+                    Some(p) => [p.x, p.y, p.z],
+                    None => [f64::NAN; 3],
+                })
+            });
+            files.push(("paths", npy_f64(&[big, k, n, 3], data)));
+        }
+        if nb > 0 {
+            let data = s
+                .iter()
+                .flat_map(|x| x.backbone.iter().flatten().flat_map(|p| [p.x, p.y, p.z]));
+            files.push(("backbone", npy_f64(&[big, nb - 1, 3], data)));
+        }
+        if has_tip {
+            let data = s
+                .iter()
+                .flat_map(|x| frame_to_column_major(&x.tip_frame.expect("checked")));
+            files.push(("tip_frame", npy_f64(&[big, 16], data)));
+        }
+        if c > 0 {
+            let data = s.iter().flat_map(|x| x.pressure.iter().copied());
+            files.push(("pressure", npy_f64(&[big, c], data)));
+        }
+        if ci > 0 {
+            let data = s.iter().flat_map(|x| x.inputs.iter().copied());
+            files.push(("inputs", npy_f64(&[big, ci], data)));
+            if let Some(Value::Array(names)) = self.source.get("input_names") {
+                let names: Vec<&str> = names.iter().filter_map(Value::as_str).collect();
+                files.push((
+                    "input_names",
+                    npy_str(&[names.len()], names.iter().copied()),
+                ));
+            }
+        }
+        let data = s
+            .iter()
+            .flat_map(|x| [x.gravity.x, x.gravity.y, x.gravity.z]);
+        files.push(("gravity", npy_f64(&[big, 3], data)));
+        let source = self.source.to_string();
+        files.push(("source", npy_str(&[], std::iter::once(source.as_str()))));
+        if !self.failed.is_empty() {
+            let failed = serde_json::to_string(&self.failed)
+                .expect("failed cases (strings and numbers) serialise to JSON");
+            files.push(("failed", npy_str(&[], std::iter::once(failed.as_str()))));
+        }
+        let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
+        let options = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored)
+            .large_file(true);
+        for (name, bytes) in files {
+            zip.start_file(format!("{name}.npy"), options)
+                .and_then(|()| zip.write_all(&bytes).map_err(Into::into))
+                .map_err(|e| format!("cannot write {name}.npy into the NPZ file: {e}"))?;
+        }
+        let out = zip
+            .finish()
+            .map_err(|e| format!("cannot finish the NPZ file: {e}"))?;
+        Ok(out.into_inner())
+    }
+}
+
+/// A `.npy` (version 1.0) header for `descr` and `shape`, padded to 64 bytes.
+fn npy_header(descr: &str, shape: &[usize]) -> Vec<u8> {
+    let dims = match shape {
+        [] => "()".to_string(),
+        [one] => format!("({one},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    let mut dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {dims}, }}");
+    let total = 10 + dict.len() + 1;
+    dict.push_str(&" ".repeat((64 - total % 64) % 64));
+    dict.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out
+}
+
+fn npy_f64(shape: &[usize], data: impl Iterator<Item = f64>) -> Vec<u8> {
+    let mut out = npy_header("<f8", shape);
+    out.reserve(8 * shape.iter().product::<usize>());
+    for x in data {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+    out
+}
+
+fn npy_str<'a>(shape: &[usize], data: impl Iterator<Item = &'a str> + Clone) -> Vec<u8> {
+    let width = data
+        .clone()
+        .map(|s| s.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(1);
+    let mut out = npy_header(&format!("<U{width}"), shape);
+    for s in data {
+        let mut used = 0;
+        for ch in s.chars() {
+            out.extend_from_slice(&(ch as u32).to_le_bytes());
+            used += 1;
+        }
+        out.extend(std::iter::repeat_n(0u8, 4 * (width - used)));
+    }
+    out
+}
