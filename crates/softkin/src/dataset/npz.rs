@@ -271,11 +271,20 @@ fn json_string(arrays: &BTreeMap<String, Array>, key: &str) -> Result<Option<Val
 }
 
 /// Check one point of `array`; `None` for a missing marker (all NaN) where that is allowed.
-fn point(c: &[f64], field: &str, nan_is_missing: bool) -> Result<Option<Point3>, String> {
+/// The field's name is built only for a message.
+fn point(
+    c: &[f64],
+    field: impl Fn() -> String,
+    nan_is_missing: bool,
+) -> Result<Option<Point3>, String> {
     let nan = c.iter().filter(|x| x.is_nan()).count();
     if nan == 3 && nan_is_missing {
         return Ok(None);
     }
+    if nan == 0 && c.iter().all(|x| x.abs() <= MAX_COORDINATE) {
+        return Ok(Some(Point3::new(c[0], c[1], c[2])));
+    }
+    let field = field();
     for (j, x) in c.iter().enumerate() {
         if !x.is_finite() {
             return Err(if nan_is_missing && x.is_nan() {
@@ -394,72 +403,80 @@ impl Dataset {
                 (&shape[1..], &data[i * w..(i + 1) * w])
             })
         }
-        let mut rejected = Vec::new();
-        let mut good = Vec::with_capacity(n_samples);
-        for (i, id) in ids.iter().enumerate() {
-            let sample = (|| -> Result<Sample, String> {
-                if id.is_empty() {
-                    return Err(format!("ids[{i}] is empty; ids must be non-empty strings"));
+        let read = |i: usize, id: &String| -> Result<Sample, String> {
+            if id.is_empty() {
+                return Err(format!("ids[{i}] is empty; ids must be non-empty strings"));
+            }
+            let mut s = Sample::from_paths(id.clone(), Vec::new());
+            if let Some((shape, data)) = row(paths, i) {
+                let n = shape[1];
+                for k in 0..shape[0] {
+                    let path = (0..n)
+                        .map(|j| {
+                            let at = 3 * (k * n + j);
+                            point(&data[at..at + 3], || format!("paths[{i}][{k}][{j}]"), true)
+                        })
+                        .collect::<Result<Vec<_>, _>>()?;
+                    s.paths.push(path);
                 }
-                let mut s = Sample::from_paths(id.clone(), Vec::new());
-                if let Some((shape, data)) = row(paths, i) {
-                    let n = shape[1];
-                    for k in 0..shape[0] {
-                        let path = (0..n)
-                            .map(|j| {
-                                let at = 3 * (k * n + j);
-                                point(&data[at..at + 3], &format!("paths[{i}][{k}][{j}]"), true)
-                            })
-                            .collect::<Result<Vec<_>, _>>()?;
-                        s.paths.push(path);
-                    }
+            }
+            if let Some((_, data)) = row(backbone, i) {
+                if !data.iter().all(|x| x.is_nan()) {
+                    let pts = data
+                        .chunks_exact(3)
+                        .enumerate()
+                        .map(|(j, c)| {
+                            point(c, || format!("backbone[{i}][{j}]"), false)
+                                .map(|p| p.expect("no missing points"))
+                        })
+                        .collect::<Result<Vec<_>, _>>()?;
+                    s.backbone = Some(pts);
                 }
-                if let Some((_, data)) = row(backbone, i) {
-                    if !data.iter().all(|x| x.is_nan()) {
-                        let pts = data
-                            .chunks_exact(3)
-                            .enumerate()
-                            .map(|(j, c)| {
-                                point(c, &format!("backbone[{i}][{j}]"), false)
-                                    .map(|p| p.expect("no missing points"))
-                            })
-                            .collect::<Result<Vec<_>, _>>()?;
-                        s.backbone = Some(pts);
-                    }
-                }
-                if let Some((_, m)) = row(tip_frame, i) {
-                    if !m.iter().all(|x| x.is_nan()) {
-                        let m: [f64; 16] = m.try_into().expect("16 numbers");
-                        s.tip_frame = Some(frame_from_column_major(&m).ok_or_else(|| {
+            }
+            if let Some((_, m)) = row(tip_frame, i) {
+                if !m.iter().all(|x| x.is_nan()) {
+                    let m: [f64; 16] = m.try_into().expect("16 numbers");
+                    s.tip_frame = Some(frame_from_column_major(&m).ok_or_else(|| {
                             format!("tip_frame[{i}] is not a rigid transform: its rotation block must be orthonormal with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)")
                         })?);
-                    }
                 }
-                let numbers =
-                    |a: Option<(&[usize], &[f64])>, key: &str| -> Result<Vec<f64>, String> {
-                        let Some((_, v)) = row(a, i) else {
-                            return Ok(Vec::new());
-                        };
-                        match v.iter().position(|x| !x.is_finite()) {
-                            Some(j) => Err(format!(
-                                "{key}[{i}][{j}] must be a finite number, found {}",
-                                v[j]
-                            )),
-                            None => Ok(v.to_vec()),
-                        }
-                    };
-                s.pressure = numbers(pressure, "pressure")?;
-                s.inputs = numbers(inputs, "inputs")?;
-                if let Some((_, g)) = row(gravity, i) {
-                    s.gravity = Vector3::from(
-                        point(g, &format!("gravity[{i}]"), false)?
-                            .expect("no missing points")
-                            .coords,
-                    );
+            }
+            let numbers = |a: Option<(&[usize], &[f64])>, key: &str| -> Result<Vec<f64>, String> {
+                let Some((_, v)) = row(a, i) else {
+                    return Ok(Vec::new());
+                };
+                match v.iter().position(|x| !x.is_finite()) {
+                    Some(j) => Err(format!(
+                        "{key}[{i}][{j}] must be a finite number, found {}",
+                        v[j]
+                    )),
+                    None => Ok(v.to_vec()),
                 }
-                check_geometry(&s.paths, &s.backbone)?;
-                Ok(s)
-            })();
+            };
+            s.pressure = numbers(pressure, "pressure")?;
+            s.inputs = numbers(inputs, "inputs")?;
+            if let Some((_, g)) = row(gravity, i) {
+                s.gravity = Vector3::from(
+                    point(g, || format!("gravity[{i}]"), false)?
+                        .expect("no missing points")
+                        .coords,
+                );
+            }
+            check_geometry(&s.paths, &s.backbone)?;
+            Ok(s)
+        };
+        let read: Vec<Result<Sample, String>> = if n_samples < 256 {
+            ids.iter().enumerate().map(|(i, id)| read(i, id)).collect()
+        } else {
+            use rayon::prelude::*;
+            ids.par_iter()
+                .enumerate()
+                .map(|(i, id)| read(i, id))
+                .collect()
+        };
+        let mut rejected = Vec::new();
+        let mut good = Vec::with_capacity(n_samples);
+        for ((i, id), sample) in ids.iter().enumerate().zip(read) {
             match sample {
                 Ok(s) => good.push((i, s)),
                 Err(reason) => rejected.push(RejectedSample {
