@@ -158,8 +158,17 @@ fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedModel> 
 pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
     let model = load(&a.model, a.representation)?;
     let spec = model.input_spec();
+    let pressure_model = spec.kind == softkin_learn::InputKind::Pressure;
     let actuation: Vec<f64> = match (&a.pressure, &a.inputs) {
+        (Some(_), _) if !pressure_model => bail!(
+            "this model was trained on inputs ({}), not pressures: give --inputs",
+            spec.names[..spec.actuation].join(", ")
+        ),
         (Some(p), _) => p.iter().map(|s| parse_pressure(s)).collect::<Result<_>>()?,
+        (None, Some(_)) if pressure_model => bail!(
+            "this model was trained on chamber pressures ({}): give --pressure, not --inputs",
+            spec.names[..spec.actuation].join(", ")
+        ),
         (None, Some(u)) => u.clone(),
         (None, None) => bail!("give --pressure (or --inputs for a model trained on other inputs)"),
     };
@@ -181,6 +190,18 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
     let inputs = spec
         .assemble(&actuation, gravity.unwrap_or_default())
         .context("the input does not fit the model")?;
+    for (i, v, lo, hi) in model.metadata().normalisation.out_of_range(&inputs) {
+        eprintln!(
+            "warning: {} = {v} lies outside the training range [{lo}, {hi}]{}; the prediction \
+             extrapolates and may be far off",
+            spec.names[i],
+            if pressure_model && i < spec.actuation {
+                " Pa"
+            } else {
+                ""
+            }
+        );
+    }
     let config = model.predictor().predict(&inputs)?;
     if a.points < 2 {
         bail!("--points must be at least 2");
@@ -281,12 +302,58 @@ pub fn evaluate_on(
     Ok(e)
 }
 
+/// Say when test samples lie outside what the model was trained on: inputs beyond the training
+/// range, or another gravity than the one it was trained under.
+fn warn_outside_training(model: &TrainedModel, dataset: &softkin::Dataset) {
+    let spec = model.input_spec();
+    let norm = &model.metadata().normalisation;
+    let mut outside = Vec::new();
+    let mut other_gravity = Vec::new();
+    for s in &dataset.samples {
+        if let Ok(x) = spec.sample_inputs(s) {
+            if let Some((i, v, lo, hi)) = norm.out_of_range(&x).first().copied() {
+                outside.push(format!(
+                    "{}: {} = {v}, trained on [{lo}, {hi}]",
+                    s.id, spec.names[i]
+                ));
+            }
+        }
+        if let Some(g) = spec.gravity {
+            let sg: [f64; 3] = s.gravity.into();
+            if sg
+                .iter()
+                .zip(&g)
+                .any(|(a, b)| (a - b).abs() > 1e-9 * (1.0 + b.abs()))
+            {
+                other_gravity.push(format!("{}: {sg:?}", s.id));
+            }
+        }
+    }
+    let n = dataset.samples.len();
+    if let Some(first) = outside.first() {
+        eprintln!(
+            "warning: {} of {n} test samples lie outside the training range (first: {first}); \
+             the predictions there extrapolate",
+            outside.len()
+        );
+    }
+    if let (Some(first), Some(g)) = (other_gravity.first(), spec.gravity) {
+        eprintln!(
+            "warning: {} of {n} test samples have another gravity than the model was trained \
+             under ({g:?} m/s², not an input of the model; first: {first}): it predicts them as \
+             if under the training gravity",
+            other_gravity.len()
+        );
+    }
+}
+
 pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
     let model = load(&a.model, a.representation)?;
     let loaded = read_dataset(&a.dataset)?;
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");
     }
+    warn_outside_training(&model, &loaded.dataset);
     let positions = loaded.file_indices();
     let e = evaluate_on(
         &model,

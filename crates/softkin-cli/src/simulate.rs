@@ -44,6 +44,33 @@ pub fn sweep_max_pressure(given: &Option<Vec<f64>>, design: &Design) -> Vec<f64>
 /// The most load cases one `simulate` call runs (10 million; a sweep's dataset then holds ~60 GB).
 const MAX_CASES: usize = 10_000_000;
 
+/// Peak memory of a sweep per output point (a path's or the backbone's), measured: 23 000 cases
+/// of 3 paths + backbone × 50 points peak at 641 MB (samples, solutions and the JSON text).
+const BYTES_PER_POINT: f64 = 140.0;
+
+/// Refuse a sweep whose samples would not fit in the memory available now (Linux
+/// `MemAvailable`; unchecked where that cannot be read), before anything is solved.
+fn check_memory(cases: usize, options: &softkin_sim::SolveOptions) -> Result<()> {
+    let need = cases as f64 * ((options.paths + 1) * options.points) as f64 * BYTES_PER_POINT;
+    let available = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        let line = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
+        let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some(kib * 1024.0)
+    });
+    if let Some(available) = available {
+        if need > available {
+            bail!(
+                "{cases} cases of {} paths × {} points would need about {:.1} GB of memory and                  {:.1} GB are available; run fewer cases per call (e.g. several seeds into                  separate files) or fewer --points",
+                options.paths,
+                options.points,
+                need / 1e9,
+                available / 1e9
+            );
+        }
+    }
+    Ok(())
+}
+
 /// A pressure with an optional unit suffix (Pa, kPa, mbar, bar) → Pa.
 pub fn parse_pressure(text: &str) -> Result<f64> {
     let t = text.trim();
@@ -228,6 +255,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
             if n == 0 || n > MAX_CASES {
                 bail!("--cases must be between 1 and {MAX_CASES}");
             }
+            check_memory(n, sim.options())?;
             (
                 softkin_sim::latin_hypercube(n, &ranges, a.seed),
                 serde_json::json!({ "kind": "latin_hypercube", "cases": n, "seed": a.seed, "max_pressure": sweep_max }),
@@ -239,6 +267,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
                 if total > MAX_CASES as f64 {
                     bail!("--grid {k} gives {total:e} cases for {chambers} chambers; at most {MAX_CASES}");
                 }
+                check_memory(total as usize, sim.options())?;
                 softkin_sim::grid(&ranges, &vec![k; chambers]).context("--grid")?
             },
             serde_json::json!({ "kind": "grid", "per_chamber": k, "max_pressure": sweep_max }),

@@ -857,6 +857,49 @@ fn train_predict_evaluate_and_their_bad_input() {
     assert_eq!(p["tip_frame"].as_array().unwrap().len(), 16);
     // Pressure in chamber 0 bends away from it: the predicted tip lies at x < 0.
     assert!(p["tip_frame"][12].as_f64().unwrap() < 0.0, "{p}");
+    // Beyond the training range (0–1 bar per chamber): predicted, with a warning.
+    let o = softkin(
+        &[
+            "predict",
+            "--model",
+            "m",
+            "--pressure",
+            "2bar,0,0",
+            "--output",
+            "far.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(
+        text(&o)
+            .1
+            .contains("warning: p0 = 200000 lies outside the training range [")
+            && text(&o).1.contains("extrapolates"),
+        "{:?}",
+        text(&o)
+    );
+    let o = softkin(
+        &[
+            "predict",
+            "--model",
+            "m",
+            "--pressure",
+            "500mbar,0,0",
+            "--output",
+            "p.json",
+        ],
+        dir.path(),
+    );
+    assert!(!text(&o).1.contains("warning"), "{:?}", text(&o));
+    // A pressure model takes pressures, not --inputs.
+    expect_exit_2(
+        dir.path(),
+        &[
+            "predict", "--model", "m", "--inputs", "1,2,3", "--output", "x.json",
+        ],
+        &["give --pressure, not --inputs"],
+    );
     let out = ok(&[
         "evaluate",
         "--model",
@@ -1577,4 +1620,25 @@ fn npz_and_csv_forms_through_simulate_convert_and_fit() {
         text(&o)
     );
     assert!(!d.join("r.npz").exists());
+}
+
+#[test]
+fn a_sweep_beyond_the_memory_is_refused_before_solving() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(
+        &[
+            "simulate", "--cases", "10000000", "--points", "1000", "--output", "big.json",
+        ],
+        dir.path(),
+    );
+    if std::fs::read_to_string("/proc/meminfo").is_err() {
+        return; // the check needs Linux's MemAvailable
+    }
+    assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
+    assert!(
+        text(&o).1.contains("would need about 5600.0 GB"),
+        "{:?}",
+        text(&o)
+    );
+    assert!(!dir.path().join("big.json").exists());
 }

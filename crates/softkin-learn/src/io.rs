@@ -53,7 +53,11 @@ impl TrainedModel {
         let new_weights = AtomicFile::new(&weights).map_err(|e| cannot(&weights, &e))?;
         candle_core::safetensors::save(&tensors, new_weights.temp_path())
             .map_err(|e| cannot(&weights, &e))?;
-        let json = serde_json::to_string_pretty(self.metadata())
+        // The metadata carries the checksum of the weights exactly as written.
+        let written = std::fs::read(new_weights.temp_path()).map_err(|e| cannot(&weights, &e))?;
+        let mut metadata = self.metadata().clone();
+        metadata.weights_checksum = Some(softkin_sim::design::fnv1a64(&written));
+        let json = serde_json::to_string_pretty(&metadata)
             .map_err(|e| file_error(format!("cannot serialise the model's metadata: {e}")))?;
         let meta = dir.join(METADATA_FILE);
         let new_meta = AtomicFile::new(&meta).map_err(|e| cannot(&meta, &e))?;
@@ -103,16 +107,16 @@ impl TrainedModel {
             }
         }
         match value.get("version").and_then(|v| v.as_u64()) {
-            Some(v) if v == MODEL_VERSION as u64 => {}
+            Some(v) if (1..=MODEL_VERSION as u64).contains(&v) => {}
             other => {
                 return Err(file_error(format!(
-                    "{} has model format version {}; this softkin reads version {MODEL_VERSION}",
-                    meta_path.display(),
-                    other.map_or("(missing)".into(), |v| v.to_string())
-                )))
+                "{} has model format version {}; this softkin reads versions 1 to {MODEL_VERSION}",
+                meta_path.display(),
+                other.map_or("(missing)".into(), |v| v.to_string())
+            )))
             }
         }
-        let metadata: ModelMetadata = serde_json::from_value(value).map_err(|e| {
+        let mut metadata: ModelMetadata = serde_json::from_value(value).map_err(|e| {
             file_error(format!(
                 "{} is not valid model metadata: {e}",
                 meta_path.display()
@@ -123,6 +127,20 @@ impl TrainedModel {
         let corrupt = |e: String| file_error(format!("{} is corrupt: {e}", weights_path.display()));
         let tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
             .map_err(|e| corrupt(e.to_string()))?;
+        // A property of the files, not of the model: checked, then dropped, so that a loaded
+        // model equals the one saved.
+        if let Some(want) = metadata.weights_checksum.take() {
+            let got = softkin_sim::design::fnv1a64(&bytes);
+            if got != want {
+                return Err(file_error(format!(
+                    "{} does not match its metadata: checksum {got}, {} records {want}. The \
+                     weights were changed, or they and the metadata come from different \
+                     trainings (an interrupted save); train again",
+                    weights_path.display(),
+                    meta_path.display()
+                )));
+            }
+        }
         let shapes = metadata.architecture.layer_shapes();
         let expected: usize = 2 * shapes.len();
         if tensors.len() != expected {

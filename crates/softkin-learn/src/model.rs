@@ -8,7 +8,7 @@ use softkin::{Configuration, Model, Params, RejectedSample};
 /// The `format` tag of a model's `model.json`.
 pub const MODEL_FORMAT: &str = "softkin-model";
 /// The model format version this crate reads and writes.
-pub const MODEL_VERSION: u32 = 1;
+pub const MODEL_VERSION: u32 = 2;
 
 /// Everything about a trained model except its weights: stored as `model.json`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -36,6 +36,12 @@ pub struct ModelMetadata {
     pub rejected: Vec<RejectedSample>,
     /// The training dataset's `source` provenance.
     pub source: serde_json::Value,
+    /// The FNV-1a 64 checksum of `model.safetensors` as written (`fnv1a64:…`), verified on
+    /// load: weights changed on disk, or weights and metadata from different trainings, are
+    /// refused. Only in the file: `None` in memory (a loaded model drops it once checked) and in
+    /// version 1 models (not checked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights_checksum: Option<String>,
 }
 
 /// A trained network with its metadata. Saved by [`TrainedModel::save`] as `model.safetensors`

@@ -187,6 +187,44 @@ pub struct Normalisation {
     pub output_mean: Vec<f64>,
     /// Standard deviation of each encoded target (population; 1 where it is 0).
     pub output_std: Vec<f64>,
+    /// Smallest value of each input over the training rows (model version ≥ 2; empty for
+    /// older models): with [`Normalisation::input_max`] the range a prediction stays inside.
+    #[serde(default)]
+    pub input_min: Vec<f64>,
+    /// Largest value of each input over the training rows (model version ≥ 2).
+    #[serde(default)]
+    pub input_max: Vec<f64>,
+}
+
+impl Normalisation {
+    /// The inputs of `x` outside the training range, as (index, value, min, max); empty when
+    /// the model records no range (version 1). Within 2 % of the range's width beyond either
+    /// end counts as inside: a sweep of N cases leaves about 1/(2N) of the width unsampled at
+    /// each end (a Latin hypercube of 60 cases from 0 to 1 bar starts at ~3 mbar, and 0 is
+    /// not an extrapolation). A constant input has no width: only its value (to 1e-9) is inside.
+    pub fn out_of_range(&self, x: &[f64]) -> Vec<(usize, f64, f64, f64)> {
+        x.iter()
+            .zip(self.input_min.iter().zip(&self.input_max))
+            .enumerate()
+            .filter_map(|(i, (&v, (&lo, &hi)))| {
+                let slack = 0.02 * (hi - lo) + 1e-9 * v.abs().max(lo.abs()).max(hi.abs());
+                (v < lo - slack || v > hi + slack).then_some((i, v, lo, hi))
+            })
+            .collect()
+    }
+}
+
+/// The smallest and largest value of each column over the rows `which`.
+pub(crate) fn min_max(rows: &[f64], width: usize, which: &[usize]) -> (Vec<f64>, Vec<f64>) {
+    let mut lo = vec![f64::INFINITY; width];
+    let mut hi = vec![f64::NEG_INFINITY; width];
+    for &r in which {
+        for (j, &v) in rows[r * width..(r + 1) * width].iter().enumerate() {
+            lo[j] = lo[j].min(v);
+            hi[j] = hi[j].max(v);
+        }
+    }
+    (lo, hi)
 }
 
 pub(crate) fn mean_std(rows: &[f64], width: usize, which: &[usize]) -> (Vec<f64>, Vec<f64>) {

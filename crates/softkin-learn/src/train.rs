@@ -1,6 +1,6 @@
 //! Training: hyper-parameters, the training loop on candle (CPU, f32), early stopping.
 
-use crate::network::{mean_std, Activation, Architecture, LayerWeights, Normalisation};
+use crate::network::{mean_std, min_max, Activation, Architecture, LayerWeights, Normalisation};
 use crate::rng::Rng;
 use crate::{LearnError, ModelMetadata, TrainedModel, TrainingSet, MODEL_FORMAT, MODEL_VERSION};
 use candle_core::{DType, Device, Tensor, Var};
@@ -258,11 +258,16 @@ pub fn fit_with(
     let (n_in, n_out) = (set.input_len(), set.output_len());
     let (input_mean, input_std) = mean_std(set.inputs(), n_in, &train_rows);
     let (output_mean, output_std) = mean_std(set.targets(), n_out, &train_rows);
+    // The range over all rows, validation included: every input the network was shown.
+    let all_rows: Vec<usize> = (0..set.len()).collect();
+    let (input_min, input_max) = min_max(set.inputs(), n_in, &all_rows);
     let norm = Normalisation {
         input_mean,
         input_std,
         output_mean,
         output_std,
+        input_min,
+        input_max,
     };
     let arch = Architecture {
         inputs: n_in,
@@ -432,6 +437,7 @@ pub fn fit_with(
         },
         rejected: set.rejected().to_vec(),
         source: set.source().clone(),
+        weights_checksum: None,
     };
     TrainedModel::from_parts(metadata, weights)
 }

@@ -310,6 +310,49 @@ fn model_folder_errors_are_clear() {
     let err = TrainedModel::load(&bad).unwrap_err().to_string();
     assert!(err.contains("model.safetensors is corrupt"), "{err}");
 
+    // Weights that still parse but were changed (one byte of a value flipped), or weights of
+    // another training beside this metadata: the checksum in model.json refuses them.
+    let flipped = dir.path().join("flipped");
+    model.save(&flipped).unwrap();
+    let mut bytes = std::fs::read(flipped.join("model.safetensors")).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 0x01;
+    std::fs::write(flipped.join("model.safetensors"), &bytes).unwrap();
+    let err = TrainedModel::load(&flipped).unwrap_err().to_string();
+    assert!(
+        err.contains("does not match its metadata: checksum"),
+        "{err}"
+    );
+    // A version 1 model (no checksum, no training range) still loads.
+    let v1 = dir.path().join("v1");
+    model.save(&v1).unwrap();
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(v1.join("model.json")).unwrap()).unwrap();
+    json["version"] = serde_json::json!(1);
+    let o = json.as_object_mut().unwrap();
+    o.remove("weights_checksum").unwrap();
+    let n = o["normalisation"].as_object_mut().unwrap();
+    n.remove("input_min").unwrap();
+    n.remove("input_max").unwrap();
+    std::fs::write(v1.join("model.json"), json.to_string()).unwrap();
+    let old = TrainedModel::load(&v1).unwrap();
+    assert!(old
+        .metadata()
+        .normalisation
+        .out_of_range(&[1e9, 1e9, 1e9])
+        .is_empty());
+    // The recorded range: the training inputs' extremes.
+    let norm = &model.metadata().normalisation;
+    let (lo, hi) = (norm.input_min.clone(), norm.input_max.clone());
+    assert_eq!(lo[0], x.iter().map(|r| r[0]).fold(f64::INFINITY, f64::min));
+    assert_eq!(
+        hi[1],
+        x.iter().map(|r| r[1]).fold(f64::NEG_INFINITY, f64::max)
+    );
+    assert!(norm.out_of_range(&[lo[0], hi[1], lo[2]]).is_empty());
+    let outside = norm.out_of_range(&[hi[0] + 0.1, hi[1], lo[2]]);
+    assert_eq!(outside, vec![(0, hi[0] + 0.1, lo[0], hi[0])]);
+
     // Corrupt metadata.
     std::fs::write(bad.join("model.json"), "{ not json").unwrap();
     let err = TrainedModel::load(&bad).unwrap_err().to_string();
