@@ -24,7 +24,7 @@ pub enum Command {
     /// Simulate an actuator design with the built-in Cosserat-rod solver: one load case, or a
     /// sweep of pressures (Latin hypercube with --cases/--seed, or a grid with --grid).
     ///
-    /// Pressures accept unit suffixes: 23000, 23000Pa, 23kPa, 230mbar, 0.23bar. A case that does
+    /// Pressures accept unit suffixes in any case: 23000, 23000Pa, 23kPa, 230mbar, 0.23bar, 3.3psi (and 0.023MPa, as written). A case that does
     /// not converge is reported on stderr and recorded under `failed` in the dataset.
     Simulate(SimulateArgs),
     /// Real FEA: mesh the design with gmsh and solve load cases with CalculiX, in a resumable
@@ -97,12 +97,12 @@ pub struct ConvertArgs {
 
 #[derive(Debug, Args)]
 pub struct FitArgs {
-    /// Representation to fit.
-    #[arg(long, value_enum)]
+    /// Representation to fit (`--model` is the older name).
+    #[arg(long = "representation", visible_alias = "model", value_enum)]
     pub model: ModelChoice,
     /// Dataset: a softkin-dataset JSON file, a NumPy `.npz`, a samples.csv (with points.csv
-    /// beside it), or a folder holding samples.csv and points.csv.
-    #[arg(long)]
+    /// beside it), or a folder holding samples.csv and points.csv (`--input` is the older name).
+    #[arg(long = "dataset", visible_alias = "input")]
     pub input: PathBuf,
     /// Fits file to write. For a single model, exactly this path; for `--model all`, the model's
     /// name goes before the extension (fits.json → fits.pcc.json, fits.epcc.json,
@@ -190,6 +190,10 @@ pub struct SimulateArgs {
     /// Sweep: a grid of this many pressures per chamber over [0, pressure].
     #[arg(long)]
     pub grid: Option<usize>,
+    /// Sample ids are PREFIX-0001, PREFIX-0002, … (default `case`): distinct prefixes keep the
+    /// samples of distinct sweeps (training, held-out) apart.
+    #[arg(long, default_value = "case")]
+    pub id_prefix: String,
     /// Dataset file to write: softkin-dataset JSON, or the NumPy form for a `.npz` name.
     #[arg(long)]
     pub output: PathBuf,
@@ -204,8 +208,8 @@ pub struct DemoArgs {
     /// the FEA comparison beside the built-in simulator's.
     #[arg(long)]
     pub fea: bool,
-    /// Element size of the demo's FEA mesh [m].
-    #[arg(long, default_value_t = 0.008)]
+    /// Element size of the demo's FEA mesh [m; or with a unit: 8mm, 0.8cm].
+    #[arg(long, default_value = "0.008", value_parser = crate::simulate::parse_length)]
     pub fea_mesh_size: f64,
 }
 
@@ -274,8 +278,8 @@ pub struct FeaRunArgs {
     /// Gravity in the base frame [m/s²] for every case (a CSV's own gravity columns win).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
     pub gravity: Option<Vec<f64>>,
-    /// Element size [m] (default: the design's [mesh] size).
-    #[arg(long)]
+    /// Element size [m; or with a unit: 8mm, 0.8cm] (default: the design's [mesh] size).
+    #[arg(long, value_parser = crate::simulate::parse_length)]
     pub mesh_size: Option<f64>,
     /// Points per output path.
     #[arg(long, default_value_t = 50)]
@@ -389,11 +393,11 @@ pub enum LearnModel {
 
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// Training dataset (softkin-dataset JSON or the CSV pair); its samples are fitted first.
+    /// Training dataset (softkin-dataset JSON, NPZ or the CSV pair); its samples are fitted first.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// Representation whose parameters the network predicts.
-    #[arg(long, value_enum)]
+    /// Representation whose parameters the network predicts (`--model` is the older name).
+    #[arg(long = "representation", visible_alias = "model", value_enum)]
     pub model: LearnModel,
     /// Hidden layer widths, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "64,64")]

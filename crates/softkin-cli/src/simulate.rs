@@ -74,15 +74,50 @@ fn check_memory(cases: usize, options: &softkin_sim::SolveOptions) -> Result<()>
 /// A pressure with an optional unit suffix (Pa, kPa, mbar, bar) → Pa.
 pub fn parse_pressure(text: &str) -> Result<f64> {
     let t = text.trim();
-    let (number, scale) = [("kPa", 1e3), ("mbar", 100.0), ("bar", 1e5), ("Pa", 1.0)]
+    // `MPa` only as written, so that `mpa` (milli-pascal?) is never taken for mega; the others
+    // in any case. Longest suffix first (`mbar` before `bar`, `kpa` before `pa`).
+    let lower = t.to_ascii_lowercase();
+    let found = if let Some(n) = t.strip_suffix("MPa") {
+        Some((n, 1e6))
+    } else if lower.ends_with("mpa") {
+        bail!(
+            "--pressure: {text:?}: write megapascal as `MPa` (the unit is case-sensitive only \
+             there); the other units are Pa, kPa, mbar, bar and psi in any case"
+        );
+    } else {
+        [
+            ("kpa", 1e3),
+            ("mbar", 100.0),
+            ("bar", 1e5),
+            ("psi", 6_894.757_293_168_361),
+            ("pa", 1.0),
+        ]
         .iter()
-        .find_map(|(suffix, scale)| t.strip_suffix(suffix).map(|n| (n, *scale)))
-        .unwrap_or((t, 1.0));
+        .find_map(|(suffix, scale)| lower.strip_suffix(suffix).map(|n| (&t[..n.len()], *scale)))
+    };
+    let (number, scale) = found.unwrap_or((t, 1.0));
     match number.trim().parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v * scale),
         _ => bail!(
-            "--pressure: {text:?} is not a pressure; give a number in Pa or with a unit: 23000, 23kPa, 230mbar, 0.23bar"
+            "--pressure: {text:?} is not a pressure; give a number in Pa or with a unit: 23000, \
+             23kPa, 230mbar, 0.23bar, 3.3psi, 0.023MPa"
         ),
+    }
+}
+
+/// A length with an optional unit suffix (m, cm, mm; any case) → m: for clap's value parser.
+pub fn parse_length(text: &str) -> std::result::Result<f64, String> {
+    let t = text.trim();
+    let lower = t.to_ascii_lowercase();
+    let (number, scale) = [("mm", 1e-3), ("cm", 1e-2), ("m", 1.0)]
+        .iter()
+        .find_map(|(suffix, scale)| lower.strip_suffix(suffix).map(|n| (&t[..n.len()], *scale)))
+        .unwrap_or((t, 1.0));
+    match number.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v * scale),
+        _ => Err(format!(
+            "{text:?} is not a length; give metres or a unit: 0.008, 8mm, 0.8cm"
+        )),
     }
 }
 
@@ -277,11 +312,30 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
             serde_json::json!({ "kind": "single" }),
         ),
     };
+    if a.id_prefix.is_empty() || a.id_prefix.contains(|c: char| c.is_control() || c == ',') {
+        bail!(
+            "--id-prefix {:?}: give a non-empty prefix without commas or control characters",
+            a.id_prefix
+        );
+    }
+    // Identical cases (a grid over a zero range, say) are solved once each but say nothing new.
+    let distinct: std::collections::HashSet<Vec<u64>> = cases
+        .iter()
+        .map(|p| p.iter().map(|x| x.to_bits()).collect())
+        .collect();
+    if distinct.len() < cases.len() {
+        eprintln!(
+            "warning: the sweep's {} cases hold only {} distinct pressure sets (a range of 0 in \
+             some chamber?); the duplicates are written as separate samples",
+            cases.len(),
+            distinct.len()
+        );
+    }
     let width = cases.len().to_string().len().max(4);
     let cases: Vec<(String, LoadCase)> = cases
         .into_iter()
         .enumerate()
-        .map(|(i, p)| (format!("case-{:0width$}", i + 1), make(p)))
+        .map(|(i, p)| (format!("{}-{:0width$}", a.id_prefix, i + 1), make(p)))
         .collect();
     let (samples, failed) = run_cases(&sim, &cases);
     for f in &failed {

@@ -1642,3 +1642,78 @@ fn a_sweep_beyond_the_memory_is_refused_before_solving() {
     );
     assert!(!dir.path().join("big.json").exists());
 }
+
+#[test]
+fn units_in_any_case_id_prefixes_and_the_new_flag_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let run = |args: &[&str]| {
+        let o = softkin(args, d);
+        assert!(o.status.success(), "{args:?}: {:?}", text(&o));
+        o
+    };
+    let pressure = |file: &str| -> f64 {
+        let v: Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(file)).unwrap()).unwrap();
+        v["samples"][0]["pressure"][0].as_f64().unwrap()
+    };
+    for (given, pa) in [
+        ("23KPA", 23_000.0),
+        ("230MBar", 23_000.0),
+        ("0.023MPa", 23_000.0),
+        ("1psi", 6_894.757_293_168_361),
+    ] {
+        run(&[
+            "simulate",
+            "--pressure",
+            &format!("{given},0,0"),
+            "--output",
+            "u.json",
+        ]);
+        assert!((pressure("u.json") - pa).abs() < 1e-9 * pa, "{given}");
+    }
+    expect_exit_2(
+        d,
+        &["simulate", "--pressure", "1mpa,0,0", "--output", "u.json"],
+        &["`MPa`"],
+    );
+    // Sweeps with their own ids, and a warning for identical cases.
+    let o = run(&[
+        "simulate",
+        "--grid",
+        "2",
+        "--pressure",
+        "0,0,1bar",
+        "--id-prefix",
+        "held",
+        "--output",
+        "g.json",
+    ]);
+    assert!(
+        text(&o).1.contains("only 2 distinct pressure sets"),
+        "{:?}",
+        text(&o)
+    );
+    let g: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("g.json")).unwrap()).unwrap();
+    assert_eq!(g["samples"][7]["id"], "held-0008");
+    // --representation/--dataset, with --model/--input still working.
+    run(&[
+        "fit",
+        "--representation",
+        "pcc",
+        "--dataset",
+        "g.json",
+        "--output",
+        "a.json",
+    ]);
+    run(&[
+        "fit", "--model", "pcc", "--input", "g.json", "--output", "b.json",
+    ]);
+    let fits = |f: &str| -> Value {
+        serde_json::from_str::<Value>(&std::fs::read_to_string(d.join(f)).unwrap()).unwrap()
+            ["samples"]
+            .clone()
+    };
+    assert_eq!(fits("a.json"), fits("b.json"));
+}
