@@ -4,7 +4,9 @@
 //! build machine has 2 shared cores.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use softkin_sim::{default_design, latin_hypercube, solve, LoadCase, Simulator, SolveOptions};
+use softkin_sim::{
+    default_design, latin_hypercube, solve, LoadCase, ShootingJacobian, Simulator, SolveOptions,
+};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -37,6 +39,20 @@ fn single(c: &mut Criterion) {
         assert!(sol.residual <= 1e-8);
         g.bench_function(format!("simulator/{name}"), |b| {
             b.iter(|| sim.solve(black_box(&case)))
+        });
+    }
+    // The same solves with the forward-difference Jacobian of before, for comparison.
+    let fd = Simulator::new(
+        &design,
+        &SolveOptions {
+            jacobian: ShootingJacobian::ForwardDifference,
+            ..opts.clone()
+        },
+    )
+    .expect("default design");
+    for (name, case) in cases() {
+        g.bench_function(format!("forward-difference-jacobian/{name}"), |b| {
+            b.iter(|| fd.solve(black_box(&case)))
         });
     }
     let (name, case) = &cases()[1];

@@ -42,5 +42,7 @@ pub use design::{
     MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind, SectionProperties, WorkingRange,
     DEFAULT_DESIGN_TOML,
 };
-pub use rod::{path_angle, solve, LoadCase, SimError, Simulator, Solution, SolveOptions};
+pub use rod::{
+    path_angle, solve, LoadCase, ShootingJacobian, SimError, Simulator, Solution, SolveOptions,
+};
 pub use sampling::{grid, latin_hypercube, Rng};

@@ -95,7 +95,7 @@
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
-use nalgebra::{Matrix3, Matrix6, SVector, Vector3, Vector6, U6};
+use nalgebra::{Matrix3, Matrix3x6, Matrix6, SVector, Vector3, Vector6, U6};
 use thiserror::Error;
 
 use crate::design::{Design, DesignError, SectionKind};
@@ -243,6 +243,21 @@ pub struct SolveOptions {
     pub tolerance: f64,
     /// Most Levenberg–Marquardt iterations per attempt, ≥ 1. Default 50.
     pub max_iterations: usize,
+    /// How the shooting Jacobian is computed. Default [`ShootingJacobian::Variational`].
+    pub jacobian: ShootingJacobian,
+}
+
+/// The Jacobian of the shooting residual (tip wrench mismatch) with respect to the base wrench.
+/// Either way the residual, and so the solution, is the same; only the path to it differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ShootingJacobian {
+    /// The variational equations of the rod integrated with it (one pass base → tip for all six
+    /// columns): the force rows are exact (the internal force is affine in the base force), the
+    /// moment rows the RK4 solution of the linearised moment and rotation equations.
+    #[default]
+    Variational,
+    /// Forward differences: six more integrations (step 1e-7 relative).
+    ForwardDifference,
 }
 
 impl Default for SolveOptions {
@@ -253,6 +268,7 @@ impl Default for SolveOptions {
             steps: 100,
             tolerance: 1e-10,
             max_iterations: 50,
+            jacobian: ShootingJacobian::Variational,
         }
     }
 }
@@ -789,6 +805,68 @@ impl Simulator {
         r
     }
 
+    /// The shooting Jacobian ∂residual/∂x at `x` from the variational equations (see
+    /// [`ShootingJacobian::Variational`]).
+    ///
+    /// With the rotation perturbed in the body frame, δR = R[δθ]×, one column per unknown, the
+    /// linearised equations along the rod are δθ' = δu − u × δθ and
+    /// δm' = n × δp' − p' × δn − (R(δθ × c)) × f, where p' = R v, δp' = R(δv − v × δθ), and δv,
+    /// δu come from the constitutive law applied to δ(Rᵀn) = Rᵀδn + (Rᵀn) × δθ and
+    /// δ(Rᵀm) = Rᵀδm + (Rᵀm) × δθ. The internal force is n(s) = n₀ − ∫ρA g: its derivative is
+    /// the identity in the base force and zero in the base moment, at every s and in the RK4
+    /// steps alike. δθ and δm are integrated by the same RK4 steps as the rod, at the same
+    /// stage states.
+    fn variational_jacobian(&self, x: &Vector6<f64>, loads: &Loads) -> Matrix6<f64> {
+        let (fs, ms) = (self.scale_force(), self.scale_moment());
+        // δn: fs·e_k for the three force unknowns, zero for the moments.
+        let mut dn = Matrix3x6::zeros();
+        dn.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+        dn *= fs;
+        let mut theta = Matrix3x6::zeros();
+        let mut dm = Matrix3x6::zeros();
+        dm.fixed_view_mut::<3, 3>(0, 3).fill_with_identity();
+        dm *= ms;
+        let mut y = self.base_state(x);
+        for st in &self.steps {
+            let h = st.h;
+            let (k1, t1, m1) = tangent(&y, &theta, &dm, &dn, &st.c[0], loads);
+            let y2 = y + k1 * (0.5 * h);
+            let (k2, t2, m2) = tangent(
+                &y2,
+                &(theta + t1 * (0.5 * h)),
+                &(dm + m1 * (0.5 * h)),
+                &dn,
+                &st.c[1],
+                loads,
+            );
+            let y3 = y + k2 * (0.5 * h);
+            let (k3, t3, m3) = tangent(
+                &y3,
+                &(theta + t2 * (0.5 * h)),
+                &(dm + m2 * (0.5 * h)),
+                &dn,
+                &st.c[1],
+                loads,
+            );
+            let y4 = y + k3 * h;
+            let (k4, t4, m4) =
+                tangent(&y4, &(theta + t3 * h), &(dm + m3 * h), &dn, &st.c[2], loads);
+            theta += (t1 + (t2 + t3) * 2.0 + t4) * (h / 6.0);
+            dm += (m1 + (m2 + m3) * 2.0 + m4) * (h / 6.0);
+            // The rod's own step, as `rk4` takes it (the same stages, then the normalisation).
+            let mut out = y + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+            let qn = (out[3] * out[3] + out[4] * out[4] + out[5] * out[5] + out[6] * out[6]).sqrt();
+            for i in 3..7 {
+                out[i] /= qn;
+            }
+            y = out;
+        }
+        let mut j = Matrix6::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+        j.fixed_view_mut::<3, 6>(3, 0).copy_from(&(dm / ms));
+        j
+    }
+
     /// Integrate the converged solution once more and sample the outputs.
     fn sample(
         &self,
@@ -911,6 +989,50 @@ fn deriv(y: &State, c: &Coeffs, l: &Loads) -> State {
     ])
 }
 
+/// The rod's derivative at `y` with the derivatives of the rotation perturbations `theta` and
+/// the moment perturbations `dm` (one column per unknown; `dn` the force perturbations), see
+/// `Simulator::variational_jacobian`.
+#[inline(always)]
+fn tangent(
+    y: &State,
+    theta: &Matrix3x6<f64>,
+    dm: &Matrix3x6<f64>,
+    dn: &Matrix3x6<f64>,
+    c: &Coeffs,
+    l: &Loads,
+) -> (State, Matrix3x6<f64>, Matrix3x6<f64>) {
+    let dy = deriv(y, c, l);
+    let (r, v, u) = strains(y, c, l);
+    let n = Vector3::new(y[7], y[8], y[9]);
+    let m = Vector3::new(y[10], y[11], y[12]);
+    let a = r.tr_mul(&n);
+    let b = r.tr_mul(&m);
+    let da = r.tr_mul(dn) + a.cross_matrix() * theta;
+    let db = r.tr_mul(dm) + b.cross_matrix() * theta;
+    let mut dw = Matrix3x6::zeros();
+    dw.row_mut(0).copy_from(&da.row(2));
+    dw.row_mut(1).copy_from(&db.row(0));
+    dw.row_mut(2).copy_from(&db.row(1));
+    let de = c.cb * dw;
+    let mut dv = Matrix3x6::zeros();
+    dv.row_mut(0).copy_from(&(da.row(0) * c.inv_shear));
+    dv.row_mut(1).copy_from(&(da.row(1) * c.inv_shear));
+    dv.row_mut(2).copy_from(&de.row(0));
+    let mut du = Matrix3x6::zeros();
+    du.row_mut(0).copy_from(&de.row(1));
+    du.row_mut(1).copy_from(&de.row(2));
+    du.row_mut(2).copy_from(&(db.row(2) * c.inv_torsion));
+    let dtheta = du - u.cross_matrix() * theta;
+    let dpd = r * (dv - v.cross_matrix() * theta);
+    let pd = r * v;
+    let f = l.g * c.rho_a;
+    // −δp' × n − p' × δn − (R(δθ × c)) × f, with δθ × c = −[c]× δθ.
+    let dmd = n.cross_matrix() * dpd
+        - pd.cross_matrix() * dn
+        - f.cross_matrix() * (r * (c.centroid.cross_matrix() * theta));
+    (dy, dtheta, dmd)
+}
+
 /// One classical RK4 step of length h with coefficients at the start, middle and end.
 #[inline(always)]
 fn rk4(y: &State, h: f64, c: &[Coeffs; 3], l: &Loads) -> State {
@@ -993,6 +1115,10 @@ impl LeastSquaresProblem<f64, U6, U6> for Shooting<'_> {
             return None;
         }
         self.jacobians.set(self.jacobians.get() + 1);
+        if self.sim.opts.jacobian == ShootingJacobian::Variational {
+            let j = self.sim.variational_jacobian(&self.x, self.loads);
+            return j.iter().all(|v| v.is_finite()).then_some(j);
+        }
         let mut j = Matrix6::zeros();
         for k in 0..6 {
             let h = 1e-7 * self.x[k].abs().max(1.0);
@@ -1005,6 +1131,77 @@ impl LeastSquaresProblem<f64, U6, U6> for Shooting<'_> {
             Some(j)
         } else {
             None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::default_design;
+
+    /// The variational Jacobian against central differences of the same residual, away from
+    /// the solution (a wrench that does not balance the loads) and at it.
+    #[test]
+    fn variational_jacobian_matches_central_differences() {
+        let sim = Simulator::new(&default_design(), &SolveOptions::default()).unwrap();
+        let cases = [
+            LoadCase::pressures(vec![23_200.0, 23_200.0, 0.0]).with_gravity([0.0, -9.81, 0.0]),
+            LoadCase::pressures(vec![0.0, 15_000.0, 40_000.0])
+                .with_gravity([3.0, 0.0, -9.0])
+                .with_tip_force([0.05, -0.02, 0.1])
+                .with_tip_moment([0.002, 0.001, -0.003]),
+        ];
+        for case in &cases {
+            let loads = sim.loads(case);
+            let x0 = sim.initial_guess(&loads);
+            let solved = sim.shoot_solve(&loads, x0).0;
+            for x in [x0 + Vector6::new(0.1, -0.2, 0.05, 0.3, -0.1, 0.2), solved] {
+                let j = sim.variational_jacobian(&x, &loads);
+                let mut fd = Matrix6::zeros();
+                for k in 0..6 {
+                    let h = 1e-5 * x[k].abs().max(1.0);
+                    let (mut xp, mut xm) = (x, x);
+                    xp[k] += h;
+                    xm[k] -= h;
+                    let d = (sim.residual(&xp, &loads) - sim.residual(&xm, &loads)) / (2.0 * h);
+                    fd.set_column(k, &d);
+                }
+                let err = (j - fd).amax() / fd.amax();
+                let rows = (j - fd).fixed_rows::<3>(3).amax() / fd.fixed_rows::<3>(3).amax();
+                eprintln!(
+                    "relative difference {err:.2e}, moment rows {rows:.2e}, max moment entry {:.3}",
+                    fd.fixed_rows::<3>(3).amax()
+                );
+                assert!(rows < 1e-6);
+                assert!(err < 1e-6, "relative difference {err:e}\n{j}\n{fd}");
+            }
+        }
+    }
+
+    #[test]
+    fn both_jacobians_reach_the_same_solution() {
+        let design = default_design();
+        let var = Simulator::new(&design, &SolveOptions::default()).unwrap();
+        let fd = Simulator::new(
+            &design,
+            &SolveOptions {
+                jacobian: ShootingJacobian::ForwardDifference,
+                ..SolveOptions::default()
+            },
+        )
+        .unwrap();
+        for p in [
+            [23_200.0, 23_200.0, 0.0],
+            [0.0, 50_000.0, 10_000.0],
+            [25_000.0; 3],
+        ] {
+            let case = LoadCase::pressures(p.to_vec()).with_gravity([0.0, -9.81, 0.0]);
+            let (a, b) = (var.solve(&case).unwrap(), fd.solve(&case).unwrap());
+            assert!(a.residual <= 1e-10 && b.residual <= 1e-10);
+            let (ta, tb) = (a.tip_position(), b.tip_position());
+            let d = (0..3).map(|i| (ta[i] - tb[i]).abs()).fold(0.0, f64::max);
+            assert!(d < 1e-9 * design.length, "tips differ by {d} m");
         }
     }
 }
