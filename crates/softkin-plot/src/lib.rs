@@ -10,6 +10,8 @@
 //! PNG text uses DejaVu Sans, embedded in the binary (`fonts/`, Bitstream Vera licence), so no
 //! system font discovery and no desktop are needed.
 
+#![warn(missing_docs, clippy::print_stdout, clippy::print_stderr)]
+
 mod errors;
 mod shape;
 mod training;

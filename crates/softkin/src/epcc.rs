@@ -425,6 +425,7 @@ impl ExtendedArc {
 }
 
 #[cfg(test)]
+#[allow(clippy::print_stderr)] // tests report what they measure
 mod tests {
     use super::brent;
 

@@ -12,6 +12,9 @@
 //! then lose only the new file (left empty or missing, which every softkin reader refuses by
 //! name), never older data, and the sync would cost ~5 ms per process on ext4, more than a
 //! one-case simulation. Files get the mode a plain `create` gives (0644 under the usual umask).
+//!
+//! Temporary files a killed process left behind are removed by the next replacement of the same
+//! file (when their process is gone and they have been idle for ten minutes).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -48,11 +51,9 @@ impl AtomicFile {
         let ext = path
             .extension()
             .map_or_else(String::new, |e| format!(".{}", e.to_string_lossy()));
-        let tmp = dir.join(format!(
-            ".{}.tmp{}{ext}",
-            name.to_string_lossy(),
-            std::process::id()
-        ));
+        let name = name.to_string_lossy();
+        remove_stale(&dir, &name, &ext);
+        let tmp = dir.join(format!(".{name}.tmp{}{ext}", std::process::id()));
         Ok(AtomicFile {
             path: path.to_path_buf(),
             tmp,
@@ -78,6 +79,39 @@ impl AtomicFile {
         std::fs::rename(&self.tmp, &self.path)?;
         self.committed = true;
         Ok(())
+    }
+}
+
+/// Remove temporary files that earlier replacements of `dir/name` left behind when their process
+/// was killed: `.NAME.tmpPID[EXT]` whose process no longer exists (Linux: no `/proc/PID`) and
+/// that nothing has written for ten minutes (a folder shared with other machines may hold their
+/// temporary files under PIDs this machine does not know; those are being written).
+fn remove_stale(dir: &Path, name: &str, ext: &str) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let prefix = format!(".{name}.tmp");
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let file = file.to_string_lossy();
+        let Some(rest) = file.strip_prefix(&prefix) else {
+            continue;
+        };
+        let Ok(pid) = rest.strip_suffix(ext).unwrap_or(rest).parse::<u32>() else {
+            continue;
+        };
+        let idle = entry
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age > std::time::Duration::from_secs(600));
+        if pid != std::process::id() && idle && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_file(entry.path());
+        }
     }
 }
 
@@ -135,6 +169,37 @@ mod tests {
         write_atomic(&path, b"new").unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"new");
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn stale_temporary_files_of_dead_processes_are_removed() {
+        if !Path::new("/proc/self").exists() {
+            return;
+        }
+        let dir = scratch("stale");
+        let path = dir.join("fits.json");
+        // PID 4194304 exceeds Linux's largest (2^22): no such process. One file idle for an
+        // hour, one just written (perhaps by another machine), one of this process.
+        let dead_old = dir.join(".fits.json.tmp4194304.json");
+        let dead_new = dir.join(".fits.json.tmp4194303.json");
+        let other = dir.join(".other.json.tmp4194304.json");
+        for f in [&dead_old, &dead_new, &other] {
+            std::fs::write(f, b"half").unwrap();
+        }
+        let hour_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+        for f in [&dead_old, &other] {
+            std::fs::File::options()
+                .write(true)
+                .open(f)
+                .unwrap()
+                .set_modified(hour_ago)
+                .unwrap();
+        }
+        write_atomic(&path, b"new").unwrap();
+        assert!(!dead_old.exists(), "the idle file of a dead process stays");
+        assert!(dead_new.exists(), "a file written just now was removed");
+        assert!(other.exists(), "another target's file was removed");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -38,6 +38,8 @@
 //! assert!(fit.mean_deviation < 1e-12);
 //! ```
 
+#![warn(missing_docs, clippy::print_stdout, clippy::print_stderr)]
+
 pub use nalgebra;
 
 mod backbone;
