@@ -14,6 +14,23 @@ use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 /// frame is O(h⁴) in the step h.
 ///
 /// Returns one frame per point, origin at the point. Panics if the two slices differ in length.
+///
+/// ```
+/// use softkin::{double_reflection, Frame, Point3, Vector3};
+/// // A planar quarter circle in the x–z plane: its RMF normal stays in the plane, so the
+/// // frame at the end is the base frame turned by 90° about +y.
+/// let n = 200;
+/// let (points, tangents): (Vec<Point3>, Vec<Vector3>) = (0..=n)
+///     .map(|i| {
+///         let a = std::f64::consts::FRAC_PI_2 * i as f64 / n as f64;
+///         (Point3::new(1.0 - a.cos(), 0.0, a.sin()), Vector3::new(a.sin(), 0.0, a.cos()))
+///     })
+///     .unzip();
+/// let frames = double_reflection(&points, &tangents, &Frame::identity());
+/// let r = frames[n].rotation.to_rotation_matrix();
+/// assert!((r.matrix().column(0) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12); // n
+/// assert!((r.matrix().column(1) - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-12); // b
+/// ```
 pub fn double_reflection(points: &[Point3], tangents: &[Vector3], initial: &Frame) -> Vec<Frame> {
     assert_eq!(points.len(), tangents.len(), "one tangent per point");
     let mut frames = Vec::with_capacity(points.len());

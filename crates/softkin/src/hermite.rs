@@ -131,6 +131,21 @@ impl HermiteSpline {
     /// objective with its gradient and Hessian (one projection of every point each: typically
     /// 5–10 for the mean, 4–8 for least squares; more on near-planar shapes whose mean minimum
     /// lies on many kinks); nothing is allocated per iteration.
+    ///
+    /// ```
+    /// use softkin::{CcArc, Curve, HermiteSpline, Objective, Point3};
+    /// // The backbone of a 90° arc of 0.1 m, and its tip tangent.
+    /// let arc = CcArc { kappa: std::f64::consts::FRAC_PI_2 / 0.1, phi: 0.0, length: 0.1 };
+    /// let backbone: Vec<Point3> = (0..50).map(|i| arc.eval(i as f64 / 49.0)).collect();
+    /// let t1 = arc.tip_frame().rotation * softkin::Vector3::z_axis();
+    /// let (spline, report) =
+    ///     HermiteSpline::fit(&backbone, t1, 1e-10, Objective::MeanDeviation)?;
+    /// assert!(report.converged);
+    /// let mean = report.nearest.iter().map(|n| n.distance).sum::<f64>() / 50.0;
+    /// assert!(mean < 1e-5); // a cubic is within ~7 µm of a 90° arc of 100 mm
+    /// assert_eq!(spline.tip(), backbone[49]);
+    /// # Ok::<(), softkin::FitError>(())
+    /// ```
     pub fn fit(
         backbone: &[Point3],
         tip_tangent: UnitVector3,

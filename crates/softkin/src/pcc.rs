@@ -85,6 +85,17 @@ impl CcArc {
     /// chord makes the angle α = atan2(d, z) with +z, the bending angle is θ = 2α, κ = 2 sin α / c
     /// and ℓ = c / sinc α. Bending past 90° (z < d) and past 180° (z < 0) is covered; a tip at the
     /// origin or on the −z axis (no such arc) is an error.
+    ///
+    /// ```
+    /// use softkin::{CcArc, Curve, Point3};
+    /// // A quarter circle of radius 0.1 m bending toward +x: tip at (r, 0, r).
+    /// let arc = CcArc::through_tip(&Point3::new(0.1, 0.0, 0.1))?;
+    /// assert!((arc.kappa - 10.0).abs() < 1e-12 && arc.phi.abs() < 1e-12);
+    /// assert!((arc.length - std::f64::consts::FRAC_PI_2 * 0.1).abs() < 1e-12);
+    /// assert!((arc.eval(1.0) - Point3::new(0.1, 0.0, 0.1)).norm() < 1e-15);
+    /// assert!(CcArc::through_tip(&Point3::new(0.0, 0.0, -0.1)).is_err());
+    /// # Ok::<(), softkin::FitError>(())
+    /// ```
     pub fn through_tip(tip: &Point3) -> Result<CcArc, FitError> {
         if !(tip.x.is_finite() && tip.y.is_finite() && tip.z.is_finite()) {
             return Err(FitError::Degenerate(
