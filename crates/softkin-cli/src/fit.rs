@@ -6,10 +6,7 @@ use crate::output::outln;
 use crate::table::summary_table;
 use anyhow::Result;
 use rayon::prelude::*;
-use softkin::{
-    fit_sample, FitError, FitOptions, FitsFile, Model, Objective, RejectedSample, Sample,
-    SampleFit, FITS_FORMAT,
-};
+use softkin::{fit_dataset, fit_sample, FitError, FitOptions, Model, Objective, Sample, SampleFit};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -52,69 +49,38 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         },
         ..FitOptions::default()
     };
-    let samples = &loaded.dataset.samples;
-    let total = samples.len() + loaded.rejected.len();
-    // Problems every model shares: the file's own rejections and samples that cannot be
-    // condensed to a backbone and reference frame.
-    let mut rejected = loaded.rejected.clone();
-    let file_index = loaded.file_indices();
-    let mut usable: Vec<&Sample> = Vec::with_capacity(samples.len());
-    let mut usable_index: Vec<usize> = Vec::with_capacity(samples.len());
-    let condensed: Vec<_> = if samples.len() < 2 {
-        samples.iter().map(|s| s.condense().err()).collect()
-    } else {
-        samples.par_iter().map(|s| s.condense().err()).collect()
-    };
-    for ((s, &index), e) in samples.iter().zip(&file_index).zip(condensed) {
-        match e {
-            None => {
-                usable.push(s);
-                usable_index.push(index);
-            }
-            Some(e) => rejected.push(RejectedSample {
-                index,
-                id: Some(s.id.clone()),
-                reason: e.to_string(),
-            }),
-        }
-    }
-    for r in &rejected {
-        eprintln!("rejected: {r}");
-    }
-    let mut any_rejected = !rejected.is_empty();
+    let total = loaded.dataset.samples.len() + loaded.rejected.len();
+    // Each rejection is printed once, however many models share it.
+    let mut printed = std::collections::HashSet::new();
+    let mut any_rejected = false;
     for model in models {
         let output = output_path(a, model);
-        let results = fit_all(&usable, model, &options);
-        let mut fits = Vec::with_capacity(results.len());
-        let mut model_rejected = rejected.clone();
-        for ((s, &index), r) in usable.iter().zip(&usable_index).zip(results) {
-            match r {
-                Ok(f) => fits.push(f),
-                Err(e) => {
-                    let r = RejectedSample {
-                        index,
-                        id: Some(s.id.clone()),
-                        reason: format!("{model} fit failed: {e}"),
-                    };
-                    eprintln!("rejected: {r}");
-                    model_rejected.push(r);
-                    any_rejected = true;
-                }
+        let bar = crate::progress::bar(
+            loaded.dataset.samples.len(),
+            PROGRESS_FROM,
+            model.name(),
+            "samples",
+        );
+        let tick = || {
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+        };
+        let record = serde_json::json!({
+            "file": a.input.display().to_string(),
+            "samples": total,
+            "source": loaded.dataset.source,
+        });
+        let file = fit_dataset(&loaded, model, &options, record, &tick);
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        for r in &file.rejected {
+            any_rejected = true;
+            if printed.insert((r.index, r.reason.clone())) {
+                eprintln!("rejected: {r}");
             }
         }
-        model_rejected.sort_by_key(|r| r.index);
-        let file = FitsFile {
-            format: FITS_FORMAT.into(),
-            version: 1,
-            model,
-            dataset: serde_json::json!({
-                "file": a.input.display().to_string(),
-                "samples": total,
-                "source": loaded.dataset.source,
-            }),
-            samples: fits,
-            rejected: model_rejected,
-        };
         write_atomic(&output, &file.to_json_string())?;
         let unconverged = file.samples.iter().filter(|f| !f.converged).count();
         outln!(

@@ -446,6 +446,61 @@ fn record<T: serde::Serialize>(r: &T) -> String {
     serde_json::to_string(r).expect("a fits record serialises to JSON")
 }
 
+/// Fit `model` to every usable sample of `loaded` on all cores, with the bookkeeping a fits
+/// file needs: the samples the dataset reader rejected, those that cannot be condensed to a
+/// backbone and reference frame, and those whose fit failed ("pcc fit failed: …") all go to
+/// `rejected`, sorted by their position in the dataset file; the others to `samples`, in file
+/// order. `dataset` is stored as the file's `dataset` record (its file name, sample count and
+/// provenance, say). `fitted` is called once per sample done (for a progress bar; it may run on
+/// any thread).
+pub fn fit_dataset(
+    loaded: &crate::LoadedDataset,
+    model: Model,
+    options: &FitOptions,
+    dataset: serde_json::Value,
+    fitted: &(dyn Fn() + Sync),
+) -> FitsFile {
+    let samples = &loaded.dataset.samples;
+    let index = loaded.file_indices();
+    let fit = |s: &Sample| {
+        let r = fit_sample(s, model, options);
+        fitted();
+        r
+    };
+    let results: Vec<Result<SampleFit, FitError>> = if samples.len() < 2 {
+        samples.iter().map(fit).collect()
+    } else {
+        samples.par_iter().map(fit).collect()
+    };
+    let mut rejected = loaded.rejected.clone();
+    let mut fits = Vec::with_capacity(samples.len());
+    for ((s, &index), r) in samples.iter().zip(&index).zip(results) {
+        match r {
+            Ok(f) => fits.push(f),
+            // A sample that cannot be condensed is no sample for any model: its reason as is.
+            Err(FitError::Backbone(e)) => rejected.push(RejectedSample {
+                index,
+                id: Some(s.id.clone()),
+                reason: e.to_string(),
+            }),
+            Err(e) => rejected.push(RejectedSample {
+                index,
+                id: Some(s.id.clone()),
+                reason: format!("{model} fit failed: {e}"),
+            }),
+        }
+    }
+    rejected.sort_by_key(|r| r.index);
+    FitsFile {
+        format: FITS_FORMAT.into(),
+        version: 1,
+        model,
+        dataset,
+        samples: fits,
+        rejected,
+    }
+}
+
 /// Fit `model` to one sample: condense it ([`Sample::condense`]) and fit the backbone.
 pub fn fit_sample(
     sample: &Sample,

@@ -62,8 +62,8 @@ pub use dataset::{
 pub use epcc::ExtendedArc;
 pub use evaluate::{angle_between, evaluate, Evaluation, Summary, TipErrors};
 pub use fit::{
-    fit_backbone, fit_sample, Configuration, FitError, FitOptions, FitsFile, Model, Params,
-    SampleFit, DEFAULT_RELATIVE_ACCURACY, FITS_FORMAT,
+    fit_backbone, fit_dataset, fit_sample, Configuration, FitError, FitOptions, FitsFile, Model,
+    Params, SampleFit, DEFAULT_RELATIVE_ACCURACY, FITS_FORMAT,
 };
 pub use frames::{
     double_reflection, frame_from_column_major, frame_to_column_major, rmf, DEFAULT_FRAME_STEPS,

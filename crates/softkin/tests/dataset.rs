@@ -398,3 +398,51 @@ fn csv_round_trip() {
     let e = with_inputs.to_csv_strings().unwrap_err();
     assert!(e.contains("sample 1 (\"c2\") has inputs"), "{e}");
 }
+
+#[test]
+fn fit_dataset_keeps_the_bookkeeping_of_rejections() {
+    // Sample 0 good, 1 rejected by the reader (2 paths), 2 not condensable (a missing tip
+    // marker), 3 good.
+    let good = |id: &str| {
+        let mut s = Sample::from_paths(id, surface_paths(&arc(), 0.0175, 3, 8, 256));
+        s.pressure = vec![1.0, 2.0, 3.0];
+        s
+    };
+    let mut no_tip = good("c2");
+    no_tip.paths[1][7] = None;
+    let mut d = Dataset {
+        source: serde_json::json!({}),
+        samples: vec![good("c0"), good("c1"), no_tip, good("c3")],
+        failed: vec![],
+    };
+    d.samples[1].paths.pop();
+    let loaded = Dataset::from_json_str(&d.to_json_string()).unwrap();
+    assert_eq!(loaded.rejected.len(), 1);
+    let count = std::sync::atomic::AtomicUsize::new(0);
+    let tick = || {
+        count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    };
+    let file = softkin::fit_dataset(
+        &loaded,
+        Model::Pcc,
+        &FitOptions::default(),
+        serde_json::json!({"file": "x.json"}),
+        &tick,
+    );
+    assert_eq!(count.into_inner(), 3);
+    let ids: Vec<&str> = file.samples.iter().map(|f| f.id.as_str()).collect();
+    assert_eq!(ids, ["c0", "c3"]);
+    let rejected: Vec<(usize, &str)> = file
+        .rejected
+        .iter()
+        .map(|r| (r.index, r.reason.as_str()))
+        .collect();
+    assert_eq!(rejected[0].0, 1);
+    assert!(rejected[0].1.contains("path(s) given"), "{rejected:?}");
+    assert_eq!(rejected[1].0, 2);
+    assert!(
+        rejected[1].1.contains("tip point (point 7) is missing"),
+        "{rejected:?}"
+    );
+    assert_eq!(file.dataset["file"], "x.json");
+}
