@@ -52,6 +52,7 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
     let total = loaded.dataset.samples.len() + loaded.rejected.len();
     // Each rejection is printed once, however many models share it.
     let mut printed = std::collections::HashSet::new();
+    let mut printed_warnings = std::collections::HashSet::new();
     let mut any_rejected = false;
     for model in models {
         let output = output_path(a, model);
@@ -82,6 +83,23 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
             }
         }
         write_atomic(&output, &file.to_json_string())?;
+        let warned: Vec<&SampleFit> = file
+            .samples
+            .iter()
+            .filter(|f| !f.warnings.is_empty())
+            .collect();
+        if let Some(first) = warned.first() {
+            let line = format!("{}: {}", first.id, first.warnings[0]);
+            // The base-frame warnings are the same for every representation: said once.
+            if printed_warnings.insert(line.clone()) {
+                eprintln!(
+                    "warning: {} of {} {model} fits carry warnings (`warnings` in {}); the first, {line}",
+                    warned.len(),
+                    file.samples.len(),
+                    output.display()
+                );
+            }
+        }
         let unconverged = file.samples.iter().filter(|f| !f.converged).count();
         outln!(
             "{model}: {} of {total} samples fitted{} → {}",

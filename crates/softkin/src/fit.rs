@@ -313,6 +313,56 @@ pub struct SampleFit {
     pub iterations: usize,
     /// Whether the optimiser met its convergence test (true for closed forms).
     pub converged: bool,
+    /// Why the fit stopped (`converged` is its summary). Fits files of older softkins lack it:
+    /// read as `unrecorded`.
+    #[serde(default = "TerminationReason::unknown")]
+    pub termination: TerminationReason,
+    /// What a user should know about this fit (a broken convention of the data, a fit at a
+    /// bound), empty when none.
+    #[serde(default)]
+    pub warnings: Vec<String>,
+}
+
+/// Why a fit stopped (the fits files' `termination`, snake_case).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TerminationReason {
+    /// A closed form (PCC): nothing to iterate.
+    ClosedForm,
+    /// The convergence test was met (the predicted remaining decrease below 1e-13 of the
+    /// objective; for EPCC the bracketed search closed).
+    Converged,
+    /// A step failed where the model promised less than the objective's evaluation noise
+    /// (1e-10 relative): the minimum to that noise. Counts as converged.
+    NoiseFloor,
+    /// A tangent scale at its bound (e^±8 of the backbone length): the shape wants a corner
+    /// or a loop. Not converged.
+    AtScaleBound,
+    /// The fitted spline is more than 3× as long as the backbone: it runs away between the
+    /// points (a backbone that does not start at the clamped base?). Not converged.
+    TooLong,
+    /// The evaluation budget (100) ran out. Not converged.
+    MaxIterations,
+    /// The Hessian could not be inverted. Not converged.
+    SingularHessian,
+    /// Read from a fits file that did not record it.
+    Unrecorded,
+}
+
+impl TerminationReason {
+    /// Whether this ending counts as converged.
+    pub fn is_converged(self) -> bool {
+        matches!(
+            self,
+            TerminationReason::ClosedForm
+                | TerminationReason::Converged
+                | TerminationReason::NoiseFloor
+        )
+    }
+
+    fn unknown() -> TerminationReason {
+        TerminationReason::Unrecorded
+    }
 }
 
 /// A `softkin-fits` file.
@@ -511,25 +561,46 @@ pub fn fit_sample(
     let (backbone, reference) = sample.condense()?;
     let length: f64 = polyline_length(&backbone.points);
     let accuracy = options.relative_accuracy * length;
-    let (config, iterations, converged, e) = if model == Model::Hermite {
+    let mut warnings = convention_warnings(&backbone.points, length);
+    let (config, iterations, termination, e) = if model == Model::Hermite {
         // The fit's own final nearest points are the deviations, to the same accuracy.
         let (h, report) =
             HermiteSpline::fit(&backbone.points, reference.t, accuracy, options.objective)?;
         let tip = rmf(&h, &[1.0], options.frame_steps)[0];
         let deviations = report.nearest.iter().map(|n| n.distance).collect();
         let e = Evaluation::from_deviations(deviations, &tip, &backbone, &reference);
+        match report.termination {
+            TerminationReason::AtScaleBound => warnings.push(format!(
+                "a tangent scale is at its bound (m0 = {:.3e} m, m1 = {:.3e} m, e^±8 of the \
+                 backbone's length): the shape wants a corner or a loop a cubic cannot give",
+                h.m0(),
+                h.m1()
+            )),
+            TerminationReason::TooLong => warnings.push(
+                "the fitted spline is more than 3× as long as the backbone: it runs away \
+                 between the points"
+                    .into(),
+            ),
+            _ => {}
+        }
         (
             Configuration::Hermite(h),
             report.iterations,
-            report.converged,
+            report.termination,
             e,
         )
     } else {
         let (config, iterations, converged) = fit_backbone(&backbone, &reference, model, options)?;
         let tip = config.frame(1.0);
         let e = evaluate(&config, &tip, &backbone, &reference, accuracy);
-        (config, iterations, converged, e)
+        let termination = match (model, converged) {
+            (Model::Pcc, _) => TerminationReason::ClosedForm,
+            (_, true) => TerminationReason::Converged,
+            (_, false) => TerminationReason::MaxIterations,
+        };
+        (config, iterations, termination, e)
     };
+    let converged = termination.is_converged();
     let tip = Frame::from_parts(e.tip_translation.into(), e.tip_rotation);
     let fit = SampleFit {
         id: sample.id.clone(),
@@ -541,6 +612,8 @@ pub fn fit_sample(
         tip_frame: frame_to_column_major(&tip),
         iterations,
         converged,
+        termination,
+        warnings,
     };
     if !fit.is_finite() {
         return Err(FitError::Degenerate(format!(
@@ -548,6 +621,48 @@ pub fn fit_sample(
         )));
     }
     Ok(fit)
+}
+
+/// Warnings when a backbone breaks the base-frame convention (DESIGN.md: clamped at the origin,
+/// leaving along +z): every model assumes it, so such a fit describes another shape.
+fn convention_warnings(points: &[Point3], length: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    let Some(first) = points.first() else {
+        return out;
+    };
+    let offset = first.coords.norm();
+    if offset > 0.01 * length {
+        out.push(format!(
+            "the backbone starts {:.3} mm from the base origin ({:.1} % of its length); every \
+             model is clamped at the origin with its axis along +z (express the data in the \
+             base frame)",
+            offset * 1e3,
+            100.0 * offset / length
+        ));
+    }
+    // The first chord's direction: a clamped actuator leaves the base along +z. A chord of a
+    // bent body is tilted by about half the turn between it and the next chord (equal chords
+    // on a circle: exactly half); beyond that by more than 10°, the data's axis is not +z.
+    let chords: Vec<crate::Vector3> = points
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|c| c.norm() > 0.0)
+        .take(2)
+        .map(|c| c.normalize())
+        .collect();
+    if let Some(d) = chords.first() {
+        let angle = d.z.clamp(-1.0, 1.0).acos().to_degrees();
+        let turn = chords
+            .get(1)
+            .map_or(0.0, |e| d.dot(e).clamp(-1.0, 1.0).acos().to_degrees());
+        if angle - 0.5 * turn > 10.0 {
+            out.push(format!(
+                "the backbone leaves the base {angle:.1}° away from +z; every model leaves the \
+                 base along +z (express the data in the base frame)"
+            ));
+        }
+    }
+    out
 }
 
 pub(crate) fn polyline_length(points: &[Point3]) -> f64 {

@@ -1,6 +1,7 @@
 //! The cubic Hermite spline configuration (paper Section III.A, eqs. 2–8).
 
 use crate::curve::nearest_by_newton;
+use crate::fit::TerminationReason;
 use crate::{Curve, FitError, Nearest, Point3, UnitVector3, Vector3};
 use nalgebra::{Matrix2, Vector2};
 
@@ -29,8 +30,10 @@ pub struct ScaleFitReport {
     /// Evaluations of the objective with its gradient and Hessian (projections of all the
     /// points), both phases.
     pub iterations: usize,
-    /// Whether the solver met its convergence test.
+    /// Whether the solver met its convergence test ([`TerminationReason::is_converged`]).
     pub converged: bool,
+    /// Why the solver stopped.
+    pub termination: TerminationReason,
     /// The nearest point of the fitted spline to each backbone point, accurate to the fit's
     /// accuracy: the deviations of the result.
     pub nearest: Vec<Nearest>,
@@ -162,19 +165,20 @@ impl HermiteSpline {
             ));
         }
         let mut problem = ScaleProblem::new(backbone, tip, tip_tangent, length, accuracy);
-        let mut converged = problem.minimise(objective);
+        let mut termination = problem.minimise(objective);
         // A scale at its bound (e^±8 of the length): the optimum lies beyond any sane
         // actuator (an L-shaped backbone wants m1 → 0, say).
         if problem.mu.amax() >= MU_BOUND {
-            converged = false;
+            termination = TerminationReason::AtScaleBound;
         }
         let spline = problem.spline(&problem.mu);
         // The distances only see the curve near the backbone points; a spline that runs far
         // away between them (a backbone that does not start at the clamped base, say) is not a
         // converged fit of this actuator.
         if spline.arclen(1e-9 * length) > 3.0 * length {
-            converged = false;
+            termination = TerminationReason::TooLong;
         }
+        let converged = termination.is_converged();
         if !spline.m0.is_finite() || !spline.m1.is_finite() {
             return Err(FitError::NotConverged {
                 iterations: problem.evaluations,
@@ -195,6 +199,7 @@ impl HermiteSpline {
             ScaleFitReport {
                 iterations: problem.evaluations,
                 converged,
+                termination,
                 nearest,
             },
         ))
@@ -463,10 +468,10 @@ impl ScaleProblem {
         }
     }
 
-    /// Minimises `objective` from the current iterate; returns whether the convergence test was
-    /// met. The mean starts from the least-squares optimum, which is near it: its kinks then lie
-    /// within reach of a few steps.
-    fn minimise(&mut self, objective: Objective) -> bool {
+    /// Minimises `objective` from the current iterate; returns why it stopped. The mean starts
+    /// from the least-squares optimum, which is near it: its kinks then lie within reach of a
+    /// few steps.
+    fn minimise(&mut self, objective: Objective) -> TerminationReason {
         self.reparameterise(&self.mu.clone());
         let mut at = self.evaluate(&self.mu.clone(), &Vector2::zeros());
         std::mem::swap(&mut self.current, &mut self.trial);
@@ -480,8 +485,13 @@ impl ScaleProblem {
     }
 
     /// Damped Newton on `objective` from the current iterate, whose expansions are `at`, until
-    /// the predicted decrease is below `tol` of the objective; returns whether it got there.
-    fn newton(&mut self, objective: Objective, at: &mut [Taylor; 2], tol: f64) -> bool {
+    /// the predicted decrease is below `tol` of the objective; returns why it stopped.
+    fn newton(
+        &mut self,
+        objective: Objective,
+        at: &mut [Taylor; 2],
+        tol: f64,
+    ) -> TerminationReason {
         let which = match objective {
             Objective::LeastSquares => 0,
             Objective::MeanDeviation => 1,
@@ -499,7 +509,7 @@ impl ScaleProblem {
             // Levenberg–Marquardt damping only where H is not positive definite.
             let shift = definite_shift(&here.h, scale);
             let Some(inv) = (here.h + Matrix2::identity() * shift).try_inverse() else {
-                return false;
+                return TerminationReason::SingularHessian;
             };
             let mut step = -(inv * here.g);
             self.kinks.clear();
@@ -563,11 +573,16 @@ impl ScaleProblem {
                 converged = predicted <= tol * here.f;
             }
             if converged {
-                return true;
+                return TerminationReason::Converged;
             }
             let mu_trial = (self.mu + step).map(|v| v.clamp(-MU_BOUND, MU_BOUND));
             if mu_trial == self.mu {
-                return true;
+                // Held at the scales' bound, or a step below the resolution of μ.
+                return if self.mu.amax() >= MU_BOUND {
+                    TerminationReason::AtScaleBound
+                } else {
+                    TerminationReason::Converged
+                };
             }
             let step = mu_trial - self.mu;
             let trial = self.evaluate(&mu_trial, &step);
@@ -585,7 +600,7 @@ impl ScaleProblem {
                     && length < 0.999 * radius
                     && actual <= tol.max(NOISE_TOL) * here.f
                 {
-                    return true;
+                    return TerminationReason::Converged;
                 }
                 if rho > 0.75 {
                     radius = (2.0 * radius).min(1.0);
@@ -597,7 +612,7 @@ impl ScaleProblem {
                     // A step that fails where the model promises less than the objective's
                     // evaluation noise (the projections' accuracy, round-off in the sums): the
                     // current iterate is the minimum to that noise.
-                    return true;
+                    return TerminationReason::NoiseFloor;
                 }
                 // The minimum of the quadratic through f(0), f'(0) ≈ −predicted-ish slope and
                 // f(step): backtracking by a factor in [0.1, 0.5].
@@ -606,7 +621,7 @@ impl ScaleProblem {
                 radius = t.clamp(0.1, 0.5) * length;
             }
         }
-        false
+        TerminationReason::MaxIterations
     }
 }
 

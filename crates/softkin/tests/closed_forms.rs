@@ -3,7 +3,7 @@
 use softkin::nalgebra::{Rotation3, UnitQuaternion};
 use softkin::{
     angle_between, fit_sample, rmf, surface_paths, CcArc, Curve, ExtendedArc, FitOptions, Frame,
-    Model, Params, Point3, Sample, Vector3,
+    Model, Params, Point3, Sample, TerminationReason, Vector3,
 };
 use std::f64::consts::PI;
 
@@ -579,4 +579,119 @@ fn hermite_on_exact_arcs_reaches_the_brute_force_optimum() {
             "{name}: fit mean {f_fit:e} more than 0.1 % above the brute-force optimum {brute:e}"
         );
     }
+}
+
+#[test]
+fn fits_record_why_they_stopped_and_warn_of_broken_conventions() {
+    // Exact arcs up to 300°: PCC is a closed form, the others converge, nothing to warn of (a
+    // bent body's first chord is tilted by half the turn to the next: no false alarm).
+    for theta_deg in [10.0, 90.0, 300.0] {
+        let length = 0.1;
+        let arc = CcArc {
+            kappa: f64::to_radians(theta_deg) / length,
+            phi: 0.4,
+            length,
+        };
+        let sample = arc_sample(&arc, 30);
+        for (model, expected) in [
+            (Model::Pcc, &[TerminationReason::ClosedForm][..]),
+            (Model::Epcc, &[TerminationReason::Converged][..]),
+            (
+                Model::Hermite,
+                &[TerminationReason::Converged, TerminationReason::NoiseFloor][..],
+            ),
+        ] {
+            let fit = fit_sample(&sample, model, &FitOptions::default()).unwrap();
+            assert!(
+                expected.contains(&fit.termination),
+                "{theta_deg}° {model:?}: {:?}",
+                fit.termination
+            );
+            assert!(fit.converged);
+            assert!(
+                fit.warnings.is_empty(),
+                "{theta_deg}° {model:?}: {:?}",
+                fit.warnings
+            );
+        }
+    }
+
+    // The same arc not in the base frame: shifted off the origin, or leaving along +x.
+    let arc = CcArc {
+        kappa: 1.0,
+        phi: 0.0,
+        length: 0.1,
+    };
+    let points = arc_sample(&arc, 30).condense().unwrap().0.points;
+    let shifted: Vec<Point3> = points
+        .iter()
+        .map(|p| p + Vector3::new(0.004, 0.0, 0.0))
+        .collect();
+    let fit = fit_sample(
+        &Sample::from_backbone("shifted", shifted),
+        Model::Pcc,
+        &FitOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(fit.warnings.len(), 1, "{:?}", fit.warnings);
+    assert!(
+        fit.warnings[0].contains("4.000 mm from the base origin"),
+        "{:?}",
+        fit.warnings
+    );
+    let turn = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.5 * PI);
+    let rotated: Vec<Point3> = points.iter().map(|p| turn * p).collect();
+    let fit = fit_sample(
+        &Sample::from_backbone("rotated", rotated),
+        Model::Pcc,
+        &FitOptions::default(),
+    )
+    .unwrap();
+    // The first chord of the rotated arc: 90° and half the turn of a chord (0.1°).
+    assert_eq!(fit.warnings.len(), 1, "{:?}", fit.warnings);
+    assert!(
+        fit.warnings[0].contains("90.1° away from +z"),
+        "{:?}",
+        fit.warnings
+    );
+
+    // A hairpin (up 50 mm, a 2 mm wide turn, back down): a cubic wants a tangent scale beyond
+    // its bound, and the fit says so.
+    let mut hairpin: Vec<Point3> = (0..=25)
+        .map(|i| Point3::new(0.0, 0.0, 0.002 * i as f64))
+        .collect();
+    hairpin.extend((1..=24).map(|i| Point3::new(0.002, 0.0, 0.05 - 0.002 * i as f64)));
+    let fit = fit_sample(
+        &Sample::from_backbone("hairpin", hairpin),
+        Model::Hermite,
+        &FitOptions::default(),
+    )
+    .unwrap();
+    assert!(!fit.converged);
+    assert_eq!(
+        fit.termination,
+        TerminationReason::TooLong,
+        "{:?}",
+        fit.params
+    );
+    assert_eq!(fit.warnings.len(), 1, "{:?}", fit.warnings);
+    assert!(
+        fit.warnings[0].contains("more than 3× as long"),
+        "{:?}",
+        fit.warnings
+    );
+
+    // A right-angled corner just before the tip: a short tip tangent scale, still a minimum.
+    let mut corner: Vec<Point3> = (0..=20)
+        .map(|i| Point3::new(0.0, 0.0, 0.005 * i as f64))
+        .collect();
+    corner.extend((1..=2).map(|i| Point3::new(0.001 * i as f64, 0.0, 0.1)));
+    let fit = fit_sample(
+        &Sample::from_backbone("corner", corner),
+        Model::Hermite,
+        &FitOptions::default(),
+    )
+    .unwrap();
+    assert!(fit.converged, "{:?} {:?}", fit.termination, fit.params);
+    assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
 }
