@@ -1046,6 +1046,10 @@ fn fea_without_the_tools_says_how_to_install_them() {
 }
 
 #[test]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
 fn fea_campaign_end_to_end_on_a_coarse_mesh() {
     if !fea_tools() {
         return;

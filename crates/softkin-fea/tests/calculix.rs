@@ -1,8 +1,9 @@
 //! Tests that run the real gmsh and CalculiX.
 //!
-//! Without the tools these tests print a note and pass; with `SOFTKIN_FEA_TESTS=1` a missing
-//! tool is a failure (CI installs them: `apt-get install -y gmsh calculix-ccx`). The ccx runs
-//! are serialised (one at a time, one thread each).
+//! Without the tools at build time these tests are ignored, with the reason (see
+//! `build/fea_tools.rs`); run anyway (`--include-ignored`) they print a note and return. With
+//! `SOFTKIN_FEA_TESTS=1` a missing tool is a failure (CI installs them: `apt-get install -y gmsh
+//! calculix-ccx`). The ccx runs are serialised (one at a time, one thread each).
 
 use std::path::Path;
 use std::sync::Mutex;
@@ -45,6 +46,10 @@ fn tip(sample: &softkin::Sample) -> [f64; 3] {
 /// gravity −y. Pressure in chamber 0 must bend it away from chamber 0 (tip x < 0), gravity must
 /// make the tip sag along −y; the `.frd` must agree with the `.dat`.
 #[test]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
 fn coarse_actuator_end_to_end() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -165,6 +170,10 @@ fn coarse_actuator_end_to_end() {
 /// the base section's Poisson contraction, which beam theory ignores). Both mesh kinds: free
 /// quadratic tetrahedra and extruded 20-node hexahedra.
 #[test]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
 fn cantilever_under_gravity_matches_beam_theory() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -269,6 +278,10 @@ fn outer_hoop_strain(case_dir: &Path, r_out: f64, z: f64) -> f64 {
 /// actuator still bends (the skin is as soft as the body along the axis). A skin oriented
 /// wrongly (stiff along the axis) would stop the bending instead.
 #[test]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
 fn hoop_reinforcement_stops_ballooning_not_bending() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -333,6 +346,10 @@ fn hoop_reinforcement_stops_ballooning_not_bending() {
 /// coarser mesh (8 mm section, 21 mm layers, 408 elements; about 3 minutes of ccx); its limit
 /// on the 6 mm / 14 mm mesh is 127 mbar.
 #[test]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
 fn ballooning_ends_at_a_limit_point() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -407,6 +424,10 @@ fn tiny_rod() -> Design {
 
 /// A real (tiny) campaign with the CalculiX runner: two gravity cases, then collect.
 #[test]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
 fn real_campaign_runs_and_collects() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -454,6 +475,10 @@ fn real_campaign_runs_and_collects() {
 /// The shipped `.frd` fixture is what this CalculiX writes for the shipped deck
 /// (`tests/fixtures/tet10.inp`: one C3D10 tetrahedron under gravity, two time points).
 #[test]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
 fn frd_fixture_is_what_ccx_writes() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
