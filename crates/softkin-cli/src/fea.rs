@@ -8,10 +8,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 use softkin_fea::{
     cases_from_csv, collect, latin_hypercube_cases, run_campaign, threads_per_job, CalculixRunner,
     Campaign, CaseState, FeaOptions, LoadCase, MeshSettings, Progress, RunOptions, RunSummary,
-    Shard, Tools,
+    Shard, SolveProgress, Tools,
 };
 use std::path::Path;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 pub fn run(a: &FeaArgs) -> Result<ExitCode> {
     match &a.command {
@@ -92,21 +95,79 @@ pub fn run_fea(
     let campaign = Campaign::create_or_resume(dir, design, mesh, options, cases)
         .with_context(|| format!("campaign {}", dir.display()))?;
     let runner = CalculixRunner::new(tools);
+    // The bar counts load, not cases: each case is 1000 units, of which the running ones have
+    // done the fraction of their ramp that ccx's `.sta` shows, so the ETA moves within a case.
     let bar = ProgressBar::new(0).with_style(
         ProgressStyle::with_template(
-            "fea {bar:30} {pos}/{len} cases, {elapsed} elapsed, ETA {eta} {msg}",
+            "fea {bar:30} {percent:>3}% of the load, {elapsed} elapsed, ETA {eta} {msg}",
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    let steps: std::collections::HashMap<&str, u32> = campaign
+        .cases
+        .iter()
+        .map(|c| (c.id.as_str(), c.load.steps()))
+        .collect();
+    // The running cases with their start; the cases finished so far.
+    let running = Mutex::new(Vec::<(String, Instant)>::new());
+    let finished = Mutex::new(0u64);
+    let done = AtomicBool::new(false);
+    let show = || {
+        let running = running.lock().unwrap_or_else(|e| e.into_inner());
+        let mut load = 0.0;
+        let mut parts = Vec::new();
+        for (id, start) in running.iter() {
+            let steps = steps.get(id.as_str()).copied().unwrap_or(1);
+            let sta = std::fs::read_to_string(campaign.case_dir(id).join("job.sta")).ok();
+            let elapsed = start.elapsed().as_secs_f64();
+            match sta.as_deref().and_then(SolveProgress::from_sta) {
+                Some(p) => {
+                    // Each step counts as an equal share of the case (gravity is ramped in
+                    // its own step before the pressures).
+                    let step = p.step.min(steps);
+                    load += (f64::from(step - 1) + p.fraction) / f64::from(steps);
+                    let what = if steps > 1 {
+                        let kind = if step == 1 { "gravity" } else { "pressure" };
+                        format!("step {step}/{steps} ({kind})")
+                    } else {
+                        "ramp".to_string()
+                    };
+                    let cut = if p.cutbacks > 0 {
+                        format!(", {} cut back", p.cutbacks)
+                    } else {
+                        String::new()
+                    };
+                    parts.push(format!(
+                        "{id}: {what} at {:.0} %, {} increments{cut}, {elapsed:.0} s",
+                        100.0 * p.fraction,
+                        p.increments
+                    ));
+                }
+                None => parts.push(format!("{id}: starting ccx, {elapsed:.0} s")),
+            }
+        }
+        let finished = *finished.lock().unwrap_or_else(|e| e.into_inner());
+        bar.set_position(finished * 1000 + (1000.0 * load) as u64);
+        if !parts.is_empty() || finished > 0 {
+            // (Before the first case: the meshing message stays.)
+            bar.set_message(parts.join("; "));
+        }
+    };
     let progress = |p: &Progress| match p {
         Progress::Started { total, to_run } => {
-            bar.set_length(*to_run as u64);
+            bar.set_length(*to_run as u64 * 1000);
             bar.println(format!(
                 "{total} case(s) in this shard, {} already finished, {to_run} to run",
                 total - to_run
             ));
         }
-        Progress::CaseStarted { id } => bar.set_message(format!("solving {id}")),
+        Progress::CaseStarted { id } => {
+            running
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push((id.clone(), Instant::now()));
+            show();
+        }
         Progress::CaseFinished {
             id,
             state,
@@ -114,14 +175,30 @@ pub fn run_fea(
             reason,
             ..
         } => {
-            bar.inc(1);
+            running
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .retain(|(r, _)| r != id);
+            *finished.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+            show();
             bar.println(match reason {
                 Some(r) => format!("{id}: {state:?} after {seconds:.0} s: {r}"),
                 None => format!("{id}: {state:?} in {seconds:.0} s"),
             });
         }
     };
-    let summary = run_campaign(&campaign, &runner, run, &progress)?;
+    bar.set_message("meshing the design with gmsh (kept in the campaign for later runs)");
+    let summary = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !done.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(500));
+                show();
+            }
+        });
+        let summary = run_campaign(&campaign, &runner, run, &progress);
+        done.store(true, Ordering::Relaxed);
+        summary
+    })?;
     bar.finish_and_clear();
     Ok(summary)
 }

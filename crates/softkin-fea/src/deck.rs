@@ -107,6 +107,16 @@ impl LoadCase {
         }
     }
 
+    /// The static steps of its deck: 2 for pressure with gravity (gravity in full first, then
+    /// the pressure ramp), else 1. The ramp is the last step.
+    pub fn steps(&self) -> u32 {
+        if self.has_pressure() && self.has_gravity() {
+            2
+        } else {
+            1
+        }
+    }
+
     /// The load at fraction `t` of the ramp: pressures × t with full gravity for a pressure ramp,
     /// gravity × t for a gravity-only case.
     pub fn at_fraction(&self, t: f64) -> LoadCase {

@@ -62,7 +62,7 @@ pub use geometry::{check_design, geometry_script, MeshSettings, BODY_SET, CAP_SE
 pub use mesh::{ElementType, FeMesh, ModelSets, Part};
 pub use results::{
     converged_displacement_increments, parse_dat, parse_frd, parse_sta, DatTable, Frd, FrdBlock,
-    StaRow,
+    SolveProgress, StaRow,
 };
 pub use solve::{
     load_mesh, mesh_design, resample_path, sample_id, solve_case, CaseOutcome, FeaOptions,

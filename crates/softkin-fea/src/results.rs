@@ -152,6 +152,45 @@ pub fn parse_sta(text: &str, file: &str) -> Result<Vec<StaRow>, FeaError> {
     Ok(rows)
 }
 
+/// How far a running ccx has got, from its `.sta` file (for a progress display while a case
+/// solves).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveProgress {
+    /// The step of the last attempt (1-based; a gravity-then-pressure case has two).
+    pub step: u32,
+    /// The step time of the last converged increment of that step: the fraction of the step's
+    /// load reached, in [0, 1].
+    pub fraction: f64,
+    /// Converged increments, all steps.
+    pub increments: usize,
+    /// Attempts that did not converge and were cut back, all steps.
+    pub cutbacks: usize,
+}
+
+impl SolveProgress {
+    /// Read from the complete lines of `.sta` text that ccx may still be writing; `None` before
+    /// its first increment row (or when the text is not a `.sta` file).
+    pub fn from_sta(text: &str) -> Option<SolveProgress> {
+        // The last line may be half written: only lines that end in a newline count.
+        let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+        let rows = parse_sta(complete, "job.sta").ok()?;
+        let last = rows.last()?;
+        let fraction = rows
+            .iter()
+            .rev()
+            .take_while(|r| r.step == last.step)
+            .find(|r| r.converged)
+            .map_or(0.0, |r| r.step_time.clamp(0.0, 1.0));
+        let increments = rows.iter().filter(|r| r.converged).count();
+        Some(SolveProgress {
+            step: last.step,
+            fraction,
+            increments,
+            cutbacks: rows.len() - increments,
+        })
+    }
+}
+
 /// The largest displacement increment `[m]` of each converged increment, in order, from ccx's
 /// console output (the value of the last `largest increment of disp=` line before each
 /// `convergence` line). Pair them with the converged rows of the `.sta` file (same order) to

@@ -347,7 +347,7 @@ pub fn solve_case(
         Ok(text) => parse_sta(&text, &sta_path.display().to_string())?,
         Err(_) => Vec::new(),
     };
-    let two_steps = case.ramp() == Ramp::Pressure && case.has_gravity() && case.has_pressure();
+    let two_steps = case.steps() == 2;
     let out_step = if two_steps { 2 } else { 1 };
     let reached = rows
         .iter()

@@ -3,7 +3,9 @@
 
 use std::path::Path;
 
-use softkin_fea::{parse_dat, parse_frd, parse_sta, ElementType, FeMesh, FeaError, Part};
+use softkin_fea::{
+    parse_dat, parse_frd, parse_sta, ElementType, FeMesh, FeaError, Part, SolveProgress,
+};
 
 fn fixture(name: &str) -> String {
     std::fs::read_to_string(
@@ -75,6 +77,42 @@ fn sta_fixture_reads() {
     let rows = parse_sta(text, "x.sta").unwrap();
     assert!(!rows[0].converged);
     assert_eq!(rows[0].iterations, 5);
+}
+
+#[test]
+fn solve_progress_from_a_sta_file_being_written() {
+    let head = " SUMMARY OF JOB INFORMATION\n  STEP      INC     ATT  ITRS     TOT TIME     STEP TIME      INC TIME\n";
+    assert_eq!(SolveProgress::from_sta(""), None);
+    assert_eq!(SolveProgress::from_sta(head), None);
+    // Gravity in step 1, then the pressure ramp: one increment at 0.25, one cut back.
+    let text = format!(
+        "{head}     1    1     1     3  0.100000E+01  0.100000E+01  0.100000E+01\n\
+              2    1     1     4  0.125000E+01  0.250000E+00  0.250000E+00\n\
+              2    2     1U    9  0.150000E+01  0.500000E+00  0.250000E+00\n"
+    );
+    let p = SolveProgress::from_sta(&text).unwrap();
+    assert_eq!(
+        p,
+        SolveProgress {
+            step: 2,
+            fraction: 0.25,
+            increments: 2,
+            cutbacks: 1
+        }
+    );
+    // A half-written last row is not read yet.
+    let partial = format!("{text}     2    2     2     5  0.1375");
+    assert_eq!(SolveProgress::from_sta(&partial), Some(p));
+    // A step just begun has reached nothing of its load.
+    let begun = format!("{head}     1    1     1     3  0.100000E+01  0.100000E+01  0.100000E+01\n     2    1     1U   12  0.150000E+01  0.500000E+00  0.500000E+00\n");
+    let p = SolveProgress::from_sta(&begun).unwrap();
+    assert_eq!(
+        (p.step, p.fraction, p.increments, p.cutbacks),
+        (2, 0.0, 1, 1)
+    );
+    // The whole fixture: one step, all of its load.
+    let p = SolveProgress::from_sta(&fixture("tet10.sta")).unwrap();
+    assert_eq!((p.step, p.fraction, p.cutbacks), (1, 1.0, 0));
 }
 
 fn assert_parse_error(r: Result<impl std::fmt::Debug, FeaError>, what: &str) {
