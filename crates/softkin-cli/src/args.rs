@@ -68,10 +68,17 @@ pub enum Command {
     Convert(ConvertArgs),
     /// The main job: simulate the paper's two load cases and a seeded sweep of the built-in
     /// actuator, fit the three representations, and print the paper-style comparison table.
+    ///
+    /// Then it trains a PCC and a Hermite network on the sweep (pressure → configuration),
+    /// evaluates both on held-out cases by the shape error of their predictions, and draws the
+    /// figures. It writes into --output: the datasets (paper-cases.json, sweep.json,
+    /// held-out.json), their fits (fits-*.{pcc,epcc,hermite}.json), the models (model-pcc,
+    /// model-hermite), and the figures (shape-paper-1.png, shape-paper-2.png, errors-sweep.png,
+    /// training-*.png). About ten seconds on two cores (release build).
     Demo(DemoArgs),
 }
 
-/// The representations `fit` can use.
+/// The representations `fit` and `train` can use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ModelChoice {
     /// Conventional PCC: one arc (κ, φ, ℓ).
@@ -112,8 +119,8 @@ pub struct FitArgs {
     /// Exit 0 even when some samples were rejected (they are still reported).
     #[arg(long)]
     pub allow_rejected: bool,
-    /// What the Hermite fit minimises: the mean deviation (default) or the sum of squared
-    /// deviations (faster; what the paper's least-squares solver did).
+    /// What the Hermite fit minimises: the mean deviation (the paper's choice) or the sum of
+    /// squared deviations (faster; what the paper's least-squares solver did).
     #[arg(long, value_enum, default_value_t = ObjectiveChoice::Mean)]
     pub objective: ObjectiveChoice,
 }
@@ -190,8 +197,8 @@ pub struct SimulateArgs {
     /// Sweep: a grid of this many pressures per chamber over [0, pressure].
     #[arg(long)]
     pub grid: Option<usize>,
-    /// Sample ids are PREFIX-0001, PREFIX-0002, … (default `case`): distinct prefixes keep the
-    /// samples of distinct sweeps (training, held-out) apart.
+    /// Sample ids are PREFIX-0001, PREFIX-0002, …: distinct prefixes keep the samples of
+    /// distinct sweeps (training, held-out) apart.
     #[arg(long, default_value = "case")]
     pub id_prefix: String,
     /// Dataset file to write: softkin-dataset JSON, or the NumPy form for a `.npz` name.
@@ -396,9 +403,11 @@ pub struct TrainArgs {
     /// Training dataset (softkin-dataset JSON, NPZ or the CSV pair); its samples are fitted first.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// Representation whose parameters the network predicts (`--model` is the older name).
+    /// Representation whose parameters the network predicts (`--model` is the older name);
+    /// `all` trains one network per representation, into `<output>-pcc`, `<output>-epcc` and
+    /// `<output>-hermite`.
     #[arg(long = "representation", visible_alias = "model", value_enum)]
-    pub model: LearnModel,
+    pub model: ModelChoice,
     /// Hidden layer widths, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "64,64")]
     pub hidden: Vec<usize>,
@@ -457,7 +466,7 @@ pub struct PredictArgs {
     /// Points of the predicted backbone, base to tip.
     #[arg(long, default_value_t = 50)]
     pub points: usize,
-    /// JSON file for the predicted backbone and tip frame. Default: prediction.json.
+    /// JSON file for the predicted backbone and tip frame.
     #[arg(long, default_value = "prediction.json")]
     pub output: PathBuf,
 }

@@ -3,14 +3,13 @@
 use crate::args::DemoArgs;
 use crate::files::read_dataset;
 use crate::files::{with_model, write_atomic};
-use crate::fit::fit_all;
 use crate::learn::{evaluate_on, train_model};
 use crate::output::outln;
 use crate::plot::{error_series, loss_history, shape_plot};
 use crate::simulate::run_cases;
 use crate::table::{comparison_table, summary_table};
 use anyhow::{bail, Context, Result};
-use softkin::{Dataset, FitOptions, FitsFile, Model, SampleFit, FITS_FORMAT};
+use softkin::{fit_dataset, Dataset, FitOptions, LoadedDataset, Model, SampleFit};
 use softkin_learn::TrainParams;
 use softkin_plot::{render_errors, render_shape, render_training};
 use softkin_sim::{default_design, LoadCase, Simulator, SolveOptions};
@@ -88,35 +87,35 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
         let path = a.output.join(format!("{name}.json"));
         write_atomic(&path, &dataset.to_json_string())?;
         outputs.push(path.clone());
-        let usable: Vec<_> = dataset.samples.iter().collect();
+        let record = serde_json::json!({ "file": path.display().to_string(), "samples": dataset.samples.len() });
+        let loaded = LoadedDataset {
+            dataset,
+            rejected: Vec::new(),
+        };
         for model in Model::ALL {
-            let mut fits = Vec::new();
-            for (s, r) in usable
-                .iter()
-                .zip(fit_all(&usable, model, &FitOptions::default()))
-            {
-                fits.push(r.with_context(|| format!("fitting {model} to {}", s.id))?);
-            }
-            let file = FitsFile {
-                format: FITS_FORMAT.into(),
-                version: 1,
+            let file = fit_dataset(
+                &loaded,
                 model,
-                dataset: serde_json::json!({ "file": path.display().to_string(), "samples": dataset.samples.len() }),
-                samples: fits.clone(),
-                rejected: Vec::new(),
-            };
+                &FitOptions::default(),
+                record.clone(),
+                &|| {},
+            );
+            // The simulator's samples are complete shapes: a rejection is a bug, not bad data.
+            if let Some(r) = file.rejected.first() {
+                bail!("fitting {model} to the simulator's {name}: {r}");
+            }
             let fits_path = with_model(&a.output.join(format!("fits-{name}.json")), model.name());
             write_atomic(&fits_path, &file.to_json_string())?;
             outputs.push(fits_path);
             if name == "paper-cases" {
-                paper_fits.push((model, fits));
+                paper_fits.push((model, file.samples));
             } else {
-                outln!("sweep of {} cases (seeded Latin hypercube, 0–250 mbar per chamber, gravity −y): {model}", dataset.samples.len());
+                outln!("sweep of {} cases (seeded Latin hypercube, 0–250 mbar per chamber, gravity −y): {model}", loaded.dataset.samples.len());
                 outln!("{}", summary_table(&file.samples));
             }
         }
         if name == "paper-cases" {
-            for (s, label) in dataset.samples.iter().zip(labels) {
+            for (s, label) in loaded.dataset.samples.iter().zip(labels) {
                 let tip = s
                     .paths
                     .iter()
@@ -180,9 +179,10 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
         ..TrainParams::default()
     };
     let mut learned = Vec::new();
+    let mut left_out = std::collections::HashSet::new();
     for model in [Model::Pcc, Model::Hermite] {
         let dir = a.output.join(format!("model-{model}"));
-        let (trained, _) = train_model(&sweep_data, None, model, &params, &dir)?;
+        let (trained, _) = train_model(&sweep_data, None, model, &params, &dir, &mut left_out)?;
         let e = evaluate_on(
             &trained,
             &test,

@@ -5,8 +5,7 @@ use crate::files::{read_dataset, with_model, write_atomic};
 use crate::output::outln;
 use crate::table::summary_table;
 use anyhow::Result;
-use rayon::prelude::*;
-use softkin::{fit_dataset, fit_sample, FitError, FitOptions, Model, Objective, Sample, SampleFit};
+use softkin::{fit_dataset, FitOptions, Model, Objective, SampleFit};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -123,22 +122,6 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         return Ok(ExitCode::from(2));
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Fit all samples on all cores, with a progress bar for large datasets.
-pub fn fit_all(
-    samples: &[&Sample],
-    model: Model,
-    options: &FitOptions,
-) -> Vec<Result<SampleFit, FitError>> {
-    if samples.len() < 2 {
-        return samples
-            .iter()
-            .map(|s| fit_sample(s, model, options))
-            .collect();
-    }
-    let work = samples.par_iter().map(|s| fit_sample(s, model, options));
-    crate::progress::collect(work, samples.len(), PROGRESS_FROM, model.name(), "samples")
 }
 
 fn output_path(a: &FitArgs, model: Model) -> PathBuf {

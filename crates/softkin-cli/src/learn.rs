@@ -1,6 +1,6 @@
 //! `softkin train`, `predict` and `evaluate`.
 
-use crate::args::{EvaluateArgs, LearnModel, PredictArgs, TrainArgs};
+use crate::args::{EvaluateArgs, LearnModel, ModelChoice, PredictArgs, TrainArgs};
 use crate::files::{read_dataset, write_atomic};
 use crate::output::outln;
 use crate::simulate::{parse_pressure, vec3};
@@ -11,7 +11,8 @@ use softkin_learn::{
     evaluate_model, fit_with, shape_spread, Activation, ModelEvaluation, TrainParams, TrainedModel,
     TrainingSet,
 };
-use std::path::Path;
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 fn model_of(m: LearnModel) -> Model {
@@ -41,12 +42,17 @@ pub fn train_model(
     model: Model,
     params: &TrainParams,
     dir: &Path,
+    printed: &mut HashSet<String>,
 ) -> Result<(TrainedModel, usize)> {
     params.check()?;
     let set = TrainingSet::from_dataset(dataset, model, &FitOptions::default())
         .context("cannot build the training set")?;
     for r in set.rejected() {
-        eprintln!("left out of training: {}", at_file_position(r, positions));
+        // A sample no representation can use is said once, not once per representation.
+        let line = at_file_position(r, positions).to_string();
+        if printed.insert(line.clone()) {
+            eprintln!("left out of training: {line}");
+        }
     }
     let left_out = set.rejected().len();
     // A network fitted to a handful of shapes answers far outside them without a word.
@@ -107,28 +113,50 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         seed: a.seed,
         ..TrainParams::default()
     };
-    let model = model_of(a.model);
     let positions = loaded.file_indices();
-    let (trained, left_out) =
-        train_model(&loaded.dataset, Some(&positions), model, &params, &a.output)?;
-    let t = &trained.metadata().training;
-    outln!(
-        "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
-         {} epochs, best validation loss {:.3e} at epoch {}{} → {}",
-        trained.input_spec().len(),
-        trained.input_spec().names.join(", "),
-        trained.metadata().output_names.len(),
-        params.hidden,
-        t.train_rows,
-        t.validation_rows,
-        t.epochs_run,
-        t.best_loss,
-        t.best_epoch,
-        if t.stopped_early { " (stopped early)" } else { "" },
-        a.output.display()
-    );
+    let models: Vec<Model> = match a.model {
+        ModelChoice::Pcc => vec![Model::Pcc],
+        ModelChoice::Epcc => vec![Model::Epcc],
+        ModelChoice::Hermite => vec![Model::Hermite],
+        ModelChoice::All => Model::ALL.to_vec(),
+    };
+    let mut printed = HashSet::new();
+    for model in models {
+        let dir = if a.model == ModelChoice::All {
+            let mut name = a.output.as_os_str().to_owned();
+            name.push(format!("-{}", model.name()));
+            PathBuf::from(name)
+        } else {
+            a.output.clone()
+        };
+        let (trained, _) = train_model(
+            &loaded.dataset,
+            Some(&positions),
+            model,
+            &params,
+            &dir,
+            &mut printed,
+        )?;
+        let t = &trained.metadata().training;
+        outln!(
+            "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
+             {} epochs, best validation loss {:.3e} at epoch {}{} → {}",
+            trained.input_spec().len(),
+            trained.input_spec().names.join(", "),
+            trained.metadata().output_names.len(),
+            params.hidden,
+            t.train_rows,
+            t.validation_rows,
+            t.epochs_run,
+            t.best_loss,
+            t.best_epoch,
+            if t.stopped_early { " (stopped early)" } else { "" },
+            dir.display()
+        );
+    }
+    // Each sample left out counted once, whichever representations left it out.
     Ok(rejected_status(
-        loaded.rejected.len() + left_out,
+        loaded.rejected.len() + printed.len(),
         a.allow_rejected,
     ))
 }

@@ -22,10 +22,26 @@ fn main() -> ExitCode {
     match run(args::Cli::parse()) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", describe(&e));
             ExitCode::from(2)
         }
     }
+}
+
+/// The error with its causes, each said once: a cause whose text its wrapper already shows (an
+/// I/O error a file error prints, say) is not repeated.
+fn describe(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let cause = cause.to_string();
+        if text.is_empty() {
+            text = cause;
+        } else if !text.contains(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
 }
 
 fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
@@ -40,5 +56,42 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
         args::Command::Calibrate(a) => calibrate::run(&a),
         args::Command::Convert(a) => convert::run(&a),
         args::Command::Demo(a) => demo::run(&a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::describe;
+    use anyhow::Context;
+
+    #[test]
+    fn each_cause_is_said_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        /// An error that prints its source and also returns it (as thiserror's do).
+        #[derive(Debug)]
+        struct Shows {
+            source: std::io::Error,
+        }
+        impl std::fmt::Display for Shows {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "camp/campaign.json: {}", self.source)
+            }
+        }
+        impl std::error::Error for Shows {
+            fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+                Some(&self.source)
+            }
+        }
+        let e = Err::<(), _>(Shows { source: io })
+            .context("cannot collect the campaign camp")
+            .unwrap_err();
+        assert_eq!(
+            describe(&e),
+            "cannot collect the campaign camp: camp/campaign.json: no such file"
+        );
+        let e = Err::<(), _>(std::io::Error::other("disk full"))
+            .context("cannot write a.json")
+            .unwrap_err();
+        assert_eq!(describe(&e), "cannot write a.json: disk full");
     }
 }

@@ -1721,3 +1721,67 @@ fn units_in_any_case_id_prefixes_and_the_new_flag_names() {
     };
     assert_eq!(fits("a.json"), fits("b.json"));
 }
+
+#[test]
+fn train_all_writes_one_model_per_representation() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(
+        &[
+            "simulate", "--cases", "20", "--seed", "6", "--points", "15", "--output", "t.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = softkin(
+        &[
+            "train",
+            "--dataset",
+            "t.json",
+            "--representation",
+            "all",
+            "--hidden",
+            "8",
+            "--epochs",
+            "3",
+            "--output",
+            "m",
+        ],
+        dir.path(),
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}{err}");
+    assert!(
+        !dir.path().join("m").exists(),
+        "no model under the bare name"
+    );
+    for model in ["pcc", "epcc", "hermite"] {
+        let folder = dir.path().join(format!("m-{model}"));
+        let meta: Value =
+            serde_json::from_str(&std::fs::read_to_string(folder.join("model.json")).unwrap())
+                .unwrap();
+        assert_eq!(meta["representation"], model, "{meta}");
+        // The weights get the mode of every other file written (not safetensors' private 0600).
+        use std::os::unix::fs::PermissionsExt;
+        let mode = |f: &str| {
+            std::fs::metadata(folder.join(f))
+                .unwrap()
+                .permissions()
+                .mode()
+        };
+        assert_eq!(mode("model.safetensors"), mode("model.json"));
+        assert!(out.contains(&format!("{model} model: ")), "{out}");
+        assert!(out.contains(&format!("→ m-{model}\n")), "{out}");
+        // Each one loads and predicts.
+        let o = softkin(
+            &[
+                "predict",
+                "--model",
+                &format!("m-{model}"),
+                "--pressure",
+                "100mbar,0,0",
+            ],
+            dir.path(),
+        );
+        assert!(o.status.success(), "{model}: {:?}", text(&o));
+    }
+}

@@ -55,6 +55,11 @@ impl TrainedModel {
             .map_err(|e| cannot(&weights, &e))?;
         // The metadata carries the checksum of the weights exactly as written.
         let written = std::fs::read(new_weights.temp_path()).map_err(|e| cannot(&weights, &e))?;
+        // safetensors creates its file private (0600); written again by a plain create, it gets
+        // the mode of every other softkin file (0644 under the usual umask).
+        std::fs::remove_file(new_weights.temp_path())
+            .and_then(|()| std::fs::write(new_weights.temp_path(), &written))
+            .map_err(|e| cannot(&weights, &e))?;
         let mut metadata = self.metadata().clone();
         metadata.weights_checksum = Some(softkin_sim::design::fnv1a64(&written));
         let json = serde_json::to_string_pretty(&metadata)
