@@ -40,8 +40,9 @@ fn five(v: &[f64]) -> Option<[f64; 5]> {
 
 /// Box plots (min, quartiles, median, max) per model of the mean deviation (mm) and the three
 /// tip angle errors (°), all on log axes: the models differ by orders of magnitude. Values below
-/// 1e-6 of the panel's largest value (a spline's tip tangent error is ~1e-14°) are drawn at that
-/// floor, which the axis label says.
+/// 1e-6 of the panel's largest value are drawn at that floor, which the axis label says; a model
+/// whose every value is below it (a spline's tip tangent error is ~1e-14°) gets a note with its
+/// largest value ("all ≤ 3e-14", "exactly 0") instead of a box.
 pub fn render_errors(
     series: &[ErrorSeries],
     path: &Path,
@@ -112,7 +113,13 @@ fn draw<DB: DrawingBackend>(
             .y_label_area_size(70)
             .build_cartesian_2d(-0.5f64..n as f64 - 0.5, (lo / 2.0..hi * 2.0).log_scale())
             .map_err(&e)?;
-        let desc = if stats.iter().flatten().any(|f| f[0] < floor) {
+        // A model whose every value is below the floor (the spline's tip tangent, exact to
+        // round-off) gets a note instead of a box; values below it in a box drawn at it.
+        let partly_below = stats
+            .iter()
+            .flatten()
+            .any(|f| f[0] < floor && f[4] >= floor);
+        let desc = if partly_below {
             format!("{label} (values below {floor:.0e} drawn at it)")
         } else {
             label.to_string()
@@ -142,6 +149,21 @@ fn draw<DB: DrawingBackend>(
             };
             let x = i as f64;
             let c = series_colour(i);
+            if max < floor {
+                let note = if max == 0.0 {
+                    "exactly 0".to_string()
+                } else {
+                    format!("all ≤ {}", crate::tick(max))
+                };
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        note,
+                        (x - 0.2, lo),
+                        font(14).color(&c),
+                    )))
+                    .map_err(&e)?;
+                continue;
+            }
             let w = 0.22;
             chart
                 .draw_series(std::iter::once(Rectangle::new(

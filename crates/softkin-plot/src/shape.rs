@@ -66,11 +66,7 @@ impl ShapePlot {
             .points
             .last()
             .ok_or_else(|| PlotError::Empty("no backbone".into()))?;
-        let length: f64 = backbone
-            .points
-            .windows(2)
-            .map(|w| (w[1] - w[0]).norm())
-            .sum();
+        let length = backbone.length();
         let mut models = Vec::new();
         for (source, fit) in fits {
             if fit.id != sample.id {

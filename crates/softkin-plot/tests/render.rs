@@ -146,10 +146,14 @@ fn errors_plot_svg_and_png() {
             "mean deviation [mm]",
             "tip tangent error",
             "hermite",
-            "drawn at it",
+            // The spline's tip tangent errors (all 1e-14°) are a note, not a box at the floor.
+            "all ≤ 1e-14",
         ],
         12,
     );
+    assert!(!std::fs::read_to_string(&svg)
+        .unwrap()
+        .contains("drawn at it"));
     let png = dir.path().join("errors.png");
     render_errors(&errors_fixture(), &png, (1000, 800)).unwrap();
     let (w, h, ink) = png_stats(&png);
