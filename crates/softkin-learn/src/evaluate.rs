@@ -93,11 +93,7 @@ pub fn evaluate_model(
                 continue;
             }
         };
-        let length: f64 = backbone
-            .points
-            .windows(2)
-            .map(|w| (w[1] - w[0]).norm())
-            .sum();
+        let length = backbone.length();
         let tip = config.frames(&[1.0], options.frame_steps)[0];
         let e = evaluate(
             &config,

@@ -48,7 +48,6 @@ mod io;
 mod model;
 mod network;
 mod predictor;
-mod rng;
 mod train;
 
 pub use data::{input_spec, InputKind, InputSpec, TrainingSet};

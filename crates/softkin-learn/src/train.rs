@@ -1,10 +1,10 @@
 //! Training: hyper-parameters, the training loop on candle (CPU, f32), early stopping.
 
 use crate::network::{mean_std, min_max, Activation, Architecture, LayerWeights, Normalisation};
-use crate::rng::Rng;
 use crate::{LearnError, ModelMetadata, TrainedModel, TrainingSet, MODEL_FORMAT, MODEL_VERSION};
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+use softkin_sim::Rng;
 
 /// Hyper-parameters of [`fit`], checked once by [`TrainParams::check`].
 ///

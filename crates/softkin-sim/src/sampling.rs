@@ -58,6 +58,14 @@ impl Rng {
             }
         }
     }
+
+    /// Fisher–Yates shuffle (the same permutation for the same state, everywhere).
+    pub fn shuffle<T>(&mut self, v: &mut [T]) {
+        for i in (1..v.len()).rev() {
+            let j = self.below(i as u64 + 1) as usize;
+            v.swap(i, j);
+        }
+    }
 }
 
 /// A Latin hypercube of `cases` points in the box `ranges` (one `(low, high)` per dimension, in
@@ -78,11 +86,7 @@ pub fn latin_hypercube(cases: usize, ranges: &[(f64, f64)], seed: u64) -> Vec<Ve
     for (d, &(lo, hi)) in ranges.iter().enumerate() {
         perm.clear();
         perm.extend(0..cases);
-        // Fisher–Yates shuffle.
-        for i in (1..cases).rev() {
-            let j = rng.below(i as u64 + 1) as usize;
-            perm.swap(i, j);
-        }
+        rng.shuffle(&mut perm);
         for (row, &stratum) in out.iter_mut().zip(&perm) {
             let t = (stratum as f64 + rng.uniform()) / cases as f64;
             row[d] = lo + (hi - lo) * t;
@@ -162,6 +166,24 @@ pub fn grid(ranges: &[(f64, f64)], counts: &[usize]) -> Result<Vec<Vec<f64>>, Si
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reproducible_in_range_and_a_permutation() {
+        let mut a = Rng::new(7);
+        let mut b = Rng::new(7);
+        for _ in 0..1000 {
+            assert_eq!(a.next_u64(), b.next_u64());
+            assert!((0.0..1.0).contains(&a.uniform()));
+            b.uniform();
+        }
+        assert_ne!(Rng::new(1).next_u64(), Rng::new(2).next_u64());
+        let mut v: Vec<usize> = (0..100).collect();
+        Rng::new(3).shuffle(&mut v);
+        let mut s = v.clone();
+        s.sort_unstable();
+        assert_eq!(s, (0..100).collect::<Vec<_>>());
+        assert_ne!(v, s);
+    }
 
     #[test]
     fn below_is_in_range_and_covers() {

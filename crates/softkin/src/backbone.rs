@@ -58,6 +58,12 @@ pub struct ReferenceFrame {
 }
 
 impl Backbone {
+    /// The length of the polyline through the points `[m]` (the backbone's arc length, to the
+    /// sampling's chord error).
+    pub fn length(&self) -> f64 {
+        crate::fit::polyline_length(&self.points)
+    }
+
     /// The backbone of k ≥ 1 surface paths of equal length: pᵢ = mean over paths of pᵏᵢ
     /// (paper eq. 1). `None` entries are missing markers.
     ///

@@ -559,7 +559,7 @@ pub fn fit_sample(
 ) -> Result<SampleFit, FitError> {
     options.check()?;
     let (backbone, reference) = sample.condense()?;
-    let length: f64 = polyline_length(&backbone.points);
+    let length = backbone.length();
     let accuracy = options.relative_accuracy * length;
     let mut warnings = convention_warnings(&backbone.points, length);
     let (config, iterations, termination, e) = if model == Model::Hermite {
@@ -685,7 +685,7 @@ pub fn fit_backbone(
     let tip = backbone
         .tip()
         .ok_or_else(|| FitError::Degenerate("the backbone has no points".into()))?;
-    let accuracy = options.relative_accuracy * polyline_length(&backbone.points);
+    let accuracy = options.relative_accuracy * backbone.length();
     match model {
         Model::Pcc => Ok((Configuration::Pcc(CcArc::through_tip(&tip)?), 0, true)),
         Model::Epcc => {

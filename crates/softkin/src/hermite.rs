@@ -158,7 +158,7 @@ impl HermiteSpline {
         let tip = *backbone
             .last()
             .ok_or_else(|| FitError::Degenerate("the backbone has no points".into()))?;
-        let length: f64 = backbone.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let length = crate::fit::polyline_length(backbone);
         if length <= 0.0 || tip.coords.norm() == 0.0 {
             return Err(FitError::Degenerate(
                 "the backbone's tip lies at the base".into(),
@@ -1379,7 +1379,7 @@ mod tests {
 
     /// The problem with its accepted state at `mu` (nearest points found from scratch).
     fn problem_at(points: &[Point3], t: UnitVector3, mu: &Vector2<f64>) -> ScaleProblem {
-        let length: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let length = crate::fit::polyline_length(points);
         let tip = *points.last().unwrap();
         let mut p = ScaleProblem::new(points, tip, t, length, 1e-14 * length);
         p.reparameterise(mu);
@@ -1513,7 +1513,7 @@ mod tests {
             (3.0, 0.0, 0.02),
         ] {
             let (points, t) = backbone(kappa0, phi, twist, 50);
-            let length: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            let length = crate::fit::polyline_length(&points);
             let accuracy = 1e-9 * length;
             for objective in [Objective::MeanDeviation, Objective::LeastSquares] {
                 let (h, report) = HermiteSpline::fit(&points, t, accuracy, objective).unwrap();
