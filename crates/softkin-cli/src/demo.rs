@@ -1,7 +1,6 @@
 //! `softkin demo`: the main job end to end on the built-in simulator.
 
 use crate::args::DemoArgs;
-use crate::files::read_dataset;
 use crate::files::{with_model, write_atomic};
 use crate::learn::{evaluate_on, train_model};
 use crate::output::outln;
@@ -26,16 +25,10 @@ const SWEEP_MAX: f64 = 25_000.0;
 const HELD_OUT_CASES: usize = 50;
 const HELD_OUT_SEED: u64 = 2;
 
-pub fn run(a: &DemoArgs) -> Result<ExitCode> {
-    std::fs::create_dir_all(&a.output)
-        .with_context(|| format!("cannot create the output folder {}", a.output.display()))?;
-    let design = default_design();
-    let sim = Simulator::new(&design, &SolveOptions::default())?;
-    let labels = [
-        "paper-1: 230 mbar ch0, no gravity",
-        "paper-2: 232 mbar ch0+1, gravity −y",
-    ];
-    let paper = vec![
+/// The paper's two load cases (Sec. IV) with their labels: 230 mbar in chamber 0 without
+/// gravity, 232 mbar in chambers 0 and 1 with gravity across the actuator.
+fn paper_cases() -> (Vec<(String, LoadCase)>, [&'static str; 2]) {
+    let cases = vec![
         (
             "paper-1".to_string(),
             LoadCase::pressures(vec![23_000.0, 0.0, 0.0]),
@@ -45,133 +38,150 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
             LoadCase::pressures(vec![23_200.0, 23_200.0, 0.0]).with_gravity(GRAVITY),
         ),
     ];
-    let sweep: Vec<(String, LoadCase)> =
-        softkin_sim::latin_hypercube(SWEEP_CASES, &[(0.0, SWEEP_MAX); 3], SWEEP_SEED)
-            .into_iter()
-            .enumerate()
-            .map(|(i, p)| {
-                (
-                    format!("sweep-{:04}", i + 1),
-                    LoadCase::pressures(p).with_gravity(GRAVITY),
-                )
-            })
-            .collect();
-    outln!(
-        "softkin demo — design {:?} (built-in), simulator: static Cosserat rod\n",
-        design.name
-    );
-    let source = |what: &str| {
-        serde_json::json!({
-            "kind": "simulate", "what": what, "design": design.to_toml_string(),
-            "solver": "softkin-sim static Simo–Reissner rod (RK4 100 steps, LM shooting)",
-            "sweep": { "kind": "latin_hypercube", "cases": SWEEP_CASES, "seed": SWEEP_SEED, "max_pressure": SWEEP_MAX },
+    let labels = [
+        "paper-1: 230 mbar ch0, no gravity",
+        "paper-2: 232 mbar ch0+1, gravity −y",
+    ];
+    (cases, labels)
+}
+
+/// `n` seeded Latin-hypercube cases over 0–250 mbar per chamber, under gravity −y, named
+/// `prefix-0001`, …, and their record for the dataset's `source.sweep`.
+fn sweep_cases(prefix: &str, n: usize, seed: u64) -> (Vec<(String, LoadCase)>, serde_json::Value) {
+    let pressures = softkin_sim::latin_hypercube(n, &[(0.0, SWEEP_MAX); 3], seed);
+    let cases = softkin_sim::numbered_cases(prefix, pressures, |p| {
+        LoadCase::pressures(p).with_gravity(GRAVITY)
+    });
+    let record = serde_json::json!({
+        "kind": "latin_hypercube", "cases": n, "seed": seed, "max_pressure": vec![SWEEP_MAX; 3],
+    });
+    (cases, record)
+}
+
+/// Each model's fits of one dataset, in model order.
+type ModelFits = Vec<(Model, Vec<SampleFit>)>;
+
+/// The demo's output folder and the files written into it, listed at the end.
+struct Output {
+    dir: std::path::PathBuf,
+    files: Vec<std::path::PathBuf>,
+}
+
+impl Output {
+    /// Writes `text` to `name` in the folder (atomically) and records it.
+    fn write(&mut self, name: &str, text: &str) -> Result<std::path::PathBuf> {
+        let path = self.dir.join(name);
+        write_atomic(&path, text)?;
+        self.files.push(path.clone());
+        Ok(path)
+    }
+
+    /// The fits files of every model for dataset `name` (`fits-<name>-<model>.json`).
+    fn fits_of(&self, name: &str) -> Vec<std::path::PathBuf> {
+        Model::ALL
+            .iter()
+            .map(|m| with_model(&self.dir.join(format!("fits-{name}.json")), m.name()))
+            .collect()
+    }
+}
+
+/// Simulates `cases` into the dataset `<name>.json` (the simulator's `source` with `sweep` and
+/// `what`).
+fn simulate(
+    sim: &Simulator,
+    name: &str,
+    (cases, sweep): (&[(String, LoadCase)], serde_json::Value),
+    out: &mut Output,
+) -> Result<Dataset> {
+    let (samples, failed) = run_cases(sim, cases);
+    for f in &failed {
+        eprintln!("failed: {}: {}", f.id, f.reason);
+    }
+    let mut source = sim.dataset_source(sweep);
+    source["what"] = serde_json::json!(name);
+    let dataset = Dataset {
+        source,
+        samples,
+        failed,
+    };
+    out.write(&format!("{name}.json"), &dataset.to_json_string())?;
+    Ok(dataset)
+}
+
+/// Fits every model to the dataset `name` ([`fit_dataset`]) and writes `fits-<name>-<model>.json`;
+/// the fits in model order.
+fn fit_all_models(
+    dataset: Dataset,
+    name: &str,
+    out: &mut Output,
+) -> Result<(LoadedDataset, ModelFits)> {
+    let record = serde_json::json!({
+        "file": out.dir.join(format!("{name}.json")).display().to_string(),
+        "samples": dataset.samples.len(),
+    });
+    let loaded = LoadedDataset {
+        dataset,
+        rejected: Vec::new(),
+    };
+    let mut fits = Vec::new();
+    for model in Model::ALL {
+        let file = fit_dataset(
+            &loaded,
+            model,
+            &FitOptions::default(),
+            record.clone(),
+            &|| {},
+        );
+        // The simulator's samples are complete shapes: a rejection is a bug, not bad data.
+        if let Some(r) = file.rejected.first() {
+            bail!("fitting {model} to the simulator's {name}: {r}");
+        }
+        let fits_name = with_model(Path::new(&format!("fits-{name}.json")), model.name());
+        out.write(&fits_name.display().to_string(), &file.to_json_string())?;
+        fits.push((model, file.samples));
+    }
+    Ok((loaded, fits))
+}
+
+/// The simulator's backbone tip of each sample `[m]` (not a model's fitted tip).
+fn backbone_tips(dataset: &Dataset) -> Vec<softkin::Vector3> {
+    dataset
+        .samples
+        .iter()
+        .map(|s| {
+            s.backbone
+                .as_ref()
+                .and_then(|b| b.last().copied())
+                .or_else(|| softkin::Backbone::from_paths(&s.paths).tip())
+                .unwrap_or_default()
+                .coords
         })
-    };
-    let mut outputs = Vec::new();
-    let mut paper_fits: Vec<(Model, Vec<SampleFit>)> = Vec::new();
-    // The simulator's own backbone tips of the paper's cases (not a model's fitted tip).
-    let mut paper_tips: Vec<softkin::Vector3> = Vec::new();
-    for (name, cases) in [("paper-cases", &paper), ("sweep", &sweep)] {
-        let (samples, failed) = run_cases(&sim, cases);
-        for f in &failed {
-            eprintln!("failed: {}: {}", f.id, f.reason);
-        }
-        if name == "paper-cases" && !failed.is_empty() {
-            bail!("the built-in simulator failed on the paper's cases (see above)");
-        }
-        let dataset = Dataset {
-            source: source(name),
-            samples,
-            failed,
-        };
-        let path = a.output.join(format!("{name}.json"));
-        write_atomic(&path, &dataset.to_json_string())?;
-        outputs.push(path.clone());
-        let record = serde_json::json!({ "file": path.display().to_string(), "samples": dataset.samples.len() });
-        let loaded = LoadedDataset {
-            dataset,
-            rejected: Vec::new(),
-        };
-        for model in Model::ALL {
-            let file = fit_dataset(
-                &loaded,
-                model,
-                &FitOptions::default(),
-                record.clone(),
-                &|| {},
-            );
-            // The simulator's samples are complete shapes: a rejection is a bug, not bad data.
-            if let Some(r) = file.rejected.first() {
-                bail!("fitting {model} to the simulator's {name}: {r}");
-            }
-            let fits_path = with_model(&a.output.join(format!("fits-{name}.json")), model.name());
-            write_atomic(&fits_path, &file.to_json_string())?;
-            outputs.push(fits_path);
-            if name == "paper-cases" {
-                paper_fits.push((model, file.samples));
-            } else {
-                outln!("sweep of {} cases (seeded Latin hypercube, 0–250 mbar per chamber, gravity −y): {model}", loaded.dataset.samples.len());
-                outln!("{}", summary_table(&file.samples));
-            }
-        }
-        if name == "paper-cases" {
-            for (s, label) in loaded.dataset.samples.iter().zip(labels) {
-                let tip = s
-                    .paths
-                    .iter()
-                    .filter_map(|p| p.last().copied().flatten())
-                    .fold(softkin::Vector3::zeros(), |acc, p| acc + p.coords)
-                    / s.paths.len() as f64;
-                paper_tips.push(tip);
-                outln!(
-                    "{label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm",
-                    tip.x * 1e3,
-                    tip.y * 1e3,
-                    tip.z * 1e3
-                );
-            }
-            let mut rows = Vec::new();
-            for (j, label) in labels.iter().enumerate() {
-                for (model, fits) in &paper_fits {
-                    rows.push((label.to_string(), model.name().to_string(), &fits[j]));
-                }
-            }
-            outln!("\n{}", comparison_table(&rows));
+        .collect()
+}
+
+/// Prints the paper's cases: the backbone tips and the comparison of the models (paper Table).
+fn report_paper(tips: &[softkin::Vector3], labels: &[&str], fits: &[(Model, Vec<SampleFit>)]) {
+    for (tip, label) in tips.iter().zip(labels) {
+        outln!(
+            "{label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm",
+            tip.x * 1e3,
+            tip.y * 1e3,
+            tip.z * 1e3
+        );
+    }
+    let mut rows = Vec::new();
+    for (j, label) in labels.iter().enumerate() {
+        for (model, fits) in fits {
+            rows.push((label.to_string(), model.name().to_string(), &fits[j]));
         }
     }
-    if a.fea {
-        fea_cases(
-            a,
-            &design,
-            &paper,
-            &labels,
-            (&paper_fits, &paper_tips),
-            &mut outputs,
-        )?;
-    }
-    // Learning (paper Sec. VI): the map pressure → configuration under gravity, for PCC and the
-    // spline, judged by the shape error of the predictions on held-out cases.
-    let held_out: Vec<(String, LoadCase)> =
-        softkin_sim::latin_hypercube(HELD_OUT_CASES, &[(0.0, SWEEP_MAX); 3], HELD_OUT_SEED)
-            .into_iter()
-            .enumerate()
-            .map(|(i, p)| {
-                (
-                    format!("test-{:04}", i + 1),
-                    LoadCase::pressures(p).with_gravity(GRAVITY),
-                )
-            })
-            .collect();
-    let (test_samples, test_failed) = run_cases(&sim, &held_out);
-    let test = Dataset {
-        source: source("held-out"),
-        samples: test_samples,
-        failed: test_failed,
-    };
-    let test_path = a.output.join("held-out.json");
-    write_atomic(&test_path, &test.to_json_string())?;
-    outputs.push(test_path);
-    let sweep_data = read_dataset(&a.output.join("sweep.json"))?.dataset;
+    outln!("\n{}", comparison_table(&rows));
+}
+
+/// Learning (paper Sec. VI): the map pressure → configuration under gravity for PCC and the
+/// spline, trained on the sweep and judged by the shape error of the predictions on `test`;
+/// writes `model-<repr>/` and `training-<repr>.png`.
+fn learn(sweep: &Dataset, test: &Dataset, out: &mut Output) -> Result<()> {
     let params = TrainParams {
         epochs: 600,
         patience: 100,
@@ -181,59 +191,103 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let mut learned = Vec::new();
     let mut left_out = std::collections::HashSet::new();
     for model in [Model::Pcc, Model::Hermite] {
-        let dir = a.output.join(format!("model-{model}"));
-        let (trained, _) = train_model(&sweep_data, None, model, &params, &dir, &mut left_out)?;
-        let e = evaluate_on(
-            &trained,
-            &test,
-            None,
-            &format!(
-                "learned {model} (trained on the sweep, {} epochs)",
-                trained.metadata().training.epochs_run
-            ),
-        )?;
-        learned.push((model, e.summary.mean_deviation));
-        let path = a.output.join(format!("training-{model}.png"));
+        let dir = out.dir.join(format!("model-{model}"));
+        let (trained, _) = train_model(sweep, None, model, &params, &dir, &mut left_out)?;
+        let label = format!(
+            "learned {model} (trained on the sweep, {} epochs)",
+            trained.metadata().training.epochs_run
+        );
+        let e = evaluate_on(&trained, test, None, &label)?;
+        learned.push(e.summary.mean_deviation);
+        let path = out.dir.join(format!("training-{model}.png"));
         render_training(&loss_history(&dir)?, &path, (1000, 650))?;
-        outputs.push(dir);
-        outputs.push(path);
+        out.files.push(dir);
+        out.files.push(path);
     }
-    if let [(_, pcc), (_, hermite)] = learned.as_slice() {
+    if let [pcc, hermite] = learned.as_slice() {
         outln!(
             "learned models on held-out cases: mean deviation {:.4} mm (pcc) vs {:.4} mm (hermite)\n",
             pcc.mean * 1e3,
             hermite.mean * 1e3
         );
     }
-    // Figures: the paper's two cases, and the sweep's error distributions.
-    let fits_of = |name: &str| -> Vec<std::path::PathBuf> {
-        Model::ALL
-            .iter()
-            .map(|m| with_model(&a.output.join(format!("fits-{name}.json")), m.name()))
-            .collect()
-    };
-    for id in ["paper-1", "paper-2"] {
-        let plot = shape_plot(
-            &a.output.join("paper-cases.json"),
-            &fits_of("paper-cases"),
-            Some(id),
-        )?;
-        let path = a.output.join(format!("shape-{id}.png"));
-        render_shape(&plot, &path, (1400, 1100))?;
-        outputs.push(path);
-    }
-    let path = a.output.join("errors-sweep.png");
-    render_errors(&error_series(&fits_of("sweep"))?, &path, (1200, 900))?;
-    outputs.push(path);
-    outln!("files:");
-    for p in &outputs {
-        outln!("  {}", display(p));
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
-fn display(p: &Path) -> String {
-    p.display().to_string()
+/// Figures: the paper's two cases with every model, and the sweep's error distributions.
+fn figures(out: &mut Output) -> Result<()> {
+    for id in ["paper-1", "paper-2"] {
+        let plot = shape_plot(
+            &out.dir.join("paper-cases.json"),
+            &out.fits_of("paper-cases"),
+            Some(id),
+        )?;
+        let path = out.dir.join(format!("shape-{id}.png"));
+        render_shape(&plot, &path, (1400, 1100))?;
+        out.files.push(path);
+    }
+    let path = out.dir.join("errors-sweep.png");
+    render_errors(&error_series(&out.fits_of("sweep"))?, &path, (1200, 900))?;
+    out.files.push(path);
+    Ok(())
+}
+
+pub fn run(a: &DemoArgs) -> Result<ExitCode> {
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("cannot create the output folder {}", a.output.display()))?;
+    let mut out = Output {
+        dir: a.output.clone(),
+        files: Vec::new(),
+    };
+    let design = default_design();
+    let sim = Simulator::new(&design, &SolveOptions::default())?;
+    outln!(
+        "softkin demo — design {:?} (built-in), simulator: static Cosserat rod\n",
+        design.name
+    );
+    let (paper, labels) = paper_cases();
+    let paper_data = simulate(
+        &sim,
+        "paper-cases",
+        (&paper, serde_json::json!({ "kind": "paper" })),
+        &mut out,
+    )?;
+    if !paper_data.failed.is_empty() {
+        bail!("the built-in simulator failed on the paper's cases (see above)");
+    }
+    let paper_tips = backbone_tips(&paper_data);
+    let (_, paper_fits) = fit_all_models(paper_data, "paper-cases", &mut out)?;
+    report_paper(&paper_tips, &labels, &paper_fits);
+
+    let (cases, record) = sweep_cases("sweep", SWEEP_CASES, SWEEP_SEED);
+    let sweep = simulate(&sim, "sweep", (&cases, record), &mut out)?;
+    let (sweep, sweep_fits) = fit_all_models(sweep, "sweep", &mut out)?;
+    for (model, fits) in &sweep_fits {
+        outln!(
+            "sweep of {} cases (seeded Latin hypercube, 0–250 mbar per chamber, gravity −y): {model}",
+            sweep.dataset.samples.len()
+        );
+        outln!("{}", summary_table(fits));
+    }
+    if a.fea {
+        fea_cases(
+            a,
+            &design,
+            &paper,
+            &labels,
+            (&paper_fits, &paper_tips),
+            &mut out.files,
+        )?;
+    }
+    let (cases, record) = sweep_cases("test", HELD_OUT_CASES, HELD_OUT_SEED);
+    let test = simulate(&sim, "held-out", (&cases, record), &mut out)?;
+    learn(&sweep.dataset, &test, &mut out)?;
+    figures(&mut out)?;
+    outln!("files:");
+    for p in &out.files {
+        outln!("  {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The paper's two cases through CalculiX on a coarse mesh, compared with the built-in simulator.

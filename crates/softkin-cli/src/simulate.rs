@@ -3,9 +3,8 @@
 use crate::args::SimulateArgs;
 use crate::output::outln;
 use anyhow::{bail, Context, Result};
-use rayon::prelude::*;
-use softkin::{Dataset, FailedCase, Point3, Sample, Vector3};
-use softkin_sim::{default_design, Design, LoadCase, SimError, Simulator, Solution, SolveOptions};
+use softkin::{Dataset, FailedCase, Sample};
+use softkin_sim::{default_design, Design, LoadCase, Simulator, SolveOptions};
 use std::process::ExitCode;
 
 /// Default upper end of a sweep's pressure range `[Pa]` for a design without a recorded
@@ -203,122 +202,72 @@ pub fn load_design_text(path: Option<&std::path::Path>) -> Result<(String, Desig
     }
 }
 
-/// A simulated solution as a dataset sample.
-pub fn to_sample(id: String, case: &LoadCase, solution: &Solution) -> Sample {
-    Sample {
-        id,
-        pressure: case.pressure.clone(),
-        inputs: Vec::new(),
-        gravity: Vector3::from(case.gravity),
-        paths: solution
-            .paths
-            .iter()
-            .map(|p| p.iter().map(|q| Some(Point3::from(*q))).collect())
-            .collect(),
-        // The rod's centre line; for equally spaced paths it equals their mean (paper eq. 1).
-        backbone: Some(solution.backbone.iter().map(|p| Point3::from(*p)).collect()),
-        tip_frame: None,
-    }
-}
-
-/// Solve `cases` on all cores (progress bar for long sweeps); failures become [`FailedCase`]s.
+/// Solves `cases` on all cores ([`Simulator::simulate`]), with a progress bar for sweeps of 200
+/// cases or more.
 pub fn run_cases(sim: &Simulator, cases: &[(String, LoadCase)]) -> (Vec<Sample>, Vec<FailedCase>) {
-    // One case needs no thread pool (starting one costs more than the solve).
-    let results: Vec<_> = if cases.len() == 1 {
-        cases.iter().map(|(id, c)| (id, c, sim.solve(c))).collect()
-    } else {
-        let work = cases.par_iter().map(|(id, c)| (id, c, sim.solve(c)));
-        crate::progress::collect(work, cases.len(), 200, "simulate", "cases")
-    };
-    let mut samples = Vec::new();
-    let mut failed = Vec::new();
-    for (id, case, r) in results {
-        match r {
-            Ok(sol) => samples.push(to_sample(id.clone(), case, &sol)),
-            Err(e) => failed.push(FailedCase {
-                id: id.clone(),
-                pressure: case.pressure.clone(),
-                gravity: case.gravity,
-                reason: match e {
-                    SimError::NotConverged {
-                        residual,
-                        iterations,
-                    } => format!(
-                        "not converged: residual {residual:.3e} after {iterations} iterations"
-                    ),
-                    other => other.to_string(),
-                },
-            }),
+    let bar = crate::progress::bar(cases.len(), 200, "simulate", "cases");
+    let out = sim.simulate(cases, &|| {
+        if let Some(b) = &bar {
+            b.inc(1);
         }
+    });
+    if let Some(b) = bar {
+        b.finish_and_clear();
     }
-    (samples, failed)
+    out
 }
 
-pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
-    let design = load_design(a.design.as_deref())?;
+/// The pressure sets of the sweep `a` asks for (`--cases`, `--grid`, or the one case of
+/// `--pressure`) and its record for the dataset's `source.sweep`.
+fn sweep_pressures(
+    a: &SimulateArgs,
+    design: &Design,
+    pressures: &Option<Vec<f64>>,
+    options: &SolveOptions,
+) -> Result<(Vec<Vec<f64>>, serde_json::Value)> {
     let chambers = design.chambers.len();
-    let gravity = vec3(&a.gravity, "--gravity")?;
-    let tip_force = vec3(&a.tip_force, "--tip-force")?;
-    let tip_moment = vec3(&a.tip_moment, "--tip-moment")?;
-    let pressures = design_pressures(&a.pressure, &design, a.allow_beyond_range)?;
-    if a.points > 100_000 || a.steps > 1_000_000 {
-        bail!("--points is at most 100000 and --steps at most 1000000");
-    }
-    let options = SolveOptions {
-        points: a.points,
-        steps: a.steps,
-        max_iterations: a.max_iterations,
-        ..SolveOptions::default()
-    };
-    let sim = Simulator::new(&design, &options).context("cannot set up the simulator")?;
-    let make = |p: Vec<f64>| LoadCase {
-        pressure: p,
-        gravity,
-        tip_force,
-        tip_moment,
-    };
     let sweep_max = if a.cases.is_some() || a.grid.is_some() {
-        sweep_max_pressure(&pressures, &design)
+        sweep_max_pressure(pressures, design)
     } else {
         pressures
             .clone()
             .unwrap_or_else(|| vec![SWEEP_MAX_PRESSURE; chambers])
     };
     let ranges: Vec<(f64, f64)> = sweep_max.iter().map(|&m| (0.0, m)).collect();
-    let (cases, sweep): (Vec<Vec<f64>>, serde_json::Value) = match (a.cases, a.grid) {
+    Ok(match (a.cases, a.grid) {
         (Some(n), _) => {
             if n == 0 || n > MAX_CASES {
                 bail!("--cases must be between 1 and {MAX_CASES}");
             }
-            check_memory(n, sim.options())?;
+            check_memory(n, options)?;
             (
                 softkin_sim::latin_hypercube(n, &ranges, a.seed),
                 serde_json::json!({ "kind": "latin_hypercube", "cases": n, "seed": a.seed, "max_pressure": sweep_max }),
             )
         }
-        (None, Some(k)) => (
-            {
-                let total = (k as f64).powi(chambers as i32);
-                if total > MAX_CASES as f64 {
-                    bail!("--grid {k} gives {total:e} cases for {chambers} chambers; at most {MAX_CASES}");
-                }
-                check_memory(total as usize, sim.options())?;
-                softkin_sim::grid(&ranges, &vec![k; chambers]).context("--grid")?
-            },
-            serde_json::json!({ "kind": "grid", "per_chamber": k, "max_pressure": sweep_max }),
-        ),
+        (None, Some(k)) => {
+            let total = (k as f64).powi(chambers as i32);
+            if total > MAX_CASES as f64 {
+                bail!(
+                    "--grid {k} gives {total:e} cases for {chambers} chambers; at most {MAX_CASES}"
+                );
+            }
+            check_memory(total as usize, options)?;
+            (
+                softkin_sim::grid(&ranges, &vec![k; chambers]).context("--grid")?,
+                serde_json::json!({ "kind": "grid", "per_chamber": k, "max_pressure": sweep_max }),
+            )
+        }
         (None, None) => (
             vec![pressures.clone().unwrap_or_else(|| vec![0.0; chambers])],
             serde_json::json!({ "kind": "single" }),
         ),
-    };
-    if a.id_prefix.is_empty() || a.id_prefix.contains(|c: char| c.is_control() || c == ',') {
-        bail!(
-            "--id-prefix {:?}: give a non-empty prefix without commas or control characters",
-            a.id_prefix
-        );
-    }
-    // Identical cases (a grid over a zero range, say) are solved once each but say nothing new.
+    })
+}
+
+/// Warns when a sweep repeats pressure sets (a grid over a zero range, say): they are solved
+/// once each but say nothing new.
+fn warn_repeated(cases: &[Vec<f64>]) {
     let distinct: std::collections::HashSet<Vec<u64>> = cases
         .iter()
         .map(|p| p.iter().map(|x| x.to_bits()).collect())
@@ -331,12 +280,38 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
             distinct.len()
         );
     }
-    let width = cases.len().to_string().len().max(4);
-    let cases: Vec<(String, LoadCase)> = cases
-        .into_iter()
-        .enumerate()
-        .map(|(i, p)| (format!("{}-{:0width$}", a.id_prefix, i + 1), make(p)))
-        .collect();
+}
+
+pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
+    let design = load_design(a.design.as_deref())?;
+    let gravity = vec3(&a.gravity, "--gravity")?;
+    let tip_force = vec3(&a.tip_force, "--tip-force")?;
+    let tip_moment = vec3(&a.tip_moment, "--tip-moment")?;
+    let pressures = design_pressures(&a.pressure, &design, a.allow_beyond_range)?;
+    if a.points > 100_000 || a.steps > 1_000_000 {
+        bail!("--points is at most 100000 and --steps at most 1000000");
+    }
+    if a.id_prefix.is_empty() || a.id_prefix.contains(|c: char| c.is_control() || c == ',') {
+        bail!(
+            "--id-prefix {:?}: give a non-empty prefix without commas or control characters",
+            a.id_prefix
+        );
+    }
+    let options = SolveOptions {
+        points: a.points,
+        steps: a.steps,
+        max_iterations: a.max_iterations,
+        ..SolveOptions::default()
+    };
+    let sim = Simulator::new(&design, &options).context("cannot set up the simulator")?;
+    let (pressure_sets, sweep) = sweep_pressures(a, &design, &pressures, sim.options())?;
+    warn_repeated(&pressure_sets);
+    let cases = softkin_sim::numbered_cases(&a.id_prefix, pressure_sets, |p| LoadCase {
+        pressure: p,
+        gravity,
+        tip_force,
+        tip_moment,
+    });
     let (samples, failed) = run_cases(&sim, &cases);
     for f in &failed {
         eprintln!(
@@ -345,16 +320,12 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         );
     }
     let dataset = Dataset {
-        source: serde_json::json!({
-            "kind": "simulate",
-            "solver": format!("softkin-sim {}: static Simo–Reissner rod, RK4 {} steps, LM shooting to residual {:e}", env!("CARGO_PKG_VERSION"), options.steps, options.tolerance),
-            "design": design.to_toml_string(),
-            "design_name": design.name,
-            "design_hash": design.physics_hash(),
-            "sweep": sweep,
-            "tip_force": tip_force,
-            "tip_moment": tip_moment,
-        }),
+        source: {
+            let mut source = sim.dataset_source(sweep);
+            source["tip_force"] = serde_json::json!(tip_force);
+            source["tip_moment"] = serde_json::json!(tip_moment);
+            source
+        },
         samples,
         failed,
     };

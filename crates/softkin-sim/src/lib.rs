@@ -7,6 +7,8 @@
 //! * [`rod`]: the shearable, extensible (Simo–Reissner) rod with chamber pressure, gravity and tip
 //!   loads, RK4 + Levenberg–Marquardt shooting: [`solve`], [`Simulator`].
 //! * [`sampling`]: load-case sweeps, [`latin_hypercube`] and [`grid`], with a seeded PRNG.
+//! * [`samples`]: solutions as softkin datasets ([`Solution::to_sample`],
+//!   [`Simulator::simulate`], [`numbered_cases`]): the adapter onto the core's types.
 //!
 //! Conventions (softkin's DESIGN.md): SI units everywhere; the base frame is the identity with the
 //! undeformed axis along +z; chamber 0 on +x, chambers numbered counter-clockwise about +z; surface
@@ -27,6 +29,7 @@
 pub mod calibrate;
 pub mod design;
 pub mod rod;
+pub mod samples;
 pub mod sampling;
 
 pub use nalgebra;
@@ -42,7 +45,9 @@ pub use design::{
     MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind, SectionProperties, WorkingRange,
     DEFAULT_DESIGN_TOML,
 };
-pub use rod::{
-    path_angle, solve, LoadCase, ShootingJacobian, SimError, Simulator, Solution, SolveOptions,
-};
+pub use rod::{solve, LoadCase, ShootingJacobian, SimError, Simulator, Solution, SolveOptions};
+pub use samples::{failed_case, numbered_cases};
 pub use sampling::{grid, latin_hypercube, Rng};
+/// The angle of surface path `k` of `count` `[rad]`: the core's one definition
+/// ([`softkin::path_angle`]), which the rod's output paths and the FEA mesher's paths share.
+pub use softkin::path_angle;

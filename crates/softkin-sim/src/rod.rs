@@ -99,6 +99,7 @@ use nalgebra::{Matrix3, Matrix3x6, Matrix6, SVector, Vector3, Vector6, U6};
 use thiserror::Error;
 
 use crate::design::{Design, DesignError, SectionKind};
+use softkin::path_angle;
 
 type State = SVector<f64, 13>;
 
@@ -350,19 +351,6 @@ impl Solution {
     pub fn tip_angle(&self) -> f64 {
         self.tip_frame[10].clamp(-1.0, 1.0).acos()
     }
-}
-
-/// The angle of surface path `k` of `count` about +z in the material frame `[rad]`, in [0, 2π):
-/// π + 2πk/count (180°, 300°, 60° for three paths; path 0 on −x).
-///
-/// ```
-/// let deg: Vec<f64> = (0..3).map(|k| softkin_sim::path_angle(k, 3).to_degrees()).collect();
-/// assert!((deg[0] - 180.0).abs() < 1e-12 && (deg[1] - 300.0).abs() < 1e-12);
-/// assert!((deg[2] - 60.0).abs() < 1e-12);
-/// ```
-pub fn path_angle(k: usize, count: usize) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    (PI + TAU * k as f64 / count.max(1) as f64).rem_euclid(TAU)
 }
 
 /// Solve one load case: a convenience for `Simulator::new(design, opts)?.solve(case)`. For many

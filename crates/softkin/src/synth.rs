@@ -4,11 +4,20 @@
 use crate::frames::{double_reflection, rmf};
 use crate::{Curve, Frame, Point3, Vector3};
 
-/// The angle of surface path `k` of `count` about +z `[rad]` (DESIGN.md: path 0 at 180°, opposite
-/// chamber 0, the others counter-clockwise and equally spaced: 180°, 300°, 60° for three).
+/// The angle of surface path `k` of `count` about +z in the material frame `[rad]`, in [0, 2π)
+/// (DESIGN.md: path 0 at 180°, opposite chamber 0, the others counter-clockwise and equally
+/// spaced: π + 2πk/count, so 180°, 300°, 60° for three). `count` 0 is read as 1 (path 0 at 180°).
+/// The one definition: the simulator and the FEA mesher use it too (`softkin_sim::path_angle`).
+///
+/// ```
+/// let deg: Vec<f64> = (0..3).map(|k| softkin::path_angle(k, 3).to_degrees()).collect();
+/// assert!((deg[0] - 180.0).abs() < 1e-12 && (deg[1] - 300.0).abs() < 1e-12);
+/// assert!((deg[2] - 60.0).abs() < 1e-12);
+/// assert_eq!(softkin::path_angle(0, 0), std::f64::consts::PI);
+/// ```
 pub fn path_angle(k: usize, count: usize) -> f64 {
-    (std::f64::consts::PI + std::f64::consts::TAU * k as f64 / count as f64)
-        .rem_euclid(std::f64::consts::TAU)
+    use std::f64::consts::{PI, TAU};
+    (PI + TAU * k as f64 / count.max(1) as f64).rem_euclid(TAU)
 }
 
 /// `count` surface paths of `points` points each at distance `radius` `[m]` around `curve`,

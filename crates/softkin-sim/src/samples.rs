@@ -1,0 +1,215 @@
+//! Solutions as softkin datasets: the adapter from the simulator's output onto the core's
+//! [`Sample`] and [`FailedCase`], so that every front end (the CLI's `simulate` and `demo`, the
+//! calibration, scripts) makes the same samples from the same solves.
+
+use rayon::prelude::*;
+use softkin::{FailedCase, Point3, Sample, Vector3};
+
+use crate::rod::{LoadCase, SimError, Simulator, Solution};
+
+impl Solution {
+    /// This solution as the dataset sample `id` of load case `case`: the pressures and gravity
+    /// of the case, the surface paths (no missing points) and the rod's centre line as the
+    /// backbone (for equally spaced paths it equals their mean, paper eq. 1). No tip frame: that
+    /// key is for measured poses.
+    ///
+    /// ```
+    /// use softkin_sim::{default_design, solve, LoadCase, SolveOptions};
+    /// let case = LoadCase::pressures(vec![23e3, 0.0, 0.0]);
+    /// let sol = solve(&default_design(), &case, &SolveOptions::default())?;
+    /// let sample = sol.to_sample("paper-1", &case);
+    /// assert_eq!(sample.paths.len(), 3);
+    /// assert_eq!(sample.backbone.as_ref().unwrap().last().unwrap().coords,
+    ///            softkin::Vector3::from(sol.tip_position()));
+    /// # Ok::<(), softkin_sim::SimError>(())
+    /// ```
+    pub fn to_sample(&self, id: impl Into<String>, case: &LoadCase) -> Sample {
+        Sample {
+            id: id.into(),
+            pressure: case.pressure.clone(),
+            inputs: Vec::new(),
+            gravity: Vector3::from(case.gravity),
+            paths: self
+                .paths
+                .iter()
+                .map(|p| p.iter().map(|q| Some(Point3::from(*q))).collect())
+                .collect(),
+            backbone: Some(self.backbone.iter().map(|p| Point3::from(*p)).collect()),
+            tip_frame: None,
+        }
+    }
+}
+
+/// The dataset's record of case `id` that the simulator could not solve, with the reason in a
+/// line (`not converged: residual 3.2e-4 after 50 iterations`, or the error's own words).
+pub fn failed_case(id: impl Into<String>, case: &LoadCase, error: &SimError) -> FailedCase {
+    FailedCase {
+        id: id.into(),
+        pressure: case.pressure.clone(),
+        gravity: case.gravity,
+        reason: match error {
+            SimError::NotConverged {
+                residual,
+                iterations,
+            } => format!("not converged: residual {residual:.3e} after {iterations} iterations"),
+            other => other.to_string(),
+        },
+    }
+}
+
+impl Simulator {
+    /// Solves every `(id, case)` and returns the samples of the solved cases and the failures,
+    /// each in the order of `cases`. Cases are solved in parallel (rayon's pool) when there is
+    /// more than one: a single case runs on the calling thread, since starting a pool costs more
+    /// than a solve. `done` is called once per finished case, from any thread (a progress bar's
+    /// tick; `&|| {}` for none).
+    pub fn simulate(
+        &self,
+        cases: &[(String, LoadCase)],
+        done: &(dyn Fn() + Sync),
+    ) -> (Vec<Sample>, Vec<FailedCase>) {
+        let solve = |(id, case): &(String, LoadCase)| {
+            let result = self.solve(case);
+            done();
+            match result {
+                Ok(sol) => Ok(sol.to_sample(id.clone(), case)),
+                Err(e) => Err(failed_case(id.clone(), case, &e)),
+            }
+        };
+        let results: Vec<Result<Sample, FailedCase>> = if cases.len() == 1 {
+            cases.iter().map(solve).collect()
+        } else {
+            cases.par_iter().map(solve).collect()
+        };
+        let mut samples = Vec::with_capacity(results.len());
+        let mut failed = Vec::new();
+        for r in results {
+            match r {
+                Ok(s) => samples.push(s),
+                Err(f) => failed.push(f),
+            }
+        }
+        (samples, failed)
+    }
+}
+
+impl Simulator {
+    /// The `source` record of a dataset this simulator made (DESIGN.md): `kind: "simulate"`, the
+    /// solver and its settings in words, the design (TOML), its name and `design_hash` (what
+    /// `softkin calibrate` checks), and `sweep` as given (how the cases were drawn). Callers add
+    /// their own keys (tip loads, what the file is for).
+    pub fn dataset_source(&self, sweep: serde_json::Value) -> serde_json::Value {
+        let (design, options) = (self.design(), self.options());
+        serde_json::json!({
+            "kind": "simulate",
+            "solver": format!(
+                "softkin-sim {}: static Simo–Reissner rod, RK4 {} steps, LM shooting to residual {:e}",
+                env!("CARGO_PKG_VERSION"),
+                options.steps,
+                options.tolerance
+            ),
+            "design": design.to_toml_string(),
+            "design_name": design.name,
+            "design_hash": design.physics_hash(),
+            "sweep": sweep,
+        })
+    }
+}
+
+/// Load cases named `prefix-0001`, `prefix-0002`, … in order (at least four digits, more when
+/// there are 10 000 cases or more, so that the names sort as the cases do), one per pressure
+/// set, each made into a case by `make` (gravity, tip loads).
+///
+/// ```
+/// let cases = softkin_sim::numbered_cases("sweep", vec![vec![0.0; 3], vec![1e4; 3]],
+///                                         softkin_sim::LoadCase::pressures);
+/// assert_eq!(cases[1].0, "sweep-0002");
+/// assert_eq!(cases[1].1.pressure, vec![1e4; 3]);
+/// ```
+pub fn numbered_cases(
+    prefix: &str,
+    pressures: Vec<Vec<f64>>,
+    make: impl Fn(Vec<f64>) -> LoadCase,
+) -> Vec<(String, LoadCase)> {
+    let width = pressures.len().to_string().len().max(4);
+    pressures
+        .into_iter()
+        .enumerate()
+        .map(|(i, p)| (format!("{prefix}-{:0width$}", i + 1), make(p)))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{default_design, SolveOptions};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    #[test]
+    fn simulate_keeps_order_and_records_failures() {
+        let design = default_design();
+        let opts = SolveOptions {
+            max_iterations: 1,
+            ..SolveOptions::default()
+        };
+        let sim = Simulator::new(&design, &opts).unwrap();
+        // Zero load is exact from the initial (straight) guess; 250 mbar under gravity is not
+        // solved in one iteration.
+        let bent = LoadCase::pressures(vec![25e3, 0.0, 0.0]).with_gravity([0.0, -9.81, 0.0]);
+        let cases = vec![
+            ("a".to_string(), LoadCase::pressures(vec![0.0; 3])),
+            ("b".to_string(), bent.clone()),
+            ("c".to_string(), LoadCase::pressures(vec![0.0; 3])),
+        ];
+        let ticks = AtomicUsize::new(0);
+        let (samples, failed) = sim.simulate(&cases, &|| {
+            ticks.fetch_add(1, Ordering::Relaxed);
+        });
+        assert_eq!(ticks.load(Ordering::Relaxed), 3);
+        let ids: Vec<&str> = samples.iter().map(|s| s.id.as_str()).collect();
+        assert_eq!(ids, ["a", "c"]);
+        assert_eq!(failed.len(), 1);
+        assert_eq!(failed[0].id, "b");
+        assert_eq!(failed[0].pressure, bent.pressure);
+        assert_eq!(failed[0].gravity, bent.gravity);
+        assert!(
+            failed[0].reason.starts_with("not converged: residual ")
+                && failed[0].reason.ends_with(" iterations"),
+            "{}",
+            failed[0].reason
+        );
+    }
+
+    #[test]
+    fn a_sample_carries_the_case_and_the_solution() {
+        let design = default_design();
+        let sim = Simulator::new(&design, &SolveOptions::default()).unwrap();
+        let case = LoadCase::pressures(vec![2e4, 1e4, 0.0]).with_gravity([0.0, -9.81, 0.0]);
+        let sol = sim.solve(&case).unwrap();
+        let (samples, failed) = sim.simulate(&[("one".to_string(), case.clone())], &|| {});
+        assert!(failed.is_empty());
+        let s = &samples[0];
+        assert_eq!(s, &sol.to_sample("one", &case));
+        assert_eq!(s.pressure, case.pressure);
+        assert_eq!(s.gravity, Vector3::new(0.0, -9.81, 0.0));
+        assert_eq!(s.paths.len(), sol.paths.len());
+        for (p, q) in s.paths.iter().zip(&sol.paths) {
+            assert!(p
+                .iter()
+                .zip(q)
+                .all(|(a, b)| a.unwrap().coords == Vector3::from(*b)));
+        }
+        let backbone = s.backbone.as_ref().unwrap();
+        assert_eq!(backbone.len(), sol.backbone.len());
+        assert_eq!(backbone[0], Point3::origin());
+    }
+
+    #[test]
+    fn numbered_cases_widen_past_9999() {
+        let cases = numbered_cases("s", vec![Vec::new(); 10_000], LoadCase::pressures);
+        assert_eq!(cases[0].0, "s-00001");
+        assert_eq!(cases[9_999].0, "s-10000");
+        let few = numbered_cases("s", vec![Vec::new(); 3], LoadCase::pressures);
+        assert_eq!(few[2].0, "s-0003");
+    }
+}
