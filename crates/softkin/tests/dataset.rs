@@ -446,3 +446,152 @@ fn fit_dataset_keeps_the_bookkeeping_of_rejections() {
     );
     assert_eq!(file.dataset["file"], "x.json");
 }
+
+/// Every fault the CSV pair can have: a header fault or an orphan point refuses the file with
+/// its file and line; a fault in a row rejects that row's sample with the line, and the other
+/// samples are read.
+#[test]
+fn csv_faults_name_the_file_and_line() {
+    let points_ok = "id,path,point,x,y,z\n";
+    let refused = |samples: &str, points: &str| -> String {
+        match Dataset::from_csv_str(samples, points) {
+            Err(e) => e.to_string(),
+            Ok(l) => panic!("accepted: {:?}", l.rejected),
+        }
+    };
+    for (samples, points, expected) in [
+        (
+            "id,p0,q\n",
+            points_ok,
+            "samples.csv: line 1: unknown column \"q\"",
+        ),
+        (
+            "p0,p1\n",
+            points_ok,
+            "samples.csv: line 1: the header has no id column",
+        ),
+        (
+            "id,p0,p2\n",
+            points_ok,
+            "samples.csv: line 1: pressure columns must be p0, p1, … without gaps",
+        ),
+        (
+            "id,gx,gy\n",
+            points_ok,
+            "samples.csv: line 1: give all three gravity columns gx, gy, gz or none",
+        ),
+        (
+            "id,p0\na,1\n,2\n",
+            points_ok,
+            "samples.csv: line 3: the id is empty",
+        ),
+        ("id,p0\n", points_ok, "the dataset has no samples"),
+        (
+            "id,p0\na,1\n",
+            "id,path,point,x,y\n",
+            "points.csv: line 1: the header has no z column (expected id,path,point,x,y,z)",
+        ),
+        (
+            "id,p0\na,1\n",
+            "id,path,point,x,y,z\na,0,0,0,0,0\nb,0,0,0,0,0\nb,0,1,0,0,0\n",
+            "points.csv: line 3: id \"b\" is not listed in samples.csv",
+        ),
+    ] {
+        let e = refused(samples, points);
+        assert!(e.starts_with(expected), "{samples:?}: {e}");
+    }
+    // Row faults: each rejects its own sample only. Sample `ok` has three straight paths.
+    let mut samples = String::from("id,p0,gx,gy,gz\nok,1,0,0,0\n");
+    let mut points = String::from("id,path,point,x,y,z\n");
+    let straight = |id: &str, points: &mut String| {
+        for k in 0..3 {
+            let a = softkin::path_angle(k, 3);
+            for j in 0..5 {
+                let (x, y) = (0.01 * a.cos(), 0.01 * a.sin());
+                points.push_str(&format!("{id},{k},{j},{x},{y},{}\n", 0.02 * j as f64));
+            }
+        }
+    };
+    straight("ok", &mut points);
+    let faults = [
+        (
+            "nan",
+            "nan,x,0,0,0",
+            "",
+            "samples.csv line 3: p0 is \"x\", not a finite number",
+        ),
+        (
+            "dup",
+            "ok,1,0,0,0",
+            "",
+            "samples.csv line 4: id is used by an earlier row; ids must be unique",
+        ),
+        (
+            "none",
+            "none,1,0,0,0",
+            "",
+            "points.csv has no points for this sample",
+        ),
+        (
+            "path",
+            "path,1,0,0,0",
+            "path,7x,0,0,0,0",
+            "is \"7x\"; it must be a path number",
+        ),
+        (
+            "point",
+            "point,1,0,0,0",
+            "point,0,-1,0,0,0",
+            "point is \"-1\"; it must be a 0-based index",
+        ),
+        (
+            "coord",
+            "coord,1,0,0,0",
+            "coord,0,0,0,1e9,0",
+            "y is \"1e9\", not a finite coordinate in metres",
+        ),
+        (
+            "twice",
+            "twice,1,0,0,0",
+            "twice,0,0,0,0,0\ntwice,0,0,0,0,0",
+            "a second row for path 0, point 0",
+        ),
+        (
+            "tip",
+            "tip,1,0,0,0",
+            "tip,backbone,0,0,0,0\ntip,backbone,1,,,",
+            "the backbone's tip point is a missing marker",
+        ),
+    ];
+    for (_, row, point_rows, _) in &faults {
+        samples.push_str(row);
+        samples.push('\n');
+        if !point_rows.is_empty() {
+            points.push_str(point_rows);
+            points.push('\n');
+        }
+    }
+    straight("nan", &mut points);
+    let loaded = Dataset::from_csv_str(&samples, &points).unwrap();
+    assert_eq!(loaded.dataset.samples.len(), 1);
+    assert_eq!(loaded.dataset.samples[0].id, "ok");
+    assert_eq!(loaded.dataset.samples[0].paths.len(), 3);
+    assert_eq!(loaded.rejected.len(), faults.len());
+    for (r, (id, _, _, reason)) in loaded.rejected.iter().zip(&faults) {
+        let expected_id = if *id == "dup" { "ok" } else { id };
+        assert_eq!(r.id.as_deref(), Some(expected_id));
+        assert!(r.reason.contains(reason), "{id}: {}", r.reason);
+    }
+    // Rejections are in file order, with the 0-based row position.
+    let indices: Vec<usize> = loaded.rejected.iter().map(|r| r.index).collect();
+    assert_eq!(indices, (1..=faults.len()).collect::<Vec<_>>());
+    // Points rows for a line number check: the `path` fault is on its own line.
+    let path_line = points.lines().position(|l| l.starts_with("path,")).unwrap() + 1;
+    let r = &loaded.rejected[3];
+    assert!(
+        r.reason
+            .starts_with(&format!("points.csv line {path_line}: ")),
+        "{}",
+        r.reason
+    );
+}

@@ -1,0 +1,374 @@
+//! The CSV pair (`samples.csv` + `points.csv`, DESIGN.md): read in three passes — the samples'
+//! header and rows, then every point row into its sample, then each sample assembled and checked.
+//! A fault in a row rejects that row's sample (naming the file and line); a fault in a header,
+//! an empty id or an id in `points.csv` that `samples.csv` does not list refuses the file.
+
+use std::collections::{BTreeMap, HashMap};
+
+use serde_json::json;
+
+use super::{check_geometry, Dataset, DatasetError, LoadedDataset, RejectedSample, Sample};
+use super::{MAX_COORDINATE, MAX_INDEX};
+use crate::{Point3, Vector3};
+
+/// Reads the pair (see [`Dataset::from_csv_str`]).
+pub(super) fn read(samples_csv: &str, points_csv: &str) -> Result<LoadedDataset, DatasetError> {
+    // Byte-order marks (spreadsheet exports) are not part of the first header name.
+    let samples_csv = samples_csv.strip_prefix('\u{feff}').unwrap_or(samples_csv);
+    let points_csv = points_csv.strip_prefix('\u{feff}').unwrap_or(points_csv);
+    let mut table = read_samples(samples_csv)?;
+    if table.pending.is_empty() {
+        return Err(DatasetError::Empty);
+    }
+    read_points(points_csv, &mut table)?;
+    let mut rejected = table.rejected;
+    let mut good = Vec::with_capacity(table.pending.len());
+    for p in table.pending {
+        match p.assemble() {
+            Ok(sample) => good.push(sample),
+            Err(r) => rejected.push(r),
+        }
+    }
+    rejected.sort_by_key(|r| r.index);
+    Ok(LoadedDataset {
+        dataset: Dataset {
+            source: json!({ "kind": "measured", "format": "csv" }),
+            samples: good,
+            failed: Vec::new(),
+        },
+        rejected,
+    })
+}
+
+/// A `csv` error as a [`DatasetError::Csv`] of `file`, at the reader's line (0 when it has none).
+pub(super) fn csv_error(file: &'static str, e: &csv::Error) -> DatasetError {
+    DatasetError::Csv {
+        file,
+        line: e.position().map_or(0, |p| p.line()),
+        message: e.to_string(),
+    }
+}
+
+/// A header fault of `file` (line 1).
+fn header_error(file: &'static str, message: impl Into<String>) -> DatasetError {
+    DatasetError::Csv {
+        file,
+        line: 1,
+        message: message.into(),
+    }
+}
+
+/// A reader of `text` that trims every cell.
+fn reader(text: &str) -> csv::Reader<&[u8]> {
+    csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes())
+}
+
+/// Where `samples.csv` keeps each field: the id, the pressures `p<k>` by chamber, and gravity.
+struct SampleColumns {
+    id: usize,
+    pressure: BTreeMap<usize, usize>,
+    gravity: Option<[usize; 3]>,
+}
+
+impl SampleColumns {
+    /// The columns of the header `id,p0,p1,…,gx,gy,gz`: pressures without gaps, all three
+    /// gravity columns or none, nothing else.
+    fn from_header(header: &csv::StringRecord) -> Result<SampleColumns, DatasetError> {
+        let mut id = None;
+        let mut pressure = BTreeMap::new();
+        let mut g = [None; 3];
+        for (c, name) in header.iter().enumerate() {
+            match name {
+                "id" => id = Some(c),
+                "gx" => g[0] = Some(c),
+                "gy" => g[1] = Some(c),
+                "gz" => g[2] = Some(c),
+                _ => match name.strip_prefix('p').and_then(|k| k.parse::<usize>().ok()) {
+                    Some(k) => {
+                        pressure.insert(k, c);
+                    }
+                    None => return Err(header_error(
+                        "samples.csv",
+                        format!("unknown column {name:?}; the columns are id, p0, p1, … (pressures in Pa) and gx, gy, gz (gravity in m/s²)"),
+                    )),
+                },
+            }
+        }
+        let id = id.ok_or_else(|| {
+            header_error(
+                "samples.csv",
+                "the header has no id column (expected id,p0,p1,p2,gx,gy,gz)",
+            )
+        })?;
+        if pressure.keys().enumerate().any(|(j, &k)| j != k) {
+            return Err(header_error(
+                "samples.csv",
+                "pressure columns must be p0, p1, … without gaps",
+            ));
+        }
+        let gravity = match g {
+            [Some(a), Some(b), Some(c)] => Some([a, b, c]),
+            [None, None, None] => None,
+            _ => {
+                return Err(header_error(
+                    "samples.csv",
+                    "give all three gravity columns gx, gy, gz or none",
+                ))
+            }
+        };
+        Ok(SampleColumns {
+            id,
+            pressure,
+            gravity,
+        })
+    }
+}
+
+/// A sample of `samples.csv` while its points are read.
+struct Pending {
+    /// Its row's position among the rows of `samples.csv` (0-based).
+    index: usize,
+    sample: Sample,
+    /// The first fault found in its rows; it rejects the sample.
+    error: Option<String>,
+    /// Points by path, then by index; `None` a missing marker.
+    paths: BTreeMap<usize, BTreeMap<usize, Option<Point3>>>,
+    backbone: BTreeMap<usize, Option<Point3>>,
+}
+
+/// The samples of `samples.csv` by id, and the rows rejected so far.
+struct SampleTable {
+    pending: Vec<Pending>,
+    by_id: HashMap<String, usize>,
+    rejected: Vec<RejectedSample>,
+}
+
+/// Pass 1: the rows of `samples.csv`. A repeated id rejects its later row; a cell that is not a
+/// finite number rejects its sample (after its points are read, so the whole sample is named).
+fn read_samples(text: &str) -> Result<SampleTable, DatasetError> {
+    let mut reader = reader(text);
+    let header = reader
+        .headers()
+        .map_err(|e| csv_error("samples.csv", &e))?
+        .clone();
+    let cols = SampleColumns::from_header(&header)?;
+    let mut table = SampleTable {
+        pending: Vec::new(),
+        by_id: HashMap::new(),
+        rejected: Vec::new(),
+    };
+    for (j, rec) in reader.records().enumerate() {
+        let rec = rec.map_err(|e| csv_error("samples.csv", &e))?;
+        let line = rec.position().map_or(j as u64 + 2, |p| p.line());
+        let id = rec.get(cols.id).unwrap_or("").to_string();
+        if id.is_empty() {
+            return Err(DatasetError::Csv {
+                file: "samples.csv",
+                line,
+                message: "the id is empty".into(),
+            });
+        }
+        let mut error = None;
+        let mut num = |c: usize, what: &str| -> f64 {
+            let cell = rec.get(c).unwrap_or("");
+            match cell.parse::<f64>() {
+                Ok(v) if v.is_finite() => v,
+                _ => {
+                    error.get_or_insert(format!(
+                        "samples.csv line {line}: {what} is {cell:?}, not a finite number"
+                    ));
+                    0.0
+                }
+            }
+        };
+        let pressure: Vec<f64> = cols
+            .pressure
+            .iter()
+            .map(|(k, &c)| num(c, &format!("p{k}")))
+            .collect();
+        let gravity = match cols.gravity {
+            Some([a, b, c]) => Vector3::new(num(a, "gx"), num(b, "gy"), num(c, "gz")),
+            None => Vector3::zeros(),
+        };
+        if table.by_id.contains_key(&id) {
+            table.rejected.push(RejectedSample {
+                index: j,
+                id: Some(id),
+                reason: format!(
+                    "samples.csv line {line}: id is used by an earlier row; ids must be unique"
+                ),
+            });
+            continue;
+        }
+        table.by_id.insert(id.clone(), table.pending.len());
+        table.pending.push(Pending {
+            index: j,
+            sample: Sample {
+                id,
+                pressure,
+                inputs: Vec::new(),
+                gravity,
+                paths: Vec::new(),
+                backbone: None,
+                tip_frame: None,
+            },
+            error,
+            paths: BTreeMap::new(),
+            backbone: BTreeMap::new(),
+        });
+    }
+    Ok(table)
+}
+
+/// Pass 2: every row of `points.csv` into its sample. An id that `samples.csv` does not list
+/// refuses the file (the first such id, at its first line).
+fn read_points(text: &str, table: &mut SampleTable) -> Result<(), DatasetError> {
+    let mut reader = reader(text);
+    let header = reader
+        .headers()
+        .map_err(|e| csv_error("points.csv", &e))?
+        .clone();
+    let col = |name: &str| {
+        header.iter().position(|h| h == name).ok_or_else(|| {
+            header_error(
+                "points.csv",
+                format!("the header has no {name} column (expected id,path,point,x,y,z)"),
+            )
+        })
+    };
+    let cols = [
+        col("id")?,
+        col("path")?,
+        col("point")?,
+        col("x")?,
+        col("y")?,
+        col("z")?,
+    ];
+    let mut orphans: BTreeMap<String, u64> = BTreeMap::new();
+    for (j, rec) in reader.records().enumerate() {
+        let rec = rec.map_err(|e| csv_error("points.csv", &e))?;
+        let line = rec.position().map_or(j as u64 + 2, |p| p.line());
+        let cells: [&str; 6] = cols.map(|c| rec.get(c).unwrap_or(""));
+        let Some(&slot) = table.by_id.get(cells[0]) else {
+            orphans.entry(cells[0].to_string()).or_insert(line);
+            continue;
+        };
+        let p = &mut table.pending[slot];
+        if p.error.is_none() {
+            if let Err(e) = p.add_point(&cells, line) {
+                p.error = Some(e);
+            }
+        }
+    }
+    match orphans.into_iter().next() {
+        Some((id, line)) => Err(DatasetError::Csv {
+            file: "points.csv",
+            line,
+            message: format!("id {id:?} is not listed in samples.csv"),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The coordinates of a point row (`x`, `y`, `z`): all empty is a missing marker (`None`).
+fn coordinates(xyz: [&str; 3], line: u64) -> Result<Option<Point3>, String> {
+    if xyz.iter().all(|c| c.is_empty()) {
+        return Ok(None);
+    }
+    let mut c = [0.0; 3];
+    for (a, name) in ["x", "y", "z"].iter().enumerate() {
+        match xyz[a].parse::<f64>() {
+            Ok(v) if v.is_finite() && v.abs() <= MAX_COORDINATE => c[a] = v,
+            _ => {
+                return Err(format!(
+                    "points.csv line {line}: {name} is {:?}, not a finite coordinate in metres of at most 1e3 in magnitude (leave x, y and z all empty for a missing marker)",
+                    xyz[a]
+                ))
+            }
+        }
+    }
+    Ok(Some(Point3::new(c[0], c[1], c[2])))
+}
+
+impl Pending {
+    /// Adds the point row `cells` (`id,path,point,x,y,z`) of `line`, or says what is wrong.
+    fn add_point(&mut self, cells: &[&str; 6], line: u64) -> Result<(), String> {
+        let path = match cells[1] {
+            "backbone" => None,
+            s => match s.parse::<usize>() {
+                Ok(k) if k <= MAX_INDEX => Some(k),
+                _ => return Err(format!(
+                    "points.csv line {line}: path is {s:?}; it must be a path number 0, 1, 2, … (at most {MAX_INDEX}) or \"backbone\""
+                )),
+            },
+        };
+        let Some(point) = cells[2].parse::<usize>().ok().filter(|&i| i <= MAX_INDEX) else {
+            return Err(format!(
+                "points.csv line {line}: point is {:?}; it must be a 0-based index (0 at the base, at most {MAX_INDEX})",
+                cells[2]
+            ));
+        };
+        let value = coordinates([cells[3], cells[4], cells[5]], line)?;
+        let target = match path {
+            Some(k) => self.paths.entry(k).or_default(),
+            None => &mut self.backbone,
+        };
+        if target.insert(point, value).is_some() {
+            return Err(format!(
+                "points.csv line {line}: a second row for path {}, point {point}",
+                cells[1]
+            ));
+        }
+        Ok(())
+    }
+
+    /// Pass 3: the sample with its paths (absent rows are missing markers) and backbone, or why
+    /// it is rejected.
+    fn assemble(self) -> Result<Sample, RejectedSample> {
+        let Pending {
+            index,
+            mut sample,
+            error,
+            paths,
+            backbone,
+        } = self;
+        let id = sample.id.clone();
+        let reject = |reason: String| RejectedSample {
+            index,
+            id: Some(id.clone()),
+            reason,
+        };
+        if let Some(e) = error {
+            return Err(reject(e));
+        }
+        if paths.is_empty() && backbone.is_empty() {
+            return Err(reject("points.csv has no points for this sample".into()));
+        }
+        let n = paths
+            .values()
+            .filter_map(|m| m.keys().next_back())
+            .max()
+            .map_or(0, |&m| m + 1);
+        let k = paths.keys().next_back().map_or(0, |&m| m + 1);
+        sample.paths = (0..k)
+            .map(|kk| {
+                (0..n)
+                    .map(|i| paths.get(&kk).and_then(|m| m.get(&i)).copied().flatten())
+                    .collect()
+            })
+            .collect();
+        if !backbone.is_empty() {
+            if backbone.values().next_back().is_some_and(Option::is_none) {
+                return Err(reject(
+                    "the backbone's tip point is a missing marker; the tip is needed".into(),
+                ));
+            }
+            // Interior missing backbone markers are left out of the backbone.
+            sample.backbone = Some(backbone.values().filter_map(|v| *v).collect());
+        }
+        check_geometry(&sample.paths, &sample.backbone).map_err(reject)?;
+        Ok(sample)
+    }
+}
