@@ -1,7 +1,7 @@
 //! Command-line arguments.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// softkin — kinematic models of soft pneumatic actuators: conventional and extended PCC and
 /// the cubic Hermite spline, fitted to simulated or measured deformations.
@@ -109,12 +109,21 @@ pub struct FitArgs {
     pub model: ModelChoice,
     /// Dataset: a softkin-dataset JSON file, a NumPy `.npz`, a samples.csv (with points.csv
     /// beside it), or a folder holding samples.csv and points.csv (`--input` is the older name).
-    #[arg(long = "dataset", visible_alias = "input")]
-    pub input: PathBuf,
+    #[arg(
+        long = "dataset",
+        visible_alias = "input",
+        value_name = "DATASET",
+        required_unless_present = "dataset_arg",
+        conflicts_with = "dataset_arg"
+    )]
+    pub input: Option<PathBuf>,
+    /// The dataset, given without `--dataset` (`softkin fit --model pcc d.json`).
+    #[arg(value_name = "DATASET", id = "dataset_arg")]
+    pub dataset_arg: Option<PathBuf>,
     /// Fits file to write. For a single model, exactly this path; for `--model all`, the model's
     /// name goes before the extension (fits.json → fits.pcc.json, fits.epcc.json,
     /// fits.hermite.json). Default: `<input stem>.<model>.fits.json` in the current folder.
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// Exit 0 even when some samples were rejected (they are still reported).
     #[arg(long)]
@@ -123,6 +132,16 @@ pub struct FitArgs {
     /// squared deviations (faster; what the paper's least-squares solver did).
     #[arg(long, value_enum, default_value_t = ObjectiveChoice::Mean)]
     pub objective: ObjectiveChoice,
+}
+
+impl FitArgs {
+    /// The dataset, given as `--dataset` or positionally (clap requires one of the two).
+    pub fn dataset(&self) -> &Path {
+        self.input
+            .as_deref()
+            .or(self.dataset_arg.as_deref())
+            .unwrap_or(Path::new(""))
+    }
 }
 
 /// `--objective` values.
@@ -143,7 +162,7 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub fea: PathBuf,
     /// The calibrated design file to write (the design's text with its [calibration] table).
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: PathBuf,
     /// The per-sample report to write. Default: the output's name with `.report.json`.
     #[arg(long)]
@@ -202,14 +221,14 @@ pub struct SimulateArgs {
     #[arg(long, default_value = "case")]
     pub id_prefix: String,
     /// Dataset file to write: softkin-dataset JSON, or the NumPy form for a `.npz` name.
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: PathBuf,
 }
 
 #[derive(Debug, Args)]
 pub struct DemoArgs {
     /// Folder the demo writes its files into (created if missing).
-    #[arg(long, default_value = "softkin-demo")]
+    #[arg(short, long, default_value = "softkin-demo")]
     pub output: PathBuf,
     /// Also solve the paper's two cases with CalculiX (needs gmsh and ccx; minutes) and print
     /// the FEA comparison beside the built-in simulator's.
@@ -247,7 +266,7 @@ pub struct FeaCollectArgs {
     #[arg(long)]
     pub campaign: PathBuf,
     /// Dataset file to write: softkin-dataset JSON, or the NumPy form for a `.npz` name.
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: PathBuf,
     /// Write the dataset even when cases are unfinished, failed or corrupt (exit status 0);
     /// without it such a campaign is still collected but the exit status is 3.
@@ -354,7 +373,7 @@ pub struct PlotShapeArgs {
     #[arg(long)]
     pub sample: Option<String>,
     /// Figure file, .svg or .png.
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: PathBuf,
     /// Size in pixels.
     #[arg(long, default_value = "1400x1100", value_parser = parse_size)]
@@ -367,7 +386,7 @@ pub struct PlotErrorsArgs {
     #[arg(long, num_args = 1.., required = true)]
     pub fits: Vec<PathBuf>,
     /// Figure file, .svg or .png.
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: PathBuf,
     /// Size in pixels.
     #[arg(long, default_value = "1200x900", value_parser = parse_size)]
@@ -380,7 +399,7 @@ pub struct PlotTrainingArgs {
     #[arg(long)]
     pub model: PathBuf,
     /// Figure file, .svg or .png.
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: PathBuf,
     /// Size in pixels.
     #[arg(long, default_value = "1000x650", value_parser = parse_size)]
@@ -433,7 +452,7 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Model folder to write (created if missing).
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: PathBuf,
     /// Exit 0 even when some samples were rejected or left out of training (they are still
     /// reported); without it the exit status is then 2, as for `fit`.
@@ -467,7 +486,7 @@ pub struct PredictArgs {
     #[arg(long, default_value_t = 50)]
     pub points: usize,
     /// JSON file for the predicted backbone and tip frame.
-    #[arg(long, default_value = "prediction.json")]
+    #[arg(short, long, default_value = "prediction.json")]
     pub output: PathBuf,
 }
 
@@ -483,7 +502,7 @@ pub struct EvaluateArgs {
     #[arg(long, value_enum)]
     pub representation: Option<LearnModel>,
     /// JSON file for the per-sample results and the summary.
-    #[arg(long)]
+    #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// Exit 0 even when some samples were rejected or could not be evaluated (they are still
     /// reported); without it the exit status is then 2, as for `fit`.

@@ -9,8 +9,8 @@ use anyhow::{anyhow, bail, Context, Result};
 use serde_json::{json, Value};
 use softkin_sim::design::fnv1a64;
 use softkin_sim::{
-    calibrate, tip_errors, CalibrateOptions, Calibration, CalibrationProvenance, Design, Reference,
-    SolveOptions, TipError,
+    calibrate, tip_errors, CalibrateOptions, Calibration, CalibrationFit, CalibrationProvenance,
+    Design, Reference, SolveOptions, TipError,
 };
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -194,16 +194,13 @@ fn row(label: &str, v: &Value) -> String {
     )
 }
 
-pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
-    let report_path = a
-        .report
-        .clone()
-        .unwrap_or_else(|| default_report(&a.output));
+/// Refuses an output (`--output`, the report) that is an input, or both outputs in one file.
+fn check_outputs(a: &CalibrateArgs, report_path: &Path) -> Result<()> {
     let mut inputs: Vec<&Path> = vec![&a.fea];
     if let Some(d) = &a.design {
         inputs.push(d);
     }
-    for out in [&a.output, &report_path] {
+    for out in [a.output.as_path(), report_path] {
         if let Some(i) = inputs.iter().find(|i| same_file(i, out)) {
             bail!(
                 "{} is an input of this command ({}); write the calibration to another file",
@@ -212,25 +209,69 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
             );
         }
     }
-    if same_file(&a.output, &report_path) {
+    if same_file(&a.output, report_path) {
         bail!(
             "--output and --report name the same file {}",
             a.output.display()
         );
     }
-    let (design_text, design) = load_design_text(a.design.as_deref())?;
-    let name = a.fea.display().to_string();
-    // One read: the bytes are hashed for the provenance and parsed (a calibration dataset is
-    // JSON: only JSON records the design hash it needs).
-    let bytes = std::fs::read(&a.fea).with_context(|| format!("cannot read dataset {name}"))?;
+    Ok(())
+}
+
+/// The FEA dataset at `path` and the hash of its bytes (one read: a calibration dataset is
+/// JSON, the only form that records the design hash it needs); refused if any sample is invalid.
+fn read_fea(path: &Path) -> Result<(String, softkin::Dataset)> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read dataset {name}"))?;
     let hash = fnv1a64(&bytes);
     let loaded =
-        softkin::Dataset::from_json_str(&utf8(&a.fea, bytes)?).with_context(|| name.clone())?;
+        softkin::Dataset::from_json_str(&utf8(path, bytes)?).with_context(|| name.clone())?;
     if let Some(r) = loaded.rejected.first() {
         bail!("{name}: {r}; calibrate on a dataset whose every sample is valid");
     }
-    let ds = loaded.dataset;
-    let (fit_refs, held_refs) = references(&ds, &design, &name)?;
+    Ok((hash, loaded.dataset))
+}
+
+/// The fit and the tip errors of the rod with and without the fitted terms, on the fitted and
+/// on the held-out references.
+struct Outcome {
+    fit: CalibrationFit,
+    fit_refs: Vec<Reference>,
+    held_refs: Vec<Reference>,
+    held_cal: Vec<TipError>,
+    held_uncal: Vec<TipError>,
+}
+
+impl Outcome {
+    /// Distinct solves of the fitted and of the held-out references.
+    fn solves(&self) -> (usize, usize) {
+        let count = |refs: &[Reference]| {
+            refs.iter()
+                .map(|r| r.solve.as_str())
+                .collect::<BTreeSet<_>>()
+                .len()
+        };
+        (count(&self.fit_refs), count(&self.held_refs))
+    }
+
+    /// The errors the provenance quotes: held out where there are held-out solves, else fitted.
+    fn check(&self) -> &[TipError] {
+        if self.held_cal.is_empty() {
+            &self.fit.fitted
+        } else {
+            &self.held_cal
+        }
+    }
+}
+
+/// Calibrates `design` on the references of `ds` and measures the result on both splits.
+fn calibrate_on(
+    a: &CalibrateArgs,
+    design: &Design,
+    ds: &softkin::Dataset,
+    name: &str,
+) -> Result<Outcome> {
+    let (fit_refs, held_refs) = references(ds, design, name)?;
     let solve = SolveOptions {
         steps: a.steps,
         ..SolveOptions::default()
@@ -240,28 +281,39 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
         max_iterations: a.max_iterations,
         ..CalibrateOptions::default()
     };
-    let fit = calibrate(&design, &fit_refs, &opts).map_err(|e| anyhow!("{name}: {e}"))?;
+    let fit = calibrate(design, &fit_refs, &opts).map_err(|e| anyhow!("{name}: {e}"))?;
     let mut uncal = design.clone();
     uncal.calibration = None;
     let mut cal = design.clone();
     cal.calibration = Some(fit.terms.clone());
     let held_cal = tip_errors(&cal, &held_refs, &solve).map_err(|e| anyhow!("{name}: {e}"))?;
     let held_uncal = tip_errors(&uncal, &held_refs, &solve).map_err(|e| anyhow!("{name}: {e}"))?;
-    let length = design.length;
-    let fitted_solves: BTreeSet<&str> = fit_refs.iter().map(|r| r.solve.as_str()).collect();
-    let held_solves: BTreeSet<&str> = held_refs.iter().map(|r| r.solve.as_str()).collect();
-    let check = if held_cal.is_empty() {
-        &fit.fitted
-    } else {
-        &held_cal
-    };
-    let s_check = summary(check, length);
+    Ok(Outcome {
+        fit,
+        fit_refs,
+        held_refs,
+        held_cal,
+        held_uncal,
+    })
+}
+
+/// The design file's text with the fitted terms and their provenance, checked to read back as
+/// the same design with exactly these terms.
+fn calibrated_text(
+    design_text: &str,
+    design: &Design,
+    o: &Outcome,
+    (name, hash): (&str, &str),
+    report_path: &Path,
+) -> Result<String> {
+    let s_check = summary(o.check(), design.length);
+    let (solves, held_out_solves) = o.solves();
     let provenance = CalibrationProvenance {
-        dataset: name.clone(),
-        dataset_hash: hash.clone(),
-        samples: fit_refs.len(),
-        solves: fitted_solves.len(),
-        held_out_solves: held_solves.len(),
+        dataset: name.to_string(),
+        dataset_hash: hash.to_string(),
+        samples: o.fit_refs.len(),
+        solves,
+        held_out_solves,
         tip_error_mean: s_check["tip_error_mean"].as_f64(),
         tip_error_max: s_check["tip_error_max"].as_f64(),
         tangent_error_mean_deg: s_check["tangent_error_mean_deg"].as_f64(),
@@ -269,39 +321,65 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
     };
     let terms = Calibration {
         provenance: Some(provenance),
-        ..fit.terms.clone()
+        ..o.fit.terms.clone()
     };
-    let text = with_calibration(&design_text, &terms.to_toml_string());
-    // The file must read back as the design with exactly these terms.
+    let text = with_calibration(design_text, &terms.to_toml_string());
     let back = Design::from_toml_str(&text)
         .map_err(|e| anyhow!("internal: the calibrated design does not read back: {e}"))?;
     if back.calibration.as_ref() != Some(&terms) || back.physics_hash() != design.physics_hash() {
         bail!("internal: the calibrated design does not read back with the fitted terms");
     }
-    let sample_rows = |refs: &[Reference], c: &[TipError], u: &[TipError], split: &str| {
-        refs.iter()
-            .zip(c.iter().zip(u))
-            .map(|(r, (c, u))| {
-                json!({
-                    "id": r.id,
-                    "solve": r.solve,
-                    "split": split,
-                    "pressure": r.pressure,
-                    "gravity": r.gravity,
-                    "tip_error": c.position,
-                    "tip_error_fraction": c.position / length,
-                    "tangent_error_deg": c.tangent.to_degrees(),
-                    "uncalibrated_tip_error": u.position,
-                    "uncalibrated_tip_error_fraction": u.position / length,
-                    "uncalibrated_tangent_error_deg": u.tangent.to_degrees(),
-                })
+    Ok(text)
+}
+
+/// One row per reference of the report's `samples`: its tip errors with and without the terms.
+fn sample_rows(
+    refs: &[Reference],
+    c: &[TipError],
+    u: &[TipError],
+    split: &str,
+    length: f64,
+) -> Vec<Value> {
+    refs.iter()
+        .zip(c.iter().zip(u))
+        .map(|(r, (c, u))| {
+            json!({
+                "id": r.id,
+                "solve": r.solve,
+                "split": split,
+                "pressure": r.pressure,
+                "gravity": r.gravity,
+                "tip_error": c.position,
+                "tip_error_fraction": c.position / length,
+                "tangent_error_deg": c.tangent.to_degrees(),
+                "uncalibrated_tip_error": u.position,
+                "uncalibrated_tip_error_fraction": u.position / length,
+                "uncalibrated_tangent_error_deg": u.tangent.to_degrees(),
             })
-            .collect::<Vec<_>>()
-    };
-    let mut samples = sample_rows(&fit_refs, &fit.fitted, &fit.fitted_uncalibrated, "fitted");
-    samples.extend(sample_rows(&held_refs, &held_cal, &held_uncal, "held_out"));
-    let t = &fit.terms;
-    let report = json!({
+        })
+        .collect()
+}
+
+/// The calibration report (`softkin-calibration-report` version 1, docs/formats.md).
+fn report(design: &Design, o: &Outcome, (name, hash): (&str, &str)) -> Value {
+    let length = design.length;
+    let (solves, held_out_solves) = o.solves();
+    let mut samples = sample_rows(
+        &o.fit_refs,
+        &o.fit.fitted,
+        &o.fit.fitted_uncalibrated,
+        "fitted",
+        length,
+    );
+    samples.extend(sample_rows(
+        &o.held_refs,
+        &o.held_cal,
+        &o.held_uncal,
+        "held_out",
+        length,
+    ));
+    let t = &o.fit.terms;
+    json!({
         "format": "softkin-calibration-report",
         "version": 1,
         "design": design.name,
@@ -314,31 +392,34 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
             "chamber_force": t.chamber_force,
             "chamber_force_growth": t.chamber_force_growth,
         },
-        "fit": { "evaluations": fit.iterations, "rms_scaled_residual": fit.rms },
+        "fit": { "evaluations": o.fit.iterations, "rms_scaled_residual": o.fit.rms },
         "summary": {
             "fitted": {
-                "solves": fitted_solves.len(),
-                "calibrated": summary(&fit.fitted, length),
-                "uncalibrated": summary(&fit.fitted_uncalibrated, length),
+                "solves": solves,
+                "calibrated": summary(&o.fit.fitted, length),
+                "uncalibrated": summary(&o.fit.fitted_uncalibrated, length),
             },
             "held_out": {
-                "solves": held_solves.len(),
-                "calibrated": summary(&held_cal, length),
-                "uncalibrated": summary(&held_uncal, length),
+                "solves": held_out_solves,
+                "calibrated": summary(&o.held_cal, length),
+                "uncalibrated": summary(&o.held_uncal, length),
             },
         },
         "samples": samples,
-    });
-    let report_text = serde_json::to_string_pretty(&report)? + "\n";
-    write_atomic(&a.output, &text)?;
-    write_atomic(&report_path, &report_text)?;
+    })
+}
+
+/// Prints the fitted terms and the table of tip errors with and without them.
+fn print_summary(design: &Design, o: &Outcome, report: &Value) {
+    let t = &o.fit.terms;
+    let (solves, held_out_solves) = o.solves();
     outln!(
         "calibrated {} on {} samples of {} solves ({} held out): bending_stiffness {:.4}, \
          axial_stiffness {:.4}, chamber_force {:.4}, chamber_force_growth {:.4}",
         design.name,
-        fit_refs.len(),
-        fitted_solves.len(),
-        held_solves.len(),
+        o.fit_refs.len(),
+        solves,
+        held_out_solves,
         t.bending_stiffness,
         t.axial_stiffness,
         t.chamber_force,
@@ -353,24 +434,43 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
         "angle max"
     );
     let r = &report["summary"];
-    outln!(
-        "{}",
-        row("fitted, uncalibrated", &r["fitted"]["uncalibrated"])
-    );
-    outln!("{}", row("fitted, calibrated", &r["fitted"]["calibrated"]));
-    outln!(
-        "{}",
-        row("held out, uncalibrated", &r["held_out"]["uncalibrated"])
-    );
-    outln!(
-        "{}",
-        row("held out, calibrated", &r["held_out"]["calibrated"])
-    );
+    for (label, split, which) in [
+        ("fitted, uncalibrated", "fitted", "uncalibrated"),
+        ("fitted, calibrated", "fitted", "calibrated"),
+        ("held out, uncalibrated", "held_out", "uncalibrated"),
+        ("held out, calibrated", "held_out", "calibrated"),
+    ] {
+        outln!("{}", row(label, &r[split][which]));
+    }
+}
+
+pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
+    let report_path = a
+        .report
+        .clone()
+        .unwrap_or_else(|| default_report(&a.output));
+    check_outputs(a, &report_path)?;
+    let (design_text, design) = load_design_text(a.design.as_deref())?;
+    let name = a.fea.display().to_string();
+    let (hash, ds) = read_fea(&a.fea)?;
+    let outcome = calibrate_on(a, &design, &ds, &name)?;
+    let text = calibrated_text(
+        &design_text,
+        &design,
+        &outcome,
+        (&name, &hash),
+        &report_path,
+    )?;
+    let report = report(&design, &outcome, (&name, &hash));
+    let report_text = serde_json::to_string_pretty(&report)? + "\n";
+    write_atomic(&a.output, &text)?;
+    write_atomic(&report_path, &report_text)?;
+    print_summary(&design, &outcome, &report);
     outln!(
         "wrote {} and {} (tip errors in % of the length {} m)",
         a.output.display(),
         report_path.display(),
-        length
+        design.length
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -10,6 +10,8 @@ use softkin_fea::{
     Campaign, CaseState, FeaOptions, LoadCase, MeshSettings, Progress, RunOptions, RunSummary,
     Shard, SolveProgress, Tools,
 };
+use softkin_sim::Design;
+use std::collections::HashMap;
 use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -82,6 +84,130 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
     }
 }
 
+/// The progress bar of a campaign run. It counts load, not cases: each case is 1000 units, of
+/// which the running ones have done the fraction of their ramp that ccx's `.sta` shows, so the
+/// ETA moves within a case.
+struct LoadBar<'a> {
+    bar: ProgressBar,
+    campaign: &'a Campaign,
+    /// Load steps of each case (gravity is ramped in its own step before the pressures).
+    steps: HashMap<&'a str, u32>,
+    /// The running cases with their start.
+    running: Mutex<Vec<(String, Instant)>>,
+    /// Cases finished in this run.
+    finished: Mutex<u64>,
+}
+
+impl<'a> LoadBar<'a> {
+    fn new(campaign: &'a Campaign) -> LoadBar<'a> {
+        let bar = ProgressBar::new(0).with_style(
+            ProgressStyle::with_template(
+                "fea {bar:30} {percent:>3}% of the load, {elapsed} elapsed, ETA {eta} {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        let steps = campaign
+            .cases
+            .iter()
+            .map(|c| (c.id.as_str(), c.load.steps()))
+            .collect();
+        LoadBar {
+            bar,
+            campaign,
+            steps,
+            running: Mutex::new(Vec::new()),
+            finished: Mutex::new(0),
+        }
+    }
+
+    /// The load a running case has done (0–1) from its `.sta`, and the words for it.
+    fn case_state(&self, id: &str, start: Instant) -> (f64, String) {
+        let steps = self.steps.get(id).copied().unwrap_or(1);
+        let sta = std::fs::read_to_string(self.campaign.case_dir(id).join("job.sta")).ok();
+        let elapsed = start.elapsed().as_secs_f64();
+        let Some(p) = sta.as_deref().and_then(SolveProgress::from_sta) else {
+            return (0.0, format!("{id}: starting ccx, {elapsed:.0} s"));
+        };
+        // Each step counts as an equal share of the case.
+        let step = p.step.min(steps);
+        let load = (f64::from(step - 1) + p.fraction) / f64::from(steps);
+        let what = if steps > 1 {
+            let kind = if step == 1 { "gravity" } else { "pressure" };
+            format!("step {step}/{steps} ({kind})")
+        } else {
+            "ramp".to_string()
+        };
+        let cut = if p.cutbacks > 0 {
+            format!(", {} cut back", p.cutbacks)
+        } else {
+            String::new()
+        };
+        let words = format!(
+            "{id}: {what} at {:.0} %, {} increments{cut}, {elapsed:.0} s",
+            100.0 * p.fraction,
+            p.increments
+        );
+        (load, words)
+    }
+
+    /// Redraws the bar from the finished cases and the running cases' `.sta` files.
+    fn show(&self) {
+        let running = self.running.lock().unwrap_or_else(|e| e.into_inner());
+        let mut load = 0.0;
+        let mut parts = Vec::new();
+        for (id, start) in running.iter() {
+            let (l, words) = self.case_state(id, *start);
+            load += l;
+            parts.push(words);
+        }
+        let finished = *self.finished.lock().unwrap_or_else(|e| e.into_inner());
+        self.bar
+            .set_position(finished * 1000 + (1000.0 * load) as u64);
+        if !parts.is_empty() || finished > 0 {
+            // (Before the first case: the meshing message stays.)
+            self.bar.set_message(parts.join("; "));
+        }
+    }
+
+    /// Follows the campaign's progress events.
+    fn on(&self, p: &Progress) {
+        match p {
+            Progress::Started { total, to_run } => {
+                self.bar.set_length(*to_run as u64 * 1000);
+                self.bar.println(format!(
+                    "{total} case(s) in this shard, {} already finished, {to_run} to run",
+                    total - to_run
+                ));
+            }
+            Progress::CaseStarted { id } => {
+                self.running
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((id.clone(), Instant::now()));
+                self.show();
+            }
+            Progress::CaseFinished {
+                id,
+                state,
+                seconds,
+                reason,
+                ..
+            } => {
+                self.running
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .retain(|(r, _)| r != id);
+                *self.finished.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+                self.show();
+                self.bar.println(match reason {
+                    Some(r) => format!("{id}: {state:?} after {seconds:.0} s: {r}"),
+                    None => format!("{id}: {state:?} in {seconds:.0} s"),
+                });
+            }
+        }
+    }
+}
+
 /// Create or resume a campaign and run its (shard's) unfinished cases with CalculiX.
 pub fn run_fea(
     dir: &Path,
@@ -95,156 +221,76 @@ pub fn run_fea(
     let campaign = Campaign::create_or_resume(dir, design, mesh, options, cases)
         .with_context(|| format!("campaign {}", dir.display()))?;
     let runner = CalculixRunner::new(tools);
-    // The bar counts load, not cases: each case is 1000 units, of which the running ones have
-    // done the fraction of their ramp that ccx's `.sta` shows, so the ETA moves within a case.
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template(
-            "fea {bar:30} {percent:>3}% of the load, {elapsed} elapsed, ETA {eta} {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let steps: std::collections::HashMap<&str, u32> = campaign
-        .cases
-        .iter()
-        .map(|c| (c.id.as_str(), c.load.steps()))
-        .collect();
-    // The running cases with their start; the cases finished so far.
-    let running = Mutex::new(Vec::<(String, Instant)>::new());
-    let finished = Mutex::new(0u64);
+    let bar = LoadBar::new(&campaign);
     let done = AtomicBool::new(false);
-    let show = || {
-        let running = running.lock().unwrap_or_else(|e| e.into_inner());
-        let mut load = 0.0;
-        let mut parts = Vec::new();
-        for (id, start) in running.iter() {
-            let steps = steps.get(id.as_str()).copied().unwrap_or(1);
-            let sta = std::fs::read_to_string(campaign.case_dir(id).join("job.sta")).ok();
-            let elapsed = start.elapsed().as_secs_f64();
-            match sta.as_deref().and_then(SolveProgress::from_sta) {
-                Some(p) => {
-                    // Each step counts as an equal share of the case (gravity is ramped in
-                    // its own step before the pressures).
-                    let step = p.step.min(steps);
-                    load += (f64::from(step - 1) + p.fraction) / f64::from(steps);
-                    let what = if steps > 1 {
-                        let kind = if step == 1 { "gravity" } else { "pressure" };
-                        format!("step {step}/{steps} ({kind})")
-                    } else {
-                        "ramp".to_string()
-                    };
-                    let cut = if p.cutbacks > 0 {
-                        format!(", {} cut back", p.cutbacks)
-                    } else {
-                        String::new()
-                    };
-                    parts.push(format!(
-                        "{id}: {what} at {:.0} %, {} increments{cut}, {elapsed:.0} s",
-                        100.0 * p.fraction,
-                        p.increments
-                    ));
-                }
-                None => parts.push(format!("{id}: starting ccx, {elapsed:.0} s")),
-            }
-        }
-        let finished = *finished.lock().unwrap_or_else(|e| e.into_inner());
-        bar.set_position(finished * 1000 + (1000.0 * load) as u64);
-        if !parts.is_empty() || finished > 0 {
-            // (Before the first case: the meshing message stays.)
-            bar.set_message(parts.join("; "));
-        }
-    };
-    let progress = |p: &Progress| match p {
-        Progress::Started { total, to_run } => {
-            bar.set_length(*to_run as u64 * 1000);
-            bar.println(format!(
-                "{total} case(s) in this shard, {} already finished, {to_run} to run",
-                total - to_run
-            ));
-        }
-        Progress::CaseStarted { id } => {
-            running
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .push((id.clone(), Instant::now()));
-            show();
-        }
-        Progress::CaseFinished {
-            id,
-            state,
-            seconds,
-            reason,
-            ..
-        } => {
-            running
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .retain(|(r, _)| r != id);
-            *finished.lock().unwrap_or_else(|e| e.into_inner()) += 1;
-            show();
-            bar.println(match reason {
-                Some(r) => format!("{id}: {state:?} after {seconds:.0} s: {r}"),
-                None => format!("{id}: {state:?} in {seconds:.0} s"),
-            });
-        }
-    };
-    bar.set_message("meshing the design with gmsh (kept in the campaign for later runs)");
+    bar.bar
+        .set_message("meshing the design with gmsh (kept in the campaign for later runs)");
     let summary = std::thread::scope(|scope| {
         scope.spawn(|| {
             while !done.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(500));
-                show();
+                bar.show();
             }
         });
-        let summary = run_campaign(&campaign, &runner, run, &progress);
+        let summary = run_campaign(&campaign, &runner, run, &|p: &Progress| bar.on(p));
         done.store(true, Ordering::Relaxed);
         summary
     })?;
-    bar.finish_and_clear();
+    bar.bar.finish_and_clear();
     Ok(summary)
 }
 
-fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
-    let Some(dir) = &a.campaign else {
-        bail!("give --campaign DIR (the campaign folder), or use `softkin fea collect`");
-    };
-    let design = load_design(a.design.as_deref())?;
-    let chambers = design.chambers.len();
+/// Refuses a case of a cases file below vacuum, or beyond the design's pressure bound unless
+/// `--allow-beyond-range`.
+fn check_file_cases(
+    file: &Path,
+    cases: &[LoadCase],
+    design: &Design,
+    allow_beyond: bool,
+) -> Result<()> {
+    let bound = design.pressure_bound();
+    for (i, c) in cases.iter().enumerate() {
+        if let Some(p) = c.pressure.iter().find(|&&p| p < -softkin_sim::ATMOSPHERE) {
+            bail!(
+                "{}: case {} (data row {}): {p} Pa is below vacuum (-101325 Pa gauge)",
+                file.display(),
+                softkin_fea::case_id(i),
+                i + 1
+            );
+        }
+        if let Some(p) = c.pressure.iter().find(|&&p| p > bound) {
+            if !allow_beyond {
+                bail!(
+                    "{}: case {} (data row {}): {:.1} mbar is beyond what the design can \
+                     take ({:.1} mbar); --allow-beyond-range solves it anyway",
+                    file.display(),
+                    softkin_fea::case_id(i),
+                    i + 1,
+                    p / 100.0,
+                    bound / 100.0
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The load cases `a` asks for: a Latin hypercube (`--cases`), a cases file, or one case.
+fn load_cases(a: &FeaRunArgs, design: &Design) -> Result<Vec<LoadCase>> {
     let g = vec3(&a.gravity, "--gravity")?;
-    let pressures = design_pressures(&a.pressure, &design, a.allow_beyond_range)?;
-    let cases: Vec<LoadCase> = match (a.cases, &a.cases_file) {
+    let pressures = design_pressures(&a.pressure, design, a.allow_beyond_range)?;
+    Ok(match (a.cases, &a.cases_file) {
         (Some(n), _) => {
-            let max = sweep_max_pressure(&pressures, &design);
+            let max = sweep_max_pressure(&pressures, design);
             let ranges: Vec<(f64, f64)> = max.iter().map(|&m| (0.0, m)).collect();
             latin_hypercube_cases(n, &ranges, g, a.seed)?
         }
         (None, Some(file)) => {
             let text = std::fs::read_to_string(file)
                 .with_context(|| format!("cannot read {}", file.display()))?;
+            let chambers = design.chambers.len();
             let cases = cases_from_csv(&text, &file.display().to_string(), chambers, g)?;
-            let bound = design.pressure_bound();
-            for (i, c) in cases.iter().enumerate() {
-                if let Some(p) = c.pressure.iter().find(|&&p| p < -softkin_sim::ATMOSPHERE) {
-                    bail!(
-                        "{}: case {} (data row {}): {p} Pa is below vacuum (-101325 Pa gauge)",
-                        file.display(),
-                        softkin_fea::case_id(i),
-                        i + 1
-                    );
-                }
-                if let Some(p) = c.pressure.iter().find(|&&p| p > bound) {
-                    if !a.allow_beyond_range {
-                        bail!(
-                            "{}: case {} (data row {}): {:.1} mbar is beyond what the design can \
-                             take ({:.1} mbar); --allow-beyond-range solves it anyway",
-                            file.display(),
-                            softkin_fea::case_id(i),
-                            i + 1,
-                            p / 100.0,
-                            bound / 100.0
-                        );
-                    }
-                }
-            }
+            check_file_cases(file, &cases, design, a.allow_beyond_range)?;
             cases
         }
         (None, None) => match pressures {
@@ -256,8 +302,12 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
                 "give the load: --pressure P0,P1,P2, --cases N [--seed S], or --cases-file CSV"
             ),
         },
-    };
-    let mut mesh = MeshSettings::from_design(&design, 3);
+    })
+}
+
+/// The mesh, solver and run settings of `a` for `design`.
+fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions, RunOptions)> {
+    let mut mesh = MeshSettings::from_design(design, 3);
     if let Some(size) = a.mesh_size {
         mesh.size = size;
         if design.mesh.axial_size.is_none() && a.axial_size.is_none() {
@@ -289,6 +339,16 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
         },
         retry_failed: a.retry_failed,
     };
+    Ok((mesh, options, run))
+}
+
+fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
+    let Some(dir) = &a.campaign else {
+        bail!("give --campaign DIR (the campaign folder), or use `softkin fea collect`");
+    };
+    let design = load_design(a.design.as_deref())?;
+    let cases = load_cases(a, &design)?;
+    let (mesh, options, run) = settings(a, &design)?;
     softkin_fea::stop_on_signals();
     let summary = match run_fea(dir, &design, &mesh, &options, &cases, &run) {
         Ok(s) => s,

@@ -5,42 +5,103 @@ use crate::files::{read_dataset, with_model, write_atomic};
 use crate::output::outln;
 use crate::table::summary_table;
 use anyhow::Result;
-use softkin::{fit_dataset, FitOptions, Model, Objective, SampleFit};
+use softkin::{fit_dataset, FitOptions, FitsFile, Model, Objective, SampleFit};
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Datasets at least this large get a progress bar (on a terminal).
 const PROGRESS_FROM: usize = 500;
 
-pub fn run(a: &FitArgs) -> Result<ExitCode> {
-    let models: Vec<Model> = match a.model {
+/// The models `--representation` names.
+fn models_of(choice: ModelChoice) -> Vec<Model> {
+    match choice {
         ModelChoice::Pcc => vec![Model::Pcc],
         ModelChoice::Epcc => vec![Model::Epcc],
         ModelChoice::Hermite => vec![Model::Hermite],
         ModelChoice::All => Model::ALL.to_vec(),
-    };
-    // Never overwrite the dataset being fitted (or, for CSV input, its points.csv).
-    for &m in &models {
+    }
+}
+
+/// Refuses an output that is the dataset being fitted (or, for CSV input, its points.csv).
+fn check_outputs(a: &FitArgs, models: &[Model]) -> Result<()> {
+    let input = a.dataset();
+    let mut inputs = vec![input.to_path_buf()];
+    if input.is_dir() {
+        inputs.extend([input.join("samples.csv"), input.join("points.csv")]);
+    } else if input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+    {
+        inputs.push(input.with_file_name("points.csv"));
+    }
+    for &m in models {
         let out = output_path(a, m);
-        let mut inputs = vec![a.input.clone()];
-        if a.input.is_dir() {
-            inputs.extend([a.input.join("samples.csv"), a.input.join("points.csv")]);
-        } else if a
-            .input
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
-        {
-            inputs.push(a.input.with_file_name("points.csv"));
-        }
         if inputs.iter().any(|i| crate::files::same_file(i, &out)) {
             anyhow::bail!(
                 "--output {} would overwrite the input dataset {}; give another file name",
                 out.display(),
-                a.input.display()
+                input.display()
             );
         }
     }
-    let loaded = read_dataset(&a.input)?;
+    Ok(())
+}
+
+/// What has been said on stderr, so that a rejection or a warning shared by several models is
+/// said once.
+#[derive(Default)]
+struct Said {
+    rejections: HashSet<(usize, String)>,
+    warnings: HashSet<String>,
+}
+
+/// Prints one model's fits file: its rejections and first warning (once each across models),
+/// the count of fits and the summary table.
+fn report(file: &FitsFile, model: Model, output: &Path, total: usize, said: &mut Said) {
+    for r in &file.rejected {
+        if said.rejections.insert((r.index, r.reason.clone())) {
+            eprintln!("rejected: {r}");
+        }
+    }
+    let warned: Vec<&SampleFit> = file
+        .samples
+        .iter()
+        .filter(|f| !f.warnings.is_empty())
+        .collect();
+    if let Some(first) = warned.first() {
+        let line = format!("{}: {}", first.id, first.warnings[0]);
+        // The base-frame warnings are the same for every representation: said once.
+        if said.warnings.insert(line.clone()) {
+            eprintln!(
+                "warning: {} of {} {model} fits carry warnings (`warnings` in {}); the first, {line}",
+                warned.len(),
+                file.samples.len(),
+                output.display()
+            );
+        }
+    }
+    let unconverged = file.samples.iter().filter(|f| !f.converged).count();
+    outln!(
+        "{model}: {} of {total} samples fitted{} → {}",
+        file.samples.len(),
+        if unconverged > 0 {
+            format!(" ({unconverged} did not meet the convergence test; see `converged`)")
+        } else {
+            String::new()
+        },
+        output.display()
+    );
+    if !file.samples.is_empty() {
+        outln!("{}", summary_table(&file.samples));
+    }
+}
+
+pub fn run(a: &FitArgs) -> Result<ExitCode> {
+    let models = models_of(a.model);
+    check_outputs(a, &models)?;
+    let input = a.dataset();
+    let loaded = read_dataset(input)?;
     let options = FitOptions {
         objective: match a.objective {
             ObjectiveChoice::Mean => Objective::MeanDeviation,
@@ -49,9 +110,7 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         ..FitOptions::default()
     };
     let total = loaded.dataset.samples.len() + loaded.rejected.len();
-    // Each rejection is printed once, however many models share it.
-    let mut printed = std::collections::HashSet::new();
-    let mut printed_warnings = std::collections::HashSet::new();
+    let mut said = Said::default();
     let mut any_rejected = false;
     for model in models {
         let output = output_path(a, model);
@@ -67,7 +126,7 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
             }
         };
         let record = serde_json::json!({
-            "file": a.input.display().to_string(),
+            "file": input.display().to_string(),
             "samples": total,
             "source": loaded.dataset.source,
         });
@@ -75,44 +134,9 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         if let Some(b) = bar {
             b.finish_and_clear();
         }
-        for r in &file.rejected {
-            any_rejected = true;
-            if printed.insert((r.index, r.reason.clone())) {
-                eprintln!("rejected: {r}");
-            }
-        }
+        any_rejected |= !file.rejected.is_empty();
         write_atomic(&output, &file.to_json_string())?;
-        let warned: Vec<&SampleFit> = file
-            .samples
-            .iter()
-            .filter(|f| !f.warnings.is_empty())
-            .collect();
-        if let Some(first) = warned.first() {
-            let line = format!("{}: {}", first.id, first.warnings[0]);
-            // The base-frame warnings are the same for every representation: said once.
-            if printed_warnings.insert(line.clone()) {
-                eprintln!(
-                    "warning: {} of {} {model} fits carry warnings (`warnings` in {}); the first, {line}",
-                    warned.len(),
-                    file.samples.len(),
-                    output.display()
-                );
-            }
-        }
-        let unconverged = file.samples.iter().filter(|f| !f.converged).count();
-        outln!(
-            "{model}: {} of {total} samples fitted{} → {}",
-            file.samples.len(),
-            if unconverged > 0 {
-                format!(" ({unconverged} did not meet the convergence test; see `converged`)")
-            } else {
-                String::new()
-            },
-            output.display()
-        );
-        if !file.samples.is_empty() {
-            outln!("{}", summary_table(&file.samples));
-        }
+        report(&file, model, &output, total, &mut said);
     }
     if any_rejected && !a.allow_rejected {
         eprintln!(
@@ -130,7 +154,7 @@ fn output_path(a: &FitArgs, model: Model) -> PathBuf {
         Some(p) => p.clone(),
         None => {
             let stem = a
-                .input
+                .dataset()
                 .file_stem()
                 .map_or_else(|| "dataset".into(), |s| s.to_string_lossy().into_owned());
             Path::new(&format!("{stem}.{}.fits.json", model.name())).to_path_buf()

@@ -52,6 +52,41 @@ fn good_sample(id: &str, kappa: f64) -> Value {
     json!({ "id": id, "pressure": [23000.0, 0.0, 0.0], "paths": arc_paths(20, kappa) })
 }
 
+/// `softkin fit --model pcc d.json -o f.json`: the dataset may be given positionally and
+/// `--output` as `-o`; giving the dataset twice, or not at all, is a usage error (status 2).
+#[test]
+fn fit_takes_the_dataset_positionally_and_o_for_output() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("d.json"),
+        dataset(vec![good_sample("a", 5.0)]),
+    )
+    .unwrap();
+    let o = softkin(
+        &["fit", "--model", "pcc", "d.json", "-o", "f.json"],
+        dir.path(),
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "stdout {out}\nstderr {err}");
+    let f: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
+    assert_eq!(f["samples"][0]["id"], "a");
+    assert_eq!(f["dataset"]["file"], "d.json");
+    let twice = softkin(
+        &["fit", "--model", "pcc", "d.json", "--dataset", "d.json"],
+        dir.path(),
+    );
+    assert_eq!(twice.status.code(), Some(2));
+    assert!(
+        text(&twice).1.contains("cannot be used with"),
+        "{}",
+        text(&twice).1
+    );
+    let none = softkin(&["fit", "--model", "pcc"], dir.path());
+    assert_eq!(none.status.code(), Some(2));
+    assert!(text(&none).1.contains("--dataset"), "{}", text(&none).1);
+}
+
 #[test]
 fn fit_all_writes_three_files_and_a_table() {
     let dir = tempfile::tempdir().unwrap();
