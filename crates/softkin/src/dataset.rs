@@ -329,6 +329,69 @@ fn check_geometry(
     }
 }
 
+/// The `paths` of a sample object: lists of points, `null` a missing marker.
+fn json_paths(pv: &Value) -> Result<Vec<Vec<Option<Point3>>>, String> {
+    let list = pv
+        .as_array()
+        .ok_or_else(|| format!("paths must be a list of paths, found {}", kind(pv)))?;
+    let mut paths = Vec::with_capacity(list.len());
+    for (k, path) in list.iter().enumerate() {
+        let pts = path
+            .as_array()
+            .ok_or_else(|| format!("paths[{k}] must be a list of points, found {}", kind(path)))?;
+        let mut out = Vec::with_capacity(pts.len());
+        for (i, p) in pts.iter().enumerate() {
+            out.push(if p.is_null() {
+                None
+            } else {
+                Some(point(p, &format!("paths[{k}][{i}]"))?)
+            });
+        }
+        paths.push(out);
+    }
+    Ok(paths)
+}
+
+/// The `backbone` of a sample object: a list of points, none missing.
+fn json_backbone(bv: &Value) -> Result<Vec<Point3>, String> {
+    let pts = bv
+        .as_array()
+        .ok_or_else(|| format!("backbone must be a list of points, found {}", kind(bv)))?;
+    pts.iter()
+        .enumerate()
+        .map(|(i, p)| point(p, &format!("backbone[{i}]")))
+        .collect()
+}
+
+/// The `tip_frame` of a sample object: 16 numbers, column-major, a rigid transform.
+fn json_tip_frame(tv: &Value) -> Result<Frame, String> {
+    let m = numbers(tv, "tip_frame")?;
+    let m: [f64; 16] = m.try_into().map_err(|m: Vec<f64>| {
+        format!(
+            "tip_frame must be a 4×4 matrix as 16 numbers, column-major; found {}",
+            m.len()
+        )
+    })?;
+    frame_from_column_major(&m).ok_or_else(|| {
+        "tip_frame is not a rigid transform: its rotation block must be orthonormal \
+         with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)"
+            .into()
+    })
+}
+
+/// The id of a sample object: the string given, or `sample-0001`… by position when absent.
+fn json_id(obj: &Map<String, Value>, index: usize) -> Result<String, String> {
+    match obj.get("id") {
+        None | Some(Value::Null) => Ok(format!("sample-{:04}", index + 1)),
+        Some(Value::String(s)) if !s.is_empty() => Ok(s.clone()),
+        Some(other) => Err(format!(
+            "id must be a non-empty string, found {}",
+            kind(other)
+        )),
+    }
+}
+
+/// Sample `index` of a dataset's `samples` list (the tree reader: it words every rejection).
 fn sample_from_json(v: &Value, index: usize) -> Result<Sample, RejectedSample> {
     let reject = |id: Option<String>, reason: String| RejectedSample { index, id, reason };
     let obj = v.as_object().ok_or_else(|| {
@@ -337,88 +400,29 @@ fn sample_from_json(v: &Value, index: usize) -> Result<Sample, RejectedSample> {
             format!("a sample must be an object, found {}", kind(v)),
         )
     })?;
-    let id = match obj.get("id") {
-        None | Some(Value::Null) => format!("sample-{:04}", index + 1),
-        Some(Value::String(s)) if !s.is_empty() => s.clone(),
-        Some(other) => {
-            return Err(reject(
-                None,
-                format!("id must be a non-empty string, found {}", kind(other)),
-            ))
-        }
-    };
+    let id = json_id(obj, index).map_err(|e| reject(None, e))?;
     let r = |reason: String| reject(Some(id.clone()), reason);
-    let opt_numbers = |field: &str| -> Result<Vec<f64>, RejectedSample> {
-        match obj.get(field) {
-            None | Some(Value::Null) => Ok(Vec::new()),
-            Some(v) => numbers(v, field).map_err(r),
-        }
+    let field = |name: &str| obj.get(name).filter(|v| !v.is_null());
+    let opt_numbers = |name: &str| -> Result<Vec<f64>, RejectedSample> {
+        field(name).map_or(Ok(Vec::new()), |v| numbers(v, name).map_err(r))
     };
     let pressure = opt_numbers("pressure")?;
     let inputs = opt_numbers("inputs")?;
-    let gravity = match obj.get("gravity") {
-        None | Some(Value::Null) => Vector3::zeros(),
+    let gravity = match field("gravity") {
+        None => Vector3::zeros(),
         Some(v) => point(v, "gravity").map_err(r)?.coords,
     };
-    let mut paths = Vec::new();
-    if let Some(pv) = obj.get("paths").filter(|v| !v.is_null()) {
-        let list = pv
-            .as_array()
-            .ok_or_else(|| r(format!("paths must be a list of paths, found {}", kind(pv))))?;
-        for (k, path) in list.iter().enumerate() {
-            let pts = path.as_array().ok_or_else(|| {
-                r(format!(
-                    "paths[{k}] must be a list of points, found {}",
-                    kind(path)
-                ))
-            })?;
-            let mut out = Vec::with_capacity(pts.len());
-            for (i, p) in pts.iter().enumerate() {
-                out.push(if p.is_null() {
-                    None
-                } else {
-                    Some(point(p, &format!("paths[{k}][{i}]")).map_err(r)?)
-                });
-            }
-            paths.push(out);
-        }
-    }
-    let backbone = match obj.get("backbone").filter(|v| !v.is_null()) {
-        None => None,
-        Some(bv) => {
-            let pts = bv.as_array().ok_or_else(|| {
-                r(format!(
-                    "backbone must be a list of points, found {}",
-                    kind(bv)
-                ))
-            })?;
-            Some(
-                pts.iter()
-                    .enumerate()
-                    .map(|(i, p)| point(p, &format!("backbone[{i}]")))
-                    .collect::<Result<Vec<_>, _>>()
-                    .map_err(r)?,
-            )
-        }
-    };
-    let tip_frame =
-        match obj.get("tip_frame").filter(|v| !v.is_null()) {
-            None => None,
-            Some(tv) => {
-                let m = numbers(tv, "tip_frame").map_err(r)?;
-                let m: [f64; 16] = m.try_into().map_err(|m: Vec<f64>| {
-                    r(format!(
-                        "tip_frame must be a 4×4 matrix as 16 numbers, column-major; found {}",
-                        m.len()
-                    ))
-                })?;
-                Some(frame_from_column_major(&m).ok_or_else(|| {
-                    r("tip_frame is not a rigid transform: its rotation block must be orthonormal \
-                   with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)"
-                    .into())
-                })?)
-            }
-        };
+    let paths = field("paths")
+        .map_or(Ok(Vec::new()), json_paths)
+        .map_err(r)?;
+    let backbone = field("backbone")
+        .map(json_backbone)
+        .transpose()
+        .map_err(r)?;
+    let tip_frame = field("tip_frame")
+        .map(json_tip_frame)
+        .transpose()
+        .map_err(r)?;
     check_geometry(&paths, &backbone).map_err(r)?;
     Ok(Sample {
         id,

@@ -20,7 +20,7 @@ use super::{
     Sample, MAX_COORDINATE,
 };
 use crate::frames::{frame_from_column_major, frame_to_column_major};
-use crate::{Point3, Vector3};
+use crate::{Frame, Point3, Vector3};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::io::{Cursor, Read, Write};
@@ -89,8 +89,18 @@ fn parse_header(name: &str, h: &str) -> Result<(String, bool, Vec<usize>), Datas
     Ok((descr, fortran, shape))
 }
 
-/// Parse one `.npy` entry.
-fn parse_npy(name: &str, bytes: &[u8]) -> Result<Array, DatasetError> {
+/// The header of one `.npy` entry and the bytes after it.
+struct Npy<'a> {
+    /// The dtype, e.g. `<f8`.
+    descr: String,
+    /// Stored in Fortran (column-major) order.
+    fortran: bool,
+    shape: Vec<usize>,
+    body: &'a [u8],
+}
+
+/// The header of one `.npy` entry (magic, version, header dictionary) and its body.
+fn read_npy_header<'a>(name: &str, bytes: &'a [u8]) -> Result<Npy<'a>, DatasetError> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         return Err(err(format!(
             "{name} is not a .npy array (no \\x93NUMPY magic)"
@@ -109,78 +119,109 @@ fn parse_npy(name: &str, bytes: &[u8]) -> Result<Array, DatasetError> {
         .and_then(|h| std::str::from_utf8(h).ok())
         .ok_or_else(|| err(format!("{name}: the .npy header is truncated or not text")))?;
     let (descr, fortran, shape) = parse_header(name, header)?;
+    Ok(Npy {
+        descr,
+        fortran,
+        shape,
+        body: &bytes[start + header_len..],
+    })
+}
+
+/// The error for a body of `len` bytes that does not hold `shape` of `item`-byte items.
+fn truncated(name: &str, shape: &[usize], item: usize, len: usize) -> DatasetError {
+    err(format!(
+        "{name}: shape {shape:?} of {item}-byte items needs {} bytes, the file has {len} (truncated?)",
+        shape.iter().product::<usize>() * item,
+    ))
+}
+
+/// A float64 body (`<f8` little-endian, else big-endian) of `shape`.
+fn f64_array(
+    name: &str,
+    shape: Vec<usize>,
+    body: &[u8],
+    little: bool,
+) -> Result<Array, DatasetError> {
     let count: usize = shape.iter().product();
-    let body = &bytes[start + header_len..];
-    let shape_text = format!("{shape:?}");
+    if body.len() != count * 8 {
+        return Err(truncated(name, &shape, 8, body.len()));
+    }
+    let data = body
+        .chunks_exact(8)
+        .map(|c| {
+            let b: [u8; 8] = c.try_into().expect("8 bytes");
+            if little {
+                f64::from_le_bytes(b)
+            } else {
+                f64::from_be_bytes(b)
+            }
+        })
+        .collect();
+    Ok(Array::F64 { shape, data })
+}
+
+/// A unicode body (`<U<width>`: UTF-32 code units, NUL-padded) of `shape`.
+fn unicode_array(
+    name: &str,
+    shape: Vec<usize>,
+    body: &[u8],
+    descr: &str,
+) -> Result<Array, DatasetError> {
+    let width: usize = descr[2..]
+        .parse()
+        .map_err(|_| err(format!("{name}: dtype {descr:?} is not a unicode dtype")))?;
+    let count: usize = shape.iter().product();
+    if body.len() != count * width * 4 {
+        return Err(truncated(name, &shape, width * 4, body.len()));
+    }
+    let little = descr.starts_with('<');
+    let mut data = Vec::with_capacity(count);
+    for (j, item) in body
+        .chunks_exact((width * 4).max(1))
+        .take(count)
+        .enumerate()
+    {
+        let mut s = String::with_capacity(width);
+        for c in item.chunks_exact(4) {
+            let b: [u8; 4] = c.try_into().expect("4 bytes");
+            let u = if little {
+                u32::from_le_bytes(b)
+            } else {
+                u32::from_be_bytes(b)
+            };
+            if u == 0 {
+                break;
+            }
+            s.push(char::from_u32(u).ok_or_else(|| {
+                err(format!(
+                    "{name}[{j}] holds {u:#x}, which is not a character"
+                ))
+            })?);
+        }
+        data.push(s);
+    }
+    if width == 0 {
+        data.resize(count, String::new());
+    }
+    Ok(Array::Str { shape, data })
+}
+
+/// Parse one `.npy` entry: float64 or unicode, C order.
+fn parse_npy(name: &str, bytes: &[u8]) -> Result<Array, DatasetError> {
+    let Npy {
+        descr,
+        fortran,
+        shape,
+        body,
+    } = read_npy_header(name, bytes)?;
     if fortran && shape.len() > 1 {
         return Err(err(format!(
             "{name} is stored in Fortran order; save it C-contiguous (np.ascontiguousarray)"
         )));
     }
-    let truncated = |item: usize| {
-        err(format!(
-            "{name}: shape {shape_text} of {item}-byte items needs {} bytes, the file has {} (truncated?)",
-            count * item,
-            body.len()
-        ))
-    };
     match descr.as_str() {
-        "<f8" | ">f8" => {
-            if body.len() != count * 8 {
-                return Err(truncated(8));
-            }
-            let little = descr.starts_with('<');
-            let data = body
-                .chunks_exact(8)
-                .map(|c| {
-                    let b: [u8; 8] = c.try_into().expect("8 bytes");
-                    if little {
-                        f64::from_le_bytes(b)
-                    } else {
-                        f64::from_be_bytes(b)
-                    }
-                })
-                .collect();
-            Ok(Array::F64 { shape, data })
-        }
-        d if d.starts_with("<U") || d.starts_with(">U") => {
-            let width: usize = d[2..]
-                .parse()
-                .map_err(|_| err(format!("{name}: dtype {d:?} is not a unicode dtype")))?;
-            if body.len() != count * width * 4 {
-                return Err(truncated(width * 4));
-            }
-            let little = d.starts_with('<');
-            let mut data = Vec::with_capacity(count);
-            for (j, item) in body
-                .chunks_exact((width * 4).max(1))
-                .take(count)
-                .enumerate()
-            {
-                let mut s = String::with_capacity(width);
-                for c in item.chunks_exact(4) {
-                    let b: [u8; 4] = c.try_into().expect("4 bytes");
-                    let u = if little {
-                        u32::from_le_bytes(b)
-                    } else {
-                        u32::from_be_bytes(b)
-                    };
-                    if u == 0 {
-                        break;
-                    }
-                    s.push(char::from_u32(u).ok_or_else(|| {
-                        err(format!(
-                            "{name}[{j}] holds {u:#x}, which is not a character"
-                        ))
-                    })?);
-                }
-                data.push(s);
-            }
-            if width == 0 {
-                data.resize(count, String::new());
-            }
-            Ok(Array::Str { shape, data })
-        }
+        "<f8" | ">f8" => f64_array(name, shape, body, descr.starts_with('<')),
+        d if d.starts_with("<U") || d.starts_with(">U") => unicode_array(name, shape, body, d),
         "|O" | "O" => Err(err(format!(
             "{name} holds Python objects (dtype object), which softkin does not unpickle; save \
              strings as a unicode array (np.array(ids, dtype=str)) and numbers as float64"
@@ -302,6 +343,196 @@ fn point(
     Ok(Some(Point3::new(c[0], c[1], c[2])))
 }
 
+/// The `ids` array: 1-d unicode, named among the file's arrays when it is missing.
+fn ids(arrays: &BTreeMap<String, Array>) -> Result<&[String], DatasetError> {
+    match arrays.get("ids") {
+        Some(Array::Str { shape, data }) if shape.len() == 1 => Ok(data),
+        Some(a) => Err(err(format!(
+            "ids must be a 1-d unicode array (N,), found shape {:?}{}",
+            a.shape(),
+            if matches!(a, Array::F64 { .. }) { " of numbers" } else { "" }
+        ))),
+        None => Err(err(format!(
+            "the NPZ file has no array ids (found: {}); a dataset has ids (N,) and paths (N, k, n, 3) or backbone (N, n, 3)",
+            arrays.keys().cloned().collect::<Vec<_>>().join(", ")
+        ))),
+    }
+}
+
+/// The `source` record (JSON text), with `input_names` from its own array when the record has
+/// none.
+fn source(arrays: &BTreeMap<String, Array>) -> Result<Value, DatasetError> {
+    let mut source = json_string(arrays, "source")?.unwrap_or_else(|| json!({}));
+    if let Some(a) = arrays.get("input_names") {
+        let Array::Str { shape, data } = a else {
+            return Err(err("input_names must be a unicode array (c,)".into()));
+        };
+        if shape.len() != 1 {
+            return Err(err(format!(
+                "input_names must be 1-d (c,), found shape {shape:?}"
+            )));
+        }
+        if let Value::Object(o) = &mut source {
+            o.entry("input_names").or_insert_with(|| json!(data));
+        }
+    }
+    Ok(source)
+}
+
+/// The `failed` records (JSON text), none when the array is absent.
+fn failed(arrays: &BTreeMap<String, Array>) -> Result<Vec<FailedCase>, DatasetError> {
+    match json_string(arrays, "failed")? {
+        None => Ok(Vec::new()),
+        Some(v) => serde_json::from_value(v).map_err(|e| {
+            err(format!("failed must hold a JSON list of {{\"id\", \"pressure\", \"gravity\", \"reason\"}} records: {e}"))
+        }),
+    }
+}
+
+/// Row `i` of a per-sample array: the shape of one sample's block and its data.
+fn row<'a>(a: Option<Floats<'a>>, i: usize) -> Option<Floats<'a>> {
+    a.map(|(shape, data)| {
+        let w: usize = shape[1..].iter().product();
+        (&shape[1..], &data[i * w..(i + 1) * w])
+    })
+}
+
+/// The per-sample float64 arrays, their shapes checked against the `N` of `ids`.
+struct Columns<'a> {
+    paths: Option<Floats<'a>>,
+    backbone: Option<Floats<'a>>,
+    tip_frame: Option<Floats<'a>>,
+    pressure: Option<Floats<'a>>,
+    inputs: Option<Floats<'a>>,
+    gravity: Option<Floats<'a>>,
+}
+
+impl<'a> Columns<'a> {
+    fn new(arrays: &'a BTreeMap<String, Array>, n_samples: usize) -> Result<Self, DatasetError> {
+        let nn = Some(n_samples);
+        let columns = Columns {
+            paths: floats(
+                arrays,
+                "paths",
+                &[nn, None, None, Some(3)],
+                "(N, k, n, 3) with N the length of ids",
+            )?,
+            backbone: floats(
+                arrays,
+                "backbone",
+                &[nn, None, Some(3)],
+                "(N, n, 3) with N the length of ids",
+            )?,
+            tip_frame: floats(
+                arrays,
+                "tip_frame",
+                &[nn, Some(16)],
+                "(N, 16), column-major 4×4 frames",
+            )?,
+            pressure: floats(
+                arrays,
+                "pressure",
+                &[nn, None],
+                "(N, c): one pressure per chamber, Pa",
+            )?,
+            inputs: floats(arrays, "inputs", &[nn, None], "(N, c): one value per input")?,
+            gravity: floats(arrays, "gravity", &[nn, Some(3)], "(N, 3), m/s²")?,
+        };
+        if columns.paths.is_none() && columns.backbone.is_none() {
+            return Err(err(
+                "the NPZ file has neither paths (N, k, n, 3) nor backbone (N, n, 3)".into(),
+            ));
+        }
+        Ok(columns)
+    }
+
+    /// Sample `i`'s surface paths (a point NaN in all three coordinates is a missing marker).
+    fn paths(&self, i: usize) -> Result<Vec<Vec<Option<Point3>>>, String> {
+        let Some((shape, data)) = row(self.paths, i) else {
+            return Ok(Vec::new());
+        };
+        let n = shape[1];
+        (0..shape[0])
+            .map(|k| {
+                (0..n)
+                    .map(|j| {
+                        let at = 3 * (k * n + j);
+                        point(&data[at..at + 3], || format!("paths[{i}][{k}][{j}]"), true)
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Sample `i`'s own backbone; `None` when its row is all NaN (the sample has none).
+    fn backbone(&self, i: usize) -> Result<Option<Vec<Point3>>, String> {
+        let Some((_, data)) = row(self.backbone, i) else {
+            return Ok(None);
+        };
+        if data.iter().all(|x| x.is_nan()) {
+            return Ok(None);
+        }
+        data.chunks_exact(3)
+            .enumerate()
+            .map(|(j, c)| {
+                point(c, || format!("backbone[{i}][{j}]"), false)
+                    .map(|p| p.expect("no missing points"))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    }
+
+    /// Sample `i`'s measured tip frame; `None` when its row is all NaN.
+    fn tip_frame(&self, i: usize) -> Result<Option<Frame>, String> {
+        let Some((_, m)) = row(self.tip_frame, i) else {
+            return Ok(None);
+        };
+        if m.iter().all(|x| x.is_nan()) {
+            return Ok(None);
+        }
+        let m: [f64; 16] = m.try_into().expect("16 numbers");
+        frame_from_column_major(&m).map(Some).ok_or_else(|| {
+            format!("tip_frame[{i}] is not a rigid transform: its rotation block must be orthonormal with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)")
+        })
+    }
+
+    /// Row `i` of `pressure` or `inputs` (`key`), each value finite; empty when absent.
+    fn numbers(a: Option<Floats<'_>>, key: &str, i: usize) -> Result<Vec<f64>, String> {
+        let Some((_, v)) = row(a, i) else {
+            return Ok(Vec::new());
+        };
+        match v.iter().position(|x| !x.is_finite()) {
+            Some(j) => Err(format!(
+                "{key}[{i}][{j}] must be a finite number, found {}",
+                v[j]
+            )),
+            None => Ok(v.to_vec()),
+        }
+    }
+
+    /// Sample `i` with id `id`, or why it is rejected.
+    fn sample(&self, i: usize, id: &str) -> Result<Sample, String> {
+        if id.is_empty() {
+            return Err(format!("ids[{i}] is empty; ids must be non-empty strings"));
+        }
+        let mut s = Sample::from_paths(id, Vec::new());
+        s.paths = self.paths(i)?;
+        s.backbone = self.backbone(i)?;
+        s.tip_frame = self.tip_frame(i)?;
+        s.pressure = Self::numbers(self.pressure, "pressure", i)?;
+        s.inputs = Self::numbers(self.inputs, "inputs", i)?;
+        if let Some((_, g)) = row(self.gravity, i) {
+            s.gravity = Vector3::from(
+                point(g, || format!("gravity[{i}]"), false)?
+                    .expect("no missing points")
+                    .coords,
+            );
+        }
+        check_geometry(&s.paths, &s.backbone)?;
+        Ok(s)
+    }
+}
+
 impl Dataset {
     /// Parse the NumPy form (`.npz` bytes; see the module table in DESIGN.md).
     ///
@@ -312,22 +543,7 @@ impl Dataset {
     /// the rest are kept, as for JSON.
     pub fn from_npz_bytes(bytes: &[u8]) -> Result<LoadedDataset, DatasetError> {
         let arrays = read_arrays(bytes)?;
-        let ids = match arrays.get("ids") {
-            Some(Array::Str { shape, data }) if shape.len() == 1 => data,
-            Some(a) => {
-                return Err(err(format!(
-                    "ids must be a 1-d unicode array (N,), found shape {:?}{}",
-                    a.shape(),
-                    if matches!(a, Array::F64 { .. }) { " of numbers" } else { "" }
-                )))
-            }
-            None => {
-                return Err(err(format!(
-                    "the NPZ file has no array ids (found: {}); a dataset has ids (N,) and paths (N, k, n, 3) or backbone (N, n, 3)",
-                    arrays.keys().cloned().collect::<Vec<_>>().join(", ")
-                )))
-            }
-        };
+        let ids = ids(&arrays)?;
         let n_samples = ids.len();
         if n_samples == 0 {
             return Err(DatasetError::Empty);
@@ -337,141 +553,19 @@ impl Dataset {
                 "segment_paths (robot samples) are not read by this softkin yet; use one actuator's paths".into(),
             ));
         }
-        let nn = Some(n_samples);
-        let paths = floats(
-            &arrays,
-            "paths",
-            &[nn, None, None, Some(3)],
-            "(N, k, n, 3) with N the length of ids",
-        )?;
-        let backbone = floats(
-            &arrays,
-            "backbone",
-            &[nn, None, Some(3)],
-            "(N, n, 3) with N the length of ids",
-        )?;
-        let tip_frame = floats(
-            &arrays,
-            "tip_frame",
-            &[nn, Some(16)],
-            "(N, 16), column-major 4×4 frames",
-        )?;
-        let pressure = floats(
-            &arrays,
-            "pressure",
-            &[nn, None],
-            "(N, c): one pressure per chamber, Pa",
-        )?;
-        let inputs = floats(
-            &arrays,
-            "inputs",
-            &[nn, None],
-            "(N, c): one value per input",
-        )?;
-        let gravity = floats(&arrays, "gravity", &[nn, Some(3)], "(N, 3), m/s²")?;
-        if paths.is_none() && backbone.is_none() {
-            return Err(err(
-                "the NPZ file has neither paths (N, k, n, 3) nor backbone (N, n, 3)".into(),
-            ));
-        }
-        let mut source = json_string(&arrays, "source")?.unwrap_or_else(|| json!({}));
-        if let Some(a) = arrays.get("input_names") {
-            let Array::Str { shape, data } = a else {
-                return Err(err("input_names must be a unicode array (c,)".into()));
-            };
-            if shape.len() != 1 {
-                return Err(err(format!(
-                    "input_names must be 1-d (c,), found shape {shape:?}"
-                )));
-            }
-            if let Value::Object(o) = &mut source {
-                o.entry("input_names").or_insert_with(|| json!(data));
-            }
-        }
-        let failed: Vec<FailedCase> = match json_string(&arrays, "failed")? {
-            None => Vec::new(),
-            Some(v) => serde_json::from_value(v).map_err(|e| {
-                err(format!("failed must hold a JSON list of {{\"id\", \"pressure\", \"gravity\", \"reason\"}} records: {e}"))
-            })?,
-        };
-        fn row<'a>(
-            a: Option<(&'a [usize], &'a [f64])>,
-            i: usize,
-        ) -> Option<(&'a [usize], &'a [f64])> {
-            a.map(|(shape, data)| {
-                let w: usize = shape[1..].iter().product();
-                (&shape[1..], &data[i * w..(i + 1) * w])
-            })
-        }
-        let read = |i: usize, id: &String| -> Result<Sample, String> {
-            if id.is_empty() {
-                return Err(format!("ids[{i}] is empty; ids must be non-empty strings"));
-            }
-            let mut s = Sample::from_paths(id.clone(), Vec::new());
-            if let Some((shape, data)) = row(paths, i) {
-                let n = shape[1];
-                for k in 0..shape[0] {
-                    let path = (0..n)
-                        .map(|j| {
-                            let at = 3 * (k * n + j);
-                            point(&data[at..at + 3], || format!("paths[{i}][{k}][{j}]"), true)
-                        })
-                        .collect::<Result<Vec<_>, _>>()?;
-                    s.paths.push(path);
-                }
-            }
-            if let Some((_, data)) = row(backbone, i) {
-                if !data.iter().all(|x| x.is_nan()) {
-                    let pts = data
-                        .chunks_exact(3)
-                        .enumerate()
-                        .map(|(j, c)| {
-                            point(c, || format!("backbone[{i}][{j}]"), false)
-                                .map(|p| p.expect("no missing points"))
-                        })
-                        .collect::<Result<Vec<_>, _>>()?;
-                    s.backbone = Some(pts);
-                }
-            }
-            if let Some((_, m)) = row(tip_frame, i) {
-                if !m.iter().all(|x| x.is_nan()) {
-                    let m: [f64; 16] = m.try_into().expect("16 numbers");
-                    s.tip_frame = Some(frame_from_column_major(&m).ok_or_else(|| {
-                            format!("tip_frame[{i}] is not a rigid transform: its rotation block must be orthonormal with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)")
-                        })?);
-                }
-            }
-            let numbers = |a: Option<(&[usize], &[f64])>, key: &str| -> Result<Vec<f64>, String> {
-                let Some((_, v)) = row(a, i) else {
-                    return Ok(Vec::new());
-                };
-                match v.iter().position(|x| !x.is_finite()) {
-                    Some(j) => Err(format!(
-                        "{key}[{i}][{j}] must be a finite number, found {}",
-                        v[j]
-                    )),
-                    None => Ok(v.to_vec()),
-                }
-            };
-            s.pressure = numbers(pressure, "pressure")?;
-            s.inputs = numbers(inputs, "inputs")?;
-            if let Some((_, g)) = row(gravity, i) {
-                s.gravity = Vector3::from(
-                    point(g, || format!("gravity[{i}]"), false)?
-                        .expect("no missing points")
-                        .coords,
-                );
-            }
-            check_geometry(&s.paths, &s.backbone)?;
-            Ok(s)
-        };
+        let columns = Columns::new(&arrays, n_samples)?;
+        let source = source(&arrays)?;
+        let failed = failed(&arrays)?;
         let read: Vec<Result<Sample, String>> = if n_samples < 256 {
-            ids.iter().enumerate().map(|(i, id)| read(i, id)).collect()
+            ids.iter()
+                .enumerate()
+                .map(|(i, id)| columns.sample(i, id))
+                .collect()
         } else {
             use rayon::prelude::*;
             ids.par_iter()
                 .enumerate()
-                .map(|(i, id)| read(i, id))
+                .map(|(i, id)| columns.sample(i, id))
                 .collect()
         };
         let mut rejected = Vec::new();
