@@ -601,6 +601,24 @@ impl Design {
     /// Check every range and consistency rule (the same checks as [`Design::from_toml_str`]);
     /// use it on designs built in code.
     pub fn validate(&self) -> Result<(), DesignError> {
+        self.validate_dimensions()?;
+        self.validate_materials()?;
+        self.validate_chambers()?;
+        self.validate_chamber_walls()?;
+        if let Some(r) = &self.reinforcement {
+            self.validate_reinforcement(r)?;
+        }
+        if let Some(r) = &self.range {
+            validate_range(r)?;
+        }
+        if let Some(c) = &self.calibration {
+            validate_calibration(c)?;
+        }
+        self.validate_mesh()
+    }
+
+    /// Length and radii in plausible SI ranges, and room for the chambered part.
+    fn validate_dimensions(&self) -> Result<(), DesignError> {
         positive("length", self.length)?;
         positive("outer_radius[0]", self.outer_radius_base)?;
         positive("outer_radius[1]", self.outer_radius_tip)?;
@@ -646,6 +664,11 @@ impl Design {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// The body's material, and the cap's where there is a cap.
+    fn validate_materials(&self) -> Result<(), DesignError> {
         validate_material("body", &self.body)?;
         match (&self.cap, self.cap_length > 0.0) {
             (Some(cap), _) => validate_material("cap", cap)?,
@@ -657,6 +680,12 @@ impl Design {
             }
             (None, false) => {}
         }
+        Ok(())
+    }
+
+    /// Each chamber: finite angle, radii inside the actuator's narrowest chambered section,
+    /// span in (0°, 360°).
+    fn validate_chambers(&self) -> Result<(), DesignError> {
         let (s0, s1) = self.chambered_range();
         let (r0, r1) = (self.outer_radius_at(s0), self.outer_radius_at(s1));
         let (r_min, s_min) = if r0 <= r1 { (r0, s0) } else { (r1, s1) };
@@ -701,6 +730,11 @@ impl Design {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// No two chambers overlap (radially overlapping sectors need a wall between them).
+    fn validate_chamber_walls(&self) -> Result<(), DesignError> {
         for (j, b) in self.chambers.iter().enumerate() {
             for (i, a) in self.chambers.iter().enumerate().take(j) {
                 let radial =
@@ -720,65 +754,11 @@ impl Design {
                 }
             }
         }
-        if let Some(r) = &self.reinforcement {
-            self.validate_reinforcement(r)?;
-        }
-        if let Some(r) = &self.range {
-            positive("range.max_pressure", r.max_pressure)?;
-            if let Some(l) = r.limit_pressure {
-                finite("range.limit_pressure", l)?;
-                if l < r.max_pressure {
-                    return Err(invalid(
-                        "range.limit_pressure",
-                        format!(
-                            "{l} Pa lies below range.max_pressure = {} Pa; the working range \
-                             ends at or before the first limit point",
-                            r.max_pressure
-                        ),
-                    ));
-                }
-            }
-        }
-        if let Some(c) = &self.calibration {
-            for (key, v, what) in [
-                (
-                    "calibration.bending_stiffness",
-                    c.bending_stiffness,
-                    "bending stiffness",
-                ),
-                (
-                    "calibration.axial_stiffness",
-                    c.axial_stiffness,
-                    "axial stiffness",
-                ),
-                (
-                    "calibration.chamber_force",
-                    c.chamber_force,
-                    "chamber force",
-                ),
-            ] {
-                finite(key, v)?;
-                if v <= 0.0 {
-                    return Err(invalid(
-                        key,
-                        format!(
-                            "{v} must be positive: it multiplies the rod's {what} (1 = \
-                             uncalibrated)"
-                        ),
-                    ));
-                }
-            }
-            let g = finite("calibration.chamber_force_growth", c.chamber_force_growth)?;
-            if g < 0.0 {
-                return Err(invalid(
-                    "calibration.chamber_force_growth",
-                    format!(
-                        "{g} would make the chamber force fall as the pressure rises; it must be \
-                         >= 0 (0: a force proportional to the pressure)"
-                    ),
-                ));
-            }
-        }
+        Ok(())
+    }
+
+    /// The mesh settings of the FEA: positive sizes, element order 1 or 2.
+    fn validate_mesh(&self) -> Result<(), DesignError> {
         positive("mesh.size", self.mesh.size)?;
         if let Some(a) = self.mesh.axial_size {
             positive("mesh.axial_size", a)?;
@@ -1112,6 +1092,68 @@ fn non_negative(key: &str, v: f64) -> Result<f64, DesignError> {
     } else {
         Err(invalid(key, format!("{v} must not be negative")))
     }
+}
+
+/// The working range: a positive `max_pressure`, and a limit point (if known) not below it.
+fn validate_range(r: &WorkingRange) -> Result<(), DesignError> {
+    positive("range.max_pressure", r.max_pressure)?;
+    if let Some(l) = r.limit_pressure {
+        finite("range.limit_pressure", l)?;
+        if l < r.max_pressure {
+            return Err(invalid(
+                "range.limit_pressure",
+                format!(
+                    "{l} Pa lies below range.max_pressure = {} Pa; the working range \
+                         ends at or before the first limit point",
+                    r.max_pressure
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The calibration terms: positive factors, a growth that never makes the force fall.
+fn validate_calibration(c: &Calibration) -> Result<(), DesignError> {
+    for (key, v, what) in [
+        (
+            "calibration.bending_stiffness",
+            c.bending_stiffness,
+            "bending stiffness",
+        ),
+        (
+            "calibration.axial_stiffness",
+            c.axial_stiffness,
+            "axial stiffness",
+        ),
+        (
+            "calibration.chamber_force",
+            c.chamber_force,
+            "chamber force",
+        ),
+    ] {
+        finite(key, v)?;
+        if v <= 0.0 {
+            return Err(invalid(
+                key,
+                format!(
+                    "{v} must be positive: it multiplies the rod's {what} (1 = \
+                         uncalibrated)"
+                ),
+            ));
+        }
+    }
+    let g = finite("calibration.chamber_force_growth", c.chamber_force_growth)?;
+    if g < 0.0 {
+        return Err(invalid(
+            "calibration.chamber_force_growth",
+            format!(
+                "{g} would make the chamber force fall as the pressure rises; it must be \
+                     >= 0 (0: a force proportional to the pressure)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn validate_material(table: &str, m: &Material) -> Result<(), DesignError> {
