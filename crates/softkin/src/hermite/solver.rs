@@ -1,0 +1,202 @@
+//! The trust-region Newton solver of eq. 8 in the log-scales μ: Newton steps (or the kink
+//! model's) no longer than a radius, accepted when they lower the objective; it says why it
+//! stopped ([`TerminationReason`]).
+
+use super::kink::{collect_kinks, solve_kink_model};
+use super::objective::{Objective, ScaleProblem, Taylor};
+use crate::fit::TerminationReason;
+use nalgebra::{Matrix2, Vector2};
+
+/// Scales beyond e^±8 of the length are never a sane actuator; clamping keeps exp finite.
+pub(super) const MU_BOUND: f64 = 8.0;
+/// Most objective evaluations per minimisation.
+const MAX_EVALUATIONS: usize = 100;
+/// Stop when the predicted remaining decrease is below this fraction of the objective.
+const DECREMENT_TOL: f64 = 1e-13;
+/// A failed step whose predicted decrease is below this fraction of the objective ends the
+/// minimisation: the objective is not evaluated more accurately than that.
+const NOISE_TOL: f64 = 1e-10;
+/// The least-squares phase that starts the mean's stops at this relative decrement.
+const LEAST_SQUARES_START_TOL: f64 = 1e-2;
+
+impl ScaleProblem {
+    /// Minimises `objective` from the current iterate; returns why it stopped. The mean starts
+    /// from the least-squares optimum, which is near it: its kinks then lie within reach of a
+    /// few steps.
+    pub(super) fn minimise(&mut self, objective: Objective) -> TerminationReason {
+        self.reparameterise(&self.mu.clone());
+        let mut at = self.evaluate(&self.mu.clone(), &Vector2::zeros());
+        std::mem::swap(&mut self.current, &mut self.trial);
+        match objective {
+            Objective::LeastSquares => self.newton(Objective::LeastSquares, &mut at, DECREMENT_TOL),
+            Objective::MeanDeviation => {
+                self.newton(Objective::LeastSquares, &mut at, LEAST_SQUARES_START_TOL);
+                self.newton(Objective::MeanDeviation, &mut at, DECREMENT_TOL)
+            }
+        }
+    }
+
+    /// Damped Newton on `objective` from the current iterate, whose expansions are `at`, until
+    /// the predicted decrease is below `tol` of the objective; returns why it stopped.
+    fn newton(
+        &mut self,
+        objective: Objective,
+        at: &mut [Taylor; 2],
+        tol: f64,
+    ) -> TerminationReason {
+        let which = match objective {
+            Objective::LeastSquares => 0,
+            Objective::MeanDeviation => 1,
+        };
+        // Longest step (∞-norm in μ): at most a factor e in the scales; cut after a failed step.
+        let mut radius: f64 = 0.3;
+        let eta_min = 1e-3 * self.accuracy;
+        let use_kinks = objective == Objective::MeanDeviation;
+        while self.evaluations < MAX_EVALUATIONS {
+            let here = at[which];
+            let scale = here.h[(0, 0)]
+                .abs()
+                .max(here.h[(1, 1)].abs())
+                .max(f64::MIN_POSITIVE);
+            // Levenberg–Marquardt damping only where H is not positive definite.
+            let shift = definite_shift(&here.h, scale);
+            let Some(inv) = (here.h + Matrix2::identity() * shift).try_inverse() else {
+                return TerminationReason::SingularHessian;
+            };
+            let mut step = -(inv * here.g);
+            self.kinks.clear();
+            if use_kinks {
+                let capped = if step.amax() > radius {
+                    step * (radius / step.amax())
+                } else {
+                    step
+                };
+                collect_kinks(&self.current, &capped, &mut self.kinks);
+            }
+            let n_kinks = self.kinks.len();
+            let (predicted, converged);
+            if n_kinks == 0 {
+                // The Newton decrement ½gᵀH⁻¹g (H positive definite).
+                converged = shift == 0.0 && -0.5 * here.g.dot(&step) <= tol * here.f;
+                if step.amax() > radius {
+                    step *= radius / step.amax();
+                }
+                predicted = -(here.g.dot(&step) + 0.5 * step.dot(&(here.h * step)));
+            } else {
+                // The smooth part: everything but the kinks' distance models (their remaining
+                // curvature stays in H).
+                let mut g = here.g;
+                let mut h = here.h;
+                for (i, _) in &self.kinks {
+                    let s = self.current.state(*i);
+                    g -= s.grad;
+                    if s.distance > 0.0 {
+                        h -= s.cone * s.cone.transpose() / s.distance;
+                    }
+                }
+                // A positive definite smooth part keeps the model convex (the norms alone are
+                // flat along their kinks): its eigenvalues are raised to a floor, not shifted
+                // all alike — the norms bound the model, and an isotropic shift would damp
+                // every direction (a concave smooth part, as the distances from the concave
+                // side have, then crawled along a valley of kinks at a fixed step: 100
+                // evaluations where 23 do now).
+                step = solve_kink_model(
+                    &g,
+                    &convex_clip(&h, scale),
+                    &self.kinks,
+                    radius,
+                    eta_min,
+                    &mut self.kink_columns,
+                );
+                let kinks = &self.kinks;
+                // Not past the radius (the model is convex: a shorter step still descends).
+                if step.amax() > radius {
+                    step *= radius / step.amax();
+                }
+                let model = |x: &Vector2<f64>| {
+                    g.dot(x)
+                        + 0.5 * x.dot(&(h * x))
+                        + kinks
+                            .iter()
+                            .map(|(_, k)| (k.w + k.j * x).norm())
+                            .sum::<f64>()
+                };
+                predicted = model(&Vector2::zeros()) - model(&step);
+                converged = predicted <= tol * here.f;
+            }
+            if converged {
+                return TerminationReason::Converged;
+            }
+            let mu_trial = (self.mu + step).map(|v| v.clamp(-MU_BOUND, MU_BOUND));
+            if mu_trial == self.mu {
+                // Held at the scales' bound, or a step below the resolution of μ.
+                return if self.mu.amax() >= MU_BOUND {
+                    TerminationReason::AtScaleBound
+                } else {
+                    TerminationReason::Converged
+                };
+            }
+            let step = mu_trial - self.mu;
+            let trial = self.evaluate(&mu_trial, &step);
+            let actual = here.f - trial[which].f;
+            let length = step.amax();
+            if actual > 0.0 {
+                let rho = actual / predicted.max(f64::MIN_POSITIVE);
+                self.mu = mu_trial;
+                *at = trial;
+                std::mem::swap(&mut self.current, &mut self.trial);
+                // A full (uncapped) step that gained less than the tolerance, as its model
+                // predicted to 10 %: Newton's method is in its quadratic regime (or the kink
+                // model at its vertex), and what remains is far below the tolerance.
+                if (rho - 1.0).abs() <= 0.1
+                    && length < 0.999 * radius
+                    && actual <= tol.max(NOISE_TOL) * here.f
+                {
+                    return TerminationReason::Converged;
+                }
+                if rho > 0.75 {
+                    radius = (2.0 * radius).min(1.0);
+                } else if rho < 0.25 {
+                    radius = 0.5 * length;
+                }
+            } else {
+                if predicted <= tol.max(NOISE_TOL) * here.f {
+                    // A step that fails where the model promises less than the objective's
+                    // evaluation noise (the projections' accuracy, round-off in the sums): the
+                    // current iterate is the minimum to that noise.
+                    return TerminationReason::NoiseFloor;
+                }
+                // The minimum of the quadratic through f(0), f'(0) ≈ −predicted-ish slope and
+                // f(step): backtracking by a factor in [0.1, 0.5].
+                let slope = -here.g.dot(&step).abs().max(predicted);
+                let t = -slope / (2.0 * (-actual - slope));
+                radius = t.clamp(0.1, 0.5) * length;
+            }
+        }
+        TerminationReason::MaxIterations
+    }
+}
+
+/// The least λ ≥ 0 that makes `h + λI` positive definite, with a margin of 1e-3·`scale` when a
+/// shift is needed at all.
+pub(super) fn definite_shift(h: &Matrix2<f64>, scale: f64) -> f64 {
+    let (a, b, c) = (h[(0, 0)], h[(0, 1)], h[(1, 1)]);
+    let eig_min = 0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt();
+    if eig_min <= 1e-10 * scale {
+        1e-3 * scale - eig_min
+    } else {
+        0.0
+    }
+}
+
+/// `h` (symmetric) with its eigenvalues raised to at least 1e-6·`scale`: positive definite,
+/// and unchanged along the directions where it already was.
+fn convex_clip(h: &Matrix2<f64>, scale: f64) -> Matrix2<f64> {
+    let floor = 1e-6 * scale;
+    let eigen = nalgebra::SymmetricEigen::new(*h);
+    if eigen.eigenvalues.iter().all(|&l| l >= floor) {
+        return *h;
+    }
+    let clipped = eigen.eigenvalues.map(|l| l.max(floor));
+    eigen.eigenvectors * Matrix2::from_diagonal(&clipped) * eigen.eigenvectors.transpose()
+}
