@@ -240,8 +240,8 @@ fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// One point's nearest parameter, distance and derivatives for the objectives (see
-/// [`HermiteSpline::fit`]).
+/// One point's nearest parameter, distance and derivatives for the objectives (see the
+/// [module docs](super)).
 #[derive(Clone, Copy, Debug)]
 struct LaneTerms {
     u: f64,
@@ -257,7 +257,7 @@ struct LaneTerms {
 }
 /// One point's terms for the mean at its nearest point u (position x, derivatives x_u, x_uu,
 /// point q): distance, ∇d, b·x_μ, ∂u*/∂μ and ∇²d − (b·x_μ)(b·x_μ)ᵀ/d, the last free of the 1/d
-/// of the cone (see [`HermiteSpline::fit`]); all derivatives zero at an end of the spline, where
+/// of the cone (see the [module docs](super)); all derivatives zero at an end of the spline, where
 /// d does not depend on m. Where the point lies on the curve (d = 0) the offset direction e is
 /// any normal with `ANY_NORMAL`, else NaN (the point-parallel code leaves such points to the
 /// scalar path). Without `ANY_NORMAL` branch-free (selects), so a loop over points runs in SIMD

@@ -1,4 +1,87 @@
-//! The cubic Hermite spline configuration (paper Section III.A, eqs. 2–8).
+//! The cubic Hermite spline configuration (paper Section III.A, eqs. 2–8) and its fit.
+//!
+//! [`HermiteSpline::fit`] takes the tip and the tip tangent from the backbone and finds the
+//! tangent scales m = (m0, m1) that minimise the mean deviation from the backbone (paper eq. 8)
+//! — or, with [`Objective::LeastSquares`], the sum of squared deviations — by Newton's method
+//! with the exact Hessian. The module is split as argmin splits problems and solvers:
+//!
+//! - `spline`: the spline and its basis (eqs. 2–7);
+//! - `objective`: the minimisation problem (eq. 8) with its gradient and Hessian;
+//! - `lanes`: the projection of every backbone point onto the spline, point-parallel in SIMD
+//!   lanes, with each point's terms of the derivatives;
+//! - `kink`: the exact first-order model of the distances near their kinks;
+//! - `solver`: the trust-region Newton solver and its stopping rule.
+//!
+//! # Deviations
+//!
+//! dᵢ(m) = min_u |x(u, m) − qᵢ| is the distance of backbone point qᵢ to the spline itself. Its
+//! nearest parameter uᵢ* is found by Newton's method on ψ_u = (x − qᵢ)·x_u = 0
+//! (ψ = ½|x − qᵢ|²), warm-started from the previous iterate's uᵢ* moved by the first-order
+//! prediction ∂uᵢ*/∂μ·Δμ: two Halley steps (Newton's method with the second derivative of ψ_u,
+//! cubically convergent) for all points at once (SIMD lanes, AVX2/AVX-512 code where the CPU has
+//! it, bit-identical to the generic code), settled when the error after the last step, estimated
+//! from the last two, is below `accuracy` `[m]`; a point that has not settled so (or lies on the
+//! spline) gets the safeguarded Newton iteration with the full search of [`Curve::nearest`] as
+//! its fallback. The very first guesses are the points' chord-length positions mapped onto the
+//! starting spline's length.
+//!
+//! # Derivatives
+//!
+//! The scales are optimised as `m = ℓ·exp(μ)`, ℓ the backbone's polyline length, which keeps
+//! them positive. The spline (eqs. 2–7) is linear in m: x_μ0 = m0·h2(u)·ẑ, x_μ1 = m1·h3(u)·v̂1,
+//! x_μu = (m0·h2'(u)·ẑ, m1·h3'(u)·v̂1), x_μkμk = x_μk, x_μ0μ1 = 0. For the minimum over u the
+//! envelope theorem gives ∇ψ* = r·x_μ (r = x(u*) − qᵢ), and the Hessian of a min-function is
+//! ∇²ψ* = ψ_μμ − ψ_μu ψ_μuᵀ / ψ_uu, with ψ_μμ = x_μᵀx_μ + diag(r·x_μ), ψ_μu = x_μᵀx_u + r·x_μu,
+//! ψ_uu = x_u·x_u + r·x_uu (and ∂u*/∂μ = −ψ_μu / ψ_uu). The least-squares objective
+//! Σ dᵢ² = Σ 2ψᵢ* is smooth. For the mean, ∇dᵢ = e·x_μ (e = r/dᵢ) and
+//! ∇²dᵢ = (∇²ψ* − ∇dᵢ∇dᵢᵀ)/dᵢ (the φ_μμ − φ_μu φ_uu⁻¹ φ_uμ of φ = |x − qᵢ|) is evaluated without
+//! cancellation as (b·x_μ)(b·x_μ)ᵀ/dᵢ plus bounded terms, b = e × x̂_u the binormal of the
+//! normal plane: only the cone of dᵢ about its kink (where the spline passes through qᵢ) has a
+//! 1/dᵢ. A point whose nearest point is an end of the spline (the base, the tip) has a distance
+//! independent of m.
+//!
+//! # Kinks
+//!
+//! A planar shape (an exact arc) has its mean minimum on such kinks, as an L1 fit does, and a
+//! quadratic model cannot find it. So points whose offset a step changes by more than half their
+//! distance are modelled exactly to first order, dᵢ ≈ |wᵢ + Jᵢ·Δμ| with wᵢ = (dᵢ, 0) and
+//! Jᵢ = [∇dᵢᵀ; (b·x_μ)ᵀ] in the normal plane, the rest by its quadratic model; this small convex
+//! model is minimised by Newton on √(|v|² + η²) with η lowered to 1e-3·`accuracy`, or exactly at
+//! a kink's vertex when that meets the optimality condition.
+//!
+//! # Solver
+//!
+//! From `m0 = m1 = ℓ` (exact for a straight actuator and close for arcs: the classic cubic arc of
+//! angle θ has m = 4r·tan(θ/4) ≈ ℓ), Newton steps on Σ dᵢ² until the predicted decrease is below
+//! 1 % (the mean's minimum is near: its mean is within about 1 %), then on the mean itself.
+//! Steps are Newton steps (Hessian shifted where not positive definite), no longer than a radius
+//! that is cut by quadratic backtracking after a failed step and doubled (up to a factor e in the
+//! scales) after a well-predicted one, so every accepted step lowers the objective and the last
+//! steps converge quadratically. Each iteration evaluates the objective with its gradient and
+//! Hessian, one projection of every point (typically 5–10 evaluations for the mean, 4–8 for
+//! least squares; more on near-planar shapes whose mean minimum lies on many kinks); nothing is
+//! allocated per iteration.
+//!
+//! # Stopping rule
+//!
+//! The solver says why it stopped ([`TerminationReason`], in [`ScaleFitReport::termination`]):
+//!
+//! - [`Converged`](TerminationReason::Converged): the predicted remaining decrease (the Newton
+//!   decrement ½∇FᵀH⁻¹∇F, or the kink model's decrease) is below 1e-13 of the objective (the
+//!   objective is then within about 1e-13 relative of its local minimum: a pattern search around
+//!   converged results on twisted and planar shapes lowers the mean by at most 1e-13 relative),
+//!   or a step inside the radius gained less than 1e-10 of the objective as predicted to 10 %
+//!   (Newton's quadratic regime, or the kink model at its vertex: what remains is far less);
+//! - [`NoiseFloor`](TerminationReason::NoiseFloor): a step failed although it was predicted to
+//!   gain less than 1e-10 of the objective, the noise of its evaluation;
+//! - [`AtScaleBound`](TerminationReason::AtScaleBound): a scale reached its bound e^±8 (planar
+//!   shapes bent past 90° toward a fixed direction, L-shapes best fitted by m1 → 0, end there);
+//! - [`TooLong`](TerminationReason::TooLong): the fitted spline is more than 3ℓ long, running
+//!   away between the points;
+//! - [`MaxIterations`](TerminationReason::MaxIterations) after 100 evaluations, and
+//!   [`SingularHessian`](TerminationReason::SingularHessian).
+//!
+//! The first two count as converged ([`TerminationReason::is_converged`]).
 
 mod kink;
 mod lanes;
@@ -32,60 +115,17 @@ pub struct ScaleFitReport {
 impl HermiteSpline {
     /// The spline through the backbone's tip with tip tangent `tip_tangent` whose scales
     /// minimise the mean deviation from `backbone` (paper eq. 8) — or, with
-    /// [`Objective::LeastSquares`], the sum of squared deviations — by Newton's method with the
-    /// exact Hessian.
+    /// [`Objective::LeastSquares`], the sum of squared deviations — by a trust-region Newton
+    /// method with the exact Hessian, from `m0 = m1 = ℓ` (ℓ the backbone's polyline length).
     ///
-    /// **Deviations.** dᵢ(m) = min_u |x(u, m) − qᵢ| is the distance of backbone point qᵢ to the
-    /// spline itself. Its nearest parameter uᵢ* is found by Newton's method on
-    /// ψ_u = (x − qᵢ)·x_u = 0 (ψ = ½|x − qᵢ|²), warm-started from the previous iterate's uᵢ*
-    /// moved by the first-order prediction ∂uᵢ*/∂μ·Δμ: two Halley steps (Newton's method with
-    /// the second derivative of ψ_u, cubically convergent) for all points at once (SIMD lanes,
-    /// AVX2/AVX-512 code where the CPU has it, bit-identical to the baseline), settled when the
-    /// error after the last step, estimated from the last two, is below `accuracy` `[m]`; a
-    /// point that has not settled so (or lies on the spline) gets the safeguarded Newton
-    /// iteration with the full search of [`Curve::nearest`] as its fallback. The very first guesses are the points' chord-length positions mapped
-    /// onto the starting spline's length.
+    /// `backbone` runs from the base to the tip `[m]`; `accuracy` `[m]` is that of the nearest
+    /// points (the projections of the backbone points onto the spline). Returns the spline and
+    /// a [`ScaleFitReport`] with the solver's [`TerminationReason`] and the nearest points; a
+    /// fit that stops without converging is reported there, not as an error.
     ///
-    /// **Derivatives.** The scales are optimised as `m = ℓ·exp(μ)`, ℓ the backbone's polyline
-    /// length, which keeps them positive. The spline (eqs. 2–7) is linear in m: x_μ0 = m0·h2(u)·ẑ,
-    /// x_μ1 = m1·h3(u)·v̂1, x_μu = (m0·h2'(u)·ẑ, m1·h3'(u)·v̂1), x_μkμk = x_μk, x_μ0μ1 = 0. For the
-    /// minimum over u the envelope theorem gives ∇ψ* = r·x_μ (r = x(u*) − qᵢ), and the Hessian of
-    /// a min-function is ∇²ψ* = ψ_μμ − ψ_μu ψ_μuᵀ / ψ_uu, with ψ_μμ = x_μᵀx_μ + diag(r·x_μ),
-    /// ψ_μu = x_μᵀx_u + r·x_μu, ψ_uu = x_u·x_u + r·x_uu (and ∂u*/∂μ = −ψ_μu / ψ_uu). The
-    /// least-squares objective Σ dᵢ² = Σ 2ψᵢ* is smooth. For the mean, ∇dᵢ = e·x_μ
-    /// (e = r/dᵢ) and ∇²dᵢ = (∇²ψ* − ∇dᵢ∇dᵢᵀ)/dᵢ (the φ_μμ − φ_μu φ_uu⁻¹ φ_uμ of φ = |x − qᵢ|)
-    /// is evaluated without cancellation as (b·x_μ)(b·x_μ)ᵀ/dᵢ plus bounded terms, b = e × x̂_u
-    /// the binormal of the normal plane: only the cone of dᵢ about its kink (where the spline
-    /// passes through qᵢ) has a 1/dᵢ. A point whose nearest point is an end of the spline (the
-    /// base, the tip) has a distance independent of m.
-    ///
-    /// **Kinks.** A planar shape (an exact arc) has its mean minimum on such kinks, as an L1 fit
-    /// does, and a quadratic model cannot find it. So points whose offset a step changes by more
-    /// than half their distance are modelled exactly to first order, dᵢ ≈ |wᵢ + Jᵢ·Δμ| with
-    /// wᵢ = (dᵢ, 0) and Jᵢ = [∇dᵢᵀ; (b·x_μ)ᵀ] in the normal plane, the rest by its quadratic
-    /// model; this small convex model is minimised by Newton on √(|v|² + η²) with η lowered to
-    /// 1e-3·`accuracy`, or exactly at a kink's vertex when that meets the optimality condition.
-    ///
-    /// **Solver.** From `m0 = m1 = ℓ` (exact for a straight actuator and close for arcs: the
-    /// classic cubic arc of angle θ has m = 4r·tan(θ/4) ≈ ℓ), Newton steps on Σ dᵢ² until the
-    /// predicted decrease is below 1 % (the mean's minimum is near: its mean is within about
-    /// 1 %), then on the mean itself.
-    /// Steps are Newton steps (Hessian shifted where not positive definite), no longer than a
-    /// radius that is cut by quadratic backtracking after a failed step and doubled (up to a
-    /// factor e in the scales) after a well-predicted one, so every accepted step lowers the
-    /// objective and the last steps converge quadratically. It stops when the predicted
-    /// remaining decrease (the Newton decrement ½∇FᵀH⁻¹∇F, or the kink model's decrease) is
-    /// below 1e-13 of the objective (the objective is then within about 1e-13 relative of its
-    /// local minimum), or when a step fails although it was predicted to gain less than 1e-10
-    /// of the objective (the noise of its evaluation: on 200 simulated planar cases the mean
-    /// then ended at most 2.2e-10 relative above the previous solver's, which went on). A pattern search around the converged
-    /// results on 120 twisted and 12 planar shapes lowered the mean by at most 1e-13 relative
-    /// (only a nearly straight one, whose mean deviation of 2e-13 m is round-off, by more);
-    /// planar shapes bent past 90° toward a fixed direction (L-shapes, best fitted by m1 → 0)
-    /// end at the scales' bound e^±8 and are reported not converged. `iterations` counts evaluations of the
-    /// objective with its gradient and Hessian (one projection of every point each: typically
-    /// 5–10 for the mean, 4–8 for least squares; more on near-planar shapes whose mean minimum
-    /// lies on many kinks); nothing is allocated per iteration.
+    /// # Errors
+    /// [`FitError::Degenerate`] if the backbone has no points or its tip lies at the base;
+    /// [`FitError::NotConverged`] if the tangent scales end not finite.
     ///
     /// ```
     /// use softkin::{CcArc, Curve, HermiteSpline, Objective, Point3};
@@ -198,9 +238,9 @@ mod tests {
             (15.0, 0.5, 0.6),
             (5.0, -1.0, 1.5),
             (22.0, 2.0, 0.3),
-            // Planar and nearly planar: the mean's minimum lies on kinks (the first two crawled
-            // along a valley of kinks for 38 and 100 evaluations before the smooth part's
-            // eigenvalues were clipped instead of shifted).
+            // Planar and nearly planar: the mean's minimum lies on kinks (with the kink model's
+            // smooth part shifted instead of its eigenvalues clipped, the first two crawl along
+            // a valley of kinks for 38 and 100 evaluations).
             (12.0, 3.0, 0.0),
             (20.0, 0.0, 0.0),
             (12.0, 1.0, 0.0),

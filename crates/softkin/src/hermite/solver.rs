@@ -97,9 +97,9 @@ impl ScaleProblem {
                 // A positive definite smooth part keeps the model convex (the norms alone are
                 // flat along their kinks): its eigenvalues are raised to a floor, not shifted
                 // all alike — the norms bound the model, and an isotropic shift would damp
-                // every direction (a concave smooth part, as the distances from the concave
-                // side have, then crawled along a valley of kinks at a fixed step: 100
-                // evaluations where 23 do now).
+                // every direction (with a concave smooth part, as the distances from the
+                // concave side have, the steps would crawl along a valley of kinks at a fixed
+                // length).
                 step = solve_kink_model(
                     &g,
                     &convex_clip(&h, scale),
