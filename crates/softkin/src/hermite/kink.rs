@@ -23,8 +23,9 @@ pub(super) fn collect_kinks(
     kinks: &mut Vec<(usize, Kink)>,
 ) {
     kinks.clear();
+    let columns = current.columns();
     for i in 0..current.n {
-        let s = current.state(i);
+        let s = columns.state(i);
         let moved = Vector2::new(s.grad.dot(step), s.cone.dot(step));
         if moved != Vector2::zeros() && moved.norm_squared() > 0.25 * s.distance * s.distance {
             kinks.push((

@@ -35,52 +35,113 @@ impl Lanes {
 }
 
 /// Each point's nearest point, terms ([`LaneTerms`]) and contributions to the objectives' sums
-/// at one iterate, one contiguous column per quantity (so that the loops over points run in
-/// SIMD lanes). The mean's value and gradient are the `distance` and `grad` columns.
+/// at one iterate, one contiguous column per quantity in one allocation (so that the loops over
+/// points run in SIMD lanes, and a fit allocates it once), read and written by name through
+/// [`Results::columns`] and [`Results::columns_mut`].
 #[derive(Clone, Debug)]
 pub(super) struct Results {
     /// The number of points.
     pub(super) n: usize,
+    /// The [`COLUMNS`] columns, in the order of the fields of [`Columns`].
+    data: Vec<f64>,
+}
+
+/// The number of columns of [`Results`]: the fields of [`Columns`].
+const COLUMNS: usize = 20;
+
+/// The columns of [`Results`] by name, each as long as the points: `T` is `&[f64]` to read,
+/// `&mut [f64]` to write. The mean's value and gradient are the `distance` and `grad` columns.
+#[derive(Debug)]
+pub(super) struct Columns<T> {
     /// Nearest parameter u* (NaN where the point-parallel projection did not settle, until the
     /// scalar projection has set it).
-    pub(super) u: Vec<f64>,
+    pub(super) u: T,
     /// Distance d to the nearest point `[m]`.
-    pub(super) distance: Vec<f64>,
+    pub(super) distance: T,
     /// ∇d = e·x_μ `[m]`.
-    pub(super) grad: [Vec<f64>; 2],
+    pub(super) grad: [T; 2],
     /// b·x_μ `[m]`.
-    pub(super) cone: [Vec<f64>; 2],
+    pub(super) cone: [T; 2],
     /// ∂u*/∂μ.
-    pub(super) du: [Vec<f64>; 2],
+    pub(super) du: [T; 2],
     /// ∇²d − (b·x_μ)(b·x_μ)ᵀ/d, entries (0,0), (0,1), (1,1) `[m]`.
-    rest: [Vec<f64>; 3],
+    rest: [T; 3],
     /// Contributions to Σ dᵢ².
-    pub(super) squares: SquareColumns,
+    pub(super) squares: SquareColumns<T>,
     /// Contributions to the Hessian of Σ dᵢ, entries (0,0), (0,1), (1,1) `[m]`.
-    pub(super) mean_hessian: [Vec<f64>; 3],
+    pub(super) mean_hessian: [T; 3],
 }
 
 /// Each point's contributions to Σ dᵢ²: dᵢ², its gradient and its Hessian (entries (0,0),
 /// (0,1), (1,1)), a column per quantity.
-#[derive(Clone, Debug)]
-pub(super) struct SquareColumns {
-    pub(super) value: Vec<f64>,
-    pub(super) grad: [Vec<f64>; 2],
-    pub(super) hessian: [Vec<f64>; 3],
+#[derive(Debug)]
+pub(super) struct SquareColumns<T> {
+    pub(super) value: T,
+    pub(super) grad: [T; 2],
+    pub(super) hessian: [T; 3],
 }
 
-/// The term columns of [`Results`], each cut to the number of points, for the loop over the
-/// lanes (whose stores then need no bounds checks).
-struct TermsMut<'a> {
-    u: &'a mut [f64],
-    distance: &'a mut [f64],
-    grad: [&'a mut [f64]; 2],
-    cone: [&'a mut [f64]; 2],
-    du: [&'a mut [f64]; 2],
-    rest: [&'a mut [f64]; 3],
+/// A buffer that [`Columns::split`] cuts into columns: a shared or a mutable slice.
+pub(super) trait Column: Default + Sized {
+    /// The first `n` entries and the rest.
+    fn split_off(self, n: usize) -> (Self, Self);
 }
 
-impl TermsMut<'_> {
+impl Column for &[f64] {
+    #[inline(always)]
+    fn split_off(self, n: usize) -> (Self, Self) {
+        self.split_at(n)
+    }
+}
+
+impl Column for &mut [f64] {
+    #[inline(always)]
+    fn split_off(self, n: usize) -> (Self, Self) {
+        self.split_at_mut(n)
+    }
+}
+
+impl<T: Column> Columns<T> {
+    /// `data` ([`COLUMNS`] × `n` entries) cut into its columns of `n`, in the order of the
+    /// fields.
+    #[inline(always)]
+    fn split(data: T, n: usize) -> Columns<T> {
+        let mut rest = data;
+        let mut next = || {
+            let (column, tail) = std::mem::take(&mut rest).split_off(n);
+            rest = tail;
+            column
+        };
+        Columns {
+            u: next(),
+            distance: next(),
+            grad: [next(), next()],
+            cone: [next(), next()],
+            du: [next(), next()],
+            rest: [next(), next(), next()],
+            squares: SquareColumns {
+                value: next(),
+                grad: [next(), next()],
+                hessian: [next(), next(), next()],
+            },
+            mean_hessian: [next(), next(), next()],
+        }
+    }
+}
+
+impl Columns<&[f64]> {
+    /// Point i's nearest point and offset model.
+    pub(super) fn state(&self, i: usize) -> PointState {
+        PointState {
+            u: self.u[i],
+            distance: self.distance[i],
+            grad: Vector2::new(self.grad[0][i], self.grad[1][i]),
+            cone: Vector2::new(self.cone[0][i], self.cone[1][i]),
+        }
+    }
+}
+
+impl Columns<&mut [f64]> {
     /// Sets point i's terms.
     #[inline(always)]
     fn set(&mut self, i: usize, t: &LaneTerms) {
@@ -95,55 +156,6 @@ impl TermsMut<'_> {
             self.rest[k][i] = t.rest[k];
         }
     }
-}
-
-impl Results {
-    pub(super) fn new(n: usize) -> Results {
-        let column = || vec![0.0; n];
-        Results {
-            n,
-            u: column(),
-            distance: column(),
-            grad: [column(), column()],
-            cone: [column(), column()],
-            du: [column(), column()],
-            rest: [column(), column(), column()],
-            squares: SquareColumns {
-                value: column(),
-                grad: [column(), column()],
-                hessian: [column(), column(), column()],
-            },
-            mean_hessian: [column(), column(), column()],
-        }
-    }
-
-    /// Point i's nearest point and offset model.
-    pub(super) fn state(&self, i: usize) -> PointState {
-        PointState {
-            u: self.u[i],
-            distance: self.distance[i],
-            grad: Vector2::new(self.grad[0][i], self.grad[1][i]),
-            cone: Vector2::new(self.cone[0][i], self.cone[1][i]),
-        }
-    }
-
-    /// The term columns, cut to the number of points.
-    #[inline(always)]
-    fn terms_mut(&mut self) -> TermsMut<'_> {
-        let n = self.n;
-        let [g0, g1] = &mut self.grad;
-        let [c0, c1] = &mut self.cone;
-        let [du0, du1] = &mut self.du;
-        let [r0, r1, r2] = &mut self.rest;
-        TermsMut {
-            u: &mut self.u[..n],
-            distance: &mut self.distance[..n],
-            grad: [&mut g0[..n], &mut g1[..n]],
-            cone: [&mut c0[..n], &mut c1[..n]],
-            du: [&mut du0[..n], &mut du1[..n]],
-            rest: [&mut r0[..n], &mut r1[..n], &mut r2[..n]],
-        }
-    }
 
     /// Each point's contributions to the sums from its terms (a loop over columns: SIMD).
     ///
@@ -152,22 +164,13 @@ impl Results {
     /// all terms are zero).
     #[inline(always)]
     fn contributions(&mut self) {
-        let n = self.n;
-        let d = &self.distance[..n];
-        let [g0, g1] = &self.grad;
-        let [c0, c1] = &self.cone;
-        let [r0, r1, r2] = &self.rest;
-        let (g0, g1, c0, c1) = (&g0[..n], &g1[..n], &c0[..n], &c1[..n]);
-        let (r0, r1, r2) = (&r0[..n], &r1[..n], &r2[..n]);
+        let (d, [g0, g1], [c0, c1], [r0, r1, r2]) =
+            (&*self.distance, &self.grad, &self.cone, &self.rest);
         let squares = &mut self.squares;
-        let ls_f = &mut squares.value[..n];
-        let [ls_g0, ls_g1] = &mut squares.grad;
-        let [ls_h0, ls_h1, ls_h2] = &mut squares.hessian;
-        let (ls_g0, ls_g1) = (&mut ls_g0[..n], &mut ls_g1[..n]);
-        let (ls_h0, ls_h1, ls_h2) = (&mut ls_h0[..n], &mut ls_h1[..n], &mut ls_h2[..n]);
+        let (ls_f, [ls_g0, ls_g1], [ls_h0, ls_h1, ls_h2]) =
+            (&mut *squares.value, &mut squares.grad, &mut squares.hessian);
         let [mean_h0, mean_h1, mean_h2] = &mut self.mean_hessian;
-        let (mean_h0, mean_h1, mean_h2) = (&mut mean_h0[..n], &mut mean_h1[..n], &mut mean_h2[..n]);
-        for i in 0..n {
+        for i in 0..d.len() {
             let (d, g0, g1, c0, c1) = (d[i], g0[i], g1[i], c0[i], c1[i]);
             ls_f[i] = d * d;
             ls_g0[i] = 2.0 * d * g0;
@@ -180,6 +183,27 @@ impl Results {
             mean_h1[i] = r1[i] + c0 * c1 * inv_d;
             mean_h2[i] = r2[i] + c1 * c1 * inv_d;
         }
+    }
+}
+
+impl Results {
+    pub(super) fn new(n: usize) -> Results {
+        Results {
+            n,
+            data: vec![0.0; n * COLUMNS],
+        }
+    }
+
+    /// The columns, to read.
+    #[inline(always)]
+    pub(super) fn columns(&self) -> Columns<&[f64]> {
+        Columns::split(&self.data[..], self.n)
+    }
+
+    /// The columns, to write.
+    #[inline(always)]
+    pub(super) fn columns_mut(&mut self) -> Columns<&mut [f64]> {
+        Columns::split(&mut self.data[..], self.n)
     }
 }
 
@@ -343,14 +367,15 @@ fn project_lanes_generic(c: &LaneSpline, points: &Points, guess: &mut [f64], out
     let n = lanes.n;
     let (qx, qy, qz, guess) = (&lanes.x[..n], &lanes.y[..n], &lanes.z[..n], &mut guess[..n]);
     {
-        let (u, du0, du1) = (&current.u[..n], &current.du[0][..n], &current.du[1][..n]);
+        let current = current.columns();
+        let (u, du0, du1) = (current.u, current.du[0], current.du[1]);
         for i in 0..n {
             guess[i] = (u[i] + du0[i] * step.x + du1[i] * step.y).clamp(0.0, 1.0);
         }
     }
     let accuracy2 = points.accuracy * points.accuracy;
     {
-        let mut terms = out.terms_mut();
+        let mut terms = out.columns_mut();
         for i in 0..n {
             let q = [qx[i], qy[i], qz[i]];
             let mut u = guess[i];
@@ -386,13 +411,14 @@ fn project_lanes_generic(c: &LaneSpline, points: &Points, guess: &mut [f64], out
             terms.set(i, &t);
         }
     }
+    let mut out = out.columns_mut();
     for i in 0..n {
         if out.u[i].is_nan() {
             // Not settled in the Halley steps, or on the curve: the safeguarded projection.
             let q = Point3::new(qx[i], qy[i], qz[i]);
             let (u, x, xu, xuu) = project(points.spline, &q, guess[i], points.accuracy);
             let t = lane_terms::<true>(c, u, x.into(), xu.into(), xuu.into(), [q.x, q.y, q.z]);
-            out.terms_mut().set(i, &t);
+            out.set(i, &t);
         }
     }
     out.contributions();
@@ -512,20 +538,6 @@ mod tests {
     use crate::hermite::tests::{backbone, problem_at};
     use crate::Curve;
 
-    /// Every column of `r`: the terms, then the contributions.
-    fn columns(r: &Results) -> impl Iterator<Item = &Vec<f64>> {
-        [&r.u, &r.distance]
-            .into_iter()
-            .chain(&r.grad)
-            .chain(&r.cone)
-            .chain(&r.du)
-            .chain(&r.rest)
-            .chain([&r.squares.value])
-            .chain(&r.squares.grad)
-            .chain(&r.squares.hessian)
-            .chain(&r.mean_hessian)
-    }
-
     /// The point-parallel projection gives bit-identical results in every code path (baseline,
     /// AVX2, AVX-512) and the distances of the scalar projection.
     #[test]
@@ -539,9 +551,9 @@ mod tests {
         // Guesses a little off the nearest parameters, as a warm start gives them.
         let n = p.current.n;
         let guesses: Vec<f64> = (0..n)
-            .map(|i| (p.current.u[i] + 1e-3 * (i as f64 * 0.7).sin()).clamp(0.0, 1.0))
+            .map(|i| (p.current.columns().u[i] + 1e-3 * (i as f64 * 0.7).sin()).clamp(0.0, 1.0))
             .collect();
-        p.current.u.copy_from_slice(&guesses);
+        p.current.columns_mut().u.copy_from_slice(&guesses);
         let points_in = Points {
             spline: &spline,
             lanes: &p.lanes,
@@ -552,11 +564,7 @@ mod tests {
         let mut guess = vec![0.0; n];
         let mut baseline = Results::new(n);
         project_lanes_generic(&c, &points_in, &mut guess, &mut baseline);
-        let bits = |r: &Results| {
-            columns(r)
-                .flat_map(|c| c.iter().map(|v| v.to_bits()))
-                .collect::<Vec<_>>()
-        };
+        let bits = |r: &Results| r.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
@@ -575,7 +583,7 @@ mod tests {
         for (i, q) in points.iter().enumerate() {
             let (u_ref, ..) = project(&spline, q, guesses[i], 1e-3 * accuracy);
             let d_ref = (spline.eval(u_ref) - q).norm();
-            let d = baseline.distance[i];
+            let d = baseline.columns().distance[i];
             assert!((d - d_ref).abs() <= 1e-12, "point {i}: {d:e} vs {d_ref:e}");
         }
     }

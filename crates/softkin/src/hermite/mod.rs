@@ -177,9 +177,10 @@ impl HermiteSpline {
                 reason: "the tangent scales are not finite".into(),
             });
         }
+        let columns = problem.current.columns();
         let nearest = (0..problem.current.n)
             .map(|i| {
-                let s = problem.current.state(i);
+                let s = columns.state(i);
                 Nearest {
                     u: s.u,
                     distance: s.distance,

@@ -82,7 +82,7 @@ impl ScaleProblem {
         let mut current = Results::new(points.len());
         let mut acc = 0.0;
         let mut prev = points[0];
-        for (u, p) in current.u.iter_mut().zip(points) {
+        for (u, p) in current.columns_mut().u.iter_mut().zip(points) {
             acc += (p - prev).norm();
             prev = *p;
             *u = acc / length;
@@ -125,7 +125,7 @@ impl ScaleProblem {
             return;
         }
         let mut k = 0;
-        for u in &mut self.current.u {
+        for u in self.current.columns_mut().u {
             let target = *u * total;
             while k < CHORDS - 1 && cumulative[k + 1] < target {
                 k += 1;
@@ -171,15 +171,16 @@ impl ScaleProblem {
         project_points(&coefficients, &points, &mut self.guess, &mut self.trial);
         // The sums, four partial sums per quantity in a fixed order (the same in every code
         // path).
-        let (squares, trial) = (&self.trial.squares, &self.trial);
+        let trial = self.trial.columns();
+        let squares = &trial.squares;
         let ls = Taylor {
-            f: sum4(&squares.value),
-            g: Vector2::new(sum4(&squares.grad[0]), sum4(&squares.grad[1])),
+            f: sum4(squares.value),
+            g: Vector2::new(sum4(squares.grad[0]), sum4(squares.grad[1])),
             h: symmetric(&squares.hessian),
         };
         let mean = Taylor {
-            f: sum4(&trial.distance),
-            g: Vector2::new(sum4(&trial.grad[0]), sum4(&trial.grad[1])),
+            f: sum4(trial.distance),
+            g: Vector2::new(sum4(trial.grad[0]), sum4(trial.grad[1])),
             h: symmetric(&trial.mean_hessian),
         };
         [ls, mean]
@@ -187,7 +188,7 @@ impl ScaleProblem {
 }
 
 /// The symmetric 2×2 matrix of the sums of the columns of its entries (0,0), (0,1), (1,1).
-fn symmetric([h00, h01, h11]: &[Vec<f64>; 3]) -> Matrix2<f64> {
+fn symmetric([h00, h01, h11]: &[&[f64]; 3]) -> Matrix2<f64> {
     let off = sum4(h01);
     Matrix2::new(sum4(h00), off, off, sum4(h11))
 }
@@ -217,7 +218,7 @@ mod tests {
             // Away from kinks: every interior point well off the spline at this μ.
             let length = p.length;
             let n = p.current.n;
-            let min_d = p.current.distance[1..n - 1].iter().fold(f64::INFINITY, |a, &b| a.min(b));
+            let min_d = p.current.columns().distance[1..n - 1].iter().fold(f64::INFINITY, |a, &b| a.min(b));
             prop_assume!(min_d > 1e-4 * length);
             let at = p.evaluate(&mu, &Vector2::zeros());
             let h = 1e-5;
@@ -225,9 +226,9 @@ mod tests {
                 let mut e = Vector2::zeros();
                 e[k] = h;
                 let plus = p.evaluate(&(mu + e), &e);
-                let u_plus = p.trial.u.to_vec();
+                let u_plus = p.trial.columns().u.to_vec();
                 let minus = p.evaluate(&(mu - e), &-e);
-                let u_minus = p.trial.u.to_vec();
+                let u_minus = p.trial.columns().u.to_vec();
                 for (which, name) in [(0, "Σd²"), (1, "Σd")] {
                     let g_fd = (plus[which].f - minus[which].f) / (2.0 * h);
                     let g = at[which].g[k];
@@ -244,7 +245,7 @@ mod tests {
                         "{name} Hessian column {k}: analytic {h_col:?}, differences {h_fd:?}"
                     );
                 }
-                for (i, &du) in p.current.du[k].iter().enumerate() {
+                for (i, &du) in p.current.columns().du[k].iter().enumerate() {
                     let du_fd = (u_plus[i] - u_minus[i]) / (2.0 * h);
                     prop_assert!(
                         (du - du_fd).abs() <= 1e-5 * (1.0 + du_fd.abs()),

@@ -87,8 +87,9 @@ impl ScaleProblem {
                 // curvature stays in H).
                 let mut g = here.g;
                 let mut h = here.h;
+                let columns = self.current.columns();
                 for (i, _) in &self.kinks {
-                    let s = self.current.state(*i);
+                    let s = columns.state(*i);
                     g -= s.grad;
                     if s.distance > 0.0 {
                         h -= s.cone * s.cone.transpose() / s.distance;
