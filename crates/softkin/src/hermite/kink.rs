@@ -146,7 +146,7 @@ pub(super) fn solve_kink_model(
 #[derive(Clone, Debug, Default)]
 pub(super) struct KinkColumns {
     d: Vec<f64>,
-    /// J row-major: j[0] = J₀₀, j[1] = J₀₁, j[2] = J₁₀, j[3] = J₁₁.
+    /// J row-major: `j[0]` = J₀₀, `j[1]` = J₀₁, `j[2]` = J₁₀, `j[3]` = J₁₁.
     j: [Vec<f64>; 4],
     /// JᵀJ: (0,0), (0,1), (1,1).
     jtj: [Vec<f64>; 3],

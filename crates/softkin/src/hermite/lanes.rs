@@ -470,7 +470,7 @@ unsafe fn project_lanes_avx512(
 /// Projects every point and fills `out` with its terms and contributions: the warm-start
 /// guesses (into `guess`), [`LANE_STEPS`] Halley steps and [`lane_terms`] for all points
 /// at once, the safeguarded [`project`] for a point that did not settle, then
-/// [`Results::contributions`] — in AVX-512 or AVX2 code when the CPU has it.
+/// [`Columns::contributions`] — in AVX-512 or AVX2 code when the CPU has it.
 pub(super) fn project_points(
     c: &LaneSpline,
     points: &Points,
@@ -494,7 +494,7 @@ pub(super) fn project_points(
 /// The nearest point of `spline` to `p` by Newton's method from `u_guess`, with the position and
 /// its first two derivatives there: `(u, x, x_u, x_uu)` (x as a vector from the origin). If
 /// Newton wanders more than 0.1 from the guess, does not converge in 8 steps, or ends where the
-/// distance is not a local minimum, the full search of [`Curve::nearest`] decides. Newton stops
+/// distance is not a local minimum, the full search of [`Curve::nearest`](crate::Curve::nearest) decides. Newton stops
 /// after a step that moves the point by less than `accuracy` `[m]`.
 #[inline]
 fn project(
