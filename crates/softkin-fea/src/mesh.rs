@@ -162,182 +162,213 @@ fn keyword_param(line: &str, name: &str) -> Option<String> {
     })
 }
 
-impl FeMesh {
-    /// Parse gmsh's `.inp` export (`*NODE`, `*ELEMENT, type=C3D10|C3D4`, `*ELSET` for the
-    /// physical volumes `BODY` and `CAP`). `file` names the file in errors. Elements in no
-    /// physical volume set are rejected (export physical volumes only: `Mesh.SaveAll = 0`).
-    pub fn from_inp_str(text: &str, file: &str) -> Result<FeMesh, FeaError> {
-        #[derive(PartialEq)]
-        enum Block {
-            None,
-            Node,
-            Element,
-            Elset(Part),
-            OtherSet,
+/// The keyword block an `.inp` data line belongs to.
+#[derive(PartialEq)]
+enum Block {
+    None,
+    Node,
+    Element,
+    Elset(Part),
+    OtherSet,
+}
+
+/// The element type a `*ELEMENT` line's `type=` names.
+fn element_type_of(line: &str, file: &str, line_no: usize) -> Result<ElementType, FeaError> {
+    let ty = keyword_param(line, "type").unwrap_or_default();
+    match ty.to_ascii_uppercase().as_str() {
+        "C3D10" => Ok(ElementType::C3D10),
+        "C3D4" => Ok(ElementType::C3D4),
+        "C3D20" => Ok(ElementType::C3D20),
+        "C3D8" => Ok(ElementType::C3D8),
+        other => Err(FeaError::parse(
+            file,
+            line_no,
+            format!(
+                "element type `{other}` is not supported; the mesh must hold tetrahedra (C3D4, \
+                 C3D10) or hexahedra (C3D8, C3D20) of one type: export physical volumes only"
+            ),
+        )),
+    }
+}
+
+/// The part a `*ELSET` line's `elset=` names, or [`Block::OtherSet`].
+fn elset_block(line: &str) -> Block {
+    match keyword_param(line, "elset")
+        .unwrap_or_default()
+        .to_ascii_uppercase()
+        .as_str()
+    {
+        BODY_SET => Block::Elset(Part::Body),
+        CAP_SET => Block::Elset(Part::Cap),
+        SKIN_SET => Block::Elset(Part::Skin),
+        _ => Block::OtherSet,
+    }
+}
+
+/// What [`FeMesh::from_inp_str`] has read so far, line by line.
+struct InpReader<'a> {
+    file: &'a str,
+    block: Block,
+    node_ids: Vec<u32>,
+    coordinates: Vec<[f64; 3]>,
+    element_type: Option<ElementType>,
+    /// `(id, node ids, line)` of each element.
+    elements: Vec<(u32, Vec<u32>, usize)>,
+    part_of: HashMap<u32, Part>,
+    /// Ids of an element not complete yet (continued on the next line).
+    pending: Vec<u32>,
+}
+
+impl<'a> InpReader<'a> {
+    /// An empty reader of `file`.
+    fn new(file: &'a str) -> InpReader<'a> {
+        InpReader {
+            file,
+            block: Block::None,
+            node_ids: Vec::new(),
+            coordinates: Vec::new(),
+            element_type: None,
+            elements: Vec::new(),
+            part_of: HashMap::new(),
+            pending: Vec::new(),
         }
-        let mut block = Block::None;
-        let mut node_ids = Vec::new();
-        let mut coordinates = Vec::new();
-        let mut element_type: Option<ElementType> = None;
-        let mut elements: Vec<(u32, Vec<u32>, usize)> = Vec::new();
-        let mut part_of: HashMap<u32, Part> = HashMap::new();
-        let mut pending: Vec<u32> = Vec::new();
-        for (i, raw) in text.lines().enumerate() {
-            let line_no = i + 1;
-            let line = raw.trim();
-            if line.is_empty() || line.starts_with("**") {
-                continue;
+    }
+
+    /// Read one trimmed, non-empty, non-comment line.
+    fn line(&mut self, line: &str, line_no: usize) -> Result<(), FeaError> {
+        if line.starts_with('*') {
+            return self.keyword(line, line_no);
+        }
+        match self.block {
+            Block::Node => self.node(line, line_no),
+            Block::Element => self.element(line, line_no),
+            Block::Elset(part) => self.elset(line, line_no, part),
+            Block::None | Block::OtherSet => Ok(()),
+        }
+    }
+
+    /// A keyword line: start the block it opens.
+    fn keyword(&mut self, line: &str, line_no: usize) -> Result<(), FeaError> {
+        let kw = line
+            .split(',')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_ascii_uppercase();
+        self.block = match kw.as_str() {
+            "*NODE" => Block::Node,
+            "*ELEMENT" => {
+                let ty = element_type_of(line, self.file, line_no)?;
+                if let Some(t) = self.element_type.filter(|&t| t != ty) {
+                    return Err(FeaError::parse(
+                        self.file,
+                        line_no,
+                        format!(
+                            "mixed element types ({} and {}) in one mesh",
+                            t.mesh_name(),
+                            ty.mesh_name()
+                        ),
+                    ));
+                }
+                self.element_type = Some(ty);
+                Block::Element
             }
-            if line.starts_with('*') {
-                let kw = line
-                    .split(',')
-                    .next()
-                    .unwrap_or("")
-                    .trim()
-                    .to_ascii_uppercase();
-                block = match kw.as_str() {
-                    "*NODE" => Block::Node,
-                    "*ELEMENT" => {
-                        let ty = keyword_param(line, "type").unwrap_or_default();
-                        let ty = match ty.to_ascii_uppercase().as_str() {
-                            "C3D10" => ElementType::C3D10,
-                            "C3D4" => ElementType::C3D4,
-                            "C3D20" => ElementType::C3D20,
-                            "C3D8" => ElementType::C3D8,
-                            other => {
-                                return Err(FeaError::parse(
-                                    file,
-                                    line_no,
-                                    format!(
-                                        "element type `{other}` is not supported; the mesh must \
-                                         hold tetrahedra (C3D4, C3D10) or hexahedra (C3D8, \
-                                         C3D20) of one type: export physical volumes only"
-                                    ),
-                                ))
-                            }
-                        };
-                        if let Some(t) = element_type.filter(|&t| t != ty) {
-                            return Err(FeaError::parse(
-                                file,
-                                line_no,
-                                format!(
-                                    "mixed element types ({} and {}) in one mesh",
-                                    t.mesh_name(),
-                                    ty.mesh_name()
-                                ),
-                            ));
-                        }
-                        element_type = Some(ty);
-                        Block::Element
-                    }
-                    "*ELSET" => match keyword_param(line, "elset")
-                        .unwrap_or_default()
-                        .to_ascii_uppercase()
-                        .as_str()
-                    {
-                        BODY_SET => Block::Elset(Part::Body),
-                        CAP_SET => Block::Elset(Part::Cap),
-                        SKIN_SET => Block::Elset(Part::Skin),
-                        _ => Block::OtherSet,
-                    },
-                    _ => Block::None,
-                };
-                continue;
-            }
-            match &block {
-                Block::Node => {
-                    let f: Vec<&str> = line.split(',').collect();
-                    if f.len() < 4 {
-                        return Err(FeaError::parse(
-                            file,
-                            line_no,
-                            "a *NODE line needs an id and three coordinates",
-                        ));
-                    }
-                    let id: u32 = parse_num(f[0], file, line_no, "node id")?;
-                    let mut x = [0.0; 3];
-                    for (k, v) in x.iter_mut().enumerate() {
-                        let c: f64 = parse_num(f[k + 1], file, line_no, "node coordinate")?;
-                        *v = c;
-                        if !c.is_finite() {
-                            return Err(FeaError::parse(file, line_no, "non-finite coordinate"));
-                        }
-                    }
-                    node_ids.push(id);
-                    coordinates.push(x);
-                }
-                Block::Element => {
-                    let n = element_type.map_or(10, ElementType::node_count);
-                    for v in line.split(',').filter(|s| !s.trim().is_empty()) {
-                        pending.push(parse_num(v, file, line_no, "element id or node")?);
-                    }
-                    // Abaqus allows continuation lines; gmsh writes one element per line.
-                    while pending.len() > n {
-                        let rest = pending.split_off(n + 1);
-                        let id = pending[0];
-                        elements.push((id, pending[1..].to_vec(), line_no));
-                        pending = rest;
-                    }
-                }
-                Block::Elset(part) => {
-                    for v in line.split(',').filter(|s| !s.trim().is_empty()) {
-                        let id: u32 = parse_num(v, file, line_no, "element id")?;
-                        part_of.insert(id, *part);
-                    }
-                }
-                Block::None | Block::OtherSet => {}
+            "*ELSET" => elset_block(line),
+            _ => Block::None,
+        };
+        Ok(())
+    }
+
+    /// A `*NODE` data line: id and three coordinates.
+    fn node(&mut self, line: &str, line_no: usize) -> Result<(), FeaError> {
+        let file = self.file;
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() < 4 {
+            return Err(FeaError::parse(
+                file,
+                line_no,
+                "a *NODE line needs an id and three coordinates",
+            ));
+        }
+        let id: u32 = parse_num(f[0], file, line_no, "node id")?;
+        let mut x = [0.0; 3];
+        for (k, v) in x.iter_mut().enumerate() {
+            let c: f64 = parse_num(f[k + 1], file, line_no, "node coordinate")?;
+            *v = c;
+            if !c.is_finite() {
+                return Err(FeaError::parse(file, line_no, "non-finite coordinate"));
             }
         }
-        if !pending.is_empty() {
+        self.node_ids.push(id);
+        self.coordinates.push(x);
+        Ok(())
+    }
+
+    /// A `*ELEMENT` data line: id and nodes, an element possibly continued over lines.
+    fn element(&mut self, line: &str, line_no: usize) -> Result<(), FeaError> {
+        let n = self.element_type.map_or(10, ElementType::node_count);
+        for v in line.split(',').filter(|s| !s.trim().is_empty()) {
+            self.pending
+                .push(parse_num(v, self.file, line_no, "element id or node")?);
+        }
+        // Abaqus allows continuation lines; gmsh writes one element per line.
+        while self.pending.len() > n {
+            let rest = self.pending.split_off(n + 1);
+            let id = self.pending[0];
+            self.elements
+                .push((id, self.pending[1..].to_vec(), line_no));
+            self.pending = rest;
+        }
+        Ok(())
+    }
+
+    /// A `*ELSET` data line of a part's set: its element ids.
+    fn elset(&mut self, line: &str, line_no: usize, part: Part) -> Result<(), FeaError> {
+        for v in line.split(',').filter(|s| !s.trim().is_empty()) {
+            let id: u32 = parse_num(v, self.file, line_no, "element id")?;
+            self.part_of.insert(id, part);
+        }
+        Ok(())
+    }
+
+    /// Check that the file was complete and assemble the mesh.
+    fn finish(self) -> Result<FeMesh, FeaError> {
+        let file = self.file;
+        if !self.pending.is_empty() {
             return Err(FeaError::parse(
                 file,
                 0,
                 "the last element has too few nodes (truncated file?)",
             ));
         }
-        let element_type =
-            element_type.ok_or_else(|| FeaError::parse(file, 0, "no *ELEMENT block"))?;
-        if node_ids.is_empty() {
+        let element_type = self
+            .element_type
+            .ok_or_else(|| FeaError::parse(file, 0, "no *ELEMENT block"))?;
+        if self.node_ids.is_empty() {
             return Err(FeaError::parse(file, 0, "no *NODE block"));
         }
-        let index: HashMap<u32, usize> = node_ids
+        let index: HashMap<u32, usize> = self
+            .node_ids
             .iter()
             .enumerate()
             .map(|(i, &id)| (id, i))
             .collect();
-        if index.len() != node_ids.len() {
+        if index.len() != self.node_ids.len() {
             return Err(FeaError::parse(file, 0, "duplicate node ids"));
         }
-        let mut element_ids = Vec::with_capacity(elements.len());
-        let mut connectivity = Vec::with_capacity(elements.len());
-        let mut parts = Vec::with_capacity(elements.len());
-        for (id, nodes, line_no) in elements {
-            let conn = nodes
-                .iter()
-                .map(|n| {
-                    index.get(n).copied().ok_or_else(|| {
-                        FeaError::parse(
-                            file,
-                            line_no,
-                            format!("element {id} uses unknown node {n}"),
-                        )
-                    })
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            let part = *part_of.get(&id).ok_or_else(|| {
-                FeaError::parse(
-                    file,
-                    line_no,
-                    format!(
-                        "element {id} is in none of the {BODY_SET}, {SKIN_SET} and {CAP_SET} sets"
-                    ),
-                )
-            })?;
-            element_ids.push(id);
-            connectivity.push(conn);
-            parts.push(part);
+        let n = self.elements.len();
+        let (mut element_ids, mut connectivity, mut parts) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        for (id, nodes, line_no) in &self.elements {
+            connectivity.push(element_indices(*id, nodes, &index, file, *line_no)?);
+            parts.push(self.part(*id, *line_no)?);
+            element_ids.push(*id);
         }
-        let (node_ids, coordinates) = drop_free_nodes(node_ids, coordinates, &mut connectivity);
+        let (node_ids, coordinates) =
+            drop_free_nodes(self.node_ids, self.coordinates, &mut connectivity);
         Ok(FeMesh {
             node_ids,
             coordinates,
@@ -346,6 +377,52 @@ impl FeMesh {
             connectivity,
             parts,
         })
+    }
+
+    /// The part of element `id`, which must be in one of the part sets.
+    fn part(&self, id: u32, line_no: usize) -> Result<Part, FeaError> {
+        self.part_of.get(&id).copied().ok_or_else(|| {
+            FeaError::parse(
+                self.file,
+                line_no,
+                format!("element {id} is in none of the {BODY_SET}, {SKIN_SET} and {CAP_SET} sets"),
+            )
+        })
+    }
+}
+
+/// Element `id`'s node ids as indices into the node list (`index`: id → index).
+fn element_indices(
+    id: u32,
+    nodes: &[u32],
+    index: &HashMap<u32, usize>,
+    file: &str,
+    line_no: usize,
+) -> Result<Vec<usize>, FeaError> {
+    nodes
+        .iter()
+        .map(|n| {
+            index.get(n).copied().ok_or_else(|| {
+                FeaError::parse(file, line_no, format!("element {id} uses unknown node {n}"))
+            })
+        })
+        .collect()
+}
+
+impl FeMesh {
+    /// Parse gmsh's `.inp` export (`*NODE`, `*ELEMENT, type=C3D10|C3D4`, `*ELSET` for the
+    /// physical volumes `BODY` and `CAP`). `file` names the file in errors. Elements in no
+    /// physical volume set are rejected (export physical volumes only: `Mesh.SaveAll = 0`).
+    pub fn from_inp_str(text: &str, file: &str) -> Result<FeMesh, FeaError> {
+        let mut reader = InpReader::new(file);
+        for (i, raw) in text.lines().enumerate() {
+            let line = raw.trim();
+            if line.is_empty() || line.starts_with("**") {
+                continue;
+            }
+            reader.line(line, i + 1)?;
+        }
+        reader.finish()
     }
 
     /// Number of nodes.
