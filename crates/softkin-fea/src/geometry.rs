@@ -181,15 +181,42 @@ pub fn geometry_script(design: &Design, settings: &MeshSettings) -> Result<Strin
     if settings.kind == MeshKind::Extruded {
         return Ok(extruded_script(design, settings));
     }
+    Ok(tetrahedra_script(design, settings))
+}
+
+/// The OpenCASCADE script of a tetrahedral mesh (see the module docs): body minus chambers,
+/// the cap, the path lines fragmented in, the physical volumes.
+fn tetrahedra_script(design: &Design, settings: &MeshSettings) -> String {
     let mut g = String::new();
     let w = &mut g;
-    let l = design.length;
     let z_cap = design.length - design.cap_length;
-    let (zb, zc) = design.chambered_range();
-    let r_base = design.outer_radius_base;
+    let (r_base, r_tip) = (design.outer_radius_base, design.outer_radius_tip);
     let r_cap = design.outer_radius_at(z_cap);
-    let r_tip = design.outer_radius_tip;
-    let r_max = r_base.max(r_tip);
+    write_tetrahedra_options(w, design, settings);
+    // Body from z = 0 to the cap (or the tip).
+    write_solid_of_revolution(w, 1, 0.0, z_cap, r_base, r_cap);
+    let has_cap = design.cap_length > 0.0;
+    if has_cap {
+        write_solid_of_revolution(w, 2, z_cap, design.cap_length, r_cap, r_tip);
+    }
+    let body = write_chambers(w, design);
+    let lines = write_path_lines(w, design, settings.paths);
+    let volumes = if has_cap {
+        format!("{body}, 2")
+    } else {
+        body.to_string()
+    };
+    let _ = writeln!(
+        w,
+        "BooleanFragments{{ Volume{{{volumes}}}; Delete; }}{{ Curve{{{}}}; Delete; }}",
+        lines.join(", ")
+    );
+    write_tetrahedra_volumes(w, design, has_cap);
+    g
+}
+
+/// The header comment and the mesh options of a tetrahedral mesh.
+fn write_tetrahedra_options(w: &mut String, design: &Design, settings: &MeshSettings) {
     let _ = writeln!(
         w,
         "// softkin-fea: {} (lengths in mm)",
@@ -202,32 +229,35 @@ pub fn geometry_script(design: &Design, settings: &MeshSettings) -> Result<Strin
     let _ = writeln!(w, "Mesh.Algorithm3D = 10;");
     let _ = writeln!(w, "Mesh.SaveAll = 0;");
     let _ = writeln!(w, "Mesh.ScalingFactor = 0.001;");
-    // Body from z = 0 to the cap (or the tip).
-    let body_solid = |w: &mut String, tag: u32, z0: f64, h: f64, r0: f64, r1: f64| {
-        if r0 == r1 {
-            let _ = writeln!(
-                w,
-                "Cylinder({tag}) = {{0, 0, {}, 0, 0, {}, {}}};",
-                mm(z0),
-                mm(h),
-                mm(r0)
-            );
-        } else {
-            let _ = writeln!(
-                w,
-                "Cone({tag}) = {{0, 0, {}, 0, 0, {}, {}, {}}};",
-                mm(z0),
-                mm(h),
-                mm(r0),
-                mm(r1)
-            );
-        }
-    };
-    body_solid(w, 1, 0.0, z_cap, r_base, r_cap);
-    let has_cap = design.cap_length > 0.0;
-    if has_cap {
-        body_solid(w, 2, z_cap, design.cap_length, r_cap, r_tip);
+}
+
+/// Volume `tag`: a cylinder (`r0 == r1`) or a cone frustum on the axis from `z0`, `h` high,
+/// radius `r0` at the bottom and `r1` at the top `[m]`.
+fn write_solid_of_revolution(w: &mut String, tag: u32, z0: f64, h: f64, r0: f64, r1: f64) {
+    if r0 == r1 {
+        let _ = writeln!(
+            w,
+            "Cylinder({tag}) = {{0, 0, {}, 0, 0, {}, {}}};",
+            mm(z0),
+            mm(h),
+            mm(r0)
+        );
+    } else {
+        let _ = writeln!(
+            w,
+            "Cone({tag}) = {{0, 0, {}, 0, 0, {}, {}, {}}};",
+            mm(z0),
+            mm(h),
+            mm(r0),
+            mm(r1)
+        );
     }
+}
+
+/// The chamber cavities (volumes 100 + 10·i …), subtracted from the body (volume 1); returns
+/// the body's volume tag (10, or 1 without chambers).
+fn write_chambers(w: &mut String, design: &Design) -> u32 {
+    let (zb, zc) = design.chambered_range();
     let mut cavities = Vec::new();
     for (i, c) in design.chambers.iter().enumerate() {
         let t = 100 + 10 * i as u32;
@@ -262,20 +292,25 @@ pub fn geometry_script(design: &Design, settings: &MeshSettings) -> Result<Strin
         );
         cavities.push(cavity.to_string());
     }
-    let body = if cavities.is_empty() {
-        1
-    } else {
-        let _ = writeln!(
-            w,
-            "BooleanDifference(10) = {{ Volume{{1}}; Delete; }}{{ Volume{{{}}}; Delete; }};",
-            cavities.join(", ")
-        );
-        10
-    };
+    if cavities.is_empty() {
+        return 1;
+    }
+    let _ = writeln!(
+        w,
+        "BooleanDifference(10) = {{ Volume{{1}}; Delete; }}{{ Volume{{{}}}; Delete; }};",
+        cavities.join(", ")
+    );
+    10
+}
+
+/// One straight line (1000 + k) per surface path on the outer surface, base to tip; returns
+/// their tags.
+fn write_path_lines(w: &mut String, design: &Design, paths: usize) -> Vec<String> {
+    let (r_base, r_tip) = (design.outer_radius_base, design.outer_radius_tip);
     let _ = writeln!(w, "// surface paths, base to tip");
     let mut lines = Vec::new();
-    for k in 0..settings.paths {
-        let phi = softkin_sim::path_angle(k, settings.paths);
+    for k in 0..paths {
+        let phi = softkin_sim::path_angle(k, paths);
         let (s, c) = phi.sin_cos();
         let p = 1000 + 2 * k as u32;
         let _ = writeln!(
@@ -290,22 +325,20 @@ pub fn geometry_script(design: &Design, settings: &MeshSettings) -> Result<Strin
             p + 1,
             mm(r_tip * c),
             mm(r_tip * s),
-            mm(l)
+            mm(design.length)
         );
         let _ = writeln!(w, "Line({}) = {{{p}, {}}};", 1000 + k, p + 1);
         lines.push((1000 + k).to_string());
     }
-    let volumes = if has_cap {
-        format!("{body}, 2")
-    } else {
-        body.to_string()
-    };
-    let _ = writeln!(
-        w,
-        "BooleanFragments{{ Volume{{{volumes}}}; Delete; }}{{ Curve{{{}}}; Delete; }}",
-        lines.join(", ")
-    );
-    // Select the volumes by bounding box: the body lies in z ∈ [0, z_cap], the cap above.
+    lines
+}
+
+/// The physical volumes `BODY` and `CAP` of the fragmented solid, selected by bounding box: the
+/// body lies in z ∈ [0, z_cap], the cap above.
+fn write_tetrahedra_volumes(w: &mut String, design: &Design, has_cap: bool) {
+    let l = design.length;
+    let z_cap = design.length - design.cap_length;
+    let r_max = design.outer_radius_base.max(design.outer_radius_tip);
     let e = mm(1e-3 * l);
     let big = mm(1.01 * r_max + 1e-3 * l);
     let _ = writeln!(
@@ -323,7 +356,6 @@ pub fn geometry_script(design: &Design, settings: &MeshSettings) -> Result<Strin
         );
         let _ = writeln!(w, "Physical Volume(\"{CAP_SET}\") = cap();");
     }
-    Ok(g)
 }
 
 /// Angles of the cross-section's radial grid lines, sorted in [0, 2π): every chamber's edges
@@ -393,6 +425,7 @@ enum Region {
     Chamber,
 }
 
+/// Which stage of the extrusion along the axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Stage {
     Base,
@@ -414,10 +447,22 @@ fn segments(length: f64, size: f64) -> usize {
 /// physical volume and are not written (they are the cavities).
 fn extruded_script(design: &Design, settings: &MeshSettings) -> String {
     let mut g = String::new();
-    let r_out = design.outer_radius_base;
-    let (zb, zc) = design.chambered_range();
-    let l = design.length;
-    let h = settings.size;
+    write_extruded_options(&mut g, design, settings);
+    let grid = PolarGrid::new(design, settings);
+    grid.write_points(&mut g, settings.size);
+    grid.write_curves(&mut g, settings.size);
+    let surfaces = grid.write_surfaces(&mut g, design);
+    let groups = write_extrusions(&mut g, design, settings.axial_size, &surfaces);
+    for (set, vols) in [BODY_SET, SKIN_SET, CAP_SET].iter().zip(&groups) {
+        if !vols.is_empty() {
+            let _ = writeln!(g, "Physical Volume(\"{set}\") = {{{}}};", vols.join(", "));
+        }
+    }
+    g
+}
+
+/// The header comment and the mesh options of an extruded mesh.
+fn write_extruded_options(g: &mut String, design: &Design, settings: &MeshSettings) {
     let _ = writeln!(
         g,
         "// softkin-fea: {} (lengths in mm), extruded hexahedra",
@@ -431,123 +476,215 @@ fn extruded_script(design: &Design, settings: &MeshSettings) -> String {
         "Mesh.RecombinationAlgorithm = 1;".to_owned(),
         format!("Mesh.ElementOrder = {};", settings.order),
         "Mesh.SecondOrderIncomplete = 1;".to_owned(),
-        format!("Mesh.CharacteristicLengthMax = {};", mm(h)),
+        format!("Mesh.CharacteristicLengthMax = {};", mm(settings.size)),
         "Mesh.SaveAll = 0;".to_owned(),
         "Mesh.ScalingFactor = 0.001;".to_owned(),
     ] {
         let _ = writeln!(g, "{line}");
     }
-    let angles = grid_angles(design, settings.paths);
-    let radii = grid_radii(design);
-    let (na, nr) = (angles.len(), radii.len());
-    let interval = |j: usize| (angles[(j + 1) % na] - angles[j]).rem_euclid(std::f64::consts::TAU);
-    // Points: the centre (1), then point(k, j) = 2 + k·na + j.
-    let point = |k: usize, j: usize| 2 + k * na + (j % na);
-    let _ = writeln!(g, "Point(1) = {{0, 0, 0, {}}};", mm(h));
-    for (k, &r) in radii.iter().enumerate() {
-        for (j, &a) in angles.iter().enumerate() {
-            let (s, c) = a.sin_cos();
-            let _ = writeln!(
-                g,
-                "Point({}) = {{{}, {}, 0, {}}};",
-                point(k, j),
-                mm(r * c),
-                mm(r * s),
-                mm(h)
-            );
+}
+
+/// A surface of the cross-section: its tag, how many curves bound it, and what it is.
+#[derive(Debug, Clone, Copy)]
+struct SectionSurface {
+    tag: usize,
+    curves: usize,
+    region: Region,
+}
+
+/// The cross-section's polar grid (rings at [`grid_radii`], sectors at [`grid_angles`]) and
+/// the gmsh tags of its points, arcs and radial lines.
+struct PolarGrid {
+    angles: Vec<f64>,
+    radii: Vec<f64>,
+    /// Segments of the arcs of each sector, the same on every ring.
+    sector_counts: Vec<usize>,
+}
+
+impl PolarGrid {
+    /// The grid of a design, with the arc segment counts for the element size.
+    ///
+    /// Every cell is a structured patch, so an arc's count is its sector's on every ring: the
+    /// arc length at the middle radius of the grid over the element size (arcs outside it are
+    /// coarser, inside finer, by at most the ratio of the radii).
+    fn new(design: &Design, settings: &MeshSettings) -> PolarGrid {
+        let mut grid = PolarGrid {
+            angles: grid_angles(design, settings.paths),
+            radii: grid_radii(design),
+            sector_counts: Vec::new(),
+        };
+        let na = grid.angles.len();
+        let r_ref = 0.5 * (grid.radii[0] + design.outer_radius_base);
+        let mut counts: Vec<usize> = (0..na)
+            .map(|j| segments(r_ref * grid.interval(j), settings.size))
+            .collect();
+        if counts.iter().sum::<usize>() % 2 == 1 {
+            // The free-meshed core disc recombines into quadrilaterals only when its boundary
+            // has an even number of segments: refine the widest sector by one.
+            let widest = (0..na)
+                .max_by(|&a, &b| grid.interval(a).total_cmp(&grid.interval(b)))
+                .unwrap_or(0);
+            counts[widest] += 1;
+        }
+        grid.sector_counts = counts;
+        grid
+    }
+
+    /// Number of sectors.
+    fn na(&self) -> usize {
+        self.angles.len()
+    }
+
+    /// Number of rings.
+    fn nr(&self) -> usize {
+        self.radii.len()
+    }
+
+    /// Angle spanned by sector `j` `[rad]`.
+    fn interval(&self, j: usize) -> f64 {
+        let na = self.na();
+        (self.angles[(j + 1) % na] - self.angles[j]).rem_euclid(std::f64::consts::TAU)
+    }
+
+    /// Tag of the point on ring `k` at angle `j` (the centre is point 1).
+    fn point(&self, k: usize, j: usize) -> usize {
+        2 + k * self.na() + (j % self.na())
+    }
+
+    /// Tag of the arc on ring `k` from angle `j` to `j + 1`.
+    fn arc(&self, k: usize, j: usize) -> usize {
+        1 + k * self.na() + j
+    }
+
+    /// Tag of the radial line at angle `j` from ring `k` to ring `k + 1`.
+    fn line(&self, k: usize, j: usize) -> usize {
+        1 + self.nr() * self.na() + k * self.na() + j
+    }
+
+    /// The centre and the grid points.
+    fn write_points(&self, g: &mut String, h: f64) {
+        let _ = writeln!(g, "Point(1) = {{0, 0, 0, {}}};", mm(h));
+        for (k, &r) in self.radii.iter().enumerate() {
+            for (j, &a) in self.angles.iter().enumerate() {
+                let (s, c) = a.sin_cos();
+                let _ = writeln!(
+                    g,
+                    "Point({}) = {{{}, {}, 0, {}}};",
+                    self.point(k, j),
+                    mm(r * c),
+                    mm(r * s),
+                    mm(h)
+                );
+            }
         }
     }
-    // Curves: arc(k, j) from point(k, j) to point(k, j + 1); line(k, j) from point(k, j) to
-    // point(k + 1, j). Every cell is a structured patch, so an arc's count is its sector's on
-    // every ring: the arc length at the middle radius of the grid over the element size (arcs
-    // outside it are coarser, inside finer, by at most the ratio of the radii).
-    let r_ref = 0.5 * (radii[0] + r_out);
-    let mut sector_counts: Vec<usize> = (0..na).map(|j| segments(r_ref * interval(j), h)).collect();
-    if sector_counts.iter().sum::<usize>() % 2 == 1 {
-        // The free-meshed core disc recombines into quadrilaterals only when its boundary has
-        // an even number of segments: refine the widest sector by one.
-        let widest = (0..na)
-            .max_by(|&a, &b| interval(a).total_cmp(&interval(b)))
-            .unwrap_or(0);
-        sector_counts[widest] += 1;
-    }
-    let arc_count = |_k: usize, j: usize| sector_counts[j];
-    let arc = |k: usize, j: usize| 1 + k * na + j;
-    let line = |k: usize, j: usize| 1 + nr * na + k * na + j;
-    for k in 0..nr {
-        for j in 0..na {
-            let _ = writeln!(
-                g,
-                "Circle({}) = {{{}, 1, {}}};",
-                arc(k, j),
-                point(k, j),
-                point(k, j + 1)
-            );
-            let _ = writeln!(
-                g,
-                "Transfinite Curve{{{}}} = {};",
-                arc(k, j),
-                arc_count(k, j) + 1
-            );
+
+    /// The arcs of every ring and the radial lines between rings, all transfinite.
+    fn write_curves(&self, g: &mut String, h: f64) {
+        let (na, nr) = (self.na(), self.nr());
+        for k in 0..nr {
+            for j in 0..na {
+                let _ = writeln!(
+                    g,
+                    "Circle({}) = {{{}, 1, {}}};",
+                    self.arc(k, j),
+                    self.point(k, j),
+                    self.point(k, j + 1)
+                );
+                let _ = writeln!(
+                    g,
+                    "Transfinite Curve{{{}}} = {};",
+                    self.arc(k, j),
+                    self.sector_counts[j] + 1
+                );
+            }
+        }
+        for k in 0..nr - 1 {
+            let n = segments(self.radii[k + 1] - self.radii[k], h) + 1;
+            for j in 0..na {
+                let _ = writeln!(
+                    g,
+                    "Line({}) = {{{}, {}}};",
+                    self.line(k, j),
+                    self.point(k, j),
+                    self.point(k + 1, j)
+                );
+                let _ = writeln!(g, "Transfinite Curve{{{}}} = {n};", self.line(k, j));
+            }
         }
     }
-    for k in 0..nr - 1 {
-        let n = segments(radii[k + 1] - radii[k], h) + 1;
-        for j in 0..na {
-            let _ = writeln!(
-                g,
-                "Line({}) = {{{}, {}}};",
-                line(k, j),
-                point(k, j),
-                point(k + 1, j)
-            );
-            let _ = writeln!(g, "Transfinite Curve{{{}}} = {n};", line(k, j));
+
+    /// The core disc (surface 1) and one structured patch per grid cell; returns them in tag
+    /// order with their regions.
+    fn write_surfaces(&self, g: &mut String, design: &Design) -> Vec<SectionSurface> {
+        let (na, nr) = (self.na(), self.nr());
+        let mut surfaces = Vec::new();
+        let core: Vec<String> = (0..na).map(|j| self.arc(0, j).to_string()).collect();
+        let _ = writeln!(g, "Curve Loop(1) = {{{}}};", core.join(", "));
+        let _ = writeln!(g, "Plane Surface(1) = {{1}};");
+        surfaces.push(SectionSurface {
+            tag: 1,
+            curves: na,
+            region: Region::Material,
+        });
+        let skin_ring = design.reinforcement.map(|_| nr - 2);
+        for k in 0..nr - 1 {
+            for (j, &a0) in self.angles.iter().enumerate() {
+                let t = 2 + k * na + j;
+                let _ = writeln!(
+                    g,
+                    "Curve Loop({t}) = {{{}, {}, -{}, -{}}};",
+                    self.arc(k, j),
+                    self.line(k, (j + 1) % na),
+                    self.arc(k + 1, j),
+                    self.line(k, j)
+                );
+                let _ = writeln!(g, "Plane Surface({t}) = {{{t}}};");
+                let _ = writeln!(g, "Transfinite Surface{{{t}}};");
+                let (rm, am) = (
+                    0.5 * (self.radii[k] + self.radii[k + 1]),
+                    a0 + 0.5 * self.interval(j),
+                );
+                let region = if skin_ring == Some(k) {
+                    Region::Skin
+                } else if design.chambers.iter().any(|c| c.contains(rm, am)) {
+                    Region::Chamber
+                } else {
+                    Region::Material
+                };
+                surfaces.push(SectionSurface {
+                    tag: t,
+                    curves: 4,
+                    region,
+                });
+            }
         }
+        surfaces
     }
-    // Surfaces, with their boundary-curve counts (Extrude returns, per surface, [top, volume,
-    // one lateral surface per boundary curve]) and regions.
-    let mut surfaces: Vec<(usize, usize, Region)> = Vec::new();
-    let core: Vec<String> = (0..na).map(|j| arc(0, j).to_string()).collect();
-    let _ = writeln!(g, "Curve Loop(1) = {{{}}};", core.join(", "));
-    let _ = writeln!(g, "Plane Surface(1) = {{1}};");
-    surfaces.push((1, na, Region::Material));
-    let skin_ring = design.reinforcement.map(|_| nr - 2);
-    for k in 0..nr - 1 {
-        for (j, &a0) in angles.iter().enumerate() {
-            let t = 2 + k * na + j;
-            let _ = writeln!(
-                g,
-                "Curve Loop({t}) = {{{}, {}, -{}, -{}}};",
-                arc(k, j),
-                line(k, (j + 1) % na),
-                arc(k + 1, j),
-                line(k, j)
-            );
-            let _ = writeln!(g, "Plane Surface({t}) = {{{t}}};");
-            let _ = writeln!(g, "Transfinite Surface{{{t}}};");
-            let (rm, am) = (0.5 * (radii[k] + radii[k + 1]), a0 + 0.5 * interval(j));
-            let region = if skin_ring == Some(k) {
-                Region::Skin
-            } else if design.chambers.iter().any(|c| c.contains(rm, am)) {
-                Region::Chamber
-            } else {
-                Region::Material
-            };
-            surfaces.push((t, 4, region));
-        }
-    }
+}
+
+/// Extrude the section through the three stages (solid base, chambered part, cap) in layers of
+/// `axial_size` `[m]`; returns the volumes of the body, the skin and the cap (gmsh
+/// expressions `exK[i]`).
+fn write_extrusions(
+    g: &mut String,
+    design: &Design,
+    axial_size: f64,
+    surfaces: &[SectionSurface],
+) -> [Vec<String>; 3] {
+    let (zb, zc) = design.chambered_range();
     let stages = [
         (0.0, zb, Stage::Base),
         (zb, zc, Stage::Chambered),
-        (zc, l, Stage::Cap),
+        (zc, design.length, Stage::Cap),
     ];
-    let mut current: Vec<String> = surfaces.iter().map(|s| s.0.to_string()).collect();
+    let mut current: Vec<String> = surfaces.iter().map(|s| s.tag.to_string()).collect();
     let mut groups: [Vec<String>; 3] = Default::default(); // body, skin, cap
     for (k, &(z0, z1, stage)) in stages.iter().enumerate() {
         if z1 - z0 <= 0.0 {
             continue;
         }
-        let layers = ((z1 - z0) / settings.axial_size - 1e-9).ceil().max(1.0) as usize;
+        let layers = ((z1 - z0) / axial_size - 1e-9).ceil().max(1.0) as usize;
         let name = format!("ex{k}");
         let _ = writeln!(
             g,
@@ -555,25 +692,21 @@ fn extruded_script(design: &Design, settings: &MeshSettings) -> String {
             mm(z1 - z0),
             current.join(", ")
         );
+        // Extrude returns, per surface, [top, volume, one lateral surface per boundary curve].
         let mut offset = 0;
         let mut next = Vec::with_capacity(surfaces.len());
-        for &(_, n_curves, region) in &surfaces {
+        for s in surfaces {
             let vol = format!("{name}[{}]", offset + 1);
             next.push(format!("{name}[{offset}]"));
-            match (stage, region) {
+            match (stage, s.region) {
                 (Stage::Cap, _) => groups[2].push(vol),
                 (Stage::Chambered, Region::Chamber) => {}
                 (_, Region::Skin) => groups[1].push(vol),
                 (_, _) => groups[0].push(vol),
             }
-            offset += 2 + n_curves;
+            offset += 2 + s.curves;
         }
         current = next;
     }
-    for (set, vols) in [BODY_SET, SKIN_SET, CAP_SET].iter().zip(&groups) {
-        if !vols.is_empty() {
-            let _ = writeln!(g, "Physical Volume(\"{set}\") = {{{}}};", vols.join(", "));
-        }
-    }
-    g
+    groups
 }
