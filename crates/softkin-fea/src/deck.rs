@@ -221,10 +221,12 @@ pub fn compressibility_d1(c10: f64, poisson_ratio: f64) -> f64 {
     2.0 / k
 }
 
+/// A number as the deck writes it: 13 significant digits, exponent form.
 fn num(x: f64) -> String {
     format!("{x:.12e}")
 }
 
+/// `*MATERIAL` `name`: the hyperelastic or elastic law of `m` and its density.
 fn write_material(w: &mut String, name: &str, m: &Material) {
     let _ = writeln!(w, "*MATERIAL, NAME={name}");
     match m.model {
@@ -295,6 +297,7 @@ fn write_skin(w: &mut String, body: &Material, r: &softkin_sim::Reinforcement) {
     );
 }
 
+/// Ids comma-separated, 16 a line (the body of a `*NSET`).
 fn write_id_list(w: &mut String, ids: impl Iterator<Item = u32>) {
     let mut n = 0;
     for id in ids {
@@ -329,12 +332,27 @@ pub fn write_deck(
     let mut w = String::with_capacity(64 * (mesh.node_count() + mesh.element_count()));
     let _ = writeln!(w, "*HEADING");
     let _ = writeln!(w, "softkin-fea: {}", design.name.replace(['\n', '*'], " "));
+    write_nodes(&mut w, mesh);
+    write_elements(&mut w, mesh);
+    write_node_sets(&mut w, mesh, sets);
+    write_sections(&mut w, design, mesh)?;
+    let _ = writeln!(w, "*BOUNDARY");
+    let _ = writeln!(w, "BASE, 1, 3");
+    write_time_points(&mut w, &opts.fractions());
+    write_steps(&mut w, mesh, sets, case, opts);
+    Ok(w)
+}
+
+/// `*NODE`: every node's id and coordinates `[m]`.
+fn write_nodes(w: &mut String, mesh: &FeMesh) {
     let _ = writeln!(w, "*NODE");
     for (id, x) in mesh.node_ids.iter().zip(&mesh.coordinates) {
         let _ = writeln!(w, "{id}, {}, {}, {}", num(x[0]), num(x[1]), num(x[2]));
     }
-    let has_cap = mesh.parts.contains(&Part::Cap);
-    let has_skin = mesh.parts.contains(&Part::Skin);
+}
+
+/// `*ELEMENT`: one block per part present (body, skin, cap), the element set named after it.
+fn write_elements(w: &mut String, mesh: &FeMesh) {
     for (part, set) in [
         (Part::Body, "BODY"),
         (Part::Skin, "SKIN"),
@@ -362,80 +380,68 @@ pub fn write_deck(
             w.push('\n');
         }
     }
+}
+
+/// `*NSET`: the clamped base and one set per surface path.
+fn write_node_sets(w: &mut String, mesh: &FeMesh, sets: &ModelSets) {
     let _ = writeln!(w, "*NSET, NSET=BASE");
-    write_id_list(&mut w, sets.base.iter().map(|&i| mesh.node_ids[i]));
+    write_id_list(w, sets.base.iter().map(|&i| mesh.node_ids[i]));
     for (k, path) in sets.paths.iter().enumerate() {
         let _ = writeln!(w, "*NSET, NSET={}", path_set_name(k));
-        write_id_list(&mut w, path.iter().map(|&i| mesh.node_ids[i]));
+        write_id_list(w, path.iter().map(|&i| mesh.node_ids[i]));
     }
-    write_material(&mut w, "MBODY", &design.body);
+}
+
+/// The materials and `*SOLID SECTION`s of the body, the skin and the cap (those the mesh has).
+///
+/// Errors if the mesh has a skin but the design no reinforcement.
+fn write_sections(w: &mut String, design: &Design, mesh: &FeMesh) -> Result<(), FeaError> {
+    write_material(w, "MBODY", &design.body);
     let _ = writeln!(w, "*SOLID SECTION, ELSET=BODY, MATERIAL=MBODY");
-    if has_skin {
+    if mesh.parts.contains(&Part::Skin) {
         let reinforcement = design.reinforcement.ok_or_else(|| {
             FeaError::Mesh("the mesh has a SKIN set but the design no [reinforcement]".into())
         })?;
-        write_skin(&mut w, &design.body, &reinforcement);
+        write_skin(w, &design.body, &reinforcement);
     }
-    if has_cap {
+    if mesh.parts.contains(&Part::Cap) {
         let cap = design.cap.as_ref().unwrap_or(&design.body);
-        write_material(&mut w, "MCAP", cap);
+        write_material(w, "MCAP", cap);
         let _ = writeln!(w, "*SOLID SECTION, ELSET=CAP, MATERIAL=MCAP");
     }
-    let _ = writeln!(w, "*BOUNDARY");
-    let _ = writeln!(w, "BASE, 1, 3");
-    let fractions = opts.fractions();
+    Ok(())
+}
+
+/// `*TIME POINTS, NAME=OUT`: the output load fractions, 8 a line.
+fn write_time_points(w: &mut String, fractions: &[f64]) {
     let _ = writeln!(w, "*TIME POINTS, NAME=OUT");
     for chunk in fractions.chunks(8) {
         let line: Vec<String> = chunk.iter().map(|&t| format!("{t:?}")).collect();
         let _ = writeln!(w, "{}", line.join(", "));
     }
+}
+
+/// The `*STEP`s (see the module docs): gravity alone first when the pressure ramps under
+/// gravity, then the output step that ramps the load and writes the results.
+fn write_steps(
+    w: &mut String,
+    mesh: &FeMesh,
+    sets: &ModelSets,
+    case: &LoadCase,
+    opts: &StepOptions,
+) {
     let mut loaded_sets = vec!["BODY"];
-    if has_skin {
+    if mesh.parts.contains(&Part::Skin) {
         loaded_sets.push("SKIN");
     }
-    if has_cap {
+    if mesh.parts.contains(&Part::Cap) {
         loaded_sets.push("CAP");
     }
-    let gravity = |w: &mut String| {
-        let g = case.gravity;
-        let mag = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-        let _ = writeln!(w, "*DLOAD");
-        for set in &loaded_sets {
-            let _ = writeln!(
-                w,
-                "{set}, GRAV, {}, {}, {}, {}",
-                num(mag),
-                num(g[0] / mag),
-                num(g[1] / mag),
-                num(g[2] / mag)
-            );
-        }
-    };
-    let controls = |w: &mut String| {
-        // Linear (not quadratic) convergence: allow more iterations before the logarithmic
-        // divergence check and in all, and accept a looser correction ratio.
-        let _ = writeln!(w, "*CONTROLS, PARAMETERS=TIME INCREMENTATION");
-        let _ = writeln!(w, "8, 20, 9, 40, 16, 6, , 10");
-        let _ = writeln!(w, "*CONTROLS, PARAMETERS=FIELD");
-        let _ = writeln!(w, "0.005, 0.02, , , 0.02");
-    };
-    let static_card = |w: &mut String| {
-        let _ = writeln!(w, "*STATIC");
-        let _ = writeln!(
-            w,
-            "{}, 1.0, {}, {}",
-            num(opts.max_increment),
-            num(opts.min_increment),
-            num(opts.max_increment)
-        );
-    };
     let ramp = case.ramp();
     if ramp == Ramp::Pressure && case.has_gravity() {
         let _ = writeln!(w, "** step 1: gravity alone");
-        let _ = writeln!(w, "*STEP, NLGEOM, INC=1000");
-        static_card(&mut w);
-        controls(&mut w);
-        gravity(&mut w);
+        write_step_start(w, opts);
+        write_gravity(w, case.gravity, &loaded_sets);
         let _ = writeln!(w, "*END STEP");
     }
     let _ = writeln!(
@@ -446,30 +452,66 @@ pub fn write_deck(
             Ramp::Gravity => "gravity",
         }
     );
-    let _ = writeln!(w, "*STEP, NLGEOM, INC=1000");
-    static_card(&mut w);
-    controls(&mut w);
+    write_step_start(w, opts);
     if ramp == Ramp::Gravity {
-        gravity(&mut w);
+        write_gravity(w, case.gravity, &loaded_sets);
     }
     if case.has_pressure() {
-        let _ = writeln!(w, "*DLOAD");
-        for (faces, &p) in sets.chamber_faces.iter().zip(&case.pressure) {
-            if p == 0.0 {
-                continue;
-            }
-            for &(e, f) in faces {
-                let _ = writeln!(w, "{}, P{}, {}", mesh.element_ids[e], f + 1, num(p));
-            }
-        }
+        write_pressures(w, mesh, sets, &case.pressure);
     }
-    let path_sets: Vec<String> = (0..sets.paths.len()).map(path_set_name).collect();
-    for set in &path_sets {
-        let _ = writeln!(w, "*NODE PRINT, NSET={set}, TIME POINTS=OUT");
+    for k in 0..sets.paths.len() {
+        let _ = writeln!(w, "*NODE PRINT, NSET={}, TIME POINTS=OUT", path_set_name(k));
         let _ = writeln!(w, "U");
     }
     let _ = writeln!(w, "*NODE FILE, TIME POINTS=OUT");
     let _ = writeln!(w, "U");
     let _ = writeln!(w, "*END STEP");
-    Ok(w)
+}
+
+/// `*STEP, NLGEOM` with its `*STATIC` increment limits and the relaxed `*CONTROLS`.
+fn write_step_start(w: &mut String, opts: &StepOptions) {
+    let _ = writeln!(w, "*STEP, NLGEOM, INC=1000");
+    let _ = writeln!(w, "*STATIC");
+    let _ = writeln!(
+        w,
+        "{}, 1.0, {}, {}",
+        num(opts.max_increment),
+        num(opts.min_increment),
+        num(opts.max_increment)
+    );
+    // Linear (not quadratic) convergence: allow more iterations before the logarithmic
+    // divergence check and in all, and accept a looser correction ratio.
+    let _ = writeln!(w, "*CONTROLS, PARAMETERS=TIME INCREMENTATION");
+    let _ = writeln!(w, "8, 20, 9, 40, 16, 6, , 10");
+    let _ = writeln!(w, "*CONTROLS, PARAMETERS=FIELD");
+    let _ = writeln!(w, "0.005, 0.02, , , 0.02");
+}
+
+/// `*DLOAD … GRAV`: gravity `g` `[m/s²]` (magnitude and direction) on every element set.
+fn write_gravity(w: &mut String, g: [f64; 3], sets: &[&str]) {
+    let mag = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    let _ = writeln!(w, "*DLOAD");
+    for set in sets {
+        let _ = writeln!(
+            w,
+            "{set}, GRAV, {}, {}, {}, {}",
+            num(mag),
+            num(g[0] / mag),
+            num(g[1] / mag),
+            num(g[2] / mag)
+        );
+    }
+}
+
+/// `*DLOAD … Pn`: follower pressure `[Pa]` on the wall faces of every pressurised chamber.
+fn write_pressures(w: &mut String, mesh: &FeMesh, sets: &ModelSets, pressure: &[f64]) {
+    let _ = writeln!(w, "*DLOAD");
+    for (faces, &p) in sets.chamber_faces.iter().zip(pressure) {
+        if p == 0.0 {
+            continue;
+        }
+        for &(e, f) in faces {
+            let _ = writeln!(w, "{}, P{}, {}", mesh.element_ids[e], f + 1, num(p));
+        }
+    }
 }
