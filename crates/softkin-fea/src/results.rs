@@ -275,181 +275,247 @@ fn cols(line: &str, a: usize, b: usize) -> Option<&str> {
 /// # Ok::<(), softkin_fea::FeaError>(())
 /// ```
 pub fn parse_frd(text: &str, file: &str) -> Result<Frd, FeaError> {
-    #[derive(PartialEq)]
-    enum State {
-        Top,
-        Nodes,
-        Elements,
-        Result,
-    }
-    let mut frd = Frd::default();
-    let mut state = State::Top;
-    let mut id_width = 10;
-    let mut ended = false;
-    let err = |line: usize, msg: String| FeaError::parse(file, line, msg);
-    let read_values = |line: &str, line_no: usize, id_width: usize, n: usize| {
-        let id_str = cols(line, 3, 3 + id_width)
-            .ok_or_else(|| err(line_no, "record too short for the node id".into()))?;
-        let id: u32 = id_str.trim().parse().map_err(|_| {
-            err(
-                line_no,
-                format!("node id `{}` is not an integer", id_str.trim()),
-            )
-        })?;
-        let mut v = Vec::with_capacity(n);
-        for k in 0..n {
-            let a = 3 + id_width + 12 * k;
-            let s = cols(line, a, a + 12).ok_or_else(|| {
-                err(
-                    line_no,
-                    format!(
-                        "record ends before value {} (columns {}–{})",
-                        k + 1,
-                        a + 1,
-                        a + 12
-                    ),
-                )
-            })?;
-            let x: f64 = s.trim().parse().map_err(|_| {
-                err(
-                    line_no,
-                    format!(
-                        "`{}` (columns {}–{}) is not a number",
-                        s.trim(),
-                        a + 1,
-                        a + 12
-                    ),
-                )
-            })?;
-            if !x.is_finite() {
-                return Err(err(line_no, format!("`{}` is not finite", s.trim())));
-            }
-            v.push(x);
-        }
-        Ok::<_, FeaError>((id, v))
-    };
-    let mut current: Option<FrdBlock> = None;
-    let mut expected_nodes: Option<usize> = None;
+    let mut reader = FrdReader::new(file);
     for (i, line) in text.lines().enumerate() {
-        let line_no = i + 1;
-        if ended {
+        reader.record(line, i + 1)?;
+        if reader.ended {
             break;
         }
-        let key = cols(line, 0, 6).unwrap_or("").trim_start();
-        match state {
-            State::Top => {
-                if key.starts_with("9999") {
-                    ended = true;
-                } else if key.starts_with("2C") {
-                    let n = cols(line, 6, 36).unwrap_or("").trim();
-                    expected_nodes = n.parse().ok();
-                    let fmt = cols(line, 36, line.len()).unwrap_or("").trim();
-                    id_width = if fmt.ends_with('0') { 5 } else { 10 };
-                    state = State::Nodes;
-                } else if key.starts_with("3C") {
-                    state = State::Elements;
-                } else if key.starts_with("100C") {
-                    let time_s = cols(line, 12, 24).unwrap_or("").trim();
-                    let time: f64 = time_s.parse().map_err(|_| {
-                        err(
-                            line_no,
-                            format!("block time `{time_s}` (columns 13–24) is not a number"),
-                        )
-                    })?;
-                    let step = cols(line, 58, 63)
-                        .and_then(|s| s.trim().parse().ok())
-                        .unwrap_or(0);
-                    current = Some(FrdBlock {
-                        name: String::new(),
-                        time,
-                        step,
-                        components: Vec::new(),
-                        values: BTreeMap::new(),
-                    });
-                    state = State::Result;
-                } else if key.starts_with("-1") || key.starts_with("-4") || key.starts_with("-5") {
-                    return Err(err(line_no, format!("record `{key}` outside a block")));
-                }
-            }
-            State::Nodes => {
-                if key.starts_with("-3") {
-                    if let Some(n) = expected_nodes {
-                        if n != frd.nodes.len() {
-                            return Err(err(
-                                line_no,
-                                format!(
-                                    "node block announces {n} nodes but holds {}",
-                                    frd.nodes.len()
-                                ),
-                            ));
-                        }
-                    }
-                    state = State::Top;
-                } else if key.starts_with("-1") {
-                    let (id, v) = read_values(line, line_no, id_width, 3)?;
-                    frd.nodes.insert(id, [v[0], v[1], v[2]]);
-                } else {
-                    return Err(err(
-                        line_no,
-                        format!("unexpected record `{key}` in the node block"),
-                    ));
-                }
-            }
-            State::Elements => {
-                if key.starts_with("-3") {
-                    state = State::Top;
-                } else if !(key.starts_with("-1") || key.starts_with("-2")) {
-                    return Err(err(
-                        line_no,
-                        format!("unexpected record `{key}` in the element block"),
-                    ));
-                }
-            }
-            State::Result => {
-                let Some(block) = current.as_mut() else {
-                    return Err(err(line_no, "result record outside a block".into()));
-                };
-                if key.starts_with("-4") {
-                    block.name = cols(line, 5, 13).unwrap_or("").trim().to_owned();
-                } else if key.starts_with("-5") {
-                    let name = cols(line, 5, 13).unwrap_or("").trim().to_owned();
-                    if name != "ALL" {
-                        block.components.push(name);
-                    }
-                } else if key.starts_with("-1") {
-                    if block.components.is_empty() {
-                        return Err(err(
-                            line_no,
-                            "values before the component records (-5)".into(),
-                        ));
-                    }
-                    let n = block.components.len();
-                    let (id, v) = read_values(line, line_no, id_width, n)?;
-                    block.values.insert(id, v);
-                } else if key.starts_with("-2") {
-                    // Continuation of a long record (more than 6 components): not used for DISP.
-                } else if key.starts_with("-3") {
-                    if let Some(b) = current.take() {
-                        frd.blocks.push(b);
-                    }
-                    state = State::Top;
-                } else {
-                    return Err(err(
-                        line_no,
-                        format!("unexpected record `{key}` in a result block"),
-                    ));
-                }
-            }
+    }
+    reader.finish()
+}
+
+/// Where the `.frd` reader is: between blocks, or inside one.
+#[derive(PartialEq)]
+enum FrdState {
+    Top,
+    Nodes,
+    Elements,
+    Result,
+}
+
+/// What [`parse_frd`] has read so far, record by record.
+struct FrdReader<'a> {
+    file: &'a str,
+    frd: Frd,
+    state: FrdState,
+    /// Width of the node id in a record: 10 (long format) or 5 (short).
+    id_width: usize,
+    /// Whether the end record `9999` was read.
+    ended: bool,
+    /// The result block being read.
+    current: Option<FrdBlock>,
+    /// The node count the node block's header announces.
+    expected_nodes: Option<usize>,
+}
+
+impl<'a> FrdReader<'a> {
+    /// A reader of `file` before its first record.
+    fn new(file: &'a str) -> FrdReader<'a> {
+        FrdReader {
+            file,
+            frd: Frd::default(),
+            state: FrdState::Top,
+            id_width: 10,
+            ended: false,
+            current: None,
+            expected_nodes: None,
         }
     }
-    if state != State::Top {
-        return Err(err(0, "the file ends inside a block (truncated?)".into()));
+
+    /// A parse error at `line` of the file.
+    fn err(&self, line: usize, msg: String) -> FeaError {
+        FeaError::parse(self.file, line, msg)
     }
-    if !ended {
-        return Err(err(0, "no end record `9999` (truncated?)".into()));
+
+    /// Read one record (line).
+    fn record(&mut self, line: &str, line_no: usize) -> Result<(), FeaError> {
+        let key = cols(line, 0, 6).unwrap_or("").trim_start();
+        match self.state {
+            FrdState::Top => self.top(key, line, line_no),
+            FrdState::Nodes => self.node(key, line, line_no),
+            FrdState::Elements => self.element(key, line_no),
+            FrdState::Result => self.result(key, line, line_no),
+        }
     }
-    if frd.nodes.is_empty() {
-        return Err(err(0, "no node block (`    2C`)".into()));
+
+    /// A record between blocks: a block header or the end record.
+    fn top(&mut self, key: &str, line: &str, line_no: usize) -> Result<(), FeaError> {
+        if key.starts_with("9999") {
+            self.ended = true;
+        } else if key.starts_with("2C") {
+            let n = cols(line, 6, 36).unwrap_or("").trim();
+            self.expected_nodes = n.parse().ok();
+            let fmt = cols(line, 36, line.len()).unwrap_or("").trim();
+            self.id_width = if fmt.ends_with('0') { 5 } else { 10 };
+            self.state = FrdState::Nodes;
+        } else if key.starts_with("3C") {
+            self.state = FrdState::Elements;
+        } else if key.starts_with("100C") {
+            self.current = Some(result_header(line, line_no, self.file)?);
+            self.state = FrdState::Result;
+        } else if key.starts_with("-1") || key.starts_with("-4") || key.starts_with("-5") {
+            return Err(self.err(line_no, format!("record `{key}` outside a block")));
+        }
+        Ok(())
     }
-    Ok(frd)
+
+    /// A record of the node block: a node's coordinates, or the block's end.
+    fn node(&mut self, key: &str, line: &str, line_no: usize) -> Result<(), FeaError> {
+        if key.starts_with("-3") {
+            if let Some(n) = self.expected_nodes {
+                if n != self.frd.nodes.len() {
+                    return Err(self.err(
+                        line_no,
+                        format!(
+                            "node block announces {n} nodes but holds {}",
+                            self.frd.nodes.len()
+                        ),
+                    ));
+                }
+            }
+            self.state = FrdState::Top;
+        } else if key.starts_with("-1") {
+            let (id, v) = read_values(line, line_no, self.id_width, 3, self.file)?;
+            self.frd.nodes.insert(id, [v[0], v[1], v[2]]);
+        } else {
+            return Err(self.err(
+                line_no,
+                format!("unexpected record `{key}` in the node block"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A record of the element block (skipped), or the block's end.
+    fn element(&mut self, key: &str, line_no: usize) -> Result<(), FeaError> {
+        if key.starts_with("-3") {
+            self.state = FrdState::Top;
+        } else if !(key.starts_with("-1") || key.starts_with("-2")) {
+            return Err(self.err(
+                line_no,
+                format!("unexpected record `{key}` in the element block"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A record of a result block: its name, a component, a node's values, or the block's end.
+    fn result(&mut self, key: &str, line: &str, line_no: usize) -> Result<(), FeaError> {
+        let (file, id_width) = (self.file, self.id_width);
+        let Some(block) = self.current.as_mut() else {
+            return Err(self.err(line_no, "result record outside a block".into()));
+        };
+        if key.starts_with("-4") {
+            block.name = cols(line, 5, 13).unwrap_or("").trim().to_owned();
+        } else if key.starts_with("-5") {
+            let name = cols(line, 5, 13).unwrap_or("").trim().to_owned();
+            if name != "ALL" {
+                block.components.push(name);
+            }
+        } else if key.starts_with("-1") {
+            if block.components.is_empty() {
+                return Err(FeaError::parse(
+                    file,
+                    line_no,
+                    "values before the component records (-5)",
+                ));
+            }
+            let n = block.components.len();
+            let (id, v) = read_values(line, line_no, id_width, n, file)?;
+            block.values.insert(id, v);
+        } else if key.starts_with("-2") {
+            // Continuation of a long record (more than 6 components): not used for DISP.
+        } else if key.starts_with("-3") {
+            if let Some(b) = self.current.take() {
+                self.frd.blocks.push(b);
+            }
+            self.state = FrdState::Top;
+        } else {
+            return Err(self.err(
+                line_no,
+                format!("unexpected record `{key}` in a result block"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Check that the file ended where it may and return what it holds.
+    fn finish(self) -> Result<Frd, FeaError> {
+        if self.state != FrdState::Top {
+            return Err(self.err(0, "the file ends inside a block (truncated?)".into()));
+        }
+        if !self.ended {
+            return Err(self.err(0, "no end record `9999` (truncated?)".into()));
+        }
+        if self.frd.nodes.is_empty() {
+            return Err(self.err(0, "no node block (`    2C`)".into()));
+        }
+        Ok(self.frd)
+    }
+}
+
+/// An empty result block from its `  100C` header: the time (columns 13–24) and the step
+/// counter (columns 59–63, 0 when absent).
+fn result_header(line: &str, line_no: usize, file: &str) -> Result<FrdBlock, FeaError> {
+    let time_s = cols(line, 12, 24).unwrap_or("").trim();
+    let time: f64 = time_s.parse().map_err(|_| {
+        FeaError::parse(
+            file,
+            line_no,
+            format!("block time `{time_s}` (columns 13–24) is not a number"),
+        )
+    })?;
+    let step = cols(line, 58, 63)
+        .and_then(|s| s.trim().parse().ok())
+        .unwrap_or(0);
+    Ok(FrdBlock {
+        name: String::new(),
+        time,
+        step,
+        components: Vec::new(),
+        values: BTreeMap::new(),
+    })
+}
+
+/// A `-1` record's node id (`id_width` columns from column 4) and its `n` E12.5 values.
+fn read_values(
+    line: &str,
+    line_no: usize,
+    id_width: usize,
+    n: usize,
+    file: &str,
+) -> Result<(u32, Vec<f64>), FeaError> {
+    let err = |msg: String| FeaError::parse(file, line_no, msg);
+    let id_str = cols(line, 3, 3 + id_width)
+        .ok_or_else(|| err("record too short for the node id".into()))?;
+    let id: u32 = id_str
+        .trim()
+        .parse()
+        .map_err(|_| err(format!("node id `{}` is not an integer", id_str.trim())))?;
+    let mut v = Vec::with_capacity(n);
+    for k in 0..n {
+        let a = 3 + id_width + 12 * k;
+        let s = cols(line, a, a + 12).ok_or_else(|| {
+            err(format!(
+                "record ends before value {} (columns {}–{})",
+                k + 1,
+                a + 1,
+                a + 12
+            ))
+        })?;
+        let x: f64 = s.trim().parse().map_err(|_| {
+            err(format!(
+                "`{}` (columns {}–{}) is not a number",
+                s.trim(),
+                a + 1,
+                a + 12
+            ))
+        })?;
+        if !x.is_finite() {
+            return Err(err(format!("`{}` is not finite", s.trim())));
+        }
+        v.push(x);
+    }
+    Ok((id, v))
 }
