@@ -13,7 +13,7 @@ use crate::error::FeaError;
 use crate::geometry::{geometry_script, MeshSettings};
 use crate::mesh::{FeMesh, ModelSets};
 use crate::results::{converged_displacement_increments, parse_dat, parse_sta, DatTable, StaRow};
-use crate::tools::{run_logged, tail, Tools};
+use crate::tools::{run_logged, tail, RunReport, Tools};
 
 /// How the deformed paths are resampled to [`FeaOptions::points`] points.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -320,101 +320,20 @@ pub fn solve_case(
 ) -> Result<CaseOutcome, FeaError> {
     opts.check()?;
     let deck = write_deck(&model.design, &model.mesh, &model.sets, case, &opts.step)?;
-    std::fs::create_dir_all(dir).map_err(|e| FeaError::io(dir, e))?;
-    for ext in ["dat", "sta", "frd", "cvg"] {
-        let _ = std::fs::remove_file(dir.join(format!("{JOB}.{ext}")));
-    }
-    let inp = dir.join(format!("{JOB}.inp"));
-    std::fs::write(&inp, deck).map_err(|e| FeaError::io(&inp, e))?;
-    let threads = opts.threads.to_string();
-    let report = run_logged(
-        "ccx",
-        &tools.ccx,
-        &["-i", JOB],
-        dir,
-        "ccx.log",
-        &[
-            ("OMP_NUM_THREADS", threads.clone()),
-            ("CCX_NPROC_EQUATION_SOLVER", threads.clone()),
-            ("CCX_NPROC_STIFFNESS", threads.clone()),
-            ("CCX_NPROC_RESULTS", threads),
-        ],
-        Duration::from_secs_f64(opts.solve_timeout_s),
-    )?;
-    let log = std::fs::read_to_string(dir.join("ccx.log")).unwrap_or_default();
-    let sta_path = dir.join(format!("{JOB}.sta"));
-    let rows = match std::fs::read_to_string(&sta_path) {
-        Ok(text) => parse_sta(&text, &sta_path.display().to_string())?,
-        Err(_) => Vec::new(),
-    };
+    let run = CcxRun::run(&deck, dir, tools, opts.threads, opts.solve_timeout_s)?;
     let two_steps = case.steps() == 2;
     let out_step = if two_steps { 2 } else { 1 };
-    let reached = rows
-        .iter()
-        .filter(|r| r.converged && r.step == out_step)
-        .map(|r| r.step_time)
-        .fold(0.0, f64::max);
-    let finished = log.contains("Job finished");
-    let error_lines: Vec<&str> = log.lines().filter(|l| l.contains("*ERROR")).collect();
-    let mut provenance = Provenance {
-        mesh_size: model.settings.size,
-        element_order: model.settings.order,
-        element_type: model.mesh.element_type.name().to_owned(),
-        elements: model.mesh.element_count(),
-        nodes: model.mesh.node_count(),
-        increments: rows.iter().filter(|r| r.converged).count(),
-        iterations: rows.iter().map(|r| r.iterations as usize).sum(),
-        cutbacks: rows.iter().filter(|r| !r.converged).count(),
-        solve_seconds: report.seconds,
-        threads: opts.threads,
-        ccx_version: tools.ccx_version.clone(),
-        gmsh_version: model.gmsh_version.clone(),
-    };
-    if provenance.gmsh_version.is_empty() {
-        provenance.gmsh_version = tools.gmsh_version.clone();
-    }
-    let converged = finished && error_lines.is_empty() && reached >= 1.0 - 1e-6;
-    if !converged
-        && rows.iter().all(|r| !r.converged)
-        && !error_lines.is_empty()
-        && !has_divergence(&log)
-    {
-        // Nothing converged and ccx complains: an input or setup error, not mechanics.
-        return Err(FeaError::Solver {
-            dir: dir.to_path_buf(),
-            status: report.status,
-            message: error_lines.join("\n"),
-        });
-    }
-    if !converged && rows.is_empty() && error_lines.is_empty() {
-        return Err(FeaError::Solver {
-            dir: dir.to_path_buf(),
-            status: report.status,
-            message: tail(&log, 8),
-        });
-    }
+    let reached = run.reached(out_step);
+    let converged = run.converged(reached);
+    run.check_ran(dir, converged)?;
     let dat_path = dir.join(format!("{JOB}.dat"));
     let tables = match std::fs::read_to_string(&dat_path) {
         Ok(text) => parse_dat(&text, &dat_path.display().to_string())?,
         Err(e) if converged => return Err(FeaError::io(&dat_path, e)),
         Err(_) => Vec::new(),
     };
-    let mut points = Vec::new();
-    for &fraction in &opts.step.fractions() {
-        if fraction > reached + 1e-6 {
-            break;
-        }
-        let Some(paths) = deformed_paths(model, &tables, fraction, two_steps, opts) else {
-            continue;
-        };
-        let load = case.at_fraction(fraction);
-        let mut sample = Sample::from_paths(sample_id(id, fraction), paths?);
-        sample.pressure = load.pressure.clone();
-        sample.gravity = Vector3::from(load.gravity);
-        points.push(LoadPoint { fraction, sample });
-    }
-    let mut limit = None;
-    let failure = if converged {
+    let points = load_points(model, id, case, &tables, reached, two_steps, opts)?;
+    let (failure, limit) = if converged {
         if points
             .last()
             .is_none_or(|p| (p.fraction - 1.0).abs() > 1e-9)
@@ -425,31 +344,189 @@ pub fn solve_case(
                 "ccx converged but the .dat holds no full-load displacement table for the paths",
             ));
         }
-        None
+        (None, None)
     } else {
-        let growth = compliance_growth(&rows, &converged_displacement_increments(&log), out_step);
-        let (reason, is_limit) =
-            limit_point_reason(case, reached, two_steps, &rows, &error_lines, growth);
-        if is_limit {
-            let upper = (reached
-                + last_attempt(&rows, out_step).unwrap_or(opts.step.min_increment))
-            .min(1.0);
-            limit = Some(LimitPoint {
-                fraction: reached,
-                upper_fraction: upper,
-                pressure: case.at_fraction(reached).pressure,
-                upper_pressure: case.at_fraction(upper).pressure,
-            });
-        }
-        Some(reason)
+        let (reason, limit) = stop_reason(case, &run, reached, two_steps, out_step, opts);
+        (Some(reason), limit)
     };
     Ok(CaseOutcome {
         points,
         failure,
         limit,
         converged_fraction: if converged { 1.0 } else { reached },
-        provenance,
+        provenance: run.provenance(model, tools, opts.threads),
     })
+}
+
+/// One ccx run of a case: its exit, its log and its `.sta` increments.
+struct CcxRun {
+    report: RunReport,
+    log: String,
+    rows: Vec<StaRow>,
+}
+
+impl CcxRun {
+    /// Write `deck` to `dir/job.inp` (removing old results), run ccx on it with `threads`
+    /// threads (killed after `timeout_s`) and read its log and `.sta`.
+    fn run(
+        deck: &str,
+        dir: &Path,
+        tools: &Tools,
+        threads: usize,
+        timeout_s: f64,
+    ) -> Result<CcxRun, FeaError> {
+        std::fs::create_dir_all(dir).map_err(|e| FeaError::io(dir, e))?;
+        for ext in ["dat", "sta", "frd", "cvg"] {
+            let _ = std::fs::remove_file(dir.join(format!("{JOB}.{ext}")));
+        }
+        let inp = dir.join(format!("{JOB}.inp"));
+        std::fs::write(&inp, deck).map_err(|e| FeaError::io(&inp, e))?;
+        let threads = threads.to_string();
+        let report = run_logged(
+            "ccx",
+            &tools.ccx,
+            &["-i", JOB],
+            dir,
+            "ccx.log",
+            &[
+                ("OMP_NUM_THREADS", threads.clone()),
+                ("CCX_NPROC_EQUATION_SOLVER", threads.clone()),
+                ("CCX_NPROC_STIFFNESS", threads.clone()),
+                ("CCX_NPROC_RESULTS", threads),
+            ],
+            Duration::from_secs_f64(timeout_s),
+        )?;
+        let log = std::fs::read_to_string(dir.join("ccx.log")).unwrap_or_default();
+        let sta_path = dir.join(format!("{JOB}.sta"));
+        let rows = match std::fs::read_to_string(&sta_path) {
+            Ok(text) => parse_sta(&text, &sta_path.display().to_string())?,
+            Err(_) => Vec::new(),
+        };
+        Ok(CcxRun { report, log, rows })
+    }
+
+    /// The log's `*ERROR` lines.
+    fn error_lines(&self) -> Vec<&str> {
+        self.log.lines().filter(|l| l.contains("*ERROR")).collect()
+    }
+
+    /// The fraction of step `out_step` (the ramp) reached by converged increments.
+    fn reached(&self, out_step: u32) -> f64 {
+        self.rows
+            .iter()
+            .filter(|r| r.converged && r.step == out_step)
+            .map(|r| r.step_time)
+            .fold(0.0, f64::max)
+    }
+
+    /// Whether the ramp reached the full load (`reached` of it) and ccx finished cleanly.
+    fn converged(&self, reached: f64) -> bool {
+        self.log.contains("Job finished") && self.error_lines().is_empty() && reached >= 1.0 - 1e-6
+    }
+
+    /// Errors when ccx did not solve the case at all (bad input or setup, a crash), as opposed
+    /// to a ramp that stopped short.
+    fn check_ran(&self, dir: &Path, converged: bool) -> Result<(), FeaError> {
+        let error_lines = self.error_lines();
+        if !converged
+            && self.rows.iter().all(|r| !r.converged)
+            && !error_lines.is_empty()
+            && !has_divergence(&self.log)
+        {
+            // Nothing converged and ccx complains: an input or setup error, not mechanics.
+            return Err(FeaError::Solver {
+                dir: dir.to_path_buf(),
+                status: self.report.status,
+                message: error_lines.join("\n"),
+            });
+        }
+        if !converged && self.rows.is_empty() && error_lines.is_empty() {
+            return Err(FeaError::Solver {
+                dir: dir.to_path_buf(),
+                status: self.report.status,
+                message: tail(&self.log, 8),
+            });
+        }
+        Ok(())
+    }
+
+    /// The mesh and solver facts of the run.
+    fn provenance(&self, model: &MeshedModel, tools: &Tools, threads: usize) -> Provenance {
+        let rows = &self.rows;
+        let mut provenance = Provenance {
+            mesh_size: model.settings.size,
+            element_order: model.settings.order,
+            element_type: model.mesh.element_type.name().to_owned(),
+            elements: model.mesh.element_count(),
+            nodes: model.mesh.node_count(),
+            increments: rows.iter().filter(|r| r.converged).count(),
+            iterations: rows.iter().map(|r| r.iterations as usize).sum(),
+            cutbacks: rows.iter().filter(|r| !r.converged).count(),
+            solve_seconds: self.report.seconds,
+            threads,
+            ccx_version: tools.ccx_version.clone(),
+            gmsh_version: model.gmsh_version.clone(),
+        };
+        if provenance.gmsh_version.is_empty() {
+            provenance.gmsh_version = tools.gmsh_version.clone();
+        }
+        provenance
+    }
+}
+
+/// The samples at the output fractions up to `reached` that the `.dat` tables hold.
+fn load_points(
+    model: &MeshedModel,
+    id: &str,
+    case: &LoadCase,
+    tables: &[DatTable],
+    reached: f64,
+    two_steps: bool,
+    opts: &FeaOptions,
+) -> Result<Vec<LoadPoint>, FeaError> {
+    let mut points = Vec::new();
+    for &fraction in &opts.step.fractions() {
+        if fraction > reached + 1e-6 {
+            break;
+        }
+        let Some(paths) = deformed_paths(model, tables, fraction, two_steps, opts) else {
+            continue;
+        };
+        let load = case.at_fraction(fraction);
+        let mut sample = Sample::from_paths(sample_id(id, fraction), paths?);
+        sample.pressure = load.pressure.clone();
+        sample.gravity = Vector3::from(load.gravity);
+        points.push(LoadPoint { fraction, sample });
+    }
+    Ok(points)
+}
+
+/// Why a ramp that reached `reached` < 1 stopped, and its limit point when it is one (the
+/// bracket from `reached` to `reached` plus the last increment attempted).
+fn stop_reason(
+    case: &LoadCase,
+    run: &CcxRun,
+    reached: f64,
+    two_steps: bool,
+    out_step: u32,
+    opts: &FeaOptions,
+) -> (String, Option<LimitPoint>) {
+    let rows = &run.rows;
+    let growth = compliance_growth(rows, &converged_displacement_increments(&run.log), out_step);
+    let (reason, is_limit) =
+        limit_point_reason(case, reached, two_steps, rows, &run.error_lines(), growth);
+    if !is_limit {
+        return (reason, None);
+    }
+    let upper =
+        (reached + last_attempt(rows, out_step).unwrap_or(opts.step.min_increment)).min(1.0);
+    let limit = LimitPoint {
+        fraction: reached,
+        upper_fraction: upper,
+        pressure: case.at_fraction(reached).pressure,
+        upper_pressure: case.at_fraction(upper).pressure,
+    };
+    (reason, Some(limit))
 }
 
 fn has_divergence(log: &str) -> bool {
