@@ -730,6 +730,50 @@ pub fn run_campaign(
         ));
     }
     let start = Instant::now();
+    let (todo, total) = cases_to_run(campaign, opts);
+    let to_run = todo.len();
+    progress(&Progress::Started { total, to_run });
+    let mut summary = RunSummary {
+        skipped: total - to_run,
+        ..RunSummary::default()
+    };
+    if todo.is_empty() {
+        return Ok(summary);
+    }
+    runner.prepare(campaign)?;
+    let run = CampaignRun {
+        campaign,
+        runner,
+        opts,
+        progress,
+        to_run,
+        tally: Tally::default(),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs)
+        .build()
+        .map_err(|e| {
+            FeaError::invalid("jobs", format!("cannot start {} workers: {e}", opts.jobs))
+        })?;
+    let results: Vec<Result<(), FeaError>> = pool.install(|| {
+        use rayon::prelude::*;
+        todo.par_iter().map(|c| run.case(c)).collect()
+    });
+    results.into_iter().collect::<Result<Vec<()>, FeaError>>()?;
+    if crate::tools::interrupted() {
+        return Err(FeaError::Interrupted {
+            tool: "softkin fea",
+            dir: campaign.dir.clone(),
+        });
+    }
+    run.tally.add_to(&mut summary);
+    summary.seconds = start.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// The cases of the shard that are to run (pending, interrupted, unreadable, or failed when
+/// retrying), and how many cases the shard has in all.
+fn cases_to_run<'a>(campaign: &'a Campaign, opts: &RunOptions) -> (Vec<&'a CaseSpec>, usize) {
     let mut todo = Vec::new();
     let mut total = 0;
     for (i, c) in campaign.cases.iter().enumerate() {
@@ -747,139 +791,157 @@ pub fn run_campaign(
             },
         }
     }
-    let to_run = todo.len();
-    progress(&Progress::Started { total, to_run });
-    let mut summary = RunSummary {
-        skipped: total - to_run,
-        ..RunSummary::default()
-    };
-    if todo.is_empty() {
-        return Ok(summary);
+    (todo, total)
+}
+
+/// The counts of a [`run_campaign`] call, shared by its workers.
+#[derive(Default)]
+struct Tally {
+    finished: AtomicUsize,
+    done: AtomicUsize,
+    limits: AtomicUsize,
+    /// Set when no new case may start: a runner panicked (a bug, or a test simulating a killed
+    /// process) or was interrupted, which stops the campaign like a kill would.
+    stop: AtomicBool,
+    /// Who holds the lock of each case left alone.
+    locked: std::sync::Mutex<Vec<String>>,
+}
+
+impl Tally {
+    /// Count a case that ended in `state`; returns the cases finished so far.
+    fn count(&self, state: CaseState) -> usize {
+        match state {
+            CaseState::Done => {
+                self.done.fetch_add(1, Ordering::SeqCst);
+            }
+            CaseState::Limit => {
+                self.limits.fetch_add(1, Ordering::SeqCst);
+            }
+            _ => {}
+        }
+        self.finished.fetch_add(1, Ordering::SeqCst) + 1
     }
-    runner.prepare(campaign)?;
-    let finished = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let limits = AtomicUsize::new(0);
-    // A panicking runner (a bug, or a test simulating a killed process) stops the campaign
-    // like a kill would: no new case starts, the case it was solving stays `running`.
-    let stop = AtomicBool::new(false);
-    let locked = std::sync::Mutex::new(Vec::new());
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs)
-        .build()
-        .map_err(|e| {
-            FeaError::invalid("jobs", format!("cannot start {} workers: {e}", opts.jobs))
-        })?;
-    let results: Vec<Result<(), FeaError>> = pool.install(|| {
-        use rayon::prelude::*;
-        todo.par_iter()
-            .map(|c| {
-                if stop.load(Ordering::SeqCst) || crate::tools::interrupted() {
-                    return Ok(());
-                }
-                let _lock = match campaign.lock_case(&c.id) {
-                    Ok(l) => l,
-                    Err(FeaError::Locked { message }) => {
-                        locked.lock().map(|mut l| l.push(message)).ok();
-                        return Ok(());
-                    }
-                    Err(e) => return Err(e),
-                };
-                let dir = campaign.case_dir(&c.id);
-                let t0 = Instant::now();
-                let started = now_unix();
-                let mut status = CaseStatus {
-                    state: CaseState::Running,
-                    started: Some(started),
-                    ..CaseStatus::pending()
-                };
-                campaign.write_status(&c.id, &status)?;
-                let _ = std::fs::remove_file(dir.join("samples.json"));
-                progress(&Progress::CaseStarted { id: c.id.clone() });
-                let outcome = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    runner.run(campaign, c, &dir, opts.threads)
-                })) {
-                    Ok(o) => o,
-                    Err(panic) => {
-                        stop.store(true, Ordering::SeqCst);
-                        std::panic::resume_unwind(panic)
-                    }
-                };
-                status.finished = Some(now_unix());
-                status.seconds = Some(t0.elapsed().as_secs_f64());
-                match outcome {
-                    Ok(out) => {
-                        if !out.points.is_empty() {
-                            let ds = Dataset {
-                                source: json!({ "kind": "fea", "case": c.id }),
-                                samples: out.points.iter().map(|p| p.sample.clone()).collect(),
-                                failed: Vec::new(),
-                            };
-                            write_atomic(&dir.join("samples.json"), &ds.to_json_string())?;
-                        }
-                        status.samples = out.points.len();
-                        status.converged_fraction = Some(out.converged_fraction);
-                        status.provenance = Some(out.provenance);
-                        match (out.failure, out.limit) {
-                            (None, _) => status.state = CaseState::Done,
-                            (Some(reason), Some(limit)) => {
-                                status.state = CaseState::Limit;
-                                status.reason = Some(reason);
-                                status.limit = Some(limit);
-                            }
-                            (Some(reason), None) => {
-                                status.state = CaseState::Failed;
-                                status.reason = Some(reason);
-                            }
-                        }
-                    }
-                    // Stopped by a signal: the case stays `running` (interrupted), redone on
-                    // resume; no new case starts.
-                    Err(e @ FeaError::Interrupted { .. }) => {
-                        stop.store(true, Ordering::SeqCst);
-                        return Err(e);
-                    }
-                    Err(e) => {
-                        status.state = CaseState::Failed;
-                        status.reason = Some(format!("failed: {e}"));
-                    }
-                }
-                campaign.write_status(&c.id, &status)?;
-                match status.state {
-                    CaseState::Done => {
-                        done.fetch_add(1, Ordering::SeqCst);
-                    }
-                    CaseState::Limit => {
-                        limits.fetch_add(1, Ordering::SeqCst);
-                    }
-                    _ => {}
-                }
-                let n = finished.fetch_add(1, Ordering::SeqCst) + 1;
-                progress(&Progress::CaseFinished {
-                    id: c.id.clone(),
-                    state: status.state,
-                    seconds: status.seconds.unwrap_or(0.0),
-                    reason: status.reason.clone(),
-                    finished: n,
-                    to_run,
-                });
-                Ok(())
-            })
-            .collect()
-    });
-    results.into_iter().collect::<Result<Vec<()>, FeaError>>()?;
-    if crate::tools::interrupted() {
-        return Err(FeaError::Interrupted {
-            tool: "softkin fea",
-            dir: campaign.dir.clone(),
+
+    /// Fill in the summary's counts and locked cases.
+    fn add_to(self, summary: &mut RunSummary) {
+        summary.locked = self.locked.into_inner().unwrap_or_default();
+        summary.done = self.done.load(Ordering::SeqCst);
+        summary.limit = self.limits.load(Ordering::SeqCst);
+        summary.failed = self.finished.load(Ordering::SeqCst) - summary.done - summary.limit;
+    }
+}
+
+/// One [`run_campaign`] call: what every worker needs to run a case.
+struct CampaignRun<'a> {
+    campaign: &'a Campaign,
+    runner: &'a dyn CaseRunner,
+    opts: &'a RunOptions,
+    progress: &'a (dyn Fn(&Progress) + Sync),
+    to_run: usize,
+    tally: Tally,
+}
+
+impl CampaignRun<'_> {
+    /// Run case `c` under its lock (left alone when another runner holds it), recording its
+    /// status before and after.
+    fn case(&self, c: &CaseSpec) -> Result<(), FeaError> {
+        if self.tally.stop.load(Ordering::SeqCst) || crate::tools::interrupted() {
+            return Ok(());
+        }
+        let campaign = self.campaign;
+        let _lock = match campaign.lock_case(&c.id) {
+            Ok(l) => l,
+            Err(FeaError::Locked { message }) => {
+                self.tally.locked.lock().map(|mut l| l.push(message)).ok();
+                return Ok(());
+            }
+            Err(e) => return Err(e),
+        };
+        let dir = campaign.case_dir(&c.id);
+        let t0 = Instant::now();
+        let mut status = CaseStatus {
+            state: CaseState::Running,
+            started: Some(now_unix()),
+            ..CaseStatus::pending()
+        };
+        campaign.write_status(&c.id, &status)?;
+        let _ = std::fs::remove_file(dir.join("samples.json"));
+        (self.progress)(&Progress::CaseStarted { id: c.id.clone() });
+        let outcome = self.solve(c, &dir);
+        status.finished = Some(now_unix());
+        status.seconds = Some(t0.elapsed().as_secs_f64());
+        match outcome {
+            Ok(out) => record_outcome(&mut status, out, &c.id, &dir)?,
+            // Stopped by a signal: the case stays `running` (interrupted), redone on resume; no
+            // new case starts.
+            Err(e @ FeaError::Interrupted { .. }) => {
+                self.tally.stop.store(true, Ordering::SeqCst);
+                return Err(e);
+            }
+            Err(e) => {
+                status.state = CaseState::Failed;
+                status.reason = Some(format!("failed: {e}"));
+            }
+        }
+        campaign.write_status(&c.id, &status)?;
+        let n = self.tally.count(status.state);
+        (self.progress)(&Progress::CaseFinished {
+            id: c.id.clone(),
+            state: status.state,
+            seconds: status.seconds.unwrap_or(0.0),
+            reason: status.reason.clone(),
+            finished: n,
+            to_run: self.to_run,
         });
+        Ok(())
     }
-    summary.locked = locked.into_inner().unwrap_or_default();
-    summary.done = done.load(Ordering::SeqCst);
-    summary.limit = limits.load(Ordering::SeqCst);
-    summary.failed = finished.load(Ordering::SeqCst) - summary.done - summary.limit;
-    summary.seconds = start.elapsed().as_secs_f64();
-    Ok(summary)
+
+    /// The runner's outcome of case `c`; a panic stops the campaign and goes on unwinding.
+    fn solve(&self, c: &CaseSpec, dir: &Path) -> Result<CaseOutcome, FeaError> {
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.runner.run(self.campaign, c, dir, self.opts.threads)
+        })) {
+            Ok(o) => o,
+            Err(panic) => {
+                self.tally.stop.store(true, Ordering::SeqCst);
+                std::panic::resume_unwind(panic)
+            }
+        }
+    }
+}
+
+/// Write the samples of case `id`'s outcome to `dir/samples.json` (when any converged) and
+/// set its status from the outcome: done, limit or failed.
+fn record_outcome(
+    status: &mut CaseStatus,
+    out: CaseOutcome,
+    id: &str,
+    dir: &Path,
+) -> Result<(), FeaError> {
+    if !out.points.is_empty() {
+        let ds = Dataset {
+            source: json!({ "kind": "fea", "case": id }),
+            samples: out.points.iter().map(|p| p.sample.clone()).collect(),
+            failed: Vec::new(),
+        };
+        write_atomic(&dir.join("samples.json"), &ds.to_json_string())?;
+    }
+    status.samples = out.points.len();
+    status.converged_fraction = Some(out.converged_fraction);
+    status.provenance = Some(out.provenance);
+    match (out.failure, out.limit) {
+        (None, _) => status.state = CaseState::Done,
+        (Some(reason), Some(limit)) => {
+            status.state = CaseState::Limit;
+            status.reason = Some(reason);
+            status.limit = Some(limit);
+        }
+        (Some(reason), None) => {
+            status.state = CaseState::Failed;
+            status.reason = Some(reason);
+        }
+    }
+    Ok(())
 }
 
 /// Merge a campaign's finished cases (all shards) into one dataset: the samples of `done`
