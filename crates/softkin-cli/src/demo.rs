@@ -300,13 +300,7 @@ fn fea_cases(
     outputs: &mut Vec<std::path::PathBuf>,
 ) -> Result<()> {
     let dir = a.output.join("fea-campaign");
-    let cases: Vec<softkin_fea::LoadCase> = paper
-        .iter()
-        .map(|(_, c)| softkin_fea::LoadCase {
-            pressure: c.pressure.clone(),
-            gravity: c.gravity,
-        })
-        .collect();
+    let cases: Vec<LoadCase> = paper.iter().map(|(_, c)| c.clone()).collect();
     let mut mesh = softkin_fea::MeshSettings::from_design(design, 3);
     mesh.size = a.fea_mesh_size;
     let jobs = 2;

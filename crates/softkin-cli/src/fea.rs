@@ -7,8 +7,8 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use softkin_fea::{
     cases_from_csv, collect, latin_hypercube_cases, run_campaign, threads_per_job, CalculixRunner,
-    Campaign, CaseState, FeaOptions, LoadCase, MeshSettings, Progress, RunOptions, RunSummary,
-    Shard, SolveProgress, Tools,
+    Campaign, CaseState, FeaLoad, FeaOptions, LoadCase, MeshSettings, Progress, RunOptions,
+    RunSummary, Shard, SolveProgress, Tools,
 };
 use softkin_sim::Design;
 use std::collections::HashMap;
@@ -294,10 +294,7 @@ fn load_cases(a: &FeaRunArgs, design: &Design) -> Result<Vec<LoadCase>> {
             cases
         }
         (None, None) => match pressures {
-            Some(p) => vec![LoadCase {
-                pressure: p,
-                gravity: g,
-            }],
+            Some(p) => vec![LoadCase::pressures(p).with_gravity(g)],
             None => bail!(
                 "give the load: --pressure P0,P1,P2, --cases N [--seed S], or --cases-file CSV"
             ),

@@ -270,10 +270,7 @@ fn fea_collect_exits_3_on_a_partial_campaign_and_writes_the_holdout() {
     let dir = tempfile::tempdir().unwrap();
     let design = softkin_sim::default_design();
     let cases: Vec<softkin_fea::LoadCase> = (0..4)
-        .map(|i| softkin_fea::LoadCase {
-            pressure: vec![1e3 * i as f64, 0.0, 0.0],
-            gravity: [0.0; 3],
-        })
+        .map(|i| softkin_fea::LoadCase::pressures(vec![1e3 * i as f64, 0.0, 0.0]))
         .collect();
     softkin_fea::Campaign::create_or_resume(
         &dir.path().join("camp"),

@@ -29,7 +29,7 @@ use serde_json::json;
 use softkin::{Dataset, FailedCase};
 use softkin_sim::{Design, MeshKind};
 
-use crate::deck::LoadCase;
+use crate::deck::{FeaLoad, LoadCase};
 use crate::error::FeaError;
 use crate::geometry::MeshSettings;
 use crate::solve::{

@@ -35,7 +35,7 @@ pub fn latin_hypercube_cases(
     }
     Ok(softkin_sim::latin_hypercube(n, ranges, seed)
         .into_iter()
-        .map(|pressure| LoadCase { pressure, gravity })
+        .map(|pressure| LoadCase::pressures(pressure).with_gravity(gravity))
         .collect())
 }
 
@@ -139,7 +139,7 @@ pub fn cases_from_csv(
                 gravity[k] = num(c)?;
             }
         }
-        cases.push(LoadCase { pressure, gravity });
+        cases.push(LoadCase::pressures(pressure).with_gravity(gravity));
     }
     if cases.is_empty() {
         return Err(FeaError::parse(file, 0, "no case rows after the header"));

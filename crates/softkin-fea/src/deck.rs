@@ -24,34 +24,28 @@ use softkin_sim::{Design, Material, MaterialModel};
 use crate::error::FeaError;
 use crate::mesh::{FeMesh, ModelSets, Part};
 
-/// One load case: chamber pressures and gravity.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct LoadCase {
-    /// Chamber pressures `[Pa]`, one per chamber of the design (gauge, ≥ 0 inflates).
-    pub pressure: Vec<f64>,
-    /// Gravity in the base frame `[m/s²]` (e.g. `[0, −9.81, 0]`).
-    #[serde(default)]
-    pub gravity: [f64; 3],
+/// One load case: the simulator's type (one for both engines). The deck applies its chamber
+/// pressures and gravity; [`FeaLoad::check`] refuses tip loads, which it does not apply.
+pub use softkin_sim::LoadCase;
+
+/// What the FEA deck and its solver need of a [`LoadCase`]: its check against a design, the
+/// load its output step ramps, its static steps and the load at a fraction of the ramp.
+pub trait FeaLoad {
+    /// Check the case against a design: one finite pressure per chamber, finite gravity, no
+    /// tip load. `name` prefixes the field in errors (e.g. `case-0003`).
+    fn check(&self, design: &Design, name: &str) -> Result<(), FeaError>;
+    /// Which load the output step ramps.
+    fn ramp(&self) -> Ramp;
+    /// The static steps of its deck: 2 for pressure with gravity (gravity in full first, then
+    /// the pressure ramp), else 1. The ramp is the last step.
+    fn steps(&self) -> u32;
+    /// The load at fraction `t` of the ramp: pressures × t with full gravity for a pressure
+    /// ramp, gravity × t for a gravity-only case.
+    fn at_fraction(&self, t: f64) -> LoadCase;
 }
 
-impl LoadCase {
-    /// Pressures only, no gravity.
-    pub fn pressures(pressure: Vec<f64>) -> LoadCase {
-        LoadCase {
-            pressure,
-            gravity: [0.0; 3],
-        }
-    }
-
-    /// The same case with gravity `[m/s²]`.
-    pub fn with_gravity(mut self, gravity: [f64; 3]) -> LoadCase {
-        self.gravity = gravity;
-        self
-    }
-
-    /// Check the case against a design: one finite pressure per chamber, finite gravity.
-    /// `name` prefixes the field in errors (e.g. `case-0003`).
-    pub fn check(&self, design: &Design, name: &str) -> Result<(), FeaError> {
+impl FeaLoad for LoadCase {
+    fn check(&self, design: &Design, name: &str) -> Result<(), FeaError> {
         if self.pressure.len() != design.chambers.len() {
             return Err(FeaError::invalid(
                 format!("{name}.pressure"),
@@ -85,21 +79,22 @@ impl LoadCase {
                 format!("{g} is not a finite number"),
             ));
         }
+        if self.has_tip_load() {
+            let field = if self.tip_force.iter().any(|&f| f != 0.0) {
+                "tip_force"
+            } else {
+                "tip_moment"
+            };
+            return Err(FeaError::invalid(
+                format!("{name}.{field}"),
+                "the FEA deck applies chamber pressures and gravity only; solve tip loads with \
+                 the built-in simulator (softkin simulate --tip-force/--tip-moment)",
+            ));
+        }
         Ok(())
     }
 
-    /// Whether any chamber is pressurised.
-    pub fn has_pressure(&self) -> bool {
-        self.pressure.iter().any(|&p| p != 0.0)
-    }
-
-    /// Whether gravity is non-zero.
-    pub fn has_gravity(&self) -> bool {
-        self.gravity.iter().any(|&g| g != 0.0)
-    }
-
-    /// Which load the output step ramps.
-    pub fn ramp(&self) -> Ramp {
+    fn ramp(&self) -> Ramp {
         if self.has_pressure() || !self.has_gravity() {
             Ramp::Pressure
         } else {
@@ -107,9 +102,7 @@ impl LoadCase {
         }
     }
 
-    /// The static steps of its deck: 2 for pressure with gravity (gravity in full first, then
-    /// the pressure ramp), else 1. The ramp is the last step.
-    pub fn steps(&self) -> u32 {
+    fn steps(&self) -> u32 {
         if self.has_pressure() && self.has_gravity() {
             2
         } else {
@@ -117,17 +110,15 @@ impl LoadCase {
         }
     }
 
-    /// The load at fraction `t` of the ramp: pressures × t with full gravity for a pressure ramp,
-    /// gravity × t for a gravity-only case.
-    pub fn at_fraction(&self, t: f64) -> LoadCase {
+    fn at_fraction(&self, t: f64) -> LoadCase {
         match self.ramp() {
             Ramp::Pressure => LoadCase {
                 pressure: self.pressure.iter().map(|p| p * t).collect(),
-                gravity: self.gravity,
+                ..self.clone()
             },
             Ramp::Gravity => LoadCase {
-                pressure: self.pressure.clone(),
                 gravity: self.gravity.map(|g| g * t),
+                ..self.clone()
             },
         }
     }

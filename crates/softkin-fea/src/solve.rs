@@ -8,7 +8,7 @@ use std::time::Duration;
 use softkin::{Point3, Sample, Vector3};
 use softkin_sim::Design;
 
-use crate::deck::{path_set_name, write_deck, LoadCase, Ramp, StepOptions};
+use crate::deck::{path_set_name, write_deck, FeaLoad, LoadCase, Ramp, StepOptions};
 use crate::error::FeaError;
 use crate::geometry::{geometry_script, MeshSettings};
 use crate::mesh::{FeMesh, ModelSets};

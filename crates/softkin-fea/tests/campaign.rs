@@ -7,8 +7,8 @@ use std::sync::Mutex;
 use softkin::{Point3, Sample, Vector3};
 use softkin_fea::{
     collect, latin_hypercube_cases, run_campaign, sample_id, Campaign, CaseOutcome, CaseRunner,
-    CaseSpec, CaseState, FeaError, FeaOptions, LimitPoint, LoadCase, LoadPoint, MeshSettings,
-    Progress, Provenance, RunOptions, Shard,
+    CaseSpec, CaseState, FeaError, FeaLoad, FeaOptions, LimitPoint, LoadCase, LoadPoint,
+    MeshSettings, Progress, Provenance, RunOptions, Shard,
 };
 
 /// A fake solver: a straight actuator that leans by the pressure; records the cases it ran;

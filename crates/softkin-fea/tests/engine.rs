@@ -4,8 +4,8 @@
 use softkin::Point3;
 use softkin_fea::{
     cases_from_csv, check_design, compressibility_d1, find_tool, geometry_script, resample_path,
-    write_deck, ElementType, FeMesh, FeaError, FeaOptions, LoadCase, MeshSettings, ModelSets, Part,
-    Resample, Shard, StepOptions,
+    write_deck, ElementType, FeMesh, FeaError, FeaLoad, FeaOptions, LoadCase, MeshSettings,
+    ModelSets, Part, Resample, Shard, StepOptions,
 };
 
 #[test]
@@ -254,6 +254,30 @@ fn load_cases_and_options_are_checked() {
         .check(&d, "c")
         .unwrap_err();
     assert!(e.to_string().contains("c.pressure[1]"), "{e}");
+    // One load-case type for both engines: the deck has no tip loads and says so.
+    let e = LoadCase::pressures(vec![1e4, 0.0, 0.0])
+        .with_tip_force([0.0, 0.0, -0.1])
+        .check(&d, "case-0002")
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("case-0002.tip_force")
+            && e.to_string().contains("pressures and gravity only"),
+        "{e}"
+    );
+    let e = LoadCase::pressures(vec![0.0; 3])
+        .with_tip_moment([1e-3, 0.0, 0.0])
+        .check(&d, "m")
+        .unwrap_err();
+    assert!(e.to_string().contains("m.tip_moment"), "{e}");
+    // Campaign manifests keep their form: no tip keys for a case without tip loads.
+    let case = LoadCase::pressures(vec![1e4, 0.0, 0.0]).with_gravity([0.0, -9.81, 0.0]);
+    let text = serde_json::to_string(&case).unwrap();
+    assert_eq!(
+        text,
+        r#"{"pressure":[10000.0,0.0,0.0],"gravity":[0.0,-9.81,0.0]}"#
+    );
+    let back: LoadCase = serde_json::from_str(r#"{"pressure":[1.0,2.0,3.0]}"#).unwrap();
+    assert_eq!(back, LoadCase::pressures(vec![1.0, 2.0, 3.0]));
     let bad = StepOptions {
         load_fractions: vec![0.5, 0.5],
         ..StepOptions::default()

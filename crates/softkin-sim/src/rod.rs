@@ -138,17 +138,27 @@ pub enum SimError {
     },
 }
 
-/// One static load case. All vectors are in the base frame.
-#[derive(Debug, Clone, PartialEq, Default)]
+/// One static load case. All vectors are in the base frame. The one load-case type of softkin:
+/// the FEA engine takes it too (`softkin_fea::LoadCase` is this type; the deck applies the
+/// pressures and gravity and refuses tip loads). Serialised as `{"pressure": [...], "gravity":
+/// [...]}`, with `tip_force`/`tip_moment` only when non-zero.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LoadCase {
     /// Gauge pressure in each chamber `[Pa]`, one value per chamber of the design (empty for a rod).
     pub pressure: Vec<f64>,
     /// Gravitational acceleration `[m/s²]`, e.g. `[0.0, -9.81, 0.0]`; zero for none.
+    #[serde(default)]
     pub gravity: [f64; 3],
     /// Dead force applied at the tip centre `[N]`.
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub tip_force: [f64; 3],
     /// Dead moment applied at the tip `[N·m]`.
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub tip_moment: [f64; 3],
+}
+
+fn is_zero(v: &[f64; 3]) -> bool {
+    v.iter().all(|&x| x == 0.0)
 }
 
 impl LoadCase {
@@ -164,6 +174,21 @@ impl LoadCase {
     #[must_use]
     pub fn with_gravity(self, g: [f64; 3]) -> LoadCase {
         LoadCase { gravity: g, ..self }
+    }
+
+    /// Whether any chamber is pressurised.
+    pub fn has_pressure(&self) -> bool {
+        self.pressure.iter().any(|&p| p != 0.0)
+    }
+
+    /// Whether gravity is non-zero.
+    pub fn has_gravity(&self) -> bool {
+        !is_zero(&self.gravity)
+    }
+
+    /// Whether a tip force or moment is applied.
+    pub fn has_tip_load(&self) -> bool {
+        !is_zero(&self.tip_force) || !is_zero(&self.tip_moment)
     }
 
     /// The same case with a tip force `[N]`.
