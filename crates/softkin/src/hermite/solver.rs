@@ -36,6 +36,100 @@ impl ScaleProblem {
         }
     }
 
+    /// The step from the expansion `here` within `radius`: the (shifted) Newton step, or with
+    /// `use_kinks` the kink model's step where a capped Newton step would cross kinks; with its
+    /// predicted decrease and whether that is already below `tol` of the objective.
+    fn propose(
+        &mut self,
+        here: &Taylor,
+        radius: f64,
+        tol: f64,
+        use_kinks: bool,
+    ) -> Result<Proposal, TerminationReason> {
+        let scale = here.h[(0, 0)]
+            .abs()
+            .max(here.h[(1, 1)].abs())
+            .max(f64::MIN_POSITIVE);
+        // Levenberg–Marquardt damping only where H is not positive definite.
+        let shift = definite_shift(&here.h, scale);
+        let Some(inv) = (here.h + Matrix2::identity() * shift).try_inverse() else {
+            return Err(TerminationReason::SingularHessian);
+        };
+        let mut step = -(inv * here.g);
+        self.kinks.clear();
+        if use_kinks {
+            let capped = if step.amax() > radius {
+                step * (radius / step.amax())
+            } else {
+                step
+            };
+            collect_kinks(&self.current, &capped, &mut self.kinks);
+        }
+        if !self.kinks.is_empty() {
+            return Ok(self.kink_step(here, scale, radius, tol));
+        }
+        // The Newton decrement ½gᵀH⁻¹g (H positive definite).
+        let converged = shift == 0.0 && -0.5 * here.g.dot(&step) <= tol * here.f;
+        if step.amax() > radius {
+            step *= radius / step.amax();
+        }
+        let predicted = -(here.g.dot(&step) + 0.5 * step.dot(&(here.h * step)));
+        Ok(Proposal {
+            step,
+            predicted,
+            converged,
+        })
+    }
+
+    /// The step of the kink model: the kinks' distances modelled exactly to first order, the
+    /// rest by its quadratic model, within `radius`.
+    fn kink_step(&mut self, here: &Taylor, scale: f64, radius: f64, tol: f64) -> Proposal {
+        // The smooth part: everything but the kinks' distance models (their remaining
+        // curvature stays in H).
+        let mut g = here.g;
+        let mut h = here.h;
+        let columns = self.current.columns();
+        for (i, _) in &self.kinks {
+            let s = columns.state(*i);
+            g -= s.grad;
+            if s.distance > 0.0 {
+                h -= s.cone * s.cone.transpose() / s.distance;
+            }
+        }
+        // A positive definite smooth part keeps the model convex (the norms alone are flat
+        // along their kinks): its eigenvalues are raised to a floor, not shifted all alike —
+        // the norms bound the model, and an isotropic shift would damp every direction (with a
+        // concave smooth part, as the distances from the concave side have, the steps would
+        // crawl along a valley of kinks at a fixed length).
+        let mut step = solve_kink_model(
+            &g,
+            &convex_clip(&h, scale),
+            &self.kinks,
+            radius,
+            1e-3 * self.accuracy,
+            &mut self.kink_columns,
+        );
+        let kinks = &self.kinks;
+        // Not past the radius (the model is convex: a shorter step still descends).
+        if step.amax() > radius {
+            step *= radius / step.amax();
+        }
+        let model = |x: &Vector2<f64>| {
+            g.dot(x)
+                + 0.5 * x.dot(&(h * x))
+                + kinks
+                    .iter()
+                    .map(|(_, k)| (k.w + k.j * x).norm())
+                    .sum::<f64>()
+        };
+        let predicted = model(&Vector2::zeros()) - model(&step);
+        Proposal {
+            step,
+            predicted,
+            converged: predicted <= tol * here.f,
+        }
+    }
+
     /// Damped Newton on `objective` from the current iterate, whose expansions are `at`, until
     /// the predicted decrease is below `tol` of the objective; returns why it stopped.
     fn newton(
@@ -50,85 +144,18 @@ impl ScaleProblem {
         };
         // Longest step (∞-norm in μ): at most a factor e in the scales; cut after a failed step.
         let mut radius: f64 = 0.3;
-        let eta_min = 1e-3 * self.accuracy;
         let use_kinks = objective == Objective::MeanDeviation;
         while self.evaluations < MAX_EVALUATIONS {
             let here = at[which];
-            let scale = here.h[(0, 0)]
-                .abs()
-                .max(here.h[(1, 1)].abs())
-                .max(f64::MIN_POSITIVE);
-            // Levenberg–Marquardt damping only where H is not positive definite.
-            let shift = definite_shift(&here.h, scale);
-            let Some(inv) = (here.h + Matrix2::identity() * shift).try_inverse() else {
-                return TerminationReason::SingularHessian;
+            let proposal = match self.propose(&here, radius, tol, use_kinks) {
+                Ok(p) => p,
+                Err(reason) => return reason,
             };
-            let mut step = -(inv * here.g);
-            self.kinks.clear();
-            if use_kinks {
-                let capped = if step.amax() > radius {
-                    step * (radius / step.amax())
-                } else {
-                    step
-                };
-                collect_kinks(&self.current, &capped, &mut self.kinks);
-            }
-            let n_kinks = self.kinks.len();
-            let (predicted, converged);
-            if n_kinks == 0 {
-                // The Newton decrement ½gᵀH⁻¹g (H positive definite).
-                converged = shift == 0.0 && -0.5 * here.g.dot(&step) <= tol * here.f;
-                if step.amax() > radius {
-                    step *= radius / step.amax();
-                }
-                predicted = -(here.g.dot(&step) + 0.5 * step.dot(&(here.h * step)));
-            } else {
-                // The smooth part: everything but the kinks' distance models (their remaining
-                // curvature stays in H).
-                let mut g = here.g;
-                let mut h = here.h;
-                let columns = self.current.columns();
-                for (i, _) in &self.kinks {
-                    let s = columns.state(*i);
-                    g -= s.grad;
-                    if s.distance > 0.0 {
-                        h -= s.cone * s.cone.transpose() / s.distance;
-                    }
-                }
-                // A positive definite smooth part keeps the model convex (the norms alone are
-                // flat along their kinks): its eigenvalues are raised to a floor, not shifted
-                // all alike — the norms bound the model, and an isotropic shift would damp
-                // every direction (with a concave smooth part, as the distances from the
-                // concave side have, the steps would crawl along a valley of kinks at a fixed
-                // length).
-                step = solve_kink_model(
-                    &g,
-                    &convex_clip(&h, scale),
-                    &self.kinks,
-                    radius,
-                    eta_min,
-                    &mut self.kink_columns,
-                );
-                let kinks = &self.kinks;
-                // Not past the radius (the model is convex: a shorter step still descends).
-                if step.amax() > radius {
-                    step *= radius / step.amax();
-                }
-                let model = |x: &Vector2<f64>| {
-                    g.dot(x)
-                        + 0.5 * x.dot(&(h * x))
-                        + kinks
-                            .iter()
-                            .map(|(_, k)| (k.w + k.j * x).norm())
-                            .sum::<f64>()
-                };
-                predicted = model(&Vector2::zeros()) - model(&step);
-                converged = predicted <= tol * here.f;
-            }
-            if converged {
+            if proposal.converged {
                 return TerminationReason::Converged;
             }
-            let mu_trial = (self.mu + step).map(|v| v.clamp(-MU_BOUND, MU_BOUND));
+            let predicted = proposal.predicted;
+            let mu_trial = (self.mu + proposal.step).map(|v| v.clamp(-MU_BOUND, MU_BOUND));
             if mu_trial == self.mu {
                 // Held at the scales' bound, or a step below the resolution of μ.
                 return if self.mu.amax() >= MU_BOUND {
@@ -176,6 +203,14 @@ impl ScaleProblem {
         }
         TerminationReason::MaxIterations
     }
+}
+
+/// A trial step in μ, the decrease its model predicts, and whether that prediction already
+/// meets the tolerance.
+struct Proposal {
+    step: Vector2<f64>,
+    predicted: f64,
+    converged: bool,
 }
 
 /// The least λ ≥ 0 that makes `h + λI` positive definite, with a margin of 1e-3·`scale` when a
