@@ -463,6 +463,29 @@ impl Loads {
     }
 }
 
+/// RK4 steps per section in proportion to its length, at least one each, summing to `steps`.
+fn steps_per_section(secs: &[Section], length: f64, steps: usize) -> Vec<usize> {
+    let mut counts: Vec<usize> = secs
+        .iter()
+        .map(|s| (((s.s1 - s.s0) / length * steps as f64).round() as usize).max(1))
+        .collect();
+    while counts.iter().sum::<usize>() > steps {
+        if let Some(c) = counts.iter_mut().filter(|c| **c > 1).max() {
+            *c -= 1;
+        }
+    }
+    while counts.iter().sum::<usize>() < steps {
+        if let Some((i, _)) = secs.iter().enumerate().max_by(|a, b| {
+            let ha = (a.1.s1 - a.1.s0) / counts[a.0] as f64;
+            let hb = (b.1.s1 - b.1.s0) / counts[b.0] as f64;
+            ha.total_cmp(&hb)
+        }) {
+            counts[i] += 1;
+        }
+    }
+    counts
+}
+
 /// A design prepared for solving: geometry, section coefficients at every RK4 stage and the output
 /// sampling, computed once and shared by all load cases.
 #[derive(Debug, Clone)]
@@ -501,25 +524,7 @@ impl Simulator {
             });
         }
         let length = design.length;
-        // Steps per section in proportion to length, at least one each, summing to opts.steps.
-        let mut counts: Vec<usize> = secs
-            .iter()
-            .map(|s| (((s.s1 - s.s0) / length * opts.steps as f64).round() as usize).max(1))
-            .collect();
-        while counts.iter().sum::<usize>() > opts.steps {
-            if let Some(c) = counts.iter_mut().filter(|c| **c > 1).max() {
-                *c -= 1;
-            }
-        }
-        while counts.iter().sum::<usize>() < opts.steps {
-            if let Some((i, _)) = secs.iter().enumerate().max_by(|a, b| {
-                let ha = (a.1.s1 - a.1.s0) / counts[a.0] as f64;
-                let hb = (b.1.s1 - b.1.s0) / counts[b.0] as f64;
-                ha.total_cmp(&hb)
-            }) {
-                counts[i] += 1;
-            }
-        }
+        let counts = steps_per_section(&secs, length, opts.steps);
         let mut sim = Simulator {
             design: design.clone(),
             opts: opts.clone(),
@@ -545,33 +550,49 @@ impl Simulator {
                 })
                 .collect(),
         };
-        for (i, (sec, &n)) in secs.iter().zip(&counts).enumerate() {
+        sim.integration_steps(&counts)?;
+        sim.plan_samples()?;
+        Ok(sim)
+    }
+
+    /// The RK4 steps of every section (`counts[i]` equal steps in section i) with their section
+    /// coefficients at the three stages, and the reference bending stiffness (smallest
+    /// principal EI over the sections' ends and middles).
+    fn integration_steps(&mut self, counts: &[usize]) -> Result<(), SimError> {
+        let sections = self.sections.clone();
+        for (i, (sec, &n)) in sections.iter().zip(counts).enumerate() {
             let h = (sec.s1 - sec.s0) / n as f64;
             for j in 0..n {
                 let s = sec.s0 + h * j as f64;
                 let s_end = if j + 1 == n { sec.s1 } else { s + h };
-                sim.steps.push(Step {
+                self.steps.push(Step {
                     s,
                     h: s_end - s,
                     section: i,
                     c: [
-                        sim.coeffs(i, s)?,
-                        sim.coeffs(i, 0.5 * (s + s_end))?,
-                        sim.coeffs(i, s_end)?,
+                        self.coeffs(i, s)?,
+                        self.coeffs(i, 0.5 * (s + s_end))?,
+                        self.coeffs(i, s_end)?,
                     ],
                 });
             }
             for s in [sec.s0, 0.5 * (sec.s0 + sec.s1), sec.s1] {
-                let p = design.section_properties_of(sec.kind, s);
+                let p = self.design.section_properties_of(sec.kind, s);
                 let [a, b, c] = p.bending_stiffness;
                 let ei_min = 0.5 * (a + b) - (0.25 * (a - b).powi(2) + c * c).sqrt();
-                sim.ei_ref = sim.ei_ref.min(ei_min);
+                self.ei_ref = self.ei_ref.min(ei_min);
             }
         }
+        Ok(())
+    }
+
+    /// Where each output point lies: its step, the partial step to it and its coefficients.
+    fn plan_samples(&mut self) -> Result<(), SimError> {
+        let length = self.design.length;
         let eps = 1e-9 * length;
-        let last = sim.sections.len() - 1;
-        for &s in &sim.samples {
-            let found = sim
+        let last = self.sections.len() - 1;
+        for s in self.samples.clone() {
+            let found = self
                 .steps
                 .iter()
                 .enumerate()
@@ -583,30 +604,30 @@ impl Simulator {
                         None
                     } else {
                         Some([
-                            sim.coeffs(st.section, st.s)?,
-                            sim.coeffs(st.section, st.s + 0.5 * d)?,
-                            sim.coeffs(st.section, st.s + d)?,
+                            self.coeffs(st.section, st.s)?,
+                            self.coeffs(st.section, st.s + 0.5 * d)?,
+                            self.coeffs(st.section, st.s + d)?,
                         ])
                     };
                     SamplePoint {
                         step: k,
                         d,
                         partial,
-                        at: sim.coeffs(st.section, s)?,
-                        radius: design.outer_radius_at(s),
+                        at: self.coeffs(st.section, s)?,
+                        radius: self.design.outer_radius_at(s),
                     }
                 }
                 None => SamplePoint {
-                    step: sim.steps.len(),
+                    step: self.steps.len(),
                     d: 0.0,
                     partial: None,
-                    at: sim.coeffs(last, length)?,
-                    radius: design.outer_radius_at(length),
+                    at: self.coeffs(last, length)?,
+                    radius: self.design.outer_radius_at(length),
                 },
             };
-            sim.plan.push(sp);
+            self.plan.push(sp);
         }
-        Ok(sim)
+        Ok(())
     }
 
     /// The design this simulator solves.
