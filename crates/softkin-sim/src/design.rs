@@ -1355,9 +1355,9 @@ const PROVENANCE_KEYS: &[&str] = &[
     "report",
 ];
 
-fn parse_design(root: &Table) -> Result<Design, DesignError> {
-    check_keys(root, "", ROOT_KEYS)?;
-    let name = match root.get("name") {
+/// The design's `name` (a string; "unnamed design" when absent).
+fn parse_name(root: &Table) -> Result<String, DesignError> {
+    Ok(match root.get("name") {
         None => "unnamed design".to_owned(),
         Some(Value::String(s)) => s.clone(),
         Some(other) => {
@@ -1367,9 +1367,12 @@ fn parse_design(root: &Table) -> Result<Design, DesignError> {
                 found: type_name(other),
             })
         }
-    };
-    let length = req_number(root, "", "length", "the actuator's length base to tip, m")?;
-    let (outer_radius_base, outer_radius_tip) = match root.get("outer_radius") {
+    })
+}
+
+/// `outer_radius`: one radius, or `[base, tip]` for a conical actuator `[m]`.
+fn parse_outer_radius(root: &Table) -> Result<(f64, f64), DesignError> {
+    Ok(match root.get("outer_radius") {
         None => {
             return Err(DesignError::Missing {
                 key: "outer_radius".into(),
@@ -1384,7 +1387,58 @@ fn parse_design(root: &Table) -> Result<Design, DesignError> {
             let r = as_number(v, "outer_radius")?;
             (r, r)
         }
-    };
+    })
+}
+
+/// The `[[chambers]]` tables (none for a plain rod).
+fn parse_chambers(root: &Table) -> Result<Vec<Chamber>, DesignError> {
+    Ok(match root.get("chambers") {
+        None => Vec::new(),
+        Some(Value::Array(arr)) => arr
+            .iter()
+            .enumerate()
+            .map(|(i, v)| match v {
+                Value::Table(t) => parse_chamber(t, &format!("chambers[{i}]")),
+                other => Err(DesignError::WrongType {
+                    key: format!("chambers[{i}]"),
+                    expected: "a table ([[chambers]])",
+                    found: type_name(other),
+                }),
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        Some(other) => {
+            return Err(DesignError::WrongType {
+                key: "chambers".into(),
+                expected: "an array of tables ([[chambers]])",
+                found: type_name(other),
+            })
+        }
+    })
+}
+
+/// The `[range]` table: the working range and, when known, the first limit point.
+fn parse_range(root: &Table) -> Result<Option<WorkingRange>, DesignError> {
+    opt_table(root, "", "range")?
+        .map(|t| -> Result<WorkingRange, DesignError> {
+            check_keys(t, "range", RANGE_KEYS)?;
+            Ok(WorkingRange {
+                max_pressure: req_number(
+                    t,
+                    "range",
+                    "max_pressure",
+                    "the largest chamber pressure of the working range, Pa",
+                )?,
+                limit_pressure: opt_number(t, "range", "limit_pressure")?,
+            })
+        })
+        .transpose()
+}
+
+fn parse_design(root: &Table) -> Result<Design, DesignError> {
+    check_keys(root, "", ROOT_KEYS)?;
+    let name = parse_name(root)?;
+    let length = req_number(root, "", "length", "the actuator's length base to tip, m")?;
+    let (outer_radius_base, outer_radius_tip) = parse_outer_radius(root)?;
     let base_length = req_number(
         root,
         "",
@@ -1409,45 +1463,11 @@ fn parse_design(root: &Table) -> Result<Design, DesignError> {
     let cap = opt_table(root, "", "cap")?
         .map(|t| parse_material(t, "cap"))
         .transpose()?;
-    let chambers = match root.get("chambers") {
-        None => Vec::new(),
-        Some(Value::Array(arr)) => arr
-            .iter()
-            .enumerate()
-            .map(|(i, v)| match v {
-                Value::Table(t) => parse_chamber(t, &format!("chambers[{i}]")),
-                other => Err(DesignError::WrongType {
-                    key: format!("chambers[{i}]"),
-                    expected: "a table ([[chambers]])",
-                    found: type_name(other),
-                }),
-            })
-            .collect::<Result<Vec<_>, _>>()?,
-        Some(other) => {
-            return Err(DesignError::WrongType {
-                key: "chambers".into(),
-                expected: "an array of tables ([[chambers]])",
-                found: type_name(other),
-            })
-        }
-    };
+    let chambers = parse_chambers(root)?;
     let reinforcement = opt_table(root, "", "reinforcement")?
         .map(parse_reinforcement)
         .transpose()?;
-    let range = opt_table(root, "", "range")?
-        .map(|t| -> Result<WorkingRange, DesignError> {
-            check_keys(t, "range", RANGE_KEYS)?;
-            Ok(WorkingRange {
-                max_pressure: req_number(
-                    t,
-                    "range",
-                    "max_pressure",
-                    "the largest chamber pressure of the working range, Pa",
-                )?,
-                limit_pressure: opt_number(t, "range", "limit_pressure")?,
-            })
-        })
-        .transpose()?;
+    let range = parse_range(root)?;
     let calibration = opt_table(root, "", "calibration")?
         .map(parse_calibration)
         .transpose()?;
