@@ -180,7 +180,16 @@ fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedModel> 
         Some(r) => TrainedModel::load_for(dir, model_of(r)),
         None => TrainedModel::load(dir),
     };
-    model.with_context(|| format!("cannot load the model {}", dir.display()))
+    // The folder is named once: by the library's message where it names it, else here.
+    model.map_err(|e| {
+        let named = e.to_string().contains(&dir.display().to_string());
+        let e = anyhow::Error::new(e);
+        if named {
+            e.context("cannot load the model")
+        } else {
+            e.context(format!("cannot load the model {}", dir.display()))
+        }
+    })
 }
 
 pub fn predict(a: &PredictArgs) -> Result<ExitCode> {

@@ -1820,3 +1820,21 @@ fn train_all_writes_one_model_per_representation() {
         assert!(o.status.success(), "{model}: {:?}", text(&o));
     }
 }
+
+/// A missing model folder is named once, by the library's words (not "cannot load the model m:
+/// the model folder m does not exist").
+#[test]
+fn a_missing_model_folder_is_named_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(
+        &["predict", "--model", "nosuch", "--pressure", "0,0,0"],
+        dir.path(),
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("cannot load the model: the model folder nosuch does not exist"),
+        "{err}"
+    );
+    assert_eq!(err.matches("nosuch").count(), 1, "{err}");
+}
