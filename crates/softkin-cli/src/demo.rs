@@ -241,6 +241,11 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     };
     let design = default_design();
     let sim = Simulator::new(&design, &SolveOptions::default())?;
+    // `--fea` needs gmsh, ccx and a sane mesh size: said before minutes of other work.
+    if a.fea {
+        softkin_fea::Tools::locate().context("--fea needs gmsh and CalculiX (ccx)")?;
+        fea_mesh(a, &design)?;
+    }
     outln!(
         "softkin demo — design {:?} (built-in), simulator: static Cosserat rod\n",
         design.name
@@ -290,6 +295,14 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The mesh settings of `--fea`, checked against the design.
+fn fea_mesh(a: &DemoArgs, design: &softkin_sim::Design) -> Result<softkin_fea::MeshSettings> {
+    let mut mesh = softkin_fea::MeshSettings::from_design(design, 3);
+    mesh.size = a.fea_mesh_size;
+    mesh.check(design).context("--fea-mesh-size")?;
+    Ok(mesh)
+}
+
 /// The paper's two cases through CalculiX on a coarse mesh, compared with the built-in simulator.
 fn fea_cases(
     a: &DemoArgs,
@@ -301,8 +314,7 @@ fn fea_cases(
 ) -> Result<()> {
     let dir = a.output.join("fea-campaign");
     let cases: Vec<LoadCase> = paper.iter().map(|(_, c)| c.clone()).collect();
-    let mut mesh = softkin_fea::MeshSettings::from_design(design, 3);
-    mesh.size = a.fea_mesh_size;
+    let mesh = fea_mesh(a, design)?;
     let jobs = 2;
     let options = softkin_fea::FeaOptions {
         threads: softkin_fea::threads_per_job(jobs),

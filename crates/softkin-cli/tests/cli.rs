@@ -1838,3 +1838,23 @@ fn a_missing_model_folder_is_named_once() {
     );
     assert_eq!(err.matches("nosuch").count(), 1, "{err}");
 }
+
+/// `demo --fea` checks what the FEA needs (gmsh and ccx on PATH, a mesh size that resolves the
+/// actuator) before the minutes of simulation, fitting and training, and writes nothing.
+#[test]
+fn demo_fea_refuses_a_bad_mesh_size_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(
+        &["demo", "--fea", "--fea-mesh-size", "1m", "--output", "out"],
+        dir.path(),
+    );
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "stdout {out}\nstderr {err}");
+    assert!(
+        err.contains("--fea-mesh-size") || err.contains("--fea needs gmsh"),
+        "{err}"
+    );
+    assert!(out.is_empty(), "{out}");
+    let written: Vec<_> = std::fs::read_dir(dir.path().join("out")).unwrap().collect();
+    assert!(written.is_empty(), "{written:?}");
+}

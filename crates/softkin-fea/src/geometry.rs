@@ -53,8 +53,9 @@ impl MeshSettings {
         }
     }
 
-    /// Check the settings against the design: size positive and not absurdly small (at most
-    /// 10 000 elements along the length), order 1 or 2, at least 3 paths.
+    /// Check the settings against the design: size positive, not absurdly small (at most
+    /// 10 000 elements along the length) nor larger than the actuator's diameter, order 1 or
+    /// 2, at least 3 paths.
     pub fn check(&self, design: &Design) -> Result<(), FeaError> {
         if !(self.size.is_finite() && self.size > 0.0) {
             return Err(FeaError::invalid(
@@ -71,6 +72,19 @@ impl MeshSettings {
                     self.size,
                     design.length,
                     design.length * 1e-4
+                ),
+            ));
+        }
+        // Elements wider than the actuator resolve nothing of its cross-section (gmsh would
+        // mesh it anyway, with the geometry's own points as the only nodes).
+        let diameter = 2.0 * design.outer_radius_base.max(design.outer_radius_tip);
+        if self.size > diameter {
+            return Err(FeaError::invalid(
+                "mesh.size",
+                format!(
+                    "{} m is larger than the actuator's diameter {diameter} m, so no element \
+                     would resolve its walls; give at most {diameter} m (the default is {} m)",
+                    self.size, design.mesh.size
                 ),
             ));
         }

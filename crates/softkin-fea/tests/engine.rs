@@ -86,6 +86,16 @@ fn designs_and_settings_that_cannot_be_meshed_are_refused() {
         .unwrap_err()
         .to_string()
         .contains("mesh.size"));
+    // 1 m elements on a 35 mm actuator (a size in the wrong unit) are refused, not meshed.
+    let huge = MeshSettings {
+        size: 1.0,
+        ..MeshSettings::from_design(&d, 3)
+    };
+    let e = geometry_script(&d, &huge).unwrap_err().to_string();
+    assert!(
+        e.contains("mesh.size") && e.contains("larger than the actuator's diameter 0.035 m"),
+        "{e}"
+    );
     let two_paths = MeshSettings::from_design(&d, 2);
     assert!(geometry_script(&d, &two_paths)
         .unwrap_err()
