@@ -228,6 +228,338 @@ fn table(
     Tensor::from_vec(v, (which.len(), width), &Device::Cpu)
 }
 
+/// Row positions as a u32 index tensor for `index_select`.
+fn to_index(rows: &[usize]) -> candle_core::Result<Tensor> {
+    let idx: Vec<u32> = rows.iter().map(|&r| r as u32).collect();
+    Tensor::from_vec(idx, rows.len(), &Device::Cpu)
+}
+
+/// The rows of a training set, split by a seeded shuffle into training and validation rows.
+struct Split {
+    /// Rows trained on, reshuffled every epoch.
+    train: Vec<usize>,
+    /// Rows held out for validation (the first `validation_fraction` of the shuffle).
+    validation: Vec<usize>,
+}
+
+impl Split {
+    /// Shuffle the `n` (≥ 1) rows with `rng` and hold out `validation_fraction` of them, at
+    /// most `n − 1`.
+    fn new(n: usize, validation_fraction: f64, rng: &mut Rng) -> Split {
+        let mut order: Vec<usize> = (0..n).collect();
+        rng.shuffle(&mut order);
+        let n_val = ((validation_fraction * n as f64).round() as usize).min(n - 1);
+        let (validation, train) = order.split_at(n_val);
+        Split {
+            train: train.to_vec(),
+            validation: validation.to_vec(),
+        }
+    }
+}
+
+/// Mean and standard deviation of inputs and targets over the training rows; the input range
+/// over all rows, validation included (every input the network was shown).
+fn normalisation(set: &TrainingSet, train_rows: &[usize]) -> Normalisation {
+    let (n_in, n_out) = (set.input_len(), set.output_len());
+    let (input_mean, input_std) = mean_std(set.inputs(), n_in, train_rows);
+    let (output_mean, output_std) = mean_std(set.targets(), n_out, train_rows);
+    let all_rows: Vec<usize> = (0..set.len()).collect();
+    let (input_min, input_max) = min_max(set.inputs(), n_in, &all_rows);
+    Normalisation {
+        input_mean,
+        input_std,
+        output_mean,
+        output_std,
+        input_min,
+        input_max,
+    }
+}
+
+/// The standardised training set on candle: every row, and the validation rows.
+struct Tables {
+    /// Standardised inputs of all rows, indexed by row.
+    x_all: Tensor,
+    /// Standardised targets of all rows, indexed by row.
+    y_all: Tensor,
+    /// Standardised inputs and targets of the validation rows; `None` without a split.
+    validation: Option<(Tensor, Tensor)>,
+}
+
+impl Tables {
+    /// Standardise every row of `set` with `norm` and gather the `validation` rows.
+    fn new(
+        set: &TrainingSet,
+        norm: &Normalisation,
+        validation: &[usize],
+    ) -> candle_core::Result<Tables> {
+        let all: Vec<usize> = (0..set.len()).collect();
+        let x_all = table(
+            set.inputs(),
+            set.input_len(),
+            &all,
+            &norm.input_mean,
+            &norm.input_std,
+        )?;
+        let y_all = table(
+            set.targets(),
+            set.output_len(),
+            &all,
+            &norm.output_mean,
+            &norm.output_std,
+        )?;
+        let validation = if validation.is_empty() {
+            None
+        } else {
+            let idx = to_index(validation)?;
+            Some((x_all.index_select(&idx, 0)?, y_all.index_select(&idx, 0)?))
+        };
+        Ok(Tables {
+            x_all,
+            y_all,
+            validation,
+        })
+    }
+}
+
+/// A copy of each layer's weight and bias, as training left them.
+type Snapshot = Vec<(Tensor, Tensor)>;
+
+/// The network in training: its layers as candle variables and the Adam(W) optimiser.
+struct Network {
+    /// `(weight [outputs, inputs], bias [outputs])` of each layer, input side first.
+    layers: Vec<(Var, Var)>,
+    /// Activation of the hidden layers.
+    activation: Activation,
+    /// The optimiser over all layers' variables.
+    opt: AdamW,
+}
+
+impl Network {
+    /// Initialise the layers of `arch` from `rng` (Glorot/He uniform) and the optimiser from
+    /// `params`.
+    fn new(arch: &Architecture, params: &TrainParams, rng: &mut Rng) -> candle_core::Result<Self> {
+        let mut layers = Vec::new();
+        for (fan_in, fan_out) in arch.layer_shapes() {
+            let l = init_layer(rng, fan_in, fan_out, params.activation);
+            let w = Var::from_tensor(&Tensor::from_vec(
+                l.weight,
+                (fan_out, fan_in),
+                &Device::Cpu,
+            )?)?;
+            let b = Var::from_tensor(&Tensor::from_vec(l.bias, fan_out, &Device::Cpu)?)?;
+            layers.push((w, b));
+        }
+        let vars: Vec<Var> = layers
+            .iter()
+            .flat_map(|(w, b)| [w.clone(), b.clone()])
+            .collect();
+        let opt = AdamW::new(
+            vars,
+            ParamsAdamW {
+                lr: params.learning_rate,
+                beta1: params.beta1,
+                beta2: params.beta2,
+                eps: 1e-8,
+                weight_decay: params.weight_decay,
+            },
+        )?;
+        Ok(Network {
+            layers,
+            activation: params.activation,
+            opt,
+        })
+    }
+
+    /// One Adam step per mini-batch of `rows` (in their order); the mean training loss over
+    /// the epoch, each batch weighted by its rows.
+    fn epoch(
+        &mut self,
+        tables: &Tables,
+        rows: &[usize],
+        batch_size: usize,
+    ) -> candle_core::Result<f64> {
+        let mut sum = 0.0;
+        for chunk in rows.chunks(batch_size) {
+            let idx = to_index(chunk)?;
+            let xb = tables.x_all.index_select(&idx, 0)?;
+            let yb = tables.y_all.index_select(&idx, 0)?;
+            let loss = mse(&forward(&self.layers, self.activation, &xb)?, &yb)?;
+            self.opt.backward_step(&loss)?;
+            sum += loss.to_scalar::<f32>()? as f64 * chunk.len() as f64;
+        }
+        Ok(sum / rows.len() as f64)
+    }
+
+    /// The loss on the validation rows; `None` without a split.
+    fn validation_loss(&self, tables: &Tables) -> candle_core::Result<Option<f64>> {
+        let Some((x, y)) = &tables.validation else {
+            return Ok(None);
+        };
+        let loss = mse(&forward(&self.layers, self.activation, x)?, y)?;
+        Ok(Some(loss.to_dtype(DType::F64)?.to_scalar::<f64>()?))
+    }
+
+    /// A copy of the current weights.
+    fn snapshot(&self) -> candle_core::Result<Snapshot> {
+        self.layers
+            .iter()
+            .map(|(w, b)| Ok((w.as_tensor().copy()?, b.as_tensor().copy()?)))
+            .collect()
+    }
+}
+
+/// The error for a non-finite loss in `epoch`: the training loss if it is the non-finite
+/// one, else the monitored loss; `None` while both are finite.
+fn divergence(
+    epoch: usize,
+    train_loss: f64,
+    monitored: f64,
+    learning_rate: f64,
+    params: &TrainParams,
+) -> Option<LearnError> {
+    if monitored.is_finite() && train_loss.is_finite() {
+        return None;
+    }
+    Some(LearnError::Diverged {
+        epoch,
+        loss: if train_loss.is_finite() {
+            monitored
+        } else {
+            train_loss
+        },
+        learning_rate,
+        initial_learning_rate: params.learning_rate,
+    })
+}
+
+/// Early stopping and reduce-on-plateau: the best weights so far, the epochs since, and the
+/// learning rate.
+struct EarlyStopping {
+    /// The weights of the best epoch (the initial weights before the first).
+    best: Snapshot,
+    /// The best monitored loss so far.
+    best_loss: f64,
+    /// The epoch of `best` (0 before the first).
+    best_epoch: usize,
+    /// Epochs since the best one.
+    since_best: usize,
+    /// Epochs since the best one or the last decay, whichever is later.
+    since_decay: usize,
+    /// Plateau epochs between decays: `patience / 4`, at least 1.
+    decay_every: usize,
+    /// The current learning rate.
+    learning_rate: f64,
+}
+
+impl EarlyStopping {
+    /// Nothing seen yet: the network's initial weights, an infinite best loss, the initial
+    /// learning rate of `params`.
+    fn new(net: &Network, params: &TrainParams) -> candle_core::Result<Self> {
+        Ok(EarlyStopping {
+            best: net.snapshot()?,
+            best_loss: f64::INFINITY,
+            best_epoch: 0,
+            since_best: 0,
+            since_decay: 0,
+            decay_every: (params.patience / 4).max(1),
+            learning_rate: params.learning_rate,
+        })
+    }
+
+    /// Whether `monitored` is a new best loss.
+    fn improves(&self, monitored: f64) -> bool {
+        monitored < self.best_loss
+    }
+
+    /// Record the monitored loss of `epoch`: keep the weights of a new best, else count the
+    /// epoch on the plateau and decay the learning rate of `net` every `decay_every` plateau
+    /// epochs. Whether to stop (`patience` epochs without a new best).
+    fn record(
+        &mut self,
+        epoch: usize,
+        monitored: f64,
+        net: &mut Network,
+        params: &TrainParams,
+    ) -> candle_core::Result<bool> {
+        if self.improves(monitored) {
+            self.best_loss = monitored;
+            self.best_epoch = epoch;
+            self.best = net.snapshot()?;
+            self.since_best = 0;
+            self.since_decay = 0;
+            return Ok(false);
+        }
+        self.since_best += 1;
+        self.since_decay += 1;
+        if self.since_best >= params.patience {
+            return Ok(true);
+        }
+        if params.lr_decay < 1.0 && self.since_decay >= self.decay_every {
+            self.learning_rate *= params.lr_decay;
+            net.opt.set_learning_rate(self.learning_rate);
+            self.since_decay = 0;
+        }
+        Ok(false)
+    }
+}
+
+/// The kept weights as plain layers.
+fn layer_weights(best: &Snapshot) -> candle_core::Result<Vec<LayerWeights>> {
+    best.iter()
+        .map(|(w, b)| {
+            let (outputs, inputs) = w.dims2()?;
+            Ok(LayerWeights {
+                inputs,
+                outputs,
+                weight: w.flatten_all()?.to_vec1::<f32>()?,
+                bias: b.to_vec1::<f32>()?,
+            })
+        })
+        .collect()
+}
+
+/// The trained model: the best weights with the metadata of `set`, `params` and the run.
+fn assemble(
+    set: &TrainingSet,
+    params: &TrainParams,
+    arch: Architecture,
+    norm: Normalisation,
+    split: &Split,
+    stopping: EarlyStopping,
+    history: Vec<EpochReport>,
+) -> Result<TrainedModel, LearnError> {
+    let weights = layer_weights(&stopping.best)?;
+    let epochs_run = history.len();
+    let metadata = ModelMetadata {
+        format: MODEL_FORMAT.to_string(),
+        version: MODEL_VERSION,
+        representation: set.model(),
+        inputs: set.input_spec().clone(),
+        output_names: set.output_names().to_vec(),
+        architecture: arch,
+        normalisation: norm,
+        train_params: params.clone(),
+        training: TrainingSummary {
+            train_rows: split.train.len(),
+            validation_rows: split.validation.len(),
+            validation_ids: split
+                .validation
+                .iter()
+                .map(|&r| set.ids()[r].clone())
+                .collect(),
+            epochs_run,
+            best_epoch: stopping.best_epoch,
+            best_loss: stopping.best_loss,
+            stopped_early: epochs_run < params.epochs,
+            history,
+        },
+        rejected: set.rejected().to_vec(),
+        source: set.source().clone(),
+        weights_checksum: None,
+    };
+    TrainedModel::from_parts(metadata, weights)
+}
+
 /// Train a multi-layer perceptron on `set`: check `params`; split off the validation rows
 /// (seeded shuffle); standardise inputs and targets from the training rows; initialise the
 /// weights from the seed (Glorot/He uniform, by softkin's own PRNG, not candle's); run Adam
@@ -244,200 +576,44 @@ pub fn fit_with(
     mut on_epoch: impl FnMut(&EpochReport),
 ) -> Result<TrainedModel, LearnError> {
     params.check()?;
-    let n = set.len();
-    if n == 0 {
+    if set.is_empty() {
         return Err(LearnError::Dataset("the training set has no rows".into()));
     }
+    // One stream, drawn in this order: the split, the initial weights, the batch orders.
     let mut rng = Rng::new(params.seed);
-    let mut order: Vec<usize> = (0..n).collect();
-    rng.shuffle(&mut order);
-    let n_val = ((params.validation_fraction * n as f64).round() as usize).min(n - 1);
-    let (val_rows, train_rows) = order.split_at(n_val);
-    let mut train_rows = train_rows.to_vec();
-    let val_rows = val_rows.to_vec();
-    let (n_in, n_out) = (set.input_len(), set.output_len());
-    let (input_mean, input_std) = mean_std(set.inputs(), n_in, &train_rows);
-    let (output_mean, output_std) = mean_std(set.targets(), n_out, &train_rows);
-    // The range over all rows, validation included: every input the network was shown.
-    let all_rows: Vec<usize> = (0..set.len()).collect();
-    let (input_min, input_max) = min_max(set.inputs(), n_in, &all_rows);
-    let norm = Normalisation {
-        input_mean,
-        input_std,
-        output_mean,
-        output_std,
-        input_min,
-        input_max,
-    };
+    let mut split = Split::new(set.len(), params.validation_fraction, &mut rng);
+    let norm = normalisation(set, &split.train);
     let arch = Architecture {
-        inputs: n_in,
+        inputs: set.input_len(),
         hidden: params.hidden.clone(),
-        outputs: n_out,
+        outputs: set.output_len(),
         activation: params.activation,
     };
-
-    // Tensors of the whole training and validation tables, indexed by position.
-    let all: Vec<usize> = (0..n).collect();
-    let x_all = table(set.inputs(), n_in, &all, &norm.input_mean, &norm.input_std)?;
-    let y_all = table(
-        set.targets(),
-        n_out,
-        &all,
-        &norm.output_mean,
-        &norm.output_std,
-    )?;
-    let to_index = |rows: &[usize]| -> candle_core::Result<Tensor> {
-        let idx: Vec<u32> = rows.iter().map(|&r| r as u32).collect();
-        Tensor::from_vec(idx, rows.len(), &Device::Cpu)
-    };
-    let (x_val, y_val) = if n_val > 0 {
-        let idx = to_index(&val_rows)?;
-        (
-            Some(x_all.index_select(&idx, 0)?),
-            Some(y_all.index_select(&idx, 0)?),
-        )
-    } else {
-        (None, None)
-    };
-
-    let mut layers = Vec::new();
-    for (fan_in, fan_out) in arch.layer_shapes() {
-        let l = init_layer(&mut rng, fan_in, fan_out, params.activation);
-        let w = Var::from_tensor(&Tensor::from_vec(
-            l.weight,
-            (fan_out, fan_in),
-            &Device::Cpu,
-        )?)?;
-        let b = Var::from_tensor(&Tensor::from_vec(l.bias, fan_out, &Device::Cpu)?)?;
-        layers.push((w, b));
-    }
-    let vars: Vec<Var> = layers
-        .iter()
-        .flat_map(|(w, b)| [w.clone(), b.clone()])
-        .collect();
-    let mut opt = AdamW::new(
-        vars,
-        ParamsAdamW {
-            lr: params.learning_rate,
-            beta1: params.beta1,
-            beta2: params.beta2,
-            eps: 1e-8,
-            weight_decay: params.weight_decay,
-        },
-    )?;
-
-    let snapshot = |layers: &[(Var, Var)]| -> candle_core::Result<Vec<(Tensor, Tensor)>> {
-        layers
-            .iter()
-            .map(|(w, b)| Ok((w.as_tensor().copy()?, b.as_tensor().copy()?)))
-            .collect()
-    };
-    let mut best = snapshot(&layers)?;
-    let mut best_loss = f64::INFINITY;
-    let mut best_epoch = 0;
-    let mut since_best = 0;
-    let mut since_decay = 0;
-    let decay_every = (params.patience / 4).max(1);
+    let tables = Tables::new(set, &norm, &split.validation)?;
+    let mut net = Network::new(&arch, params, &mut rng)?;
+    let mut stopping = EarlyStopping::new(&net, params)?;
     let mut history = Vec::new();
-    let mut lr = params.learning_rate;
     for epoch in 1..=params.epochs {
-        rng.shuffle(&mut train_rows);
-        let mut sum = 0.0;
-        for chunk in train_rows.chunks(params.batch_size) {
-            let idx = to_index(chunk)?;
-            let xb = x_all.index_select(&idx, 0)?;
-            let yb = y_all.index_select(&idx, 0)?;
-            let loss = mse(&forward(&layers, params.activation, &xb)?, &yb)?;
-            opt.backward_step(&loss)?;
-            sum += loss.to_scalar::<f32>()? as f64 * chunk.len() as f64;
-        }
-        let train_loss = sum / train_rows.len() as f64;
-        let validation_loss = match (&x_val, &y_val) {
-            (Some(x), Some(y)) => Some(
-                mse(&forward(&layers, params.activation, x)?, y)?
-                    .to_dtype(DType::F64)?
-                    .to_scalar::<f64>()?,
-            ),
-            _ => None,
-        };
+        rng.shuffle(&mut split.train);
+        let train_loss = net.epoch(&tables, &split.train, params.batch_size)?;
+        let validation_loss = net.validation_loss(&tables)?;
         let monitored = validation_loss.unwrap_or(train_loss);
-        if !monitored.is_finite() || !train_loss.is_finite() {
-            return Err(LearnError::Diverged {
-                epoch,
-                loss: if train_loss.is_finite() {
-                    monitored
-                } else {
-                    train_loss
-                },
-                learning_rate: lr,
-                initial_learning_rate: params.learning_rate,
-            });
+        let lr = stopping.learning_rate;
+        if let Some(e) = divergence(epoch, train_loss, monitored, lr, params) {
+            return Err(e);
         }
-        let is_best = monitored < best_loss;
         let report = EpochReport {
             epoch,
             train_loss,
             validation_loss,
             learning_rate: lr,
-            best: is_best,
+            best: stopping.improves(monitored),
         };
         history.push(report);
         on_epoch(&report);
-        if is_best {
-            best_loss = monitored;
-            best_epoch = epoch;
-            best = snapshot(&layers)?;
-            since_best = 0;
-            since_decay = 0;
-        } else {
-            since_best += 1;
-            since_decay += 1;
-            if since_best >= params.patience {
-                break;
-            }
-            if params.lr_decay < 1.0 && since_decay >= decay_every {
-                lr *= params.lr_decay;
-                opt.set_learning_rate(lr);
-                since_decay = 0;
-            }
+        if stopping.record(epoch, monitored, &mut net, params)? {
+            break;
         }
     }
-
-    let weights = best
-        .iter()
-        .map(|(w, b)| {
-            let (outputs, inputs) = w.dims2()?;
-            Ok(LayerWeights {
-                inputs,
-                outputs,
-                weight: w.flatten_all()?.to_vec1::<f32>()?,
-                bias: b.to_vec1::<f32>()?,
-            })
-        })
-        .collect::<candle_core::Result<Vec<_>>>()?;
-    let epochs_run = history.len();
-    let metadata = ModelMetadata {
-        format: MODEL_FORMAT.to_string(),
-        version: MODEL_VERSION,
-        representation: set.model(),
-        inputs: set.input_spec().clone(),
-        output_names: set.output_names().to_vec(),
-        architecture: arch,
-        normalisation: norm,
-        train_params: params.clone(),
-        training: TrainingSummary {
-            train_rows: train_rows.len(),
-            validation_rows: n_val,
-            validation_ids: val_rows.iter().map(|&r| set.ids()[r].clone()).collect(),
-            epochs_run,
-            best_epoch,
-            best_loss,
-            stopped_early: epochs_run < params.epochs,
-            history,
-        },
-        rejected: set.rejected().to_vec(),
-        source: set.source().clone(),
-        weights_checksum: None,
-    };
-    TrainedModel::from_parts(metadata, weights)
+    assemble(set, params, arch, norm, &split, stopping, history)
 }
