@@ -11,7 +11,7 @@ use crate::{LearnError, ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION
 use candle_core::{DType, Device, Tensor};
 use softkin::files::AtomicFile;
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The weights' file name in a model folder.
 pub const WEIGHTS_FILE: &str = "model.safetensors";
@@ -76,108 +76,22 @@ impl TrainedModel {
     /// missing, unreadable or corrupt, or how the metadata and the weights disagree.
     pub fn load(dir: impl AsRef<Path>) -> Result<TrainedModel, LearnError> {
         let dir = dir.as_ref();
-        if !dir.is_dir() {
-            return Err(file_error(if dir.exists() {
-                format!(
-                    "{} is not a folder; a model is a folder with {METADATA_FILE} and {WEIGHTS_FILE}",
-                    dir.display()
-                )
-            } else {
-                format!("the model folder {} does not exist", dir.display())
-            }));
-        }
-        let meta_path = dir.join(METADATA_FILE);
-        let weights_path = dir.join(WEIGHTS_FILE);
-        for p in [&meta_path, &weights_path] {
-            if !p.is_file() {
-                return Err(file_error(format!(
-                    "{} has no {}: is it a model folder written by `softkin train`?",
-                    dir.display(),
-                    p.file_name().and_then(|n| n.to_str()).unwrap_or_default()
-                )));
-            }
-        }
-        let text = std::fs::read_to_string(&meta_path)
-            .map_err(|e| file_error(format!("cannot read {}: {e}", meta_path.display())))?;
-        let value: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| file_error(format!("{} is not valid JSON: {e}", meta_path.display())))?;
-        match value.get("format").and_then(|f| f.as_str()) {
-            Some(MODEL_FORMAT) => {}
-            other => {
-                return Err(file_error(format!(
-                    "{} is not a softkin model: its `format` is {}, not \"{MODEL_FORMAT}\"",
-                    meta_path.display(),
-                    other.map_or("missing".into(), |f| format!("{f:?}"))
-                )))
-            }
-        }
-        match value.get("version").and_then(|v| v.as_u64()) {
-            Some(v) if (1..=MODEL_VERSION as u64).contains(&v) => {}
-            other => {
-                return Err(file_error(format!(
-                "{} has model format version {}; this softkin reads versions 1 to {MODEL_VERSION}",
-                meta_path.display(),
-                other.map_or("(missing)".into(), |v| v.to_string())
-            )))
-            }
-        }
-        let mut metadata: ModelMetadata = serde_json::from_value(value).map_err(|e| {
-            file_error(format!(
-                "{} is not valid model metadata: {e}",
-                meta_path.display()
-            ))
-        })?;
+        let (meta_path, weights_path) = model_files(dir)?;
+        let mut metadata = read_metadata(&meta_path)?;
         let bytes = std::fs::read(&weights_path)
             .map_err(|e| file_error(format!("cannot read {}: {e}", weights_path.display())))?;
-        let corrupt = |e: String| file_error(format!("{} is corrupt: {e}", weights_path.display()));
         let tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)
-            .map_err(|e| corrupt(e.to_string()))?;
+            .map_err(|e| corrupt(&weights_path, e.to_string()))?;
         // A property of the files, not of the model: checked, then dropped, so that a loaded
         // model equals the one saved.
         if let Some(want) = metadata.weights_checksum.take() {
-            let got = softkin_sim::design::fnv1a64(&bytes);
-            if got != want {
-                return Err(file_error(format!(
-                    "{} does not match its metadata: checksum {got}, {} records {want}. The \
-                     weights were changed, or they and the metadata come from different \
-                     trainings (an interrupted save); train again",
-                    weights_path.display(),
-                    meta_path.display()
-                )));
-            }
+            check_checksum(&bytes, &want, &weights_path, &meta_path)?;
         }
-        let shapes = metadata.architecture.layer_shapes();
-        let expected: usize = 2 * shapes.len();
-        if tensors.len() != expected {
-            return Err(corrupt(format!(
-                "it holds {} tensors; the metadata's architecture needs {expected}",
-                tensors.len()
-            )));
-        }
-        let mut layers = Vec::with_capacity(shapes.len());
-        for (i, &(inputs, outputs)) in shapes.iter().enumerate() {
-            let get = |name: String, dims: &[usize]| -> Result<Vec<f32>, LearnError> {
-                let t = tensors.get(&name).ok_or_else(|| {
-                    corrupt(format!(
-                        "it has no tensor {name} (the metadata's architecture needs it)"
-                    ))
-                })?;
-                if t.dtype() != DType::F32 || t.dims() != dims {
-                    return Err(corrupt(format!(
-                        "{name} is {:?} {:?}; the metadata's architecture needs F32 {dims:?}",
-                        t.dtype(),
-                        t.dims()
-                    )));
-                }
-                Ok(t.flatten_all()?.to_vec1::<f32>()?)
-            };
-            layers.push(LayerWeights {
-                inputs,
-                outputs,
-                weight: get(format!("layers.{i}.weight"), &[outputs, inputs])?,
-                bias: get(format!("layers.{i}.bias"), &[outputs])?,
-            });
-        }
+        let layers = layers_from(
+            &tensors,
+            &metadata.architecture.layer_shapes(),
+            &weights_path,
+        )?;
         TrainedModel::from_parts(metadata, layers)
             .map_err(|e| file_error(format!("{}: {e}", dir.display())))
     }
@@ -192,4 +106,152 @@ impl TrainedModel {
         m.require_representation(model)?;
         Ok(m)
     }
+}
+
+/// The metadata and weights files of the model folder `dir`; an error unless the folder
+/// exists and holds both.
+fn model_files(dir: &Path) -> Result<(PathBuf, PathBuf), LearnError> {
+    if !dir.is_dir() {
+        return Err(file_error(if dir.exists() {
+            format!(
+                "{} is not a folder; a model is a folder with {METADATA_FILE} and {WEIGHTS_FILE}",
+                dir.display()
+            )
+        } else {
+            format!("the model folder {} does not exist", dir.display())
+        }));
+    }
+    let meta_path = dir.join(METADATA_FILE);
+    let weights_path = dir.join(WEIGHTS_FILE);
+    for p in [&meta_path, &weights_path] {
+        if !p.is_file() {
+            return Err(file_error(format!(
+                "{} has no {}: is it a model folder written by `softkin train`?",
+                dir.display(),
+                p.file_name().and_then(|n| n.to_str()).unwrap_or_default()
+            )));
+        }
+    }
+    Ok((meta_path, weights_path))
+}
+
+/// Read `model.json` at `meta_path`: JSON, a softkin model of a version this crate reads,
+/// then the metadata itself.
+fn read_metadata(meta_path: &Path) -> Result<ModelMetadata, LearnError> {
+    let text = std::fs::read_to_string(meta_path)
+        .map_err(|e| file_error(format!("cannot read {}: {e}", meta_path.display())))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| file_error(format!("{} is not valid JSON: {e}", meta_path.display())))?;
+    check_format_and_version(&value, meta_path)?;
+    serde_json::from_value(value).map_err(|e| {
+        file_error(format!(
+            "{} is not valid model metadata: {e}",
+            meta_path.display()
+        ))
+    })
+}
+
+/// Check the `format` tag and the `version` (1 to [`MODEL_VERSION`]) of the metadata `value`
+/// read from `meta_path`.
+fn check_format_and_version(value: &serde_json::Value, meta_path: &Path) -> Result<(), LearnError> {
+    match value.get("format").and_then(|f| f.as_str()) {
+        Some(MODEL_FORMAT) => {}
+        other => {
+            return Err(file_error(format!(
+                "{} is not a softkin model: its `format` is {}, not \"{MODEL_FORMAT}\"",
+                meta_path.display(),
+                other.map_or("missing".into(), |f| format!("{f:?}"))
+            )))
+        }
+    }
+    match value.get("version").and_then(|v| v.as_u64()) {
+        Some(v) if (1..=MODEL_VERSION as u64).contains(&v) => Ok(()),
+        other => Err(file_error(format!(
+            "{} has model format version {}; this softkin reads versions 1 to {MODEL_VERSION}",
+            meta_path.display(),
+            other.map_or("(missing)".into(), |v| v.to_string())
+        ))),
+    }
+}
+
+/// The error for a weights file at `weights_path` that cannot be used, and `why`.
+fn corrupt(weights_path: &Path, why: String) -> LearnError {
+    file_error(format!("{} is corrupt: {why}", weights_path.display()))
+}
+
+/// Check the weights file's `bytes` against the checksum `want` that `meta_path` records.
+fn check_checksum(
+    bytes: &[u8],
+    want: &str,
+    weights_path: &Path,
+    meta_path: &Path,
+) -> Result<(), LearnError> {
+    let got = softkin_sim::design::fnv1a64(bytes);
+    if got != want {
+        return Err(file_error(format!(
+            "{} does not match its metadata: checksum {got}, {} records {want}. The \
+             weights were changed, or they and the metadata come from different \
+             trainings (an interrupted save); train again",
+            weights_path.display(),
+            meta_path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// The layers of `shapes` (`(inputs, outputs)` each) from the `tensors` of the weights file
+/// at `weights_path`: exactly a weight and a bias per layer.
+fn layers_from(
+    tensors: &HashMap<String, Tensor>,
+    shapes: &[(usize, usize)],
+    weights_path: &Path,
+) -> Result<Vec<LayerWeights>, LearnError> {
+    let expected: usize = 2 * shapes.len();
+    if tensors.len() != expected {
+        return Err(corrupt(
+            weights_path,
+            format!(
+                "it holds {} tensors; the metadata's architecture needs {expected}",
+                tensors.len()
+            ),
+        ));
+    }
+    let get = |name: String, dims: &[usize]| tensor_values(tensors, name, dims, weights_path);
+    let mut layers = Vec::with_capacity(shapes.len());
+    for (i, &(inputs, outputs)) in shapes.iter().enumerate() {
+        layers.push(LayerWeights {
+            inputs,
+            outputs,
+            weight: get(format!("layers.{i}.weight"), &[outputs, inputs])?,
+            bias: get(format!("layers.{i}.bias"), &[outputs])?,
+        });
+    }
+    Ok(layers)
+}
+
+/// The values of the tensor `name` of the weights file at `weights_path`, which must be F32
+/// of shape `dims`.
+fn tensor_values(
+    tensors: &HashMap<String, Tensor>,
+    name: String,
+    dims: &[usize],
+    weights_path: &Path,
+) -> Result<Vec<f32>, LearnError> {
+    let t = tensors.get(&name).ok_or_else(|| {
+        corrupt(
+            weights_path,
+            format!("it has no tensor {name} (the metadata's architecture needs it)"),
+        )
+    })?;
+    if t.dtype() != DType::F32 || t.dims() != dims {
+        return Err(corrupt(
+            weights_path,
+            format!(
+                "{name} is {:?} {:?}; the metadata's architecture needs F32 {dims:?}",
+                t.dtype(),
+                t.dims()
+            ),
+        ));
+    }
+    Ok(t.flatten_all()?.to_vec1::<f32>()?)
 }
