@@ -138,6 +138,10 @@ macro_rules! with_backend {
 }
 pub(crate) use with_backend;
 
+/// What drawing on a backend `DB` returns.
+pub(crate) type DrawResult<DB> =
+    Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
 /// The colour of the `i`-th model series.
 pub(crate) fn series_colour(i: usize) -> RGBColor {
     const C: [RGBColor; 6] = [

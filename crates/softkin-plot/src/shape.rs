@@ -1,9 +1,11 @@
 //! One sample's shape with the fitted models (paper Figs. 4–5), in four views.
 
-use crate::{draw_err, font, series_colour, with_backend, PlotError};
+use crate::{draw_err, font, series_colour, with_backend, DrawResult, PlotError};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use softkin::{Point3, Vector3};
+use std::ops::Range;
 use std::path::Path;
 
 /// A tip frame drawn as short arrows: tangent t, normal n, binormal b (each optional but t).
@@ -223,8 +225,6 @@ fn draw<DB: DrawingBackend>(
     Ok(())
 }
 
-type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
-
 fn legend<DB: DrawingBackend>(band: &DrawingArea<DB, Shift>, plot: &ShapePlot) -> DrawResult<DB> {
     band.draw(&Text::new(plot.title.clone(), (15, 8), font(20)))?;
     let mut x = 15;
@@ -257,17 +257,53 @@ fn legend<DB: DrawingBackend>(band: &DrawingArea<DB, Shift>, plot: &ShapePlot) -
     Ok(())
 }
 
+/// The chart of one view: both axes in mm.
+type ViewChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// One view of the figure in `panel`: its axes, then the data and the tip frames.
 fn draw_view<DB: DrawingBackend>(
     panel: &DrawingArea<DB, Shift>,
     plot: &ShapePlot,
     view: View,
     arrow: f64,
 ) -> DrawResult<DB> {
+    let layout = Layout::of(view);
+    let (x, y) = layout.ranges(&view_points(plot, view, arrow), panel.dim_in_pixel());
+    let mut chart = ChartBuilder::on(panel)
+        .margin(layout.margin)
+        .caption(view.caption(), font(16))
+        .x_label_area_size(layout.x_label)
+        .y_label_area_size(layout.y_label)
+        .build_cartesian_2d(x, y)?;
+    if matches!(view, View::Iso) {
+        iso_axes(&mut chart, arrow)?;
+    } else {
+        let (xd, yd) = view.labels();
+        chart
+            .configure_mesh()
+            .x_desc(xd)
+            .y_desc(yd)
+            .light_line_style(RGBColor(235, 235, 235))
+            .label_style(font(12))
+            .axis_desc_style(font(13))
+            .draw()?;
+    }
+    draw_curves(&mut chart, plot, view)?;
+    // Tip frames: models first, the reference on top with letters.
+    for (i, m) in plot.models.iter().enumerate() {
+        triad(&mut chart, &m.tip, series_colour(i), arrow, view, false)?;
+    }
+    triad(&mut chart, &plot.reference, BLACK, arrow, view, true)?;
+    Ok(())
+}
+
+/// Everything drawn in `view`, projected `[mm]`, for the ranges: tip frames with arrows of
+/// length `arrow`, backbone, surface paths, model curves, and the isometric view's axes.
+fn view_points(plot: &ShapePlot, view: View, arrow: f64) -> Vec<(f64, f64)> {
     let p2 = |p: &Vector3| view.project(p);
-    // Everything drawn, for the ranges.
     let mut pts: Vec<(f64, f64)> = Vec::new();
     let triads = std::iter::once(&plot.reference).chain(plot.models.iter().map(|m| &m.tip));
-    for tri in triads.clone() {
+    for tri in triads {
         let o = mm(&tri.origin);
         pts.push(p2(&o));
         for v in [Some(tri.t), tri.n, tri.b].into_iter().flatten() {
@@ -287,68 +323,89 @@ fn draw_view<DB: DrawingBackend>(
             pts.push(p2(&(axis * arrow)));
         }
     }
-    let (mut x0, mut x1, mut y0, mut y1) = pts.iter().fold(
-        (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ),
-        |(a, b, c, d), (x, y)| (a.min(*x), b.max(*x), c.min(*y), d.max(*y)),
-    );
-    // Equal scales: widen the narrower range to the plotting area's aspect.
-    let iso = matches!(view, View::Iso);
-    let (margin, xl, yl, cap) = (
-        10u32,
-        if iso { 0 } else { 38 },
-        if iso { 0 } else { 55 },
-        26u32,
-    );
-    let (w, h) = panel.dim_in_pixel();
-    let pw = (w.saturating_sub(2 * margin + yl)).max(10) as f64;
-    let ph = (h.saturating_sub(2 * margin + xl + cap)).max(10) as f64;
-    let pad = 0.06 * (x1 - x0).max(y1 - y0).max(1.0);
-    x0 -= pad;
-    x1 += pad;
-    y0 -= pad;
-    y1 += pad;
-    let scale = ((x1 - x0) / pw).max((y1 - y0) / ph);
-    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-    let (hx, hy) = (0.5 * scale * pw, 0.5 * scale * ph);
-    let mut chart = ChartBuilder::on(panel)
-        .margin(margin)
-        .caption(view.caption(), font(16))
-        .x_label_area_size(xl)
-        .y_label_area_size(yl)
-        .build_cartesian_2d(cx - hx..cx + hx, cy - hy..cy + hy)?;
-    if !iso {
-        let (xd, yd) = view.labels();
-        chart
-            .configure_mesh()
-            .x_desc(xd)
-            .y_desc(yd)
-            .light_line_style(RGBColor(235, 235, 235))
-            .label_style(font(12))
-            .axis_desc_style(font(13))
-            .draw()?;
-    } else {
-        for (axis, name) in [
-            (Vector3::x(), "x"),
-            (Vector3::y(), "y"),
-            (Vector3::z(), "z"),
-        ] {
-            let end = p2(&(axis * arrow));
-            chart.draw_series(std::iter::once(PathElement::new(
-                vec![(0.0, 0.0), end],
-                RGBColor(120, 120, 120).stroke_width(1),
-            )))?;
-            chart.draw_series(std::iter::once(Text::new(name, end, font(13))))?;
+    pts
+}
+
+/// The space of a view's chart around its plotting area `[px]`.
+struct Layout {
+    /// Margin on every side.
+    margin: u32,
+    /// Height of the x label area (0 in the isometric view, which has no axes).
+    x_label: u32,
+    /// Width of the y label area (0 in the isometric view).
+    y_label: u32,
+    /// Height of the caption.
+    caption: u32,
+}
+
+impl Layout {
+    /// The layout of `view`.
+    fn of(view: View) -> Layout {
+        let iso = matches!(view, View::Iso);
+        Layout {
+            margin: 10,
+            x_label: if iso { 0 } else { 38 },
+            y_label: if iso { 0 } else { 55 },
+            caption: 26,
         }
     }
+
+    /// The x and y ranges `[mm]` that show `pts` with a 6 % pad at equal scales in a panel
+    /// of `(w, h)` pixels: the narrower range widened to the plotting area's aspect.
+    fn ranges(&self, pts: &[(f64, f64)], (w, h): (u32, u32)) -> (Range<f64>, Range<f64>) {
+        let (mut x0, mut x1, mut y0, mut y1) = pts.iter().fold(
+            (
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ),
+            |(a, b, c, d), (x, y)| (a.min(*x), b.max(*x), c.min(*y), d.max(*y)),
+        );
+        let pw = (w.saturating_sub(2 * self.margin + self.y_label)).max(10) as f64;
+        let ph = (h.saturating_sub(2 * self.margin + self.x_label + self.caption)).max(10) as f64;
+        let pad = 0.06 * (x1 - x0).max(y1 - y0).max(1.0);
+        x0 -= pad;
+        x1 += pad;
+        y0 -= pad;
+        y1 += pad;
+        let scale = ((x1 - x0) / pw).max((y1 - y0) / ph);
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let (hx, hy) = (0.5 * scale * pw, 0.5 * scale * ph);
+        (cx - hx..cx + hx, cy - hy..cy + hy)
+    }
+}
+
+/// The isometric view's stand-in for axes: grey x, y, z arrows of length `arrow` from the
+/// origin, lettered.
+fn iso_axes<DB: DrawingBackend>(chart: &mut ViewChart<'_, DB>, arrow: f64) -> DrawResult<DB> {
+    for (axis, name) in [
+        (Vector3::x(), "x"),
+        (Vector3::y(), "y"),
+        (Vector3::z(), "z"),
+    ] {
+        let end = View::Iso.project(&(axis * arrow));
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, 0.0), end],
+            RGBColor(120, 120, 120).stroke_width(1),
+        )))?;
+        chart.draw_series(std::iter::once(Text::new(name, end, font(13))))?;
+    }
+    Ok(())
+}
+
+/// The surface paths in grey (broken at missing markers), the model curves in their colours,
+/// and the backbone points as circles, in `view`.
+fn draw_curves<DB: DrawingBackend>(
+    chart: &mut ViewChart<'_, DB>,
+    plot: &ShapePlot,
+    view: View,
+) -> DrawResult<DB> {
+    let p2 = |p: &Point3| view.project(&mm(p));
     let grey = RGBColor(160, 160, 160);
     for path in &plot.paths {
         for run in path.split(Option::is_none) {
-            let line: Vec<(f64, f64)> = run.iter().flatten().map(|p| p2(&mm(p))).collect();
+            let line: Vec<(f64, f64)> = run.iter().flatten().map(p2).collect();
             if line.len() > 1 {
                 chart.draw_series(std::iter::once(PathElement::new(
                     line,
@@ -358,7 +415,7 @@ fn draw_view<DB: DrawingBackend>(
         }
     }
     for (i, m) in plot.models.iter().enumerate() {
-        let line: Vec<(f64, f64)> = m.points.iter().map(|p| p2(&mm(p))).collect();
+        let line: Vec<(f64, f64)> = m.points.iter().map(p2).collect();
         chart.draw_series(std::iter::once(PathElement::new(
             line,
             series_colour(i).stroke_width(2),
@@ -367,21 +424,15 @@ fn draw_view<DB: DrawingBackend>(
     chart.draw_series(
         plot.backbone
             .iter()
-            .map(|p| Circle::new(p2(&mm(p)), 3, BLACK.stroke_width(1))),
+            .map(|p| Circle::new(p2(p), 3, BLACK.stroke_width(1))),
     )?;
-    // Tip frames: models first, the reference on top with letters.
-    for (i, m) in plot.models.iter().enumerate() {
-        triad(&mut chart, &m.tip, series_colour(i), arrow, view, false)?;
-    }
-    triad(&mut chart, &plot.reference, BLACK, arrow, view, true)?;
     Ok(())
 }
 
+/// Tip frame `tri` in `view`: t, n, b arrows of length `arrow` in `colour`, thicker and
+/// lettered if `letters`.
 fn triad<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut ViewChart<'_, DB>,
     tri: &TipTriad,
     colour: RGBColor,
     arrow: f64,
