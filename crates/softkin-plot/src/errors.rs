@@ -1,6 +1,7 @@
 //! Error distributions over a dataset, per model: box plots.
 
-use crate::{draw_err, font, series_colour, with_backend, PlotError};
+use crate::{draw_err, font, series_colour, with_backend, DrawResult, PlotError};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -54,6 +55,17 @@ pub fn render_errors(
     with_backend!(path, size, |root| draw(&root, series, path))
 }
 
+/// The panels: each quantity's axis label and its values per sample (deviation in mm).
+const QUANTITIES: [Quantity; 4] = [
+    ("mean deviation [mm]", |s| {
+        s.mean_deviation.iter().map(|v| v * 1e3).collect()
+    }),
+    ("tip tangent error [°]", |s| s.tangent.clone()),
+    ("tip normal error [°]", |s| s.normal.clone()),
+    ("tip binormal error [°]", |s| s.binormal.clone()),
+];
+
+/// The whole figure: a title naming the models and their sample counts over four panels.
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     series: &[ErrorSeries],
@@ -73,28 +85,30 @@ fn draw<DB: DrawingBackend>(
     ))
     .map_err(&e)?;
     let panels = rest.split_evenly((2, 2));
-    let names: Vec<String> = series.iter().map(|s| s.name.clone()).collect();
-    let quantities: [Quantity; 4] = [
-        ("mean deviation [mm]", |s| {
-            s.mean_deviation.iter().map(|v| v * 1e3).collect()
-        }),
-        ("tip tangent error [°]", |s| s.tangent.clone()),
-        ("tip normal error [°]", |s| s.normal.clone()),
-        ("tip binormal error [°]", |s| s.binormal.clone()),
-    ];
-    for (panel, (label, get)) in panels.iter().zip(quantities.iter()) {
-        let stats: Vec<Option<[f64; 5]>> = series.iter().map(|s| five(&get(s))).collect();
-        let hi = stats.iter().flatten().map(|f| f[4]).fold(0.0f64, f64::max);
-        if hi <= 0.0 {
-            panel
-                .draw(&Text::new(
-                    format!("{label}: no values"),
-                    (20, 20),
-                    font(15),
-                ))
-                .map_err(&e)?;
-            continue;
-        }
+    for (panel, quantity) in panels.iter().zip(QUANTITIES.iter()) {
+        draw_panel(panel, series, quantity).map_err(&e)?;
+    }
+    Ok(())
+}
+
+/// The chart of one panel: model index across, the quantity on a log axis.
+type BoxChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, LogCoord<f64>>>;
+
+/// A panel's log axis: the values it shows and the floor that smaller ones are drawn at.
+#[derive(Clone, Copy)]
+struct LogAxis {
+    /// The smallest value shown (before the margin of a factor 2).
+    lo: f64,
+    /// The largest value of the panel.
+    hi: f64,
+    /// 1e-6 of `hi`: smaller values are drawn here.
+    floor: f64,
+}
+
+impl LogAxis {
+    /// The axis for `stats` whose largest value is `hi` (> 0): down to the smallest value
+    /// or the floor, and at least a decade and a half.
+    fn new(stats: &[Option<[f64; 5]>], hi: f64) -> LogAxis {
         let floor = hi * 1e-6;
         let lo = stats
             .iter()
@@ -104,91 +118,132 @@ fn draw<DB: DrawingBackend>(
             .max(floor)
             // At least a decade and a half, so that the log axis shows labelled decades.
             .min(hi / 30.0);
-        let clamp = |v: f64| v.max(floor);
-        let n = series.len();
-        let names = names.clone();
-        let mut chart = ChartBuilder::on(panel)
-            .margin(12)
-            .x_label_area_size(35)
-            .y_label_area_size(70)
-            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, (lo / 2.0..hi * 2.0).log_scale())
-            .map_err(&e)?;
-        // A model whose every value is below the floor (the spline's tip tangent, exact to
-        // round-off) gets a note instead of a box; values below it in a box drawn at it.
-        let partly_below = stats
-            .iter()
-            .flatten()
-            .any(|f| f[0] < floor && f[4] >= floor);
-        let desc = if partly_below {
-            format!("{label} (values below {floor:.0e} drawn at it)")
-        } else {
-            label.to_string()
+        LogAxis { lo, hi, floor }
+    }
+
+    /// `v`, or the floor if it is below it.
+    fn clamp(self, v: f64) -> f64 {
+        v.max(self.floor)
+    }
+}
+
+/// One panel: the box plots of one quantity per model, or a note when it has no values.
+fn draw_panel<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    series: &[ErrorSeries],
+    (label, get): &Quantity,
+) -> DrawResult<DB> {
+    let stats: Vec<Option<[f64; 5]>> = series.iter().map(|s| five(&get(s))).collect();
+    let hi = stats.iter().flatten().map(|f| f[4]).fold(0.0f64, f64::max);
+    if hi <= 0.0 {
+        panel.draw(&Text::new(
+            format!("{label}: no values"),
+            (20, 20),
+            font(15),
+        ))?;
+        return Ok(());
+    }
+    let axis = LogAxis::new(&stats, hi);
+    let names: Vec<String> = series.iter().map(|s| s.name.clone()).collect();
+    let mut chart = panel_axes(panel, names, &stats, label, axis)?;
+    for (i, f) in stats.iter().enumerate() {
+        let Some(f) = *f else {
+            continue;
         };
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n)
-            .x_label_formatter(&move |x| {
-                let i = x.round();
-                if (x - i).abs() < 1e-6 && i >= 0.0 {
-                    names.get(i as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
-            .y_labels(10)
-            .y_label_formatter(&|v| crate::tick(*v))
-            .y_desc(desc)
-            .label_style(font(13))
-            .axis_desc_style(font(14))
-            .draw()
-            .map_err(&e)?;
-        for (i, f) in stats.iter().enumerate() {
-            let Some([min, q1, med, q3, max]) = *f else {
-                continue;
-            };
-            let x = i as f64;
-            let c = series_colour(i);
-            if max < floor {
-                let note = if max == 0.0 {
-                    "exactly 0".to_string()
-                } else {
-                    format!("all ≤ {}", crate::tick(max))
-                };
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        note,
-                        (x - 0.2, lo),
-                        font(14).color(&c),
-                    )))
-                    .map_err(&e)?;
-                continue;
+        draw_box(&mut chart, i, f, axis)?;
+    }
+    Ok(())
+}
+
+/// The axes of a panel: the models' `names` under their boxes, the log axis labelled with
+/// `label` (and the floor when some of the values in `stats` are drawn at it).
+fn panel_axes<'a, DB: DrawingBackend>(
+    panel: &'a DrawingArea<DB, Shift>,
+    names: Vec<String>,
+    stats: &[Option<[f64; 5]>],
+    label: &str,
+    axis: LogAxis,
+) -> Result<BoxChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let LogAxis { lo, hi, floor } = axis;
+    let n = names.len();
+    let mut chart = ChartBuilder::on(panel)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, (lo / 2.0..hi * 2.0).log_scale())?;
+    // A model whose every value is below the floor (the spline's tip tangent, exact to
+    // round-off) gets a note instead of a box; values below it in a box drawn at it.
+    let partly_below = stats
+        .iter()
+        .flatten()
+        .any(|f| f[0] < floor && f[4] >= floor);
+    let desc = if partly_below {
+        format!("{label} (values below {floor:.0e} drawn at it)")
+    } else {
+        label.to_string()
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&move |x| {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                names.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
             }
-            let w = 0.22;
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(x - w, clamp(q1)), (x + w, clamp(q3))],
-                    c.mix(0.35).filled(),
-                )))
-                .map_err(&e)?;
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(x - w, clamp(q1)), (x + w, clamp(q3))],
-                    c.stroke_width(2),
-                )))
-                .map_err(&e)?;
-            for seg in [
-                vec![(x - w, clamp(med)), (x + w, clamp(med))],
-                vec![(x, clamp(q3)), (x, clamp(max))],
-                vec![(x, clamp(q1)), (x, clamp(min))],
-                vec![(x - w / 2.0, clamp(max)), (x + w / 2.0, clamp(max))],
-                vec![(x - w / 2.0, clamp(min)), (x + w / 2.0, clamp(min))],
-            ] {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(seg, c.stroke_width(2))))
-                    .map_err(&e)?;
-            }
-        }
+        })
+        .y_labels(10)
+        .y_label_formatter(&|v| crate::tick(*v))
+        .y_desc(desc)
+        .label_style(font(13))
+        .axis_desc_style(font(14))
+        .draw()?;
+    Ok(chart)
+}
+
+/// Model `i`'s box (quartiles), median and whiskers (min, max) from its five numbers `f`,
+/// in its colour; a note with its largest value instead if all lie below the floor.
+fn draw_box<DB: DrawingBackend>(
+    chart: &mut BoxChart<'_, DB>,
+    i: usize,
+    [min, q1, med, q3, max]: [f64; 5],
+    axis: LogAxis,
+) -> DrawResult<DB> {
+    let x = i as f64;
+    let c = series_colour(i);
+    if max < axis.floor {
+        let note = if max == 0.0 {
+            "exactly 0".to_string()
+        } else {
+            format!("all ≤ {}", crate::tick(max))
+        };
+        chart.draw_series(std::iter::once(Text::new(
+            note,
+            (x - 0.2, axis.lo),
+            font(14).color(&c),
+        )))?;
+        return Ok(());
+    }
+    let clamp = |v: f64| axis.clamp(v);
+    let w = 0.22;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(x - w, clamp(q1)), (x + w, clamp(q3))],
+        c.mix(0.35).filled(),
+    )))?;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(x - w, clamp(q1)), (x + w, clamp(q3))],
+        c.stroke_width(2),
+    )))?;
+    for seg in [
+        vec![(x - w, clamp(med)), (x + w, clamp(med))],
+        vec![(x, clamp(q3)), (x, clamp(max))],
+        vec![(x, clamp(q1)), (x, clamp(min))],
+        vec![(x - w / 2.0, clamp(max)), (x + w / 2.0, clamp(max))],
+        vec![(x - w / 2.0, clamp(min)), (x + w / 2.0, clamp(min))],
+    ] {
+        chart.draw_series(std::iter::once(PathElement::new(seg, c.stroke_width(2))))?;
     }
     Ok(())
 }
