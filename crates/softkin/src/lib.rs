@@ -50,7 +50,7 @@ mod evaluate;
 pub mod files;
 mod fit;
 mod frames;
-mod hermite;
+pub mod hermite;
 mod pcc;
 mod synth;
 
