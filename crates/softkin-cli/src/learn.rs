@@ -176,20 +176,15 @@ fn rejected_status(rejected: usize, allowed: bool) -> ExitCode {
 
 /// Load a model folder, checking its representation when one is required.
 fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedModel> {
-    let model = match representation {
-        Some(r) => TrainedModel::load_for(dir, model_of(r)),
-        None => TrainedModel::load(dir),
-    };
-    // The folder is named once: by the library's message where it names it, else here.
-    model.map_err(|e| {
-        let named = e.to_string().contains(&dir.display().to_string());
-        let e = anyhow::Error::new(e);
-        if named {
-            e.context("cannot load the model")
-        } else {
-            e.context(format!("cannot load the model {}", dir.display()))
-        }
-    })
+    // softkin-learn's load errors name the folder or its file, so it is not said again here;
+    // the representation check does not, so it is.
+    let model = TrainedModel::load(dir).context("cannot load the model")?;
+    if let Some(r) = representation {
+        model
+            .require_representation(model_of(r))
+            .with_context(|| format!("cannot load the model {}", dir.display()))?;
+    }
+    Ok(model)
 }
 
 pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
