@@ -143,20 +143,20 @@ fn fit_all_models(
     Ok((loaded, fits))
 }
 
-/// The simulator's backbone tip of each sample `[m]` (not a model's fitted tip).
+/// A sample's backbone tip `[m]`: its own backbone's last point, else the paths' (not a
+/// model's fitted tip).
+fn backbone_tip(s: &softkin::Sample) -> softkin::Vector3 {
+    s.backbone
+        .as_ref()
+        .and_then(|b| b.last().copied())
+        .or_else(|| softkin::Backbone::from_paths(&s.paths).tip())
+        .unwrap_or_default()
+        .coords
+}
+
+/// The backbone tip of each sample of `dataset` `[m]`.
 fn backbone_tips(dataset: &Dataset) -> Vec<softkin::Vector3> {
-    dataset
-        .samples
-        .iter()
-        .map(|s| {
-            s.backbone
-                .as_ref()
-                .and_then(|b| b.last().copied())
-                .or_else(|| softkin::Backbone::from_paths(&s.paths).tip())
-                .unwrap_or_default()
-                .coords
-        })
-        .collect()
+    dataset.samples.iter().map(backbone_tip).collect()
 }
 
 /// Prints the paper's cases: the backbone tips and the comparison of the models (paper Table).
@@ -349,12 +349,7 @@ fn fea_cases(
             outln!("FEA {label}: failed — {reason}");
             continue;
         };
-        let tip = s
-            .backbone
-            .as_ref()
-            .and_then(|b| b.last().copied())
-            .or_else(|| softkin::Backbone::from_paths(&s.paths).tip())
-            .unwrap_or_default();
+        let tip = backbone_tip(s);
         let sim_tip = sim_tips.get(j).copied().unwrap_or_default();
         outln!(
             "FEA {label}: backbone tip at ({:.2}, {:.2}, {:.2}) mm; built-in simulator ({:.2}, {:.2}, {:.2}) mm",
