@@ -33,6 +33,20 @@ pub enum LearnError {
         /// The value given.
         value: f64,
     },
+    /// An inverse-kinematics target or option that cannot be solved for (not finite, a tangent
+    /// without direction, bounds outside the training range…).
+    #[error("{0}")]
+    InvalidTarget(String),
+    /// A caller's buffer has the wrong length.
+    #[error("the {what} buffer holds {got} numbers; {expected} are needed")]
+    BufferLength {
+        /// Which buffer.
+        what: &'static str,
+        /// The length needed.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
     /// The model was trained for another representation than the one asked for.
     #[error("the model was trained for the {found} representation, not {wanted}")]
     WrongRepresentation {

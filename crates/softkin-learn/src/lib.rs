@@ -44,10 +44,12 @@ mod data;
 pub mod encoding;
 mod error;
 mod evaluate;
+mod ik;
 mod io;
 mod model;
 mod network;
 mod predictor;
+mod tip;
 mod train;
 
 pub use data::{input_spec, InputKind, InputSpec, TrainingSet};
@@ -55,8 +57,10 @@ pub use error::LearnError;
 pub use evaluate::{
     evaluate_model, shape_spread, EvaluationSummary, ModelEvaluation, SampleEvaluation,
 };
+pub use ik::{IkOptions, IkSolution, IkTarget, InverseKinematics, DEFAULT_TANGENT_WEIGHT};
 pub use io::{METADATA_FILE, WEIGHTS_FILE};
 pub use model::{ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};
 pub use network::{Activation, Architecture, LayerWeights, Normalisation};
 pub use predictor::Predictor;
+pub use tip::{tip_pose, TipPose};
 pub use train::{fit, fit_with, EpochReport, TrainParams, TrainingSummary};

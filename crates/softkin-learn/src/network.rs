@@ -55,6 +55,29 @@ impl Activation {
         }
     }
 
+    /// The activation of `x` and its derivative there (ReLU's derivative taken as 0 at 0),
+    /// consistent with [`Activation::apply`]: the value is the same number.
+    #[inline]
+    pub fn apply_with_slope(self, x: f64) -> (f64, f64) {
+        match self {
+            Activation::Tanh => {
+                let t = fast_tanh(x);
+                (t, 1.0 - t * t)
+            }
+            Activation::Relu => (x.max(0.0), if x > 0.0 { 1.0 } else { 0.0 }),
+            Activation::Gelu => {
+                const SQRT_TWO_OVER_PI: f64 = 0.797_884_560_802_865_4;
+                let t = fast_tanh(SQRT_TWO_OVER_PI * x * (1.0 + 0.044715 * x * x));
+                let dt = (1.0 - t * t) * SQRT_TWO_OVER_PI * (1.0 + 3.0 * 0.044715 * x * x);
+                (0.5 * x * (1.0 + t), 0.5 * (1.0 + t) + 0.5 * x * dt)
+            }
+            Activation::Silu => {
+                let sigma = 1.0 / (1.0 + (-x).exp());
+                (x / (1.0 + (-x).exp()), sigma * (1.0 + x * (1.0 - sigma)))
+            }
+        }
+    }
+
     /// [`Activation::apply`] on every element of `xs`, in place.
     #[inline(always)]
     pub(crate) fn apply_slice(self, xs: &mut [f64]) {

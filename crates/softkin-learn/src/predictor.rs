@@ -45,6 +45,9 @@ pub struct Predictor {
     output_std: Vec<f64>,
     /// `buffers[0]` the standardised input, `buffers[i + 1]` the output of layer i.
     buffers: Vec<Vec<f64>>,
+    /// `tangents[i]`: the derivatives of `buffers[i]` with respect to the raw inputs, input k's
+    /// row at `k · width` (forward-mode differentiation, [`Predictor::predict_raw_with_jacobian`]).
+    tangents: Vec<Vec<f64>>,
     output: Vec<f64>,
 }
 
@@ -59,12 +62,17 @@ struct Dense {
     bias: Vec<f64>,
 }
 
-/// `out[c..c + B] = b + Σₖ h[k]·w[k][c..c + B]` with the B sums held in registers.
+/// `out[c..c + B] = b + Σₖ h[k]·w[k][c..c + B]` with the B sums held in registers (without the
+/// bias b when `bias` is false: the layer's linear part, which carries derivatives).
 #[inline(always)]
-fn affine_block<const B: usize>(dense: &Dense, h: &[f64], c: usize, out: &mut [f64]) {
-    let mut acc: [f64; B] = dense.bias[c..c + B]
-        .try_into()
-        .expect("block inside the layer");
+fn affine_block<const B: usize>(dense: &Dense, h: &[f64], c: usize, out: &mut [f64], bias: bool) {
+    let mut acc: [f64; B] = if bias {
+        dense.bias[c..c + B]
+            .try_into()
+            .expect("block inside the layer")
+    } else {
+        [0.0; B]
+    };
     for (row, &hk) in dense.weights.chunks_exact(dense.outputs).zip(h) {
         let row: &[f64; B] = row[c..c + B].try_into().expect("block inside the row");
         for j in 0..B {
@@ -74,26 +82,26 @@ fn affine_block<const B: usize>(dense: &Dense, h: &[f64], c: usize, out: &mut [f
     out[c..c + B].copy_from_slice(&acc);
 }
 
-/// `out = act(b + Wh)` (no activation when `act` is `None`), in blocks of 16, 8, 4 and single
-/// outputs.
+/// `out = act(b + Wh)` (no activation when `act` is `None`; `Wh` alone when `bias` is false), in
+/// blocks of 16, 8, 4 and single outputs.
 #[inline(always)]
-fn layer(dense: &Dense, h: &[f64], out: &mut [f64], act: Option<Activation>) {
+fn layer(dense: &Dense, h: &[f64], out: &mut [f64], act: Option<Activation>, bias: bool) {
     let n = dense.outputs;
     let mut c = 0;
     while c + 16 <= n {
-        affine_block::<16>(dense, h, c, out);
+        affine_block::<16>(dense, h, c, out, bias);
         c += 16;
     }
     if c + 8 <= n {
-        affine_block::<8>(dense, h, c, out);
+        affine_block::<8>(dense, h, c, out, bias);
         c += 8;
     }
     if c + 4 <= n {
-        affine_block::<4>(dense, h, c, out);
+        affine_block::<4>(dense, h, c, out, bias);
         c += 4;
     }
     while c < n {
-        affine_block::<1>(dense, h, c, out);
+        affine_block::<1>(dense, h, c, out, bias);
         c += 1;
     }
     if let Some(act) = act {
@@ -109,8 +117,38 @@ fn layer(dense: &Dense, h: &[f64], out: &mut [f64], act: Option<Activation>) {
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn layer_avx2(dense: &Dense, h: &[f64], out: &mut [f64], act: Option<Activation>) {
-    layer(dense, h, out, act)
+unsafe fn layer_avx2(
+    dense: &Dense,
+    h: &[f64],
+    out: &mut [f64],
+    act: Option<Activation>,
+    bias: bool,
+) {
+    layer(dense, h, out, act, bias)
+}
+
+/// [`layer`] in the AVX2 code when `avx2` is set (the CPU has it), else the baseline code.
+#[inline(always)]
+fn run_layer(
+    avx2: bool,
+    dense: &Dense,
+    h: &[f64],
+    out: &mut [f64],
+    act: Option<Activation>,
+    bias: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: `avx2` is true only when the CPU reported AVX2 support.
+        unsafe { layer_avx2(dense, h, out, act, bias) }
+    } else {
+        layer(dense, h, out, act, bias)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = avx2;
+        layer(dense, h, out, act, bias);
+    }
 }
 
 impl Predictor {
@@ -132,6 +170,8 @@ impl Predictor {
             .collect();
         let mut buffers = vec![vec![0.0; meta.architecture.inputs]];
         buffers.extend(layers.iter().map(|l| vec![0.0; l.outputs]));
+        let n_in = meta.architecture.inputs;
+        let tangents = buffers.iter().map(|b| vec![0.0; n_in * b.len()]).collect();
         #[cfg(target_arch = "x86_64")]
         let avx2 = std::arch::is_x86_feature_detected!("avx2");
         #[cfg(not(target_arch = "x86_64"))]
@@ -147,6 +187,7 @@ impl Predictor {
             output_mean: norm.output_mean.clone(),
             output_std: norm.output_std.clone(),
             buffers,
+            tangents,
             output: vec![0.0; meta.architecture.outputs],
         }
     }
@@ -159,15 +200,7 @@ impl Predictor {
             let (done, rest) = self.buffers.split_at_mut(i + 1);
             let (h, out) = (done[i].as_slice(), rest[0].as_mut_slice());
             let act = (i < last).then_some(self.activation);
-            #[cfg(target_arch = "x86_64")]
-            if self.avx2 {
-                // SAFETY: `avx2` is true only when the CPU reported AVX2 support.
-                unsafe { layer_avx2(dense, h, out, act) }
-            } else {
-                layer(dense, h, out, act)
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            layer(dense, h, out, act);
+            run_layer(self.avx2, dense, h, out, act, true);
         }
     }
 
@@ -186,10 +219,8 @@ impl Predictor {
         self.model
     }
 
-    /// The raw network outputs for `inputs`, de-standardised (encoded targets for a
-    /// representation, see [`crate::encoding`]). Errors when `inputs` has the wrong length or a
-    /// value that is not finite. Allocates nothing.
-    pub fn predict_raw(&mut self, inputs: &[f64]) -> Result<&[f64], LearnError> {
+    /// Ok when `inputs` has the model's length and only finite values.
+    fn check_inputs(&self, inputs: &[f64]) -> Result<(), LearnError> {
         if inputs.len() != self.input_len() {
             return Err(LearnError::InputLength {
                 expected: self.input_len(),
@@ -204,13 +235,92 @@ impl Predictor {
                 value,
             });
         }
+        Ok(())
+    }
+
+    /// Standardises `inputs` into the first buffer.
+    fn standardise(&mut self, inputs: &[f64]) {
         for (j, x) in self.buffers[0].iter_mut().enumerate() {
             *x = (inputs[j] - self.input_mean[j]) / self.input_std[j];
         }
-        self.forward();
+    }
+
+    /// De-standardises the last layer's output into `output`.
+    fn destandardise(&mut self) {
         let y = &self.buffers[self.layers.len()];
         for (j, o) in self.output.iter_mut().enumerate() {
             *o = y[j] * self.output_std[j] + self.output_mean[j];
+        }
+    }
+
+    /// The raw network outputs for `inputs`, de-standardised (encoded targets for a
+    /// representation, see [`crate::encoding`]). Errors when `inputs` has the wrong length or a
+    /// value that is not finite. Allocates nothing.
+    pub fn predict_raw(&mut self, inputs: &[f64]) -> Result<&[f64], LearnError> {
+        self.check_inputs(inputs)?;
+        self.standardise(inputs);
+        self.forward();
+        self.destandardise();
+        Ok(&self.output)
+    }
+
+    /// The raw outputs (as [`Predictor::predict_raw`], the same numbers bit for bit) and their
+    /// exact derivatives with respect to the inputs: `jacobian[o · input_len + k] = ∂yₒ/∂xₖ`
+    /// (row-major, [`Predictor::output_len`] × [`Predictor::input_len`]), in the inputs' units
+    /// (per Pa for pressures).
+    ///
+    /// Forward-mode differentiation of the layers: the derivative rows are carried through each
+    /// affine map and scaled by the activation's slope (ReLU's taken as 0 at 0). Costs about
+    /// `1 + input_len` forward passes and allocates nothing. Errors as `predict_raw`, and when
+    /// `jacobian` has the wrong length.
+    pub fn predict_raw_with_jacobian(
+        &mut self,
+        inputs: &[f64],
+        jacobian: &mut [f64],
+    ) -> Result<&[f64], LearnError> {
+        self.check_inputs(inputs)?;
+        let (n_in, n_out) = (self.input_len(), self.output_len());
+        if jacobian.len() != n_in * n_out {
+            return Err(LearnError::BufferLength {
+                what: "Jacobian",
+                expected: n_in * n_out,
+                got: jacobian.len(),
+            });
+        }
+        self.standardise(inputs);
+        let t0 = &mut self.tangents[0];
+        t0.iter_mut().for_each(|t| *t = 0.0);
+        for k in 0..n_in {
+            t0[k * n_in + k] = 1.0 / self.input_std[k];
+        }
+        let last = self.layers.len() - 1;
+        for (i, dense) in self.layers.iter().enumerate() {
+            let (done, rest) = self.buffers.split_at_mut(i + 1);
+            let (h, out) = (done[i].as_slice(), rest[0].as_mut_slice());
+            run_layer(self.avx2, dense, h, out, None, true);
+            let (t_done, t_rest) = self.tangents.split_at_mut(i + 1);
+            let (width_in, width) = (h.len(), out.len());
+            for k in 0..n_in {
+                let t_in = &t_done[i][k * width_in..(k + 1) * width_in];
+                let t_out = &mut t_rest[0][k * width..(k + 1) * width];
+                run_layer(self.avx2, dense, t_in, t_out, None, false);
+            }
+            if i < last {
+                for (o, z) in out.iter_mut().enumerate() {
+                    let (value, slope) = self.activation.apply_with_slope(*z);
+                    *z = value;
+                    for k in 0..n_in {
+                        t_rest[0][k * width + o] *= slope;
+                    }
+                }
+            }
+        }
+        self.destandardise();
+        let t = &self.tangents[self.layers.len()];
+        for o in 0..n_out {
+            for k in 0..n_in {
+                jacobian[o * n_in + k] = t[k * n_out + o] * self.output_std[o];
+            }
         }
         Ok(&self.output)
     }
@@ -286,14 +396,79 @@ mod tests {
             })
             .collect();
         let mut out = vec![0.0; dense.outputs];
-        layer(&dense, &h, &mut out, Some(Activation::Tanh));
+        layer(&dense, &h, &mut out, Some(Activation::Tanh), true);
         assert_eq!(out, expected);
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             let mut simd = vec![0.0; dense.outputs];
             // SAFETY: AVX2 support checked just above.
-            unsafe { layer_avx2(&dense, &h, &mut simd, Some(Activation::Tanh)) };
+            unsafe { layer_avx2(&dense, &h, &mut simd, Some(Activation::Tanh), true) };
             assert_eq!(simd, expected);
+        }
+    }
+
+    /// A model of each activation, trained briefly on a smooth 3 → 4 map (the Jacobian is
+    /// exact for whatever weights it has).
+    fn small_model(activation: Activation) -> crate::TrainedModel {
+        let x: Vec<Vec<f64>> = (0..60)
+            .map(|i| {
+                let t = i as f64;
+                vec![(0.37 * t).sin() * 1e4, (0.11 * t).cos() * 2e4, t * 0.01]
+            })
+            .collect();
+        let y: Vec<Vec<f64>> = x
+            .iter()
+            .map(|x| vec![x[0] * 1e-4, (x[1] * 1e-4).sin(), x[2] * x[0] * 1e-4, 3.0])
+            .collect();
+        let set = crate::TrainingSet::new(&x, &y).unwrap();
+        let params = crate::TrainParams {
+            hidden: vec![19, 11],
+            activation,
+            epochs: 20,
+            batch_size: 8,
+            ..crate::TrainParams::default()
+        };
+        crate::fit(&set, &params).unwrap()
+    }
+
+    #[test]
+    fn jacobian_is_the_derivative_of_the_forward_function() {
+        for activation in Activation::ALL {
+            let mut p = small_model(activation).predictor();
+            let x = [3.1e3, -7.2e3, 0.21];
+            let plain = p.predict_raw(&x).unwrap().to_vec();
+            let mut jac = vec![0.0; 12];
+            let with = p.predict_raw_with_jacobian(&x, &mut jac).unwrap().to_vec();
+            assert_eq!(
+                plain, with,
+                "{activation}: the outputs are the same numbers"
+            );
+            for k in 0..3 {
+                // Central differences, step relative to the input's spread: O(h²) error.
+                let h = [1.0, 2.0, 1e-4][k];
+                let (mut up, mut down) = (x, x);
+                up[k] += h;
+                down[k] -= h;
+                let a = p.predict_raw(&up).unwrap().to_vec();
+                let b = p.predict_raw(&down).unwrap().to_vec();
+                for o in 0..4 {
+                    let fd = (a[o] - b[o]) / (2.0 * h);
+                    let exact = jac[o * 3 + k];
+                    let scale = (exact.abs() * h).max(1e-9) / h;
+                    assert!(
+                        (fd - exact).abs() < 1e-6 * scale + 1e-12 / h,
+                        "{activation} ∂y{o}/∂x{k}: exact {exact:e}, differences {fd:e}"
+                    );
+                }
+            }
+            assert!(matches!(
+                p.predict_raw_with_jacobian(&x, &mut [0.0; 5]),
+                Err(LearnError::BufferLength {
+                    expected: 12,
+                    got: 5,
+                    ..
+                })
+            ));
         }
     }
 }

@@ -1,0 +1,723 @@
+//! Inverse kinematics on a learned model: the chamber pressures (or other actuation inputs)
+//! that put the predicted tip at a target position, optionally with a target tip tangent.
+//!
+//! The forward map is the network composed with the representation's tip pose
+//! ([`crate::tip_pose`]); both are differentiated exactly
+//! ([`Predictor::predict_raw_with_jacobian`]), so the solver needs no finite differences. The
+//! solver is a bounded Levenberg–Marquardt method in the box-scaled inputs u ∈ [0, 1]ⁿ
+//! (`p = lo + u·(hi − lo)`): steps are projected onto the box, and an input at a bound whose
+//! gradient pushes outward is held there, so a target outside the reachable set ends at the
+//! closest reachable pose (a local minimum of the error) inside the box.
+
+#![allow(clippy::needless_range_loop)] // index loops read like the formulas
+
+use crate::{tip_pose, LearnError, Predictor, TrainedModel};
+use softkin::Model;
+
+/// Default weight of the tangent error against the position error `[m/rad]`: 1° of tangent
+/// counts as 0.17 mm.
+pub const DEFAULT_TANGENT_WEIGHT: f64 = 0.01;
+
+/// Where the tip should be.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkTarget {
+    /// Tip position in the base frame `[m]`.
+    pub position: [f64; 3],
+    /// Tip tangent (any non-zero length; normalised), or none to leave it free.
+    pub tangent: Option<[f64; 3]>,
+    /// Weight of the tangent error `[m/rad]` (the residual is `w·(t − t*)`, about `w` times the
+    /// angle between the tangents).
+    pub tangent_weight: f64,
+}
+
+impl IkTarget {
+    /// A target tip position `[m]`, the tangent free.
+    pub fn position(position: [f64; 3]) -> IkTarget {
+        IkTarget {
+            position,
+            tangent: None,
+            tangent_weight: DEFAULT_TANGENT_WEIGHT,
+        }
+    }
+
+    /// The target with a tip tangent and its weight `[m/rad]`.
+    pub fn with_tangent(self, tangent: [f64; 3], weight: f64) -> IkTarget {
+        IkTarget {
+            tangent: Some(tangent),
+            tangent_weight: weight,
+            ..self
+        }
+    }
+
+    /// The target with the tangent normalised; errors for a position or tangent that is not
+    /// finite, a tangent of zero length, or a weight that is not finite and positive.
+    fn checked(&self) -> Result<IkTarget, LearnError> {
+        let bad = |m: String| Err(LearnError::InvalidTarget(m));
+        if !self.position.iter().all(|v| v.is_finite()) {
+            return bad(format!(
+                "the target position {:?} is not finite",
+                self.position
+            ));
+        }
+        let Some(t) = self.tangent else {
+            return Ok(*self);
+        };
+        let norm = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+        if !(norm.is_finite() && norm > 1e-12) {
+            return bad(format!(
+                "the target tangent {t:?} has no direction (zero length or not finite)"
+            ));
+        }
+        if !(self.tangent_weight.is_finite() && self.tangent_weight > 0.0) {
+            return bad(format!(
+                "the tangent weight {} must be a positive number of metres per radian",
+                self.tangent_weight
+            ));
+        }
+        Ok(IkTarget {
+            tangent: Some(t.map(|v| v / norm)),
+            ..*self
+        })
+    }
+}
+
+/// How the solver runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IkOptions {
+    /// A target counts as reached when the error (position error, and the weighted tangent
+    /// error with a tangent target, combined as a Euclidean norm) is at most this `[m]`.
+    pub tolerance: f64,
+    /// Starting points of a cold solve: the box's centre, then points of a Halton sequence in
+    /// the inner 10–90 % of the box. The first start that reaches the target ends a cold solve.
+    pub starts: usize,
+    /// Levenberg–Marquardt iterations per start.
+    pub max_iterations: usize,
+    /// The box per actuation input `(min, max)` (Pa for pressures); `None` for the model's
+    /// training range. A box must lie inside the training range (the model is not valid
+    /// outside it).
+    pub bounds: Option<Vec<(f64, f64)>>,
+    /// Gravity in the base frame `[m/s²]` for a model that takes gravity as an input (needed
+    /// then; ignored otherwise, the model being valid for its training gravity only).
+    pub gravity: Option<[f64; 3]>,
+}
+
+impl Default for IkOptions {
+    fn default() -> Self {
+        IkOptions {
+            tolerance: 1e-6,
+            starts: 8,
+            max_iterations: 100,
+            bounds: None,
+            gravity: None,
+        }
+    }
+}
+
+/// What the solver found for one target.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct IkSolution {
+    /// The actuation found: chamber pressures `[Pa]` (or the model's other inputs).
+    pub actuation: Vec<f64>,
+    /// The model's tip position at that actuation `[m]`.
+    pub position: [f64; 3],
+    /// The model's unit tip tangent there.
+    pub tangent: [f64; 3],
+    /// Distance from the target position `[m]`.
+    pub position_error: f64,
+    /// Angle between the tip tangent and the target tangent `[rad]`; `None` without a tangent
+    /// target.
+    pub tangent_error: Option<f64>,
+    /// The error compared with the tolerance `[m]`: the position error, combined with
+    /// `weight·|t − t*|` for a tangent target.
+    pub error: f64,
+    /// Whether the error is within the tolerance. When not, the solution is the closest
+    /// reachable pose found (inside the box).
+    pub reached: bool,
+    /// The inputs held at a bound of the box, by index.
+    pub at_bound: Vec<usize>,
+    /// Levenberg–Marquardt iterations, summed over the starts tried.
+    pub iterations: usize,
+    /// Starting points tried.
+    pub starts: usize,
+}
+
+/// The inverse-kinematics solver of a trained model, with its buffers: build once, solve many
+/// targets (see [`InverseKinematics::solve`] and [`InverseKinematics::solve_path`]).
+///
+/// ```no_run
+/// # fn main() -> Result<(), softkin_learn::LearnError> {
+/// use softkin_learn::{IkOptions, IkTarget, InverseKinematics, TrainedModel};
+/// let model = TrainedModel::load(std::path::Path::new("model-hermite"))?;
+/// let mut ik = InverseKinematics::new(&model, &IkOptions::default())?;
+/// let found = ik.solve(&IkTarget::position([0.002, 0.0, 0.1]), None)?;
+/// println!("pressures {:?} Pa, reached: {}", found.actuation, found.reached);
+/// # Ok(()) }
+/// ```
+#[derive(Clone, Debug)]
+pub struct InverseKinematics {
+    predictor: Predictor,
+    model: Model,
+    tolerance: f64,
+    starts: usize,
+    max_iterations: usize,
+    lower: Vec<f64>,
+    width: Vec<f64>,
+    /// The full input vector: actuation, then gravity when the model takes it.
+    inputs: Vec<f64>,
+    /// The network's Jacobian, outputs × inputs.
+    net_jacobian: Vec<f64>,
+}
+
+/// The residual and its Jacobian with respect to the box-scaled inputs at one point.
+struct Evaluation {
+    residual: [f64; 6],
+    rows: usize,
+    /// `jacobian[r * n + j]`.
+    jacobian: Vec<f64>,
+    position: [f64; 3],
+    tangent: [f64; 3],
+}
+
+impl Evaluation {
+    fn cost(&self) -> f64 {
+        self.residual[..self.rows].iter().map(|r| r * r).sum()
+    }
+}
+
+impl InverseKinematics {
+    /// The solver of `model` under `options`. Errors for a plain-regression model, a model
+    /// that records no training range (version 1) when no bounds are given, bounds of the wrong
+    /// count, not finite, empty or outside the training range, a gravity-input model without
+    /// gravity, and a tolerance that is not positive or no starts.
+    pub fn new(model: &TrainedModel, options: &IkOptions) -> Result<InverseKinematics, LearnError> {
+        let representation = model.representation().ok_or(LearnError::NoRepresentation)?;
+        let spec = model.input_spec();
+        let bad = |m: String| Err(LearnError::InvalidTarget(m));
+        if !(options.tolerance.is_finite() && options.tolerance > 0.0) {
+            return bad(format!(
+                "the tolerance {} must be a positive length in metres",
+                options.tolerance
+            ));
+        }
+        if options.starts == 0 || options.max_iterations == 0 {
+            return bad("at least one start and one iteration are needed".into());
+        }
+        let n = spec.actuation;
+        let (lower, upper) = box_of(model, options.bounds.as_deref())?;
+        let mut inputs = vec![0.0; spec.len()];
+        if spec.gravity_input {
+            let Some(g) = options.gravity else {
+                return bad("the model takes gravity as an input: give the gravity".into());
+            };
+            if !g.iter().all(|v| v.is_finite()) {
+                return bad(format!("the gravity {g:?} is not finite"));
+            }
+            inputs[n..].copy_from_slice(&g);
+        }
+        let predictor = model.predictor();
+        let net_jacobian = vec![0.0; predictor.input_len() * predictor.output_len()];
+        Ok(InverseKinematics {
+            predictor,
+            model: representation,
+            tolerance: options.tolerance,
+            starts: options.starts,
+            max_iterations: options.max_iterations,
+            width: upper.iter().zip(&lower).map(|(h, l)| h - l).collect(),
+            lower,
+            inputs,
+            net_jacobian,
+        })
+    }
+
+    /// The box per actuation input, `(min, max)`.
+    pub fn bounds(&self) -> Vec<(f64, f64)> {
+        self.lower
+            .iter()
+            .zip(&self.width)
+            .map(|(&l, &w)| (l, l + w))
+            .collect()
+    }
+
+    /// The model's tip position and tangent at `actuation` (a forward evaluation).
+    pub fn tip(&mut self, actuation: &[f64]) -> Result<([f64; 3], [f64; 3]), LearnError> {
+        let n = self.lower.len();
+        if actuation.len() != n {
+            return Err(LearnError::InvalidTarget(format!(
+                "{} actuation values given; the model takes {n}",
+                actuation.len()
+            )));
+        }
+        self.inputs[..n].copy_from_slice(actuation);
+        let y = self.predictor.predict_raw(&self.inputs)?;
+        let pose = tip_pose(self.model, y)?;
+        Ok((pose.position, pose.tangent))
+    }
+
+    /// Solve for one target. With `warm` (a previous solution's actuation, clamped into the box)
+    /// one start from there; without, a cold solve over the starts of [`IkOptions::starts`],
+    /// ending at the first that reaches the target (else the closest of them).
+    pub fn solve(
+        &mut self,
+        target: &IkTarget,
+        warm: Option<&[f64]>,
+    ) -> Result<IkSolution, LearnError> {
+        let target = target.checked()?;
+        match warm {
+            Some(w) => {
+                let u = self.scaled(w)?;
+                self.run(&target, u, 1)
+            }
+            None => self.cold(&target, None),
+        }
+    }
+
+    /// Solve a trajectory: the first target cold, each next one warm-started from the previous
+    /// solution; when the warm start does not reach its target, a cold solve follows and, of the
+    /// starts that reach it, the one closest to the previous actuation is taken (the pressures
+    /// change smoothly where the path does). A bad target gives its error in its place; the
+    /// others are still solved (the next one cold-started).
+    pub fn solve_path(&mut self, targets: &[IkTarget]) -> Vec<Result<IkSolution, LearnError>> {
+        let mut previous: Option<Vec<f64>> = None;
+        let mut out = Vec::with_capacity(targets.len());
+        for target in targets {
+            let found = target.checked().and_then(|t| match &previous {
+                None => self.cold(&t, None),
+                Some(p) => {
+                    let u = self.scaled(p)?;
+                    let warm = self.run(&t, u, 1)?;
+                    if warm.reached {
+                        Ok(warm)
+                    } else {
+                        let cold = self.cold(&t, Some(p))?;
+                        Ok(if cold.reached || cold.error < warm.error {
+                            IkSolution {
+                                iterations: cold.iterations + warm.iterations,
+                                starts: cold.starts + 1,
+                                ..cold
+                            }
+                        } else {
+                            warm
+                        })
+                    }
+                }
+            });
+            previous = match &found {
+                Ok(s) => Some(s.actuation.clone()),
+                Err(_) => None,
+            };
+            out.push(found);
+        }
+        out
+    }
+
+    /// Box-scaled coordinates of an actuation, clamped into [0, 1].
+    fn scaled(&self, actuation: &[f64]) -> Result<Vec<f64>, LearnError> {
+        if actuation.len() != self.lower.len() || !actuation.iter().all(|v| v.is_finite()) {
+            return Err(LearnError::InvalidTarget(format!(
+                "the warm start {actuation:?} is not {} finite numbers",
+                self.lower.len()
+            )));
+        }
+        Ok(actuation
+            .iter()
+            .zip(self.lower.iter().zip(&self.width))
+            .map(|(&p, (&l, &w))| {
+                if w > 0.0 {
+                    ((p - l) / w).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                }
+            })
+            .collect())
+    }
+
+    /// A cold solve from the starts; with `prefer`, every start is run and, of those reaching
+    /// the target, the one closest (box-scaled) to `prefer` is taken.
+    fn cold(
+        &mut self,
+        target: &IkTarget,
+        prefer: Option<&[f64]>,
+    ) -> Result<IkSolution, LearnError> {
+        let n = self.lower.len();
+        let prefer = prefer.map(|p| self.scaled(p)).transpose()?;
+        let mut best: Option<(IkSolution, f64)> = None;
+        let (mut iterations, mut starts) = (0, 0);
+        for k in 0..self.starts {
+            let u0: Vec<f64> = (0..n)
+                .map(|j| {
+                    if k == 0 {
+                        0.5
+                    } else {
+                        0.1 + 0.8 * halton(k, PRIMES[j % PRIMES.len()])
+                    }
+                })
+                .collect();
+            let found = self.run(target, u0, 0)?;
+            iterations += found.iterations;
+            starts += 1;
+            // Rank: reached before not; among reached, closeness to `prefer`; else the error.
+            let rank = match (&prefer, found.reached) {
+                (Some(p), true) => self
+                    .scaled(&found.actuation)?
+                    .iter()
+                    .zip(p)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum(),
+                (None, true) => 0.0,
+                (_, false) => f64::INFINITY,
+            };
+            let better = match &best {
+                None => true,
+                Some((b, r)) => {
+                    rank < *r || (rank == *r && !found.reached && found.error < b.error)
+                }
+            };
+            if better {
+                best = Some((found, rank));
+            }
+            if prefer.is_none() && best.as_ref().is_some_and(|(b, _)| b.reached) {
+                break;
+            }
+        }
+        let (best, _) = best.expect("at least one start");
+        Ok(IkSolution {
+            iterations,
+            starts,
+            ..best
+        })
+    }
+
+    /// The residual and its Jacobian in the box-scaled inputs at `u`.
+    fn evaluate(
+        &mut self,
+        target: &IkTarget,
+        u: &[f64],
+        e: &mut Evaluation,
+    ) -> Result<(), LearnError> {
+        let n = u.len();
+        for j in 0..n {
+            self.inputs[j] = self.lower[j] + u[j] * self.width[j];
+        }
+        let y = self
+            .predictor
+            .predict_raw_with_jacobian(&self.inputs, &mut self.net_jacobian)?;
+        let pose = tip_pose(self.model, y)?;
+        let n_in = self.inputs.len();
+        let outputs = y.len();
+        e.position = pose.position;
+        e.tangent = pose.tangent;
+        e.rows = if target.tangent.is_some() { 6 } else { 3 };
+        for r in 0..e.rows {
+            let (value, goal, weight) = if r < 3 {
+                (pose.position[r], target.position[r], 1.0)
+            } else {
+                let t = target.tangent.expect("six rows only with a tangent");
+                (pose.tangent[r - 3], t[r - 3], target.tangent_weight)
+            };
+            e.residual[r] = weight * (value - goal);
+            for j in 0..n {
+                let mut d = 0.0;
+                for (o, &dpose) in pose.jacobian[r][..outputs].iter().enumerate() {
+                    d += dpose * self.net_jacobian[o * n_in + j];
+                }
+                e.jacobian[r * n + j] = weight * d * self.width[j];
+            }
+        }
+        Ok(())
+    }
+
+    /// One bounded Levenberg–Marquardt run from `u` (box-scaled). `starts` is recorded in the
+    /// solution (1 for a warm start, 0 when the cold solve counts).
+    fn run(
+        &mut self,
+        target: &IkTarget,
+        mut u: Vec<f64>,
+        starts: usize,
+    ) -> Result<IkSolution, LearnError> {
+        let n = u.len();
+        let blank = || Evaluation {
+            residual: [0.0; 6],
+            rows: 3,
+            jacobian: vec![0.0; 6 * n],
+            position: [0.0; 3],
+            tangent: [0.0; 3],
+        };
+        let (mut here, mut trial) = (blank(), blank());
+        self.evaluate(target, &u, &mut here)?;
+        let mut cost = here.cost();
+        let mut lambda = 1e-3;
+        let mut iterations = 0;
+        let mut normal = vec![0.0; n * n];
+        let mut gradient = vec![0.0; n];
+        let mut step = vec![0.0; n];
+        let mut free = vec![true; n];
+        let mut candidate = vec![0.0; n];
+        let tol2 = self.tolerance * self.tolerance;
+        while iterations < self.max_iterations && cost > tol2 {
+            iterations += 1;
+            normal_equations(&here, n, &mut normal, &mut gradient);
+            // Inputs at a bound whose descent direction leaves the box are held there.
+            for j in 0..n {
+                free[j] = self.width[j] > 0.0
+                    && !((u[j] <= 0.0 && gradient[j] > 0.0) || (u[j] >= 1.0 && gradient[j] < 0.0));
+            }
+            let projected: f64 = (0..n)
+                .filter(|&j| free[j])
+                .map(|j| gradient[j].powi(2))
+                .sum();
+            if projected.sqrt() <= 1e-15 * cost.sqrt().max(1e-300) || !free.iter().any(|&f| f) {
+                break; // stationary in the box: the closest reachable pose
+            }
+            let mut improved = false;
+            while lambda < 1e16 {
+                if !damped_step(&normal, &gradient, &free, lambda, n, &mut step) {
+                    lambda *= 10.0;
+                    continue;
+                }
+                for j in 0..n {
+                    candidate[j] = (u[j] + step[j]).clamp(0.0, 1.0);
+                }
+                self.evaluate(target, &candidate, &mut trial)?;
+                let c = trial.cost();
+                if c < cost {
+                    let moved: f64 = candidate.iter().zip(&u).map(|(a, b)| (a - b).abs()).sum();
+                    std::mem::swap(&mut here, &mut trial);
+                    u.copy_from_slice(&candidate);
+                    let relative = (cost - c) / cost;
+                    cost = c;
+                    lambda = (lambda * 0.2).max(1e-12);
+                    improved = relative > 1e-14 || moved > 1e-15;
+                    break;
+                }
+                lambda *= 8.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        Ok(self.solution(target, &u, &here, iterations, starts))
+    }
+
+    fn solution(
+        &self,
+        target: &IkTarget,
+        u: &[f64],
+        e: &Evaluation,
+        iterations: usize,
+        starts: usize,
+    ) -> IkSolution {
+        let position_error = e.residual[..3].iter().map(|r| r * r).sum::<f64>().sqrt();
+        let tangent_error = target.tangent.map(|t| {
+            let dot: f64 = (0..3).map(|r| t[r] * e.tangent[r]).sum();
+            let cross = [
+                t[1] * e.tangent[2] - t[2] * e.tangent[1],
+                t[2] * e.tangent[0] - t[0] * e.tangent[2],
+                t[0] * e.tangent[1] - t[1] * e.tangent[0],
+            ];
+            let sin = (cross[0].powi(2) + cross[1].powi(2) + cross[2].powi(2)).sqrt();
+            sin.atan2(dot)
+        });
+        let error = e.cost().sqrt();
+        IkSolution {
+            actuation: u
+                .iter()
+                .zip(self.lower.iter().zip(&self.width))
+                .map(|(&u, (&l, &w))| l + u * w)
+                .collect(),
+            position: e.position,
+            tangent: e.tangent,
+            position_error,
+            tangent_error,
+            error,
+            reached: error <= self.tolerance,
+            at_bound: (0..u.len())
+                .filter(|&j| self.width[j] > 0.0 && (u[j] <= 0.0 || u[j] >= 1.0))
+                .collect(),
+            iterations,
+            starts,
+        }
+    }
+}
+
+/// The first primes: the Halton bases of the inputs.
+const PRIMES: [usize; 12] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
+
+/// The k-th element (k ≥ 1) of the van der Corput sequence in `base`: a point in (0, 1).
+fn halton(mut k: usize, base: usize) -> f64 {
+    let (mut f, mut x) = (1.0, 0.0);
+    while k > 0 {
+        f /= base as f64;
+        x += f * (k % base) as f64;
+        k /= base;
+    }
+    x
+}
+
+/// `JᵀJ` and `Jᵀr` of an evaluation.
+fn normal_equations(e: &Evaluation, n: usize, normal: &mut [f64], gradient: &mut [f64]) {
+    for i in 0..n {
+        gradient[i] = (0..e.rows)
+            .map(|r| e.jacobian[r * n + i] * e.residual[r])
+            .sum();
+        for j in 0..n {
+            normal[i * n + j] = (0..e.rows)
+                .map(|r| e.jacobian[r * n + i] * e.jacobian[r * n + j])
+                .sum();
+        }
+    }
+}
+
+/// The damped Gauss–Newton step on the free inputs: `(A + λ·diag(A) + λ·ε·tr A·I) δ = −g`,
+/// δ = 0 on the held ones, solved by Cholesky. False when the matrix is not positive definite
+/// (λ then grows).
+fn damped_step(
+    normal: &[f64],
+    gradient: &[f64],
+    free: &[bool],
+    lambda: f64,
+    n: usize,
+    step: &mut [f64],
+) -> bool {
+    // n is a chamber count (a handful): a fixed 12 × 12 workspace keeps this allocation-free.
+    const MAX: usize = 12;
+    if n > MAX {
+        return dynamic_step(normal, gradient, free, lambda, n, step);
+    }
+    let trace: f64 = (0..n).filter(|&j| free[j]).map(|j| normal[j * n + j]).sum();
+    let mut l = [[0.0; MAX]; MAX];
+    let mut index = [0usize; MAX];
+    let mut m = 0;
+    for j in (0..n).filter(|&j| free[j]) {
+        index[m] = j;
+        m += 1;
+    }
+    let index = &index[..m];
+    for (a, &i) in index.iter().enumerate() {
+        for (b, &j) in index.iter().enumerate().take(a + 1) {
+            let mut v = normal[i * n + j];
+            if a == b {
+                v += lambda * (normal[i * n + i] + 1e-9 * trace + f64::MIN_POSITIVE);
+            }
+            for k in 0..b {
+                v -= l[a][k] * l[b][k];
+            }
+            if a == b {
+                if v.is_nan() || v <= 0.0 {
+                    return false;
+                }
+                l[a][a] = v.sqrt();
+            } else {
+                l[a][b] = v / l[b][b];
+            }
+        }
+    }
+    let mut z = [0.0; MAX];
+    for a in 0..m {
+        let mut v = -gradient[index[a]];
+        for k in 0..a {
+            v -= l[a][k] * z[k];
+        }
+        z[a] = v / l[a][a];
+    }
+    step.iter_mut().for_each(|s| *s = 0.0);
+    for a in (0..m).rev() {
+        let mut v = z[a];
+        for k in a + 1..m {
+            v -= l[k][a] * step[index[k]];
+        }
+        step[index[a]] = v / l[a][a];
+    }
+    step.iter().all(|s| s.is_finite())
+}
+
+/// [`damped_step`] for more than 12 inputs (robots), with nalgebra.
+fn dynamic_step(
+    normal: &[f64],
+    gradient: &[f64],
+    free: &[bool],
+    lambda: f64,
+    n: usize,
+    step: &mut [f64],
+) -> bool {
+    let trace: f64 = (0..n).filter(|&j| free[j]).map(|j| normal[j * n + j]).sum();
+    let index: Vec<usize> = (0..n).filter(|&j| free[j]).collect();
+    let m = index.len();
+    let a = nalgebra::DMatrix::from_fn(m, m, |r, c| {
+        let v = normal[index[r] * n + index[c]];
+        if r == c {
+            v + lambda * (v + 1e-9 * trace + f64::MIN_POSITIVE)
+        } else {
+            v
+        }
+    });
+    let g = nalgebra::DVector::from_fn(m, |r, _| -gradient[index[r]]);
+    let Some(chol) = a.cholesky() else {
+        return false;
+    };
+    let x = chol.solve(&g);
+    step.iter_mut().for_each(|s| *s = 0.0);
+    for (r, &i) in index.iter().enumerate() {
+        step[i] = x[r];
+    }
+    step.iter().all(|s| s.is_finite())
+}
+
+/// The solver's box: the given bounds (checked against the training range) or the training
+/// range of the actuation inputs.
+fn box_of(
+    model: &TrainedModel,
+    bounds: Option<&[(f64, f64)]>,
+) -> Result<(Vec<f64>, Vec<f64>), LearnError> {
+    let spec = model.input_spec();
+    let norm = &model.metadata().normalisation;
+    let n = spec.actuation;
+    let name = |j: usize| {
+        spec.names
+            .get(j)
+            .cloned()
+            .unwrap_or_else(|| format!("input {j}"))
+    };
+    let trained = (norm.input_min.len() >= n && norm.input_max.len() >= n)
+        .then(|| (norm.input_min[..n].to_vec(), norm.input_max[..n].to_vec()));
+    let bad = |m: String| Err(LearnError::InvalidTarget(m));
+    let Some(bounds) = bounds else {
+        return trained.ok_or_else(|| {
+            LearnError::InvalidTarget(
+                "the model records no training range (a version-1 model folder): give the \
+                 bounds of each input, or retrain it"
+                    .into(),
+            )
+        });
+    };
+    if bounds.len() != n {
+        return bad(format!(
+            "{} bounds given; the model has {n} actuation inputs ({})",
+            bounds.len(),
+            spec.names[..n.min(spec.names.len())].join(", ")
+        ));
+    }
+    for (j, &(lo, hi)) in bounds.iter().enumerate() {
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return bad(format!(
+                "the bounds of {} ({lo}, {hi}) are not a range min ≤ max",
+                name(j)
+            ));
+        }
+        if let Some((tmin, tmax)) = &trained {
+            let slack = 0.02 * (tmax[j] - tmin[j]) + 1e-9 * tmax[j].abs().max(tmin[j].abs());
+            if lo < tmin[j] - slack || hi > tmax[j] + slack {
+                return bad(format!(
+                    "the bounds of {} [{lo}, {hi}] reach outside the training range [{}, {}]: \
+                     the model is not valid there",
+                    name(j),
+                    tmin[j],
+                    tmax[j]
+                ));
+            }
+        }
+    }
+    Ok((
+        bounds.iter().map(|b| b.0).collect(),
+        bounds.iter().map(|b| b.1).collect(),
+    ))
+}
