@@ -78,6 +78,28 @@ impl Activation {
         }
     }
 
+    /// [`Activation::apply_with_slope`] on every element of `xs` (in place) with the slopes into
+    /// `slopes` (the same length); tanh and ReLU in SIMD lanes.
+    #[inline(always)]
+    pub(crate) fn apply_slice_with_slope(self, xs: &mut [f64], slopes: &mut [f64]) {
+        match self {
+            Activation::Tanh => {
+                self.apply_slice(xs);
+                slopes
+                    .iter_mut()
+                    .zip(xs.iter())
+                    .for_each(|(s, t)| *s = 1.0 - t * t);
+            }
+            Activation::Relu => xs.iter_mut().zip(slopes.iter_mut()).for_each(|(x, s)| {
+                *s = if *x > 0.0 { 1.0 } else { 0.0 };
+                *x = x.max(0.0);
+            }),
+            other => xs.iter_mut().zip(slopes.iter_mut()).for_each(|(x, s)| {
+                (*x, *s) = other.apply_with_slope(*x);
+            }),
+        }
+    }
+
     /// [`Activation::apply`] on every element of `xs`, in place.
     #[inline(always)]
     pub(crate) fn apply_slice(self, xs: &mut [f64]) {

@@ -48,6 +48,8 @@ pub struct Predictor {
     /// `tangents[i]`: the derivatives of `buffers[i]` with respect to the raw inputs, input k's
     /// row at `k · width` (forward-mode differentiation, [`Predictor::predict_raw_with_jacobian`]).
     tangents: Vec<Vec<f64>>,
+    /// The activation's slopes of one layer (the widest layer's length).
+    slopes: Vec<f64>,
     output: Vec<f64>,
 }
 
@@ -172,6 +174,7 @@ impl Predictor {
         buffers.extend(layers.iter().map(|l| vec![0.0; l.outputs]));
         let n_in = meta.architecture.inputs;
         let tangents = buffers.iter().map(|b| vec![0.0; n_in * b.len()]).collect();
+        let slopes = vec![0.0; layers.iter().map(|l| l.outputs).max().unwrap_or(0)];
         #[cfg(target_arch = "x86_64")]
         let avx2 = std::arch::is_x86_feature_detected!("avx2");
         #[cfg(not(target_arch = "x86_64"))]
@@ -188,6 +191,7 @@ impl Predictor {
             output_std: norm.output_std.clone(),
             buffers,
             tangents,
+            slopes,
             output: vec![0.0; meta.architecture.outputs],
         }
     }
@@ -306,12 +310,10 @@ impl Predictor {
                 run_layer(self.avx2, dense, t_in, t_out, None, false);
             }
             if i < last {
-                for (o, z) in out.iter_mut().enumerate() {
-                    let (value, slope) = self.activation.apply_with_slope(*z);
-                    *z = value;
-                    for k in 0..n_in {
-                        t_rest[0][k * width + o] *= slope;
-                    }
+                let slope = &mut self.slopes[..width];
+                self.activation.apply_slice_with_slope(out, slope);
+                for row in t_rest[0].chunks_exact_mut(width) {
+                    row.iter_mut().zip(slope.iter()).for_each(|(t, s)| *t *= s);
                 }
             }
         }
