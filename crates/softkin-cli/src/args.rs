@@ -43,6 +43,17 @@ pub enum Command {
     /// Predict the configuration for given pressures with a trained model; prints it and
     /// writes the predicted backbone and tip frame as JSON.
     Predict(PredictArgs),
+    /// Inverse kinematics: the chamber pressures that put a trained model's tip at a target
+    /// position (optionally with a tip tangent), for one target or a trajectory (CSV).
+    ///
+    /// Pressures stay inside the model's training range (or a tighter box, --min-pressure /
+    /// --max-pressure). A trajectory is solved in order, each target warm-started from the one
+    /// before. JSON or CSV by the output's extension; JSON on stdout without --output.
+    ///
+    /// Exit status: 0 when every target is reached (error ≤ --tolerance), 3 when some are not
+    /// (each still written with the closest reachable pose), 2 for bad input (a malformed row is
+    /// reported by line; the other rows are still solved and written).
+    Ik(IkArgs),
     /// Judge a trained model on a test dataset by the shape error of its predictions against
     /// the true backbones (mean deviation, tip position and angle errors).
     Evaluate(EvaluateArgs),
@@ -488,6 +499,60 @@ pub struct PredictArgs {
     /// JSON file for the predicted backbone and tip frame.
     #[arg(short, long, default_value = "prediction.json")]
     pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct IkArgs {
+    /// Model folder written by `softkin train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// One target tip position X,Y,Z in the base frame (metres, or with a unit: 2mm,0,95mm).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = crate::simulate::parse_length, conflicts_with = "targets", required_unless_present = "targets")]
+    pub target: Option<Vec<f64>>,
+    /// Target tip tangent TX,TY,TZ for --target (any length; normalised).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub tangent: Option<Vec<f64>>,
+    /// Weight of the tangent error against the position error [m/rad] (0.01: 1° counts as
+    /// 0.17 mm).
+    #[arg(long, default_value_t = softkin_learn::DEFAULT_TANGENT_WEIGHT)]
+    pub tangent_weight: f64,
+    /// A trajectory: CSV with a header row and columns x,y,z [m] and optionally tx,ty,tz (and
+    /// an `id`); solved in order, warm-started.
+    #[arg(long)]
+    pub targets: Option<PathBuf>,
+    /// A target is reached when its error is at most this (metres or with a unit).
+    #[arg(long, default_value = "1e-6", value_parser = crate::simulate::parse_length)]
+    pub tolerance: f64,
+    /// Starting points of a cold solve (the first target, or one a warm start does not reach).
+    #[arg(long, default_value_t = 8)]
+    pub starts: usize,
+    /// Levenberg–Marquardt iterations per start.
+    #[arg(long, default_value_t = 100)]
+    pub max_iterations: usize,
+    /// Lower pressure bound, one value for every chamber or one per chamber (units as for
+    /// simulate). Default: the model's training range.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub min_pressure: Option<Vec<String>>,
+    /// Upper pressure bound (as --min-pressure).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub max_pressure: Option<Vec<String>>,
+    /// Gravity in the base frame [m/s²]: needed for a model that takes gravity as an input;
+    /// for --verify the gravity of the re-simulation (default: the model's training gravity).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+    pub gravity: Option<Vec<f64>>,
+    /// Re-simulate the pressures found with the rod model and report the true tip error next
+    /// to the model's.
+    #[arg(long)]
+    pub verify: bool,
+    /// Actuator design of the re-simulation (TOML). Default: the built-in design.
+    #[arg(long, requires = "verify")]
+    pub design: Option<PathBuf>,
+    /// Refuse a model of another representation (a guard for scripts).
+    #[arg(long, value_enum)]
+    pub representation: Option<LearnModel>,
+    /// File for the results: `.csv` for CSV, else JSON. Without it, JSON on stdout.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

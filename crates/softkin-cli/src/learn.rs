@@ -175,7 +175,7 @@ fn rejected_status(rejected: usize, allowed: bool) -> ExitCode {
 }
 
 /// Load a model folder, checking its representation when one is required.
-fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedModel> {
+pub fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedModel> {
     // softkin-learn's load errors name the folder or its file, so it is not said again here;
     // the representation check does not, so it is.
     let model = TrainedModel::load(dir).context("cannot load the model")?;

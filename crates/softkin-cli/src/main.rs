@@ -8,6 +8,7 @@ mod demo;
 mod fea;
 mod files;
 mod fit;
+mod ik;
 mod learn;
 mod output;
 mod plot;
@@ -52,6 +53,7 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
         args::Command::Train(a) => learn::train(&a),
         args::Command::Predict(a) => learn::predict(&a),
         args::Command::Evaluate(a) => learn::evaluate(&a),
+        args::Command::Ik(a) => ik::run(&a),
         args::Command::Plot(c) => plot::run(&c),
         args::Command::Calibrate(a) => calibrate::run(&a),
         args::Command::Convert(a) => convert::run(&a),

@@ -229,6 +229,11 @@ impl InverseKinematics {
         })
     }
 
+    /// The representation whose tip is placed.
+    pub fn representation(&self) -> Model {
+        self.model
+    }
+
     /// The box per actuation input, `(min, max)`.
     pub fn bounds(&self) -> Vec<(f64, f64)> {
         self.lower

@@ -1,0 +1,626 @@
+//! `softkin ik`: the pressures that put a trained model's tip at target poses, for one target
+//! or a trajectory, optionally re-simulated with the rod model (`--verify`).
+
+use crate::args::IkArgs;
+use crate::files::{same_file, write_atomic};
+use crate::learn::load;
+use crate::output::outln;
+use crate::simulate::{load_design, parse_pressure, vec3};
+use anyhow::{bail, Context, Result};
+use serde_json::{json, Value};
+use softkin_learn::{IkOptions, IkSolution, IkTarget, InputKind, InputSpec, InverseKinematics};
+use softkin_sim::{LoadCase, Simulator, SolveOptions};
+use std::path::Path;
+use std::process::ExitCode;
+
+/// Exit status when some targets are not reached (all still written).
+const NOT_REACHED: u8 = 3;
+
+/// One target of the command: from `--target` or a CSV row (its line), or the row's error.
+struct Row {
+    line: Option<usize>,
+    id: Option<String>,
+    target: std::result::Result<IkTarget, String>,
+}
+
+/// The outcome of one row: the solution (or why there is none) and its re-simulation.
+struct Outcome {
+    solution: std::result::Result<IkSolution, String>,
+    verified: Option<std::result::Result<Verified, String>>,
+}
+
+/// The rod model's tip at the pressures found.
+struct Verified {
+    position: [f64; 3],
+    position_error: f64,
+    tangent_error: Option<f64>,
+}
+
+pub fn run(a: &IkArgs) -> Result<ExitCode> {
+    let model = load(&a.model, a.representation)?;
+    let spec = model.input_spec().clone();
+    let csv_out = a
+        .output
+        .as_deref()
+        .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
+    if let (Some(out), Some(input)) = (&a.output, &a.targets) {
+        if same_file(out, input) {
+            bail!(
+                "--output {} is the --targets file: it would be overwritten",
+                out.display()
+            );
+        }
+    }
+    let gravity = a
+        .gravity
+        .as_ref()
+        .map(|_| vec3(&a.gravity, "--gravity"))
+        .transpose()?;
+    let options = IkOptions {
+        tolerance: a.tolerance,
+        starts: a.starts,
+        max_iterations: a.max_iterations,
+        bounds: bounds(a, &model)?,
+        gravity,
+    };
+    let mut ik = InverseKinematics::new(&model, &options)
+        .with_context(|| format!("cannot solve with the model {}", a.model.display()))?;
+    let rows = rows(a)?;
+    let mut verifier = a
+        .verify
+        .then(|| Verifier::new(a, &spec, gravity))
+        .transpose()?;
+    let outcomes = solve(&mut ik, &rows, verifier.as_mut());
+    let names = &spec.names[..spec.actuation];
+    let text = if csv_out {
+        csv_text(&rows, &outcomes, names)
+    } else {
+        let doc = json_document(a, &ik, &spec, &rows, &outcomes, gravity, &verifier);
+        serde_json::to_string_pretty(&doc)? + "\n"
+    };
+    match &a.output {
+        Some(path) => {
+            write_atomic(path, &text)?;
+            report(&rows, &outcomes, names, spec.kind);
+            outln!("results → {}", path.display());
+        }
+        None => {
+            for o in &outcomes {
+                if let Err(e) = &o.solution {
+                    eprintln!("error: {e}");
+                }
+            }
+            crate::output::line(format_args!("{}", text.trim_end()));
+        }
+    }
+    Ok(status(&rows, &outcomes))
+}
+
+/// The box from --min-pressure / --max-pressure (one value for all chambers, or one per
+/// chamber); the bound not given is the training range's.
+fn bounds(a: &IkArgs, model: &softkin_learn::TrainedModel) -> Result<Option<Vec<(f64, f64)>>> {
+    if a.min_pressure.is_none() && a.max_pressure.is_none() {
+        return Ok(None);
+    }
+    let spec = model.input_spec();
+    if spec.kind != InputKind::Pressure {
+        bail!(
+            "--min-pressure/--max-pressure need a model trained on pressures; this one takes {}",
+            spec.names[..spec.actuation].join(", ")
+        );
+    }
+    let n = spec.actuation;
+    let norm = &model.metadata().normalisation;
+    let per_chamber = |list: &Option<Vec<String>>,
+                       flag: &str,
+                       trained: &[f64]|
+     -> Result<Vec<f64>> {
+        match list {
+            None if trained.len() >= n => Ok(trained[..n].to_vec()),
+            None => bail!("the model records no training range (version 1): give both --min-pressure and --max-pressure"),
+            Some(v) => {
+                let p: Vec<f64> = v.iter().map(|s| parse_pressure(s).with_context(|| flag.to_string())).collect::<Result<_>>()?;
+                match p.len() {
+                    1 => Ok(vec![p[0]; n]),
+                    len if len == n => Ok(p),
+                    len => bail!("{flag} has {len} values; give one for every chamber or {n} (one per chamber)"),
+                }
+            }
+        }
+    };
+    let lo = per_chamber(&a.min_pressure, "--min-pressure", &norm.input_min)?;
+    let hi = per_chamber(&a.max_pressure, "--max-pressure", &norm.input_max)?;
+    Ok(Some(lo.into_iter().zip(hi).collect()))
+}
+
+/// The targets: `--target` (with `--tangent`) or the rows of `--targets`.
+fn rows(a: &IkArgs) -> Result<Vec<Row>> {
+    if let Some(path) = &a.targets {
+        if a.tangent.is_some() {
+            bail!(
+                "--tangent goes with --target; a --targets file gives tangents in columns tx,ty,tz"
+            );
+        }
+        let text = crate::files::read_utf8(path)?;
+        return targets_from_csv(&text, path, a.tangent_weight);
+    }
+    let p = vec3(&a.target, "--target")?;
+    let mut target = IkTarget::position(p);
+    if let Some(t) = &a.tangent {
+        target = target.with_tangent(vec3(&Some(t.clone()), "--tangent")?, a.tangent_weight);
+    }
+    Ok(vec![Row {
+        line: None,
+        id: None,
+        target: Ok(target),
+    }])
+}
+
+/// The targets of a CSV file: a header naming x, y, z (and optionally tx, ty, tz, id) in any
+/// order, then one target per row. A malformed row becomes an error naming its line; a bad
+/// header fails the whole file.
+fn targets_from_csv(text: &str, path: &Path, weight: f64) -> Result<Vec<Row>> {
+    let file = path.display();
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let Some((hline, header)) = lines.next() else {
+        bail!("{file}: empty file; expected a header x,y,z (and optionally tx,ty,tz)");
+    };
+    let cols: Vec<String> = header
+        .split(',')
+        .map(|c| c.trim().trim_matches('"').to_ascii_lowercase())
+        .collect();
+    let find = |name: &str| cols.iter().position(|c| c == name);
+    if let Some(c) = cols
+        .iter()
+        .find(|c| !["x", "y", "z", "tx", "ty", "tz", "id"].contains(&c.as_str()))
+    {
+        bail!("{file}:{hline}: unknown column {c:?}; the columns are x, y, z [m], optionally tx, ty, tz and id");
+    }
+    let position = ["x", "y", "z"].map(find);
+    let tangent = ["tx", "ty", "tz"].map(find);
+    if position.iter().any(Option::is_none) {
+        bail!(
+            "{file}:{hline}: the header needs columns x, y and z (metres); found {}",
+            cols.join(", ")
+        );
+    }
+    if tangent.iter().any(Option::is_some) && tangent.iter().any(Option::is_none) {
+        bail!("{file}:{hline}: a tangent needs all three columns tx, ty and tz");
+    }
+    let id = find("id");
+    let rows: Vec<Row> = lines
+        .map(|(line, l)| {
+            let fields: Vec<&str> = l.split(',').map(|f| f.trim().trim_matches('"')).collect();
+            let target = parse_row(&fields, cols.len(), position, tangent, weight)
+                .map_err(|e| format!("{file}:{line}: {e}"));
+            Row {
+                line: Some(line),
+                id: id.and_then(|i| fields.get(i)).map(|s| s.to_string()),
+                target,
+            }
+        })
+        .collect();
+    if rows.is_empty() {
+        bail!("{file}: no targets after the header");
+    }
+    Ok(rows)
+}
+
+fn parse_row(
+    fields: &[&str],
+    width: usize,
+    position: [Option<usize>; 3],
+    tangent: [Option<usize>; 3],
+    weight: f64,
+) -> std::result::Result<IkTarget, String> {
+    if fields.len() != width {
+        return Err(format!("{} fields, the header has {width}", fields.len()));
+    }
+    let number = |c: usize, name: &str| -> std::result::Result<f64, String> {
+        match fields[c].parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(format!("{name} = {:?} is not a finite number", fields[c])),
+        }
+    };
+    let p = [0, 1, 2].map(|k| number(position[k].expect("checked"), ["x", "y", "z"][k]));
+    let [Ok(x), Ok(y), Ok(z)] = p else {
+        return Err(p.into_iter().find_map(|r| r.err()).expect("an error"));
+    };
+    let mut target = IkTarget::position([x, y, z]);
+    if tangent[0].is_some() {
+        let t = [0, 1, 2].map(|k| number(tangent[k].expect("checked"), ["tx", "ty", "tz"][k]));
+        let [Ok(tx), Ok(ty), Ok(tz)] = t else {
+            return Err(t.into_iter().find_map(|r| r.err()).expect("an error"));
+        };
+        if tx == 0.0 && ty == 0.0 && tz == 0.0 {
+            return Err("the tangent (0, 0, 0) has no direction".into());
+        }
+        target = target.with_tangent([tx, ty, tz], weight);
+    }
+    Ok(target)
+}
+
+/// The rod model and gravity of `--verify`.
+struct Verifier {
+    sim: Simulator,
+    gravity: [f64; 3],
+}
+
+impl Verifier {
+    fn new(a: &IkArgs, spec: &InputSpec, gravity: Option<[f64; 3]>) -> Result<Verifier> {
+        if spec.kind != InputKind::Pressure {
+            bail!(
+                "--verify re-simulates chamber pressures; this model takes {}",
+                spec.names[..spec.actuation].join(", ")
+            );
+        }
+        let design = load_design(a.design.as_deref())?;
+        if design.chambers.len() != spec.actuation {
+            bail!(
+                "--verify: the design has {} chambers, the model {}",
+                design.chambers.len(),
+                spec.actuation
+            );
+        }
+        let sim = Simulator::new(&design, &SolveOptions::default())?;
+        let gravity = gravity.or(spec.gravity).unwrap_or_default();
+        if let (Some(trained), false) = (spec.gravity, spec.gravity_input) {
+            if trained != gravity {
+                eprintln!("warning: the model was trained under gravity {trained:?} m/s² only; the re-simulation uses {gravity:?}");
+            }
+        }
+        Ok(Verifier { sim, gravity })
+    }
+
+    fn tip(&self, s: &IkSolution, target: &IkTarget) -> std::result::Result<Verified, String> {
+        let case = LoadCase::pressures(s.actuation.clone()).with_gravity(self.gravity);
+        let sol = self
+            .sim
+            .solve(&case)
+            .map_err(|e| format!("the re-simulation failed: {e}"))?;
+        let p = *sol.backbone.last().expect("a solution has points");
+        let d3 = [sol.tip_frame[8], sol.tip_frame[9], sol.tip_frame[10]];
+        Ok(Verified {
+            position: p,
+            position_error: distance(&p, &target.position),
+            tangent_error: target.tangent.map(|t| angle(&d3, &t)),
+        })
+    }
+}
+
+fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The angle between two vectors `[rad]` (atan2 of |a×b| and a·b: accurate at every angle).
+fn angle(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let cross = [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ];
+    let dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    (cross[0].powi(2) + cross[1].powi(2) + cross[2].powi(2))
+        .sqrt()
+        .atan2(dot)
+}
+
+/// Solve the good rows as one trajectory (warm-started in order), then re-simulate.
+fn solve(
+    ik: &mut InverseKinematics,
+    rows: &[Row],
+    verifier: Option<&mut Verifier>,
+) -> Vec<Outcome> {
+    let good: Vec<IkTarget> = rows.iter().filter_map(|r| r.target.clone().ok()).collect();
+    let mut solved = ik.solve_path(&good).into_iter();
+    let outcomes: Vec<Outcome> = rows
+        .iter()
+        .map(|r| Outcome {
+            solution: match &r.target {
+                Ok(_) => solved
+                    .next()
+                    .expect("one result per good row")
+                    .map_err(|e| e.to_string()),
+                Err(e) => Err(e.clone()),
+            },
+            verified: None,
+        })
+        .collect();
+    let Some(v) = verifier else {
+        return outcomes;
+    };
+    outcomes
+        .into_iter()
+        .zip(rows)
+        .map(|(o, r)| {
+            let verified = match (&o.solution, &r.target) {
+                (Ok(s), Ok(t)) => Some(v.tip(s, t)),
+                _ => None,
+            };
+            Outcome { verified, ..o }
+        })
+        .collect()
+}
+
+fn json_document(
+    a: &IkArgs,
+    ik: &InverseKinematics,
+    spec: &InputSpec,
+    rows: &[Row],
+    outcomes: &[Outcome],
+    gravity: Option<[f64; 3]>,
+    verifier: &Option<Verifier>,
+) -> Value {
+    let key = actuation_key(spec.kind);
+    let results: Vec<Value> = rows
+        .iter()
+        .zip(outcomes)
+        .map(|(r, o)| {
+            let mut v = json!({
+                "line": r.line,
+                "id": r.id,
+                "target": r.target.as_ref().ok().map(|t| t.position),
+                "target_tangent": r.target.as_ref().ok().and_then(|t| t.tangent),
+            });
+            match &o.solution {
+                Ok(s) => {
+                    v[key] = json!(s.actuation);
+                    v["position"] = json!(s.position);
+                    v["tangent"] = json!(s.tangent);
+                    v["position_error"] = json!(s.position_error);
+                    v["tangent_error_deg"] = json!(s.tangent_error.map(f64::to_degrees));
+                    v["error"] = json!(s.error);
+                    v["reached"] = json!(s.reached);
+                    v["at_bound"] = json!(s
+                        .at_bound
+                        .iter()
+                        .map(|&j| &spec.names[j])
+                        .collect::<Vec<_>>());
+                    v["iterations"] = json!(s.iterations);
+                    v["starts"] = json!(s.starts);
+                }
+                Err(e) => {
+                    v["reached"] = json!(false);
+                    v["failure"] = json!(e);
+                }
+            }
+            match &o.verified {
+                Some(Ok(t)) => {
+                    v["verified"] = json!({
+                        "position": t.position,
+                        "position_error": t.position_error,
+                        "tangent_error_deg": t.tangent_error.map(f64::to_degrees),
+                    })
+                }
+                Some(Err(e)) => v["verified"] = json!({ "failure": e }),
+                None => {}
+            }
+            v
+        })
+        .collect();
+    let reached = outcomes
+        .iter()
+        .filter(|o| o.solution.as_ref().is_ok_and(|s| s.reached))
+        .count();
+    let bad = outcomes.iter().filter(|o| o.solution.is_err()).count();
+    json!({
+        "format": "softkin-ik",
+        "version": 1,
+        "model": a.model.display().to_string(),
+        "representation": ik.representation(),
+        "input_names": spec.names[..spec.actuation],
+        "bounds": ik.bounds(),
+        "tolerance": a.tolerance,
+        "tangent_weight": a.tangent_weight,
+        "gravity": gravity.or(spec.gravity),
+        "verify": verifier.as_ref().map(|v| json!({
+            "design": a.design.as_ref().map(|d| d.display().to_string()),
+            "gravity": v.gravity,
+        })),
+        "summary": { "targets": rows.len(), "reached": reached, "not_reached": rows.len() - reached - bad, "bad_rows": bad },
+        "results": results,
+    })
+}
+
+/// The key of the actuation in the results: `pressure` (Pa), or `inputs` for a model of other
+/// inputs.
+fn actuation_key(kind: InputKind) -> &'static str {
+    if kind == InputKind::Pressure {
+        "pressure"
+    } else {
+        "inputs"
+    }
+}
+
+/// The results as CSV: one row per target, in the input's order.
+fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
+    let mut head = vec!["line", "id", "x", "y", "z"]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+    head.extend(names.iter().cloned());
+    head.extend(
+        [
+            "tip_x",
+            "tip_y",
+            "tip_z",
+            "tangent_x",
+            "tangent_y",
+            "tangent_z",
+            "position_error",
+            "tangent_error_deg",
+            "error",
+            "reached",
+            "true_x",
+            "true_y",
+            "true_z",
+            "true_position_error",
+            "failure",
+        ]
+        .map(String::from),
+    );
+    let mut out = head.join(",") + "\n";
+    let num = |v: f64| v.to_string();
+    for (r, o) in rows.iter().zip(outcomes) {
+        let mut f: Vec<String> = vec![
+            r.line.map(|l| l.to_string()).unwrap_or_default(),
+            r.id.clone().unwrap_or_default(),
+        ];
+        match &r.target {
+            Ok(t) => f.extend(t.position.map(num)),
+            Err(_) => f.extend(["", "", ""].map(String::from)),
+        }
+        let mut failure = String::new();
+        match &o.solution {
+            Ok(s) => {
+                f.extend(s.actuation.iter().map(|&v| num(v)));
+                f.extend(s.position.map(num));
+                f.extend(s.tangent.map(num));
+                f.push(num(s.position_error));
+                f.push(
+                    s.tangent_error
+                        .map(|e| num(e.to_degrees()))
+                        .unwrap_or_default(),
+                );
+                f.push(num(s.error));
+                f.push(s.reached.to_string());
+            }
+            Err(e) => {
+                f.extend(std::iter::repeat_n(String::new(), names.len() + 9));
+                f.push("false".into());
+                failure = e.clone();
+            }
+        }
+        match &o.verified {
+            Some(Ok(t)) => {
+                f.extend(t.position.map(num));
+                f.push(num(t.position_error));
+            }
+            Some(Err(e)) => {
+                f.extend(std::iter::repeat_n(String::new(), 4));
+                failure = e.clone();
+            }
+            None => f.extend(std::iter::repeat_n(String::new(), 4)),
+        }
+        f.push(csv_field(&failure));
+        out += &(f.join(",") + "\n");
+    }
+    out
+}
+
+/// A CSV field, quoted when it holds a comma or a quote.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// The printed report: each target (up to 20) and a summary, bad rows on stderr.
+fn report(rows: &[Row], outcomes: &[Outcome], names: &[String], kind: InputKind) {
+    let unit = if kind == InputKind::Pressure {
+        " [mbar]"
+    } else {
+        ""
+    };
+    let verified = outcomes.iter().any(|o| o.verified.is_some());
+    outln!(
+        "{:>6}  {:<28} {:>10}  {:<8} {}",
+        "target",
+        format!("{}{unit}", names.join(", ")),
+        "error [mm]",
+        "reached",
+        if verified { "true error [mm]" } else { "" }
+    );
+    for (i, (r, o)) in rows.iter().zip(outcomes).enumerate() {
+        let label =
+            r.id.clone()
+                .or(r.line.map(|l| format!("l.{l}")))
+                .unwrap_or_else(|| (i + 1).to_string());
+        match &o.solution {
+            Err(e) => eprintln!("error: {e}"),
+            Ok(s) if i < 20 => {
+                let scale = if kind == InputKind::Pressure {
+                    1e-2
+                } else {
+                    1.0
+                };
+                let p: Vec<String> = s
+                    .actuation
+                    .iter()
+                    .map(|v| format!("{:.2}", v * scale))
+                    .collect();
+                let t = match &o.verified {
+                    Some(Ok(v)) => format!("{:.4}", v.position_error * 1e3),
+                    Some(Err(e)) => e.clone(),
+                    None => String::new(),
+                };
+                outln!(
+                    "{label:>6}  {:<28} {:>10.6}  {:<8} {t}",
+                    p.join(", "),
+                    s.error * 1e3,
+                    s.reached
+                );
+            }
+            Ok(_) => {}
+        }
+    }
+    let solved: Vec<&IkSolution> = outcomes
+        .iter()
+        .filter_map(|o| o.solution.as_ref().ok())
+        .collect();
+    let reached = solved.iter().filter(|s| s.reached).count();
+    let bad = rows.len() - solved.len();
+    outln!(
+        "{reached} of {} target(s) reached{}{}",
+        rows.len(),
+        if rows.len() > 20 {
+            " (the first 20 listed)"
+        } else {
+            ""
+        },
+        if bad > 0 {
+            format!("; {bad} bad row(s) listed on stderr")
+        } else {
+            String::new()
+        }
+    );
+    let true_errors: Vec<f64> = outcomes
+        .iter()
+        .filter_map(|o| {
+            o.verified
+                .as_ref()
+                .and_then(|v| v.as_ref().ok())
+                .map(|v| v.position_error)
+        })
+        .collect();
+    if !true_errors.is_empty() {
+        let mut sorted = true_errors.clone();
+        sorted.sort_by(f64::total_cmp);
+        outln!(
+            "re-simulated with the rod model: true tip error at the pressures found median {:.4} mm, max {:.4} mm (the learned model's error made visible)",
+            sorted[sorted.len() / 2] * 1e3,
+            sorted[sorted.len() - 1] * 1e3
+        );
+    }
+}
+
+/// 2 when a row was bad, else 3 when a target was not reached, else 0.
+fn status(rows: &[Row], outcomes: &[Outcome]) -> ExitCode {
+    if rows.iter().any(|r| r.target.is_err()) || outcomes.iter().any(|o| o.solution.is_err()) {
+        ExitCode::from(2)
+    } else if outcomes
+        .iter()
+        .any(|o| o.solution.as_ref().is_ok_and(|s| !s.reached))
+    {
+        eprintln!("some targets were not reached (their closest reachable poses are written): exit status {NOT_REACHED}");
+        ExitCode::from(NOT_REACHED)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
