@@ -85,7 +85,9 @@ pub enum Command {
     /// figures. It writes into --output: the datasets (paper-cases.json, sweep.json,
     /// held-out.json), their fits (fits-*.{pcc,epcc,hermite}.json), the models (model-pcc,
     /// model-hermite), and the figures (shape-paper-1.png, shape-paper-2.png, errors-sweep.png,
-    /// training-*.png). About ten seconds on two cores (release build).
+    /// training-*.png). Last, inverse kinematics on the Hermite model: a circle of targets
+    /// (ik-circle-targets.csv), the pressures found and their re-simulated tips
+    /// (ik-circle.json, ik-circle.png). About ten seconds on two cores (release build).
     Demo(DemoArgs),
 }
 
@@ -358,6 +360,22 @@ pub enum PlotCommand {
     Errors(PlotErrorsArgs),
     /// Training and validation loss per epoch of a trained model.
     Training(PlotTrainingArgs),
+    /// An inverse-kinematics result (`softkin ik` JSON): targets, the model's and the true tips
+    /// seen along the base axis, and the pressures found along the path.
+    Ik(PlotIkArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PlotIkArgs {
+    /// A softkin-ik JSON file (`softkin ik --output ….json`; `--verify` adds the true tips).
+    #[arg(long)]
+    pub results: PathBuf,
+    /// Figure file, .svg or .png.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Size in pixels.
+    #[arg(long, default_value = "1400x650", value_parser = parse_size)]
+    pub size: (u32, u32),
 }
 
 /// Figure size in pixels, `WIDTHxHEIGHT`.

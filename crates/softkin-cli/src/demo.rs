@@ -232,6 +232,81 @@ fn figures(out: &mut Output) -> Result<()> {
     Ok(())
 }
 
+/// Targets on the demo's inverse-kinematics circle, its radius `[m]` and the pressure of the
+/// circle's centre (every chamber) `[Pa]`.
+const IK_TARGETS: usize = 24;
+const IK_RADIUS: f64 = 1e-3;
+const IK_CENTRE_PRESSURE: f64 = 0.5 * SWEEP_MAX;
+
+/// Inverse kinematics on the learned Hermite model: a circle of targets in the plane normal to
+/// the base axis through the tip at mid-range pressures (under the sweep's gravity), solved as a
+/// warm-started trajectory and re-simulated with the rod model; results and one figure.
+fn ik_circle(out: &mut Output) -> Result<()> {
+    let model_dir = out.dir.join(format!("model-{}", Model::Hermite));
+    let model = softkin_learn::TrainedModel::load(&model_dir)?;
+    let mut solver = softkin_learn::InverseKinematics::new(&model, &Default::default())?;
+    let (centre, _) = solver.tip(&[IK_CENTRE_PRESSURE; 3])?;
+    let mut csv = String::from("id,x,y,z\n");
+    for i in 0..=IK_TARGETS {
+        let a = std::f64::consts::TAU * i as f64 / IK_TARGETS as f64;
+        let (x, y) = (
+            centre[0] + IK_RADIUS * a.cos(),
+            centre[1] + IK_RADIUS * a.sin(),
+        );
+        csv += &format!("circle-{i:02},{x},{y},{}\n", centre[2]);
+    }
+    let targets = out.dir.join("ik-circle-targets.csv");
+    write_atomic(&targets, &csv)?;
+    let results = out.dir.join("ik-circle.json");
+    let args = crate::args::IkArgs {
+        model: model_dir,
+        target: None,
+        tangent: None,
+        tangent_weight: softkin_learn::DEFAULT_TANGENT_WEIGHT,
+        targets: Some(targets.clone()),
+        tolerance: 1e-6,
+        starts: 8,
+        max_iterations: 100,
+        min_pressure: None,
+        max_pressure: None,
+        gravity: None,
+        verify: true,
+        design: None,
+        representation: None,
+        output: Some(results.clone()),
+    };
+    crate::ik::execute(&args, false)?;
+    let trajectory = crate::plot::ik_trajectory(&results)?;
+    let figure = out.dir.join("ik-circle.png");
+    softkin_plot::render_ik(&trajectory, &figure, (1400, 650))?;
+    let errors: Vec<f64> = trajectory
+        .targets
+        .iter()
+        .zip(&trajectory.true_tips)
+        .filter_map(|(g, t)| {
+            t.map(|t| {
+                ((t[0] - g[0]).powi(2) + (t[1] - g[1]).powi(2) + (t[2] - g[2]).powi(2)).sqrt()
+            })
+        })
+        .collect();
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&results)?)?;
+    let mut sorted = errors.clone();
+    sorted.sort_by(f64::total_cmp);
+    outln!(
+        "inverse kinematics (hermite model): a circle of radius {:.1} mm in {IK_TARGETS} steps \
+         about the tip at {:.0} mbar per chamber: {} of {} targets reached by the model; \
+         re-simulated tip error median {:.1} µm, max {:.1} µm (ik-circle.png)\n",
+        IK_RADIUS * 1e3,
+        IK_CENTRE_PRESSURE * 1e-2,
+        doc["summary"]["reached"],
+        doc["summary"]["targets"],
+        sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN) * 1e6,
+        sorted.last().copied().unwrap_or(f64::NAN) * 1e6,
+    );
+    out.files.extend([targets, results, figure]);
+    Ok(())
+}
+
 pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create the output folder {}", a.output.display()))?;
@@ -288,6 +363,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let test = simulate(&sim, "held-out", (&cases, record), &mut out)?;
     learn(&sweep.dataset, &test, &mut out)?;
     figures(&mut out)?;
+    ik_circle(&mut out)?;
     outln!("files:");
     for p in &out.files {
         outln!("  {}", p.display());

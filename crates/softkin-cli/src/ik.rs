@@ -37,6 +37,11 @@ struct Verified {
 }
 
 pub fn run(a: &IkArgs) -> Result<ExitCode> {
+    execute(a, true)
+}
+
+/// `softkin ik`; with `table` false (the demo) the per-target table and summary are not printed.
+pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
     let model = load(&a.model, a.representation)?;
     let spec = model.input_spec().clone();
     let csv_out = a
@@ -81,8 +86,10 @@ pub fn run(a: &IkArgs) -> Result<ExitCode> {
     match &a.output {
         Some(path) => {
             write_atomic(path, &text)?;
-            report(&rows, &outcomes, names, spec.kind);
-            outln!("results → {}", path.display());
+            if table {
+                report(&rows, &outcomes, names, spec.kind);
+                outln!("results → {}", path.display());
+            }
         }
         None => {
             for o in &outcomes {

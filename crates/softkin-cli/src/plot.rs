@@ -1,12 +1,13 @@
 //! `softkin plot`.
 
-use crate::args::{PlotCommand, PlotErrorsArgs, PlotShapeArgs, PlotTrainingArgs};
+use crate::args::{PlotCommand, PlotErrorsArgs, PlotIkArgs, PlotShapeArgs, PlotTrainingArgs};
 use crate::files::read_dataset;
 use crate::output::outln;
 use anyhow::{bail, Context, Result};
 use softkin::{FitsFile, FITS_FORMAT};
 use softkin_plot::{
-    render_errors, render_shape, render_training, ErrorSeries, LossHistory, ShapePlot,
+    render_errors, render_ik, render_shape, render_training, ErrorSeries, IkTrajectory,
+    LossHistory, ShapePlot,
 };
 use std::path::Path;
 use std::process::ExitCode;
@@ -16,8 +17,74 @@ pub fn run(c: &PlotCommand) -> Result<ExitCode> {
         PlotCommand::Shape(a) => shape(a)?,
         PlotCommand::Errors(a) => errors(a)?,
         PlotCommand::Training(a) => training(a)?,
+        PlotCommand::Ik(a) => ik(a)?,
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn ik(a: &PlotIkArgs) -> Result<()> {
+    render_ik(&ik_trajectory(&a.results)?, &a.output, a.size)?;
+    outln!("wrote {}", a.output.display());
+    Ok(())
+}
+
+/// The trajectory of a softkin-ik JSON file: its solved targets in order (rows that failed are
+/// left out), with the true tips where `--verify` recorded them.
+pub fn ik_trajectory(path: &Path) -> Result<IkTrajectory> {
+    let text = crate::files::read_utf8(path)?;
+    let doc: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    if doc["format"] != "softkin-ik" {
+        bail!(
+            "{} is not a softkin-ik file (its format field must be \"softkin-ik\")",
+            path.display()
+        );
+    }
+    let point = |v: &serde_json::Value| -> Option<[f64; 3]> {
+        let a = v.as_array()?;
+        let x: Vec<f64> = a.iter().filter_map(serde_json::Value::as_f64).collect();
+        (x.len() == 3).then(|| [x[0], x[1], x[2]])
+    };
+    let names: Vec<String> = doc["input_names"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|n| n.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut t = IkTrajectory {
+        title: format!(
+            "inverse kinematics: {}",
+            // The model folder's name, not its path.
+            doc["model"]
+                .as_str()
+                .and_then(|m| Path::new(m).file_name())
+                .map_or("model".into(), |n| n.to_string_lossy())
+        ),
+        names,
+        pressures: true,
+        ..IkTrajectory::default()
+    };
+    for (i, r) in doc["results"].as_array().into_iter().flatten().enumerate() {
+        let (Some(goal), Some(tip)) = (point(&r["target"]), point(&r["position"])) else {
+            continue; // a row that failed
+        };
+        let actuation = r.get("pressure").or_else(|| r.get("inputs"));
+        t.pressures = r.get("pressure").is_some();
+        let actuation: Vec<f64> = actuation
+            .and_then(|a| a.as_array())
+            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
+            .with_context(|| format!("{}: result {} has no pressures", path.display(), i + 1))?;
+        t.targets.push(goal);
+        t.model_tips.push(tip);
+        t.true_tips.push(point(&r["verified"]["position"]));
+        t.actuation.push(actuation);
+    }
+    if t.targets.is_empty() {
+        bail!("{} has no solved target to draw", path.display());
+    }
+    Ok(t)
 }
 
 /// Read a softkin-fits file.

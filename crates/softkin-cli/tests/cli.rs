@@ -408,6 +408,19 @@ fn demo_hermite_beats_pcc_under_gravity() {
     // Pressure alone bends the actuator away from chamber 0: the tip moves toward −x.
     let tip_x = pcc["samples"][0]["tip_frame"][12].as_f64().unwrap();
     assert!(tip_x < -1e-3, "tip x {tip_x}");
+    // The inverse-kinematics circle: every target reached by the model, the re-simulated tips
+    // within the learned model's error (tens of µm on a 1 mm circle), the figure drawn.
+    let ik: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out/ik-circle.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(ik["summary"]["reached"], 25, "{}", ik["summary"]);
+    for r in ik["results"].as_array().unwrap() {
+        let true_error = r["verified"]["position_error"].as_f64().unwrap();
+        assert!(true_error < 1e-4, "{}: {true_error} m", r["id"]);
+    }
+    assert!(dir.path().join("out/ik-circle.png").exists());
+    assert!(out.contains("25 of 25 targets reached"), "{out}");
 }
 
 #[test]

@@ -152,6 +152,22 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
     assert!(results[2]["failure"].as_str().unwrap().contains("oops"));
     assert!(results[3]["starts"] == 1, "warm-started: {}", results[3]);
 
+    // The trajectory's figure (the bad row left out); a file of another kind is refused.
+    let o = softkin(
+        &["plot", "ik", "--results", "path.json", "-o", "path.svg"],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let svg = std::fs::read_to_string(d.join("path.svg")).unwrap();
+    assert!(svg.contains("inverse kinematics: model") && svg.contains("pressure found"));
+    let o = softkin(&["plot", "ik", "--results", "train.json", "-o", "x.svg"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o).1.contains("not a softkin-ik file"),
+        "{:?}",
+        text(&o)
+    );
+
     // 5 cm beside the actuator: not reached, the closest pose written, exit 3.
     let o = softkin(
         &[

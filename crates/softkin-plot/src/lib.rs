@@ -5,7 +5,9 @@
 //!   naming each model with its mean deviation, and tip frames as t/n/b arrows (paper Figs. 4–5);
 //! * [`render_errors`]: per model, box plots over a dataset of the mean deviation (log scale) and
 //!   of the tip tangent, normal and binormal errors;
-//! * [`render_training`]: training and validation loss per epoch (log scale).
+//! * [`render_training`]: training and validation loss per epoch (log scale);
+//! * [`render_ik`]: an inverse-kinematics trajectory — targets, the model's and the true tips
+//!   (equal scales), the pressures found and the true tip error along the path.
 //!
 //! PNG text uses DejaVu Sans, embedded in the binary (`fonts/`, Bitstream Vera licence), so no
 //! system font discovery and no desktop are needed.
@@ -15,10 +17,12 @@
 mod errors;
 mod shape;
 mod training;
+mod trajectory;
 
 pub use errors::{render_errors, ErrorSeries};
 pub use shape::{render_shape, ModelCurve, ShapePlot, TipTriad};
 pub use training::{render_training, LossHistory};
+pub use trajectory::{render_ik, IkTrajectory};
 
 use plotters::prelude::*;
 use std::path::Path;

@@ -2,8 +2,8 @@
 
 use softkin::{integrate_profile, surface_paths_along, Point3, Vector3};
 use softkin_plot::{
-    render_errors, render_shape, render_training, ErrorSeries, LossHistory, ModelCurve, ShapePlot,
-    TipTriad,
+    render_errors, render_ik, render_shape, render_training, ErrorSeries, IkTrajectory,
+    LossHistory, ModelCurve, ShapePlot, TipTriad,
 };
 use std::path::Path;
 
@@ -172,6 +172,61 @@ fn training_plot_svg_and_png() {
     let (w, h, ink) = png_stats(&png);
     assert_eq!((w, h), (800, 500));
     assert!(ink > 0.005, "PNG ink fraction {ink}");
+}
+
+/// A circle of 12 targets of radius 1 mm, model tips on them, true tips 20 µm off.
+fn ik_fixture() -> IkTrajectory {
+    let targets: Vec<[f64; 3]> = (0..=12)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / 12.0;
+            [1e-3 * a.cos(), -0.0159 + 1e-3 * a.sin(), 0.0997]
+        })
+        .collect();
+    IkTrajectory {
+        title: "ik fixture".into(),
+        model_tips: targets.clone(),
+        true_tips: targets
+            .iter()
+            .map(|p| Some([p[0] + 2e-5, p[1], p[2]]))
+            .collect(),
+        actuation: (0..=12)
+            .map(|i| vec![1e4 + 500.0 * i as f64, 1.2e4, 8e3])
+            .collect(),
+        names: vec!["p0".into(), "p1".into(), "p2".into()],
+        pressures: true,
+        targets,
+    }
+}
+
+#[test]
+fn ik_plot_svg_and_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("ik.svg");
+    render_ik(&ik_fixture(), &svg, (1400, 650)).unwrap();
+    check_svg(
+        &svg,
+        &[
+            "ik fixture",
+            "x [mm]",
+            "pressure found [mbar]",
+            "true tip error [µm]",
+            "p2",
+            "re-simulated (true) tip",
+        ],
+        4,
+    );
+    // The error panel's scale comes from the data: 20 µm errors, axis to 23 µm.
+    keep(&svg);
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("\n20.0\n"));
+    let png = dir.path().join("ik.png");
+    render_ik(&ik_fixture(), &png, (1400, 650)).unwrap();
+    let (w, h, ink) = png_stats(&png);
+    assert_eq!((w, h), (1400, 650));
+    assert!(ink > 0.01 && ink < 0.6, "PNG ink fraction {ink}");
+    let mut short = ik_fixture();
+    short.true_tips.pop();
+    let e = render_ik(&short, &dir.path().join("s.svg"), (800, 600)).unwrap_err();
+    assert!(e.to_string().contains("differ in length"), "{e}");
 }
 
 #[test]

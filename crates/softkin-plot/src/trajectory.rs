@@ -1,0 +1,270 @@
+//! An inverse-kinematics trajectory: targets, the tips the model reaches, the true tips, and the
+//! pressures found along the path.
+
+use crate::{draw_err, font, series_colour, with_backend, PlotError};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// A trajectory solved by inverse kinematics, in the base frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IkTrajectory {
+    /// Title of the figure.
+    pub title: String,
+    /// Target tip positions `[m]`, in order along the path.
+    pub targets: Vec<[f64; 3]>,
+    /// The learned model's tip at the actuation found, per target `[m]`.
+    pub model_tips: Vec<[f64; 3]>,
+    /// The re-simulated (true) tip per target `[m]`; `None` where it is unknown.
+    pub true_tips: Vec<Option<[f64; 3]>>,
+    /// The actuation found per target (Pa for pressures).
+    pub actuation: Vec<Vec<f64>>,
+    /// The actuation inputs' names (`p0`, …).
+    pub names: Vec<String>,
+    /// Whether the actuation is pressures (drawn in mbar) or other inputs (as given).
+    pub pressures: bool,
+}
+
+/// Draw the trajectory to `path` (.svg or .png): on the left the targets, model tips and true
+/// tips seen along the base axis (x–y, mm, equal scales), on the right the actuation and the
+/// true tip error along the path.
+pub fn render_ik(t: &IkTrajectory, path: &Path, size: (u32, u32)) -> Result<(), PlotError> {
+    let n = t.targets.len();
+    if n == 0 || t.model_tips.len() != n || t.true_tips.len() != n || t.actuation.len() != n {
+        return Err(PlotError::Empty(
+            "the trajectory has no targets, or its series differ in length".into(),
+        ));
+    }
+    with_backend!(path, size, |root| draw(&root, t, path))
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    t: &IkTrajectory,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
+    root.fill(&WHITE).map_err(&e)?;
+    let root = root.titled(&t.title, font(20)).map_err(&e)?;
+    let (w, _) = root.dim_in_pixel();
+    let (left, right) = root.split_horizontally(w / 2);
+    plan_view(&left, t, path)?;
+    let (_, h) = right.dim_in_pixel();
+    let (top, bottom) = right.split_vertically(h * 3 / 5);
+    actuation_panel(&top, t, path)?;
+    error_panel(&bottom, t, path)
+}
+
+/// x–y view of targets, model tips and true tips, equal scales.
+fn plan_view<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    t: &IkTrajectory,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
+    let mm = |p: &[f64; 3]| (p[0] * 1e3, p[1] * 1e3);
+    let all: Vec<(f64, f64)> = t
+        .targets
+        .iter()
+        .chain(&t.model_tips)
+        .chain(t.true_tips.iter().flatten())
+        .map(mm)
+        .collect();
+    let (x0, x1, y0, y1) = all.iter().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), &(x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)),
+    );
+    // Equal scales: the same span on both axes, about the data's centre.
+    let half = 0.75 * (x1 - x0).max(y1 - y0).max(1e-3);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    // The plotting area's pixels (the area less margins, labels and caption) set the spans.
+    let (w, h) = area.dim_in_pixel();
+    let plot_w = (w as f64 - 2.0 * 15.0 - 60.0).max(1.0);
+    let plot_h = (h as f64 - 2.0 * 15.0 - 40.0 - 26.0).max(1.0);
+    let (hx, hy) = (
+        half * (plot_w / plot_h).max(1.0),
+        half * (plot_h / plot_w).max(1.0),
+    );
+    let mut chart = ChartBuilder::on(area)
+        .margin(15)
+        .caption("tip seen along the base axis", font(16))
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(cx - hx..cx + hx, cy - hy..cy + hy)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("x [mm]")
+        .y_desc("y [mm]")
+        .label_style(font(13))
+        .axis_desc_style(font(14))
+        .draw()
+        .map_err(&e)?;
+    let target = series_colour(2);
+    chart
+        .draw_series(LineSeries::new(
+            t.targets.iter().map(mm),
+            target.stroke_width(1),
+        ))
+        .map_err(&e)?;
+    chart
+        .draw_series(
+            t.targets
+                .iter()
+                .map(|p| Circle::new(mm(p), 6, target.stroke_width(2))),
+        )
+        .map_err(&e)?
+        .label("target")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 6, target.stroke_width(2)));
+    let model = series_colour(1);
+    chart
+        .draw_series(
+            t.model_tips
+                .iter()
+                .map(|p| Cross::new(mm(p), 5, model.stroke_width(2))),
+        )
+        .map_err(&e)?
+        .label("learned model's tip at the pressures found")
+        .legend(move |(x, y)| Cross::new((x + 10, y), 5, model.stroke_width(2)));
+    let truth = series_colour(0);
+    chart
+        .draw_series(
+            t.true_tips
+                .iter()
+                .flatten()
+                .map(|p| Circle::new(mm(p), 3, truth.filled())),
+        )
+        .map_err(&e)?
+        .label("re-simulated (true) tip")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 3, truth.filled()));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(font(13))
+        .draw()
+        .map_err(&e)?;
+    Ok(())
+}
+
+/// The actuation found against the target's position along the path.
+fn actuation_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    t: &IkTrajectory,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
+    let scale = if t.pressures { 1e-2 } else { 1.0 };
+    let values = t.actuation.iter().flatten().map(|v| v * scale);
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let pad = 0.08 * (hi - lo).max(1e-9);
+    let n = t.targets.len();
+    let mut chart = ChartBuilder::on(area)
+        .margin(15)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(1.0..(n as f64).max(2.0), lo - pad..hi + pad)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("target")
+        .y_desc(if t.pressures {
+            "pressure found [mbar]"
+        } else {
+            "input found"
+        })
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(font(13))
+        .axis_desc_style(font(14))
+        .draw()
+        .map_err(&e)?;
+    let chambers = t.actuation.first().map_or(0, Vec::len);
+    for k in 0..chambers {
+        let c = series_colour(3 + k);
+        let name = t
+            .names
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| format!("input {k}"));
+        chart
+            .draw_series(LineSeries::new(
+                t.actuation
+                    .iter()
+                    .enumerate()
+                    .map(|(i, a)| ((i + 1) as f64, a[k] * scale)),
+                c.stroke_width(2),
+            ))
+            .map_err(&e)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(font(13))
+        .draw()
+        .map_err(&e)?;
+    Ok(())
+}
+
+/// The true tip error (re-simulated tip against target) along the path, µm.
+fn error_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    t: &IkTrajectory,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
+    let errors: Vec<(f64, f64)> = t
+        .targets
+        .iter()
+        .zip(&t.true_tips)
+        .enumerate()
+        .filter_map(|(i, (goal, tip))| {
+            tip.map(|p| {
+                let d = ((p[0] - goal[0]).powi(2)
+                    + (p[1] - goal[1]).powi(2)
+                    + (p[2] - goal[2]).powi(2))
+                .sqrt();
+                ((i + 1) as f64, d * 1e6)
+            })
+        })
+        .collect();
+    if errors.is_empty() {
+        return Ok(());
+    }
+    let hi = errors.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-3);
+    let n = t.targets.len();
+    let mut chart = ChartBuilder::on(area)
+        .margin(15)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(1.0..(n as f64).max(2.0), 0.0..1.15 * hi)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("target")
+        .y_desc("true tip error [µm]")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(font(13))
+        .axis_desc_style(font(14))
+        .draw()
+        .map_err(&e)?;
+    let c = series_colour(0);
+    chart
+        .draw_series(LineSeries::new(errors.iter().copied(), c.stroke_width(2)))
+        .map_err(&e)?;
+    chart
+        .draw_series(errors.iter().map(|&p| Circle::new(p, 3, c.filled())))
+        .map_err(&e)?;
+    Ok(())
+}
