@@ -67,4 +67,14 @@ fn predict_allocates_nothing() {
     let after = ALLOCATIONS.load(Ordering::SeqCst);
     assert!(sum.is_finite());
     assert_eq!(after - before, 0, "allocations in 1000 predictions");
+    // The Jacobian (what inverse kinematics runs) allocates nothing either.
+    let mut jacobian = vec![0.0; p.input_len() * p.output_len()];
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for i in 0..1000 {
+        let x = [inputs[0] + i as f64 * 1e-3, inputs[1], inputs[2]];
+        sum += p.predict_raw_with_jacobian(&x, &mut jacobian).unwrap()[0] + jacobian[5];
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert!(sum.is_finite());
+    assert_eq!(after - before, 0, "allocations in 1000 Jacobians");
 }

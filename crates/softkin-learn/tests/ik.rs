@@ -326,3 +326,88 @@ fn bad_targets_and_options_are_refused_by_name() {
         Err(LearnError::NoRepresentation)
     ));
 }
+
+#[test]
+fn a_model_with_gravity_as_input_needs_the_gravity_and_solves_under_it() {
+    // A network of 3 pressures and gravity (6 inputs) → hermite outputs, on synthetic data: the
+    // tip moves with the pressures and sags with gravity.
+    let x: Vec<Vec<f64>> = latin_hypercube(
+        120,
+        &[
+            (0.0, P_MAX),
+            (0.0, P_MAX),
+            (0.0, P_MAX),
+            (-9.81, 0.0),
+            (-9.81, 0.0),
+            (-9.81, 0.0),
+        ],
+        5,
+    );
+    let y: Vec<Vec<f64>> = x
+        .iter()
+        .map(|x| {
+            let (a, b, c) = (x[0] / P_MAX, x[1] / P_MAX, x[2] / P_MAX);
+            vec![
+                0.01 * (a - 0.5 * (b + c)) + 1e-3 * x[3],
+                0.0087 * (b - c) + 1e-3 * x[4],
+                0.1 + 0.002 * (a + b + c),
+                0.0,
+                0.0,
+                1.0,
+                -2.3,
+                -2.3,
+            ]
+        })
+        .collect();
+    let raw = softkin_learn::fit(
+        &TrainingSet::new(&x, &y).unwrap(),
+        &TrainParams {
+            hidden: vec![16],
+            epochs: 200,
+            seed: 2,
+            ..TrainParams::default()
+        },
+    )
+    .unwrap();
+    let mut meta = raw.metadata().clone();
+    meta.representation = Some(Model::Hermite);
+    meta.inputs = softkin_learn::InputSpec {
+        kind: softkin_learn::InputKind::Pressure,
+        actuation: 3,
+        gravity_input: true,
+        gravity: None,
+        names: ["p0", "p1", "p2", "gx", "gy", "gz"]
+            .map(String::from)
+            .to_vec(),
+    };
+    let model = TrainedModel::from_parts(meta, raw.layers().to_vec()).unwrap();
+    let e = InverseKinematics::new(&model, &IkOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gravity"), "{e}");
+    let g = [-2.0, -5.0, -1.0];
+    let options = IkOptions {
+        gravity: Some(g),
+        ..IkOptions::default()
+    };
+    let mut ik = InverseKinematics::new(&model, &options).unwrap();
+    let p = [0.3 * P_MAX, 0.6 * P_MAX, 0.5 * P_MAX];
+    let (tip, _) = ik.tip(&p).unwrap();
+    // The tip is the network's at (p, g): gravity is part of the input.
+    let direct = model
+        .predict_raw(&[p[0], p[1], p[2], g[0], g[1], g[2]])
+        .unwrap();
+    assert!((tip[0] - direct[0]).abs() < 1e-15 && (tip[1] - direct[1]).abs() < 1e-15);
+    let found = ik.solve(&IkTarget::position(tip), None).unwrap();
+    assert!(found.reached, "{found:?}");
+    // Under another gravity the same pressures put the tip elsewhere.
+    let mut other = InverseKinematics::new(
+        &model,
+        &IkOptions {
+            gravity: Some([0.0; 3]),
+            ..IkOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(distance(&other.tip(&p).unwrap().0, &tip) > 1e-4);
+}
