@@ -238,13 +238,20 @@ pub fn loss_history(dir: &Path) -> Result<LossHistory> {
         keys.iter().find_map(|k| e.get(*k).and_then(|v| v.as_f64()))
     };
     let mut h = LossHistory {
+        // The model folder's name, not its path.
         title: format!(
             "training of {} ({})",
-            dir.display(),
+            dir.file_name().map_or_else(
+                || dir.display().to_string(),
+                |n| n.to_string_lossy().into_owned()
+            ),
             meta.get("representation")
                 .and_then(|r| r.as_str())
                 .unwrap_or("model")
         ),
+        kept_epoch: meta
+            .pointer("/training/best_epoch")
+            .and_then(|v| v.as_f64()),
         ..LossHistory::default()
     };
     for (i, e) in history.iter().enumerate() {

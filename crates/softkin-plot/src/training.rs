@@ -16,6 +16,9 @@ pub struct LossHistory {
     pub train: Vec<f64>,
     /// Validation loss per epoch; may be empty.
     pub validation: Vec<f64>,
+    /// The epoch whose weights the model keeps (the best validation loss), marked on the
+    /// figure; `None` when unknown.
+    pub kept_epoch: Option<f64>,
 }
 
 /// Draw training and validation loss against the epoch, log scale, to `path` (.svg or .png).
@@ -56,7 +59,7 @@ fn draw<DB: DrawingBackend>(
         .caption(&h.title, font(20))
         .x_label_area_size(40)
         .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, (lo / 1.5..hi * 1.5).log_scale())
+        .build_cartesian_2d(x0..x1, decades(lo, hi).log_scale())
         .map_err(&e)?;
     chart
         .configure_mesh()
@@ -90,6 +93,20 @@ fn draw<DB: DrawingBackend>(
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
+    if let Some(kept) = h.kept_epoch.filter(|k| (x0..=x1).contains(k)) {
+        let std::ops::Range { start: y0, end: y1 } = decades(lo, hi);
+        let grey = RGBColor(90, 90, 90);
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(kept, y0), (kept, y1)],
+                grey.stroke_width(1),
+            )))
+            .map_err(&e)?
+            .label(format!("kept weights: epoch {kept:.0}"))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1))
+            });
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -99,4 +116,16 @@ fn draw<DB: DrawingBackend>(
         .draw()
         .map_err(&e)?;
     Ok(())
+}
+
+/// The whole decades around `[lo, hi]` (both > 0): a log axis over them has a labelled decade
+/// at each end.
+pub(crate) fn decades(lo: f64, hi: f64) -> std::ops::Range<f64> {
+    let bottom = 10f64.powf(lo.log10().floor());
+    let mut top = 10f64.powf(hi.log10().ceil());
+    if top <= bottom {
+        top = bottom * 10.0;
+    }
+    // A hair wider, so the end decades' labels survive the rounding of powf.
+    bottom * (1.0 - 1e-9)..top * (1.0 + 1e-9)
 }

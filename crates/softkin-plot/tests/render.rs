@@ -71,6 +71,7 @@ fn training_fixture() -> LossHistory {
         epochs: (1..=50).map(f64::from).collect(),
         train: (1..=50).map(|e| 1.0 / f64::from(e)).collect(),
         validation: (1..=50).map(|e| 1.2 / f64::from(e) + 0.01).collect(),
+        kept_epoch: Some(42.0),
     }
 }
 
@@ -166,7 +167,18 @@ fn training_plot_svg_and_png() {
     let dir = tempfile::tempdir().unwrap();
     let svg = dir.path().join("t.svg");
     render_training(&training_fixture(), &svg, (900, 600)).unwrap();
-    check_svg(&svg, &["epoch", "training", "validation"], 2);
+    check_svg(
+        &svg,
+        &["epoch", "training", "validation", "kept weights: epoch 42"],
+        2,
+    );
+    keep(&svg);
+    // Losses from 0.02 to 1.2: the axis spans whole decades, 0.01 to 10, both ends labelled.
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        text.contains("\n0.01\n") && text.contains("\n10\n"),
+        "decade labels"
+    );
     let png = dir.path().join("t.png");
     render_training(&training_fixture(), &png, (800, 500)).unwrap();
     let (w, h, ink) = png_stats(&png);
@@ -256,6 +268,7 @@ fn a_figure_that_fails_while_drawing_leaves_the_old_file_untouched() {
         epochs: vec![1.0, 2.0],
         train: vec![f64::NAN, -1.0],
         validation: vec![],
+        kept_epoch: None,
     };
     for name in ["fig.svg", "fig.png"] {
         let path = dir.path().join(name);
