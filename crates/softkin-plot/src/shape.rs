@@ -32,6 +32,10 @@ pub struct ModelCurve {
     pub mean_deviation: f64,
     /// The model's tip frame.
     pub tip: TipTriad,
+    /// Distance of each backbone point from the model curve against the point's arc length
+    /// along the backbone, `(s, d)` `[m]` (their mean is the mean deviation); empty to leave the
+    /// model out of the deviation panel.
+    pub deviation: Vec<(f64, f64)>,
 }
 
 /// Everything [`render_shape`] draws.
@@ -69,6 +73,13 @@ impl ShapePlot {
             .last()
             .ok_or_else(|| PlotError::Empty("no backbone".into()))?;
         let length = backbone.length();
+        // Arc length of each backbone point along the backbone polyline.
+        let arc: Vec<f64> = std::iter::once(0.0)
+            .chain(backbone.points.windows(2).scan(0.0, |s, w| {
+                *s += (w[1] - w[0]).norm();
+                Some(*s)
+            }))
+            .collect();
         let mut models = Vec::new();
         for (source, fit) in fits {
             if fit.id != sample.id {
@@ -113,6 +124,12 @@ impl ShapePlot {
                     n: Some(col(0)),
                     b: Some(col(1)),
                 },
+                deviation: backbone
+                    .points
+                    .iter()
+                    .zip(&arc)
+                    .map(|(p, &s)| (s, softkin::Curve::nearest(&config, p, 1e-12).distance))
+                    .collect(),
             });
         }
         Ok(ShapePlot {
@@ -131,7 +148,7 @@ impl ShapePlot {
 }
 
 /// Height of the title and legend band `[px]`.
-const BAND: u32 = 72;
+const BAND: u32 = 92;
 
 /// A 2-D view of 3-D points.
 #[derive(Clone, Copy)]
@@ -218,9 +235,120 @@ fn draw<DB: DrawingBackend>(
         .fold(0.0f64, f64::max)
         .max(1.0);
     let arrow = 0.15 * extent;
-    let panels = rest.split_evenly((2, 2));
-    for (panel, view) in panels.iter().zip([View::Xz, View::Yz, View::Xy, View::Iso]) {
+    // The three views along the body on top, the top view and the deviation along the body
+    // (often the clearest picture of how the models differ) below.
+    let (_, h) = rest.dim_in_pixel();
+    let (top, bottom) = rest.split_vertically(h * 3 / 5);
+    let upper = top.split_evenly((1, 3));
+    for (panel, view) in upper.iter().zip([View::Xz, View::Yz, View::Iso]) {
         draw_view(panel, plot, view, arrow).map_err(&e)?;
+    }
+    let (w, _) = bottom.dim_in_pixel();
+    let (plan, deviation) = bottom.split_horizontally(w / 3);
+    draw_view(&plan, plot, View::Xy, arrow).map_err(&e)?;
+    deviation_panel(&deviation, plot).map_err(&e)?;
+    Ok(())
+}
+
+/// For each model, the earlier model its curve coincides with (within 0.1 % of the data's
+/// extent everywhere): it is drawn dashed over that one and named in the legend.
+fn coinciding(plot: &ShapePlot) -> Vec<Option<usize>> {
+    let extent = plot
+        .backbone
+        .iter()
+        .map(|p| (p - plot.backbone[0]).norm())
+        .fold(0.0, f64::max)
+        .max(1e-6);
+    let near = |a: &[Point3], b: &[Point3]| {
+        a.iter().all(|p| {
+            b.iter()
+                .map(|q| (p - q).norm())
+                .fold(f64::INFINITY, f64::min)
+                < 1e-3 * extent
+        })
+    };
+    (0..plot.models.len())
+        .map(|i| {
+            (0..i).find(|&j| {
+                let (a, b) = (&plot.models[i].points, &plot.models[j].points);
+                !a.is_empty() && !b.is_empty() && near(a, b) && near(b, a)
+            })
+        })
+        .collect()
+}
+
+/// Distance of the backbone from each model against arc length along the backbone `[mm]`.
+fn deviation_panel<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    plot: &ShapePlot,
+) -> DrawResult<DB> {
+    let s_max = plot
+        .models
+        .iter()
+        .flat_map(|m| m.deviation.iter().map(|p| p.0))
+        .fold(0.0, f64::max)
+        .max(1e-6)
+        * 1e3;
+    let d_max = plot
+        .models
+        .iter()
+        .flat_map(|m| m.deviation.iter().map(|p| p.1))
+        .fold(0.0, f64::max)
+        .max(1e-6)
+        * 1e3;
+    let mut chart = ChartBuilder::on(panel)
+        .margin(10)
+        .caption("distance of the backbone from each model", font(16))
+        .x_label_area_size(38)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..s_max, 0.0..1.1 * d_max)?;
+    chart
+        .configure_mesh()
+        .x_desc("arc length along the backbone [mm]")
+        .y_desc("distance [mm]")
+        .light_line_style(RGBColor(235, 235, 235))
+        .label_style(font(12))
+        .axis_desc_style(font(13))
+        .draw()?;
+    let same = coinciding(plot);
+    for (i, m) in plot.models.iter().enumerate() {
+        let line: Vec<(f64, f64)> = m
+            .deviation
+            .iter()
+            .map(|&(s, d)| (s * 1e3, d * 1e3))
+            .collect();
+        dashed_or_solid(&mut chart, line, series_colour(i), same[i].is_some())?;
+    }
+    Ok(())
+}
+
+/// A polyline in `colour`, dashed (runs of a few points, gaps between) when `dashed`, so that a
+/// curve drawn over an equal one leaves the one below visible.
+fn dashed_or_solid<DB: DrawingBackend>(
+    chart: &mut ViewChart<'_, DB>,
+    line: Vec<(f64, f64)>,
+    colour: RGBColor,
+    dashed: bool,
+) -> DrawResult<DB> {
+    if !dashed {
+        chart.draw_series(std::iter::once(PathElement::new(
+            line,
+            colour.stroke_width(2),
+        )))?;
+        return Ok(());
+    }
+    let run = (line.len() / 24).max(2);
+    for (k, piece) in line.chunks(run).enumerate() {
+        if k % 2 == 0 {
+            // Each dash reaches the next piece's first point, so dashes are `run` segments long.
+            let end = ((k + 1) * run).min(line.len() - 1);
+            let mut dash = piece.to_vec();
+            dash.push(line[end]);
+            chart.draw_series(std::iter::once(PathElement::new(
+                dash,
+                colour.stroke_width(3),
+            )))?;
+        }
     }
     Ok(())
 }
@@ -238,20 +366,39 @@ fn legend<DB: DrawingBackend>(band: &DrawingArea<DB, Shift>, plot: &ShapePlot) -
     ))?;
     band.draw(&Text::new("surface paths", (x + 28, y - 8), font(15)))?;
     x += 135;
+    let same = coinciding(plot);
     for (i, m) in plot.models.iter().enumerate() {
         let c = series_colour(i);
-        band.draw(&PathElement::new(
-            vec![(x, y), (x + 22, y)],
-            c.stroke_width(3),
-        ))?;
-        let label = format!("{} (mean dev. {:.3} mm)", m.name, m.mean_deviation * 1e3);
+        if same[i].is_some() {
+            for k in 0..2 {
+                let x0 = x + 12 * k;
+                band.draw(&PathElement::new(
+                    vec![(x0, y), (x0 + 8, y)],
+                    c.stroke_width(3),
+                ))?;
+            }
+        } else {
+            band.draw(&PathElement::new(
+                vec![(x, y), (x + 22, y)],
+                c.stroke_width(3),
+            ))?;
+        }
+        let label = match same[i] {
+            Some(j) => format!(
+                "{} (= {} here, dashed; mean dev. {:.3} mm)",
+                m.name,
+                plot.models[j].name,
+                m.mean_deviation * 1e3
+            ),
+            None => format!("{} (mean dev. {:.3} mm)", m.name, m.mean_deviation * 1e3),
+        };
         let w = 28 + 8 * label.chars().count() as i32;
         band.draw(&Text::new(label, (x + 28, y - 8), font(15)))?;
         x += w + 14;
     }
     band.draw(&Text::new(
-        "tip arrows t, n, b: reference in black, models in their colour",
-        (x, y - 8),
+        "tip arrows t, n, b: reference in black, models in their colour, each drawn longer than the one before",
+        (15, y + 16),
         font(13),
     ))?;
     Ok(())
@@ -289,9 +436,12 @@ fn draw_view<DB: DrawingBackend>(
             .draw()?;
     }
     draw_curves(&mut chart, plot, view)?;
-    // Tip frames: models first, the reference on top with letters.
-    for (i, m) in plot.models.iter().enumerate() {
-        triad(&mut chart, &m.tip, series_colour(i), arrow, view, false)?;
+    // Tip frames: each model's a little longer than the one before, drawn longest first, and
+    // the reference (lettered) on top: where they agree, each model's colour shows as a band
+    // beyond the reference's end.
+    for (i, m) in plot.models.iter().enumerate().rev() {
+        let length = arrow * (1.15 + 0.12 * i as f64);
+        triad(&mut chart, &m.tip, series_colour(i), length, view, false)?;
     }
     triad(&mut chart, &plot.reference, BLACK, arrow, view, true)?;
     Ok(())
@@ -302,12 +452,17 @@ fn draw_view<DB: DrawingBackend>(
 fn view_points(plot: &ShapePlot, view: View, arrow: f64) -> Vec<(f64, f64)> {
     let p2 = |p: &Vector3| view.project(p);
     let mut pts: Vec<(f64, f64)> = Vec::new();
-    let triads = std::iter::once(&plot.reference).chain(plot.models.iter().map(|m| &m.tip));
-    for tri in triads {
+    let triads = std::iter::once((&plot.reference, 1.0)).chain(
+        plot.models
+            .iter()
+            .enumerate()
+            .map(|(i, m)| (&m.tip, 1.15 + 0.12 * i as f64)),
+    );
+    for (tri, factor) in triads {
         let o = mm(&tri.origin);
         pts.push(p2(&o));
         for v in [Some(tri.t), tri.n, tri.b].into_iter().flatten() {
-            pts.push(p2(&(o + v * arrow)));
+            pts.push(p2(&(o + v * arrow * factor)));
         }
     }
     pts.extend(plot.backbone.iter().map(|p| p2(&mm(p))));
@@ -414,12 +569,10 @@ fn draw_curves<DB: DrawingBackend>(
             }
         }
     }
+    let same = coinciding(plot);
     for (i, m) in plot.models.iter().enumerate() {
         let line: Vec<(f64, f64)> = m.points.iter().map(p2).collect();
-        chart.draw_series(std::iter::once(PathElement::new(
-            line,
-            series_colour(i).stroke_width(2),
-        )))?;
+        dashed_or_solid(chart, line, series_colour(i), same[i].is_some())?;
     }
     chart.draw_series(
         plot.backbone

@@ -38,6 +38,9 @@ fn shape_fixture() -> ShapePlot {
                 name: name.to_string(),
                 points: shifted(0.002 * (2 - i) as f64),
                 mean_deviation: 1e-3 / (1 + i) as f64,
+                deviation: (0..=10)
+                    .map(|k| (0.01 * k as f64, 0.002 * (2 - i) as f64 * k as f64 / 10.0))
+                    .collect(),
                 tip: TipTriad {
                     origin: tip,
                     t,
@@ -126,8 +129,23 @@ fn shape_plot_svg_and_png() {
             "isometric",
             "pcc (mean dev. 1.000 mm)",
             "hermite (mean dev. 0.333 mm)",
+            "distance of the backbone from each model",
+            "arc length along the backbone [mm]",
         ],
         24,
+    );
+    assert!(!std::fs::read_to_string(&svg)
+        .unwrap()
+        .contains("here, dashed"));
+    // A model whose curve is another's (EPCC with no straight ends is PCC) is drawn dashed and
+    // named so in the legend.
+    let mut same = shape_fixture();
+    same.models[1].points = same.models[0].points.clone();
+    render_shape(&same, &svg, (1400, 1100)).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        text.contains("epcc (= pcc here, dashed; mean dev. 0.500 mm)"),
+        "legend"
     );
     let png = dir.path().join("shape.png");
     render_shape(&plot, &png, (1400, 1100)).unwrap();
@@ -286,4 +304,44 @@ fn a_figure_that_fails_while_drawing_leaves_the_old_file_untouched() {
     let e = softkin_plot::render_training(&bad, &dir.path().join("no/such/fig.svg"), (400, 300))
         .unwrap_err();
     assert!(e.to_string().contains("does not exist"), "{e}");
+}
+
+#[test]
+fn the_deviation_panel_is_the_fits_mean_deviation_along_the_body() {
+    // A backbone of varying curvature, fitted with every model: the mean of the drawn
+    // distances is each fit's mean deviation, and the spline's distances are the smallest.
+    let (pts, tans) = integrate_profile(0.1, 25, |s| (8.0 * (1.0 - 5.0 * s), 2.5 - 8.0 * s));
+    let sample = softkin::Sample {
+        id: "case-1".into(),
+        pressure: vec![],
+        inputs: vec![],
+        gravity: Vector3::zeros(),
+        paths: surface_paths_along(&pts, &tans, 0.0175, 3)
+            .into_iter()
+            .map(|p| p.into_iter().map(Some).collect())
+            .collect(),
+        backbone: None,
+        tip_frame: None,
+    };
+    let fits: Vec<(String, softkin::SampleFit)> = softkin::Model::ALL
+        .iter()
+        .map(|&m| {
+            let f = softkin::fit_sample(&sample, m, &softkin::FitOptions::default()).unwrap();
+            (m.to_string(), f)
+        })
+        .collect();
+    let plot = ShapePlot::from_fits("t".into(), &sample, &fits).unwrap();
+    for m in &plot.models {
+        assert_eq!(m.deviation.len(), pts.len());
+        let mean = m.deviation.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
+        assert!(
+            (mean - m.mean_deviation).abs() <= 1e-6 * m.mean_deviation.max(1e-9),
+            "{}: panel mean {mean:e} m, fit {:e} m",
+            m.name,
+            m.mean_deviation
+        );
+        // Arc length runs from 0 to the backbone's length (0.1 m).
+        let s_end = m.deviation.last().unwrap().0;
+        assert!((s_end - 0.1).abs() < 1e-3, "{s_end}");
+    }
 }
