@@ -151,6 +151,16 @@ fn draw_panel<DB: DrawingBackend>(
             continue;
         };
         draw_box(&mut chart, i, f, axis)?;
+        // Exact zeros (a model that is exact on some samples) drawn at the floor are said so,
+        // so that the floor is not read as a value.
+        let zeros = get(&series[i]).iter().filter(|v| **v == 0.0).count();
+        if zeros > 0 && f[4] >= axis.floor {
+            chart.draw_series(std::iter::once(Text::new(
+                format!("{zeros} × exactly 0 (at the floor)"),
+                (i as f64 + 0.05, axis.floor),
+                font(12).color(&series_colour(i)),
+            )))?;
+        }
     }
     Ok(())
 }
@@ -170,7 +180,11 @@ fn panel_axes<'a, DB: DrawingBackend>(
         .margin(12)
         .x_label_area_size(35)
         .y_label_area_size(70)
-        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, (lo / 2.0..hi * 2.0).log_scale())?;
+        // Whole decades, so that both ends of the axis carry a label.
+        .build_cartesian_2d(
+            -0.5f64..n as f64 - 0.5,
+            crate::training::decades(lo, hi).log_scale(),
+        )?;
     // A model whose every value is below the floor (the spline's tip tangent, exact to
     // round-off) gets a note instead of a box; values below it in a box drawn at it.
     let partly_below = stats

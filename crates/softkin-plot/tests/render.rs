@@ -173,6 +173,18 @@ fn errors_plot_svg_and_png() {
     assert!(!std::fs::read_to_string(&svg)
         .unwrap()
         .contains("drawn at it"));
+    // Exact zeros among a model's values are said to be zeros, not read off the floor.
+    let mut zeros = errors_fixture();
+    zeros[1].normal[0] = 0.0;
+    zeros[1].normal[1] = 0.0;
+    render_errors(&zeros, &svg, (1200, 900)).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("2 × exactly 0 (at the floor)"), "zero note");
+    // Whole decades on the mean-deviation axis (1.3e-5 to 4.9e-4 mm here): 1e-5 … 1e-3.
+    assert!(
+        text.contains("\n1e-5\n") && text.contains("\n1e-3\n"),
+        "decade labels"
+    );
     let png = dir.path().join("errors.png");
     render_errors(&errors_fixture(), &png, (1000, 800)).unwrap();
     let (w, h, ink) = png_stats(&png);
