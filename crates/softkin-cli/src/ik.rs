@@ -61,6 +61,19 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
         .as_ref()
         .map(|_| vec3(&a.gravity, "--gravity"))
         .transpose()?;
+    if let (Some(trained), Some(g), false) = (spec.gravity, gravity, spec.gravity_input) {
+        if trained != g {
+            eprintln!(
+                "warning: the model was trained under gravity {trained:?} m/s² only and does not \
+                 take it as an input: its pressures are for that gravity{}",
+                if a.verify {
+                    format!("; the re-simulation uses --gravity {g:?}")
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
     let options = IkOptions {
         tolerance: a.tolerance,
         starts: a.starts,
@@ -275,11 +288,6 @@ impl Verifier {
         }
         let sim = Simulator::new(&design, &SolveOptions::default())?;
         let gravity = gravity.or(spec.gravity).unwrap_or_default();
-        if let (Some(trained), false) = (spec.gravity, spec.gravity_input) {
-            if trained != gravity {
-                eprintln!("warning: the model was trained under gravity {trained:?} m/s² only; the re-simulation uses {gravity:?}");
-            }
-        }
         Ok(Verifier { sim, gravity })
     }
 
@@ -423,7 +431,8 @@ fn json_document(
         "bounds": ik.bounds(),
         "tolerance": a.tolerance,
         "tangent_weight": a.tangent_weight,
-        "gravity": gravity.or(spec.gravity),
+        // The gravity the pressures are for: the training gravity, unless the model takes it.
+        "gravity": if spec.gravity_input { gravity } else { spec.gravity },
         "verify": verifier.as_ref().map(|v| json!({
             "design": a.design.as_ref().map(|d| d.display().to_string()),
             "gravity": v.gravity,

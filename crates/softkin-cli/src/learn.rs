@@ -362,6 +362,7 @@ fn warn_outside_training(model: &TrainedModel, dataset: &softkin::Dataset) {
         }
     }
     let n = dataset.samples.len();
+    warn_overlap(model, dataset);
     if let Some(first) = outside.first() {
         eprintln!(
             "warning: {} of {n} test samples lie outside the training range (first: {first}); \
@@ -375,6 +376,40 @@ fn warn_outside_training(model: &TrainedModel, dataset: &softkin::Dataset) {
              under ({g:?} m/s², not an input of the model; first: {first}): it predicts them as \
              if under the training gravity",
             other_gravity.len()
+        );
+    }
+}
+
+/// Say when the test samples are the training samples: the same dataset provenance, or ids
+/// the model was trained or validated on (a held-out sweep needs its own `--id-prefix`, else
+/// nothing tells its samples from the training ones).
+fn warn_overlap(model: &TrainedModel, dataset: &softkin::Dataset) {
+    let meta = model.metadata();
+    if !meta.source.is_null() && meta.source == dataset.source {
+        eprintln!(
+            "warning: the test dataset has the training dataset's provenance (source): it is, or \
+             repeats, the training data, and the evaluation does not judge unseen cases"
+        );
+    }
+    let trained: std::collections::HashSet<&str> = meta
+        .training
+        .train_ids
+        .iter()
+        .chain(&meta.training.validation_ids)
+        .map(String::as_str)
+        .collect();
+    let shared: Vec<&str> = dataset
+        .samples
+        .iter()
+        .map(|s| s.id.as_str())
+        .filter(|id| trained.contains(id))
+        .collect();
+    if let Some(first) = shared.first() {
+        eprintln!(
+            "warning: {} of {} test samples share ids with the samples the model was trained on \
+             (first: {first}); held-out cases need ids of their own (simulate --id-prefix)",
+            shared.len(),
+            dataset.samples.len()
         );
     }
 }

@@ -1,5 +1,6 @@
 //! `softkin ik` on a model trained from the built-in simulator: a predicted tip is reached at
-//! the pressures that made it, a trajectory with a bad row, an unreachable target, bad input.
+//! the pressures that made it, a trajectory with a bad row, an unreachable target, bad input;
+//! and `evaluate`'s warning when the test samples are the training samples.
 
 use serde_json::Value;
 use std::path::Path;
@@ -246,4 +247,40 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
         "{:?}",
         text(&o)
     );
+
+    // Evaluating on the training data says so; a held-out sweep with its own ids does not.
+    let o = softkin(
+        &["evaluate", "--model", "model", "--dataset", "train.json"],
+        d,
+    );
+    let err = text(&o).1;
+    assert!(err.contains("the training dataset's provenance"), "{err}");
+    assert!(err.contains("120 of 120 test samples share ids"), "{err}");
+    let o = softkin(
+        &[
+            "simulate",
+            "--cases",
+            "10",
+            "--seed",
+            "4",
+            "--pressure",
+            "1bar,1bar,1bar",
+            "--gravity",
+            "0,-9.81,0",
+            "--points",
+            "20",
+            "--id-prefix",
+            "test",
+            "-o",
+            "held.json",
+        ],
+        d,
+    );
+    assert!(o.status.success());
+    let o = softkin(
+        &["evaluate", "--model", "model", "--dataset", "held.json"],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(!text(&o).1.contains("warning"), "{:?}", text(&o));
 }

@@ -162,6 +162,10 @@ pub struct TrainingSummary {
     pub validation_rows: usize,
     /// Ids of the validation rows' samples.
     pub validation_ids: Vec<String>,
+    /// Ids of the training rows' samples (empty in models written before they were recorded):
+    /// with `validation_ids`, what an evaluation checks its test samples against.
+    #[serde(default)]
+    pub train_ids: Vec<String>,
     /// Epochs run.
     pub epochs_run: usize,
     /// The epoch whose weights were kept (the best monitored loss).
@@ -547,6 +551,7 @@ fn assemble(
                 .iter()
                 .map(|&r| set.ids()[r].clone())
                 .collect(),
+            train_ids: split.train.iter().map(|&r| set.ids()[r].clone()).collect(),
             epochs_run,
             best_epoch: stopping.best_epoch,
             best_loss: stopping.best_loss,
