@@ -1,0 +1,837 @@
+//! The fault suite: every command that reads a file is given each kind of broken file, and the
+//! commands' numeric flags hostile values. A fault is handled cleanly when the command exits
+//! with status 2, says `error:` with a reason on stderr, does not panic, and leaves the output
+//! file it was asked to write exactly as it was. The table of faults tried and handled per
+//! command is printed (`cargo test -p softkin-cli --test faults -- --nocapture`).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn softkin(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_softkin"))
+        .args(args)
+        .current_dir(dir)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("run softkin")
+}
+
+fn ok(args: &[&str], dir: &Path) {
+    let o = softkin(args, dir);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Good inputs to break: a small dataset, its fits, a model, an IK result, a targets file, a
+/// design.
+fn setup(d: &Path) {
+    ok(
+        &[
+            "simulate",
+            "--cases",
+            "12",
+            "--seed",
+            "3",
+            "--pressure",
+            "1bar,1bar,1bar",
+            "--points",
+            "12",
+            "-o",
+            "data.json",
+        ],
+        d,
+    );
+    ok(
+        &[
+            "fit",
+            "data.json",
+            "--representation",
+            "all",
+            "-o",
+            "fits.json",
+        ],
+        d,
+    );
+    ok(
+        &[
+            "train",
+            "--dataset",
+            "data.json",
+            "--representation",
+            "hermite",
+            "--epochs",
+            "5",
+            "--output",
+            "model",
+        ],
+        d,
+    );
+    // Reached or not (exit 0 or 3), the results file is written.
+    softkin(
+        &[
+            "ik", "--model", "model", "--target", "0,0,0.1", "-o", "ik.json",
+        ],
+        d,
+    );
+    assert!(d.join("ik.json").exists());
+    std::fs::write(d.join("targets.csv"), "x,y,z\n0,0,0.1\n").unwrap();
+    std::fs::copy(
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../designs/bending-actuator.toml"
+        ),
+        d.join("design.toml"),
+    )
+    .unwrap();
+}
+
+/// The broken stand-ins for an input file: (name, how it is made).
+fn broken_files(d: &Path) -> Vec<(&'static str, String)> {
+    let make = |name: &str, bytes: &[u8]| {
+        std::fs::write(d.join(name), bytes).unwrap();
+        name.to_string()
+    };
+    std::fs::create_dir_all(d.join("a-folder")).unwrap();
+    let json = std::fs::read_to_string(d.join("data.json")).unwrap();
+    vec![
+        ("missing file", "no-such-file.json".to_string()),
+        ("a folder", "a-folder".to_string()),
+        ("empty file", make("empty.json", b"")),
+        (
+            "not UTF-8",
+            make("latin1.json", b"{\"format\": \"caf\xe9\"}"),
+        ),
+        (
+            "truncated JSON",
+            make("truncated.json", &json.as_bytes()[..json.len() / 2]),
+        ),
+        ("a NaN token", make("nan.json", with_nan(&json).as_bytes())),
+        (
+            "JSON of another kind",
+            make(
+                "other.json",
+                b"{\"format\": \"softkin-ik\", \"results\": []}",
+            ),
+        ),
+        ("a JSON array", make("array.json", b"[1, 2, 3]")),
+        (
+            "binary noise",
+            make("noise.json", &[0u8, 159, 146, 150, 255, 1, 2]),
+        ),
+    ]
+}
+
+/// `json` with the first sample's first pressure written `NaN` (which JSON does not have).
+fn with_nan(json: &str) -> String {
+    let samples = json.find("\"samples\"").expect("a samples list");
+    let key = samples
+        + json[samples..]
+            .find("\"pressure\"")
+            .expect("a pressure key");
+    let open = key + json[key..].find('[').expect("a pressure list");
+    format!("{}NaN, {}", &json[..=open], &json[open + 1..])
+}
+
+/// Broken model folders.
+fn broken_models(d: &Path) -> Vec<(&'static str, String)> {
+    let copy = |name: &str| {
+        let dir = d.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ["model.json", "model.safetensors"] {
+            std::fs::copy(d.join("model").join(f), dir.join(f)).unwrap();
+        }
+        dir
+    };
+    std::fs::create_dir_all(d.join("empty-model")).unwrap();
+    let no_weights = copy("no-weights");
+    std::fs::remove_file(no_weights.join("model.safetensors")).unwrap();
+    let bad_json = copy("bad-json");
+    std::fs::write(bad_json.join("model.json"), "{ not json").unwrap();
+    let flipped = copy("flipped-weights");
+    let mut w = std::fs::read(flipped.join("model.safetensors")).unwrap();
+    let last = w.len() - 1;
+    w[last] ^= 0x55;
+    std::fs::write(flipped.join("model.safetensors"), w).unwrap();
+    let truncated = copy("truncated-weights");
+    let w = std::fs::read(truncated.join("model.safetensors")).unwrap();
+    std::fs::write(truncated.join("model.safetensors"), &w[..w.len() / 3]).unwrap();
+    vec![
+        ("missing folder", "no-such-model".to_string()),
+        ("empty folder", "empty-model".to_string()),
+        ("no weights file", "no-weights".to_string()),
+        ("model.json not JSON", "bad-json".to_string()),
+        ("weights changed", "flipped-weights".to_string()),
+        ("weights truncated", "truncated-weights".to_string()),
+        ("a file, not a folder", "data.json".to_string()),
+    ]
+}
+
+/// One fault: the command's name, what is broken, the arguments; `out` is the output file the
+/// command is asked to write (pre-filled; it must be unchanged).
+struct Fault {
+    command: &'static str,
+    what: String,
+    args: Vec<String>,
+    out: &'static str,
+    /// The broken file or folder, which the message must name.
+    names: Option<String>,
+}
+
+fn faults(d: &Path) -> Vec<Fault> {
+    let mut all = Vec::new();
+    let mut add = |command: &'static str, what: String, args: &[&str], out: &'static str| {
+        // A broken input file or folder (its name has no `=` or `,` and is not a flag value
+        // like a number): the message must name it.
+        let names = args
+            .iter()
+            .find(|a| {
+                [
+                    "no-such",
+                    "a-folder",
+                    "empty",
+                    "latin1",
+                    "truncated",
+                    "nan.",
+                    "other.",
+                    "array.",
+                    "noise.",
+                    "bad-json",
+                    "flipped",
+                    "no-weights",
+                ]
+                .iter()
+                .any(|k| a.starts_with(k))
+            })
+            .map(|a| a.to_string());
+        all.push(Fault {
+            command,
+            what,
+            args: args.iter().map(|s| s.to_string()).collect(),
+            out,
+            names,
+        })
+    };
+    for (what, f) in broken_files(d) {
+        let f = f.as_str();
+        add(
+            "fit",
+            format!("dataset: {what}"),
+            &["fit", f, "--representation", "pcc", "-o", "out.json"],
+            "out.json",
+        );
+        add(
+            "convert",
+            format!("dataset: {what}"),
+            &["convert", f, "out.npz"],
+            "out.npz",
+        );
+        add(
+            "train",
+            format!("dataset: {what}"),
+            &[
+                "train",
+                "--dataset",
+                f,
+                "--representation",
+                "pcc",
+                "--epochs",
+                "2",
+                "-o",
+                "out-model",
+            ],
+            "out-model",
+        );
+        add(
+            "evaluate",
+            format!("dataset: {what}"),
+            &[
+                "evaluate",
+                "--model",
+                "model",
+                "--dataset",
+                f,
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        );
+        add(
+            "plot shape",
+            format!("dataset: {what}"),
+            &[
+                "plot",
+                "shape",
+                "--dataset",
+                f,
+                "--fits",
+                "fits.pcc.json",
+                "-o",
+                "out.png",
+            ],
+            "out.png",
+        );
+        add(
+            "plot shape",
+            format!("fits: {what}"),
+            &[
+                "plot",
+                "shape",
+                "--dataset",
+                "data.json",
+                "--fits",
+                f,
+                "-o",
+                "out.png",
+            ],
+            "out.png",
+        );
+        add(
+            "plot errors",
+            format!("fits: {what}"),
+            &["plot", "errors", "--fits", f, "-o", "out.png"],
+            "out.png",
+        );
+        add(
+            "plot ik",
+            format!("results: {what}"),
+            &["plot", "ik", "--results", f, "-o", "out.png"],
+            "out.png",
+        );
+        add(
+            "ik",
+            format!("targets: {what}"),
+            &["ik", "--model", "model", "--targets", f, "-o", "out.json"],
+            "out.json",
+        );
+        add(
+            "simulate",
+            format!("design: {what}"),
+            &[
+                "simulate",
+                "--design",
+                f,
+                "--pressure",
+                "1kPa,0,0",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        );
+        add(
+            "calibrate",
+            format!("FEA dataset: {what}"),
+            &["calibrate", "--fea", f, "-o", "out.toml"],
+            "out.toml",
+        );
+    }
+    for (what, m) in broken_models(d) {
+        let m = m.as_str();
+        add(
+            "predict",
+            format!("model: {what}"),
+            &[
+                "predict",
+                "--model",
+                m,
+                "--pressure",
+                "1kPa,0,0",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        );
+        add(
+            "evaluate",
+            format!("model: {what}"),
+            &[
+                "evaluate",
+                "--model",
+                m,
+                "--dataset",
+                "data.json",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        );
+        add(
+            "ik",
+            format!("model: {what}"),
+            &["ik", "--model", m, "--target", "0,0,0.1", "-o", "out.json"],
+            "out.json",
+        );
+        // The training figure reads model.json alone: weights faults do not concern it.
+        if !what.starts_with("weights") && what != "no weights file" {
+            add(
+                "plot training",
+                format!("model: {what}"),
+                &["plot", "training", "--model", m, "-o", "out.png"],
+                "out.png",
+            );
+        }
+    }
+    // Hostile numbers and values in flags.
+    for (what, args) in [
+        (
+            "pressure NaN",
+            vec!["simulate", "--pressure", "NaN,0,0", "-o", "out.json"],
+        ),
+        (
+            "pressure inf",
+            vec!["simulate", "--pressure", "inf,0,0", "-o", "out.json"],
+        ),
+        (
+            "pressure below vacuum",
+            vec!["simulate", "--pressure", "-2bar,0,0", "-o", "out.json"],
+        ),
+        (
+            "two pressures for three chambers",
+            vec!["simulate", "--pressure", "1kPa,0", "-o", "out.json"],
+        ),
+        (
+            "gravity of two numbers",
+            vec![
+                "simulate",
+                "--pressure",
+                "1kPa,0,0",
+                "--gravity",
+                "0,1",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "zero points",
+            vec![
+                "simulate",
+                "--pressure",
+                "1kPa,0,0",
+                "--points",
+                "0",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "one RK4 step",
+            vec![
+                "simulate",
+                "--pressure",
+                "1kPa,0,0",
+                "--steps",
+                "0",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "zero cases",
+            vec!["simulate", "--cases", "0", "-o", "out.json"],
+        ),
+        (
+            "unknown output form",
+            vec![
+                "simulate",
+                "--pressure",
+                "1kPa,0,0",
+                "-o",
+                "out.xyz/none/x.json",
+            ],
+        ),
+    ] {
+        add("simulate", what.to_string(), &args, "out.json");
+    }
+    for (what, args) in [
+        (
+            "zero epochs",
+            vec![
+                "train",
+                "--dataset",
+                "data.json",
+                "--representation",
+                "pcc",
+                "--epochs",
+                "0",
+                "-o",
+                "out-model",
+            ],
+        ),
+        (
+            "learning rate NaN",
+            vec![
+                "train",
+                "--dataset",
+                "data.json",
+                "--representation",
+                "pcc",
+                "--learning-rate",
+                "NaN",
+                "-o",
+                "out-model",
+            ],
+        ),
+        (
+            "validation fraction 1",
+            vec![
+                "train",
+                "--dataset",
+                "data.json",
+                "--representation",
+                "pcc",
+                "--validation-fraction",
+                "1",
+                "-o",
+                "out-model",
+            ],
+        ),
+        (
+            "hidden width 0",
+            vec![
+                "train",
+                "--dataset",
+                "data.json",
+                "--representation",
+                "pcc",
+                "--hidden",
+                "0",
+                "-o",
+                "out-model",
+            ],
+        ),
+        (
+            "unknown activation",
+            vec![
+                "train",
+                "--dataset",
+                "data.json",
+                "--representation",
+                "pcc",
+                "--activation",
+                "sigmoidal",
+                "-o",
+                "out-model",
+            ],
+        ),
+        (
+            "batch size 0",
+            vec![
+                "train",
+                "--dataset",
+                "data.json",
+                "--representation",
+                "pcc",
+                "--batch-size",
+                "0",
+                "-o",
+                "out-model",
+            ],
+        ),
+    ] {
+        add("train", what.to_string(), &args, "out-model");
+    }
+    for (what, args) in [
+        (
+            "pressure NaN",
+            vec![
+                "predict",
+                "--model",
+                "model",
+                "--pressure",
+                "NaN,0,0",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "two pressures",
+            vec![
+                "predict",
+                "--model",
+                "model",
+                "--pressure",
+                "1kPa,0",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "inputs for a pressure model",
+            vec![
+                "predict", "--model", "model", "--inputs", "1,2,3", "-o", "out.json",
+            ],
+        ),
+        (
+            "one backbone point",
+            vec![
+                "predict",
+                "--model",
+                "model",
+                "--pressure",
+                "1kPa,0,0",
+                "--points",
+                "1",
+                "-o",
+                "out.json",
+            ],
+        ),
+    ] {
+        add("predict", what.to_string(), &args, "out.json");
+    }
+    for (what, args) in [
+        (
+            "target of two numbers",
+            vec![
+                "ik", "--model", "model", "--target", "0,0.1", "-o", "out.json",
+            ],
+        ),
+        (
+            "target inf",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--target",
+                "inf,0,0.1",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "zero tolerance",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--target",
+                "0,0,0.1",
+                "--tolerance",
+                "0",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "zero starts",
+            vec![
+                "ik", "--model", "model", "--target", "0,0,0.1", "--starts", "0", "-o", "out.json",
+            ],
+        ),
+        (
+            "box beyond the training range",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--target",
+                "0,0,0.1",
+                "--max-pressure",
+                "5bar",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "box min above max",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--target",
+                "0,0,0.1",
+                "--min-pressure",
+                "0.5bar",
+                "--max-pressure",
+                "0.2bar",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "tangent with a targets file",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--targets",
+                "targets.csv",
+                "--tangent",
+                "0,0,1",
+                "-o",
+                "out.json",
+            ],
+        ),
+        (
+            "output is the targets file",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--targets",
+                "targets.csv",
+                "-o",
+                "targets.csv",
+            ],
+        ),
+    ] {
+        add("ik", what.to_string(), &args, "out.json");
+    }
+    for (what, args) in [
+        (
+            "plot size 0x0",
+            vec![
+                "plot",
+                "errors",
+                "--fits",
+                "fits.pcc.json",
+                "--size",
+                "0x0",
+                "-o",
+                "out.png",
+            ],
+        ),
+        (
+            "figure format .jpg",
+            vec!["plot", "errors", "--fits", "fits.pcc.json", "-o", "out.jpg"],
+        ),
+        (
+            "sample not in the dataset",
+            vec![
+                "plot",
+                "shape",
+                "--dataset",
+                "data.json",
+                "--fits",
+                "fits.pcc.json",
+                "--sample",
+                "nope",
+                "-o",
+                "out.png",
+            ],
+        ),
+        (
+            "fits of another dataset",
+            vec![
+                "plot",
+                "shape",
+                "--dataset",
+                "data.json",
+                "--fits",
+                "ik.json",
+                "-o",
+                "out.png",
+            ],
+        ),
+    ] {
+        add("plot", what.to_string(), &args, "out.png");
+    }
+    for (what, args) in [
+        (
+            "output is the dataset",
+            vec![
+                "fit",
+                "data.json",
+                "--representation",
+                "pcc",
+                "-o",
+                "data.json",
+            ],
+        ),
+        (
+            "unknown objective",
+            vec![
+                "fit",
+                "data.json",
+                "--representation",
+                "pcc",
+                "--objective",
+                "median",
+                "-o",
+                "out.json",
+            ],
+        ),
+    ] {
+        add("fit", what.to_string(), &args, "out.json");
+    }
+    all
+}
+
+/// The state of `path` to compare before and after: its bytes, or a folder's listing.
+fn snapshot(path: &Path) -> Option<Vec<u8>> {
+    if path.is_dir() {
+        let mut names: Vec<String> = std::fs::read_dir(path)
+            .ok()?
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        Some(names.join("\n").into_bytes())
+    } else {
+        std::fs::read(path).ok()
+    }
+}
+
+#[test]
+fn every_fault_is_refused_cleanly_and_loses_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    setup(d);
+    let faults = faults(d);
+    let mut table: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    let mut failures = Vec::new();
+    for f in &faults {
+        // The output already exists with old content: a refusal must leave it as it was.
+        let out = d.join(f.out);
+        if f.out.ends_with("model") {
+            std::fs::create_dir_all(&out).unwrap();
+            std::fs::write(out.join("keep.txt"), "old").unwrap();
+        } else if f.out != "targets.csv" {
+            std::fs::write(&out, "old output").unwrap();
+        }
+        let before = snapshot(&out);
+        let args: Vec<&str> = f.args.iter().map(String::as_str).collect();
+        let o = softkin(&args, d);
+        let err = String::from_utf8_lossy(&o.stderr);
+        let problems: Vec<&str> = [
+            (o.status.code() != Some(2), "exit status not 2"),
+            (!err.contains("error"), "no error message"),
+            (err.contains("panicked"), "a panic"),
+            (snapshot(&out) != before, "the old output changed"),
+            (
+                f.names.as_ref().is_some_and(|n| !err.contains(n.as_str())),
+                "the broken file not named",
+            ),
+        ]
+        .into_iter()
+        .filter_map(|(bad, why)| bad.then_some(why))
+        .collect();
+        let entry = table.entry(f.command).or_default();
+        entry.0 += 1;
+        if problems.is_empty() {
+            entry.1 += 1;
+        } else {
+            failures.push(format!(
+                "{} — {}: {} (status {:?}; stderr: {})",
+                f.command,
+                f.what,
+                problems.join(", "),
+                o.status.code(),
+                err.lines().next().unwrap_or("")
+            ));
+        }
+    }
+    eprintln!("{:<16} {:>6} {:>8}", "command", "faults", "handled");
+    for (command, (tried, handled)) in &table {
+        eprintln!("{command:<16} {tried:>6} {handled:>8}");
+    }
+    let handled: usize = table.values().map(|v| v.1).sum();
+    eprintln!("{:<16} {:>6} {handled:>8}", "all", faults.len());
+    assert!(
+        failures.is_empty(),
+        "faults not handled cleanly:\n{}",
+        failures.join("\n")
+    );
+}
