@@ -4,15 +4,10 @@
 
 use serde_json::Value;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn softkin(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_softkin"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run softkin")
-}
+mod common;
+use common::softkin;
 
 fn ok(o: &Output) -> String {
     let out = String::from_utf8_lossy(&o.stdout).into_owned();

@@ -2,22 +2,10 @@
 
 use serde_json::{json, Value};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn softkin(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_softkin"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run softkin")
-}
-
-fn text(o: &Output) -> (String, String) {
-    (
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+mod common;
+use common::{softkin, text};
 
 /// Three paths around an arc bending toward −x, n points each.
 fn arc_paths(n: usize, kappa: f64) -> Value {

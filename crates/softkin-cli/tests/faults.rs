@@ -6,16 +6,9 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn softkin(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_softkin"))
-        .args(args)
-        .current_dir(dir)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("run softkin")
-}
+mod common;
+use common::softkin;
 
 fn ok(args: &[&str], dir: &Path) {
     let o = softkin(args, dir);

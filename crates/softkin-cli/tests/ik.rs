@@ -4,22 +4,9 @@
 
 use serde_json::Value;
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn softkin(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_softkin"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run softkin")
-}
-
-fn text(o: &Output) -> (String, String) {
-    (
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+mod common;
+use common::{softkin, text};
 
 /// A hermite model of 120 simulated cases up to 1 bar under gravity −y.
 fn trained(dir: &Path) {
