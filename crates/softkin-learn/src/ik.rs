@@ -93,8 +93,9 @@ pub struct IkOptions {
     /// Levenberg–Marquardt iterations per start.
     pub max_iterations: usize,
     /// The box per actuation input `(min, max)` (Pa for pressures); `None` for the model's
-    /// training range. A box must lie inside the training range (the model is not valid
-    /// outside it).
+    /// training range. A box must lie inside the training range, widened by 2 % of its width
+    /// at each end as for the out-of-range warnings (the model is not valid beyond); equal
+    /// bounds fix an input.
     pub bounds: Option<Vec<(f64, f64)>>,
     /// Gravity in the base frame `[m/s²]` for a model that takes gravity as an input (needed
     /// then; ignored otherwise, the model being valid for its training gravity only).
@@ -133,9 +134,10 @@ pub struct IkSolution {
     /// Whether the error is within the tolerance. When not, the solution is the closest
     /// reachable pose found (inside the box).
     pub reached: bool,
-    /// The inputs held at a bound of the box, by index.
+    /// The inputs that end on a bound of the box, by index (an input whose bounds are equal
+    /// is fixed and not listed).
     pub at_bound: Vec<usize>,
-    /// Levenberg–Marquardt iterations, summed over the starts tried.
+    /// Levenberg–Marquardt steps taken (accepted), summed over the starts tried.
     pub iterations: usize,
     /// Starting points tried.
     pub starts: usize,
@@ -301,7 +303,11 @@ impl InverseKinematics {
                                 ..cold
                             }
                         } else {
-                            warm
+                            IkSolution {
+                                iterations: cold.iterations + warm.iterations,
+                                starts: cold.starts + 1,
+                                ..warm
+                            }
                         })
                     }
                 }
@@ -347,19 +353,28 @@ impl InverseKinematics {
         let prefer = prefer.map(|p| self.scaled(p)).transpose()?;
         let mut best: Option<(IkSolution, f64)> = None;
         let (mut iterations, mut starts) = (0, 0);
+        let mut failed = None;
         for k in 0..self.starts {
             let u0: Vec<f64> = (0..n)
                 .map(|j| {
                     if k == 0 {
                         0.5
                     } else {
-                        0.1 + 0.8 * halton(k, PRIMES[j % PRIMES.len()])
+                        0.1 + 0.8 * halton(k, nth_prime(j))
                     }
                 })
                 .collect();
-            let found = self.run(target, u0, 0)?;
-            iterations += found.iterations;
             starts += 1;
+            // A start where the model cannot be evaluated (its outputs do not decode) is
+            // skipped; the others still run.
+            let found = match self.run(target, u0, 0) {
+                Ok(found) => found,
+                Err(e) => {
+                    failed = Some(e);
+                    continue;
+                }
+            };
+            iterations += found.iterations;
             // Rank: reached before not; among reached, closeness to `prefer`; else the error.
             let rank = match (&prefer, found.reached) {
                 (Some(p), true) => self
@@ -384,7 +399,9 @@ impl InverseKinematics {
                 break;
             }
         }
-        let (best, _) = best.expect("at least one start");
+        let Some((best, _)) = best else {
+            return Err(failed.expect("a start either solves or fails"));
+        };
         Ok(IkSolution {
             iterations,
             starts,
@@ -457,9 +474,9 @@ impl InverseKinematics {
         let mut step = vec![0.0; n];
         let mut free = vec![true; n];
         let mut candidate = vec![0.0; n];
+        let mut work = StepWork::new(n);
         let tol2 = self.tolerance * self.tolerance;
         while iterations < self.max_iterations && cost > tol2 {
-            iterations += 1;
             normal_equations(&here, n, &mut normal, &mut gradient);
             // Inputs at a bound whose descent direction leaves the box are held there.
             for j in 0..n {
@@ -470,20 +487,26 @@ impl InverseKinematics {
                 .filter(|&j| free[j])
                 .map(|j| gradient[j].powi(2))
                 .sum();
-            if projected.sqrt() <= 1e-15 * cost.sqrt().max(1e-300) || !free.iter().any(|&f| f) {
+            // Stationary when the projected gradient is at rounding level of |J|·|r| (|J|² is
+            // the trace of JᵀJ).
+            let trace: f64 = (0..n).map(|j| normal[j * n + j]).sum();
+            if projected.sqrt() <= 1e-13 * (trace * cost).sqrt() || !free.iter().any(|&f| f) {
                 break; // stationary in the box: the closest reachable pose
             }
             let mut improved = false;
             while lambda < 1e16 {
-                if !damped_step(&normal, &gradient, &free, lambda, n, &mut step) {
+                if !damped_step((&normal, &gradient), &free, lambda, &mut work, &mut step) {
                     lambda *= 10.0;
                     continue;
                 }
                 for j in 0..n {
                     candidate[j] = (u[j] + step[j]).clamp(0.0, 1.0);
                 }
-                self.evaluate(target, &candidate, &mut trial)?;
-                let c = trial.cost();
+                // A trial point where the outputs do not decode is a rejected step.
+                let c = match self.evaluate(target, &candidate, &mut trial) {
+                    Ok(()) => trial.cost(),
+                    Err(_) => f64::INFINITY,
+                };
                 if c < cost {
                     let moved: f64 = candidate.iter().zip(&u).map(|(a, b)| (a - b).abs()).sum();
                     std::mem::swap(&mut here, &mut trial);
@@ -492,6 +515,7 @@ impl InverseKinematics {
                     cost = c;
                     lambda = (lambda * 0.2).max(1e-12);
                     improved = relative > 1e-14 || moved > 1e-15;
+                    iterations += 1;
                     break;
                 }
                 lambda *= 8.0;
@@ -544,8 +568,13 @@ impl InverseKinematics {
     }
 }
 
-/// The first primes: the Halton bases of the inputs.
-const PRIMES: [usize; 12] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
+/// The j-th prime (j = 0: 2): the Halton base of input j.
+fn nth_prime(j: usize) -> usize {
+    (2..)
+        .filter(|&p| (2..p).take_while(|d| d * d <= p).all(|d| p % d != 0))
+        .nth(j)
+        .expect("primes do not end")
+}
 
 /// The k-th element (k ≥ 1) of the van der Corput sequence in `base`: a point in (0, 1).
 fn halton(mut k: usize, base: usize) -> f64 {
@@ -572,31 +601,42 @@ fn normal_equations(e: &Evaluation, n: usize, normal: &mut [f64], gradient: &mut
     }
 }
 
+/// Scratch space of [`damped_step`] for `n` inputs, allocated once per solve.
+struct StepWork {
+    /// The Cholesky factor, row-major n × n (lower triangle used).
+    factor: Vec<f64>,
+    /// The free inputs' indices.
+    index: Vec<usize>,
+    /// The forward substitution's result.
+    z: Vec<f64>,
+}
+
+impl StepWork {
+    fn new(n: usize) -> StepWork {
+        StepWork {
+            factor: vec![0.0; n * n],
+            index: Vec::with_capacity(n),
+            z: vec![0.0; n],
+        }
+    }
+}
+
 /// The damped Gauss–Newton step on the free inputs: `(A + λ·diag(A) + λ·ε·tr A·I) δ = −g`,
-/// δ = 0 on the held ones, solved by Cholesky. False when the matrix is not positive definite
-/// (λ then grows).
+/// δ = 0 on the held ones, solved by Cholesky in `work` (no allocation). False when the matrix
+/// is not positive definite (λ then grows) or the step is not finite.
 fn damped_step(
-    normal: &[f64],
-    gradient: &[f64],
+    (normal, gradient): (&[f64], &[f64]),
     free: &[bool],
     lambda: f64,
-    n: usize,
+    work: &mut StepWork,
     step: &mut [f64],
 ) -> bool {
-    // n is a chamber count (a handful): a fixed 12 × 12 workspace keeps this allocation-free.
-    const MAX: usize = 12;
-    if n > MAX {
-        return dynamic_step(normal, gradient, free, lambda, n, step);
-    }
-    let trace: f64 = (0..n).filter(|&j| free[j]).map(|j| normal[j * n + j]).sum();
-    let mut l = [[0.0; MAX]; MAX];
-    let mut index = [0usize; MAX];
-    let mut m = 0;
-    for j in (0..n).filter(|&j| free[j]) {
-        index[m] = j;
-        m += 1;
-    }
-    let index = &index[..m];
+    let n = free.len();
+    work.index.clear();
+    work.index.extend((0..n).filter(|&j| free[j]));
+    let (index, l, z) = (&work.index, &mut work.factor, &mut work.z);
+    let m = index.len();
+    let trace: f64 = index.iter().map(|&j| normal[j * n + j]).sum();
     for (a, &i) in index.iter().enumerate() {
         for (b, &j) in index.iter().enumerate().take(a + 1) {
             let mut v = normal[i * n + j];
@@ -604,65 +644,32 @@ fn damped_step(
                 v += lambda * (normal[i * n + i] + 1e-9 * trace + f64::MIN_POSITIVE);
             }
             for k in 0..b {
-                v -= l[a][k] * l[b][k];
+                v -= l[a * n + k] * l[b * n + k];
             }
             if a == b {
                 if v.is_nan() || v <= 0.0 {
                     return false;
                 }
-                l[a][a] = v.sqrt();
+                l[a * n + a] = v.sqrt();
             } else {
-                l[a][b] = v / l[b][b];
+                l[a * n + b] = v / l[b * n + b];
             }
         }
     }
-    let mut z = [0.0; MAX];
     for a in 0..m {
         let mut v = -gradient[index[a]];
         for k in 0..a {
-            v -= l[a][k] * z[k];
+            v -= l[a * n + k] * z[k];
         }
-        z[a] = v / l[a][a];
+        z[a] = v / l[a * n + a];
     }
     step.iter_mut().for_each(|s| *s = 0.0);
     for a in (0..m).rev() {
         let mut v = z[a];
         for k in a + 1..m {
-            v -= l[k][a] * step[index[k]];
+            v -= l[k * n + a] * step[index[k]];
         }
-        step[index[a]] = v / l[a][a];
-    }
-    step.iter().all(|s| s.is_finite())
-}
-
-/// [`damped_step`] for more than 12 inputs (robots), with nalgebra.
-fn dynamic_step(
-    normal: &[f64],
-    gradient: &[f64],
-    free: &[bool],
-    lambda: f64,
-    n: usize,
-    step: &mut [f64],
-) -> bool {
-    let trace: f64 = (0..n).filter(|&j| free[j]).map(|j| normal[j * n + j]).sum();
-    let index: Vec<usize> = (0..n).filter(|&j| free[j]).collect();
-    let m = index.len();
-    let a = nalgebra::DMatrix::from_fn(m, m, |r, c| {
-        let v = normal[index[r] * n + index[c]];
-        if r == c {
-            v + lambda * (v + 1e-9 * trace + f64::MIN_POSITIVE)
-        } else {
-            v
-        }
-    });
-    let g = nalgebra::DVector::from_fn(m, |r, _| -gradient[index[r]]);
-    let Some(chol) = a.cholesky() else {
-        return false;
-    };
-    let x = chol.solve(&g);
-    step.iter_mut().for_each(|s| *s = 0.0);
-    for (r, &i) in index.iter().enumerate() {
-        step[i] = x[r];
+        step[index[a]] = v / l[a * n + a];
     }
     step.iter().all(|s| s.is_finite())
 }
@@ -725,4 +732,72 @@ fn box_of(
         bounds.iter().map(|b| b.0).collect(),
         bounds.iter().map(|b| b.1).collect(),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn damped_step_solves_the_damped_normal_equations_on_the_free_inputs() {
+        // A = JᵀJ of a pseudo-random 20 × 15 J (positive definite), any size (robots have more
+        // than a handful of chambers); inputs 3 and 7 held.
+        let (rows, n) = (20, 15);
+        let mut state = 3u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let j: Vec<f64> = (0..rows * n).map(|_| next()).collect();
+        let g: Vec<f64> = (0..n).map(|_| next()).collect();
+        let mut a = vec![0.0; n * n];
+        for r in 0..n {
+            for c in 0..n {
+                a[r * n + c] = (0..rows).map(|k| j[k * n + r] * j[k * n + c]).sum();
+            }
+        }
+        let free: Vec<bool> = (0..n).map(|k| k != 3 && k != 7).collect();
+        let lambda = 0.3;
+        let mut step = vec![1.0; n];
+        assert!(damped_step(
+            (&a, &g),
+            &free,
+            lambda,
+            &mut StepWork::new(n),
+            &mut step
+        ));
+        // The reference: nalgebra's LU on the free block.
+        let idx: Vec<usize> = (0..n).filter(|&k| free[k]).collect();
+        let trace: f64 = idx.iter().map(|&k| a[k * n + k]).sum();
+        let m = nalgebra::DMatrix::from_fn(idx.len(), idx.len(), |r, c| {
+            let v = a[idx[r] * n + idx[c]];
+            if r == c {
+                v + lambda * (v + 1e-9 * trace + f64::MIN_POSITIVE)
+            } else {
+                v
+            }
+        });
+        let rhs = nalgebra::DVector::from_fn(idx.len(), |r, _| -g[idx[r]]);
+        let x = m.lu().solve(&rhs).unwrap();
+        for (r, &k) in idx.iter().enumerate() {
+            assert!(
+                (step[k] - x[r]).abs() < 1e-12 * x.amax(),
+                "{k}: {} vs {}",
+                step[k],
+                x[r]
+            );
+        }
+        assert_eq!((step[3], step[7]), (0.0, 0.0));
+        // Not positive definite (a negative diagonal): refused, so λ grows.
+        a[0] = -1e3;
+        assert!(!damped_step(
+            (&a, &g),
+            &vec![true; n],
+            0.0,
+            &mut StepWork::new(n),
+            &mut step
+        ));
+    }
 }

@@ -20,7 +20,7 @@ pub struct TipPose {
     pub jacobian: [[f64; 8]; 6],
 }
 
-/// `Σₙ weight(n)·cₙ·qⁿ⁻ᶠⁱʳˢᵗ` for `n ≥ first`, with `cₙ = (−1)ⁿ · weight(n) / (2n + shift)!`, summed to n = 12
+/// `Σₙ weight(n)·cₙ·qⁿ⁻ᶠⁱʳˢᵗ` for `n ≥ first`, with `cₙ = (−1)ⁿ / (2n + shift)!`, summed to n = 12
 /// (for q ≤ 1/4 the remainder is below 1e-20 of the leading term).
 fn series(q: f64, first: u32, shift: u32, weight: impl Fn(u32) -> f64) -> f64 {
     // c starts at 1/(2·first + shift)! with the sign of (−1)^first.
@@ -222,6 +222,11 @@ mod tests {
                 Model::Hermite,
                 vec![0.01, -0.02, 0.09, 0.2, -0.1, 1.1, -2.3, -2.2],
             ),
+            // Clamped by the decoding: a negative length (ℓ = MIN_LENGTH), a negative arc
+            // length and a negative straight length (both 0): the derivatives there are 0.
+            (Model::Pcc, vec![3.0, 1.0, -0.05]),
+            (Model::Epcc, vec![5.0, 1.0, -0.01, 0.02]),
+            (Model::Epcc, vec![5.0, 1.0, 0.08, -0.01]),
         ]
     }
 

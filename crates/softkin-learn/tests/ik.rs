@@ -254,6 +254,29 @@ fn a_trajectory_is_warm_started_and_its_pressures_change_smoothly() {
 }
 
 #[test]
+fn a_warm_start_that_fails_falls_back_to_a_cold_solve_and_counts_it() {
+    let trained = model(Model::Hermite);
+    let mut ik = InverseKinematics::new(trained, &IkOptions::default()).unwrap();
+    let centre = ik.tip(&[0.5 * P_MAX; 3]).unwrap().0;
+    // Reachable, unreachable (5 cm aside), reachable: the middle one's warm start fails, all
+    // 8 cold starts are tried (none reaches it), and its count says 1 + 8 starts.
+    let path = [centre, [0.05, 0.0, 0.09], centre].map(IkTarget::position);
+    let found: Vec<_> = ik
+        .solve_path(&path)
+        .into_iter()
+        .map(Result::unwrap)
+        .collect();
+    assert!(
+        found[0].reached && !found[1].reached && found[2].reached,
+        "{found:?}"
+    );
+    assert_eq!(found[1].starts, 9, "{:?}", found[1]);
+    assert!(found[1].iterations > 0);
+    // The third target is warm-started from the second's closest pose and reaches it again.
+    assert!(found[2].starts >= 1);
+}
+
+#[test]
 fn bad_targets_and_options_are_refused_by_name() {
     let trained = model(Model::Hermite);
     let mut ik = InverseKinematics::new(trained, &IkOptions::default()).unwrap();
@@ -306,11 +329,40 @@ fn bad_targets_and_options_are_refused_by_name() {
         ..IkOptions::default()
     };
     let mut ik = InverseKinematics::new(trained, &tight).unwrap();
+    // The tip at 0.5 bar in every chamber lies outside what the box [0.2, 0.4] bar reaches
+    // (it elongates the actuator further): the closest pose inside it, no farther than the best
+    // of a grid of the box.
     let far = ik.solve(&IkTarget::position(centre), None).unwrap();
+    assert!(!far.reached && !far.at_bound.is_empty(), "{far:?}");
     assert!(far
         .actuation
         .iter()
         .all(|&p| (0.2 * P_MAX..=0.4 * P_MAX).contains(&p)));
+    let mut grid_best = f64::INFINITY;
+    for k in 0..125 {
+        let p: Vec<f64> = [k % 5, (k / 5) % 5, k / 25]
+            .iter()
+            .map(|&i| (0.2 + 0.05 * i as f64) * P_MAX)
+            .collect();
+        grid_best = grid_best.min(distance(&ik.tip(&p).unwrap().0, &centre));
+    }
+    assert!(far.error <= grid_best + 1e-9, "{} > {grid_best}", far.error);
+    // Equal bounds fix an input: p2 stays at 0.3 bar and is not listed as at a bound; the tip
+    // of a pressure set with that p2 is reached.
+    let fixed = IkOptions {
+        bounds: Some(vec![
+            (0.0, 0.9 * P_MAX),
+            (0.0, 0.9 * P_MAX),
+            (0.3 * P_MAX, 0.3 * P_MAX),
+        ]),
+        ..IkOptions::default()
+    };
+    let mut ik = InverseKinematics::new(trained, &fixed).unwrap();
+    let (tip, _) = ik.tip(&[0.6 * P_MAX, 0.2 * P_MAX, 0.3 * P_MAX]).unwrap();
+    let found = ik.solve(&IkTarget::position(tip), None).unwrap();
+    assert!(found.reached, "{found:?}");
+    assert_eq!(found.actuation[2], 0.3 * P_MAX);
+    assert!(!found.at_bound.contains(&2), "{found:?}");
     // A model without a representation has no tip.
     let x: Vec<Vec<f64>> = (0..16).map(|i| vec![i as f64]).collect();
     let raw = softkin_learn::fit(
