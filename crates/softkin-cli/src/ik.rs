@@ -89,6 +89,16 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
         .then(|| Verifier::new(a, &spec, gravity))
         .transpose()?;
     let outcomes = solve(&mut ik, &rows, verifier.as_mut());
+    let unverified = outcomes
+        .iter()
+        .filter(|o| matches!(o.verified, Some(Err(_))))
+        .count();
+    if unverified > 0 {
+        eprintln!(
+            "warning: the rod model did not solve {unverified} of the pressure sets found \
+             (their `verified.failure` says why); the model's results are still written"
+        );
+    }
     let names = &spec.names[..spec.actuation];
     let text = if csv_out {
         csv_text(&rows, &outcomes, names)
@@ -181,24 +191,40 @@ fn rows(a: &IkArgs) -> Result<Vec<Row>> {
 /// header fails the whole file.
 fn targets_from_csv(text: &str, path: &Path, weight: f64) -> Result<Vec<Row>> {
     let file = path.display();
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-    let Some((hline, header)) = lines.next() else {
-        bail!("{file}: empty file; expected a header x,y,z (and optionally tx,ty,tz)");
+    // A spreadsheet's UTF-8 byte-order mark is not part of the first column's name, and its
+    // CRLF line ends become LF (the reader's line count is off by one per CRLF line otherwise).
+    let text = text
+        .strip_prefix('\u{feff}')
+        .unwrap_or(text)
+        .replace("\r\n", "\n");
+    let mut records = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes())
+        .into_records()
+        // Comment lines (`#` first) are skipped here rather than by the reader, which would
+        // leave them out of its line count.
+        .filter(|r| {
+            !r.as_ref()
+                .is_ok_and(|r| r.get(0).is_some_and(|f| f.starts_with('#')))
+        });
+    let line_of = |r: &csv::StringRecord| r.position().map_or(0, |p| p.line() as usize);
+    let header = match records.next() {
+        None => bail!("{file}: empty file; expected a header x,y,z (and optionally tx,ty,tz)"),
+        Some(Err(e)) => bail!("{file}: the header cannot be read: {e}"),
+        Some(Ok(h)) => h,
     };
-    let cols: Vec<String> = header
-        .split(',')
-        .map(|c| c.trim().trim_matches('"').to_ascii_lowercase())
-        .collect();
+    let hline = line_of(&header);
+    let cols: Vec<String> = header.iter().map(str::to_ascii_lowercase).collect();
     let find = |name: &str| cols.iter().position(|c| c == name);
-    if let Some(c) = cols
-        .iter()
-        .find(|c| !["x", "y", "z", "tx", "ty", "tz", "id"].contains(&c.as_str()))
-    {
-        bail!("{file}:{hline}: unknown column {c:?}; the columns are x, y, z [m], optionally tx, ty, tz and id");
+    for (k, c) in cols.iter().enumerate() {
+        if !["x", "y", "z", "tx", "ty", "tz", "id"].contains(&c.as_str()) {
+            bail!("{file}:{hline}: unknown column {c:?}; the columns are x, y, z [m], optionally tx, ty, tz and id");
+        }
+        if cols[..k].contains(c) {
+            bail!("{file}:{hline}: the column {c:?} appears twice");
+        }
     }
     let position = ["x", "y", "z"].map(find);
     let tangent = ["tx", "ty", "tz"].map(find);
@@ -212,15 +238,27 @@ fn targets_from_csv(text: &str, path: &Path, weight: f64) -> Result<Vec<Row>> {
         bail!("{file}:{hline}: a tangent needs all three columns tx, ty and tz");
     }
     let id = find("id");
-    let rows: Vec<Row> = lines
-        .map(|(line, l)| {
-            let fields: Vec<&str> = l.split(',').map(|f| f.trim().trim_matches('"')).collect();
-            let target = parse_row(&fields, cols.len(), position, tangent, weight)
-                .map_err(|e| format!("{file}:{line}: {e}"));
-            Row {
-                line: Some(line),
-                id: id.and_then(|i| fields.get(i)).map(|s| s.to_string()),
-                target,
+    let rows: Vec<Row> = records
+        .map(|record| match record {
+            Err(e) => Row {
+                line: e.position().map(|p| p.line() as usize),
+                id: None,
+                target: Err(format!("{file}: {e}")),
+            },
+            Ok(r) => {
+                let line = line_of(&r);
+                // Empty fields past the header's width (a trailing comma) are no fields.
+                let mut fields: Vec<&str> = r.iter().collect();
+                while fields.len() > cols.len() && fields.last() == Some(&"") {
+                    fields.pop();
+                }
+                let target = parse_row(&fields, cols.len(), position, tangent, weight)
+                    .map_err(|e| format!("{file}:{line}: {e}"));
+                Row {
+                    line: Some(line),
+                    id: id.and_then(|i| fields.get(i)).map(|s| s.to_string()),
+                    target,
+                }
             }
         })
         .collect();
@@ -476,6 +514,7 @@ fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
             "true_z",
             "true_position_error",
             "failure",
+            "verify_failure",
         ]
         .map(String::from),
     );
@@ -484,13 +523,13 @@ fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
     for (r, o) in rows.iter().zip(outcomes) {
         let mut f: Vec<String> = vec![
             r.line.map(|l| l.to_string()).unwrap_or_default(),
-            r.id.clone().unwrap_or_default(),
+            csv_field(r.id.as_deref().unwrap_or_default()),
         ];
         match &r.target {
             Ok(t) => f.extend(t.position.map(num)),
             Err(_) => f.extend(["", "", ""].map(String::from)),
         }
-        let mut failure = String::new();
+        let (mut failure, mut verify_failure) = (String::new(), String::new());
         match &o.solution {
             Ok(s) => {
                 f.extend(s.actuation.iter().map(|&v| num(v)));
@@ -518,11 +557,12 @@ fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
             }
             Some(Err(e)) => {
                 f.extend(std::iter::repeat_n(String::new(), 4));
-                failure = e.clone();
+                verify_failure = e.clone();
             }
             None => f.extend(std::iter::repeat_n(String::new(), 4)),
         }
         f.push(csv_field(&failure));
+        f.push(csv_field(&verify_failure));
         out += &(f.join(",") + "\n");
     }
     out

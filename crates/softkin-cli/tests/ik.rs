@@ -140,6 +140,49 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
     assert!(results[2]["failure"].as_str().unwrap().contains("oops"));
     assert!(results[3]["starts"] == 1, "warm-started: {}", results[3]);
 
+    // A spreadsheet's file: byte-order mark, CRLF, a quoted id with a comma, tangent columns,
+    // a trailing comma, a comment; CSV out: every row has the header's columns, a failed row too.
+    let t = format!(
+        "\u{feff}id,x,y,z,tx,ty,tz\r\n# a comment\r\n\"a, first\",{},{},{},0,0,1,\r\nb,{},{},{},0,0,0\r\n",
+        tip[0], tip[1], tip[2], tip[0], tip[1], tip[2]
+    );
+    std::fs::write(d.join("sheet.csv"), t).unwrap();
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "model",
+            "--targets",
+            "sheet.csv",
+            "--verify",
+            "-o",
+            "sheet-out.csv",
+        ],
+        d,
+    );
+    // Row b's tangent has no direction: a bad row, exit 2; row "a, first" still solved.
+    assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
+    assert!(text(&o).1.contains("sheet.csv:4"), "{:?}", text(&o));
+    let out = std::fs::read_to_string(d.join("sheet-out.csv")).unwrap();
+    let mut reader = csv::ReaderBuilder::new().from_reader(out.as_bytes());
+    let head = reader.headers().unwrap().clone();
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 2, "{out}");
+    let col = |r: &csv::StringRecord, name: &str| {
+        r[head.iter().position(|h| h == name).unwrap()].to_string()
+    };
+    assert_eq!(col(&rows[0], "id"), "a, first");
+    assert_eq!(col(&rows[0], "line"), "3");
+    assert!(!col(&rows[0], "true_position_error").is_empty());
+    assert!(col(&rows[0], "tangent_error_deg").parse::<f64>().unwrap() >= 0.0);
+    assert_eq!(col(&rows[1], "reached"), "false");
+    assert!(col(&rows[1], "failure").contains("no direction"), "{out}");
+    assert!(rows.iter().all(|r| r.len() == head.len()));
+    std::fs::write(d.join("twice.csv"), "x,y,z,x\n0,0,0.1,0\n").unwrap();
+    let o = softkin(&["ik", "--model", "model", "--targets", "twice.csv"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).1.contains("appears twice"), "{:?}", text(&o));
+
     // The trajectory's figure (the bad row left out); a file of another kind is refused.
     let o = softkin(
         &["plot", "ik", "--results", "path.json", "-o", "path.svg"],
