@@ -166,26 +166,12 @@ fn actuation_panel<DB: DrawingBackend>(
         (a.min(v), b.max(v))
     });
     let pad = 0.08 * (hi - lo).max(1e-9);
-    let n = t.targets.len();
-    let mut chart = ChartBuilder::on(area)
-        .margin(15)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(1.0..(n as f64).max(2.0), lo - pad..hi + pad)
-        .map_err(&e)?;
-    chart
-        .configure_mesh()
-        .x_desc("target")
-        .y_desc(if t.pressures {
-            "pressure found [mbar]"
-        } else {
-            "input found"
-        })
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .label_style(font(13))
-        .axis_desc_style(font(14))
-        .draw()
-        .map_err(&e)?;
+    let desc = if t.pressures {
+        "pressure found [mbar]"
+    } else {
+        "input found"
+    };
+    let mut chart = along_path(area, t.targets.len(), lo - pad..hi + pad, desc).map_err(&e)?;
     let chambers = t.actuation.first().map_or(0, Vec::len);
     for k in 0..chambers {
         let c = series_colour(3 + k);
@@ -243,22 +229,8 @@ fn error_panel<DB: DrawingBackend>(
         return Ok(());
     }
     let hi = errors.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-3);
-    let n = t.targets.len();
-    let mut chart = ChartBuilder::on(area)
-        .margin(15)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(1.0..(n as f64).max(2.0), 0.0..1.15 * hi)
-        .map_err(&e)?;
-    chart
-        .configure_mesh()
-        .x_desc("target")
-        .y_desc("true tip error [µm]")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .label_style(font(13))
-        .axis_desc_style(font(14))
-        .draw()
-        .map_err(&e)?;
+    let mut chart =
+        along_path(area, t.targets.len(), 0.0..1.15 * hi, "true tip error [µm]").map_err(&e)?;
     let c = series_colour(0);
     chart
         .draw_series(LineSeries::new(errors.iter().copied(), c.stroke_width(2)))
@@ -267,4 +239,35 @@ fn error_panel<DB: DrawingBackend>(
         .draw_series(errors.iter().map(|&p| Circle::new(p, 3, c.filled())))
         .map_err(&e)?;
     Ok(())
+}
+
+/// A chart against the target number, both axes plain numbers.
+type PathChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A chart of a quantity (`y`, labelled `desc`) against the target number 1 … `n`, its mesh
+/// drawn.
+fn along_path<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    n: usize,
+    y: std::ops::Range<f64>,
+    desc: &str,
+) -> Result<PathChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(15)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(1.0..(n as f64).max(2.0), y)?;
+    chart
+        .configure_mesh()
+        .x_desc("target")
+        .y_desc(desc)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(font(13))
+        .axis_desc_style(font(14))
+        .draw()?;
+    Ok(chart)
 }
