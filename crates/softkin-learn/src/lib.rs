@@ -18,7 +18,12 @@
 //! 4. [`Predictor`] is the plain forward function in f64 (SIMD, about 1 µs) that allocates
 //!    nothing per call: pressures `[Pa]` → [`softkin::Configuration`];
 //! 5. [`evaluate_model`] judges a model by the shape error of its predictions against a test
-//!    dataset's true backbones.
+//!    dataset's true backbones;
+//! 6. [`InverseKinematics`] inverts a model: the pressures (inside the training range) that put
+//!    the predicted tip at a target position, optionally with a tip tangent, by a bounded
+//!    Levenberg–Marquardt method on the exact derivatives of the network
+//!    ([`Predictor::predict_raw_with_jacobian`]) and of the representation's tip pose
+//!    ([`tip_pose`]); one target cold, or a trajectory warm-started.
 //!
 //! Units are SI throughout (Pa, m/s², m, 1/m, rad). The library prints nothing; file I/O is
 //! confined to saving and loading models (module `io`).
