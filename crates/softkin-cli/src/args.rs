@@ -354,7 +354,8 @@ pub struct FeaRunArgs {
 #[derive(Debug, Subcommand)]
 pub enum PlotCommand {
     /// One sample: backbone, surface paths and each fitted model in x–z, y–z, x–y and
-    /// isometric views (equal scales, mm), with tip frames as t/n/b arrows.
+    /// isometric views (equal scales, mm), with tip frames as t/n/b arrows, and each model's
+    /// distance from the backbone along the body.
     Shape(PlotShapeArgs),
     /// Per model, box plots over the dataset of the mean deviation and tip angle errors.
     Errors(PlotErrorsArgs),

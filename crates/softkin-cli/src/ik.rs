@@ -492,10 +492,19 @@ fn actuation_key(kind: InputKind) -> &'static str {
 
 /// The results as CSV: one row per target, in the input's order.
 fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
-    let mut head = vec!["line", "id", "x", "y", "z"]
-        .into_iter()
-        .map(String::from)
-        .collect::<Vec<_>>();
+    let mut head = vec![
+        "line",
+        "id",
+        "x",
+        "y",
+        "z",
+        "target_tx",
+        "target_ty",
+        "target_tz",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
     head.extend(names.iter().cloned());
     head.extend(
         [
@@ -509,6 +518,9 @@ fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
             "tangent_error_deg",
             "error",
             "reached",
+            "at_bound",
+            "iterations",
+            "starts",
             "true_x",
             "true_y",
             "true_z",
@@ -526,8 +538,14 @@ fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
             csv_field(r.id.as_deref().unwrap_or_default()),
         ];
         match &r.target {
-            Ok(t) => f.extend(t.position.map(num)),
-            Err(_) => f.extend(["", "", ""].map(String::from)),
+            Ok(t) => {
+                f.extend(t.position.map(num));
+                match t.tangent {
+                    Some(tangent) => f.extend(tangent.map(num)),
+                    None => f.extend(std::iter::repeat_n(String::new(), 3)),
+                }
+            }
+            Err(_) => f.extend(std::iter::repeat_n(String::new(), 6)),
         }
         let (mut failure, mut verify_failure) = (String::new(), String::new());
         match &o.solution {
@@ -543,10 +561,16 @@ fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
                 );
                 f.push(num(s.error));
                 f.push(s.reached.to_string());
+                // The names of the inputs at a bound, `;`-separated (a CSV field of its own).
+                let at: Vec<&str> = s.at_bound.iter().map(|&j| names[j].as_str()).collect();
+                f.push(at.join(";"));
+                f.push(s.iterations.to_string());
+                f.push(s.starts.to_string());
             }
             Err(e) => {
                 f.extend(std::iter::repeat_n(String::new(), names.len() + 9));
                 f.push("false".into());
+                f.extend(std::iter::repeat_n(String::new(), 3));
                 failure = e.clone();
             }
         }

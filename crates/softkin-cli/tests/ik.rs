@@ -178,6 +178,12 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
     assert_eq!(col(&rows[1], "reached"), "false");
     assert!(col(&rows[1], "failure").contains("no direction"), "{out}");
     assert!(rows.iter().all(|r| r.len() == head.len()));
+    assert!(col(&rows[0], "starts").parse::<usize>().unwrap() >= 1);
+    assert_eq!(col(&rows[0], "target_tz"), "1");
+    assert_eq!(
+        (col(&rows[1], "starts"), col(&rows[1], "tip_x")),
+        (String::new(), String::new())
+    );
     std::fs::write(d.join("twice.csv"), "x,y,z,x\n0,0,0.1,0\n").unwrap();
     let o = softkin(&["ik", "--model", "model", "--targets", "twice.csv"], d);
     assert_eq!(o.status.code(), Some(2));

@@ -282,7 +282,7 @@ impl InverseKinematics {
     /// solution; when the warm start does not reach its target, a cold solve follows and, of the
     /// starts that reach it, the one closest to the previous actuation is taken (the pressures
     /// change smoothly where the path does). A bad target gives its error in its place; the
-    /// others are still solved (the next one cold-started).
+    /// others are still solved (the next one warm-started from the last solution).
     pub fn solve_path(&mut self, targets: &[IkTarget]) -> Vec<Result<IkSolution, LearnError>> {
         let mut previous: Option<Vec<f64>> = None;
         let mut out = Vec::with_capacity(targets.len());
@@ -312,10 +312,10 @@ impl InverseKinematics {
                     }
                 }
             });
-            previous = match &found {
-                Ok(s) => Some(s.actuation.clone()),
-                Err(_) => None,
-            };
+            // A bad target leaves the previous solution as the next warm start.
+            if let Ok(s) = &found {
+                previous = Some(s.actuation.clone());
+            }
             out.push(found);
         }
         out

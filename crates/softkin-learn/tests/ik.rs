@@ -303,6 +303,8 @@ fn bad_targets_and_options_are_refused_by_name() {
     let solved = ik.solve_path(&rows);
     assert!(solved[0].as_ref().unwrap().reached && solved[2].as_ref().unwrap().reached);
     assert!(solved[1].is_err());
+    // The row after the bad one is warm-started from the last solution.
+    assert_eq!(solved[2].as_ref().unwrap().starts, 1);
     // Bounds outside the training range, of the wrong count, or empty.
     let wide = IkOptions {
         bounds: Some(vec![(0.0, 2.0 * P_MAX); 3]),

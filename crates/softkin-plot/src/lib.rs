@@ -2,7 +2,9 @@
 //!
 //! * [`render_shape`]: one sample's backbone, surface paths and fitted models in three
 //!   orthographic views (x–z, y–z, x–y) and an isometric view, equal axis scales, mm, a legend
-//!   naming each model with its mean deviation, and tip frames as t/n/b arrows (paper Figs. 4–5);
+//!   naming each model with its mean deviation (a model that coincides with another dashed and
+//!   named so), tip frames as t/n/b arrows (paper Figs. 4–5), and a panel of each model's
+//!   distance from the backbone against arc length;
 //! * [`render_errors`]: per model, box plots over a dataset of the mean deviation (log scale) and
 //!   of the tip tangent, normal and binormal errors;
 //! * [`render_training`]: training and validation loss per epoch (log scale);
