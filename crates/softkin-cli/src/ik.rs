@@ -8,6 +8,7 @@ use crate::output::outln;
 use crate::simulate::{load_design, parse_pressure, vec3};
 use anyhow::{bail, Context, Result};
 use serde_json::{json, Value};
+use softkin::Vector3;
 use softkin_learn::{IkOptions, IkSolution, IkTarget, InputKind, InputSpec, InverseKinematics};
 use softkin_sim::{LoadCase, Simulator, SolveOptions};
 use std::path::Path;
@@ -340,26 +341,15 @@ impl Verifier {
         Ok(Verified {
             position: p,
             position_error: distance(&p, &target.position),
-            tangent_error: target.tangent.map(|t| angle(&d3, &t)),
+            tangent_error: target
+                .tangent
+                .map(|t| softkin::angle_between(&Vector3::from(d3), &Vector3::from(t))),
         })
     }
 }
 
 fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
-/// The angle between two vectors `[rad]` (atan2 of |a×b| and a·b: accurate at every angle).
-fn angle(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    let cross = [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ];
-    let dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    (cross[0].powi(2) + cross[1].powi(2) + cross[2].powi(2))
-        .sqrt()
-        .atan2(dot)
+    (Vector3::from(*a) - Vector3::from(*b)).norm()
 }
 
 /// Solve the good rows as one trajectory (warm-started in order), then re-simulate.

@@ -537,14 +537,10 @@ impl InverseKinematics {
     ) -> IkSolution {
         let position_error = e.residual[..3].iter().map(|r| r * r).sum::<f64>().sqrt();
         let tangent_error = target.tangent.map(|t| {
-            let dot: f64 = (0..3).map(|r| t[r] * e.tangent[r]).sum();
-            let cross = [
-                t[1] * e.tangent[2] - t[2] * e.tangent[1],
-                t[2] * e.tangent[0] - t[0] * e.tangent[2],
-                t[0] * e.tangent[1] - t[1] * e.tangent[0],
-            ];
-            let sin = (cross[0].powi(2) + cross[1].powi(2) + cross[2].powi(2)).sqrt();
-            sin.atan2(dot)
+            softkin::angle_between(
+                &softkin::Vector3::from(t),
+                &softkin::Vector3::from(e.tangent),
+            )
         });
         let error = e.cost().sqrt();
         IkSolution {
