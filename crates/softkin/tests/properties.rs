@@ -47,35 +47,7 @@ proptest! {
     fn rotating_the_input_about_z_rotates_the_outputs(
         theta in 0.1f64..2.5, phi in -3.0f64..3.0, alpha in -3.0f64..3.0, twist in -2.0f64..2.0,
     ) {
-        let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), alpha);
-        // A shape that no model matches exactly (varying curvature, turning plane).
-        let (pts, tans) = integrate_profile(0.1, 30, |s| (theta * 10.0 * (1.0 - 5.0 * s), phi + twist * s * 10.0));
-        let paths = surface_paths_along(&pts, &tans, 0.0175, 3);
-        let rotated: Vec<Vec<Point3>> = paths.iter().map(|p| p.iter().map(|x| q * x).collect()).collect();
-        let (a, b) = (Sample::from_paths("a", paths), Sample::from_paths("b", rotated));
-        for model in Model::ALL {
-            let fa = fit_sample(&a, model, &FitOptions::default()).unwrap();
-            let fb = fit_sample(&b, model, &FitOptions::default()).unwrap();
-            let rel = (fa.mean_deviation - fb.mean_deviation).abs() / fa.mean_deviation.max(1e-12);
-            // The spline's optimum is converged to ~1e-13 of the objective; rounding in the
-            // rotated coordinates moves it less than 1e-7.
-            let tol = if model == Model::Hermite { 1e-7 } else { 1e-9 };
-            prop_assert!(rel < tol, "{}: mean deviation {} vs {}", model, fa.mean_deviation, fb.mean_deviation);
-            prop_assert!((fa.tip_error_deg.tangent - fb.tip_error_deg.tangent).abs() < 1e-6);
-            // (The normal error is not invariant: the rotated paths put path 0 at 180° + α at the
-            // base, while every model's frame starts from the fixed base frame.)
-            // Tip frames: T_b = Q·T_a·Qᵀ (the base frame is kept, so the frame turns with the shape).
-            let ta = softkin::frame_from_column_major(&fa.tip_frame).unwrap();
-            let tb = softkin::frame_from_column_major(&fb.tip_frame).unwrap();
-            let want = softkin::Frame::from_parts((q * ta.translation.vector).into(), q * ta.rotation * q.inverse());
-            prop_assert!((want.translation.vector - tb.translation.vector).norm() < 1e-9);
-            prop_assert!(want.rotation.angle_to(&tb.rotation) < 1e-6, "{}: tip frames differ by {}", model, want.rotation.angle_to(&tb.rotation));
-            if let (Params::Pcc { phi: pa, kappa: ka, .. }, Params::Pcc { phi: pb, kappa: kb, .. }) = (fa.params, fb.params) {
-                let d = (pb - pa - alpha + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-                prop_assert!(d.abs() < 1e-9, "φ turns by α");
-                prop_assert!((ka - kb).abs() < 1e-9 * ka);
-            }
-        }
+        rotation_invariance(theta, phi, alpha, twist)?;
     }
 
     #[test]
@@ -112,4 +84,83 @@ fn arc_paths_are_reproduced() {
         let want = arc.eval(i as f64 / 19.0);
         assert!((p - want).norm() < 1e-15, "point {i}");
     }
+}
+
+/// Fits of a shape and of the same shape turned by `alpha` about z agree (the mean deviation,
+/// the tangent error, the tip frame turned with the shape, PCC's φ turned by α).
+fn rotation_invariance(theta: f64, phi: f64, alpha: f64, twist: f64) -> Result<(), TestCaseError> {
+    let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), alpha);
+    // A shape that no model matches exactly (varying curvature, turning plane).
+    let (pts, tans) = integrate_profile(0.1, 30, |s| {
+        (theta * 10.0 * (1.0 - 5.0 * s), phi + twist * s * 10.0)
+    });
+    let paths = surface_paths_along(&pts, &tans, 0.0175, 3);
+    let rotated: Vec<Vec<Point3>> = paths
+        .iter()
+        .map(|p| p.iter().map(|x| q * x).collect())
+        .collect();
+    let (a, b) = (
+        Sample::from_paths("a", paths),
+        Sample::from_paths("b", rotated),
+    );
+    for model in Model::ALL {
+        let fa = fit_sample(&a, model, &FitOptions::default()).unwrap();
+        let fb = fit_sample(&b, model, &FitOptions::default()).unwrap();
+        let rel = (fa.mean_deviation - fb.mean_deviation).abs() / fa.mean_deviation.max(1e-12);
+        // The spline's optimum is converged to ~1e-13 of the objective; rounding in the
+        // rotated coordinates moves it less than 1e-7.
+        let tol = if model == Model::Hermite { 1e-7 } else { 1e-9 };
+        prop_assert!(
+            rel < tol,
+            "{}: mean deviation {} vs {}",
+            model,
+            fa.mean_deviation,
+            fb.mean_deviation
+        );
+        prop_assert!((fa.tip_error_deg.tangent - fb.tip_error_deg.tangent).abs() < 1e-6);
+        // (The normal error is not invariant: the rotated paths put path 0 at 180° + α at the
+        // base, while every model's frame starts from the fixed base frame.)
+        // Tip frames: T_b = Q·T_a·Qᵀ (the base frame is kept, so the frame turns with the shape).
+        let ta = softkin::frame_from_column_major(&fa.tip_frame).unwrap();
+        let tb = softkin::frame_from_column_major(&fb.tip_frame).unwrap();
+        let want = softkin::Frame::from_parts(
+            (q * ta.translation.vector).into(),
+            q * ta.rotation * q.inverse(),
+        );
+        prop_assert!((want.translation.vector - tb.translation.vector).norm() < 1e-9);
+        prop_assert!(
+            want.rotation.angle_to(&tb.rotation) < 1e-6,
+            "{}: tip frames differ by {}",
+            model,
+            want.rotation.angle_to(&tb.rotation)
+        );
+        if let (
+            Params::Pcc {
+                phi: pa, kappa: ka, ..
+            },
+            Params::Pcc {
+                phi: pb, kappa: kb, ..
+            },
+        ) = (fa.params, fb.params)
+        {
+            let d = (pb - pa - alpha + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            prop_assert!(d.abs() < 1e-9, "φ turns by α");
+            prop_assert!((ka - kb).abs() < 1e-9 * ka);
+        }
+    }
+    Ok(())
+}
+
+/// The input CI's random run found (2026-12-16): the spline's m1 at its bound, where m0 used to
+/// stop short of its minimum by a different amount in each frame (5e-7 of the mean apart).
+#[test]
+fn rotation_invariance_with_a_scale_at_its_bound() {
+    rotation_invariance(
+        2.385760164956099,
+        -1.5580008864456596,
+        -0.1252043915140058,
+        -0.041511917212570595,
+    )
+    .unwrap();
 }

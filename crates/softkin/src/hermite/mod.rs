@@ -76,6 +76,8 @@
 //!   gain less than 1e-10 of the objective, the noise of its evaluation;
 //! - [`AtScaleBound`](TerminationReason::AtScaleBound): a scale reached its bound e^±8 (planar
 //!   shapes bent past 90° toward a fixed direction, L-shapes best fitted by m1 → 0, end there);
+//!   the other scale is still minimised with the first held at its bound, so the result is the
+//!   minimum over the bounded scales (and as reproducible as a converged one);
 //! - [`TooLong`](TerminationReason::TooLong): the fitted spline is more than 3ℓ long, running
 //!   away between the points;
 //! - [`MaxIterations`](TerminationReason::MaxIterations) after 100 evaluations, and
@@ -284,6 +286,43 @@ mod tests {
                     step *= 0.5;
                 }
             }
+        }
+    }
+    /// An S-shaped backbone whose mean wants m1 → 0: m1 ends at its bound and m0 is still the
+    /// minimum along it (before the held scale dropped out of the step, m0 stopped 5e-5
+    /// relative short of it and the same shape turned about z fitted a different m0).
+    #[test]
+    fn a_scale_at_its_bound_leaves_the_other_minimised() {
+        let (pts, tans) = crate::integrate_profile(0.1, 30, |s| {
+            (23.857_601_649_560_99 * (1.0 - 5.0 * s), -1.558 - 0.415 * s)
+        });
+        let t = UnitVector3::new_normalize(*tans.last().unwrap());
+        let length = crate::fit::polyline_length(&pts);
+        let accuracy = 1e-9 * length;
+        let (h, report) = HermiteSpline::fit(&pts, t, accuracy, Objective::MeanDeviation).unwrap();
+        assert_eq!(report.termination, TerminationReason::AtScaleBound);
+        assert!(!report.converged);
+        assert!(
+            (h.m1() / length - (-MU_BOUND).exp()).abs() < 1e-12,
+            "m1 {:e}",
+            h.m1()
+        );
+        let f = |m0: f64| {
+            let s = HermiteSpline::new(h.tip(), h.tip_tangent(), m0, h.m1());
+            pts.iter()
+                .map(|p| s.nearest(p, 1e-3 * accuracy).distance)
+                .sum::<f64>()
+        };
+        let best = f(h.m0());
+        let mut step = 1e-2 * h.m0();
+        while step > 1e-9 * h.m0() {
+            for v in [f(h.m0() + step), f(h.m0() - step)] {
+                assert!(
+                    v >= best * (1.0 - 1e-12),
+                    "step {step:e} lowers {best:e} to {v:e}"
+                );
+            }
+            step *= 0.5;
         }
     }
 }

@@ -50,12 +50,16 @@ impl ScaleProblem {
             .abs()
             .max(here.h[(1, 1)].abs())
             .max(f64::MIN_POSITIVE);
+        // A scale at its bound whose gradient points outward stays there: the step and its
+        // convergence test are those of the other scale alone.
+        let held = held_at_bound(&self.mu, &here.g);
+        let (g, h) = reduce(&here.g, &here.h, held, scale);
         // Levenberg–Marquardt damping only where H is not positive definite.
-        let shift = definite_shift(&here.h, scale);
-        let Some(inv) = (here.h + Matrix2::identity() * shift).try_inverse() else {
+        let shift = definite_shift(&h, scale);
+        let Some(inv) = (h + Matrix2::identity() * shift).try_inverse() else {
             return Err(TerminationReason::SingularHessian);
         };
-        let mut step = -(inv * here.g);
+        let mut step = -(inv * g);
         self.kinks.clear();
         if use_kinks {
             let capped = if step.amax() > radius {
@@ -66,14 +70,14 @@ impl ScaleProblem {
             collect_kinks(&self.current, &capped, &mut self.kinks);
         }
         if !self.kinks.is_empty() {
-            return Ok(self.kink_step(here, scale, radius, tol));
+            return Ok(self.kink_step(here, held, scale, radius, tol));
         }
         // The Newton decrement ½gᵀH⁻¹g (H positive definite).
-        let converged = shift == 0.0 && -0.5 * here.g.dot(&step) <= tol * here.f;
+        let converged = shift == 0.0 && -0.5 * g.dot(&step) <= tol * here.f;
         if step.amax() > radius {
             step *= radius / step.amax();
         }
-        let predicted = -(here.g.dot(&step) + 0.5 * step.dot(&(here.h * step)));
+        let predicted = -(g.dot(&step) + 0.5 * step.dot(&(h * step)));
         Ok(Proposal {
             step,
             predicted,
@@ -83,7 +87,14 @@ impl ScaleProblem {
 
     /// The step of the kink model: the kinks' distances modelled exactly to first order, the
     /// rest by its quadratic model, within `radius`.
-    fn kink_step(&mut self, here: &Taylor, scale: f64, radius: f64, tol: f64) -> Proposal {
+    fn kink_step(
+        &mut self,
+        here: &Taylor,
+        held: [bool; 2],
+        scale: f64,
+        radius: f64,
+        tol: f64,
+    ) -> Proposal {
         // The smooth part: everything but the kinks' distance models (their remaining
         // curvature stays in H).
         let mut g = here.g;
@@ -94,6 +105,13 @@ impl ScaleProblem {
             g -= s.grad;
             if s.distance > 0.0 {
                 h -= s.cone * s.cone.transpose() / s.distance;
+            }
+        }
+        // A held scale drops out of the model: no gradient, no coupling, no kink moves with it.
+        let (g, h) = reduce(&g, &h, held, scale);
+        for (_, k) in &mut self.kinks {
+            for (i, _) in held.iter().enumerate().filter(|(_, &hold)| hold) {
+                k.j.set_column(i, &Vector2::zeros());
             }
         }
         // A positive definite smooth part keeps the model convex (the norms alone are flat
@@ -203,6 +221,30 @@ impl ScaleProblem {
         }
         TerminationReason::MaxIterations
     }
+}
+
+/// Which log-scales sit at their bound ±[`MU_BOUND`] with the gradient `g` pushing them
+/// further out (a descent step would leave the box there).
+fn held_at_bound(mu: &Vector2<f64>, g: &Vector2<f64>) -> [bool; 2] {
+    [0, 1].map(|i| (mu[i] <= -MU_BOUND && g[i] > 0.0) || (mu[i] >= MU_BOUND && g[i] < 0.0))
+}
+
+/// The expansion `g`, `h` with the `held` coordinates removed: no gradient, no coupling, and
+/// `scale` on their diagonal (so a Newton step leaves them exactly where they are).
+fn reduce(
+    g: &Vector2<f64>,
+    h: &Matrix2<f64>,
+    held: [bool; 2],
+    scale: f64,
+) -> (Vector2<f64>, Matrix2<f64>) {
+    let (mut g, mut h) = (*g, *h);
+    for i in (0..2).filter(|&i| held[i]) {
+        g[i] = 0.0;
+        h[(0, 1)] = 0.0;
+        h[(1, 0)] = 0.0;
+        h[(i, i)] = scale;
+    }
+    (g, h)
 }
 
 /// A trial step in μ, the decrease its model predicts, and whether that prediction already
