@@ -1,6 +1,6 @@
 //! The curve abstraction every configuration implements.
 
-use crate::frames::rmf;
+use crate::frames::rmf_at;
 use crate::{Frame, Point3, Vector3};
 
 /// The default accuracy of approximate curve routines `[m]`: nearest points and arc lengths are
@@ -62,12 +62,12 @@ pub trait Curve {
     /// The default is the rotation-minimising frame started from the base frame (identity
     /// rotation), propagated by the double reflection method in
     /// [`DEFAULT_FRAME_STEPS`](crate::DEFAULT_FRAME_STEPS) uniform steps per unit of parameter
-    /// (see [`rmf`]); it assumes the curve leaves the base along +z.
+    /// (see [`rmf`](crate::rmf)); it assumes the curve leaves the base along +z.
     fn frame(&self, u: f64) -> Frame
     where
         Self: Sized,
     {
-        rmf(self, &[u], crate::frames::DEFAULT_FRAME_STEPS)[0]
+        rmf_at(self, u, crate::frames::DEFAULT_FRAME_STEPS)
     }
 
     /// The frame at the tip, `frame(1)`.

@@ -52,6 +52,7 @@ mod fit;
 mod frames;
 pub mod hermite;
 mod pcc;
+mod robot;
 mod synth;
 
 pub use backbone::{Backbone, BackboneError, ReferenceFrame, TangentSource};
@@ -66,10 +67,14 @@ pub use fit::{
     Params, SampleFit, TerminationReason, DEFAULT_RELATIVE_ACCURACY, FITS_FORMAT,
 };
 pub use frames::{
-    double_reflection, frame_from_column_major, frame_to_column_major, rmf, DEFAULT_FRAME_STEPS,
+    double_reflection, frame_from_column_major, frame_to_column_major, rmf, rmf_at,
+    rmf_at_extrapolated, DEFAULT_FRAME_STEPS,
 };
 pub use hermite::{HermiteSpline, Objective, ScaleFitReport};
 pub use pcc::CcArc;
+pub use robot::{
+    parameter_at_length, segment_frame, Chain, ChainError, Mounting, Station, CHAIN_FRAME_STEPS,
+};
 pub use synth::{integrate_profile, path_angle, surface_paths, surface_paths_along};
 
 /// A point in the base frame `[m]`.

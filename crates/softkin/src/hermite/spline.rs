@@ -73,6 +73,11 @@ impl HermiteSpline {
         ]
     }
 
+    /// The power-basis coefficients (c1, c2, c3) of x(u) = c1 u + c2 u² + c3 u³.
+    pub(crate) fn power_basis(&self) -> (Vector3, Vector3, Vector3) {
+        (self.c1, self.c2, self.c3)
+    }
+
     /// Position, first and second derivative at `u` in one pass.
     #[inline]
     pub(super) fn jet(&self, u: f64) -> (Vector3, Vector3, Vector3) {
