@@ -593,7 +593,13 @@ impl Design {
         let root: Table = text
             .parse::<Table>()
             .map_err(|e| DesignError::Syntax(e.to_string().trim_end().to_owned()))?;
-        let design = parse_design(&root)?;
+        Design::from_toml_table(&root)
+    }
+
+    /// Parse and validate a design given as a parsed TOML table (a design inline in a robot
+    /// file, say); keys in errors are relative to that table.
+    pub(crate) fn from_toml_table(root: &Table) -> Result<Design, DesignError> {
+        let design = parse_design(root)?;
         design.validate()?;
         Ok(design)
     }
@@ -1207,7 +1213,7 @@ fn validate_material(table: &str, m: &Material) -> Result<(), DesignError> {
 // ---------------------------------------------------------------------------------------------
 // TOML reading: typed access with the key path in every error.
 
-fn type_name(v: &Value) -> &'static str {
+pub(crate) fn type_name(v: &Value) -> &'static str {
     match v {
         Value::String(_) => "a string",
         Value::Integer(_) => "an integer",
@@ -1227,7 +1233,7 @@ fn join(prefix: &str, key: &str) -> String {
     }
 }
 
-fn check_keys(table: &Table, prefix: &str, known: &[&str]) -> Result<(), DesignError> {
+pub(crate) fn check_keys(table: &Table, prefix: &str, known: &[&str]) -> Result<(), DesignError> {
     for k in table.keys() {
         if !known.contains(&k.as_str()) {
             return Err(DesignError::UnknownKey {
@@ -1254,7 +1260,7 @@ fn as_number(v: &Value, key: &str) -> Result<f64, DesignError> {
     finite(key, x)
 }
 
-fn opt_number(t: &Table, prefix: &str, key: &str) -> Result<Option<f64>, DesignError> {
+pub(crate) fn opt_number(t: &Table, prefix: &str, key: &str) -> Result<Option<f64>, DesignError> {
     t.get(key)
         .map(|v| as_number(v, &join(prefix, key)))
         .transpose()
@@ -1267,7 +1273,11 @@ fn req_number(t: &Table, prefix: &str, key: &str, what: &'static str) -> Result<
     })
 }
 
-fn opt_table<'a>(t: &'a Table, prefix: &str, key: &str) -> Result<Option<&'a Table>, DesignError> {
+pub(crate) fn opt_table<'a>(
+    t: &'a Table,
+    prefix: &str,
+    key: &str,
+) -> Result<Option<&'a Table>, DesignError> {
     match t.get(key) {
         None => Ok(None),
         Some(Value::Table(tab)) => Ok(Some(tab)),

@@ -7,6 +7,8 @@
 //! * [`rod`]: the shearable, extensible (Simo–Reissner) rod with chamber pressure, gravity and tip
 //!   loads, RK4 + Levenberg–Marquardt shooting: [`solve`], [`Simulator`].
 //! * [`sampling`]: load-case sweeps, [`latin_hypercube`] and [`grid`], with a seeded PRNG.
+//! * [`robot`]: the robot description (TOML): segments, each a design, and the mountings
+//!   between them ([`Robot`]).
 //! * [`samples`]: solutions as softkin datasets ([`Solution::to_sample`],
 //!   [`Simulator::simulate`], [`numbered_cases`]): the adapter onto the core's types.
 //!
@@ -28,6 +30,7 @@
 
 pub mod calibrate;
 pub mod design;
+pub mod robot;
 pub mod rod;
 pub mod samples;
 pub mod sampling;
@@ -45,6 +48,7 @@ pub use design::{
     MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind, SectionProperties, WorkingRange,
     DEFAULT_DESIGN_TOML,
 };
+pub use robot::{Robot, RobotError, RobotSegment, RobotSimulator, RobotSolution};
 pub use rod::{solve, LoadCase, ShootingJacobian, SimError, Simulator, Solution, SolveOptions};
 pub use samples::{failed_case, numbered_cases};
 pub use sampling::{grid, latin_hypercube, Rng};

@@ -209,7 +209,7 @@ impl LoadCase {
         }
     }
 
-    fn check(&self, chambers: usize) -> Result<(), SimError> {
+    pub(crate) fn check(&self, chambers: usize) -> Result<(), SimError> {
         if self.pressure.len() != chambers {
             return Err(SimError::BadLoad {
                 field: "pressure".into(),

@@ -167,4 +167,19 @@ fn every_design_file_in_the_repository_is_valid() {
             .unwrap();
     assert!(soft.reinforcement.is_some());
     assert_eq!(soft.mesh.kind, MeshKind::Extruded);
+    // The robot files in designs/robots, their designs named relative to them.
+    let robots = dir.join("robots");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&robots).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            softkin_sim::Robot::from_toml_str(&text, |name| {
+                std::fs::read_to_string(robots.join(name)).map_err(|e| e.to_string())
+            })
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 1, "{n} robot files in {}", robots.display());
 }

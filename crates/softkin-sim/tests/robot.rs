@@ -1,0 +1,170 @@
+//! The rod model of a robot against one rod: two half rods mounted straight are the whole rod;
+//! connectors and the segments beyond are carried; a pressurised segment on a straight one is
+//! the one-actuator solution moved by its base frame.
+
+use softkin_sim::{
+    default_design, LoadCase, Robot, RobotSimulator, Simulator, SolveOptions, DEFAULT_DESIGN_TOML,
+};
+use std::f64::consts::PI;
+
+/// A slender plain rod of length `length`, soft enough to sag by a third of its length under its weight.
+fn rod_toml(length: f64) -> String {
+    format!(
+        "name = \"plain rod\"\nlength = {length:?}\nouter_radius = 0.005\nbase_length = 0.0\n\
+         cap_length = 0.0\n[body]\nyoungs_modulus = 5.0e8\npoisson_ratio = 0.3\n\
+         density = 1000.0\n"
+    )
+}
+
+fn opts() -> SolveOptions {
+    SolveOptions {
+        steps: 400,
+        ..SolveOptions::default()
+    }
+}
+
+fn robot(text: &str) -> Robot {
+    Robot::from_toml_str(text, |name| match name {
+        "half.toml" => Ok(rod_toml(0.5)),
+        "actuator.toml" => Ok(DEFAULT_DESIGN_TOML.to_owned()),
+        other => Err(format!("no file {other}")),
+    })
+    .unwrap()
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[test]
+fn two_half_rods_mounted_straight_are_the_whole_rod() {
+    let whole = Simulator::new(
+        &softkin_sim::Design::from_toml_str(&rod_toml(1.0)).unwrap(),
+        &opts(),
+    )
+    .unwrap();
+    let chain = RobotSimulator::new(
+        &robot("[[segments]]\ndesign = \"half.toml\"\n[[segments]]\ndesign = \"half.toml\"\n"),
+        &opts(),
+    )
+    .unwrap();
+    // Sideways gravity (the whole rod sags 0.35 m of 1 m), plus a tip load.
+    let case = LoadCase::pressures(vec![])
+        .with_gravity([0.0, -9.81, 0.0])
+        .with_tip_force([0.02, 0.0, 0.0]);
+    let one = whole.solve(&case).unwrap();
+    let two = chain.solve(&case).unwrap();
+    let tip = two.segments[1].tip_position();
+    let sag = -one.tip_position()[1];
+    assert!(sag > 0.1, "sag {sag}");
+    let d = norm(sub(tip, one.tip_position()));
+    assert!(d < 1e-9, "the chain's end is {d:e} m from the whole rod's");
+    // The joint is the whole rod's midpoint (output point 25 of 51 at s = 0.5).
+    let mid_opts = SolveOptions {
+        points: 51,
+        ..opts()
+    };
+    let mid = Simulator::new(
+        &softkin_sim::Design::from_toml_str(&rod_toml(1.0)).unwrap(),
+        &mid_opts,
+    )
+    .unwrap()
+    .solve(&case)
+    .unwrap();
+    let joint = two.segments[1].backbone[0];
+    assert!(norm(sub(joint, mid.backbone[25])) < 1e-9);
+    assert!(norm(sub(two.segments[0].backbone[49], joint)) < 1e-15);
+    // The clamp carries everything: the base wrench is the whole rod's.
+    let f = norm(sub(two.segments[0].base_force, one.base_force));
+    let m = norm(sub(two.segments[0].base_moment, one.base_moment));
+    assert!(
+        f < 1e-9 && m < 1e-9,
+        "base wrench differs by {f:e} N, {m:e} N·m"
+    );
+    assert!(two.sweeps > 2, "{} sweeps", two.sweeps);
+}
+
+#[test]
+fn connectors_and_the_segments_beyond_are_carried() {
+    let text = "[[segments]]\ndesign = \"half.toml\"\n[[segments]]\ndesign = \"half.toml\"\n\
+                mounting = { offset = 0.02, mass = 0.01, twist_deg = 30 }\n";
+    let chain = RobotSimulator::new(&robot(text), &opts()).unwrap();
+    let g = [0.0, -9.81, 0.0];
+    let sol = chain
+        .solve(&LoadCase::pressures(vec![]).with_gravity(g))
+        .unwrap();
+    // Dead loads: the clamp's force is the whole weight, rods (2 × ρ A L/2) and connector.
+    let rods = 1000.0 * PI * 0.005f64.powi(2) * 1.0;
+    let want = [0.0, -9.81 * (rods + 0.01), 0.0];
+    let f = norm(sub(sol.segments[0].base_force, want));
+    assert!(
+        f < 1e-9 * 9.81 * rods,
+        "base force {:?} vs {want:?}",
+        sol.segments[0].base_force
+    );
+    // The connector: segment 1 starts 20 mm beyond segment 0's tip, along its tangent.
+    let t0 = sol.segments[0].tip_frame;
+    let tip0 = sol.segments[0].tip_position();
+    let axis = [t0[8], t0[9], t0[10]];
+    let gap = sub(sol.segments[1].backbone[0], tip0);
+    let along: f64 = gap.iter().zip(axis).map(|(a, b)| a * b).sum();
+    assert!((along - 0.02).abs() < 1e-15 && (norm(gap) - 0.02).abs() < 1e-15);
+    // The segment beyond pulls the first one down more than its own weight alone does.
+    let alone = Simulator::new(
+        &softkin_sim::Design::from_toml_str(&rod_toml(0.5)).unwrap(),
+        &opts(),
+    )
+    .unwrap()
+    .solve(&LoadCase::pressures(vec![]).with_gravity(g))
+    .unwrap();
+    assert!(tip0[1] < 2.0 * alone.tip_position()[1]);
+}
+
+#[test]
+fn a_pressurised_segment_on_a_straight_one_is_the_actuator_moved_by_its_base() {
+    let text =
+        "[[segments]]\ndesign = \"actuator.toml\"\n[[segments]]\ndesign = \"actuator.toml\"\n\
+                mounting = { offset = 0.01, twist_deg = 60 }\n";
+    let chain = RobotSimulator::new(&robot(text), &SolveOptions::default()).unwrap();
+    let p = vec![0.0, 0.0, 0.0, 20e3, 0.0, 5e3];
+    let sol = chain.solve(&LoadCase::pressures(p)).unwrap();
+    // Segment 0 is unloaded and stays straight; segment 1 bends as one actuator would.
+    let one = Simulator::new(&default_design(), &SolveOptions::default())
+        .unwrap()
+        .solve(&LoadCase::pressures(vec![20e3, 0.0, 5e3]))
+        .unwrap();
+    let base = sol.base_frames[1];
+    let l = default_design().length;
+    assert!(
+        (base.translation.vector - softkin_sim::nalgebra::Vector3::new(0.0, 0.0, l + 0.01)).norm()
+            < 1e-15
+    );
+    for (got, local) in sol.segments[1].backbone.iter().zip(&one.backbone) {
+        let want = base * softkin_sim::nalgebra::Point3::from(*local);
+        assert!((softkin_sim::nalgebra::Point3::from(*got) - want).norm() < 1e-15);
+    }
+    assert!(norm(sub(sol.segments[0].tip_position(), [0.0, 0.0, l])) < 1e-12);
+    // Segment 0 carries nothing, so the straight start is its solution: one sweep.
+    assert_eq!(sol.sweeps, 1);
+}
+
+#[test]
+fn a_case_that_does_not_fit_the_robot_is_refused() {
+    let text =
+        "[[segments]]\ndesign = \"actuator.toml\"\n[[segments]]\ndesign = \"actuator.toml\"\n";
+    let chain = RobotSimulator::new(&robot(text), &SolveOptions::default()).unwrap();
+    let e = chain.solve(&LoadCase::pressures(vec![0.0; 3])).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("3 values given, the design has 6 chambers"),
+        "{e}"
+    );
+    let e = chain
+        .solve(&LoadCase::pressures(vec![0.0, 0.0, 0.0, 0.0, -2e5, 0.0]))
+        .unwrap_err();
+    assert!(e.to_string().contains("pressure[4]"), "{e}");
+}
