@@ -1367,12 +1367,21 @@ const PROVENANCE_KEYS: &[&str] = &[
 
 /// The design's `name` (a string; "unnamed design" when absent).
 fn parse_name(root: &Table) -> Result<String, DesignError> {
-    Ok(match root.get("name") {
-        None => "unnamed design".to_owned(),
+    parse_name_or(root, "", "unnamed design")
+}
+
+/// The `name` key of `table` (at `prefix`): a string, `default` when absent.
+pub(crate) fn parse_name_or(
+    table: &Table,
+    prefix: &str,
+    default: &str,
+) -> Result<String, DesignError> {
+    Ok(match table.get("name") {
+        None => default.to_owned(),
         Some(Value::String(s)) => s.clone(),
         Some(other) => {
             return Err(DesignError::WrongType {
-                key: "name".into(),
+                key: join(prefix, "name"),
                 expected: "a string",
                 found: type_name(other),
             })

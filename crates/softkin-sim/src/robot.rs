@@ -27,7 +27,9 @@
 //! The library does no file I/O: a design file is read through the `read` closure given to
 //! [`Robot::from_toml_str`].
 
-use crate::design::{check_keys, opt_number, opt_table, type_name, Design, DesignError};
+use crate::design::{
+    check_keys, opt_number, opt_table, parse_name_or, type_name, Design, DesignError,
+};
 use crate::rod::{LoadCase, SimError, Simulator, Solution, SolveOptions};
 use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use softkin::{Frame, Mounting};
@@ -115,18 +117,7 @@ impl Robot {
             .parse::<Table>()
             .map_err(|e| DesignError::Syntax(e.to_string().trim_end().to_owned()))?;
         check_keys(&root, "robot", ROOT_KEYS)?;
-        let name = match root.get("name") {
-            None => "unnamed robot".to_owned(),
-            Some(Value::String(s)) => s.clone(),
-            Some(other) => {
-                return Err(DesignError::WrongType {
-                    key: "robot.name".into(),
-                    expected: "a string",
-                    found: type_name(other),
-                }
-                .into())
-            }
-        };
+        let name = parse_name_or(&root, "robot", "unnamed robot")?;
         let entries = match root.get("segments") {
             None => {
                 return Err(DesignError::Missing {
@@ -593,6 +584,7 @@ mounting = { twist_deg = 60.0, offset = 0.01, mass = 0.004 }
                 "robot.segments[1].mounting.twist_deg: 720°",
             ),
             ("[[segments]\n", "TOML syntax"),
+            ("name = 3\n[[segments]]\ndesign = \"bending-actuator.toml\"", "robot.name: expected a string"),
         ];
         for (text, want) in cases {
             let e = Robot::from_toml_str(text, files).unwrap_err().to_string();
