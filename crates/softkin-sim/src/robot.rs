@@ -279,7 +279,11 @@ fn parse_mounting(t: &Table, prefix: &str, k: usize) -> Result<(Mounting, f64), 
 }
 
 /// Sweeps of the block iteration in [`RobotSimulator::solve`] before it gives up.
-pub const MAX_SWEEPS: usize = 100;
+pub const MAX_SWEEPS: usize = 200;
+/// The block iteration has settled when no segment's base frame moves by more than this between
+/// two sweeps (relative to the robot's length, and in rad): the accuracy of the segments'
+/// own solves (shooting residual 1e-10), below which the sweeps only stir round-off.
+pub const SWEEP_TOLERANCE: f64 = 1e-10;
 
 /// A robot's static solution in the rod model.
 #[derive(Debug, Clone, PartialEq)]
@@ -303,10 +307,11 @@ pub struct RobotSolution {
 /// solves each segment in its own base frame (gravity turned into it) under the wrench that the
 /// part beyond it exerts (the next segment's base wrench carried across the connector, plus the
 /// connector's weight at its middle), using the base frames of the previous sweep; then the
-/// base frames are rebuilt from the new tip frames and the mountings. It stops when no base
-/// frame moves by more than 1e-11 of the robot's length (position) or 1e-11 rad between two
-/// sweeps (a few sweeps for a hanging arm; a robot that buckles does not converge and says
-/// so). Each segment solve is the one-actuator shooting solve to its tolerance.
+/// base frames are rebuilt from the new tip frames and the mountings (relaxed: moved only part
+/// of the way when the sweeps overshoot). It stops when no base frame moves by more than
+/// [`SWEEP_TOLERANCE`] between two sweeps (10–40 sweeps on the tests' chains; a robot that
+/// buckles does not settle and says so). Each segment solve is the one-actuator shooting solve
+/// to its tolerance.
 #[derive(Debug, Clone)]
 pub struct RobotSimulator {
     robot: Robot,
@@ -380,7 +385,12 @@ impl RobotSimulator {
         }
         let mut solutions: Vec<Option<Solution>> = vec![None; n];
         let mut change = f64::INFINITY;
+        // Relaxation of the base frames: halved whenever a sweep moves them more than the sweep
+        // before (a long chain's frames overshoot: three segments hanging under pressure
+        // diverge at 1 and settle at 1/2).
+        let mut omega = 1.0;
         for sweep in 1..=MAX_SWEEPS {
+            let previous = change;
             // From the end to the base: the wrench on each segment's tip (robot frame, moment
             // about the tip point).
             let mut force = Vector3::from(case.tip_force);
@@ -421,9 +431,10 @@ impl RobotSimulator {
                 change = change
                     .max(moved)
                     .max(t.rotation.angle_to(&bases[k].rotation));
-                bases[k] = t;
+                bases[k] = relax(&bases[k], &t, omega);
+                t = bases[k];
             }
-            if change <= 1e-11 {
+            if change <= SWEEP_TOLERANCE {
                 let segments = solutions
                     .into_iter()
                     .zip(&bases)
@@ -435,12 +446,30 @@ impl RobotSimulator {
                     sweeps: sweep,
                 });
             }
+            if change > previous {
+                omega = (0.5 * omega).max(1.0 / 16.0);
+            }
         }
         Err(SimError::NotConverged {
             residual: change,
             iterations: MAX_SWEEPS,
         })
     }
+}
+
+/// The frame `omega` ∈ (0, 1] of the way from `from` to `to` (translation on the line,
+/// rotation on the geodesic); `to` itself at 1. (nalgebra's `lerp_slerp` returns `from` for
+/// rotations closer than its epsilon, which froze the iteration.)
+fn relax(from: &Frame, to: &Frame, omega: f64) -> Frame {
+    if omega >= 1.0 {
+        return *to;
+    }
+    let step = (from.rotation.inverse() * to.rotation).scaled_axis() * omega;
+    Frame::from_parts(
+        (from.translation.vector + (to.translation.vector - from.translation.vector) * omega)
+            .into(),
+        from.rotation * UnitQuaternion::from_scaled_axis(step),
+    )
 }
 
 /// A frame from 16 numbers, column-major (a solver's tip frame: orthonormal to round-off).

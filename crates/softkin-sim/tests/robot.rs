@@ -168,3 +168,71 @@ fn a_case_that_does_not_fit_the_robot_is_refused() {
         .unwrap_err();
     assert!(e.to_string().contains("pressure[4]"), "{e}");
 }
+
+/// A simulated three-segment arm hanging from its base (gravity +z), each segment bent by one
+/// chamber at 200 mbar, fitted per segment and chained: the base frames measured from the
+/// paths are the solver's, and the chain shows the propagation the paper warns of for PCC.
+#[test]
+fn a_hanging_arm_is_fitted_per_segment_and_chained() {
+    let text = "[[segments]]\ndesign = \"actuator.toml\"\n[[segments]]\ndesign = \"actuator.toml\"\n\
+                mounting = { twist_deg = 60, offset = 0.01, mass = 0.004 }\n[[segments]]\n\
+                design = \"actuator.toml\"\nmounting = { twist_deg = 60, offset = 0.01, mass = 0.004 }\n";
+    let chain = RobotSimulator::new(&robot(text), &SolveOptions::default()).unwrap();
+    let case = LoadCase::pressures(vec![2e4, 0.0, 0.0, 0.0, 2e4, 0.0, 0.0, 0.0, 2e4])
+        .with_gravity([0.0, 0.0, 9.81]);
+    let sol = chain.solve(&case).unwrap();
+    let samples: Vec<softkin::Sample> = sol
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            softkin::Sample::from_paths(
+                format!("segment-{k}"),
+                s.paths
+                    .iter()
+                    .map(|p| p.iter().map(|x| softkin::Point3::from(*x)).collect())
+                    .collect(),
+            )
+        })
+        .collect();
+    for (k, s) in samples.iter().enumerate().skip(1) {
+        let b = softkin::segment_base_frame(s).unwrap();
+        let want = sol.base_frames[k];
+        assert!((b.translation.vector - want.translation.vector).norm() < 1e-12);
+        assert!(b.rotation.angle_to(&want.rotation) < 1e-10, "segment {k}");
+    }
+    let fit =
+        |model| softkin::fit_chain(&samples, &[], model, &softkin::FitOptions::default()).unwrap();
+    let (pcc, hermite) = (fit(softkin::Model::Pcc), fit(softkin::Model::Hermite));
+    for f in [&pcc, &hermite] {
+        assert!(f.segments.iter().all(|s| s.fit.converged));
+        // Every segment's own fit ends on its measured tip (both models pass through it).
+        assert!(f.segments.iter().all(|s| s.fit.tip_position_error < 1e-12));
+    }
+    // The paper's propagation: PCC's tip tangents are off (0.4° at the end here), so the chain
+    // rebuilt from them ends 1.5 mm away although each arc ends on its own tip. The spline
+    // takes the tip tangent from the data, and its double-reflection normal is the rod's
+    // (each segment bends in a plane here): the chain is exact to round-off.
+    let (p, h) = (&pcc.chain, &hermite.chain);
+    assert!(
+        p.tip_position_error > 1e-3 && p.tip_error_deg.tangent > 0.1,
+        "{p:?}"
+    );
+    assert!(
+        h.tip_position_error < 1e-12 && h.tip_error_deg.tangent < 1e-9,
+        "{h:?}"
+    );
+    assert!(h.tip_error_deg.normal.unwrap() < 1e-9);
+    // Along the robot the chained PCC strays further than any of its segments alone.
+    let worst = pcc
+        .segments
+        .iter()
+        .map(|s| s.fit.mean_deviation)
+        .fold(0.0, f64::max);
+    assert!(
+        p.mean_deviation > 2.0 * worst,
+        "{} vs {worst}",
+        p.mean_deviation
+    );
+    assert!(h.mean_deviation < 1e-5);
+}

@@ -53,6 +53,7 @@ mod frames;
 pub mod hermite;
 mod pcc;
 mod robot;
+mod robot_fit;
 mod synth;
 
 pub use backbone::{Backbone, BackboneError, ReferenceFrame, TangentSource};
@@ -74,6 +75,9 @@ pub use hermite::{HermiteSpline, Objective, ScaleFitReport};
 pub use pcc::CcArc;
 pub use robot::{
     parameter_at_length, segment_frame, Chain, ChainError, Mounting, Station, CHAIN_FRAME_STEPS,
+};
+pub use robot_fit::{
+    fit_chain, segment_base_frame, ChainJudgement, RobotFit, RobotFitError, SegmentFit,
 };
 pub use synth::{integrate_profile, path_angle, surface_paths, surface_paths_along};
 

@@ -1,0 +1,369 @@
+//! Fitting a robot sample: every segment in its own measured base frame, and the chain rebuilt
+//! from the fitted tip frames (`DESIGN.md`, "Multi-segment robots": the *per segment* and the
+//! *chained* judgement).
+
+use crate::{
+    angle_between, fit_sample, frame_from_column_major, frame_to_column_major, BackboneError,
+    Curve, FitError, FitOptions, Frame, Model, Point3, ReferenceFrame, Sample, SampleFit,
+    TipErrors, Vector3,
+};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+
+/// One segment's fit: the one-actuator fit in its own base frame, and that frame.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SegmentFit {
+    /// The fit of the segment's points mapped into its base frame (its own judgement).
+    #[serde(flatten)]
+    pub fit: SampleFit,
+    /// The segment's measured base frame in the robot's base frame, 4×4 column-major.
+    pub base_frame: [f64; 16],
+}
+
+/// The chained judgement: the robot rebuilt from the segments' fitted tip frames and the
+/// measured mountings, against the data (SI: metres; angles in degrees).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ChainJudgement {
+    /// Distance of the chained model's end from the robot's measured end `[m]`.
+    pub tip_position_error: f64,
+    /// Angles between the chained end frame's t, n, b and the measured ones `[deg]`.
+    pub tip_error_deg: TipErrors,
+    /// Mean distance of every backbone point of every segment from its segment's chained model
+    /// curve `[m]`.
+    pub mean_deviation: f64,
+    /// The largest of those distances `[m]`.
+    pub max_deviation: f64,
+}
+
+/// A robot sample's fits with one model.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RobotFit {
+    /// Per segment, base first.
+    pub segments: Vec<SegmentFit>,
+    /// The chain rebuilt from the fits.
+    pub chain: ChainJudgement,
+}
+
+/// Why a robot sample could not be fitted.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotFitError {
+    /// No segments.
+    #[error("a robot sample needs at least one segment")]
+    Empty,
+    /// One segment's fit failed.
+    #[error("segment {segment}: {source}")]
+    Fit {
+        /// The segment.
+        segment: usize,
+        /// Why.
+        source: FitError,
+    },
+    /// A segment's base or tip frame cannot be measured from its data.
+    #[error("segment {segment}: {message}")]
+    Frame {
+        /// The segment.
+        segment: usize,
+        /// What is missing and what would do.
+        message: String,
+    },
+}
+
+/// The measured base frame of a segment from its paths (robot frame): the frame of its first
+/// section by eqs. 14–16 applied to the first point of each path (t normal to the section, n
+/// from path 0 toward the backbone, b = t × n), at the paths' mean first point.
+///
+/// # Errors
+/// Why it cannot be measured: fewer than 3 paths, a missing first marker, a degenerate section.
+pub fn segment_base_frame(sample: &Sample) -> Result<Frame, String> {
+    if sample.paths.len() < 3 {
+        return Err(format!(
+            "{} surface paths: measuring a segment's base frame takes 3 or more (or give its \
+             base_frame)",
+            sample.paths.len()
+        ));
+    }
+    let firsts: Vec<Point3> = sample
+        .paths
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            p.first()
+                .copied()
+                .flatten()
+                .ok_or_else(|| format!("path {j} has no first point: its base marker is missing"))
+        })
+        .collect::<Result<_, _>>()?;
+    let centre =
+        Point3::from(firsts.iter().map(|p| p.coords).sum::<Vector3>() / firsts.len() as f64);
+    let r = ReferenceFrame::from_tip_points(&firsts, &centre)
+        .map_err(|e: BackboneError| format!("its base section: {e}"))?;
+    frame_of(&r, &centre).ok_or_else(|| "its base section defines no normal".into())
+}
+
+/// The frame [n, t × n, t] at `origin` of a reference frame with a normal.
+fn frame_of(r: &ReferenceFrame, origin: &Point3) -> Option<Frame> {
+    let n = r.n?.into_inner();
+    let t = r.t.into_inner();
+    let m = Matrix3::from_columns(&[n, t.cross(&n), t]);
+    Some(Frame::from_parts(
+        origin.coords.into(),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m)),
+    ))
+}
+
+/// `sample` with every point and frame mapped by `frame`⁻¹ (into the segment's base frame).
+fn into_frame(sample: &Sample, frame: &Frame) -> Sample {
+    let inv = frame.inverse();
+    let mut local = sample.clone();
+    for path in &mut local.paths {
+        for p in path.iter_mut().flatten() {
+            *p = inv * *p;
+        }
+    }
+    if let Some(b) = &mut local.backbone {
+        for p in b.iter_mut() {
+            *p = inv * *p;
+        }
+    }
+    if let Some(t) = &mut local.tip_frame {
+        *t = inv * *t;
+    }
+    local.gravity = inv.rotation * sample.gravity;
+    local
+}
+
+/// Fits `model` to every segment of a robot sample (`segments`, base first, all in the robot's
+/// base frame) in its own base frame, and judges the chain rebuilt from the fits.
+///
+/// Segment k's base frame is `bases[k]` when given (`Some`), else measured from its paths
+/// ([`segment_base_frame`]); segment 0's defaults to the identity. The chain: segment k's base
+/// is segment k − 1's *fitted* tip frame composed with the measured mounting
+/// M_k = T_tip,ref(k−1)⁻¹ · T_base(k) (T_tip,ref the data's tip frame: the backbone's tip with
+/// the reference t, n of eqs. 14–16); its end is compared with the data's end frame, and every
+/// backbone point with its segment's chained model curve.
+///
+/// # Errors
+/// [`RobotFitError`], naming the segment.
+pub fn fit_chain(
+    segments: &[Sample],
+    bases: &[Option<Frame>],
+    model: Model,
+    options: &FitOptions,
+) -> Result<RobotFit, RobotFitError> {
+    if segments.is_empty() {
+        return Err(RobotFitError::Empty);
+    }
+    let mut measured = Vec::with_capacity(segments.len());
+    for (k, s) in segments.iter().enumerate() {
+        let base = match bases.get(k).copied().flatten() {
+            Some(b) => b,
+            None if k == 0 => Frame::identity(),
+            None => segment_base_frame(s).map_err(|message| RobotFitError::Frame {
+                segment: k,
+                message,
+            })?,
+        };
+        measured.push(base);
+    }
+    let mut fits = Vec::with_capacity(segments.len());
+    // Per segment: the fit, its configuration, the data's tip frame (local) and backbone.
+    let mut parts = Vec::with_capacity(segments.len());
+    for (k, (s, base)) in segments.iter().zip(&measured).enumerate() {
+        let local = into_frame(s, base);
+        let fit = fit_sample(&local, model, options)
+            .map_err(|source| RobotFitError::Fit { segment: k, source })?;
+        let (backbone, reference) = local.condense().map_err(|e| RobotFitError::Fit {
+            segment: k,
+            source: e.into(),
+        })?;
+        let tip = *backbone
+            .points
+            .last()
+            .expect("a fitted backbone has points");
+        let config = fit
+            .params
+            .configuration()
+            .expect("a finite fit has a configuration");
+        let fitted_tip =
+            frame_from_column_major(&fit.tip_frame).expect("a fit's tip frame is a frame");
+        parts.push((config, reference, tip, backbone, fitted_tip));
+        fits.push(SegmentFit {
+            fit,
+            base_frame: frame_to_column_major(base),
+        });
+    }
+    // The chain: chained bases from the fitted tips and the measured mountings.
+    let mut chained = measured[0];
+    let (mut sum, mut count, mut max) = (0.0, 0usize, 0.0f64);
+    let last = segments.len() - 1;
+    for k in 0..segments.len() {
+        if k > 0 {
+            let (_, reference, tip, _, fitted_tip) = &parts[k - 1];
+            let reference_tip = frame_of(reference, tip).ok_or_else(|| RobotFitError::Frame {
+                segment: k - 1,
+                message: "its tip defines no reference normal (backbone only): give its \
+                              tip_frame, or paths"
+                    .into(),
+            })?;
+            let mounting = (measured[k - 1] * reference_tip).inverse() * measured[k];
+            chained = chained * fitted_tip * mounting;
+        }
+        let (config, _, _, backbone, _) = &parts[k];
+        let accuracy = options.relative_accuracy * backbone.length();
+        // The data's backbone in the robot frame, against the chained curve.
+        let to_chained = chained.inverse() * measured[k];
+        for p in &backbone.points {
+            let d = config.nearest(&(to_chained * *p), accuracy).distance;
+            sum += d;
+            max = max.max(d);
+            count += 1;
+        }
+    }
+    let (_, reference_end, tip_end, _, fitted_end) = &parts[last];
+    let model_end = chained * fitted_end;
+    let data_tip = measured[last] * tip_end;
+    let r_model = model_end.rotation.to_rotation_matrix();
+    let col = |j: usize| r_model.matrix().column(j).into_owned();
+    let rot = measured[last].rotation;
+    let tip_error_deg = TipErrors {
+        tangent: angle_between(&col(2), &(rot * reference_end.t.into_inner())).to_degrees(),
+        normal: reference_end
+            .n
+            .map(|n| angle_between(&col(0), &(rot * n.into_inner())).to_degrees()),
+        binormal: reference_end
+            .b
+            .map(|b| angle_between(&col(1), &(rot * b.into_inner())).to_degrees()),
+    };
+    Ok(RobotFit {
+        segments: fits,
+        chain: ChainJudgement {
+            tip_position_error: (model_end.translation.vector - data_tip.coords).norm(),
+            tip_error_deg,
+            mean_deviation: sum / count as f64,
+            max_deviation: max,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{surface_paths, CcArc, Chain, Configuration, Mounting};
+    use std::f64::consts::PI;
+
+    /// Three PCC segments chained with twists and connectors, as robot-frame surface paths.
+    fn arc_robot() -> (Vec<CcArc>, Vec<Frame>, Vec<Sample>) {
+        let arcs = vec![
+            CcArc {
+                kappa: 9.0,
+                phi: 0.3,
+                length: 0.1,
+            },
+            CcArc {
+                kappa: 14.0,
+                phi: -1.0,
+                length: 0.1,
+            },
+            CcArc {
+                kappa: 6.0,
+                phi: 2.0,
+                length: 0.1,
+            },
+        ];
+        let m = Mounting {
+            twist: PI / 3.0,
+            offset: 0.01,
+        }
+        .frame();
+        let chain = Chain::new(
+            arcs.iter().map(|a| Configuration::Pcc(*a)).collect(),
+            vec![m; 2],
+        )
+        .unwrap();
+        let bases = chain.base_frames();
+        let samples = arcs
+            .iter()
+            .zip(&bases)
+            .enumerate()
+            .map(|(k, (a, base))| {
+                let paths = surface_paths(a, 0.0175, 3, 30, 256)
+                    .into_iter()
+                    .map(|p| p.into_iter().map(|x| base * x).collect())
+                    .collect();
+                Sample::from_paths(format!("segment-{k}"), paths)
+            })
+            .collect();
+        (arcs, bases, samples)
+    }
+
+    #[test]
+    fn exact_arcs_chain_back_exactly_with_pcc() {
+        let (arcs, bases, samples) = arc_robot();
+        // The measured base frames are the chain's.
+        for (k, s) in samples.iter().enumerate().skip(1) {
+            let b = segment_base_frame(s).unwrap();
+            assert!((b.translation.vector - bases[k].translation.vector).norm() < 1e-15);
+            assert!(
+                b.rotation.angle_to(&bases[k].rotation) < 1e-13,
+                "segment {k}"
+            );
+        }
+        let fit = fit_chain(&samples, &[], Model::Pcc, &FitOptions::default()).unwrap();
+        for (k, s) in fit.segments.iter().enumerate() {
+            let crate::Params::Pcc { kappa, .. } = s.fit.params else {
+                panic!()
+            };
+            assert!((kappa - arcs[k].kappa).abs() < 1e-9 * arcs[k].kappa);
+            assert!(s.fit.mean_deviation < 1e-12);
+        }
+        let c = &fit.chain;
+        assert!(c.tip_position_error < 1e-12, "{:e}", c.tip_position_error);
+        assert!(c.tip_error_deg.tangent < 1e-9);
+        assert!(c.tip_error_deg.normal.unwrap() < 1e-9);
+        assert!(c.mean_deviation < 1e-12 && c.max_deviation < 1e-12);
+    }
+
+    #[test]
+    fn the_spline_on_arcs_is_judged_per_segment_and_chained() {
+        let (_, _, samples) = arc_robot();
+        let fit = fit_chain(&samples, &[], Model::Hermite, &FitOptions::default()).unwrap();
+        // A cubic is close to an arc but not on it: small per-segment errors that the chain
+        // carries to the end, where they cannot cancel to zero.
+        let per: Vec<f64> = fit.segments.iter().map(|s| s.fit.mean_deviation).collect();
+        assert!(per.iter().all(|&d| d > 1e-8 && d < 1e-4), "{per:?}");
+        let c = &fit.chain;
+        assert!(c.mean_deviation >= per.iter().cloned().fold(0.0, f64::min));
+        assert!(c.tip_position_error > 0.0 && c.tip_position_error < 5e-3);
+        // The last segment's own tip error is part of the chain's, not all of it.
+        assert!(c.tip_error_deg.tangent > 0.0);
+    }
+
+    #[test]
+    fn bad_robot_samples_name_the_segment() {
+        let (_, _, mut samples) = arc_robot();
+        assert!(matches!(
+            fit_chain(&[], &[], Model::Pcc, &FitOptions::default()),
+            Err(RobotFitError::Empty)
+        ));
+        samples[2].paths[1][0] = None;
+        let e = fit_chain(&samples, &[], Model::Pcc, &FitOptions::default()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "segment 2: path 1 has no first point: its base marker is missing"
+        );
+        // A given base frame stands in for the measured one.
+        let b = segment_base_frame(&arc_robot().2[2]).unwrap();
+        let fit = fit_chain(
+            &samples,
+            &[None, None, Some(b)],
+            Model::Pcc,
+            &FitOptions::default(),
+        );
+        assert!(fit.is_ok());
+        samples[1].paths.truncate(2);
+        let e = fit_chain(&samples, &[], Model::Pcc, &FitOptions::default()).unwrap_err();
+        assert!(
+            e.to_string().starts_with("segment 1: 2 surface paths"),
+            "{e}"
+        );
+    }
+}
