@@ -223,8 +223,9 @@ impl Robot {
     /// The mountings between consecutive segments (`mountings()[k]` between segments k and
     /// k + 1), as the core's chain takes them.
     pub fn mountings(&self) -> Vec<softkin::Frame> {
-        self.segments[1..]
+        self.segments
             .iter()
+            .skip(1)
             .map(|s| s.mounting.frame())
             .collect()
     }
@@ -280,10 +281,6 @@ fn parse_mounting(t: &Table, prefix: &str, k: usize) -> Result<(Mounting, f64), 
 
 /// Sweeps of the block iteration in [`RobotSimulator::solve`] before it gives up.
 pub const MAX_SWEEPS: usize = 200;
-/// The block iteration has settled when no segment's base frame moves by more than this between
-/// two sweeps (relative to the robot's length, and in rad): the accuracy of the segments'
-/// own solves (shooting residual 1e-10), below which the sweeps only stir round-off.
-pub const SWEEP_TOLERANCE: f64 = 1e-10;
 
 /// A robot's static solution in the rod model.
 #[derive(Debug, Clone, PartialEq)]
@@ -309,14 +306,16 @@ pub struct RobotSolution {
 /// connector's weight at its middle), using the base frames of the previous sweep; then the
 /// base frames are rebuilt from the new tip frames and the mountings (relaxed: moved only part
 /// of the way when the sweeps overshoot). It stops when no base frame moves by more than
-/// [`SWEEP_TOLERANCE`] between two sweeps (10–40 sweeps on the tests' chains; a robot that
-/// buckles does not settle and says so). Each segment solve is the one-actuator shooting solve
-/// to its tolerance.
+/// the segments' own shooting tolerance ([`SolveOptions::tolerance`], default 1e-10: below it
+/// the sweeps only stir the solves' noise) between two sweeps, relative to the robot's length
+/// and in rad (10–40 sweeps on the tests' chains; a robot that buckles does not settle and
+/// says so). Each segment solve is the one-actuator shooting solve to that tolerance.
 #[derive(Debug, Clone)]
 pub struct RobotSimulator {
     robot: Robot,
     sims: Vec<Simulator>,
     offsets: Vec<usize>,
+    tolerance: f64,
 }
 
 impl RobotSimulator {
@@ -330,10 +329,17 @@ impl RobotSimulator {
             .iter()
             .map(|s| Simulator::new(&s.design, opts))
             .collect::<Result<Vec<_>, _>>()?;
+        if robot.segments.is_empty() {
+            return Err(SimError::BadOptions {
+                option: "robot",
+                message: "a robot needs at least one segment".into(),
+            });
+        }
         Ok(RobotSimulator {
             robot: robot.clone(),
             sims,
             offsets: robot.chamber_offsets(),
+            tolerance: opts.tolerance,
         })
     }
 
@@ -347,10 +353,9 @@ impl RobotSimulator {
     /// robot's end, the moment about it).
     ///
     /// # Errors
-    /// [`SimError::BadLoad`] for a case that does not fit the robot; a segment's
-    /// [`SimError::NotConverged`]; and [`SimError::NotConverged`] when the block iteration
-    /// has not settled after [`MAX_SWEEPS`] sweeps (its `residual` the last sweep's largest
-    /// change, relative, its `iterations` the sweeps).
+    /// [`SimError::BadLoad`] for a case that does not fit the robot; [`SimError::Segment`]
+    /// when a segment's own solve fails; [`SimError::ChainNotSettled`] when the block
+    /// iteration has not settled after [`MAX_SWEEPS`] sweeps.
     pub fn solve(&self, case: &LoadCase) -> Result<RobotSolution, SimError> {
         case.check(self.robot.chamber_count())?;
         let n = self.sims.len();
@@ -404,7 +409,10 @@ impl RobotSimulator {
                     tip_force: (r.inverse() * force).into(),
                     tip_moment: (r.inverse() * moment).into(),
                 };
-                let sol = self.sims[k].solve(&local)?;
+                let sol = self.sims[k].solve(&local).map_err(|e| SimError::Segment {
+                    segment: k,
+                    source: Box::new(e),
+                })?;
                 if k > 0 {
                     // Across the connector below segment k: from its base point Q down to the
                     // previous segment's tip P = Q − offset·(axis), its weight at the middle.
@@ -428,13 +436,23 @@ impl RobotSimulator {
                     t = t * tip * mountings[k];
                 }
                 let moved = (t.translation.vector - bases[k].translation.vector).norm() / total;
-                change = change
-                    .max(moved)
-                    .max(t.rotation.angle_to(&bases[k].rotation));
+                let turned = t.rotation.angle_to(&bases[k].rotation);
+                change = if moved.is_nan() || turned.is_nan() {
+                    f64::NAN
+                } else {
+                    change.max(moved).max(turned)
+                };
                 bases[k] = relax(&bases[k], &t, omega);
                 t = bases[k];
             }
-            if change <= SWEEP_TOLERANCE {
+            if !change.is_finite() {
+                // A NaN would slip through `max`: refuse rather than settle on it.
+                return Err(SimError::ChainNotSettled {
+                    change,
+                    sweeps: sweep,
+                });
+            }
+            if change <= self.tolerance {
                 let segments = solutions
                     .into_iter()
                     .zip(&bases)
@@ -450,9 +468,9 @@ impl RobotSimulator {
                 omega = (0.5 * omega).max(1.0 / 16.0);
             }
         }
-        Err(SimError::NotConverged {
-            residual: change,
-            iterations: MAX_SWEEPS,
+        Err(SimError::ChainNotSettled {
+            change,
+            sweeps: MAX_SWEEPS,
         })
     }
 }

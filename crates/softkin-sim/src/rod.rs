@@ -136,6 +136,26 @@ pub enum SimError {
         /// Levenberg–Marquardt iterations (Jacobian evaluations) spent, all attempts together.
         iterations: usize,
     },
+    /// One segment of a robot could not be solved ([`crate::RobotSimulator`]).
+    #[error("segment {segment}: {source}")]
+    Segment {
+        /// The segment, base first from 0.
+        segment: usize,
+        /// Why its solve failed.
+        source: Box<SimError>,
+    },
+    /// A robot's segments did not settle into one equilibrium ([`crate::RobotSimulator`]): an
+    /// arm that cannot stand (upright and buckling, say), or a load too large for the chain.
+    #[error(
+        "the robot's segments did not settle: their base frames still moved by {change:e}          (relative) after {sweeps} sweeps (a chain that buckles has no equilibrium near the          straight one; try a smaller load)"
+    )]
+    ChainNotSettled {
+        /// The last sweep's largest change of a base frame (fraction of the robot's length, or
+        /// rad).
+        change: f64,
+        /// Sweeps made.
+        sweeps: usize,
+    },
 }
 
 /// One static load case. All vectors are in the base frame. The one load-case type of softkin:

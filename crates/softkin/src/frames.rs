@@ -91,6 +91,8 @@ fn orthonormalise(n: &Vector3, t: &Vector3) -> Vector3 {
 /// Reflection steps between re-orthonormalisations in [`rmf`] (each step's drift is a few
 /// ulp; the normalisation is the slow part of a step).
 const ORTHONORMALISE_EVERY: usize = 8;
+// The extrapolated walk re-orthonormalises inside its every-fourth-point branch.
+const _: () = assert!(ORTHONORMALISE_EVERY.is_multiple_of(4));
 
 /// The frame with normal `n`, tangent `t` and binormal `b = t × n`, at `x`.
 pub(crate) fn frame_from_nt(x: &Point3, n: &Vector3, t: &Vector3) -> Frame {
@@ -143,8 +145,11 @@ pub fn rmf_at<C: Curve + ?Sized>(curve: &C, u: f64, steps_per_unit: usize) -> Fr
 /// tangent whose expansion in the step h starts C₄h⁴ + C₆h⁶ ([`double_reflection`] is of order
 /// four). With θ_m the normal's angle after m steps, the Richardson table
 /// R(m) = θ_2m + (θ_2m − θ_m)/15 removes h⁴ and R(2m) + (R(2m) − R(m))/63 removes h⁶: the
-/// finest normal is turned by that angle. On splines bent 80–110° with twist: about 1e-11 rad
-/// at m = 4 (16 curve points), where 16 plain steps are 1e-7 rad off.
+/// finest normal is turned by that angle. On a three-segment robot of splines bent 80–110°
+/// with twist the end frame is 1.9e-10 rad from a 4 096-step plain walk at m = 4 (16 curve
+/// points a segment; 16 plain steps are 1e-7 rad off), 8e-13 at m = 8. The h⁸ rate needs a
+/// smooth curve (a spline; EPCC's curvature jumps). Since m = ⌈u·steps⌉ changes at u = j/steps,
+/// the frame jumps there by about the error (1e-10 rad): difference it in u with care.
 pub fn rmf_at_extrapolated<C: Curve + ?Sized>(curve: &C, u: f64, steps_per_unit: usize) -> Frame {
     let (target, fine) = extrapolation_steps(u, steps_per_unit);
     let step = target / fine as f64;

@@ -158,11 +158,11 @@ impl Chain {
         Ok(self)
     }
 
-    /// The same chain with `steps` (at least one) coarse double-reflection steps per unit
+    /// The same chain with `steps` (1 to 2²⁰) coarse double-reflection steps per unit
     /// parameter for the spline segments' frames, as [`rmf_at_extrapolated`] takes them; the
     /// default is [`CHAIN_FRAME_STEPS`].
     pub fn with_frame_steps(mut self, steps: usize) -> Chain {
-        self.frame_steps = steps.max(1);
+        self.frame_steps = steps.clamp(1, 1 << 20);
         self
     }
 
@@ -199,7 +199,9 @@ impl Chain {
     fn local(&self, index: usize, station: Station) -> Frame {
         let c = &self.segments[index];
         let u = match station {
-            Station::Parameter(u) => u,
+            // Clamped as for every model (an arc would run on past its tip), NaN as the base.
+            Station::Parameter(u) if u.is_nan() => 0.0,
+            Station::Parameter(u) => u.clamp(0.0, 1.0),
             Station::LengthFraction(f) => parameter_at_length(c, f),
         };
         segment_frame(c, u, self.frame_steps)
@@ -262,11 +264,10 @@ impl Chain {
         let mut out = Vec::with_capacity(per_segment * self.segments.len());
         for (k, base) in bases.iter().enumerate() {
             let c = &self.segments[k];
-            let us: Vec<f64> = (0..per_segment)
-                .map(|i| parameter_at_length(c, i as f64 / (per_segment - 1) as f64))
-                .collect();
-            for (i, f) in c.frames(&us, self.frame_steps).into_iter().enumerate() {
-                out.push((k, i as f64 / (per_segment - 1) as f64, base * f));
+            for i in 0..per_segment {
+                let f = i as f64 / (per_segment - 1) as f64;
+                let local = segment_frame(c, parameter_at_length(c, f), self.frame_steps);
+                out.push((k, f, base * local));
             }
         }
         out
@@ -530,6 +531,28 @@ mod tests {
             let local = bases[*k].inverse_transform_point(&Point3::from(frame.translation.vector));
             assert!((local - c.eval(u)).norm() < 1e-15, "segment {k} at {f}");
         }
+        // Their rotations are the poses' (the same extrapolated walk), and a segment's last
+        // frame composed with the mounting is the next one's first.
+        for (k, f, frame) in &along {
+            let pose = chain.pose(*k, Station::LengthFraction(*f)).unwrap();
+            assert!(
+                frame.rotation.angle_to(&pose.rotation) < 1e-15,
+                "segment {k} at {f}"
+            );
+        }
+        for k in 0..2 {
+            let joined = along[11 * k + 10].2 * mountings[k];
+            assert!(joined.rotation.angle_to(&along[11 * (k + 1)].2.rotation) < 1e-14);
+        }
+        // A parameter outside [0, 1] is clamped for every model.
+        assert_eq!(
+            chain.pose(0, Station::Parameter(1.5)).unwrap(),
+            chain.pose(0, Station::Parameter(1.0)).unwrap()
+        );
+        assert_eq!(
+            chain.pose(1, Station::Parameter(f64::NAN)).unwrap(),
+            chain.base_frame(1).unwrap()
+        );
         // A base frame moves the whole robot.
         let base = Frame::from_parts(
             Translation3::new(0.1, -0.2, 0.3),

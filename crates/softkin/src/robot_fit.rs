@@ -110,6 +110,11 @@ fn frame_of(r: &ReferenceFrame, origin: &Point3) -> Option<Frame> {
     ))
 }
 
+fn frame_is_finite(f: &Frame) -> bool {
+    f.translation.vector.iter().all(|v| v.is_finite())
+        && f.rotation.coords.iter().all(|v| v.is_finite())
+}
+
 /// `sample` with every point and frame mapped by `frame`⁻¹ (into the segment's base frame).
 fn into_frame(sample: &Sample, frame: &Frame) -> Sample {
     let inv = frame.inverse();
@@ -155,6 +160,12 @@ pub fn fit_chain(
     let mut measured = Vec::with_capacity(segments.len());
     for (k, s) in segments.iter().enumerate() {
         let base = match bases.get(k).copied().flatten() {
+            Some(b) if !frame_is_finite(&b) => {
+                return Err(RobotFitError::Frame {
+                    segment: k,
+                    message: "the given base frame is not finite".into(),
+                })
+            }
             Some(b) => b,
             None if k == 0 => Frame::identity(),
             None => segment_base_frame(s).map_err(|message| RobotFitError::Frame {
@@ -175,16 +186,17 @@ pub fn fit_chain(
             segment: k,
             source: e.into(),
         })?;
-        let tip = *backbone
-            .points
-            .last()
-            .expect("a fitted backbone has points");
+        let unusable = |what: &str| RobotFitError::Fit {
+            segment: k,
+            source: FitError::Degenerate(format!("the fit's {what} is not usable")),
+        };
+        let tip = *backbone.points.last().ok_or_else(|| unusable("backbone"))?;
         let config = fit
             .params
             .configuration()
-            .expect("a finite fit has a configuration");
+            .ok_or_else(|| unusable("configuration"))?;
         let fitted_tip =
-            frame_from_column_major(&fit.tip_frame).expect("a fit's tip frame is a frame");
+            frame_from_column_major(&fit.tip_frame).ok_or_else(|| unusable("tip frame"))?;
         parts.push((config, reference, tip, backbone, fitted_tip));
         fits.push(SegmentFit {
             fit,
