@@ -31,7 +31,7 @@ use crate::design::{
     check_keys, opt_number, opt_table, parse_name_or, type_name, Design, DesignError,
 };
 use crate::rod::{LoadCase, SimError, Simulator, Solution, SolveOptions};
-use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Point3, UnitQuaternion, Vector3};
 use softkin::{Frame, Mounting};
 use toml::{Table, Value};
 
@@ -388,7 +388,8 @@ impl RobotSimulator {
             }
             bases.push(t);
         }
-        let mut solutions: Vec<Option<Solution>> = vec![None; n];
+        // Each segment's solution and its tip frame (parsed once).
+        let mut solutions: Vec<Option<(Solution, Frame)>> = vec![None; n];
         let mut change = f64::INFINITY;
         // Relaxation of the base frames: halved whenever a sweep moves them more than the sweep
         // before (a long chain's frames overshoot: three segments hanging under pressure
@@ -425,14 +426,21 @@ impl RobotSimulator {
                     force = base_force + weight;
                     moment = base_moment + lever.cross(&base_force) + (lever * 0.5).cross(&weight);
                 }
-                solutions[k] = Some(sol);
+                // A tip frame that is not a frame (NaN) cannot settle.
+                let tip = softkin::frame_from_column_major(&sol.tip_frame).ok_or(
+                    SimError::ChainNotSettled {
+                        change: f64::NAN,
+                        sweeps: sweep,
+                    },
+                )?;
+                solutions[k] = Some((sol, tip));
             }
             // From the base to the end: the new base frames.
             change = 0.0;
             let mut t = Frame::identity();
             for k in 0..n {
                 if k > 0 {
-                    let tip = frame_of(&solutions[k - 1].as_ref().expect("solved").tip_frame);
+                    let (_, tip) = solutions[k - 1].as_ref().expect("solved");
                     t = t * tip * mountings[k];
                 }
                 let moved = (t.translation.vector - bases[k].translation.vector).norm() / total;
@@ -456,7 +464,10 @@ impl RobotSimulator {
                 let segments = solutions
                     .into_iter()
                     .zip(&bases)
-                    .map(|(sol, base)| to_robot_frame(sol.expect("solved"), base))
+                    .map(|(solved, base)| {
+                        let (sol, tip) = solved.expect("solved");
+                        to_robot_frame(sol, &tip, base)
+                    })
                     .collect();
                 return Ok(RobotSolution {
                     segments,
@@ -490,17 +501,8 @@ fn relax(from: &Frame, to: &Frame, omega: f64) -> Frame {
     )
 }
 
-/// A frame from 16 numbers, column-major (a solver's tip frame: orthonormal to round-off).
-fn frame_of(m: &[f64; 16]) -> Frame {
-    let r = Matrix3::new(m[0], m[4], m[8], m[1], m[5], m[9], m[2], m[6], m[10]);
-    Frame::from_parts(
-        Translation3::new(m[12], m[13], m[14]),
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
-    )
-}
-
-/// A segment's solution moved into the robot's frame by its base frame `base`.
-fn to_robot_frame(mut sol: Solution, base: &Frame) -> Solution {
+/// A segment's solution (tip frame `tip`) moved into the robot's frame by its base frame `base`.
+fn to_robot_frame(mut sol: Solution, tip: &Frame, base: &Frame) -> Solution {
     let point = |p: &[f64; 3]| -> [f64; 3] { (base * Point3::from(*p)).coords.into() };
     sol.backbone = sol.backbone.iter().map(point).collect();
     sol.paths = sol
@@ -508,7 +510,7 @@ fn to_robot_frame(mut sol: Solution, base: &Frame) -> Solution {
         .iter()
         .map(|path| path.iter().map(point).collect())
         .collect();
-    sol.tip_frame = softkin::frame_to_column_major(&(base * frame_of(&sol.tip_frame)));
+    sol.tip_frame = softkin::frame_to_column_major(&(base * tip));
     sol.base_force = (base.rotation * Vector3::from(sol.base_force)).into();
     sol.base_moment = (base.rotation * Vector3::from(sol.base_moment)).into();
     sol

@@ -336,7 +336,8 @@ pub fn parameter_at_length(c: &Configuration, fraction: f64) -> f64 {
     u
 }
 
-fn frame_is_finite(f: &Frame) -> bool {
+/// Whether every number of `f` is finite.
+pub(crate) fn frame_is_finite(f: &Frame) -> bool {
     f.translation.vector.iter().all(|v| v.is_finite())
         && f.rotation.coords.iter().all(|v| v.is_finite())
 }

@@ -2,12 +2,13 @@
 //! from the fitted tip frames (`DESIGN.md`, "Multi-segment robots": the *per segment* and the
 //! *chained* judgement).
 
+use crate::frames::frame_from_nt;
+use crate::robot::frame_is_finite;
 use crate::{
     angle_between, fit_sample, frame_from_column_major, frame_to_column_major, BackboneError,
     Curve, FitError, FitOptions, Frame, Model, Point3, ReferenceFrame, Sample, SampleFit,
     TipErrors, Vector3,
 };
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
 /// One segment's fit: the one-actuator fit in its own base frame, and that frame.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -101,18 +102,7 @@ pub fn segment_base_frame(sample: &Sample) -> Result<Frame, String> {
 
 /// The frame [n, t × n, t] at `origin` of a reference frame with a normal.
 fn frame_of(r: &ReferenceFrame, origin: &Point3) -> Option<Frame> {
-    let n = r.n?.into_inner();
-    let t = r.t.into_inner();
-    let m = Matrix3::from_columns(&[n, t.cross(&n), t]);
-    Some(Frame::from_parts(
-        origin.coords.into(),
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m)),
-    ))
-}
-
-fn frame_is_finite(f: &Frame) -> bool {
-    f.translation.vector.iter().all(|v| v.is_finite())
-        && f.rotation.coords.iter().all(|v| v.is_finite())
+    Some(frame_from_nt(origin, &r.n?.into_inner(), &r.t.into_inner()))
 }
 
 /// `sample` with every point and frame mapped by `frame`⁻¹ (into the segment's base frame).
