@@ -26,6 +26,7 @@ fn sample(id: String, pressure: Vec<f64>, gravity: [f64; 3], sim: &Simulator) ->
             .collect(),
         backbone: None,
         tip_frame: None,
+        segments: Vec::new(),
     }
 }
 

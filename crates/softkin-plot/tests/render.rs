@@ -334,6 +334,7 @@ fn the_deviation_panel_is_the_fits_mean_deviation_along_the_body() {
             .collect(),
         backbone: None,
         tip_frame: None,
+        segments: Vec::new(),
     };
     let fits: Vec<(String, softkin::SampleFit)> = softkin::Model::ALL
         .iter()

@@ -36,6 +36,7 @@ impl Solution {
                 .collect(),
             backbone: Some(self.backbone.iter().map(|p| Point3::from(*p)).collect()),
             tip_frame: None,
+            segments: Vec::new(),
         }
     }
 }

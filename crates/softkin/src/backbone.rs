@@ -23,6 +23,9 @@ pub enum BackboneError {
     /// The backbone's last points coincide, so they give no tip tangent.
     #[error("the backbone's last points coincide, so they give no tip tangent; remove repeated tip points or give `tip_frame`")]
     ZeroTangent,
+    /// The sample is a robot's: it has no one-actuator geometry of its own.
+    #[error("the sample is a robot of {0} segment(s): its geometry is in `segments`, each fitted in its own base frame (a robot fit), not as one actuator")]
+    RobotSample(usize),
 }
 
 /// A backbone curve: points base → tip `[m]` (paper eq. 1).

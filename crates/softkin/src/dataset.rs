@@ -69,7 +69,30 @@ pub struct Sample {
     pub backbone: Option<Vec<Point3>>,
     /// A measured tip pose.
     pub tip_frame: Option<Frame>,
+    /// A robot sample's segments, base first (`DESIGN.md`, "Multi-segment robots"); empty for
+    /// one actuator. A robot sample gives its geometry here only: its own `paths`, `backbone`
+    /// and `tip_frame` are then empty.
+    pub segments: Vec<Segment>,
 }
+
+/// One segment of a robot sample: the geometry of a one-actuator sample, every coordinate in the
+/// robot's base frame, and optionally the segment's base frame (for backbone-only data, where it
+/// cannot be measured from the paths).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Segment {
+    /// Surface paths (k ≥ 3, or none), base → tip, the same number of points each.
+    pub paths: Vec<Vec<Option<Point3>>>,
+    /// The segment's own backbone (≥ 2 points).
+    pub backbone: Option<Vec<Point3>>,
+    /// A measured tip pose of the segment.
+    pub tip_frame: Option<Frame>,
+    /// The segment's base frame in the robot's base frame (the `base_frame` key); `None`: measured
+    /// from the first point of each path (identity for segment 0).
+    pub base_frame: Option<Frame>,
+}
+
+/// The most segments a robot sample may have (a chain of a few actuators; more is a mistake).
+pub const MAX_SEGMENTS: usize = 64;
 
 /// A case that a simulator or FEA run could not solve, recorded in the dataset instead of a sample.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -151,6 +174,7 @@ impl Sample {
             paths: Vec::new(),
             backbone: Some(backbone),
             tip_frame: None,
+            segments: Vec::new(),
         }
     }
 
@@ -167,7 +191,37 @@ impl Sample {
                 .collect(),
             backbone: None,
             tip_frame: None,
+            segments: Vec::new(),
         }
+    }
+
+    /// A robot sample of `segments`, base first, in the robot's base frame.
+    pub fn from_segments(id: impl Into<String>, segments: Vec<Segment>) -> Sample {
+        Sample {
+            segments,
+            ..Sample::from_paths(id, Vec::new())
+        }
+    }
+
+    /// Whether this is a robot sample (it has `segments`).
+    pub fn is_robot(&self) -> bool {
+        !self.segments.is_empty()
+    }
+
+    /// Segment `k` of a robot sample as a one-actuator sample (still in the robot's base frame),
+    /// with this sample's id, gravity and no pressures; `None` when there is no segment `k`.
+    pub fn segment_sample(&self, k: usize) -> Option<Sample> {
+        let seg = self.segments.get(k)?;
+        Some(Sample {
+            id: self.id.clone(),
+            pressure: Vec::new(),
+            inputs: Vec::new(),
+            gravity: self.gravity,
+            paths: seg.paths.clone(),
+            backbone: seg.backbone.clone(),
+            tip_frame: seg.tip_frame,
+            segments: Vec::new(),
+        })
     }
 
     /// The sample's backbone and reference tip frame.
@@ -177,6 +231,9 @@ impl Sample {
     /// `tip_frame`, else the tangent is estimated from the backbone and n_ref, b_ref are absent.
     /// With paths and a `tip_frame` both given, the measured `tip_frame` wins.
     pub fn condense(&self) -> Result<(Backbone, ReferenceFrame), BackboneError> {
+        if self.is_robot() {
+            return Err(BackboneError::RobotSample(self.segments.len()));
+        }
         let backbone = match &self.backbone {
             Some(points) => Backbone {
                 points: points.clone(),
@@ -365,17 +422,23 @@ fn json_backbone(bv: &Value) -> Result<Vec<Point3>, String> {
 
 /// The `tip_frame` of a sample object: 16 numbers, column-major, a rigid transform.
 fn json_tip_frame(tv: &Value) -> Result<Frame, String> {
-    let m = numbers(tv, "tip_frame")?;
+    json_frame(tv, "tip_frame")
+}
+
+/// A frame key (`tip_frame`, `base_frame`): 16 numbers, column-major, a rigid transform.
+fn json_frame(tv: &Value, name: &str) -> Result<Frame, String> {
+    let m = numbers(tv, name)?;
     let m: [f64; 16] = m.try_into().map_err(|m: Vec<f64>| {
         format!(
-            "tip_frame must be a 4×4 matrix as 16 numbers, column-major; found {}",
+            "{name} must be a 4×4 matrix as 16 numbers, column-major; found {}",
             m.len()
         )
     })?;
     frame_from_column_major(&m).ok_or_else(|| {
-        "tip_frame is not a rigid transform: its rotation block must be orthonormal \
-         with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)"
-            .into()
+        format!(
+            "{name} is not a rigid transform: its rotation block must be orthonormal \
+             with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)"
+        )
     })
 }
 
@@ -423,7 +486,25 @@ fn sample_from_json(v: &Value, index: usize) -> Result<Sample, RejectedSample> {
         .map(json_tip_frame)
         .transpose()
         .map_err(r)?;
-    check_geometry(&paths, &backbone).map_err(r)?;
+    let segments = match field("segments") {
+        None => Vec::new(),
+        Some(v) => {
+            if let Some(key) = ["paths", "backbone", "tip_frame"]
+                .into_iter()
+                .find(|k| field(k).is_some())
+            {
+                return Err(r(format!(
+                    "the sample has both `segments` (a robot) and a top-level `{key}` (one \
+                     actuator); a robot sample gives every segment's geometry in its entry of \
+                     `segments`"
+                )));
+            }
+            json_segments(v).map_err(r)?
+        }
+    };
+    if segments.is_empty() {
+        check_geometry(&paths, &backbone).map_err(r)?;
+    }
     Ok(Sample {
         id,
         pressure,
@@ -432,7 +513,81 @@ fn sample_from_json(v: &Value, index: usize) -> Result<Sample, RejectedSample> {
         paths,
         backbone,
         tip_frame,
+        segments,
     })
+}
+
+/// The `segments` of a robot sample: a non-empty list of objects with `paths` and/or `backbone`,
+/// optional `tip_frame` and `base_frame`; every message names `segments[k]`.
+fn json_segments(v: &Value) -> Result<Vec<Segment>, String> {
+    let list = v.as_array().ok_or_else(|| {
+        format!(
+            "segments must be a list of segment objects (base first), found {}",
+            kind(v)
+        )
+    })?;
+    if list.is_empty() {
+        return Err(
+            "segments is an empty list; a robot sample needs at least one segment \
+                    (or leave the key out for one actuator)"
+                .into(),
+        );
+    }
+    if list.len() > MAX_SEGMENTS {
+        return Err(format!(
+            "segments has {} entries; at most {MAX_SEGMENTS} are accepted",
+            list.len()
+        ));
+    }
+    let mut out = Vec::with_capacity(list.len());
+    for (k, sv) in list.iter().enumerate() {
+        let at = |e: String| {
+            let field = ["paths", "backbone", "tip_frame", "base_frame"]
+                .iter()
+                .any(|f| e.starts_with(f));
+            let e = e.replacen("the sample has", "the segment has", 1);
+            format!("segments[{k}]{}{e}", if field { "." } else { ": " })
+        };
+        let obj = sv.as_object().ok_or_else(|| {
+            format!(
+                "segments[{k}] must be an object with paths and/or backbone, found {}",
+                kind(sv)
+            )
+        })?;
+        if let Some(key) = obj
+            .keys()
+            .find(|key| !["paths", "backbone", "tip_frame", "base_frame"].contains(&key.as_str()))
+        {
+            return Err(format!(
+                "segments[{k}] has the key {key:?}; a segment has paths, backbone, tip_frame and \
+                 base_frame (pressures and gravity belong to the robot sample)"
+            ));
+        }
+        let field = |name: &str| obj.get(name).filter(|v| !v.is_null());
+        let paths = field("paths")
+            .map_or(Ok(Vec::new()), json_paths)
+            .map_err(at)?;
+        let backbone = field("backbone")
+            .map(json_backbone)
+            .transpose()
+            .map_err(at)?;
+        let tip_frame = field("tip_frame")
+            .map(|v| json_frame(v, "tip_frame"))
+            .transpose()
+            .map_err(at)?;
+        let base_frame = field("base_frame")
+            .map(|v| json_frame(v, "base_frame"))
+            .transpose()
+            .map_err(at)?;
+        check_geometry(&paths, &backbone).map_err(at)?;
+        out.push(Segment {
+            paths,
+            backbone,
+            tip_frame,
+            base_frame,
+        });
+    }
+    Ok(out)
 }
 
 /// Keep the first sample of each id; reject later duplicates.
@@ -455,6 +610,40 @@ fn dedup(samples: Vec<(usize, Sample)>, rejected: &mut Vec<RejectedSample>) -> V
 
 fn point_json(p: &Point3) -> Value {
     json!([p.x, p.y, p.z])
+}
+
+fn paths_json(paths: &[Vec<Option<Point3>>]) -> Value {
+    paths
+        .iter()
+        .map(|p| {
+            Value::Array(
+                p.iter()
+                    .map(|q| q.as_ref().map_or(Value::Null, point_json))
+                    .collect(),
+            )
+        })
+        .collect()
+}
+
+/// One entry of a robot sample's `segments`.
+fn segment_json(seg: &Segment) -> Value {
+    let mut o = Map::new();
+    if !seg.paths.is_empty() {
+        o.insert("paths".into(), paths_json(&seg.paths));
+    }
+    if let Some(b) = &seg.backbone {
+        o.insert(
+            "backbone".into(),
+            Value::Array(b.iter().map(point_json).collect()),
+        );
+    }
+    if let Some(f) = &seg.tip_frame {
+        o.insert("tip_frame".into(), json!(frame_to_column_major(f)));
+    }
+    if let Some(f) = &seg.base_frame {
+        o.insert("base_frame".into(), json!(frame_to_column_major(f)));
+    }
+    Value::Object(o)
 }
 
 /// The top-level `format` and `version` of a dataset.
@@ -602,18 +791,7 @@ impl Dataset {
                 json!([s.gravity.x, s.gravity.y, s.gravity.z]),
             );
             if !s.paths.is_empty() {
-                let paths: Vec<Value> = s
-                    .paths
-                    .iter()
-                    .map(|p| {
-                        Value::Array(
-                            p.iter()
-                                .map(|q| q.as_ref().map_or(Value::Null, point_json))
-                                .collect(),
-                        )
-                    })
-                    .collect();
-                o.insert("paths".into(), Value::Array(paths));
+                o.insert("paths".into(), paths_json(&s.paths));
             }
             if let Some(b) = &s.backbone {
                 o.insert(
@@ -623,6 +801,10 @@ impl Dataset {
             }
             if let Some(f) = &s.tip_frame {
                 o.insert("tip_frame".into(), json!(frame_to_column_major(f)));
+            }
+            if s.is_robot() {
+                let segments = s.segments.iter().map(segment_json).collect();
+                o.insert("segments".into(), Value::Array(segments));
             }
             out.push_str(if j == 0 { "\n    " } else { ",\n    " });
             out.push_str(&Value::Object(o).to_string());
@@ -669,6 +851,14 @@ impl Dataset {
             }
         };
         for (i, s) in self.samples.iter().enumerate() {
+            if s.is_robot() {
+                return Err(format!(
+                    "sample {i} ({:?}) is a robot sample ({} segments); the CSV form holds one \
+                     actuator's samples only (use JSON)",
+                    s.id,
+                    s.segments.len()
+                ));
+            }
             if !s.inputs.is_empty() || s.tip_frame.is_some() {
                 return Err(format!(
                     "sample {i} ({:?}) has {}; the CSV form holds pressures, gravity, paths and backbones only (use JSON or NPZ)",

@@ -59,7 +59,8 @@ mod synth;
 pub use backbone::{Backbone, BackboneError, ReferenceFrame, TangentSource};
 pub use curve::{Curve, Nearest, DEFAULT_ACCURACY};
 pub use dataset::{
-    Dataset, DatasetError, FailedCase, LoadedDataset, RejectedSample, Sample, DATASET_FORMAT,
+    Dataset, DatasetError, FailedCase, LoadedDataset, RejectedSample, Sample, Segment,
+    DATASET_FORMAT, MAX_SEGMENTS,
 };
 pub use epcc::ExtendedArc;
 pub use evaluate::{angle_between, evaluate, Evaluation, Summary, TipErrors};
@@ -77,7 +78,8 @@ pub use robot::{
     parameter_at_length, segment_frame, Chain, ChainError, Mounting, Station, CHAIN_FRAME_STEPS,
 };
 pub use robot_fit::{
-    fit_chain, segment_base_frame, ChainJudgement, RobotFit, RobotFitError, SegmentFit,
+    fit_chain, fit_robot_sample, segment_base_frame, ChainJudgement, RobotFit, RobotFitError,
+    SegmentFit, MOUNTING_LATERAL_TOLERANCE, MOUNTING_TILT_TOLERANCE_DEG,
 };
 pub use synth::{integrate_profile, path_angle, surface_paths, surface_paths_along};
 

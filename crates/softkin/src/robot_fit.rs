@@ -66,6 +66,50 @@ pub enum RobotFitError {
         /// What is missing and what would do.
         message: String,
     },
+    /// A segment's base section does not meet the previous segment's end: the mounting between
+    /// them is not a rotation about the axis and an axial offset.
+    #[error(
+        "segment {segment}: its base section does not meet segment {}'s end: the mounting \
+         between them is off the axis by {:.3} mm and tilted by {tilt_deg:.2}° (a mounting is a \
+         rotation about the axis and an axial offset; accepted are {:.3} mm ({MOUNTING_LATERAL_TOLERANCE} of \
+         the segment's length) and {MOUNTING_TILT_TOLERANCE_DEG}°): are the segments in order, \
+         base first, and in one frame?",
+        segment - 1, lateral * 1e3, tolerance * 1e3
+    )]
+    Mounting {
+        /// The segment whose base is off.
+        segment: usize,
+        /// Distance of its base origin from the previous segment's tip axis `[m]`.
+        lateral: f64,
+        /// Angle between its base tangent and the previous segment's tip tangent `[deg]`.
+        tilt_deg: f64,
+        /// The lateral distance accepted `[m]`.
+        tolerance: f64,
+    },
+}
+
+/// The largest lateral offset of a measured mounting accepted, as a fraction of the previous
+/// segment's backbone length: a connector is concentric, and markers a few per cent off are
+/// noise, not a robot.
+pub const MOUNTING_LATERAL_TOLERANCE: f64 = 0.02;
+/// The largest tilt of a measured mounting accepted `[deg]`.
+pub const MOUNTING_TILT_TOLERANCE_DEG: f64 = 3.0;
+
+/// Fits `model` to every segment of a robot sample (`sample.segments`) with [`fit_chain`], the
+/// segments' `base_frame` keys standing in for the measured base frames where given.
+///
+/// # Errors
+/// [`RobotFitError::Empty`] for a one-actuator sample; otherwise as [`fit_chain`].
+pub fn fit_robot_sample(
+    sample: &Sample,
+    model: Model,
+    options: &FitOptions,
+) -> Result<RobotFit, RobotFitError> {
+    let segments: Vec<Sample> = (0..sample.segments.len())
+        .filter_map(|k| sample.segment_sample(k))
+        .collect();
+    let bases: Vec<Option<Frame>> = sample.segments.iter().map(|s| s.base_frame).collect();
+    fit_chain(&segments, &bases, model, options)
 }
 
 /// The measured base frame of a segment from its paths (robot frame): the frame of its first
@@ -207,6 +251,18 @@ pub fn fit_chain(
                     .into(),
             })?;
             let mounting = (measured[k - 1] * reference_tip).inverse() * measured[k];
+            let lateral = mounting.translation.vector.xy().norm();
+            let tilt_deg =
+                angle_between(&(mounting.rotation * Vector3::z()), &Vector3::z()).to_degrees();
+            let tolerance = MOUNTING_LATERAL_TOLERANCE * parts[k - 1].3.length();
+            if !(lateral <= tolerance && tilt_deg <= MOUNTING_TILT_TOLERANCE_DEG) {
+                return Err(RobotFitError::Mounting {
+                    segment: k,
+                    lateral,
+                    tilt_deg,
+                    tolerance,
+                });
+            }
             chained = chained * fitted_tip * mounting;
         }
         let (config, _, _, backbone, _) = &parts[k];
@@ -337,6 +393,49 @@ mod tests {
         assert!(c.tip_position_error > 0.0 && c.tip_position_error < 5e-3);
         // The last segment's own tip error is part of the chain's, not all of it.
         assert!(c.tip_error_deg.tangent > 0.0);
+    }
+
+    #[test]
+    fn a_base_section_off_the_previous_end_is_refused() {
+        let (_, bases, mut samples) = arc_robot();
+        // Segment 1 moved 5 mm sideways (across its base axis): no concentric connector does that.
+        let sideways = bases[1].rotation * Vector3::x() * 5e-3;
+        for p in samples[1].paths.iter_mut().flatten().flatten() {
+            *p += sideways;
+        }
+        let e = fit_chain(&samples, &[], Model::Pcc, &FitOptions::default()).unwrap_err();
+        let RobotFitError::Mounting {
+            segment, lateral, ..
+        } = e
+        else {
+            panic!("{e}")
+        };
+        assert_eq!(segment, 1);
+        assert!((lateral - 5e-3).abs() < 1e-9, "{lateral:e}");
+        assert!(e.to_string().starts_with(
+            "segment 1: its base section does not meet segment 0's end: the mounting between \
+             them is off the axis by 5.000 mm"
+        ));
+        // A robot sample with segments in the wrong order is refused the same way.
+        let (_, _, samples) = arc_robot();
+        let mut robot = Sample::from_segments(
+            "r",
+            samples
+                .iter()
+                .rev()
+                .map(|s| crate::Segment {
+                    paths: s.paths.clone(),
+                    ..Default::default()
+                })
+                .collect(),
+        );
+        assert!(matches!(
+            fit_robot_sample(&robot, Model::Pcc, &FitOptions::default()),
+            Err(RobotFitError::Mounting { .. })
+        ));
+        robot.segments.reverse();
+        let fit = fit_robot_sample(&robot, Model::Pcc, &FitOptions::default()).unwrap();
+        assert!(fit.chain.tip_position_error < 1e-12);
     }
 
     #[test]

@@ -4,7 +4,7 @@
 use softkin::nalgebra::UnitQuaternion;
 use softkin::{
     fit_sample, frame_to_column_major, surface_paths, CcArc, Curve, Dataset, FailedCase,
-    FitOptions, Frame, Model, Point3, ReferenceFrame, Sample, TangentSource, Vector3,
+    FitOptions, Frame, Model, Point3, ReferenceFrame, Sample, Segment, TangentSource, Vector3,
 };
 
 fn arc() -> CcArc {
@@ -594,4 +594,69 @@ fn csv_faults_name_the_file_and_line() {
         "{}",
         r.reason
     );
+}
+
+#[test]
+fn robot_samples_round_trip_and_refuse_one_actuator_use() {
+    let seg = |dz: f64| Segment {
+        paths: surface_paths(&arc(), 0.0175, 3, 6, 64)
+            .into_iter()
+            .map(|p| p.into_iter().map(|q| Some(q + Vector3::z() * dz)).collect())
+            .collect(),
+        ..Default::default()
+    };
+    let mut s = Sample::from_segments("r1", vec![seg(0.0), seg(0.1)]);
+    s.pressure = vec![1e4, 0.0, 0.0, 0.0, 2e4, 0.0];
+    s.gravity = Vector3::new(0.0, 0.0, 9.81);
+    s.segments[1].paths[2][1] = None;
+    s.segments[1].base_frame = Some(Frame::translation(0.0, 0.0, 0.1));
+    s.segments[0].backbone = Some(vec![Point3::origin(), Point3::new(0.0, 0.0, 0.1)]);
+    let d = Dataset {
+        samples: vec![s.clone()],
+        ..Default::default()
+    };
+    let back = Dataset::from_json_str(&d.to_json_string()).unwrap();
+    assert!(back.rejected.is_empty(), "{:?}", back.rejected);
+    assert_eq!(back.dataset.samples[0], s);
+    assert!(back.dataset.samples[0].is_robot());
+    // One-actuator stages say what the sample is instead of fitting nothing.
+    let e = fit_sample(&s, Model::Pcc, &FitOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("robot of 2 segment(s)"), "{e}");
+    // The CSV and NPZ forms hold one actuator only and say so.
+    let e = d.to_csv_strings().unwrap_err();
+    assert!(e.contains("robot sample (2 segments)"), "{e}");
+    assert!(d.to_npz_bytes().unwrap_err().contains("robot sample"));
+}
+
+#[test]
+fn bad_robot_samples_are_rejected_naming_the_segment() {
+    let text = r#"{"format": "softkin-dataset", "version": 1, "samples": [
+        {"id": "ok", "segments": [{"backbone": [[0,0,0],[0,0,0.1]]}, {"backbone": [[0,0,0.1],[0,0,0.2]], "base_frame": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0.1,1]}]},
+        {"id": "empty", "segments": []},
+        {"id": "both", "paths": [], "backbone": [[0,0,0],[0,0,0.1]], "segments": [{"backbone": [[0,0,0],[0,0,0.1]]}]},
+        {"id": "uneven", "segments": [{"backbone": [[0,0,0],[0,0,0.1]]}, {"paths": [[[0,0,0],[0,0,1]], [[0,0,0]], [[0,0,0],[0,0,1]]]}]},
+        {"id": "nan", "segments": [{"backbone": [[0,0,0],[0,0,"x"]]}]},
+        {"id": "frame", "segments": [{"backbone": [[0,0,0],[0,0,0.1]], "base_frame": [1,0,0]}]},
+        {"id": "key", "segments": [{"backbone": [[0,0,0],[0,0,0.1]], "pressure": [1]}]},
+        {"id": "bare", "segments": [{}]}
+    ]}"#;
+    let d = Dataset::from_json_str(text).unwrap();
+    assert_eq!(d.dataset.samples.len(), 1);
+    assert_eq!(d.dataset.samples[0].segments.len(), 2);
+    let reasons: Vec<String> = d.rejected.iter().map(|r| r.to_string()).collect();
+    let want = [
+        "sample 1 (\"empty\"): segments is an empty list",
+        "sample 2 (\"both\"): the sample has both `segments` (a robot) and a top-level `paths`",
+        "sample 3 (\"uneven\"): segments[1].paths[1] has 1 points but paths[0] has 2",
+        "sample 4 (\"nan\"): segments[0].backbone[1][2] must be a finite number",
+        "sample 5 (\"frame\"): segments[0].base_frame must be a 4×4 matrix as 16 numbers",
+        "sample 6 (\"key\"): segments[0] has the key \"pressure\"",
+        "sample 7 (\"bare\"): segments[0]: the segment has neither",
+    ];
+    for w in want {
+        assert!(
+            reasons.iter().any(|r| r.starts_with(w)),
+            "no rejection {w:?} in {reasons:#?}"
+        );
+    }
 }

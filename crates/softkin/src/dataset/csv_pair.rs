@@ -213,6 +213,7 @@ fn read_samples(text: &str) -> Result<SampleTable, DatasetError> {
                 paths: Vec::new(),
                 backbone: None,
                 tip_frame: None,
+                segments: Vec::new(),
             },
             error,
             paths: BTreeMap::new(),

@@ -611,6 +611,12 @@ impl Dataset {
                 None => Ok(want),
             }
         };
+        if let Some(i) = s.iter().position(Sample::is_robot) {
+            return Err(format!(
+                "sample {i} ({:?}) is a robot sample; the NPZ form holds one actuator's samples only (use JSON)",
+                s[i].id
+            ));
+        }
         let k = same("its number of paths", &|x| x.paths.len())?;
         let n = same("its points per path", &|x| {
             x.paths.first().map_or(0, Vec::len)

@@ -43,6 +43,9 @@ struct TypedSample<'a> {
     backbone: Option<Vec<Xyz>>,
     #[serde(default)]
     tip_frame: Option<Vec<f64>>,
+    /// A robot sample's segments: left to the tree reader, which words their checks.
+    #[serde(default)]
+    segments: Option<serde::de::IgnoredAny>,
 }
 
 /// Files smaller than this are read on the calling thread: no thread pool for a few samples.
@@ -169,6 +172,9 @@ fn typed_sample(raw: &str, index: usize) -> Option<Sample> {
         return None;
     }
     let t: TypedSample = serde_json::from_str(raw).ok()?;
+    if t.segments.is_some() {
+        return None;
+    }
     let id = match t.id {
         None => format!("sample-{:04}", index + 1),
         Some(id) if id.is_empty() => return None,
@@ -201,6 +207,7 @@ fn typed_sample(raw: &str, index: usize) -> Option<Sample> {
         paths,
         backbone,
         tip_frame,
+        segments: Vec::new(),
     })
 }
 
