@@ -348,6 +348,11 @@ impl RobotSimulator {
         &self.robot
     }
 
+    /// The tolerance at which the chain is settled (the segments' shooting tolerance).
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
     /// Solves the load case `case`: `pressure` lists every chamber of the robot, segment by
     /// segment; gravity and the tip loads are in the robot's base frame (the tip loads at the
     /// robot's end, the moment about it).

@@ -3,8 +3,9 @@
 //! calibration, scripts) makes the same samples from the same solves.
 
 use rayon::prelude::*;
-use softkin::{FailedCase, Point3, Sample, Vector3};
+use softkin::{FailedCase, Point3, Sample, Segment, Vector3};
 
+use crate::robot::{RobotSimulator, RobotSolution};
 use crate::rod::{LoadCase, SimError, Simulator, Solution};
 
 impl Solution {
@@ -41,6 +42,116 @@ impl Solution {
     }
 }
 
+impl RobotSolution {
+    /// This solution as the robot sample `id` of load case `case` (`DESIGN.md`, "Multi-segment
+    /// robots"): every chamber's pressure, gravity, and per segment its surface paths and centre
+    /// line in the robot's base frame. No `base_frame` keys: the paths carry each segment's base
+    /// section, from which the fit measures it.
+    pub fn to_sample(&self, id: impl Into<String>, case: &LoadCase) -> Sample {
+        let mut sample = Sample::from_segments(
+            id,
+            self.segments
+                .iter()
+                .map(|sol| {
+                    let one = sol.to_sample("", case);
+                    Segment {
+                        paths: one.paths,
+                        backbone: one.backbone,
+                        tip_frame: None,
+                        base_frame: None,
+                    }
+                })
+                .collect(),
+        );
+        sample.pressure = case.pressure.clone();
+        sample.gravity = Vector3::from(case.gravity);
+        sample
+    }
+}
+
+/// Solves every case with `solve` (in parallel when there is more than one), the samples of the
+/// solved cases and the failures each in the order of `cases`; `done` ticks once per case.
+fn solve_all(
+    cases: &[(String, LoadCase)],
+    solve: &(dyn Fn(&str, &LoadCase) -> Result<Sample, SimError> + Sync),
+    done: &(dyn Fn() + Sync),
+) -> (Vec<Sample>, Vec<FailedCase>) {
+    let one = |(id, case): &(String, LoadCase)| {
+        let result = solve(id, case);
+        done();
+        result.map_err(|e| failed_case(id.clone(), case, &e))
+    };
+    let results: Vec<Result<Sample, FailedCase>> = if cases.len() == 1 {
+        cases.iter().map(one).collect()
+    } else {
+        cases.par_iter().map(one).collect()
+    };
+    let mut samples = Vec::with_capacity(results.len());
+    let mut failed = Vec::new();
+    for r in results {
+        match r {
+            Ok(s) => samples.push(s),
+            Err(f) => failed.push(f),
+        }
+    }
+    (samples, failed)
+}
+
+impl RobotSimulator {
+    /// Solves every `(id, case)` as [`Simulator::simulate`] does, into robot samples.
+    pub fn simulate(
+        &self,
+        cases: &[(String, LoadCase)],
+        done: &(dyn Fn() + Sync),
+    ) -> (Vec<Sample>, Vec<FailedCase>) {
+        solve_all(
+            cases,
+            &|id, case| self.solve(case).map(|sol| sol.to_sample(id, case)),
+            done,
+        )
+    }
+
+    /// The `source` record of a robot dataset this simulator made: `kind: "simulate"`, the
+    /// solver, the robot's name, and per segment its design (TOML), name and `design_hash`, the
+    /// mounting (`twist_deg`, `offset` `[m]`, connector `mass` `[kg]`) and its first chamber's
+    /// number across the robot; `sweep` as given.
+    pub fn dataset_source(&self, sweep: serde_json::Value) -> serde_json::Value {
+        let robot = self.robot();
+        let offsets = robot.chamber_offsets();
+        let segments: Vec<serde_json::Value> = robot
+            .segments
+            .iter()
+            .zip(offsets)
+            .map(|(seg, first)| {
+                serde_json::json!({
+                    "design_name": seg.design.name,
+                    "design_file": seg.design_file,
+                    "design_hash": seg.design.physics_hash(),
+                    "design": seg.design.to_toml_string(),
+                    "first_chamber": first,
+                    "mounting": {
+                        "twist_deg": seg.mounting.twist.to_degrees(),
+                        "offset": seg.mounting.offset,
+                        "mass": seg.connector_mass,
+                    },
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "kind": "simulate",
+            "solver": format!(
+                "softkin-sim {}: static Simo–Reissner rods chained by block iteration, each RK4 \
+                 shooting to residual {:e}",
+                env!("CARGO_PKG_VERSION"),
+                self.tolerance()
+            ),
+            "robot": robot.name,
+            "segments": segments,
+            "sweep": sweep,
+        })
+    }
+}
+
 /// The dataset's record of case `id` that the simulator could not solve, with the reason in a
 /// line (`not converged: residual 3.2e-4 after 50 iterations`, or the error's own words).
 pub fn failed_case(id: impl Into<String>, case: &LoadCase, error: &SimError) -> FailedCase {
@@ -69,28 +180,11 @@ impl Simulator {
         cases: &[(String, LoadCase)],
         done: &(dyn Fn() + Sync),
     ) -> (Vec<Sample>, Vec<FailedCase>) {
-        let solve = |(id, case): &(String, LoadCase)| {
-            let result = self.solve(case);
-            done();
-            match result {
-                Ok(sol) => Ok(sol.to_sample(id.clone(), case)),
-                Err(e) => Err(failed_case(id.clone(), case, &e)),
-            }
-        };
-        let results: Vec<Result<Sample, FailedCase>> = if cases.len() == 1 {
-            cases.iter().map(solve).collect()
-        } else {
-            cases.par_iter().map(solve).collect()
-        };
-        let mut samples = Vec::with_capacity(results.len());
-        let mut failed = Vec::new();
-        for r in results {
-            match r {
-                Ok(s) => samples.push(s),
-                Err(f) => failed.push(f),
-            }
-        }
-        (samples, failed)
+        solve_all(
+            cases,
+            &|id, case| self.solve(case).map(|sol| sol.to_sample(id, case)),
+            done,
+        )
     }
 }
 

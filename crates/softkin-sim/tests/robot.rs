@@ -181,28 +181,24 @@ fn a_hanging_arm_is_fitted_per_segment_and_chained() {
     let case = LoadCase::pressures(vec![2e4, 0.0, 0.0, 0.0, 2e4, 0.0, 0.0, 0.0, 2e4])
         .with_gravity([0.0, 0.0, 9.81]);
     let sol = chain.solve(&case).unwrap();
-    let samples: Vec<softkin::Sample> = sol
-        .segments
-        .iter()
-        .enumerate()
-        .map(|(k, s)| {
-            softkin::Sample::from_paths(
-                format!("segment-{k}"),
-                s.paths
-                    .iter()
-                    .map(|p| p.iter().map(|x| softkin::Point3::from(*x)).collect())
-                    .collect(),
-            )
-        })
-        .collect();
-    for (k, s) in samples.iter().enumerate().skip(1) {
-        let b = softkin::segment_base_frame(s).unwrap();
+    // Through the dataset file and back, as `simulate --robot` writes it and `fit` reads it.
+    let dataset = softkin::Dataset {
+        samples: vec![sol.to_sample("arm", &case)],
+        ..Default::default()
+    };
+    let loaded = softkin::Dataset::from_json_str(&dataset.to_json_string()).unwrap();
+    assert!(loaded.rejected.is_empty(), "{:?}", loaded.rejected);
+    let sample = &loaded.dataset.samples[0];
+    assert_eq!(sample.segments.len(), 3);
+    assert_eq!(sample.pressure, case.pressure);
+    for k in 1..3 {
+        let b = softkin::segment_base_frame(&sample.segment_sample(k).unwrap()).unwrap();
         let want = sol.base_frames[k];
         assert!((b.translation.vector - want.translation.vector).norm() < 1e-12);
         assert!(b.rotation.angle_to(&want.rotation) < 1e-10, "segment {k}");
     }
     let fit =
-        |model| softkin::fit_chain(&samples, &[], model, &softkin::FitOptions::default()).unwrap();
+        |model| softkin::fit_robot_sample(sample, model, &softkin::FitOptions::default()).unwrap();
     let (pcc, hermite) = (fit(softkin::Model::Pcc), fit(softkin::Model::Hermite));
     for f in [&pcc, &hermite] {
         assert!(f.segments.iter().all(|s| s.fit.converged));
