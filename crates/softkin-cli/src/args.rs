@@ -197,9 +197,14 @@ pub struct SimulateArgs {
     /// Actuator design (TOML). Default: the built-in design (designs/bending-actuator.toml).
     #[arg(long)]
     pub design: Option<PathBuf>,
-    /// Chamber pressures, one per chamber, comma-separated (e.g. 230mbar,0,0). For a sweep: the
-    /// upper end of each chamber's range (default: the design's working range, [range]
-    /// max_pressure, or 250mbar).
+    /// A robot (TOML: segments, base first, each a design and its mounting; docs/robot.md)
+    /// instead of one actuator: the chain is solved as a whole and every sample lists its
+    /// `segments`, in the robot's base frame.
+    #[arg(long, conflicts_with = "design")]
+    pub robot: Option<PathBuf>,
+    /// Chamber pressures, one per chamber, comma-separated (e.g. 230mbar,0,0; for a robot every
+    /// chamber of every segment, segment by segment). For a sweep: the upper end of each
+    /// chamber's range (default: the design's working range, [range] max_pressure, or 250mbar).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub pressure: Option<Vec<String>>,
     /// Gravity in the base frame [m/s²], e.g. 0,-9.81,0. Default: none.

@@ -3,7 +3,7 @@
 use crate::args::{FitArgs, ModelChoice, ObjectiveChoice};
 use crate::files::{read_dataset, with_model, write_atomic};
 use crate::output::outln;
-use crate::table::summary_table;
+use crate::table::{robot_table, summary_table};
 use anyhow::Result;
 use softkin::{fit_dataset, FitOptions, FitsFile, Model, Objective, SampleFit};
 use std::collections::HashSet;
@@ -81,12 +81,21 @@ fn report(file: &FitsFile, model: Model, output: &Path, total: usize, said: &mut
             );
         }
     }
-    let unconverged = file.samples.iter().filter(|f| !f.converged).count();
+    let unconverged = file
+        .samples
+        .iter()
+        .chain(
+            file.robots
+                .iter()
+                .flat_map(|r| r.segments.iter().map(|s| &s.fit)),
+        )
+        .filter(|f| !f.converged)
+        .count();
     outln!(
         "{model}: {} of {total} samples fitted{} → {}",
-        file.samples.len(),
+        file.samples.len() + file.robots.len(),
         if unconverged > 0 {
-            format!(" ({unconverged} did not meet the convergence test; see `converged`)")
+            format!(" ({unconverged} fit(s) did not meet the convergence test; see `converged`)")
         } else {
             String::new()
         },
@@ -94,6 +103,9 @@ fn report(file: &FitsFile, model: Model, output: &Path, total: usize, said: &mut
     );
     if !file.samples.is_empty() {
         outln!("{}", summary_table(&file.samples));
+    }
+    if !file.robots.is_empty() {
+        outln!("{}", robot_table(&file.robots));
     }
 }
 

@@ -4,7 +4,9 @@ use crate::args::SimulateArgs;
 use crate::output::outln;
 use anyhow::{bail, Context, Result};
 use softkin::{Dataset, FailedCase, Sample};
-use softkin_sim::{default_design, Design, LoadCase, Simulator, SolveOptions};
+use softkin_sim::{
+    default_design, Design, LoadCase, Robot, RobotSimulator, Simulator, SolveOptions,
+};
 use std::process::ExitCode;
 
 /// Default upper end of a sweep's pressure range `[Pa]` for a design without a recorded
@@ -139,7 +141,54 @@ pub fn design_pressures(
             design.name
         );
     }
-    for (i, &v) in p.iter().enumerate() {
+    check_pressures(&p, design, 0, allow_beyond_range)?;
+    Ok(Some(p))
+}
+
+/// `--pressure` values (with units) for a robot: every chamber of every segment, segment by
+/// segment, each checked against its own segment's design.
+pub fn robot_pressures(
+    list: &Option<Vec<String>>,
+    robot: &Robot,
+    allow_beyond_range: bool,
+) -> Result<Option<Vec<f64>>> {
+    let Some(list) = list else { return Ok(None) };
+    let p: Vec<f64> = list
+        .iter()
+        .map(|p| parse_pressure(p))
+        .collect::<Result<_>>()?;
+    let chambers = robot.chamber_count();
+    if p.len() != chambers {
+        bail!(
+            "--pressure gives {} value(s) but the robot {:?} has {chambers} chamber(s) ({}), \
+             listed segment by segment",
+            p.len(),
+            robot.name,
+            robot
+                .segments
+                .iter()
+                .map(|s| s.design.chambers.len().to_string())
+                .collect::<Vec<_>>()
+                .join(" + ")
+        );
+    }
+    for (seg, first) in robot.segments.iter().zip(robot.chamber_offsets()) {
+        let n = seg.design.chambers.len();
+        check_pressures(&p[first..first + n], &seg.design, first, allow_beyond_range)?;
+    }
+    Ok(Some(p))
+}
+
+/// Every pressure of `p` (chambers `first`, `first + 1`, … of `design`) at or above vacuum and,
+/// unless allowed, within the design's plausible bound.
+fn check_pressures(
+    p: &[f64],
+    design: &Design,
+    first: usize,
+    allow_beyond_range: bool,
+) -> Result<()> {
+    for (j, &v) in p.iter().enumerate() {
+        let i = first + j;
         if v < -softkin_sim::ATMOSPHERE {
             bail!(
                 "--pressure: {v} Pa in chamber {i} is below vacuum; gauge pressures cannot fall \
@@ -162,7 +211,7 @@ pub fn design_pressures(
             );
         }
     }
-    Ok(Some(p))
+    Ok(())
 }
 
 /// A three-number flag (`X,Y,Z`); zero when absent.
@@ -202,11 +251,36 @@ pub fn load_design_text(path: Option<&std::path::Path>) -> Result<(String, Desig
     }
 }
 
+/// Read and check a robot file; its designs are read relative to the robot file's folder.
+pub fn load_robot(path: &std::path::Path) -> Result<Robot> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read robot {}", path.display()))?;
+    let folder = path.parent().unwrap_or(std::path::Path::new(""));
+    Robot::from_toml_str(&text, |name| {
+        let file = folder.join(name);
+        std::fs::read_to_string(&file).map_err(|e| format!("cannot read {}: {e}", file.display()))
+    })
+    .with_context(|| format!("robot {}", path.display()))
+}
+
 /// Solves `cases` on all cores ([`Simulator::simulate`]), with a progress bar for sweeps of 200
 /// cases or more.
 pub fn run_cases(sim: &Simulator, cases: &[(String, LoadCase)]) -> (Vec<Sample>, Vec<FailedCase>) {
-    let bar = crate::progress::bar(cases.len(), 200, "simulate", "cases");
-    let out = sim.simulate(cases, &|| {
+    with_bar(cases.len(), |tick| sim.simulate(cases, tick))
+}
+
+/// Solves a robot's `cases` on all cores ([`RobotSimulator::simulate`]), with a progress bar
+/// for sweeps of 20 cases or more (a chain takes tens of solves per case).
+pub fn run_robot_cases(
+    sim: &RobotSimulator,
+    cases: &[(String, LoadCase)],
+) -> (Vec<Sample>, Vec<FailedCase>) {
+    with_bar(cases.len(), |tick| sim.simulate(cases, tick))
+}
+
+fn with_bar<T>(cases: usize, run: impl FnOnce(&(dyn Fn() + Sync)) -> T) -> T {
+    let bar = crate::progress::bar(cases, 200, "simulate", "cases");
+    let out = run(&|| {
         if let Some(b) = &bar {
             b.inc(1);
         }
@@ -221,25 +295,34 @@ pub fn run_cases(sim: &Simulator, cases: &[(String, LoadCase)]) -> (Vec<Sample>,
 /// `--pressure`) and its record for the dataset's `source.sweep`.
 fn sweep_pressures(
     a: &SimulateArgs,
-    design: &Design,
+    designs: &[&Design],
     pressures: &Option<Vec<f64>>,
     options: &SolveOptions,
 ) -> Result<(Vec<Vec<f64>>, serde_json::Value)> {
-    let chambers = design.chambers.len();
+    let chambers: usize = designs.iter().map(|d| d.chambers.len()).sum();
     let sweep_max = if a.cases.is_some() || a.grid.is_some() {
-        sweep_max_pressure(pressures, design)
+        let mut max = Vec::with_capacity(chambers);
+        for d in designs {
+            let given = pressures
+                .as_ref()
+                .map(|p| p[max.len()..max.len() + d.chambers.len()].to_vec());
+            max.extend(sweep_max_pressure(&given, d));
+        }
+        max
     } else {
         pressures
             .clone()
             .unwrap_or_else(|| vec![SWEEP_MAX_PRESSURE; chambers])
     };
+    // A robot's sample holds every segment's paths.
+    let per_case = designs.len();
     let ranges: Vec<(f64, f64)> = sweep_max.iter().map(|&m| (0.0, m)).collect();
     Ok(match (a.cases, a.grid) {
         (Some(n), _) => {
             if n == 0 || n > MAX_CASES {
                 bail!("--cases must be between 1 and {MAX_CASES}");
             }
-            check_memory(n, options)?;
+            check_memory(n * per_case, options)?;
             (
                 softkin_sim::latin_hypercube(n, &ranges, a.seed),
                 serde_json::json!({ "kind": "latin_hypercube", "cases": n, "seed": a.seed, "max_pressure": sweep_max }),
@@ -252,7 +335,7 @@ fn sweep_pressures(
                     "--grid {k} gives {total:e} cases for {chambers} chambers; at most {MAX_CASES}"
                 );
             }
-            check_memory(total as usize, options)?;
+            check_memory(total as usize * per_case, options)?;
             (
                 softkin_sim::grid(&ranges, &vec![k; chambers]).context("--grid")?,
                 serde_json::json!({ "kind": "grid", "per_chamber": k, "max_pressure": sweep_max }),
@@ -283,11 +366,15 @@ fn warn_repeated(cases: &[Vec<f64>]) {
 }
 
 pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
+    let robot = a.robot.as_deref().map(load_robot).transpose()?;
     let design = load_design(a.design.as_deref())?;
     let gravity = vec3(&a.gravity, "--gravity")?;
     let tip_force = vec3(&a.tip_force, "--tip-force")?;
     let tip_moment = vec3(&a.tip_moment, "--tip-moment")?;
-    let pressures = design_pressures(&a.pressure, &design, a.allow_beyond_range)?;
+    let pressures = match &robot {
+        Some(r) => robot_pressures(&a.pressure, r, a.allow_beyond_range)?,
+        None => design_pressures(&a.pressure, &design, a.allow_beyond_range)?,
+    };
     if a.points > 100_000 || a.steps > 1_000_000 {
         bail!("--points is at most 100000 and --steps at most 1000000");
     }
@@ -303,8 +390,11 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         max_iterations: a.max_iterations,
         ..SolveOptions::default()
     };
-    let sim = Simulator::new(&design, &options).context("cannot set up the simulator")?;
-    let (pressure_sets, sweep) = sweep_pressures(a, &design, &pressures, sim.options())?;
+    let designs: Vec<&Design> = match &robot {
+        Some(r) => r.segments.iter().map(|s| &s.design).collect(),
+        None => vec![&design],
+    };
+    let (pressure_sets, sweep) = sweep_pressures(a, &designs, &pressures, &options)?;
     warn_repeated(&pressure_sets);
     let cases = softkin_sim::numbered_cases(&a.id_prefix, pressure_sets, |p| LoadCase {
         pressure: p,
@@ -312,7 +402,17 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         tip_force,
         tip_moment,
     });
-    let (samples, failed) = run_cases(&sim, &cases);
+    let ((samples, failed), source) = match &robot {
+        Some(r) => {
+            let sim =
+                RobotSimulator::new(r, &options).context("cannot set up the robot's simulator")?;
+            (run_robot_cases(&sim, &cases), sim.dataset_source(sweep))
+        }
+        None => {
+            let sim = Simulator::new(&design, &options).context("cannot set up the simulator")?;
+            (run_cases(&sim, &cases), sim.dataset_source(sweep))
+        }
+    };
     for f in &failed {
         eprintln!(
             "failed: {} (pressure {:?} Pa): {}",
@@ -321,7 +421,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     }
     let dataset = Dataset {
         source: {
-            let mut source = sim.dataset_source(sweep);
+            let mut source = source;
             source["tip_force"] = serde_json::json!(tip_force);
             source["tip_moment"] = serde_json::json!(tip_moment);
             source

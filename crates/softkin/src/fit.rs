@@ -366,7 +366,11 @@ impl TerminationReason {
 }
 
 /// A `softkin-fits` file.
+///
+/// In the file, robot fits ([`FitsFile::robots`]) stand in the `samples` list beside the
+/// one-actuator fits, told apart by their `segments` key.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(from = "RawFitsFile", into = "RawFitsFile")]
 pub struct FitsFile {
     /// Always [`FITS_FORMAT`].
     pub format: String,
@@ -377,11 +381,99 @@ pub struct FitsFile {
     /// Where the samples came from: the dataset's file and `source`, and its sample count.
     #[serde(default)]
     pub dataset: serde_json::Value,
-    /// One fit per usable sample.
+    /// One fit per usable one-actuator sample.
     pub samples: Vec<SampleFit>,
+    /// One fit per usable robot sample (samples with `segments`).
+    pub robots: Vec<RobotSampleFit>,
     /// Samples that could not be fitted, with the reason.
-    #[serde(default)]
     pub rejected: Vec<RejectedSample>,
+}
+
+/// The fits of one robot sample with one model: per segment, and the chain rebuilt from them
+/// (`DESIGN.md`, "Multi-segment robots").
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RobotSampleFit {
+    /// The sample's id.
+    pub id: String,
+    /// Per segment, base first: the segment's own fit in its base frame, and that frame.
+    pub segments: Vec<crate::SegmentFit>,
+    /// The chained judgement.
+    pub chain: crate::ChainJudgement,
+}
+
+/// One record of a fits file's `samples` list: a robot's fits (it has `segments`) or one
+/// actuator's.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(untagged)]
+enum FitRecord {
+    Robot(RobotSampleFit),
+    One(SampleFit),
+}
+
+impl<'de> serde::Deserialize<'de> for FitRecord {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<FitRecord, D::Error> {
+        use serde::de::Error;
+        // Told apart by the key, so that a malformed record gets its own type's message.
+        let v = serde_json::Value::deserialize(d)?;
+        if v.get("segments").is_some() {
+            serde_json::from_value(v).map(FitRecord::Robot)
+        } else {
+            serde_json::from_value(v).map(FitRecord::One)
+        }
+        .map_err(D::Error::custom)
+    }
+}
+
+/// [`FitsFile`] as the file holds it.
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+struct RawFitsFile {
+    format: String,
+    version: u32,
+    model: Model,
+    #[serde(default)]
+    dataset: serde_json::Value,
+    samples: Vec<FitRecord>,
+    #[serde(default)]
+    rejected: Vec<RejectedSample>,
+}
+
+impl From<RawFitsFile> for FitsFile {
+    fn from(raw: RawFitsFile) -> FitsFile {
+        let (mut samples, mut robots) = (Vec::new(), Vec::new());
+        for r in raw.samples {
+            match r {
+                FitRecord::One(f) => samples.push(f),
+                FitRecord::Robot(f) => robots.push(f),
+            }
+        }
+        FitsFile {
+            format: raw.format,
+            version: raw.version,
+            model: raw.model,
+            dataset: raw.dataset,
+            samples,
+            robots,
+            rejected: raw.rejected,
+        }
+    }
+}
+
+impl From<FitsFile> for RawFitsFile {
+    fn from(f: FitsFile) -> RawFitsFile {
+        RawFitsFile {
+            format: f.format,
+            version: f.version,
+            model: f.model,
+            dataset: f.dataset,
+            samples: f
+                .samples
+                .into_iter()
+                .map(FitRecord::One)
+                .chain(f.robots.into_iter().map(FitRecord::Robot))
+                .collect(),
+            rejected: f.rejected,
+        }
+    }
 }
 
 impl Params {
@@ -464,15 +556,17 @@ impl FitsFile {
         ));
         let line =
             |v: String, j: usize| format!("{}{v}", if j == 0 { "\n    " } else { ",\n    " });
-        let records: Vec<String> = if self.samples.len() < 256 {
+        let mut records: Vec<String> = if self.samples.len() < 256 {
             self.samples.iter().map(record).collect()
         } else {
             self.samples.par_iter().map(record).collect()
         };
+        records.extend(self.robots.iter().map(record));
+        let empty = records.is_empty();
         for (j, r) in records.into_iter().enumerate() {
             out.push_str(&line(r, j));
         }
-        out.push_str(if self.samples.is_empty() {
+        out.push_str(if empty {
             "],\n  \"rejected\": ["
         } else {
             "\n  ],\n  \"rejected\": ["
@@ -512,31 +606,60 @@ pub fn fit_dataset(
 ) -> FitsFile {
     let samples = &loaded.dataset.samples;
     let index = loaded.file_indices();
-    let fit = |s: &Sample| {
-        let r = fit_sample(s, model, options);
+    enum Done {
+        One(SampleFit),
+        Robot(RobotSampleFit),
+    }
+    let fit = |s: &Sample| -> Result<Done, String> {
+        let r = if s.is_robot() {
+            crate::fit_robot_sample(s, model, options)
+                .map(|f| {
+                    Done::Robot(RobotSampleFit {
+                        id: s.id.clone(),
+                        segments: f.segments,
+                        chain: f.chain,
+                    })
+                })
+                .map_err(|e| match e {
+                    // The data's problems are the same for every model: said as they are.
+                    crate::RobotFitError::Fit {
+                        source: FitError::Backbone(_),
+                        ..
+                    }
+                    | crate::RobotFitError::Frame { .. }
+                    | crate::RobotFitError::Mounting { .. }
+                    | crate::RobotFitError::Empty => e.to_string(),
+                    crate::RobotFitError::Fit { .. } => format!("{model} fit failed: {e}"),
+                })
+        } else {
+            fit_sample(s, model, options)
+                .map(Done::One)
+                .map_err(|e| match e {
+                    // A sample that cannot be condensed is no sample for any model: its reason
+                    // as is.
+                    FitError::Backbone(e) => e.to_string(),
+                    e => format!("{model} fit failed: {e}"),
+                })
+        };
         fitted();
         r
     };
-    let results: Vec<Result<SampleFit, FitError>> = if samples.len() < 2 {
+    let results: Vec<Result<Done, String>> = if samples.len() < 2 {
         samples.iter().map(fit).collect()
     } else {
         samples.par_iter().map(fit).collect()
     };
     let mut rejected = loaded.rejected.clone();
     let mut fits = Vec::with_capacity(samples.len());
+    let mut robots = Vec::new();
     for ((s, &index), r) in samples.iter().zip(&index).zip(results) {
         match r {
-            Ok(f) => fits.push(f),
-            // A sample that cannot be condensed is no sample for any model: its reason as is.
-            Err(FitError::Backbone(e)) => rejected.push(RejectedSample {
+            Ok(Done::One(f)) => fits.push(f),
+            Ok(Done::Robot(f)) => robots.push(f),
+            Err(reason) => rejected.push(RejectedSample {
                 index,
                 id: Some(s.id.clone()),
-                reason: e.to_string(),
-            }),
-            Err(e) => rejected.push(RejectedSample {
-                index,
-                id: Some(s.id.clone()),
-                reason: format!("{model} fit failed: {e}"),
+                reason,
             }),
         }
     }
@@ -547,6 +670,7 @@ pub fn fit_dataset(
         model,
         dataset,
         samples: fits,
+        robots,
         rejected,
     }
 }

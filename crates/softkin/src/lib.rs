@@ -66,7 +66,7 @@ pub use epcc::ExtendedArc;
 pub use evaluate::{angle_between, evaluate, Evaluation, Summary, TipErrors};
 pub use fit::{
     fit_backbone, fit_dataset, fit_sample, Configuration, FitError, FitOptions, FitsFile, Model,
-    Params, SampleFit, TerminationReason, DEFAULT_RELATIVE_ACCURACY, FITS_FORMAT,
+    Params, RobotSampleFit, SampleFit, TerminationReason, DEFAULT_RELATIVE_ACCURACY, FITS_FORMAT,
 };
 pub use frames::{
     double_reflection, frame_from_column_major, frame_to_column_major, rmf, rmf_at,
