@@ -54,6 +54,15 @@ pub enum Command {
     /// (each still written with the closest reachable pose), 2 for bad input (a malformed row is
     /// reported by line; the other rows are still solved and written).
     Ik(IkArgs),
+    /// Forward kinematics of a robot from its fits: every segment's curve and frames along it,
+    /// and the end pose, in the robot's base frame (JSON, format softkin-fk; docs/robot.md).
+    ///
+    /// The chain is rebuilt from the fits file alone: segment 0 on its measured base, segment k
+    /// on segment k − 1's fitted tip frame composed with the measured mounting (what a planner
+    /// using the model sees), or each segment on its own measured base with --measured-bases.
+    /// One fits file for all segments, or one per segment (segment k from the k-th) for a mix
+    /// of representations. JSON on stdout without --output.
+    Fk(FkArgs),
     /// Judge a trained model on a test dataset by the shape error of its predictions against
     /// the true backbones (mean deviation, tip position and angle errors).
     Evaluate(EvaluateArgs),
@@ -102,6 +111,39 @@ pub enum ModelChoice {
     Hermite,
     /// All three.
     All,
+}
+
+#[derive(Debug, Args)]
+pub struct FkArgs {
+    /// Fits file(s) of a robot dataset (`softkin fit` on samples with `segments`): one, or one
+    /// per segment in order, for a mix of representations.
+    #[arg(long, required = true, num_args = 1..)]
+    pub fits: Vec<PathBuf>,
+    /// The sample to rebuild (default: every robot sample of the first fits file).
+    #[arg(long)]
+    pub sample: Option<String>,
+    /// Points per segment, base to tip (at least 2).
+    #[arg(long, default_value_t = 50)]
+    pub points: usize,
+    /// Where the points lie along each segment: `length` (equal fractions of its arc length)
+    /// or `parameter` (equal steps of its curve parameter u; for a spline not equally spaced).
+    #[arg(long, value_enum, default_value = "length")]
+    pub at: StationChoice,
+    /// Place every segment on its measured base frame instead of on the fitted tip of the
+    /// segment before (each segment's own error only, no propagation).
+    #[arg(long)]
+    pub measured_bases: bool,
+    /// JSON file to write (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StationChoice {
+    /// Equal fractions of each segment's arc length.
+    Length,
+    /// Equal steps of each segment's curve parameter.
+    Parameter,
 }
 
 #[derive(Debug, Args)]

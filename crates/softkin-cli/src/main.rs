@@ -8,6 +8,7 @@ mod demo;
 mod fea;
 mod files;
 mod fit;
+mod fk;
 mod ik;
 mod learn;
 mod output;
@@ -52,6 +53,7 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
         args::Command::Fea(a) => fea::run(&a),
         args::Command::Train(a) => learn::train(&a),
         args::Command::Predict(a) => learn::predict(&a),
+        args::Command::Fk(a) => fk::run(&a),
         args::Command::Evaluate(a) => learn::evaluate(&a),
         args::Command::Ik(a) => ik::run(&a),
         args::Command::Plot(c) => plot::run(&c),

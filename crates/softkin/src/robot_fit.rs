@@ -18,6 +18,12 @@ pub struct SegmentFit {
     pub fit: SampleFit,
     /// The segment's measured base frame in the robot's base frame, 4×4 column-major.
     pub base_frame: [f64; 16],
+    /// The measured mounting below the segment, M_k = T_tip,ref(k−1)⁻¹ · T_base(k) (the data's
+    /// tip frame of the segment before, to this one's base), 4×4 column-major; absent for
+    /// segment 0. With it the chain can be rebuilt from the fits file alone: segment k's base
+    /// = segment k − 1's fitted tip frame · M_k.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mounting: Option<[f64; 16]>,
 }
 
 /// The chained judgement: the robot rebuilt from the segments' fitted tip frames and the
@@ -235,6 +241,7 @@ pub fn fit_chain(
         fits.push(SegmentFit {
             fit,
             base_frame: frame_to_column_major(base),
+            mounting: None,
         });
     }
     // The chain: chained bases from the fitted tips and the measured mountings.
@@ -263,6 +270,7 @@ pub fn fit_chain(
                     tolerance,
                 });
             }
+            fits[k].mounting = Some(frame_to_column_major(&mounting));
             chained = chained * fitted_tip * mounting;
         }
         let (config, _, _, backbone, _) = &parts[k];

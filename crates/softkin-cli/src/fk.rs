@@ -1,0 +1,231 @@
+//! `softkin fk`: a robot's forward kinematics rebuilt from its fits files.
+
+use crate::args::{FkArgs, StationChoice};
+use crate::files::write_atomic;
+use crate::output::outln;
+use crate::plot::read_fits;
+use anyhow::{bail, Context, Result};
+use serde_json::{json, Value};
+use softkin::{
+    frame_from_column_major, frame_to_column_major, Chain, Configuration, Frame, Model,
+    RobotSampleFit, Station,
+};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The `format` tag of the files `fk` writes.
+pub const FK_FORMAT: &str = "softkin-fk";
+
+/// The most points per segment (a million frames is already a 130 MB file).
+const MAX_POINTS: usize = 1_000_000;
+
+/// One segment's fit as the chain needs it.
+struct Part {
+    model: Model,
+    config: Configuration,
+    base: Frame,
+    mounting: Option<Frame>,
+}
+
+/// Segment `k` of `fit` (from `file`) as a [`Part`], or why it cannot be used.
+fn part(fit: &RobotSampleFit, k: usize, model: Model, file: &Path) -> Result<Part> {
+    let seg = fit.segments.get(k).with_context(|| {
+        format!(
+            "{}: sample {:?} has {} segment(s), not {}",
+            file.display(),
+            fit.id,
+            fit.segments.len(),
+            k + 1
+        )
+    })?;
+    let at = |what: &str| {
+        format!(
+            "{}: sample {:?}, segment {k}: {what}",
+            file.display(),
+            fit.id
+        )
+    };
+    let config = seg
+        .fit
+        .params
+        .configuration()
+        .with_context(|| at("its params do not make a curve (non-finite or out of range)"))?;
+    let base = frame_from_column_major(&seg.base_frame)
+        .with_context(|| at("base_frame is not a rigid transform (16 numbers, column-major)"))?;
+    let mounting = match &seg.mounting {
+        Some(m) => Some(
+            frame_from_column_major(m).with_context(|| at("mounting is not a rigid transform"))?,
+        ),
+        None if k > 0 => bail!(at(
+            "it has no `mounting` (a fits file of an older softkin): fit the dataset again"
+        )),
+        None => None,
+    };
+    Ok(Part {
+        model,
+        config,
+        base,
+        mounting,
+    })
+}
+
+/// The chain of `parts`: on the fitted tips and measured mountings, or on the measured bases.
+fn chain(parts: &[Part], measured_bases: bool) -> Result<Chain> {
+    let mountings = (1..parts.len())
+        .map(|k| {
+            if measured_bases {
+                // The mounting that puts segment k on its measured base from the fitted tip
+                // of segment k − 1 on its own.
+                let tip = softkin::segment_frame(&parts[k - 1].config, 1.0, 1 << 12);
+                (parts[k - 1].base * tip).inverse() * parts[k].base
+            } else {
+                parts[k].mounting.unwrap_or_else(Frame::identity)
+            }
+        })
+        .collect();
+    let configs = parts.iter().map(|p| p.config.clone()).collect();
+    Ok(Chain::new(configs, mountings)?.with_base(parts[0].base)?)
+}
+
+/// The robot sample `fit`'s forward kinematics as a JSON record.
+fn record(a: &FkArgs, id: &str, parts: &[Part]) -> Result<Value> {
+    let chain = chain(parts, a.measured_bases)?;
+    let n = a.points;
+    let mut segments = Vec::with_capacity(parts.len());
+    for (k, p) in parts.iter().enumerate() {
+        let mut points = Vec::with_capacity(n);
+        let mut frames = Vec::with_capacity(n);
+        let mut stations = Vec::with_capacity(n);
+        for i in 0..n {
+            let x = i as f64 / (n - 1) as f64;
+            let station = match a.at {
+                StationChoice::Length => Station::LengthFraction(x),
+                StationChoice::Parameter => Station::Parameter(x),
+            };
+            let t = chain.pose(k, station)?;
+            let o = t.translation.vector;
+            points.push(json!([o.x, o.y, o.z]));
+            frames.push(json!(frame_to_column_major(&t)));
+            stations.push(x);
+        }
+        segments.push(json!({
+            "model": p.model.name(),
+            "base_frame": frame_to_column_major(&chain.base_frame(k)?),
+            "stations": stations,
+            "backbone": points,
+            "frames": frames,
+        }));
+    }
+    Ok(json!({
+        "id": id,
+        "segments": segments,
+        "end_frame": frame_to_column_major(&chain.end_pose()),
+    }))
+}
+
+pub fn run(a: &FkArgs) -> Result<ExitCode> {
+    if a.points < 2 || a.points > MAX_POINTS {
+        bail!("--points must be between 2 and {MAX_POINTS} (base and tip at least)");
+    }
+    if let Some(out) = &a.output {
+        if let Some(f) = a.fits.iter().find(|f| crate::files::same_file(f, out)) {
+            bail!(
+                "--output {} would overwrite the fits file {}; give another file name",
+                out.display(),
+                f.display()
+            );
+        }
+    }
+    let files: Vec<(PathBuf, softkin::FitsFile)> = a
+        .fits
+        .iter()
+        .map(|f| Ok((f.clone(), read_fits(f)?)))
+        .collect::<Result<_>>()?;
+    let (first_path, first) = &files[0];
+    if first.robots.is_empty() {
+        bail!(
+            "{} holds no robot fits ({} one-actuator fit(s)): fk rebuilds robots, from `softkin \
+             fit` on a dataset whose samples have `segments`",
+            first_path.display(),
+            first.samples.len()
+        );
+    }
+    let ids: Vec<&str> = match &a.sample {
+        Some(id) => {
+            if !first.robots.iter().any(|r| &r.id == id) {
+                let some: Vec<&str> = first.robots.iter().take(5).map(|r| r.id.as_str()).collect();
+                bail!(
+                    "{} has no robot sample {id:?} (its samples are {}{})",
+                    first_path.display(),
+                    some.join(", "),
+                    if first.robots.len() > 5 { ", …" } else { "" }
+                );
+            }
+            vec![id.as_str()]
+        }
+        None => first.robots.iter().map(|r| r.id.as_str()).collect(),
+    };
+    let mut out = Vec::with_capacity(ids.len());
+    for id in ids {
+        let fits: Vec<&RobotSampleFit> = files
+            .iter()
+            .map(|(path, f)| {
+                f.robots.iter().find(|r| r.id == id).with_context(|| {
+                    format!(
+                        "{} has no fit of sample {id:?} (it was rejected there, or the file is \
+                         of another dataset)",
+                        path.display()
+                    )
+                })
+            })
+            .collect::<Result<_>>()?;
+        let segments = fits[0].segments.len();
+        if files.len() > 1 && files.len() != segments {
+            bail!(
+                "{} fits files given for sample {id:?} of {segments} segments: give one file \
+                 for every segment, or one per segment in order",
+                files.len()
+            );
+        }
+        let parts: Vec<Part> = (0..segments)
+            .map(|k| {
+                let j = if files.len() == 1 { 0 } else { k };
+                part(fits[j], k, files[j].1.model, &files[j].0)
+            })
+            .collect::<Result<_>>()?;
+        out.push(record(a, id, &parts).with_context(|| format!("sample {id:?}"))?);
+    }
+    let doc = json!({
+        "format": FK_FORMAT,
+        "version": 1,
+        "fits": a.fits.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+        "bases": if a.measured_bases { "measured" } else { "chained" },
+        "stations": match a.at {
+            StationChoice::Length => "arc_length_fraction",
+            StationChoice::Parameter => "curve_parameter",
+        },
+        "samples": out,
+    });
+    let text = serde_json::to_string(&doc)? + "\n";
+    match &a.output {
+        Some(path) => {
+            write_atomic(path, &text)?;
+            for s in doc["samples"].as_array().into_iter().flatten() {
+                let m: Vec<f64> = serde_json::from_value(s["end_frame"].clone())?;
+                outln!(
+                    "{}: end at ({:.3}, {:.3}, {:.3}) mm, tangent ({:.4}, {:.4}, {:.4})",
+                    s["id"].as_str().unwrap_or(""),
+                    m[12] * 1e3,
+                    m[13] * 1e3,
+                    m[14] * 1e3,
+                    m[8],
+                    m[9],
+                    m[10]
+                );
+            }
+            outln!("forward kinematics → {}", path.display());
+        }
+        None => crate::output::line(format_args!("{}", text.trim_end())),
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,222 @@
+//! Robots end to end: `simulate --robot` → `fit` (per segment and chained) → `fk`, and their
+//! bad input.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+mod common;
+use common::{softkin, text};
+
+fn arm() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../designs/robots/three-segment-arm.toml")
+}
+
+fn read(dir: &Path, name: &str) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join(name)).unwrap()).unwrap()
+}
+
+fn point(v: &Value) -> [f64; 3] {
+    [0, 1, 2].map(|i| v[i].as_f64().unwrap())
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+}
+
+#[test]
+fn a_simulated_robot_is_fitted_chained_and_rebuilt_by_fk() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let arm = arm();
+    let arm = arm.to_str().unwrap();
+    let o = softkin(
+        &[
+            "simulate",
+            "--robot",
+            arm,
+            "--cases",
+            "3",
+            "--gravity",
+            "0,0,9.81",
+            "--points",
+            "30",
+            "-o",
+            "arm.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let data = read(d, "arm.json");
+    let s0 = &data["samples"][0];
+    assert_eq!(s0["pressure"].as_array().unwrap().len(), 9);
+    let segs = s0["segments"].as_array().unwrap();
+    assert_eq!(segs.len(), 3);
+    assert_eq!(segs[2]["paths"].as_array().unwrap().len(), 3);
+    assert_eq!(segs[2]["paths"][0].as_array().unwrap().len(), 30);
+    assert_eq!(data["source"]["segments"][1]["mounting"]["offset"], 0.01);
+    // Segment 1 starts where segment 0 ends, one connector (10 mm) further.
+    let end0 = point(&segs[0]["backbone"][29]);
+    let start1 = point(&segs[1]["backbone"][0]);
+    assert!((dist(end0, start1) - 0.01).abs() < 1e-12);
+
+    let o = softkin(
+        &["fit", "arm.json", "--model", "all", "-o", "arm.fits.json"],
+        d,
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("segment 2: mean deviation [mm]"), "{out}");
+    assert!(out.contains("chained: end position error [mm]"), "{out}");
+    let fits = |m: &str| read(d, &format!("arm.fits.{m}.json"));
+    let (pcc, hermite) = (fits("pcc"), fits("hermite"));
+    let chain_error = |f: &Value| {
+        f["samples"][0]["chain"]["tip_position_error"]
+            .as_f64()
+            .unwrap()
+    };
+    // The paper's propagation: PCC's chained end strays further than the spline's.
+    assert!(chain_error(&pcc) > 10.0 * chain_error(&hermite));
+    assert!(chain_error(&hermite) < 1e-5, "{}", chain_error(&hermite));
+    let seg1 = &hermite["samples"][0]["segments"][1];
+    assert_eq!(seg1["base_frame"].as_array().unwrap().len(), 16);
+    assert_eq!(seg1["mounting"].as_array().unwrap().len(), 16);
+    assert!(seg1["params"]["m0"].is_number());
+
+    // fk rebuilds the chain from a fits file alone: its end is the chained judgement's.
+    let id = s0["id"].as_str().unwrap();
+    let data_end = point(&segs[2]["backbone"][29]);
+    for (model, measured) in [("hermite", false), ("pcc", false), ("pcc", true)] {
+        let file = format!("arm.fits.{model}.json");
+        let mut args = vec!["fk", "--fits", &file, "--sample", id, "--points", "5"];
+        if measured {
+            args.push("--measured-bases");
+        }
+        let o = softkin(&args, d);
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        let fk: Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(fk["format"], "softkin-fk");
+        let rec = &fk["samples"][0];
+        assert_eq!(rec["segments"].as_array().unwrap().len(), 3);
+        assert_eq!(rec["segments"][1]["frames"].as_array().unwrap().len(), 5);
+        let end = &rec["end_frame"];
+        let end = [12, 13, 14].map(|i| end[i].as_f64().unwrap());
+        let last = &rec["segments"][2]["backbone"][4];
+        assert!(dist(end, point(last)) < 1e-12);
+        let f = fits(model);
+        let want = if measured {
+            // On measured bases PCC ends on the data's tip (every arc passes through it).
+            0.0
+        } else {
+            chain_error(&f)
+        };
+        let got = dist(end, data_end);
+        assert!(
+            (got - want).abs() < 1e-9,
+            "{model} {measured}: {got:e} vs {want:e}"
+        );
+    }
+    // A mix: one fits file per segment.
+    let o = softkin(
+        &[
+            "fk",
+            "--fits",
+            "arm.fits.pcc.json",
+            "arm.fits.epcc.json",
+            "arm.fits.hermite.json",
+            "-o",
+            "mix.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let mix = read(d, "mix.json");
+    assert_eq!(mix["samples"].as_array().unwrap().len(), 3);
+    assert_eq!(mix["samples"][0]["segments"][1]["model"], "epcc");
+}
+
+#[test]
+fn bad_robot_input_exits_2_naming_what_is_wrong() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let arm = arm();
+    let arm = arm.to_str().unwrap();
+    let expect_2 = |args: &[&str], needle: &str| {
+        let o = softkin(args, d);
+        let (out, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {out}\n{err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    };
+    expect_2(
+        &["simulate", "--robot", arm, "--pressure", "1,2", "-o", "x.json"],
+        "--pressure gives 2 value(s) but the robot \"three-segment arm\" has 9 chamber(s) (3 + 3 + 3)",
+    );
+    expect_2(
+        &["simulate", "--robot", arm, "--design", arm, "-o", "x.json"],
+        "cannot be used with",
+    );
+    expect_2(
+        &["simulate", "--robot", "no-robot.toml", "-o", "x.json"],
+        "cannot read robot no-robot.toml",
+    );
+    assert!(!d.join("x.json").exists());
+    // A robot sample with its middle segment moved sideways and a good one: the bad one is
+    // named, the good one fitted and written.
+    let o = softkin(
+        &[
+            "simulate", "--robot", arm, "--cases", "2", "--points", "20", "-o", "arm.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let mut data = read(d, "arm.json");
+    for path in data["samples"][1]["segments"][1]["paths"]
+        .as_array_mut()
+        .unwrap()
+    {
+        for p in path.as_array_mut().unwrap() {
+            p[0] = (p[0].as_f64().unwrap() + 0.005).into();
+        }
+    }
+    data["samples"][1]["segments"][1]
+        .as_object_mut()
+        .unwrap()
+        .remove("backbone");
+    std::fs::write(d.join("bad.json"), data.to_string()).unwrap();
+    expect_2(
+        &["fit", "bad.json", "--model", "pcc", "-o", "bad.fits.json"],
+        "sample 1 (\"case-0002\"): segment 1: its base section does not meet segment 0's end",
+    );
+    let fits = read(d, "bad.fits.json");
+    assert_eq!(fits["samples"].as_array().unwrap().len(), 1);
+    assert_eq!(fits["rejected"][0]["index"], 1);
+    // fk on one-actuator fits, a sample that is not there, the wrong number of files.
+    let o = softkin(&["simulate", "--points", "10", "-o", "one.json"], d);
+    assert!(o.status.success());
+    let o = softkin(
+        &["fit", "one.json", "--model", "pcc", "-o", "one.fits.json"],
+        d,
+    );
+    assert!(o.status.success());
+    expect_2(
+        &["fk", "--fits", "one.fits.json"],
+        "one.fits.json holds no robot fits (1 one-actuator fit(s))",
+    );
+    expect_2(
+        &["fk", "--fits", "bad.fits.json", "--sample", "case-0002"],
+        "bad.fits.json has no robot sample \"case-0002\"",
+    );
+    expect_2(
+        &["fk", "--fits", "bad.fits.json", "bad.fits.json"],
+        "2 fits files given for sample \"case-0001\" of 3 segments",
+    );
+    expect_2(
+        &["fk", "--fits", "bad.fits.json", "--points", "1"],
+        "--points must be between 2",
+    );
+    expect_2(
+        &["fk", "--fits", "bad.fits.json", "-o", "bad.fits.json"],
+        "would overwrite the fits file",
+    );
+}
