@@ -83,7 +83,7 @@ fn chain(parts: &[Part], measured_bases: bool) -> Result<Chain> {
             }
         })
         .collect();
-    let configs = parts.iter().map(|p| p.config.clone()).collect();
+    let configs = parts.iter().map(|p| p.config).collect();
     Ok(Chain::new(configs, mountings)?.with_base(parts[0].base)?)
 }
 

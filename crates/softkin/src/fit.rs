@@ -405,6 +405,7 @@ pub struct RobotSampleFit {
 /// actuator's.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 #[serde(untagged)]
+#[allow(clippy::large_enum_variant)] // short-lived: read or written, then unpacked
 enum FitRecord {
     Robot(RobotSampleFit),
     One(SampleFit),
@@ -606,6 +607,7 @@ pub fn fit_dataset(
 ) -> FitsFile {
     let samples = &loaded.dataset.samples;
     let index = loaded.file_indices();
+    #[allow(clippy::large_enum_variant)] // one per sample, unpacked at once
     enum Done {
         One(SampleFit),
         Robot(RobotSampleFit),
