@@ -132,6 +132,23 @@ pub fn shape_plot(
             .first()
             .with_context(|| format!("{} has no usable sample", dataset.display()))?,
     };
+    if s.is_robot() {
+        let mut chosen = Vec::new();
+        for f in fits {
+            let file = read_fits(f)?;
+            let fit = file.robots.iter().find(|x| x.id == s.id).with_context(|| {
+                format!(
+                    "{} has no robot fit of sample {:?}: was it fitted to {}?",
+                    f.display(),
+                    s.id,
+                    dataset.display()
+                )
+            })?;
+            chosen.push((f.display().to_string(), fit.clone()));
+        }
+        let title = format!("{} — robot sample {}", file_name(dataset), s.id) + &load_caption(s);
+        return Ok(ShapePlot::from_robot_fits(title, s, &chosen)?);
+    }
     let mut chosen = Vec::new();
     for f in fits {
         let file = read_fits(f)?;
@@ -149,33 +166,33 @@ pub fn shape_plot(
             })?;
         chosen.push((f.display().to_string(), fit.clone()));
     }
-    let title = format!(
-        "{} — sample {}{}",
-        dataset
-            .file_name()
-            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
-        s.id,
-        if s.pressure.is_empty() {
-            String::new()
-        } else {
-            format!(
-                ", pressure [{}] mbar",
-                s.pressure
-                    .iter()
-                    .map(|p| format!("{:.0}", p / 100.0))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        } + &if s.gravity.norm() > 0.0 {
-            format!(
-                ", gravity ({:.2}, {:.2}, {:.2}) m/s²",
-                s.gravity.x, s.gravity.y, s.gravity.z
-            )
-        } else {
-            String::new()
-        }
-    );
+    let title = format!("{} — sample {}", file_name(dataset), s.id) + &load_caption(s);
     Ok(ShapePlot::from_fits(title, s, &chosen)?)
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+}
+
+/// The load of a sample for a figure's title: its pressures in mbar and its gravity.
+fn load_caption(s: &softkin::Sample) -> String {
+    let mut out = String::new();
+    if !s.pressure.is_empty() {
+        let p: Vec<String> = s
+            .pressure
+            .iter()
+            .map(|p| format!("{:.0}", p / 100.0))
+            .collect();
+        out.push_str(&format!(", pressure [{}] mbar", p.join(", ")));
+    }
+    if s.gravity.norm() > 0.0 {
+        out.push_str(&format!(
+            ", gravity ({:.2}, {:.2}, {:.2}) m/s²",
+            s.gravity.x, s.gravity.y, s.gravity.z
+        ));
+    }
+    out
 }
 
 /// Per-model error series of `fits` files.

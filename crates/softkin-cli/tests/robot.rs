@@ -116,6 +116,24 @@ fn a_simulated_robot_is_fitted_chained_and_rebuilt_by_fk() {
             "{model} {measured}: {got:e} vs {want:e}"
         );
     }
+    // The figure of a robot sample: every model chained.
+    let o = softkin(
+        &[
+            "plot",
+            "shape",
+            "--dataset",
+            "arm.json",
+            "--fits",
+            "arm.fits.pcc.json",
+            "arm.fits.hermite.json",
+            "-o",
+            "arm.svg",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let svg = std::fs::read_to_string(d.join("arm.svg")).unwrap();
+    assert!(svg.contains("hermite (chained)") && svg.contains("pcc (chained)"));
     // A mix: one fits file per segment.
     let o = softkin(
         &[

@@ -147,6 +147,167 @@ impl ShapePlot {
     }
 }
 
+impl ShapePlot {
+    /// The figure of one robot `sample` (with `segments`) and its robot fits (one per model):
+    /// the data's segments drawn as one robot, each model as its *chained* curve (segment k on
+    /// the fitted tip of segment k − 1 composed with the measured mounting, as
+    /// [`softkin::fit_chain`] judges it), its end frame, and the chained deviation of every
+    /// backbone point against its arc length along the whole robot.
+    ///
+    /// A fit of another sample, of another segment count, or whose segments do not end on the
+    /// sample's segment tips comes from another dataset: an error that says so.
+    pub fn from_robot_fits(
+        title: String,
+        sample: &softkin::Sample,
+        fits: &[(String, softkin::RobotSampleFit)],
+    ) -> Result<ShapePlot, PlotError> {
+        let empty =
+            |e: String| PlotError::Empty(format!("sample {:?} cannot be drawn: {e}", sample.id));
+        let mut data = Vec::with_capacity(sample.segments.len());
+        for k in 0..sample.segments.len() {
+            let seg = sample
+                .segment_sample(k)
+                .ok_or_else(|| empty(format!("no segment {k}")))?;
+            let (backbone, reference) = seg
+                .condense()
+                .map_err(|e| empty(format!("segment {k}: {e}")))?;
+            data.push((backbone, reference));
+        }
+        let (last_backbone, reference) = data
+            .last()
+            .ok_or_else(|| empty("it has no segments".into()))?;
+        let tip = *last_backbone
+            .points
+            .last()
+            .ok_or_else(|| empty("no backbone".into()))?;
+        // Arc length of every backbone point along the whole robot (connectors included).
+        let all: Vec<Point3> = data.iter().flat_map(|(b, _)| b.points.clone()).collect();
+        let arc: Vec<f64> = std::iter::once(0.0)
+            .chain(all.windows(2).scan(0.0, |s, w| {
+                *s += (w[1] - w[0]).norm();
+                Some(*s)
+            }))
+            .collect();
+        let mut models = Vec::new();
+        for (source, fit) in fits {
+            let mismatch = |m: String| PlotError::Mismatch(format!("{source}: {m}"));
+            if fit.id != sample.id {
+                return Err(mismatch(format!(
+                    "the fit is of sample {:?}, not {:?}",
+                    fit.id, sample.id
+                )));
+            }
+            if fit.segments.len() != data.len() {
+                return Err(mismatch(format!(
+                    "the fit has {} segments, the sample {}",
+                    fit.segments.len(),
+                    data.len()
+                )));
+            }
+            let frame = |m: &[f64; 16], what: &str, k: usize| {
+                softkin::frame_from_column_major(m)
+                    .ok_or_else(|| mismatch(format!("segment {k}: an invalid {what}")))
+            };
+            let (mut points, mut deviation) = (Vec::new(), Vec::new());
+            let mut chained = softkin::Frame::identity();
+            let mut name = Vec::new();
+            let mut j = 0;
+            for (k, seg) in fit.segments.iter().enumerate() {
+                let config = seg
+                    .fit
+                    .params
+                    .configuration()
+                    .ok_or_else(|| mismatch(format!("segment {k} has invalid parameters")))?;
+                let base = frame(&seg.base_frame, "base_frame", k)?;
+                let (backbone, _) = &data[k];
+                let seg_tip = backbone.points[backbone.points.len() - 1];
+                let gap = (base * softkin::Curve::end(&config) - seg_tip).norm();
+                if gap > 1e-6 * backbone.length().max(1e-3) {
+                    return Err(mismatch(format!(
+                        "was not fitted to this dataset: its segment {k} ends {:.3} mm from the \
+                         sample's",
+                        gap * 1e3
+                    )));
+                }
+                chained = if k == 0 {
+                    base
+                } else {
+                    let prev = &fit.segments[k - 1];
+                    let mounting = seg.mounting.ok_or_else(|| {
+                        mismatch(format!(
+                            "segment {k} has no mounting (a fits file of an older softkin: fit \
+                             again)"
+                        ))
+                    })?;
+                    chained
+                        * frame(&prev.fit.tip_frame, "tip_frame", k - 1)?
+                        * frame(&mounting, "mounting", k)?
+                };
+                points.extend(
+                    (0..=100).map(|i| chained * softkin::Curve::eval(&config, i as f64 / 100.0)),
+                );
+                let to_local = chained.inverse();
+                for p in &backbone.points {
+                    let d = softkin::Curve::nearest(&config, &(to_local * *p), 1e-12).distance;
+                    deviation.push((arc[j], d));
+                    j += 1;
+                }
+                name.push(config.model().to_string());
+            }
+            let last = fit.segments.len() - 1;
+            let end = chained * frame(&fit.segments[last].fit.tip_frame, "tip_frame", last)?;
+            let r = end.rotation.to_rotation_matrix();
+            let col = |j: usize| r.matrix().column(j).into_owned();
+            name.dedup();
+            models.push(ModelCurve {
+                name: format!("{} (chained)", name.join("+")),
+                points,
+                mean_deviation: fit.chain.mean_deviation,
+                tip: TipTriad {
+                    origin: Point3::from(end.translation.vector),
+                    t: col(2),
+                    n: Some(col(0)),
+                    b: Some(col(1)),
+                },
+                deviation,
+            });
+        }
+        // Each path drawn per segment, broken between segments.
+        let k_paths = sample
+            .segments
+            .iter()
+            .map(|s| s.paths.len())
+            .max()
+            .unwrap_or(0);
+        let paths = (0..k_paths)
+            .map(|k| {
+                let mut line = Vec::new();
+                for seg in &sample.segments {
+                    if let Some(p) = seg.paths.get(k) {
+                        if !line.is_empty() {
+                            line.push(None);
+                        }
+                        line.extend(p.iter().copied());
+                    }
+                }
+                line
+            })
+            .collect();
+        Ok(ShapePlot {
+            title,
+            backbone: all,
+            paths,
+            reference: TipTriad {
+                origin: tip,
+                t: reference.t.into_inner(),
+                n: reference.n.map(|n| n.into_inner()),
+                b: reference.b.map(|b| b.into_inner()),
+            },
+            models,
+        })
+    }
+}
+
 /// Height of the title and legend band `[px]`.
 const BAND: u32 = 92;
 

@@ -358,3 +358,81 @@ fn the_deviation_panel_is_the_fits_mean_deviation_along_the_body() {
         assert!((s_end - 0.1).abs() < 1e-3, "{s_end}");
     }
 }
+
+/// A robot of three arcs (a spline is near an arc but not on it, so its chained curve strays a
+/// little): the figure's chained deviations average to the fit's chained mean deviation, and
+/// its end triad lies where the chained judgement says.
+#[test]
+fn a_robot_is_drawn_chained_as_it_is_judged() {
+    use softkin::{
+        fit_robot_sample, surface_paths, CcArc, Chain, Configuration, FitOptions, Model, Mounting,
+        Sample, Segment,
+    };
+    let arcs = [(9.0, 0.3), (14.0, -1.0), (6.0, 2.0)].map(|(kappa, phi)| CcArc {
+        kappa,
+        phi,
+        length: 0.1,
+    });
+    let m = Mounting {
+        twist: 1.0,
+        offset: 0.01,
+    }
+    .frame();
+    let chain = Chain::new(
+        arcs.iter().map(|a| Configuration::Pcc(*a)).collect(),
+        vec![m; 2],
+    )
+    .unwrap();
+    let segments = arcs
+        .iter()
+        .zip(chain.base_frames())
+        .map(|(a, base)| Segment {
+            paths: surface_paths(a, 0.0175, 3, 20, 256)
+                .into_iter()
+                .map(|p| p.into_iter().map(|x| Some(base * x)).collect())
+                .collect(),
+            ..Default::default()
+        })
+        .collect();
+    let sample = Sample::from_segments("arm", segments);
+    let fit = fit_robot_sample(&sample, Model::Hermite, &FitOptions::default()).unwrap();
+    let robot_fit = softkin::RobotSampleFit {
+        id: "arm".into(),
+        segments: fit.segments,
+        chain: fit.chain.clone(),
+    };
+    let plot =
+        ShapePlot::from_robot_fits("arm".into(), &sample, &[("h".into(), robot_fit.clone())])
+            .unwrap();
+    assert_eq!(plot.backbone.len(), 60);
+    assert_eq!(plot.paths.len(), 3);
+    assert_eq!(
+        plot.paths[0].len(),
+        62,
+        "three segments' points with two breaks"
+    );
+    let model = &plot.models[0];
+    assert_eq!(model.name, "hermite (chained)");
+    let mean = model.deviation.iter().map(|d| d.1).sum::<f64>() / model.deviation.len() as f64;
+    assert!(
+        (mean - fit.chain.mean_deviation).abs() < 1e-9 * fit.chain.mean_deviation,
+        "{mean:e} vs {:e}",
+        fit.chain.mean_deviation
+    );
+    let gap = (model.tip.origin - plot.reference.origin).norm();
+    assert!((gap - fit.chain.tip_position_error).abs() < 1e-12);
+    assert!(gap > 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("robot.svg");
+    render_shape(&plot, &svg, (1200, 900)).unwrap();
+    check_svg(&svg, &["hermite (chained)"], 10);
+    // A fit of another robot is refused by name.
+    let mut other = robot_fit;
+    other.segments.pop();
+    let e = ShapePlot::from_robot_fits("arm".into(), &sample, &[("h".into(), other)]).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("the fit has 2 segments, the sample 3"),
+        "{e}"
+    );
+}
