@@ -232,6 +232,162 @@ fn figures(out: &mut Output) -> Result<()> {
     Ok(())
 }
 
+/// The demo robot (`designs/robots/three-segment-arm.toml`: the default actuator three times,
+/// each turned 60° from the one before, on 10 mm connectors of 4 g).
+const ROBOT_TOML: &str = include_str!("../../../designs/robots/three-segment-arm.toml");
+/// Cases of the robot study and their seed.
+const ROBOT_CASES: usize = 200;
+const ROBOT_SEED: u64 = 3;
+/// The robot hangs from its base: gravity along +z of the base frame `[m/s²]`.
+const HANGING: [f64; 3] = [0.0, 0.0, 9.81];
+
+/// The paper's claim made measurable (issue 11): a hanging three-segment robot over a seeded
+/// sweep of all nine chambers, every representation judged per segment and chained; the table,
+/// the dataset and fits files, and the figure of the case where PCC's chain strays most.
+fn robot_study(out: &mut Output) -> Result<()> {
+    let robot = softkin_sim::Robot::from_toml_str(ROBOT_TOML, |name| match name {
+        "../bending-actuator.toml" => Ok(softkin_sim::DEFAULT_DESIGN_TOML.to_owned()),
+        other => Err(format!(
+            "the demo robot names {other:?}, not the built-in design"
+        )),
+    })?;
+    let sim = softkin_sim::RobotSimulator::new(&robot, &SolveOptions::default())?;
+    let max = robot.segments[0]
+        .design
+        .range
+        .map_or(SWEEP_MAX, |r| r.max_pressure);
+    let chambers = robot.chamber_count();
+    let pressures =
+        softkin_sim::latin_hypercube(ROBOT_CASES, &vec![(0.0, max); chambers], ROBOT_SEED);
+    let cases = softkin_sim::numbered_cases("robot", pressures, |p| {
+        LoadCase::pressures(p).with_gravity(HANGING)
+    });
+    let (samples, failed) = crate::simulate::run_robot_cases(&sim, &cases);
+    for f in &failed {
+        eprintln!("failed: {}: {}", f.id, f.reason);
+    }
+    let mut source = sim.dataset_source(serde_json::json!({
+        "kind": "latin_hypercube", "cases": ROBOT_CASES, "seed": ROBOT_SEED,
+        "max_pressure": vec![max; chambers],
+    }));
+    source["what"] = serde_json::json!("robot");
+    let dataset = Dataset {
+        source,
+        samples,
+        failed,
+    };
+    out.write("robot.json", &dataset.to_json_string())?;
+    let solved = dataset.samples.len();
+    let loaded = LoadedDataset {
+        dataset,
+        rejected: Vec::new(),
+    };
+    let record = serde_json::json!({
+        "file": out.dir.join("robot.json").display().to_string(), "samples": solved,
+    });
+    let mut rows = Vec::new();
+    for model in Model::ALL {
+        let file = fit_dataset(
+            &loaded,
+            model,
+            &FitOptions::default(),
+            record.clone(),
+            &|| {},
+        );
+        if let Some(r) = file.rejected.first() {
+            bail!("fitting {model} to the simulator's robot: {r}");
+        }
+        let name = with_model(Path::new("fits-robot.json"), model.name());
+        out.write(&name.display().to_string(), &file.to_json_string())?;
+        rows.push((model, file.robots));
+    }
+    outln!(
+        "\nrobot: {} — {solved} of {ROBOT_CASES} seeded cases (Latin hypercube, 0–{:.0} mbar in \
+         each of {chambers} chambers), hanging (gravity +z)",
+        robot.name,
+        max / 100.0
+    );
+    outln!("{}", robot_comparison(&rows));
+    // The figure: the case where PCC's chained end strays most, every model chained.
+    let worst = rows[0]
+        .1
+        .iter()
+        .max_by(|a, b| {
+            a.chain
+                .tip_position_error
+                .total_cmp(&b.chain.tip_position_error)
+        })
+        .map(|f| f.id.clone())
+        .context("no robot case was solved")?;
+    let plot = shape_plot(
+        &out.dir.join("robot.json"),
+        &out.fits_of("robot"),
+        Some(&worst),
+    )?;
+    let path = out.dir.join("shape-robot.png");
+    render_shape(&plot, &path, (1400, 1100))?;
+    outln!(
+        "figure: {} (case {worst}, where PCC's chained end strays most)",
+        path.display()
+    );
+    out.files.push(path);
+    Ok(())
+}
+
+/// One row per model of the robot study: the per-segment error (each segment on its measured
+/// base) beside the chained one (the robot rebuilt from the fitted tip frames), medians over
+/// the cases, and the worst chained end.
+fn robot_comparison(rows: &[(Model, Vec<softkin::RobotSampleFit>)]) -> String {
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let mut out = format!(
+        "{:<8} {:>14} {:>14} {:>14} {:>14} {:>12} {:>12} {:>10}\n",
+        "model",
+        "segment [mm]",
+        "chained [mm]",
+        "end pos [mm]",
+        "worst end [mm]",
+        "end t [°]",
+        "end n [°]",
+        "unconv."
+    );
+    for (model, fits) in rows {
+        let per = fits
+            .iter()
+            .flat_map(|f| f.segments.iter().map(|s| s.fit.mean_deviation))
+            .collect();
+        let chain = |g: &dyn Fn(&softkin::ChainJudgement) -> f64| {
+            fits.iter().map(|f| g(&f.chain)).collect::<Vec<f64>>()
+        };
+        let end = chain(&|c| c.tip_position_error);
+        let worst = end.iter().copied().fold(0.0, f64::max);
+        let unconverged = fits
+            .iter()
+            .flat_map(|f| &f.segments)
+            .filter(|s| !s.fit.converged)
+            .count();
+        out.push_str(&format!(
+            "{:<8} {:>14.4} {:>14.4} {:>14.4} {:>14.4} {:>12.4} {:>12.4} {:>10}\n",
+            model.name(),
+            median(per) * 1e3,
+            median(chain(&|c| c.mean_deviation)) * 1e3,
+            median(end) * 1e3,
+            worst * 1e3,
+            median(chain(&|c| c.tip_error_deg.tangent)),
+            median(chain(&|c| c.tip_error_deg.normal.unwrap_or(f64::NAN))),
+            format!("{unconverged}/{}", fits.len() * 3),
+        ));
+    }
+    out.push_str(
+        "(medians over the cases: mean deviation of each segment on its measured base, of the \
+         robot chained from the fitted tip frames, and the chained end's position and angle \
+         errors; unconv.: segment fits that did not converge)",
+    );
+    out
+}
+
 /// Targets on the demo's inverse-kinematics circle, its radius `[m]` and the pressure of the
 /// circle's centre (every chamber) `[Pa]`.
 const IK_TARGETS: usize = 24;
@@ -364,6 +520,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     learn(&sweep.dataset, &test, &mut out)?;
     figures(&mut out)?;
     ik_circle(&mut out)?;
+    robot_study(&mut out)?;
     outln!("files:");
     for p in &out.files {
         outln!("  {}", p.display());

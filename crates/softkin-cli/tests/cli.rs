@@ -409,6 +409,32 @@ fn demo_hermite_beats_pcc_under_gravity() {
     }
     assert!(dir.path().join("out/ik-circle.png").exists());
     assert!(out.contains("25 of 25 targets reached"), "{out}");
+    // The robot study: 200 hanging cases, every model judged per segment and chained; the
+    // paper's propagation shows as PCC's chained end straying far more than the spline's.
+    assert!(
+        out.contains("robot: three-segment arm — 200 of 200 seeded cases"),
+        "{out}"
+    );
+    let robot = |m: &str| -> Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(format!("out/fits-robot.{m}.json"))).unwrap(),
+        )
+        .unwrap()
+    };
+    let median_end = |f: &Value| {
+        let mut v: Vec<f64> = f["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["chain"]["tip_position_error"].as_f64().unwrap())
+            .collect();
+        assert_eq!(v.len(), 200);
+        v.sort_by(f64::total_cmp);
+        v[100]
+    };
+    let (p, h) = (median_end(&robot("pcc")), median_end(&robot("hermite")));
+    assert!(p > 100.0 * h, "pcc {p:e} m vs hermite {h:e} m");
+    assert!(dir.path().join("out/shape-robot.png").exists());
 }
 
 #[test]
