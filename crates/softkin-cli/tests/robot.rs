@@ -134,6 +134,16 @@ fn a_simulated_robot_is_fitted_chained_and_rebuilt_by_fk() {
     assert!(o.status.success(), "{:?}", text(&o));
     let svg = std::fs::read_to_string(d.join("arm.svg")).unwrap();
     assert!(svg.contains("hermite (chained)") && svg.contains("pcc (chained)"));
+    // The CSV pair carries robots too (a segment column): the same fits from it.
+    std::fs::create_dir(d.join("csv")).unwrap();
+    let o = softkin(&["convert", "arm.json", "csv"], d);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let points = std::fs::read_to_string(d.join("csv/points.csv")).unwrap();
+    assert!(points.starts_with("id,segment,path,point,x,y,z\n"));
+    let o = softkin(&["fit", "csv", "--model", "hermite", "-o", "csv.fits.json"], d);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let from_csv = read(d, "csv.fits.json");
+    assert_eq!(from_csv["samples"][2]["chain"], hermite["samples"][2]["chain"]);
     // A mix: one fits file per segment.
     let o = softkin(
         &[

@@ -827,7 +827,7 @@ impl Dataset {
 
     /// The dataset as the CSV pair (`samples.csv`, `points.csv`) that
     /// [`Dataset::from_csv_str`] reads: numbers in their shortest exact form, a missing marker
-    /// as empty x, y, z. The CSV form has no place for `inputs`, `tip_frame`, the provenance or
+    /// as empty x, y, z; robot samples with a `segment` column (`id,segment,path,point,x,y,z`). The CSV form has no place for `inputs`, `tip_frame`, the provenance or
     /// the failed cases: a dataset with inputs or tip frames is refused, naming the sample.
     pub fn to_csv_strings(&self) -> Result<(String, String), String> {
         use std::fmt::Write as _;
@@ -842,7 +842,21 @@ impl Dataset {
             let _ = write!(samples, ",p{k}");
         }
         samples.push_str(",gx,gy,gz\n");
-        let mut points = String::from("id,path,point,x,y,z\n");
+        // Robot samples give their segment in a column of its own; one file holds either kind.
+        let robot = self.samples.iter().any(Sample::is_robot);
+        if let Some(i) = self.samples.iter().position(|s| s.is_robot() != robot) {
+            return Err(format!(
+                "sample {i} ({:?}) is {} where others are {}; the CSV form holds one kind (use JSON)",
+                self.samples[i].id,
+                if robot { "one actuator's" } else { "a robot's" },
+                if robot { "robots'" } else { "one actuator's" },
+            ));
+        }
+        let mut points = String::from(if robot {
+            "id,segment,path,point,x,y,z\n"
+        } else {
+            "id,path,point,x,y,z\n"
+        });
         let quote = |id: &str| {
             if id.contains([',', '"', '\n', '\r']) || id.trim() != id {
                 format!("\"{}\"", id.replace('"', "\"\""))
@@ -851,12 +865,15 @@ impl Dataset {
             }
         };
         for (i, s) in self.samples.iter().enumerate() {
-            if s.is_robot() {
+            if let Some(k) = s
+                .segments
+                .iter()
+                .position(|g| g.tip_frame.is_some() || g.base_frame.is_some())
+            {
                 return Err(format!(
-                    "sample {i} ({:?}) is a robot sample ({} segments); the CSV form holds one \
-                     actuator's samples only (use JSON)",
-                    s.id,
-                    s.segments.len()
+                    "sample {i} ({:?}), segment {k} has a tip_frame or base_frame; the CSV form \
+                     holds pressures, gravity, paths and backbones only (use JSON)",
+                    s.id
                 ));
             }
             if !s.inputs.is_empty() || s.tip_frame.is_some() {
@@ -880,20 +897,37 @@ impl Dataset {
             }
             let g = s.gravity;
             let _ = writeln!(samples, ",{},{},{}", g.x, g.y, g.z);
-            for (k, path) in s.paths.iter().enumerate() {
-                for (j, q) in path.iter().enumerate() {
-                    match q {
-                        Some(q) => {
-                            let _ = writeln!(points, "{id},{k},{j},{},{},{}", q.x, q.y, q.z);
-                        }
-                        None => {
-                            let _ = writeln!(points, "{id},{k},{j},,,");
+            let one = [(s.paths.as_slice(), s.backbone.as_deref())];
+            let parts: Vec<(&[Vec<Option<Point3>>], Option<&[Point3]>)> = if robot {
+                s.segments
+                    .iter()
+                    .map(|g| (g.paths.as_slice(), g.backbone.as_deref()))
+                    .collect()
+            } else {
+                one.to_vec()
+            };
+            for (g, (paths, backbone)) in parts.into_iter().enumerate() {
+                // `id,` or `id,segment,` before each row's path.
+                let head = if robot {
+                    format!("{id},{g}")
+                } else {
+                    id.clone()
+                };
+                for (k, path) in paths.iter().enumerate() {
+                    for (j, q) in path.iter().enumerate() {
+                        match q {
+                            Some(q) => {
+                                let _ = writeln!(points, "{head},{k},{j},{},{},{}", q.x, q.y, q.z);
+                            }
+                            None => {
+                                let _ = writeln!(points, "{head},{k},{j},,,");
+                            }
                         }
                     }
                 }
-            }
-            for (j, q) in s.backbone.iter().flatten().enumerate() {
-                let _ = writeln!(points, "{id},backbone,{j},{},{},{}", q.x, q.y, q.z);
+                for (j, q) in backbone.into_iter().flatten().enumerate() {
+                    let _ = writeln!(points, "{head},backbone,{j},{},{},{}", q.x, q.y, q.z);
+                }
             }
         }
         Ok((samples, points))
@@ -902,7 +936,8 @@ impl Dataset {
     /// Parse the CSV pair: `samples.csv` (`id,p0,p1,…,gx,gy,gz`; pressures `p<k>` `[Pa]` and
     /// gravity `[m/s²]` optional) and `points.csv` (`id,path,point,x,y,z`).
     ///
-    /// In `points.csv`, `path` is the path number (0, 1, 2, …) or `backbone` for a sample's own
+    /// In `points.csv`, an optional `segment` column (0, 1, … base first) makes every sample a
+    /// robot sample, its rows grouped into segments (robot base frame); `path` is the path number (0, 1, 2, …) or `backbone` for a sample's own
     /// backbone, `point` the 0-based index base → tip, and an empty x, y, z is a missing marker; a
     /// row that is absent is a missing marker too. Every sample of `samples.csv` must have
     /// points. Errors in a row reject that row's sample, naming the file and line.

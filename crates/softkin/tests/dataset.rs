@@ -622,10 +622,43 @@ fn robot_samples_round_trip_and_refuse_one_actuator_use() {
     // One-actuator stages say what the sample is instead of fitting nothing.
     let e = fit_sample(&s, Model::Pcc, &FitOptions::default()).unwrap_err();
     assert!(e.to_string().contains("robot of 2 segment(s)"), "{e}");
-    // The CSV and NPZ forms hold one actuator only and say so.
-    let e = d.to_csv_strings().unwrap_err();
-    assert!(e.contains("robot sample (2 segments)"), "{e}");
+    // The CSV pair holds robots with a segment column (frames aside); NPZ says it cannot.
     assert!(d.to_npz_bytes().unwrap_err().contains("robot sample"));
+    let e = d.to_csv_strings().unwrap_err();
+    assert!(e.contains("segment 1 has a tip_frame or base_frame"), "{e}");
+    let mut plain = d.clone();
+    plain.samples[0].segments[1].base_frame = None;
+    let (samples_csv, points_csv) = plain.to_csv_strings().unwrap();
+    assert!(points_csv.starts_with("id,segment,path,point,x,y,z\nr1,0,0,0,"));
+    let back = Dataset::from_csv_str(&samples_csv, &points_csv).unwrap();
+    assert!(back.rejected.is_empty(), "{:?}", back.rejected);
+    assert_eq!(back.dataset.samples[0], plain.samples[0]);
+    // One kind per CSV file.
+    let mut mixed = plain.clone();
+    mixed.samples.push(Sample::from_backbone(
+        "one",
+        vec![Point3::origin(), Point3::new(0.0, 0.0, 0.1)],
+    ));
+    let e = mixed.to_csv_strings().unwrap_err();
+    assert!(
+        e.contains("sample 1 (\"one\") is one actuator's where others are robots'"),
+        "{e}"
+    );
+    // A gap in the segments, a bad segment number: the sample is rejected by line.
+    let samples_csv = "id\nr\ns\n";
+    let points_csv = "id,segment,path,point,x,y,z\nr,0,backbone,0,0,0,0\nr,0,backbone,1,0,0,0.1\n\
+                      r,2,backbone,0,0,0,0.1\nr,2,backbone,1,0,0,0.2\ns,x,backbone,0,0,0,0\n";
+    let back = Dataset::from_csv_str(samples_csv, points_csv).unwrap();
+    let reasons: Vec<String> = back.rejected.iter().map(|r| r.to_string()).collect();
+    assert_eq!(reasons.len(), 2, "{reasons:?}");
+    assert!(
+        reasons[0].contains("rows for segment 2 but none for segment 1"),
+        "{reasons:?}"
+    );
+    assert!(
+        reasons[1].contains("points.csv line 6: segment is \"x\""),
+        "{reasons:?}"
+    );
 }
 
 #[test]

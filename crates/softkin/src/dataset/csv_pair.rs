@@ -20,11 +20,11 @@ pub(super) fn read(samples_csv: &str, points_csv: &str) -> Result<LoadedDataset,
     if table.pending.is_empty() {
         return Err(DatasetError::Empty);
     }
-    read_points(points_csv, &mut table)?;
+    let robot = read_points(points_csv, &mut table)?;
     let mut rejected = table.rejected;
     let mut good = Vec::with_capacity(table.pending.len());
     for p in table.pending {
-        match p.assemble() {
+        match p.assemble(robot) {
             Ok(sample) => good.push(sample),
             Err(r) => rejected.push(r),
         }
@@ -133,7 +133,14 @@ struct Pending {
     sample: Sample,
     /// The first fault found in its rows; it rejects the sample.
     error: Option<String>,
-    /// Points by path, then by index; `None` a missing marker.
+    /// Points by segment (0 without a `segment` column), then path, then index; `None` a
+    /// missing marker.
+    parts: BTreeMap<usize, Part>,
+}
+
+/// The rows of one segment of a sample (the whole sample without a `segment` column).
+#[derive(Default)]
+struct Part {
     paths: BTreeMap<usize, BTreeMap<usize, Option<Point3>>>,
     backbone: BTreeMap<usize, Option<Point3>>,
 }
@@ -216,8 +223,7 @@ fn read_samples(text: &str) -> Result<SampleTable, DatasetError> {
                 segments: Vec::new(),
             },
             error,
-            paths: BTreeMap::new(),
-            backbone: BTreeMap::new(),
+            parts: BTreeMap::new(),
         });
     }
     Ok(table)
@@ -225,7 +231,7 @@ fn read_samples(text: &str) -> Result<SampleTable, DatasetError> {
 
 /// Pass 2: every row of `points.csv` into its sample. An id that `samples.csv` does not list
 /// refuses the file (the first such id, at its first line).
-fn read_points(text: &str, table: &mut SampleTable) -> Result<(), DatasetError> {
+fn read_points(text: &str, table: &mut SampleTable) -> Result<bool, DatasetError> {
     let mut reader = reader(text);
     let header = reader
         .headers()
@@ -247,6 +253,8 @@ fn read_points(text: &str, table: &mut SampleTable) -> Result<(), DatasetError> 
         col("y")?,
         col("z")?,
     ];
+    // A robot's points say which segment they belong to.
+    let segment = header.iter().position(|h| h == "segment");
     let mut orphans: BTreeMap<String, u64> = BTreeMap::new();
     for (j, rec) in reader.records().enumerate() {
         let rec = rec.map_err(|e| csv_error("points.csv", &e))?;
@@ -258,7 +266,8 @@ fn read_points(text: &str, table: &mut SampleTable) -> Result<(), DatasetError> 
         };
         let p = &mut table.pending[slot];
         if p.error.is_none() {
-            if let Err(e) = p.add_point(&cells, line) {
+            let seg = segment.map(|c| rec.get(c).unwrap_or(""));
+            if let Err(e) = p.add_point(seg, &cells, line) {
                 p.error = Some(e);
             }
         }
@@ -269,7 +278,7 @@ fn read_points(text: &str, table: &mut SampleTable) -> Result<(), DatasetError> 
             line,
             message: format!("id {id:?} is not listed in samples.csv"),
         }),
-        None => Ok(()),
+        None => Ok(segment.is_some()),
     }
 }
 
@@ -295,7 +304,26 @@ fn coordinates(xyz: [&str; 3], line: u64) -> Result<Option<Point3>, String> {
 
 impl Pending {
     /// Adds the point row `cells` (`id,path,point,x,y,z`) of `line`, or says what is wrong.
-    fn add_point(&mut self, cells: &[&str; 6], line: u64) -> Result<(), String> {
+    fn add_point(
+        &mut self,
+        segment: Option<&str>,
+        cells: &[&str; 6],
+        line: u64,
+    ) -> Result<(), String> {
+        let segment = match segment {
+            None => 0,
+            Some(s) => match s.parse::<usize>() {
+                Ok(k) if k < super::MAX_SEGMENTS => k,
+                _ => {
+                    return Err(format!(
+                        "points.csv line {line}: segment is {s:?}; it must be a segment number \
+                         0, 1, … (base first, fewer than {})",
+                        super::MAX_SEGMENTS
+                    ))
+                }
+            },
+        };
+        let part = self.parts.entry(segment).or_default();
         let path = match cells[1] {
             "backbone" => None,
             s => match s.parse::<usize>() {
@@ -313,27 +341,31 @@ impl Pending {
         };
         let value = coordinates([cells[3], cells[4], cells[5]], line)?;
         let target = match path {
-            Some(k) => self.paths.entry(k).or_default(),
-            None => &mut self.backbone,
+            Some(k) => part.paths.entry(k).or_default(),
+            None => &mut part.backbone,
         };
         if target.insert(point, value).is_some() {
             return Err(format!(
-                "points.csv line {line}: a second row for path {}, point {point}",
+                "points.csv line {line}: a second row for {}path {}, point {point}",
+                if self.parts.len() > 1 || segment > 0 {
+                    format!("segment {segment}, ")
+                } else {
+                    String::new()
+                },
                 cells[1]
             ));
         }
         Ok(())
     }
 
-    /// Pass 3: the sample with its paths (absent rows are missing markers) and backbone, or why
-    /// it is rejected.
-    fn assemble(self) -> Result<Sample, RejectedSample> {
+    /// Pass 3: the sample with its paths (absent rows are missing markers) and backbone — per
+    /// segment for a robot (`robot`: the file has a `segment` column) — or why it is rejected.
+    fn assemble(self, robot: bool) -> Result<Sample, RejectedSample> {
         let Pending {
             index,
             mut sample,
             error,
-            paths,
-            backbone,
+            parts,
         } = self;
         let id = sample.id.clone();
         let reject = |reason: String| RejectedSample {
@@ -344,32 +376,70 @@ impl Pending {
         if let Some(e) = error {
             return Err(reject(e));
         }
-        if paths.is_empty() && backbone.is_empty() {
+        if parts.is_empty() {
             return Err(reject("points.csv has no points for this sample".into()));
         }
+        if !robot {
+            let part = parts.into_values().next().unwrap_or_default();
+            let (paths, backbone) = part.assemble().map_err(reject)?;
+            check_geometry(&paths, &backbone).map_err(reject)?;
+            sample.paths = paths;
+            sample.backbone = backbone;
+            return Ok(sample);
+        }
+        let count = parts.keys().next_back().map_or(0, |&k| k + 1);
+        if let Some(k) = (0..count).find(|k| !parts.contains_key(k)) {
+            return Err(reject(format!(
+                "points.csv has rows for segment {} but none for segment {k}; segments are \
+                 numbered 0, 1, … base first, without gaps",
+                count - 1
+            )));
+        }
+        for (k, part) in parts.into_values().enumerate() {
+            let at = |e: String| reject(format!("segment {k}: {e}"));
+            let (paths, backbone) = part.assemble().map_err(at)?;
+            check_geometry(&paths, &backbone).map_err(at)?;
+            sample.segments.push(super::Segment {
+                paths,
+                backbone,
+                ..Default::default()
+            });
+        }
+        Ok(sample)
+    }
+}
+
+/// The paths and the backbone of a part's rows.
+type Geometry = (Vec<Vec<Option<Point3>>>, Option<Vec<Point3>>);
+
+impl Part {
+    /// The part's paths (absent rows are missing markers) and backbone, or why they are unusable.
+    fn assemble(self) -> Result<Geometry, String> {
+        let Part { paths, backbone } = self;
         let n = paths
             .values()
             .filter_map(|m| m.keys().next_back())
             .max()
             .map_or(0, |&m| m + 1);
         let k = paths.keys().next_back().map_or(0, |&m| m + 1);
-        sample.paths = (0..k)
+        let paths = (0..k)
             .map(|kk| {
                 (0..n)
                     .map(|i| paths.get(&kk).and_then(|m| m.get(&i)).copied().flatten())
                     .collect()
             })
             .collect();
-        if !backbone.is_empty() {
+        let backbone = if backbone.is_empty() {
+            None
+        } else {
             if backbone.values().next_back().is_some_and(Option::is_none) {
-                return Err(reject(
+                return Err(
                     "the backbone's tip point is a missing marker; the tip is needed".into(),
-                ));
+                );
             }
             // Interior missing backbone markers are left out of the backbone.
-            sample.backbone = Some(backbone.values().filter_map(|v| *v).collect());
-        }
-        check_geometry(&sample.paths, &sample.backbone).map_err(reject)?;
-        Ok(sample)
+            Some(backbone.values().filter_map(|v| *v).collect())
+        };
+        Ok((paths, backbone))
     }
 }
