@@ -299,6 +299,9 @@ fn point(v: &Value, field: &str) -> Result<Point3, String> {
     Ok(Point3::new(c[0], c[1], c[2]))
 }
 
+/// A sample's (or segment's) paths and backbone, borrowed.
+type GeometryRef<'a> = (&'a [Vec<Option<Point3>>], Option<&'a [Point3]>);
+
 /// The largest coordinate magnitude accepted `[m]`: no actuator is a kilometre long, and far
 /// larger numbers overflow the geometry (squared lengths) into ∞.
 pub const MAX_COORDINATE: f64 = 1e3;
@@ -898,7 +901,7 @@ impl Dataset {
             let g = s.gravity;
             let _ = writeln!(samples, ",{},{},{}", g.x, g.y, g.z);
             let one = [(s.paths.as_slice(), s.backbone.as_deref())];
-            let parts: Vec<(&[Vec<Option<Point3>>], Option<&[Point3]>)> = if robot {
+            let parts: Vec<GeometryRef> = if robot {
                 s.segments
                     .iter()
                     .map(|g| (g.paths.as_slice(), g.backbone.as_deref()))
