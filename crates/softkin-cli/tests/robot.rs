@@ -140,10 +140,36 @@ fn a_simulated_robot_is_fitted_chained_and_rebuilt_by_fk() {
     assert!(o.status.success(), "{:?}", text(&o));
     let points = std::fs::read_to_string(d.join("csv/points.csv")).unwrap();
     assert!(points.starts_with("id,segment,path,point,x,y,z\n"));
-    let o = softkin(&["fit", "csv", "--model", "hermite", "-o", "csv.fits.json"], d);
+    let o = softkin(
+        &["fit", "csv", "--model", "hermite", "-o", "csv.fits.json"],
+        d,
+    );
     assert!(o.status.success(), "{:?}", text(&o));
     let from_csv = read(d, "csv.fits.json");
-    assert_eq!(from_csv["samples"][2]["chain"], hermite["samples"][2]["chain"]);
+    assert_eq!(
+        from_csv["samples"][2]["chain"],
+        hermite["samples"][2]["chain"]
+    );
+    // And the NPZ form.
+    let o = softkin(&["convert", "arm.json", "arm.npz"], d);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = softkin(
+        &[
+            "fit",
+            "arm.npz",
+            "--model",
+            "hermite",
+            "-o",
+            "npz.fits.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let from_npz = read(d, "npz.fits.json");
+    assert_eq!(
+        from_npz["samples"][1]["chain"],
+        hermite["samples"][1]["chain"]
+    );
     // A mix: one fits file per segment.
     let o = softkin(
         &[

@@ -622,8 +622,37 @@ fn robot_samples_round_trip_and_refuse_one_actuator_use() {
     // One-actuator stages say what the sample is instead of fitting nothing.
     let e = fit_sample(&s, Model::Pcc, &FitOptions::default()).unwrap_err();
     assert!(e.to_string().contains("robot of 2 segment(s)"), "{e}");
-    // The CSV pair holds robots with a segment column (frames aside); NPZ says it cannot.
-    assert!(d.to_npz_bytes().unwrap_err().contains("robot sample"));
+    // NPZ holds robots of one shape: segment_paths (N, S, k, n, 3) and friends.
+    let e = d.to_npz_bytes().unwrap_err();
+    assert!(
+        e.contains("differs from sample 0 in a segment's paths, points or backbone"),
+        "{e}"
+    );
+    let mut same = d.clone();
+    same.samples[0].segments[0].backbone = None;
+    let back = Dataset::from_npz_bytes(&same.to_npz_bytes().unwrap()).unwrap();
+    assert!(back.rejected.is_empty(), "{:?}", back.rejected);
+    let (a, b) = (&same.samples[0], &back.dataset.samples[0]);
+    assert_eq!(a.segments[1].paths, b.segments[1].paths);
+    assert_eq!(a.pressure, b.pressure);
+    assert!(b.segments[0].base_frame.is_none());
+    let (fa, fb) = (
+        a.segments[1].base_frame.unwrap(),
+        b.segments[1].base_frame.unwrap(),
+    );
+    assert!((fa.translation.vector - fb.translation.vector).norm() < 1e-15);
+    // A bad value in a segment rejects the sample, naming the array and its place.
+    let mut bad = same.clone();
+    bad.samples[0].segments[1].paths[0][2] = Some(Point3::new(f64::NAN, 0.0, 0.0));
+    let back = Dataset::from_npz_bytes(&bad.to_npz_bytes().unwrap()).unwrap();
+    assert!(
+        back.rejected[0]
+            .reason
+            .starts_with("segment_paths[0][1][0][2][0] is NaN while the point's other"),
+        "{:?}",
+        back.rejected
+    );
+    // The CSV pair holds robots with a segment column (frames aside).
     let e = d.to_csv_strings().unwrap_err();
     assert!(e.contains("segment 1 has a tip_frame or base_frame"), "{e}");
     let mut plain = d.clone();

@@ -405,6 +405,58 @@ struct Columns<'a> {
     pressure: Option<Floats<'a>>,
     inputs: Option<Floats<'a>>,
     gravity: Option<Floats<'a>>,
+    /// Robot samples: `segment_paths` (N, S, k, n, 3), `segment_backbone` (N, S, n, 3),
+    /// `segment_tip_frame` and `segment_base_frame` (N, S, 16).
+    segment_paths: Option<Floats<'a>>,
+    segment_backbone: Option<Floats<'a>>,
+    segment_tip_frame: Option<Floats<'a>>,
+    segment_base_frame: Option<Floats<'a>>,
+}
+
+/// Paths of one block `(k, n, 3)` (a point NaN in all three coordinates is a missing marker),
+/// `name(k, j)` naming a point.
+fn paths_block(
+    shape: &[usize],
+    data: &[f64],
+    name: impl Fn(usize, usize) -> String,
+) -> Result<Vec<Vec<Option<Point3>>>, String> {
+    let n = shape[1];
+    (0..shape[0])
+        .map(|k| {
+            (0..n)
+                .map(|j| {
+                    let at = 3 * (k * n + j);
+                    point(&data[at..at + 3], || name(k, j), true)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// A backbone block `(n, 3)`; `None` when it is all NaN (none given).
+fn backbone_block(
+    data: &[f64],
+    name: impl Fn(usize) -> String,
+) -> Result<Option<Vec<Point3>>, String> {
+    if data.iter().all(|x| x.is_nan()) {
+        return Ok(None);
+    }
+    data.chunks_exact(3)
+        .enumerate()
+        .map(|(j, c)| point(c, || name(j), false).map(|p| p.expect("no missing points")))
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
+/// A frame block (16 numbers, column-major); `None` when it is all NaN.
+fn frame_block(m: &[f64], name: &str) -> Result<Option<Frame>, String> {
+    if m.iter().all(|x| x.is_nan()) {
+        return Ok(None);
+    }
+    let m: [f64; 16] = m.try_into().expect("16 numbers");
+    frame_from_column_major(&m).map(Some).ok_or_else(|| {
+        format!("{name} is not a rigid transform: its rotation block must be orthonormal with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)")
+    })
 }
 
 impl<'a> Columns<'a> {
@@ -437,13 +489,134 @@ impl<'a> Columns<'a> {
             )?,
             inputs: floats(arrays, "inputs", &[nn, None], "(N, c): one value per input")?,
             gravity: floats(arrays, "gravity", &[nn, Some(3)], "(N, 3), m/s²")?,
+            segment_paths: floats(
+                arrays,
+                "segment_paths",
+                &[nn, None, None, None, Some(3)],
+                "(N, S, k, n, 3): S segments' k paths of n points",
+            )?,
+            segment_backbone: floats(
+                arrays,
+                "segment_backbone",
+                &[nn, None, None, Some(3)],
+                "(N, S, n, 3): S segments' backbones",
+            )?,
+            segment_tip_frame: floats(
+                arrays,
+                "segment_tip_frame",
+                &[nn, None, Some(16)],
+                "(N, S, 16), column-major 4×4 frames",
+            )?,
+            segment_base_frame: floats(
+                arrays,
+                "segment_base_frame",
+                &[nn, None, Some(16)],
+                "(N, S, 16), column-major 4×4 frames",
+            )?,
         };
-        if columns.paths.is_none() && columns.backbone.is_none() {
+        let robot = [
+            ("segment_paths", columns.segment_paths),
+            ("segment_backbone", columns.segment_backbone),
+            ("segment_tip_frame", columns.segment_tip_frame),
+            ("segment_base_frame", columns.segment_base_frame),
+        ];
+        let segments: Vec<(&str, usize)> = robot
+            .iter()
+            .filter_map(|(name, a)| a.map(|(shape, _)| (*name, shape[1])))
+            .collect();
+        if let Some((name, count)) = segments.iter().find(|(_, s)| *s != segments[0].1) {
+            return Err(err(format!(
+                "{name} has {count} segments but {} has {}; every segment_* array needs the same S",
+                segments[0].0, segments[0].1
+            )));
+        }
+        if segments
+            .iter()
+            .any(|(_, s)| *s == 0 || *s > super::MAX_SEGMENTS)
+        {
+            return Err(err(format!(
+                "the segment_* arrays have {} segments; a robot has 1 to {}",
+                segments[0].1,
+                super::MAX_SEGMENTS
+            )));
+        }
+        if !segments.is_empty() {
+            if let Some(one) = [
+                ("paths", columns.paths.is_some()),
+                ("backbone", columns.backbone.is_some()),
+                ("tip_frame", columns.tip_frame.is_some()),
+            ]
+            .iter()
+            .find(|(_, present)| *present)
+            {
+                return Err(err(format!(
+                    "the file has both segment_* arrays (robot samples) and {} (one actuator's); \
+                     one file holds one kind",
+                    one.0
+                )));
+            }
+            if columns.segment_paths.is_none() && columns.segment_backbone.is_none() {
+                return Err(err(
+                    "the robot's file has neither segment_paths (N, S, k, n, 3) nor \
+                     segment_backbone (N, S, n, 3)"
+                        .into(),
+                ));
+            }
+        } else if columns.paths.is_none() && columns.backbone.is_none() {
             return Err(err(
                 "the NPZ file has neither paths (N, k, n, 3) nor backbone (N, n, 3)".into(),
             ));
         }
         Ok(columns)
+    }
+
+    /// Sample `i`'s segments (robot files), each checked, naming `segment_…[i][g]`.
+    fn segments(&self, i: usize) -> Result<Vec<super::Segment>, String> {
+        let count = [
+            self.segment_paths,
+            self.segment_backbone,
+            self.segment_tip_frame,
+            self.segment_base_frame,
+        ]
+        .iter()
+        .find_map(|a| a.map(|(shape, _)| shape[1]))
+        .unwrap_or(0);
+        // Block g of row i of a per-segment array.
+        let block = |a: Option<Floats<'a>>, g: usize| {
+            row(a, i).map(|(shape, data)| {
+                let w: usize = shape[1..].iter().product();
+                (&shape[1..], &data[g * w..(g + 1) * w])
+            })
+        };
+        (0..count)
+            .map(|g| {
+                let paths = match block(self.segment_paths, g) {
+                    Some((shape, data)) => paths_block(shape, data, |k, j| {
+                        format!("segment_paths[{i}][{g}][{k}][{j}]")
+                    })?,
+                    None => Vec::new(),
+                };
+                let backbone = match block(self.segment_backbone, g) {
+                    Some((_, data)) => {
+                        backbone_block(data, |j| format!("segment_backbone[{i}][{g}][{j}]"))?
+                    }
+                    None => None,
+                };
+                let frame = |a, name: &str| match block(a, g) {
+                    Some((_, m)) => frame_block(m, &format!("{name}[{i}][{g}]")),
+                    None => Ok(None),
+                };
+                let segment = super::Segment {
+                    tip_frame: frame(self.segment_tip_frame, "segment_tip_frame")?,
+                    base_frame: frame(self.segment_base_frame, "segment_base_frame")?,
+                    paths,
+                    backbone,
+                };
+                check_geometry(&segment.paths, &segment.backbone)
+                    .map_err(|e| format!("segment {g}: {e}"))?;
+                Ok(segment)
+            })
+            .collect()
     }
 
     /// Sample `i`'s surface paths (a point NaN in all three coordinates is a missing marker).
@@ -519,6 +692,7 @@ impl<'a> Columns<'a> {
         s.paths = self.paths(i)?;
         s.backbone = self.backbone(i)?;
         s.tip_frame = self.tip_frame(i)?;
+        s.segments = self.segments(i)?;
         s.pressure = Self::numbers(self.pressure, "pressure", i)?;
         s.inputs = Self::numbers(self.inputs, "inputs", i)?;
         if let Some((_, g)) = row(self.gravity, i) {
@@ -528,7 +702,9 @@ impl<'a> Columns<'a> {
                     .coords,
             );
         }
-        check_geometry(&s.paths, &s.backbone)?;
+        if !s.is_robot() {
+            check_geometry(&s.paths, &s.backbone)?;
+        }
         Ok(s)
     }
 }
@@ -547,11 +723,6 @@ impl Dataset {
         let n_samples = ids.len();
         if n_samples == 0 {
             return Err(DatasetError::Empty);
-        }
-        if arrays.contains_key("segment_paths") {
-            return Err(err(
-                "segment_paths (robot samples) are not read by this softkin yet; use one actuator's paths".into(),
-            ));
         }
         let columns = Columns::new(&arrays, n_samples)?;
         let source = source(&arrays)?;
@@ -593,7 +764,10 @@ impl Dataset {
     /// The dataset in the NumPy form (`.npz`, uncompressed as `np.savez` writes it).
     ///
     /// One file holds samples of one shape only: every sample needs the same number of paths
-    /// and points, and a backbone, `tip_frame`, pressures or inputs in all samples or in none.
+    /// and points, and a backbone, `tip_frame`, pressures or inputs in all samples or in none;
+    /// robot samples (all or none) the same segment count, and every segment the same paths,
+    /// points and backbone (`segment_paths` (N, S, k, n, 3), `segment_backbone` (N, S, n, 3),
+    /// `segment_tip_frame` and `segment_base_frame` (N, S, 16), NaN rows where absent).
     /// Otherwise the error names the first sample that differs (such datasets stay in JSON).
     pub fn to_npz_bytes(&self) -> Result<Vec<u8>, String> {
         let s = &self.samples;
@@ -611,12 +785,38 @@ impl Dataset {
                 None => Ok(want),
             }
         };
-        if let Some(i) = s.iter().position(Sample::is_robot) {
+        let robot = first.is_some_and(Sample::is_robot);
+        if let Some(i) = s.iter().position(|x| x.is_robot() != robot) {
             return Err(format!(
-                "sample {i} ({:?}) is a robot sample; the NPZ form holds one actuator's samples only (use JSON)",
-                s[i].id
+                "sample {i} ({:?}) is {} where sample 0 is {}; an NPZ file holds one kind (use JSON)",
+                s[i].id,
+                if robot { "one actuator's" } else { "a robot's" },
+                if robot { "a robot's" } else { "one actuator's" },
             ));
         }
+        // Robot samples: every segment of every sample of one shape.
+        let segs = same("its number of segments", &|x| x.segments.len())?;
+        let in_segments = |f: &dyn Fn(&super::Segment) -> usize| -> Result<usize, String> {
+            let want = first.and_then(|x| x.segments.first()).map_or(0, f);
+            match s
+                .iter()
+                .position(|x| x.segments.iter().any(|g| f(g) != want))
+            {
+                Some(i) => Err(differs("a segment's paths, points or backbone", i)),
+                None => Ok(want),
+            }
+        };
+        let sk = in_segments(&|g| g.paths.len())?;
+        let sn = in_segments(&|g| g.paths.first().map_or(0, Vec::len))?;
+        let snb = in_segments(&|g| g.backbone.as_ref().map_or(0, |b| b.len() + 1))?;
+        let seg_tip = s
+            .iter()
+            .flat_map(|x| &x.segments)
+            .any(|g| g.tip_frame.is_some());
+        let seg_base = s
+            .iter()
+            .flat_map(|x| &x.segments)
+            .any(|g| g.base_frame.is_some());
         let k = same("its number of paths", &|x| x.paths.len())?;
         let n = same("its points per path", &|x| {
             x.paths.first().map_or(0, Vec::len)
@@ -652,6 +852,37 @@ impl Dataset {
                 .iter()
                 .flat_map(|x| frame_to_column_major(&x.tip_frame.expect("checked")));
             files.push(("tip_frame", npy_f64(&[big, 16], data)));
+        }
+        let all_segments = || s.iter().flat_map(|x| &x.segments);
+        if sk > 0 {
+            let data = all_segments().flat_map(|g| {
+                g.paths.iter().flatten().flat_map(|p| match p {
+                    Some(p) => [p.x, p.y, p.z],
+                    None => [f64::NAN; 3],
+                })
+            });
+            files.push(("segment_paths", npy_f64(&[big, segs, sk, sn, 3], data)));
+        }
+        if snb > 0 {
+            let data = all_segments()
+                .flat_map(|g| g.backbone.iter().flatten().flat_map(|p| [p.x, p.y, p.z]));
+            files.push(("segment_backbone", npy_f64(&[big, segs, snb - 1, 3], data)));
+        }
+        let frames = |f: fn(&super::Segment) -> Option<Frame>| {
+            all_segments()
+                .flat_map(move |g| f(g).map_or([f64::NAN; 16], |t| frame_to_column_major(&t)))
+        };
+        if seg_tip {
+            files.push((
+                "segment_tip_frame",
+                npy_f64(&[big, segs, 16], frames(|g| g.tip_frame)),
+            ));
+        }
+        if seg_base {
+            files.push((
+                "segment_base_frame",
+                npy_f64(&[big, segs, 16], frames(|g| g.base_frame)),
+            ));
         }
         if c > 0 {
             let data = s.iter().flat_map(|x| x.pressure.iter().copied());
