@@ -695,7 +695,24 @@ pub fn fit_sample(
         let tip = rmf(&h, &[1.0], options.frame_steps)[0];
         let deviations = report.nearest.iter().map(|n| n.distance).collect();
         let e = Evaluation::from_deviations(deviations, &tip, &backbone, &reference);
+        if report.fold_free {
+            warnings.push(format!(
+                "the unbounded fit ran away (a spline more than 3× as long as the backbone, \
+                 folding back onto it: a nearly straight shape, where the deviation hardly \
+                 depends on the scales); refitted with m0, m1 ≤ 3× the backbone's length \
+                 (m0 = {:.3e} m, m1 = {:.3e} m)",
+                h.m0(),
+                h.m1()
+            ));
+        }
         match report.termination {
+            TerminationReason::AtScaleBound
+                if report.fold_free && h.m0().max(h.m1()) >= 2.999 * length =>
+            {
+                warnings.push(
+                    "a tangent scale is at the refit's bound of 3× the backbone's length".into(),
+                )
+            }
             TerminationReason::AtScaleBound => warnings.push(format!(
                 "a tangent scale is at its bound (m0 = {:.3e} m, m1 = {:.3e} m, e^±8 of the \
                  backbone's length): the shape wants a corner or a loop a cubic cannot give",

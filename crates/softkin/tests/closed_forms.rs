@@ -655,8 +655,9 @@ fn fits_record_why_they_stopped_and_warn_of_broken_conventions() {
         fit.warnings
     );
 
-    // A hairpin (up 50 mm, a 2 mm wide turn, back down): a cubic wants a tangent scale beyond
-    // its bound, and the fit says so.
+    // A hairpin (up 50 mm, a 2 mm wide turn, back down): a cubic wants a loop far longer than
+    // the backbone (the unbounded fit runs away); refitted within m ≤ 3ℓ it ends at that bound,
+    // and the fit says both.
     let mut hairpin: Vec<Point3> = (0..=25)
         .map(|i| Point3::new(0.0, 0.0, 0.002 * i as f64))
         .collect();
@@ -670,16 +671,21 @@ fn fits_record_why_they_stopped_and_warn_of_broken_conventions() {
     assert!(!fit.converged);
     assert_eq!(
         fit.termination,
-        TerminationReason::TooLong,
+        TerminationReason::AtScaleBound,
         "{:?}",
         fit.params
     );
-    assert_eq!(fit.warnings.len(), 1, "{:?}", fit.warnings);
+    assert_eq!(fit.warnings.len(), 2, "{:?}", fit.warnings);
     assert!(
-        fit.warnings[0].contains("more than 3× as long"),
+        fit.warnings[0].contains("the unbounded fit ran away")
+            && fit.warnings[1].contains("at the refit's bound of 3×"),
         "{:?}",
         fit.warnings
     );
+    let softkin::Params::Hermite { m0, m1, .. } = fit.params else {
+        panic!()
+    };
+    assert!(m0.max(m1) <= 3.0 * 0.0988 + 1e-3, "m0 {m0} m1 {m1}");
 
     // A right-angled corner just before the tip: a short tip tangent scale, still a minimum.
     let mut corner: Vec<Point3> = (0..=20)

@@ -722,3 +722,41 @@ fn bad_robot_samples_are_rejected_naming_the_segment() {
         );
     }
 }
+
+/// A nearly straight segment of a hanging robot (0.1 mm of bending on 103 mm): the deviation
+/// hardly depends on the spline's scales there, and the unbounded fit ran away to a spline that
+/// overshoots the tip and folds back onto the line (m0 = 61 m, m1 = 306 m; its frames then turned
+/// a chain built on it by 7.7 mm). The fit is redone within the fold-free box m ≤ 3ℓ and says so.
+#[test]
+fn a_nearly_straight_backbone_is_refitted_without_folding() {
+    let loaded =
+        Dataset::from_json_str(&String::from_utf8(data("near-straight-segment.json")).unwrap())
+            .unwrap();
+    let sample = &loaded.dataset.samples[0];
+    let fit = fit_sample(sample, Model::Hermite, &FitOptions::default()).unwrap();
+    assert!(
+        fit.warnings
+            .iter()
+            .any(|w| w.contains("refitted with m0, m1 ≤ 3×")),
+        "{:?}",
+        fit.warnings
+    );
+    let (backbone, _) = sample.condense().unwrap();
+    let length = backbone.length();
+    let softkin::Params::Hermite { m0, m1, .. } = fit.params else {
+        panic!()
+    };
+    assert!(m0 <= 3.0 * length && m1 <= 3.0 * length, "m0 {m0} m1 {m1}");
+    let config = fit.params.configuration().unwrap();
+    // A spline about as long as the backbone, close to it, ending on it with its tangent.
+    let arclen = softkin::Curve::arclen(&config, 1e-12);
+    assert!((arclen / length - 1.0).abs() < 1e-3, "{arclen} vs {length}");
+    assert!(fit.mean_deviation < 2e-5, "{:e}", fit.mean_deviation);
+    assert!(fit.tip_position_error < 1e-12 && fit.tip_error_deg.tangent < 1e-9);
+    // Its tip frame is the reference's to the data's own noise, not turned by a loop.
+    assert!(
+        fit.tip_error_deg.normal.unwrap() < 0.05,
+        "{:?}",
+        fit.tip_error_deg
+    );
+}

@@ -79,7 +79,10 @@
 //!   the other scale is still minimised with the first held at its bound, so the result is the
 //!   minimum over the bounded scales (and as reproducible as a converged one);
 //! - [`TooLong`](TerminationReason::TooLong): the fitted spline is more than 3ℓ long, running
-//!   away between the points;
+//!   away between the points. Such a fit is first redone with the scales bounded by 3ℓ, where a
+//!   cubic on a straight chord cannot fold back on itself ([`ScaleFitReport::fold_free`]; on a
+//!   nearly straight backbone the deviation hardly depends on the scales, and the unbounded fit
+//!   can wander off to m = 300ℓ); only if that refit is too long as well does the fit end so;
 //! - [`MaxIterations`](TerminationReason::MaxIterations) after 100 evaluations, and
 //!   [`SingularHessian`](TerminationReason::SingularHessian).
 //!
@@ -112,7 +115,14 @@ pub struct ScaleFitReport {
     /// The nearest point of the fitted spline to each backbone point, accurate to the fit's
     /// accuracy: the deviations of the result.
     pub nearest: Vec<Nearest>,
+    /// Whether the scales were refitted within the fold-free box m0, m1 ≤ 3ℓ because the
+    /// unbounded fit ran away ([`TerminationReason::TooLong`]); a scale at 3ℓ then ends
+    /// [`TerminationReason::AtScaleBound`].
+    pub fold_free: bool,
 }
+
+/// The upper bound of the log-scales in the fold-free refit: m ≤ 3ℓ.
+const FOLD_FREE_MU: f64 = 1.098_612_288_668_109_8; // ln 3
 
 impl HermiteSpline {
     /// The spline through the backbone's tip with tip tangent `tip_tangent` whose scales
@@ -158,19 +168,38 @@ impl HermiteSpline {
                 "the backbone's tip lies at the base".into(),
             ));
         }
-        let mut problem = ScaleProblem::new(backbone, tip, tip_tangent, length, accuracy);
-        let mut termination = problem.minimise(objective);
-        // A scale at its bound (e^±8 of the length): the optimum lies beyond any sane
-        // actuator (an L-shaped backbone wants m1 → 0, say).
-        if problem.mu.amax() >= MU_BOUND {
-            termination = TerminationReason::AtScaleBound;
-        }
-        let spline = problem.spline(&problem.mu);
-        // The distances only see the curve near the backbone points; a spline that runs far
-        // away between them (a backbone that does not start at the clamped base, say) is not a
-        // converged fit of this actuator.
-        if spline.arclen(1e-9 * length) > 3.0 * length {
-            termination = TerminationReason::TooLong;
+        let solve = |mu_max: f64| {
+            let mut problem = ScaleProblem::new(backbone, tip, tip_tangent, length, accuracy);
+            problem.mu_max = mu_max;
+            let mut termination = problem.minimise(objective);
+            // A scale at its bound (e^±8 of the length, or the fold-free 3ℓ): the optimum lies
+            // beyond any sane actuator (an L-shaped backbone wants m1 → 0, say).
+            if problem.at_bound() {
+                termination = TerminationReason::AtScaleBound;
+            }
+            let spline = problem.spline(&problem.mu);
+            // The distances only see the curve near the backbone points; a spline that runs
+            // far away between them (a backbone that does not start at the clamped base, say)
+            // is not a converged fit of this actuator.
+            if spline.arclen(1e-9 * length) > 3.0 * length {
+                termination = TerminationReason::TooLong;
+            }
+            (problem, spline, termination)
+        };
+        let (mut problem, mut spline, mut termination) = solve(MU_BOUND);
+        let mut fold_free = false;
+        if termination == TerminationReason::TooLong {
+            // On a nearly straight backbone the deviation hardly depends on the scales, and the
+            // solver can wander to a spline that runs out past the tip and folds back onto the
+            // line (the points still on it). Within m0, m1 ≤ 3ℓ a cubic on a straight chord
+            // cannot fold (its speed at u is ≥ 3ℓ(1 − u)² or alike): the fit is redone there.
+            let (again, s, t) = solve(FOLD_FREE_MU);
+            if t != TerminationReason::TooLong {
+                let spent = problem.evaluations;
+                (problem, spline, termination) = (again, s, t);
+                problem.evaluations += spent;
+                fold_free = true;
+            }
         }
         let converged = termination.is_converged();
         if !spline.m0().is_finite() || !spline.m1().is_finite() {
@@ -196,6 +225,7 @@ impl HermiteSpline {
                 converged,
                 termination,
                 nearest,
+                fold_free,
             },
         ))
     }

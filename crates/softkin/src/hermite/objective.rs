@@ -60,6 +60,8 @@ pub(super) struct ScaleProblem {
     pub(super) trial: Results,
     /// Objective evaluations (with gradient and Hessian) so far.
     pub(super) evaluations: usize,
+    /// The upper bound of the log-scales μ (the lower one is −[`MU_BOUND`](super::solver::MU_BOUND)).
+    pub(super) mu_max: f64,
     /// Scratch: the points modelled near their kinks in the current step.
     pub(super) kinks: Vec<(usize, Kink)>,
     /// The points, one array per coordinate.
@@ -100,6 +102,7 @@ impl ScaleProblem {
             kink_columns: KinkColumns::default(),
             current,
             evaluations: 0,
+            mu_max: super::solver::MU_BOUND,
         }
     }
 

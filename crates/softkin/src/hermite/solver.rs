@@ -52,7 +52,7 @@ impl ScaleProblem {
             .max(f64::MIN_POSITIVE);
         // A scale at its bound whose gradient points outward stays there: the step and its
         // convergence test are those of the other scale alone.
-        let held = held_at_bound(&self.mu, &here.g);
+        let held = held_at_bound(&self.mu, &here.g, self.mu_max);
         let (g, h) = reduce(&here.g, &here.h, held, scale);
         // Levenberg–Marquardt damping only where H is not positive definite.
         let shift = definite_shift(&h, scale);
@@ -173,10 +173,10 @@ impl ScaleProblem {
                 return TerminationReason::Converged;
             }
             let predicted = proposal.predicted;
-            let mu_trial = (self.mu + proposal.step).map(|v| v.clamp(-MU_BOUND, MU_BOUND));
+            let mu_trial = (self.mu + proposal.step).map(|v| v.clamp(-MU_BOUND, self.mu_max));
             if mu_trial == self.mu {
                 // Held at the scales' bound, or a step below the resolution of μ.
-                return if self.mu.amax() >= MU_BOUND {
+                return if self.at_bound() {
                     TerminationReason::AtScaleBound
                 } else {
                     TerminationReason::Converged
@@ -223,10 +223,17 @@ impl ScaleProblem {
     }
 }
 
-/// Which log-scales sit at their bound ±[`MU_BOUND`] with the gradient `g` pushing them
-/// further out (a descent step would leave the box there).
-fn held_at_bound(mu: &Vector2<f64>, g: &Vector2<f64>) -> [bool; 2] {
-    [0, 1].map(|i| (mu[i] <= -MU_BOUND && g[i] > 0.0) || (mu[i] >= MU_BOUND && g[i] < 0.0))
+impl ScaleProblem {
+    /// Whether a log-scale sits at a bound of its box [−[`MU_BOUND`], `mu_max`].
+    pub(super) fn at_bound(&self) -> bool {
+        self.mu.iter().any(|&m| m <= -MU_BOUND || m >= self.mu_max)
+    }
+}
+
+/// Which log-scales sit at a bound of their box [−[`MU_BOUND`], `mu_max`] with the gradient `g`
+/// pushing them further out (a descent step would leave the box there).
+fn held_at_bound(mu: &Vector2<f64>, g: &Vector2<f64>, mu_max: f64) -> [bool; 2] {
+    [0, 1].map(|i| (mu[i] <= -MU_BOUND && g[i] > 0.0) || (mu[i] >= mu_max && g[i] < 0.0))
 }
 
 /// The expansion `g`, `h` with the `held` coordinates removed: no gradient, no coupling, and
