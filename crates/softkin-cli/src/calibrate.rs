@@ -229,6 +229,7 @@ fn read_fea(path: &Path) -> Result<(String, softkin::Dataset)> {
     if let Some(r) = loaded.rejected.first() {
         bail!("{name}: {r}; calibrate on a dataset whose every sample is valid");
     }
+    crate::files::refuse_robots(path, &loaded.dataset, "calibrate")?;
     Ok((hash, loaded.dataset))
 }
 

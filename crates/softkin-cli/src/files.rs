@@ -104,7 +104,24 @@ pub fn write_dataset(path: &Path, dataset: &Dataset) -> Result<()> {
         write_atomic(&dir.join("points.csv"), &points)?;
         return write_atomic(&samples_path, &samples);
     }
+    dataset.check_kinds().map_err(refuse)?;
     write_atomic(path, &dataset.to_json_string())
+}
+
+/// Refuses a dataset of robot samples for a command that takes one actuator's (`what` says
+/// what the command does).
+pub fn refuse_robots(path: &Path, dataset: &softkin::Dataset, what: &str) -> Result<()> {
+    if let Some(s) = dataset.samples.iter().find(|s| s.is_robot()) {
+        anyhow::bail!(
+            "{} holds robot samples (sample {:?} has {} segments): {what} takes one actuator's \
+             samples; a robot is fitted with `softkin fit` and rebuilt with `softkin fk` \
+             (docs/robot.md; learning a robot is not built yet)",
+            path.display(),
+            s.id,
+            s.segments.len()
+        );
+    }
+    Ok(())
 }
 
 /// Write `contents` to `path` atomically ([`softkin::files::write_atomic`]: an existing file is

@@ -76,7 +76,8 @@ fn chain(parts: &[Part], measured_bases: bool) -> Result<Chain> {
             if measured_bases {
                 // The mounting that puts segment k on its measured base from the fitted tip
                 // of segment k − 1 on its own.
-                let tip = softkin::segment_frame(&parts[k - 1].config, 1.0, 1 << 12);
+                let tip =
+                    softkin::segment_frame(&parts[k - 1].config, 1.0, softkin::CHAIN_FRAME_STEPS);
                 (parts[k - 1].base * tip).inverse() * parts[k].base
             } else {
                 parts[k].mounting.unwrap_or_else(Frame::identity)

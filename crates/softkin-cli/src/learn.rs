@@ -95,6 +95,7 @@ pub fn train_model(
 
 pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     let loaded = read_dataset(&a.dataset)?;
+    crate::files::refuse_robots(&a.dataset, &loaded.dataset, "train")?;
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");
     }
@@ -417,6 +418,7 @@ fn warn_overlap(model: &TrainedModel, dataset: &softkin::Dataset) {
 pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
     let model = load(&a.model, a.representation)?;
     let loaded = read_dataset(&a.dataset)?;
+    crate::files::refuse_robots(&a.dataset, &loaded.dataset, "evaluate")?;
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");
     }

@@ -200,6 +200,15 @@ pub fn error_series(fits: &[std::path::PathBuf]) -> Result<Vec<ErrorSeries>> {
     let mut series = Vec::new();
     for f in fits {
         let file = read_fits(f)?;
+        if !file.robots.is_empty() {
+            bail!(
+                "{} holds robot fits ({} sample(s) with segments): plot errors draws one \
+                 actuator's fits; draw a robot sample with `softkin plot shape` (its table is \
+                 what `softkin fit` prints)",
+                f.display(),
+                file.robots.len()
+            );
+        }
         series.push(ErrorSeries {
             name: file.model.to_string(),
             mean_deviation: file.samples.iter().map(|s| s.mean_deviation).collect(),

@@ -245,6 +245,19 @@ fn bad_robot_input_exits_2_naming_what_is_wrong() {
     let fits = read(d, "bad.fits.json");
     assert_eq!(fits["samples"].as_array().unwrap().len(), 1);
     assert_eq!(fits["rejected"][0]["index"], 1);
+    // One-actuator commands say they take one actuator's samples.
+    expect_2(
+        &["train", "--dataset", "arm.json", "--representation", "pcc", "--output", "m"],
+        "arm.json holds robot samples (sample \"case-0001\" has 3 segments): train takes one actuator's",
+    );
+    expect_2(
+        &["calibrate", "--fea", "arm.json", "-o", "c.toml"],
+        "arm.json holds robot samples",
+    );
+    expect_2(
+        &["plot", "errors", "--fits", "bad.fits.json", "-o", "e.svg"],
+        "bad.fits.json holds robot fits (1 sample(s) with segments)",
+    );
     // fk on one-actuator fits, a sample that is not there, the wrong number of files.
     let o = softkin(&["simulate", "--points", "10", "-o", "one.json"], d);
     assert!(o.status.success());

@@ -208,6 +208,21 @@ impl Sample {
         !self.segments.is_empty()
     }
 
+    /// For the writers: a robot sample with top-level geometry as well is neither kind (no
+    /// reader would take it back); `Err` names the sample (`index` its place).
+    pub(crate) fn check_kind(&self, index: usize) -> Result<(), String> {
+        if self.is_robot()
+            && (!self.paths.is_empty() || self.backbone.is_some() || self.tip_frame.is_some())
+        {
+            return Err(format!(
+                "sample {index} ({:?}) has both segments (a robot) and top-level paths, backbone \
+                 or tip_frame (one actuator); give a robot's geometry in its segments only",
+                self.id
+            ));
+        }
+        Ok(())
+    }
+
     /// Segment `k` of a robot sample as a one-actuator sample (still in the robot's base frame),
     /// with this sample's id, gravity and no pressures; `None` when there is no segment `k`.
     pub fn segment_sample(&self, k: usize) -> Option<Sample> {
@@ -769,6 +784,9 @@ impl Dataset {
     }
 
     /// The dataset as `softkin-dataset` JSON text (one sample per line, for diffable files).
+    ///
+    /// A sample with both `segments` and top-level geometry (which no reader takes back) is
+    /// written with its segments only; [`Dataset::check_kinds`] says which such sample there is.
     pub fn to_json_string(&self) -> String {
         let mut out = String::with_capacity(256 + self.samples.len() * 4096);
         let mut head = Map::new();
@@ -793,16 +811,16 @@ impl Dataset {
                 "gravity".into(),
                 json!([s.gravity.x, s.gravity.y, s.gravity.z]),
             );
-            if !s.paths.is_empty() {
+            if !s.paths.is_empty() && !s.is_robot() {
                 o.insert("paths".into(), paths_json(&s.paths));
             }
-            if let Some(b) = &s.backbone {
+            if let Some(b) = s.backbone.as_ref().filter(|_| !s.is_robot()) {
                 o.insert(
                     "backbone".into(),
                     Value::Array(b.iter().map(point_json).collect()),
                 );
             }
-            if let Some(f) = &s.tip_frame {
+            if let Some(f) = s.tip_frame.as_ref().filter(|_| !s.is_robot()) {
                 o.insert("tip_frame".into(), json!(frame_to_column_major(f)));
             }
             if s.is_robot() {
@@ -828,6 +846,15 @@ impl Dataset {
         out
     }
 
+    /// The first sample that is neither kind: a robot's `segments` and one actuator's top-level
+    /// geometry together (see [`Dataset::to_json_string`]).
+    pub fn check_kinds(&self) -> Result<(), String> {
+        self.samples
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, s)| s.check_kind(i))
+    }
+
     /// The dataset as the CSV pair (`samples.csv`, `points.csv`) that
     /// [`Dataset::from_csv_str`] reads: numbers in their shortest exact form, a missing marker
     /// as empty x, y, z; robot samples with a `segment` column (`id,segment,path,point,x,y,z`). The CSV form has no place for `inputs`, `tip_frame`, the provenance or
@@ -846,6 +873,7 @@ impl Dataset {
         }
         samples.push_str(",gx,gy,gz\n");
         // Robot samples give their segment in a column of its own; one file holds either kind.
+        self.check_kinds()?;
         let robot = self.samples.iter().any(Sample::is_robot);
         if let Some(i) = self.samples.iter().position(|s| s.is_robot() != robot) {
             return Err(format!(
@@ -875,7 +903,7 @@ impl Dataset {
             {
                 return Err(format!(
                     "sample {i} ({:?}), segment {k} has a tip_frame or base_frame; the CSV form \
-                     holds pressures, gravity, paths and backbones only (use JSON)",
+                     holds pressures, gravity, paths and backbones only (use JSON or NPZ)",
                     s.id
                 ));
             }

@@ -75,12 +75,13 @@ pub enum RobotFitError {
     /// A segment's base section does not meet the previous segment's end: the mounting between
     /// them is not a rotation about the axis and an axial offset.
     #[error(
-        "segment {segment}: its base section does not meet segment {}'s end: the mounting \
+        "segment {segment}: its base section does not meet segment {prev}'s end: the mounting \
          between them is off the axis by {:.3} mm and tilted by {tilt_deg:.2}° (a mounting is a \
-         rotation about the axis and an axial offset; accepted are {:.3} mm ({MOUNTING_LATERAL_TOLERANCE} of \
-         the segment's length) and {MOUNTING_TILT_TOLERANCE_DEG}°): are the segments in order, \
-         base first, and in one frame?",
-        segment - 1, lateral * 1e3, tolerance * 1e3
+         rotation about the axis and an axial offset; accepted are {:.3} mm ({:.0} % of segment \
+         {prev}'s backbone length) and {MOUNTING_TILT_TOLERANCE_DEG}°): are the segments in \
+         order, base first, and in one frame?",
+        lateral * 1e3, tolerance * 1e3, MOUNTING_LATERAL_TOLERANCE * 100.0,
+        prev = segment - 1
     )]
     Mounting {
         /// The segment whose base is off.

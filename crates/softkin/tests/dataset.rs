@@ -622,12 +622,21 @@ fn robot_samples_round_trip_and_refuse_one_actuator_use() {
     // One-actuator stages say what the sample is instead of fitting nothing.
     let e = fit_sample(&s, Model::Pcc, &FitOptions::default()).unwrap_err();
     assert!(e.to_string().contains("robot of 2 segment(s)"), "{e}");
-    // NPZ holds robots of one shape: segment_paths (N, S, k, n, 3) and friends.
-    let e = d.to_npz_bytes().unwrap_err();
+    // NPZ holds robots of one shape: segment_paths (N, S, k, n, 3) and friends; a segment
+    // without a backbone is a row of NaN.
+    let mut other = d.clone();
+    other.samples[0].segments[1].paths[0].pop();
+    let e = other.to_npz_bytes().unwrap_err();
     assert!(
-        e.contains("differs from sample 0 in a segment's paths, points or backbone"),
+        e.starts_with(
+            "sample 0 (\"r1\"), segment 1 differs from sample 0's segment 0 in its points per path"
+        ),
         "{e}"
     );
+    let back = Dataset::from_npz_bytes(&d.to_npz_bytes().unwrap()).unwrap();
+    let segs = &back.dataset.samples[0].segments;
+    assert_eq!(segs[0].backbone, d.samples[0].segments[0].backbone);
+    assert_eq!(segs[1].backbone, None);
     let mut same = d.clone();
     same.samples[0].segments[0].backbone = None;
     let back = Dataset::from_npz_bytes(&same.to_npz_bytes().unwrap()).unwrap();
@@ -641,6 +650,19 @@ fn robot_samples_round_trip_and_refuse_one_actuator_use() {
         b.segments[1].base_frame.unwrap(),
     );
     assert!((fa.translation.vector - fb.translation.vector).norm() < 1e-15);
+    // A sample that is both kinds is refused by every writer (no reader would take it back).
+    let mut both = same.clone();
+    both.samples[0].backbone = Some(vec![Point3::origin(), Point3::new(0.0, 0.0, 0.1)]);
+    for e in [
+        both.check_kinds().unwrap_err(),
+        both.to_csv_strings().unwrap_err(),
+        both.to_npz_bytes().unwrap_err(),
+    ] {
+        assert!(
+            e.starts_with("sample 0 (\"r1\") has both segments (a robot) and top-level"),
+            "{e}"
+        );
+    }
     // A bad value in a segment rejects the sample, naming the array and its place.
     let mut bad = same.clone();
     bad.samples[0].segments[1].paths[0][2] = Some(Point3::new(f64::NAN, 0.0, 0.0));

@@ -86,6 +86,16 @@ fn parse_header(name: &str, h: &str) -> Result<(String, bool, Vec<usize>), Datas
         .filter(|s| !s.is_empty())
         .map(|s| s.trim_end_matches('L').parse::<usize>().map_err(|_| bad()))
         .collect::<Result<Vec<_>, _>>()?;
+    // The bytes the shape needs must be a number: a hostile header must not overflow the size.
+    if shape
+        .iter()
+        .try_fold(16usize, |acc, &d| acc.checked_mul(d.max(1)))
+        .is_none()
+    {
+        return Err(err(format!(
+            "{name}: shape {shape:?} is too large for any file; the header is corrupt"
+        )));
+    }
     Ok((descr, fortran, shape))
 }
 
@@ -293,6 +303,14 @@ fn floats<'a>(
     if !fits {
         return Err(err(format!(
             "{key} has shape {shape:?}; it must be {meaning}"
+        )));
+    }
+    // Points and frames: an empty dimension holds nothing (and a huge empty one would still be
+    // looped over).
+    if want.len() > 2 && shape[1..].contains(&0) {
+        return Err(err(format!(
+            "{key} has shape {shape:?}, with an empty dimension; it must be {meaning}, every \
+             dimension at least 1"
         )));
     }
     Ok(Some((shape, data)))
@@ -612,8 +630,12 @@ impl<'a> Columns<'a> {
                     paths,
                     backbone,
                 };
-                check_geometry(&segment.paths, &segment.backbone)
-                    .map_err(|e| format!("segment {g}: {e}"))?;
+                check_geometry(&segment.paths, &segment.backbone).map_err(|e| {
+                    format!(
+                        "segment_*[{i}][{g}]: {}",
+                        e.replacen("the sample has", "the segment has", 1)
+                    )
+                })?;
                 Ok(segment)
             })
             .collect()
@@ -785,6 +807,7 @@ impl Dataset {
                 None => Ok(want),
             }
         };
+        self.check_kinds()?;
         let robot = first.is_some_and(Sample::is_robot);
         if let Some(i) = s.iter().position(|x| x.is_robot() != robot) {
             return Err(format!(
@@ -796,19 +819,42 @@ impl Dataset {
         }
         // Robot samples: every segment of every sample of one shape.
         let segs = same("its number of segments", &|x| x.segments.len())?;
-        let in_segments = |f: &dyn Fn(&super::Segment) -> usize| -> Result<usize, String> {
+        let in_segments = |what: &str, f: &dyn Fn(&super::Segment) -> usize| {
             let want = first.and_then(|x| x.segments.first()).map_or(0, f);
-            match s
-                .iter()
-                .position(|x| x.segments.iter().any(|g| f(g) != want))
-            {
-                Some(i) => Err(differs("a segment's paths, points or backbone", i)),
-                None => Ok(want),
+            for (i, x) in s.iter().enumerate() {
+                if let Some(g) = x.segments.iter().position(|g| f(g) != want) {
+                    return Err(format!(
+                        "sample {i} ({:?}), segment {g} differs from sample 0's segment 0 in \
+                         {what}; an NPZ file holds segments of one shape only (use JSON)",
+                        x.id
+                    ));
+                }
             }
+            Ok(want)
         };
-        let sk = in_segments(&|g| g.paths.len())?;
-        let sn = in_segments(&|g| g.paths.first().map_or(0, Vec::len))?;
-        let snb = in_segments(&|g| g.backbone.as_ref().map_or(0, |b| b.len() + 1))?;
+        let sk = in_segments("its number of paths", &|g| g.paths.len())?;
+        let sn = in_segments("its points per path", &|g| {
+            g.paths.first().map_or(0, Vec::len)
+        })?;
+        // Backbones: one point count; a segment without one is a row of NaN.
+        let snb = s
+            .iter()
+            .flat_map(|x| &x.segments)
+            .filter_map(|g| g.backbone.as_ref().map(Vec::len))
+            .max()
+            .unwrap_or(0);
+        if let Some((i, x)) = s.iter().enumerate().find(|(_, x)| {
+            x.segments
+                .iter()
+                .any(|g| g.backbone.as_ref().is_some_and(|b| b.len() != snb))
+        }) {
+            return Err(format!(
+                "sample {i} ({:?}) has a segment backbone of another point count than {snb}; an \
+                 NPZ file holds backbones of one length only (use JSON)",
+                x.id
+            ));
+        }
+        let snb = if snb > 0 { snb + 1 } else { 0 };
         let seg_tip = s
             .iter()
             .flat_map(|x| &x.segments)
@@ -864,8 +910,10 @@ impl Dataset {
             files.push(("segment_paths", npy_f64(&[big, segs, sk, sn, 3], data)));
         }
         if snb > 0 {
-            let data = all_segments()
-                .flat_map(|g| g.backbone.iter().flatten().flat_map(|p| [p.x, p.y, p.z]));
+            let data = all_segments().flat_map(|g| match &g.backbone {
+                Some(b) => b.iter().flat_map(|p| [p.x, p.y, p.z]).collect::<Vec<f64>>(),
+                None => vec![f64::NAN; 3 * (snb - 1)],
+            });
             files.push(("segment_backbone", npy_f64(&[big, segs, snb - 1, 3], data)));
         }
         let frames = |f: fn(&super::Segment) -> Option<Frame>| {
@@ -976,4 +1024,66 @@ fn npy_str<'a>(shape: &[usize], data: impl Iterator<Item = &'a str> + Clone) -> 
         out.extend(std::iter::repeat_n(0u8, 4 * (width - used)));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An NPZ of `ids` = ["a"] and one float64 array `name` whose header says `shape`, with
+    /// `values` as its body.
+    fn npz_with(name: &str, shape: &[usize], values: &[f64]) -> Vec<u8> {
+        let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
+        let options = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored);
+        let mut array = npy_header("<f8", shape);
+        for v in values {
+            array.extend_from_slice(&v.to_le_bytes());
+        }
+        let files = [("ids", npy_str(&[1], std::iter::once("a"))), (name, array)];
+        for (n, bytes) in files {
+            zip.start_file(format!("{n}.npy"), options).unwrap();
+            zip.write_all(&bytes).unwrap();
+        }
+        zip.finish().unwrap().into_inner()
+    }
+
+    #[test]
+    fn hostile_shapes_are_refused_before_anything_is_allocated() {
+        let huge = 1usize << 32;
+        for (name, shape) in [
+            ("segment_paths", vec![1, 1, huge, huge, 3]),
+            ("paths", vec![1, huge, huge, 3]),
+        ] {
+            let e = Dataset::from_npz_bytes(&npz_with(name, &shape, &[])).unwrap_err();
+            assert!(e.to_string().contains("is too large for any file"), "{e}");
+        }
+        // Empty, but with a dimension of two thousand million paths to loop over.
+        for (name, shape) in [
+            ("segment_paths", vec![1, 1, 1 << 31, 0, 3]),
+            ("paths", vec![1, 1 << 31, 0, 3]),
+            ("segment_backbone", vec![1, 0, 2, 3]),
+        ] {
+            let e = Dataset::from_npz_bytes(&npz_with(name, &shape, &[])).unwrap_err();
+            assert!(
+                e.to_string().contains("with an empty dimension"),
+                "{name}: {e}"
+            );
+        }
+        // A sound robot file of one segment reads.
+        let mut pts = vec![0.0; 3 * 2 * 3];
+        // Three paths around the axis, 2 points each.
+        for (k, angle) in [180f64, 300.0, 60.0].iter().enumerate() {
+            for j in 0..2 {
+                let at = 3 * (k * 2 + j);
+                pts[at] = 0.01 * angle.to_radians().cos();
+                pts[at + 1] = 0.01 * angle.to_radians().sin();
+                pts[at + 2] = 0.05 * j as f64;
+            }
+        }
+        let loaded =
+            Dataset::from_npz_bytes(&npz_with("segment_paths", &[1, 1, 3, 2, 3], &pts)).unwrap();
+        assert!(loaded.rejected.is_empty(), "{:?}", loaded.rejected);
+        assert_eq!(loaded.dataset.samples[0].segments.len(), 1);
+    }
 }
