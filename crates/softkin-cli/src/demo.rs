@@ -115,6 +115,17 @@ fn fit_all_models(
     name: &str,
     out: &mut Output,
 ) -> Result<(LoadedDataset, ModelFits)> {
+    let (loaded, files) = fit_files(dataset, name, out)?;
+    let fits = files.into_iter().map(|(m, f)| (m, f.samples)).collect();
+    Ok((loaded, fits))
+}
+
+/// [`fit_all_models`] with each model's whole fits file (robot fits included).
+fn fit_files(
+    dataset: Dataset,
+    name: &str,
+    out: &mut Output,
+) -> Result<(LoadedDataset, Vec<(Model, softkin::FitsFile)>)> {
     let record = serde_json::json!({
         "file": out.dir.join(format!("{name}.json")).display().to_string(),
         "samples": dataset.samples.len(),
@@ -138,7 +149,7 @@ fn fit_all_models(
         }
         let fits_name = with_model(Path::new(&format!("fits-{name}.json")), model.name());
         out.write(&fits_name.display().to_string(), &file.to_json_string())?;
-        fits.push((model, file.samples));
+        fits.push((model, file));
     }
     Ok((loaded, fits))
 }
@@ -278,29 +289,8 @@ fn robot_study(out: &mut Output) -> Result<()> {
     };
     out.write("robot.json", &dataset.to_json_string())?;
     let solved = dataset.samples.len();
-    let loaded = LoadedDataset {
-        dataset,
-        rejected: Vec::new(),
-    };
-    let record = serde_json::json!({
-        "file": out.dir.join("robot.json").display().to_string(), "samples": solved,
-    });
-    let mut rows = Vec::new();
-    for model in Model::ALL {
-        let file = fit_dataset(
-            &loaded,
-            model,
-            &FitOptions::default(),
-            record.clone(),
-            &|| {},
-        );
-        if let Some(r) = file.rejected.first() {
-            bail!("fitting {model} to the simulator's robot: {r}");
-        }
-        let name = with_model(Path::new("fits-robot.json"), model.name());
-        out.write(&name.display().to_string(), &file.to_json_string())?;
-        rows.push((model, file.robots));
-    }
+    let (_, files) = fit_files(dataset, "robot", out)?;
+    let rows: Vec<_> = files.into_iter().map(|(m, f)| (m, f.robots)).collect();
     outln!(
         "\nrobot: {} — {solved} of {ROBOT_CASES} seeded cases (Latin hypercube, 0–{:.0} mbar in \
          each of {chambers} chambers), hanging (gravity +z)",

@@ -122,17 +122,22 @@ pub fn parse_length(text: &str) -> std::result::Result<f64, String> {
     }
 }
 
+/// The `--pressure` list in Pa, when given.
+fn parse_pressures(list: &Option<Vec<String>>) -> Result<Option<Vec<f64>>> {
+    list.as_ref()
+        .map(|l| l.iter().map(|p| parse_pressure(p)).collect())
+        .transpose()
+}
+
 /// `--pressure` values (with units) for `design`: one per chamber.
 pub fn design_pressures(
     list: &Option<Vec<String>>,
     design: &Design,
     allow_beyond_range: bool,
 ) -> Result<Option<Vec<f64>>> {
-    let Some(list) = list else { return Ok(None) };
-    let p: Vec<f64> = list
-        .iter()
-        .map(|p| parse_pressure(p))
-        .collect::<Result<_>>()?;
+    let Some(p) = parse_pressures(list)? else {
+        return Ok(None);
+    };
     let chambers = design.chambers.len();
     if p.len() != chambers {
         bail!(
@@ -152,11 +157,9 @@ pub fn robot_pressures(
     robot: &Robot,
     allow_beyond_range: bool,
 ) -> Result<Option<Vec<f64>>> {
-    let Some(list) = list else { return Ok(None) };
-    let p: Vec<f64> = list
-        .iter()
-        .map(|p| parse_pressure(p))
-        .collect::<Result<_>>()?;
+    let Some(p) = parse_pressures(list)? else {
+        return Ok(None);
+    };
     let chambers = robot.chamber_count();
     if p.len() != chambers {
         bail!(

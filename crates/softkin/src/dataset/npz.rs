@@ -643,52 +643,26 @@ impl<'a> Columns<'a> {
 
     /// Sample `i`'s surface paths (a point NaN in all three coordinates is a missing marker).
     fn paths(&self, i: usize) -> Result<Vec<Vec<Option<Point3>>>, String> {
-        let Some((shape, data)) = row(self.paths, i) else {
-            return Ok(Vec::new());
-        };
-        let n = shape[1];
-        (0..shape[0])
-            .map(|k| {
-                (0..n)
-                    .map(|j| {
-                        let at = 3 * (k * n + j);
-                        point(&data[at..at + 3], || format!("paths[{i}][{k}][{j}]"), true)
-                    })
-                    .collect()
-            })
-            .collect()
+        match row(self.paths, i) {
+            Some((shape, data)) => paths_block(shape, data, |k, j| format!("paths[{i}][{k}][{j}]")),
+            None => Ok(Vec::new()),
+        }
     }
 
     /// Sample `i`'s own backbone; `None` when its row is all NaN (the sample has none).
     fn backbone(&self, i: usize) -> Result<Option<Vec<Point3>>, String> {
-        let Some((_, data)) = row(self.backbone, i) else {
-            return Ok(None);
-        };
-        if data.iter().all(|x| x.is_nan()) {
-            return Ok(None);
+        match row(self.backbone, i) {
+            Some((_, data)) => backbone_block(data, |j| format!("backbone[{i}][{j}]")),
+            None => Ok(None),
         }
-        data.chunks_exact(3)
-            .enumerate()
-            .map(|(j, c)| {
-                point(c, || format!("backbone[{i}][{j}]"), false)
-                    .map(|p| p.expect("no missing points"))
-            })
-            .collect::<Result<Vec<_>, _>>()
-            .map(Some)
     }
 
     /// Sample `i`'s measured tip frame; `None` when its row is all NaN.
     fn tip_frame(&self, i: usize) -> Result<Option<Frame>, String> {
-        let Some((_, m)) = row(self.tip_frame, i) else {
-            return Ok(None);
-        };
-        if m.iter().all(|x| x.is_nan()) {
-            return Ok(None);
+        match row(self.tip_frame, i) {
+            Some((_, m)) => frame_block(m, &format!("tip_frame[{i}]")),
+            None => Ok(None),
         }
-        let m: [f64; 16] = m.try_into().expect("16 numbers");
-        frame_from_column_major(&m).map(Some).ok_or_else(|| {
-            format!("tip_frame[{i}] is not a rigid transform: its rotation block must be orthonormal with determinant +1 (to 1e-6) and its last row 0 0 0 1 (column-major order)")
-        })
     }
 
     /// Row `i` of `pressure` or `inputs` (`key`), each value finite; empty when absent.
