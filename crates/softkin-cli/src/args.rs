@@ -230,6 +230,9 @@ pub struct CalibrateArgs {
     pub max_iterations: usize,
 }
 
+/// What `--robot` without a file stands for: the built-in arm.
+pub const BUILT_IN_ROBOT: &str = "built-in";
+
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
     /// Solve pressures beyond the design's plausible bound (twice its recorded working range,
@@ -241,8 +244,10 @@ pub struct SimulateArgs {
     pub design: Option<PathBuf>,
     /// A robot (TOML: segments, base first, each a design and its mounting; docs/robot.md)
     /// instead of one actuator: the chain is solved as a whole and every sample lists its
-    /// `segments`, in the robot's base frame.
-    #[arg(long, conflicts_with = "design")]
+    /// `segments`, in the robot's base frame. `--robot` without a file (or `--robot built-in`):
+    /// the built-in arm (designs/robots/three-segment-arm.toml: the built-in actuator three
+    /// times, 60° apart).
+    #[arg(long, conflicts_with = "design", num_args = 0..=1, default_missing_value = BUILT_IN_ROBOT)]
     pub robot: Option<PathBuf>,
     /// Chamber pressures, one per chamber, comma-separated (e.g. 230mbar,0,0; for a robot every
     /// chamber of every segment, segment by segment). For a sweep: the upper end of each

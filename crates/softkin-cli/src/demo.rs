@@ -243,9 +243,6 @@ fn figures(out: &mut Output) -> Result<()> {
     Ok(())
 }
 
-/// The demo robot (`designs/robots/three-segment-arm.toml`: the default actuator three times,
-/// each turned 60° from the one before, on 10 mm connectors of 4 g).
-const ROBOT_TOML: &str = include_str!("../../../designs/robots/three-segment-arm.toml");
 /// Cases of the robot study and their seed.
 const ROBOT_CASES: usize = 200;
 const ROBOT_SEED: u64 = 3;
@@ -256,12 +253,8 @@ const HANGING: [f64; 3] = [0.0, 0.0, 9.81];
 /// sweep of all nine chambers, every representation judged per segment and chained; the table,
 /// the dataset and fits files, and the figure of the case where PCC's chain strays most.
 fn robot_study(out: &mut Output) -> Result<()> {
-    let robot = softkin_sim::Robot::from_toml_str(ROBOT_TOML, |name| match name {
-        "../bending-actuator.toml" => Ok(softkin_sim::DEFAULT_DESIGN_TOML.to_owned()),
-        other => Err(format!(
-            "the demo robot names {other:?}, not the built-in design"
-        )),
-    })?;
+    // The built-in arm (designs/robots/three-segment-arm.toml).
+    let robot = softkin_sim::default_robot();
     let sim = softkin_sim::RobotSimulator::new(&robot, &SolveOptions::default())?;
     let max = robot.segments[0]
         .design

@@ -7,6 +7,7 @@ use softkin::{Dataset, FailedCase, Sample};
 use softkin_sim::{
     default_design, Design, LoadCase, Robot, RobotSimulator, Simulator, SolveOptions,
 };
+use std::path::Path;
 use std::process::ExitCode;
 
 /// Default upper end of a sweep's pressure range `[Pa]` for a design without a recorded
@@ -369,7 +370,14 @@ fn warn_repeated(cases: &[Vec<f64>]) {
 }
 
 pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
-    let robot = a.robot.as_deref().map(load_robot).transpose()?;
+    let robot = match a.robot.as_deref() {
+        // A file of that name, if there is one, is the user's.
+        Some(p) if p == Path::new(crate::args::BUILT_IN_ROBOT) && !p.exists() => {
+            Some(softkin_sim::default_robot())
+        }
+        Some(p) => Some(load_robot(p)?),
+        None => None,
+    };
     let design = load_design(a.design.as_deref())?;
     let gravity = vec3(&a.gravity, "--gravity")?;
     let tip_force = vec3(&a.tip_force, "--tip-force")?;

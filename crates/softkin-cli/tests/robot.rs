@@ -224,6 +224,15 @@ fn bad_robot_input_exits_2_naming_what_is_wrong() {
         d,
     );
     assert!(o.status.success(), "{:?}", text(&o));
+    // `--robot` alone is the built-in arm: the repository's file, the same samples.
+    let o = softkin(
+        &[
+            "simulate", "--robot", "--cases", "2", "--points", "20", "-o", "b.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(read(d, "b.json")["samples"], read(d, "arm.json")["samples"]);
     let mut data = read(d, "arm.json");
     for path in data["samples"][1]["segments"][1]["paths"]
         .as_array_mut()

@@ -48,7 +48,10 @@ pub use design::{
     MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind, SectionProperties, WorkingRange,
     DEFAULT_DESIGN_TOML,
 };
-pub use robot::{Robot, RobotError, RobotSegment, RobotSimulator, RobotSolution};
+pub use robot::{
+    default_robot, Robot, RobotError, RobotSegment, RobotSimulator, RobotSolution,
+    DEFAULT_ROBOT_TOML,
+};
 pub use rod::{solve, LoadCase, ShootingJacobian, SimError, Simulator, Solution, SolveOptions};
 pub use samples::{failed_case, numbered_cases};
 pub use sampling::{grid, latin_hypercube, Rng};

@@ -102,6 +102,28 @@ fn invalid(key: String, message: String) -> RobotError {
     RobotError::File(DesignError::Invalid { key, message })
 }
 
+/// The built-in robot file, `designs/robots/three-segment-arm.toml`, as text: the default
+/// actuator three times, each turned 60° from the one before, on 10 mm connectors of 4 g.
+pub const DEFAULT_ROBOT_TOML: &str = include_str!("../../../designs/robots/three-segment-arm.toml");
+
+/// The built-in robot ([`DEFAULT_ROBOT_TOML`]), its design file the built-in design.
+///
+/// ```
+/// let arm = softkin_sim::default_robot();
+/// assert_eq!(arm.segments.len(), 3);
+/// assert_eq!(arm.chamber_count(), 9);
+/// ```
+pub fn default_robot() -> Robot {
+    // Both files are part of the crate and checked by the test suite: failing is a build defect.
+    Robot::from_toml_str(DEFAULT_ROBOT_TOML, |name| match name {
+        "../bending-actuator.toml" => Ok(crate::DEFAULT_DESIGN_TOML.to_owned()),
+        other => Err(format!(
+            "the built-in robot names {other:?}, not the built-in design"
+        )),
+    })
+    .expect("designs/robots/three-segment-arm.toml is a valid robot (checked by the tests)")
+}
+
 impl Robot {
     /// Parses and checks a robot file; `read(name)` returns the text of the design file `name`
     /// as written in it (the CLI resolves it relative to the robot file) or why it cannot.
