@@ -208,8 +208,8 @@ impl ShapePlot {
                 softkin::frame_from_column_major(m)
                     .ok_or_else(|| mismatch(format!("segment {k}: an invalid {what}")))
             };
+            let chained_frames = fit.chained_frames().map_err(mismatch)?;
             let (mut points, mut deviation) = (Vec::new(), Vec::new());
-            let mut chained = softkin::Frame::identity();
             let mut name = Vec::new();
             let mut j = 0;
             for (k, seg) in fit.segments.iter().enumerate() {
@@ -229,20 +229,7 @@ impl ShapePlot {
                         gap * 1e3
                     )));
                 }
-                chained = if k == 0 {
-                    base
-                } else {
-                    let prev = &fit.segments[k - 1];
-                    let mounting = seg.mounting.ok_or_else(|| {
-                        mismatch(format!(
-                            "segment {k} has no mounting (a fits file of an older softkin: fit \
-                             again)"
-                        ))
-                    })?;
-                    chained
-                        * frame(&prev.fit.tip_frame, "tip_frame", k - 1)?
-                        * frame(&mounting, "mounting", k)?
-                };
+                let chained = chained_frames[k];
                 points.extend(
                     (0..=100).map(|i| chained * softkin::Curve::eval(&config, i as f64 / 100.0)),
                 );
@@ -254,8 +241,7 @@ impl ShapePlot {
                 }
                 name.push(config.model().to_string());
             }
-            let last = fit.segments.len() - 1;
-            let end = chained * frame(&fit.segments[last].fit.tip_frame, "tip_frame", last)?;
+            let end = chained_frames[fit.segments.len()];
             let r = end.rotation.to_rotation_matrix();
             let col = |j: usize| r.matrix().column(j).into_owned();
             name.dedup();

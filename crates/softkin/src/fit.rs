@@ -401,6 +401,46 @@ pub struct RobotSampleFit {
     pub chain: crate::ChainJudgement,
 }
 
+impl RobotSampleFit {
+    /// Each segment's *chained* base frame in the robot's base frame — segment 0 on its measured
+    /// base, segment k on segment k − 1's chained base · fitted tip frame · measured mounting (as
+    /// [`crate::fit_chain`] judges the chain) — and the chained end frame last (one more than the
+    /// segments).
+    ///
+    /// # Errors
+    /// Naming the segment: a frame that is not rigid, or a segment k > 0 without `mounting` (a
+    /// fits file of an older softkin).
+    pub fn chained_frames(&self) -> Result<Vec<Frame>, String> {
+        let frame = |m: &[f64; 16], what: &str, k: usize| {
+            crate::frame_from_column_major(m)
+                .ok_or_else(|| format!("segment {k}: its {what} is not a rigid transform"))
+        };
+        let mut out = Vec::with_capacity(self.segments.len() + 1);
+        for (k, seg) in self.segments.iter().enumerate() {
+            let base = match out.last() {
+                None => frame(&seg.base_frame, "base_frame", k)?,
+                Some(prev_base) => {
+                    let prev = &self.segments[k - 1];
+                    let mounting = seg.mounting.as_ref().ok_or_else(|| {
+                        format!(
+                            "segment {k} has no mounting (a fits file of an older softkin: fit \
+                             again)"
+                        )
+                    })?;
+                    prev_base
+                        * frame(&prev.fit.tip_frame, "tip_frame", k - 1)?
+                        * frame(mounting, "mounting", k)?
+                }
+            };
+            out.push(base);
+        }
+        if let (Some(last), Some(seg)) = (out.last().copied(), self.segments.last()) {
+            out.push(last * frame(&seg.fit.tip_frame, "tip_frame", self.segments.len() - 1)?);
+        }
+        Ok(out)
+    }
+}
+
 /// One record of a fits file's `samples` list: a robot's fits (it has `segments`) or one
 /// actuator's.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
