@@ -121,6 +121,16 @@ impl MeshSettings {
                  one with kind = \"tetrahedra\"",
             ));
         }
+        if self.kind == MeshKind::Extruded
+            && design.chambers.iter().any(|c| c.is_circular())
+            && !design.chambers.iter().all(|c| c.is_circular())
+        {
+            return Err(FeaError::invalid(
+                "chambers",
+                "an extruded mesh needs chambers of one shape (all sectors or all circular); \
+                 mesh a mixed design with kind = \"tetrahedra\"",
+            ));
+        }
         if self.kind == MeshKind::Extruded {
             if let Some((i, _)) = design
                 .chambers
@@ -276,6 +286,20 @@ fn write_chambers(w: &mut String, design: &Design) -> u32 {
     for (i, c) in design.chambers.iter().enumerate() {
         let t = 100 + 10 * i as u32;
         let _ = writeln!(w, "// chamber {i}");
+        if c.is_circular() {
+            let (cr, a) = (c.center_radius(), c.angle);
+            let _ = writeln!(
+                w,
+                "Cylinder({t}) = {{{}, {}, {}, 0, 0, {}, {}}};",
+                mm(cr * a.cos()),
+                mm(cr * a.sin()),
+                mm(zb),
+                mm(zc - zb),
+                mm(c.bore_radius())
+            );
+            cavities.push(t.to_string());
+            continue;
+        }
         let sector = |w: &mut String, tag: u32, r: f64| {
             let _ = writeln!(
                 w,
@@ -462,10 +486,14 @@ fn segments(length: f64, size: f64) -> usize {
 fn extruded_script(design: &Design, settings: &MeshSettings) -> String {
     let mut g = String::new();
     write_extruded_options(&mut g, design, settings);
-    let grid = PolarGrid::new(design, settings);
-    grid.write_points(&mut g, settings.size);
-    grid.write_curves(&mut g, settings.size);
-    let surfaces = grid.write_surfaces(&mut g, design);
+    let surfaces = if design.chambers.iter().any(|c| c.is_circular()) {
+        write_bore_section(&mut g, design, settings)
+    } else {
+        let grid = PolarGrid::new(design, settings);
+        grid.write_points(&mut g, settings.size);
+        grid.write_curves(&mut g, settings.size);
+        grid.write_surfaces(&mut g, design)
+    };
     let groups = write_extrusions(&mut g, design, settings.axial_size, &surfaces);
     for (set, vols) in [BODY_SET, SKIN_SET, CAP_SET].iter().zip(&groups) {
         if !vols.is_empty() {
@@ -675,6 +703,201 @@ impl PolarGrid {
         }
         surfaces
     }
+}
+
+/// The cross-section of circular bores (every chamber [`softkin_sim::ChamberShape::Circular`]):
+/// the skin, if any, a ring of structured patches between the grid angles of the surface
+/// paths (≤ 60° apart), the body a disc inside it with one hole per bore, meshed freely in
+/// quadrilaterals, and each bore a disc of its own (material in the base and the cap, the
+/// cavity in the chambered stage). Each bore's circle is four transfinite arcs; every closed
+/// curve has an even number of segments, so Blossom recombines the free surfaces completely.
+/// Returns the surfaces with their regions, as [`PolarGrid::write_surfaces`] does.
+fn write_bore_section(
+    g: &mut String,
+    design: &Design,
+    settings: &MeshSettings,
+) -> Vec<SectionSurface> {
+    let h = settings.size;
+    let r_out = design.outer_radius_base;
+    let angles: Vec<f64> = {
+        // The path angles (nodes on the paths), subdivided to ≤ 60°.
+        let mut a: Vec<f64> = (0..settings.paths)
+            .map(|k| softkin_sim::path_angle(k, settings.paths).rem_euclid(std::f64::consts::TAU))
+            .collect();
+        a.sort_by(f64::total_cmp);
+        a.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
+        let mut out = Vec::new();
+        for i in 0..a.len() {
+            let next = if i + 1 < a.len() {
+                a[i + 1]
+            } else {
+                a[0] + std::f64::consts::TAU
+            };
+            let n = ((next - a[i]) / (std::f64::consts::PI / 3.0) - 1e-9)
+                .ceil()
+                .max(1.0) as usize;
+            for k in 0..n {
+                out.push(a[i] + (next - a[i]) * k as f64 / n as f64);
+            }
+        }
+        out
+    };
+    let na = angles.len();
+    let r_body = design.reinforcement.map_or(r_out, |s| r_out - s.thickness);
+    // Arc segment counts at the body's rim, an even total.
+    let mut counts: Vec<usize> = (0..na)
+        .map(|j| {
+            let next = if j + 1 < na {
+                angles[j + 1]
+            } else {
+                angles[0] + std::f64::consts::TAU
+            };
+            segments(r_body * (next - angles[j]), h)
+        })
+        .collect();
+    if counts.iter().sum::<usize>() % 2 == 1 {
+        counts[0] += 1;
+    }
+    let _ = writeln!(g, "Point(1) = {{0, 0, 0, {}}};", mm(h));
+    let mut point = 2;
+    let mut ring = |g: &mut String, r: f64| -> Vec<usize> {
+        angles
+            .iter()
+            .map(|&a| {
+                let (s, c) = a.sin_cos();
+                let _ = writeln!(
+                    g,
+                    "Point({point}) = {{{}, {}, 0, {}}};",
+                    mm(r * c),
+                    mm(r * s),
+                    mm(h)
+                );
+                point += 1;
+                point - 1
+            })
+            .collect()
+    };
+    let rim = ring(g, r_body);
+    let skin_points = design.reinforcement.map(|_| ring(g, r_out));
+    let mut curve = 1;
+    let mut arcs = |g: &mut String, pts: &[usize]| -> Vec<usize> {
+        (0..na)
+            .map(|j| {
+                let _ = writeln!(
+                    g,
+                    "Circle({curve}) = {{{}, 1, {}}};",
+                    pts[j],
+                    pts[(j + 1) % na]
+                );
+                let _ = writeln!(g, "Transfinite Curve{{{curve}}} = {};", counts[j] + 1);
+                curve += 1;
+                curve - 1
+            })
+            .collect()
+    };
+    let rim_arcs = arcs(g, &rim);
+    let mut surfaces = Vec::new();
+    let mut surface = 1;
+    if let (Some(outer), Some(skin)) = (&skin_points, &design.reinforcement) {
+        let outer_arcs = arcs(g, outer);
+        let n = segments(skin.thickness, h) + 1;
+        let radial: Vec<usize> = (0..na)
+            .map(|j| {
+                let _ = writeln!(g, "Line({curve}) = {{{}, {}}};", rim[j], outer[j]);
+                let _ = writeln!(g, "Transfinite Curve{{{curve}}} = {n};");
+                curve += 1;
+                curve - 1
+            })
+            .collect();
+        for j in 0..na {
+            let _ = writeln!(
+                g,
+                "Curve Loop({surface}) = {{{}, {}, -{}, -{}}};",
+                rim_arcs[j],
+                radial[(j + 1) % na],
+                outer_arcs[j],
+                radial[j]
+            );
+            let _ = writeln!(g, "Plane Surface({surface}) = {{{surface}}};");
+            let _ = writeln!(g, "Transfinite Surface{{{surface}}};");
+            surfaces.push(SectionSurface {
+                tag: surface,
+                curves: 4,
+                region: Region::Skin,
+            });
+            surface += 1;
+        }
+    }
+    let mut bore_loops = Vec::new();
+    for c in &design.chambers {
+        let (cr, rho) = (c.center_radius(), c.bore_radius());
+        let (cx, cy) = (cr * c.angle.cos(), cr * c.angle.sin());
+        let centre = point;
+        let _ = writeln!(
+            g,
+            "Point({centre}) = {{{}, {}, 0, {}}};",
+            mm(cx),
+            mm(cy),
+            mm(h)
+        );
+        point += 1;
+        let pts: Vec<usize> = (0..4)
+            .map(|q| {
+                let a = c.angle + q as f64 * std::f64::consts::FRAC_PI_2;
+                let _ = writeln!(
+                    g,
+                    "Point({point}) = {{{}, {}, 0, {}}};",
+                    mm(cx + rho * a.cos()),
+                    mm(cy + rho * a.sin()),
+                    mm(h)
+                );
+                point += 1;
+                point - 1
+            })
+            .collect();
+        let n = segments(std::f64::consts::FRAC_PI_2 * rho, h) + 1;
+        let quarter: Vec<String> = (0..4)
+            .map(|q| {
+                let _ = writeln!(
+                    g,
+                    "Circle({curve}) = {{{}, {centre}, {}}};",
+                    pts[q],
+                    pts[(q + 1) % 4]
+                );
+                let _ = writeln!(g, "Transfinite Curve{{{curve}}} = {n};");
+                curve += 1;
+                (curve - 1).to_string()
+            })
+            .collect();
+        let _ = writeln!(g, "Curve Loop({surface}) = {{{}}};", quarter.join(", "));
+        bore_loops.push(surface);
+        surface += 1;
+    }
+    let rim_list: Vec<String> = rim_arcs.iter().map(|a| a.to_string()).collect();
+    let _ = writeln!(g, "Curve Loop({surface}) = {{{}}};", rim_list.join(", "));
+    let holes: Vec<String> = bore_loops.iter().map(|l| l.to_string()).collect();
+    let _ = writeln!(
+        g,
+        "Plane Surface({}) = {{{surface}, {}}};",
+        surface + 1,
+        holes.join(", ")
+    );
+    surfaces.push(SectionSurface {
+        tag: surface + 1,
+        curves: na + 4 * bore_loops.len(),
+        region: Region::Material,
+    });
+    surface += 2;
+    for l in bore_loops {
+        let _ = writeln!(g, "Plane Surface({surface}) = {{{l}}};");
+        surfaces.push(SectionSurface {
+            tag: surface,
+            curves: 4,
+            region: Region::Chamber,
+        });
+        surface += 1;
+    }
+    surfaces
 }
 
 /// Extrude the section through the three stages (solid base, chambered part, cap) in layers of

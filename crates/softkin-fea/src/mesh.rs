@@ -524,19 +524,10 @@ impl ModelSets {
         let mut chamber_faces = Vec::with_capacity(design.chambers.len());
         for (ci, c) in design.chambers.iter().enumerate() {
             let inside = |p: &[f64; 3]| {
-                let r = p[0].hypot(p[1]);
-                if r < c.inner_radius - tol || r > c.outer_radius + tol {
-                    return false;
-                }
                 if p[2] < zb - tol || p[2] > zc + tol {
                     return false;
                 }
-                if r <= tol {
-                    return true;
-                }
-                let d = (p[1].atan2(p[0]) - c.angle).rem_euclid(std::f64::consts::TAU);
-                let d = d.min(std::f64::consts::TAU - d);
-                d * r <= 0.5 * c.span * r + tol
+                c.contains_within(p[0].hypot(p[1]), p[1].atan2(p[0]), tol)
             };
             let faces: Vec<(usize, usize)> = boundary
                 .iter()

@@ -636,3 +636,122 @@ fn paper_cases_report() {
         }
     }
 }
+
+/// A three-bore design (circular chambers, 5 mm bores centred 10 mm off the axis) meshed by
+/// the real gmsh as `kind` with reinforcement or not.
+fn bore_design(kind: &str, skin: bool) -> Design {
+    let mut text = String::from(
+        "length = 0.1\nouter_radius = 0.0175\nbase_length = 0.006\ncap_length = 0.01\n\
+         [body]\nyeoh = [19000.0, 900.0, 0.0]\npoisson_ratio = 0.49\ndensity = 1070.0\n\
+         [cap]\nneo_hookean = 100000.0\npoisson_ratio = 0.49\ndensity = 1080.0\n",
+    );
+    for a in [0.0, 120.0, 240.0] {
+        text += &format!(
+            "[[chambers]]\nshape = \"circular\"\nangle_deg = {a:?}\ncenter_radius = 0.010\n\
+             radius = 0.005\n"
+        );
+    }
+    if skin {
+        text += "[reinforcement]\nthickness = 0.001\nhoop_modulus = 2.0e7\n";
+    }
+    text += &format!("[mesh]\nsize = 0.004\norder = 2\nkind = \"{kind}\"\naxial_size = 0.014\n");
+    Design::from_toml_str(&text).unwrap()
+}
+
+/// Circular chambers mesh in both kinds: extruded into hexahedra only (with and without the
+/// skin), and as tetrahedra. The pressure faces of every chamber lie on its bore (the wall at
+/// distance ρ from the bore's axis, or its end faces at the ends of the chambered part) and
+/// cover the wall all round; no node lies inside a cavity.
+#[test]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
+fn circular_bores_mesh_with_their_walls_on_the_bores() {
+    let Some(tools) = tools() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    for (kind, skin) in [
+        ("extruded", true),
+        ("extruded", false),
+        ("tetrahedra", false),
+    ] {
+        let d = bore_design(kind, skin);
+        let dir = tmp.path().join(format!("{kind}-{skin}"));
+        let model = mesh_design(&d, &MeshSettings::from_design(&d, 3), &dir, &tools, 120.0)
+            .unwrap_or_else(|e| panic!("{kind}, skin {skin}: {e}"));
+        let mesh = &model.mesh;
+        if kind == "extruded" {
+            assert!(
+                matches!(mesh.element_type, softkin_fea::ElementType::C3D20),
+                "{kind}: {:?}",
+                mesh.element_type
+            );
+            let skins = mesh
+                .parts
+                .iter()
+                .filter(|p| **p == softkin_fea::Part::Skin)
+                .count();
+            assert_eq!(
+                skins > 0,
+                skin,
+                "{kind}, skin {skin}: {skins} skin elements"
+            );
+        }
+        let (zb, zc) = d.chambered_range();
+        let tol = 1e-6 * d.length;
+        for (ci, c) in d.chambers.iter().enumerate() {
+            let centre = [
+                c.center_radius() * c.angle.cos(),
+                c.center_radius() * c.angle.sin(),
+            ];
+            let faces = &model.sets.chamber_faces[ci];
+            let mut wall_angles = Vec::new();
+            for &(e, f) in faces {
+                let nodes = mesh.element_type.face_nodes(f);
+                let pts: Vec<[f64; 3]> = nodes
+                    .iter()
+                    .map(|&k| mesh.coordinates[mesh.connectivity[e][k]])
+                    .collect();
+                let end = pts.iter().all(|p| (p[2] - zb).abs() <= tol)
+                    || pts.iter().all(|p| (p[2] - zc).abs() <= tol);
+                for p in &pts {
+                    let d_axis = (p[0] - centre[0]).hypot(p[1] - centre[1]);
+                    if end {
+                        assert!(d_axis <= c.bore_radius() + tol, "{kind}: {p:?}");
+                    } else {
+                        assert!(
+                            (d_axis - c.bore_radius()).abs() <= 1e-3 * c.bore_radius(),
+                            "{kind}, chamber {ci}: face node {p:?} is {d_axis} m from the bore's \
+                             axis, not on its wall"
+                        );
+                        wall_angles.push((p[1] - centre[1]).atan2(p[0] - centre[0]));
+                    }
+                }
+            }
+            // The wall faces go all round: no gap wider than 45° between their nodes.
+            wall_angles.sort_by(f64::total_cmp);
+            let gaps = wall_angles
+                .windows(2)
+                .map(|w| w[1] - w[0])
+                .chain([
+                    wall_angles[0] + std::f64::consts::TAU - wall_angles[wall_angles.len() - 1]
+                ]);
+            let widest = gaps.fold(0.0, f64::max);
+            assert!(
+                widest < 0.25 * std::f64::consts::PI,
+                "{kind}, chamber {ci}: gap {widest}"
+            );
+            // No node inside the cavity.
+            let inside = mesh.coordinates.iter().find(|p| {
+                p[2] > zb + tol
+                    && p[2] < zc - tol
+                    && (p[0] - centre[0]).hypot(p[1] - centre[1])
+                        < c.bore_radius() - 1e-3 * c.bore_radius()
+            });
+            assert!(
+                inside.is_none(),
+                "{kind}: node {inside:?} inside chamber {ci}"
+            );
+        }
+    }
+}

@@ -26,6 +26,11 @@
 //! inner_radius = 0.005    # m, >= 0
 //! outer_radius = 0.0100   # m, > inner_radius, < the actuator's outer radius
 //! span_deg = 66.0         # degrees, in (0, 360)
+//! # or a cylindrical bore:
+//! # shape = "circular"    # "sector" (the default) or "circular"
+//! # angle_deg = 0.0       # degrees, direction of the bore's centre about +z
+//! # center_radius = 0.009 # m, distance of the bore's centre from the axis, > radius
+//! # radius = 0.006        # m, > 0; center_radius + radius < the actuator's outer radius
 //!
 //! [reinforcement]         # optional: a hoop-stiff outer skin of the base and chambered part
 //! thickness = 0.001       # m, > 0, outside the chambers                            (required)
@@ -65,7 +70,10 @@
 //! `[base_length, length - cap_length]` (body material with the chambers cut out), and the solid cap
 //! `[length - cap_length, length]` (cap material). Each chamber is a closed prismatic cavity through
 //! the whole chambered part whose cross-section is an annular sector ("kidney") between
-//! `inner_radius` and `outer_radius`, centred at `angle_deg`, `span_deg` wide. Chamber radii are
+//! `inner_radius` and `outer_radius`, centred at `angle_deg`, `span_deg` wide, or with `shape =
+//! "circular"` a cylindrical bore of `radius` whose axis lies `center_radius` from the actuator's
+//! (two bores must not overlap; a bore and a sector must not share angles where their radii
+//! overlap, judged by the sector around the bore). Chamber radii are
 //! absolute and constant along the length (for a conical actuator they must fit inside the smallest
 //! outer radius of the chambered part).
 
@@ -236,7 +244,31 @@ impl Material {
     }
 }
 
-/// One chamber: a prismatic cavity through the chambered part with an annular-sector cross-section.
+/// The cross-section of a chamber (the design key `shape`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ChamberShape {
+    /// An annular sector between `inner_radius` and `outer_radius`, `span` wide (the default).
+    #[default]
+    Sector,
+    /// A circular bore (`shape = "circular"`, keys `center_radius` and `radius`). Its wall is
+    /// concave everywhere seen from the material, so pressure stretches it around the
+    /// circumference; the sector's inner wall is convex, pressure compresses it there, and in
+    /// CalculiX that wall loses stability near p ≈ 0.8·C10 (designs/soft-reinforced.toml).
+    Circular {
+        /// Distance of the bore's centre from the axis `[m]`, > `radius`.
+        center_radius: f64,
+        /// Radius of the bore `[m]`, > 0.
+        radius: f64,
+    },
+}
+
+/// One chamber: a prismatic cavity through the chambered part, with an annular-sector or a
+/// circular cross-section ([`ChamberShape`]).
+///
+/// For a circular bore of radius ρ whose centre lies at distance c from the axis, the radii
+/// and the span are those of the annular sector around it: `inner_radius` = c − ρ,
+/// `outer_radius` = c + ρ, `span` = 2·asin(ρ/c) (see [`Chamber::circular`]); every chamber
+/// lies inside its sector.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Chamber {
     /// Angle of the sector's centre line about +z, from +x `[rad]` (chamber 0 at 0, on +x).
@@ -247,25 +279,105 @@ pub struct Chamber {
     pub outer_radius: f64,
     /// Angular width of the sector `[rad]`, in (0, 2π).
     pub span: f64,
+    /// The cross-section: the sector itself or a circular bore inside it.
+    pub shape: ChamberShape,
 }
 
 impl Chamber {
+    /// An annular-sector chamber.
+    pub fn sector(angle: f64, inner_radius: f64, outer_radius: f64, span: f64) -> Chamber {
+        Chamber {
+            angle,
+            inner_radius,
+            outer_radius,
+            span,
+            shape: ChamberShape::Sector,
+        }
+    }
+
+    /// A circular bore of `radius` ρ `[m]` whose centre lies at `center_radius` c `[m]` from
+    /// the axis at `angle` `[rad]`; c > ρ > 0 keeps it off the axis (else the span is that of
+    /// a half plane, π, for c = ρ and undefined beyond).
+    pub fn circular(angle: f64, center_radius: f64, radius: f64) -> Chamber {
+        let span = if center_radius > radius {
+            2.0 * (radius / center_radius).asin()
+        } else {
+            std::f64::consts::PI
+        };
+        Chamber {
+            angle,
+            inner_radius: center_radius - radius,
+            outer_radius: center_radius + radius,
+            span,
+            shape: ChamberShape::Circular {
+                center_radius,
+                radius,
+            },
+        }
+    }
+
+    /// Whether the chamber is a circular bore.
+    pub fn is_circular(&self) -> bool {
+        matches!(self.shape, ChamberShape::Circular { .. })
+    }
+
+    /// Distance of a circular bore's centre from the axis `[m]`; a sector's middle radius.
+    pub fn center_radius(&self) -> f64 {
+        match self.shape {
+            ChamberShape::Circular { center_radius, .. } => center_radius,
+            ChamberShape::Sector => 0.5 * (self.inner_radius + self.outer_radius),
+        }
+    }
+
+    /// Radius of a circular bore `[m]`; half a sector's radial width.
+    pub fn bore_radius(&self) -> f64 {
+        match self.shape {
+            ChamberShape::Circular { radius, .. } => radius,
+            ChamberShape::Sector => 0.5 * (self.outer_radius - self.inner_radius),
+        }
+    }
+
     /// Whether the point at radius `r` `[m]` and angle `angle` `[rad]` about +z lies inside the
-    /// sector (boundary included).
+    /// chamber (boundary included).
     pub fn contains(&self, r: f64, angle: f64) -> bool {
-        r >= self.inner_radius
-            && r <= self.outer_radius
-            && angle_distance(angle, self.angle) <= 0.5 * self.span
+        self.contains_within(r, angle, 0.0)
     }
 
-    /// Cross-section area `[m²]` of the annular sector: A = (α/2)(r_o² − r_i²), α = span.
+    /// [`Chamber::contains`] with the boundary widened by `tol` `[m]` (≥ 0) in every direction.
+    pub fn contains_within(&self, r: f64, angle: f64, tol: f64) -> bool {
+        match self.shape {
+            ChamberShape::Sector => {
+                r >= self.inner_radius - tol
+                    && r <= self.outer_radius + tol
+                    && (r <= tol
+                        || angle_distance(angle, self.angle) * r <= 0.5 * self.span * r + tol)
+            }
+            ChamberShape::Circular { .. } => {
+                let (c, a) = (self.center_radius(), angle - self.angle);
+                // Law of cosines: distance from the bore's centre.
+                let d2 = r * r + c * c - 2.0 * r * c * a.cos();
+                d2.max(0.0).sqrt() <= self.bore_radius() + tol
+            }
+        }
+    }
+
+    /// Cross-section area `[m²]`: A = (α/2)(r_o² − r_i²) of the annular sector (α = span),
+    /// πρ² of a circular bore.
     pub fn area(&self) -> f64 {
-        0.5 * self.span * (self.outer_radius.powi(2) - self.inner_radius.powi(2))
+        match self.shape {
+            ChamberShape::Sector => {
+                0.5 * self.span * (self.outer_radius.powi(2) - self.inner_radius.powi(2))
+            }
+            ChamberShape::Circular { .. } => std::f64::consts::PI * self.bore_radius().powi(2),
+        }
     }
 
-    /// Radial distance of the sector's centroid from the axis `[m]`:
-    /// r_c = (2/3)·(r_o³ − r_i³)/(r_o² − r_i²)·sin(α/2)/(α/2).
+    /// Radial distance of the chamber's centroid from the axis `[m]`: for the sector
+    /// r_c = (2/3)·(r_o³ − r_i³)/(r_o² − r_i²)·sin(α/2)/(α/2), for a bore its centre.
     pub fn centroid_radius(&self) -> f64 {
+        if self.is_circular() {
+            return self.center_radius();
+        }
         let (ri, ro, h) = (self.inner_radius, self.outer_radius, 0.5 * self.span);
         2.0 / 3.0 * (ro.powi(3) - ri.powi(3)) / (ro.powi(2) - ri.powi(2)) * h.sin() / h
     }
@@ -276,13 +388,24 @@ impl Chamber {
         [rc * self.angle.cos(), rc * self.angle.sin()]
     }
 
-    /// Second moments of the sector's area about the actuator axis `[m⁴]`, as
+    /// Second moments of the chamber's area about the actuator axis `[m⁴]`, as
     /// `[∫y² dA, ∫x² dA, ∫xy dA]` (I_xx, I_yy, I_xy).
     ///
     /// In the sector's own frame (x′ along its centre line) ∫x′² dA = (r_o⁴ − r_i⁴)/8·(α + sin α),
     /// ∫y′² dA = (r_o⁴ − r_i⁴)/8·(α − sin α), ∫x′y′ dA = 0; rotated by θ:
     /// ∫x² = a cos²θ + b sin²θ, ∫y² = a sin²θ + b cos²θ, ∫xy = (a − b) sin θ cos θ.
+    ///
+    /// A circular bore of radius ρ centred at (c_x, c_y): ∫x² = πρ⁴/4 + A·c_x², ∫y² = πρ⁴/4 +
+    /// A·c_y², ∫xy = A·c_x·c_y (parallel axes).
     pub fn second_moments(&self) -> [f64; 3] {
+        if self.is_circular() {
+            let (a, own) = (
+                self.area(),
+                0.25 * std::f64::consts::PI * self.bore_radius().powi(4),
+            );
+            let [cx, cy] = self.centroid();
+            return [own + a * cy * cy, own + a * cx * cx, a * cx * cy];
+        }
         let q = (self.outer_radius.powi(4) - self.inner_radius.powi(4)) / 8.0;
         let (a, b) = (
             q * (self.span + self.span.sin()),
@@ -698,6 +821,35 @@ impl Design {
         for (i, c) in self.chambers.iter().enumerate() {
             let key = |k: &str| format!("chambers[{i}].{k}");
             finite(&key("angle_deg"), c.angle)?;
+            if let ChamberShape::Circular {
+                center_radius,
+                radius,
+            } = c.shape
+            {
+                finite(&key("center_radius"), center_radius)?;
+                positive(&key("radius"), radius)?;
+                if center_radius <= radius {
+                    return Err(invalid(
+                        key("center_radius"),
+                        format!(
+                            "{center_radius} m must exceed the bore's radius {radius} m: the bore \
+                             must stay off the actuator's axis"
+                        ),
+                    ));
+                }
+                if center_radius + radius >= r_min {
+                    return Err(invalid(
+                        key("radius"),
+                        format!(
+                            "the bore reaches {} m from the axis (center_radius {center_radius} m \
+                             + radius {radius} m), which leaves no wall inside the actuator's \
+                             outer radius {r_min} m",
+                            center_radius + radius
+                        ),
+                    ));
+                }
+                continue;
+            }
             non_negative(&key("inner_radius"), c.inner_radius)?;
             positive(&key("outer_radius"), c.outer_radius)?;
             if c.inner_radius >= c.outer_radius {
@@ -743,6 +895,22 @@ impl Design {
     fn validate_chamber_walls(&self) -> Result<(), DesignError> {
         for (j, b) in self.chambers.iter().enumerate() {
             for (i, a) in self.chambers.iter().enumerate().take(j) {
+                if a.is_circular() && b.is_circular() {
+                    let [ax, ay] = [a.angle.cos(), a.angle.sin()].map(|u| u * a.center_radius());
+                    let [bx, by] = [b.angle.cos(), b.angle.sin()].map(|u| u * b.center_radius());
+                    let d = (ax - bx).hypot(ay - by);
+                    let reach = a.bore_radius() + b.bore_radius();
+                    if d <= reach {
+                        return Err(invalid(
+                            format!("chambers[{j}]"),
+                            format!(
+                                "overlaps chambers[{i}]: the bores' centres are {d:.6} m apart but \
+                                 their radii add up to {reach:.6} m (they need a wall between them)"
+                            ),
+                        ));
+                    }
+                    continue;
+                }
                 let radial =
                     a.inner_radius.max(b.inner_radius) <= a.outer_radius.min(b.outer_radius);
                 let d = angle_distance(a.angle, b.angle);
@@ -1016,6 +1184,13 @@ impl Design {
         }
         for c in &self.chambers {
             let _ = writeln!(t, "\n[[chambers]]");
+            if c.is_circular() {
+                let _ = writeln!(t, "shape = \"circular\"");
+                let _ = writeln!(t, "angle_deg = {:?}", c.angle.to_degrees());
+                let _ = writeln!(t, "center_radius = {:?}", c.center_radius());
+                let _ = writeln!(t, "radius = {:?}", c.bore_radius());
+                continue;
+            }
             let _ = writeln!(t, "angle_deg = {:?}", c.angle.to_degrees());
             let _ = writeln!(t, "inner_radius = {:?}", c.inner_radius);
             let _ = writeln!(t, "outer_radius = {:?}", c.outer_radius);
@@ -1342,7 +1517,14 @@ const MATERIAL_KEYS: &[&str] = &[
     "density",
 ];
 const MODEL_KEYS: &[&str] = &["yeoh", "neo_hookean", "youngs_modulus"];
-const CHAMBER_KEYS: &[&str] = &["angle_deg", "inner_radius", "outer_radius", "span_deg"];
+const CHAMBER_KEYS: &[&str] = &[
+    "shape",
+    "angle_deg",
+    "inner_radius",
+    "outer_radius",
+    "span_deg",
+];
+const CIRCULAR_CHAMBER_KEYS: &[&str] = &["shape", "angle_deg", "center_radius", "radius"];
 const MESH_KEYS: &[&str] = &["size", "order", "kind", "axial_size"];
 const REINFORCEMENT_KEYS: &[&str] = &["thickness", "hoop_modulus"];
 const RANGE_KEYS: &[&str] = &["max_pressure", "limit_pressure"];
@@ -1646,19 +1828,59 @@ fn parse_material(t: &Table, prefix: &str) -> Result<Material, DesignError> {
 }
 
 fn parse_chamber(t: &Table, prefix: &str) -> Result<Chamber, DesignError> {
+    let shape = match t.get("shape") {
+        None => "sector",
+        Some(Value::String(k)) if k == "sector" => "sector",
+        Some(Value::String(k)) if k == "circular" => "circular",
+        Some(Value::String(k)) => {
+            return Err(invalid(
+                join(prefix, "shape"),
+                format!("`{k}` is not a chamber shape; use \"sector\" or \"circular\""),
+            ))
+        }
+        Some(other) => {
+            return Err(DesignError::WrongType {
+                key: join(prefix, "shape"),
+                expected: "a string (\"sector\" or \"circular\")",
+                found: type_name(other),
+            })
+        }
+    };
+    let angle = req_number(t, prefix, "angle_deg", "angle about +z from +x, degrees")?.to_radians();
+    if shape == "circular" {
+        check_keys(t, prefix, CIRCULAR_CHAMBER_KEYS)?;
+        let center_radius = req_number(
+            t,
+            prefix,
+            "center_radius",
+            "distance of the bore's centre from the axis, m",
+        )?;
+        let radius = req_number(t, prefix, "radius", "radius of the bore, m")?;
+        positive(&join(prefix, "radius"), radius)?;
+        if center_radius <= radius {
+            return Err(invalid(
+                join(prefix, "center_radius"),
+                format!(
+                    "{center_radius} m must exceed the bore's radius {radius} m: the bore must \
+                     stay off the actuator's axis"
+                ),
+            ));
+        }
+        return Ok(Chamber::circular(angle, center_radius, radius));
+    }
     check_keys(t, prefix, CHAMBER_KEYS)?;
-    Ok(Chamber {
-        angle: req_number(t, prefix, "angle_deg", "angle about +z from +x, degrees")?.to_radians(),
-        inner_radius: req_number(t, prefix, "inner_radius", "inner radius of the sector, m")?,
-        outer_radius: req_number(t, prefix, "outer_radius", "outer radius of the sector, m")?,
-        span: req_number(
+    Ok(Chamber::sector(
+        angle,
+        req_number(t, prefix, "inner_radius", "inner radius of the sector, m")?,
+        req_number(t, prefix, "outer_radius", "outer radius of the sector, m")?,
+        req_number(
             t,
             prefix,
             "span_deg",
             "angular width of the sector, degrees",
         )?
         .to_radians(),
-    })
+    ))
 }
 
 fn parse_mesh(t: &Table) -> Result<Mesh, DesignError> {

@@ -44,9 +44,9 @@ pub use calibrate::{
     calibrate, tip_errors, CalibrateError, CalibrateOptions, CalibrationFit, Reference, TipError,
 };
 pub use design::{
-    default_design, Calibration, CalibrationProvenance, Chamber, Design, DesignError, Material,
-    MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind, SectionProperties, WorkingRange,
-    DEFAULT_DESIGN_TOML,
+    default_design, Calibration, CalibrationProvenance, Chamber, ChamberShape, Design, DesignError,
+    Material, MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind, SectionProperties,
+    WorkingRange, DEFAULT_DESIGN_TOML,
 };
 pub use robot::{
     default_robot, Robot, RobotError, RobotSegment, RobotSimulator, RobotSolution,
