@@ -400,18 +400,23 @@ fn write_tetrahedra_volumes(w: &mut String, design: &Design, has_cap: bool) {
 /// and centre, every surface path's (so that mesh nodes lie on the paths), and more so that no
 /// interval spans more than 60°.
 fn grid_angles(design: &Design, paths: usize) -> Vec<f64> {
+    let edges = design
+        .chambers
+        .iter()
+        .flat_map(|c| [c.angle, c.angle - 0.5 * c.span, c.angle + 0.5 * c.span]);
+    subdivided_angles(path_angles(paths).chain(edges).chain([0.0]))
+}
+
+/// The angles of the `paths` surface paths.
+fn path_angles(paths: usize) -> impl Iterator<Item = f64> {
+    (0..paths).map(move |k| softkin_sim::path_angle(k, paths))
+}
+
+/// The given angles sorted in [0, 2π) without repeats, with more between them so that no
+/// interval spans more than 60°.
+fn subdivided_angles(angles: impl Iterator<Item = f64>) -> Vec<f64> {
     use std::f64::consts::{PI, TAU};
-    let mut a: Vec<f64> = (0..paths)
-        .map(|k| softkin_sim::path_angle(k, paths))
-        .chain(
-            design
-                .chambers
-                .iter()
-                .flat_map(|c| [c.angle, c.angle - 0.5 * c.span, c.angle + 0.5 * c.span]),
-        )
-        .map(|x| x.rem_euclid(TAU))
-        .collect();
-    a.push(0.0);
+    let mut a: Vec<f64> = angles.map(|x| x.rem_euclid(TAU)).collect();
     a.sort_by(f64::total_cmp);
     a.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
     if a.len() > 1 && TAU - a[a.len() - 1] < 1e-9 {
@@ -719,29 +724,8 @@ fn write_bore_section(
 ) -> Vec<SectionSurface> {
     let h = settings.size;
     let r_out = design.outer_radius_base;
-    let angles: Vec<f64> = {
-        // The path angles (nodes on the paths), subdivided to ≤ 60°.
-        let mut a: Vec<f64> = (0..settings.paths)
-            .map(|k| softkin_sim::path_angle(k, settings.paths).rem_euclid(std::f64::consts::TAU))
-            .collect();
-        a.sort_by(f64::total_cmp);
-        a.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
-        let mut out = Vec::new();
-        for i in 0..a.len() {
-            let next = if i + 1 < a.len() {
-                a[i + 1]
-            } else {
-                a[0] + std::f64::consts::TAU
-            };
-            let n = ((next - a[i]) / (std::f64::consts::PI / 3.0) - 1e-9)
-                .ceil()
-                .max(1.0) as usize;
-            for k in 0..n {
-                out.push(a[i] + (next - a[i]) * k as f64 / n as f64);
-            }
-        }
-        out
-    };
+    // Points on the rim at the path angles (mesh nodes on the paths), ≤ 60° apart.
+    let angles = subdivided_angles(path_angles(settings.paths));
     let na = angles.len();
     let r_body = design.reinforcement.map_or(r_out, |s| r_out - s.thickness);
     // Arc segment counts at the body's rim, an even total.

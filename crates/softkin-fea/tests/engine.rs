@@ -490,6 +490,10 @@ fn extruded_meshes_need_a_prismatic_actuator_and_reinforcement_needs_them() {
     d.chambers[1].inner_radius = 0.0;
     let e = geometry_script(&d, &MeshSettings::from_design(&d, 3)).unwrap_err();
     assert!(e.to_string().contains("chambers[1].inner_radius"), "{e}");
+    let mut d = reinforced_design();
+    d.chambers[1] = softkin_sim::Chamber::circular(d.chambers[1].angle, 0.009, 0.004);
+    let e = geometry_script(&d, &MeshSettings::from_design(&d, 3)).unwrap_err();
+    assert!(e.to_string().contains("chambers of one shape"), "{e}");
     let d = reinforced_design();
     let mut s = MeshSettings::from_design(&d, 3);
     s.axial_size = 0.0;
