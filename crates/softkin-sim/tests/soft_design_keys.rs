@@ -1,7 +1,9 @@
 //! The design keys of a hoop-reinforced, extruded-mesh design: `[reinforcement]`, `[range]`,
-//! `mesh.kind` and `mesh.axial_size` parse, round-trip, and every error names its key.
+//! `mesh.kind` and `mesh.axial_size` parse, round-trip, and every error names its key; circular
+//! chambers (`shape = "circular"`) likewise, and their section properties against quadrature of
+//! the bore itself.
 
-use softkin_sim::{Design, DesignError, MeshKind};
+use softkin_sim::{Chamber, ChamberShape, Design, DesignError, MeshKind};
 
 const SOFT: &str = r#"
 name = "reinforced"
@@ -182,4 +184,209 @@ fn every_design_file_in_the_repository_is_valid() {
         }
     }
     assert!(n >= 1, "{n} robot files in {}", robots.display());
+}
+
+/// A design of three circular bores.
+const BORES: &str = r#"
+name = "bores"
+length = 0.1
+outer_radius = 0.0175
+base_length = 0.006
+cap_length = 0.01
+
+[body]
+yeoh = [19000.0, 900.0, 0.0]
+poisson_ratio = 0.49
+density = 1070.0
+
+[cap]
+neo_hookean = 100000.0
+poisson_ratio = 0.49
+density = 1080.0
+
+[[chambers]]
+shape = "circular"
+angle_deg = 0.0
+center_radius = 0.0088
+radius = 0.0062
+
+[[chambers]]
+shape = "circular"
+angle_deg = 120.0
+center_radius = 0.0088
+radius = 0.0062
+
+[[chambers]]
+shape = "circular"
+angle_deg = 240.0
+center_radius = 0.0088
+radius = 0.0062
+"#;
+
+fn edit_bores(old: &str, new: &str) -> String {
+    assert!(BORES.contains(old), "the bore design has no `{old}`");
+    BORES.replacen(old, new, 1)
+}
+
+#[test]
+fn circular_chambers_parse_and_round_trip() {
+    let d = Design::from_toml_str(BORES).unwrap();
+    let c = d.chambers[1];
+    assert_eq!(
+        c.shape,
+        ChamberShape::Circular {
+            center_radius: 0.0088,
+            radius: 0.0062
+        }
+    );
+    assert!(c.is_circular());
+    assert_eq!((c.center_radius(), c.bore_radius()), (0.0088, 0.0062));
+    // The bounding sector: radii c ∓ ρ, span 2·asin(ρ/c).
+    assert!((c.inner_radius - 0.0026).abs() < 1e-15);
+    assert!((c.outer_radius - 0.015).abs() < 1e-15);
+    assert!((c.span - 2.0 * (0.0062f64 / 0.0088).asin()).abs() < 1e-15);
+    let text = d.to_toml_string();
+    assert!(text.contains("shape = \"circular\""), "{text}");
+    assert!(!text.contains("span_deg"), "{text}");
+    assert_eq!(Design::from_toml_str(&text).unwrap(), d);
+    // A sector chamber writes no shape key (the hashes of existing designs do not change),
+    // and `shape = "sector"` is the default spelled out.
+    let sector = Design::from_toml_str(&softkin_sim::default_design().to_toml_string()).unwrap();
+    assert!(!sector.to_toml_string().contains("shape"));
+    let spelled = softkin_sim::default_design().to_toml_string().replacen(
+        "[[chambers]]\n",
+        "[[chambers]]\nshape = \"sector\"\n",
+        1,
+    );
+    assert_eq!(
+        Design::from_toml_str(&spelled).unwrap().physics_hash(),
+        softkin_sim::default_design().physics_hash()
+    );
+}
+
+#[test]
+fn circular_chamber_errors_name_the_key() {
+    assert_key(
+        &err(&edit_bores("shape = \"circular\"", "shape = \"oval\"")),
+        "chambers[0].shape",
+    );
+    assert_key(
+        &err(&edit_bores("shape = \"circular\"", "shape = 1")),
+        "chambers[0].shape",
+    );
+    // Sector keys are not bore keys, and the other way round.
+    assert_key(
+        &err(&edit_bores(
+            "radius = 0.0062\n",
+            "radius = 0.0062\nspan_deg = 60.0\n",
+        )),
+        "chambers[0].span_deg",
+    );
+    assert_key(
+        &err(&edit_bores(
+            "shape = \"circular\"\nangle_deg = 0.0\ncenter_radius = 0.0088\nradius = 0.0062\n",
+            "angle_deg = 0.0\ncenter_radius = 0.0088\nradius = 0.0062\n",
+        )),
+        "chambers[0].center_radius",
+    );
+    assert_key(
+        &err(&edit_bores("center_radius = 0.0088\n", "")),
+        "chambers[0].center_radius",
+    );
+    assert_key(
+        &err(&edit_bores(
+            "radius = 0.0062\n\n[[chambers]]",
+            "radius = -0.001\n\n[[chambers]]",
+        )),
+        "chambers[0].radius",
+    );
+    // On the axis, through the outer wall, overlapping.
+    let e = err(&edit_bores(
+        "center_radius = 0.0088",
+        "center_radius = 0.006",
+    ));
+    assert_key(&e, "chambers[0].center_radius");
+    assert!(e.to_string().contains("off the actuator's axis"), "{e}");
+    let e = err(&edit_bores(
+        "center_radius = 0.0088",
+        "center_radius = 0.0115",
+    ));
+    assert_key(&e, "chambers[0].radius");
+    assert!(e.to_string().contains("leaves no wall"), "{e}");
+    let e = err(&edit_bores("angle_deg = 120.0", "angle_deg = 60.0"));
+    assert_key(&e, "chambers[1]");
+    assert!(e.to_string().contains("overlaps chambers[0]"), "{e}");
+    // Built in code: Design::validate checks the same.
+    let mut d = Design::from_toml_str(BORES).unwrap();
+    d.chambers[2] = Chamber::circular(240f64.to_radians(), 0.0088, 0.0090);
+    assert_key(&d.validate().unwrap_err(), "chambers[2].center_radius");
+}
+
+/// Area, centroid and second moments of a bore against a midpoint quadrature of
+/// `Chamber::contains` over its bounding box (an independent route: only the membership test is
+/// shared). The quadrature error of a disc on an n × n grid falls like n^(−3/2) on average; at
+/// n = 1600 it is below 2e-4 relative.
+#[test]
+fn bore_section_properties_are_the_discs() {
+    let c = Chamber::circular(100f64.to_radians(), 0.009, 0.005);
+    let [cx, cy] = c.centroid();
+    let n = 1600;
+    let h = 2.0 * c.bore_radius() / n as f64;
+    let (mut a, mut sx, mut sy, mut ixx, mut iyy, mut ixy) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 0..n {
+        for j in 0..n {
+            let x = cx - c.bore_radius() + (i as f64 + 0.5) * h;
+            let y = cy - c.bore_radius() + (j as f64 + 0.5) * h;
+            if c.contains(x.hypot(y), y.atan2(x)) {
+                let da = h * h;
+                a += da;
+                sx += x * da;
+                sy += y * da;
+                ixx += y * y * da;
+                iyy += x * x * da;
+                ixy += x * y * da;
+            }
+        }
+    }
+    let rel = |got: f64, want: f64| (got - want).abs() / want.abs();
+    assert!(rel(a, c.area()) < 2e-4, "area {a} vs {}", c.area());
+    assert!(
+        (c.area() - std::f64::consts::PI * 0.005f64.powi(2)).abs() < 1e-18,
+        "πρ²"
+    );
+    assert!(rel(sx / a, cx) < 2e-4 && rel(sy / a, cy) < 2e-4);
+    assert!(
+        (cx.hypot(cy) - 0.009).abs() < 1e-15,
+        "the centroid is the centre"
+    );
+    let [jxx, jyy, jxy] = c.second_moments();
+    assert!(rel(ixx, jxx) < 3e-4, "Ixx {ixx} vs {jxx}");
+    assert!(rel(iyy, jyy) < 3e-4, "Iyy {iyy} vs {jyy}");
+    assert!(rel(ixy, jxy) < 3e-4, "Ixy {ixy} vs {jxy}");
+    // Membership: the centre and the rim are in, the bounding sector's corners are not.
+    assert!(c.contains(0.009, 100f64.to_radians()));
+    assert!(c.contains(0.004 + 1e-12, 100f64.to_radians()));
+    assert!(!c.contains(0.0039, 100f64.to_radians()));
+    assert!(!c.contains(c.outer_radius, 100f64.to_radians() + 0.45 * c.span));
+}
+
+/// The rod model sees a bore through its section: pressure in chamber 0 bends it away from the
+/// bore, in the bore's plane, and a larger bore (more force, less material) bends it more.
+#[test]
+fn the_rod_bends_under_a_pressurised_bore() {
+    let d = Design::from_toml_str(BORES).unwrap();
+    let opts = softkin_sim::SolveOptions::default();
+    let case = softkin_sim::LoadCase::pressures(vec![20000.0, 0.0, 0.0]);
+    let tip = softkin_sim::solve(&d, &case, &opts).unwrap().backbone[opts.points - 1];
+    assert!(
+        tip[0] < -0.01,
+        "pressure in chamber 0 (+x) bends it towards −x: {tip:?}"
+    );
+    assert!(tip[1].abs() < 1e-9, "in the plane of chamber 0: {tip:?}");
+    let mut small = d.clone();
+    for c in &mut small.chambers {
+        *c = Chamber::circular(c.angle, 0.0088, 0.005);
+    }
+    let tip_small = softkin_sim::solve(&small, &case, &opts).unwrap().backbone[opts.points - 1];
+    assert!(tip_small[0] > tip[0], "{tip_small:?} vs {tip:?}");
 }
