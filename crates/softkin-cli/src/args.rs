@@ -384,9 +384,9 @@ pub struct FeaRunArgs {
     /// Wall-clock limit of one ccx run [s].
     #[arg(long, default_value_t = 3600.0)]
     pub timeout: f64,
-    /// Layer thickness of an extruded mesh along the axis [m] (default: the design's
-    /// [mesh] axial_size, or 2 × the element size).
-    #[arg(long)]
+    /// Layer thickness of an extruded mesh along the axis [m; or with a unit: 8mm, 0.8cm]
+    /// (default: the design's [mesh] axial_size, or 2 × the element size).
+    #[arg(long, value_parser = crate::simulate::parse_length)]
     pub axial_size: Option<f64>,
     /// Find the limit point along the load direction of --pressure (with --gravity if given):
     /// ramp the load to --pressure with increments down to 1e-4 of it and report the

@@ -1885,3 +1885,37 @@ fn demo_fea_refuses_a_bad_mesh_size_before_any_work() {
     let written: Vec<_> = std::fs::read_dir(dir.path().join("out")).unwrap().collect();
     assert!(written.is_empty(), "{written:?}");
 }
+
+/// `fea --axial-size` takes a length with a unit, like `--mesh-size` (it took only metres).
+#[test]
+fn fea_axial_size_takes_units_like_the_mesh_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = softkin(
+        &["fea", "--axial-size", "8 furlongs", "--campaign", "c"],
+        dir.path(),
+    );
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "stdout {out}\nstderr {err}");
+    assert!(
+        err.contains("is not a length") && err.contains("8mm"),
+        "{err}"
+    );
+    assert!(!dir.path().join("c").exists(), "nothing written");
+    // With a unit the option is accepted (the run then stops on what comes next: here a
+    // mesh of no design file).
+    let o = softkin(
+        &[
+            "fea",
+            "--axial-size",
+            "8mm",
+            "--design",
+            "missing.toml",
+            "--campaign",
+            "c",
+        ],
+        dir.path(),
+    );
+    let (_, err) = text(&o);
+    assert!(!err.contains("--axial-size"), "{err}");
+    assert!(err.contains("missing.toml"), "{err}");
+}
