@@ -287,12 +287,12 @@ fn write_chambers(w: &mut String, design: &Design) -> u32 {
         let t = 100 + 10 * i as u32;
         let _ = writeln!(w, "// chamber {i}");
         if c.is_circular() {
-            let (cr, a) = (c.center_radius(), c.angle);
+            let [cx, cy] = c.centroid(); // a bore's centre
             let _ = writeln!(
                 w,
                 "Cylinder({t}) = {{{}, {}, {}, 0, 0, {}, {}}};",
-                mm(cr * a.cos()),
-                mm(cr * a.sin()),
+                mm(cx),
+                mm(cy),
                 mm(zb),
                 mm(zc - zb),
                 mm(c.bore_radius())
@@ -814,8 +814,7 @@ fn write_bore_section(
     }
     let mut bore_loops = Vec::new();
     for c in &design.chambers {
-        let (cr, rho) = (c.center_radius(), c.bore_radius());
-        let (cx, cy) = (cr * c.angle.cos(), cr * c.angle.sin());
+        let ([cx, cy], rho) = (c.centroid(), c.bore_radius());
         let centre = point;
         let _ = writeln!(
             g,

@@ -896,8 +896,8 @@ impl Design {
         for (j, b) in self.chambers.iter().enumerate() {
             for (i, a) in self.chambers.iter().enumerate().take(j) {
                 if a.is_circular() && b.is_circular() {
-                    let [ax, ay] = [a.angle.cos(), a.angle.sin()].map(|u| u * a.center_radius());
-                    let [bx, by] = [b.angle.cos(), b.angle.sin()].map(|u| u * b.center_radius());
+                    // A bore's centroid is its centre.
+                    let ([ax, ay], [bx, by]) = (a.centroid(), b.centroid());
                     let d = (ax - bx).hypot(ay - by);
                     let reach = a.bore_radius() + b.bore_radius();
                     if d <= reach {
