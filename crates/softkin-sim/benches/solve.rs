@@ -99,5 +99,41 @@ fn sweep(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, single, sweep);
+/// The soft candidate design (designs/soft-bores.toml): the paper's two cases and a sweep over
+/// its working range (to 290 mbar per chamber), with gravity.
+fn soft(c: &mut Criterion) {
+    let design =
+        softkin_sim::Design::from_toml_str(include_str!("../../../designs/soft-bores.toml"))
+            .expect("soft design");
+    let sim = Simulator::new(&design, &SolveOptions::default()).expect("soft design");
+    let mut g = c.benchmark_group("soft");
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1));
+    for (name, case) in cases() {
+        let sol = sim.solve(&case).expect("converges");
+        assert!(sol.residual <= 1e-8);
+        g.bench_function(format!("simulator/{name}"), |b| {
+            b.iter(|| sim.solve(black_box(&case)))
+        });
+    }
+    let cases: Vec<LoadCase> = latin_hypercube(200, &[(0.0, 290.0 * MBAR); 3], 1)
+        .into_iter()
+        .map(|p| LoadCase::pressures(p).with_gravity([0.0, -9.81, 0.0]))
+        .collect();
+    g.sample_size(10).measurement_time(Duration::from_secs(6));
+    g.bench_function("200-lhs-290mbar-gravity/sequential", |b| {
+        b.iter(|| {
+            let mut worst: f64 = 0.0;
+            for case in &cases {
+                let sol = sim.solve(black_box(case)).expect("converges");
+                worst = worst.max(sol.residual);
+            }
+            worst
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, single, sweep, soft);
 criterion_main!(benches);

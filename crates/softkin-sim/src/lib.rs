@@ -4,6 +4,8 @@
 //! * [`design`]: the actuator design file (TOML, SI units), its validation, the cross-section
 //!   properties of the chambered ("kidney") sections, and the default design
 //!   [`default_design`] (`designs/bending-actuator.toml`).
+//! * [`section`]: the rod's hyperelastic section law (the material's uniaxial fibre stress
+//!   integrated over the cross-section) and its strain range [`FIBRE_STRAIN_RANGE`].
 //! * [`rod`]: the shearable, extensible (Simo–Reissner) rod with chamber pressure, gravity and tip
 //!   loads, RK4 + Levenberg–Marquardt shooting: [`solve`], [`Simulator`].
 //! * [`sampling`]: load-case sweeps, [`latin_hypercube`] and [`grid`], with a seeded PRNG.
@@ -34,6 +36,7 @@ pub mod robot;
 pub mod rod;
 pub mod samples;
 pub mod sampling;
+pub mod section;
 
 pub use nalgebra;
 
@@ -55,6 +58,7 @@ pub use robot::{
 pub use rod::{solve, LoadCase, ShootingJacobian, SimError, Simulator, Solution, SolveOptions};
 pub use samples::{failed_case, numbered_cases};
 pub use sampling::{grid, latin_hypercube, Rng};
+pub use section::{area_moments, uniaxial_stress, AreaMoments, FibreLaw, FIBRE_STRAIN_RANGE};
 /// The angle of surface path `k` of `count` `[rad]`: the core's one definition
 /// ([`softkin::path_angle`]), which the rod's output paths and the FEA mesher's paths share.
 pub use softkin::path_angle;

@@ -20,35 +20,47 @@
 //! corrections. Kirchhoff's elastica is recovered for slender rods (checked against closed forms in
 //! the tests, where the extensibility correction is ~1e-5).
 //!
-//! ## Constitutive law (small strain, about the geometric axis)
+//! ## Constitutive law (hyperelastic fibres, about the geometric axis)
 //!
 //! The reference line is the geometric axis of the outer cylinder (so surface points are at the
 //! outer radius around it). A fibre at (x, y) of the section has axial strain
-//! e = ε + u₁·y − u₂·x (ε = v₃ − 1), stress σ = E·e, so the material's axial force and bending
+//! e = ε + u₁·y − u₂·x (ε = v₃ − 1) and the uniaxial stress σ(e) of the material's own law
+//! (Yeoh, neo-Hookean; see [`crate::section`]), so the material's axial force and bending
 //! moments about the reference line are
+//!
+//! ```text
+//! N = ∫σ(e) dA,   M1 = ∫σ(e)·y dA,   M2 = −∫σ(e)·x dA   (over the material area: disc minus
+//!                                                          the chambers)
+//! ```
+//!
+//! integrated exactly over the holed section. At small strain (σ = E·e) this is the linear law
 //!
 //! ```text
 //! [N ]     [  A    S_x  −S_y ] [ε ]     S_x = ∫y dA, S_y = ∫x dA,
 //! [M1] = E [ S_x  I_xx  −I_xy] [u1]     I_xx = ∫y² dA, I_yy = ∫x² dA, I_xy = ∫xy dA
-//! [M2]     [−S_y −I_xy   I_yy] [u2]     (over the material area: disc minus the chambers)
+//! [M2]     [−S_y −I_xy   I_yy] [u2]
 //! ```
 //!
 //! which contains the neutral-axis shift and the product term of a holed, asymmetric section
-//! (for a symmetric one S = 0, I_xy = 0 and it decouples into EA, EI). Shear and torsion:
-//! n₁,₂ = G·A·k·v₁,₂ (k: Cowper's coefficient of a solid circle) and M3 = G·J·u₃ with J the
-//! centroidal polar moment (see [`crate::SectionProperties`]). E and G are the small-strain moduli of
-//! the hyperelastic law, [`crate::Material::youngs_modulus`] (E = 4·C10·(1 + ν)) and
-//! G = E/(2(1 + ν)) = 2·C10.
+//! (for a symmetric one S = 0, I_xy = 0 and it decouples into EA, EI); a linear-elastic
+//! material keeps it exactly. Beyond small strain the rubber is softer in tension and stiffer in
+//! compression (at ±30 % fibre strain the tangent is 0.6·E and 2·E): the neutral axis moves to
+//! the compressed side, a bent actuator lengthens, and bending takes less moment than E·I·κ.
+//! The law holds for fibre strains in [`crate::FIBRE_STRAIN_RANGE`] (−30 % to +50 %), the
+//! rod's documented range of validity ([`Solution::fibre_strain`] reports a solution's
+//! extremes). Shear and torsion stay linear: n₁,₂ = G·A·k·v₁,₂ (k: Cowper's coefficient of a
+//! solid circle) and M3 = G·J·u₃ with J the centroidal polar moment (see
+//! [`crate::SectionProperties`]). E and G are the small-strain moduli of the hyperelastic law,
+//! [`crate::Material::youngs_modulus`] (E = 4·C10·(1 + ν)) and G = E/(2(1 + ν)) = 2·C10.
 //!
-//! *What a nonlinear material changes:* Yeoh's C20, C30 stiffen the material at large stretch; a
-//! hyperelastic rod would replace the linear law by N = ∂W/∂ε etc. of a strain-energy density
-//! integrated over the section, which matters when fibre strains exceed ~10 % (here ~1–3 %).
-//! Ballooning of thin chamber walls — the dominant nonlinearity of real actuators — is a change of
-//! the section itself and is out of reach of any rod model; that is the FEA engine's job.
+//! Ballooning of thin chamber walls — the dominant nonlinearity of real actuators — is a change
+//! of the section itself and is out of reach of a rod with rigid sections; that is the FEA
+//! engine's job, and what the calibration's chamber-force growth carries over.
 //!
 //! *Calibration:* a design's `[calibration]` terms ([`crate::Calibration`], fitted to FEA by
 //! `softkin calibrate`) scale this law in the chambered part — E·A by `axial_stiffness`, E·I by
-//! `bending_stiffness` (the matrix becomes D·K·D, D = diag(√a, √b, √b)) — and each chamber's force
+//! `bending_stiffness` (the forces become D·F(D·z) of the strains z = (ε, u1, u2),
+//! D = diag(√a, √b, √b); for the linear law the matrix D·K·D) — and each chamber's force
 //! below by `chamber_force`·(1 + `chamber_force_growth`·|p|/E): what a rigid section cannot see of
 //! ballooning chambers, learned from FEA of the same design.
 //!
@@ -99,6 +111,7 @@ use nalgebra::{Matrix3, Matrix3x6, Matrix6, SVector, Vector3, Vector6, U6};
 use thiserror::Error;
 
 use crate::design::{Design, DesignError, SectionKind};
+use crate::section::{area_moments, FibreLaw, Near, SectionLaw};
 use softkin::path_angle;
 
 type State = SVector<f64, 13>;
@@ -379,6 +392,10 @@ pub struct Solution {
     pub residual: f64,
     /// Levenberg–Marquardt iterations (Jacobian evaluations); 0 if the initial guess was exact.
     pub iterations: usize,
+    /// The smallest and the largest axial fibre strain `[min, max]` over the output points,
+    /// ε ± r·|(u₁, u₂)| at the outer radius r: inside [`crate::FIBRE_STRAIN_RANGE`] the section
+    /// law holds (see the [module docs](self)).
+    pub fibre_strain: [f64; 2],
 }
 
 impl Solution {
@@ -427,6 +444,10 @@ struct Coeffs {
     centroid: Vector3<f64>,
     /// Index of the section (into `Simulator::sections`).
     section: usize,
+    /// Index of the section law (into `Simulator::laws`).
+    law: usize,
+    /// Outer radius `[m]` (curvature × radius is a fibre strain).
+    radius: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -460,9 +481,16 @@ struct Section {
     s1: f64,
 }
 
-/// Load-case dependent data for the integrator.
+/// The last solution of a section law (its index, strains, forces, compliance), per solve.
+type Hint = std::cell::Cell<Option<(usize, Near)>>;
+
+/// Load-case dependent data for the integrator (and the section laws it needs).
 #[derive(Debug, Clone, Copy)]
-struct Loads {
+struct Loads<'a> {
+    laws: &'a [SectionLaw],
+    /// The last strains the section law found, with its index: Newton's start for the next
+    /// point (strains change little from one RK4 stage to the next).
+    hint: &'a Hint,
     g: Vector3<f64>,
     /// Fluid force and moment on the cut, section frame, per section (zero outside the chambers).
     fluid_n: [Vector3<f64>; 3],
@@ -471,9 +499,11 @@ struct Loads {
     tip_moment: Vector3<f64>,
 }
 
-impl Loads {
-    fn scaled(&self, t: f64) -> Loads {
+impl<'a> Loads<'a> {
+    fn scaled(&self, t: f64) -> Loads<'a> {
         Loads {
+            laws: self.laws,
+            hint: self.hint,
             g: self.g * t,
             fluid_n: self.fluid_n.map(|v| v * t),
             fluid_m: self.fluid_m.map(|v| v * t),
@@ -518,6 +548,12 @@ pub struct Simulator {
     chambers: Vec<(f64, Vector3<f64>)>,
     /// Bending stiffness used for scaling `[N·m²]`.
     ei_ref: f64,
+    /// Fibre laws of the body and the cap material.
+    fibres: [FibreLaw; 2],
+    /// The distinct section laws (one per section of a prismatic design), with their keys
+    /// (section, outer radius bits).
+    laws: Vec<SectionLaw>,
+    law_keys: Vec<(usize, u64)>,
     samples: Vec<f64>,
     plan: Vec<SamplePoint>,
     path_dirs: Vec<(f64, f64)>,
@@ -559,6 +595,12 @@ impl Simulator {
                 })
                 .collect(),
             ei_ref: f64::INFINITY,
+            fibres: [
+                FibreLaw::of(design.material(SectionKind::Base)),
+                FibreLaw::of(design.material(SectionKind::Cap)),
+            ],
+            laws: Vec::new(),
+            law_keys: Vec::new(),
             samples: (0..opts.points)
                 .map(|i| length * i as f64 / (opts.points - 1) as f64)
                 .collect(),
@@ -585,15 +627,16 @@ impl Simulator {
             for j in 0..n {
                 let s = sec.s0 + h * j as f64;
                 let s_end = if j + 1 == n { sec.s1 } else { s + h };
+                let c = [
+                    self.coeffs(i, s)?,
+                    self.coeffs(i, 0.5 * (s + s_end))?,
+                    self.coeffs(i, s_end)?,
+                ];
                 self.steps.push(Step {
                     s,
                     h: s_end - s,
                     section: i,
-                    c: [
-                        self.coeffs(i, s)?,
-                        self.coeffs(i, 0.5 * (s + s_end))?,
-                        self.coeffs(i, s_end)?,
-                    ],
+                    c,
                 });
             }
             for s in [sec.s0, 0.5 * (sec.s0 + sec.s1), sec.s1] {
@@ -616,24 +659,25 @@ impl Simulator {
                 .steps
                 .iter()
                 .enumerate()
-                .find(|(_, st)| s >= st.s - eps && s < st.s + st.h - eps);
+                .find(|(_, st)| s >= st.s - eps && s < st.s + st.h - eps)
+                .map(|(k, st)| (k, st.s, st.section));
             let sp = match found {
-                Some((k, st)) => {
-                    let d = (s - st.s).max(0.0);
+                Some((k, st_s, section)) => {
+                    let d = (s - st_s).max(0.0);
                     let partial = if d <= eps {
                         None
                     } else {
                         Some([
-                            self.coeffs(st.section, st.s)?,
-                            self.coeffs(st.section, st.s + 0.5 * d)?,
-                            self.coeffs(st.section, st.s + d)?,
+                            self.coeffs(section, st_s)?,
+                            self.coeffs(section, st_s + 0.5 * d)?,
+                            self.coeffs(section, st_s + d)?,
                         ])
                     };
                     SamplePoint {
                         step: k,
                         d,
                         partial,
-                        at: self.coeffs(st.section, s)?,
+                        at: self.coeffs(section, s)?,
                         radius: self.design.outer_radius_at(s),
                     }
                 }
@@ -665,10 +709,9 @@ impl Simulator {
         self.ei_ref
     }
 
-    fn coeffs(&self, section: usize, s: f64) -> Result<Coeffs, SimError> {
-        let p = self
-            .design
-            .section_properties_of(self.sections[section].kind, s);
+    fn coeffs(&mut self, section: usize, s: f64) -> Result<Coeffs, SimError> {
+        let kind = self.sections[section].kind;
+        let p = self.design.section_properties_of(kind, s);
         let (a, [xb, yb]) = (p.area, p.centroid);
         let [ixx, iyy, ixy] = p.second_moment;
         let (sx, sy) = (a * yb, a * xb);
@@ -676,16 +719,16 @@ impl Simulator {
         let (ixx_r, iyy_r, ixy_r) = (ixx + a * yb * yb, iyy + a * xb * xb, ixy + a * xb * yb);
         let mut k =
             p.youngs_modulus * Matrix3::new(a, sx, -sy, sx, ixx_r, -ixy_r, -sy, -ixy_r, iyy_r);
-        if let (Some(c), SectionKind::Chambered) =
-            (&self.design.calibration, self.sections[section].kind)
-        {
-            // D·K·D: E·A × axial_stiffness, E·I × bending_stiffness, the coupling × their
-            // geometric mean (positive definite whenever K is).
-            let d = Matrix3::from_diagonal(&Vector3::new(
+        let mut scale = [1.0; 3];
+        if let (Some(c), SectionKind::Chambered) = (&self.design.calibration, kind) {
+            scale = [
                 c.axial_stiffness.sqrt(),
                 c.bending_stiffness.sqrt(),
                 c.bending_stiffness.sqrt(),
-            ));
+            ];
+            // D·K·D: E·A × axial_stiffness, E·I × bending_stiffness, the coupling × their
+            // geometric mean (positive definite whenever K is).
+            let d = Matrix3::from_diagonal(&Vector3::from(scale));
             k = d * k * d;
         }
         let cb = k.try_inverse().ok_or_else(|| {
@@ -694,6 +737,17 @@ impl Simulator {
                 message: format!("the section at s = {s} m has a singular stiffness"),
             })
         })?;
+        let key = (section, p.outer_radius.to_bits());
+        let law = match self.law_keys.iter().position(|k| *k == key) {
+            Some(i) => i,
+            None => {
+                let fibre = &self.fibres[usize::from(kind == SectionKind::Cap)];
+                let mu = area_moments(&self.design, kind, s);
+                self.laws.push(SectionLaw::new(&mu, fibre, scale));
+                self.law_keys.push(key);
+                self.laws.len() - 1
+            }
+        };
         Ok(Coeffs {
             cb,
             inv_shear: 1.0 / p.shear_stiffness,
@@ -701,11 +755,15 @@ impl Simulator {
             rho_a: p.mass_per_length,
             centroid: Vector3::new(xb, yb, 0.0),
             section,
+            law,
+            radius: p.outer_radius,
         })
     }
 
-    fn loads(&self, case: &LoadCase) -> Loads {
+    fn loads<'a>(&'a self, case: &LoadCase, hint: &'a Hint) -> Loads<'a> {
         let mut l = Loads {
+            laws: &self.laws,
+            hint,
             g: Vector3::from(case.gravity),
             fluid_n: [Vector3::zeros(); 3],
             fluid_m: [Vector3::zeros(); 3],
@@ -740,7 +798,8 @@ impl Simulator {
     /// attempt and a load-stepping continuation) — never a solution that misses the tolerance.
     pub fn solve(&self, case: &LoadCase) -> Result<Solution, SimError> {
         case.check(self.design.chambers.len())?;
-        let loads = self.loads(case);
+        let hint = Hint::new(None);
+        let loads = self.loads(case, &hint);
         let mut iterations = 0;
         // Best residual reached under the full load (the direct attempt always gets there).
         let mut best = f64::INFINITY;
@@ -941,6 +1000,7 @@ impl Simulator {
             base_moment: [0.0; 3],
             residual,
             iterations,
+            fibre_strain: [f64::INFINITY, f64::NEG_INFINITY],
         };
         let y0 = self.base_state(x);
         for i in 0..3 {
@@ -953,6 +1013,9 @@ impl Simulator {
             sol.backbone.push(p.into());
             sol.curvature.push(u.into());
             sol.strain.push(v.into());
+            let (axial, bend) = (v.z - 1.0, sp.radius * u.x.hypot(u.y));
+            sol.fibre_strain[0] = sol.fibre_strain[0].min(axial - bend);
+            sol.fibre_strain[1] = sol.fibre_strain[1].max(axial + bend);
             for (path, &(cs, sn)) in sol.paths.iter_mut().zip(&self.path_dirs) {
                 let q = p + r * Vector3::new(sp.radius * cs, sp.radius * sn, 0.0);
                 path.push(q.into());
@@ -1011,21 +1074,60 @@ fn rotation(y: &State) -> Matrix3<f64> {
 /// R, v, u at a state (the constitutive law with the fluid's share removed).
 #[inline(always)]
 fn strains(y: &State, c: &Coeffs, l: &Loads) -> (Matrix3<f64>, Vector3<f64>, Vector3<f64>) {
+    let (r, v, u, _) = strains_and_compliance(y, c, l);
+    (r, v, u)
+}
+
+/// [`strains`] and the section law's compliance ∂(ε, u₁, u₂)/∂(N, M₁, M₂) there.
+#[inline(always)]
+fn strains_and_compliance(
+    y: &State,
+    c: &Coeffs,
+    l: &Loads,
+) -> (Matrix3<f64>, Vector3<f64>, Vector3<f64>, Matrix3<f64>) {
     let r = rotation(y);
     let n = Vector3::new(y[7], y[8], y[9]);
     let m = Vector3::new(y[10], y[11], y[12]);
     let nl = r.tr_mul(&n) - l.fluid_n[c.section];
     let ml = r.tr_mul(&m) - l.fluid_m[c.section];
-    let e = c.cb * Vector3::new(nl.z, ml.x, ml.y);
+    let near = l
+        .hint
+        .get()
+        .and_then(|(law, n)| (law == c.law).then_some(n));
+    let w = Vector3::new(nl.z, ml.x, ml.y);
+    let (e, compliance) = l.laws[c.law].strains(&w, &c.cb, c.radius, near.as_ref());
+    if e.x.is_finite() {
+        l.hint.set(Some((
+            c.law,
+            Near {
+                strain: e,
+                force: w,
+                compliance,
+            },
+        )));
+    }
     let v = Vector3::new(nl.x * c.inv_shear, nl.y * c.inv_shear, 1.0 + e.x);
     let u = Vector3::new(e.y, e.z, ml.z * c.inv_torsion);
-    (r, v, u)
+    (r, v, u, compliance)
 }
 
 /// Right-hand side of the rod ODEs.
 #[inline(always)]
 fn deriv(y: &State, c: &Coeffs, l: &Loads) -> State {
     let (r, v, u) = strains(y, c, l);
+    deriv_at(y, c, l, &r, &v, &u)
+}
+
+/// [`deriv`] with the strains already known.
+#[inline(always)]
+fn deriv_at(
+    y: &State,
+    c: &Coeffs,
+    l: &Loads,
+    r: &Matrix3<f64>,
+    v: &Vector3<f64>,
+    u: &Vector3<f64>,
+) -> State {
     let pd = r * v;
     let (w, qx, qy, qz) = (y[3], y[4], y[5], y[6]);
     // q' = ½ q ⊗ (0, u)
@@ -1055,8 +1157,8 @@ fn tangent(
     c: &Coeffs,
     l: &Loads,
 ) -> (State, Matrix3x6<f64>, Matrix3x6<f64>) {
-    let dy = deriv(y, c, l);
-    let (r, v, u) = strains(y, c, l);
+    let (r, v, u, compliance) = strains_and_compliance(y, c, l);
+    let dy = deriv_at(y, c, l, &r, &v, &u);
     let n = Vector3::new(y[7], y[8], y[9]);
     let m = Vector3::new(y[10], y[11], y[12]);
     let a = r.tr_mul(&n);
@@ -1067,7 +1169,7 @@ fn tangent(
     dw.row_mut(0).copy_from(&da.row(2));
     dw.row_mut(1).copy_from(&db.row(0));
     dw.row_mut(2).copy_from(&db.row(1));
-    let de = c.cb * dw;
+    let de = compliance * dw;
     let mut dv = Matrix3x6::zeros();
     dv.row_mut(0).copy_from(&(da.row(0) * c.inv_shear));
     dv.row_mut(1).copy_from(&(da.row(1) * c.inv_shear));
@@ -1106,7 +1208,7 @@ fn rk4(y: &State, h: f64, c: &[Coeffs; 3], l: &Loads) -> State {
 /// tip wrench mismatch. Keeps the best point seen.
 struct Shooting<'a> {
     sim: &'a Simulator,
-    loads: &'a Loads,
+    loads: &'a Loads<'a>,
     x: Vector6<f64>,
     r: Vector6<f64>,
     best_x: Vector6<f64>,
@@ -1115,7 +1217,7 @@ struct Shooting<'a> {
 }
 
 impl<'a> Shooting<'a> {
-    fn new(sim: &'a Simulator, loads: &'a Loads, x: Vector6<f64>) -> Shooting<'a> {
+    fn new(sim: &'a Simulator, loads: &'a Loads<'a>, x: Vector6<f64>) -> Shooting<'a> {
         let mut s = Shooting {
             sim,
             loads,
@@ -1207,7 +1309,8 @@ mod tests {
                 .with_tip_moment([0.002, 0.001, -0.003]),
         ];
         for case in &cases {
-            let loads = sim.loads(case);
+            let hint = Hint::new(None);
+            let loads = sim.loads(case, &hint);
             let x0 = sim.initial_guess(&loads);
             let solved = sim.shoot_solve(&loads, x0).0;
             for x in [x0 + Vector6::new(0.1, -0.2, 0.05, 0.3, -0.1, 0.2), solved] {

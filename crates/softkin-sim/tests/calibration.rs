@@ -4,10 +4,23 @@
 
 use softkin_sim::{
     calibrate, default_design, CalibrateError, CalibrateOptions, Calibration, Design, LoadCase,
-    Reference, SectionKind, Simulator, SolveOptions,
+    MaterialModel, Reference, SectionKind, Simulator, SolveOptions,
 };
 
 const MBAR: f64 = 100.0;
+
+/// The default design with linear-elastic materials of the same small-strain moduli: the closed
+/// forms below (curvature ∝ force/stiffness factor) are exact for the linear section law; the
+/// hyperelastic law bends them by its strain dependence (tested in `section_law.rs`).
+fn linear_default() -> Design {
+    let mut d = default_design();
+    for m in std::iter::once(&mut d.body).chain(d.cap.iter_mut()) {
+        m.model = MaterialModel::LinearElastic {
+            youngs_modulus: m.youngs_modulus(),
+        };
+    }
+    d
+}
 
 fn with_terms(d: &Design, b: f64, a: f64, f: f64, g: f64) -> Design {
     let mut d = d.clone();
@@ -45,8 +58,8 @@ fn mid_strains(d: &Design, case: &LoadCase) -> (f64, f64) {
 fn terms_scale_curvature_and_stretch_as_the_closed_form_says() {
     // One chamber, no gravity: the material carries F = c·p·A·(1 + g·p/E) at the chamber
     // centroid, so the (constant) curvature is F·r_c/(b·E·I) and the axial strain F/(a·E·A):
-    // against the uncalibrated rod, exactly c(1 + g·p/E)/b and c(1 + g·p/E)/a.
-    let d = default_design();
+    // against the uncalibrated rod, exactly c(1 + g·p/E)/b and c(1 + g·p/E)/a (linear law).
+    let d = linear_default();
     let p = 230.0 * MBAR;
     let case = LoadCase::pressures(vec![p, 0.0, 0.0]);
     let (k0, e0) = mid_strains(&d, &case);
@@ -222,7 +235,9 @@ fn the_growth_stays_at_zero_when_the_force_is_proportional() {
 
 #[test]
 fn data_that_cannot_separate_the_terms_is_refused() {
-    let d = default_design();
+    // Exactly degenerate with the linear section law (the hyperelastic one separates the terms
+    // weakly, through its strain dependence).
+    let d = linear_default();
     let truth = with_terms(&d, 0.8, 1.0, 1.0, 0.0);
     // Without gravity a stiffer section and a weaker chamber force bend alike.
     let e = calibrate(&d, &references(&truth, false), &CalibrateOptions::default()).unwrap_err();
