@@ -3,7 +3,8 @@
 //! `cargo bench -p softkin-sim` (figures in BENCHMARKS.md). Short measurement windows: the
 //! build machine has 2 shared cores.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use softkin_sim::{
     default_design, latin_hypercube, solve, LoadCase, ShootingJacobian, Simulator, SolveOptions,
 };
@@ -26,11 +27,8 @@ fn cases() -> Vec<(&'static str, LoadCase)> {
     ]
 }
 
-fn single(c: &mut Criterion) {
-    let design = default_design();
-    let opts = SolveOptions::default();
-    let sim = Simulator::new(&design, &opts).expect("default design");
-    let mut g = c.benchmark_group("solve");
+/// The paper's two cases on `sim` (short windows), as `simulator/<case>`.
+fn paper_cases(g: &mut BenchmarkGroup<'_, WallTime>, sim: &Simulator) {
     g.sample_size(20)
         .measurement_time(Duration::from_secs(3))
         .warm_up_time(Duration::from_secs(1));
@@ -41,6 +39,14 @@ fn single(c: &mut Criterion) {
             b.iter(|| sim.solve(black_box(&case)))
         });
     }
+}
+
+fn single(c: &mut Criterion) {
+    let design = default_design();
+    let opts = SolveOptions::default();
+    let sim = Simulator::new(&design, &opts).expect("default design");
+    let mut g = c.benchmark_group("solve");
+    paper_cases(&mut g, &sim);
     // The same solves with the forward-difference Jacobian of before, for comparison.
     let fd = Simulator::new(
         &design,
@@ -75,6 +81,16 @@ fn single(c: &mut Criterion) {
     g.finish();
 }
 
+/// Solves every case in turn; the worst residual (so nothing is optimised away).
+fn solve_all(sim: &Simulator, cases: &[LoadCase]) -> f64 {
+    let mut worst: f64 = 0.0;
+    for case in cases {
+        let sol = sim.solve(black_box(case)).expect("converges");
+        worst = worst.max(sol.residual);
+    }
+    worst
+}
+
 fn sweep(c: &mut Criterion) {
     let sim = Simulator::new(&default_design(), &SolveOptions::default()).expect("default design");
     let pressures = latin_hypercube(1000, &[(0.0, 232.0 * MBAR); 3], 1);
@@ -87,14 +103,7 @@ fn sweep(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(8))
         .warm_up_time(Duration::from_secs(1));
     g.bench_function("1000-lhs-gravity/sequential", |b| {
-        b.iter(|| {
-            let mut worst: f64 = 0.0;
-            for case in &cases {
-                let sol = sim.solve(black_box(case)).expect("converges");
-                worst = worst.max(sol.residual);
-            }
-            worst
-        })
+        b.iter(|| solve_all(&sim, &cases))
     });
     g.finish();
 }
@@ -107,30 +116,14 @@ fn soft(c: &mut Criterion) {
             .expect("soft design");
     let sim = Simulator::new(&design, &SolveOptions::default()).expect("soft design");
     let mut g = c.benchmark_group("soft");
-    g.sample_size(20)
-        .measurement_time(Duration::from_secs(3))
-        .warm_up_time(Duration::from_secs(1));
-    for (name, case) in cases() {
-        let sol = sim.solve(&case).expect("converges");
-        assert!(sol.residual <= 1e-8);
-        g.bench_function(format!("simulator/{name}"), |b| {
-            b.iter(|| sim.solve(black_box(&case)))
-        });
-    }
+    paper_cases(&mut g, &sim);
     let cases: Vec<LoadCase> = latin_hypercube(200, &[(0.0, 290.0 * MBAR); 3], 1)
         .into_iter()
         .map(|p| LoadCase::pressures(p).with_gravity([0.0, -9.81, 0.0]))
         .collect();
     g.sample_size(10).measurement_time(Duration::from_secs(6));
     g.bench_function("200-lhs-290mbar-gravity/sequential", |b| {
-        b.iter(|| {
-            let mut worst: f64 = 0.0;
-            for case in &cases {
-                let sol = sim.solve(black_box(case)).expect("converges");
-                worst = worst.max(sol.residual);
-            }
-            worst
-        })
+        b.iter(|| solve_all(&sim, &cases))
     });
     g.finish();
 }
