@@ -1345,10 +1345,7 @@ fn validate_material(table: &str, m: &Material) -> Result<(), DesignError> {
             finite(&format!("{table}.yeoh[2]"), c30)?;
             // Stable in the stretches an actuator sees: the uniaxial nominal stress
             // P = 2(λ − λ⁻²)·∂W/∂I₁ must rise with the stretch over λ ∈ [0.3, 3].
-            let p = |l: f64| {
-                let x = l * l + 2.0 / l - 3.0;
-                2.0 * (l - 1.0 / (l * l)) * (c10 + 2.0 * c20 * x + 3.0 * c30 * x * x)
-            };
+            let p = |l: f64| crate::section::uniaxial_stress(m, l);
             let mut prev = p(0.3);
             for k in 1..=270 {
                 let l = 0.3 + 0.01 * k as f64;

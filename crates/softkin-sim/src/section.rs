@@ -34,8 +34,9 @@
 //! the binomial shift of the disc's moments, annular sectors by exact trigonometric integrals).
 //! So the law is integrated over the true section without a quadrature, and its tangent
 //! stiffness is exact too. The rod's equations carry forces, so each evaluation inverts the law:
-//! Newton's method from the linear law's strains, to 1e-8 in strain, after which the next step
-//! (quadratic convergence) would be below 1e-15. A linear-elastic material keeps the linear law
+//! Newton's method from a first-order prediction off the previous point's solution (or from the
+//! linear law's strains), to a last step below 1e-6 in strain, after which the error is of the
+//! order of its square (quadratic convergence), 1e-12. A linear-elastic material keeps the linear law
 //! and costs nothing extra.
 //!
 //! Shear and torsion stay linear (G·A·k, G·J): their strains are small in a bending actuator.
@@ -492,21 +493,20 @@ impl SectionLaw {
         radius: f64,
         near: Option<&Near>,
     ) -> (Vector3<f64>, Matrix3<f64>) {
-        let z0 = linear * w;
         if self.linear {
-            return (z0, *linear);
+            return (linear * w, *linear);
         }
         if let Some(n) = near {
             if let Some(found) = self.newton(w, n.strain + n.compliance * (w - n.force), radius) {
                 return found;
             }
         }
-        self.newton(w, z0, radius)
+        self.newton(w, linear * w, radius)
             .unwrap_or((Vector3::repeat(f64::NAN), *linear))
     }
 
-    /// Newton's method for f(z) = w from z, to a last step below 1e-8 in strain (the next one
-    /// would be below 1e-15: quadratic convergence).
+    /// Newton's method for f(z) = w from z, to a last step below 1e-6 in strain (the error
+    /// after it is of the order of its square: quadratic convergence).
     #[inline(always)]
     fn newton(
         &self,
