@@ -308,8 +308,11 @@ pub const JOB: &str = "job";
 /// ccx (killed after `opts.solve_timeout_s`), read `job.dat` and `job.sta`.
 ///
 /// A ramp that stops short of the full load gives `Ok` with [`CaseOutcome::failure`] set
-/// (`failed: limit point near p = …`) and the converged output points below it; errors of the
-/// tools themselves (bad input, crash, timeout) give `Err`.
+/// (`limit point near p = …`, or `failed: …` for stalled iterations) and the converged output
+/// points below it. So does a ccx run killed at the wall-clock limit: its reason says how far
+/// it got and that a larger `--timeout` with `--retry-failed` redoes it, and the output points
+/// it had written stay samples (a table cut short by the kill is dropped). Errors of the tools
+/// themselves (bad input, a crash) give `Err`.
 pub fn solve_case(
     model: &MeshedModel,
     id: &str,
@@ -324,15 +327,30 @@ pub fn solve_case(
     let two_steps = case.steps() == 2;
     let out_step = if two_steps { 2 } else { 1 };
     let reached = run.reached(out_step);
+    let dat_path = dir.join(format!("{JOB}.dat"));
+    if let Some(limit_s) = run.timed_out {
+        let tables = match std::fs::read_to_string(&dat_path) {
+            Ok(text) => parse_dat_cut_short(&text, &dat_path.display().to_string()),
+            Err(_) => Vec::new(),
+        };
+        let points = load_points(model, id, case, &tables, reached, two_steps, opts, true)?;
+        let gravity_step = (two_steps && reached == 0.0).then(|| run.reached(1));
+        return Ok(CaseOutcome {
+            points,
+            failure: Some(timeout_reason(case, reached, gravity_step, limit_s)),
+            limit: None,
+            converged_fraction: reached,
+            provenance: run.provenance(model, tools, opts.threads),
+        });
+    }
     let converged = run.converged(reached);
     run.check_ran(dir, converged)?;
-    let dat_path = dir.join(format!("{JOB}.dat"));
     let tables = match std::fs::read_to_string(&dat_path) {
         Ok(text) => parse_dat(&text, &dat_path.display().to_string())?,
         Err(e) if converged => return Err(FeaError::io(&dat_path, e)),
         Err(_) => Vec::new(),
     };
-    let points = load_points(model, id, case, &tables, reached, two_steps, opts)?;
+    let points = load_points(model, id, case, &tables, reached, two_steps, opts, false)?;
     let (failure, limit) = if converged {
         if points
             .last()
@@ -363,6 +381,8 @@ struct CcxRun {
     report: RunReport,
     log: String,
     rows: Vec<StaRow>,
+    /// The wall-clock limit `[s]` when ccx ran past it and was killed.
+    timed_out: Option<f64>,
 }
 
 impl CcxRun {
@@ -382,7 +402,7 @@ impl CcxRun {
         let inp = dir.join(format!("{JOB}.inp"));
         std::fs::write(&inp, deck).map_err(|e| FeaError::io(&inp, e))?;
         let threads = threads.to_string();
-        let report = run_logged(
+        let ran = run_logged(
             "ccx",
             &tools.ccx,
             &["-i", JOB],
@@ -395,14 +415,31 @@ impl CcxRun {
                 ("CCX_NPROC_RESULTS", threads),
             ],
             Duration::from_secs_f64(timeout_s),
-        )?;
+        );
+        // A run killed at its limit has still written the increments it converged.
+        let (report, timed_out) = match ran {
+            Ok(report) => (report, None),
+            Err(FeaError::Timeout { limit_s, .. }) => (
+                RunReport {
+                    status: -1,
+                    seconds: limit_s,
+                },
+                Some(limit_s),
+            ),
+            Err(e) => return Err(e),
+        };
         let log = std::fs::read_to_string(dir.join("ccx.log")).unwrap_or_default();
         let sta_path = dir.join(format!("{JOB}.sta"));
         let rows = match std::fs::read_to_string(&sta_path) {
             Ok(text) => parse_sta(&text, &sta_path.display().to_string())?,
             Err(_) => Vec::new(),
         };
-        Ok(CcxRun { report, log, rows })
+        Ok(CcxRun {
+            report,
+            log,
+            rows,
+            timed_out,
+        })
     }
 
     /// The log's `*ERROR` lines.
@@ -474,7 +511,10 @@ impl CcxRun {
     }
 }
 
-/// The samples at the output fractions up to `reached` that the `.dat` tables hold.
+/// The samples at the output fractions up to `reached` that the `.dat` tables hold. With
+/// `cut_short` (ccx was killed, so its last table may be incomplete) a fraction whose tables
+/// lack nodes ends the list instead of failing it.
+#[allow(clippy::too_many_arguments)]
 fn load_points(
     model: &MeshedModel,
     id: &str,
@@ -483,14 +523,17 @@ fn load_points(
     reached: f64,
     two_steps: bool,
     opts: &FeaOptions,
+    cut_short: bool,
 ) -> Result<Vec<LoadPoint>, FeaError> {
     let mut points = Vec::new();
     for &fraction in &opts.step.fractions() {
         if fraction > reached + 1e-6 {
             break;
         }
-        let Some(paths) = deformed_paths(model, tables, fraction, two_steps, opts) else {
-            continue;
+        let paths = match deformed_paths(model, tables, fraction, two_steps, opts) {
+            None => continue,
+            Some(Err(_)) if cut_short => break,
+            Some(paths) => paths,
         };
         let load = case.at_fraction(fraction);
         let mut sample = Sample::from_paths(sample_id(id, fraction), paths?);
@@ -499,6 +542,48 @@ fn load_points(
         points.push(LoadPoint { fraction, sample });
     }
     Ok(points)
+}
+
+/// The displacement tables of a `.dat` that a killed ccx may have left mid-line or mid-table:
+/// a last line without its newline is dropped, and if the rest still does not parse, the last
+/// table is dropped with it (an incomplete table is caught later, by its missing nodes).
+fn parse_dat_cut_short(text: &str, file: &str) -> Vec<DatTable> {
+    let complete = match text.rfind('\n') {
+        Some(i) => &text[..=i],
+        None => "",
+    };
+    if let Ok(tables) = parse_dat(complete, file) {
+        return tables;
+    }
+    let head = complete
+        .rfind(" displacements (vx,vy,vz) for set ")
+        .map_or("", |i| &complete[..i]);
+    parse_dat(head, file).unwrap_or_default()
+}
+
+/// The failure reason of a ccx run killed at its wall-clock limit after reaching `reached` of
+/// the ramp (`gravity_step`: how far the gravity step of a pressure-with-gravity case got, when
+/// the ramp had not started).
+fn timeout_reason(
+    case: &LoadCase,
+    reached: f64,
+    gravity_step: Option<f64>,
+    limit_s: f64,
+) -> String {
+    let load = match (case.ramp(), gravity_step) {
+        (Ramp::Pressure, None) => {
+            let pmax = case.pressure.iter().fold(0.0_f64, |a, &b| a.max(b.abs())) * reached;
+            format!("{reached:.3} of the load (p = {:.2} kPa)", pmax / 1e3)
+        }
+        (Ramp::Pressure, Some(g)) => {
+            format!("{g:.3} of gravity, before the pressure ramp began")
+        }
+        (Ramp::Gravity, _) => format!("{reached:.3} of gravity"),
+    };
+    format!(
+        "failed: ccx ran past its wall-clock limit of {limit_s} s and was killed at {load}; \
+         the output points below were kept; rerun with a larger --timeout and --retry-failed"
+    )
 }
 
 /// Why a ramp that reached `reached` < 1 stopped, and its limit point when it is one (the

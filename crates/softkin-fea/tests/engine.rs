@@ -648,3 +648,97 @@ fn hexahedron_faces_are_calculix_faces() {
         );
     }
 }
+
+/// A stand-in for ccx killed at the wall-clock limit: it writes a `.sta` converged to 0.75 of
+/// the ramp and a `.dat` with full tables at 0.25 and 0.5 and one cut off mid-line at 0.75, then
+/// hangs.
+#[cfg(unix)]
+fn hanging_ccx(dir: &std::path::Path) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let mut dat = String::new();
+    for (time, scale) in [("0.2500000E+00", 1.0), ("0.5000000E+00", 2.0)] {
+        for (k, nodes) in [(0, [1, 4]), (1, [2, 5]), (2, [3, 5])] {
+            dat.push_str(&format!(
+                "\n displacements (vx,vy,vz) for set PATH{k} and time  {time}\n\n"
+            ));
+            for n in nodes {
+                dat.push_str(&format!(
+                    "{n:>10} {:e} 0.000000E+00 {:e}\n",
+                    -1e-3 * scale * n as f64,
+                    1e-4 * scale
+                ));
+            }
+        }
+    }
+    dat.push_str("\n displacements (vx,vy,vz) for set PATH0 and time  0.7500000E+00\n\n");
+    dat.push_str("         1 -3.000000E-03 0.0000");
+    let sta = "SUMMARY OF JOB INFORMATION\n  STEP      INC     ATT  ITRS     TOT TIME     STEP TIME      INC TIME\n     1          1     1     2  0.250000E+00  0.250000E+00  0.250000E+00\n     1          2     1     2  0.500000E+00  0.500000E+00  0.250000E+00\n     1          3     1     3  0.750000E+00  0.750000E+00  0.250000E+00\n";
+    std::fs::write(dir.join("fixture.dat"), dat).unwrap();
+    std::fs::write(dir.join("fixture.sta"), sta).unwrap();
+    let script = dir.join("ccx");
+    std::fs::write(
+        &script,
+        format!(
+            "#!/bin/sh\ncp '{0}/fixture.sta' job.sta\ncp '{0}/fixture.dat' job.dat\n\
+             echo ' increment 4 attempt 1'\nexec sleep 60\n",
+            dir.display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    script
+}
+
+#[cfg(unix)]
+#[test]
+fn a_ccx_run_killed_at_its_time_limit_keeps_the_levels_it_converged() {
+    let tmp = tempfile::tempdir().unwrap();
+    let design = softkin_sim::default_design();
+    let (mesh, sets) = tiny_model();
+    let model = softkin_fea::MeshedModel {
+        settings: MeshSettings::from_design(&design, 3),
+        design,
+        mesh,
+        sets,
+        gmsh_version: "none".into(),
+    };
+    let tools = softkin_fea::Tools {
+        gmsh: "/nonexistent/gmsh".into(),
+        gmsh_version: "none".into(),
+        ccx: hanging_ccx(tmp.path()),
+        ccx_version: "fake".into(),
+    };
+    let opts = FeaOptions {
+        solve_timeout_s: 1.0,
+        ..FeaOptions::default()
+    };
+    let case = LoadCase::pressures(vec![20e3, 0.0, 0.0]);
+    let dir = tmp.path().join("case");
+    let t0 = std::time::Instant::now();
+    let out = softkin_fea::solve_case(&model, "c1", &case, &dir, &tools, &opts).unwrap();
+    assert!(
+        t0.elapsed().as_secs_f64() < 30.0,
+        "the hanging ccx was not killed"
+    );
+    let reason = out.failure.as_deref().unwrap();
+    assert!(
+        reason.starts_with("failed: ccx ran past its wall-clock limit of 1 s")
+            && reason.contains("0.750 of the load (p = 15.00 kPa)")
+            && reason.contains("--retry-failed"),
+        "{reason}"
+    );
+    assert!(out.limit.is_none(), "a timeout is not a limit point");
+    assert_eq!(out.converged_fraction, 0.75);
+    // The cut-off table at 0.75 is dropped; 0.25 and 0.5 are samples at their own load.
+    let ids: Vec<&str> = out.points.iter().map(|p| p.sample.id.as_str()).collect();
+    assert_eq!(ids, ["c1@0.25", "c1@0.50"]);
+    let half = &out.points[1].sample;
+    assert_eq!(half.pressure, vec![10e3, 0.0, 0.0]);
+    // Path 0 ends at node 4, (0, 0, 10) mm, moved by (-8, 0, 0.2) mm at half load.
+    let tip = half.paths[0].last().unwrap().unwrap();
+    assert!(
+        (tip - Point3::new(-8e-3, 0.0, 0.0102)).norm() < 1e-12,
+        "{tip}"
+    );
+    assert_eq!(out.provenance.solve_seconds, 1.0);
+}
