@@ -236,7 +236,9 @@ pub const BUILT_IN_ROBOT: &str = "built-in";
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
     /// Solve pressures beyond the design's plausible bound (twice its recorded working range,
-    /// or ten times the body's Young's modulus without one); refused by default.
+    /// or ten times the body's Young's modulus without one), and keep solutions whose fibres
+    /// strain beyond the rod model's range of validity (-30 % to +50 %; such a case is listed
+    /// as failed otherwise, with its strains); both refused by default.
     #[arg(long)]
     pub allow_beyond_range: bool,
     /// Actuator design (TOML). Default: the built-in design (designs/bending-actuator.toml).

@@ -62,7 +62,9 @@ fn check_memory(cases: usize, options: &softkin_sim::SolveOptions) -> Result<()>
     if let Some(available) = available {
         if need > available {
             bail!(
-                "{cases} cases of {} paths × {} points would need about {:.1} GB of memory and                  {:.1} GB are available; run fewer cases per call (e.g. several seeds into                  separate files) or fewer --points",
+                "{cases} cases of {} paths × {} points would need about {:.1} GB of memory and \
+                 {:.1} GB are available; run fewer cases per call (e.g. several seeds into \
+                 separate files) or fewer --points",
                 options.paths,
                 options.points,
                 need / 1e9,
@@ -352,6 +354,30 @@ fn sweep_pressures(
     })
 }
 
+/// Warns about the samples kept (`--allow-beyond-range`) although their fibres strain beyond
+/// the rod model's range of validity: how many, and the worst.
+fn warn_beyond_range(beyond: &[(String, [f64; 2])]) {
+    let [lo, hi] = softkin_sim::FIBRE_STRAIN_RANGE;
+    // How far outside the range, as a multiple of the range's own bound.
+    let excess = |s: &[f64; 2]| (s[0] / lo).max(s[1] / hi);
+    let Some((id, worst)) = beyond
+        .iter()
+        .max_by(|a, b| excess(&a.1).total_cmp(&excess(&b.1)))
+    else {
+        return;
+    };
+    eprintln!(
+        "warning: {} sample(s) strain fibres beyond the rod model's range of validity \
+         ({:+.0} % to {:+.0} %) and were kept (--allow-beyond-range); the worst, {id}, from \
+         {:+.1} % to {:+.1} %",
+        beyond.len(),
+        100.0 * lo,
+        100.0 * hi,
+        100.0 * worst[0],
+        100.0 * worst[1]
+    );
+}
+
 /// Warns when a sweep repeats pressure sets (a grid over a zero range, say): they are solved
 /// once each but say nothing new.
 fn warn_repeated(cases: &[Vec<f64>]) {
@@ -413,23 +439,32 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         tip_force,
         tip_moment,
     });
-    let ((samples, failed), source) = match &robot {
+    let allow = a.allow_beyond_range;
+    let (simulated, source) = match &robot {
         Some(r) => {
             let sim =
                 RobotSimulator::new(r, &options).context("cannot set up the robot's simulator")?;
-            (run_robot_cases(&sim, &cases), sim.dataset_source(sweep))
+            let out = with_bar(cases.len(), |tick| sim.simulate_with(&cases, allow, tick));
+            (out, sim.dataset_source(sweep))
         }
         None => {
             let sim = Simulator::new(&design, &options).context("cannot set up the simulator")?;
-            (run_cases(&sim, &cases), sim.dataset_source(sweep))
+            let out = with_bar(cases.len(), |tick| sim.simulate_with(&cases, allow, tick));
+            (out, sim.dataset_source(sweep))
         }
     };
+    let softkin_sim::Simulated {
+        samples,
+        failed,
+        beyond_range,
+    } = simulated;
     for f in &failed {
         eprintln!(
             "failed: {} (pressure {:?} Pa): {}",
             f.id, f.pressure, f.reason
         );
     }
+    warn_beyond_range(&beyond_range);
     let dataset = Dataset {
         source: {
             let mut source = source;

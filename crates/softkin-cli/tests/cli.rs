@@ -1544,6 +1544,37 @@ fn physically_impossible_input_is_refused_with_the_key_or_flag_named() {
         dir.path(),
     );
     assert!(o.status.success(), "{:?}", text(&o));
+    // Within the pressure bound, but 3 bar curls the slender soft design until its outer fibres
+    // stretch by 100 %: beyond the rod's range of validity, refused; kept when allowed.
+    let slender = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../designs/soft-slender.toml"
+    );
+    let args = [
+        "simulate",
+        "--design",
+        slender,
+        "--pressure",
+        "3bar,0,0",
+        "--output",
+        "s.json",
+    ];
+    expect_exit_2(
+        dir.path(),
+        &args,
+        &[
+            "case-0001",
+            "+101.5 %, beyond the rod model's range of validity (-30 % to +50 %",
+            "--allow-beyond-range",
+        ],
+    );
+    let o = softkin(&[&args[..], &["--allow-beyond-range"]].concat(), dir.path());
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("1 sample(s) strain fibres beyond") && err.contains("were kept"),
+        "{err}"
+    );
     // The same bound for FEA cases from a CSV file, named by row, before any tool runs.
     std::fs::write(
         dir.path().join("cases.csv"),

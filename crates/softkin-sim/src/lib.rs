@@ -56,7 +56,7 @@ pub use robot::{
     DEFAULT_ROBOT_TOML,
 };
 pub use rod::{solve, LoadCase, ShootingJacobian, SimError, Simulator, Solution, SolveOptions};
-pub use samples::{failed_case, numbered_cases};
+pub use samples::{failed_case, numbered_cases, Simulated};
 pub use sampling::{grid, latin_hypercube, Rng};
 pub use section::{area_moments, uniaxial_stress, AreaMoments, FibreLaw, FIBRE_STRAIN_RANGE};
 /// The angle of surface path `k` of `count` `[rad]`: the core's one definition

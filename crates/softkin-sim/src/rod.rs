@@ -149,6 +149,22 @@ pub enum SimError {
         /// Levenberg–Marquardt iterations (Jacobian evaluations) spent, all attempts together.
         iterations: usize,
     },
+    /// The solution strains fibres beyond the rod model's range of validity
+    /// ([`crate::FIBRE_STRAIN_RANGE`], where its section law was fitted): what
+    /// [`Simulator::simulate`] says of such a case unless allowed.
+    #[error(
+        "fibres strain from {:+.1} % to {:+.1} %, beyond the rod model's range of validity \
+         ({:+.0} % to {:+.0} %, where its hyperelastic section law holds); a smaller load, or \
+         allow it (`softkin simulate --allow-beyond-range`) to keep the solution",
+        100.0 * strain[0],
+        100.0 * strain[1],
+        100.0 * crate::FIBRE_STRAIN_RANGE[0],
+        100.0 * crate::FIBRE_STRAIN_RANGE[1]
+    )]
+    BeyondStrainRange {
+        /// The solution's [`Solution::fibre_strain`], `[min, max]`.
+        strain: [f64; 2],
+    },
     /// One segment of a robot could not be solved ([`crate::RobotSimulator`]).
     #[error("segment {segment}: {source}")]
     Segment {
@@ -160,7 +176,9 @@ pub enum SimError {
     /// A robot's segments did not settle into one equilibrium ([`crate::RobotSimulator`]): an
     /// arm that cannot stand (upright and buckling, say), or a load too large for the chain.
     #[error(
-        "the robot's segments did not settle: their base frames still moved by {change:e}          (relative) after {sweeps} sweeps (a chain that buckles has no equilibrium near the          straight one; try a smaller load)"
+        "the robot's segments did not settle: their base frames still moved by {change:e} \
+         (relative) after {sweeps} sweeps (a chain that buckles has no equilibrium near the \
+         straight one; try a smaller load)"
     )]
     ChainNotSettled {
         /// The last sweep's largest change of a base frame (fraction of the robot's length, or
@@ -394,7 +412,7 @@ pub struct Solution {
     pub iterations: usize,
     /// The smallest and the largest axial fibre strain `[min, max]` over the output points,
     /// ε ± r·|(u₁, u₂)| at the outer radius r: inside [`crate::FIBRE_STRAIN_RANGE`] the section
-    /// law holds (see the [module docs](self)).
+    /// law holds (see the [module docs](self)); [`Solution::within_strain_range`] checks it.
     pub fibre_strain: [f64; 2],
 }
 
@@ -412,6 +430,20 @@ impl Solution {
     /// Bending angle at the tip `[rad]`: the angle between the tip tangent and +z.
     pub fn tip_angle(&self) -> f64 {
         self.tip_frame[10].clamp(-1.0, 1.0).acos()
+    }
+
+    /// `Ok` when every fibre strain of the solution lies in [`crate::FIBRE_STRAIN_RANGE`], the
+    /// rod model's range of validity; else [`SimError::BeyondStrainRange`].
+    pub fn within_strain_range(&self) -> Result<(), SimError> {
+        let [lo, hi] = crate::FIBRE_STRAIN_RANGE;
+        let [min, max] = self.fibre_strain;
+        if min >= lo && max <= hi {
+            Ok(())
+        } else {
+            Err(SimError::BeyondStrainRange {
+                strain: self.fibre_strain,
+            })
+        }
     }
 }
 

@@ -69,44 +69,115 @@ impl RobotSolution {
     }
 }
 
-/// Solves every case with `solve` (in parallel when there is more than one), the samples of the
-/// solved cases and the failures each in the order of `cases`; `done` ticks once per case.
+/// What a sweep of the simulator gave ([`Simulator::simulate_with`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Simulated {
+    /// The samples of the solved cases, in the order of the cases.
+    pub samples: Vec<Sample>,
+    /// The cases not solved, or refused, with their reason, in the order of the cases.
+    pub failed: Vec<FailedCase>,
+    /// The samples kept although their fibres strain beyond [`crate::FIBRE_STRAIN_RANGE`]
+    /// (only when allowed): id and `[min, max]` strain (over all segments of a robot).
+    pub beyond_range: Vec<(String, [f64; 2])>,
+}
+
+/// One case solved into its sample, its `[min, max]` fibre strain and the strain range check.
+type SolveOne<'a> = dyn Fn(&str, &LoadCase) -> Result<(Sample, [f64; 2], Result<(), SimError>), SimError>
+    + Sync
+    + 'a;
+
+/// Solves every case with `solve` (in parallel when there is more than one) into samples, each
+/// with its solution's fibre strain range `[min, max]` and its check against
+/// [`crate::FIBRE_STRAIN_RANGE`]; a case beyond it is refused (listed as failed) unless
+/// `allow_beyond_range`. `done` ticks once per case.
 fn solve_all(
     cases: &[(String, LoadCase)],
-    solve: &(dyn Fn(&str, &LoadCase) -> Result<Sample, SimError> + Sync),
+    solve: &SolveOne<'_>,
+    allow_beyond_range: bool,
     done: &(dyn Fn() + Sync),
-) -> (Vec<Sample>, Vec<FailedCase>) {
-    let one = |(id, case): &(String, LoadCase)| {
+) -> Simulated {
+    type One = Result<(Sample, Option<[f64; 2]>), FailedCase>;
+    let one = |(id, case): &(String, LoadCase)| -> One {
         let result = solve(id, case);
         done();
-        result.map_err(|e| failed_case(id.clone(), case, &e))
+        match result {
+            Ok((sample, _, Ok(()))) => Ok((sample, None)),
+            Ok((sample, strain, Err(_))) if allow_beyond_range => Ok((sample, Some(strain))),
+            Ok((_, _, Err(e))) | Err(e) => Err(failed_case(id.clone(), case, &e)),
+        }
     };
-    let results: Vec<Result<Sample, FailedCase>> = if cases.len() == 1 {
+    let results: Vec<One> = if cases.len() == 1 {
         cases.iter().map(one).collect()
     } else {
         cases.par_iter().map(one).collect()
     };
-    let mut samples = Vec::with_capacity(results.len());
-    let mut failed = Vec::new();
+    let mut out = Simulated {
+        samples: Vec::with_capacity(results.len()),
+        ..Simulated::default()
+    };
     for r in results {
         match r {
-            Ok(s) => samples.push(s),
-            Err(f) => failed.push(f),
+            Ok((s, beyond)) => {
+                if let Some(strain) = beyond {
+                    out.beyond_range.push((s.id.clone(), strain));
+                }
+                out.samples.push(s);
+            }
+            Err(f) => out.failed.push(f),
         }
     }
-    (samples, failed)
+    out
+}
+
+impl RobotSolution {
+    /// The smallest and largest fibre strain over all segments, and `Ok` when every segment is
+    /// within [`crate::FIBRE_STRAIN_RANGE`] (else the first segment beyond it, as
+    /// [`SimError::Segment`]).
+    fn strain_check(&self) -> ([f64; 2], Result<(), SimError>) {
+        let mut range = [f64::INFINITY, f64::NEG_INFINITY];
+        let mut check = Ok(());
+        for (segment, sol) in self.segments.iter().enumerate() {
+            range[0] = range[0].min(sol.fibre_strain[0]);
+            range[1] = range[1].max(sol.fibre_strain[1]);
+            if let (Ok(()), Err(e)) = (&check, sol.within_strain_range()) {
+                check = Err(SimError::Segment {
+                    segment,
+                    source: Box::new(e),
+                });
+            }
+        }
+        (range, check)
+    }
 }
 
 impl RobotSimulator {
-    /// Solves every `(id, case)` as [`Simulator::simulate`] does, into robot samples.
+    /// Solves every `(id, case)` as [`Simulator::simulate`] does, into robot samples (a case is
+    /// refused when any segment strains beyond [`crate::FIBRE_STRAIN_RANGE`]).
     pub fn simulate(
         &self,
         cases: &[(String, LoadCase)],
         done: &(dyn Fn() + Sync),
     ) -> (Vec<Sample>, Vec<FailedCase>) {
+        let out = self.simulate_with(cases, false, done);
+        (out.samples, out.failed)
+    }
+
+    /// [`RobotSimulator::simulate`], keeping the cases beyond the strain range when
+    /// `allow_beyond_range` (listed in [`Simulated::beyond_range`]).
+    pub fn simulate_with(
+        &self,
+        cases: &[(String, LoadCase)],
+        allow_beyond_range: bool,
+        done: &(dyn Fn() + Sync),
+    ) -> Simulated {
         solve_all(
             cases,
-            &|id, case| self.solve(case).map(|sol| sol.to_sample(id, case)),
+            &|id, case| {
+                let sol = self.solve(case)?;
+                let (strain, check) = sol.strain_check();
+                Ok((sol.to_sample(id, case), strain, check))
+            },
+            allow_beyond_range,
             done,
         )
     }
@@ -174,15 +245,34 @@ impl Simulator {
     /// each in the order of `cases`. Cases are solved in parallel (rayon's pool) when there is
     /// more than one: a single case runs on the calling thread, since starting a pool costs more
     /// than a solve. `done` is called once per finished case, from any thread (a progress bar's
-    /// tick; `&|| {}` for none).
+    /// tick; `&|| {}` for none). A solution whose fibres strain beyond
+    /// [`crate::FIBRE_STRAIN_RANGE`] is refused: listed as failed with
+    /// [`SimError::BeyondStrainRange`]'s reason ([`Simulator::simulate_with`] can keep it).
     pub fn simulate(
         &self,
         cases: &[(String, LoadCase)],
         done: &(dyn Fn() + Sync),
     ) -> (Vec<Sample>, Vec<FailedCase>) {
+        let out = self.simulate_with(cases, false, done);
+        (out.samples, out.failed)
+    }
+
+    /// [`Simulator::simulate`], keeping the solutions beyond the strain range when
+    /// `allow_beyond_range` (listed in [`Simulated::beyond_range`] with their strains).
+    pub fn simulate_with(
+        &self,
+        cases: &[(String, LoadCase)],
+        allow_beyond_range: bool,
+        done: &(dyn Fn() + Sync),
+    ) -> Simulated {
         solve_all(
             cases,
-            &|id, case| self.solve(case).map(|sol| sol.to_sample(id, case)),
+            &|id, case| {
+                let sol = self.solve(case)?;
+                let check = sol.within_strain_range();
+                Ok((sol.to_sample(id, case), sol.fibre_strain, check))
+            },
+            allow_beyond_range,
             done,
         )
     }

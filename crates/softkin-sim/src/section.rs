@@ -47,9 +47,11 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 use crate::design::{ChamberShape, Design, Material, MaterialModel, SectionKind};
 
-/// The fibre strains `[min, max]` over which the rod's section law holds: the quartic fit of the
+/// The fibre strains `[min, max]` over which the rod's section law holds: the quintic fit of the
 /// hyperelastic fibre stress is made over this range, and strains beyond it are outside the
-/// rod model's documented validity (the quartic departs from the material's law there).
+/// rod model's documented validity (the quintic departs from the material's law there).
+/// [`crate::Simulator::simulate`] refuses solutions beyond it
+/// ([`crate::SimError::BeyondStrainRange`]).
 pub const FIBRE_STRAIN_RANGE: [f64; 2] = [-0.30, 0.50];
 
 /// Uniaxial nominal stress of an incompressible fibre of the material at stretch `stretch` λ

@@ -203,6 +203,53 @@ fn pure_tension_stretches_by_the_fibre_law() {
 }
 
 #[test]
+fn simulate_refuses_strains_beyond_the_range_unless_allowed() {
+    let (l, r) = (0.1, 0.005);
+    let design = ecoflex_rod(l, r);
+    let law = FibreLaw::of(&design.body);
+    let area = PI * r * r;
+    let sim = Simulator::new(&design, &SolveOptions::default()).unwrap();
+    // Pure tension strains every fibre alike: just inside, just beyond each end of the range.
+    let [lo, hi] = FIBRE_STRAIN_RANGE;
+    let strains = [hi - 0.01, hi + 0.01, lo + 0.01, lo - 0.01];
+    let cases: Vec<(String, LoadCase)> = strains
+        .iter()
+        .map(|&e| {
+            let force = law.stress(e) * area;
+            (
+                format!("e{e:+.2}"),
+                LoadCase::default().with_tip_force([0.0, 0.0, force]),
+            )
+        })
+        .collect();
+    let (samples, failed) = sim.simulate(&cases, &|| {});
+    let ids: Vec<&str> = samples.iter().map(|s| s.id.as_str()).collect();
+    assert_eq!(ids, ["e+0.49", "e-0.29"]);
+    let refused: Vec<&str> = failed.iter().map(|f| f.id.as_str()).collect();
+    assert_eq!(refused, ["e+0.51", "e-0.31"]);
+    assert!(
+        failed[0]
+            .reason
+            .starts_with("fibres strain from +51.0 % to +51.0 %, beyond the rod model's range")
+            && failed[0].reason.contains("(-30 % to +50 %"),
+        "{}",
+        failed[0].reason
+    );
+    // Allowed, the same cases are all kept and the two beyond are listed with their strains.
+    let out = sim.simulate_with(&cases, true, &|| {});
+    assert!(out.failed.is_empty());
+    assert_eq!(out.samples.len(), 4);
+    let beyond: Vec<&str> = out.beyond_range.iter().map(|b| b.0.as_str()).collect();
+    assert_eq!(beyond, ["e+0.51", "e-0.31"]);
+    for (b, e) in out.beyond_range.iter().zip([hi + 0.01, lo - 0.01]) {
+        assert!(
+            (b.1[0] - e).abs() < 1e-9 && (b.1[1] - e).abs() < 1e-9,
+            "{b:?}"
+        );
+    }
+}
+
+#[test]
 fn pure_moment_bends_a_circle_of_the_integrated_law() {
     // Outer fibres at +-30 %: the neutral axis moves to the compressed side and the rod
     // lengthens (tension is the softer side).
