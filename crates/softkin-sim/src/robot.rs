@@ -437,7 +437,12 @@ impl RobotSimulator {
                     tip_force: (r.inverse() * force).into(),
                     tip_moment: (r.inverse() * moment).into(),
                 };
-                let sol = self.sims[k].solve(&local).map_err(|e| SimError::Segment {
+                // From the previous sweep's solution of the segment: its loads moved little.
+                let solved = match &solutions[k] {
+                    Some((near, _)) => self.sims[k].solve_near(&local, near),
+                    None => self.sims[k].solve(&local),
+                };
+                let sol = solved.map_err(|e| SimError::Segment {
                     segment: k,
                     source: Box::new(e),
                 })?;

@@ -103,7 +103,13 @@
 //! boundaries include the section boundaries (so the coefficients are smooth on every step and the
 //! method keeps its 4th order); R is carried as a quaternion, renormalised after every step. The
 //! initial guess is the base wrench that balances the loads on the undeformed rod; for dead loads
-//! its force part is already exact.
+//! its force part is already exact. When that direct attempt stalls (a soft rod that hangs far
+//! from the straight start: the residual has not dropped a thousandfold after 4 iterations) or
+//! takes more than 12 iterations, a load continuation takes over: steps from the unloaded rod
+//! that double after a success and shrink fourfold after a failure (down to 1/1024 of the load),
+//! each started from the last equilibrium with its base moment extrapolated along the secant of
+//! the last two. On the slender soft design under gravity this takes ~24 iterations where fixed
+//! 1, 4 and 16 steps took ~50.
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
@@ -318,7 +324,9 @@ pub struct SolveOptions {
     pub steps: usize,
     /// Largest accepted dimensionless tip residual (see [`Solution::residual`]), > 0. Default 1e-10.
     pub tolerance: f64,
-    /// Most Levenberg–Marquardt iterations per attempt, ≥ 1. Default 50.
+    /// Most Levenberg–Marquardt iterations per attempt (at most 12 are used: an attempt that
+    /// needs more is better retried in load steps), ≥ 1; a solve gives up after 21 times this
+    /// many, all attempts together. Default 50.
     pub max_iterations: usize,
     /// How the shooting Jacobian is computed. Default [`ShootingJacobian::Variational`].
     pub jacobian: ShootingJacobian,
@@ -829,42 +837,86 @@ impl Simulator {
     /// finite; [`SimError::NotConverged`] if the residual stays above the tolerance (after a direct
     /// attempt and a load-stepping continuation) — never a solution that misses the tolerance.
     pub fn solve(&self, case: &LoadCase) -> Result<Solution, SimError> {
+        self.solve_from(case, None)
+    }
+
+    /// [`Simulator::solve`] starting from the base moment of `near`, a solution of a nearby load
+    /// case (the force part of the start is the dead loads' exact balance, as always): where
+    /// loads change little from solve to solve — the sweeps of a robot's block iteration, a
+    /// continuation — the shooting then starts next to the answer. The result meets the same
+    /// tolerance; if the direct attempt from there fails, the usual attempts follow.
+    pub fn solve_near(&self, case: &LoadCase, near: &Solution) -> Result<Solution, SimError> {
+        let ms = self.scale_moment();
+        let m = Vector3::from(near.base_moment) / ms;
+        if !m.iter().all(|v| v.is_finite()) {
+            return self.solve(case);
+        }
+        self.solve_from(case, Some(m))
+    }
+
+    /// [`Simulator::solve`], the direct attempt starting from the scaled base moment `moment`
+    /// when given.
+    fn solve_from(
+        &self,
+        case: &LoadCase,
+        moment: Option<Vector3<f64>>,
+    ) -> Result<Solution, SimError> {
         case.check(self.design.chambers.len())?;
         let hint = Hint::new(None);
         let loads = self.loads(case, &hint);
         let mut iterations = 0;
-        // Best residual reached under the full load (the direct attempt always gets there).
-        let mut best = f64::INFINITY;
-        // A direct attempt, then continuation from the unloaded rod in 4 and in 16 load steps.
-        for substeps in [1usize, 4, 16] {
-            let mut x = Vector6::zeros();
-            let mut residual = f64::INFINITY;
-            let mut reached = true;
-            for k in 1..=substeps {
-                let l = loads.scaled(k as f64 / substeps as f64);
-                let guess = self.initial_guess(&l);
-                if k == 1 {
-                    x = guess;
-                } else {
-                    // The force part of the guess is exact for dead loads; keep the last moment.
-                    x.fixed_rows_mut::<3>(0)
-                        .copy_from(&guess.fixed_rows::<3>(0));
+        // The direct attempt, from the dead loads' balance on the straight rod (or `moment`).
+        let mut x = self.initial_guess(&loads);
+        if let Some(m) = moment {
+            x.fixed_rows_mut::<3>(3).copy_from(&m);
+        }
+        let budget = self.opts.max_iterations.min(DIRECT_ATTEMPT_ITERATIONS);
+        let (x, residual, it) = self.shoot_solve(&loads, x, budget);
+        iterations += it;
+        // (NaN compares false: a blown-up attempt fails too.)
+        if residual <= self.opts.tolerance {
+            return Ok(self.sample(&x, &loads, residual, iterations));
+        }
+        // Best residual reached under the full load.
+        let mut best = if residual.is_nan() {
+            f64::INFINITY
+        } else {
+            residual
+        };
+        // Continuation from the unloaded rod: load steps that double after a success and
+        // shrink fourfold after a failure, each starting from the last equilibrium with its
+        // base moment extrapolated along the secant of the last two (the force part of a start
+        // is exact for dead loads).
+        let mut done = (0.0, Vector6::zeros());
+        let mut before: Option<(f64, Vector6<f64>)> = None;
+        let mut step = 0.25;
+        let total = CONTINUATION_BUDGETS * self.opts.max_iterations;
+        while step >= MIN_LOAD_STEP && iterations < total {
+            let t = (done.0 + step).min(1.0);
+            let l = loads.scaled(t);
+            let mut x = self.initial_guess(&l);
+            if done.0 > 0.0 {
+                let mut m = done.1.fixed_rows::<3>(3).into_owned();
+                if let Some((t0, x0)) = before {
+                    let slope = (done.1 - x0).fixed_rows::<3>(3) / (done.0 - t0);
+                    m += slope * (t - done.0);
                 }
-                let (xk, r, it) = self.shoot_solve(&l, x);
-                iterations += it;
-                x = xk;
-                residual = r;
-                if k == substeps {
+                x.fixed_rows_mut::<3>(3).copy_from(&m);
+            }
+            let (xk, r, it) = self.shoot_solve(&l, x, budget);
+            iterations += it;
+            if r <= self.opts.tolerance {
+                if t >= 1.0 {
+                    return Ok(self.sample(&xk, &loads, r, iterations));
+                }
+                before = Some(done);
+                done = (t, xk);
+                step *= 2.0;
+            } else {
+                if t >= 1.0 && !r.is_nan() {
                     best = best.min(r);
                 }
-                // (NaN compares false: a blown-up attempt fails too.)
-                if r.is_nan() || r > self.opts.tolerance {
-                    reached = false;
-                    break;
-                }
-            }
-            if reached {
-                return Ok(self.sample(&x, &loads, residual, iterations));
+                step *= 0.25;
             }
         }
         Err(SimError::NotConverged {
@@ -874,17 +926,23 @@ impl Simulator {
     }
 
     /// Levenberg–Marquardt from `x0`; returns (best x, its residual norm, iterations).
-    fn shoot_solve(&self, loads: &Loads, x0: Vector6<f64>) -> (Vector6<f64>, f64, usize) {
-        let problem = Shooting::new(self, loads, x0);
+    /// At most `budget` Jacobians (iterations).
+    fn shoot_solve(
+        &self,
+        loads: &Loads,
+        x0: Vector6<f64>,
+        budget: usize,
+    ) -> (Vector6<f64>, f64, usize) {
+        let problem = Shooting::new(self, loads, x0, budget);
         if problem.best_norm <= self.opts.tolerance {
             return (problem.best_x, problem.best_norm, 0);
         }
-        let lm = LevenbergMarquardt::new().with_patience(4 * self.opts.max_iterations + 10);
+        let lm = LevenbergMarquardt::new().with_patience(4 * budget + 10);
         let (problem, _report) = lm.minimize(problem);
         (
             problem.best_x,
             problem.best_norm,
-            problem.jacobians.get().min(self.opts.max_iterations),
+            problem.jacobians.get().min(budget),
         )
     }
 
@@ -1241,6 +1299,10 @@ fn rk4(y: &State, h: f64, c: &[Coeffs; 3], l: &Loads) -> State {
 struct Shooting<'a> {
     sim: &'a Simulator,
     loads: &'a Loads<'a>,
+    /// Jacobians allowed.
+    budget: usize,
+    /// The residual norm at the start.
+    first_norm: f64,
     x: Vector6<f64>,
     r: Vector6<f64>,
     best_x: Vector6<f64>,
@@ -1249,10 +1311,17 @@ struct Shooting<'a> {
 }
 
 impl<'a> Shooting<'a> {
-    fn new(sim: &'a Simulator, loads: &'a Loads<'a>, x: Vector6<f64>) -> Shooting<'a> {
+    fn new(
+        sim: &'a Simulator,
+        loads: &'a Loads<'a>,
+        x: Vector6<f64>,
+        budget: usize,
+    ) -> Shooting<'a> {
         let mut s = Shooting {
             sim,
             loads,
+            budget,
+            first_norm: f64::INFINITY,
             x,
             r: Vector6::zeros(),
             best_x: x,
@@ -1260,9 +1329,31 @@ impl<'a> Shooting<'a> {
             jacobians: std::cell::Cell::new(0),
         };
         s.set_params(&x);
+        s.first_norm = s.best_norm;
         s
     }
 }
+
+/// Iterations the direct attempt of a solve may take before the load continuation takes over
+/// (when it has not converged by then it is stuck: a soft rod hanging far from the straight
+/// start).
+const DIRECT_ATTEMPT_ITERATIONS: usize = 12;
+
+/// An attempt that has not reduced its residual by [`STALL_RATIO`] after this many iterations
+/// is given up as stalled.
+const STALL_CHECK_ITERATIONS: usize = 4;
+
+/// See [`STALL_CHECK_ITERATIONS`].
+const STALL_RATIO: f64 = 1e-3;
+
+/// A solve gives up when its iterations, all attempts together, reach this many times
+/// [`SolveOptions::max_iterations`] (the fixed 1 + 4 + 16 attempts of the load steps that the
+/// continuation replaced had that bound).
+const CONTINUATION_BUDGETS: usize = 21;
+
+/// The smallest load step of the continuation, as a fraction of the load: below it the case
+/// is not solved.
+const MIN_LOAD_STEP: f64 = 1.0 / 1024.0;
 
 /// Stand-in residual for a shot that left the finite numbers: large, so the trust region shrinks.
 const BLOWN_UP: f64 = 1e6;
@@ -1296,9 +1387,14 @@ impl LeastSquaresProblem<f64, U6, U6> for Shooting<'_> {
     }
 
     fn jacobian(&self) -> Option<Matrix6<f64>> {
-        // Stop once the tolerance is met or the iteration budget is spent.
+        // Stop once the tolerance is met, the iteration budget is spent, or the attempt stalls
+        // (converging attempts gain orders of magnitude in their first iterations; a stalled
+        // one is better retried from a nearer start by the continuation).
+        let stalled = self.jacobians.get() >= STALL_CHECK_ITERATIONS
+            && self.best_norm > STALL_RATIO * self.first_norm;
         if self.best_norm <= self.sim.opts.tolerance
-            || self.jacobians.get() >= self.sim.opts.max_iterations
+            || self.jacobians.get() >= self.budget
+            || stalled
         {
             return None;
         }
@@ -1344,7 +1440,7 @@ mod tests {
             let hint = Hint::new(None);
             let loads = sim.loads(case, &hint);
             let x0 = sim.initial_guess(&loads);
-            let solved = sim.shoot_solve(&loads, x0).0;
+            let solved = sim.shoot_solve(&loads, x0, sim.opts.max_iterations).0;
             for x in [x0 + Vector6::new(0.1, -0.2, 0.05, 0.3, -0.1, 0.2), solved] {
                 let j = sim.variational_jacobian(&x, &loads);
                 let mut fd = Matrix6::zeros();

@@ -368,6 +368,62 @@ fn random_load_cases_converge_to_the_tolerance() {
 }
 
 #[test]
+fn solving_near_a_solution_gives_the_same_solution_in_fewer_iterations() {
+    // The slender soft design, bent some 50° (the default design's solves take 2 iterations
+    // from any start).
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../designs/soft-slender.toml"
+    ))
+    .unwrap();
+    let design = softkin_sim::Design::from_toml_str(&text).unwrap();
+    let sim = Simulator::new(&design, &SolveOptions::default()).unwrap();
+    let case = LoadCase::pressures(vec![20e3, 8e3, 0.0]).with_gravity([0.0, -9.81, 0.0]);
+    let cold = sim.solve(&case).unwrap();
+    // A nearby case (a robot's next sweep: loads a little turned and changed).
+    let near_case = LoadCase::pressures(vec![19.8e3, 8.1e3, 0.0]).with_gravity([0.2, -9.8, 0.1]);
+    let near = sim.solve(&near_case).unwrap();
+    let warm = sim.solve_near(&case, &near).unwrap();
+    println!(
+        "iterations: cold {}, near {}; residual {:e}",
+        cold.iterations, warm.iterations, warm.residual
+    );
+    assert!(warm.residual <= 1e-10, "{}", warm.residual);
+    assert!(
+        warm.iterations < cold.iterations,
+        "warm {} vs cold {} iterations",
+        warm.iterations,
+        cold.iterations
+    );
+    // Both meet the tolerance: the same equilibrium to far below a micrometre.
+    let (a, b) = (warm.tip_position(), cold.tip_position());
+    let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    assert!(d < 1e-9, "{d}");
+    // From its own solution the start already meets the tolerance: no iteration at all.
+    assert_eq!(sim.solve_near(&case, &cold).unwrap().iterations, 0);
+    // The cold solve needs the load continuation (the direct attempt from the straight rod
+    // stalls); it reaches the equilibrium that a walk up the load in 16 even steps, each
+    // started from the last, reaches too — and in fewer iterations than the fixed 1, 4, 16
+    // load steps it replaced (~50).
+    assert!(cold.iterations <= 30, "{} iterations", cold.iterations);
+    let mut walk = sim.solve(&LoadCase::pressures(vec![0.0; 3])).unwrap();
+    for k in 1..=16 {
+        let t = k as f64 / 16.0;
+        let step = LoadCase::pressures(case.pressure.iter().map(|p| p * t).collect())
+            .with_gravity(case.gravity.map(|g| g * t));
+        walk = sim.solve_near(&step, &walk).unwrap();
+    }
+    let w = walk.tip_position();
+    let d = ((w[0] - b[0]).powi(2) + (w[1] - b[1]).powi(2) + (w[2] - b[2]).powi(2)).sqrt();
+    assert!(d < 1e-9, "{d}");
+    // A start that is no solution at all (NaN) falls back to the usual attempts.
+    let mut broken = near.clone();
+    broken.base_moment = [f64::NAN; 3];
+    let fallback = sim.solve_near(&case, &broken).unwrap();
+    assert_eq!(fallback.tip_position(), cold.tip_position());
+}
+
+#[test]
 fn simulator_can_be_shared_across_threads() {
     fn shared<T: Send + Sync>() {}
     shared::<Simulator>();
