@@ -1,4 +1,5 @@
-//! Solve time of the built-in simulator on the default actuator.
+//! Solve time of the built-in simulator: the default actuator, the soft candidates, the
+//! built-in robot arm.
 //!
 //! `cargo bench -p softkin-sim` (figures in BENCHMARKS.md). Short measurement windows: the
 //! build machine has 2 shared cores.
@@ -128,5 +129,51 @@ fn soft(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, single, sweep, soft);
+/// The slender soft candidate (designs/soft-slender.toml), which hangs far from the straight
+/// rod under gravity: the paper's cases and 50 cases over [0, 250 mbar]³ with gravity (each
+/// needs the load continuation).
+fn slender(c: &mut Criterion) {
+    let design =
+        softkin_sim::Design::from_toml_str(include_str!("../../../designs/soft-slender.toml"))
+            .expect("slender design");
+    let sim = Simulator::new(&design, &SolveOptions::default()).expect("slender design");
+    let mut g = c.benchmark_group("slender");
+    paper_cases(&mut g, &sim);
+    let cases: Vec<LoadCase> = latin_hypercube(50, &[(0.0, 250.0 * MBAR); 3], 1)
+        .into_iter()
+        .map(|p| LoadCase::pressures(p).with_gravity([0.0, -9.81, 0.0]))
+        .collect();
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    g.bench_function("50-lhs-250mbar-gravity/sequential", |b| {
+        b.iter(|| solve_all(&sim, &cases))
+    });
+    g.finish();
+}
+
+/// The built-in three-segment arm hanging from its base (as `softkin demo` sweeps it): 10
+/// seeded cases over [0, 250 mbar] in its nine chambers, one after the other.
+fn robot(c: &mut Criterion) {
+    let robot = softkin_sim::default_robot();
+    let sim = softkin_sim::RobotSimulator::new(&robot, &SolveOptions::default()).expect("arm");
+    let cases: Vec<LoadCase> =
+        latin_hypercube(10, &vec![(0.0, 250.0 * MBAR); robot.chamber_count()], 3)
+            .into_iter()
+            .map(|p| LoadCase::pressures(p).with_gravity([0.0, 0.0, 9.81]))
+            .collect();
+    let mut g = c.benchmark_group("robot");
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(10))
+        .warm_up_time(Duration::from_secs(1));
+    g.bench_function("arm-10-lhs-hanging/sequential", |b| {
+        b.iter(|| {
+            cases
+                .iter()
+                .map(|case| sim.solve(black_box(case)).expect("settles").sweeps)
+                .sum::<usize>()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, single, sweep, soft, slender, robot);
 criterion_main!(benches);
