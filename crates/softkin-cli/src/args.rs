@@ -187,6 +187,13 @@ pub struct FitArgs {
     /// squared deviations (faster; what the paper's least-squares solver did).
     #[arg(long, value_enum, default_value_t = ObjectiveChoice::Mean)]
     pub objective: ObjectiveChoice,
+    /// The robot the data were measured on (TOML; docs/robot.md; `--robot` alone: the built-in
+    /// arm): its mountings stand in for the base frames of backbone-only segments (no paths,
+    /// no `base_frame`), composed with the previous segment's tip frame (its `tip_frame`, else
+    /// its backbone carried by double reflection: no twist assumed). A robot sample with
+    /// another number of segments, or a one-actuator sample, is rejected.
+    #[arg(long, num_args = 0..=1, default_missing_value = BUILT_IN_ROBOT)]
+    pub robot: Option<PathBuf>,
 }
 
 impl FitArgs {

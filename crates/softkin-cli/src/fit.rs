@@ -113,7 +113,11 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
     let models = models_of(a.model);
     check_outputs(a, &models)?;
     let input = a.dataset();
-    let loaded = read_dataset(input)?;
+    let mut loaded = read_dataset(input)?;
+    if let Some(path) = &a.robot {
+        let robot = crate::simulate::robot_of(path)?;
+        take_mountings(&mut loaded, &robot, path);
+    }
     let options = FitOptions {
         objective: match a.objective {
             ObjectiveChoice::Mean => Objective::MeanDeviation,
@@ -158,6 +162,36 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         return Ok(ExitCode::from(2));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Base frames from the robot's mountings for the backbone-only segments of every robot
+/// sample ([`softkin::apply_mountings`]); a sample that does not fit the robot (another
+/// segment count, no segments) is moved to the rejected ones, naming the robot file.
+fn take_mountings(loaded: &mut softkin::LoadedDataset, robot: &softkin_sim::Robot, path: &Path) {
+    let mountings: Vec<softkin::Frame> =
+        robot.segments.iter().map(|s| s.mounting.frame()).collect();
+    let indices = loaded.file_indices();
+    let samples = std::mem::take(&mut loaded.dataset.samples);
+    for (mut s, index) in samples.into_iter().zip(indices) {
+        let applied = if s.is_robot() {
+            softkin::apply_mountings(&mut s, &mountings)
+        } else {
+            Err("a one-actuator sample (no `segments`)".to_owned())
+        };
+        match applied {
+            Ok(()) => loaded.dataset.samples.push(s),
+            Err(e) => loaded.rejected.push(softkin::RejectedSample {
+                index,
+                id: Some(s.id.clone()),
+                reason: format!(
+                    "{e}: it does not fit the robot {} ({} segments)",
+                    path.display(),
+                    robot.segments.len()
+                ),
+            }),
+        }
+    }
+    loaded.rejected.sort_by_key(|r| r.index);
 }
 
 fn output_path(a: &FitArgs, model: Model) -> PathBuf {

@@ -395,15 +395,18 @@ fn warn_repeated(cases: &[Vec<f64>]) {
     }
 }
 
+/// The robot `--robot` names: the built-in arm for `built-in` (unless a file of that name
+/// exists: then it is the user's), else the file.
+pub fn robot_of(path: &Path) -> Result<Robot> {
+    if path == Path::new(crate::args::BUILT_IN_ROBOT) && !path.exists() {
+        Ok(softkin_sim::default_robot())
+    } else {
+        load_robot(path)
+    }
+}
+
 pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
-    let robot = match a.robot.as_deref() {
-        // A file of that name, if there is one, is the user's.
-        Some(p) if p == Path::new(crate::args::BUILT_IN_ROBOT) && !p.exists() => {
-            Some(softkin_sim::default_robot())
-        }
-        Some(p) => Some(load_robot(p)?),
-        None => None,
-    };
+    let robot = a.robot.as_deref().map(robot_of).transpose()?;
     let design = load_design(a.design.as_deref())?;
     let gravity = vec3(&a.gravity, "--gravity")?;
     let tip_force = vec3(&a.tip_force, "--tip-force")?;

@@ -296,3 +296,99 @@ fn bad_robot_input_exits_2_naming_what_is_wrong() {
         "would overwrite the fits file",
     );
 }
+
+#[test]
+fn backbone_only_robot_data_is_fitted_with_the_robot_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let arm_file = arm();
+    let arm = arm_file.to_str().unwrap();
+    let o = softkin(
+        &[
+            "simulate",
+            "--robot",
+            arm,
+            "--cases",
+            "2",
+            "--gravity",
+            "0,0,9.81",
+            "-o",
+            "arm.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    // Motion capture of the centre line only: the paths dropped.
+    let mut data = read(d, "arm.json");
+    for s in data["samples"].as_array_mut().unwrap() {
+        for seg in s["segments"].as_array_mut().unwrap() {
+            seg.as_object_mut().unwrap().remove("paths");
+        }
+    }
+    std::fs::write(d.join("bb.json"), data.to_string()).unwrap();
+    // Without the robot file the second segment's base cannot be measured.
+    let o = softkin(&["fit", "bb.json", "--model", "pcc", "-o", "a.json"], d);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("segment 1"), "{err}");
+    // With it, the mountings stand in; the chain is judged (no normal measured at the end).
+    let fit = |robot: &str, out: &str| {
+        softkin(
+            &[
+                "fit", "bb.json", "--model", "all", "--robot", robot, "-o", out,
+            ],
+            d,
+        )
+    };
+    let o = fit(arm, "bb.fits.json");
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    let with_paths = softkin(
+        &["fit", "arm.json", "--model", "hermite", "-o", "p.fits.json"],
+        d,
+    );
+    assert!(with_paths.status.success());
+    let (bb, paths) = (read(d, "bb.fits.hermite.json"), read(d, "p.fits.json"));
+    for i in 0..2 {
+        let chain = |f: &Value| {
+            f["samples"][i]["chain"]["tip_position_error"]
+                .as_f64()
+                .unwrap()
+        };
+        // The backbone-only chain is as good as the one measured from the paths (the rod is
+        // nearly untwisted: its double-reflection tip frames are its own).
+        assert!(chain(&bb) < 1e-4, "{}", chain(&bb));
+        let base = |f: &Value, k: usize| -> Vec<f64> {
+            f["samples"][i]["segments"][k]["base_frame"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        };
+        for k in 1..3 {
+            let (a, b) = (base(&bb, k), base(&paths, k));
+            let dp = ((a[12] - b[12]).powi(2) + (a[13] - b[13]).powi(2) + (a[14] - b[14]).powi(2))
+                .sqrt();
+            assert!(dp < 1e-4, "sample {i} segment {k}: bases {dp:e} m apart");
+        }
+    }
+    // A robot file with another segment count rejects every sample, naming it.
+    let two = std::fs::read_to_string(&arm_file).unwrap();
+    let cut = two.rfind("[[segments]]").unwrap();
+    let folder = arm_file.parent().unwrap().to_path_buf();
+    let short = d.join("two.toml");
+    std::fs::write(
+        &short,
+        two[..cut].replace("design = \"", &format!("design = \"{}/", folder.display())),
+    )
+    .unwrap();
+    let o = fit(short.to_str().unwrap(), "c.json");
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("3 segments, but the robot description has 2")
+            && err.contains("two.toml (2 segments)"),
+        "{err}"
+    );
+}

@@ -151,6 +151,97 @@ pub fn segment_base_frame(sample: &Sample) -> Result<Frame, String> {
     frame_of(&r, &centre).ok_or_else(|| "its base section defines no normal".into())
 }
 
+/// The tip frame of a measured backbone (in its segment's base frame: the base at the identity)
+/// carried from the base by the double reflection method: the frame a segment without twist
+/// has at its tip, where its data give no normal there (a backbone without paths or
+/// `tip_frame`). Tangents by second-order differences of the points (central inside, one-sided
+/// at the ends); `None` for fewer than 2 distinct points.
+pub fn backbone_tip_frame(points: &[Point3]) -> Option<Frame> {
+    let m = points.len();
+    if m < 2 {
+        return None;
+    }
+    let unit = |v: Vector3| {
+        let n = v.norm();
+        (n > 0.0 && n.is_finite()).then(|| v / n)
+    };
+    let tangents: Vec<Vector3> = (0..m)
+        .map(|i| {
+            let d = if m == 2 {
+                points[1] - points[0]
+            } else if i == 0 {
+                (points[1] - points[0]) * 4.0 - (points[2] - points[0])
+            } else if i == m - 1 {
+                (points[m - 3] - points[m - 1]) - (points[m - 2] - points[m - 1]) * 4.0
+            } else {
+                points[i + 1] - points[i - 1]
+            };
+            unit(d)
+        })
+        .collect::<Option<_>>()?;
+    let base = Frame::from_parts(points[0].coords.into(), Frame::identity().rotation);
+    crate::double_reflection(points, &tangents, &base).pop()
+}
+
+/// Base frames from a robot description's mountings for the segments of a robot sample that
+/// carry neither paths nor a `base_frame` (backbone-only data, where the mounting cannot be
+/// measured): segment k's base is segment k − 1's base composed with its tip frame (the data's
+/// `tip_frame` or reference frame where it has a normal, else [`backbone_tip_frame`] of its
+/// backbone) and the mounting `mountings[k]` (its transform in the previous segment's tip frame;
+/// `mountings[0]` is not used). The other segments keep what they have; `sample` is changed in
+/// place.
+///
+/// # Errors
+/// A segment count other than the mountings', or a segment whose tip frame cannot be
+/// determined, naming the segment.
+pub fn apply_mountings(sample: &mut Sample, mountings: &[Frame]) -> Result<(), String> {
+    if sample.segments.len() != mountings.len() {
+        return Err(format!(
+            "{} segments, but the robot description has {}",
+            sample.segments.len(),
+            mountings.len()
+        ));
+    }
+    let mut base = sample.segments[0]
+        .base_frame
+        .unwrap_or_else(Frame::identity);
+    for (k, mounting) in mountings.iter().enumerate().skip(1) {
+        let seg = &sample.segments[k];
+        let measured = if let Some(b) = seg.base_frame {
+            Some(b)
+        } else if seg.paths.len() >= 3 {
+            Some(
+                segment_base_frame(&sample.segment_sample(k).expect("segment"))
+                    .map_err(|e| format!("segment {k}: {e}"))?,
+            )
+        } else {
+            None
+        };
+        base = match measured {
+            Some(b) => b,
+            None => {
+                let previous = into_frame(&sample.segment_sample(k - 1).expect("segment"), &base);
+                let tip = local_tip_frame(&previous)
+                    .map_err(|e| format!("segment {}: its tip frame: {e}", k - 1))?;
+                let b = base * tip * mounting;
+                sample.segments[k].base_frame = Some(b);
+                b
+            }
+        };
+    }
+    Ok(())
+}
+
+/// A segment's tip frame in its own base frame from its data: the reference frame at the
+/// backbone's tip where it has a normal, else the backbone carried by double reflection.
+fn local_tip_frame(local: &Sample) -> Result<Frame, String> {
+    let (backbone, reference) = local.condense().map_err(|e| e.to_string())?;
+    let tip = *backbone.points.last().ok_or("no backbone")?;
+    frame_of(&reference, &tip)
+        .or_else(|| backbone_tip_frame(&backbone.points))
+        .ok_or_else(|| "the backbone has fewer than 2 distinct points".into())
+}
+
 /// The frame [n, t × n, t] at `origin` of a reference frame with a normal.
 fn frame_of(r: &ReferenceFrame, origin: &Point3) -> Option<Frame> {
     Some(frame_from_nt(origin, &r.n?.into_inner(), &r.t.into_inner()))
@@ -251,13 +342,16 @@ pub fn fit_chain(
     let last = segments.len() - 1;
     for k in 0..segments.len() {
         if k > 0 {
-            let (_, reference, tip, _, fitted_tip) = &parts[k - 1];
-            let reference_tip = frame_of(reference, tip).ok_or_else(|| RobotFitError::Frame {
-                segment: k - 1,
-                message: "its tip defines no reference normal (backbone only): give its \
-                              tip_frame, or paths"
-                    .into(),
-            })?;
+            let (_, reference, tip, backbone, fitted_tip) = &parts[k - 1];
+            // Backbone-only data: the tip frame of the untwisted backbone (double reflection).
+            let reference_tip = frame_of(reference, tip)
+                .or_else(|| backbone_tip_frame(&backbone.points))
+                .ok_or_else(|| RobotFitError::Frame {
+                    segment: k - 1,
+                    message: "its backbone has fewer than 2 distinct points: its tip frame is \
+                              undetermined"
+                        .into(),
+                })?;
             let mounting = (measured[k - 1] * reference_tip).inverse() * measured[k];
             let lateral = mounting.translation.vector.xy().norm();
             let tilt_deg =
@@ -387,6 +481,105 @@ mod tests {
         assert!(c.tip_error_deg.tangent < 1e-9);
         assert!(c.tip_error_deg.normal.unwrap() < 1e-9);
         assert!(c.mean_deviation < 1e-12 && c.max_deviation < 1e-12);
+    }
+
+    /// The arcs' backbones (robot frame, `n` points each) without paths, and the mounting.
+    fn backbone_robot(n: usize) -> (Vec<CcArc>, Vec<Frame>, Sample, Frame) {
+        let (arcs, bases, _) = arc_robot();
+        let segments = arcs
+            .iter()
+            .zip(&bases)
+            .map(|(a, base)| crate::Segment {
+                paths: Vec::new(),
+                backbone: Some(
+                    (0..n)
+                        .map(|i| base * a.eval(i as f64 / (n - 1) as f64))
+                        .collect(),
+                ),
+                tip_frame: None,
+                base_frame: None,
+            })
+            .collect();
+        let m = Mounting {
+            twist: PI / 3.0,
+            offset: 0.01,
+        }
+        .frame();
+        (arcs, bases, Sample::from_segments("robot", segments), m)
+    }
+
+    #[test]
+    fn a_backbone_carried_by_double_reflection_ends_in_the_arc_frame_at_second_order() {
+        let (_, bases, _, m) = backbone_robot(2);
+        // The arc's exact tip frame in its base frame: the next base with the mounting undone.
+        let exact = bases[0].inverse() * bases[1] * m.inverse();
+        let mut errors = Vec::new();
+        for n in [25, 50, 100] {
+            let (_, _, sample, _) = backbone_robot(n);
+            let local: Vec<Point3> = sample.segments[0].backbone.clone().unwrap();
+            let tip = backbone_tip_frame(&local).unwrap();
+            assert!((tip.translation.vector - exact.translation.vector).norm() < 1e-15);
+            errors.push(tip.rotation.angle_to(&exact.rotation));
+        }
+        // Observed: 1.3e-5, 1.5e-6, 1.9e-7 rad (third order).
+        assert!(errors[2] < 1e-4, "{errors:?}");
+        // Second order: the observed order between 24, 49 and 99 steps.
+        let steps = [24.0_f64, 49.0, 99.0];
+        for i in 0..2 {
+            let order = (errors[i] / errors[i + 1]).ln() / (steps[i + 1] / steps[i]).ln();
+            assert!(order > 1.8, "order {order} from {errors:?}");
+        }
+        assert!(backbone_tip_frame(&[Point3::origin()]).is_none());
+        assert!(backbone_tip_frame(&[Point3::origin(); 3]).is_none());
+    }
+
+    #[test]
+    fn backbone_only_robots_take_their_mountings_from_the_description() {
+        let (arcs, bases, mut sample, m) = backbone_robot(100);
+        // Without the mountings there is nothing to measure the base frames from.
+        let e = fit_robot_sample(&sample, Model::Pcc, &FitOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("segment 1"), "{e}");
+        // Segment count checked against the description.
+        let mut short = sample.clone();
+        assert!(apply_mountings(&mut short, &[Frame::identity(), m])
+            .unwrap_err()
+            .contains("3 segments, but the robot description has 2"));
+        apply_mountings(&mut sample, &[Frame::identity(), m, m]).unwrap();
+        for (k, base) in bases.iter().enumerate().skip(1) {
+            let b = sample.segments[k].base_frame.unwrap();
+            let (moved, turned) = (
+                (b.translation.vector - base.translation.vector).norm(),
+                b.rotation.angle_to(&base.rotation),
+            );
+            assert!(
+                moved < 1e-6 && turned < 1e-4,
+                "segment {k}: {moved:e} m, {turned:e} rad"
+            );
+        }
+        let fit = fit_robot_sample(&sample, Model::Pcc, &FitOptions::default()).unwrap();
+        for (k, s) in fit.segments.iter().enumerate() {
+            let crate::Params::Pcc { kappa, .. } = s.fit.params else {
+                panic!()
+            };
+            assert!(
+                (kappa - arcs[k].kappa).abs() < 1e-3 * arcs[k].kappa,
+                "{kappa}"
+            );
+        }
+        // The chain rebuilt from the fits meets the data's end; no normal was measured there.
+        let c = &fit.chain;
+        assert!(c.tip_position_error < 1e-5, "{:e}", c.tip_position_error);
+        assert!(
+            c.tip_error_deg.tangent < 0.01,
+            "{}",
+            c.tip_error_deg.tangent
+        );
+        assert!(c.tip_error_deg.normal.is_none());
+        // The measured mountings are the description's.
+        for s in &fit.segments[1..] {
+            let got = frame_from_column_major(&s.mounting.unwrap()).unwrap();
+            assert!(got.rotation.angle_to(&m.rotation) < 1e-9);
+        }
     }
 
     #[test]
