@@ -108,8 +108,9 @@
 //! takes more than 12 iterations, a load continuation takes over: steps from the unloaded rod
 //! that double after a success and shrink fourfold after a failure (down to 1/1024 of the load),
 //! each started from the last equilibrium with its base moment extrapolated along the secant of
-//! the last two. On the slender soft design under gravity this takes ~24 iterations where fixed
-//! 1, 4 and 16 steps took ~50.
+//! the last two. A start whose residual is beyond 6 (dimensionless) is not iterated from at all
+//! (such starts stalled every time), except on steps below 1/64 of the load. On the slender soft
+//! design under gravity this takes ~16 iterations where fixed 1, 4 and 16 steps took ~50.
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
@@ -871,7 +872,7 @@ impl Simulator {
             x.fixed_rows_mut::<3>(3).copy_from(&m);
         }
         let budget = self.opts.max_iterations.min(DIRECT_ATTEMPT_ITERATIONS);
-        let (x, residual, it) = self.shoot_solve(&loads, x, budget);
+        let (x, residual, it) = self.shoot_solve(&loads, x, budget, true);
         iterations += it;
         // (NaN compares false: a blown-up attempt fails too.)
         if residual <= self.opts.tolerance {
@@ -903,7 +904,8 @@ impl Simulator {
                 }
                 x.fixed_rows_mut::<3>(3).copy_from(&m);
             }
-            let (xk, r, it) = self.shoot_solve(&l, x, budget);
+            // Small steps are always tried: the screen only saves iterations on large ones.
+            let (xk, r, it) = self.shoot_solve(&l, x, budget, step > SCREENED_STEPS_ABOVE);
             iterations += it;
             if r <= self.opts.tolerance {
                 if t >= 1.0 {
@@ -927,14 +929,20 @@ impl Simulator {
 
     /// Levenberg–Marquardt from `x0`; returns (best x, its residual norm, iterations).
     /// At most `budget` Jacobians (iterations).
+    /// With `screen`, a start whose residual exceeds [`HOPELESS_RESIDUAL`] is not iterated
+    /// from (returned as it is, 0 iterations).
     fn shoot_solve(
         &self,
         loads: &Loads,
         x0: Vector6<f64>,
         budget: usize,
+        screen: bool,
     ) -> (Vector6<f64>, f64, usize) {
         let problem = Shooting::new(self, loads, x0, budget);
-        if problem.best_norm <= self.opts.tolerance {
+        // (A NaN start is hopeless too.)
+        let hopeless =
+            screen && (problem.best_norm > HOPELESS_RESIDUAL || problem.best_norm.is_nan());
+        if problem.best_norm <= self.opts.tolerance || hopeless {
             return (problem.best_x, problem.best_norm, 0);
         }
         let lm = LevenbergMarquardt::new().with_patience(4 * budget + 10);
@@ -1351,6 +1359,16 @@ const STALL_RATIO: f64 = 1e-3;
 /// continuation replaced had that bound).
 const CONTINUATION_BUDGETS: usize = 21;
 
+/// The dimensionless residual of a start beyond which an attempt is not made: from so far the
+/// shooting stalls (on the slender soft design under gravity, starts at 1.1, 2.2 and 5.0
+/// converged and 7.7 and 12.6 stalled), and a smaller load step is cheaper than the 4
+/// iterations it takes to see the stall.
+const HOPELESS_RESIDUAL: f64 = 6.0;
+
+/// Load steps larger than this are screened by [`HOPELESS_RESIDUAL`]; smaller ones are always
+/// tried.
+const SCREENED_STEPS_ABOVE: f64 = 1.0 / 64.0;
+
 /// The smallest load step of the continuation, as a fraction of the load: below it the case
 /// is not solved.
 const MIN_LOAD_STEP: f64 = 1.0 / 1024.0;
@@ -1440,7 +1458,9 @@ mod tests {
             let hint = Hint::new(None);
             let loads = sim.loads(case, &hint);
             let x0 = sim.initial_guess(&loads);
-            let solved = sim.shoot_solve(&loads, x0, sim.opts.max_iterations).0;
+            let solved = sim
+                .shoot_solve(&loads, x0, sim.opts.max_iterations, false)
+                .0;
             for x in [x0 + Vector6::new(0.1, -0.2, 0.05, 0.3, -0.1, 0.2), solved] {
                 let j = sim.variational_jacobian(&x, &loads);
                 let mut fd = Matrix6::zeros();

@@ -405,7 +405,7 @@ fn solving_near_a_solution_gives_the_same_solution_in_fewer_iterations() {
     // stalls); it reaches the equilibrium that a walk up the load in 16 even steps, each
     // started from the last, reaches too — and in fewer iterations than the fixed 1, 4, 16
     // load steps it replaced (~50).
-    assert!(cold.iterations <= 30, "{} iterations", cold.iterations);
+    assert!(cold.iterations <= 20, "{} iterations", cold.iterations);
     let mut walk = sim.solve(&LoadCase::pressures(vec![0.0; 3])).unwrap();
     for k in 1..=16 {
         let t = k as f64 / 16.0;
