@@ -4,8 +4,51 @@ use anyhow::{Context, Result};
 use softkin::{Dataset, LoadedDataset};
 use std::path::{Path, PathBuf};
 
+/// The memory available now `[bytes]` (Linux `MemAvailable`); `None` where it cannot be read.
+pub fn available_memory() -> Option<f64> {
+    let m = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
+/// Peak memory of reading a dataset per byte of its file(s), rounded up from what was measured
+/// (a 6 000-case sweep of 3 paths + backbone × 50 points, read and written as NPZ, peak RSS):
+/// JSON 1.69×, the CSV pair 2.06×, NPZ 4.5× (the NPZ form is the compact one).
+const READ_PEAK_PER_BYTE: [(&str, f64); 3] = [("JSON", 2.0), ("CSV", 2.5), ("NPZ", 5.0)];
+
+/// Refuse a dataset whose files (`bytes` in all) would not fit in the memory available now,
+/// before reading it (unchecked where the available memory cannot be read).
+fn check_fits_in_memory(path: &Path, bytes: u64, form: &str) -> Result<()> {
+    let per_byte = READ_PEAK_PER_BYTE
+        .iter()
+        .find(|(f, _)| *f == form)
+        .map_or(5.0, |(_, k)| *k);
+    let need = bytes as f64 * per_byte;
+    if let Some(available) = available_memory() {
+        if need > available {
+            anyhow::bail!(
+                "{}: the dataset is {:.1} GB as {form}; reading it needs about {:.1} GB of memory \
+                 and {:.1} GB are available — split it into several files (e.g. by seed or id \
+                 range) and process them one by one",
+                path.display(),
+                bytes as f64 / 1e9,
+                need / 1e9,
+                available / 1e9
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The size of a file, 0 where it cannot be read (the read itself then says why).
+fn file_size(path: &Path) -> u64 {
+    std::fs::metadata(path).map_or(0, |m| m.len())
+}
+
 /// Read a dataset: softkin-dataset JSON, the NumPy form (`.npz`), or the CSV pair (a
-/// samples.csv path with points.csv beside it, or a folder holding both).
+/// samples.csv path with points.csv beside it, or a folder holding both). A dataset too large
+/// for the memory available is refused before it is read.
 pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
     let csv_dir = if path.is_dir() {
         Some(path.to_path_buf())
@@ -27,6 +70,11 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
             path.to_path_buf()
         };
         let points_path = dir.join("points.csv");
+        check_fits_in_memory(
+            &dir,
+            file_size(&samples_path) + file_size(&points_path),
+            "CSV",
+        )?;
         let samples = read_utf8(&samples_path)?;
         let points = read_utf8(&points_path).with_context(|| {
             format!(
@@ -38,6 +86,7 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
             .with_context(|| format!("{} is not a valid dataset", dir.display()));
     }
     if has_extension(path, "npz") {
+        check_fits_in_memory(path, file_size(path), "NPZ")?;
         let bytes = std::fs::read(path).map_err(|e| {
             if path.exists() {
                 anyhow::anyhow!("cannot read {}: {e}", path.display())
@@ -47,6 +96,7 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
         })?;
         return Dataset::from_npz_bytes(&bytes).with_context(|| format!("{}", path.display()));
     }
+    check_fits_in_memory(path, file_size(path), "JSON")?;
     let text = read_utf8(path).map_err(|e| {
         if path.exists() {
             e

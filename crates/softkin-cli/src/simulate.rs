@@ -54,12 +54,7 @@ const BYTES_PER_POINT: f64 = 140.0;
 /// `MemAvailable`; unchecked where that cannot be read), before anything is solved.
 fn check_memory(cases: usize, options: &softkin_sim::SolveOptions) -> Result<()> {
     let need = cases as f64 * ((options.paths + 1) * options.points) as f64 * BYTES_PER_POINT;
-    let available = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
-        let line = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
-        let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-        Some(kib * 1024.0)
-    });
-    if let Some(available) = available {
+    if let Some(available) = crate::files::available_memory() {
         if need > available {
             bail!(
                 "{cases} cases of {} paths × {} points would need about {:.1} GB of memory and \

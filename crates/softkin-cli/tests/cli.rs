@@ -1741,6 +1741,42 @@ fn a_sweep_beyond_the_memory_is_refused_before_solving() {
 }
 
 #[test]
+fn a_dataset_larger_than_the_memory_is_refused_before_reading() {
+    if std::fs::read_to_string("/proc/meminfo").is_err() {
+        return; // the check needs Linux's MemAvailable
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // Sparse files of 1 TB: their size is on record, their bytes take no disk.
+    let sparse = |name: &str| {
+        let f = std::fs::File::create(d.join(name)).unwrap();
+        f.set_len(1 << 40).unwrap();
+    };
+    sparse("big.json");
+    sparse("big.npz");
+    std::fs::create_dir(d.join("csv")).unwrap();
+    std::fs::write(d.join("csv/samples.csv"), "id\n").unwrap();
+    sparse("csv/points.csv");
+    for (input, form, need) in [
+        ("big.json", "as JSON", "2199.0 GB"),
+        ("big.npz", "as NPZ", "5497.6 GB"),
+        ("csv", "as CSV", "2748.8 GB"),
+    ] {
+        let o = softkin(&["fit", input, "--model", "pcc", "-o", "f.json"], d);
+        let (_, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!("{input}: the dataset is 1099.5 GB {form}"))
+                && err.contains(&format!("reading it needs about {need}"))
+                && err.contains("split it"),
+            "{err}"
+        );
+        assert!(!err.contains("memory allocation failed"), "{err}");
+    }
+    assert!(!d.join("f.json").exists());
+}
+
+#[test]
 fn units_in_any_case_id_prefixes_and_the_new_flag_names() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
