@@ -53,11 +53,11 @@ pub enum FeaError {
         message: String,
     },
     /// gmsh ran but did not produce a usable mesh.
-    #[error("gmsh failed (exit status {status}) in {}: {message}", dir.display())]
+    #[error("gmsh failed ({}) in {}: {message}", exit_text(*status), dir.display())]
     Mesher {
         /// The folder it ran in (holds `mesh.geo` and `gmsh.log`).
         dir: PathBuf,
-        /// Its exit status (`-1` when killed by a signal).
+        /// Its exit status; minus the signal's number when a signal killed it.
         status: i32,
         /// The last lines of its output.
         message: String,
@@ -66,11 +66,11 @@ pub enum FeaError {
     #[error("mesh: {0}")]
     Mesh(String),
     /// ccx ran but failed for a reason other than a limit point (input error, crash).
-    #[error("ccx failed (exit status {status}) in {}: {message}", dir.display())]
+    #[error("ccx failed ({}) in {}: {message}", exit_text(*status), dir.display())]
     Solver {
         /// The case folder (holds `job.inp` and `ccx.log`).
         dir: PathBuf,
-        /// Its exit status (`-1` when killed by a signal).
+        /// Its exit status; minus the signal's number when a signal killed it.
         status: i32,
         /// The error lines of its output.
         message: String,
@@ -131,4 +131,27 @@ impl FeaError {
             message: message.into(),
         }
     }
+}
+
+/// An exit status in words: `exit status 3`, or `killed by signal 9 (SIGKILL)` for the negative
+/// numbers that stand for a signal.
+pub fn exit_text(status: i32) -> String {
+    if status >= 0 {
+        return format!("exit status {status}");
+    }
+    let signal = -status;
+    let name = match signal {
+        1 => " (SIGHUP)",
+        2 => " (SIGINT)",
+        4 => " (SIGILL)",
+        6 => " (SIGABRT)",
+        7 => " (SIGBUS)",
+        8 => " (SIGFPE)",
+        9 => " (SIGKILL: out of memory, or killed by hand)",
+        11 => " (SIGSEGV: the program crashed)",
+        13 => " (SIGPIPE)",
+        15 => " (SIGTERM)",
+        _ => "",
+    };
+    format!("killed by signal {signal}{name}")
 }

@@ -59,7 +59,7 @@ pub use cases::{cases_from_csv, latin_hypercube_cases};
 pub use deck::{
     compressibility_d1, path_set_name, write_deck, FeaLoad, LoadCase, Ramp, StepOptions,
 };
-pub use error::{FeaError, INSTALL_HINT};
+pub use error::{exit_text, FeaError, INSTALL_HINT};
 pub use geometry::{check_design, geometry_script, MeshSettings, BODY_SET, CAP_SET, SKIN_SET};
 pub use mesh::{ElementType, FeMesh, ModelSets, Part};
 pub use results::{

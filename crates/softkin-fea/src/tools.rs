@@ -73,7 +73,7 @@ impl Tools {
 /// How a tool run ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct RunReport {
-    /// Exit status (`-1` when killed by a signal).
+    /// Exit status; minus the signal's number when a signal killed it.
     pub status: i32,
     /// Wall time `[s]`.
     pub seconds: f64,
@@ -146,10 +146,19 @@ pub(crate) fn run_logged(
     loop {
         match child.try_wait() {
             Ok(Some(status)) => {
+                #[cfg(unix)]
+                let code = {
+                    use std::os::unix::process::ExitStatusExt;
+                    status
+                        .code()
+                        .unwrap_or_else(|| -status.signal().unwrap_or(1))
+                };
+                #[cfg(not(unix))]
+                let code = status.code().unwrap_or(-1);
                 return Ok(RunReport {
-                    status: status.code().unwrap_or(-1),
+                    status: code,
                     seconds: start.elapsed().as_secs_f64(),
-                })
+                });
             }
             Ok(None) => {
                 if interrupted() {

@@ -742,3 +742,51 @@ fn a_ccx_run_killed_at_its_time_limit_keeps_the_levels_it_converged() {
     );
     assert_eq!(out.provenance.solve_seconds, 1.0);
 }
+
+#[cfg(unix)]
+#[test]
+fn a_ccx_killed_by_a_signal_is_said_in_words() {
+    use std::os::unix::fs::PermissionsExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let design = softkin_sim::default_design();
+    let (mesh, sets) = tiny_model();
+    let model = softkin_fea::MeshedModel {
+        settings: MeshSettings::from_design(&design, 3),
+        design,
+        mesh,
+        sets,
+        gmsh_version: "none".into(),
+    };
+    // A stand-in for ccx that crashes at once.
+    let script = tmp.path().join("ccx");
+    std::fs::write(
+        &script,
+        "#!/bin/sh\necho 'reading the deck'\nkill -SEGV $$\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let tools = softkin_fea::Tools {
+        gmsh: "/nonexistent/gmsh".into(),
+        gmsh_version: "none".into(),
+        ccx: script,
+        ccx_version: "fake".into(),
+    };
+    let case = LoadCase::pressures(vec![20e3, 0.0, 0.0]);
+    let e = softkin_fea::solve_case(
+        &model,
+        "c1",
+        &case,
+        &tmp.path().join("case"),
+        &tools,
+        &FeaOptions::default(),
+    )
+    .unwrap_err();
+    let message = e.to_string();
+    assert!(
+        message.starts_with("ccx failed (killed by signal 11 (SIGSEGV: the program crashed))")
+            && message.contains("reading the deck"),
+        "{message}"
+    );
+    assert_eq!(softkin_fea::exit_text(3), "exit status 3");
+    assert_eq!(softkin_fea::exit_text(-77), "killed by signal 77");
+}
