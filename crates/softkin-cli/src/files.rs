@@ -193,6 +193,25 @@ pub fn with_model(path: &Path, model: &str) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// Checks an output path before any work: `flag` names it in messages; refused when it is one
+/// of `inputs` (what each is, and its path), or when its folder does not exist.
+pub fn check_output(flag: &str, output: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
+    if let Some((what, input)) = inputs.iter().find(|(_, i)| same_file(i, output)) {
+        anyhow::bail!(
+            "{flag} {} would overwrite the {what} {}; give another file name",
+            output.display(),
+            input.display()
+        );
+    }
+    if output.is_dir() {
+        // A folder is an output for the CSV pair only; the writers say so where it matters.
+        return Ok(());
+    }
+    softkin::files::AtomicFile::new(output)
+        .map(drop)
+        .with_context(|| format!("cannot write {flag} {}", output.display()))
+}
+
 /// Whether two paths name the same file (the second may not exist yet).
 pub fn same_file(a: &Path, b: &Path) -> bool {
     fn canon(p: &Path) -> Option<PathBuf> {

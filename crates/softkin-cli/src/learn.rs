@@ -189,6 +189,9 @@ pub fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedMod
 }
 
 pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
+    let files = model_files(&a.model);
+    let inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
+    crate::files::check_output("--output", &a.output, &inputs)?;
     let model = load(&a.model, a.representation)?;
     let spec = model.input_spec();
     let pressure_model = spec.kind == softkin_learn::InputKind::Pressure;
@@ -415,7 +418,21 @@ fn warn_overlap(model: &TrainedModel, dataset: &softkin::Dataset) {
     }
 }
 
+/// The files of a model folder, as inputs an output must not overwrite.
+fn model_files(dir: &Path) -> [(&'static str, PathBuf); 2] {
+    [
+        ("model's metadata", dir.join(softkin_learn::METADATA_FILE)),
+        ("model's weights", dir.join(softkin_learn::WEIGHTS_FILE)),
+    ]
+}
+
 pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
+    if let Some(out) = &a.output {
+        let files = model_files(&a.model);
+        let mut inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
+        inputs.push(("dataset", &a.dataset));
+        crate::files::check_output("--output", out, &inputs)?;
+    }
     let model = load(&a.model, a.representation)?;
     let loaded = read_dataset(&a.dataset)?;
     crate::files::refuse_robots(&a.dataset, &loaded.dataset, "evaluate")?;

@@ -401,6 +401,14 @@ pub fn robot_of(path: &Path) -> Result<Robot> {
 }
 
 pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
+    let mut inputs: Vec<(&str, &Path)> = Vec::new();
+    if let Some(d) = &a.design {
+        inputs.push(("design file", d));
+    }
+    if let Some(r) = &a.robot {
+        inputs.push(("robot file", r));
+    }
+    crate::files::check_output("--output", &a.output, &inputs)?;
     let robot = a.robot.as_deref().map(robot_of).transpose()?;
     let design = load_design(a.design.as_deref())?;
     let gravity = vec3(&a.gravity, "--gravity")?;

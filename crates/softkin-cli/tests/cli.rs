@@ -954,6 +954,68 @@ fn train_predict_evaluate_and_their_bad_input() {
         dir.path(),
     );
     assert!(!text(&o).1.contains("warning"), "{:?}", text(&o));
+    // Outputs that are inputs, or in no folder, are refused before any work; the inputs stay.
+    let meta = std::fs::read(dir.path().join("m/model.json")).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "predict",
+            "--model",
+            "m",
+            "--pressure",
+            "0,0,0",
+            "-o",
+            "m/model.json",
+        ],
+        &["--output m/model.json would overwrite the model's metadata"],
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("m/model.json")).unwrap(),
+        meta
+    );
+    let data = std::fs::read(dir.path().join("test.json")).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "evaluate",
+            "--model",
+            "m",
+            "--dataset",
+            "test.json",
+            "-o",
+            "test.json",
+        ],
+        &["--output test.json would overwrite the dataset test.json"],
+    );
+    assert_eq!(std::fs::read(dir.path().join("test.json")).unwrap(), data);
+    std::fs::write(dir.path().join("d.toml"), softkin_sim::DEFAULT_DESIGN_TOML).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "simulate",
+            "--design",
+            "d.toml",
+            "--pressure",
+            "0,0,0",
+            "-o",
+            "d.toml",
+        ],
+        &["--output d.toml would overwrite the design file d.toml"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &[
+            "simulate",
+            "--cases",
+            "100000",
+            "-o",
+            "no/such/folder/s.json",
+        ],
+        &[
+            "cannot write --output no/such/folder/s.json",
+            "the folder no/such/folder does not exist",
+        ],
+    );
     // A pressure model takes pressures, not --inputs.
     expect_exit_2(
         dir.path(),
