@@ -22,7 +22,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::OnceLock;
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -611,11 +611,44 @@ impl CalculixRunner {
     }
 }
 
+/// Removes the private meshing folders (`mesh.tmp<pid>`) in a campaign folder that are older
+/// than `older_than`: left by a runner that died while meshing. No mesher runs longer than the
+/// campaign's mesh timeout, so a folder older than that is stale whichever host (shards on a
+/// shared file system) made it. Returns the folders removed.
+pub fn remove_stale_mesh_folders(dir: &Path, older_than: Duration) -> Vec<PathBuf> {
+    let mut removed = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return removed;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(|n| n.strip_prefix("mesh.tmp")) else {
+            continue;
+        };
+        if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+            continue;
+        }
+        let age = entry
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok());
+        if age.is_some_and(|a| a > older_than) && std::fs::remove_dir_all(entry.path()).is_ok() {
+            removed.push(entry.path());
+        }
+    }
+    removed
+}
+
 impl CaseRunner for CalculixRunner {
     fn prepare(&self, campaign: &Campaign) -> Result<(), FeaError> {
         if self.model.get().is_some() {
             return Ok(());
         }
+        remove_stale_mesh_folders(
+            &campaign.dir,
+            Duration::from_secs_f64(campaign.options.mesh_timeout_s + 60.0),
+        );
         let mesh_dir = campaign.dir.join("mesh");
         let model = if mesh_dir.join(MESH_FILE).exists() {
             let mut m = load_mesh(&campaign.design, &campaign.mesh, &mesh_dir)?;

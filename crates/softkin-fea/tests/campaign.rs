@@ -449,3 +449,23 @@ fn a_locked_case_is_left_to_its_holder_and_a_stale_lock_is_taken_over() {
     assert_eq!((s.done, s.locked.len()), (1, 0), "{s:?}");
     assert!(!dir.path().join("case-0002").join("lock").exists());
 }
+
+#[test]
+fn stale_private_mesh_folders_are_removed_and_fresh_ones_kept() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    for name in ["mesh.tmp4242", "mesh.tmp77", "mesh.tmpx", "mesh"] {
+        std::fs::create_dir(d.join(name)).unwrap();
+        std::fs::write(d.join(name).join("mesh.geo"), "//").unwrap();
+    }
+    // Nothing is older than an hour: all kept.
+    let hour = std::time::Duration::from_secs(3600);
+    assert!(softkin_fea::remove_stale_mesh_folders(d, hour).is_empty());
+    // Older than no time at all: the two private folders go, the rest stays.
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let mut gone = softkin_fea::remove_stale_mesh_folders(d, std::time::Duration::ZERO);
+    gone.sort();
+    assert_eq!(gone, vec![d.join("mesh.tmp4242"), d.join("mesh.tmp77")]);
+    assert!(d.join("mesh").is_dir() && d.join("mesh.tmpx").is_dir());
+    assert!(!d.join("mesh.tmp77").exists());
+}
