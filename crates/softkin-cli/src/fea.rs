@@ -258,6 +258,16 @@ fn check_file_cases(
                 i + 1
             );
         }
+        crate::simulate::check_gravity(
+            c.gravity,
+            &format!(
+                "{}: case {} (data row {})",
+                file.display(),
+                softkin_fea::case_id(i),
+                i + 1
+            ),
+            allow_beyond,
+        )?;
         if let Some(p) = c.pressure.iter().find(|&&p| p > bound) {
             if !allow_beyond {
                 bail!(
@@ -278,6 +288,7 @@ fn check_file_cases(
 /// The load cases `a` asks for: a Latin hypercube (`--cases`), a cases file, or one case.
 fn load_cases(a: &FeaRunArgs, design: &Design) -> Result<Vec<LoadCase>> {
     let g = vec3(&a.gravity, "--gravity")?;
+    crate::simulate::check_gravity(g, "--gravity", a.allow_beyond_range)?;
     let pressures = design_pressures(&a.pressure, design, a.allow_beyond_range)?;
     Ok(match (a.cases, &a.cases_file) {
         (Some(n), _) => {

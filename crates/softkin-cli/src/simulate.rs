@@ -227,6 +227,29 @@ pub fn vec3(v: &Option<Vec<f64>>, flag: &str) -> Result<[f64; 3]> {
     }
 }
 
+/// The largest gravitational acceleration solved without `--allow-beyond-range` `[m/s²]`: 100 g,
+/// past any test rig (a centrifuge user says so).
+pub const GRAVITY_BOUND: f64 = 100.0 * 9.80665;
+
+/// Gravity `g` (from `what`: a flag, or a row of a cases file) within [`GRAVITY_BOUND`] unless
+/// allowed.
+pub fn check_gravity(g: [f64; 3], what: &str, allow_beyond_range: bool) -> Result<()> {
+    // Scaled, so that 1e300 is said as such and not as infinity.
+    let big = g.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    let norm = if big > 0.0 {
+        big * g.iter().map(|x| (x / big).powi(2)).sum::<f64>().sqrt()
+    } else {
+        0.0
+    };
+    if norm > GRAVITY_BOUND && !allow_beyond_range {
+        bail!(
+            "{what}: |g| = {norm:e} m/s² is beyond 100 g ({GRAVITY_BOUND} m/s²); gravity is \
+             given in m/s² (Earth: 0,-9.81,0); --allow-beyond-range solves it anyway"
+        );
+    }
+    Ok(())
+}
+
 /// Read and check a design file, or the built-in design.
 pub fn load_design(path: Option<&std::path::Path>) -> Result<Design> {
     match path {
@@ -412,6 +435,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     let robot = a.robot.as_deref().map(robot_of).transpose()?;
     let design = load_design(a.design.as_deref())?;
     let gravity = vec3(&a.gravity, "--gravity")?;
+    check_gravity(gravity, "--gravity", a.allow_beyond_range)?;
     let tip_force = vec3(&a.tip_force, "--tip-force")?;
     let tip_moment = vec3(&a.tip_moment, "--tip-moment")?;
     let pressures = match &robot {

@@ -1606,6 +1606,36 @@ fn physically_impossible_input_is_refused_with_the_key_or_flag_named() {
         dir.path(),
     );
     assert!(o.status.success(), "{:?}", text(&o));
+    // Gravity beyond 100 g (a unit slip, or a hostile number), for the rod and FEA alike.
+    expect_exit_2(
+        dir.path(),
+        &[
+            "simulate",
+            "--pressure",
+            "0,0,0",
+            "--gravity",
+            "0,1e300,0",
+            "-o",
+            "g.json",
+        ],
+        &[
+            "--gravity: |g| = 1e300 m/s² is beyond 100 g",
+            "--allow-beyond-range",
+        ],
+    );
+    expect_exit_2(
+        dir.path(),
+        &[
+            "fea",
+            "--pressure",
+            "0,0,0",
+            "--gravity",
+            "0,-9810,0",
+            "--campaign",
+            "g",
+        ],
+        &["--gravity: |g| = 9.81e3 m/s² is beyond 100 g"],
+    );
     // Within the pressure bound, but 3 bar curls the slender soft design until its outer fibres
     // stretch by 100 %: beyond the rod's range of validity, refused; kept when allowed.
     let slender = concat!(
