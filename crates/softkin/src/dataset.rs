@@ -372,10 +372,20 @@ fn check_geometry(
 ) -> Result<(), String> {
     if !paths.is_empty() {
         if paths.len() < 3 {
-            return Err(format!(
-                "paths: {} path(s) given; a backbone needs at least 3 surface paths (or give `backbone` instead)",
-                paths.len()
-            ));
+            return Err(if backbone.is_some() {
+                format!(
+                    "paths: {} path(s) given beside the backbone; the tip's reference frame (and \
+                     a segment's base frame) takes at least 3 surface paths: give 3 or more, or \
+                     leave `paths` out to use the backbone alone",
+                    paths.len()
+                )
+            } else {
+                format!(
+                    "paths: {} path(s) given; a backbone needs at least 3 surface paths (or give \
+                     `backbone` instead)",
+                    paths.len()
+                )
+            });
         }
         let n = paths[0].len();
         for (k, p) in paths.iter().enumerate() {

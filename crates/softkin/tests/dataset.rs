@@ -243,6 +243,17 @@ fn nan_tokens_bom_and_their_messages() {
         assert!(e.contains(&format!("{token} is not a JSON number")), "{e}");
         assert!(e.contains("line 2"), "{e}");
     }
+    // Two paths beside a backbone: the message knows the backbone is there.
+    let two = r#"{"format": "softkin-dataset", "version": 1, "source": {}, "samples": [
+        {"id": "a", "paths": [[[0,0,0],[0,0,0.1]],[[0.01,0,0],[0.01,0,0.1]]],
+         "backbone": [[0,0,0],[0,0,0.1]]}]}"#;
+    let loaded = softkin::Dataset::from_json_str(two).unwrap();
+    let reason = &loaded.rejected[0].reason;
+    assert!(
+        reason.contains("2 path(s) given beside the backbone")
+            && reason.contains("leave `paths` out to use the backbone alone"),
+        "{reason}"
+    );
     // A UTF-8 byte-order mark is accepted, in JSON and in CSV.
     let bom = format!("\u{feff}{good}");
     assert_eq!(
