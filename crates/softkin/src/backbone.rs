@@ -20,6 +20,12 @@ pub enum BackboneError {
     /// Too few points to estimate a tangent.
     #[error("the backbone has {0} point(s); at least 2 are needed")]
     TooFewPoints(usize),
+    /// Every point of the backbone is the same point: it has no length.
+    #[error(
+        "all {0} backbone points coincide: the backbone has no length (a stuck marker, or a \
+             sample written with one point repeated)"
+    )]
+    ZeroLength(usize),
     /// The backbone's last points coincide, so they give no tip tangent.
     #[error("the backbone's last points coincide, so they give no tip tangent; remove repeated tip points or give `tip_frame`")]
     ZeroTangent,
@@ -210,6 +216,9 @@ impl ReferenceFrame {
         let n = points.len();
         if n < 2 {
             return Err(BackboneError::TooFewPoints(n));
+        }
+        if points.iter().all(|p| *p == points[0]) {
+            return Err(BackboneError::ZeroLength(n));
         }
         let chord = points[n - 1] - points[n - 2];
         let mut t = chord;

@@ -254,6 +254,14 @@ fn nan_tokens_bom_and_their_messages() {
             && reason.contains("leave `paths` out to use the backbone alone"),
         "{reason}"
     );
+    // Fifty copies of one point: no length, said so (not "at least 2 are needed").
+    let same = softkin::ReferenceFrame::from_backbone(&[softkin::Point3::new(0.0, 0.0, 0.05); 50])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        same.starts_with("all 50 backbone points coincide"),
+        "{same}"
+    );
     // A UTF-8 byte-order mark is accepted, in JSON and in CSV.
     let bom = format!("\u{feff}{good}");
     assert_eq!(
