@@ -649,6 +649,29 @@ fn hexahedron_faces_are_calculix_faces() {
     }
 }
 
+/// The tiny hand-made model with the default design, as a meshed model for `solve_case`.
+fn tiny_meshed_model() -> softkin_fea::MeshedModel {
+    let design = softkin_sim::default_design();
+    let (mesh, sets) = tiny_model();
+    softkin_fea::MeshedModel {
+        settings: MeshSettings::from_design(&design, 3),
+        design,
+        mesh,
+        sets,
+        gmsh_version: "none".into(),
+    }
+}
+
+/// Tools with `ccx` standing in for CalculiX (no gmsh: the model is meshed already).
+fn fake_tools(ccx: std::path::PathBuf) -> softkin_fea::Tools {
+    softkin_fea::Tools {
+        gmsh: "/nonexistent/gmsh".into(),
+        gmsh_version: "none".into(),
+        ccx,
+        ccx_version: "fake".into(),
+    }
+}
+
 /// A stand-in for ccx killed at the wall-clock limit: it writes a `.sta` converged to 0.75 of
 /// the ramp and a `.dat` with full tables at 0.25 and 0.5 and one cut off mid-line at 0.75, then
 /// hangs.
@@ -693,21 +716,8 @@ fn hanging_ccx(dir: &std::path::Path) -> std::path::PathBuf {
 #[test]
 fn a_ccx_run_killed_at_its_time_limit_keeps_the_levels_it_converged() {
     let tmp = tempfile::tempdir().unwrap();
-    let design = softkin_sim::default_design();
-    let (mesh, sets) = tiny_model();
-    let model = softkin_fea::MeshedModel {
-        settings: MeshSettings::from_design(&design, 3),
-        design,
-        mesh,
-        sets,
-        gmsh_version: "none".into(),
-    };
-    let tools = softkin_fea::Tools {
-        gmsh: "/nonexistent/gmsh".into(),
-        gmsh_version: "none".into(),
-        ccx: hanging_ccx(tmp.path()),
-        ccx_version: "fake".into(),
-    };
+    let model = tiny_meshed_model();
+    let tools = fake_tools(hanging_ccx(tmp.path()));
     let opts = FeaOptions {
         solve_timeout_s: 1.0,
         ..FeaOptions::default()
@@ -748,15 +758,7 @@ fn a_ccx_run_killed_at_its_time_limit_keeps_the_levels_it_converged() {
 fn a_ccx_killed_by_a_signal_is_said_in_words() {
     use std::os::unix::fs::PermissionsExt;
     let tmp = tempfile::tempdir().unwrap();
-    let design = softkin_sim::default_design();
-    let (mesh, sets) = tiny_model();
-    let model = softkin_fea::MeshedModel {
-        settings: MeshSettings::from_design(&design, 3),
-        design,
-        mesh,
-        sets,
-        gmsh_version: "none".into(),
-    };
+    let model = tiny_meshed_model();
     // A stand-in for ccx that crashes at once.
     let script = tmp.path().join("ccx");
     std::fs::write(
@@ -765,12 +767,7 @@ fn a_ccx_killed_by_a_signal_is_said_in_words() {
     )
     .unwrap();
     std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
-    let tools = softkin_fea::Tools {
-        gmsh: "/nonexistent/gmsh".into(),
-        gmsh_version: "none".into(),
-        ccx: script,
-        ccx_version: "fake".into(),
-    };
+    let tools = fake_tools(script);
     let case = LoadCase::pressures(vec![20e3, 0.0, 0.0]);
     let e = softkin_fea::solve_case(
         &model,
