@@ -419,9 +419,10 @@ impl CcxRun {
         // A run killed at its limit has still written the increments it converged.
         let (report, timed_out) = match ran {
             Ok(report) => (report, None),
+            // `run_logged` kills it with SIGKILL: status −9 by `RunReport`'s convention.
             Err(FeaError::Timeout { limit_s, .. }) => (
                 RunReport {
-                    status: -1,
+                    status: -9,
                     seconds: limit_s,
                 },
                 Some(limit_s),

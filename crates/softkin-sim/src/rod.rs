@@ -939,9 +939,8 @@ impl Simulator {
         screen: bool,
     ) -> (Vector6<f64>, f64, usize) {
         let problem = Shooting::new(self, loads, x0, budget);
-        // (A NaN start is hopeless too.)
-        let hopeless =
-            screen && (problem.best_norm > HOPELESS_RESIDUAL || problem.best_norm.is_nan());
+        // (A start that blew up has the finite BLOWN_UP residual, never NaN.)
+        let hopeless = screen && problem.best_norm > HOPELESS_RESIDUAL;
         if problem.best_norm <= self.opts.tolerance || hopeless {
             return (problem.best_x, problem.best_norm, 0);
         }

@@ -154,31 +154,34 @@ pub fn segment_base_frame(sample: &Sample) -> Result<Frame, String> {
 /// The tip frame of a measured backbone (in its segment's base frame: the base at the identity)
 /// carried from the base by the double reflection method: the frame a segment without twist
 /// has at its tip, where its data give no normal there (a backbone without paths or
-/// `tip_frame`). Tangents by second-order differences of the points (central inside, one-sided
-/// at the ends); `None` for fewer than 2 distinct points.
+/// `tip_frame`). Tangents by second-order differences with chord-length parameters (so uneven
+/// spacing, e.g. from missing markers, keeps the order): central inside, and at the two ends
+/// the end derivative of [`ReferenceFrame::from_backbone`]; `None` for fewer than 2 distinct
+/// points.
 pub fn backbone_tip_frame(points: &[Point3]) -> Option<Frame> {
     let m = points.len();
     if m < 2 {
         return None;
     }
-    let unit = |v: Vector3| {
-        let n = v.norm();
-        (n > 0.0 && n.is_finite()).then(|| v / n)
-    };
-    let tangents: Vec<Vector3> = (0..m)
-        .map(|i| {
-            let d = if m == 2 {
-                points[1] - points[0]
-            } else if i == 0 {
-                (points[1] - points[0]) * 4.0 - (points[2] - points[0])
-            } else if i == m - 1 {
-                (points[m - 3] - points[m - 1]) - (points[m - 2] - points[m - 1]) * 4.0
-            } else {
-                points[i + 1] - points[i - 1]
-            };
-            unit(d)
-        })
-        .collect::<Option<_>>()?;
+    let reversed: Vec<Point3> = points.iter().rev().copied().collect();
+    let first = -ReferenceFrame::from_backbone(&reversed)
+        .ok()?
+        .t
+        .into_inner();
+    let last = ReferenceFrame::from_backbone(points).ok()?.t.into_inner();
+    let mut tangents = Vec::with_capacity(m);
+    tangents.push(first);
+    for i in 1..m - 1 {
+        let (a, b) = (points[i] - points[i - 1], points[i + 1] - points[i]);
+        let (h0, h1) = (a.norm(), b.norm());
+        if !(h0 > 0.0 && h1 > 0.0) {
+            return None;
+        }
+        // The derivative at the middle point of the quadratic through the three.
+        let d = a * (h1 / (h0 * (h0 + h1))) + b * (h0 / (h1 * (h0 + h1)));
+        tangents.push(d.try_normalize(0.0)?);
+    }
+    tangents.push(last);
     let base = Frame::from_parts(points[0].coords.into(), Frame::identity().rotation);
     crate::double_reflection(points, &tangents, &base).pop()
 }
