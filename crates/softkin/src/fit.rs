@@ -728,6 +728,12 @@ pub fn fit_sample(
     let length = backbone.length();
     let accuracy = options.relative_accuracy * length;
     let mut warnings = convention_warnings(&backbone.points, length);
+    // (Reversed paths reverse the axis too: their order cannot be told then.)
+    if !runs_tip_to_base(&backbone.points, length) {
+        warnings.extend(path_order_warning(&sample.paths, &backbone.points));
+    }
+    // Data that break a convention every model relies on give a fit of another shape.
+    let broken_convention = !warnings.is_empty();
     let (config, iterations, termination, e) = if model == Model::Hermite {
         // The fit's own final nearest points are the deviations, to the same accuracy.
         let (h, report) =
@@ -783,7 +789,7 @@ pub fn fit_sample(
         };
         (config, iterations, termination, e)
     };
-    let converged = termination.is_converged();
+    let converged = termination.is_converged() && !broken_convention;
     let tip = Frame::from_parts(e.tip_translation.into(), e.tip_rotation);
     let fit = SampleFit {
         id: sample.id.clone(),
@@ -806,15 +812,23 @@ pub fn fit_sample(
     Ok(fit)
 }
 
-/// Warnings when a backbone breaks the base-frame convention (DESIGN.md: clamped at the origin,
-/// leaving along +z): every model assumes it, so such a fit describes another shape.
+/// Warnings when a backbone breaks the conventions every model assumes (DESIGN.md: points base
+/// → tip, clamped at the origin, leaving along +z, and a total bending below one turn), so that
+/// its fit describes another shape: the fit is then marked unconverged.
 fn convention_warnings(points: &[Point3], length: f64) -> Vec<String> {
     let mut out = Vec::new();
     let Some(first) = points.first() else {
         return out;
     };
     let offset = first.coords.norm();
-    if offset > 0.01 * length {
+    let reversed = runs_tip_to_base(points, length);
+    if reversed {
+        out.push(format!(
+            "the backbone ends at the base origin and starts {:.3} mm from it: its points (or \
+             the paths') run tip → base; list them base → tip (DESIGN.md)",
+            offset * 1e3
+        ));
+    } else if offset > 0.01 * length {
         out.push(format!(
             "the backbone starts {:.3} mm from the base origin ({:.1} % of its length); every \
              model is clamped at the origin with its axis along +z (express the data in the \
@@ -838,14 +852,101 @@ fn convention_warnings(points: &[Point3], length: f64) -> Vec<String> {
         let turn = chords
             .get(1)
             .map_or(0.0, |e| d.dot(e).clamp(-1.0, 1.0).acos().to_degrees());
-        if angle - 0.5 * turn > 10.0 {
+        if angle - 0.5 * turn > 10.0 && !reversed {
             out.push(format!(
                 "the backbone leaves the base {angle:.1}° away from +z; every model leaves the \
                  base along +z (express the data in the base frame)"
             ));
         }
     }
+    let bending = total_bending_deg(points);
+    if bending >= 359.0 {
+        out.push(format!(
+            "the backbone turns {bending:.0}° in all: at a full turn and beyond, the tip pose no \
+             longer determines a constant-curvature arc or a cubic (out of the representations' \
+             range, which ends below 360°)"
+        ));
+    }
     out
+}
+
+/// Whether a backbone ends at the base origin but starts away from it (within / beyond 1 % of
+/// its length): points listed tip → base.
+fn runs_tip_to_base(points: &[Point3], length: f64) -> bool {
+    match (points.first(), points.last()) {
+        (Some(a), Some(b)) => a.coords.norm() > 0.01 * length && b.coords.norm() <= 0.01 * length,
+        _ => false,
+    }
+}
+
+/// The total turning of a polyline's tangent `[°]`: the turns between its chords, taken over
+/// at most 16 chords of about equal point counts (so that marker noise between neighbours does
+/// not add up), plus the half of each end chord's own turn that lies beyond its neighbour (the
+/// end tangents; a chord's turn taken in proportion to its length, as on an arc).
+pub(crate) fn total_bending_deg(points: &[Point3]) -> f64 {
+    let m = points.len();
+    if m < 3 {
+        return 0.0;
+    }
+    let chords_wanted = (m - 1).min(16);
+    let picked: Vec<Point3> = (0..=chords_wanted)
+        .map(|j| points[j * (m - 1) / chords_wanted])
+        .collect();
+    let chords: Vec<(crate::Vector3, f64)> = picked
+        .windows(2)
+        .filter_map(|w| {
+            let c = w[1] - w[0];
+            c.try_normalize(0.0).map(|u| (u, c.norm()))
+        })
+        .collect();
+    let turns: Vec<f64> = chords
+        .windows(2)
+        .map(|c| c[0].0.dot(&c[1].0).clamp(-1.0, 1.0).acos())
+        .collect();
+    let (Some(a), Some(b)) = (turns.first(), turns.last()) else {
+        return 0.0;
+    };
+    // A turn between chords of lengths h, h' is (α + α')/2 with α ∝ h: the end chord's α/2.
+    let n = chords.len();
+    let end = |turn: f64, h: f64, h_next: f64| turn * h / (h + h_next);
+    let ends = end(*a, chords[0].1, chords[1].1) + end(*b, chords[n - 1].1, chords[n - 2].1);
+    (turns.iter().sum::<f64>() + ends).to_degrees()
+}
+
+/// A warning when the surface paths go clockwise about the body's axis: DESIGN.md numbers them
+/// counter-clockwise seen from the tip (about +z, path 0 opposite chamber 0), and the reference
+/// frame's normal and binormal are taken from that order. The base ring (each path's first
+/// present point) is compared with the backbone's first chord; `None` without a ring (fewer than
+/// 3 paths with a point) or for a ring too flat to tell.
+fn path_order_warning(paths: &[Vec<Option<Point3>>], backbone: &[Point3]) -> Option<String> {
+    let ring: Vec<Point3> = paths
+        .iter()
+        .filter_map(|p| p.iter().flatten().next().copied())
+        .collect();
+    if ring.len() < 3 {
+        return None;
+    }
+    let centre = ring.iter().map(|p| p.coords).sum::<crate::Vector3>() / ring.len() as f64;
+    let normal: crate::Vector3 = (0..ring.len())
+        .map(|i| (ring[i].coords - centre).cross(&(ring[(i + 1) % ring.len()].coords - centre)))
+        .sum();
+    let axis = backbone
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .find(|c| c.norm() > 0.0)?
+        .normalize();
+    let radius = ring
+        .iter()
+        .map(|p| (p.coords - centre).norm())
+        .fold(0.0, f64::max);
+    // The Newell normal's length is twice the ring's area: a ring seen edge-on has none.
+    let along = normal.dot(&axis);
+    (along < -0.1 * radius * radius).then(|| {
+        "the surface paths go clockwise about the body's axis seen from the tip; DESIGN.md \
+         numbers them counter-clockwise (path 0 opposite chamber 0), and the normal and \
+         binormal of the reference frame come out mirrored: reorder the paths"
+            .to_owned()
+    })
 }
 
 pub(crate) fn polyline_length(points: &[Point3]) -> f64 {

@@ -701,3 +701,86 @@ fn fits_record_why_they_stopped_and_warn_of_broken_conventions() {
     assert!(fit.converged, "{:?} {:?}", fit.termination, fit.params);
     assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
 }
+
+#[test]
+fn fits_of_data_against_the_conventions_warn_and_are_not_converged() {
+    let arc = CcArc {
+        kappa: f64::to_radians(90.0) / 0.1,
+        phi: 0.4,
+        length: 0.1,
+    };
+    let good = arc_sample(&arc, 30);
+    let check = |sample: &Sample, want: &str| {
+        for model in [Model::Pcc, Model::Epcc, Model::Hermite] {
+            let fit = fit_sample(sample, model, &FitOptions::default()).unwrap();
+            assert!(
+                !fit.converged,
+                "{} {model:?}: {:?}",
+                sample.id, fit.warnings
+            );
+            assert!(
+                fit.warnings.iter().any(|w| w.contains(want)),
+                "{} {model:?}: {:?}",
+                sample.id,
+                fit.warnings
+            );
+        }
+    };
+
+    // Paths listed tip → base: the backbone ends at the origin (and only that is said).
+    let mut reversed = good.clone();
+    reversed.id = "reversed".into();
+    reversed.paths.iter_mut().for_each(|p| p.reverse());
+    check(&reversed, "run tip → base");
+    let fit = fit_sample(&reversed, Model::Pcc, &FitOptions::default()).unwrap();
+    assert_eq!(fit.warnings.len(), 1, "{:?}", fit.warnings);
+
+    // Paths in clockwise order (0, 2, 1).
+    let mut clockwise = good.clone();
+    clockwise.id = "clockwise".into();
+    clockwise.paths.swap(1, 2);
+    check(&clockwise, "clockwise");
+
+    // A full turn and more: exact arcs of 360° and 540°.
+    for theta_deg in [360.0, 540.0] {
+        let mut loop_ = arc_sample(
+            &CcArc {
+                kappa: f64::to_radians(theta_deg) / 0.1,
+                ..arc
+            },
+            60,
+        );
+        loop_.id = format!("{theta_deg}");
+        check(&loop_, &format!("turns {theta_deg:.0}° in all"));
+    }
+
+    // Marker noise on a straight body (±0.5 mm on 2 mm spacing) is no turn.
+    let mut state = 7_u64;
+    let mut noise = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e-3
+    };
+    let noisy: Vec<Point3> = (0..50)
+        .map(|i| Point3::new(noise(), noise(), 0.002 * i as f64 + 0.2 * noise()))
+        .collect();
+    let fit = fit_sample(
+        &Sample::from_backbone("noisy", noisy),
+        Model::Pcc,
+        &FitOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        !fit.warnings.iter().any(|w| w.contains("in all")),
+        "{:?}",
+        fit.warnings
+    );
+    // And the 90° arc itself is left alone.
+    let fit = fit_sample(&good, Model::Hermite, &FitOptions::default()).unwrap();
+    assert!(
+        fit.converged && fit.warnings.is_empty(),
+        "{:?}",
+        fit.warnings
+    );
+}
