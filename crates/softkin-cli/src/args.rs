@@ -549,6 +549,11 @@ pub struct TrainArgs {
     /// reported); without it the exit status is then 2, as for `fit`.
     #[arg(long)]
     pub allow_rejected: bool,
+    /// Train without the inputs that have the same value in every sample (a chamber never
+    /// pressurised): the network ignores them and the model holds at that value only.
+    /// Without it such a dataset is refused (exit status 2), naming the inputs.
+    #[arg(long)]
+    pub drop_constant_inputs: bool,
 }
 
 #[derive(Debug, Args)]

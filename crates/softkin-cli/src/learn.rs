@@ -90,6 +90,23 @@ pub fn train_model(
     trained
         .save(dir)
         .with_context(|| format!("cannot save the model to {}", dir.display()))?;
+    let meta = trained.metadata();
+    if !meta.dropped_inputs.is_empty() {
+        let names = &meta.inputs.names;
+        let held: Vec<String> = meta
+            .dropped_inputs
+            .iter()
+            .filter_map(|d| {
+                let i = names.iter().position(|n| n == d)?;
+                Some(format!("{d} = {}", meta.normalisation.input_min[i]))
+            })
+            .collect();
+        eprintln!(
+            "note: trained without {} (the same value in every sample): the model holds at {} only",
+            meta.dropped_inputs.join(", "),
+            held.join(", ")
+        );
+    }
     Ok((trained, left_out))
 }
 
@@ -112,6 +129,7 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         validation_fraction: a.validation_fraction,
         patience: a.patience,
         seed: a.seed,
+        drop_constant_inputs: a.drop_constant_inputs,
         ..TrainParams::default()
     };
     let positions = loaded.file_indices();

@@ -138,8 +138,17 @@ fn model_files(dir: &Path) -> Result<(PathBuf, PathBuf), LearnError> {
 /// Read `model.json` at `meta_path`: JSON, a softkin model of a version this crate reads,
 /// then the metadata itself.
 fn read_metadata(meta_path: &Path) -> Result<ModelMetadata, LearnError> {
-    let text = std::fs::read_to_string(meta_path)
+    let bytes = std::fs::read(meta_path)
         .map_err(|e| file_error(format!("cannot read {}: {e}", meta_path.display())))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        file_error(format!(
+            "{}: byte {at} (0x{:02x}) is not UTF-8; model.json is UTF-8 JSON (the file is \
+             damaged: retrain, or restore it)",
+            meta_path.display(),
+            e.as_bytes()[at]
+        ))
+    })?;
     let value: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| file_error(format!("{} is not valid JSON: {e}", meta_path.display())))?;
     check_format_and_version(&value, meta_path)?;

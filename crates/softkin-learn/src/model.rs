@@ -42,6 +42,11 @@ pub struct ModelMetadata {
     /// version 1 models (not checked).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_checksum: Option<String>,
+    /// The inputs trained without (no spread in the training set,
+    /// [`crate::TrainParams::drop_constant_inputs`]): the network ignores them, and the model
+    /// holds at their training value (`normalisation.input_min`) only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dropped_inputs: Vec<String>,
 }
 
 /// A trained network with its metadata. Saved by [`TrainedModel::save`] as `model.safetensors`

@@ -45,6 +45,13 @@ pub struct TrainParams {
     /// Seed of the weight initialisation, the validation split and the batch order. The same
     /// seed and the same training set give a bit-identical model. Default 0.
     pub seed: u64,
+    /// Train without the inputs that have no spread over the training set (a chamber never
+    /// pressurised, one motor held still): the network ignores them (their first-layer
+    /// weights are zero) and the model holds at their training value only, which `predict`
+    /// and `evaluate` warn outside of. Without it such a set is refused, naming the inputs.
+    /// (Gravity components without spread — gravity varied along y only — are dropped either
+    /// way: they are not inputs the user chose.) Default false.
+    pub drop_constant_inputs: bool,
 }
 
 impl Default for TrainParams {
@@ -62,6 +69,7 @@ impl Default for TrainParams {
             validation_fraction: 0.15,
             patience: 200,
             seed: 0,
+            drop_constant_inputs: false,
         }
     }
 }
@@ -532,7 +540,17 @@ fn assemble(
     stopping: EarlyStopping,
     history: Vec<EpochReport>,
 ) -> Result<TrainedModel, LearnError> {
-    let weights = layer_weights(&stopping.best)?;
+    let mut weights = layer_weights(&stopping.best)?;
+    let dropped = constant_inputs(&norm);
+    // A dropped input is 0 after standardisation in every row, so its weights never changed
+    // the training loss: zero, the network ignores it wherever it is evaluated.
+    if let Some(first) = weights.first_mut() {
+        for o in 0..first.outputs {
+            for &i in &dropped {
+                first.weight[o * first.inputs + i] = 0.0;
+            }
+        }
+    }
     let epochs_run = history.len();
     let metadata = ModelMetadata {
         format: MODEL_FORMAT.to_string(),
@@ -561,6 +579,10 @@ fn assemble(
         rejected: set.rejected().to_vec(),
         source: set.source().clone(),
         weights_checksum: None,
+        dropped_inputs: dropped
+            .iter()
+            .map(|&i| set.input_spec().names[i].clone())
+            .collect(),
     };
     TrainedModel::from_parts(metadata, weights)
 }
@@ -588,6 +610,7 @@ pub fn fit_with(
     let mut rng = Rng::new(params.seed);
     let mut split = Split::new(set.len(), params.validation_fraction, &mut rng);
     let norm = normalisation(set, &split.train);
+    refuse_constant_inputs(set, &norm, params)?;
     let arch = Architecture {
         inputs: set.input_len(),
         hidden: params.hidden.clone(),
@@ -621,4 +644,49 @@ pub fn fit_with(
         }
     }
     assemble(set, params, arch, norm, &split, stopping, history)
+}
+
+/// The inputs without spread over all rows: their range within rounding of their value.
+fn constant_inputs(norm: &Normalisation) -> Vec<usize> {
+    (0..norm.input_min.len())
+        .filter(|&i| {
+            let (lo, hi) = (norm.input_min[i], norm.input_max[i]);
+            hi - lo <= 1e-12 * lo.abs().max(hi.abs())
+        })
+        .collect()
+}
+
+/// Refuse actuation inputs without spread unless [`TrainParams::drop_constant_inputs`], naming
+/// them. Gravity components without spread (gravity varied along y only, say) are not refused:
+/// the user did not choose them; they are dropped like the others.
+fn refuse_constant_inputs(
+    set: &TrainingSet,
+    norm: &Normalisation,
+    params: &TrainParams,
+) -> Result<(), LearnError> {
+    let actuation = set.input_spec().actuation;
+    let constant: Vec<usize> = constant_inputs(norm)
+        .into_iter()
+        .filter(|&i| i < actuation)
+        .collect();
+    if constant.is_empty() || params.drop_constant_inputs {
+        return Ok(());
+    }
+    let names = &set.input_spec().names;
+    let listed: Vec<String> = constant
+        .iter()
+        .map(|&i| format!("{} = {}", names[i], norm.input_min[i]))
+        .collect();
+    Err(LearnError::Dataset(format!(
+        "{} of the {} inputs {} the same value in every training sample ({}): the network \
+         cannot learn {} effect. Vary {} in the data, or train without {} (--drop-constant-inputs, \
+         TrainParams::drop_constant_inputs; the model then holds at that value only)",
+        constant.len(),
+        set.input_len(),
+        if constant.len() == 1 { "has" } else { "have" },
+        listed.join(", "),
+        if constant.len() == 1 { "its" } else { "their" },
+        if constant.len() == 1 { "it" } else { "them" },
+        if constant.len() == 1 { "it" } else { "them" },
+    )))
 }

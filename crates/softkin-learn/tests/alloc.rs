@@ -31,7 +31,7 @@ fn predict_allocates_nothing() {
     // does not depend on what was learned. Plain-regression targets decoded as hermite would
     // need a representation, so train a raw model and also a hermite one via its metadata.
     let x: Vec<Vec<f64>> = (0..64)
-        .map(|i| vec![i as f64, (i % 7) as f64, 1.0])
+        .map(|i| vec![i as f64, (i % 7) as f64, (i % 3) as f64])
         .collect();
     let y: Vec<Vec<f64>> = x
         .iter()

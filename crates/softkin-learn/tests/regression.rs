@@ -264,12 +264,27 @@ fn bad_training_sets_are_errors() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("not finite"), "{err}");
-    // One row: no validation split possible; the training loss is monitored.
+    // One row: every input is constant, refused; dropped, no validation split is possible
+    // and the training loss is monitored.
     let set = TrainingSet::new(&[vec![1.0]], &[vec![2.0]]).unwrap();
+    let err = fit(
+        &set,
+        &TrainParams {
+            epochs: 5,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("x0 = 1") && err.contains("--drop-constant-inputs"),
+        "{err}"
+    );
     let model = fit(
         &set,
         &TrainParams {
             epochs: 5,
+            drop_constant_inputs: true,
             ..Default::default()
         },
     )
@@ -379,4 +394,56 @@ fn model_folder_errors_are_clear() {
     );
 
     assert_eq!(TrainedModel::load(&good).unwrap(), model);
+}
+
+#[test]
+fn a_constant_input_is_refused_by_name_or_dropped_and_then_ignored() {
+    // x2 held at 0.25 in every row: the target's x2² term is a constant there.
+    let (mut x, _) = smooth_set(0..200);
+    x.iter_mut().for_each(|r| r[2] = 0.25);
+    let y: Vec<Vec<f64>> = x.iter().map(|r| vec![target(r)]).collect();
+    let set = TrainingSet::new(&x, &y).unwrap();
+    let err = fit(&set, &params(3)).unwrap_err().to_string();
+    assert!(
+        err.contains("1 of the 3 inputs has the same value")
+            && err.contains("x2 = 0.25")
+            && err.contains("--drop-constant-inputs"),
+        "{err}"
+    );
+    let model = fit(
+        &set,
+        &TrainParams {
+            drop_constant_inputs: true,
+            ..params(3)
+        },
+    )
+    .unwrap();
+    assert_eq!(model.metadata().dropped_inputs, ["x2"]);
+    // The network ignores x2 (the model is only valid at 0.25, which predict's range check
+    // says); it still learns the other two inputs.
+    let mut p = model.predictor();
+    let at =
+        |p: &mut softkin_learn::Predictor, x2: f64| p.predict_raw(&[0.3, -0.4, x2]).unwrap()[0];
+    let here = at(&mut p, 0.25);
+    assert_eq!(here, at(&mut p, 7.0));
+    assert!((here - target(&[0.3, -0.4, 0.25])).abs() < 0.05, "{here}");
+    assert!(model
+        .metadata()
+        .normalisation
+        .out_of_range(&[0.3, -0.4, 0.25])
+        .is_empty());
+    assert_eq!(
+        model
+            .metadata()
+            .normalisation
+            .out_of_range(&[0.3, -0.4, 0.3])
+            .len(),
+        1
+    );
+    // Saved and loaded, the record stays.
+    let dir = std::env::temp_dir().join(format!("softkin-dropped-{}", std::process::id()));
+    model.save(&dir).unwrap();
+    let loaded = TrainedModel::load(&dir).unwrap();
+    assert_eq!(loaded.metadata().dropped_inputs, ["x2"]);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

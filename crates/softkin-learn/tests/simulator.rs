@@ -162,14 +162,17 @@ fn varying_gravity_becomes_an_input() {
     assert_eq!(spec.gravity, None);
     assert_eq!(spec.names, ["p0", "p1", "p2", "gx", "gy", "gz"]);
     assert_eq!(set.input(2)[3..], ds.samples[2].gravity.as_slice()[..]);
+    // (p1, p2 and gy are held in these samples: dropped.)
     let model = softkin_learn::fit(
         &set,
         &TrainParams {
             epochs: 3,
+            drop_constant_inputs: true,
             ..train_params()
         },
     )
     .unwrap();
+    assert_eq!(model.metadata().dropped_inputs, ["p1", "p2", "gy"]);
     let x = spec.assemble(&[1e4, 0.0, 0.0], GRAVITY).unwrap();
     assert_eq!(x.len(), 6);
     assert!(model.predict(&x).is_ok());
