@@ -128,6 +128,7 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
     let total = loaded.dataset.samples.len() + loaded.rejected.len();
     let mut said = Said::default();
     let mut any_rejected = false;
+    let mut fitted = Vec::with_capacity(models.len());
     for model in models {
         let output = output_path(a, model);
         let bar = crate::progress::bar(
@@ -151,8 +152,16 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
             b.finish_and_clear();
         }
         any_rejected |= !file.rejected.is_empty();
-        write_atomic(&output, &file.to_json_string())?;
-        report(&file, model, &output, total, &mut said);
+        fitted.push((model, output, file));
+    }
+    // All files at the end, each by temp + rename: a `--model all` stopped while fitting
+    // leaves the old set whole (before, pcc of this dataset stood beside hermite of an older
+    // one); only the renames, microseconds apart, are not one step.
+    for (_, output, file) in &fitted {
+        write_atomic(output, &file.to_json_string())?;
+    }
+    for (model, output, file) in &fitted {
+        report(file, *model, output, total, &mut said);
     }
     if any_rejected && !a.allow_rejected {
         eprintln!(
