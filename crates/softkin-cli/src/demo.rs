@@ -447,19 +447,20 @@ fn ik_circle(out: &mut Output) -> Result<()> {
 }
 
 pub fn run(a: &DemoArgs) -> Result<ExitCode> {
+    let design = default_design();
+    let sim = Simulator::new(&design, &SolveOptions::default())?;
+    // `--fea` needs gmsh, ccx and a sane mesh size: said before minutes of other work, and
+    // before the output folder is made.
+    if a.fea {
+        softkin_fea::Tools::locate().context("--fea needs gmsh and CalculiX (ccx)")?;
+        fea_mesh(a, &design)?;
+    }
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create the output folder {}", a.output.display()))?;
     let mut out = Output {
         dir: a.output.clone(),
         files: Vec::new(),
     };
-    let design = default_design();
-    let sim = Simulator::new(&design, &SolveOptions::default())?;
-    // `--fea` needs gmsh, ccx and a sane mesh size: said before minutes of other work.
-    if a.fea {
-        softkin_fea::Tools::locate().context("--fea needs gmsh and CalculiX (ccx)")?;
-        fea_mesh(a, &design)?;
-    }
     outln!(
         "softkin demo — design {:?} (built-in), simulator: static Cosserat rod\n",
         design.name

@@ -297,8 +297,7 @@ fn load_cases(a: &FeaRunArgs, design: &Design) -> Result<Vec<LoadCase>> {
             latin_hypercube_cases(n, &ranges, g, a.seed)?
         }
         (None, Some(file)) => {
-            let text = std::fs::read_to_string(file)
-                .with_context(|| format!("cannot read {}", file.display()))?;
+            let text = crate::files::read_text(file, "cases file")?;
             let chambers = design.chambers.len();
             let cases = cases_from_csv(&text, &file.display().to_string(), chambers, g)?;
             check_file_cases(file, &cases, design, a.allow_beyond_range)?;
@@ -324,6 +323,10 @@ fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions
     }
     if let Some(axial) = a.axial_size {
         mesh.axial_size = axial;
+    }
+    // Checked before the campaign folder is made (it is never made for bad options).
+    if a.jobs == 0 {
+        bail!("--jobs: 0 cases at a time; give at least 1");
     }
     let mut options = FeaOptions {
         points: a.points,

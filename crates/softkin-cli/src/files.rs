@@ -113,6 +113,14 @@ pub fn read_utf8(path: &Path) -> Result<String> {
     utf8(path, bytes)
 }
 
+/// Read a text file (`what` names it in an I/O error: "cannot read design …"), naming the
+/// byte where it stops being UTF-8.
+pub fn read_text(path: &Path, what: &str) -> Result<String> {
+    let bytes =
+        std::fs::read(path).with_context(|| format!("cannot read {what} {}", path.display()))?;
+    utf8(path, bytes)
+}
+
 /// A file's bytes as text, naming the byte where they stop being UTF-8.
 pub fn utf8(path: &Path, bytes: Vec<u8>) -> Result<String> {
     String::from_utf8(bytes).map_err(|e| {

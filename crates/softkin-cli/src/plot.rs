@@ -89,8 +89,7 @@ pub fn ik_trajectory(path: &Path) -> Result<IkTrajectory> {
 
 /// Read a softkin-fits file.
 pub fn read_fits(path: &Path) -> Result<FitsFile> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read fits file {}", path.display()))?;
+    let text = crate::files::read_text(path, "fits file")?;
     let value: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", path.display()))?;
     if value.get("format").and_then(|f| f.as_str()) != Some(FITS_FORMAT) {
@@ -241,13 +240,14 @@ fn errors(a: &PlotErrorsArgs) -> Result<()> {
 /// The loss history stored in a model folder's `model.json`.
 pub fn loss_history(dir: &Path) -> Result<LossHistory> {
     let path = dir.join("model.json");
-    let text = std::fs::read_to_string(&path).with_context(|| {
+    let bytes = std::fs::read(&path).with_context(|| {
         format!(
             "cannot read {} (is {} a model folder written by softkin train?)",
             path.display(),
             dir.display()
         )
     })?;
+    let text = crate::files::utf8(&path, bytes)?;
     let meta: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", path.display()))?;
     let history = meta

@@ -266,8 +266,7 @@ pub fn load_design_text(path: Option<&std::path::Path>) -> Result<(String, Desig
             default_design(),
         )),
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read design {}", p.display()))?;
+            let text = crate::files::read_text(p, "design")?;
             let design =
                 Design::from_toml_str(&text).with_context(|| format!("design {}", p.display()))?;
             Ok((text, design))
@@ -277,12 +276,11 @@ pub fn load_design_text(path: Option<&std::path::Path>) -> Result<(String, Desig
 
 /// Read and check a robot file; its designs are read relative to the robot file's folder.
 pub fn load_robot(path: &std::path::Path) -> Result<Robot> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read robot {}", path.display()))?;
+    let text = crate::files::read_text(path, "robot")?;
     let folder = path.parent().unwrap_or(std::path::Path::new(""));
     Robot::from_toml_str(&text, |name| {
         let file = folder.join(name);
-        std::fs::read_to_string(&file).map_err(|e| format!("cannot read {}: {e}", file.display()))
+        crate::files::read_text(&file, "design").map_err(|e| format!("{e:#}"))
     })
     .with_context(|| format!("robot {}", path.display()))
 }
