@@ -954,6 +954,47 @@ fn train_predict_evaluate_and_their_bad_input() {
         dir.path(),
     );
     assert!(!text(&o).1.contains("warning"), "{:?}", text(&o));
+    // evaluate on samples beyond the range and under another gravity: said, and evaluated.
+    let o = softkin(
+        &[
+            "simulate",
+            "--cases",
+            "4",
+            "--pressure",
+            "2bar,2bar,2bar",
+            "--gravity",
+            "0,-9.81,0",
+            "--id-prefix",
+            "far-",
+            "--output",
+            "far-data.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = softkin(
+        &[
+            "evaluate",
+            "--model",
+            "m",
+            "--dataset",
+            "far-data.json",
+            "--output",
+            "e.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let (_, err) = text(&o);
+    assert!(
+        err.contains("of 4 test samples lie outside the training range (first: far-"),
+        "{err}"
+    );
+    assert!(
+        err.contains("4 of 4 test samples have another gravity than the model was trained under"),
+        "{err}"
+    );
+    assert!(dir.path().join("e.json").is_file());
     // Outputs that are inputs, or in no folder, are refused before any work; the inputs stay.
     let meta = std::fs::read(dir.path().join("m/model.json")).unwrap();
     expect_exit_2(
@@ -1289,6 +1330,7 @@ fn samples_left_out_of_training_are_named_by_file_position() {
             "8",
             "--epochs",
             "20",
+            "--drop-constant-inputs",
             "--output",
             "m",
         ],
@@ -1526,6 +1568,101 @@ fn a_non_utf8_dataset_is_named_with_its_byte() {
         ],
         &["byte 10 (0xff) is not UTF-8"],
     );
+    // A design, a cases file and a model's metadata the same way.
+    let mut design = softkin_sim::DEFAULT_DESIGN_TOML.as_bytes().to_vec();
+    design.splice(3..3, [0xfe]);
+    std::fs::write(dir.path().join("d.toml"), &design).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "simulate",
+            "--design",
+            "d.toml",
+            "--pressure",
+            "0,0,0",
+            "--output",
+            "s.json",
+        ],
+        &["d.toml: byte 3 (0xfe) is not UTF-8"],
+    );
+    std::fs::write(dir.path().join("c.csv"), b"p0,p1,p2\n1\xe9,0,0\n").unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["fea", "--cases-file", "c.csv", "--campaign", "C"],
+        &["c.csv: byte 10 (0xe9) is not UTF-8"],
+    );
+    std::fs::create_dir(dir.path().join("m")).unwrap();
+    std::fs::write(dir.path().join("m/model.json"), b"{\"format\xff\": 1}").unwrap();
+    std::fs::write(dir.path().join("m/model.safetensors"), b"").unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["predict", "--model", "m", "--pressure", "0,0,0"],
+        &["model.json: byte 8 (0xff) is not UTF-8"],
+    );
+}
+
+#[test]
+fn train_refuses_a_constant_input_by_name_or_drops_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // Chamber 2 never pressurised.
+    let o = softkin(
+        &[
+            "simulate",
+            "--cases",
+            "25",
+            "--pressure",
+            "100mbar,100mbar,0",
+            "--points",
+            "15",
+            "--output",
+            "t.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--dataset",
+            "t.json",
+            "--model",
+            "pcc",
+            "--epochs",
+            "20",
+            "--output",
+            "m",
+        ];
+        args.extend_from_slice(extra);
+        softkin(&args, dir.path())
+    };
+    let o = train(&[]);
+    assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
+    let (_, err) = text(&o);
+    assert!(
+        err.contains("p2 = 0") && err.contains("--drop-constant-inputs"),
+        "{err}"
+    );
+    assert!(!dir.path().join("m").exists());
+    let o = train(&["--drop-constant-inputs"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let (_, err) = text(&o);
+    assert!(err.contains("trained without p2"), "{err}");
+    // 25 samples for 3 inputs.
+    assert!(
+        err.contains("25 training samples for 3 network inputs") && err.contains("fewer than 10"),
+        "{err}"
+    );
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("m/model.json")).unwrap()).unwrap();
+    assert_eq!(meta["dropped_inputs"], serde_json::json!(["p2"]));
+    // Away from the training value, predict says so.
+    let o = softkin(
+        &["predict", "--model", "m", "--pressure", "5000,2000,10000"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let (_, err) = text(&o);
+    assert!(err.contains("p2"), "{err}");
 }
 
 #[test]
@@ -2041,8 +2178,8 @@ fn demo_fea_refuses_a_bad_mesh_size_before_any_work() {
         "{err}"
     );
     assert!(out.is_empty(), "{out}");
-    let written: Vec<_> = std::fs::read_dir(dir.path().join("out")).unwrap().collect();
-    assert!(written.is_empty(), "{written:?}");
+    // Refused before the output folder is made.
+    assert!(!dir.path().join("out").exists());
 }
 
 /// `fea --axial-size` takes a length with a unit, like `--mesh-size` (it took only metres).

@@ -320,6 +320,33 @@ fn faults(d: &Path) -> Vec<Fault> {
             &["calibrate", "--fea", f, "-o", "out.toml"],
             "out.toml",
         );
+        // fea reads its design and cases before it looks for gmsh or makes the campaign.
+        add(
+            "fea",
+            format!("design: {what}"),
+            &[
+                "fea",
+                "--design",
+                f,
+                "--pressure",
+                "1kPa,0,0",
+                "--campaign",
+                "out-campaign",
+            ],
+            "out-campaign",
+        );
+        add(
+            "fea",
+            format!("cases file: {what}"),
+            &["fea", "--cases-file", f, "--campaign", "out-campaign"],
+            "out-campaign",
+        );
+        add(
+            "fk",
+            format!("fits: {what}"),
+            &["fk", "--fits", f, "-o", "out.json"],
+            "out.json",
+        );
     }
     for (what, m) in broken_models(d) {
         let m = m.as_str();
@@ -721,6 +748,90 @@ fn faults(d: &Path) -> Vec<Fault> {
     ] {
         add("plot", what.to_string(), &args, "out.png");
     }
+    let fea = |extra: &[&'static str]| {
+        let mut v = vec!["fea", "--campaign", "out-campaign"];
+        v.extend_from_slice(extra);
+        v
+    };
+    for (what, args) in [
+        ("pressure NaN", fea(&["--pressure", "NaN,0,0"])),
+        ("pressure below vacuum", fea(&["--pressure", "-2bar,0,0"])),
+        ("pressure 1e12 Pa", fea(&["--pressure", "1e12,0,0"])),
+        (
+            "gravity 1e300",
+            fea(&["--pressure", "1kPa,0,0", "--gravity", "0,1e300,0"]),
+        ),
+        ("zero cases", fea(&["--cases", "0"])),
+        ("zero jobs", fea(&["--pressure", "1kPa,0,0", "--jobs", "0"])),
+        (
+            "timeout 0",
+            fea(&["--pressure", "1kPa,0,0", "--timeout", "0"]),
+        ),
+        (
+            "mesh size 0",
+            fea(&["--pressure", "1kPa,0,0", "--mesh-size", "0"]),
+        ),
+        (
+            "shard 3/2",
+            fea(&["--pressure", "1kPa,0,0", "--shard", "3/2"]),
+        ),
+        ("find-limit without a direction", fea(&["--find-limit"])),
+        ("no campaign folder", vec!["fea", "--pressure", "1kPa,0,0"]),
+    ] {
+        add("fea", what.to_string(), &args, "out-campaign");
+    }
+    add(
+        "fea collect",
+        "no such campaign".into(),
+        &[
+            "fea",
+            "collect",
+            "--campaign",
+            "no-such-campaign",
+            "-o",
+            "out.json",
+        ],
+        "out.json",
+    );
+    add(
+        "fea collect",
+        "output is a campaign file".into(),
+        &["fea", "collect", "--campaign", "a-folder", "-o", "out.json"],
+        "out.json",
+    );
+    add(
+        "fk",
+        "fits of one-actuator samples".into(),
+        &["fk", "--fits", "fits.pcc.json", "-o", "out.json"],
+        "out.json",
+    );
+    add(
+        "fk",
+        "one point per segment".into(),
+        &[
+            "fk",
+            "--fits",
+            "fits.pcc.json",
+            "--points",
+            "1",
+            "-o",
+            "out.json",
+        ],
+        "out.json",
+    );
+    // demo: bad options are refused before its folder is made.
+    add(
+        "demo",
+        "FEA mesh size 0".into(),
+        &["demo", "--fea", "--fea-mesh-size", "0", "-o", "new-demo"],
+        "new-demo",
+    );
+    add(
+        "demo",
+        "output is a file".into(),
+        &["demo", "-o", "out.json"],
+        "out.json",
+    );
     for (what, args) in [
         (
             "output is the dataset",
@@ -777,8 +888,11 @@ fn every_fault_is_refused_cleanly_and_loses_nothing() {
     let mut failures = Vec::new();
     for f in &faults {
         // The output already exists with old content: a refusal must leave it as it was.
+        // (A `new-…` output does not exist: a refusal must not make it.)
         let out = d.join(f.out);
-        if f.out.ends_with("model") {
+        if f.out.starts_with("new-") {
+            assert!(!out.exists(), "{}", f.out);
+        } else if f.out.ends_with("model") || f.out.ends_with("campaign") {
             std::fs::create_dir_all(&out).unwrap();
             std::fs::write(out.join("keep.txt"), "old").unwrap();
         } else if f.out != "targets.csv" {
