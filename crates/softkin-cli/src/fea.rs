@@ -391,6 +391,27 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
         summary.seconds,
         dir.display()
     );
+    // Failed cases of earlier runs are among the skipped: say so, they are not samples.
+    if summary.skipped > 0 && !a.retry_failed {
+        if let Ok(campaign) = softkin_fea::Campaign::open(dir) {
+            let earlier = campaign
+                .cases
+                .iter()
+                .filter(|c| {
+                    campaign
+                        .status(&c.id)
+                        .is_ok_and(|s| s.state == softkin_fea::CaseState::Failed)
+                })
+                .count()
+                .saturating_sub(summary.failed);
+            if earlier > 0 {
+                eprintln!(
+                    "note: {earlier} of the skipped cases failed in an earlier run (their \
+                     reasons are in their status.json); `--retry-failed` redoes them"
+                );
+            }
+        }
+    }
     if a.find_limit {
         report_limit(dir)?;
     }

@@ -1210,6 +1210,78 @@ fn fea_without_the_tools_says_how_to_install_them() {
     );
 }
 
+/// A case whose ccx fails makes `fea` exit 3 (a failure of this run, not bad input); a rerun
+/// keeps it failed and runs nothing; `--retry-failed` with a working ccx solves it.
+#[test]
+#[cfg(target_os = "linux")]
+#[cfg_attr(
+    fea_tools_missing,
+    ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
+fn a_failed_case_exits_3_and_retry_failed_redoes_it() {
+    use std::os::unix::fs::PermissionsExt;
+    if !fea_tools() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let bin = dir.path().join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let ccx = bin.join("ccx");
+    std::fs::write(
+        &ccx,
+        "#!/bin/sh\ncase \"$1\" in --version|-v) echo 'This is Version 2.20'; exit 0;; esac\n\
+         echo ' *ERROR: a broken solver'; exit 1\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&ccx, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let fea = |extra: &[&str], path: &str| {
+        let mut args = vec![
+            "fea",
+            "--pressure",
+            "100mbar,0,0",
+            "--mesh-size",
+            "0.010",
+            "--points",
+            "20",
+            "--campaign",
+            "c",
+        ];
+        args.extend_from_slice(extra);
+        Command::new(env!("CARGO_BIN_EXE_softkin"))
+            .args(&args)
+            .current_dir(dir.path())
+            .env("PATH", path)
+            .output()
+            .unwrap()
+    };
+    let o = fea(&[], &path);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}\n{err}");
+    assert!(out.contains("1 failed"), "{out}");
+    let status = std::fs::read_to_string(dir.path().join("c/case-0001/status.json")).unwrap();
+    assert!(status.contains("\"failed\""), "{status}");
+    // Rerun: nothing runs this time, so nothing failed this time.
+    let o = fea(&[], &path);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    assert!(
+        text(&o)
+            .1
+            .contains("1 of the skipped cases failed in an earlier run"),
+        "{:?}",
+        text(&o)
+    );
+    // The real ccx, asked to retry.
+    let real = std::env::var("PATH").unwrap_or_default();
+    let o = fea(&["--retry-failed"], &real);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    assert!(text(&o).0.contains("1 done"), "{:?}", text(&o));
+}
+
 #[test]
 #[cfg_attr(
     fea_tools_missing,
@@ -1408,6 +1480,50 @@ fn a_closed_stdout_pipe_loses_no_file_and_no_exit_status() {
         "one.json",
     ]);
     assert!(dir.path().join("one.json").exists());
+    // The learning commands too: a sweep, a model, its evaluation and a prediction.
+    run(&[
+        "simulate",
+        "--cases",
+        "12",
+        "--pressure",
+        "1bar,1bar,1bar",
+        "--points",
+        "12",
+        "--output",
+        "s.json",
+    ]);
+    run(&[
+        "train",
+        "--dataset",
+        "s.json",
+        "--model",
+        "pcc",
+        "--epochs",
+        "3",
+        "--output",
+        "m",
+    ]);
+    assert!(dir.path().join("m/model.json").exists());
+    run(&[
+        "evaluate",
+        "--model",
+        "m",
+        "--dataset",
+        "s.json",
+        "--output",
+        "e.json",
+    ]);
+    assert!(dir.path().join("e.json").exists());
+    run(&[
+        "predict",
+        "--model",
+        "m",
+        "--pressure",
+        "1kPa,0,0",
+        "--output",
+        "p.json",
+    ]);
+    assert!(dir.path().join("p.json").exists());
 }
 
 /// Fake `gmsh` and `ccx` on PATH: versions on request, otherwise record their pid and sleep

@@ -448,6 +448,38 @@ fn a_locked_case_is_left_to_its_holder_and_a_stale_lock_is_taken_over() {
     let s = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
     assert_eq!((s.done, s.locked.len()), (1, 0), "{s:?}");
     assert!(!dir.path().join("case-0002").join("lock").exists());
+
+    // By age: a lock older than the case's time limits is stale even when its pid lives (a pid
+    // reused) or it is another host's; another host's young lock is respected.
+    let lock = dir.path().join("case-0003").join("lock");
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64();
+    let write_lock = |host: &str, started: f64| {
+        std::fs::write(
+            &lock,
+            format!(
+                "{{\"pid\": {}, \"host\": \"{host}\", \"started\": {started}}}",
+                std::process::id()
+            ),
+        )
+        .unwrap()
+    };
+    write_lock("elsewhere", now);
+    let e = campaign.lock_case("case-0003").err().expect("a young lock");
+    assert!(e.to_string().contains("on elsewhere"), "{e}");
+    for (host, started) in [(host.as_str(), 1.0), ("elsewhere", 1.0)] {
+        write_lock(host, started);
+        let taken = campaign.lock_case("case-0003");
+        assert!(
+            taken.is_ok(),
+            "{host}: {:?}",
+            taken.err().map(|e| e.to_string())
+        );
+        drop(taken);
+        assert!(!lock.exists());
+    }
 }
 
 #[test]
