@@ -1779,6 +1779,24 @@ fn train_refuses_a_constant_input_by_name_or_drops_it() {
     assert!(o.status.success(), "{:?}", text(&o));
     let (_, err) = text(&o);
     assert!(err.contains("p2"), "{err}");
+    // ik keeps the dropped input at its training value (its box is the training range).
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "m",
+            "--target=-0.001,0.0005,0.1",
+            "--output",
+            "ik.json",
+        ],
+        dir.path(),
+    );
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{:?}", text(&o));
+    let ik: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("ik.json")).unwrap()).unwrap();
+    let p = &ik["results"][0]["pressure"];
+    assert_eq!(p[2], serde_json::json!(0.0), "{ik}");
+    assert!(p[0].as_f64().unwrap().is_finite(), "{ik}");
 }
 
 #[test]
