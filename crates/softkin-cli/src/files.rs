@@ -75,14 +75,17 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
             file_size(&samples_path) + file_size(&points_path),
             "CSV",
         )?;
-        let samples = read_utf8(&samples_path)?;
-        let points = read_utf8(&points_path).with_context(|| {
+        // Parsed as they are read: the files' text is never held whole beside the samples.
+        let open = |p: &Path| std::fs::File::open(p).map(softkin::files::Utf8Reader::new);
+        let samples = open(&samples_path)
+            .with_context(|| format!("cannot read {}", samples_path.display()))?;
+        let points = open(&points_path).with_context(|| {
             format!(
                 "cannot read {} (the CSV form is samples.csv plus points.csv in the same folder)",
                 points_path.display()
             )
         })?;
-        return Dataset::from_csv_str(&samples, &points)
+        return Dataset::from_csv_readers(samples, points)
             .with_context(|| format!("{} is not a valid dataset", dir.display()));
     }
     if has_extension(path, "npz") {

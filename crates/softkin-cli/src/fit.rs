@@ -1,10 +1,10 @@
 //! `softkin fit`.
 
 use crate::args::{FitArgs, ModelChoice, ObjectiveChoice};
-use crate::files::{read_dataset, with_model, write_atomic};
+use crate::files::{read_dataset, with_model};
 use crate::output::outln;
 use crate::table::{robot_table, summary_table};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use softkin::{fit_dataset, FitOptions, FitsFile, Model, Objective, SampleFit};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -158,7 +158,9 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
     // leaves the old set whole (before, pcc of this dataset stood beside hermite of an older
     // one); only the renames, microseconds apart, are not one step.
     for (_, output, file) in &fitted {
-        write_atomic(output, &file.to_json_string())?;
+        // Streamed into the temporary file: the text is never held whole beside the fits.
+        softkin::files::write_atomic_with(output, |w| file.write_json(w))
+            .with_context(|| format!("cannot write {}", output.display()))?;
     }
     for (model, output, file) in &fitted {
         report(file, *model, output, total, &mut said);

@@ -56,14 +56,17 @@ fn load(path: &Path) -> Result<LoadedDataset, String> {
             (dir, path.to_path_buf())
         };
         let points_path = dir.join("points.csv");
-        let samples = utf8(&samples_path, read(&samples_path)?)?;
-        let points = utf8(
-            &points_path,
-            read(&points_path).map_err(|e| {
-                format!("{e} (the CSV form is samples.csv plus points.csv in the same folder)")
-            })?,
-        )?;
-        return Dataset::from_csv_str(&samples, &points)
+        // Parsed as they are read, as the CLI does: the text is never held whole.
+        let open = |p: &Path| {
+            std::fs::File::open(p)
+                .map(softkin::files::Utf8Reader::new)
+                .map_err(|e| format!("cannot read {}: {e}", p.display()))
+        };
+        let samples = open(&samples_path)?;
+        let points = open(&points_path).map_err(|e| {
+            format!("{e} (the CSV form is samples.csv plus points.csv in the same folder)")
+        })?;
+        return Dataset::from_csv_readers(samples, points)
             .map_err(|e| format!("{} is not a valid dataset: {e}", dir.display()));
     }
     if has_extension(path, "npz") {

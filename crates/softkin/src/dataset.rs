@@ -38,8 +38,8 @@ pub enum DatasetError {
     /// The dataset has no samples.
     #[error("the dataset has no samples (the field `samples` is an empty list); a dataset needs at least one sample")]
     Empty,
-    /// A CSV file is malformed.
-    #[error("{file}: line {line}: {message}")]
+    /// A CSV file is malformed (or unreadable: `line` is then 0 and not shown).
+    #[error("{file}: {}{message}", line_prefix(*.line))]
     Csv {
         /// `samples.csv` or `points.csv`.
         file: &'static str,
@@ -48,6 +48,15 @@ pub enum DatasetError {
         /// What is wrong.
         message: String,
     },
+}
+
+/// `line N: ` for a 1-based line, nothing for 0 (no line known).
+fn line_prefix(line: u64) -> String {
+    if line == 0 {
+        String::new()
+    } else {
+        format!("line {line}: ")
+    }
 }
 
 /// One deformation sample, checked: every number finite, paths of equal length.
@@ -986,6 +995,17 @@ impl Dataset {
     pub fn from_csv_str(
         samples_csv: &str,
         points_csv: &str,
+    ) -> Result<LoadedDataset, DatasetError> {
+        csv_pair::read(samples_csv.as_bytes(), points_csv.as_bytes())
+    }
+
+    /// [`Dataset::from_csv_str`] on the pair as it is read: the files' text is never held whole
+    /// (a path's points take about half the bytes of their rows). The readers should be buffered
+    /// and check UTF-8 as they go — [`crate::files::Utf8Reader`] does both and names the first
+    /// byte that is not UTF-8; bytes that are not UTF-8 are refused either way.
+    pub fn from_csv_readers(
+        samples_csv: impl std::io::Read,
+        points_csv: impl std::io::Read,
     ) -> Result<LoadedDataset, DatasetError> {
         csv_pair::read(samples_csv, points_csv)
     }

@@ -142,6 +142,140 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     file.commit()
 }
 
+/// Replace `path` atomically by what `write` writes (buffered) — for contents too large to build
+/// in memory first. An error from `write` leaves the old file as it was.
+///
+/// ```
+/// use std::io::Write;
+/// let dir = std::env::temp_dir().join(format!("softkin-doc-with-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir)?;
+/// let path = dir.join("fits.json");
+/// softkin::files::write_atomic_with(&path, |w| w.write_all(b"{}\n"))?;
+/// assert_eq!(std::fs::read(&path)?, b"{}\n");
+/// # std::fs::remove_dir_all(&dir)?;
+/// # Ok::<(), std::io::Error>(())
+/// ```
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let file = AtomicFile::new(path)?;
+    let mut w =
+        std::io::BufWriter::with_capacity(256 * 1024, std::fs::File::create(file.temp_path())?);
+    write(&mut w)?;
+    w.into_inner().map_err(|e| e.into_error())?;
+    file.commit()
+}
+
+/// A byte of a text file that is not UTF-8: where it is (0-based offset in the file) and its
+/// value. [`Utf8Reader`] returns it inside an [`std::io::Error`] of kind `InvalidData`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("byte {byte} (0x{value:02x}) is not UTF-8; softkin reads UTF-8 text (re-save the file as UTF-8)")]
+pub struct NotUtf8 {
+    /// 0-based offset of the first byte that is not UTF-8.
+    pub byte: u64,
+    /// Its value.
+    pub value: u8,
+}
+
+impl NotUtf8 {
+    /// The [`NotUtf8`] an I/O error carries, if it is one.
+    pub fn in_io_error(e: &std::io::Error) -> Option<NotUtf8> {
+        e.get_ref()
+            .and_then(|inner| inner.downcast_ref::<NotUtf8>())
+            .copied()
+    }
+}
+
+/// A buffered reader that passes its bytes on while checking that they are UTF-8, so that a
+/// text file can be parsed as it is read (never held whole) and still be refused at the exact
+/// byte where it stops being UTF-8, as a whole-file check would ([`NotUtf8`] in an
+/// `InvalidData` error). A sequence cut off by the end of the input is refused at its first byte.
+#[derive(Debug)]
+pub struct Utf8Reader<R> {
+    inner: R,
+    /// `buf[start..ready]` is checked and not yet passed on; `buf[ready..end]` is the start of
+    /// a sequence that the last read cut off (at most 3 bytes), held back until it is complete.
+    buf: Box<[u8]>,
+    start: usize,
+    ready: usize,
+    end: usize,
+    /// File offset of `buf[0]`.
+    offset: u64,
+}
+
+impl<R: std::io::Read> Utf8Reader<R> {
+    /// Checks `inner`'s bytes as they are read (64 KiB at a time).
+    pub fn new(inner: R) -> Utf8Reader<R> {
+        Utf8Reader {
+            inner,
+            buf: vec![0u8; 64 * 1024].into_boxed_slice(),
+            start: 0,
+            ready: 0,
+            end: 0,
+            offset: 0,
+        }
+    }
+
+    /// Reads and checks more bytes; false at the end of the input.
+    fn fill(&mut self) -> std::io::Result<bool> {
+        // Move the held-back bytes to the front.
+        let held = self.end - self.ready;
+        self.buf.copy_within(self.ready..self.end, 0);
+        self.offset += self.ready as u64;
+        (self.start, self.ready, self.end) = (0, 0, held);
+        loop {
+            let n = match self.inner.read(&mut self.buf[self.end..]) {
+                Ok(n) => n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            };
+            if n == 0 {
+                if self.end > 0 {
+                    // The input ended inside a sequence.
+                    return Err(self.not_utf8(0));
+                }
+                return Ok(false);
+            }
+            self.end += n;
+            match std::str::from_utf8(&self.buf[..self.end]) {
+                Ok(_) => self.ready = self.end,
+                Err(e) if e.error_len().is_some() => return Err(self.not_utf8(e.valid_up_to())),
+                // An incomplete sequence at the end: held back for the next read.
+                Err(e) => self.ready = e.valid_up_to(),
+            }
+            if self.ready > 0 {
+                return Ok(true);
+            }
+        }
+    }
+
+    fn not_utf8(&self, at: usize) -> std::io::Error {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            NotUtf8 {
+                byte: self.offset + at as u64,
+                value: self.buf[at],
+            },
+        )
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for Utf8Reader<R> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        if out.is_empty() {
+            return Ok(0);
+        }
+        if self.start == self.ready && !self.fill()? {
+            return Ok(0);
+        }
+        let n = out.len().min(self.ready - self.start);
+        out[..n].copy_from_slice(&self.buf[self.start..self.start + n]);
+        self.start += n;
+        Ok(n)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -151,6 +285,73 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         dir
+    }
+
+    /// Reads `r` to the end in chunks of at most `chunk` bytes.
+    fn read_in_chunks(r: &mut impl std::io::Read, chunk: usize) -> std::io::Result<Vec<u8>> {
+        let mut out = Vec::new();
+        let mut buf = vec![0u8; chunk];
+        loop {
+            let n = r.read(&mut buf)?;
+            if n == 0 {
+                return Ok(out);
+            }
+            out.extend_from_slice(&buf[..n]);
+        }
+    }
+
+    /// A reader that hands out at most `step` bytes per read, to cut sequences anywhere.
+    struct Trickle<'a> {
+        bytes: &'a [u8],
+        step: usize,
+    }
+
+    impl std::io::Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = self.step.min(buf.len()).min(self.bytes.len());
+            buf[..n].copy_from_slice(&self.bytes[..n]);
+            self.bytes = &self.bytes[n..];
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn utf8_reader_passes_text_and_names_the_first_bad_byte_wherever_reads_cut_it() {
+        let text = "id,x\nécart,1.5\n€uro,2\n😀,3\n".repeat(7);
+        for step in 1..=9 {
+            for chunk in [1, 2, 3, 4, 5, 7, 64] {
+                let mut r = Utf8Reader::new(Trickle {
+                    bytes: text.as_bytes(),
+                    step,
+                });
+                assert_eq!(read_in_chunks(&mut r, chunk).unwrap(), text.as_bytes());
+            }
+        }
+        // The byte std's whole-text check names, for a stray byte, a cut-off sequence and a
+        // truncated end.
+        let mut cases: Vec<Vec<u8>> = Vec::new();
+        let mut stray = text.as_bytes().to_vec();
+        stray.insert(40, 0xff);
+        cases.push(stray);
+        let mut cut = text.as_bytes().to_vec();
+        let euro = text.find('€').unwrap();
+        cut.remove(euro + 1);
+        cases.push(cut);
+        let mut end = text.as_bytes().to_vec();
+        end.extend_from_slice(&"😀".as_bytes()[..2]);
+        cases.push(end);
+        for bytes in &cases {
+            let want = std::str::from_utf8(bytes).unwrap_err().valid_up_to();
+            for step in [1, 2, 3, 5, 1000] {
+                let mut r = Utf8Reader::new(Trickle { bytes, step });
+                let e = read_in_chunks(&mut r, 16).unwrap_err();
+                let bad = NotUtf8::in_io_error(&e).expect("a NotUtf8 error");
+                assert_eq!(bad.byte, want as u64, "step {step}");
+                assert_eq!(bad.value, bytes[want]);
+                assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+            }
+        }
+        assert!(NotUtf8::in_io_error(&std::io::Error::other("x")).is_none());
     }
 
     #[test]

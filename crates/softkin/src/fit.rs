@@ -587,40 +587,53 @@ impl SampleFit {
 impl FitsFile {
     /// The file as JSON text: the header pretty-printed, one sample per line.
     pub fn to_json_string(&self) -> String {
-        let mut out = String::with_capacity(512 + 700 * self.samples.len());
-        out.push_str(&format!(
+        let mut out = Vec::with_capacity(512 + 700 * (self.samples.len() + self.robots.len()));
+        self.write_json(&mut out)
+            .expect("writing to memory cannot fail");
+        String::from_utf8(out).expect("serde_json writes UTF-8")
+    }
+
+    /// [`FitsFile::to_json_string`]'s text, written to `w` as it is made (records a few
+    /// thousand at a time, on all cores): the whole text is never held in memory.
+    pub fn write_json(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        write!(
+            w,
             "{{\n  \"format\": {},\n  \"version\": {},\n  \"model\": \"{}\",\n  \"dataset\": {},\n  \"samples\": [",
             serde_json::json!(self.format),
             self.version,
             self.model,
             self.dataset
-        ));
-        let line =
-            |v: String, j: usize| format!("{}{v}", if j == 0 { "\n    " } else { ",\n    " });
-        let mut records: Vec<String> = if self.samples.len() < 256 {
-            self.samples.iter().map(record).collect()
-        } else {
-            self.samples.par_iter().map(record).collect()
-        };
-        records.extend(self.robots.iter().map(record));
-        let empty = records.is_empty();
-        for (j, r) in records.into_iter().enumerate() {
-            out.push_str(&line(r, j));
+        )?;
+        let sep = |j: usize| if j == 0 { "\n    " } else { ",\n    " };
+        let mut j = 0;
+        for chunk in self.samples.chunks(4096) {
+            let records: Vec<String> = if chunk.len() < 256 {
+                chunk.iter().map(record).collect()
+            } else {
+                chunk.par_iter().map(record).collect()
+            };
+            for r in records {
+                write!(w, "{}{r}", sep(j))?;
+                j += 1;
+            }
         }
-        out.push_str(if empty {
-            "],\n  \"rejected\": ["
+        for r in &self.robots {
+            write!(w, "{}{}", sep(j), record(r))?;
+            j += 1;
+        }
+        w.write_all(if j == 0 {
+            b"],\n  \"rejected\": ["
         } else {
-            "\n  ],\n  \"rejected\": ["
-        });
+            b"\n  ],\n  \"rejected\": ["
+        })?;
         for (j, r) in self.rejected.iter().enumerate() {
-            out.push_str(&line(record(r), j));
+            write!(w, "{}{}", sep(j), record(r))?;
         }
-        out.push_str(if self.rejected.is_empty() {
-            "]\n}\n"
+        w.write_all(if self.rejected.is_empty() {
+            b"]\n}\n"
         } else {
-            "\n  ]\n}\n"
-        });
-        out
+            b"\n  ]\n}\n"
+        })
     }
 }
 

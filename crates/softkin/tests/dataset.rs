@@ -418,6 +418,63 @@ fn csv_round_trip() {
     assert!(e.contains("sample 1 (\"c2\") has inputs"), "{e}");
 }
 
+/// The CSV pair read as it streams in (`from_csv_readers`, through a checking `Utf8Reader`)
+/// gives what the whole-text reader gives — rows in any order, absent rows, a backbone, a
+/// byte-order mark —, and a byte that is not UTF-8 is refused at its offset in the file.
+#[test]
+fn csv_read_as_a_stream_equals_the_text_reader_and_names_a_bad_byte() {
+    use softkin::files::Utf8Reader;
+    let mut s = Sample::from_paths("é1", surface_paths(&arc(), 0.0175, 3, 8, 256));
+    s.paths[2][5] = None;
+    s.pressure = vec![1.5, 0.0, 2.0];
+    let mut b = Sample::from_paths("b", surface_paths(&arc(), 0.0175, 3, 8, 256));
+    b.backbone = Some((0..5).map(|i| arc().eval(i as f64 / 4.0)).collect());
+    b.pressure = vec![0.0, 1.0, 2.0];
+    let d = Dataset {
+        source: serde_json::json!({}),
+        samples: vec![s, b],
+        failed: vec![],
+    };
+    let (samples, points) = d.to_csv_strings().unwrap();
+    // Rows in reverse order (the header first), one row dropped (an absent point is a missing
+    // marker, as the text reader reads it), and a byte-order mark on samples.csv.
+    let mut lines: Vec<&str> = points.lines().collect();
+    let header = lines.remove(0);
+    let dropped = lines.iter().position(|l| l.starts_with("b,1,3,")).unwrap();
+    lines.remove(dropped);
+    lines.reverse();
+    let points = format!("{header}\n{}\n", lines.join("\n"));
+    let samples = format!("\u{feff}{samples}");
+    let text = Dataset::from_csv_str(&samples, &points).unwrap();
+    let stream = Dataset::from_csv_readers(
+        Utf8Reader::new(samples.as_bytes()),
+        Utf8Reader::new(points.as_bytes()),
+    )
+    .unwrap();
+    assert!(text.rejected.is_empty(), "{:?}", text.rejected);
+    assert_eq!(stream.dataset.samples, text.dataset.samples);
+    assert_eq!(stream.dataset.samples[1].paths[1][3], None);
+    assert_eq!(stream.dataset.samples[0].id, "é1");
+    assert_eq!(stream.dataset.samples[1].backbone, d.samples[1].backbone);
+    // A Latin-1 byte in points.csv, after the first 64 KiB so that it falls in a later read.
+    let mut bytes = points.clone().into_bytes();
+    let filler: String = (0..6000).map(|i| format!("b,9,{i},0,0,0\n")).collect();
+    let at = bytes.len() + filler.len() + 2;
+    bytes.extend_from_slice(filler.as_bytes());
+    bytes.extend_from_slice(b"b,\xe9,0,0,0,0\n");
+    assert!(at > 64 * 1024);
+    let e = Dataset::from_csv_readers(
+        Utf8Reader::new(samples.as_bytes()),
+        Utf8Reader::new(&bytes[..]),
+    )
+    .unwrap_err()
+    .to_string();
+    assert_eq!(
+        e,
+        format!("points.csv: byte {at} (0xe9) is not UTF-8; softkin reads UTF-8 text (re-save the file as UTF-8)")
+    );
+}
+
 #[test]
 fn fit_dataset_keeps_the_bookkeeping_of_rejections() {
     // Sample 0 good, 1 rejected by the reader (2 paths), 2 not condensable (a missing tip

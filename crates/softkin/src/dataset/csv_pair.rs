@@ -4,6 +4,7 @@
 //! an empty id or an id in `points.csv` that `samples.csv` does not list refuses the file.
 
 use std::collections::{BTreeMap, HashMap};
+use std::io::Read;
 
 use serde_json::json;
 
@@ -11,11 +12,13 @@ use super::{check_geometry, Dataset, DatasetError, LoadedDataset, RejectedSample
 use super::{MAX_COORDINATE, MAX_INDEX};
 use crate::{Point3, Vector3};
 
-/// Reads the pair (see [`Dataset::from_csv_str`]).
-pub(super) fn read(samples_csv: &str, points_csv: &str) -> Result<LoadedDataset, DatasetError> {
-    // Byte-order marks (spreadsheet exports) are not part of the first header name.
-    let samples_csv = samples_csv.strip_prefix('\u{feff}').unwrap_or(samples_csv);
-    let points_csv = points_csv.strip_prefix('\u{feff}').unwrap_or(points_csv);
+/// Reads the pair as it streams in (see [`Dataset::from_csv_str`] and
+/// [`Dataset::from_csv_readers`]). The CSV reader drops a leading byte-order mark (spreadsheet
+/// exports write one); it is not part of the first header name.
+pub(super) fn read(
+    samples_csv: impl Read,
+    points_csv: impl Read,
+) -> Result<LoadedDataset, DatasetError> {
     let mut table = read_samples(samples_csv)?;
     if table.pending.is_empty() {
         return Err(DatasetError::Empty);
@@ -40,8 +43,19 @@ pub(super) fn read(samples_csv: &str, points_csv: &str) -> Result<LoadedDataset,
     })
 }
 
-/// A `csv` error as a [`DatasetError::Csv`] of `file`, at the reader's line (0 when it has none).
+/// A `csv` error as a [`DatasetError::Csv`] of `file`, at the reader's line (0 when it has none);
+/// a byte that is not UTF-8 (from a [`crate::files::Utf8Reader`]) is named by its offset.
 pub(super) fn csv_error(file: &'static str, e: &csv::Error) -> DatasetError {
+    if let csv::ErrorKind::Io(io) = e.kind() {
+        return DatasetError::Csv {
+            file,
+            line: 0,
+            message: match crate::files::NotUtf8::in_io_error(io) {
+                Some(bad) => bad.to_string(),
+                None => format!("cannot read it: {io}"),
+            },
+        };
+    }
     DatasetError::Csv {
         file,
         line: e.position().map_or(0, |p| p.line()),
@@ -58,11 +72,12 @@ fn header_error(file: &'static str, message: impl Into<String>) -> DatasetError 
     }
 }
 
-/// A reader of `text` that trims every cell.
-fn reader(text: &str) -> csv::Reader<&[u8]> {
+/// A CSV reader of `input` that trims every cell.
+fn reader<R: Read>(input: R) -> csv::Reader<R> {
     csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_reader(text.as_bytes())
+        .buffer_capacity(64 * 1024)
+        .from_reader(input)
 }
 
 /// Where `samples.csv` keeps each field: the id, the pressures `p<k>` by chamber, and gravity.
@@ -141,8 +156,60 @@ struct Pending {
 /// The rows of one segment of a sample (the whole sample without a `segment` column).
 #[derive(Default)]
 struct Part {
-    paths: BTreeMap<usize, BTreeMap<usize, Option<Point3>>>,
-    backbone: BTreeMap<usize, Option<Point3>>,
+    paths: BTreeMap<usize, Points>,
+    backbone: Points,
+}
+
+/// What the rows say about one point: no row yet, a missing marker (a row with empty x, y, z),
+/// or a point. As large as the `Option<Point3>` it becomes, so that a path turns into its
+/// sample's path in place.
+#[derive(Clone, Copy)]
+enum Slot {
+    Absent,
+    Missing,
+    Point(Point3),
+}
+
+/// The points of one path (or backbone) by index, as the rows give them.
+#[derive(Default)]
+struct Points(Vec<Slot>);
+
+impl Points {
+    /// Room for `n` points (the length of the paths seen so far).
+    fn with_capacity(n: usize) -> Points {
+        Points(Vec::with_capacity(n))
+    }
+
+    /// Records point `i`; false when a row gave it before.
+    fn insert(&mut self, i: usize, value: Option<Point3>) -> bool {
+        if i >= self.0.len() {
+            self.0.resize(i + 1, Slot::Absent);
+        }
+        if !matches!(self.0[i], Slot::Absent) {
+            return false;
+        }
+        self.0[i] = value.map_or(Slot::Missing, Slot::Point);
+        true
+    }
+
+    fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// The points `0..n`; absent rows (and points past the last row) are missing markers.
+    fn into_path(self, n: usize) -> Vec<Option<Point3>> {
+        let mut v = self.0;
+        v.resize(n, Slot::Absent);
+        let mut path: Vec<Option<Point3>> = v
+            .into_iter()
+            .map(|s| match s {
+                Slot::Point(p) => Some(p),
+                Slot::Absent | Slot::Missing => None,
+            })
+            .collect();
+        path.shrink_to_fit();
+        path
+    }
 }
 
 /// The samples of `samples.csv` by id, and the rows rejected so far.
@@ -150,12 +217,14 @@ struct SampleTable {
     pending: Vec<Pending>,
     by_id: HashMap<String, usize>,
     rejected: Vec<RejectedSample>,
+    /// The most points a path had so far (room reserved for each new path).
+    typical_points: usize,
 }
 
 /// Pass 1: the rows of `samples.csv`. A repeated id rejects its later row; a cell that is not a
 /// finite number rejects its sample (after its points are read, so the whole sample is named).
-fn read_samples(text: &str) -> Result<SampleTable, DatasetError> {
-    let mut reader = reader(text);
+fn read_samples(input: impl Read) -> Result<SampleTable, DatasetError> {
+    let mut reader = reader(input);
     let header = reader
         .headers()
         .map_err(|e| csv_error("samples.csv", &e))?
@@ -165,6 +234,7 @@ fn read_samples(text: &str) -> Result<SampleTable, DatasetError> {
         pending: Vec::new(),
         by_id: HashMap::new(),
         rejected: Vec::new(),
+        typical_points: 0,
     };
     for (j, rec) in reader.records().enumerate() {
         let rec = rec.map_err(|e| csv_error("samples.csv", &e))?;
@@ -231,8 +301,8 @@ fn read_samples(text: &str) -> Result<SampleTable, DatasetError> {
 
 /// Pass 2: every row of `points.csv` into its sample. An id that `samples.csv` does not list
 /// refuses the file (the first such id, at its first line).
-fn read_points(text: &str, table: &mut SampleTable) -> Result<bool, DatasetError> {
-    let mut reader = reader(text);
+fn read_points(input: impl Read, table: &mut SampleTable) -> Result<bool, DatasetError> {
+    let mut reader = reader(input);
     let header = reader
         .headers()
         .map_err(|e| csv_error("points.csv", &e))?
@@ -256,8 +326,15 @@ fn read_points(text: &str, table: &mut SampleTable) -> Result<bool, DatasetError
     // A robot's points say which segment they belong to.
     let segment = header.iter().position(|h| h == "segment");
     let mut orphans: BTreeMap<String, u64> = BTreeMap::new();
-    for (j, rec) in reader.records().enumerate() {
-        let rec = rec.map_err(|e| csv_error("points.csv", &e))?;
+    // One record, reused for every row: no allocation per row.
+    let mut rec = csv::StringRecord::new();
+    for j in 0.. {
+        if !reader
+            .read_record(&mut rec)
+            .map_err(|e| csv_error("points.csv", &e))?
+        {
+            break;
+        }
         let line = rec.position().map_or(j as u64 + 2, |p| p.line());
         let cells: [&str; 6] = cols.map(|c| rec.get(c).unwrap_or(""));
         let Some(&slot) = table.by_id.get(cells[0]) else {
@@ -267,8 +344,11 @@ fn read_points(text: &str, table: &mut SampleTable) -> Result<bool, DatasetError
         let p = &mut table.pending[slot];
         if p.error.is_none() {
             let seg = segment.map(|c| rec.get(c).unwrap_or(""));
-            if let Err(e) = p.add_point(seg, &cells, line) {
-                p.error = Some(e);
+            match p.add_point(seg, &cells, line, table.typical_points) {
+                // Later paths get room for as many points as the longest so far (bounded, so
+                // that one far index does not reserve room in every path).
+                Ok(n) => table.typical_points = table.typical_points.max(n.min(100_000)),
+                Err(e) => p.error = Some(e),
             }
         }
     }
@@ -303,13 +383,15 @@ fn coordinates(xyz: [&str; 3], line: u64) -> Result<Option<Point3>, String> {
 }
 
 impl Pending {
-    /// Adds the point row `cells` (`id,path,point,x,y,z`) of `line`, or says what is wrong.
+    /// Adds the point row `cells` (`id,path,point,x,y,z`) of `line` (a new path gets room for
+    /// `typical` points) and returns the length of its path so far, or says what is wrong.
     fn add_point(
         &mut self,
         segment: Option<&str>,
         cells: &[&str; 6],
         line: u64,
-    ) -> Result<(), String> {
+        typical: usize,
+    ) -> Result<usize, String> {
         let segment = match segment {
             None => 0,
             Some(s) => match s.parse::<usize>() {
@@ -341,10 +423,13 @@ impl Pending {
         };
         let value = coordinates([cells[3], cells[4], cells[5]], line)?;
         let target = match path {
-            Some(k) => part.paths.entry(k).or_default(),
+            Some(k) => part
+                .paths
+                .entry(k)
+                .or_insert_with(|| Points::with_capacity(typical)),
             None => &mut part.backbone,
         };
-        if target.insert(point, value).is_some() {
+        if !target.insert(point, value) {
             return Err(format!(
                 "points.csv line {line}: a second row for {}path {}, point {point}",
                 if self.parts.len() > 1 || segment > 0 {
@@ -355,7 +440,7 @@ impl Pending {
                 cells[1]
             ));
         }
-        Ok(())
+        Ok(target.0.len())
     }
 
     /// Pass 3: the sample with its paths (absent rows are missing markers) and backbone — per
@@ -416,29 +501,35 @@ impl Part {
     /// The part's paths (absent rows are missing markers) and backbone, or why they are unusable.
     fn assemble(self) -> Result<Geometry, String> {
         let Part { paths, backbone } = self;
-        let n = paths
-            .values()
-            .filter_map(|m| m.keys().next_back())
-            .max()
-            .map_or(0, |&m| m + 1);
+        let n = paths.values().map(|p| p.0.len()).max().unwrap_or(0);
         let k = paths.keys().next_back().map_or(0, |&m| m + 1);
+        let mut by_number = paths.into_iter().peekable();
         let paths = (0..k)
-            .map(|kk| {
-                (0..n)
-                    .map(|i| paths.get(&kk).and_then(|m| m.get(&i)).copied().flatten())
-                    .collect()
+            .map(|kk| match by_number.next_if(|(number, _)| *number == kk) {
+                Some((_, points)) => points.into_path(n),
+                // A path number with no rows: all missing markers.
+                None => vec![None; n],
             })
             .collect();
         let backbone = if backbone.is_empty() {
             None
         } else {
-            if backbone.values().next_back().is_some_and(Option::is_none) {
+            if matches!(backbone.0.last(), Some(Slot::Missing)) {
                 return Err(
                     "the backbone's tip point is a missing marker; the tip is needed".into(),
                 );
             }
-            // Interior missing backbone markers are left out of the backbone.
-            Some(backbone.values().filter_map(|v| *v).collect())
+            // Interior missing backbone markers (and absent rows) are left out of the backbone.
+            Some(
+                backbone
+                    .0
+                    .into_iter()
+                    .filter_map(|s| match s {
+                        Slot::Point(p) => Some(p),
+                        Slot::Absent | Slot::Missing => None,
+                    })
+                    .collect(),
+            )
         };
         Ok((paths, backbone))
     }
