@@ -878,13 +878,31 @@ fn snapshot(path: &Path) -> Option<Vec<u8>> {
     }
 }
 
+/// The binary whose handling of the faults is judged: this build's, or — to measure an older
+/// version against the same faults — the one `SOFTKIN_FAULTS_BIN` names (the good inputs are
+/// still made by this build; the table is then printed without failing the test, and a fault
+/// whose flag or command that version does not have is counted apart, as not applicable).
+fn judged(args: &[&str], dir: &Path) -> std::process::Output {
+    match std::env::var_os("SOFTKIN_FAULTS_BIN") {
+        Some(bin) => std::process::Command::new(bin)
+            .args(args)
+            .current_dir(dir)
+            .env("RUST_BACKTRACE", "0")
+            .output()
+            .expect("run the binary SOFTKIN_FAULTS_BIN names"),
+        None => softkin(args, dir),
+    }
+}
+
 #[test]
 fn every_fault_is_refused_cleanly_and_loses_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     setup(d);
     let faults = faults(d);
+    let other = std::env::var_os("SOFTKIN_FAULTS_BIN").is_some();
     let mut table: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    let mut not_applicable: BTreeMap<&str, usize> = BTreeMap::new();
     let mut failures = Vec::new();
     for f in &faults {
         // The output already exists with old content: a refusal must leave it as it was.
@@ -900,8 +918,13 @@ fn every_fault_is_refused_cleanly_and_loses_nothing() {
         }
         let before = snapshot(&out);
         let args: Vec<&str> = f.args.iter().map(String::as_str).collect();
-        let o = softkin(&args, d);
+        let o = judged(&args, d);
         let err = String::from_utf8_lossy(&o.stderr);
+        if other && (err.contains("unexpected argument") || err.contains("unrecognized subcommand"))
+        {
+            *not_applicable.entry(f.command).or_default() += 1;
+            continue;
+        }
         let problems: Vec<&str> = [
             (o.status.code() != Some(2), "exit status not 2"),
             (!err.contains("error"), "no error message"),
@@ -930,12 +953,23 @@ fn every_fault_is_refused_cleanly_and_loses_nothing() {
             ));
         }
     }
-    eprintln!("{:<16} {:>6} {:>8}", "command", "faults", "handled");
+    eprintln!(
+        "{:<16} {:>6} {:>8} {:>5}",
+        "command", "faults", "handled", "n/a"
+    );
     for (command, (tried, handled)) in &table {
-        eprintln!("{command:<16} {tried:>6} {handled:>8}");
+        let na = not_applicable.get(command).copied().unwrap_or(0);
+        eprintln!("{command:<16} {tried:>6} {handled:>8} {na:>5}");
     }
     let handled: usize = table.values().map(|v| v.1).sum();
-    eprintln!("{:<16} {:>6} {handled:>8}", "all", faults.len());
+    let tried: usize = table.values().map(|v| v.0).sum();
+    let na: usize = not_applicable.values().sum();
+    eprintln!("{:<16} {tried:>6} {handled:>8} {na:>5}", "all");
+    if other {
+        eprintln!("not handled:\n{}", failures.join("\n"));
+        return;
+    }
+    assert_eq!(tried, faults.len());
     assert!(
         failures.is_empty(),
         "faults not handled cleanly:\n{}",
