@@ -117,8 +117,18 @@ pub enum ModelChoice {
 pub struct FkArgs {
     /// Fits file(s) of a robot dataset (`softkin fit` on samples with `segments`): one, or one
     /// per segment in order, for a mix of representations.
-    #[arg(long, required = true, num_args = 1..)]
+    #[arg(long, num_args = 1.., required_unless_present = "prediction", conflicts_with = "prediction")]
     pub fits: Vec<PathBuf>,
+    /// A robot prediction (`softkin predict` with a robot model): the chain of its predicted
+    /// configurations, on the mountings the model measured in its training data (or the
+    /// robot description's, with --robot).
+    #[arg(long)]
+    pub prediction: Option<PathBuf>,
+    /// The robot description the prediction is of (robot.toml; `--robot` alone: the built-in
+    /// arm): its segment and chamber counts are checked against the prediction, and the chain
+    /// is built on its mountings.
+    #[arg(long, requires = "prediction", num_args = 0..=1, default_missing_value = BUILT_IN_ROBOT)]
+    pub robot: Option<PathBuf>,
     /// The sample to rebuild (default: every robot sample of the first fits file).
     #[arg(long)]
     pub sample: Option<String>,
@@ -554,6 +564,21 @@ pub struct TrainArgs {
     /// Without it such a dataset is refused (exit status 2), naming the inputs.
     #[arg(long)]
     pub drop_constant_inputs: bool,
+    /// For a robot dataset (samples with `segments`): learn every segment's configuration with
+    /// `one` network for all of them (the default: it predicted the built-in arm's chain
+    /// better, docs/robot.md) or one network per segment (`per-segment`, each from all the
+    /// inputs). Ignored for one actuator.
+    #[arg(long, value_enum, default_value = "one")]
+    pub networks: NetworksChoice,
+}
+
+/// How a robot's segments are learned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum NetworksChoice {
+    /// One network for every segment's outputs.
+    One,
+    /// One network per segment, each from all the inputs.
+    PerSegment,
 }
 
 #[derive(Debug, Args)]

@@ -178,8 +178,9 @@ pub fn refuse_robots(path: &Path, dataset: &softkin::Dataset, what: &str) -> Res
     if let Some(s) = dataset.samples.iter().find(|s| s.is_robot()) {
         anyhow::bail!(
             "{} holds robot samples (sample {:?} has {} segments): {what} takes one actuator's \
-             samples; a robot is fitted with `softkin fit` and rebuilt with `softkin fk` \
-             (docs/robot.md; learning a robot is not built yet)",
+             samples; a robot is fitted with `softkin fit`, rebuilt with `softkin fk`, and \
+             learned by `softkin train` into a robot model that predict and evaluate read \
+             (docs/robot.md)",
             path.display(),
             s.id,
             s.segments.len()

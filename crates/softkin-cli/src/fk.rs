@@ -91,9 +91,15 @@ fn chain(parts: &[Part], measured_bases: bool) -> Result<Chain> {
 /// The robot sample `fit`'s forward kinematics as a JSON record.
 fn record(a: &FkArgs, id: &str, parts: &[Part]) -> Result<Value> {
     let chain = chain(parts, a.measured_bases)?;
+    let models: Vec<Model> = parts.iter().map(|p| p.model).collect();
+    chain_record(a, id, &chain, &models)
+}
+
+/// A chain's forward kinematics as a JSON record (`models`: each segment's representation).
+fn chain_record(a: &FkArgs, id: &str, chain: &Chain, models: &[Model]) -> Result<Value> {
     let n = a.points;
-    let mut segments = Vec::with_capacity(parts.len());
-    for (k, p) in parts.iter().enumerate() {
+    let mut segments = Vec::with_capacity(models.len());
+    for (k, model) in models.iter().enumerate() {
         let mut points = Vec::with_capacity(n);
         let mut frames = Vec::with_capacity(n);
         let mut stations = Vec::with_capacity(n);
@@ -110,7 +116,7 @@ fn record(a: &FkArgs, id: &str, parts: &[Part]) -> Result<Value> {
             stations.push(x);
         }
         segments.push(json!({
-            "model": p.model.name(),
+            "model": model.name(),
             "base_frame": frame_to_column_major(&chain.base_frame(k)?),
             "stations": stations,
             "backbone": points,
@@ -127,6 +133,9 @@ fn record(a: &FkArgs, id: &str, parts: &[Part]) -> Result<Value> {
 pub fn run(a: &FkArgs) -> Result<ExitCode> {
     if a.points < 2 || a.points > MAX_POINTS {
         bail!("--points must be between 2 and {MAX_POINTS} (base and tip at least)");
+    }
+    if let Some(prediction) = &a.prediction {
+        return run_prediction(a, prediction);
     }
     if let Some(out) = &a.output {
         if let Some(f) = a.fits.iter().find(|f| crate::files::same_file(f, out)) {
@@ -225,6 +234,133 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
                 );
             }
             outln!("forward kinematics → {}", path.display());
+        }
+        None => crate::output::line(format_args!("{}", text.trim_end())),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `fk --prediction`: the robot of a `softkin predict` prediction of a robot model, on its
+/// model's mountings or (`--robot`) the robot description's.
+fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
+    if let Some(out) = &a.output {
+        if crate::files::same_file(path, out) {
+            bail!(
+                "--output {} would overwrite the prediction {}; give another file name",
+                out.display(),
+                path.display()
+            );
+        }
+    }
+    if a.sample.is_some() || a.measured_bases {
+        bail!("--sample and --measured-bases are for --fits; a prediction is one robot");
+    }
+    let text = crate::files::read_text(path, "prediction")?;
+    let doc: Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    let at = |what: String| format!("{}: {what}", path.display());
+    if doc.get("format").and_then(Value::as_str) != Some("softkin-prediction") {
+        bail!(at(
+            "not a softkin prediction (its `format` is not \"softkin-prediction\")".into()
+        ));
+    }
+    let segments =
+        doc.get("segments")
+            .and_then(Value::as_array)
+            .with_context(|| {
+                at("a prediction of one actuator (no `segments`): fk rebuilds robots; predict with \
+                a robot model (softkin train on a robot dataset)"
+                .into())
+            })?;
+    if segments.is_empty() {
+        bail!(at("`segments` is empty".into()));
+    }
+    let mut configs = Vec::with_capacity(segments.len());
+    let mut models = Vec::with_capacity(segments.len());
+    let mut mountings = Vec::with_capacity(segments.len() - 1);
+    for (k, s) in segments.iter().enumerate() {
+        let params: softkin::Params = serde_json::from_value(s["params"].clone())
+            .map_err(|e| anyhow::anyhow!(at(format!("segments[{k}].params: {e}"))))?;
+        let config = params.configuration().with_context(|| {
+            at(format!(
+                "segments[{k}].params do not make a curve (non-finite or out of range)"
+            ))
+        })?;
+        models.push(config.model());
+        configs.push(config);
+        if k > 0 {
+            let m: Vec<f64> = serde_json::from_value(s["mounting"].clone()).map_err(|_| {
+                anyhow::anyhow!(at(format!(
+                    "segments[{k}].mounting is missing or not 16 numbers (column-major)"
+                )))
+            })?;
+            let m = <[f64; 16]>::try_from(m.as_slice())
+                .ok()
+                .and_then(|m| frame_from_column_major(&m))
+                .with_context(|| at(format!("segments[{k}].mounting is not a rigid transform")))?;
+            mountings.push(m);
+        }
+    }
+    let mut on = "the model's mountings (measured in its training data)".to_string();
+    if let Some(robot_path) = &a.robot {
+        let robot = crate::simulate::robot_of(robot_path)?;
+        if robot.segments.len() != segments.len() {
+            bail!(
+                "{} has {} segments but the prediction {} has {}",
+                robot_path.display(),
+                robot.segments.len(),
+                path.display(),
+                segments.len()
+            );
+        }
+        let chambers = robot.chamber_count();
+        let pressures = doc["input_names"].as_array().map_or(0, |n| {
+            n.iter()
+                .filter(|v| v.as_str().is_some_and(|s| s.starts_with('p')))
+                .count()
+        });
+        if pressures != chambers {
+            bail!(
+                "{} has {chambers} chambers but the prediction {} was made from {pressures} \
+                 pressures: it is of another robot",
+                robot_path.display(),
+                path.display()
+            );
+        }
+        mountings = robot.mountings();
+        on = format!("the mountings of {}", robot_path.display());
+    }
+    let chain = Chain::new(configs, mountings)?;
+    let record = chain_record(a, "prediction", &chain, &models)?;
+    let end = chain.end_pose();
+    let doc = json!({
+        "format": FK_FORMAT,
+        "version": 1,
+        "prediction": path.display().to_string(),
+        "bases": "chained",
+        "mountings": if a.robot.is_some() { "robot" } else { "model" },
+        "stations": match a.at {
+            StationChoice::Length => "arc_length_fraction",
+            StationChoice::Parameter => "curve_parameter",
+        },
+        "samples": [record],
+    });
+    let text = serde_json::to_string(&doc)? + "\n";
+    match &a.output {
+        Some(out) => {
+            write_atomic(out, &text)?;
+            let p = end.translation.vector * 1e3;
+            let t = end.rotation * softkin::Vector3::z();
+            outln!(
+                "end at ({:.3}, {:.3}, {:.3}) mm, tangent ({:.4}, {:.4}, {:.4}), on {on}",
+                p.x,
+                p.y,
+                p.z,
+                t.x,
+                t.y,
+                t.z
+            );
+            outln!("forward kinematics → {}", out.display());
         }
         None => crate::output::line(format_args!("{}", text.trim_end())),
     }

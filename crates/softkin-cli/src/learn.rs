@@ -1,6 +1,6 @@
 //! `softkin train`, `predict` and `evaluate`.
 
-use crate::args::{EvaluateArgs, LearnModel, ModelChoice, PredictArgs, TrainArgs};
+use crate::args::{EvaluateArgs, LearnModel, ModelChoice, NetworksChoice, PredictArgs, TrainArgs};
 use crate::files::{read_dataset, write_atomic};
 use crate::output::outln;
 use crate::simulate::{parse_pressure, vec3};
@@ -8,8 +8,9 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use softkin::{frame_to_column_major, Curve, Dataset, FitOptions, Model, RejectedSample, Summary};
 use softkin_learn::{
-    evaluate_model, fit_with, shape_spread, Activation, ModelEvaluation, TrainParams, TrainedModel,
-    TrainingSet,
+    evaluate_model, evaluate_robot_model, fit_with, shape_spread, Activation, EvaluationSummary,
+    ModelEvaluation, Networks, RobotEvaluation, RobotModel, RobotTrainingSet, TrainParams,
+    TrainedModel, TrainingSet,
 };
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -110,9 +111,108 @@ pub fn train_model(
     Ok((trained, left_out))
 }
 
+/// Fit every segment of a robot dataset, train its networks, save the robot model to `dir`,
+/// and say what was trained (as [`train_model`] for one actuator).
+pub fn train_robot_model(
+    dataset: &Dataset,
+    positions: Option<&[usize]>,
+    model: Model,
+    params: &TrainParams,
+    networks: Networks,
+    dir: &Path,
+    printed: &mut HashSet<String>,
+) -> Result<RobotModel> {
+    params.check()?;
+    if let Some(s) = dataset.samples.iter().find(|s| !s.is_robot()) {
+        bail!(
+            "sample {:?} is one actuator's, the others are robot samples: a robot model learns              one robot's samples only",
+            s.id
+        );
+    }
+    let set = RobotTrainingSet::from_dataset(dataset, model, &FitOptions::default())
+        .context("cannot build the training set")?;
+    for r in set.rejected() {
+        let line = at_file_position(r, positions).to_string();
+        if printed.insert(line.clone()) {
+            eprintln!("left out of training: {line}");
+        }
+    }
+    const MIN_SAMPLES: usize = 10;
+    let inputs = set.training_set().input_len();
+    if set.len() < MIN_SAMPLES {
+        bail!(
+            "{} usable training sample(s); a model needs at least {MIN_SAMPLES} (more than 10 per \
+             network input is better)",
+            set.len()
+        );
+    }
+    if set.len() < 10 * inputs {
+        eprintln!(
+            "warning: {} training samples for {inputs} network inputs ({}): fewer than 10 per \
+             input, expect a poor fit away from the samples",
+            set.len(),
+            set.training_set().input_spec().names.join(", ")
+        );
+    }
+    let count = match networks {
+        Networks::One => 1,
+        Networks::PerSegment => set.segments(),
+    };
+    let bar = ProgressBar::new((params.epochs * count) as u64).with_style(
+        ProgressStyle::with_template("train {bar:30} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let trained = RobotModel::train(&set, params, networks, |net, e| {
+        bar.set_position((net * params.epochs + e.epoch) as u64);
+        bar.set_message(format!(
+            "network {}/{count} epoch {}/{}, loss {:.3e}",
+            net + 1,
+            e.epoch,
+            params.epochs,
+            e.train_loss
+        ));
+    });
+    bar.finish_and_clear();
+    let trained = trained.context("training failed")?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    trained
+        .save(dir)
+        .with_context(|| format!("cannot save the model to {}", dir.display()))?;
+    let meta = trained.metadata();
+    let losses: Vec<String> = trained
+        .networks()
+        .iter()
+        .map(|n| {
+            let t = &n.metadata().training;
+            format!("{:.3e} at epoch {}", t.best_loss, t.best_epoch)
+        })
+        .collect();
+    outln!(
+        "{model} robot model: {} segments, {} inputs ({}) → {} outputs per segment, {} ({}), \
+         hidden {:?}; {} samples; best validation loss {}; mountings measured within {:.3}° \
+         and {:.3} mm → {}",
+        meta.segments,
+        meta.inputs.len(),
+        meta.inputs.names.join(", "),
+        softkin_learn::encoding::encoded_len(model),
+        match networks {
+            Networks::One => "one network".to_string(),
+            Networks::PerSegment => format!("{count} networks, one per segment"),
+        },
+        networks.name(),
+        params.hidden,
+        meta.samples,
+        losses.join(", "),
+        meta.mounting_spread.max_angle_deg,
+        meta.mounting_spread.max_offset * 1e3,
+        dir.display()
+    );
+    Ok(trained)
+}
+
 pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     let loaded = read_dataset(&a.dataset)?;
-    crate::files::refuse_robots(&a.dataset, &loaded.dataset, "train")?;
+    let robot = loaded.dataset.samples.iter().any(|s| s.is_robot());
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");
     }
@@ -148,6 +248,22 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         } else {
             a.output.clone()
         };
+        if robot {
+            let networks = match a.networks {
+                NetworksChoice::One => Networks::One,
+                NetworksChoice::PerSegment => Networks::PerSegment,
+            };
+            train_robot_model(
+                &loaded.dataset,
+                Some(&positions),
+                model,
+                &params,
+                networks,
+                &dir,
+                &mut printed,
+            )?;
+            continue;
+        }
         let (trained, _) = train_model(
             &loaded.dataset,
             Some(&positions),
@@ -195,6 +311,14 @@ fn rejected_status(rejected: usize, allowed: bool) -> ExitCode {
 
 /// Load a model folder, checking its representation when one is required.
 pub fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedModel> {
+    if RobotModel::is_robot_model(dir) {
+        bail!(
+            "{} is a robot model (robot.json): this command takes one actuator's model; \
+             predict, evaluate and fk read robot models (robot inverse kinematics is not built \
+             yet)",
+            dir.display()
+        );
+    }
     // softkin-learn's load errors name the folder or its file, so it is not said again here;
     // the representation check does not, so it is.
     let model = TrainedModel::load(dir).context("cannot load the model")?;
@@ -206,11 +330,11 @@ pub fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedMod
     Ok(model)
 }
 
-pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
-    let files = model_files(&a.model);
-    let inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
-    crate::files::check_output("--output", &a.output, &inputs)?;
-    let model = load(&a.model, a.representation)?;
+/// The network inputs `predict` was given (`--pressure` or `--inputs`, `--gravity`) for
+/// `model` (for a robot model one of its networks: they share inputs and training ranges),
+/// with warnings for inputs outside the training range and for another gravity than the
+/// training's.
+fn prediction_inputs(a: &PredictArgs, model: &TrainedModel) -> Result<Vec<f64>> {
     let spec = model.input_spec();
     let pressure_model = spec.kind == softkin_learn::InputKind::Pressure;
     let actuation: Vec<f64> = match (&a.pressure, &a.inputs) {
@@ -256,6 +380,19 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
             }
         );
     }
+    Ok(inputs)
+}
+
+pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
+    if RobotModel::is_robot_model(&a.model) {
+        return predict_robot(a);
+    }
+    let files = model_files(&a.model);
+    let inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
+    crate::files::check_output("--output", &a.output, &inputs)?;
+    let model = load(&a.model, a.representation)?;
+    let spec = model.input_spec();
+    let inputs = prediction_inputs(a, &model)?;
     let config = model.predictor().predict(&inputs)?;
     if a.points < 2 {
         bail!("--points must be at least 2");
@@ -299,13 +436,175 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The files of a robot model folder, as inputs an output must not overwrite.
+fn robot_model_files(dir: &Path) -> Vec<(&'static str, PathBuf)> {
+    let mut files = vec![(
+        "robot model's metadata",
+        dir.join(softkin_learn::ROBOT_FILE),
+    )];
+    if let Ok(m) = RobotModel::load(dir) {
+        for f in &m.metadata().folders {
+            files.push((
+                "model's metadata",
+                dir.join(f).join(softkin_learn::METADATA_FILE),
+            ));
+            files.push((
+                "model's weights",
+                dir.join(f).join(softkin_learn::WEIGHTS_FILE),
+            ));
+        }
+    }
+    files
+}
+
+/// Load a robot model folder, checking its representation when one is required.
+fn load_robot_model(dir: &Path, representation: Option<LearnModel>) -> Result<RobotModel> {
+    let model = RobotModel::load(dir).context("cannot load the model")?;
+    if let Some(r) = representation {
+        let found = model.metadata().representation;
+        if found != model_of(r) {
+            bail!(
+                "cannot load the model {}: it is a {found} robot model, not {}",
+                dir.display(),
+                model_of(r)
+            );
+        }
+    }
+    Ok(model)
+}
+
+/// `predict` with a robot model: every segment's configuration, the robot chained on the
+/// model's mountings (base at the identity), its backbone and frames.
+fn predict_robot(a: &PredictArgs) -> Result<ExitCode> {
+    let files = robot_model_files(&a.model);
+    let inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
+    crate::files::check_output("--output", &a.output, &inputs)?;
+    let model = load_robot_model(&a.model, a.representation)?;
+    if a.points < 2 {
+        bail!("--points must be at least 2");
+    }
+    let inputs = prediction_inputs(a, &model.networks()[0])?;
+    let params = model.predict_params(&inputs)?;
+    let chain = model.chain(&inputs)?;
+    let meta = model.metadata();
+    let mut segments = Vec::with_capacity(meta.segments);
+    let mut backbone = Vec::new();
+    for (k, p) in params.iter().enumerate() {
+        let points: Vec<[f64; 3]> = (0..a.points)
+            .map(|i| {
+                let x = i as f64 / (a.points - 1) as f64;
+                let t = chain.pose(k, softkin::Station::LengthFraction(x))?;
+                Ok(t.translation.vector.into())
+            })
+            .collect::<Result<_, softkin::ChainError>>()?;
+        backbone.extend(points.iter().copied());
+        let mut seg = serde_json::json!({
+            "params": p,
+            "base_frame": frame_to_column_major(&chain.base_frame(k)?),
+            "tip_frame": frame_to_column_major(&chain.pose(k, softkin::Station::Parameter(1.0))?),
+            "backbone": points,
+        });
+        if k > 0 {
+            seg["mounting"] = serde_json::json!(frame_to_column_major(&model.mountings()[k - 1]));
+        }
+        segments.push(seg);
+    }
+    let end = chain.end_pose();
+    let out = serde_json::json!({
+        "format": "softkin-prediction",
+        "version": 1,
+        "model": a.model.display().to_string(),
+        "representation": meta.representation,
+        "robot": {"segments": meta.segments, "networks": meta.networks},
+        "input_names": meta.inputs.names,
+        "inputs": inputs,
+        "segments": segments,
+        "backbone": backbone,
+        "tip_frame": frame_to_column_major(&end),
+    });
+    write_atomic(&a.output, &(serde_json::to_string_pretty(&out)? + "\n"))?;
+    let p = end.translation.vector * 1e3;
+    let t = end.rotation * softkin::Vector3::z();
+    outln!(
+        "{} robot of {} segments: end at ({:.3}, {:.3}, {:.3}) mm, tangent ({:.4}, {:.4}, {:.4}); \
+         backbone ({} points per segment), frames and every segment's configuration → {}",
+        meta.representation,
+        meta.segments,
+        p.x,
+        p.y,
+        p.z,
+        t.x,
+        t.y,
+        t.z,
+        a.points,
+        a.output.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `evaluate` with a robot model on a robot dataset: per segment and chained.
+fn evaluate_robot(a: &EvaluateArgs) -> Result<ExitCode> {
+    if let Some(out) = &a.output {
+        let files = robot_model_files(&a.model);
+        let mut inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
+        inputs.push(("dataset", &a.dataset));
+        crate::files::check_output("--output", out, &inputs)?;
+    }
+    let model = load_robot_model(&a.model, a.representation)?;
+    let loaded = read_dataset(&a.dataset)?;
+    for r in &loaded.rejected {
+        eprintln!("rejected: {r}");
+    }
+    warn_outside_training(&model.networks()[0], &loaded.dataset);
+    let positions = loaded.file_indices();
+    let mut e: RobotEvaluation =
+        evaluate_robot_model(&model, &loaded.dataset, &FitOptions::default())
+            .context("cannot evaluate the model")?;
+    for r in e.rejected.iter_mut() {
+        *r = at_file_position(r, Some(&positions));
+        eprintln!("not evaluated: {r}");
+    }
+    outln!(
+        "{}: {} robot model ({} network(s), {}) on {} test samples — the predicted \
+         configurations against the true backbones",
+        a.model.display(),
+        e.model,
+        model.networks().len(),
+        e.networks.name(),
+        e.samples.len()
+    );
+    outln!(
+        "chained (the robot rebuilt from the predicted tip frames on each sample's measured \
+         mountings; deviations along the whole robot, errors at its end):\n{}",
+        summary_table(&e.chained)
+    );
+    for (k, s) in e.per_segment.iter().enumerate() {
+        outln!(
+            "segment {k} (its own shape, on its measured base):\n{}",
+            summary_table(s)
+        );
+    }
+    if let Some(out) = &a.output {
+        write_atomic(out, &(serde_json::to_string_pretty(&e)? + "\n"))?;
+        outln!("per-sample results → {}", out.display());
+    }
+    Ok(rejected_status(
+        loaded.rejected.len() + e.rejected.len(),
+        a.allow_rejected,
+    ))
+}
+
 /// The evaluation table: mean, median, p95 and max of each error.
 pub fn evaluation_table(e: &ModelEvaluation) -> String {
+    summary_table(&e.summary)
+}
+
+/// The table of one summary: mean, median, p95 and max of each error.
+fn summary_table(s: &EvaluationSummary) -> String {
     let mut out = format!(
         "{:<26} {:>10} {:>10} {:>10} {:>10}\n",
         "", "mean", "median", "p95", "max"
     );
-    let s = &e.summary;
     let rows: [(&str, Option<&Summary>, f64); 6] = [
         ("mean deviation [mm]", Some(&s.mean_deviation), 1e3),
         ("max deviation [mm]", Some(&s.max_deviation), 1e3),
@@ -445,6 +744,9 @@ fn model_files(dir: &Path) -> [(&'static str, PathBuf); 2] {
 }
 
 pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
+    if RobotModel::is_robot_model(&a.model) {
+        return evaluate_robot(a);
+    }
     if let Some(out) = &a.output {
         let files = model_files(&a.model);
         let mut inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();

@@ -254,11 +254,21 @@ fn bad_robot_input_exits_2_naming_what_is_wrong() {
     let fits = read(d, "bad.fits.json");
     assert_eq!(fits["samples"].as_array().unwrap().len(), 1);
     assert_eq!(fits["rejected"][0]["index"], 1);
-    // One-actuator commands say they take one actuator's samples.
+    // train learns a robot, but not from two samples; one-actuator commands say they take one
+    // actuator's samples.
     expect_2(
-        &["train", "--dataset", "arm.json", "--representation", "pcc", "--output", "m"],
-        "arm.json holds robot samples (sample \"case-0001\" has 3 segments): train takes one actuator's",
+        &[
+            "train",
+            "--dataset",
+            "arm.json",
+            "--representation",
+            "pcc",
+            "--output",
+            "m",
+        ],
+        "2 usable training sample(s); a model needs at least 10",
     );
+    assert!(!d.join("m").exists());
     expect_2(
         &["calibrate", "--fea", "arm.json", "-o", "c.toml"],
         "arm.json holds robot samples",
@@ -389,6 +399,197 @@ fn backbone_only_robot_data_is_fitted_with_the_robot_file() {
     assert!(
         err.contains("3 segments, but the robot description has 2")
             && err.contains("two.toml (2 segments)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_robot_is_learned_predicted_rebuilt_by_fk_and_evaluated_chained() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let arm = arm();
+    let arm = arm.to_str().unwrap();
+    for (cases, seed, prefix) in [("60", "1", "train"), ("12", "2", "test")] {
+        let o = softkin(
+            &[
+                "simulate",
+                "--robot",
+                arm,
+                "--cases",
+                cases,
+                "--seed",
+                seed,
+                "--gravity",
+                "0,0,9.81",
+                "--points",
+                "12",
+                "--id-prefix",
+                prefix,
+                "-o",
+                &format!("{prefix}.json"),
+            ],
+            d,
+        );
+        assert!(o.status.success(), "{:?}", text(&o));
+    }
+    for networks in ["one", "per-segment"] {
+        let o = softkin(
+            &[
+                "train",
+                "--dataset",
+                "train.json",
+                "--representation",
+                "hermite",
+                "--epochs",
+                "40",
+                "--networks",
+                networks,
+                "-o",
+                networks,
+            ],
+            d,
+        );
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{out}\n{err}");
+        assert!(
+            out.contains("hermite robot model: 3 segments, 9 inputs"),
+            "{out}"
+        );
+        let meta = read(&d.join(networks), "robot.json");
+        assert_eq!(meta["format"], "softkin-robot-model");
+        assert_eq!(meta["networks"], networks.replace('-', "_"));
+        let folders = meta["folders"].as_array().unwrap().len();
+        assert_eq!(folders, if networks == "one" { 1 } else { 3 });
+        // The mountings measured in the data are the robot file's: 60° about the axis, 10 mm.
+        let m = &meta["mountings"][0];
+        assert!((m[0].as_f64().unwrap() - 0.5).abs() < 1e-9, "{m}");
+        assert!((m[14].as_f64().unwrap() - 0.01).abs() < 1e-9, "{m}");
+    }
+    let pressure = "100mbar,0,50mbar,0,120mbar,0,80mbar,0,20mbar";
+    let o = softkin(
+        &[
+            "predict",
+            "--model",
+            "one",
+            "--pressure",
+            pressure,
+            "--points",
+            "9",
+            "-o",
+            "pred.json",
+        ],
+        d,
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("hermite robot of 3 segments: end at"), "{out}");
+    let pred = read(d, "pred.json");
+    let segs = pred["segments"].as_array().unwrap();
+    assert_eq!(segs.len(), 3);
+    assert_eq!(pred["backbone"].as_array().unwrap().len(), 27);
+    assert!(segs[0].get("mounting").is_none() && segs[1].get("mounting").is_some());
+    // Each segment starts where the one below ends, one 10 mm connector further.
+    let end0 = point(&segs[0]["backbone"][8]);
+    let start1 = point(&segs[1]["backbone"][0]);
+    assert!(
+        (dist(end0, start1) - 0.01).abs() < 1e-9,
+        "{}",
+        dist(end0, start1)
+    );
+    // fk rebuilds the prediction's robot, on the model's mountings or the robot file's (equal).
+    let tip: Vec<f64> = serde_json::from_value(pred["tip_frame"].clone()).unwrap();
+    for extra in [&[][..], &["--robot", arm][..]] {
+        let mut args = vec![
+            "fk",
+            "--prediction",
+            "pred.json",
+            "--points",
+            "9",
+            "-o",
+            "fk.json",
+        ];
+        args.extend_from_slice(extra);
+        let o = softkin(&args, d);
+        assert!(o.status.success(), "{:?}", text(&o));
+        let fk = read(d, "fk.json");
+        let end: Vec<f64> = serde_json::from_value(fk["samples"][0]["end_frame"].clone()).unwrap();
+        for (a, b) in end.iter().zip(&tip) {
+            assert!((a - b).abs() < 1e-9, "{end:?} vs {tip:?}");
+        }
+        let seg2 = &fk["samples"][0]["segments"][2]["backbone"];
+        assert!(dist(point(&seg2[8]), [tip[12], tip[13], tip[14]]) < 1e-9);
+    }
+    // Judged chained and per segment on held-out cases.
+    let o = softkin(
+        &[
+            "evaluate",
+            "--model",
+            "per-segment",
+            "--dataset",
+            "test.json",
+            "-o",
+            "ev.json",
+        ],
+        d,
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("on 12 test samples"), "{out}");
+    assert!(out.contains("chained (the robot rebuilt"), "{out}");
+    assert!(out.contains("segment 2 (its own shape"), "{out}");
+    let ev = read(d, "ev.json");
+    assert_eq!(ev["samples"].as_array().unwrap().len(), 12);
+    assert_eq!(ev["per_segment"].as_array().unwrap().len(), 3);
+    let end_error = ev["chained"]["tip_position_error"]["mean"]
+        .as_f64()
+        .unwrap();
+    assert!(end_error > 0.0 && end_error < 0.05, "{end_error}");
+
+    // Bad input, each named: a pressure count of another robot, a one-actuator prediction given
+    // to fk, a robot model given to ik, a robot file of another robot.
+    let o = softkin(&["predict", "--model", "one", "--pressure", "0,0,0"], d);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("9 inputs"), "{err}");
+    let o = softkin(
+        &[
+            "ik", "--model", "one", "--target", "0,0,0.2", "-o", "ik.json",
+        ],
+        d,
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("is a robot model (robot.json)"), "{err}");
+    std::fs::write(
+        d.join("single.json"),
+        r#"{"format": "softkin-prediction", "version": 1, "params": {}}"#,
+    )
+    .unwrap();
+    let o = softkin(&["fk", "--prediction", "single.json"], d);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("a prediction of one actuator (no `segments`)"),
+        "{err}"
+    );
+    let design = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../designs/bending-actuator.toml");
+    std::fs::write(
+        d.join("two.toml"),
+        format!(
+            "[[segments]]\ndesign = {:?}\n[[segments]]\ndesign = {:?}\n",
+            design.display().to_string(),
+            design.display().to_string()
+        ),
+    )
+    .unwrap();
+    let o = softkin(
+        &["fk", "--prediction", "pred.json", "--robot", "two.toml"],
+        d,
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("has 2 segments but the prediction pred.json has 3"),
         "{err}"
     );
 }

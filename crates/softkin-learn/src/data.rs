@@ -229,6 +229,45 @@ impl TrainingSet {
         Ok(set)
     }
 
+    /// A set from its parts (the robot learner builds its own targets).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn from_parts(
+        model: Option<Model>,
+        spec: InputSpec,
+        output_names: Vec<String>,
+        ids: Vec<String>,
+        inputs: Vec<f64>,
+        targets: Vec<f64>,
+        source: serde_json::Value,
+        rejected: Vec<RejectedSample>,
+    ) -> TrainingSet {
+        TrainingSet {
+            model,
+            spec,
+            output_names,
+            ids,
+            inputs,
+            targets,
+            source,
+            rejected,
+        }
+    }
+
+    /// The same rows with only the target columns `columns` (a robot segment's outputs).
+    pub(crate) fn with_columns(&self, columns: std::ops::Range<usize>) -> TrainingSet {
+        let n = self.output_len();
+        let targets = self
+            .targets
+            .chunks(n)
+            .flat_map(|row| row[columns.clone()].iter().copied())
+            .collect();
+        TrainingSet {
+            output_names: self.output_names[columns].to_vec(),
+            targets,
+            ..self.clone()
+        }
+    }
+
     /// The representation the targets encode; `None` for a plain regression set.
     pub fn model(&self) -> Option<Model> {
         self.model

@@ -54,6 +54,7 @@ mod io;
 mod model;
 mod network;
 mod predictor;
+mod robot;
 mod tip;
 mod train;
 
@@ -67,5 +68,10 @@ pub use io::{METADATA_FILE, WEIGHTS_FILE};
 pub use model::{ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};
 pub use network::{Activation, Architecture, LayerWeights, Normalisation};
 pub use predictor::Predictor;
+pub use robot::{
+    evaluate_robot_model, MountingSpread, Networks, RobotEvaluation, RobotModel,
+    RobotModelMetadata, RobotSampleEvaluation, RobotTrainingSet, ROBOT_FILE, ROBOT_MODEL_FORMAT,
+    ROBOT_MODEL_VERSION,
+};
 pub use tip::{tip_pose, TipPose};
 pub use train::{fit, fit_with, EpochReport, TrainParams, TrainingSummary};

@@ -78,9 +78,9 @@ pub use robot::{
     parameter_at_length, segment_frame, Chain, ChainError, Mounting, Station, CHAIN_FRAME_STEPS,
 };
 pub use robot_fit::{
-    apply_mountings, backbone_tip_frame, fit_chain, fit_robot_sample, segment_base_frame,
-    ChainJudgement, RobotFit, RobotFitError, SegmentFit, MOUNTING_LATERAL_TOLERANCE,
-    MOUNTING_TILT_TOLERANCE_DEG,
+    apply_mountings, backbone_tip_frame, fit_chain, fit_robot_sample, judge_chain,
+    segment_base_frame, ChainJudgement, ChainedEvaluation, RobotFit, RobotFitError, SegmentFit,
+    MOUNTING_LATERAL_TOLERANCE, MOUNTING_TILT_TOLERANCE_DEG,
 };
 pub use synth::{integrate_profile, path_angle, surface_paths, surface_paths_along};
 

@@ -6,8 +6,8 @@ use crate::frames::frame_from_nt;
 use crate::robot::frame_is_finite;
 use crate::{
     angle_between, fit_sample, frame_from_column_major, frame_to_column_major, BackboneError,
-    Curve, FitError, FitOptions, Frame, Model, Point3, ReferenceFrame, Sample, SampleFit,
-    TipErrors, Vector3,
+    Configuration, Curve, FitError, FitOptions, Frame, Model, Point3, ReferenceFrame, Sample,
+    SampleFit, TipErrors, Vector3,
 };
 
 /// One segment's fit: the one-actuator fit in its own base frame, and that frame.
@@ -271,24 +271,22 @@ fn into_frame(sample: &Sample, frame: &Frame) -> Sample {
     local
 }
 
-/// Fits `model` to every segment of a robot sample (`segments`, base first, all in the robot's
-/// base frame) in its own base frame, and judges the chain rebuilt from the fits.
-///
-/// Segment k's base frame is `bases[k]` when given (`Some`), else measured from its paths
-/// ([`segment_base_frame`]); segment 0's defaults to the identity. The chain: segment k's base
-/// is segment k − 1's *fitted* tip frame composed with the measured mounting
-/// M_k = T_tip,ref(k−1)⁻¹ · T_base(k) (T_tip,ref the data's tip frame: the backbone's tip with
-/// the reference t, n of eqs. 14–16); its end is compared with the data's end frame, and every
-/// backbone point with its segment's chained model curve.
-///
-/// # Errors
-/// [`RobotFitError`], naming the segment.
-pub fn fit_chain(
+/// A segment as its data give it: its base frame in the robot frame, its data mapped into that
+/// frame, condensed, and the data's tip point there.
+struct MeasuredSegment {
+    base: Frame,
+    local: Sample,
+    backbone: crate::Backbone,
+    reference: ReferenceFrame,
+    tip: Point3,
+}
+
+/// The segments' base frames (`bases[k]` where given, else measured; segment 0's defaults to
+/// the identity) and their data in those frames, condensed.
+fn measure(
     segments: &[Sample],
     bases: &[Option<Frame>],
-    model: Model,
-    options: &FitOptions,
-) -> Result<RobotFit, RobotFitError> {
+) -> Result<Vec<MeasuredSegment>, RobotFitError> {
     if segments.is_empty() {
         return Err(RobotFitError::Empty);
     }
@@ -308,86 +306,92 @@ pub fn fit_chain(
                 message,
             })?,
         };
-        measured.push(base);
-    }
-    let mut fits = Vec::with_capacity(segments.len());
-    // Per segment: the fit, its configuration, the data's tip frame (local) and backbone.
-    let mut parts = Vec::with_capacity(segments.len());
-    for (k, (s, base)) in segments.iter().zip(&measured).enumerate() {
-        let local = into_frame(s, base);
-        let fit = fit_sample(&local, model, options)
-            .map_err(|source| RobotFitError::Fit { segment: k, source })?;
+        let local = into_frame(s, &base);
         let (backbone, reference) = local.condense().map_err(|e| RobotFitError::Fit {
             segment: k,
             source: e.into(),
         })?;
-        let unusable = |what: &str| RobotFitError::Fit {
+        let tip = *backbone.points.last().ok_or_else(|| RobotFitError::Fit {
             segment: k,
-            source: FitError::Degenerate(format!("the fit's {what} is not usable")),
-        };
-        let tip = *backbone.points.last().ok_or_else(|| unusable("backbone"))?;
-        let config = fit
-            .params
-            .configuration()
-            .ok_or_else(|| unusable("configuration"))?;
-        let fitted_tip =
-            frame_from_column_major(&fit.tip_frame).ok_or_else(|| unusable("tip frame"))?;
-        parts.push((config, reference, tip, backbone, fitted_tip));
-        fits.push(SegmentFit {
-            fit,
-            base_frame: frame_to_column_major(base),
-            mounting: None,
+            source: FitError::Degenerate("the backbone is not usable".into()),
+        })?;
+        measured.push(MeasuredSegment {
+            base,
+            local,
+            backbone,
+            reference,
+            tip,
         });
     }
-    // The chain: chained bases from the fitted tips and the measured mountings.
-    let mut chained = measured[0];
-    let (mut sum, mut count, mut max) = (0.0, 0usize, 0.0f64);
-    let last = segments.len() - 1;
-    for k in 0..segments.len() {
-        if k > 0 {
-            let (_, reference, tip, backbone, fitted_tip) = &parts[k - 1];
-            // Backbone-only data: the tip frame of the untwisted backbone (double reflection).
-            let reference_tip = frame_of(reference, tip)
-                .or_else(|| backbone_tip_frame(&backbone.points))
-                .ok_or_else(|| RobotFitError::Frame {
-                    segment: k - 1,
-                    message: "its backbone has fewer than 2 distinct points: its tip frame is \
-                              undetermined"
-                        .into(),
-                })?;
-            let mounting = (measured[k - 1] * reference_tip).inverse() * measured[k];
-            let lateral = mounting.translation.vector.xy().norm();
-            let tilt_deg =
-                angle_between(&(mounting.rotation * Vector3::z()), &Vector3::z()).to_degrees();
-            let tolerance = MOUNTING_LATERAL_TOLERANCE * parts[k - 1].3.length();
-            if !(lateral <= tolerance && tilt_deg <= MOUNTING_TILT_TOLERANCE_DEG) {
-                return Err(RobotFitError::Mounting {
-                    segment: k,
-                    lateral,
-                    tilt_deg,
-                    tolerance,
-                });
-            }
-            fits[k].mounting = Some(frame_to_column_major(&mounting));
-            chained = chained * fitted_tip * mounting;
+    Ok(measured)
+}
+
+/// The measured mountings M_k = T_tip,ref(k−1)⁻¹ · T_base(k) (k = 1, …), each checked to be a
+/// rotation about the axis and an axial offset within the tolerances.
+fn measured_mountings(measured: &[MeasuredSegment]) -> Result<Vec<Frame>, RobotFitError> {
+    let mut mountings = Vec::with_capacity(measured.len().saturating_sub(1));
+    for k in 1..measured.len() {
+        let prev = &measured[k - 1];
+        // Backbone-only data: the tip frame of the untwisted backbone (double reflection).
+        let reference_tip = frame_of(&prev.reference, &prev.tip)
+            .or_else(|| backbone_tip_frame(&prev.backbone.points))
+            .ok_or_else(|| RobotFitError::Frame {
+                segment: k - 1,
+                message: "its backbone has fewer than 2 distinct points: its tip frame is \
+                          undetermined"
+                    .into(),
+            })?;
+        let mounting = (prev.base * reference_tip).inverse() * measured[k].base;
+        let lateral = mounting.translation.vector.xy().norm();
+        let tilt_deg =
+            angle_between(&(mounting.rotation * Vector3::z()), &Vector3::z()).to_degrees();
+        let tolerance = MOUNTING_LATERAL_TOLERANCE * prev.backbone.length();
+        if !(lateral <= tolerance && tilt_deg <= MOUNTING_TILT_TOLERANCE_DEG) {
+            return Err(RobotFitError::Mounting {
+                segment: k,
+                lateral,
+                tilt_deg,
+                tolerance,
+            });
         }
-        let (config, _, _, backbone, _) = &parts[k];
-        let accuracy = options.relative_accuracy * backbone.length();
+        mountings.push(mounting);
+    }
+    Ok(mountings)
+}
+
+/// The chained judgement of `configs` (one per segment, in its own base frame) with tip frames
+/// `tips`, chained on the measured `mountings`, against the measured segments.
+fn chained_judgement(
+    measured: &[MeasuredSegment],
+    mountings: &[Frame],
+    configs: &[Configuration],
+    tips: &[Frame],
+    options: &FitOptions,
+) -> ChainJudgement {
+    let mut chained = measured[0].base;
+    let (mut sum, mut count, mut max) = (0.0, 0usize, 0.0f64);
+    for (k, (m, config)) in measured.iter().zip(configs).enumerate() {
+        if k > 0 {
+            chained = chained * tips[k - 1] * mountings[k - 1];
+        }
+        let accuracy = options.relative_accuracy * m.backbone.length();
         // The data's backbone in the robot frame, against the chained curve.
-        let to_chained = chained.inverse() * measured[k];
-        for p in &backbone.points {
+        let to_chained = chained.inverse() * m.base;
+        for p in &m.backbone.points {
             let d = config.nearest(&(to_chained * *p), accuracy).distance;
             sum += d;
             max = max.max(d);
             count += 1;
         }
     }
-    let (_, reference_end, tip_end, _, fitted_end) = &parts[last];
-    let model_end = chained * fitted_end;
-    let data_tip = measured[last] * tip_end;
+    let last = measured.len() - 1;
+    let end = &measured[last];
+    let model_end = chained * tips[last];
+    let data_tip = end.base * end.tip;
     let r_model = model_end.rotation.to_rotation_matrix();
     let col = |j: usize| r_model.matrix().column(j).into_owned();
-    let rot = measured[last].rotation;
+    let rot = end.base.rotation;
+    let reference_end = &end.reference;
     let tip_error_deg = TipErrors {
         tangent: angle_between(&col(2), &(rot * reference_end.t.into_inner())).to_degrees(),
         normal: reference_end
@@ -397,14 +401,128 @@ pub fn fit_chain(
             .b
             .map(|b| angle_between(&col(1), &(rot * b.into_inner())).to_degrees()),
     };
+    ChainJudgement {
+        tip_position_error: (model_end.translation.vector - data_tip.coords).norm(),
+        tip_error_deg,
+        mean_deviation: sum / count as f64,
+        max_deviation: max,
+    }
+}
+
+/// Fits `model` to every segment of a robot sample (`segments`, base first, all in the robot's
+/// base frame) in its own base frame, and judges the chain rebuilt from the fits.
+///
+/// Segment k's base frame is `bases[k]` when given (`Some`), else measured from its paths
+/// ([`segment_base_frame`]); segment 0's defaults to the identity. The chain: segment k's base
+/// is segment k − 1's *fitted* tip frame composed with the measured mounting
+/// M_k = T_tip,ref(k−1)⁻¹ · T_base(k) (T_tip,ref the data's tip frame: the backbone's tip with
+/// the reference t, n of eqs. 14–16); its end is compared with the data's end frame, and every
+/// backbone point with its segment's chained model curve.
+///
+/// # Errors
+/// [`RobotFitError`], naming the segment.
+pub fn fit_chain(
+    segments: &[Sample],
+    bases: &[Option<Frame>],
+    model: Model,
+    options: &FitOptions,
+) -> Result<RobotFit, RobotFitError> {
+    let measured = measure(segments, bases)?;
+    let mut fits = Vec::with_capacity(segments.len());
+    let mut configs = Vec::with_capacity(segments.len());
+    let mut tips = Vec::with_capacity(segments.len());
+    for (k, m) in measured.iter().enumerate() {
+        let fit = fit_sample(&m.local, model, options)
+            .map_err(|source| RobotFitError::Fit { segment: k, source })?;
+        let unusable = |what: &str| RobotFitError::Fit {
+            segment: k,
+            source: FitError::Degenerate(format!("the fit's {what} is not usable")),
+        };
+        configs.push(
+            fit.params
+                .configuration()
+                .ok_or_else(|| unusable("configuration"))?,
+        );
+        tips.push(frame_from_column_major(&fit.tip_frame).ok_or_else(|| unusable("tip frame"))?);
+        fits.push(SegmentFit {
+            fit,
+            base_frame: frame_to_column_major(&m.base),
+            mounting: None,
+        });
+    }
+    let mountings = measured_mountings(&measured)?;
+    for (k, mounting) in mountings.iter().enumerate() {
+        fits[k + 1].mounting = Some(frame_to_column_major(mounting));
+    }
     Ok(RobotFit {
         segments: fits,
-        chain: ChainJudgement {
-            tip_position_error: (model_end.translation.vector - data_tip.coords).norm(),
-            tip_error_deg,
-            mean_deviation: sum / count as f64,
-            max_deviation: max,
-        },
+        chain: chained_judgement(&measured, &mountings, &configs, &tips, options),
+    })
+}
+
+/// Given configurations (one per segment, each in its own base frame — a prediction, say)
+/// judged against a robot sample's data as [`fit_chain`] judges the fitted ones: per segment
+/// (its own shape, in its measured base frame) and chained on the measured mountings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChainedEvaluation {
+    /// Per segment, base first: its configuration against its own data.
+    pub segments: Vec<crate::Evaluation>,
+    /// The chain rebuilt from the configurations' tip frames and the measured mountings.
+    pub chain: ChainJudgement,
+    /// The measured mountings M_k (k = 1, …).
+    pub mountings: Vec<Frame>,
+}
+
+/// Judges `configs` (one per segment of the robot sample `sample`, each in the segment's own
+/// base frame) against the sample's data: every segment on its measured base, and the chain
+/// rebuilt from the configurations' tip frames (the spline's by double reflection with
+/// `options.frame_steps`) on the measured mountings, as [`fit_chain`] judges fits.
+///
+/// # Errors
+/// A configuration count other than the segment count ([`RobotFitError::Frame`] naming the
+/// last segment), or what [`fit_chain`] reports for the data.
+pub fn judge_chain(
+    sample: &Sample,
+    configs: &[Configuration],
+    options: &FitOptions,
+) -> Result<ChainedEvaluation, RobotFitError> {
+    let segments: Vec<Sample> = (0..sample.segments.len())
+        .filter_map(|k| sample.segment_sample(k))
+        .collect();
+    let bases: Vec<Option<Frame>> = sample.segments.iter().map(|s| s.base_frame).collect();
+    let measured = measure(&segments, &bases)?;
+    if configs.len() != measured.len() {
+        return Err(RobotFitError::Frame {
+            segment: measured.len().min(configs.len()),
+            message: format!(
+                "{} configurations for a robot sample of {} segments",
+                configs.len(),
+                measured.len()
+            ),
+        });
+    }
+    let tips: Vec<Frame> = configs
+        .iter()
+        .map(|c| c.frames(&[1.0], options.frame_steps)[0])
+        .collect();
+    let mountings = measured_mountings(&measured)?;
+    let per_segment = measured
+        .iter()
+        .zip(configs.iter().zip(&tips))
+        .map(|(m, (c, tip))| {
+            crate::evaluate(
+                c,
+                tip,
+                &m.backbone,
+                &m.reference,
+                options.relative_accuracy * m.backbone.length(),
+            )
+        })
+        .collect();
+    Ok(ChainedEvaluation {
+        segments: per_segment,
+        chain: chained_judgement(&measured, &mountings, configs, &tips, options),
+        mountings,
     })
 }
 
@@ -484,6 +602,82 @@ mod tests {
         assert!(c.tip_error_deg.tangent < 1e-9);
         assert!(c.tip_error_deg.normal.unwrap() < 1e-9);
         assert!(c.mean_deviation < 1e-12 && c.max_deviation < 1e-12);
+    }
+
+    /// A robot sample of the arc robot's segments.
+    fn arc_robot_sample() -> (Vec<CcArc>, Sample) {
+        let (arcs, _, samples) = arc_robot();
+        let mut robot = Sample::from_paths("robot", Vec::new());
+        robot.segments = samples
+            .into_iter()
+            .map(|s| crate::Segment {
+                paths: s.paths,
+                ..Default::default()
+            })
+            .collect();
+        (arcs, robot)
+    }
+
+    #[test]
+    fn given_configurations_are_judged_as_fits_are_and_their_errors_propagate() {
+        let (arcs, robot) = arc_robot_sample();
+        let options = FitOptions::default();
+        let exact: Vec<Configuration> = arcs.iter().map(|a| Configuration::Pcc(*a)).collect();
+        let e = judge_chain(&robot, &exact, &options).unwrap();
+        let m = Mounting {
+            twist: PI / 3.0,
+            offset: 0.01,
+        }
+        .frame();
+        assert_eq!(e.mountings.len(), 2);
+        for got in &e.mountings {
+            assert!((got.translation.vector - m.translation.vector).norm() < 1e-14);
+            assert!(got.rotation.angle_to(&m.rotation) < 1e-12);
+        }
+        assert!(
+            e.chain.tip_position_error < 1e-12,
+            "{:e}",
+            e.chain.tip_position_error
+        );
+        assert!(e.chain.mean_deviation < 1e-12);
+        assert!(e.segments.iter().all(|s| s.mean_deviation < 1e-12));
+        // The fits' chained judgement, from their configurations.
+        let fit = fit_robot_sample(&robot, Model::Pcc, &options).unwrap();
+        let fitted: Vec<Configuration> = fit
+            .segments
+            .iter()
+            .map(|s| s.fit.params.configuration().unwrap())
+            .collect();
+        let again = judge_chain(&robot, &fitted, &options).unwrap();
+        assert_eq!(again.chain, fit.chain);
+        // Segment 0 bent 1° too little: its own error is small, the end's grows by the lever.
+        let mut off = exact.clone();
+        let a0 = arcs[0];
+        off[0] = Configuration::Pcc(CcArc {
+            kappa: a0.kappa - 1f64.to_radians() / a0.length,
+            ..a0
+        });
+        let e = judge_chain(&robot, &off, &options).unwrap();
+        assert!(e.segments[1].mean_deviation < 1e-12 && e.segments[2].mean_deviation < 1e-12);
+        let own = e.segments[0].tip_position_error;
+        assert!(own > 1e-4, "{own:e}");
+        assert!(
+            e.chain.tip_position_error > 2.0 * own,
+            "{:e} vs {own:e}",
+            e.chain.tip_position_error
+        );
+        // The rest of the robot turned by 1° about segment 0's bending axis: its end tangent by
+        // at most that.
+        let t = e.chain.tip_error_deg.tangent;
+        assert!(t > 0.1 && t <= 1.0 + 1e-9, "{t}");
+        // A configuration count other than the segments' is refused.
+        let err = judge_chain(&robot, &exact[..2], &options)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("2 configurations for a robot sample of 3 segments"),
+            "{err}"
+        );
     }
 
     /// The arcs' backbones (robot frame, `n` points each) without paths, and the mounting.
