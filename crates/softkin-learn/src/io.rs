@@ -69,6 +69,16 @@ impl TrainedModel {
         std::fs::write(new_meta.temp_path(), json + "\n").map_err(|e| cannot(&meta, &e))?;
         new_weights.commit().map_err(|e| cannot(&weights, &e))?;
         new_meta.commit().map_err(|e| cannot(&meta, &e))?;
+        // A robot model saved here before would otherwise still be what the folder is.
+        let stale = dir.join(crate::ROBOT_FILE);
+        if stale.is_file() {
+            std::fs::remove_file(&stale).map_err(|e| {
+                file_error(format!(
+                    "cannot remove the older robot model's {}: {e}",
+                    stale.display()
+                ))
+            })?;
+        }
         Ok(())
     }
 

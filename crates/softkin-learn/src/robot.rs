@@ -481,7 +481,9 @@ impl RobotModel {
 
     /// Write the model to the folder `dir`: each network's folder, then `robot.json` (replaced
     /// last, by temp + rename: a save stopped before it leaves the old `robot.json`, whose
-    /// networks' checksums then refuse the mix).
+    /// networks' checksums then refuse the mix). A one-actuator model's files in `dir` itself
+    /// are removed once `robot.json` is in place (and [`TrainedModel::save`] removes a
+    /// `robot.json`): a folder is one model or the other.
     pub fn save(&self, dir: impl AsRef<Path>) -> Result<(), LearnError> {
         let dir = dir.as_ref();
         for (net, folder) in self.networks.iter().zip(&self.metadata.folders) {
@@ -496,7 +498,20 @@ impl RobotModel {
         };
         let file = AtomicFile::new(&path).map_err(cannot)?;
         std::fs::write(file.temp_path(), json + "\n").map_err(cannot)?;
-        file.commit().map_err(cannot)
+        file.commit().map_err(cannot)?;
+        // A one-actuator model saved here before is no part of this one.
+        for name in [crate::METADATA_FILE, crate::WEIGHTS_FILE] {
+            let stale = dir.join(name);
+            if stale.is_file() {
+                std::fs::remove_file(&stale).map_err(|e| {
+                    LearnError::ModelFile(format!(
+                        "cannot remove the older model's {}: {e}",
+                        stale.display()
+                    ))
+                })?;
+            }
+        }
+        Ok(())
     }
 
     /// Read a robot model folder written by [`RobotModel::save`]; errors name the folder or

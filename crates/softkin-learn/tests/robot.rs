@@ -233,4 +233,15 @@ fn robot_datasets_and_model_folders_that_do_not_fit_are_refused_by_name() {
         e.contains("has no robot.json: it is not a robot model"),
         "{e}"
     );
+    // A folder is one model or the other: saving either kind over the other removes its files.
+    std::fs::write(&robot_json, &good).unwrap();
+    let net = model.networks()[0].clone();
+    net.save(&folder).unwrap();
+    assert!(!RobotModel::is_robot_model(&folder));
+    assert_eq!(softkin_learn::TrainedModel::load(&folder).unwrap(), net);
+    let whole = RobotModel::train(&set, &quick, Networks::One, |_, _| {}).unwrap();
+    whole.save(&folder).unwrap();
+    assert!(!folder.join(softkin_learn::METADATA_FILE).exists());
+    assert!(!folder.join(softkin_learn::WEIGHTS_FILE).exists());
+    assert_eq!(RobotModel::load(&folder).unwrap(), whole);
 }
