@@ -46,7 +46,7 @@ fn configuration(obj: &Bound<'_, PyAny>, k: usize) -> PyResult<softkin::Configur
 /// Poses are 4×4 `[[n b t, x], [0, 1]]` in the robot's base frame.
 #[pyclass(name = "Chain", module = "softkin", frozen)]
 pub(crate) struct PyChain {
-    chain: Chain,
+    pub(crate) chain: Chain,
 }
 
 #[pymethods]
@@ -91,6 +91,19 @@ impl PyChain {
     /// The number of segments.
     fn __len__(&self) -> usize {
         self.chain.segments().len()
+    }
+
+    /// The segments' configurations, base first (each in its own base frame).
+    #[getter]
+    fn segments(&self) -> Vec<crate::fit::PyConfiguration> {
+        self.chain
+            .segments()
+            .iter()
+            .map(|c| crate::fit::PyConfiguration {
+                config: *c,
+                frame_steps: softkin::DEFAULT_FRAME_STEPS,
+            })
+            .collect()
     }
 
     /// The robot's end pose, 4×4.

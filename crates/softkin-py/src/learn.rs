@@ -14,6 +14,7 @@ use crate::{c_order, error, float_array, frame_rows, shape_text, to_array};
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyModel>()?;
     m.add_class::<PyPrediction>()?;
+    m.add_class::<PyRobotModel>()?;
     Ok(())
 }
 
@@ -472,5 +473,122 @@ impl PyPrediction {
             self.configs.len(),
             self.configs.first().map_or("", |c| c.model().name())
         )
+    }
+}
+
+/// A robot model trained by `softkin train` on a robot dataset: all chambers (and gravity, when
+/// it varied in training) → every segment's configuration, chained on the mountings measured in
+/// the training data (docs/robot.md, "Learning a robot").
+#[pyclass(name = "RobotModel", module = "softkin", frozen)]
+pub(crate) struct PyRobotModel {
+    model: softkin_learn::RobotModel,
+}
+
+#[pymethods]
+impl PyRobotModel {
+    /// Load a robot model folder (`robot.json` beside its networks' folders).
+    #[staticmethod]
+    fn load(py: Python<'_>, folder: PathBuf) -> PyResult<PyRobotModel> {
+        let model = py
+            .detach(|| softkin_learn::RobotModel::load(&folder))
+            .map_err(|e| {
+                error(format!(
+                    "cannot load the robot model {}: {e}",
+                    folder.display()
+                ))
+            })?;
+        Ok(PyRobotModel { model })
+    }
+
+    /// The representation of every segment: "pcc", "epcc" or "hermite".
+    #[getter]
+    fn representation(&self) -> &'static str {
+        self.model.metadata().representation.name()
+    }
+    /// The number of segments.
+    #[getter]
+    fn segments(&self) -> usize {
+        self.model.metadata().segments
+    }
+    /// "one" (one network for every segment) or "per_segment".
+    #[getter]
+    fn networks(&self) -> &'static str {
+        self.model.metadata().networks.name()
+    }
+    /// The names of the inputs, in order (`p0, p1, …` in Pa over every segment's chambers, then
+    /// `gx, gy, gz` when gravity is an input).
+    #[getter]
+    fn input_names(&self) -> Vec<String> {
+        self.model.input_spec().names.clone()
+    }
+    /// The mean measured mounting of each joint (segment k's base in segment k − 1's tip
+    /// frame), `(S − 1, 4, 4)`.
+    #[getter]
+    fn mountings<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        let m = self.model.mountings();
+        let data: Vec<f64> = m.iter().flat_map(frame_rows).collect();
+        to_array(py, &[m.len(), 4, 4], data).into_any()
+    }
+
+    /// The predicted robot for chamber pressures `[Pa]` (`(c,)`, every segment's chambers in
+    /// turn) and gravity `[m/s²]` when the model takes it: a `Chain` of the predicted
+    /// configurations on the model's mountings, base at the identity. Inputs outside the
+    /// training range are reported as a `UserWarning`.
+    #[pyo3(signature = (pressure, gravity=None))]
+    fn predict(
+        &self,
+        py: Python<'_>,
+        pressure: &Bound<'_, PyAny>,
+        gravity: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<crate::kin::PyChain> {
+        let spec = self.model.input_spec();
+        let (p, one) = rows(pressure, "pressure", spec.actuation)?;
+        if !one {
+            return Err(error(
+                "pressure must be one row (c,) here; predict each robot in turn",
+            ));
+        }
+        let g = match gravity.filter(|g| !g.is_none()) {
+            Some(g) => {
+                let (g, g_one) = rows(g, "gravity", 3)?;
+                if !g_one {
+                    return Err(error("gravity must be (3,)"));
+                }
+                Some([g[0][0], g[0][1], g[0][2]])
+            }
+            None => None,
+        };
+        if spec.gravity_input && g.is_none() {
+            return Err(error(
+                "this model takes gravity as an input: give gravity=[gx, gy, gz] [m/s²]",
+            ));
+        }
+        if let (Some(trained), Some(g)) = (spec.gravity, g) {
+            if g != trained {
+                warn(
+                    py,
+                    format!(
+                        "the model was trained under gravity {trained:?} m/s² only; gravity \
+                         {g:?} is ignored"
+                    ),
+                )?;
+            }
+        }
+        let x = spec
+            .assemble(&p[0], g.unwrap_or_default())
+            .map_err(|e| error(e.to_string()))?;
+        let norm = &self.model.networks()[0].metadata().normalisation;
+        if let Some(&(j, v, lo, hi)) = norm.out_of_range(&x).first() {
+            warn(
+                py,
+                format!(
+                    "{} = {v} lies outside the training range [{lo}, {hi}]; the prediction \
+                     extrapolates and may be far off",
+                    spec.names[j]
+                ),
+            )?;
+        }
+        let chain = self.model.chain(&x).map_err(|e| error(e.to_string()))?;
+        Ok(crate::kin::PyChain { chain })
     }
 }

@@ -170,3 +170,37 @@ def test_a_robot_sample_is_fitted_as_the_cli_fits_it(cli, tmp_path):
     np.testing.assert_allclose(chain.end_pose, c[3], atol=1e-9)
     batch = softkin.fit_batch(softkin.Dataset.load(tmp_path / "robot.json"), "pcc")
     assert not batch.ok[0] and "is a robot of 3 segment(s)" in batch.errors[0]
+
+
+def test_a_robot_model_predicts_the_robot_the_cli_predicts(cli, tmp_path):
+    run(cli, "simulate", "--robot", "--cases", "40", "--seed", "1", "--gravity", "0,0,9.81",
+        "--points", "12", "--output", "arm.json", cwd=tmp_path)
+    run(cli, "train", "--dataset", "arm.json", "--representation", "hermite", "--epochs", "30",
+        "--output", "arm-model", cwd=tmp_path)
+    p = "100mbar,20mbar,50mbar,20mbar,120mbar,20mbar,80mbar,20mbar,20mbar"
+    run(cli, "predict", "--model", "arm-model", "--pressure", p, "--output", "pred.json",
+        cwd=tmp_path)
+    pred = json.loads((tmp_path / "pred.json").read_text())
+    m = softkin.RobotModel.load(tmp_path / "arm-model")
+    assert (m.representation, m.segments, m.networks) == ("hermite", 3, "one")
+    assert m.input_names == [f"p{i}" for i in range(9)]
+    assert m.mountings.shape == (2, 4, 4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        chain = m.predict([10000.0, 2000.0, 5000.0, 2000.0, 12000.0, 2000.0, 8000.0, 2000.0, 2000.0])
+    assert len(chain) == 3
+    for k, (config, seg) in enumerate(zip(chain.segments, pred["segments"])):
+        # The same numbers but for a rounding in places (the CLI binary and the extension module
+        # are compiled apart; the tip tangent's normalisation came out 1 ulp apart here).
+        assert set(config.params) == set(seg["params"]), k
+        for key, value in seg["params"].items():
+            np.testing.assert_allclose(config.params[key], value, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(chain.base_frames[k].T.ravel(), seg["base_frame"], rtol=0,
+                                   atol=1e-12)
+    np.testing.assert_allclose(chain.end_pose.T.ravel(), pred["tip_frame"], rtol=0, atol=1e-12)
+    with pytest.warns(UserWarning, match="outside the training range"):
+        m.predict([1e6] + [0.0] * 8)
+    with pytest.raises(softkin.SoftkinError, match="9"):
+        m.predict([0.0, 0.0, 0.0])
+    with pytest.raises(softkin.SoftkinError, match="no robot.json"):
+        softkin.RobotModel.load(tmp_path)

@@ -207,6 +207,9 @@ class Chain:
     ) -> None: ...
     def __len__(self) -> int: ...
     @property
+    def segments(self) -> List[Configuration]:
+        """The segments' configurations, base first (each in its own base frame)."""
+    @property
     def end_pose(self) -> Array:
         """The robot's end pose, 4×4."""
     @property
@@ -382,6 +385,27 @@ class Prediction:
     def backbone(self) -> Array:
         """``(N, points, 3)`` or ``(points, 3)`` [m], uniform in the curve parameter."""
     def __len__(self) -> int: ...
+
+class RobotModel:
+    """A robot model trained by ``softkin train`` on a robot dataset (docs/robot.md)."""
+
+    @staticmethod
+    def load(folder: Union[str, "PathLike[str]"]) -> "RobotModel": ...
+    @property
+    def representation(self) -> str: ...
+    @property
+    def segments(self) -> int: ...
+    @property
+    def networks(self) -> str:
+        """``"one"`` or ``"per_segment"``."""
+    @property
+    def input_names(self) -> List[str]: ...
+    @property
+    def mountings(self) -> Array:
+        """The mean measured mounting of each joint ``(S − 1, 4, 4)``."""
+    def predict(self, pressure: ArrayLike, gravity: Optional[ArrayLike] = None) -> Chain:
+        """The predicted robot for every chamber's pressure [Pa] ``(c,)``: a ``Chain`` of the
+        predicted configurations on the model's mountings, base at the identity."""
 
 class Model:
     """A model trained by ``softkin train``."""
