@@ -35,6 +35,44 @@ fn at_file_position(r: &RejectedSample, positions: Option<&[usize]>) -> Rejected
     r
 }
 
+/// Refuse a training set too small for a model, and warn when it has fewer than 10 rows per
+/// network input: a network fitted to a handful of shapes answers far outside them without a
+/// word.
+fn check_training_size(set: &TrainingSet) -> Result<()> {
+    const MIN_SAMPLES: usize = 10;
+    if set.len() < MIN_SAMPLES {
+        bail!(
+            "{} usable training sample(s); a model needs at least {MIN_SAMPLES} (more than 10 per \
+             network input is better)",
+            set.len()
+        );
+    }
+    if set.len() < 10 * set.input_len() {
+        eprintln!(
+            "warning: {} training samples for {} network inputs ({}): fewer than 10 per input, \
+             expect a poor fit away from the samples",
+            set.len(),
+            set.input_len(),
+            set.input_spec().names.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Refuse an `--output` that is one of the command's inputs: the model's `files`, and the
+/// dataset when given.
+fn check_not_an_input(
+    output: &Path,
+    files: &[(&'static str, PathBuf)],
+    dataset: Option<&Path>,
+) -> Result<()> {
+    let mut inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
+    if let Some(d) = dataset {
+        inputs.push(("dataset", d));
+    }
+    crate::files::check_output("--output", output, &inputs)
+}
+
 /// Fit `dataset`, train, save to `dir`; the progress bar shows the losses. Samples left out
 /// are named by their position in the file (`positions`, see [`at_file_position`]).
 pub fn train_model(
@@ -56,24 +94,7 @@ pub fn train_model(
         }
     }
     let left_out = set.rejected().len();
-    // A network fitted to a handful of shapes answers far outside them without a word.
-    const MIN_SAMPLES: usize = 10;
-    if set.len() < MIN_SAMPLES {
-        anyhow::bail!(
-            "{} usable training sample(s); a model needs at least {MIN_SAMPLES} (more than 10 per \
-             network input is better)",
-            set.len()
-        );
-    }
-    if set.len() < 10 * set.input_len() {
-        eprintln!(
-            "warning: {} training samples for {} network inputs ({}): fewer than 10 per input, \
-             expect a poor fit away from the samples",
-            set.len(),
-            set.input_len(),
-            set.input_spec().names.join(", ")
-        );
-    }
+    check_training_size(&set)?;
     let bar = ProgressBar::new(params.epochs as u64).with_style(
         ProgressStyle::with_template("train {bar:30} epoch {pos}/{len} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
@@ -137,23 +158,7 @@ pub fn train_robot_model(
             eprintln!("left out of training: {line}");
         }
     }
-    const MIN_SAMPLES: usize = 10;
-    let inputs = set.training_set().input_len();
-    if set.len() < MIN_SAMPLES {
-        bail!(
-            "{} usable training sample(s); a model needs at least {MIN_SAMPLES} (more than 10 per \
-             network input is better)",
-            set.len()
-        );
-    }
-    if set.len() < 10 * inputs {
-        eprintln!(
-            "warning: {} training samples for {inputs} network inputs ({}): fewer than 10 per \
-             input, expect a poor fit away from the samples",
-            set.len(),
-            set.training_set().input_spec().names.join(", ")
-        );
-    }
+    check_training_size(set.training_set())?;
     let count = match networks {
         Networks::One => 1,
         Networks::PerSegment => set.segments(),
@@ -387,9 +392,7 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
     if RobotModel::is_robot_model(&a.model) {
         return predict_robot(a);
     }
-    let files = model_files(&a.model);
-    let inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
-    crate::files::check_output("--output", &a.output, &inputs)?;
+    check_not_an_input(&a.output, &model_files(&a.model), None)?;
     let model = load(&a.model, a.representation)?;
     let spec = model.input_spec();
     let inputs = prediction_inputs(a, &model)?;
@@ -476,9 +479,7 @@ fn load_robot_model(dir: &Path, representation: Option<LearnModel>) -> Result<Ro
 /// `predict` with a robot model: every segment's configuration, the robot chained on the
 /// model's mountings (base at the identity), its backbone and frames.
 fn predict_robot(a: &PredictArgs) -> Result<ExitCode> {
-    let files = robot_model_files(&a.model);
-    let inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
-    crate::files::check_output("--output", &a.output, &inputs)?;
+    check_not_an_input(&a.output, &robot_model_files(&a.model), None)?;
     let model = load_robot_model(&a.model, a.representation)?;
     if a.points < 2 {
         bail!("--points must be at least 2");
@@ -545,10 +546,7 @@ fn predict_robot(a: &PredictArgs) -> Result<ExitCode> {
 /// `evaluate` with a robot model on a robot dataset: per segment and chained.
 fn evaluate_robot(a: &EvaluateArgs) -> Result<ExitCode> {
     if let Some(out) = &a.output {
-        let files = robot_model_files(&a.model);
-        let mut inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
-        inputs.push(("dataset", &a.dataset));
-        crate::files::check_output("--output", out, &inputs)?;
+        check_not_an_input(out, &robot_model_files(&a.model), Some(&a.dataset))?;
     }
     let model = load_robot_model(&a.model, a.representation)?;
     let loaded = read_dataset(&a.dataset)?;
@@ -748,10 +746,7 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
         return evaluate_robot(a);
     }
     if let Some(out) = &a.output {
-        let files = model_files(&a.model);
-        let mut inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
-        inputs.push(("dataset", &a.dataset));
-        crate::files::check_output("--output", out, &inputs)?;
+        check_not_an_input(out, &model_files(&a.model), Some(&a.dataset))?;
     }
     let model = load(&a.model, a.representation)?;
     let loaded = read_dataset(&a.dataset)?;
