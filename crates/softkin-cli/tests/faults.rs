@@ -883,15 +883,43 @@ fn snapshot(path: &Path) -> Option<Vec<u8>> {
 /// still made by this build; the table is then printed without failing the test, and a fault
 /// whose flag or command that version does not have is counted apart, as not applicable).
 fn judged(args: &[&str], dir: &Path) -> std::process::Output {
-    match std::env::var_os("SOFTKIN_FAULTS_BIN") {
-        Some(bin) => std::process::Command::new(bin)
-            .args(args)
-            .current_dir(dir)
-            .env("RUST_BACKTRACE", "0")
-            .output()
-            .expect("run the binary SOFTKIN_FAULTS_BIN names"),
-        None => softkin(args, dir),
+    let Some(bin) = std::env::var_os("SOFTKIN_FAULTS_BIN") else {
+        return softkin(args, dir);
+    };
+    // The flag names of the first versions (before the CLI vocabulary was unified): `fit
+    // --model M --input D`, `train --model M`, no `-o`.
+    let mut old: Vec<String> = Vec::new();
+    for (i, a) in args.iter().enumerate() {
+        let a = *a;
+        match (args[0], a) {
+            (_, "-o") => old.push("--output".into()),
+            ("fit" | "train", "--representation") => old.push("--model".into()),
+            ("fit", "--dataset") => old.push("--input".into()),
+            ("fit", x) if i == 1 && !x.starts_with('-') => {
+                old.push("--input".into());
+                old.push(x.into());
+            }
+            _ => old.push(a.into()),
+        }
     }
+    // A version that solves instead of refusing is stopped after a minute (not handled).
+    let mut child = std::process::Command::new(bin)
+        .args(&old)
+        .current_dir(dir)
+        .env("RUST_BACKTRACE", "0")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run the binary SOFTKIN_FAULTS_BIN names");
+    let start = std::time::Instant::now();
+    while child.try_wait().expect("wait").is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(60) {
+            let _ = child.kill();
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("the binary's output")
 }
 
 #[test]
