@@ -314,12 +314,17 @@ fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
             );
         }
         let chambers = robot.chamber_count();
+        // Pressure inputs are named p0, p1, …; a model of other inputs has none to count.
         let pressures = doc["input_names"].as_array().map_or(0, |n| {
             n.iter()
-                .filter(|v| v.as_str().is_some_and(|s| s.starts_with('p')))
+                .filter_map(Value::as_str)
+                .filter(|s| {
+                    s.strip_prefix('p')
+                        .is_some_and(|k| k.parse::<usize>().is_ok())
+                })
                 .count()
         });
-        if pressures != chambers {
+        if pressures > 0 && pressures != chambers {
             bail!(
                 "{} has {chambers} chambers but the prediction {} was made from {pressures} \
                  pressures: it is of another robot",

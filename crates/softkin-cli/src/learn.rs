@@ -146,7 +146,8 @@ pub fn train_robot_model(
     params.check()?;
     if let Some(s) = dataset.samples.iter().find(|s| !s.is_robot()) {
         bail!(
-            "sample {:?} is one actuator's, the others are robot samples: a robot model learns              one robot's samples only",
+            "sample {:?} is one actuator's but the dataset also holds robot samples: a robot model \
+             learns one robot's samples only",
             s.id
         );
     }

@@ -232,6 +232,11 @@ pub struct RobotModelMetadata {
     /// The networks' model folders (relative to the robot model's folder), in output order:
     /// their outputs side by side are segment 0's encoded configuration, then segment 1's, ….
     pub folders: Vec<String>,
+    /// Each network's weights checksum as saved with this `robot.json` (its `model.json`'s
+    /// `weights_checksum`), verified on load: networks and metadata of different trainings
+    /// (an interrupted save) are refused. Empty in memory (filled by [`RobotModel::save`]).
+    #[serde(default)]
+    pub network_checksums: Vec<String>,
     /// The inputs every network takes.
     pub inputs: InputSpec,
     /// The mean measured mounting M_k of each joint (k = 1, …), 4×4 column-major: segment k's
@@ -330,6 +335,7 @@ impl RobotModel {
             segments: set.segments,
             networks,
             folders,
+            network_checksums: Vec::new(),
             inputs: set.set.input_spec().clone(),
             mountings: mountings.iter().map(frame_to_column_major).collect(),
             mounting_spread: MountingSpread {
@@ -480,17 +486,22 @@ impl RobotModel {
     }
 
     /// Write the model to the folder `dir`: each network's folder, then `robot.json` (replaced
-    /// last, by temp + rename: a save stopped before it leaves the old `robot.json`, whose
-    /// networks' checksums then refuse the mix). A one-actuator model's files in `dir` itself
+    /// last, by temp + rename), which records every network's weights checksum: a save stopped
+    /// before it leaves the old `robot.json`, which then refuses the new networks on load. A one-actuator model's files in `dir` itself
     /// are removed once `robot.json` is in place (and [`TrainedModel::save`] removes a
     /// `robot.json`): a folder is one model or the other.
     pub fn save(&self, dir: impl AsRef<Path>) -> Result<(), LearnError> {
         let dir = dir.as_ref();
+        let mut metadata = self.metadata.clone();
+        metadata.network_checksums.clear();
         for (net, folder) in self.networks.iter().zip(&self.metadata.folders) {
             net.save(dir.join(folder))?;
+            metadata
+                .network_checksums
+                .push(saved_checksum(&dir.join(folder))?);
         }
         let path = dir.join(ROBOT_FILE);
-        let json = serde_json::to_string_pretty(&self.metadata).map_err(|e| {
+        let json = serde_json::to_string_pretty(&metadata).map_err(|e| {
             LearnError::ModelFile(format!("cannot serialise the robot model's metadata: {e}"))
         })?;
         let cannot = |e: std::io::Error| {
@@ -577,14 +588,61 @@ impl RobotModel {
                 path.display()
             )));
         }
-        let networks = metadata
-            .folders
-            .iter()
-            .map(|f| TrainedModel::load(dir.join(f)))
-            .collect::<Result<Vec<_>, _>>()?;
+        if !(1..=softkin::MAX_SEGMENTS).contains(&metadata.segments) {
+            return Err(bad(format!(
+                "{}: {} segments; a robot has 1 to {}",
+                path.display(),
+                metadata.segments,
+                softkin::MAX_SEGMENTS
+            )));
+        }
+        if metadata.network_checksums.len() != metadata.folders.len() {
+            return Err(bad(format!(
+                "{}: {} network checksums for {} network folders",
+                path.display(),
+                metadata.network_checksums.len(),
+                metadata.folders.len()
+            )));
+        }
+        let mut networks = Vec::with_capacity(metadata.folders.len());
+        for (f, want) in metadata.folders.iter().zip(&metadata.network_checksums) {
+            let folder = dir.join(f);
+            networks.push(TrainedModel::load(&folder)?);
+            let got = saved_checksum(&folder)?;
+            if &got != want {
+                return Err(bad(format!(
+                    "{}: its network {f} is not the one it was saved with (weights checksum \
+                     {got}, {ROBOT_FILE} records {want}): the networks and {ROBOT_FILE} come \
+                     from different trainings (an interrupted save); train again",
+                    dir.display()
+                )));
+            }
+        }
+        let mut metadata = metadata;
+        // A property of the files, as for one network: checked, then dropped.
+        metadata.network_checksums.clear();
         RobotModel::from_parts(metadata, networks)
             .map_err(|e| bad(format!("{}: {e}", dir.display())))
     }
+}
+
+/// The `weights_checksum` a saved network folder's `model.json` records.
+fn saved_checksum(folder: &Path) -> Result<String, LearnError> {
+    let path = folder.join(crate::METADATA_FILE);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| LearnError::ModelFile(format!("cannot read {}: {e}", path.display())))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| LearnError::ModelFile(format!("{} is not valid JSON: {e}", path.display())))?;
+    value
+        .get("weights_checksum")
+        .and_then(|v| v.as_str())
+        .map(String::from)
+        .ok_or_else(|| {
+            LearnError::ModelFile(format!(
+                "{} records no weights_checksum (a network of a robot model is saved with one)",
+                path.display()
+            ))
+        })
 }
 
 /// One robot sample's predicted configurations judged against its data.

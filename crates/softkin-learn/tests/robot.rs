@@ -216,6 +216,10 @@ fn robot_datasets_and_model_folders_that_do_not_fit_are_refused_by_name() {
         e.contains("\"../elsewhere\" is not a folder name inside the model folder"),
         "{e}"
     );
+    let e = refused(&good.replace("\"segments\": 3", "\"segments\": 100000000"));
+    assert!(e.contains("100000000 segments; a robot has 1 to 64"), "{e}");
+    let e = refused(&good.replacen("fnv1a64:", "fnv1a64:0", 1));
+    assert!(e.contains("is not the one it was saved with"), "{e}");
     let e = refused(&good.replace("\"segments\": 3", "\"segments\": 2"));
     assert!(
         e.contains("3 networks (3 folders) for a robot model of 2 segments"),

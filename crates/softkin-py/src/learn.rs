@@ -534,19 +534,39 @@ impl PyRobotModel {
     /// turn) and gravity `[m/s²]` when the model takes it: a `Chain` of the predicted
     /// configurations on the model's mountings, base at the identity. Inputs outside the
     /// training range are reported as a `UserWarning`.
-    #[pyo3(signature = (pressure, gravity=None))]
+    #[pyo3(signature = (pressure=None, gravity=None, *, inputs=None))]
     fn predict(
         &self,
         py: Python<'_>,
-        pressure: &Bound<'_, PyAny>,
+        pressure: Option<&Bound<'_, PyAny>>,
         gravity: Option<&Bound<'_, PyAny>>,
+        inputs: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<crate::kin::PyChain> {
         let spec = self.model.input_spec();
-        let (p, one) = rows(pressure, "pressure", spec.actuation)?;
+        let pressure_model = spec.kind == InputKind::Pressure;
+        let names = spec.names[..spec.actuation].join(", ");
+        let (actuation, what) = match (pressure.filter(|p| !p.is_none()), inputs) {
+            (Some(_), Some(_)) => return Err(error("give pressure or inputs, not both")),
+            (Some(_), None) if !pressure_model => {
+                return Err(error(format!(
+                    "this model was trained on inputs ({names}), not pressures: give inputs="
+                )))
+            }
+            (None, Some(_)) if pressure_model => {
+                return Err(error(format!(
+                    "this model was trained on chamber pressures ({names}) [Pa]: give pressure, \
+                     not inputs"
+                )))
+            }
+            (Some(p), None) => (p, "pressure"),
+            (None, Some(u)) => (u, "inputs"),
+            (None, None) => return Err(error(format!("give the actuation ({names})"))),
+        };
+        let (p, one) = rows(actuation, what, spec.actuation)?;
         if !one {
-            return Err(error(
-                "pressure must be one row (c,) here; predict each robot in turn",
-            ));
+            return Err(error(format!(
+                "{what} must be one row (c,) here; predict each robot in turn"
+            )));
         }
         let g = match gravity.filter(|g| !g.is_none()) {
             Some(g) => {

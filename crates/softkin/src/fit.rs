@@ -683,6 +683,7 @@ pub fn fit_dataset(
                     }
                     | crate::RobotFitError::Frame { .. }
                     | crate::RobotFitError::Mounting { .. }
+                    | crate::RobotFitError::Count { .. }
                     | crate::RobotFitError::Empty => e.to_string(),
                     crate::RobotFitError::Fit { .. } => format!("{model} fit failed: {e}"),
                 })

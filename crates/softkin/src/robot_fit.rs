@@ -72,6 +72,14 @@ pub enum RobotFitError {
         /// What is missing and what would do.
         message: String,
     },
+    /// Configurations given for another number of segments than the sample has.
+    #[error("{configurations} configurations for a robot sample of {segments} segments")]
+    Count {
+        /// Configurations given.
+        configurations: usize,
+        /// The sample's segments.
+        segments: usize,
+    },
     /// A segment's base section does not meet the previous segment's end: the mounting between
     /// them is not a rotation about the axis and an axial offset.
     #[error(
@@ -479,8 +487,8 @@ pub struct ChainedEvaluation {
 /// `options.frame_steps`) on the measured mountings, as [`fit_chain`] judges fits.
 ///
 /// # Errors
-/// A configuration count other than the segment count ([`RobotFitError::Frame`] naming the
-/// last segment), or what [`fit_chain`] reports for the data.
+/// Options out of range, a configuration count other than the segment count
+/// ([`RobotFitError::Count`]), or what [`fit_chain`] reports for the data.
 pub fn judge_chain(
     sample: &Sample,
     configs: &[Configuration],
@@ -490,17 +498,16 @@ pub fn judge_chain(
         .filter_map(|k| sample.segment_sample(k))
         .collect();
     let bases: Vec<Option<Frame>> = sample.segments.iter().map(|s| s.base_frame).collect();
-    let measured = measure(&segments, &bases)?;
-    if configs.len() != measured.len() {
-        return Err(RobotFitError::Frame {
-            segment: measured.len().min(configs.len()),
-            message: format!(
-                "{} configurations for a robot sample of {} segments",
-                configs.len(),
-                measured.len()
-            ),
+    options
+        .check()
+        .map_err(|source| RobotFitError::Fit { segment: 0, source })?;
+    if configs.len() != sample.segments.len() {
+        return Err(RobotFitError::Count {
+            configurations: configs.len(),
+            segments: sample.segments.len(),
         });
     }
+    let measured = measure(&segments, &bases)?;
     let tips: Vec<Frame> = configs
         .iter()
         .map(|c| c.frames(&[1.0], options.frame_steps)[0])

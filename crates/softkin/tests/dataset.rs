@@ -609,6 +609,12 @@ fn csv_faults_name_the_file_and_line() {
             "points.csv has no points for this sample",
         ),
         (
+            "farpath",
+            "farpath,1,0,0,0",
+            "farpath,5000,0,0,0,0",
+            "is \"5000\"; it must be a path number 0, 1, 2, … (fewer than 1000)",
+        ),
+        (
             "path",
             "path,1,0,0,0",
             "path,7x,0,0,0,0",
@@ -663,7 +669,11 @@ fn csv_faults_name_the_file_and_line() {
     assert_eq!(indices, (1..=faults.len()).collect::<Vec<_>>());
     // Points rows for a line number check: the `path` fault is on its own line.
     let path_line = points.lines().position(|l| l.starts_with("path,")).unwrap() + 1;
-    let r = &loaded.rejected[3];
+    let r = loaded
+        .rejected
+        .iter()
+        .find(|r| r.id.as_deref() == Some("path"))
+        .unwrap();
     assert!(
         r.reason
             .starts_with(&format!("points.csv line {path_line}: ")),

@@ -403,9 +403,16 @@ class RobotModel:
     @property
     def mountings(self) -> Array:
         """The mean measured mounting of each joint ``(S − 1, 4, 4)``."""
-    def predict(self, pressure: ArrayLike, gravity: Optional[ArrayLike] = None) -> Chain:
-        """The predicted robot for every chamber's pressure [Pa] ``(c,)``: a ``Chain`` of the
-        predicted configurations on the model's mountings, base at the identity."""
+    def predict(
+        self,
+        pressure: Optional[ArrayLike] = None,
+        gravity: Optional[ArrayLike] = None,
+        *,
+        inputs: Optional[ArrayLike] = None,
+    ) -> Chain:
+        """The predicted robot for every chamber's pressure [Pa] ``(c,)`` (or ``inputs=`` for
+        a model of other actuation): a ``Chain`` of the predicted configurations on the model's
+        mountings, base at the identity."""
 
 class Model:
     """A model trained by ``softkin train``."""

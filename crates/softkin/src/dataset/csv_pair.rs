@@ -12,6 +12,10 @@ use super::{check_geometry, Dataset, DatasetError, LoadedDataset, RejectedSample
 use super::{MAX_COORDINATE, MAX_INDEX};
 use crate::{Point3, Vector3};
 
+/// The most surface paths a sample may number (a path number makes every lower path exist, as
+/// missing markers: one stray number must not make a million).
+const MAX_PATHS: usize = 1000;
+
 /// Reads the pair as it streams in (see [`Dataset::from_csv_str`] and
 /// [`Dataset::from_csv_readers`]). The CSV reader drops a leading byte-order mark (spreadsheet
 /// exports write one); it is not part of the first header name.
@@ -345,9 +349,9 @@ fn read_points(input: impl Read, table: &mut SampleTable) -> Result<bool, Datase
         if p.error.is_none() {
             let seg = segment.map(|c| rec.get(c).unwrap_or(""));
             match p.add_point(seg, &cells, line, table.typical_points) {
-                // Later paths get room for as many points as the longest so far (bounded, so
-                // that one far index does not reserve room in every path).
-                Ok(n) => table.typical_points = table.typical_points.max(n.min(100_000)),
+                // Later paths get room for as many points as the longest so far (bounded: one
+                // far index must not reserve room in every later path; longer paths grow).
+                Ok(n) => table.typical_points = table.typical_points.max(n.min(1024)),
                 Err(e) => p.error = Some(e),
             }
         }
@@ -409,9 +413,9 @@ impl Pending {
         let path = match cells[1] {
             "backbone" => None,
             s => match s.parse::<usize>() {
-                Ok(k) if k <= MAX_INDEX => Some(k),
+                Ok(k) if k < MAX_PATHS => Some(k),
                 _ => return Err(format!(
-                    "points.csv line {line}: path is {s:?}; it must be a path number 0, 1, 2, … (at most {MAX_INDEX}) or \"backbone\""
+                    "points.csv line {line}: path is {s:?}; it must be a path number 0, 1, 2, … (fewer than {MAX_PATHS}) or \"backbone\""
                 )),
             },
         };
