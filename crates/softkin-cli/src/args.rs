@@ -570,6 +570,11 @@ pub struct TrainArgs {
     /// inputs). Ignored for one actuator.
     #[arg(long, value_enum, default_value = "one")]
     pub networks: NetworksChoice,
+    /// For backbone-only robot data: the robot the data were measured on (TOML; `--robot`
+    /// alone: the built-in arm), whose mountings stand in for the base frames the data cannot
+    /// give, as for `fit --robot`.
+    #[arg(long, num_args = 0..=1, default_missing_value = BUILT_IN_ROBOT)]
+    pub robot: Option<PathBuf>,
 }
 
 /// How a robot's segments are learned.
@@ -683,4 +688,9 @@ pub struct EvaluateArgs {
     /// reported); without it the exit status is then 2, as for `fit`.
     #[arg(long)]
     pub allow_rejected: bool,
+    /// For a robot model on backbone-only robot data: the robot the data were measured on
+    /// (TOML; `--robot` alone: the built-in arm), whose mountings stand in for the base frames
+    /// the data cannot give, as for `fit --robot`.
+    #[arg(long, num_args = 0..=1, default_missing_value = BUILT_IN_ROBOT)]
+    pub robot: Option<PathBuf>,
 }

@@ -178,7 +178,11 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
 /// Base frames from the robot's mountings for the backbone-only segments of every robot
 /// sample ([`softkin::apply_mountings`]); a sample that does not fit the robot (another
 /// segment count, no segments) is moved to the rejected ones, naming the robot file.
-fn take_mountings(loaded: &mut softkin::LoadedDataset, robot: &softkin_sim::Robot, path: &Path) {
+pub(crate) fn take_mountings(
+    loaded: &mut softkin::LoadedDataset,
+    robot: &softkin_sim::Robot,
+    path: &Path,
+) {
     let mountings: Vec<softkin::Frame> =
         robot.segments.iter().map(|s| s.mounting.frame()).collect();
     let indices = loaded.file_indices();

@@ -216,9 +216,26 @@ pub fn train_robot_model(
     Ok(trained)
 }
 
+/// Read a dataset; with `robot`, the robot file's mountings stand in for base frames the data
+/// cannot give (backbone-only segments), as `fit --robot` does.
+fn read_with_robot(dataset: &Path, robot: Option<&Path>) -> Result<softkin::LoadedDataset> {
+    let mut loaded = read_dataset(dataset)?;
+    if let Some(path) = robot {
+        let r = crate::simulate::robot_of(path)?;
+        crate::fit::take_mountings(&mut loaded, &r, path);
+    }
+    Ok(loaded)
+}
+
 pub fn train(a: &TrainArgs) -> Result<ExitCode> {
-    let loaded = read_dataset(&a.dataset)?;
+    let loaded = read_with_robot(&a.dataset, a.robot.as_deref())?;
     let robot = loaded.dataset.samples.iter().any(|s| s.is_robot());
+    if a.robot.is_some() && !robot {
+        bail!(
+            "--robot is for robot datasets; {} holds one actuator's samples",
+            a.dataset.display()
+        );
+    }
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");
     }
@@ -550,7 +567,7 @@ fn evaluate_robot(a: &EvaluateArgs) -> Result<ExitCode> {
         check_not_an_input(out, &robot_model_files(&a.model), Some(&a.dataset))?;
     }
     let model = load_robot_model(&a.model, a.representation)?;
-    let loaded = read_dataset(&a.dataset)?;
+    let loaded = read_with_robot(&a.dataset, a.robot.as_deref())?;
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");
     }
@@ -748,6 +765,12 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
     }
     if let Some(out) = &a.output {
         check_not_an_input(out, &model_files(&a.model), Some(&a.dataset))?;
+    }
+    if a.robot.is_some() {
+        bail!(
+            "--robot is for robot models; {} is one actuator's model",
+            a.model.display()
+        );
     }
     let model = load(&a.model, a.representation)?;
     let loaded = read_dataset(&a.dataset)?;

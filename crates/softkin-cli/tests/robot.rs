@@ -593,3 +593,99 @@ fn a_robot_is_learned_predicted_rebuilt_by_fk_and_evaluated_chained() {
         "{err}"
     );
 }
+
+#[test]
+fn backbone_only_robot_data_is_learned_with_the_robot_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let arm = arm();
+    let arm = arm.to_str().unwrap();
+    let o = softkin(
+        &[
+            "simulate",
+            "--robot",
+            arm,
+            "--cases",
+            "14",
+            "--gravity",
+            "0,0,9.81",
+            "--points",
+            "12",
+            "-o",
+            "arm.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let mut data = read(d, "arm.json");
+    for s in data["samples"].as_array_mut().unwrap() {
+        for seg in s["segments"].as_array_mut().unwrap() {
+            seg.as_object_mut().unwrap().remove("paths");
+        }
+    }
+    std::fs::write(d.join("bb.json"), data.to_string()).unwrap();
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--dataset",
+            "bb.json",
+            "--representation",
+            "pcc",
+            "--epochs",
+            "10",
+            "-o",
+            "m",
+        ];
+        args.extend_from_slice(extra);
+        softkin(&args, d)
+    };
+    // Without the robot file no segment above the first has a base frame: nothing to learn.
+    let o = train(&[]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("segment 1"), "{err}");
+    let o = train(&["--robot", arm]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("pcc robot model: 3 segments"), "{out}");
+    let o = softkin(
+        &[
+            "evaluate",
+            "--model",
+            "m",
+            "--dataset",
+            "bb.json",
+            "--robot",
+            arm,
+        ],
+        d,
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("on 14 test samples"), "{out}");
+    // --robot on one actuator's data says so.
+    let o = softkin(
+        &[
+            "simulate", "--cases", "12", "--points", "10", "-o", "one.json",
+        ],
+        d,
+    );
+    assert!(o.status.success());
+    let o = softkin(
+        &[
+            "train",
+            "--dataset",
+            "one.json",
+            "--representation",
+            "pcc",
+            "--robot",
+            arm,
+            "-o",
+            "m1",
+        ],
+        d,
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--robot is for robot datasets"), "{err}");
+}
