@@ -35,6 +35,21 @@ fn at_file_position(r: &RejectedSample, positions: Option<&[usize]>) -> Rejected
     r
 }
 
+/// Say on stderr which samples training leaves out — each once, not once per representation
+/// (`printed` keeps what was said).
+fn say_left_out(
+    rejected: &[RejectedSample],
+    positions: Option<&[usize]>,
+    printed: &mut HashSet<String>,
+) {
+    for r in rejected {
+        let line = at_file_position(r, positions).to_string();
+        if printed.insert(line.clone()) {
+            eprintln!("left out of training: {line}");
+        }
+    }
+}
+
 /// Refuse a training set too small for a model, and warn when it has fewer than 10 rows per
 /// network input: a network fitted to a handful of shapes answers far outside them without a
 /// word.
@@ -86,13 +101,7 @@ pub fn train_model(
     params.check()?;
     let set = TrainingSet::from_dataset(dataset, model, &FitOptions::default())
         .context("cannot build the training set")?;
-    for r in set.rejected() {
-        // A sample no representation can use is said once, not once per representation.
-        let line = at_file_position(r, positions).to_string();
-        if printed.insert(line.clone()) {
-            eprintln!("left out of training: {line}");
-        }
-    }
+    say_left_out(set.rejected(), positions, printed);
     let left_out = set.rejected().len();
     check_training_size(&set)?;
     let bar = ProgressBar::new(params.epochs as u64).with_style(
@@ -153,12 +162,7 @@ pub fn train_robot_model(
     }
     let set = RobotTrainingSet::from_dataset(dataset, model, &FitOptions::default())
         .context("cannot build the training set")?;
-    for r in set.rejected() {
-        let line = at_file_position(r, positions).to_string();
-        if printed.insert(line.clone()) {
-            eprintln!("left out of training: {line}");
-        }
-    }
+    say_left_out(set.rejected(), positions, printed);
     check_training_size(set.training_set())?;
     let count = match networks {
         Networks::One => 1,

@@ -15,8 +15,8 @@
 
 use crate::encoding::{decode, encode, encoded_len, output_names};
 use crate::{
-    fit_with, input_spec, EpochReport, EvaluationSummary, InputSpec, LearnError, SampleEvaluation,
-    TrainParams, TrainedModel, TrainingSet,
+    fit_with, input_spec, EpochReport, EvaluationSummary, InputSpec, LearnError, Predictor,
+    SampleEvaluation, TrainParams, TrainedModel, TrainingSet,
 };
 use softkin::files::AtomicFile;
 use softkin::{
@@ -447,11 +447,25 @@ impl RobotModel {
 
     /// Every segment's predicted parameters for `inputs`.
     pub fn predict_params(&self, inputs: &[f64]) -> Result<Vec<Params>, LearnError> {
+        self.predict_params_with(&mut self.predictors(), inputs)
+    }
+
+    /// One [`Predictor`] per network, for [`RobotModel::predict_params_with`] over many inputs.
+    pub fn predictors(&self) -> Vec<Predictor> {
+        self.networks.iter().map(TrainedModel::predictor).collect()
+    }
+
+    /// [`RobotModel::predict_params`] with the networks' `predictors` kept across calls.
+    pub fn predict_params_with(
+        &self,
+        predictors: &mut [Predictor],
+        inputs: &[f64],
+    ) -> Result<Vec<Params>, LearnError> {
         let rep = self.metadata.representation;
         let n = encoded_len(rep);
         let mut y = Vec::with_capacity(self.metadata.segments * n);
-        for net in &self.networks {
-            y.extend(net.predict_raw(inputs)?);
+        for p in predictors.iter_mut() {
+            y.extend_from_slice(p.predict_raw(inputs)?);
         }
         y.chunks(n).map(|c| decode(rep, c)).collect()
     }
@@ -702,6 +716,7 @@ pub fn evaluate_robot_model(
 ) -> Result<RobotEvaluation, LearnError> {
     let spec = model.input_spec();
     let segments = model.metadata.segments;
+    let mut predictors = model.predictors();
     let mut samples = Vec::new();
     let mut rejected = Vec::new();
     for (index, sample) in dataset.samples.iter().enumerate() {
@@ -718,18 +733,20 @@ pub fn evaluate_robot_model(
             continue;
         }
         let inputs = spec.sample_inputs(sample)?;
-        let predicted = model.predict_params(&inputs).and_then(|p| {
-            let c = p
-                .iter()
-                .map(|x| {
-                    x.configuration().ok_or_else(|| LearnError::Decode {
-                        model: model.metadata.representation,
-                        reason: "the parameters make no curve".into(),
+        let predicted = model
+            .predict_params_with(&mut predictors, &inputs)
+            .and_then(|p| {
+                let c = p
+                    .iter()
+                    .map(|x| {
+                        x.configuration().ok_or_else(|| LearnError::Decode {
+                            model: model.metadata.representation,
+                            reason: "the parameters make no curve".into(),
+                        })
                     })
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok((p, c))
-        });
+                    .collect::<Result<Vec<_>, _>>()?;
+                Ok((p, c))
+            });
         let (params, configs) = match predicted {
             Ok(x) => x,
             Err(e) => {

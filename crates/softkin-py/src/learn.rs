@@ -66,6 +66,37 @@ fn rows(obj: &Bound<'_, PyAny>, what: &str, width: usize) -> PyResult<(Vec<Vec<f
     ))
 }
 
+/// The actuation argument a model takes — `pressure` for a pressure model, `inputs=` for one of
+/// other actuation — and its name, or why the call gave the wrong one.
+fn actuation_of<'a, 'py>(
+    spec: &softkin_learn::InputSpec,
+    pressure: Option<&'a Bound<'py, PyAny>>,
+    inputs: Option<&'a Bound<'py, PyAny>>,
+) -> PyResult<(&'a Bound<'py, PyAny>, &'static str)> {
+    let pressure_model = spec.kind == InputKind::Pressure;
+    let names = spec.names[..spec.actuation].join(", ");
+    match (pressure.filter(|p| !p.is_none()), inputs) {
+        (Some(_), Some(_)) => Err(error("give pressure or inputs, not both")),
+        (Some(_), None) if !pressure_model => Err(error(format!(
+            "this model was trained on inputs ({names}), not pressures: give inputs="
+        ))),
+        (None, Some(_)) if pressure_model => Err(error(format!(
+            "this model was trained on chamber pressures ({names}) [Pa]: give pressure, not \
+             inputs"
+        ))),
+        (Some(p), None) => Ok((p, "pressure")),
+        (None, Some(u)) => Ok((u, "inputs")),
+        (None, None) => Err(error(format!(
+            "give the {} ({names})",
+            if pressure_model {
+                "pressure [Pa]"
+            } else {
+                "inputs"
+            }
+        ))),
+    }
+}
+
 fn warn(py: Python<'_>, message: String) -> PyResult<()> {
     let warnings = py.import("warnings")?;
     let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
@@ -152,34 +183,7 @@ impl PyModel {
         points: usize,
     ) -> PyResult<PyPrediction> {
         let spec = self.model.input_spec().clone();
-        let pressure_model = spec.kind == InputKind::Pressure;
-        let names = spec.names[..spec.actuation].join(", ");
-        let (actuation, what) = match (pressure.filter(|p| !p.is_none()), inputs) {
-            (Some(_), Some(_)) => return Err(error("give pressure or inputs, not both")),
-            (Some(_), None) if !pressure_model => {
-                return Err(error(format!(
-                    "this model was trained on inputs ({names}), not pressures: give inputs="
-                )))
-            }
-            (None, Some(_)) if pressure_model => {
-                return Err(error(format!(
-                    "this model was trained on chamber pressures ({names}) [Pa]: give pressure, \
-                     not inputs"
-                )))
-            }
-            (Some(p), None) => (p, "pressure"),
-            (None, Some(u)) => (u, "inputs"),
-            (None, None) => {
-                return Err(error(format!(
-                    "give the {} ({names})",
-                    if pressure_model {
-                        "pressure [Pa]"
-                    } else {
-                        "inputs"
-                    }
-                )))
-            }
-        };
+        let (actuation, what) = actuation_of(&spec, pressure, inputs)?;
         let (rows_in, one) = rows(actuation, what, spec.actuation)?;
         let gravity_rows: Option<Vec<Vec<f64>>> = match gravity.filter(|g| !g.is_none()) {
             None => None,
@@ -543,25 +547,7 @@ impl PyRobotModel {
         inputs: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<crate::kin::PyChain> {
         let spec = self.model.input_spec();
-        let pressure_model = spec.kind == InputKind::Pressure;
-        let names = spec.names[..spec.actuation].join(", ");
-        let (actuation, what) = match (pressure.filter(|p| !p.is_none()), inputs) {
-            (Some(_), Some(_)) => return Err(error("give pressure or inputs, not both")),
-            (Some(_), None) if !pressure_model => {
-                return Err(error(format!(
-                    "this model was trained on inputs ({names}), not pressures: give inputs="
-                )))
-            }
-            (None, Some(_)) if pressure_model => {
-                return Err(error(format!(
-                    "this model was trained on chamber pressures ({names}) [Pa]: give pressure, \
-                     not inputs"
-                )))
-            }
-            (Some(p), None) => (p, "pressure"),
-            (None, Some(u)) => (u, "inputs"),
-            (None, None) => return Err(error(format!("give the actuation ({names})"))),
-        };
+        let (actuation, what) = actuation_of(spec, pressure, inputs)?;
         let (p, one) = rows(actuation, what, spec.actuation)?;
         if !one {
             return Err(error(format!(
