@@ -341,6 +341,23 @@ fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions
         options.step.max_increment = 0.05;
         options.step.min_increment = 1e-4;
     }
+    if let Some(m) = a.max_increment {
+        if !(m > 0.0 && m <= 1.0) {
+            bail!("--max-increment: {m} is not a fraction of the step's load in (0, 1]");
+        }
+        options.step.max_increment = m;
+        options.step.min_increment = options.step.min_increment.min(m);
+    }
+    if let Some(m) = a.min_increment {
+        if !(m > 0.0 && m <= options.step.max_increment) {
+            bail!(
+                "--min-increment: {m} is not a fraction of the step's load in (0, {}] (the \
+                 largest increment, --max-increment)",
+                options.step.max_increment
+            );
+        }
+        options.step.min_increment = m;
+    }
     let run = RunOptions {
         jobs: a.jobs,
         threads: threads_per_job(a.jobs),

@@ -1321,6 +1321,8 @@ fn fea_campaign_end_to_end_on_a_coarse_mesh() {
         "0.010",
         "--points",
         "20",
+        "--max-increment",
+        "0.2",
         "--campaign",
         "c",
     ];
@@ -1331,6 +1333,20 @@ fn fea_campaign_end_to_end_on_a_coarse_mesh() {
         "{:?}",
         text(&o)
     );
+    // --max-increment reaches both static steps (gravity, then the pressure ramp) as their
+    // first and largest increment.
+    let deck = std::fs::read_to_string(dir.path().join("c/case-0001/job.inp")).unwrap();
+    let lines: Vec<&str> = deck.lines().collect();
+    let increments: Vec<&str> = lines
+        .windows(2)
+        .filter(|w| w[0].starts_with("*STATIC"))
+        .map(|w| w[1])
+        .collect();
+    assert_eq!(increments.len(), 2, "{increments:?}");
+    for line in increments {
+        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
+        assert_eq!(v, [0.2, 1.0, 1e-3, 0.2], "{line}");
+    }
     // Rerunning resumes: nothing is recomputed.
     let o = softkin(&args, dir.path());
     assert!(

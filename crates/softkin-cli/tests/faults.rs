@@ -776,6 +776,25 @@ fn faults(d: &Path) -> Vec<Fault> {
             fea(&["--pressure", "1kPa,0,0", "--shard", "3/2"]),
         ),
         ("find-limit without a direction", fea(&["--find-limit"])),
+        (
+            "max increment 0",
+            fea(&["--pressure", "1kPa,0,0", "--max-increment", "0"]),
+        ),
+        (
+            "max increment 2",
+            fea(&["--pressure", "1kPa,0,0", "--max-increment", "2"]),
+        ),
+        (
+            "min increment above the max",
+            fea(&[
+                "--pressure",
+                "1kPa,0,0",
+                "--max-increment",
+                "0.02",
+                "--min-increment",
+                "0.05",
+            ]),
+        ),
         ("no campaign folder", vec!["fea", "--pressure", "1kPa,0,0"]),
     ] {
         add("fea", what.to_string(), &args, "out-campaign");
