@@ -126,6 +126,9 @@ fn soft(c: &mut Criterion) {
     g.bench_function("200-lhs-290mbar-gravity/sequential", |b| {
         b.iter(|| solve_all(&sim, &cases))
     });
+    g.bench_function("200-lhs-290mbar-gravity/sweep", |b| {
+        b.iter(|| sweep_all(&sim, &cases))
+    });
     g.finish();
 }
 
@@ -147,7 +150,24 @@ fn slender(c: &mut Criterion) {
     g.bench_function("50-lhs-250mbar-gravity/sequential", |b| {
         b.iter(|| solve_all(&sim, &cases))
     });
+    // The same range as `softkin simulate` solves it (`Simulator::solve_sweep`: warm starts
+    // from neighbours), on one thread: the time per solve is the figure over 400.
+    let cases: Vec<LoadCase> = latin_hypercube(400, &[(0.0, 250.0 * MBAR); 3], 1)
+        .into_iter()
+        .map(|p| LoadCase::pressures(p).with_gravity([0.0, -9.81, 0.0]))
+        .collect();
+    g.bench_function("400-lhs-250mbar-gravity/sweep", |b| {
+        b.iter(|| sweep_all(&sim, &cases))
+    });
     g.finish();
+}
+
+/// [`Simulator::solve_sweep`] on one thread; the worst residual.
+fn sweep_all(sim: &Simulator, cases: &[LoadCase]) -> f64 {
+    sim.solve_sweep(black_box(cases), false)
+        .into_iter()
+        .map(|r| r.expect("converges").residual)
+        .fold(0.0, f64::max)
 }
 
 /// The built-in three-segment arm hanging from its base (as `softkin demo` sweeps it): 10

@@ -111,6 +111,17 @@
 //! the last two. A start whose residual is beyond 6 (dimensionless) is not iterated from at all
 //! (such starts stalled every time), except on steps below 1/64 of the load. On the slender soft
 //! design under gravity this takes ~16 iterations where fixed 1, 4 and 16 steps took ~50.
+//!
+//! ## Sweeps
+//!
+//! [`Simulator::solve_sweep`] (what [`Simulator::simulate`], and so `softkin simulate` and the
+//! demo, use) orders the cases along a path through load space and starts each case from its
+//! predecessor's solution: the base moment extrapolated with a secant estimate of its
+//! sensitivity to the loads, and the predecessor's shooting Jacobian, updated by Broyden's
+//! method so that an iteration costs one integration instead of a Jacobian pass (~2
+//! integrations) plus the trial steps. On the slender soft design under gravity (400 cases over
+//! [0, 250 mbar]³) a case takes ~6 integrations and 0.4 Jacobians on average (the runs' cold
+//! first cases included), against ~16 Jacobians and their trial integrations cold.
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
@@ -320,8 +331,10 @@ pub struct SolveOptions {
     /// Number of surface paths, ≥ 3, equally spaced starting at 180° (path 0 on −x). Default 3.
     pub paths: usize,
     /// Total RK4 steps over the length, shared among the sections in proportion to their length
-    /// (at least one each), ≥ 1. Default 100 (for the default design the tip moves by ~1e-11 m
-    /// against 1 000 steps).
+    /// (at least one each), ≥ 1. Default 50: against 1 000 steps the tip moves by ~1e-10 m on
+    /// the default design and at most 2e-8 m (1.4e-7 of the length) on the slender soft design
+    /// over its working range with gravity (RK4's 4th order: 100 steps cut that 16-fold, at
+    /// twice the cost of every integration).
     pub steps: usize,
     /// Largest accepted dimensionless tip residual (see [`Solution::residual`]), > 0. Default 1e-10.
     pub tolerance: f64,
@@ -351,7 +364,7 @@ impl Default for SolveOptions {
         SolveOptions {
             points: 50,
             paths: 3,
-            steps: 100,
+            steps: 50,
             tolerance: 1e-10,
             max_iterations: 50,
             jacobian: ShootingJacobian::Variational,
@@ -417,7 +430,9 @@ pub struct Solution {
     /// Dimensionless tip residual: ‖(n(L) − F_tip)·L²/EI, (m(L) − M_tip)·L/EI‖₂ with EI the
     /// smallest principal bending stiffness along the actuator.
     pub residual: f64,
-    /// Levenberg–Marquardt iterations (Jacobian evaluations); 0 if the initial guess was exact.
+    /// Levenberg–Marquardt iterations (Jacobian evaluations); 0 if the initial guess was exact
+    /// (or, in a [`Simulator::solve_sweep`], if Broyden's updates of a neighbour's Jacobian
+    /// sufficed).
     pub iterations: usize,
     /// The smallest and the largest axial fibre strain `[min, max]` over the output points,
     /// ε ± r·|(u₁, u₂)| at the outer radius r: inside [`crate::FIBRE_STRAIN_RANGE`] the section
@@ -855,6 +870,202 @@ impl Simulator {
         self.solve_from(case, Some(m))
     }
 
+    /// Solve every case, in the order given, and return their results in that order — as
+    /// [`Simulator::solve`] would, to its tolerance, but faster for a sweep of many nearby cases:
+    /// the cases are ordered along a path through load space (a Morton curve over the
+    /// normalised pressures, gravity and tip loads, then nearest neighbours within each run),
+    /// cut into runs (an eighth of the sweep, 32 to 512 cases), and each case of a run is started from the previous
+    /// one's solution with that solution's shooting Jacobian, updated by Broyden's method
+    /// (one integration per iteration; the Jacobian is recomputed only where the update stops
+    /// helping). A case whose warm start fails is solved as [`Simulator::solve`] does. Runs are
+    /// solved in parallel (rayon) when `parallel`; the runs, and so the results, do not depend
+    /// on the number of threads. A solution agrees with [`Simulator::solve`]'s to the
+    /// tolerance (tips within ~1e-11 m on the soft designs), not bit for bit.
+    pub fn solve_sweep(
+        &self,
+        cases: &[LoadCase],
+        parallel: bool,
+    ) -> Vec<Result<Solution, SimError>> {
+        self.solve_sweep_with(cases, parallel, &|| {})
+    }
+
+    /// [`Simulator::solve_sweep`], calling `done` once per finished case (from any thread).
+    pub(crate) fn solve_sweep_with(
+        &self,
+        cases: &[LoadCase],
+        parallel: bool,
+        done: &(dyn Fn() + Sync),
+    ) -> Vec<Result<Solution, SimError>> {
+        use rayon::prelude::*;
+        let (order, unit) = sweep_order(cases);
+        let runs: Vec<&[usize]> = order.chunks(sweep_run(cases.len())).collect();
+        let solve_run = |run: &&[usize]| -> Vec<(usize, Result<Solution, SimError>)> {
+            let mut state: Option<RunState> = None;
+            run.iter()
+                .enumerate()
+                .map(|(pos, &i)| {
+                    let q = &unit[i];
+                    // The last case of a run starts nothing: no Jacobian for it.
+                    let last = pos + 1 == run.len();
+                    let result = match &state {
+                        Some(st) => {
+                            let mut start = st.warm;
+                            for (k, s) in st.sensitivity.iter().enumerate() {
+                                start.x += s * (q[k] - st.q[k]);
+                            }
+                            self.solve_warm(&cases[i], &start, &st.warm.x, last)
+                        }
+                        None => self.solve_cold_with_jacobian(&cases[i], last),
+                    };
+                    done();
+                    match result {
+                        Ok((sol, w)) => {
+                            state = Some(match state.take() {
+                                None => RunState {
+                                    warm: w,
+                                    q: q.clone(),
+                                    sensitivity: vec![Vector6::zeros(); q.len()],
+                                },
+                                Some(mut st) => {
+                                    let dq: Vec<f64> =
+                                        q.iter().zip(&st.q).map(|(a, b)| a - b).collect();
+                                    let dd: f64 = dq.iter().map(|v| v * v).sum();
+                                    if dd > 0.0 {
+                                        let mut miss = w.x - st.warm.x;
+                                        for (s, d) in st.sensitivity.iter().zip(&dq) {
+                                            miss -= s * *d;
+                                        }
+                                        for (s, d) in st.sensitivity.iter_mut().zip(&dq) {
+                                            *s += miss * (*d / dd);
+                                        }
+                                    }
+                                    st.warm = w;
+                                    st.q = q.clone();
+                                    st
+                                }
+                            });
+                            (i, Ok(sol))
+                        }
+                        Err(e) => (i, Err(e)),
+                    }
+                })
+                .collect()
+        };
+        let solved: Vec<Vec<(usize, Result<Solution, SimError>)>> = if parallel {
+            runs.par_iter().map(solve_run).collect()
+        } else {
+            runs.iter().map(solve_run).collect()
+        };
+        let mut out: Vec<Option<Result<Solution, SimError>>> =
+            (0..cases.len()).map(|_| None).collect();
+        for (i, r) in solved.into_iter().flatten() {
+            out[i] = Some(r);
+        }
+        out.into_iter()
+            .map(|r| r.expect("every case is in one run"))
+            .collect()
+    }
+
+    /// [`Simulator::solve`] and the warm start its solution gives (the shooting Jacobian there).
+    /// Without `jacobian` (nothing will start from it) the Jacobian is left zero.
+    fn solve_cold_with_jacobian(
+        &self,
+        case: &LoadCase,
+        jacobian: bool,
+    ) -> Result<(Solution, WarmStart), SimError> {
+        let sol = self.solve(case)?;
+        let w = self.warm_start(case, &sol, jacobian);
+        Ok((sol, w))
+    }
+
+    /// The warm start a solution of `case` gives: its unknowns and, with `jacobian`, the
+    /// shooting Jacobian there (else zero).
+    fn warm_start(&self, case: &LoadCase, sol: &Solution, jacobian: bool) -> WarmStart {
+        let x = self.scaled_base_wrench(sol);
+        let j = if jacobian {
+            let hint = Hint::new(None);
+            self.variational_jacobian(&x, &self.loads(case, &hint))
+        } else {
+            Matrix6::zeros()
+        };
+        WarmStart { x, j }
+    }
+
+    /// The scaled unknowns of a solution's base wrench.
+    fn scaled_base_wrench(&self, sol: &Solution) -> Vector6<f64> {
+        let (fs, ms) = (self.scale_force(), self.scale_moment());
+        let mut x = Vector6::zeros();
+        for i in 0..3 {
+            x[i] = sol.base_force[i] / fs;
+            x[3 + i] = sol.base_moment[i] / ms;
+        }
+        x
+    }
+
+    /// Broyden's method from `warm` (a base moment predicted from nearby cases' solutions — the
+    /// force part is the dead loads' exact balance, as always — and a nearby solution's
+    /// Jacobian); when the warm start does not converge within [`WARM_SHOTS`] integrations,
+    /// the case is solved as [`Simulator::solve_near`] does from `near`, the nearby solution's
+    /// unknowns (with `last`, no Jacobian is computed for the warm start it returns).
+    fn solve_warm(
+        &self,
+        case: &LoadCase,
+        warm: &WarmStart,
+        near: &Vector6<f64>,
+        last: bool,
+    ) -> Result<(Solution, WarmStart), SimError> {
+        case.check(self.design.chambers.len())?;
+        let hint = Hint::new(None);
+        let loads = self.loads(case, &hint);
+        let mut x = self.initial_guess(&loads);
+        x.fixed_rows_mut::<3>(3)
+            .copy_from(&warm.x.fixed_rows::<3>(3));
+        let mut r = self.residual(&x, &loads);
+        let mut norm = r.norm();
+        let mut j = warm.j;
+        let mut jacobians = 0;
+        let mut fresh = false;
+        for _ in 0..WARM_SHOTS {
+            if !norm.is_finite() {
+                break;
+            }
+            if norm <= self.opts.tolerance {
+                let sol = self.sample(&x, &loads, norm, jacobians);
+                return Ok((sol, WarmStart { x, j }));
+            }
+            let Some(dx) = j.lu().solve(&(-r)) else {
+                break;
+            };
+            let xn = x + dx;
+            let rn = self.residual(&xn, &loads);
+            let nn = rn.norm();
+            if nn.is_finite() && nn < WARM_DECREASE * norm {
+                // Broyden's ("good") update: the secant condition J dx = Δr.
+                let dd = dx.norm_squared();
+                if dd > 0.0 {
+                    j += ((rn - r) - j * dx) * dx.transpose() / dd;
+                }
+                x = xn;
+                r = rn;
+                norm = nn;
+                fresh = false;
+            } else if !fresh {
+                // The secant model no longer predicts: a true Jacobian here, then retry.
+                j = self.variational_jacobian(&x, &loads);
+                jacobians += 1;
+                fresh = true;
+                if !j.iter().all(|v| v.is_finite()) {
+                    break;
+                }
+            } else {
+                break;
+            }
+        }
+        let sol = self.solve_from(case, Some(near.fixed_rows::<3>(3).into_owned()))?;
+        let w = self.warm_start(case, &sol, !last);
+        Ok((sol, w))
+    }
+
     /// [`Simulator::solve`], the direct attempt starting from the scaled base moment `moment`
     /// when given.
     fn solve_from(
@@ -1145,6 +1356,127 @@ impl Simulator {
         sol.tip_frame[15] = 1.0;
         sol
     }
+}
+
+/// A solved case's scaled base wrench and the shooting Jacobian there: the start of a nearby
+/// case in [`Simulator::solve_sweep`].
+#[derive(Debug, Clone, Copy)]
+struct WarmStart {
+    x: Vector6<f64>,
+    j: Matrix6<f64>,
+}
+
+/// The warm start of a run of [`Simulator::solve_sweep`]: the last solution's [`WarmStart`], its
+/// load coordinates (normalised as in [`sweep_order`]) and a secant estimate of the unknowns'
+/// sensitivity to them (rank-one updates from case to case, as Broyden's method does for the
+/// Jacobian), from which the next case's start is extrapolated.
+struct RunState {
+    warm: WarmStart,
+    q: Vec<f64>,
+    sensitivity: Vec<Vector6<f64>>,
+}
+
+/// Cases per run of [`Simulator::solve_sweep`] for `n` cases: each run starts cold and goes on
+/// warm, so runs are long (an eighth of the sweep, for parallelism) but at least 32 and at most
+/// 512 cases. It depends on `n` alone, never on the number of threads.
+fn sweep_run(n: usize) -> usize {
+    n.div_ceil(8).clamp(32, 512)
+}
+
+/// Integrations a warm start may take (Broyden steps and retries) before the case is solved
+/// the usual way.
+const WARM_SHOTS: usize = 16;
+
+/// A Broyden step is accepted when it shrinks the residual norm below this fraction of it.
+const WARM_DECREASE: f64 = 0.9;
+
+/// The order in which [`Simulator::solve_sweep`] visits `cases`: along a Morton (Z-order) curve
+/// over their load coordinates (pressures, gravity, tip force and moment), each normalised to
+/// its range over the cases, then, within each run of [`sweep_run`] cases, by nearest neighbour
+/// from the run's first case (so consecutive cases are close); and the normalised coordinates.
+fn sweep_order(cases: &[LoadCase]) -> (Vec<usize>, Vec<Vec<f64>>) {
+    let coords: Vec<Vec<f64>> = cases
+        .iter()
+        .map(|c| {
+            c.pressure
+                .iter()
+                .chain(&c.gravity)
+                .chain(&c.tip_force)
+                .chain(&c.tip_moment)
+                .copied()
+                .collect()
+        })
+        .collect();
+    let dims = coords.iter().map(Vec::len).max().unwrap_or(0);
+    let mut lo = vec![f64::INFINITY; dims];
+    let mut hi = vec![f64::NEG_INFINITY; dims];
+    for c in &coords {
+        for (k, &v) in c.iter().enumerate() {
+            if v.is_finite() {
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+            }
+        }
+    }
+    // Normalised coordinates in [0, 1] (a constant coordinate is 0; non-finite ones too: such
+    // a case is refused by its solve anyway).
+    let unit: Vec<Vec<f64>> = coords
+        .iter()
+        .map(|c| {
+            (0..dims)
+                .map(|k| {
+                    let v = c.get(k).copied().unwrap_or(0.0);
+                    let w = hi[k] - lo[k];
+                    if v.is_finite() && w > 0.0 {
+                        ((v - lo[k]) / w).clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let varying: Vec<usize> = (0..dims).filter(|&k| hi[k] > lo[k]).collect();
+    let bits = if varying.is_empty() {
+        0
+    } else {
+        (63 / varying.len()).min(16)
+    };
+    let morton = |u: &[f64]| -> u64 {
+        let q: Vec<u64> = varying
+            .iter()
+            .map(|&k| (u[k] * ((1u64 << bits) - 1) as f64).round() as u64)
+            .collect();
+        let mut code = 0u64;
+        for b in (0..bits).rev() {
+            for &v in &q {
+                code = (code << 1) | ((v >> b) & 1);
+            }
+        }
+        code
+    };
+    let mut order: Vec<usize> = (0..cases.len()).collect();
+    order.sort_by_key(|&i| (morton(&unit[i]), i));
+    let dist = |a: usize, b: usize| -> f64 {
+        unit[a]
+            .iter()
+            .zip(&unit[b])
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum()
+    };
+    for run in order.chunks_mut(sweep_run(cases.len())) {
+        for k in 1..run.len() {
+            let last = run[k - 1];
+            let mut best = k;
+            for m in k + 1..run.len() {
+                if dist(last, run[m]) < dist(last, run[best]) {
+                    best = m;
+                }
+            }
+            run.swap(k, best);
+        }
+    }
+    (order, unit)
 }
 
 /// Rotation matrix of the (not necessarily unit) quaternion y[3..7] = (w, x, y, z).

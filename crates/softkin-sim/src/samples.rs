@@ -82,9 +82,7 @@ pub struct Simulated {
 }
 
 /// One case solved into its sample, its `[min, max]` fibre strain and the strain range check.
-type SolveOne<'a> = dyn Fn(&str, &LoadCase) -> Result<(Sample, [f64; 2], Result<(), SimError>), SimError>
-    + Sync
-    + 'a;
+type SolveOne<'a> = dyn Fn(&str, &LoadCase) -> Solved + Sync + 'a;
 
 /// Solves every case with `solve` (in parallel when there is more than one) into samples, each
 /// with its solution's fibre strain range `[min, max]` and its check against
@@ -96,21 +94,38 @@ fn solve_all(
     allow_beyond_range: bool,
     done: &(dyn Fn() + Sync),
 ) -> Simulated {
-    type One = Result<(Sample, Option<[f64; 2]>), FailedCase>;
     let one = |(id, case): &(String, LoadCase)| -> One {
         let result = solve(id, case);
         done();
-        match result {
-            Ok((sample, _, Ok(()))) => Ok((sample, None)),
-            Ok((sample, strain, Err(_))) if allow_beyond_range => Ok((sample, Some(strain))),
-            Ok((_, _, Err(e))) | Err(e) => Err(failed_case(id.clone(), case, &e)),
-        }
+        judge(id, case, result, allow_beyond_range)
     };
     let results: Vec<One> = if cases.len() == 1 {
         cases.iter().map(one).collect()
     } else {
         cases.par_iter().map(one).collect()
     };
+    gather(results)
+}
+
+/// One case's outcome: its sample (with its strain range when kept beyond the strain range), or
+/// its failure.
+type One = Result<(Sample, Option<[f64; 2]>), FailedCase>;
+
+/// A solved case before it is judged: its sample, its fibre strain range and whether that lies
+/// within [`crate::FIBRE_STRAIN_RANGE`]; or why it was not solved.
+type Solved = Result<(Sample, [f64; 2], Result<(), SimError>), SimError>;
+
+/// The outcome of a case solved into `result` (see [`solve_all`]).
+fn judge(id: &str, case: &LoadCase, result: Solved, allow_beyond_range: bool) -> One {
+    match result {
+        Ok((sample, _, Ok(()))) => Ok((sample, None)),
+        Ok((sample, strain, Err(_))) if allow_beyond_range => Ok((sample, Some(strain))),
+        Ok((_, _, Err(e))) | Err(e) => Err(failed_case(id, case, &e)),
+    }
+}
+
+/// The samples and failures of `results`, in their order.
+fn gather(results: Vec<One>) -> Simulated {
     let mut out = Simulated {
         samples: Vec::with_capacity(results.len()),
         ..Simulated::default()
@@ -242,9 +257,10 @@ pub fn failed_case(id: impl Into<String>, case: &LoadCase, error: &SimError) -> 
 
 impl Simulator {
     /// Solves every `(id, case)` and returns the samples of the solved cases and the failures,
-    /// each in the order of `cases`. Cases are solved in parallel (rayon's pool) when there is
-    /// more than one: a single case runs on the calling thread, since starting a pool costs more
-    /// than a solve. `done` is called once per finished case, from any thread (a progress bar's
+    /// each in the order of `cases`, by [`Simulator::solve_sweep`]: nearby cases start from
+    /// each other's solutions, and runs of cases are solved in parallel (rayon's pool) when
+    /// there is more than one case (a single case runs on the calling thread, since starting a
+    /// pool costs more than a solve). `done` is called once per finished case, from any thread (a progress bar's
     /// tick; `&|| {}` for none). A solution whose fibres strain beyond
     /// [`crate::FIBRE_STRAIN_RANGE`] is refused: listed as failed with
     /// [`SimError::BeyondStrainRange`]'s reason ([`Simulator::simulate_with`] can keep it).
@@ -265,15 +281,20 @@ impl Simulator {
         allow_beyond_range: bool,
         done: &(dyn Fn() + Sync),
     ) -> Simulated {
-        solve_all(
-            cases,
-            &|id, case| {
-                let sol = self.solve(case)?;
-                let check = sol.within_strain_range();
-                Ok((sol.to_sample(id, case), sol.fibre_strain, check))
-            },
-            allow_beyond_range,
-            done,
+        let loads: Vec<LoadCase> = cases.iter().map(|(_, c)| c.clone()).collect();
+        let solved = self.solve_sweep_with(&loads, cases.len() > 1, done);
+        gather(
+            cases
+                .iter()
+                .zip(solved)
+                .map(|((id, case), sol)| {
+                    let result = sol.map(|sol| {
+                        let check = sol.within_strain_range();
+                        (sol.to_sample(id.as_str(), case), sol.fibre_strain, check)
+                    });
+                    judge(id, case, result, allow_beyond_range)
+                })
+                .collect(),
         )
     }
 }

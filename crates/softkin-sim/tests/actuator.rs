@@ -254,8 +254,44 @@ fn default_step_count_is_accurate() {
         .map(|k| (fine.tip_position()[k] - coarse.tip_position()[k]).powi(2))
         .sum::<f64>()
         .sqrt();
-    println!("default 100 steps vs 1000 steps: tip differs by {d:.2e} m");
-    assert!(d < 1e-7, "{d}");
+    println!("default 50 steps vs 1000 steps: tip differs by {d:.2e} m");
+    assert!(d < 1e-8, "{d}");
+    // The slender soft design at the corners of its working range, hanging sideways: the
+    // largest rotations and fibre strains the simulator is used for.
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../designs/soft-slender.toml"
+    ))
+    .unwrap();
+    let design = softkin_sim::Design::from_toml_str(&text).unwrap();
+    let at = |steps| {
+        Simulator::new(
+            &design,
+            &SolveOptions {
+                steps,
+                ..SolveOptions::default()
+            },
+        )
+        .unwrap()
+    };
+    let (default, fine) = (at(SolveOptions::default().steps), at(1000));
+    let mut worst: f64 = 0.0;
+    for p in [
+        [250.0, 0.0, 0.0],
+        [250.0, 250.0, 0.0],
+        [0.0, 0.0, 250.0],
+        [250.0; 3],
+    ] {
+        let case = LoadCase::pressures(p.iter().map(|p| p * MBAR).collect())
+            .with_gravity([0.0, -9.81, 0.0]);
+        let (a, b) = (
+            default.solve(&case).unwrap().tip_position(),
+            fine.solve(&case).unwrap().tip_position(),
+        );
+        worst = worst.max((0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max));
+    }
+    println!("slender design: tip within {worst:.2e} m of 1000 steps");
+    assert!(worst < 1e-6 * design.length, "{worst}");
 }
 
 #[test]
@@ -421,6 +457,66 @@ fn solving_near_a_solution_gives_the_same_solution_in_fewer_iterations() {
     broken.base_moment = [f64::NAN; 3];
     let fallback = sim.solve_near(&case, &broken).unwrap();
     assert_eq!(fallback.tip_position(), cold.tip_position());
+}
+
+#[test]
+fn a_sweep_solves_every_case_as_a_cold_solve_does_in_a_fraction_of_the_iterations() {
+    // The slender soft design under gravity, over its working range: every cold solve needs the
+    // load continuation (~16 iterations); in a sweep most cases start from a neighbour.
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../designs/soft-slender.toml"
+    ))
+    .unwrap();
+    let design = softkin_sim::Design::from_toml_str(&text).unwrap();
+    let sim = Simulator::new(&design, &SolveOptions::default()).unwrap();
+    let mut cases: Vec<LoadCase> = softkin_sim::latin_hypercube(80, &[(0.0, 25e3); 3], 7)
+        .into_iter()
+        .map(|p| LoadCase::pressures(p).with_gravity([0.0, -9.81, 0.0]))
+        .collect();
+    // A bad case in the middle is refused on its own; the others are not disturbed.
+    cases.insert(40, LoadCase::pressures(vec![f64::NAN, 0.0, 0.0]));
+    let swept = sim.solve_sweep(&cases, true);
+    assert_eq!(swept.len(), cases.len());
+    let (mut cold_iterations, mut warm_iterations) = (0, 0);
+    for (i, (case, result)) in cases.iter().zip(&swept).enumerate() {
+        if i == 40 {
+            let e = result.as_ref().unwrap_err();
+            assert!(matches!(e, SimError::BadLoad { .. }), "{e}");
+            continue;
+        }
+        let warm = result.as_ref().unwrap_or_else(|e| panic!("case {i}: {e}"));
+        let cold = sim.solve(case).unwrap();
+        assert!(warm.residual <= 1e-10, "case {i}: {}", warm.residual);
+        // The same equilibrium (both meet the tolerance) and the same outputs around it.
+        let (a, b) = (warm.tip_position(), cold.tip_position());
+        let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+        assert!(d < 1e-9, "case {i}: tips {d} m apart");
+        assert_eq!(warm.backbone.len(), cold.backbone.len());
+        cold_iterations += cold.iterations;
+        warm_iterations += warm.iterations;
+    }
+    println!("Jacobians: cold solves {cold_iterations}, sweep {warm_iterations}");
+    assert!(
+        warm_iterations * 4 < cold_iterations,
+        "sweep {warm_iterations} vs cold {cold_iterations} Jacobians"
+    );
+    // Runs do not depend on the threads: sequential and parallel sweeps agree to the bit.
+    let sequential = sim.solve_sweep(&cases, false);
+    for (i, (a, b)) in swept.iter().zip(&sequential).enumerate() {
+        match (a, b) {
+            (Ok(a), Ok(b)) => assert_eq!(a.backbone, b.backbone, "case {i}"),
+            (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
+            _ => panic!("case {i}: one sweep solved it, the other did not"),
+        }
+    }
+    // A sweep of one case is that case's solve.
+    let one = sim.solve_sweep(&cases[..1], false);
+    assert_eq!(
+        one[0].as_ref().unwrap().backbone,
+        sim.solve(&cases[0]).unwrap().backbone
+    );
+    assert!(sim.solve_sweep(&[], true).is_empty());
 }
 
 #[test]
