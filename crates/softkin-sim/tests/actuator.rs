@@ -258,12 +258,7 @@ fn default_step_count_is_accurate() {
     assert!(d < 1e-8, "{d}");
     // The slender soft design at the corners of its working range, hanging sideways: the
     // largest rotations and fibre strains the simulator is used for.
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../designs/soft-slender.toml"
-    ))
-    .unwrap();
-    let design = softkin_sim::Design::from_toml_str(&text).unwrap();
+    let design = slender_design();
     let at = |steps| {
         Simulator::new(
             &design,
@@ -403,17 +398,26 @@ fn random_load_cases_converge_to_the_tolerance() {
     }
 }
 
-#[test]
-fn solving_near_a_solution_gives_the_same_solution_in_fewer_iterations() {
-    // The slender soft design, bent some 50° (the default design's solves take 2 iterations
-    // from any start).
+/// designs/soft-slender.toml.
+fn slender_design() -> softkin_sim::Design {
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../designs/soft-slender.toml"
     ))
     .unwrap();
-    let design = softkin_sim::Design::from_toml_str(&text).unwrap();
-    let sim = Simulator::new(&design, &SolveOptions::default()).unwrap();
+    softkin_sim::Design::from_toml_str(&text).unwrap()
+}
+
+/// The built-in simulator of designs/soft-slender.toml, default options.
+fn slender_simulator() -> Simulator {
+    Simulator::new(&slender_design(), &SolveOptions::default()).unwrap()
+}
+
+#[test]
+fn solving_near_a_solution_gives_the_same_solution_in_fewer_iterations() {
+    // The slender soft design, bent some 50° (the default design's solves take 2 iterations
+    // from any start).
+    let sim = slender_simulator();
     let case = LoadCase::pressures(vec![20e3, 8e3, 0.0]).with_gravity([0.0, -9.81, 0.0]);
     let cold = sim.solve(&case).unwrap();
     // A nearby case (a robot's next sweep: loads a little turned and changed).
@@ -463,13 +467,7 @@ fn solving_near_a_solution_gives_the_same_solution_in_fewer_iterations() {
 fn a_sweep_solves_every_case_as_a_cold_solve_does_in_a_fraction_of_the_iterations() {
     // The slender soft design under gravity, over its working range: every cold solve needs the
     // load continuation (~16 iterations); in a sweep most cases start from a neighbour.
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../designs/soft-slender.toml"
-    ))
-    .unwrap();
-    let design = softkin_sim::Design::from_toml_str(&text).unwrap();
-    let sim = Simulator::new(&design, &SolveOptions::default()).unwrap();
+    let sim = slender_simulator();
     let mut cases: Vec<LoadCase> = softkin_sim::latin_hypercube(80, &[(0.0, 25e3); 3], 7)
         .into_iter()
         .map(|p| LoadCase::pressures(p).with_gravity([0.0, -9.81, 0.0]))
