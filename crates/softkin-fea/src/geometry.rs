@@ -885,7 +885,8 @@ fn write_bore_section(
 
 /// Extrude the section through the three stages (solid base, chambered part, cap) in layers of
 /// `axial_size` `[m]`; returns the volumes of the body, the skin and the cap (gmsh
-/// expressions `exK[i]`).
+/// expressions `exK[i]`). The skin ring is skin in the chambered part only; in the base it is
+/// body material.
 fn write_extrusions(
     g: &mut String,
     design: &Design,
@@ -921,7 +922,10 @@ fn write_extrusions(
             match (stage, s.region) {
                 (Stage::Cap, _) => groups[2].push(vol),
                 (Stage::Chambered, Region::Chamber) => {}
-                (_, Region::Skin) => groups[1].push(vol),
+                // The hoop skin covers the chambered part only: over the solid base it has no
+                // wall to hold, and its St Venant-Kirchhoff law, compressed at the base's edge
+                // under the body's weight, stalled the solve (designs/soft-small.toml).
+                (Stage::Chambered, Region::Skin) => groups[1].push(vol),
                 (_, _) => groups[0].push(vol),
             }
             offset += 2 + s.curves;

@@ -329,9 +329,11 @@ fn hoop_reinforcement_stops_ballooning_not_bending() {
         results.push((strain, bend));
     }
     let ((s_r, b_r), (s_p, b_p)) = (results[0], results[1]);
-    assert!(s_r < 0.005, "reinforced hoop strain {s_r}");
+    // Measured (ccx 2.20): 0.59 % reinforced (0.46 % while the skin also covered the solid
+    // base), 17.7 % plain.
+    assert!(s_r < 0.0075, "reinforced hoop strain {s_r}");
     assert!(
-        s_r < s_p / 3.0,
+        s_r < s_p / 10.0,
         "the skin stops the ballooning: {s_r} vs {s_p}"
     );
     assert!(b_r > 0.0 && b_p > 0.0, "both bend away from chamber 0");
@@ -695,6 +697,33 @@ fn circular_bores_mesh_with_their_walls_on_the_bores() {
                 skins > 0,
                 skin,
                 "{kind}, skin {skin}: {skins} skin elements"
+            );
+            // The skin covers the chambered part only; the base's outer ring is body.
+            let (zb, zc) = d.chambered_range();
+            let r_skin = d.outer_radius_base - 0.001;
+            let mut base_ring = 0;
+            for (e, part) in mesh.parts.iter().enumerate() {
+                let nodes = &mesh.connectivity[e];
+                let c = nodes.iter().fold([0.0; 3], |mut a, &k| {
+                    for (ai, xi) in a.iter_mut().zip(mesh.coordinates[k]) {
+                        *ai += xi / nodes.len() as f64;
+                    }
+                    a
+                });
+                if *part == softkin_fea::Part::Skin {
+                    assert!(
+                        c[2] > zb && c[2] < zc,
+                        "{kind}: skin element {e} at z = {} outside [{zb}, {zc}]",
+                        c[2]
+                    );
+                } else if skin && c[2] < zb && c[0].hypot(c[1]) > r_skin {
+                    assert_eq!(*part, softkin_fea::Part::Body, "{kind}: element {e}");
+                    base_ring += 1;
+                }
+            }
+            assert!(
+                !skin || base_ring > 0,
+                "{kind}: no body element in the base's skin ring"
             );
         }
         let (zb, zc) = d.chambered_range();

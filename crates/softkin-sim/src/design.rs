@@ -32,7 +32,7 @@
 //! # center_radius = 0.009 # m, distance of the bore's centre from the axis, > radius
 //! # radius = 0.006        # m, > 0; center_radius + radius < the actuator's outer radius
 //!
-//! [reinforcement]         # optional: a hoop-stiff outer skin of the base and chambered part
+//! [reinforcement]         # optional: a hoop-stiff outer skin of the chambered part
 //! thickness = 0.001       # m, > 0, outside the chambers                            (required)
 //! hoop_modulus = 2.0e7    # Pa, around the circumference, >= the body's E          (required)
 //!
