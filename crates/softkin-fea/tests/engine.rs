@@ -462,16 +462,16 @@ fn extruded_geometry_is_a_polar_grid_in_three_stages() {
         .find(|l| l.starts_with("Physical Volume(\"CAP\")"))
         .unwrap();
     let count = |l: &str| l.matches("ex").count();
-    assert_eq!(
-        count(skin),
-        2 * 12,
-        "the skin ring in the base and chambered stages"
+    assert_eq!(count(skin), 12, "the skin ring in the chambered stage only");
+    assert!(
+        skin.split(',').all(|v| v.contains("ex1[")),
+        "the skin is the chambered stage's (ex1): {skin}"
     );
     assert_eq!(count(cap), 37, "the whole section in the cap stage");
     assert_eq!(
         count(body),
-        (37 - 12) + (37 - 12 - 6),
-        "base: all but the skin; chambered: all but the skin and the cavities"
+        37 + (37 - 12 - 6),
+        "base: the whole section (its skin ring too); chambered: all but the skin and the cavities"
     );
 }
 
