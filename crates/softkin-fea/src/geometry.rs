@@ -924,7 +924,7 @@ fn write_extrusions(
                 (Stage::Chambered, Region::Chamber) => {}
                 // The hoop skin covers the chambered part only: over the solid base it has no
                 // wall to hold, and its St Venant-Kirchhoff law, compressed at the base's edge
-                // under the body's weight, stalled the solve (designs/soft-small.toml).
+                // under the body's weight, stalled the solve (designs/bending-actuator.toml).
                 (Stage::Chambered, Region::Skin) => groups[1].push(vol),
                 (_, _) => groups[0].push(vol),
             }

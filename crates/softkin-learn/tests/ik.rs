@@ -11,8 +11,9 @@ use softkin_sim::{default_design, latin_hypercube, LoadCase, Simulator, SolveOpt
 use std::sync::OnceLock;
 
 const GRAVITY: [f64; 3] = [0.0, -9.81, 0.0];
-/// Pressures up to 1 bar: the built-in actuator bends only ~5° at 250 mbar.
-const P_MAX: f64 = 100_000.0;
+/// The built-in actuator's working range: each chamber in [0, 220 mbar] (a single chamber bends it
+/// ~97° at 220 mbar without gravity; under gravity −y it hangs ~80° from the vertical).
+const P_MAX: f64 = 22_000.0;
 
 fn simulator() -> Simulator {
     Simulator::new(&default_design(), &SolveOptions::default()).unwrap()

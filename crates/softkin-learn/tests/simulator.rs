@@ -8,8 +8,9 @@ use softkin_learn::{
 use softkin_sim::{default_design, latin_hypercube, LoadCase, Simulator, SolveOptions};
 
 const GRAVITY: [f64; 3] = [0.0, -9.81, 0.0];
-/// Pressures up to 1 bar: the built-in (linear-material) actuator bends only ~5° at 250 mbar.
-const P_MAX: f64 = 100_000.0;
+/// The built-in actuator's working range: each chamber in [0, 220 mbar] (a single chamber bends it
+/// ~97° at 220 mbar without gravity; under gravity −y it hangs ~80° from the vertical).
+const P_MAX: f64 = 22_000.0;
 
 fn sample(id: String, pressure: Vec<f64>, gravity: [f64; 3], sim: &Simulator) -> Sample {
     let case = LoadCase::pressures(pressure.clone()).with_gravity(gravity);
@@ -30,7 +31,7 @@ fn sample(id: String, pressure: Vec<f64>, gravity: [f64; 3], sim: &Simulator) ->
     }
 }
 
-/// A Latin-hypercube sweep over the three chamber pressures in [0, 1 bar] with gravity −y.
+/// A Latin-hypercube sweep over the three chamber pressures in [0, 220 mbar] with gravity −y.
 fn sweep(n: usize, seed: u64) -> Dataset {
     let sim = Simulator::new(&default_design(), &SolveOptions::default()).unwrap();
     let samples = latin_hypercube(n, &[(0.0, P_MAX); 3], seed)

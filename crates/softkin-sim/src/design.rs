@@ -86,19 +86,38 @@ use toml::{Table, Value};
 /// The default design file, `designs/bending-actuator.toml`, as text.
 pub const DEFAULT_DESIGN_TOML: &str = include_str!("../../../designs/bending-actuator.toml");
 
-/// The default actuator: `designs/bending-actuator.toml` (three Ecoflex 00-50 chambers between 5 and
-/// 9.5 mm radius, 66° wide, outer radius 17.5 mm, length 100 mm, 10 mm solid base, 10 mm Dragon Skin
-/// cap).
+/// The default actuator: `designs/bending-actuator.toml`, a small soft one (three cylindrical
+/// bores of 0.9 mm radius at 1.775 mm from the axis in an Ecoflex 00-50 body of outer radius
+/// 3.125 mm with a hoop-stiff skin over the chambered part, length 97 mm, 6 mm solid base, 10 mm
+/// Dragon Skin cap).
 ///
 /// ```
 /// let d = softkin_sim::default_design();
 /// assert_eq!(d.chambers.len(), 3);
-/// assert!((d.length - 0.100).abs() < 1e-12);
+/// assert!((d.length - 0.097).abs() < 1e-12);
 /// ```
 pub fn default_design() -> Design {
     // The file is part of the crate and checked by the test suite; failing here is a build defect.
     Design::from_toml_str(DEFAULT_DESIGN_TOML)
         .expect("designs/bending-actuator.toml is a valid design (checked by the tests)")
+}
+
+/// The thick-walled actuator, `designs/thick-walls.toml`, as text: the default until 2026-12-22
+/// and the segment of the built-in robot ([`crate::default_robot`]).
+pub const THICK_WALLS_TOML: &str = include_str!("../../../designs/thick-walls.toml");
+
+/// The thick-walled actuator (`designs/thick-walls.toml`: three Ecoflex 00-50 annular-sector
+/// chambers between 5 and 9.5 mm radius, 66° wide, outer radius 17.5 mm, length 100 mm, 10 mm
+/// solid base, 10 mm Dragon Skin cap): nearly rigid under pressure (3.5° at 230 mbar), strong
+/// enough to carry further segments.
+///
+/// ```
+/// let d = softkin_sim::thick_walls_design();
+/// assert!((d.length - 0.100).abs() < 1e-12);
+/// ```
+pub fn thick_walls_design() -> Design {
+    Design::from_toml_str(THICK_WALLS_TOML)
+        .expect("designs/thick-walls.toml is a valid design (checked by the tests)")
 }
 
 /// Why a design file was rejected. Every variant names the offending key (e.g.

@@ -51,9 +51,9 @@ pub use calibrate::{
     calibrate, tip_errors, CalibrateError, CalibrateOptions, CalibrationFit, Reference, TipError,
 };
 pub use design::{
-    default_design, Calibration, CalibrationProvenance, Chamber, ChamberShape, Design, DesignError,
-    Material, MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind, SectionProperties,
-    WorkingRange, DEFAULT_DESIGN_TOML,
+    default_design, thick_walls_design, Calibration, CalibrationProvenance, Chamber, ChamberShape,
+    Design, DesignError, Material, MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind,
+    SectionProperties, WorkingRange, DEFAULT_DESIGN_TOML, THICK_WALLS_TOML,
 };
 pub use robot::{
     default_robot, Robot, RobotError, RobotSegment, RobotSimulator, RobotSolution,

@@ -116,7 +116,7 @@ pub const DEFAULT_ROBOT_TOML: &str = include_str!("../../../designs/robots/three
 pub fn default_robot() -> Robot {
     // Both files are part of the crate and checked by the test suite: failing is a build defect.
     Robot::from_toml_str(DEFAULT_ROBOT_TOML, |name| match name {
-        "../bending-actuator.toml" => Ok(crate::DEFAULT_DESIGN_TOML.to_owned()),
+        "../thick-walls.toml" => Ok(crate::THICK_WALLS_TOML.to_owned()),
         other => Err(format!(
             "the built-in robot names {other:?}, not the built-in design"
         )),
@@ -551,14 +551,13 @@ fn to_robot_frame(mut sol: Solution, tip: &Frame, base: &Frame) -> Solution {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::DEFAULT_DESIGN_TOML;
+    use crate::THICK_WALLS_TOML;
 
+    /// The design files these tests name: all the thick-walled actuator (the built-in robot's).
     fn files(name: &str) -> Result<String, String> {
         match name {
-            "bending-actuator.toml" | "../bending-actuator.toml" => {
-                Ok(DEFAULT_DESIGN_TOML.to_owned())
-            }
-            "mm.toml" => Ok(DEFAULT_DESIGN_TOML.replace("length = 0.100", "length = 100.0")),
+            "bending-actuator.toml" | "../thick-walls.toml" => Ok(THICK_WALLS_TOML.to_owned()),
+            "mm.toml" => Ok(THICK_WALLS_TOML.replace("length = 0.100", "length = 100.0")),
             other => Err(format!("no such file: {other}")),
         }
     }
@@ -580,7 +579,7 @@ mounting = { twist_deg = 60.0, offset = 0.01, mass = 0.004 }
         let robot = Robot::from_toml_str(THREE, files).unwrap();
         assert_eq!(robot.name, "arm");
         assert_eq!(robot.segments.len(), 3);
-        let design = crate::default_design();
+        let design = crate::thick_walls_design();
         assert!(robot.segments.iter().all(|s| s.design == design));
         assert_eq!(robot.segments[0].mounting, Mounting::default());
         assert_eq!(robot.segments[0].connector_mass, 0.0);
@@ -602,7 +601,7 @@ mounting = { twist_deg = 60.0, offset = 0.01, mass = 0.004 }
         // The default design file's text as a [segments.design] table.
         let mut inline = String::from("[[segments]]\ndesign = \"bending-actuator.toml\"\n");
         inline.push_str("[[segments]]\nmounting = { twist_deg = 90.0 }\n");
-        let body: String = DEFAULT_DESIGN_TOML
+        let body: String = THICK_WALLS_TOML
             .lines()
             .map(|l| {
                 let l = l.trim_start();

@@ -1771,7 +1771,7 @@ impl LeastSquaresProblem<f64, U6, U6> for Shooting<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::design::default_design;
+    use crate::design::thick_walls_design as default_design;
 
     /// The variational Jacobian against central differences of the same residual, away from
     /// the solution (a wrench that does not balance the loads) and at it.

@@ -1,19 +1,22 @@
-//! The default actuator under chamber pressure and gravity.
+//! The thick-walled actuator (`designs/thick-walls.toml`, the default until 2026-12-22: closed
+//! forms hold for its small bends) under chamber pressure and gravity; the soft default where it
+//! differs (step count).
 
 #![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 use softkin_sim::{
-    default_design, path_angle, LoadCase, SectionKind, SimError, Simulator, SolveOptions,
+    default_design, path_angle, thick_walls_design, LoadCase, SectionKind, SimError, Simulator,
+    SolveOptions,
 };
 
 const MBAR: f64 = 100.0;
 
 fn sim() -> Simulator {
-    Simulator::new(&default_design(), &SolveOptions::default()).unwrap()
+    Simulator::new(&thick_walls_design(), &SolveOptions::default()).unwrap()
 }
 
 fn kind_at(s: f64) -> SectionKind {
-    default_design().section_kind_at(s)
+    thick_walls_design().section_kind_at(s)
 }
 
 fn bend(u: &[f64; 3]) -> f64 {
@@ -110,7 +113,7 @@ fn gravity_makes_the_curvature_vary_and_pulls_the_tip_down() {
         "curvature {lo} .. {hi} should vary clearly"
     );
     // The base reaction carries the weight.
-    let w = default_design().mass() * 9.81;
+    let w = thick_walls_design().mass() * 9.81;
     assert!(
         (sol.base_force[1] + w).abs() < 1e-9 * w,
         "{:?} vs weight {w}",
@@ -139,7 +142,7 @@ fn chamber_1_gives_chamber_0_rotated_by_120_degrees() {
 #[test]
 fn paths_lie_on_the_surface_and_average_to_the_backbone() {
     let sim = Simulator::new(
-        &default_design(),
+        &thick_walls_design(),
         &SolveOptions {
             paths: 5,
             points: 21,
@@ -154,7 +157,7 @@ fn paths_lie_on_the_surface_and_average_to_the_backbone() {
         )
         .unwrap();
     assert_eq!(sol.paths.len(), 5);
-    let r = default_design().outer_radius_base;
+    let r = thick_walls_design().outer_radius_base;
     for i in 0..sol.backbone.len() {
         let mut mean = [0.0; 3];
         for path in &sol.paths {
@@ -210,7 +213,7 @@ fn bad_loads_are_refused() {
 #[test]
 fn no_convergence_is_an_error_not_a_solution() {
     let sim = Simulator::new(
-        &default_design(),
+        &thick_walls_design(),
         &SolveOptions {
             max_iterations: 1,
             tolerance: 1e-14,
@@ -240,7 +243,7 @@ fn default_step_count_is_accurate() {
     let case =
         LoadCase::pressures(vec![232.0 * MBAR, 232.0 * MBAR, 0.0]).with_gravity([0.0, -9.81, 0.0]);
     let fine = Simulator::new(
-        &default_design(),
+        &thick_walls_design(),
         &SolveOptions {
             steps: 1000,
             ..SolveOptions::default()
@@ -287,6 +290,37 @@ fn default_step_count_is_accurate() {
     }
     println!("slender design: tip within {worst:.2e} m of 1000 steps");
     assert!(worst < 1e-6 * design.length, "{worst}");
+    // The soft default at the corners of its working range (220 mbar), hanging sideways.
+    let design = default_design();
+    let at = |steps| {
+        Simulator::new(
+            &design,
+            &SolveOptions {
+                steps,
+                ..SolveOptions::default()
+            },
+        )
+        .unwrap()
+    };
+    let (default, fine) = (at(SolveOptions::default().steps), at(1000));
+    let mut worst: f64 = 0.0;
+    for p in [
+        [220.0, 0.0, 0.0],
+        [220.0, 220.0, 0.0],
+        [0.0, 0.0, 220.0],
+        [220.0; 3],
+    ] {
+        for g in [[0.0; 3], [0.0, -9.81, 0.0]] {
+            let case = LoadCase::pressures(p.iter().map(|p| p * MBAR).collect()).with_gravity(g);
+            let (a, b) = (
+                default.solve(&case).unwrap().tip_position(),
+                fine.solve(&case).unwrap().tip_position(),
+            );
+            worst = worst.max((0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max));
+        }
+    }
+    println!("default design: tip within {worst:.2e} m of 1000 steps");
+    assert!(worst < 1e-6 * design.length, "{worst}");
 }
 
 #[test]
@@ -296,7 +330,7 @@ fn rk4_order_holds_across_section_boundaries() {
         LoadCase::pressures(vec![232.0 * MBAR, 100.0 * MBAR, 0.0]).with_gravity([0.0, -9.81, 0.0]);
     let tip = |steps| {
         Simulator::new(
-            &default_design(),
+            &thick_walls_design(),
             &SolveOptions {
                 steps,
                 points: 2,
@@ -322,7 +356,7 @@ fn rk4_order_holds_across_section_boundaries() {
 
 #[test]
 fn conical_and_one_chamber_actuators_solve() {
-    let text = softkin_sim::DEFAULT_DESIGN_TOML.replacen(
+    let text = softkin_sim::THICK_WALLS_TOML.replacen(
         "outer_radius = 0.0175 ",
         "outer_radius = [0.0175, 0.0125] ",
         1,

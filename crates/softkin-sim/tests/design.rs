@@ -3,17 +3,18 @@
 #![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
 use softkin_sim::{
-    default_design, Design, DesignError, MaterialModel, SectionKind, DEFAULT_DESIGN_TOML,
+    default_design, thick_walls_design, ChamberShape, Design, DesignError, MaterialModel,
+    SectionKind, THICK_WALLS_TOML,
 };
 use std::f64::consts::PI;
 
-/// The default design's text with one line replaced (or removed when `new` is empty).
+/// The thick-walled design's text with one line replaced (or removed when `new` is empty).
 fn edit(old: &str, new: &str) -> String {
     assert!(
-        DEFAULT_DESIGN_TOML.contains(old),
-        "the default design has no `{old}`"
+        THICK_WALLS_TOML.contains(old),
+        "the thick-walled design has no `{old}`"
     );
-    DEFAULT_DESIGN_TOML.replacen(old, new, 1)
+    THICK_WALLS_TOML.replacen(old, new, 1)
 }
 
 fn err(text: &str) -> DesignError {
@@ -31,7 +32,42 @@ fn assert_key(e: &DesignError, key: &str) {
 #[test]
 fn default_design_is_the_documented_actuator() {
     let d = default_design();
-    assert_eq!(d.name, "3-chamber bending actuator");
+    assert_eq!(d.name, "small soft three-bore actuator");
+    assert_eq!(
+        (d.length, d.outer_radius_base, d.base_length, d.cap_length),
+        (0.097, 0.003125, 0.006, 0.01)
+    );
+    assert_eq!(
+        d.body.model,
+        MaterialModel::Yeoh {
+            c10: 19000.0,
+            c20: 900.0,
+            c30: 0.0
+        }
+    );
+    assert_eq!(
+        d.cap.unwrap().model,
+        MaterialModel::NeoHookean { c10: 100000.0 }
+    );
+    assert_eq!(d.chambers.len(), 3);
+    for (i, c) in d.chambers.iter().enumerate() {
+        assert!(matches!(c.shape, ChamberShape::Circular { .. }));
+        assert!((c.angle - i as f64 * 2.0 * PI / 3.0).abs() < 1e-15);
+        assert!((c.center_radius() - 0.001775).abs() < 1e-15);
+        assert!((c.bore_radius() - 0.0009).abs() < 1e-15);
+    }
+    let skin = d.reinforcement.expect("a hoop-stiff skin");
+    assert_eq!((skin.thickness, skin.hoop_modulus), (0.0001875, 2.0e7));
+    assert_eq!((d.mesh.size, d.mesh.axial_size), (0.0008, Some(0.005)));
+    assert_eq!(d.section_kind_at(0.005), SectionKind::Base);
+    assert_eq!(d.section_kind_at(0.05), SectionKind::Chambered);
+    assert_eq!(d.section_kind_at(0.09), SectionKind::Cap);
+}
+
+#[test]
+fn thick_walls_design_is_the_documented_actuator() {
+    let d = thick_walls_design();
+    assert_eq!(d.name, "thick-walled 3-chamber actuator");
     assert_eq!(
         (d.length, d.outer_radius_base, d.base_length, d.cap_length),
         (0.1, 0.0175, 0.01, 0.01)
@@ -68,7 +104,7 @@ fn default_design_is_the_documented_actuator() {
 
 #[test]
 fn toml_round_trip() {
-    let d = default_design();
+    let d = thick_walls_design();
     assert_eq!(Design::from_toml_str(&d.to_toml_string()).unwrap(), d);
     let cone = Design::from_toml_str(&edit(
         "outer_radius = 0.0175 ",
@@ -81,7 +117,7 @@ fn toml_round_trip() {
 
 #[test]
 fn annular_sector_properties_match_a_numerical_integration() {
-    let c = default_design().chambers[1];
+    let c = thick_walls_design().chambers[1];
     // Midpoint rule in polar coordinates over the sector.
     let (nr, na) = (400, 400);
     let (mut a, mut sx, mut sy, mut ixx, mut iyy, mut ixy) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
@@ -118,7 +154,7 @@ fn annular_sector_properties_match_a_numerical_integration() {
 
 #[test]
 fn one_chamber_shifts_the_neutral_axis() {
-    let text = DEFAULT_DESIGN_TOML;
+    let text = THICK_WALLS_TOML;
     let first = text.find("[[chambers]]").unwrap();
     let mesh = text.find("[mesh]").unwrap();
     let second = first + 1 + text[first + 1..].find("[[chambers]]").unwrap();
@@ -133,7 +169,7 @@ fn one_chamber_shifts_the_neutral_axis() {
         "centroid {:?}",
         p.centroid
     );
-    let sym = default_design().section_properties(0.05);
+    let sym = thick_walls_design().section_properties(0.05);
     assert!(sym.centroid[0].abs() < 1e-15 && sym.centroid[1].abs() < 1e-15);
     // Three equal, equally spaced chambers: isotropic bending, no product term.
     assert!((sym.bending_stiffness[0] / sym.bending_stiffness[1] - 1.0).abs() < 1e-12);
@@ -155,13 +191,9 @@ fn missing_key_is_named() {
     assert_key(&e, "cap.yeoh");
     assert!(matches!(e, DesignError::Missing { .. }));
     // cap_length > 0 without a [cap] table.
-    let start = DEFAULT_DESIGN_TOML.find("[cap]").unwrap();
-    let end = DEFAULT_DESIGN_TOML.find("[[chambers]]").unwrap();
-    let no_cap = format!(
-        "{}{}",
-        &DEFAULT_DESIGN_TOML[..start],
-        &DEFAULT_DESIGN_TOML[end..]
-    );
+    let start = THICK_WALLS_TOML.find("[cap]").unwrap();
+    let end = THICK_WALLS_TOML.find("[[chambers]]").unwrap();
+    let no_cap = format!("{}{}", &THICK_WALLS_TOML[..start], &THICK_WALLS_TOML[end..]);
     let e = err(&no_cap);
     assert_key(&e, "cap");
     assert!(matches!(e, DesignError::Missing { .. }));

@@ -3,7 +3,7 @@
 //! the one-actuator solution moved by its base frame.
 
 use softkin_sim::{
-    default_design, LoadCase, Robot, RobotSimulator, Simulator, SolveOptions, DEFAULT_DESIGN_TOML,
+    thick_walls_design, LoadCase, Robot, RobotSimulator, Simulator, SolveOptions, THICK_WALLS_TOML,
 };
 use std::f64::consts::PI;
 
@@ -26,7 +26,7 @@ fn opts() -> SolveOptions {
 fn robot(text: &str) -> Robot {
     Robot::from_toml_str(text, |name| match name {
         "half.toml" => Ok(rod_toml(0.5)),
-        "actuator.toml" => Ok(DEFAULT_DESIGN_TOML.to_owned()),
+        "actuator.toml" => Ok(THICK_WALLS_TOML.to_owned()),
         other => Err(format!("no file {other}")),
     })
     .unwrap()
@@ -133,12 +133,12 @@ fn a_pressurised_segment_on_a_straight_one_is_the_actuator_moved_by_its_base() {
     let p = vec![0.0, 0.0, 0.0, 20e3, 0.0, 5e3];
     let sol = chain.solve(&LoadCase::pressures(p)).unwrap();
     // Segment 0 is unloaded and stays straight; segment 1 bends as one actuator would.
-    let one = Simulator::new(&default_design(), &SolveOptions::default())
+    let one = Simulator::new(&thick_walls_design(), &SolveOptions::default())
         .unwrap()
         .solve(&LoadCase::pressures(vec![20e3, 0.0, 5e3]))
         .unwrap();
     let base = sol.base_frames[1];
-    let l = default_design().length;
+    let l = thick_walls_design().length;
     assert!(
         (base.translation.vector - softkin_sim::nalgebra::Vector3::new(0.0, 0.0, l + 0.01)).norm()
             < 1e-15

@@ -251,16 +251,17 @@ fn circular_chambers_parse_and_round_trip() {
     assert_eq!(Design::from_toml_str(&text).unwrap(), d);
     // A sector chamber writes no shape key (the hashes of existing designs do not change),
     // and `shape = "sector"` is the default spelled out.
-    let sector = Design::from_toml_str(&softkin_sim::default_design().to_toml_string()).unwrap();
+    let sector =
+        Design::from_toml_str(&softkin_sim::thick_walls_design().to_toml_string()).unwrap();
     assert!(!sector.to_toml_string().contains("shape"));
-    let spelled = softkin_sim::default_design().to_toml_string().replacen(
+    let spelled = softkin_sim::thick_walls_design().to_toml_string().replacen(
         "[[chambers]]\n",
         "[[chambers]]\nshape = \"sector\"\n",
         1,
     );
     assert_eq!(
         Design::from_toml_str(&spelled).unwrap().physics_hash(),
-        softkin_sim::default_design().physics_hash()
+        softkin_sim::thick_walls_design().physics_hash()
     );
 }
 
