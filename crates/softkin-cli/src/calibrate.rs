@@ -392,6 +392,7 @@ fn report(design: &Design, o: &Outcome, (name, hash): (&str, &str)) -> Value {
             "axial_stiffness": t.axial_stiffness,
             "chamber_force": t.chamber_force,
             "chamber_force_growth": t.chamber_force_growth,
+            "chamber_force_coupling": t.chamber_force_coupling,
         },
         "fit": { "evaluations": o.fit.iterations, "rms_scaled_residual": o.fit.rms },
         "summary": {
@@ -416,7 +417,8 @@ fn print_summary(design: &Design, o: &Outcome, report: &Value) {
     let (solves, held_out_solves) = o.solves();
     outln!(
         "calibrated {} on {} samples of {} solves ({} held out): bending_stiffness {:.4}, \
-         axial_stiffness {:.4}, chamber_force {:.4}, chamber_force_growth {:.4}",
+         axial_stiffness {:.4}, chamber_force {:.4}, chamber_force_growth {:.4}, \
+         chamber_force_coupling {:.4}",
         design.name,
         o.fit_refs.len(),
         solves,
@@ -424,7 +426,8 @@ fn print_summary(design: &Design, o: &Outcome, report: &Value) {
         t.bending_stiffness,
         t.axial_stiffness,
         t.chamber_force,
-        t.chamber_force_growth
+        t.chamber_force_growth,
+        t.chamber_force_coupling
     );
     outln!(
         "{:<26} {:>9} {:>9} {:>10} {:>10}",

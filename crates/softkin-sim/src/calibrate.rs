@@ -1,6 +1,7 @@
-//! Calibration of the rod model to FEA of the same design: the four [`Calibration`] terms
-//! (bending and axial stiffness factors of the chambered part, the chamber force and its
-//! growth with pressure) fitted by Levenberg–Marquardt to reference tip poses.
+//! Calibration of the rod model to FEA of the same design: the five [`Calibration`] terms
+//! (bending and axial stiffness factors of the chambered part, the chamber force, its growth
+//! with the chamber's pressure and the coupling that the other chambers' pressure takes off
+//! it) fitted by Levenberg–Marquardt to reference tip poses.
 //!
 //! # Objective
 //!
@@ -15,21 +16,26 @@
 //! so that a tip 1 % of the length off weighs as much as a tangent 2° off (|t_rod − t| is the
 //! angle between the unit tangents to second order) — the two acceptance figures of a calibrated
 //! design. The unknowns are ln(bending), ln(axial), ln(chamber force) (positive by
-//! construction) and the growth, clamped at 0 (a force that falls with pressure is not a
-//! ballooning chamber). The Jacobian is by forward differences; every residual evaluation solves
+//! construction), the growth and the coupling, both clamped at 0 (a force that falls with its
+//! own pressure is not a ballooning chamber, one that grows with its neighbours' has no
+//! mechanism). The Jacobian is by forward differences; every residual evaluation solves
 //! all samples (in parallel).
 //!
 //! # Identifiability
 //!
 //! Pressure alone cannot tell a stronger chamber force from a softer section: both bend the rod
 //! the same way. Gravity, which loads the section without the chambers, separates them; two
-//! pressure levels of one solve separate the force from its growth. At the optimum the scaled
+//! pressure levels of one solve separate the force from its growth; solves with one chamber and
+//! with several pressurised separate the growth from the coupling. At the optimum the scaled
 //! Jacobian's singular values are checked; a direction the samples do not determine is an error
 //! that names the terms involved, never a fit that happens to land somewhere.
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
-use nalgebra::{DMatrix, DVector, Dyn, Vector3, Vector4, U4};
+use nalgebra::{DMatrix, DVector, Dyn, SVector, Vector3, U5};
+
+/// The unknowns of the fit, in [`TERMS`] order.
+type Params = SVector<f64, 5>;
 use rayon::prelude::*;
 use thiserror::Error;
 
@@ -126,36 +132,41 @@ pub enum CalibrateError {
     },
 }
 
-/// Names of the four unknowns, in their order.
-const TERMS: [&str; 4] = [
+/// Names of the five unknowns, in their order.
+const TERMS: [&str; 5] = [
     "bending_stiffness",
     "axial_stiffness",
     "chamber_force",
     "chamber_force_growth",
+    "chamber_force_coupling",
 ];
+/// The unknowns clamped at 0 (growth and coupling): the others are logarithms.
+const CLAMPED: [usize; 2] = [3, 4];
 
 /// Residual weights: 1 % of the length for positions, 2° for tangents.
 fn scales(design: &Design) -> (f64, f64) {
     (0.01 * design.length, 2f64.to_radians())
 }
 
-fn terms_of(x: &Vector4<f64>) -> Calibration {
+fn terms_of(x: &Params) -> Calibration {
     Calibration {
         bending_stiffness: x[0].exp(),
         axial_stiffness: x[1].exp(),
         chamber_force: x[2].exp(),
         chamber_force_growth: x[3].max(0.0),
+        chamber_force_coupling: x[4].max(0.0),
         provenance: None,
     }
 }
 
-fn params_of(c: &Calibration) -> Vector4<f64> {
-    Vector4::new(
+fn params_of(c: &Calibration) -> Params {
+    Params::from([
         c.bending_stiffness.ln(),
         c.axial_stiffness.ln(),
         c.chamber_force.ln(),
         c.chamber_force_growth,
-    )
+        c.chamber_force_coupling,
+    ])
 }
 
 /// A tip position and unit tangent.
@@ -248,9 +259,9 @@ struct Problem<'a> {
     refs: &'a [Reference],
     opts: &'a SolveOptions,
     scale: (f64, f64),
-    x: Vector4<f64>,
+    x: Params,
     r: DVector<f64>,
-    best: (Vector4<f64>, f64),
+    best: (Params, f64),
     jacobians: std::cell::Cell<usize>,
     max_iterations: usize,
 }
@@ -259,7 +270,7 @@ struct Problem<'a> {
 const UNSOLVED: f64 = 1e3;
 
 impl Problem<'_> {
-    fn residual(&self, x: &Vector4<f64>) -> DVector<f64> {
+    fn residual(&self, x: &Params) -> DVector<f64> {
         let mut d = self.design.clone();
         d.calibration = Some(terms_of(x));
         let tips = match rod_tips(&d, self.refs, self.opts) {
@@ -282,12 +293,12 @@ impl Problem<'_> {
     }
 }
 
-impl LeastSquaresProblem<f64, Dyn, U4> for Problem<'_> {
+impl LeastSquaresProblem<f64, Dyn, U5> for Problem<'_> {
     type ResidualStorage = Owned<f64, Dyn>;
-    type JacobianStorage = Owned<f64, Dyn, U4>;
-    type ParameterStorage = Owned<f64, U4>;
+    type JacobianStorage = Owned<f64, Dyn, U5>;
+    type ParameterStorage = Owned<f64, U5>;
 
-    fn set_params(&mut self, x: &Vector4<f64>) {
+    fn set_params(&mut self, x: &Params) {
         self.x = *x;
         self.r = self.residual(x);
         let n = self.r.norm();
@@ -296,7 +307,7 @@ impl LeastSquaresProblem<f64, Dyn, U4> for Problem<'_> {
         }
     }
 
-    fn params(&self) -> Vector4<f64> {
+    fn params(&self) -> Params {
         self.x
     }
 
@@ -304,7 +315,7 @@ impl LeastSquaresProblem<f64, Dyn, U4> for Problem<'_> {
         Some(self.r.clone())
     }
 
-    fn jacobian(&self) -> Option<nalgebra::OMatrix<f64, Dyn, U4>> {
+    fn jacobian(&self) -> Option<nalgebra::OMatrix<f64, Dyn, U5>> {
         if self.jacobians.get() >= self.max_iterations {
             return None;
         }
@@ -314,16 +325,15 @@ impl LeastSquaresProblem<f64, Dyn, U4> for Problem<'_> {
     }
 }
 
-fn jacobian(
-    p: &Problem<'_>,
-    x: &Vector4<f64>,
-    r: &DVector<f64>,
-) -> nalgebra::OMatrix<f64, Dyn, U4> {
-    let mut j = nalgebra::OMatrix::<f64, Dyn, U4>::zeros(r.len());
-    // The growth is clamped at 0: `r` belongs to the admissible point, and so do the steps.
+fn jacobian(p: &Problem<'_>, x: &Params, r: &DVector<f64>) -> nalgebra::OMatrix<f64, Dyn, U5> {
+    let mut j = nalgebra::OMatrix::<f64, Dyn, U5>::zeros(r.len());
+    // Growth and coupling are clamped at 0: `r` belongs to the admissible point, and so do the
+    // steps.
     let mut base = *x;
-    base[3] = base[3].max(0.0);
-    for k in 0..4 {
+    for k in CLAMPED {
+        base[k] = base[k].max(0.0);
+    }
+    for k in 0..TERMS.len() {
         let h = 1e-6 * base[k].abs().max(1e-2);
         let mut xp = base;
         xp[k] += h;
@@ -333,7 +343,7 @@ fn jacobian(
     j
 }
 
-/// Fit the four calibration terms of `design`'s rod to reference samples (see the
+/// Fit the five calibration terms of `design`'s rod to reference samples (see the
 /// [module docs](self)).
 ///
 /// Errors: an invalid design or option; a sample that does not fit the design, holds a
@@ -358,7 +368,7 @@ pub fn calibrate(
     let solves: std::collections::BTreeSet<&str> = refs.iter().map(|r| r.solve.as_str()).collect();
     if refs.len() < 2 || solves.len() < 2 {
         return Err(CalibrateError::Undetermined(format!(
-            "{} samples from {} solves; four terms need samples of at least two solves, at two \
+            "{} samples from {} solves; five terms need samples of at least two solves, at two \
              or more pressure levels, some with gravity",
             refs.len(),
             solves.len()
@@ -395,18 +405,19 @@ pub fn calibrate(
     let r = problem.residual(&x);
     // Identifiability: singular values of the scaled Jacobian at the optimum.
     let j = jacobian(&problem, &x, &r);
-    let jd = DMatrix::from_iterator(j.nrows(), 4, j.iter().copied());
+    let jd = DMatrix::from_iterator(j.nrows(), TERMS.len(), j.iter().copied());
     let svd = jd.svd(false, true);
     let sv = &svd.singular_values;
     let smax = sv.max();
     if let Some(v_t) = &svd.v_t {
         for (k, &s) in sv.iter().enumerate() {
-            // The growth may sit at its bound 0 with a zero column: that is a determined value.
+            // Growth or coupling may sit at their bound 0 with a zero column: that is a
+            // determined value.
             if s <= 1e-6 * smax {
                 let row = v_t.row(k);
-                let involved: Vec<&str> = (0..4)
+                let involved: Vec<&str> = (0..TERMS.len())
                     .filter(|&i| row[i].abs() > 0.2)
-                    .filter(|&i| !(i == 3 && x[3] <= 0.0))
+                    .filter(|&i| !(CLAMPED.contains(&i) && x[i] <= 0.0))
                     .map(|i| TERMS[i])
                     .collect();
                 if !involved.is_empty() {

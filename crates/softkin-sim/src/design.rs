@@ -45,6 +45,7 @@
 //! axial_stiffness = 0.8   # factor on its E·A, > 0 (default 1)
 //! chamber_force = 1.1     # factor on the chamber force p·A, > 0 (default 1)
 //! chamber_force_growth = 2.0  # >= 0 (default 0): force x (1 + growth·|p|/E_body)
+//! chamber_force_coupling = 1.0 # >= 0 (default 0): force x (... − coupling·Σ|p_other|/E_body)
 //!
 //! [calibration.provenance]    # optional, written by softkin calibrate: what it was fitted to
 //! dataset = "fea.json"    # the dataset file, its hash, sample and solve counts, the fit's
@@ -542,8 +543,14 @@ pub struct Reinforcement {
 /// bending moments against axial strain and curvatures) becomes D·K·D with
 /// D = diag(√`axial_stiffness`, √`bending_stiffness`, √`bending_stiffness`), i.e. E·A scales by
 /// `axial_stiffness` and E·I by `bending_stiffness`; each chamber's force p·A on a cut becomes
-/// `chamber_force`·p·A·(1 + `chamber_force_growth`·|p|/E) with E the body's small-strain Young's
-/// modulus — a force that grows with pressure as ballooning chambers widen, and never falls.
+/// `chamber_force`·p·A·(1 + `chamber_force_growth`·|p|/E − `chamber_force_coupling`·Σ|p_j|/E)
+/// (floored at 0) with E the body's small-strain Young's modulus and the sum over the *other*
+/// chambers — a force that grows with the chamber's own pressure as it balloons, and grows less
+/// where its neighbours are pressurised too: a wall between two pressurised chambers is loaded
+/// from both sides and does not bulge, so a chamber's section widens mostly into unpressurised
+/// neighbours. (Measured on designs/bending-actuator.toml: without the coupling the calibrated
+/// rod bends two pressurised chambers 5–8° further than CalculiX at 220 mbar, and one chamber
+/// alone 3° less.)
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
     /// Factor on the chambered part's bending stiffness E·I, > 0.
@@ -554,6 +561,9 @@ pub struct Calibration {
     pub chamber_force: f64,
     /// Growth of the chamber force with pressure relative to the body's Young's modulus, ≥ 0.
     pub chamber_force_growth: f64,
+    /// Reduction of a chamber's force growth by the pressure in the other chambers (relative
+    /// to the body's Young's modulus), ≥ 0.
+    pub chamber_force_coupling: f64,
     /// Where the terms came from (`[calibration.provenance]`), if recorded.
     pub provenance: Option<CalibrationProvenance>,
 }
@@ -566,14 +576,25 @@ impl Calibration {
             axial_stiffness: 1.0,
             chamber_force: 1.0,
             chamber_force_growth: 0.0,
+            chamber_force_coupling: 0.0,
             provenance: None,
         }
     }
 
     /// The chamber force factor at gauge pressure `p` `[Pa]` for a body of Young's modulus `e`
-    /// `[Pa]`: `chamber_force`·(1 + `chamber_force_growth`·|p|/e).
+    /// `[Pa]` with the other chambers unpressurised: `chamber_force`·(1 +
+    /// `chamber_force_growth`·|p|/e).
     pub fn force_factor(&self, p: f64, e: f64) -> f64 {
-        self.chamber_force * (1.0 + self.chamber_force_growth * p.abs() / e)
+        self.chamber_force_factor(p, 0.0, e)
+    }
+
+    /// The chamber force factor at gauge pressure `p` `[Pa]` when the other chambers hold
+    /// `others` = Σ|p_j| `[Pa]`, for a body of Young's modulus `e` `[Pa]`:
+    /// `chamber_force`·max(0, 1 + `chamber_force_growth`·|p|/e − `chamber_force_coupling`·others/e).
+    pub fn chamber_force_factor(&self, p: f64, others: f64, e: f64) -> f64 {
+        let bracket =
+            1.0 + (self.chamber_force_growth * p.abs() - self.chamber_force_coupling * others) / e;
+        self.chamber_force * bracket.max(0.0)
     }
 
     /// The `[calibration]` table (and its `[calibration.provenance]`) as TOML text, the way
@@ -585,6 +606,11 @@ impl Calibration {
         let _ = writeln!(t, "axial_stiffness = {:?}", self.axial_stiffness);
         let _ = writeln!(t, "chamber_force = {:?}", self.chamber_force);
         let _ = writeln!(t, "chamber_force_growth = {:?}", self.chamber_force_growth);
+        let _ = writeln!(
+            t,
+            "chamber_force_coupling = {:?}",
+            self.chamber_force_coupling
+        );
         if let Some(p) = &self.provenance {
             let _ = writeln!(t, "\n[calibration.provenance]");
             let _ = writeln!(t, "dataset = {}", Value::from(p.dataset.clone()));
@@ -1353,6 +1379,19 @@ fn validate_calibration(c: &Calibration) -> Result<(), DesignError> {
             ),
         ));
     }
+    let h = finite(
+        "calibration.chamber_force_coupling",
+        c.chamber_force_coupling,
+    )?;
+    if h < 0.0 {
+        return Err(invalid(
+            "calibration.chamber_force_coupling",
+            format!(
+                "{h} would make a chamber push harder because its neighbours are pressurised; \
+                 it must be >= 0 (0: chambers independent)"
+            ),
+        ));
+    }
     Ok(())
 }
 
@@ -1549,6 +1588,7 @@ const CALIBRATION_KEYS: &[&str] = &[
     "axial_stiffness",
     "chamber_force",
     "chamber_force_growth",
+    "chamber_force_coupling",
     "provenance",
 ];
 const PROVENANCE_KEYS: &[&str] = &[
@@ -1757,6 +1797,8 @@ fn parse_calibration(t: &Table) -> Result<Calibration, DesignError> {
         axial_stiffness: factor("axial_stiffness")?,
         chamber_force: factor("chamber_force")?,
         chamber_force_growth: opt_number(t, "calibration", "chamber_force_growth")?.unwrap_or(0.0),
+        chamber_force_coupling: opt_number(t, "calibration", "chamber_force_coupling")?
+            .unwrap_or(0.0),
         provenance,
     })
 }

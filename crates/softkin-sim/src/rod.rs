@@ -61,7 +61,8 @@
 //! `softkin calibrate`) scale this law in the chambered part — E·A by `axial_stiffness`, E·I by
 //! `bending_stiffness` (the forces become D·F(D·z) of the strains z = (ε, u1, u2),
 //! D = diag(√a, √b, √b); for the linear law the matrix D·K·D) — and each chamber's force
-//! below by `chamber_force`·(1 + `chamber_force_growth`·|p|/E): what a rigid section cannot see of
+//! below by `chamber_force`·(1 + `chamber_force_growth`·|p|/E − `chamber_force_coupling`·Σ|p_j|/E)
+//! (the sum over the other chambers, floored at 0): what a rigid section cannot see of
 //! ballooning chambers, learned from FEA of the same design.
 //!
 //! ## Chamber pressure
@@ -829,15 +830,15 @@ impl Simulator {
         for (i, sec) in self.sections.iter().enumerate() {
             if sec.kind == SectionKind::Chambered {
                 let e = self.design.body.youngs_modulus();
+                let total: f64 = case.pressure.iter().map(|p| p.abs()).sum();
                 for (&(area, rc), &p) in self.chambers.iter().zip(&case.pressure) {
                     // The proximal fluid pushes the distal one with p·A along d3; the reaction on
                     // the proximal part, −p·A·d3 at r_c, is the fluid's share of (n, m). A
-                    // calibration scales the force (ballooning chambers push harder).
-                    let factor = self
-                        .design
-                        .calibration
-                        .as_ref()
-                        .map_or(1.0, |c| c.force_factor(p, e));
+                    // calibration scales the force (ballooning chambers push harder, less so
+                    // beside pressurised neighbours).
+                    let factor = self.design.calibration.as_ref().map_or(1.0, |c| {
+                        c.chamber_force_factor(p, (total - p.abs()).max(0.0), e)
+                    });
                     let f = Vector3::new(0.0, 0.0, -p * area * factor);
                     l.fluid_n[i] += f;
                     l.fluid_m[i] += rc.cross(&f);

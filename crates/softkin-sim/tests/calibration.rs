@@ -9,11 +9,19 @@ use softkin_sim::{
 
 const MBAR: f64 = 100.0;
 
-/// The default design with linear-elastic materials of the same small-strain moduli: the closed
-/// forms below (curvature ∝ force/stiffness factor) are exact for the linear section law; the
-/// hyperelastic law bends them by its strain dependence (tested in `section_law.rs`).
-fn linear_default() -> Design {
+/// The built-in design without its calibration: the terms below are the tests' own.
+fn uncalibrated_default() -> Design {
     let mut d = default_design();
+    d.calibration = None;
+    d
+}
+
+/// The uncalibrated default design with linear-elastic materials of the same small-strain
+/// moduli: the closed forms below (curvature ∝ force/stiffness factor) are exact for the linear
+/// section law; the hyperelastic law bends them by its strain dependence (tested in
+/// `section_law.rs`).
+fn linear_default() -> Design {
+    let mut d = uncalibrated_default();
     for m in std::iter::once(&mut d.body).chain(d.cap.iter_mut()) {
         m.model = MaterialModel::LinearElastic {
             youngs_modulus: m.youngs_modulus(),
@@ -23,12 +31,17 @@ fn linear_default() -> Design {
 }
 
 fn with_terms(d: &Design, b: f64, a: f64, f: f64, g: f64) -> Design {
+    with_coupled_terms(d, b, a, f, g, 0.0)
+}
+
+fn with_coupled_terms(d: &Design, b: f64, a: f64, f: f64, g: f64, h: f64) -> Design {
     let mut d = d.clone();
     d.calibration = Some(Calibration {
         bending_stiffness: b,
         axial_stiffness: a,
         chamber_force: f,
         chamber_force_growth: g,
+        chamber_force_coupling: h,
         provenance: None,
     });
     d
@@ -82,15 +95,69 @@ fn terms_scale_curvature_and_stretch_as_the_closed_form_says() {
     // The identity changes nothing, to the last digit.
     let same = mid_strains(&with_terms(&d, 1.0, 1.0, 1.0, 0.0), &case);
     assert_eq!(same, (k0, e0));
+    // The coupling leaves a chamber alone untouched, to the last digit.
+    let alone = mid_strains(&with_coupled_terms(&d, b, a, c, g, 0.8), &case);
+    assert_eq!(alone, (k1, e1));
+}
+
+#[test]
+fn the_coupling_takes_the_neighbours_pressure_off_each_chamber_force() {
+    // Chambers 0 and 1 at p each: each force is c·p·A·(1 + g·p/E − h·p/E), so curvature and axial
+    // strain scale by c(1 + (g − h)·p/E)/b and /a against the uncalibrated rod (linear law); with
+    // p in chamber 0 and 2p in chamber 1 the forces differ, (1 + (g·p − 2h·p)/E) and
+    // (1 + (2g·p − h·p)/E), and so does the direction of the bend.
+    let d = linear_default();
+    let p = 200.0 * MBAR;
+    let e = d.body.youngs_modulus();
+    let (b, a, c, g, h) = (0.9, 1.2, 1.1, 3.0, 1.5);
+    let case = LoadCase::pressures(vec![p, p, 0.0]);
+    let (k0, e0) = mid_strains(&d, &case);
+    let (k1, e1) = mid_strains(&with_coupled_terms(&d, b, a, c, g, h), &case);
+    let force = c * (1.0 + (g - h) * p / e);
+    assert!(
+        (k1 / k0 - force / b).abs() < 1e-9 * force / b,
+        "curvature ratio {} against {}",
+        k1 / k0,
+        force / b
+    );
+    assert!(
+        (e1 / e0 - force / a).abs() < 1e-9 * force / a,
+        "strain ratio {} against {}",
+        e1 / e0,
+        force / a
+    );
+    // Unequal pressures: the uncalibrated rod with the pressures scaled by the two factors is
+    // the calibrated one (chamber i's force is its pressure times its factor).
+    let cal = with_coupled_terms(&d, 1.0, 1.0, c, g, h);
+    let t = cal.calibration.as_ref().unwrap();
+    let (f0, f1) = (
+        t.chamber_force_factor(p, 2.0 * p, e),
+        t.chamber_force_factor(2.0 * p, p, e),
+    );
+    assert!((f0 - c * (1.0 + (g * p - 2.0 * h * p) / e)).abs() < 1e-15);
+    assert!((f1 - c * (1.0 + (2.0 * g * p - h * p) / e)).abs() < 1e-15);
+    let sim = |d: &Design, pr: Vec<f64>| {
+        Simulator::new(d, &SolveOptions::default())
+            .unwrap()
+            .solve(&LoadCase::pressures(pr))
+            .unwrap()
+            .tip_position()
+    };
+    let want = sim(&d, vec![p * f0, 2.0 * p * f1, 0.0]);
+    let got = sim(&cal, vec![p, 2.0 * p, 0.0]);
+    let diff = (0..3).map(|i| (got[i] - want[i]).abs()).fold(0.0, f64::max);
+    assert!(diff < 1e-9, "{got:?} against {want:?}");
+    // Floored at 0: a coupling that would turn a chamber's force around leaves it at zero.
+    assert_eq!(t.chamber_force_factor(p, 100.0 * p, e), 0.0);
 }
 
 #[test]
 fn terms_parse_validate_round_trip_and_leave_the_hash() {
-    let d = default_design();
+    let d = softkin_sim::thick_walls_design();
     let text = format!(
         "{}\n[calibration]\nbending_stiffness = 0.8\nchamber_force_growth = 1.5\n\n\
          [calibration.provenance]\ndataset = \"fea.json\"\nsamples = 12\ntip_error_mean = 0.004\n",
-        softkin_sim::DEFAULT_DESIGN_TOML
+        softkin_sim::THICK_WALLS_TOML
     );
     let c = Design::from_toml_str(&text).unwrap();
     let t = c.calibration.as_ref().unwrap();
@@ -99,10 +166,11 @@ fn terms_parse_validate_round_trip_and_leave_the_hash() {
             t.bending_stiffness,
             t.axial_stiffness,
             t.chamber_force,
-            t.chamber_force_growth
+            t.chamber_force_growth,
+            t.chamber_force_coupling
         ),
-        (0.8, 1.0, 1.0, 1.5),
-        "absent factors are 1, absent growth 0"
+        (0.8, 1.0, 1.0, 1.5, 0.0),
+        "absent factors are 1, absent growth and coupling 0"
     );
     let p = t.provenance.as_ref().unwrap();
     assert_eq!(
@@ -121,10 +189,11 @@ fn terms_parse_validate_round_trip_and_leave_the_hash() {
         ("axial_stiffness", "0.0", "positive"),
         ("chamber_force", "-1.0", "positive"),
         ("chamber_force_growth", "-0.1", "fall"),
+        ("chamber_force_coupling", "-0.2", "neighbours"),
     ] {
         let t = format!(
             "{}\n[calibration]\n{key} = {bad}\n",
-            softkin_sim::DEFAULT_DESIGN_TOML
+            softkin_sim::THICK_WALLS_TOML
         );
         let e = Design::from_toml_str(&t).unwrap_err();
         let full = format!("calibration.{key}");
@@ -133,7 +202,7 @@ fn terms_parse_validate_round_trip_and_leave_the_hash() {
     }
     let t = format!(
         "{}\n[calibration]\nbending = 0.5\n",
-        softkin_sim::DEFAULT_DESIGN_TOML
+        softkin_sim::THICK_WALLS_TOML
     );
     let e = Design::from_toml_str(&t).unwrap_err();
     assert_eq!(e.key(), Some("calibration.bending"), "{e}");
@@ -178,17 +247,18 @@ fn references(truth: &Design, gravity: bool) -> Vec<Reference> {
 
 #[test]
 fn the_fit_recovers_known_terms() {
-    let d = default_design();
-    let truth = with_terms(&d, 0.75, 1.4, 1.25, 3.0);
+    let d = uncalibrated_default();
+    let truth = with_coupled_terms(&d, 0.75, 1.4, 1.25, 3.0, 1.2);
     let refs = references(&truth, true);
     let fit = calibrate(&d, &refs, &CalibrateOptions::default()).unwrap();
     let t = &fit.terms;
     println!(
-        "fitted {:.8} {:.8} {:.8} {:.8} in {} evaluations, rms {:.1e}",
+        "fitted {:.8} {:.8} {:.8} {:.8} {:.8} in {} evaluations, rms {:.1e}",
         t.bending_stiffness,
         t.axial_stiffness,
         t.chamber_force,
         t.chamber_force_growth,
+        t.chamber_force_coupling,
         fit.iterations,
         fit.rms
     );
@@ -197,6 +267,7 @@ fn the_fit_recovers_known_terms() {
         (t.axial_stiffness, 1.4, "axial_stiffness"),
         (t.chamber_force, 1.25, "chamber_force"),
         (t.chamber_force_growth, 3.0, "chamber_force_growth"),
+        (t.chamber_force_coupling, 1.2, "chamber_force_coupling"),
     ] {
         assert!(
             (got - want).abs() < 1e-5 * want,
@@ -218,11 +289,16 @@ fn the_fit_recovers_known_terms() {
 
 #[test]
 fn the_growth_stays_at_zero_when_the_force_is_proportional() {
-    let d = default_design();
+    let d = uncalibrated_default();
     let truth = with_terms(&d, 1.1, 0.9, 0.95, 0.0);
     let fit = calibrate(&d, &references(&truth, true), &CalibrateOptions::default()).unwrap();
     assert!(
         fit.terms.chamber_force_growth.abs() < 1e-6,
+        "{:?}",
+        fit.terms
+    );
+    assert!(
+        fit.terms.chamber_force_coupling.abs() < 1e-6,
         "{:?}",
         fit.terms
     );
