@@ -245,6 +245,12 @@ pub struct CalibrateArgs {
     /// Levenberg–Marquardt iterations allowed for the fit.
     #[arg(long, default_value_t = 60)]
     pub max_iterations: usize,
+    /// Calibrate on a campaign collected before it finished (`softkin fea collect --partial`):
+    /// its failed and unfinished cases are left out (the converged load levels of a failed
+    /// solve too), and held-out solves that have no sample yet are skipped; both are listed on
+    /// stderr. Without it such a dataset is refused.
+    #[arg(long)]
+    pub partial: bool,
 }
 
 /// What `--robot` without a file stands for: the built-in arm.
@@ -314,13 +320,15 @@ pub struct DemoArgs {
     /// Folder the demo writes its files into (created if missing).
     #[arg(short, long, default_value = "softkin-demo")]
     pub output: PathBuf,
-    /// Also solve the paper's two cases with CalculiX (needs gmsh and ccx; minutes) and print
-    /// the FEA comparison beside the built-in simulator's.
+    /// Also solve the paper's two cases with CalculiX (needs gmsh and ccx; on the built-in
+    /// design's own mesh about half an hour on two cores: the demo shows the committed FEA
+    /// reference without it) and print the FEA comparison beside the built-in simulator's.
     #[arg(long)]
     pub fea: bool,
-    /// Element size of the demo's FEA mesh [m; or with a unit: 8mm, 0.8cm].
-    #[arg(long, default_value = "0.008", value_parser = crate::simulate::parse_length)]
-    pub fea_mesh_size: f64,
+    /// Element size of the demo's FEA mesh [m; or with a unit: 0.8mm]. Default: the design's
+    /// `[mesh] size` (an extruded mesh's layers scale with it).
+    #[arg(long, value_parser = crate::simulate::parse_length)]
+    pub fea_mesh_size: Option<f64>,
 }
 
 #[derive(Debug, Args)]

@@ -31,12 +31,16 @@ pub fn solve_of(id: &str) -> &str {
 }
 
 /// Reference samples of a dataset for calibrating `design` (checks the design hash, failed and
-/// unfinished cases, the samples' pressures and poses); returns (fitted, held out) and the
-/// held-out solve ids.
+/// unfinished cases, the samples' pressures and poses); returns (fitted, held out).
+///
+/// `partial` (a campaign collected before it finished): failed and unfinished cases are left
+/// out instead of refused — every sample of a failed solve, so that a solve is used whole or not
+/// at all — and held-out solves without samples are skipped; each is said on stderr.
 pub fn references(
     ds: &softkin::Dataset,
     design: &Design,
     name: &str,
+    partial: bool,
 ) -> Result<(Vec<Reference>, Vec<Reference>)> {
     let hash = design.physics_hash();
     match ds.source.get("design_hash").and_then(Value::as_str) {
@@ -55,7 +59,37 @@ pub fn references(
         ),
         Some(_) => {}
     }
-    if let Some(f) = ds.failed.first() {
+    let unfinished: Vec<&str> = ds
+        .source
+        .get("unfinished")
+        .and_then(Value::as_array)
+        .map(|a| a.iter().filter_map(Value::as_str).collect())
+        .unwrap_or_default();
+    let failed: BTreeSet<&str> = ds.failed.iter().map(|f| solve_of(&f.id)).collect();
+    if partial {
+        if !failed.is_empty() {
+            eprintln!(
+                "note: {name}: left out {} failed solve(s): {}",
+                failed.len(),
+                failed.iter().copied().collect::<Vec<_>>().join(", ")
+            );
+        }
+        if !unfinished.is_empty() {
+            eprintln!(
+                "note: {name}: {} case(s) were not finished when the campaign was collected \
+                 (first: {}); calibrating on the {} finished",
+                unfinished.len(),
+                unfinished[0],
+                ds.samples
+                    .iter()
+                    .map(|s| solve_of(&s.id))
+                    .filter(|s| !failed.contains(s))
+                    .collect::<BTreeSet<_>>()
+                    .len()
+            );
+        }
+    }
+    if let Some(f) = ds.failed.first().filter(|_| !partial) {
         bail!(
             "{name}: case {} did not finish ({}){}; calibrate on a dataset whose every solve \
              finished (rerun or drop the case and collect again)",
@@ -68,16 +102,10 @@ pub fn references(
             }
         );
     }
-    if let Some(u) = ds
-        .source
-        .get("unfinished")
-        .and_then(Value::as_array)
-        .and_then(|a| a.first())
-    {
+    if let Some(u) = unfinished.first().filter(|_| !partial) {
         bail!(
-            "{name}: case {} is missing (not finished when the campaign was collected); finish \
-             the campaign and collect again",
-            u.as_str().unwrap_or("?")
+            "{name}: case {u} is missing (not finished when the campaign was collected); finish \
+             the campaign and collect again, or calibrate on the finished solves with --partial"
         );
     }
     let holdout: BTreeSet<String> = match ds.source.get("holdout") {
@@ -92,12 +120,32 @@ pub fn references(
             .collect::<Result<_>>()?,
         Some(other) => bail!("{name}: source.holdout must be an array of solve ids, found {other}"),
     };
-    let solves: BTreeSet<&str> = ds.samples.iter().map(|s| solve_of(&s.id)).collect();
-    if let Some(h) = holdout.iter().find(|h| !solves.contains(h.as_str())) {
-        bail!("{name}: source.holdout names solve {h}, which has no sample in the dataset");
+    let solves: BTreeSet<&str> = ds
+        .samples
+        .iter()
+        .map(|s| solve_of(&s.id))
+        .filter(|s| !(partial && failed.contains(s)))
+        .collect();
+    let missing: Vec<&str> = holdout
+        .iter()
+        .map(String::as_str)
+        .filter(|h| !solves.contains(h))
+        .collect();
+    match missing.first() {
+        Some(h) if !partial => {
+            bail!("{name}: source.holdout names solve {h}, which has no sample in the dataset")
+        }
+        Some(_) => eprintln!(
+            "note: {name}: held-out solve(s) without samples skipped: {}",
+            missing.join(", ")
+        ),
+        None => {}
     }
     let (mut fit, mut held) = (Vec::new(), Vec::new());
     for s in &ds.samples {
+        if !solves.contains(solve_of(&s.id)) {
+            continue;
+        }
         if s.pressure.len() != design.chambers.len() {
             bail!(
                 "{name}: sample {}: {} pressures for a design with {} chambers",
@@ -106,20 +154,7 @@ pub fn references(
                 design.chambers.len()
             );
         }
-        let (backbone, frame) = s
-            .condense()
-            .map_err(|e| anyhow!("{name}: sample {}: {e}", s.id))?;
-        let tip = backbone
-            .tip()
-            .ok_or_else(|| anyhow!("{name}: sample {} has no backbone point", s.id))?;
-        let r = Reference {
-            id: s.id.clone(),
-            solve: solve_of(&s.id).to_owned(),
-            pressure: s.pressure.clone(),
-            gravity: [s.gravity.x, s.gravity.y, s.gravity.z],
-            tip_position: [tip.x, tip.y, tip.z],
-            tip_tangent: [frame.t.x, frame.t.y, frame.t.z],
-        };
+        let r = Reference::from_sample(s).map_err(|e| anyhow!("{name}: sample {}: {e}", s.id))?;
         if holdout.contains(&r.solve) {
             held.push(r);
         } else {
@@ -152,10 +187,17 @@ fn summary(errors: &[TipError], length: f64) -> Value {
 /// The design text with its `[calibration]` tables replaced by `table` (comments elsewhere
 /// kept).
 pub fn with_calibration(text: &str, table: &str) -> String {
+    const HEADING: &str =
+        "# Rod-model terms fitted to FEA of this design by `softkin calibrate` (see its report).";
     let mut out = String::new();
     let mut skipping = false;
     for line in text.lines() {
         let head = line.trim_start();
+        // The heading of an earlier calibration goes with its table: recalibrating a
+        // calibrated design leaves one.
+        if head == HEADING {
+            continue;
+        }
         if head.starts_with('[') {
             let name = head
                 .trim_start_matches('[')
@@ -173,9 +215,9 @@ pub fn with_calibration(text: &str, table: &str) -> String {
     while out.ends_with("\n\n") {
         out.pop();
     }
-    out.push_str(
-        "\n# Rod-model terms fitted to FEA of this design by `softkin calibrate` (see its report).\n",
-    );
+    out.push('\n');
+    out.push_str(HEADING);
+    out.push('\n');
     out.push_str(table);
     out
 }
@@ -272,7 +314,7 @@ fn calibrate_on(
     ds: &softkin::Dataset,
     name: &str,
 ) -> Result<Outcome> {
-    let (fit_refs, held_refs) = references(ds, design, name)?;
+    let (fit_refs, held_refs) = references(ds, design, name, a.partial)?;
     let solve = SolveOptions {
         steps: a.steps,
         ..SolveOptions::default()

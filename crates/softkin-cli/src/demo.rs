@@ -17,9 +17,11 @@ use std::process::ExitCode;
 
 /// Gravity across the actuator in the paper's second case `[m/s²]`.
 const GRAVITY: [f64; 3] = [0.0, -9.81, 0.0];
-/// Cases in the demo's sweep, its seed, and its pressure range per chamber `[Pa]`.
+/// Cases in the demo's sweep and its seed.
 const SWEEP_CASES: usize = 200;
 const SWEEP_SEED: u64 = 1;
+/// The sweep's pressure range per chamber `[Pa]` for a design without a recorded working range
+/// (`[range] max_pressure`, which the sweep covers otherwise).
 const SWEEP_MAX: f64 = 25_000.0;
 /// Held-out cases for judging the learned models, and their seed.
 const HELD_OUT_CASES: usize = 50;
@@ -45,15 +47,25 @@ fn paper_cases() -> (Vec<(String, LoadCase)>, [&'static str; 2]) {
     (cases, labels)
 }
 
-/// `n` seeded Latin-hypercube cases over 0–250 mbar per chamber, under gravity −y, named
+/// The pressure range of the demo's sweeps per chamber `[Pa]`: the design's working range.
+fn sweep_max(design: &softkin_sim::Design) -> f64 {
+    design.range.map_or(SWEEP_MAX, |r| r.max_pressure)
+}
+
+/// `n` seeded Latin-hypercube cases over [0, `max`] per chamber, under gravity −y, named
 /// `prefix-0001`, …, and their record for the dataset's `source.sweep`.
-fn sweep_cases(prefix: &str, n: usize, seed: u64) -> (Vec<(String, LoadCase)>, serde_json::Value) {
-    let pressures = softkin_sim::latin_hypercube(n, &[(0.0, SWEEP_MAX); 3], seed);
+fn sweep_cases(
+    prefix: &str,
+    n: usize,
+    seed: u64,
+    max: f64,
+) -> (Vec<(String, LoadCase)>, serde_json::Value) {
+    let pressures = softkin_sim::latin_hypercube(n, &[(0.0, max); 3], seed);
     let cases = softkin_sim::numbered_cases(prefix, pressures, |p| {
         LoadCase::pressures(p).with_gravity(GRAVITY)
     });
     let record = serde_json::json!({
-        "kind": "latin_hypercube", "cases": n, "seed": seed, "max_pressure": vec![SWEEP_MAX; 3],
+        "kind": "latin_hypercube", "cases": n, "seed": seed, "max_pressure": vec![max; 3],
     });
     (cases, record)
 }
@@ -243,6 +255,69 @@ fn figures(out: &mut Output) -> Result<()> {
     Ok(())
 }
 
+/// The calibrated rod against the built-in design's committed FEA reference
+/// (`data/fea/bending-actuator.json`, embedded): the table by split (solves fitted by the
+/// calibration, solves held out of it) beside the uncalibrated rod, `rod-vs-fea.json` with every
+/// sample, the reference itself (`fea-reference.json`), and the figure of the held-out sample
+/// the calibrated rod misses most (`shape-rod-vs-fea.png`).
+fn rod_against_fea(design: &softkin_sim::Design, out: &mut Output) -> Result<()> {
+    let name = "data/fea/bending-actuator.json";
+    let loaded = Dataset::from_json_str(softkin_sim::DEFAULT_FEA_DATASET_JSON)
+        .with_context(|| format!("the built-in FEA reference {name}"))?;
+    let fea = loaded.dataset;
+    let rows = crate::against_fea::compare(design, &fea, name)?;
+    let solves = |held: bool| {
+        rows.iter()
+            .filter(|r| r.held_out == held)
+            .map(|r| crate::calibrate::solve_of(&r.id))
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    };
+    let src = &fea.source;
+    outln!(
+        "the rod against CalculiX ({name}, built in: {} solves, {} samples, {} of the solves held \
+         out of the calibration; {} {} elements, {}):",
+        solves(false) + solves(true),
+        rows.len(),
+        solves(true),
+        src["mesh"]["elements"],
+        src["mesh"]["element_type"].as_str().unwrap_or("?"),
+        src["solver"].as_str().unwrap_or("?")
+    );
+    outln!(
+        "{}
+",
+        crate::against_fea::table(&rows, design.length)
+    );
+    out.write("fea-reference.json", softkin_sim::DEFAULT_FEA_DATASET_JSON)?;
+    let json = crate::against_fea::to_json(&rows, design, name);
+    out.write(
+        "rod-vs-fea.json",
+        &(serde_json::to_string_pretty(&json)? + "\n"),
+    )?;
+    let worst = rows
+        .iter()
+        .filter(|r| r.held_out || rows.iter().all(|r| !r.held_out))
+        .max_by(|a, b| a.calibrated.tip.total_cmp(&b.calibrated.tip))
+        .context("the FEA reference has no sample")?;
+    let sample = fea
+        .samples
+        .iter()
+        .find(|s| s.id == worst.id)
+        .context("internal: a compared sample is not in the dataset")?;
+    let title = format!(
+        "CalculiX against the rod — {} ({}), where the calibrated rod misses most",
+        worst.id,
+        if worst.held_out { "held out" } else { "fitted" }
+    );
+    let plot = crate::against_fea::figure(design, sample, title)?;
+    let path = out.dir.join("shape-rod-vs-fea.png");
+    render_shape(&plot, &path, (1400, 1100))?;
+    outln!("figure: {} (sample {})\n", path.display(), worst.id);
+    out.files.push(path);
+    Ok(())
+}
+
 /// Cases of the robot study and their seed.
 const ROBOT_CASES: usize = 200;
 const ROBOT_SEED: u64 = 3;
@@ -371,28 +446,30 @@ fn robot_comparison(rows: &[(Model, Vec<softkin::RobotSampleFit>)]) -> String {
     out
 }
 
-/// Targets on the demo's inverse-kinematics circle, its radius `[m]` and the pressure of the
-/// circle's centre (every chamber) `[Pa]`.
+/// Targets on the demo's inverse-kinematics circle and its radius `[m]`: the circle's centre is
+/// the tip at half the sweep's range in every chamber.
 const IK_TARGETS: usize = 24;
-const IK_RADIUS: f64 = 1e-3;
-const IK_CENTRE_PRESSURE: f64 = 0.5 * SWEEP_MAX;
+const IK_RADIUS: f64 = 4e-3;
 
 /// Inverse kinematics on the learned Hermite model: a circle of targets in the plane normal to
-/// the base axis through the tip at mid-range pressures (under the sweep's gravity), solved as a
+/// the tip tangent through the tip at mid-range pressures (under the sweep's gravity), solved as a
 /// warm-started trajectory and re-simulated with the rod model; results and one figure.
-fn ik_circle(out: &mut Output) -> Result<()> {
+fn ik_circle(out: &mut Output, max: f64) -> Result<()> {
+    let centre_pressure = 0.5 * max;
     let model_dir = out.dir.join(format!("model-{}", Model::Hermite));
     let model = softkin_learn::TrainedModel::load(&model_dir)?;
     let mut solver = softkin_learn::InverseKinematics::new(&model, &Default::default())?;
-    let (centre, _) = solver.tip(&[IK_CENTRE_PRESSURE; 3])?;
+    let (centre, tangent) = solver.tip(&[centre_pressure; 3])?;
+    // The circle's plane is normal to the tip tangent there: the directions in which bending
+    // moves the tip (along the tangent only the actuator's stretch does).
+    let t = softkin::Vector3::from(tangent).normalize();
+    let e1 = (softkin::Vector3::x() - t * t.x).normalize();
+    let e2 = t.cross(&e1);
     let mut csv = String::from("id,x,y,z\n");
     for i in 0..=IK_TARGETS {
         let a = std::f64::consts::TAU * i as f64 / IK_TARGETS as f64;
-        let (x, y) = (
-            centre[0] + IK_RADIUS * a.cos(),
-            centre[1] + IK_RADIUS * a.sin(),
-        );
-        csv += &format!("circle-{i:02},{x},{y},{}\n", centre[2]);
+        let p = softkin::Vector3::from(centre) + (e1 * a.cos() + e2 * a.sin()) * IK_RADIUS;
+        csv += &format!("circle-{i:02},{},{},{}\n", p.x, p.y, p.z);
     }
     let targets = out.dir.join("ik-circle-targets.csv");
     write_atomic(&targets, &csv)?;
@@ -433,14 +510,14 @@ fn ik_circle(out: &mut Output) -> Result<()> {
     sorted.sort_by(f64::total_cmp);
     outln!(
         "inverse kinematics (hermite model): a circle of radius {:.1} mm in {IK_TARGETS} steps \
-         about the tip at {:.0} mbar per chamber: {} of {} targets reached by the model; \
-         re-simulated tip error median {:.1} µm, max {:.1} µm (ik-circle.png)\n",
+         about the tip at {:.0} mbar per chamber, normal to its tangent: {} of {} targets reached \
+         by the model; re-simulated tip error median {:.2} mm, max {:.2} mm (ik-circle.png)\n",
         IK_RADIUS * 1e3,
-        IK_CENTRE_PRESSURE * 1e-2,
+        centre_pressure * 1e-2,
         doc["summary"]["reached"],
         doc["summary"]["targets"],
-        sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN) * 1e6,
-        sorted.last().copied().unwrap_or(f64::NAN) * 1e6,
+        sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN) * 1e3,
+        sorted.last().copied().unwrap_or(f64::NAN) * 1e3,
     );
     out.files.extend([targets, results, figure]);
     Ok(())
@@ -479,13 +556,17 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let (_, paper_fits) = fit_all_models(paper_data, "paper-cases", &mut out)?;
     report_paper(&paper_tips, &labels, &paper_fits);
 
-    let (cases, record) = sweep_cases("sweep", SWEEP_CASES, SWEEP_SEED);
+    rod_against_fea(&design, &mut out)?;
+
+    let max = sweep_max(&design);
+    let (cases, record) = sweep_cases("sweep", SWEEP_CASES, SWEEP_SEED, max);
     let sweep = simulate(&sim, "sweep", (&cases, record), &mut out)?;
     let (sweep, sweep_fits) = fit_all_models(sweep, "sweep", &mut out)?;
     for (model, fits) in &sweep_fits {
         outln!(
-            "sweep of {} cases (seeded Latin hypercube, 0–250 mbar per chamber, gravity −y): {model}",
-            sweep.dataset.samples.len()
+            "sweep of {} cases (seeded Latin hypercube, 0–{:.0} mbar per chamber, gravity −y): {model}",
+            sweep.dataset.samples.len(),
+            max * 1e-2
         );
         outln!("{}", summary_table(fits));
     }
@@ -499,11 +580,11 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
             &mut out.files,
         )?;
     }
-    let (cases, record) = sweep_cases("test", HELD_OUT_CASES, HELD_OUT_SEED);
+    let (cases, record) = sweep_cases("test", HELD_OUT_CASES, HELD_OUT_SEED, max);
     let test = simulate(&sim, "held-out", (&cases, record), &mut out)?;
     learn(&sweep.dataset, &test, &mut out)?;
     figures(&mut out)?;
-    ik_circle(&mut out)?;
+    ik_circle(&mut out, max)?;
     robot_study(&mut out)?;
     outln!("files:");
     for p in &out.files {
@@ -515,7 +596,11 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
 /// The mesh settings of `--fea`, checked against the design.
 fn fea_mesh(a: &DemoArgs, design: &softkin_sim::Design) -> Result<softkin_fea::MeshSettings> {
     let mut mesh = softkin_fea::MeshSettings::from_design(design, 3);
-    mesh.size = a.fea_mesh_size;
+    if let Some(size) = a.fea_mesh_size {
+        // The layers of an extruded mesh keep their aspect.
+        mesh.axial_size *= size / mesh.size;
+        mesh.size = size;
+    }
     mesh.check(design).context("--fea-mesh-size")?;
     Ok(mesh)
 }
@@ -535,6 +620,12 @@ fn fea_cases(
     let jobs = 2;
     let options = softkin_fea::FeaOptions {
         threads: softkin_fea::threads_per_job(jobs),
+        // The increments the built-in design's campaign converges with (data/fea/README.md).
+        step: softkin_fea::StepOptions {
+            max_increment: 0.025,
+            min_increment: 1e-4,
+            ..Default::default()
+        },
         ..softkin_fea::FeaOptions::default()
     };
     let run = softkin_fea::RunOptions {
@@ -544,8 +635,9 @@ fn fea_cases(
         retry_failed: false,
     };
     outln!(
-        "FEA: the paper's two cases with CalculiX, {:.0} mm elements (minutes; resumable in {})",
-        a.fea_mesh_size * 1e3,
+        "FEA: the paper's two cases with CalculiX, {:.2} mm elements (tens of minutes on the \
+         design's own mesh; resumable in {})",
+        mesh.size * 1e3,
         dir.display()
     );
     crate::fea::run_fea(&dir, design, &mesh, &options, &cases, &run)?;

@@ -1,6 +1,7 @@
 //! `softkin`: the command line of the softkin toolkit. Thin: parses arguments, reads and writes
 //! files, prints tables; all modelling lives in the `softkin` library.
 
+mod against_fea;
 mod args;
 mod calibrate;
 mod convert;

@@ -25,12 +25,13 @@ fn refused(o: &Output) -> String {
 }
 
 const TRUTH: &str = "\n[calibration]\nbending_stiffness = 0.8\naxial_stiffness = 1.2\n\
-                     chamber_force = 1.15\nchamber_force_growth = 2.0\n";
+                     chamber_force = 1.15\nchamber_force_growth = 2.0\n\
+                     chamber_force_coupling = 0.6\n";
 
-/// d.toml (the built-in design), truth.toml (it with known terms) and data.json: rod solves of
+/// d.toml (the thick-walled design), truth.toml (it with known terms) and data.json: rod solves of
 /// the truth with and without gravity, the solve `case-0003` held out.
 fn setup(dir: &Path) {
-    let design = softkin_sim::DEFAULT_DESIGN_TOML;
+    let design = softkin_sim::THICK_WALLS_TOML;
     std::fs::write(dir.join("d.toml"), design).unwrap();
     std::fs::write(dir.join("truth.toml"), format!("{design}{TRUTH}")).unwrap();
     for (out, seed, gravity) in [("a.json", "1", None), ("b.json", "2", Some("0,-9.81,0"))] {
@@ -95,11 +96,35 @@ fn calibrate_recovers_the_terms_and_reports_the_held_out_solves() {
         (t.axial_stiffness, 1.2),
         (t.chamber_force, 1.15),
         (t.chamber_force_growth, 2.0),
+        (t.chamber_force_coupling, 0.6),
     ] {
         assert!((got - want).abs() < 1e-5 * want, "{got} against {want}");
     }
     let p = t.provenance.expect("provenance is recorded");
     assert_eq!((p.samples, p.solves, p.held_out_solves), (14, 14, 2));
+    // Calibrating the calibrated design again replaces its table, heading and all.
+    ok(&softkin(
+        &[
+            "calibrate",
+            "--design",
+            "cal.toml",
+            "--fea",
+            "data.json",
+            "--output",
+            "again.toml",
+            "--report",
+            "again.report.json",
+        ],
+        dir.path(),
+    ));
+    let again = std::fs::read_to_string(dir.path().join("again.toml")).unwrap();
+    for needle in [
+        "[calibration]",
+        "[calibration.provenance]",
+        "by `softkin calibrate`",
+    ] {
+        assert_eq!(again.matches(needle).count(), 1, "{needle} in:\n{again}");
+    }
     assert_eq!(p.dataset, "data.json");
     assert!(p.dataset_hash.starts_with("fnv1a64:"));
     assert!(p.tip_error_max.unwrap() < 1e-7, "{p:?}");
@@ -190,8 +215,8 @@ fn bad_datasets_are_refused_and_nothing_is_written() {
         )
     };
     // Another design.
-    let other = softkin_sim::DEFAULT_DESIGN_TOML.replace("length = 0.100", "length = 0.120");
-    assert_ne!(other, softkin_sim::DEFAULT_DESIGN_TOML);
+    let other = softkin_sim::THICK_WALLS_TOML.replace("length = 0.100", "length = 0.120");
+    assert_ne!(other, softkin_sim::THICK_WALLS_TOML);
     std::fs::write(dir.path().join("other.toml"), other).unwrap();
     let e = refused(&run("data.json", "other.toml"));
     assert!(e.contains("another design"), "{e}");
@@ -223,6 +248,41 @@ fn bad_datasets_are_refused_and_nothing_is_written() {
     });
     let e = refused(&run("holdout.json", "d.toml"));
     assert!(e.contains("case-0042"), "{e}");
+    // --partial calibrates on what finished: the failed solve's every sample left out, the
+    // unfinished and the held-out solve without samples said on stderr.
+    variant("partial.json", &|v| {
+        v["failed"] = serde_json::json!([{ "id": "case-0005", "pressure": [1.0, 2.0, 3.0],
+            "gravity": [0.0, 0.0, 0.0], "reason": "failed: ccx stopped" }]);
+        v["source"]["unfinished"] = serde_json::json!(["case-0011"]);
+        v["source"]["holdout"] = serde_json::json!(["case-0003", "case-0042"]);
+    });
+    let o = softkin(
+        &[
+            "calibrate",
+            "--partial",
+            "--design",
+            "d.toml",
+            "--fea",
+            "partial.json",
+            "--output",
+            "partial.toml",
+        ],
+        dir.path(),
+    );
+    let out = ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        out.contains("14 samples of 14 solves (1 held out)"),
+        "{out}"
+    );
+    assert!(
+        err.contains("left out 1 failed solve(s): case-0005")
+            && err.contains("1 case(s) were not finished")
+            && err.contains("held-out solve(s) without samples skipped: case-0042"),
+        "{err}"
+    );
+    std::fs::remove_file(dir.path().join("partial.toml")).unwrap();
+    std::fs::remove_file(dir.path().join("partial.report.json")).unwrap();
     variant("nohash.json", &|v| {
         v["source"].as_object_mut().unwrap().remove("design_hash");
     });

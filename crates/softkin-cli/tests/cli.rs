@@ -7,6 +7,13 @@ use std::process::Command;
 mod common;
 use common::{softkin, text};
 
+/// The old thick-walled default: the FEA tests' small test design (issue 10 allows one), whose
+/// 10 mm tetrahedra solve in seconds, where the soft default needs its fine extruded mesh.
+const THICK_WALLS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../designs/thick-walls.toml"
+);
+
 /// Three paths around an arc bending toward −x, n points each.
 fn arc_paths(n: usize, kappa: f64) -> Value {
     let r = 0.0175;
@@ -393,20 +400,29 @@ fn demo_hermite_beats_pcc_under_gravity() {
         dev(&hermite, 1),
         dev(&pcc, 1)
     );
-    // Pressure alone bends the actuator away from chamber 0: the tip moves toward −x.
+    // Pressure alone bends the actuator away from chamber 0: the tip moves toward −x, far (the
+    // soft default bends past 90° at 230 mbar; CalculiX puts its tip at x = −68.5 mm).
     let tip_x = pcc["samples"][0]["tip_frame"][12].as_f64().unwrap();
-    assert!(tip_x < -1e-3, "tip x {tip_x}");
+    assert!(tip_x < -0.05, "tip x {tip_x}");
     // The inverse-kinematics circle: every target reached by the model, the re-simulated tips
-    // within the learned model's error (tens of µm on a 1 mm circle), the figure drawn.
+    // within the learned model's error (its held-out tip error is ~0.8 mm on the soft default;
+    // the circle has a radius of 4 mm), the figure drawn.
     let ik: Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("out/ik-circle.json")).unwrap(),
     )
     .unwrap();
     assert_eq!(ik["summary"]["reached"], 25, "{}", ik["summary"]);
-    for r in ik["results"].as_array().unwrap() {
-        let true_error = r["verified"]["position_error"].as_f64().unwrap();
-        assert!(true_error < 1e-4, "{}: {true_error} m", r["id"]);
-    }
+    let mut true_errors: Vec<f64> = ik["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["verified"]["position_error"].as_f64().unwrap())
+        .collect();
+    true_errors.sort_by(f64::total_cmp);
+    assert!(
+        true_errors[12] < 1.5e-3 && true_errors[24] < 3e-3,
+        "re-simulated tip errors {true_errors:?} m"
+    );
     assert!(dir.path().join("out/ik-circle.png").exists());
     assert!(out.contains("25 of 25 targets reached"), "{out}");
     // The robot study: 200 hanging cases, every model judged per segment and chained; the
@@ -507,7 +523,7 @@ fn sweeps_default_to_the_working_range_and_warn_beyond_it() {
     let dir = tempfile::tempdir().unwrap();
     let design = format!(
         "{}\n[range]\nmax_pressure = 10000.0\nlimit_pressure = 15000.0\n",
-        softkin_sim::DEFAULT_DESIGN_TOML
+        softkin_sim::THICK_WALLS_TOML
     );
     std::fs::write(dir.path().join("d.toml"), &design).unwrap();
     let o = softkin(
@@ -561,7 +577,7 @@ fn simulate_bad_input_exits_2_naming_the_key() {
     );
     let good = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../designs/bending-actuator.toml"
+        "/../../designs/thick-walls.toml"
     ))
     .unwrap();
     let bad = good.replace("length = 0.100", "length = -0.1");
@@ -881,7 +897,7 @@ fn train_predict_evaluate_and_their_bad_input() {
         "--seed",
         "3",
         "--pressure",
-        "1bar,1bar,1bar",
+        "200mbar,200mbar,200mbar",
         "--points",
         "20",
         "--output",
@@ -894,7 +910,7 @@ fn train_predict_evaluate_and_their_bad_input() {
         "--seed",
         "4",
         "--pressure",
-        "1bar,1bar,1bar",
+        "200mbar,200mbar,200mbar",
         "--points",
         "20",
         "--output",
@@ -927,7 +943,7 @@ fn train_predict_evaluate_and_their_bad_input() {
         "--model",
         "m",
         "--pressure",
-        "500mbar,0,0",
+        "100mbar,0,0",
         "--output",
         "p.json",
     ]);
@@ -938,14 +954,14 @@ fn train_predict_evaluate_and_their_bad_input() {
     assert_eq!(p["tip_frame"].as_array().unwrap().len(), 16);
     // Pressure in chamber 0 bends away from it: the predicted tip lies at x < 0.
     assert!(p["tip_frame"][12].as_f64().unwrap() < 0.0, "{p}");
-    // Beyond the training range (0–1 bar per chamber): predicted, with a warning.
+    // Beyond the training range (0–200 mbar per chamber): predicted, with a warning.
     let o = softkin(
         &[
             "predict",
             "--model",
             "m",
             "--pressure",
-            "2bar,0,0",
+            "400mbar,0,0",
             "--output",
             "far.json",
         ],
@@ -955,7 +971,7 @@ fn train_predict_evaluate_and_their_bad_input() {
     assert!(
         text(&o)
             .1
-            .contains("warning: p0 = 200000 lies outside the training range [")
+            .contains("warning: p0 = 40000 lies outside the training range [")
             && text(&o).1.contains("extrapolates"),
         "{:?}",
         text(&o)
@@ -966,7 +982,7 @@ fn train_predict_evaluate_and_their_bad_input() {
             "--model",
             "m",
             "--pressure",
-            "500mbar,0,0",
+            "100mbar,0,0",
             "--output",
             "p.json",
         ],
@@ -980,7 +996,7 @@ fn train_predict_evaluate_and_their_bad_input() {
             "--cases",
             "4",
             "--pressure",
-            "2bar,2bar,2bar",
+            "300mbar,300mbar,300mbar",
             "--gravity",
             "0,-9.81,0",
             "--id-prefix",
@@ -1263,6 +1279,8 @@ fn a_failed_case_exits_3_and_retry_failed_redoes_it() {
             "fea",
             "--pressure",
             "100mbar,0,0",
+            "--design",
+            THICK_WALLS,
             "--mesh-size",
             "0.010",
             "--points",
@@ -1317,6 +1335,8 @@ fn fea_campaign_end_to_end_on_a_coarse_mesh() {
         "100mbar,0,0",
         "--gravity",
         "0,-9.81,0",
+        "--design",
+        THICK_WALLS,
         "--mesh-size",
         "0.010",
         "--points",
@@ -1521,7 +1541,7 @@ fn a_closed_stdout_pipe_loses_no_file_and_no_exit_status() {
         "--cases",
         "12",
         "--pressure",
-        "1bar,1bar,1bar",
+        "200mbar,200mbar,200mbar",
         "--points",
         "12",
         "--output",
@@ -1680,6 +1700,8 @@ fn a_killed_fea_leaves_no_real_ccx_running_and_the_rerun_solves_the_case() {
                 "fea",
                 "--pressure",
                 "100mbar,0,0",
+                "--design",
+                THICK_WALLS,
                 "--mesh-size",
                 "0.010",
                 "--points",
@@ -1976,6 +1998,8 @@ fn physically_impossible_input_is_refused_with_the_key_or_flag_named() {
     let o = softkin(
         &[
             "simulate",
+            "--design",
+            THICK_WALLS,
             "--pressure",
             "20bar,0,0",
             "--allow-beyond-range",
@@ -2058,7 +2082,7 @@ fn physically_impossible_input_is_refused_with_the_key_or_flag_named() {
         &["case-0002 (data row 2)", "--allow-beyond-range"],
     );
     // A design written in millimetres, and a Yeoh law that softens.
-    let mm = softkin_sim::DEFAULT_DESIGN_TOML.replace("length = 0.100", "length = 100.0");
+    let mm = softkin_sim::THICK_WALLS_TOML.replace("length = 0.100", "length = 100.0");
     std::fs::write(dir.path().join("mm.toml"), mm).unwrap();
     expect_exit_2(
         dir.path(),
@@ -2287,7 +2311,7 @@ fn units_in_any_case_id_prefixes_and_the_new_flag_names() {
         "--grid",
         "2",
         "--pressure",
-        "0,0,1bar",
+        "0,0,0.2bar",
         "--id-prefix",
         "held",
         "--output",

@@ -30,7 +30,7 @@ fn setup(d: &Path) {
             "--seed",
             "3",
             "--pressure",
-            "1bar,1bar,1bar",
+            "200mbar,200mbar,200mbar",
             "--points",
             "12",
             "-o",

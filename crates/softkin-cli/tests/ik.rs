@@ -8,7 +8,7 @@ use std::path::Path;
 mod common;
 use common::{softkin, text};
 
-/// A hermite model of 120 simulated cases up to 1 bar under gravity −y.
+/// A hermite model of 120 simulated cases up to 200 mbar under gravity −y.
 fn trained(dir: &Path) {
     for args in [
         &[
@@ -18,7 +18,7 @@ fn trained(dir: &Path) {
             "--seed",
             "3",
             "--pressure",
-            "1bar,1bar,1bar",
+            "200mbar,200mbar,200mbar",
             "--gravity",
             "0,-9.81,0",
             "--points",
@@ -48,14 +48,14 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     trained(d);
-    let pressure = [60_000.0, 40_000.0, 50_000.0];
+    let pressure = [12_000.0, 8_000.0, 10_000.0];
     let o = softkin(
         &[
             "predict",
             "--model",
             "model",
             "--pressure",
-            "60kPa,40kPa,50kPa",
+            "120mbar,80mbar,100mbar",
         ],
         d,
     );
@@ -300,7 +300,7 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
             "--seed",
             "4",
             "--pressure",
-            "1bar,1bar,1bar",
+            "200mbar,200mbar,200mbar",
             "--gravity",
             "0,-9.81,0",
             "--points",

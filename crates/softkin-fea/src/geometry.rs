@@ -193,7 +193,7 @@ fn mm(x: f64) -> String {
 /// `gmsh -3 -order N mesh.geo -format inp -o mesh.inp`.
 ///
 /// ```
-/// let d = softkin_sim::default_design();
+/// let d = softkin_sim::thick_walls_design();
 /// let geo = softkin_fea::geometry_script(&d, &softkin_fea::MeshSettings::from_design(&d, 3))?;
 /// assert!(geo.contains("SetFactory(\"OpenCASCADE\")"));
 /// assert!(geo.contains("Physical Volume(\"BODY\")"));

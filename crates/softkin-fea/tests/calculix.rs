@@ -54,7 +54,9 @@ fn coarse_actuator_end_to_end() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let mut design = softkin_sim::default_design();
+    // The thick-walled test design: 10 mm tetrahedra resolve its walls (the soft default's
+    // need its 0.8 mm extruded mesh and tens of minutes a case).
+    let mut design = softkin_sim::thick_walls_design();
     design.mesh.size = 0.010;
     let settings = MeshSettings::from_design(&design, 3);
     let model = mesh_design(&design, &settings, &dir.path().join("mesh"), &tools, 300.0).unwrap();
@@ -516,7 +518,8 @@ fn frd_fixture_is_what_ccx_writes() {
 }
 
 /// The paper's two load cases on the default design at the mesh sizes of
-/// `SOFTKIN_FEA_PAPER_MESH` (m, comma-separated, coarse to fine; default `0.008,0.004`), printed
+/// `SOFTKIN_FEA_PAPER_MESH` (m, comma-separated, coarse to fine; default `0.0008,0.0006`, the
+/// design's own and a finer one; an extruded mesh's layers scale with the size), printed
 /// as a table with the built-in simulator's tips beside them. Asserts that every case reaches
 /// full load and that each finer mesh moves the tip by less than 1 % of the length (the mesh
 /// convergence DESIGN.md asks of a default mesh). Slow (minutes): run by hand with `--ignored
@@ -527,7 +530,7 @@ fn paper_cases_report() {
     let tools = Tools::locate().unwrap();
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
     let sizes: Vec<f64> = std::env::var("SOFTKIN_FEA_PAPER_MESH")
-        .unwrap_or_else(|_| "0.008,0.004".into())
+        .unwrap_or_else(|_| "0.0008,0.0006".into())
         .split(',')
         .map(|s| s.trim().parse().unwrap())
         .collect();
@@ -553,8 +556,10 @@ fn paper_cases_report() {
     for &size in &sizes {
         let mut full_load = Vec::new();
         let mut design = softkin_sim::default_design();
+        let layers = design.mesh.axial_size() / design.mesh.size;
         design.mesh.size = size;
-        let dir = root.join(format!("mesh-{:.0}mm", size * 1e3));
+        design.mesh.axial_size = Some(layers * size);
+        let dir = root.join(format!("mesh-{:.2}mm", size * 1e3));
         let model = mesh_design(
             &design,
             &MeshSettings::from_design(&design, 3),
@@ -570,7 +575,15 @@ fn paper_cases_report() {
                 case,
                 &dir.join(format!("case-{i}")),
                 &tools,
-                &FeaOptions::default(),
+                &FeaOptions {
+                    // The increments of the default design's campaign (data/fea/README.md).
+                    step: softkin_fea::StepOptions {
+                        max_increment: 0.025,
+                        min_increment: 1e-4,
+                        ..Default::default()
+                    },
+                    ..FeaOptions::default()
+                },
             )
             .unwrap();
             let sim_tip = {

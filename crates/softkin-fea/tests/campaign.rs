@@ -127,7 +127,7 @@ impl CaseRunner for Broken {
 }
 
 fn setup(dir: &Path, n: usize) -> Campaign {
-    let design = softkin_sim::default_design();
+    let design = softkin_sim::thick_walls_design();
     let cases = latin_hypercube_cases(
         n,
         &[(0.0, 2e4), (0.0, 2e4), (0.0, 2e4)],
@@ -294,7 +294,7 @@ fn limit_points_are_a_state_of_their_own_and_kept_out_of_the_full_load_samples()
 fn a_folder_with_another_campaign_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     setup(dir.path(), 3);
-    let design = softkin_sim::default_design();
+    let design = softkin_sim::thick_walls_design();
     let other = vec![LoadCase::pressures(vec![1.0, 2.0, 3.0])];
     let err = Campaign::create_or_resume(
         dir.path(),
@@ -343,7 +343,7 @@ fn failed_cases_are_redone_only_with_retry_failed_and_a_resume_takes_the_new_tim
     let fake = Fake::new();
     let s = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
     assert_eq!((s.skipped, fake.ran().len()), (3, 0));
-    let design = softkin_sim::default_design();
+    let design = softkin_sim::thick_walls_design();
     let longer = FeaOptions {
         solve_timeout_s: 7200.0,
         ..FeaOptions::default()

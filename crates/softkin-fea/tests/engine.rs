@@ -9,8 +9,8 @@ use softkin_fea::{
 };
 
 #[test]
-fn geometry_script_of_the_default_design() {
-    let d = softkin_sim::default_design();
+fn geometry_script_of_the_thick_walled_design() {
+    let d = softkin_sim::thick_walls_design();
     let geo = geometry_script(&d, &MeshSettings::from_design(&d, 3)).unwrap();
     for needle in [
         "SetFactory(\"OpenCASCADE\");",
@@ -44,7 +44,7 @@ fn geometry_script_of_the_default_design() {
 
 #[test]
 fn conical_designs_use_cones_and_rods_have_no_chambers() {
-    let mut d = softkin_sim::default_design();
+    let mut d = softkin_sim::thick_walls_design();
     d.outer_radius_tip = 0.015;
     let geo = geometry_script(&d, &MeshSettings::from_design(&d, 4)).unwrap();
     assert!(
@@ -70,14 +70,14 @@ fn conical_designs_use_cones_and_rods_have_no_chambers() {
 
 #[test]
 fn designs_and_settings_that_cannot_be_meshed_are_refused() {
-    let mut d = softkin_sim::default_design();
+    let mut d = softkin_sim::thick_walls_design();
     d.base_length = 0.0;
     let e = check_design(&d).unwrap_err();
     assert!(
         matches!(&e, FeaError::Design { field, .. } if field == "base_length"),
         "{e}"
     );
-    let d = softkin_sim::default_design();
+    let d = softkin_sim::thick_walls_design();
     let bad = MeshSettings {
         size: 0.0,
         ..MeshSettings::from_design(&d, 3)
@@ -130,7 +130,7 @@ fn tiny_model() -> (FeMesh, ModelSets) {
 
 #[test]
 fn deck_holds_the_model() {
-    let d = softkin_sim::default_design();
+    let d = softkin_sim::thick_walls_design();
     let (mesh, sets) = tiny_model();
     let case = LoadCase::pressures(vec![23e3, 0.0, 1e3]).with_gravity([0.0, -9.81, 0.0]);
     let deck = write_deck(&d, &mesh, &sets, &case, &StepOptions::default()).unwrap();
@@ -220,7 +220,7 @@ fn deck_holds_the_model() {
 
 #[test]
 fn linear_elastic_materials_and_d1() {
-    let mut d = softkin_sim::default_design();
+    let mut d = softkin_sim::thick_walls_design();
     d.body.model = softkin_sim::MaterialModel::LinearElastic {
         youngs_modulus: 1e6,
     };
@@ -252,7 +252,7 @@ fn linear_elastic_materials_and_d1() {
 
 #[test]
 fn load_cases_and_options_are_checked() {
-    let d = softkin_sim::default_design();
+    let d = softkin_sim::thick_walls_design();
     let e = LoadCase::pressures(vec![1.0, 2.0])
         .check(&d, "case-0007")
         .unwrap_err();
@@ -651,7 +651,7 @@ fn hexahedron_faces_are_calculix_faces() {
 
 /// The tiny hand-made model with the default design, as a meshed model for `solve_case`.
 fn tiny_meshed_model() -> softkin_fea::MeshedModel {
-    let design = softkin_sim::default_design();
+    let design = softkin_sim::thick_walls_design();
     let (mesh, sets) = tiny_model();
     softkin_fea::MeshedModel {
         settings: MeshSettings::from_design(&design, 3),

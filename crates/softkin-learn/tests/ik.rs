@@ -33,7 +33,7 @@ fn simulated_tip(sim: &Simulator, pressure: &[f64]) -> [f64; 3] {
         .into()
 }
 
-/// A Latin-hypercube sweep of `n` cases over [0, 1 bar]³ under gravity −y.
+/// A Latin-hypercube sweep of `n` cases over [0, 220 mbar]³ (the working range) under gravity −y.
 fn sweep(n: usize, seed: u64) -> Dataset {
     let sim = simulator();
     let samples: Vec<Sample> = latin_hypercube(n, &[(0.0, P_MAX); 3], seed)
@@ -163,7 +163,7 @@ fn simulated_tips_of_unseen_pressures_are_reached_with_a_true_error_near_the_mod
 fn an_unreachable_target_ends_at_the_closest_reachable_pose() {
     let trained = model(Model::Hermite);
     let mut ik = InverseKinematics::new(trained, &IkOptions::default()).unwrap();
-    // 5 cm beside the actuator: far outside what 1 bar reaches.
+    // 5 cm beside the actuator: far outside what 220 mbar reaches.
     let target = [0.05, 0.0, 0.09];
     let found = ik.solve(&IkTarget::position(target), None).unwrap();
     assert!(!found.reached && found.error > 1e-3, "{found:?}");

@@ -113,18 +113,20 @@ fn predicts_held_out_simulator_cases_well_below_the_spread() {
             s.tip_position_error.p95 * 1e3,
             s.tip_tangent_deg.mean,
         );
-        // What learning adds to the representation's own error is small against the spread…
+        // What learning adds to the representation's own error is small against the spread
+        // (on the soft default under gravity: 0.26 mm for the spline against a spread of 3.1 mm,
+        // measured 2026-12-22)…
         assert!(
-            s.mean_deviation.mean < floor + 0.05 * spread,
+            s.mean_deviation.mean < floor + 0.1 * spread,
             "{model}: mean deviation {:.3e} m, fit floor {floor:.3e} m, spread {spread:.3e} m",
             s.mean_deviation.mean
         );
-        // …and the shape error is well below the spread for the spline. A single arc cannot
-        // follow the sag under gravity: pcc's error is its fit floor (1.5 mm here, against a
-        // spread of 2.2 mm for the default design), which says nothing about the learning.
+        // …and the spline's shape error is a fraction of the spread, and of the arc's. A
+        // single arc cannot follow the sag under gravity: pcc's error is its fit floor (11.9 mm
+        // here, four times the spread), which says nothing about the learning.
         if model == Model::Hermite {
             assert!(
-                s.mean_deviation.mean < 0.1 * spread,
+                s.mean_deviation.mean < 0.25 * spread,
                 "{model}: mean deviation {:.3e} m against a spread of {spread:.3e} m",
                 s.mean_deviation.mean
             );

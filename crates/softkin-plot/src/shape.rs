@@ -74,12 +74,7 @@ impl ShapePlot {
             .ok_or_else(|| PlotError::Empty("no backbone".into()))?;
         let length = backbone.length();
         // Arc length of each backbone point along the backbone polyline.
-        let arc: Vec<f64> = std::iter::once(0.0)
-            .chain(backbone.points.windows(2).scan(0.0, |s, w| {
-                *s += (w[1] - w[0]).norm();
-                Some(*s)
-            }))
-            .collect();
+        let arc = arc_lengths(&backbone.points);
         let mut models = Vec::new();
         for (source, fit) in fits {
             if fit.id != sample.id {
@@ -136,14 +131,77 @@ impl ShapePlot {
             title,
             backbone: backbone.points.clone(),
             paths: sample.paths.clone(),
-            reference: TipTriad {
-                origin: tip,
-                t: reference.t.into_inner(),
-                n: reference.n.map(|n| n.into_inner()),
-                b: reference.b.map(|b| b.into_inner()),
-            },
+            reference: reference_triad(tip, &reference),
             models,
         })
+    }
+}
+
+impl ShapePlot {
+    /// The figure of one `sample` against curves known by their points (base → tip, e.g. a
+    /// rod solution's centre line), each `(name, points, tip frame)`: every backbone point's
+    /// distance to each polyline and their mean, against the point's arc length along the
+    /// backbone.
+    pub fn from_polylines(
+        title: String,
+        sample: &softkin::Sample,
+        curves: Vec<(String, Vec<Point3>, TipTriad)>,
+    ) -> Result<ShapePlot, PlotError> {
+        let (backbone, reference) = sample.condense().map_err(|e| {
+            PlotError::Empty(format!("sample {:?} cannot be drawn: {e}", sample.id))
+        })?;
+        let tip = *backbone
+            .points
+            .last()
+            .ok_or_else(|| PlotError::Empty("no backbone".into()))?;
+        let arc = arc_lengths(&backbone.points);
+        let models = curves
+            .into_iter()
+            .map(|(name, points, tip)| {
+                let deviation: Vec<(f64, f64)> = backbone
+                    .points
+                    .iter()
+                    .zip(&arc)
+                    .map(|(p, &s)| (s, softkin::distance_to_polyline(p, &points)))
+                    .collect();
+                let mean_deviation =
+                    deviation.iter().map(|d| d.1).sum::<f64>() / deviation.len().max(1) as f64;
+                ModelCurve {
+                    name,
+                    points,
+                    mean_deviation,
+                    tip,
+                    deviation,
+                }
+            })
+            .collect();
+        Ok(ShapePlot {
+            title,
+            backbone: backbone.points.clone(),
+            paths: sample.paths.clone(),
+            reference: reference_triad(tip, &reference),
+            models,
+        })
+    }
+}
+
+/// Arc length of each point along the polyline through them `[m]`.
+fn arc_lengths(points: &[Point3]) -> Vec<f64> {
+    std::iter::once(0.0)
+        .chain(points.windows(2).scan(0.0, |s, w| {
+            *s += (w[1] - w[0]).norm();
+            Some(*s)
+        }))
+        .collect()
+}
+
+/// The data's reference tip frame at `tip`.
+fn reference_triad(tip: Point3, reference: &softkin::ReferenceFrame) -> TipTriad {
+    TipTriad {
+        origin: tip,
+        t: reference.t.into_inner(),
+        n: reference.n.map(|n| n.into_inner()),
+        b: reference.b.map(|b| b.into_inner()),
     }
 }
 

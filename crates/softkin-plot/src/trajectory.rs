@@ -26,7 +26,8 @@ pub struct IkTrajectory {
 }
 
 /// Draw the trajectory to `path` (.svg or .png): on the left the targets, model tips and true
-/// tips seen along the base axis (x–y, mm, equal scales), on the right the actuation and the
+/// tips seen along the coordinate axis in which the targets spread least (the base axis z for
+/// a path across it; mm, equal scales), on the right the actuation and the
 /// true tip error along the path.
 pub fn render_ik(t: &IkTrajectory, path: &Path, size: (u32, u32)) -> Result<(), PlotError> {
     let n = t.targets.len();
@@ -55,14 +56,30 @@ fn draw<DB: DrawingBackend>(
     error_panel(&bottom, t, path)
 }
 
-/// x–y view of targets, model tips and true tips, equal scales.
+/// Targets, model tips and true tips in the coordinate plane the targets spread in most (x–y
+/// for a path across the base axis), equal scales.
 fn plan_view<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     t: &IkTrajectory,
     path: &Path,
 ) -> Result<(), PlotError> {
     let e = draw_err(path);
-    let mm = |p: &[f64; 3]| (p[0] * 1e3, p[1] * 1e3);
+    // Seen along the axis in which the targets spread least: along the base axis z for a path
+    // across it, along x or y for one in a vertical plane (a tip hanging sideways).
+    let spread = |k: usize| {
+        let v = t.targets.iter().map(|p| p[k]);
+        v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+    };
+    let along = (0..3)
+        .min_by(|&i, &j| spread(i).total_cmp(&spread(j)).then(j.cmp(&i)))
+        .unwrap_or(2);
+    let (a, b) = match along {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    };
+    let names = ["x", "y", "z"];
+    let mm = |p: &[f64; 3]| (p[a] * 1e3, p[b] * 1e3);
     let all: Vec<(f64, f64)> = t
         .targets
         .iter()
@@ -92,15 +109,22 @@ fn plan_view<DB: DrawingBackend>(
     );
     let mut chart = ChartBuilder::on(area)
         .margin(15)
-        .caption("tip seen along the base axis", font(16))
+        .caption(
+            if along == 2 {
+                "tip seen along the base axis".to_string()
+            } else {
+                format!("tip seen along {}", names[along])
+            },
+            font(16),
+        )
         .x_label_area_size(40)
         .y_label_area_size(60)
         .build_cartesian_2d(cx - hx..cx + hx, cy - hy..cy + hy)
         .map_err(&e)?;
     chart
         .configure_mesh()
-        .x_desc("x [mm]")
-        .y_desc("y [mm]")
+        .x_desc(format!("{} [mm]", names[a]))
+        .y_desc(format!("{} [mm]", names[b]))
         .label_style(font(13))
         .axis_desc_style(font(14))
         .draw()
@@ -203,7 +227,8 @@ fn actuation_panel<DB: DrawingBackend>(
     Ok(())
 }
 
-/// The true tip error (re-simulated tip against target) along the path, µm.
+/// The true tip error (re-simulated tip against target) along the path, in µm, or in mm where
+/// it reaches a millimetre.
 fn error_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     t: &IkTrajectory,
@@ -221,16 +246,22 @@ fn error_panel<DB: DrawingBackend>(
                     + (p[1] - goal[1]).powi(2)
                     + (p[2] - goal[2]).powi(2))
                 .sqrt();
-                ((i + 1) as f64, d * 1e6)
+                ((i + 1) as f64, d)
             })
         })
         .collect();
     if errors.is_empty() {
         return Ok(());
     }
-    let hi = errors.iter().map(|p| p.1).fold(0.0, f64::max).max(1e-3);
-    let mut chart =
-        along_path(area, t.targets.len(), 0.0..1.15 * hi, "true tip error [µm]").map_err(&e)?;
+    let worst = errors.iter().map(|p| p.1).fold(0.0, f64::max);
+    let (scale, desc) = if worst >= 1e-3 {
+        (1e3, "true tip error [mm]")
+    } else {
+        (1e6, "true tip error [µm]")
+    };
+    let errors: Vec<(f64, f64)> = errors.into_iter().map(|(i, d)| (i, d * scale)).collect();
+    let hi = (worst * scale).max(1e-3);
+    let mut chart = along_path(area, t.targets.len(), 0.0..1.15 * hi, desc).map_err(&e)?;
     let c = series_colour(0);
     chart
         .draw_series(LineSeries::new(errors.iter().copied(), c.stroke_width(2)))

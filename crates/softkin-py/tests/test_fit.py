@@ -170,7 +170,11 @@ def test_a_configuration_from_parameters_is_the_fitted_one():
         u = np.linspace(0, 1, 11)
         np.testing.assert_array_equal(c.curve(u), f.curve(u))
         np.testing.assert_array_equal(c.frames(u), f.frames(u))
-        assert c.model == model and c.params == f.params
+        assert c.model == model and c.params.keys() == f.params.keys()
+        # The configuration holds its tip tangent normalised: the same curve to the last digit
+        # (above), the parameters to the last ulp or so.
+        for k, v in f.params.items():
+            np.testing.assert_allclose(c.params[k], v, rtol=1e-15, atol=0, err_msg=k)
 
 
 def test_a_chain_of_two_quarter_arcs_ends_where_geometry_says():

@@ -1,5 +1,5 @@
-//! Solve time of the built-in simulator: the default actuator, the soft candidates, the
-//! built-in robot arm.
+//! Solve time of the built-in simulator: the default (soft, calibrated) actuator, the other soft
+//! candidates, the built-in robot arm (thick-walled segments).
 //!
 //! `cargo bench -p softkin-sim` (figures in BENCHMARKS.md). Short measurement windows: the
 //! build machine has 2 shared cores.
@@ -92,9 +92,18 @@ fn solve_all(sim: &Simulator, cases: &[LoadCase]) -> f64 {
     worst
 }
 
+/// The built-in (calibrated, soft) design over its whole working range ([0, `[range]
+/// max_pressure`]³, 220 mbar) with gravity −y: 1000 cases solved cold one after the other, and
+/// as `softkin simulate` solves a sweep (warm starts from neighbours, one thread). Issue 10's
+/// target: ≤ 1 ms per solve.
 fn sweep(c: &mut Criterion) {
-    let sim = Simulator::new(&default_design(), &SolveOptions::default()).expect("default design");
-    let pressures = latin_hypercube(1000, &[(0.0, 232.0 * MBAR); 3], 1);
+    let design = default_design();
+    let max = design
+        .range
+        .expect("the built-in design records its range")
+        .max_pressure;
+    let sim = Simulator::new(&design, &SolveOptions::default()).expect("default design");
+    let pressures = latin_hypercube(1000, &[(0.0, max); 3], 1);
     let cases: Vec<LoadCase> = pressures
         .into_iter()
         .map(|p| LoadCase::pressures(p).with_gravity([0.0, -9.81, 0.0]))
@@ -105,6 +114,9 @@ fn sweep(c: &mut Criterion) {
         .warm_up_time(Duration::from_secs(1));
     g.bench_function("1000-lhs-gravity/sequential", |b| {
         b.iter(|| solve_all(&sim, &cases))
+    });
+    g.bench_function("1000-lhs-gravity/sweep", |b| {
+        b.iter(|| sweep_all(&sim, &cases))
     });
     g.finish();
 }

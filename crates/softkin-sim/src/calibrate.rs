@@ -59,6 +59,26 @@ pub struct Reference {
     pub tip_tangent: [f64; 3],
 }
 
+impl Reference {
+    /// The reference pose of a dataset sample: the tip of its condensed backbone and its
+    /// reference tip tangent ([`softkin::Sample::condense`]), its solve the id up to the load
+    /// level (`case-0007@0.50` → `case-0007`). An error says why the sample has no backbone.
+    pub fn from_sample(sample: &softkin::Sample) -> Result<Reference, String> {
+        let (backbone, frame) = sample.condense().map_err(|e| e.to_string())?;
+        let tip = backbone
+            .tip()
+            .ok_or_else(|| "it has no backbone point".to_string())?;
+        Ok(Reference {
+            id: sample.id.clone(),
+            solve: sample.id.split('@').next().unwrap_or(&sample.id).to_owned(),
+            pressure: sample.pressure.clone(),
+            gravity: [sample.gravity.x, sample.gravity.y, sample.gravity.z],
+            tip_position: [tip.x, tip.y, tip.z],
+            tip_tangent: [frame.t.x, frame.t.y, frame.t.z],
+        })
+    }
+}
+
 /// How one sample is reproduced by a rod model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TipError {

@@ -87,6 +87,13 @@ use toml::{Table, Value};
 /// The default design file, `designs/bending-actuator.toml`, as text.
 pub const DEFAULT_DESIGN_TOML: &str = include_str!("../../../designs/bending-actuator.toml");
 
+/// The FEA reference dataset of the built-in design, `data/fea/bending-actuator.json`: a
+/// CalculiX campaign over its working range (`softkin fea collect` output, with the solves held
+/// out of the calibration in `source.holdout`; the command, mesh and solver versions are in
+/// `data/fea/README.md` and the dataset's `source`), embedded so that an installed `softkin` has
+/// it without CalculiX. The built-in design's `[calibration]` was fitted to it.
+pub const DEFAULT_FEA_DATASET_JSON: &str = include_str!("../../../data/fea/bending-actuator.json");
+
 /// The default actuator: `designs/bending-actuator.toml`, a small soft one (three cylindrical
 /// bores of 0.9 mm radius at 1.775 mm from the axis in an Ecoflex 00-50 body of outer radius
 /// 3.125 mm with a hoop-stiff skin over the chambered part, length 97 mm, 6 mm solid base, 10 mm

@@ -53,7 +53,8 @@ pub use calibrate::{
 pub use design::{
     default_design, thick_walls_design, Calibration, CalibrationProvenance, Chamber, ChamberShape,
     Design, DesignError, Material, MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind,
-    SectionProperties, WorkingRange, DEFAULT_DESIGN_TOML, THICK_WALLS_TOML,
+    SectionProperties, WorkingRange, DEFAULT_DESIGN_TOML, DEFAULT_FEA_DATASET_JSON,
+    THICK_WALLS_TOML,
 };
 pub use robot::{
     default_robot, Robot, RobotError, RobotSegment, RobotSimulator, RobotSolution,

@@ -1,6 +1,6 @@
 //! Evaluating a configuration against a backbone: deviations and tip angle errors (paper Sec. IV).
 
-use crate::{Backbone, Curve, Frame, ReferenceFrame, Vector3};
+use crate::{Backbone, Curve, Frame, Point3, ReferenceFrame, Vector3};
 
 /// Tip angle errors `[deg]` between a model's tip frame and the reference frame.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -36,6 +36,22 @@ pub struct Evaluation {
 /// (`atan2(|a × b|, a · b)`).
 pub fn angle_between(a: &Vector3, b: &Vector3) -> f64 {
     a.cross(b).norm().atan2(a.dot(b))
+}
+
+/// The distance from `p` to the polyline through `line` `[m]` (infinite for an empty line, the
+/// distance to the point for a single one): how far a backbone point lies from a curve known
+/// only by its points, such as a rod solution's centre line.
+pub fn distance_to_polyline(p: &Point3, line: &[Point3]) -> f64 {
+    if let [only] = line {
+        return (p - only).norm();
+    }
+    line.windows(2)
+        .map(|w| {
+            let d = w[1] - w[0];
+            let t = ((p - w[0]).dot(&d) / d.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+            (p - (w[0] + d * t)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Evaluate `curve` (with its tip frame `tip`) against `backbone` and `reference`: for each
@@ -126,5 +142,32 @@ impl Summary {
             p95: quantile(0.95),
             max: v[count - 1],
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distance_to_a_polyline_is_to_its_nearest_segment() {
+        let p = |x: f64, y: f64, z: f64| Point3::new(x, y, z);
+        // An L: (0,0,0) → (1,0,0) → (1,1,0).
+        let line = [p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(1.0, 1.0, 0.0)];
+        // Above the first leg's interior: the perpendicular.
+        assert!((distance_to_polyline(&p(0.3, -0.5, 0.0), &line) - 0.5).abs() < 1e-15);
+        // Beyond the first vertex: the distance to it.
+        let d = distance_to_polyline(&p(-3.0, -4.0, 0.0), &line);
+        assert!((d - 5.0).abs() < 1e-15, "{d}");
+        // Inside the corner, nearer the second leg.
+        let d = distance_to_polyline(&p(0.8, 0.5, 0.0), &line);
+        assert!((d - 0.2).abs() < 1e-15, "{d}");
+        // Out of the plane, over the second leg.
+        let d = distance_to_polyline(&p(1.0, 0.5, 2.0), &line);
+        assert!((d - 2.0).abs() < 1e-15, "{d}");
+        // On it, a single point, none.
+        assert_eq!(distance_to_polyline(&p(1.0, 0.25, 0.0), &line), 0.0);
+        assert_eq!(distance_to_polyline(&p(0.0, 3.0, 4.0), &line[..1]), 5.0);
+        assert_eq!(distance_to_polyline(&p(0.0, 0.0, 0.0), &[]), f64::INFINITY);
     }
 }

@@ -63,7 +63,7 @@ pub use dataset::{
     RejectedSample, Sample, Segment, DATASET_FORMAT, MAX_SEGMENTS,
 };
 pub use epcc::ExtendedArc;
-pub use evaluate::{angle_between, evaluate, Evaluation, Summary, TipErrors};
+pub use evaluate::{angle_between, distance_to_polyline, evaluate, Evaluation, Summary, TipErrors};
 pub use fit::{
     fit_backbone, fit_dataset, fit_sample, Configuration, FitError, FitOptions, FitsFile, Model,
     Params, RobotSampleFit, SampleFit, TerminationReason, DEFAULT_RELATIVE_ACCURACY, FITS_FORMAT,
