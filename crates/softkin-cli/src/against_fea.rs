@@ -44,18 +44,19 @@ fn centre_line(sol: &Solution) -> Vec<Point3> {
         .collect()
 }
 
-fn error_of(sample: &Sample, sol: &Solution) -> Result<Error> {
-    let (backbone, frame) = sample
-        .condense()
-        .map_err(|e| anyhow::anyhow!("sample {}: {e}", sample.id))?;
+/// The rod's errors against one FEA sample's condensed backbone and reference tip frame.
+fn error_of(
+    (backbone, frame): (&softkin::Backbone, &softkin::ReferenceFrame),
+    sol: &Solution,
+) -> Error {
+    let line = centre_line(sol);
     let tip = backbone
         .points
         .last()
-        .with_context(|| format!("sample {} has no backbone", sample.id))?;
-    let line = centre_line(sol);
+        .map_or(Vector3::zeros(), |p| p.coords);
     let n = backbone.points.len().max(1) as f64;
-    Ok(Error {
-        tip: (Vector3::from(sol.tip_position()) - tip.coords).norm(),
+    Error {
+        tip: (Vector3::from(sol.tip_position()) - tip).norm(),
         tangent: softkin::angle_between(&Vector3::from(sol.tip_tangent()), &frame.t).to_degrees(),
         mean_deviation: backbone
             .points
@@ -63,7 +64,7 @@ fn error_of(sample: &Sample, sol: &Solution) -> Result<Error> {
             .map(|p| softkin::distance_to_polyline(p, &line))
             .sum::<f64>()
             / n,
-    })
+    }
 }
 
 fn case_of(s: &Sample) -> LoadCase {
@@ -98,11 +99,18 @@ pub fn compare(design: &Design, fea: &Dataset, name: &str) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     for s in &fea.samples {
         let case = case_of(s);
+        // Condensed once, judged against both rods.
+        let (backbone, frame) = s
+            .condense()
+            .map_err(|e| anyhow::anyhow!("{name}: sample {}: {e}", s.id))?;
+        if backbone.points.is_empty() {
+            bail!("{name}: sample {} has no backbone", s.id);
+        }
         let solve = |sim: &Simulator| -> Result<Error> {
             let sol = sim
                 .solve(&case)
                 .with_context(|| format!("the rod on {name} sample {}", s.id))?;
-            error_of(s, &sol)
+            Ok(error_of((&backbone, &frame), &sol))
         };
         rows.push(Row {
             id: s.id.clone(),
