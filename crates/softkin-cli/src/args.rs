@@ -350,6 +350,24 @@ pub enum FeaCommand {
     /// (the dataset is written either way); a case whose files cannot be read is skipped and
     /// listed, never the reason the whole campaign fails.
     Collect(FeaCollectArgs),
+    /// Take the solved cases of a dataset collected earlier from the same campaign (its folder
+    /// lost, or a shard run on another machine) into a campaign folder, so that running the
+    /// campaign does not solve them again and `collect` merges them with the cases solved here.
+    ///
+    /// The dataset must be FEA of the campaign's design on its mesh and load steps, its cases
+    /// the campaign's; only its `done` cases are taken, a case the folder finished itself is
+    /// kept. To create the folder and import in one go, run the campaign with --resume-from.
+    Import(FeaImportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FeaImportArgs {
+    /// The campaign folder (made by `softkin fea … --campaign DIR`).
+    #[arg(long)]
+    pub campaign: PathBuf,
+    /// Datasets written by `softkin fea collect` of the same campaign.
+    #[arg(required = true)]
+    pub datasets: Vec<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -439,6 +457,12 @@ pub struct FeaRunArgs {
     /// The campaign folder (created, or resumed when it holds the same campaign).
     #[arg(long)]
     pub campaign: Option<PathBuf>,
+    /// Before running, take the solved cases of this dataset, collected earlier from the same
+    /// campaign in another folder (lost, or on another machine), into the campaign folder:
+    /// they are not solved again, and `softkin fea collect` merges them (see `softkin fea
+    /// import`). May be given more than once.
+    #[arg(long, value_name = "DATASET")]
+    pub resume_from: Vec<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]

@@ -640,7 +640,7 @@ fn fea_cases(
         mesh.size * 1e3,
         dir.display()
     );
-    crate::fea::run_fea(&dir, design, &mesh, &options, &cases, &run)?;
+    crate::fea::run_fea(&dir, design, &mesh, &options, &cases, &run, &[])?;
     let dataset = softkin_fea::collect(&dir)?;
     let path = a.output.join("fea-paper-cases.json");
     write_atomic(&path, &dataset.to_json_string())?;

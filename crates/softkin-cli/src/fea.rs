@@ -80,8 +80,45 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Some(FeaCommand::Import(i)) => {
+            let campaign = Campaign::open(&i.campaign)
+                .with_context(|| format!("campaign {}", i.campaign.display()))?;
+            import(&campaign, &i.datasets)?;
+            Ok(ExitCode::SUCCESS)
+        }
         None => campaign(&a.run),
     }
+}
+
+/// Import the solved cases of `datasets` into `campaign` ([`Campaign::import`]), saying what
+/// was taken, kept and left to a live runner. All datasets are read and checked before any is
+/// imported.
+fn import(campaign: &Campaign, datasets: &[std::path::PathBuf]) -> Result<()> {
+    let mut loaded = Vec::new();
+    for path in datasets {
+        let l = crate::files::read_dataset(path)?;
+        if let Some(r) = l.rejected.first() {
+            bail!(
+                "{}: {r}; a dataset to resume from must be whole, as `softkin fea collect` wrote it",
+                path.display()
+            );
+        }
+        loaded.push((path, l.dataset));
+    }
+    for (path, dataset) in &loaded {
+        let origin = path.display().to_string();
+        // Checked before anything is written: an import that would fail writes nothing.
+        let s = campaign.import(dataset, &origin)?;
+        outln!(
+            "{}: {} solved case(s) imported from {origin}, {} finished here (kept), {} being solved \
+             (left to their runner)",
+            campaign.dir.display(),
+            s.imported.len(),
+            s.kept.len(),
+            s.locked.len()
+        );
+    }
+    Ok(())
 }
 
 /// The progress bar of a campaign run. It counts load, not cases: each case is 1000 units, of
@@ -216,10 +253,12 @@ pub fn run_fea(
     options: &FeaOptions,
     cases: &[LoadCase],
     run: &RunOptions,
+    resume_from: &[std::path::PathBuf],
 ) -> Result<RunSummary> {
     let tools = Tools::locate()?;
     let campaign = Campaign::create_or_resume(dir, design, mesh, options, cases)
         .with_context(|| format!("campaign {}", dir.display()))?;
+    import(&campaign, resume_from)?;
     let runner = CalculixRunner::new(tools);
     let bar = LoadBar::new(&campaign);
     let done = AtomicBool::new(false);
@@ -378,7 +417,7 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     let cases = load_cases(a, &design)?;
     let (mesh, options, run) = settings(a, &design)?;
     softkin_fea::stop_on_signals();
-    let summary = match run_fea(dir, &design, &mesh, &options, &cases, &run) {
+    let summary = match run_fea(dir, &design, &mesh, &options, &cases, &run, &a.resume_from) {
         Ok(s) => s,
         Err(e)
             if matches!(

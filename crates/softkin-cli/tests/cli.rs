@@ -1384,6 +1384,54 @@ fn fea_campaign_end_to_end_on_a_coarse_mesh() {
     let d: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("fea.json")).unwrap())
             .unwrap();
+    // The campaign folder lost: a new one resumes from the collected dataset and solves
+    // nothing again; its collection holds the same samples.
+    let mut resumed: Vec<&str> = args.to_vec();
+    *resumed.last_mut().unwrap() = "c2";
+    resumed.extend(["--resume-from", "fea.json"]);
+    let o = softkin(&resumed, dir.path());
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(
+        out.contains("1 solved case(s) imported from fea.json"),
+        "{out}"
+    );
+    assert!(
+        out.contains("0 done, 0 at a limit point, 0 failed, 1 already finished"),
+        "{out}"
+    );
+    let o = softkin(
+        &[
+            "fea",
+            "collect",
+            "--campaign",
+            "c2",
+            "--output",
+            "fea2.json",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let d2: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("fea2.json")).unwrap())
+            .unwrap();
+    assert_eq!(d2["samples"], d["samples"]);
+    assert_eq!(d2["source"]["cases"][0]["imported_from"], "fea.json");
+    // `fea import` into an existing folder: a missing file, or one of another design, is
+    // refused with exit status 2.
+    expect_exit_2(
+        dir.path(),
+        &["fea", "import", "--campaign", "c2", "missing.json"],
+        &["missing.json"],
+    );
+    let mut other = d.clone();
+    other["source"]["design_hash"] = json!("fnv1a64:0000000000000000");
+    std::fs::write(dir.path().join("other.json"), other.to_string()).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &["fea", "import", "--campaign", "c2", "other.json"],
+        &["other.json", "another design"],
+    );
     let full = d["samples"]
         .as_array()
         .unwrap()

@@ -99,6 +99,10 @@ pub struct CaseStatus {
     /// Mesh and solver facts.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
+    /// The dataset the case was taken from by [`Campaign::import`] (solved in an earlier
+    /// campaign folder of the same campaign), absent for a case solved in this folder.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imported_from: Option<String>,
 }
 
 impl CaseStatus {
@@ -113,8 +117,25 @@ impl CaseStatus {
             converged_fraction: None,
             samples: 0,
             provenance: None,
+            imported_from: None,
         }
     }
+}
+
+/// What [`Campaign::import`] did with the solved cases of a dataset.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ImportSummary {
+    /// Cases taken from the dataset: their samples and solver record, marked `imported_from`.
+    pub imported: Vec<String>,
+    /// Cases this folder had finished itself (done or at a limit point): kept as they are.
+    pub kept: Vec<String>,
+    /// Cases being solved by a live runner: left to it.
+    pub locked: Vec<String>,
+}
+
+/// Whether two numbers agree to the digits a JSON round trip keeps.
+fn same_number(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0)
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -392,6 +413,198 @@ impl Campaign {
             ));
         }
         Ok(loaded.dataset.samples)
+    }
+
+    /// Take the solved cases of `dataset`, collected earlier ([`collect`]) from the same
+    /// campaign in another folder (one lost with its machine, or a shard run elsewhere), into
+    /// this folder, so that a resume does not solve them again and [`collect`] merges them
+    /// with the cases solved here. `origin` names the dataset (its file) in errors and in each
+    /// imported case's `imported_from`.
+    ///
+    /// The dataset must be FEA of this design (its design hash), on this mesh (size and order;
+    /// kind and layer thickness where it records them) with this ramp's load fractions, and
+    /// each of its `done` cases must be a case of this campaign with the same load and one
+    /// sample per load fraction; anything else is an error naming the dataset and the case,
+    /// and nothing is written. Only `done` cases are taken (a case that failed or stopped at a
+    /// limit point there is solved here). A case this folder has finished itself (done or at
+    /// a limit point) is kept; one a live runner holds is left to it; a pending, interrupted
+    /// or failed one is replaced.
+    pub fn import(&self, dataset: &Dataset, origin: &str) -> Result<ImportSummary, FeaError> {
+        let bad = |message: String| FeaError::invalid(origin, message);
+        let src = &dataset.source;
+        if src["kind"].as_str() != Some("fea") {
+            return Err(bad(
+                "not a collected FEA campaign (its `source.kind` is not `fea`); give a dataset \
+                 written by `softkin fea collect`"
+                    .into(),
+            ));
+        }
+        let hash = self.design.physics_hash();
+        if src["design_hash"].as_str() != Some(hash.as_str()) {
+            return Err(bad(format!(
+                "FEA of another design: its design hash is {}, this campaign's design `{}` has {hash}",
+                src["design_hash"].as_str().unwrap_or("missing"),
+                self.design.name
+            )));
+        }
+        let mesh = &src["mesh"];
+        let same_mesh = mesh["size"]
+            .as_f64()
+            .is_some_and(|v| same_number(v, self.mesh.size))
+            && mesh["order"].as_u64() == Some(u64::from(self.mesh.order))
+            && mesh["kind"]
+                .as_str()
+                .is_none_or(|k| k == self.mesh.kind.name())
+            && mesh["axial_size"]
+                .as_f64()
+                .is_none_or(|v| same_number(v, self.mesh.axial_size));
+        if !same_mesh {
+            return Err(bad(format!(
+                "solved on another mesh ({}), this campaign meshes {} elements of order {} at {} m",
+                mesh,
+                self.mesh.kind.name(),
+                self.mesh.order,
+                self.mesh.size
+            )));
+        }
+        let fractions = self.options.step.fractions();
+        let theirs: Vec<f64> = src["load_fractions"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
+            .unwrap_or_default();
+        if theirs.len() != fractions.len()
+            || theirs
+                .iter()
+                .zip(&fractions)
+                .any(|(a, b)| !same_number(*a, *b))
+        {
+            return Err(bad(format!(
+                "its load fractions {theirs:?} are not this campaign's {fractions:?}"
+            )));
+        }
+        if let Some(step) = src.get("step") {
+            let mine = serde_json::to_value(&self.options.step).unwrap_or_default();
+            if step != &mine {
+                return Err(bad(format!(
+                    "solved with other load steps ({step}), this campaign's are {mine}"
+                )));
+            }
+        }
+        let Some(entries) = src["cases"].as_array() else {
+            return Err(bad("lists no cases (`source.cases`)".into()));
+        };
+        let strip = |key: &str, prefix: &str| {
+            src[key]
+                .as_str()
+                .map(|t| t.strip_prefix(prefix).unwrap_or(t).to_owned())
+                .unwrap_or_default()
+        };
+        // Check everything first: a bad dataset writes nothing.
+        let mut solved = Vec::new();
+        for e in entries {
+            if e["state"].as_str() != Some("done") {
+                continue;
+            }
+            let id = e["id"].as_str().unwrap_or_default();
+            let Some(spec) = self.cases.iter().find(|c| c.id == id) else {
+                return Err(bad(format!(
+                    "case `{id}` is not a case of this campaign ({} cases, case-0001 … {})",
+                    self.cases.len(),
+                    case_id(self.cases.len() - 1)
+                )));
+            };
+            let below = format!("{id}@");
+            let samples: Vec<softkin::Sample> = dataset
+                .samples
+                .iter()
+                .filter(|s| s.id == id || s.id.starts_with(&below))
+                .cloned()
+                .collect();
+            let Some(full) = samples.iter().find(|s| s.id == id) else {
+                return Err(bad(format!(
+                    "case `{id}` is done but its full-load sample `{id}` is missing"
+                )));
+            };
+            if samples.len() != fractions.len() {
+                return Err(bad(format!(
+                    "case `{id}` has {} samples, a solved case of this campaign has one per \
+                     load fraction ({})",
+                    samples.len(),
+                    fractions.len()
+                )));
+            }
+            let load = &spec.load;
+            let same_load = full.pressure.len() == load.pressure.len()
+                && full
+                    .pressure
+                    .iter()
+                    .zip(&load.pressure)
+                    .all(|(a, b)| same_number(*a, *b))
+                && (0..3).all(|k| same_number(full.gravity[k], load.gravity[k]));
+            if !same_load {
+                return Err(bad(format!(
+                    "case `{id}` was solved at p = {:?} Pa, g = {:?} m/s², this campaign's \
+                     `{id}` is p = {:?} Pa, g = {:?} m/s²: the cases differ",
+                    full.pressure,
+                    full.gravity.as_slice(),
+                    load.pressure,
+                    load.gravity
+                )));
+            }
+            let count = |k: &str| e[k].as_u64().unwrap_or(0) as usize;
+            let provenance = Provenance {
+                mesh_size: self.mesh.size,
+                element_order: self.mesh.order,
+                element_type: mesh["element_type"].as_str().unwrap_or_default().to_owned(),
+                elements: mesh["elements"].as_u64().unwrap_or(0) as usize,
+                nodes: mesh["nodes"].as_u64().unwrap_or(0) as usize,
+                increments: count("increments"),
+                iterations: count("iterations"),
+                cutbacks: count("cutbacks"),
+                solve_seconds: e["solve_seconds"].as_f64().unwrap_or(0.0),
+                threads: count("threads"),
+                ccx_version: strip("solver", "CalculiX "),
+                gmsh_version: strip("mesher", "gmsh "),
+            };
+            solved.push((id.to_owned(), samples, provenance));
+        }
+        let mut summary = ImportSummary::default();
+        for (id, samples, provenance) in solved {
+            if let Ok(s) = self.health(&id) {
+                if matches!(s.state, CaseState::Done | CaseState::Limit) {
+                    summary.kept.push(id);
+                    continue;
+                }
+            }
+            let _lock = match self.lock_case(&id) {
+                Ok(l) => l,
+                Err(FeaError::Locked { .. }) => {
+                    summary.locked.push(id);
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
+            let dir = self.case_dir(&id);
+            let status = CaseStatus {
+                state: CaseState::Done,
+                seconds: Some(provenance.solve_seconds),
+                converged_fraction: Some(1.0),
+                samples: samples.len(),
+                provenance: Some(provenance),
+                imported_from: Some(origin.to_owned()),
+                ..CaseStatus::pending()
+            };
+            let ds = Dataset {
+                source: json!({ "kind": "fea", "case": id, "imported_from": origin }),
+                samples,
+                failed: Vec::new(),
+            };
+            // Samples first, the status last: a case whose status says done is complete.
+            write_atomic(&dir.join("samples.json"), &ds.to_json_string())?;
+            self.write_status(&id, &status)?;
+            summary.imported.push(id);
+        }
+        Ok(summary)
     }
 
     fn write_status(&self, id: &str, status: &CaseStatus) -> Result<(), FeaError> {
@@ -781,6 +994,7 @@ pub fn run_campaign(
         progress,
         to_run,
         tally: Tally::default(),
+        started_unix: now_unix(),
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
@@ -838,6 +1052,8 @@ struct Tally {
     stop: AtomicBool,
     /// Who holds the lock of each case left alone.
     locked: std::sync::Mutex<Vec<String>>,
+    /// Cases found finished by another runner once their lock was taken.
+    elsewhere: AtomicUsize,
 }
 
 impl Tally {
@@ -857,6 +1073,7 @@ impl Tally {
 
     /// Fill in the summary's counts and locked cases.
     fn add_to(self, summary: &mut RunSummary) {
+        summary.skipped += self.elsewhere.load(Ordering::SeqCst);
         summary.locked = self.locked.into_inner().unwrap_or_default();
         summary.done = self.done.load(Ordering::SeqCst);
         summary.limit = self.limits.load(Ordering::SeqCst);
@@ -872,6 +1089,9 @@ struct CampaignRun<'a> {
     progress: &'a (dyn Fn(&Progress) + Sync),
     to_run: usize,
     tally: Tally,
+    /// When this run started `[s since the Unix epoch]`: a case that failed after it was run
+    /// by another runner (with --retry-failed, this run's failures are not retried again).
+    started_unix: f64,
 }
 
 impl CampaignRun<'_> {
@@ -890,6 +1110,22 @@ impl CampaignRun<'_> {
             }
             Err(e) => return Err(e),
         };
+        // The to-do list was made when this run started: another runner on the same folder may
+        // have finished the case since (it took two cases while this one solved one). Under
+        // the lock its status is final: a finished case is not solved twice.
+        if let Ok(s) = campaign.health(&c.id) {
+            let finished = match s.state {
+                CaseState::Done | CaseState::Limit => true,
+                CaseState::Failed => {
+                    !self.opts.retry_failed || s.started.is_some_and(|t| t > self.started_unix)
+                }
+                CaseState::Pending | CaseState::Running => false,
+            };
+            if finished {
+                self.tally.elsewhere.fetch_add(1, Ordering::SeqCst);
+                return Ok(());
+            }
+        }
         let dir = campaign.case_dir(&c.id);
         let t0 = Instant::now();
         let mut status = CaseStatus {
@@ -1045,7 +1281,7 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
         if let Some(p) = &status.provenance {
             versions.get_or_insert((p.ccx_version.clone(), p.gmsh_version.clone()));
             mesh_counts.get_or_insert((p.elements, p.nodes, p.element_type.clone()));
-            cases.push(json!({
+            let mut entry = json!({
                 "id": c.id,
                 "state": status.state,
                 "increments": p.increments,
@@ -1053,7 +1289,11 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
                 "cutbacks": p.cutbacks,
                 "solve_seconds": p.solve_seconds,
                 "threads": p.threads,
-            }));
+            });
+            if let Some(from) = &status.imported_from {
+                entry["imported_from"] = json!(from);
+            }
+            cases.push(entry);
         } else {
             cases.push(json!({ "id": c.id, "state": status.state }));
         }
@@ -1069,11 +1309,14 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
         "mesh": {
             "size": campaign.mesh.size,
             "order": campaign.mesh.order,
+            "kind": campaign.mesh.kind.name(),
+            "axial_size": campaign.mesh.axial_size,
             "element_type": element_type,
             "elements": elements,
             "nodes": nodes,
         },
         "load_fractions": campaign.options.step.fractions(),
+        "step": campaign.options.step,
         "cases": cases,
         "limits": limits,
         "unfinished": unfinished,

@@ -501,3 +501,199 @@ fn stale_private_mesh_folders_are_removed_and_fresh_ones_kept() {
     assert!(d.join("mesh").is_dir() && d.join("mesh.tmpx").is_dir());
     assert!(!d.join("mesh.tmp77").exists());
 }
+
+/// A campaign whose ramp writes the two load levels the fake solver returns (0.5 and 1).
+fn setup_two_levels(dir: &Path, n: usize) -> Campaign {
+    let design = softkin_sim::thick_walls_design();
+    let cases = latin_hypercube_cases(
+        n,
+        &[(0.0, 2e4), (0.0, 2e4), (0.0, 2e4)],
+        [0.0, -9.81, 0.0],
+        1,
+    )
+    .unwrap();
+    let mut options = FeaOptions::default();
+    options.step.load_fractions = vec![0.5, 1.0];
+    Campaign::create_or_resume(
+        dir,
+        &design,
+        &MeshSettings::from_design(&design, 3),
+        &options,
+        &cases,
+    )
+    .unwrap()
+}
+
+/// A runner that, while it solves the first case, lets a second runner on the same folder
+/// solve all the others (it takes two cases while this one solves one).
+struct Overtaken<'a> {
+    me: Fake,
+    other: &'a Fake,
+}
+
+impl CaseRunner for Overtaken<'_> {
+    fn run(
+        &self,
+        c: &Campaign,
+        case: &CaseSpec,
+        dir: &Path,
+        threads: usize,
+    ) -> Result<CaseOutcome, FeaError> {
+        if self.me.calls.load(Ordering::SeqCst) == 0 {
+            // On a thread of its own, as another process would be (a rayon worker waiting on
+            // a nested pool would steal this run's next cases meanwhile).
+            let s = std::thread::scope(|t| {
+                t.spawn(|| run_campaign(c, self.other, &one_job(), &|_| {}).unwrap())
+                    .join()
+                    .unwrap()
+            });
+            assert_eq!(s.locked.len(), 1, "the first case is this runner's: {s:?}");
+        }
+        self.me.run(c, case, dir, threads)
+    }
+}
+
+#[test]
+fn a_case_another_runner_finished_meanwhile_is_not_solved_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 3);
+    let other = Fake::new();
+    let first = Overtaken {
+        me: Fake::new(),
+        other: &other,
+    };
+    let s = run_campaign(&campaign, &first, &one_job(), &|_| {}).unwrap();
+    assert_eq!(other.ran(), ["case-0002", "case-0003"]);
+    assert_eq!(
+        first.me.ran(),
+        ["case-0001"],
+        "its to-do list still held case-0002 and -0003, finished by the other runner"
+    );
+    assert_eq!((s.done, s.skipped, s.failed), (1, 2, 0), "{s:?}");
+    assert_eq!(collect(dir.path()).unwrap().samples.len(), 6);
+}
+
+#[test]
+fn a_lost_campaign_folder_resumes_from_its_collected_dataset() {
+    // The first folder solves half the cases, is collected, and is lost.
+    let first = tempfile::tempdir().unwrap();
+    let campaign = setup_two_levels(first.path(), 4);
+    let half = RunOptions {
+        shard: Shard { index: 0, count: 2 },
+        ..one_job()
+    };
+    run_campaign(&campaign, &Fake::new(), &half, &|_| {}).unwrap();
+    let shard = collect(first.path()).unwrap();
+    assert_eq!(shard.samples.len(), 4);
+    drop(first);
+
+    // A new folder of the same campaign takes the solved cases and solves only the rest.
+    let second = tempfile::tempdir().unwrap();
+    let campaign = setup_two_levels(second.path(), 4);
+    let s = campaign.import(&shard, "shard.json").unwrap();
+    assert_eq!(s.imported, ["case-0001", "case-0003"]);
+    assert!(s.kept.is_empty() && s.locked.is_empty(), "{s:?}");
+    let status = campaign.status("case-0001").unwrap();
+    assert_eq!(status.state, CaseState::Done);
+    assert_eq!(status.imported_from.as_deref(), Some("shard.json"));
+    assert_eq!(status.provenance.unwrap().ccx_version, "fake");
+    let fake = Fake::new();
+    let run = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
+    assert_eq!(fake.ran(), ["case-0002", "case-0004"]);
+    assert_eq!((run.done, run.skipped), (2, 2));
+
+    // The merged dataset holds the imported samples unchanged and says where they came from.
+    let all = collect(second.path()).unwrap();
+    assert_eq!(all.samples.len(), 8);
+    assert_eq!(all.source["counts"]["done"], 4);
+    for s in &shard.samples {
+        let merged = all.samples.iter().find(|m| m.id == s.id).unwrap();
+        assert_eq!(merged, s, "{}", s.id);
+    }
+    let cases = all.source["cases"].as_array().unwrap();
+    assert_eq!(cases[0]["imported_from"], "shard.json");
+    assert_eq!(cases[0]["increments"], 10);
+    assert!(cases[1].get("imported_from").is_none(), "{}", cases[1]);
+
+    // Importing again changes nothing: the cases are this folder's now.
+    let again = campaign.import(&shard, "shard.json").unwrap();
+    assert!(again.imported.is_empty());
+    assert_eq!(again.kept, ["case-0001", "case-0003"]);
+    // ... and a case a live runner holds is left to it.
+    let fresh = tempfile::tempdir().unwrap();
+    let campaign = setup_two_levels(fresh.path(), 4);
+    let held = campaign.lock_case("case-0003").unwrap();
+    let s = campaign.import(&shard, "shard.json").unwrap();
+    assert_eq!(
+        (s.imported, s.locked),
+        (vec!["case-0001".to_owned()], vec!["case-0003".to_owned()])
+    );
+    drop(held);
+}
+
+#[test]
+fn a_dataset_of_another_campaign_is_refused_and_nothing_imported() {
+    let first = tempfile::tempdir().unwrap();
+    let campaign = setup_two_levels(first.path(), 3);
+    run_campaign(&campaign, &Fake::new(), &one_job(), &|_| {}).unwrap();
+    let shard = collect(first.path()).unwrap();
+    let target = tempfile::tempdir().unwrap();
+    let campaign = setup_two_levels(target.path(), 3);
+
+    let refused = |ds: &softkin::Dataset, words: &str| {
+        let e = campaign
+            .import(ds, "old.json")
+            .err()
+            .unwrap_or_else(|| panic!("accepted a dataset that should fail with `{words}`"));
+        let text = e.to_string();
+        assert!(text.contains("old.json") && text.contains(words), "{text}");
+        for c in &campaign.cases {
+            let s = campaign.status(&c.id).unwrap();
+            assert_eq!(
+                s.state,
+                CaseState::Pending,
+                "{}: written by a refused import",
+                c.id
+            );
+        }
+    };
+    let mut other = shard.clone();
+    other.source["design_hash"] = serde_json::json!("fnv1a64:0000000000000000");
+    refused(&other, "another design");
+    let mut other = shard.clone();
+    other.source["mesh"]["size"] = serde_json::json!(0.008);
+    refused(&other, "another mesh");
+    let mut other = shard.clone();
+    other.source["load_fractions"] = serde_json::json!([0.25, 0.5, 0.75, 1.0]);
+    refused(&other, "load fractions");
+    let mut other = shard.clone();
+    other.source["step"]["max_increment"] = serde_json::json!(0.025);
+    refused(&other, "other load steps");
+    let mut other = shard.clone();
+    let last = other
+        .samples
+        .iter()
+        .position(|s| s.id == "case-0002")
+        .unwrap();
+    other.samples[last].pressure[0] += 100.0;
+    refused(&other, "case `case-0002` was solved at p");
+    let mut other = shard.clone();
+    other.samples.retain(|s| s.id != "case-0003");
+    refused(&other, "full-load sample `case-0003` is missing");
+    let mut other = shard.clone();
+    other.samples.retain(|s| s.id != "case-0003@0.50");
+    refused(&other, "case `case-0003` has 1 samples");
+    // A case the campaign does not have (a dataset of a longer campaign).
+    let mut other = shard.clone();
+    for smp in other.samples.iter_mut() {
+        smp.id = smp.id.replace("case-0003", "case-0009");
+    }
+    other.source["cases"][2]["id"] = serde_json::json!("case-0009");
+    refused(
+        &other,
+        "`case-0009` is not a case of this campaign (3 cases",
+    );
+    let mut sim = shard.clone();
+    sim.source = serde_json::json!({ "kind": "simulator" });
+    refused(&sim, "not a collected FEA campaign");
+}
