@@ -345,7 +345,7 @@ pub enum FeaCommand {
     /// Merge a campaign's finished cases (all shards) into a softkin-dataset; failed cases are
     /// listed under `failed` with their reason.
     ///
-    /// Prints the cases by state (done, limit, failed, interrupted, pending, corrupt). Exit
+    /// Prints the cases by state (done, limit, failed, being solved, interrupted, pending, corrupt). Exit
     /// status 0 when every case is done or at its limit point (or with --partial), 3 otherwise
     /// (the dataset is written either way); a case whose files cannot be read is skipped and
     /// listed, never the reason the whole campaign fails.

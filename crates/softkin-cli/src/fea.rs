@@ -45,13 +45,14 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
             let n = |k: &str| dataset.source["counts"][k].as_u64().unwrap_or(0);
             outln!(
                 "collected {} sample(s) from {} → {}; cases: {} done, {} at a limit point, {} failed, \
-                 {} interrupted, {} pending, {} corrupt",
+                 {} being solved, {} interrupted, {} pending, {} corrupt",
                 dataset.samples.len(),
                 c.campaign.display(),
                 c.output.display(),
                 n("done"),
                 n("limit"),
                 n("failed"),
+                n("running"),
                 n("interrupted"),
                 n("pending"),
                 n("corrupt")
@@ -70,7 +71,8 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
                     x["reason"].as_str().unwrap_or("?")
                 );
             }
-            let incomplete = n("failed") + n("interrupted") + n("pending") + n("corrupt");
+            let incomplete =
+                n("failed") + n("running") + n("interrupted") + n("pending") + n("corrupt");
             if incomplete > 0 && !c.partial {
                 eprintln!(
                     "{incomplete} case(s) neither done nor at a limit point: the dataset is \

@@ -645,6 +645,27 @@ fn pid_alive(pid: u32) -> bool {
 }
 
 impl Campaign {
+    /// Whether a lock is held: by a live process on this host, or by another host and
+    /// younger than the case's time limits.
+    fn lock_is_live(&self, h: &LockFile) -> bool {
+        let limit = self.options.solve_timeout_s + self.options.mesh_timeout_s;
+        let young = now_unix() - h.started < limit;
+        if h.host == host_name() {
+            young && pid_alive(h.pid)
+        } else {
+            young
+        }
+    }
+
+    /// Whether a runner is solving case `id` now (its `lock` is live, see
+    /// [`Campaign::lock_case`]).
+    pub fn is_being_solved(&self, id: &str) -> bool {
+        std::fs::read_to_string(self.case_dir(id).join("lock"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<LockFile>(&t).ok())
+            .is_some_and(|h| self.lock_is_live(&h))
+    }
+
     /// Lock a case folder for this process. A lock held by a live process on this host, or by
     /// another host and younger than the case's time limits, refuses ([`FeaError::Locked`],
     /// naming the holder); a lock whose process is gone (same host) or that is older than the
@@ -672,15 +693,7 @@ impl Campaign {
                     let held: Option<LockFile> = std::fs::read_to_string(&path)
                         .ok()
                         .and_then(|t| serde_json::from_str(&t).ok());
-                    let limit = self.options.solve_timeout_s + self.options.mesh_timeout_s;
-                    let live = held.as_ref().is_some_and(|h| {
-                        let young = now_unix() - h.started < limit;
-                        if h.host == me.host {
-                            young && pid_alive(h.pid)
-                        } else {
-                            young
-                        }
-                    });
+                    let live = held.as_ref().is_some_and(|h| self.lock_is_live(h));
                     if let (true, Some(h)) = (live, &held) {
                         return Err(FeaError::Locked {
                             message: format!(
@@ -1221,7 +1234,7 @@ fn record_outcome(
 /// ends, gravity). Cases not finished yet (pending, or interrupted while running) are listed in
 /// `source.unfinished`; a case whose files cannot be read is skipped and listed, with what is
 /// wrong, in `source.corrupt`; `source.counts` counts the cases by state (done, limit, failed,
-/// interrupted, pending, corrupt). `source` also records the solver, mesher, design, mesh and
+/// running — being solved now, its lock live —, interrupted, pending, corrupt). `source` also records the solver, mesher, design, mesh and
 /// per-case increments and solve times.
 pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
     let campaign = Campaign::open(dir)?;
@@ -1233,8 +1246,8 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
     let mut versions: Option<(String, String)> = None;
     let mut mesh_counts = None;
     let mut corrupt = Vec::new();
-    let mut counts = json!({ "done": 0, "limit": 0, "failed": 0, "interrupted": 0, "pending": 0,
-        "corrupt": 0 });
+    let mut counts = json!({ "done": 0, "limit": 0, "failed": 0, "running": 0, "interrupted": 0,
+        "pending": 0, "corrupt": 0 });
     let mut count = |key: &str| {
         counts[key] = json!(counts[key].as_u64().unwrap_or(0) + 1);
     };
@@ -1249,6 +1262,7 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
         };
         match status.state {
             CaseState::Pending => count("pending"),
+            CaseState::Running if campaign.is_being_solved(&c.id) => count("running"),
             CaseState::Running => count("interrupted"),
             CaseState::Done => count("done"),
             CaseState::Limit => count("limit"),

@@ -697,3 +697,27 @@ fn a_dataset_of_another_campaign_is_refused_and_nothing_imported() {
     sim.source = serde_json::json!({ "kind": "simulator" });
     refused(&sim, "not a collected FEA campaign");
 }
+
+#[test]
+fn collect_tells_a_case_being_solved_from_an_interrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 2);
+    let dying = Fake {
+        die_on_call: Some(2),
+        ..Fake::new()
+    };
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_campaign(&campaign, &dying, &one_job(), &|_| {})
+    }));
+    assert!(killed.is_err());
+    let counts = |c: &Campaign| collect(&c.dir).unwrap().source["counts"].clone();
+    assert_eq!(counts(&campaign)["interrupted"], 1, "{}", counts(&campaign));
+    assert_eq!(counts(&campaign)["running"], 0);
+    // A runner (this process) holds it now: it is being solved, not interrupted.
+    let held = campaign.lock_case("case-0002").unwrap();
+    assert!(campaign.is_being_solved("case-0002"));
+    assert_eq!(counts(&campaign)["running"], 1, "{}", counts(&campaign));
+    assert_eq!(counts(&campaign)["interrupted"], 0);
+    drop(held);
+    assert!(!campaign.is_being_solved("case-0002"));
+}
