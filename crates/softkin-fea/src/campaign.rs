@@ -209,7 +209,8 @@ pub fn case_id(i: usize) -> String {
 
 impl Campaign {
     /// Create a campaign folder, or reopen it for a resume when it already holds the same
-    /// campaign (same design, mesh, settings and cases; the thread count and time limits may
+    /// campaign (same design physics — [`Design::physics_hash`]: its name, range and calibration
+    /// may have changed —, mesh, settings and cases; the thread count and time limits may
     /// differ). A folder holding a different campaign is an error that says so.
     pub fn create_or_resume(
         dir: &Path,
@@ -253,8 +254,10 @@ impl Campaign {
         };
         if dir.join("campaign.json").exists() {
             let existing = Campaign::open(dir)?;
-            let mismatch = if existing.design != wanted.design {
-                Some("its design differs")
+            // The physics, not the file: a design renamed, recalibrated or given a working
+            // range since is the same FEA (the hash datasets carry).
+            let mismatch = if existing.design.physics_hash() != wanted.design.physics_hash() {
+                Some("its design differs (geometry, materials or chambers)")
             } else if existing.mesh != wanted.mesh {
                 Some("its mesh settings differ")
             } else if !same_settings(&existing.options, &wanted.options) {

@@ -305,6 +305,34 @@ fn a_folder_with_another_campaign_is_refused() {
     )
     .unwrap_err();
     assert!(err.to_string().contains("load cases differ"), "{err}");
+    // The same physics under another name, with a calibration: the same campaign, resumed.
+    let cases = latin_hypercube_cases(
+        3,
+        &[(0.0, 2e4), (0.0, 2e4), (0.0, 2e4)],
+        [0.0, -9.81, 0.0],
+        1,
+    )
+    .unwrap();
+    let mut renamed = design.clone();
+    renamed.name = "thick walls, recalibrated".into();
+    renamed.calibration = Some(softkin_sim::Calibration {
+        bending_stiffness: 1.2,
+        ..softkin_sim::Calibration::identity()
+    });
+    let mesh = MeshSettings::from_design(&design, 3);
+    let resumed =
+        Campaign::create_or_resume(dir.path(), &renamed, &mesh, &FeaOptions::default(), &cases);
+    assert!(
+        resumed.is_ok(),
+        "{:?}",
+        resumed.err().map(|e| e.to_string())
+    );
+    let mut longer = design.clone();
+    longer.length *= 1.01;
+    let err =
+        Campaign::create_or_resume(dir.path(), &longer, &mesh, &FeaOptions::default(), &cases)
+            .unwrap_err();
+    assert!(err.to_string().contains("its design differs"), "{err}");
     // Wrong number of pressures names the case.
     let dir2 = tempfile::tempdir().unwrap();
     let bad = vec![LoadCase::pressures(vec![1.0])];
