@@ -440,14 +440,16 @@ pub struct FeaRunArgs {
     #[arg(long, conflicts_with_all = ["cases", "cases_file"])]
     pub find_limit: bool,
     /// Largest load increment of ccx's static steps, as a fraction of each step's load, in
-    /// (0, 1]; it is also the first increment (default 0.1, or 0.05 with --find-limit). A
+    /// (0, 1]; it is also the first increment (default: the design's [mesh] max_increment, or
+    /// 0.1; at most 0.05 with --find-limit). A
     /// smaller one takes more increments but lets Newton follow a strongly nonlinear path that
     /// a large first step overshoots: where a solve stops, rerun it smaller before taking the
     /// stop as the design's.
     #[arg(long)]
     pub max_increment: Option<f64>,
     /// Smallest load increment before ccx gives up, as a fraction of the step's load, in
-    /// (0, --max-increment] (default 1e-3, or 1e-4 with --find-limit).
+    /// (0, --max-increment] (default: the design's [mesh] min_increment, or 1e-3; at most 1e-4
+    /// with --find-limit).
     #[arg(long)]
     pub min_increment: Option<f64>,
     /// Redo the cases that failed in an earlier run (with this run's --timeout, --jobs: options

@@ -620,12 +620,8 @@ fn fea_cases(
     let jobs = 2;
     let options = softkin_fea::FeaOptions {
         threads: softkin_fea::threads_per_job(jobs),
-        // The increments the built-in design's campaign converges with (data/fea/README.md).
-        step: softkin_fea::StepOptions {
-            max_increment: 0.025,
-            min_increment: 1e-4,
-            ..Default::default()
-        },
+        // The design's increments (the built-in design's are its campaign's, 0.025 and 1e-4).
+        step: softkin_fea::StepOptions::from_design(design),
         ..softkin_fea::FeaOptions::default()
     };
     let run = softkin_fea::RunOptions {

@@ -373,14 +373,17 @@ fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions
         points: a.points,
         solve_timeout_s: a.timeout,
         threads: threads_per_job(a.jobs),
+        // The design's own increments ([mesh] max_increment, min_increment) where it has them.
+        step: softkin_fea::StepOptions::from_design(design),
         ..FeaOptions::default()
     };
     if a.find_limit {
         if a.pressure.is_none() {
             bail!("--find-limit needs the load direction and its upper end: --pressure P0,P1,P2");
         }
-        options.step.max_increment = 0.05;
-        options.step.min_increment = 1e-4;
+        // Bracketing wants small increments: at most 0.05, down to 1e-4.
+        options.step.max_increment = options.step.max_increment.min(0.05);
+        options.step.min_increment = options.step.min_increment.min(1e-4);
     }
     if let Some(m) = a.max_increment {
         if !(m > 0.0 && m <= 1.0) {

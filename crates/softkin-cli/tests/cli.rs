@@ -1269,6 +1269,18 @@ fn a_failed_case_exits_3_and_retry_failed_redoes_it() {
     )
     .unwrap();
     std::fs::set_permissions(&ccx, std::fs::Permissions::from_mode(0o755)).unwrap();
+    // A design that names its own load increments: the deck takes them.
+    let design = std::fs::read_to_string(THICK_WALLS).unwrap();
+    assert!(
+        design.contains("\n[mesh]"),
+        "{THICK_WALLS} has a [mesh] table"
+    );
+    let design = design.replacen(
+        "\n[mesh]",
+        "\n[mesh]\nmax_increment = 0.5\nmin_increment = 0.002",
+        1,
+    );
+    std::fs::write(dir.path().join("design.toml"), design).unwrap();
     let path = format!(
         "{}:{}",
         bin.display(),
@@ -1280,7 +1292,7 @@ fn a_failed_case_exits_3_and_retry_failed_redoes_it() {
             "--pressure",
             "100mbar,0,0",
             "--design",
-            THICK_WALLS,
+            "design.toml",
             "--mesh-size",
             "0.010",
             "--points",
@@ -1302,6 +1314,22 @@ fn a_failed_case_exits_3_and_retry_failed_redoes_it() {
     assert!(out.contains("1 failed"), "{out}");
     let status = std::fs::read_to_string(dir.path().join("c/case-0001/status.json")).unwrap();
     assert!(status.contains("\"failed\""), "{status}");
+    let deck = std::fs::read_to_string(dir.path().join("c/case-0001/job.inp")).unwrap();
+    let lines: Vec<&str> = deck.lines().collect();
+    let steps: Vec<&str> = lines
+        .windows(2)
+        .filter(|w| w[0].starts_with("*STATIC"))
+        .map(|w| w[1])
+        .collect();
+    assert!(!steps.is_empty(), "{deck}");
+    for line in steps {
+        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
+        assert_eq!(
+            v,
+            [0.5, 1.0, 0.002, 0.5],
+            "the design's [mesh] increments: {line}"
+        );
+    }
     // Rerun: nothing runs this time, so nothing failed this time.
     let o = fea(&[], &path);
     assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));

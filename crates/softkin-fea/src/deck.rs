@@ -157,6 +157,28 @@ impl Default for StepOptions {
 }
 
 impl StepOptions {
+    /// The defaults with the load increments a design's `[mesh]` names
+    /// (`max_increment`, `min_increment`; the smallest kept at most the largest).
+    ///
+    /// ```
+    /// let mut d = softkin_sim::thick_walls_design();
+    /// d.mesh.max_increment = Some(0.025);
+    /// let s = softkin_fea::StepOptions::from_design(&d);
+    /// assert_eq!((s.max_increment, s.min_increment), (0.025, 1e-3));
+    /// assert_eq!(softkin_fea::StepOptions::from_design(&softkin_sim::default_design()).min_increment, 1e-4);
+    /// ```
+    pub fn from_design(design: &softkin_sim::Design) -> StepOptions {
+        let mut s = StepOptions::default();
+        if let Some(m) = design.mesh.max_increment {
+            s.max_increment = m;
+            s.min_increment = s.min_increment.min(m);
+        }
+        if let Some(m) = design.mesh.min_increment {
+            s.min_increment = m;
+        }
+        s
+    }
+
     /// Check the settings (see the field docs for the ranges).
     pub fn check(&self) -> Result<(), FeaError> {
         let mut prev = 0.0;

@@ -58,6 +58,9 @@
 //! order = 2               # 1 or 2 (default 2)
 //! kind = "extruded"       # "tetrahedra" (default) or "extruded" (hexahedra in layers)
 //! axial_size = 0.004      # m, > 0, layer thickness of an extruded mesh (default 2 x size)
+//! max_increment = 0.025   # largest (first) load increment, fraction of a step, in (0, 1]
+//! min_increment = 1e-4    # smallest before giving up, in (0, max_increment] (FEA defaults
+//!                         # 0.1 and 1e-3; `softkin fea --max-increment/--min-increment` win)
 //! ```
 //!
 //! Integers are accepted where numbers are expected (`length = 1` is 1 m). Unknown keys are
@@ -503,6 +506,13 @@ pub struct Mesh {
     pub kind: MeshKind,
     /// Layer thickness along the axis of an extruded mesh `[m]`, > 0; `None`: 2 × `size`.
     pub axial_size: Option<f64>,
+    /// Largest (and first) load increment of the FEA's static steps, as a fraction of a step's
+    /// load, in (0, 1]; `None`: the engine's default (0.1). A design that bends far (the
+    /// built-in one) needs smaller increments than the default to converge.
+    pub max_increment: Option<f64>,
+    /// Smallest load increment before the FEA gives up, as a fraction of a step's load, in
+    /// (0, `max_increment`]; `None`: the engine's default (1e-3).
+    pub min_increment: Option<f64>,
 }
 
 impl Mesh {
@@ -519,6 +529,8 @@ impl Default for Mesh {
             order: 2,
             kind: MeshKind::Tetrahedra,
             axial_size: None,
+            max_increment: None,
+            min_increment: None,
         }
     }
 }
@@ -989,6 +1001,27 @@ impl Design {
         if let Some(a) = self.mesh.axial_size {
             positive("mesh.axial_size", a)?;
         }
+        let max = self.mesh.max_increment;
+        if let Some(m) = max {
+            if !(m > 0.0 && m <= 1.0) {
+                return Err(invalid(
+                    "mesh.max_increment",
+                    format!("{m} is not a fraction of a load step in (0, 1]"),
+                ));
+            }
+        }
+        if let Some(m) = self.mesh.min_increment {
+            let upper = max.unwrap_or(1.0);
+            if !(m > 0.0 && m <= upper) {
+                return Err(invalid(
+                    "mesh.min_increment",
+                    format!(
+                        "{m} is not a fraction of a load step in (0, {upper}] (at most \
+                         max_increment)"
+                    ),
+                ));
+            }
+        }
         if !(self.mesh.order == 1 || self.mesh.order == 2) {
             return Err(invalid(
                 "mesh.order",
@@ -1272,6 +1305,12 @@ impl Design {
         }
         if let Some(a) = self.mesh.axial_size {
             let _ = writeln!(t, "axial_size = {a:?}");
+        }
+        if let Some(m) = self.mesh.max_increment {
+            let _ = writeln!(t, "max_increment = {m:?}");
+        }
+        if let Some(m) = self.mesh.min_increment {
+            let _ = writeln!(t, "min_increment = {m:?}");
         }
         t
     }
@@ -1587,7 +1626,14 @@ const CHAMBER_KEYS: &[&str] = &[
     "span_deg",
 ];
 const CIRCULAR_CHAMBER_KEYS: &[&str] = &["shape", "angle_deg", "center_radius", "radius"];
-const MESH_KEYS: &[&str] = &["size", "order", "kind", "axial_size"];
+const MESH_KEYS: &[&str] = &[
+    "size",
+    "order",
+    "kind",
+    "axial_size",
+    "max_increment",
+    "min_increment",
+];
 const REINFORCEMENT_KEYS: &[&str] = &["thickness", "hoop_modulus"];
 const RANGE_KEYS: &[&str] = &["max_pressure", "limit_pressure"];
 const CALIBRATION_KEYS: &[&str] = &[
@@ -1988,5 +2034,7 @@ fn parse_mesh(t: &Table) -> Result<Mesh, DesignError> {
         order,
         kind,
         axial_size,
+        max_increment: opt_number(t, "mesh", "max_increment")?,
+        min_increment: opt_number(t, "mesh", "min_increment")?,
     })
 }

@@ -41,6 +41,8 @@ size = 0.004
 order = 2
 kind = "extruded"
 axial_size = 0.008
+max_increment = 0.025
+min_increment = 1e-4
 "#;
 
 fn edit(old: &str, new: &str) -> String {
@@ -66,6 +68,14 @@ fn keys_parse_and_round_trip() {
     assert_eq!(range.limit_pressure, Some(60000.0));
     assert_eq!(d.mesh.kind, MeshKind::Extruded);
     assert_eq!(d.mesh.axial_size(), 0.008);
+    assert_eq!(
+        (d.mesh.max_increment, d.mesh.min_increment),
+        (Some(0.025), Some(1e-4))
+    );
+    // Mesh and increments are how the FEA discretises, not the design's physics.
+    let mut coarse = d.clone();
+    coarse.mesh.max_increment = None;
+    assert_eq!(coarse.physics_hash(), d.physics_hash());
     let back = Design::from_toml_str(&d.to_toml_string()).unwrap();
     assert_eq!(back, d);
     // Without the keys: no reinforcement, no range, tetrahedra, layers of 2 × size.
@@ -73,11 +83,15 @@ fn keys_parse_and_round_trip() {
         "[reinforcement]\nthickness = 0.001\nhoop_modulus = 2.0e7\n",
         "",
     );
-    let plain = plain.replace("kind = \"extruded\"\naxial_size = 0.008\n", "");
+    let plain = plain.replace(
+        "kind = \"extruded\"\naxial_size = 0.008\nmax_increment = 0.025\nmin_increment = 1e-4\n",
+        "",
+    );
     let p = Design::from_toml_str(&plain).unwrap();
     assert_eq!(p.reinforcement, None);
     assert_eq!(p.mesh.kind, MeshKind::Tetrahedra);
     assert_eq!(p.mesh.axial_size(), 0.008);
+    assert_eq!((p.mesh.max_increment, p.mesh.min_increment), (None, None));
     assert_eq!(Design::from_toml_str(&p.to_toml_string()).unwrap(), p);
 }
 
@@ -132,6 +146,22 @@ fn range_and_mesh_errors_name_the_key() {
     assert_key(
         &err(&edit("axial_size = 0.008", "axial_size = -1.0")),
         "mesh.axial_size",
+    );
+    for bad in ["0.0", "1.5", "nan"] {
+        assert_key(
+            &err(&edit(
+                "max_increment = 0.025",
+                &format!("max_increment = {bad}"),
+            )),
+            "mesh.max_increment",
+        );
+    }
+    let e = err(&edit("min_increment = 1e-4", "min_increment = 0.05"));
+    assert_key(&e, "mesh.min_increment");
+    assert!(e.to_string().contains("at most max_increment"), "{e}");
+    assert_key(
+        &err(&edit("min_increment = 1e-4", "min_increment = -1e-4")),
+        "mesh.min_increment",
     );
 }
 
