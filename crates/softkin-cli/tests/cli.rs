@@ -1245,6 +1245,17 @@ fn fea_without_the_tools_says_how_to_install_them() {
     );
 }
 
+/// The increments of each `*STATIC` step of a deck (first, period, smallest, largest).
+fn static_increments(deck: std::path::PathBuf) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(&deck).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    lines
+        .windows(2)
+        .filter(|w| w[0].starts_with("*STATIC"))
+        .map(|w| w[1].split(',').map(|x| x.trim().parse().unwrap()).collect())
+        .collect()
+}
+
 /// A case whose ccx fails makes `fea` exit 3 (a failure of this run, not bad input); a rerun
 /// keeps it failed and runs nothing; `--retry-failed` with a working ccx solves it.
 #[test]
@@ -1314,21 +1325,10 @@ fn a_failed_case_exits_3_and_retry_failed_redoes_it() {
     assert!(out.contains("1 failed"), "{out}");
     let status = std::fs::read_to_string(dir.path().join("c/case-0001/status.json")).unwrap();
     assert!(status.contains("\"failed\""), "{status}");
-    let deck = std::fs::read_to_string(dir.path().join("c/case-0001/job.inp")).unwrap();
-    let lines: Vec<&str> = deck.lines().collect();
-    let steps: Vec<&str> = lines
-        .windows(2)
-        .filter(|w| w[0].starts_with("*STATIC"))
-        .map(|w| w[1])
-        .collect();
-    assert!(!steps.is_empty(), "{deck}");
-    for line in steps {
-        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
-        assert_eq!(
-            v,
-            [0.5, 1.0, 0.002, 0.5],
-            "the design's [mesh] increments: {line}"
-        );
+    let steps = static_increments(dir.path().join("c/case-0001/job.inp"));
+    assert!(!steps.is_empty());
+    for v in steps {
+        assert_eq!(v, [0.5, 1.0, 0.002, 0.5], "the design's [mesh] increments");
     }
     // Rerun: nothing runs this time, so nothing failed this time.
     let o = fea(&[], &path);
@@ -1383,17 +1383,10 @@ fn fea_campaign_end_to_end_on_a_coarse_mesh() {
     );
     // --max-increment reaches both static steps (gravity, then the pressure ramp) as their
     // first and largest increment.
-    let deck = std::fs::read_to_string(dir.path().join("c/case-0001/job.inp")).unwrap();
-    let lines: Vec<&str> = deck.lines().collect();
-    let increments: Vec<&str> = lines
-        .windows(2)
-        .filter(|w| w[0].starts_with("*STATIC"))
-        .map(|w| w[1])
-        .collect();
+    let increments = static_increments(dir.path().join("c/case-0001/job.inp"));
     assert_eq!(increments.len(), 2, "{increments:?}");
-    for line in increments {
-        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
-        assert_eq!(v, [0.2, 1.0, 1e-3, 0.2], "{line}");
+    for v in increments {
+        assert_eq!(v, [0.2, 1.0, 1e-3, 0.2]);
     }
     // Rerunning resumes: nothing is recomputed.
     let o = softkin(&args, dir.path());

@@ -126,15 +126,20 @@ impl CaseRunner for Broken {
     }
 }
 
-fn setup(dir: &Path, n: usize) -> Campaign {
-    let design = softkin_sim::thick_walls_design();
-    let cases = latin_hypercube_cases(
+/// `n` Latin-hypercube cases up to 200 mbar, gravity −y.
+fn cases(n: usize) -> Vec<LoadCase> {
+    latin_hypercube_cases(
         n,
         &[(0.0, 2e4), (0.0, 2e4), (0.0, 2e4)],
         [0.0, -9.81, 0.0],
         1,
     )
-    .unwrap();
+    .unwrap()
+}
+
+fn setup(dir: &Path, n: usize) -> Campaign {
+    let design = softkin_sim::thick_walls_design();
+    let cases = cases(n);
     Campaign::create_or_resume(
         dir,
         &design,
@@ -306,13 +311,7 @@ fn a_folder_with_another_campaign_is_refused() {
     .unwrap_err();
     assert!(err.to_string().contains("load cases differ"), "{err}");
     // The same physics under another name, with a calibration: the same campaign, resumed.
-    let cases = latin_hypercube_cases(
-        3,
-        &[(0.0, 2e4), (0.0, 2e4), (0.0, 2e4)],
-        [0.0, -9.81, 0.0],
-        1,
-    )
-    .unwrap();
+    let cases = cases(3);
     let mut renamed = design.clone();
     renamed.name = "thick walls, recalibrated".into();
     renamed.calibration = Some(softkin_sim::Calibration {
@@ -533,13 +532,7 @@ fn stale_private_mesh_folders_are_removed_and_fresh_ones_kept() {
 /// A campaign whose ramp writes the two load levels the fake solver returns (0.5 and 1).
 fn setup_two_levels(dir: &Path, n: usize) -> Campaign {
     let design = softkin_sim::thick_walls_design();
-    let cases = latin_hypercube_cases(
-        n,
-        &[(0.0, 2e4), (0.0, 2e4), (0.0, 2e4)],
-        [0.0, -9.81, 0.0],
-        1,
-    )
-    .unwrap();
+    let cases = cases(n);
     let mut options = FeaOptions::default();
     options.step.load_fractions = vec![0.5, 1.0];
     Campaign::create_or_resume(
