@@ -345,10 +345,10 @@ pub enum FeaCommand {
     /// Merge a campaign's finished cases (all shards) into a softkin-dataset; failed cases are
     /// listed under `failed` with their reason.
     ///
-    /// Prints the cases by state (done, limit, failed, being solved, interrupted, pending, corrupt). Exit
-    /// status 0 when every case is done or at its limit point (or with --partial), 3 otherwise
-    /// (the dataset is written either way); a case whose files cannot be read is skipped and
-    /// listed, never the reason the whole campaign fails.
+    /// Prints the cases by state (done, limit, failed, being solved, interrupted, pending,
+    /// corrupt). Exit status 0 when every case is done or at its limit point (or with
+    /// --partial), 3 otherwise (the dataset is written either way); a case whose files cannot
+    /// be read is skipped and listed, never the reason the whole campaign fails.
     Collect(FeaCollectArgs),
     /// Take the solved cases of a dataset collected earlier from the same campaign (its folder
     /// lost, or a shard run on another machine) into a campaign folder, so that running the
@@ -441,10 +441,9 @@ pub struct FeaRunArgs {
     pub find_limit: bool,
     /// Largest load increment of ccx's static steps, as a fraction of each step's load, in
     /// (0, 1]; it is also the first increment (default: the design's [mesh] max_increment, or
-    /// 0.1; at most 0.05 with --find-limit). A
-    /// smaller one takes more increments but lets Newton follow a strongly nonlinear path that
-    /// a large first step overshoots: where a solve stops, rerun it smaller before taking the
-    /// stop as the design's.
+    /// 0.1; at most 0.05 with --find-limit). A smaller one takes more increments but lets
+    /// Newton follow a strongly nonlinear path that a large first step overshoots: where a
+    /// solve stops, rerun it smaller before taking the stop as the design's.
     #[arg(long)]
     pub max_increment: Option<f64>,
     /// Smallest load increment before ccx gives up, as a fraction of the step's load, in

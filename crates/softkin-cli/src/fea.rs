@@ -93,8 +93,8 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
 }
 
 /// Import the solved cases of `datasets` into `campaign` ([`Campaign::import`]), saying what
-/// was taken, kept and left to a live runner. All datasets are read and checked before any is
-/// imported.
+/// was taken, kept and left to a live runner. All datasets are read before any is imported;
+/// each is checked whole before anything of it is written.
 fn import(campaign: &Campaign, datasets: &[std::path::PathBuf]) -> Result<()> {
     let mut loaded = Vec::new();
     for path in datasets {
@@ -109,7 +109,6 @@ fn import(campaign: &Campaign, datasets: &[std::path::PathBuf]) -> Result<()> {
     }
     for (path, dataset) in &loaded {
         let origin = path.display().to_string();
-        // Checked before anything is written: an import that would fail writes nothing.
         let s = campaign.import(dataset, &origin)?;
         outln!(
             "{}: {} solved case(s) imported from {origin}, {} finished here (kept), {} being solved \

@@ -573,12 +573,6 @@ impl Campaign {
         }
         let mut summary = ImportSummary::default();
         for (id, samples, provenance) in solved {
-            if let Ok(s) = self.health(&id) {
-                if matches!(s.state, CaseState::Done | CaseState::Limit) {
-                    summary.kept.push(id);
-                    continue;
-                }
-            }
             let _lock = match self.lock_case(&id) {
                 Ok(l) => l,
                 Err(FeaError::Locked { .. }) => {
@@ -587,6 +581,13 @@ impl Campaign {
                 }
                 Err(e) => return Err(e),
             };
+            // Read under the lock, as a runner does: a case finished here is final.
+            if let Ok(s) = self.health(&id) {
+                if matches!(s.state, CaseState::Done | CaseState::Limit) {
+                    summary.kept.push(id);
+                    continue;
+                }
+            }
             let dir = self.case_dir(&id);
             let status = CaseStatus {
                 state: CaseState::Done,
@@ -1237,8 +1238,8 @@ fn record_outcome(
 /// ends, gravity). Cases not finished yet (pending, or interrupted while running) are listed in
 /// `source.unfinished`; a case whose files cannot be read is skipped and listed, with what is
 /// wrong, in `source.corrupt`; `source.counts` counts the cases by state (done, limit, failed,
-/// running — being solved now, its lock live —, interrupted, pending, corrupt). `source` also records the solver, mesher, design, mesh and
-/// per-case increments and solve times.
+/// running — being solved now, its lock live —, interrupted, pending, corrupt). `source` also
+/// records the solver, mesher, design, mesh and per-case increments and solve times.
 pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
     let campaign = Campaign::open(dir)?;
     let mut samples = Vec::new();
