@@ -52,6 +52,8 @@ mod fit;
 mod frames;
 pub mod hermite;
 mod pcc;
+#[cfg(test)]
+mod proptest_config;
 mod robot;
 mod robot_fit;
 mod synth;

@@ -17,8 +17,11 @@ fn spline(tip: [f64; 3], tangent: [f64; 3], m0: f64, m1: f64) -> HermiteSpline {
     )
 }
 
+#[path = "../src/proptest_config.rs"]
+mod proptest_config;
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(proptest_config::config(64))]
 
     #[test]
     fn rmf_frames_stay_orthonormal(

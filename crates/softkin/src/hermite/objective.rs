@@ -203,7 +203,7 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(24))]
+        #![proptest_config(crate::proptest_config::config(24))]
 
         /// The analytic gradients and Hessians of Σ dᵢ² and Σ dᵢ in μ (envelope theorem and the
         /// Hessian of a min-function), and ∂uᵢ*/∂μ, match central differences.
@@ -215,47 +215,102 @@ mod tests {
             mu0 in -0.4f64..0.4,
             mu1 in -0.4f64..0.4,
         ) {
-            let (points, t) = backbone(kappa0, phi, twist, 30);
-            let mu = Vector2::new(mu0, mu1);
-            let mut p = problem_at(&points, t, &mu);
-            // Away from kinks: every interior point well off the spline at this μ.
-            let length = p.length;
-            let n = p.current.n;
-            let min_d = p.current.columns().distance[1..n - 1].iter().fold(f64::INFINITY, |a, &b| a.min(b));
-            prop_assume!(min_d > 1e-4 * length);
-            let at = p.evaluate(&mu, &Vector2::zeros());
-            let h = 1e-5;
-            for k in 0..2 {
-                let mut e = Vector2::zeros();
-                e[k] = h;
-                let plus = p.evaluate(&(mu + e), &e);
-                let u_plus = p.trial.columns().u.to_vec();
-                let minus = p.evaluate(&(mu - e), &-e);
-                let u_minus = p.trial.columns().u.to_vec();
-                for (which, name) in [(0, "Σd²"), (1, "Σd")] {
-                    let g_fd = (plus[which].f - minus[which].f) / (2.0 * h);
-                    let g = at[which].g[k];
-                    let g_scale = at[which].g.norm().max(at[which].f);
-                    prop_assert!(
-                        (g - g_fd).abs() <= 1e-6 * g_scale,
-                        "{name} ∂/∂μ{k}: analytic {g:e}, differences {g_fd:e}"
-                    );
-                    let h_fd = (plus[which].g - minus[which].g) / (2.0 * h);
-                    let h_col = at[which].h.column(k).into_owned();
-                    let h_scale = at[which].h.norm();
-                    prop_assert!(
-                        (h_col - h_fd).norm() <= 1e-5 * h_scale,
-                        "{name} Hessian column {k}: analytic {h_col:?}, differences {h_fd:?}"
-                    );
-                }
-                for (i, &du) in p.current.columns().du[k].iter().enumerate() {
-                    let du_fd = (u_plus[i] - u_minus[i]) / (2.0 * h);
-                    prop_assert!(
-                        (du - du_fd).abs() <= 1e-5 * (1.0 + du_fd.abs()),
-                        "point {i}: ∂u*/∂μ{k} analytic {du}, differences {du_fd}"
-                    );
-                }
+            derivatives_match(kappa0, phi, twist, mu0, mu1)?;
+        }
+    }
+
+    /// The case a fresh seed found where a plain central difference at h = 1e-5 missed the
+    /// (right) analytic Hessian by 1.4e-5: a point 1.4e-4 of the length from a tightly bent
+    /// spline.
+    #[test]
+    fn derivatives_match_next_to_a_tight_bend() {
+        derivatives_match(
+            24.917888610472275,
+            0.0,
+            0.9111527210516858,
+            -0.07159065596379767,
+            0.2706705507387631,
+        )
+        .unwrap();
+    }
+
+    /// The check of [`derivatives_match_finite_differences`] at one input.
+    fn derivatives_match(
+        kappa0: f64,
+        phi: f64,
+        twist: f64,
+        mu0: f64,
+        mu1: f64,
+    ) -> Result<(), TestCaseError> {
+        let (points, t) = backbone(kappa0, phi, twist, 30);
+        let mu = Vector2::new(mu0, mu1);
+        let mut p = problem_at(&points, t, &mu);
+        // Away from kinks: every interior point well off the spline at this μ.
+        let length = p.length;
+        let n = p.current.n;
+        let min_d = p.current.columns().distance[1..n - 1]
+            .iter()
+            .fold(f64::INFINITY, |a, &b| a.min(b));
+        prop_assume!(min_d > 1e-4 * length);
+        let at = p.evaluate(&mu, &Vector2::zeros());
+        // Central differences at h and h/2, extrapolated (Richardson): D = (4 D(h/2) − D(h))/3
+        // cancels the h² term of the truncation error. Near a point at distance d from the
+        // spline moving at |x_μ| = v, the k-th μ-derivative of its distance scales as
+        // (v/d)^(k-1), so a plain central difference of the gradient errs by about
+        // (h v/d)²/6 of the Hessian — 1.4e-5 at h = 1e-5 for a point 1.4e-4 of the length
+        // from a tightly bent spline (κ₀ = 24.9 /m), beyond the 1e-5 tolerance although the
+        // analytic Hessian is right (the difference falls as h², to 8e-10 at h = 1e-7). The
+        // extrapolation leaves (h v/d)⁴: below 1e-9 here, far inside the tolerance.
+        let h = 1e-5;
+        let du_at: Vec<Vec<f64>> = (0..2).map(|k| p.current.columns().du[k].to_vec()).collect();
+        let mut differences = |k: usize, h: f64| {
+            let mut e = Vector2::zeros();
+            e[k] = h;
+            let plus = p.evaluate(&(mu + e), &e);
+            let u_plus = p.trial.columns().u.to_vec();
+            let minus = p.evaluate(&(mu - e), &-e);
+            let u_minus = p.trial.columns().u.to_vec();
+            let f: Vec<f64> = (0..2)
+                .map(|w| (plus[w].f - minus[w].f) / (2.0 * h))
+                .collect();
+            let g: Vec<Vector2<f64>> = (0..2)
+                .map(|w| (plus[w].g - minus[w].g) / (2.0 * h))
+                .collect();
+            let u: Vec<f64> = u_plus
+                .iter()
+                .zip(&u_minus)
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect();
+            (f, g, u)
+        };
+        let extrapolate = |coarse: f64, fine: f64| (4.0 * fine - coarse) / 3.0;
+        for (k, du_k) in du_at.iter().enumerate() {
+            let (f1, g1, u1) = differences(k, h);
+            let (f2, g2, u2) = differences(k, h / 2.0);
+            for (which, name) in [(0, "Σd²"), (1, "Σd")] {
+                let g_fd = extrapolate(f1[which], f2[which]);
+                let g = at[which].g[k];
+                let g_scale = at[which].g.norm().max(at[which].f);
+                prop_assert!(
+                    (g - g_fd).abs() <= 1e-6 * g_scale,
+                    "{name} ∂/∂μ{k}: analytic {g:e}, differences {g_fd:e}"
+                );
+                let h_fd = (4.0 * g2[which] - g1[which]) / 3.0;
+                let h_col = at[which].h.column(k).into_owned();
+                let h_scale = at[which].h.norm();
+                prop_assert!(
+                    (h_col - h_fd).norm() <= 1e-5 * h_scale,
+                    "{name} Hessian column {k}: analytic {h_col:?}, differences {h_fd:?}"
+                );
+            }
+            for (i, &du) in du_k.iter().enumerate() {
+                let du_fd = extrapolate(u1[i], u2[i]);
+                prop_assert!(
+                    (du - du_fd).abs() <= 1e-5 * (1.0 + du_fd.abs()),
+                    "point {i}: ∂u*/∂μ{k} analytic {du}, differences {du_fd}"
+                );
             }
         }
+        Ok(())
     }
 }
