@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use softkin::Model;
-use softkin_learn::{fit, TrainParams, TrainedModel, TrainingSet};
+use softkin_learn::{fit, Optimizer, TrainParams, TrainedModel, TrainingSet};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -43,11 +43,12 @@ fn data() -> TrainingSet {
     TrainingSet::new(&x, &y).unwrap()
 }
 
-/// The training benchmark's settings: 50 epochs, batch 64, default learning rate and a 15 %
-/// validation split (1 700 training rows, 27 batches per epoch: 1 350 Adam steps).
+/// The training benchmark's settings: 50 epochs of Adam, batch 64, default learning rate and a
+/// 15 % validation split (1 700 training rows, 27 batches per epoch: 1 350 Adam steps).
 fn bench_params() -> TrainParams {
     TrainParams {
         hidden: vec![64, 64],
+        optimizer: Optimizer::Adam,
         epochs: 50,
         batch_size: 64,
         patience: 1000,
@@ -67,6 +68,15 @@ fn training(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     g.bench_function("3-64-64-8/2000-samples/50-epochs-batch-64", |b| {
         b.iter(|| fit(black_box(&set), &params).unwrap())
+    });
+    // The default optimiser: 200 full-batch L-BFGS iterations over the same 1 700 rows.
+    let lbfgs = TrainParams {
+        optimizer: Optimizer::Lbfgs,
+        epochs: 200,
+        ..params.clone()
+    };
+    g.bench_function("3-64-64-8/2000-samples/200-lbfgs-iterations", |b| {
+        b.iter(|| fit(black_box(&set), &lbfgs).unwrap())
     });
     g.finish();
 }

@@ -98,11 +98,16 @@ impl InputSpec {
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrainingSet {
     model: Option<Model>,
+    /// The representation of each group of outputs for the shape loss (a robot's segments lie
+    /// side by side); `None` for a plain regression.
+    shape_model: Option<Model>,
     spec: InputSpec,
     output_names: Vec<String>,
     ids: Vec<String>,
     inputs: Vec<f64>,
     targets: Vec<f64>,
+    /// Whether each row's fit converged.
+    converged: Vec<bool>,
     source: serde_json::Value,
     rejected: Vec<RejectedSample>,
 }
@@ -143,6 +148,8 @@ impl TrainingSet {
         }
         Ok(TrainingSet {
             model: None,
+            shape_model: None,
+            converged: vec![true; inputs.len()],
             spec: InputSpec {
                 kind: InputKind::Raw,
                 actuation: n_in,
@@ -176,6 +183,8 @@ impl TrainingSet {
         let spec = input_spec(dataset)?;
         let mut set = TrainingSet {
             model: Some(model),
+            shape_model: Some(model),
+            converged: Vec::new(),
             output_names: output_names(model).iter().map(|s| s.to_string()).collect(),
             ids: Vec::new(),
             inputs: Vec::new(),
@@ -197,9 +206,9 @@ impl TrainingSet {
                 ));
                 continue;
             }
-            let y = match fit_sample(sample, model, options) {
+            let (y, converged) = match fit_sample(sample, model, options) {
                 Ok(fit) => match encode(&fit.params) {
-                    Ok(y) => y,
+                    Ok(y) => (y, fit.converged),
                     Err(e) => {
                         set.rejected
                             .push(reject(format!("the {model} fit cannot be encoded: {e}")));
@@ -215,6 +224,7 @@ impl TrainingSet {
             set.ids.push(sample.id.clone());
             set.inputs.extend_from_slice(&x);
             set.targets.extend_from_slice(&y);
+            set.converged.push(converged);
         }
         if set.ids.is_empty() {
             let first = set
@@ -229,20 +239,25 @@ impl TrainingSet {
         Ok(set)
     }
 
-    /// A set from its parts (the robot learner builds its own targets).
+    /// A set from its parts (the robot learner builds its own targets: `shape_model` is the
+    /// representation of each group of outputs, `converged` whether each row's fits converged).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn from_parts(
         model: Option<Model>,
+        shape_model: Option<Model>,
         spec: InputSpec,
         output_names: Vec<String>,
         ids: Vec<String>,
         inputs: Vec<f64>,
         targets: Vec<f64>,
+        converged: Vec<bool>,
         source: serde_json::Value,
         rejected: Vec<RejectedSample>,
     ) -> TrainingSet {
         TrainingSet {
             model,
+            shape_model,
+            converged,
             spec,
             output_names,
             ids,
@@ -271,6 +286,18 @@ impl TrainingSet {
     /// The representation the targets encode; `None` for a plain regression set.
     pub fn model(&self) -> Option<Model> {
         self.model
+    }
+
+    /// The representation of each group of outputs that the shape loss decodes (the
+    /// representation of a one-actuator set, every segment's for a robot's); `None` for a
+    /// plain regression.
+    pub fn shape_model(&self) -> Option<Model> {
+        self.shape_model
+    }
+
+    /// Whether each row's fit converged (all of a robot's segments), in row order.
+    pub fn converged(&self) -> &[bool] {
+        &self.converged
     }
 
     /// The inputs: kind, order, names, gravity.

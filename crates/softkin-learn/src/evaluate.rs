@@ -2,7 +2,9 @@
 //! configuration against each test sample's true backbone.
 
 use crate::{LearnError, TrainedModel};
-use softkin::{evaluate, Dataset, FitOptions, Model, Params, RejectedSample, Summary, TipErrors};
+use softkin::{
+    evaluate, fit_sample, Dataset, FitOptions, Model, Params, RejectedSample, Summary, TipErrors,
+};
 
 /// How well the configuration predicted for one sample matches its true shape.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -20,6 +22,10 @@ pub struct SampleEvaluation {
     /// Angles between the predicted tip frame's t, n, b and the sample's reference frame
     /// `[deg]` (n, b `null` where the data defines no reference normal).
     pub tip_error_deg: TipErrors,
+    /// The fit floor: the mean deviation of the model's representation fitted to this sample
+    /// itself `[m]`, what a perfect network could reach; `None` where the fit failed.
+    #[serde(default)]
+    pub fit_mean_deviation: Option<f64>,
 }
 
 /// Mean, median, p95 and max of each error over the evaluated samples.
@@ -37,6 +43,21 @@ pub struct EvaluationSummary {
     pub tip_normal_deg: Option<Summary>,
     /// Of the tip binormal error `[deg]`; `None` when no sample defines a reference binormal.
     pub tip_binormal_deg: Option<Summary>,
+    /// Of [`SampleEvaluation::fit_mean_deviation`] `[m]`: the fit floor of the same samples;
+    /// `None` when no sample could be fitted.
+    #[serde(default)]
+    pub fit_mean_deviation: Option<Summary>,
+}
+
+impl EvaluationSummary {
+    /// The learned model's mean deviation over its fit floor (both means over the samples):
+    /// 1 is as good as the representation allows. `None` without a floor.
+    pub fn floor_ratio(&self) -> Option<f64> {
+        self.fit_mean_deviation
+            .as_ref()
+            .filter(|f| f.mean > 0.0)
+            .map(|f| self.mean_deviation.mean / f.mean)
+    }
 }
 
 /// The evaluation of a model on a test dataset (serialisable for JSON output).
@@ -58,7 +79,9 @@ pub struct ModelEvaluation {
 /// ([`softkin::Sample::condense`]), and measure with [`softkin::evaluate`] the distance of each
 /// backbone point to the predicted curve (to `options.relative_accuracy` of the backbone's
 /// length), the tip position error and the tip angle errors (the spline's tip frame by double
-/// reflection with `options.frame_steps`).
+/// reflection with `options.frame_steps`). Each sample is also fitted with the model's
+/// representation ([`softkin::fit_sample`]): its mean deviation is the fit floor the prediction
+/// is compared with.
 ///
 /// Errors when the model is a plain regression, a sample lacks the model's inputs (naming it),
 /// or no sample can be evaluated; samples without a usable backbone are listed as rejected.
@@ -102,6 +125,9 @@ pub fn evaluate_model(
             &reference,
             options.relative_accuracy * length,
         );
+        let floor = fit_sample(sample, representation, options)
+            .ok()
+            .map(|f| f.mean_deviation);
         samples.push(SampleEvaluation {
             id: sample.id.clone(),
             params: config.params(),
@@ -109,6 +135,7 @@ pub fn evaluate_model(
             max_deviation: e.max_deviation,
             tip_position_error: e.tip_position_error,
             tip_error_deg: e.tip_error_deg,
+            fit_mean_deviation: floor,
         });
     }
     let of = |f: &dyn Fn(&SampleEvaluation) -> f64| Summary::of(samples.iter().map(f));
@@ -141,6 +168,7 @@ pub fn evaluate_model(
         tip_tangent_deg,
         tip_normal_deg: of_opt(&|s| s.tip_error_deg.normal),
         tip_binormal_deg: of_opt(&|s| s.tip_error_deg.binormal),
+        fit_mean_deviation: of_opt(&|s| s.fit_mean_deviation),
     };
     Ok(ModelEvaluation {
         model: representation,

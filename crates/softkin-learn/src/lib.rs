@@ -51,10 +51,12 @@ mod error;
 mod evaluate;
 mod ik;
 mod io;
+mod lbfgs;
 mod model;
 mod network;
 mod predictor;
 mod robot;
+pub mod shape_loss;
 mod tip;
 mod train;
 
@@ -73,5 +75,6 @@ pub use robot::{
     RobotModelMetadata, RobotSampleEvaluation, RobotTrainingSet, ROBOT_FILE, ROBOT_MODEL_FORMAT,
     ROBOT_MODEL_VERSION,
 };
+pub use shape_loss::Loss;
 pub use tip::{tip_pose, TipPose};
-pub use train::{fit, fit_with, EpochReport, TrainParams, TrainingSummary};
+pub use train::{fit, fit_with, EpochReport, Optimizer, TrainParams, TrainingSummary};

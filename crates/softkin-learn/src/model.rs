@@ -8,7 +8,7 @@ use softkin::{Configuration, Model, Params, RejectedSample};
 /// The `format` tag of a model's `model.json`.
 pub const MODEL_FORMAT: &str = "softkin-model";
 /// The model format version this crate reads and writes.
-pub const MODEL_VERSION: u32 = 2;
+pub const MODEL_VERSION: u32 = 3;
 
 /// Everything about a trained model except its weights: stored as `model.json`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -115,11 +115,48 @@ impl Activation {
         x: &candle_core::Tensor,
     ) -> candle_core::Result<candle_core::Tensor> {
         match self {
+            Activation::Tanh if x.dtype() == candle_core::DType::F64 => {
+                x.contiguous()?.apply_op1(FastTanh)
+            }
             Activation::Tanh => x.tanh(),
             Activation::Relu => x.relu(),
             Activation::Gelu => x.gelu(),
             Activation::Silu => x.silu(),
         }
+    }
+}
+
+/// tanh on f64 tensors by [`fast_tanh`], the predictor's own (candle's calls the C library's,
+/// three times slower, and most of a training iteration's time); its derivative 1 − tanh².
+struct FastTanh;
+
+impl candle_core::CustomOp1 for FastTanh {
+    fn name(&self) -> &'static str {
+        "fast-tanh"
+    }
+
+    fn cpu_fwd(
+        &self,
+        storage: &candle_core::CpuStorage,
+        layout: &candle_core::Layout,
+    ) -> candle_core::Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        let (Some((start, end)), candle_core::CpuStorage::F64(v)) =
+            (layout.contiguous_offsets(), storage)
+        else {
+            candle_core::bail!("fast-tanh takes a contiguous f64 tensor");
+        };
+        let mut out = v[start..end].to_vec();
+        Activation::Tanh.apply_slice(&mut out);
+        Ok((candle_core::CpuStorage::F64(out), layout.shape().clone()))
+    }
+
+    fn bwd(
+        &self,
+        _arg: &candle_core::Tensor,
+        res: &candle_core::Tensor,
+        grad_res: &candle_core::Tensor,
+    ) -> candle_core::Result<Option<candle_core::Tensor>> {
+        Ok(Some(grad_res.mul(&res.sqr()?.affine(-1.0, 1.0)?)?))
     }
 }
 
@@ -343,6 +380,24 @@ pub struct LayerWeights {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_training_tanh_is_the_predictors_and_its_gradient_is_exact() {
+        use candle_core::{Device, Tensor, Var};
+        let xs: Vec<f64> = (-50..50).map(|i| i as f64 * 0.13).collect();
+        let v = Var::from_tensor(&Tensor::new(xs.as_slice(), &Device::Cpu).unwrap()).unwrap();
+        let y = Activation::Tanh.tensor(v.as_tensor()).unwrap();
+        let got = y.to_vec1::<f64>().unwrap();
+        let grads = y.sum_all().unwrap().backward().unwrap();
+        let slopes = grads.get(v.as_tensor()).unwrap().to_vec1::<f64>().unwrap();
+        for ((x, t), s) in xs.iter().zip(&got).zip(&slopes) {
+            assert_eq!(*t, fast_tanh(*x), "x = {x}");
+            assert!(
+                (s - (1.0 - x.tanh().powi(2))).abs() < 1e-15,
+                "x = {x}: slope {s}"
+            );
+        }
+    }
 
     #[test]
     fn fast_tanh_matches_tanh() {

@@ -446,15 +446,24 @@ mod tests {
                 "{activation}: the outputs are the same numbers"
             );
             for k in 0..3 {
-                // Central differences, step relative to the input's spread: O(h²) error.
+                // Central differences at h and h/2, step relative to the input's spread,
+                // extrapolated (Richardson): O(h⁴) error. (A plain central difference errs by
+                // h²/6 of the third derivative, which a network trained to convergence has large
+                // enough to miss 1e-6 at these steps.)
                 let h = [1.0, 2.0, 1e-4][k];
-                let (mut up, mut down) = (x, x);
-                up[k] += h;
-                down[k] -= h;
-                let a = p.predict_raw(&up).unwrap().to_vec();
-                let b = p.predict_raw(&down).unwrap().to_vec();
+                let mut central = |h: f64| {
+                    let (mut up, mut down) = (x, x);
+                    up[k] += h;
+                    down[k] -= h;
+                    let a = p.predict_raw(&up).unwrap().to_vec();
+                    let b = p.predict_raw(&down).unwrap().to_vec();
+                    (0..4)
+                        .map(|o| (a[o] - b[o]) / (2.0 * h))
+                        .collect::<Vec<f64>>()
+                };
+                let (coarse, fine) = (central(h), central(h / 2.0));
                 for o in 0..4 {
-                    let fd = (a[o] - b[o]) / (2.0 * h);
+                    let fd = (4.0 * fine[o] - coarse[o]) / 3.0;
                     let exact = jac[o * 3 + k];
                     let scale = (exact.abs() * h).max(1e-9) / h;
                     assert!(

@@ -53,8 +53,9 @@ impl Networks {
     }
 }
 
-/// One usable sample: its inputs, every segment's encoded fit, its measured mountings.
-type Row = (Vec<f64>, Vec<f64>, Vec<Frame>);
+/// One usable sample: its inputs, every segment's encoded fit, its measured mountings, and
+/// whether every segment's fit converged.
+type Row = (Vec<f64>, Vec<f64>, Vec<Frame>, bool);
 
 /// A robot dataset made ready to learn: the inputs, every segment's encoded fit, and the
 /// mountings measured in each sample.
@@ -122,6 +123,7 @@ impl RobotTrainingSet {
                     .map_err(|e| format!("the {model} fit failed: {e}"))?;
                 let mut y = Vec::with_capacity(segments * n);
                 let mut mountings = Vec::with_capacity(segments - 1);
+                let converged = fit.segments.iter().all(|seg| seg.fit.converged);
                 for (k, seg) in fit.segments.iter().enumerate() {
                     y.extend(encode(&seg.fit.params).map_err(|e| {
                         format!("segment {k}: the {model} fit cannot be encoded: {e}")
@@ -130,15 +132,17 @@ impl RobotTrainingSet {
                         mountings.push(m);
                     }
                 }
-                Ok((x, y, mountings))
+                Ok((x, y, mountings, converged))
             })
             .collect();
         let (mut ids, mut inputs, mut targets, mut all_mountings, mut rejected) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut converged = Vec::new();
         for (index, (sample, row)) in dataset.samples.iter().zip(rows).enumerate() {
             match row {
-                Ok((x, y, m)) => {
+                Ok((x, y, m, c)) => {
                     ids.push(sample.id.clone());
+                    converged.push(c);
                     inputs.extend(x);
                     targets.extend(y);
                     all_mountings.push(m);
@@ -164,11 +168,13 @@ impl RobotTrainingSet {
             segments,
             set: TrainingSet::from_parts(
                 None,
+                Some(model),
                 spec,
                 names,
                 ids,
                 inputs,
                 targets,
+                converged,
                 dataset.source.clone(),
                 rejected,
             ),
@@ -701,6 +707,7 @@ fn summary<'a>(
         tip_tangent_deg: Summary::of(items.clone().map(|i| i.3.tangent))?,
         tip_normal_deg: Summary::of(items.clone().filter_map(|i| i.3.normal)),
         tip_binormal_deg: Summary::of(items.filter_map(|i| i.3.binormal)),
+        fit_mean_deviation: None,
     })
 }
 
@@ -774,6 +781,7 @@ pub fn evaluate_robot_model(
                     max_deviation: e.max_deviation,
                     tip_position_error: e.tip_position_error,
                     tip_error_deg: e.tip_error_deg,
+                    fit_mean_deviation: None,
                 })
                 .collect(),
             chain: judged.chain,

@@ -130,7 +130,27 @@ fn predicts_held_out_simulator_cases_well_below_the_spread() {
                 "{model}: mean deviation {:.3e} m against a spread of {spread:.3e} m",
                 s.mean_deviation.mean
             );
+            // Trained on the shape error, the spline comes close to what the representation
+            // allows even from 300 samples and a small network (1.21× the floor, measured
+            // 2026-12-25; the parameter loss of before gave 1.8× on twice the data).
+            assert!(
+                s.mean_deviation.mean < 1.3 * floor,
+                "{model}: mean deviation {:.3e} m, fit floor {floor:.3e} m",
+                s.mean_deviation.mean
+            );
         }
+        // A tip to control with: a tenth of a millimetre on a 97 mm actuator (measured 0.023 mm
+        // for pcc, 0.053 mm for the spline).
+        assert!(
+            s.tip_position_error.mean < 1e-4,
+            "{model}: tip error {:.3e} m",
+            s.tip_position_error.mean
+        );
+        let reported = s.fit_mean_deviation.as_ref().map_or(f64::NAN, |f| f.mean);
+        assert!(
+            (reported - floor).abs() <= 1e-12 * floor,
+            "{model}: the evaluation's floor {reported:e} m is not the fits' own {floor:e} m"
+        );
         assert!(
             s.tip_position_error.mean < 0.05 * tip_spread,
             "{model}: tip error {:.3e} m against a tip spread of {tip_spread:.3e} m",

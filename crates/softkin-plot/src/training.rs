@@ -12,13 +12,16 @@ pub struct LossHistory {
     pub title: String,
     /// Epoch numbers.
     pub epochs: Vec<f64>,
-    /// Training loss per epoch (standardised units).
+    /// Training loss per epoch (units as `y_label` says).
     pub train: Vec<f64>,
     /// Validation loss per epoch; may be empty.
     pub validation: Vec<f64>,
     /// The epoch whose weights the model keeps (the best validation loss), marked on the
     /// figure; `None` when unknown.
     pub kept_epoch: Option<f64>,
+    /// The y axis' label (what the loss is, with its unit); empty: the standardised parameter
+    /// loss ("loss (mean squared error, standardised)").
+    pub y_label: String,
 }
 
 /// Draw training and validation loss against the epoch, log scale, to `path` (.svg or .png).
@@ -67,7 +70,11 @@ fn draw<DB: DrawingBackend>(
         .x_desc("epoch")
         .y_labels(10)
         .y_label_formatter(&|v| crate::tick(*v))
-        .y_desc("loss (mean squared error, standardised)")
+        .y_desc(if h.y_label.is_empty() {
+            "loss (mean squared error, standardised)"
+        } else {
+            h.y_label.as_str()
+        })
         .label_style(font(14))
         .axis_desc_style(font(15))
         .draw()

@@ -75,6 +75,7 @@ fn training_fixture() -> LossHistory {
         train: (1..=50).map(|e| 1.0 / f64::from(e)).collect(),
         validation: (1..=50).map(|e| 1.2 / f64::from(e) + 0.01).collect(),
         kept_epoch: Some(42.0),
+        y_label: String::new(),
     }
 }
 
@@ -299,6 +300,7 @@ fn a_figure_that_fails_while_drawing_leaves_the_old_file_untouched() {
         train: vec![f64::NAN, -1.0],
         validation: vec![],
         kept_epoch: None,
+        y_label: String::new(),
     };
     for name in ["fig.svg", "fig.png"] {
         let path = dir.path().join(name);

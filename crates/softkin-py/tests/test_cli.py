@@ -105,7 +105,7 @@ def test_a_learned_model_predicts_as_the_cli_and_warns_out_of_range(cli, tmp_pat
         "--output", "train.json", cwd=tmp_path)
     run(cli, "train", "--representation", "hermite", "--dataset", "train.json", "--output", "model",
         "--epochs", "40", "--seed", "1", cwd=tmp_path)
-    run(cli, "predict", "--model", "model", "--pressure", "150mbar,50mbar,0",
+    run(cli, "predict", "--model", "model", "--pressure", "150mbar,50mbar,50mbar",
         "--output", "p.json", cwd=tmp_path)
     cli_prediction = json.loads((tmp_path / "p.json").read_text())
     m = softkin.Model.load(tmp_path / "model")
@@ -113,11 +113,11 @@ def test_a_learned_model_predicts_as_the_cli_and_warns_out_of_range(cli, tmp_pat
     assert m.input_names == ["p0", "p1", "p2"]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        p = m.predict([15000.0, 5000.0, 0.0])
+        p = m.predict([15000.0, 5000.0, 5000.0])
     assert p.params == cli_prediction["params"]
     np.testing.assert_allclose(p.tip_frame.T.ravel(), cli_prediction["tip_frame"], rtol=0, atol=1e-15)
     np.testing.assert_array_equal(p.backbone, cli_prediction["backbone"])
-    many = m.predict(np.array([[15000.0, 5000.0, 0.0], [0.0, 1e4, 2e4]]))
+    many = m.predict(np.array([[15000.0, 5000.0, 5000.0], [0.0, 1e4, 2e4]]))
     assert many.tip_frame.shape == (2, 4, 4) and many.backbone.shape == (2, 50, 3)
     np.testing.assert_array_equal(many.tip_frame[0], p.tip_frame)
     with pytest.warns(UserWarning, match="outside the training range"):
