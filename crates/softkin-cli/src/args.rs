@@ -578,10 +578,32 @@ pub struct TrainArgs {
     /// Activation: tanh, relu, gelu or silu.
     #[arg(long, default_value = "tanh")]
     pub activation: String,
+    /// What training minimises. `shape` (the default): the predicted curve against the
+    /// sample's fitted one, in metres — the mean squared distance of 16 points along it (at
+    /// u = 1/16 … 1), plus the squared tip position error, plus the tip tangent error (rad)
+    /// times a tenth of the curve's length, squared — in its Gauss–Newton form. `parameters`:
+    /// the mean squared error of the standardised encoded parameters. Early stopping watches
+    /// the same loss of the decoded predictions on the validation samples (for `shape`, the
+    /// mean over samples of its root: a shape error in metres).
+    #[arg(long, value_enum, default_value = "shape")]
+    pub loss: LossChoice,
+    /// The optimiser: full-batch L-BFGS (`lbfgs`, the default; an epoch is one iteration) or
+    /// mini-batch Adam (`adam`, with --batch-size and --learning-rate).
+    #[arg(long, value_enum, default_value = "lbfgs")]
+    pub optimizer: OptimizerChoice,
+    /// Train on samples whose fit did not converge too (a Hermite scale at its bound, …).
+    /// Without it they are left out, counted on stderr and named in model.json
+    /// (`training.unconverged_ids`).
+    #[arg(long)]
+    pub keep_unconverged: bool,
+    /// The weight of the tip position in the shape loss, relative to the mean squared point
+    /// error (1: the tip counts as much as the whole curve); higher trades shape for tip.
+    #[arg(long, default_value_t = softkin_learn::shape_loss::DEFAULT_TIP_WEIGHT)]
+    pub tip_weight: f64,
     /// Maximum epochs (early stopping on the validation loss usually ends sooner).
     #[arg(long, default_value_t = 2000)]
     pub epochs: usize,
-    /// Mini-batch size.
+    /// Mini-batch size (Adam).
     #[arg(long, default_value_t = 32)]
     pub batch_size: usize,
     /// Adam learning rate.
@@ -619,6 +641,24 @@ pub struct TrainArgs {
     /// give, as for `fit --robot`.
     #[arg(long, num_args = 0..=1, default_missing_value = BUILT_IN_ROBOT)]
     pub robot: Option<PathBuf>,
+}
+
+/// What training minimises (`softkin_learn::Loss`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LossChoice {
+    /// The shape error in metres.
+    Shape,
+    /// The standardised parameter error.
+    Parameters,
+}
+
+/// The optimiser (`softkin_learn::Optimizer`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OptimizerChoice {
+    /// Full-batch L-BFGS.
+    Lbfgs,
+    /// Mini-batch Adam.
+    Adam,
 }
 
 /// How a robot's segments are learned.
@@ -725,6 +765,10 @@ pub struct EvaluateArgs {
     /// Refuse a model of another representation (a guard for scripts).
     #[arg(long, value_enum)]
     pub representation: Option<LearnModel>,
+    /// Another model folder (the learned PCC beside a learned spline, say), evaluated on the
+    /// same samples: its mean deviation and tip position error are printed beside this one's.
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
     /// JSON file for the per-sample results and the summary.
     #[arg(short, long)]
     pub output: Option<PathBuf>,

@@ -206,8 +206,6 @@ fn report_paper(tips: &[softkin::Vector3], labels: &[&str], fits: &[(Model, Vec<
 /// writes `model-<repr>/` and `training-<repr>.png`.
 fn learn(sweep: &Dataset, test: &Dataset, out: &mut Output) -> Result<()> {
     let params = TrainParams {
-        epochs: 600,
-        patience: 100,
         seed: SWEEP_SEED,
         ..TrainParams::default()
     };
@@ -217,21 +215,30 @@ fn learn(sweep: &Dataset, test: &Dataset, out: &mut Output) -> Result<()> {
         let dir = out.dir.join(format!("model-{model}"));
         let (trained, _) = train_model(sweep, None, model, &params, &dir, &mut left_out)?;
         let label = format!(
-            "learned {model} (trained on the sweep, {} epochs)",
+            "learned {model} (trained on the sweep, {} L-BFGS iterations on the shape loss)",
             trained.metadata().training.epochs_run
         );
         let e = evaluate_on(&trained, test, None, &label)?;
-        learned.push(e.summary.mean_deviation);
+        learned.push(e.summary);
         let path = out.dir.join(format!("training-{model}.png"));
         render_training(&loss_history(&dir)?, &path, (1000, 650))?;
         out.files.push(dir);
         out.files.push(path);
     }
     if let [pcc, hermite] = learned.as_slice() {
+        let floor = |s: &softkin_learn::EvaluationSummary| {
+            s.floor_ratio()
+                .map_or_else(String::new, |r| format!(", {r:.2}× its fit floor"))
+        };
         outln!(
-            "learned models on held-out cases: mean deviation {:.4} mm (pcc) vs {:.4} mm (hermite)\n",
-            pcc.mean * 1e3,
-            hermite.mean * 1e3
+            "learned models on held-out cases: mean deviation {:.4} mm (pcc{}) vs {:.4} mm \
+             (hermite{}); tip position error {:.4} mm (pcc) vs {:.4} mm (hermite)\n",
+            pcc.mean_deviation.mean * 1e3,
+            floor(pcc),
+            hermite.mean_deviation.mean * 1e3,
+            floor(hermite),
+            pcc.tip_position_error.mean * 1e3,
+            hermite.tip_position_error.mean * 1e3
         );
     }
     Ok(())

@@ -1,6 +1,9 @@
 //! `softkin train`, `predict` and `evaluate`.
 
-use crate::args::{EvaluateArgs, LearnModel, ModelChoice, NetworksChoice, PredictArgs, TrainArgs};
+use crate::args::{
+    EvaluateArgs, LearnModel, LossChoice, ModelChoice, NetworksChoice, OptimizerChoice,
+    PredictArgs, TrainArgs,
+};
 use crate::files::{read_dataset, write_atomic};
 use crate::output::outln;
 use crate::simulate::{parse_pressure, vec3};
@@ -122,6 +125,7 @@ pub fn train_model(
         .save(dir)
         .with_context(|| format!("cannot save the model to {}", dir.display()))?;
     let meta = trained.metadata();
+    say_unconverged(&meta.training.unconverged_ids, model);
     if !meta.dropped_inputs.is_empty() {
         let names = &meta.inputs.names;
         let held: Vec<String> = meta
@@ -139,6 +143,43 @@ pub fn train_model(
         );
     }
     Ok((trained, left_out))
+}
+
+/// Say on stderr how many samples training left out because their fit did not converge.
+fn say_unconverged(ids: &[String], model: Model) {
+    if let Some(first) = ids.first() {
+        eprintln!(
+            "note: {} sample(s) left out of training because their {model} fit did not converge \
+             (first: {first:?}; all in model.json, training.unconverged_ids; --keep-unconverged \
+             trains on them)",
+            ids.len()
+        );
+    }
+}
+
+/// The trained model judged on the samples it was validated on (on its training samples
+/// without a validation split) as `evaluate` judges it, beside their fit floor; `None` when
+/// none of them can be evaluated.
+pub fn validation_summary(trained: &TrainedModel, dataset: &Dataset) -> Option<EvaluationSummary> {
+    let t = &trained.metadata().training;
+    let ids: HashSet<&str> = if t.validation_ids.is_empty() {
+        t.train_ids.iter().map(String::as_str).collect()
+    } else {
+        t.validation_ids.iter().map(String::as_str).collect()
+    };
+    let held = Dataset {
+        source: dataset.source.clone(),
+        samples: dataset
+            .samples
+            .iter()
+            .filter(|s| ids.contains(s.id.as_str()))
+            .cloned()
+            .collect(),
+        failed: Vec::new(),
+    };
+    evaluate_model(trained, &held, &FitOptions::default())
+        .ok()
+        .map(|e| e.summary)
 }
 
 /// Fit every segment of a robot dataset, train its networks, save the robot model to `dir`,
@@ -250,6 +291,16 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     let params = TrainParams {
         hidden: a.hidden.clone(),
         activation,
+        loss: match a.loss {
+            LossChoice::Shape => softkin_learn::Loss::Shape,
+            LossChoice::Parameters => softkin_learn::Loss::Parameters,
+        },
+        optimizer: match a.optimizer {
+            OptimizerChoice::Lbfgs => softkin_learn::Optimizer::Lbfgs,
+            OptimizerChoice::Adam => softkin_learn::Optimizer::Adam,
+        },
+        keep_unconverged: a.keep_unconverged,
+        tip_weight: a.tip_weight,
         epochs: a.epochs,
         batch_size: a.batch_size,
         learning_rate: a.learning_rate,
@@ -267,6 +318,7 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         ModelChoice::All => Model::ALL.to_vec(),
     };
     let mut printed = HashSet::new();
+    let mut judged: Vec<(Model, EvaluationSummary)> = Vec::new();
     for model in models {
         let dir = if a.model == ModelChoice::All {
             let mut name = a.output.as_os_str().to_owned();
@@ -300,9 +352,14 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
             &mut printed,
         )?;
         let t = &trained.metadata().training;
+        let used = &trained.metadata().train_params;
+        let best = match used.loss {
+            softkin_learn::Loss::Shape => format!("shape error {:.4} mm", t.best_loss * 1e3),
+            softkin_learn::Loss::Parameters => format!("loss {:.3e}", t.best_loss),
+        };
         outln!(
             "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
-             {} epochs, best validation loss {:.3e} at epoch {}{} → {}",
+             {} epochs ({} loss, {}), best {} {best} at epoch {}{} → {}",
             trained.input_spec().len(),
             trained.input_spec().names.join(", "),
             trained.metadata().output_names.len(),
@@ -310,17 +367,75 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
             t.train_rows,
             t.validation_rows,
             t.epochs_run,
-            t.best_loss,
+            used.loss.name(),
+            used.optimizer.name(),
+            if t.validation_rows > 0 { "validation" } else { "training" },
             t.best_epoch,
             if t.stopped_early { " (stopped early)" } else { "" },
             dir.display()
         );
+        if let Some(v) = validation_summary(&trained, &loaded.dataset) {
+            outln!("{}", validation_line(model, &v, t.validation_rows == 0));
+            judged.push((model, v));
+        }
+    }
+    if let Some(line) = tip_against_pcc(&judged) {
+        outln!("{line}");
     }
     // Each sample left out counted once, whichever representations left it out.
     Ok(rejected_status(
         loaded.rejected.len() + printed.len(),
         a.allow_rejected,
     ))
+}
+
+/// One line on a model's shape error on its validation samples beside their fit floor.
+fn validation_line(model: Model, v: &EvaluationSummary, on_training: bool) -> String {
+    let floor = match (&v.fit_mean_deviation, v.floor_ratio()) {
+        (Some(f), Some(r)) => format!(
+            " against a fit floor of {:.4} mm ({r:.3}×; max {:.4} mm against {:.4} mm)",
+            f.mean * 1e3,
+            v.mean_deviation.max * 1e3,
+            f.max * 1e3
+        ),
+        _ => String::new(),
+    };
+    format!(
+        "  {model} on its {} samples: mean deviation {:.4} mm{floor}; tip position error {:.4} mm \
+         mean, {:.4} mm max",
+        if on_training {
+            "training"
+        } else {
+            "validation"
+        },
+        v.mean_deviation.mean * 1e3,
+        v.tip_position_error.mean * 1e3,
+        v.tip_position_error.max * 1e3
+    )
+}
+
+/// The learned spline's (and extended PCC's) tip error beside the learned PCC's, when both
+/// were trained.
+fn tip_against_pcc(judged: &[(Model, EvaluationSummary)]) -> Option<String> {
+    let pcc = judged.iter().find(|(m, _)| *m == Model::Pcc)?;
+    let others: Vec<String> = judged
+        .iter()
+        .filter(|(m, _)| *m != Model::Pcc)
+        .map(|(m, v)| {
+            format!(
+                "{m} {:.4} mm ({:.2}× pcc's)",
+                v.tip_position_error.mean * 1e3,
+                v.tip_position_error.mean / pcc.1.tip_position_error.mean
+            )
+        })
+        .collect();
+    (!others.is_empty()).then(|| {
+        format!(
+            "tip position error on the validation samples: pcc {:.4} mm, {}",
+            pcc.1.tip_position_error.mean * 1e3,
+            others.join(", ")
+        )
+    })
 }
 
 /// Exit status 2 when samples were rejected (reported on stderr above), unless allowed — the
@@ -645,6 +760,21 @@ fn summary_table(s: &EvaluationSummary) -> String {
             None => out.push_str(&format!("{label:<26} {:>10}\n", "— (no reference)")),
         }
     }
+    if let (Some(f), Some(ratio)) = (&s.fit_mean_deviation, s.floor_ratio()) {
+        out.push_str(&format!(
+            "{:<26} {:>10.4} {:>10.4} {:>10.4} {:>10.4}\n",
+            "fit floor [mm]",
+            f.mean * 1e3,
+            f.median * 1e3,
+            f.p95 * 1e3,
+            f.max * 1e3
+        ));
+        out.push_str(&format!(
+            "(fit floor: the mean deviation of the representation fitted to each sample itself; \
+             the learned model's mean deviation is {ratio:.3}× it, its max {:.2}× the floor's max)\n",
+            s.mean_deviation.max / f.max
+        ));
+    }
     out
 }
 
@@ -765,6 +895,12 @@ fn model_files(dir: &Path) -> [(&'static str, PathBuf); 2] {
 
 pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
     if RobotModel::is_robot_model(&a.model) {
+        if a.compare.is_some() {
+            bail!(
+                "--compare is for one actuator's models; {} is a robot model",
+                a.model.display()
+            );
+        }
         return evaluate_robot(a);
     }
     if let Some(out) = &a.output {
@@ -790,6 +926,24 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
         Some(&positions),
         &a.model.display().to_string(),
     )?;
+    if let Some(other) = &a.compare {
+        let baseline = load(other, None)?;
+        let b = evaluate_model(&baseline, &loaded.dataset, &FitOptions::default())
+            .with_context(|| format!("cannot evaluate the model {}", other.display()))?;
+        let (mine, theirs) = (&e.summary, &b.summary);
+        outln!(
+            "beside {} ({} model, the same {} samples): mean deviation {:.4} mm against {:.4} \
+             mm, tip position error {:.4} mm against {:.4} mm ({:.2}×)",
+            other.display(),
+            b.model,
+            b.samples.len(),
+            mine.mean_deviation.mean * 1e3,
+            theirs.mean_deviation.mean * 1e3,
+            mine.tip_position_error.mean * 1e3,
+            theirs.tip_position_error.mean * 1e3,
+            mine.tip_position_error.mean / theirs.tip_position_error.mean
+        );
+    }
     if let Some(out) = &a.output {
         write_atomic(out, &(serde_json::to_string_pretty(&e)? + "\n"))?;
         outln!("per-sample results → {}", out.display());

@@ -280,12 +280,21 @@ pub fn loss_history(dir: &Path) -> Result<LossHistory> {
             .and_then(|v| v.as_f64()),
         ..LossHistory::default()
     };
+    // The shape loss is in metres: drawn in mm.
+    let shape = meta.pointer("/train_params/loss").and_then(|l| l.as_str()) == Some("shape");
+    let scale = if shape {
+        h.y_label = "shape error [mm] (mean over samples of the RMS point and tip error)".into();
+        1e3
+    } else {
+        1.0
+    };
     for (i, e) in history.iter().enumerate() {
         h.epochs.push(num(e, &["epoch"]).unwrap_or(i as f64 + 1.0));
-        h.train
-            .push(num(e, &["train_loss", "training_loss", "train"]).unwrap_or(f64::NAN));
+        h.train.push(
+            num(e, &["train_loss", "training_loss", "train"]).map_or(f64::NAN, |v| v * scale),
+        );
         if let Some(v) = num(e, &["validation_loss", "val_loss", "validation"]) {
-            h.validation.push(v);
+            h.validation.push(v * scale);
         }
     }
     if h.validation.len() != h.epochs.len() {
