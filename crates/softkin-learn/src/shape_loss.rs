@@ -11,11 +11,16 @@
 //! - the unit tip tangent scaled by λ = [`TANGENT_LENGTH`] × the target curve's polyline length
 //!   through those points (a tip tangent error of ε rad weighs as λε metres).
 //!
-//! The loss of a sample is L = ‖r(ŷ) − r(y)‖² `[m²]` (summed over a robot's segments). The
-//! network is trained on its Gauss–Newton form L ≈ Δᵀ G Δ, with Δ the error of the standardised
-//! outputs and G = JᵀJ, J = ∂r/∂y_std at the target (central differences, step 1e-5 of an
-//! output's spread): a quadratic form per sample, exact to second order in the error, which
-//! weighs every output by what it does to the shape. The parameters that barely move the shape
+//! The loss of a sample is L = ‖P(r(ŷ) − r(y))‖² `[m²]` (summed over a robot's segments), where
+//! P removes from each curve point's offset (not the tip's) its part along the target curve's
+//! unit tangent tⱼ there: (I − tⱼtⱼᵀ)Δxⱼ, to first order the distance of the target's point from
+//! the predicted curve. Two curves of the same shape traced at different paces (tangent scales
+//! that trade against each other, as fits of near-equal mean deviation do) then cost nothing,
+//! so the network is not asked to follow a jump of the fitted scales that the shape does not
+//! make. The network is trained on the Gauss–Newton form L ≈ Δᵀ G Δ, with Δ the error of the
+//! standardised outputs and G = JᵀJ, J = ∂(P r)/∂y_std at the target (central differences, step
+//! 1e-5 of an output's spread): a quadratic form per sample, exact to second order in the error,
+//! which weighs every output by what it does to the shape. The parameters that barely move the shape
 //! (Hermite's log tangent scales on a nearly straight actuator) get little weight, the tip gets
 //! its own. Early stopping and the reports use the exact L of the decoded prediction.
 //!
@@ -345,6 +350,53 @@ mod tests {
         }
     }
 
+    /// The encoded spline `h`, outputs of spread `std`, and its shape loss.
+    fn hermite_loss(h: HermiteSpline, std: f64) -> (Vec<f64>, Normalisation, ShapeLoss) {
+        let y = encode(&Configuration::Hermite(h).params()).unwrap();
+        let n = norm(8, std);
+        let loss = ShapeLoss::new(
+            Some(Model::Hermite),
+            Loss::Shape,
+            DEFAULT_TIP_WEIGHT,
+            &y,
+            8,
+            &n,
+        )
+        .unwrap();
+        (y, n, loss)
+    }
+
+    /// A curve traced at another pace is the same shape: a straight spline with other tangent
+    /// scales covers the same segment, and costs nothing (its points move along the curve
+    /// only), where another bend costs its offset.
+    #[test]
+    fn the_pace_along_the_curve_costs_nothing() {
+        let straight = |m0: f64, m1: f64| {
+            HermiteSpline::new(
+                Point3::new(0.0, 0.0, 0.1),
+                UnitVector3::new_normalize(Vector3::z()),
+                m0,
+                m1,
+            )
+        };
+        let (y, n, loss) = hermite_loss(straight(0.1, 0.1), 1.0);
+        let paced = encode(&Configuration::Hermite(straight(0.12, 0.08)).params()).unwrap();
+        let l = loss.exact(0, &paced, &y, &n);
+        assert!(l < 1e-30, "another pace costs {l:e} m²");
+        // The same scales bent: the tip tangent tilted by 0.1 rad costs more than the
+        // tangent's own share of it.
+        let t = Vector3::new(0.1f64.sin(), 0.0, 0.1f64.cos());
+        let bent = HermiteSpline::new(
+            Point3::new(0.0, 0.0, 0.1),
+            UnitVector3::new_normalize(t),
+            0.1,
+            0.1,
+        );
+        let bent = encode(&Configuration::Hermite(bent).params()).unwrap();
+        let tangent_share = (TANGENT_LENGTH * 0.1 * (t - Vector3::z()).norm()).powi(2);
+        assert!(loss.exact(0, &bent, &y, &n) > 1.01 * tangent_share);
+    }
+
     /// For a small error the quadratic form equals the exact loss to second order: their ratio
     /// tends to 1 linearly in the error's size.
     #[test]
@@ -355,17 +407,7 @@ mod tests {
             0.09,
             0.07,
         );
-        let y = encode(&Configuration::Hermite(h).params()).unwrap();
-        let n = norm(8, 0.05);
-        let loss = ShapeLoss::new(
-            Some(Model::Hermite),
-            Loss::Shape,
-            DEFAULT_TIP_WEIGHT,
-            &y,
-            8,
-            &n,
-        )
-        .unwrap();
+        let (y, n, loss) = hermite_loss(h, 0.05);
         let target_std: Vec<f64> = y.iter().map(|v| v / 0.05).collect();
         let dir = [0.3, -0.5, 0.2, 0.4, -0.1, 0.6, -0.7, 0.5];
         let mut previous = f64::INFINITY;
@@ -399,17 +441,7 @@ mod tests {
             0.1,
             0.1,
         );
-        let y = encode(&Configuration::Hermite(h).params()).unwrap();
-        let n = norm(8, 1.0);
-        let loss = ShapeLoss::new(
-            Some(Model::Hermite),
-            Loss::Shape,
-            DEFAULT_TIP_WEIGHT,
-            &y,
-            8,
-            &n,
-        )
-        .unwrap();
+        let (y, n, loss) = hermite_loss(h, 1.0);
         let mut moved = y.clone();
         let delta = 1e-3;
         moved[0] += delta;
