@@ -2550,3 +2550,35 @@ fn fea_axial_size_takes_units_like_the_mesh_size() {
     assert!(!err.contains("--axial-size"), "{err}");
     assert!(err.contains("missing.toml"), "{err}");
 }
+
+#[test]
+fn train_refuses_one_shape_under_every_input_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    // 20 samples that are all the same arc, whatever their pressures say.
+    let samples: Vec<Value> = (0..20)
+        .map(|i| {
+            let mut s = good_sample(&format!("s{i}"), 4.0);
+            s["pressure"] = json!([
+                1000.0 * i as f64,
+                500.0 * (i % 7) as f64,
+                300.0 * (i % 3) as f64
+            ]);
+            s
+        })
+        .collect();
+    std::fs::write(dir.path().join("same.json"), dataset(samples)).unwrap();
+    expect_exit_2(
+        dir.path(),
+        &[
+            "train",
+            "--dataset",
+            "same.json",
+            "--representation",
+            "hermite",
+            "--output",
+            "m",
+        ],
+        &["every one of the 8 targets", "nothing to learn"],
+    );
+    assert!(!dir.path().join("m").exists(), "nothing is written");
+}
