@@ -356,6 +356,37 @@ fn model_folder_errors_are_clear() {
         .normalisation
         .out_of_range(&[1e9, 1e9, 1e9])
         .is_empty());
+    // A version 2 model (trained before the regime was recorded) loads, predicts as it did and
+    // says which regime made it: the parameter loss and Adam.
+    let v2 = dir.path().join("v2");
+    model.save(&v2).unwrap();
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(v2.join("model.json")).unwrap()).unwrap();
+    json["version"] = serde_json::json!(2);
+    let p = json["train_params"].as_object_mut().unwrap();
+    for key in ["loss", "optimizer", "keep_unconverged", "tip_weight"] {
+        p.remove(key).unwrap();
+    }
+    json["training"]
+        .as_object_mut()
+        .unwrap()
+        .remove("unconverged_ids")
+        .unwrap();
+    std::fs::write(v2.join("model.json"), json.to_string()).unwrap();
+    let old = TrainedModel::load(&v2).unwrap();
+    let used = &old.metadata().train_params;
+    assert_eq!(
+        (used.loss, used.optimizer, used.keep_unconverged),
+        (
+            softkin_learn::Loss::Parameters,
+            softkin_learn::Optimizer::Adam,
+            true
+        )
+    );
+    assert_eq!(
+        old.predict_raw(&x[3]).unwrap(),
+        model.predict_raw(&x[3]).unwrap()
+    );
     // The recorded range: the training inputs' extremes.
     let norm = &model.metadata().normalisation;
     let (lo, hi) = (norm.input_min.clone(), norm.input_max.clone());
