@@ -235,7 +235,18 @@ pub fn train_robot_model(
         .iter()
         .map(|n| {
             let t = &n.metadata().training;
-            format!("{:.3e} at epoch {}", t.best_loss, t.best_epoch)
+            match n.metadata().train_params.loss {
+                softkin_learn::Loss::Shape => {
+                    format!(
+                        "shape error {:.4} mm at epoch {}",
+                        t.best_loss * 1e3,
+                        t.best_epoch
+                    )
+                }
+                softkin_learn::Loss::Parameters => {
+                    format!("{:.3e} at epoch {}", t.best_loss, t.best_epoch)
+                }
+            }
         })
         .collect();
     outln!(
