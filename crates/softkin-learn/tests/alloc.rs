@@ -1,23 +1,38 @@
-//! The forward function allocates nothing per call (counted by a global allocator).
+//! The forward function allocates nothing per call (counted by a global allocator, on the
+//! calling thread).
 
 use softkin::Model;
 use softkin_learn::{fit, TrainParams, TrainingSet};
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Whether this thread's allocations are counted: the predictions' thread only, not the
+    /// threads training leaves ending (a const-initialised `Cell` has no destructor, so reading
+    /// it allocates nothing, even while a thread ends).
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.try_with(Cell::get).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -53,6 +68,7 @@ fn predict_allocates_nothing() {
     let mut p = model.predictor();
     let inputs = [3.0, 2.0, 1.0];
     p.predict(&inputs).unwrap(); // warm up
+    COUNTED.with(|c| c.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut sum = 0.0;
     for i in 0..1000 {
