@@ -819,40 +819,57 @@ pub fn fit_with(
     let net = Network::new(&arch, params, &mut rng)?;
     let mut stopping = EarlyStopping::new(&net, params)?;
     let mut history = Vec::new();
-    // The loop runs on a pool of one thread, joined before `fit` returns: the tensors are small
-    // (hundreds of rows, tens of columns), where handing candle's kernels to several threads
-    // costs more in waking and waiting than it saves. Its epoch reports come back here for
-    // `on_epoch`, which need not be `Send`.
+    on_one_thread(
+        |send| {
+            let mut epochs = Epochs {
+                net: &net,
+                train: &train,
+                validation: validation.as_ref(),
+                shape: &shape,
+                norm: &norm,
+                params,
+                stopping: &mut stopping,
+                history: &mut history,
+                on_epoch: send,
+            };
+            match params.optimizer {
+                Optimizer::Lbfgs => epochs.lbfgs(),
+                Optimizer::Adam => epochs.adam(&mut rng),
+            }
+        },
+        &mut on_epoch,
+    )?;
+    let run = Run {
+        split,
+        left_out,
+        stopping,
+        history,
+    };
+    assemble(set, params, arch, norm, loss, run)
+}
+
+/// Run the training loop `work` on a pool of one thread, joined before this returns, and hand
+/// the epoch reports it sends to `on_epoch` here (which need not be `Send`). One thread: the
+/// tensors are small (hundreds of rows, tens of columns), where handing candle's kernels to
+/// several threads costs more in waking and waiting than it saves.
+fn on_one_thread(
+    work: impl FnOnce(&mut dyn FnMut(&EpochReport)) -> Result<(), LearnError> + Send,
+    on_epoch: &mut impl FnMut(&EpochReport),
+) -> Result<(), LearnError> {
     let (reports, received) = std::sync::mpsc::channel::<EpochReport>();
-    let trained = rayon::ThreadPoolBuilder::new()
+    rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .thread_name(|_| "softkin-train".into())
         .build_scoped(
             |thread| thread.run(),
-            |one_thread| {
+            |pool| {
                 std::thread::scope(|scope| {
-                    let worker = scope.spawn(|| {
+                    let worker = scope.spawn(move || {
+                        // The receiver lives until the worker has ended.
                         let mut send = |r: &EpochReport| {
-                            // The receiver lives until the worker has ended.
                             let _ = reports.send(*r);
                         };
-                        let mut epochs = Epochs {
-                            net: &net,
-                            train: &train,
-                            validation: validation.as_ref(),
-                            shape: &shape,
-                            norm: &norm,
-                            params,
-                            stopping: &mut stopping,
-                            history: &mut history,
-                            on_epoch: &mut send,
-                        };
-                        let result = one_thread.install(|| match params.optimizer {
-                            Optimizer::Lbfgs => epochs.lbfgs(),
-                            Optimizer::Adam => epochs.adam(&mut rng),
-                        });
-                        drop(reports);
-                        result
+                        pool.install(|| work(&mut send))
                     });
                     for report in received {
                         on_epoch(&report);
@@ -863,20 +880,12 @@ pub fn fit_with(
                 })
             },
         )
-        .map_err(|e| LearnError::Dataset(format!("cannot start the training thread: {e}")))?;
-    trained?;
-    let run = Run {
-        split,
-        left_out,
-        stopping,
-        history,
-    };
-    assemble(set, params, arch, norm, loss, run)
+        .map_err(|e| LearnError::Dataset(format!("cannot start the training thread: {e}")))?
 }
 
 /// The training loop's state, shared by both optimisers: the network, its rows, the loss, and
 /// what each epoch records.
-struct Epochs<'a, F: FnMut(&EpochReport)> {
+struct Epochs<'a, F: FnMut(&EpochReport) + ?Sized> {
     net: &'a Network,
     train: &'a Rows,
     validation: Option<&'a Rows>,
@@ -888,7 +897,7 @@ struct Epochs<'a, F: FnMut(&EpochReport)> {
     on_epoch: &'a mut F,
 }
 
-impl<F: FnMut(&EpochReport)> Epochs<'_, F> {
+impl<F: FnMut(&EpochReport) + ?Sized> Epochs<'_, F> {
     /// Record `epoch` with its training loss: the monitored loss, the report, early stopping.
     fn finish_epoch(
         &mut self,
