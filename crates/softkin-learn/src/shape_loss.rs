@@ -90,6 +90,17 @@ const fn shape_len() -> usize {
     3 * SHAPE_POINTS + 6
 }
 
+/// The configuration of the encoded parameters `y` of `model`; errors when they do not decode
+/// to one.
+fn configuration(model: Model, y: &[f64]) -> Result<softkin::Configuration, LearnError> {
+    decode(model, y)?
+        .configuration()
+        .ok_or_else(|| LearnError::Decode {
+            model,
+            reason: format!("the parameters {y:?} give no configuration"),
+        })
+}
+
 /// The shape vector of the encoded parameters `y` of `model` into `out` (length
 /// [`shape_len`]); `lambda` scales the tangent `[m]`. Errors when `y` does not decode.
 fn shape_vector(
@@ -99,12 +110,7 @@ fn shape_vector(
     tip_weight: f64,
     out: &mut [f64],
 ) -> Result<(), LearnError> {
-    let config = decode(model, y)?
-        .configuration()
-        .ok_or_else(|| LearnError::Decode {
-            model,
-            reason: format!("the parameters {y:?} give no configuration"),
-        })?;
+    let config = configuration(model, y)?;
     let w = 1.0 / (SHAPE_POINTS as f64).sqrt();
     for j in 1..=SHAPE_POINTS {
         let x = config.eval(j as f64 / SHAPE_POINTS as f64);
@@ -121,12 +127,7 @@ fn shape_vector(
 
 /// The unit tangents of the curve of `y` at the shape points uⱼ = j/P, j = 1 … P (3P numbers).
 fn point_tangents(model: Model, y: &[f64]) -> Result<Vec<f64>, LearnError> {
-    let config = decode(model, y)?
-        .configuration()
-        .ok_or_else(|| LearnError::Decode {
-            model,
-            reason: format!("the parameters {y:?} give no configuration"),
-        })?;
+    let config = configuration(model, y)?;
     let mut out = Vec::with_capacity(3 * SHAPE_POINTS);
     for j in 1..=SHAPE_POINTS {
         let t = config.deriv(j as f64 / SHAPE_POINTS as f64);
