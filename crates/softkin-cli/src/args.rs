@@ -426,9 +426,15 @@ pub struct FeaRunArgs {
     /// Run only every N-th case, starting at i (`i/N`), for a cluster's job array.
     #[arg(long)]
     pub shard: Option<String>,
-    /// Wall-clock limit of one ccx run [s].
-    #[arg(long, default_value_t = 3600.0)]
-    pub timeout: f64,
+    /// Wall-clock limit of one ccx run [s] (default: none; a solve that keeps converging
+    /// increments runs to its end, one that stops is ended by --stall-timeout).
+    #[arg(long)]
+    pub timeout: Option<f64>,
+    /// A ccx run is stopped when no increment has converged for this long [s] (default: 30 min
+    /// for a largest increment of 0.1 of the load, in proportion to it, at least 10 min, and
+    /// never less than 10 × the run's slowest increment so far).
+    #[arg(long)]
+    pub stall_timeout: Option<f64>,
     /// Layer thickness of an extruded mesh along the axis [m; or with a unit: 8mm, 0.8cm]
     /// (default: the design's [mesh] axial_size, or 2 × the element size).
     #[arg(long, value_parser = crate::simulate::parse_length)]
@@ -451,8 +457,9 @@ pub struct FeaRunArgs {
     /// with --find-limit).
     #[arg(long)]
     pub min_increment: Option<f64>,
-    /// Redo the cases that failed in an earlier run (with this run's --timeout, --jobs: options
-    /// that do not change the physics). Cases at a limit point are kept: that is the design.
+    /// Redo the cases that failed in an earlier run (with this run's --timeout, --stall-timeout,
+    /// --jobs: options that do not change the physics). Cases at a limit point are kept: that
+    /// is the design.
     #[arg(long)]
     pub retry_failed: bool,
     /// The campaign folder (created, or resumed when it holds the same campaign).

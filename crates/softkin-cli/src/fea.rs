@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 pub fn run(a: &FeaArgs) -> Result<ExitCode> {
     match &a.command {
         Some(FeaCommand::Collect(c)) => {
+            crate::files::check_output("--output", &c.output, &[("campaign folder", &c.campaign)])?;
             let mut dataset = collect(&c.campaign)
                 .with_context(|| format!("cannot collect the campaign {}", c.campaign.display()))?;
             if let Some(k) = c.holdout_every {
@@ -122,6 +123,23 @@ fn import(campaign: &Campaign, datasets: &[std::path::PathBuf]) -> Result<()> {
     Ok(())
 }
 
+/// The time a case still needs `[s]` at the pace of its increments so far: `elapsed` for the
+/// `load` (0–1) done; none before any load is done.
+fn time_left(elapsed: f64, load: f64) -> Option<f64> {
+    (load > 0.0 && load < 1.0 && elapsed > 0.0).then(|| elapsed * (1.0 - load) / load)
+}
+
+/// A duration in words: `42 s`, `12 min`, `3.1 h`.
+fn duration_words(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
 /// The progress bar of a campaign run. It counts load, not cases: each case is 1000 units, of
 /// which the running ones have done the fraction of their ramp that ccx's `.sta` shows, so the
 /// ETA moves within a case.
@@ -181,9 +199,12 @@ impl<'a> LoadBar<'a> {
             String::new()
         };
         let words = format!(
-            "{id}: {what} at {:.0} %, {} increments{cut}, {elapsed:.0} s",
+            "{id}: {what} at {:.0} %, {} increments converged{cut}, {}{}",
             100.0 * p.fraction,
-            p.increments
+            p.increments,
+            duration_words(elapsed),
+            time_left(elapsed, load)
+                .map_or_else(String::new, |t| format!(", ~{} left", duration_words(t)))
         );
         (load, words)
     }
@@ -332,6 +353,9 @@ fn load_cases(a: &FeaRunArgs, design: &Design) -> Result<Vec<LoadCase>> {
     let pressures = design_pressures(&a.pressure, design, a.allow_beyond_range)?;
     Ok(match (a.cases, &a.cases_file) {
         (Some(n), _) => {
+            if n == 0 || n > MAX_FEA_CASES {
+                bail!("--cases: {n} cases; give 1 to {MAX_FEA_CASES}");
+            }
             let max = sweep_max_pressure(&pressures, design);
             let ranges: Vec<(f64, f64)> = max.iter().map(|&m| (0.0, m)).collect();
             latin_hypercube_cases(n, &ranges, g, a.seed)?
@@ -344,6 +368,10 @@ fn load_cases(a: &FeaRunArgs, design: &Design) -> Result<Vec<LoadCase>> {
             cases
         }
         (None, None) => match pressures {
+            Some(p) if a.find_limit && p.iter().all(|&x| x == 0.0) => bail!(
+                "--find-limit ramps the load toward --pressure, which is zero in every chamber: \
+                 give the direction and upper end of the ramp (e.g. --pressure 400mbar,0,0)"
+            ),
             Some(p) => vec![LoadCase::pressures(p).with_gravity(g)],
             None => bail!(
                 "give the load: --pressure P0,P1,P2, --cases N [--seed S], or --cases-file CSV"
@@ -351,6 +379,13 @@ fn load_cases(a: &FeaRunArgs, design: &Design) -> Result<Vec<LoadCase>> {
         },
     })
 }
+
+/// The most cases solved at the same time (`--jobs`).
+const MAX_JOBS: usize = 256;
+/// The most points per output path (`--points`).
+const MAX_POINTS: usize = 100_000;
+/// The most cases of one campaign (`--cases`, a cases file).
+const MAX_FEA_CASES: usize = 1_000_000;
 
 /// The mesh, solver and run settings of `a` for `design`.
 fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions, RunOptions)> {
@@ -365,12 +400,31 @@ fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions
         mesh.axial_size = axial;
     }
     // Checked before the campaign folder is made (it is never made for bad options).
-    if a.jobs == 0 {
-        bail!("--jobs: 0 cases at a time; give at least 1");
+    if a.jobs == 0 || a.jobs > MAX_JOBS {
+        bail!(
+            "--jobs: {} cases at a time; give 1 to {MAX_JOBS} (each case runs its own ccx; \
+             more than the machine's cores only slows each one)",
+            a.jobs
+        );
+    }
+    if !(2..=MAX_POINTS).contains(&a.points) {
+        bail!(
+            "--points: {} points per path; give 2 to {MAX_POINTS}",
+            a.points
+        );
+    }
+    for (flag, v) in [
+        ("--timeout", a.timeout),
+        ("--stall-timeout", a.stall_timeout),
+    ] {
+        if let Some(v) = v {
+            softkin_fea::check_timeout(flag, v)?;
+        }
     }
     let mut options = FeaOptions {
         points: a.points,
         solve_timeout_s: a.timeout,
+        stall_timeout_s: a.stall_timeout,
         threads: threads_per_job(a.jobs),
         // The design's own increments ([mesh] max_increment, min_increment) where it has them.
         step: softkin_fea::StepOptions::from_design(design),
@@ -521,4 +575,20 @@ fn report_limit(dir: &Path) -> Result<()> {
         ),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{duration_words, time_left};
+
+    #[test]
+    fn the_time_left_is_the_pace_so_far() {
+        // A quarter of the load in 10 min: three quarters more in 30 min.
+        assert_eq!(time_left(600.0, 0.25), Some(1800.0));
+        assert_eq!(time_left(600.0, 0.0), None);
+        assert_eq!(time_left(600.0, 1.0), None);
+        assert_eq!(duration_words(42.4), "42 s");
+        assert_eq!(duration_words(1800.0), "30 min");
+        assert_eq!(duration_words(11_160.0), "3.1 h");
+    }
 }

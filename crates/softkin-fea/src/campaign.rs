@@ -272,6 +272,7 @@ impl Campaign {
                 None => {
                     let mut existing = existing;
                     existing.options.solve_timeout_s = wanted.options.solve_timeout_s;
+                    existing.options.stall_timeout_s = wanted.options.stall_timeout_s;
                     existing.options.mesh_timeout_s = wanted.options.mesh_timeout_s;
                     existing.options.threads = wanted.options.threads;
                     Ok(existing)
@@ -617,13 +618,58 @@ impl Campaign {
 }
 
 /// The lock of a case folder while a runner solves it (`lock`: pid, host and start time);
-/// removed when dropped.
+/// its holder touches it every [`LOCK_HEARTBEAT_S`] (its modification time is the holder's
+/// heartbeat); removed when dropped.
 pub struct CaseLock {
     path: PathBuf,
+    /// Stops the heartbeat thread (dropping it ends the thread's wait).
+    stop: Option<std::sync::mpsc::Sender<()>>,
+    heartbeat: Option<std::thread::JoinHandle<()>>,
+}
+
+/// How often the holder of a case lock touches it `[s]`.
+pub const LOCK_HEARTBEAT_S: u64 = 60;
+
+/// A lock not touched for this long `[s]` is stale whoever holds it: its runner is gone (ten
+/// heartbeats missed; a lock on a shared folder is judged by the file server's clock, which
+/// may be a few minutes off this host's).
+pub const LOCK_STALE_S: f64 = 600.0;
+
+impl CaseLock {
+    fn new(path: PathBuf) -> CaseLock {
+        let (stop, wait) = std::sync::mpsc::channel::<()>();
+        let touched = path.clone();
+        let heartbeat = std::thread::Builder::new()
+            .name("case-lock".into())
+            .spawn(move || {
+                while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+                    wait.recv_timeout(Duration::from_secs(LOCK_HEARTBEAT_S))
+                {
+                    let touch = std::fs::OpenOptions::new()
+                        .append(true)
+                        .open(&touched)
+                        .and_then(|f| f.set_modified(SystemTime::now()));
+                    if touch.is_err() {
+                        // The lock is gone (taken over as stale): nothing left to keep alive.
+                        return;
+                    }
+                }
+            })
+            .ok();
+        CaseLock {
+            path,
+            stop: Some(stop),
+            heartbeat,
+        }
+    }
 }
 
 impl Drop for CaseLock {
     fn drop(&mut self) {
+        drop(self.stop.take());
+        if let Some(h) = self.heartbeat.take() {
+            let _ = h.join();
+        }
         let _ = std::fs::remove_file(&self.path);
     }
 }
@@ -649,31 +695,36 @@ fn pid_alive(pid: u32) -> bool {
 }
 
 impl Campaign {
-    /// Whether a lock is held: by a live process on this host, or by another host and
-    /// younger than the case's time limits.
-    fn lock_is_live(&self, h: &LockFile) -> bool {
-        let limit = self.options.solve_timeout_s + self.options.mesh_timeout_s;
-        let young = now_unix() - h.started < limit;
+    /// Whether a lock (`h`, the file at `path`) is held: touched within [`LOCK_STALE_S`] and,
+    /// on this host, by a live process. No runner's own time limits enter: a long solve on
+    /// another host keeps its lock alive by its heartbeat.
+    fn lock_is_live(path: &Path, h: &LockFile) -> bool {
+        let fresh = std::fs::metadata(path)
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_none_or(|age| age.as_secs_f64() < LOCK_STALE_S);
         if h.host == host_name() {
-            young && pid_alive(h.pid)
+            fresh && pid_alive(h.pid)
         } else {
-            young
+            fresh
         }
     }
 
     /// Whether a runner is solving case `id` now (its `lock` is live, see
     /// [`Campaign::lock_case`]).
     pub fn is_being_solved(&self, id: &str) -> bool {
-        std::fs::read_to_string(self.case_dir(id).join("lock"))
+        let path = self.case_dir(id).join("lock");
+        std::fs::read_to_string(&path)
             .ok()
             .and_then(|t| serde_json::from_str::<LockFile>(&t).ok())
-            .is_some_and(|h| self.lock_is_live(&h))
+            .is_some_and(|h| Campaign::lock_is_live(&path, &h))
     }
 
     /// Lock a case folder for this process. A lock held by a live process on this host, or by
-    /// another host and younger than the case's time limits, refuses ([`FeaError::Locked`],
-    /// naming the holder); a lock whose process is gone (same host) or that is older than the
-    /// limits is stale and taken over.
+    /// another host and touched within [`LOCK_STALE_S`], refuses ([`FeaError::Locked`],
+    /// naming the holder); a lock whose process is gone (same host) or whose heartbeat stopped
+    /// is stale and taken over.
     pub fn lock_case(&self, id: &str) -> Result<CaseLock, FeaError> {
         let path = self.case_dir(id).join("lock");
         let me = LockFile {
@@ -691,13 +742,15 @@ impl Campaign {
                     use std::io::Write;
                     f.write_all(to_json(&me).as_bytes())
                         .map_err(|e| FeaError::io(&path, e))?;
-                    return Ok(CaseLock { path });
+                    return Ok(CaseLock::new(path));
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                     let held: Option<LockFile> = std::fs::read_to_string(&path)
                         .ok()
                         .and_then(|t| serde_json::from_str(&t).ok());
-                    let live = held.as_ref().is_some_and(|h| self.lock_is_live(h));
+                    let live = held
+                        .as_ref()
+                        .is_some_and(|h| Campaign::lock_is_live(&path, h));
                     if let (true, Some(h)) = (live, &held) {
                         return Err(FeaError::Locked {
                             message: format!(
@@ -710,7 +763,7 @@ impl Campaign {
                             ),
                         });
                     }
-                    // Stale (its process is gone, or older than the time limits): take it over.
+                    // Stale (its process is gone, or its heartbeat stopped): take it over.
                     let _ = std::fs::remove_file(&path);
                 }
                 Err(e) => return Err(FeaError::io(&path, e)),

@@ -157,6 +157,21 @@ impl Default for StepOptions {
 }
 
 impl StepOptions {
+    /// The default stall limit of a ccx run with these increments `[s]`: 30 min for the
+    /// default largest increment of 0.1 of the load, in proportion to the largest increment
+    /// (an increment of twice the load takes about twice the Newton iterations, and so does a
+    /// cut back from it), at least 10 min.
+    ///
+    /// ```
+    /// let s = softkin_fea::StepOptions::default();
+    /// assert_eq!(s.default_stall_s(), 1800.0);
+    /// let fine = softkin_fea::StepOptions { max_increment: 0.01, ..s };
+    /// assert_eq!(fine.default_stall_s(), 600.0);
+    /// ```
+    pub fn default_stall_s(&self) -> f64 {
+        (1800.0 * self.max_increment / 0.1).max(600.0)
+    }
+
     /// The defaults with the load increments a design's `[mesh]` names
     /// (`max_increment`, `min_increment`; the smallest kept at most the largest).
     ///

@@ -85,6 +85,19 @@ pub enum FeaError {
         /// The folder it ran in.
         dir: PathBuf,
     },
+    /// An external tool made no progress (no increment converged) for its stall limit and was
+    /// killed.
+    #[error("{tool} made no progress for {limit_s:.0} s in {} and was killed", dir.display())]
+    Stalled {
+        /// `ccx`.
+        tool: &'static str,
+        /// The stall limit that ended it `[s]`.
+        limit_s: f64,
+        /// How long it ran in all `[s]`.
+        seconds: f64,
+        /// The folder it ran in.
+        dir: PathBuf,
+    },
     /// The run was interrupted by a signal (SIGINT, SIGTERM, SIGHUP); the tool was stopped.
     #[error("interrupted by a signal while {tool} ran in {}; the case stays `running` and is redone on resume", dir.display())]
     Interrupted {
@@ -154,4 +167,15 @@ pub fn exit_text(status: i32) -> String {
         _ => "",
     };
     format!("killed by signal {signal}{name}")
+}
+
+/// A number as a message shows it: plain where that is short, in exponent form otherwise
+/// (`1e300`, not 301 digits).
+pub(crate) fn short_number(v: f64) -> String {
+    let plain = format!("{v}");
+    if plain.len() > 12 {
+        format!("{v:e}")
+    } else {
+        plain
+    }
 }

@@ -41,6 +41,10 @@ pub struct MeshSettings {
     pub axial_size: f64,
 }
 
+/// The most elements a mesh may have, estimated from the actuator's envelope before meshing
+/// (a C10 tetrahedral model of this size needs tens of GB in ccx's solver).
+pub const MAX_ELEMENTS: f64 = 2.0e6;
+
 impl MeshSettings {
     /// The design's own mesh settings with `paths` surface paths.
     pub fn from_design(design: &Design, paths: usize) -> MeshSettings {
@@ -54,8 +58,8 @@ impl MeshSettings {
     }
 
     /// Check the settings against the design: size positive, not absurdly small (at most
-    /// 10 000 elements along the length) nor larger than the actuator's diameter, order 1 or
-    /// 2, at least 3 paths.
+    /// 10 000 elements along the length, at most [`MAX_ELEMENTS`] in the actuator's envelope)
+    /// nor larger than the actuator's diameter, order 1 or 2, at least 3 paths.
     pub fn check(&self, design: &Design) -> Result<(), FeaError> {
         if !(self.size.is_finite() && self.size > 0.0) {
             return Err(FeaError::invalid(
@@ -72,6 +76,38 @@ impl MeshSettings {
                     self.size,
                     design.length,
                     design.length * 1e-4
+                ),
+            ));
+        }
+        // The element count, bounded above by the actuator's envelope (a cylinder of its
+        // largest radius): cut into tetrahedra of the size (about 6 per cube of side size), or
+        // for an extruded mesh into triangles of the size (2 per square) times its layers.
+        let radius = design.outer_radius_base.max(design.outer_radius_tip);
+        let area = std::f64::consts::PI * radius * radius;
+        let (elements, smallest) = match self.kind {
+            MeshKind::Extruded => {
+                // A bad layer thickness is refused below, by its own name.
+                let layers = if self.axial_size.is_finite() && self.axial_size > 0.0 {
+                    (design.length / self.axial_size).max(1.0)
+                } else {
+                    1.0
+                };
+                let e = 2.0 * area / self.size.powi(2) * layers;
+                (e, (2.0 * area * layers / MAX_ELEMENTS).sqrt())
+            }
+            MeshKind::Tetrahedra => {
+                let e = 6.0 * area * design.length / self.size.powi(3);
+                (e, (6.0 * area * design.length / MAX_ELEMENTS).cbrt())
+            }
+        };
+        if elements > MAX_ELEMENTS {
+            return Err(FeaError::invalid(
+                "mesh.size",
+                format!(
+                    "{} m gives about {elements:.1e} elements, beyond the {MAX_ELEMENTS:.0e} that \
+                     fit in a machine's memory; choose a size of at least {smallest:.2e} m (a \
+                     length in mm given as m? 8mm is written 0.008 or 8mm)",
+                    self.size
                 ),
             ));
         }

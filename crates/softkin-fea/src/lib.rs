@@ -54,7 +54,7 @@ pub use softkin_sim;
 pub use campaign::{
     case_id, collect, remove_stale_mesh_folders, run_campaign, threads_per_job, CalculixRunner,
     Campaign, CaseRunner, CaseSpec, CaseState, CaseStatus, ImportSummary, Progress, RunOptions,
-    RunSummary, Shard, CAMPAIGN_FORMAT,
+    RunSummary, Shard, CAMPAIGN_FORMAT, LOCK_HEARTBEAT_S, LOCK_STALE_S,
 };
 pub use cases::{cases_from_csv, latin_hypercube_cases};
 pub use deck::{
@@ -68,8 +68,8 @@ pub use results::{
     SolveProgress, StaRow,
 };
 pub use solve::{
-    load_mesh, mesh_design, resample_path, sample_id, solve_case, CaseOutcome, FeaOptions,
-    LimitPoint, LoadPoint, MeshedModel, Provenance, Resample, GEO_FILE, JOB,
-    LIMIT_POINT_COMPLIANCE_GROWTH, MESH_FILE,
+    check_timeout, load_mesh, mesh_design, resample_path, sample_id, solve_case, CaseOutcome,
+    FeaOptions, LimitPoint, LoadPoint, MeshedModel, Provenance, Resample, GEO_FILE, JOB,
+    LIMIT_POINT_COMPLIANCE_GROWTH, MAX_TIMEOUT_S, MESH_FILE, STALL_GROWTH,
 };
 pub use tools::{find_tool, interrupted, stop_on_signals, Tools};

@@ -12,8 +12,10 @@ use crate::deck::{path_set_name, write_deck, FeaLoad, LoadCase, Ramp, StepOption
 use crate::error::FeaError;
 use crate::geometry::{geometry_script, MeshSettings};
 use crate::mesh::{FeMesh, ModelSets};
-use crate::results::{converged_displacement_increments, parse_dat, parse_sta, DatTable, StaRow};
-use crate::tools::{run_logged, tail, RunReport, Tools};
+use crate::results::{
+    converged_displacement_increments, parse_dat, parse_sta, DatTable, SolveProgress, StaRow,
+};
+use crate::tools::{run_logged, tail, RunReport, Stall, Tools, Watch};
 
 /// How the deformed paths are resampled to [`FeaOptions::points`] points.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -39,10 +41,36 @@ pub struct FeaOptions {
     pub step: StepOptions,
     /// Threads of one ccx run (`OMP_NUM_THREADS`), ≥ 1. Default 1.
     pub threads: usize,
-    /// Wall-clock limit of one gmsh run `[s]`, > 0. Default 600.
+    /// Wall-clock limit of one gmsh run `[s]`, in (0, [`MAX_TIMEOUT_S`]]. Default 600.
     pub mesh_timeout_s: f64,
-    /// Wall-clock limit of one ccx run `[s]`, > 0. Default 3600.
-    pub solve_timeout_s: f64,
+    /// Wall-clock limit of one ccx run `[s]`, in (0, [`MAX_TIMEOUT_S`]]; `None` (the default):
+    /// none, a run that goes on converging increments is never stopped for its total time.
+    #[serde(default)]
+    pub solve_timeout_s: Option<f64>,
+    /// A ccx run is stopped when no increment has converged for this long `[s]`, in
+    /// (0, [`MAX_TIMEOUT_S`]]; `None` (the default): [`StepOptions::default_stall_s`], grown to
+    /// [`STALL_GROWTH`] × the longest interval between two converged increments of the run.
+    #[serde(default)]
+    pub stall_timeout_s: Option<f64>,
+}
+
+/// The largest time limit accepted `[s]`: a year.
+pub const MAX_TIMEOUT_S: f64 = 365.0 * 86_400.0;
+
+/// A default stall limit grows to this many times the longest interval between two converged
+/// increments seen in the run, so that a machine on which every increment is slow (a busy one,
+/// a fine mesh) is not taken for a stalled solve.
+pub const STALL_GROWTH: u32 = 10;
+
+impl FeaOptions {
+    /// The stall limit of a ccx run `[s]` and whether it grows with the run's slowest increment
+    /// (the default does; one given is kept as it is).
+    pub fn stall_limit(&self) -> (f64, bool) {
+        match self.stall_timeout_s {
+            Some(s) => (s, false),
+            None => (self.step.default_stall_s(), true),
+        }
+    }
 }
 
 impl Default for FeaOptions {
@@ -54,7 +82,8 @@ impl Default for FeaOptions {
             step: StepOptions::default(),
             threads: 1,
             mesh_timeout_s: 600.0,
-            solve_timeout_s: 3600.0,
+            solve_timeout_s: None,
+            stall_timeout_s: None,
         }
     }
 }
@@ -78,15 +107,39 @@ impl FeaOptions {
             return Err(FeaError::invalid("threads", "0 given; at least 1"));
         }
         for (name, v) in [
-            ("mesh_timeout_s", self.mesh_timeout_s),
+            ("mesh_timeout_s", Some(self.mesh_timeout_s)),
             ("solve_timeout_s", self.solve_timeout_s),
+            ("stall_timeout_s", self.stall_timeout_s),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(FeaError::invalid(name, format!("{v} s must be positive")));
+            if let Some(v) = v {
+                check_timeout(name, v)?;
             }
         }
         self.step.check()
     }
+}
+
+/// Check a time limit `[s]`: positive, finite and at most [`MAX_TIMEOUT_S`] (`name` names it).
+///
+/// ```
+/// assert!(softkin_fea::check_timeout("--timeout", 3600.0).is_ok());
+/// for bad in [0.0, -1.0, f64::NAN, 1e300] {
+///     let e = softkin_fea::check_timeout("--timeout", bad).unwrap_err().to_string();
+///     assert!(e.contains("--timeout"), "{e}");
+/// }
+/// ```
+pub fn check_timeout(name: &str, v: f64) -> Result<(), FeaError> {
+    if v.is_finite() && v > 0.0 && v <= MAX_TIMEOUT_S {
+        return Ok(());
+    }
+    Err(FeaError::invalid(
+        name,
+        format!(
+            "{} s is not a time limit; give a number of seconds in (0, {MAX_TIMEOUT_S:.0}] (a \
+             year at most)",
+            crate::error::short_number(v)
+        ),
+    ))
 }
 
 /// A meshed design: the mesh, its sets and where it came from.
@@ -132,7 +185,7 @@ pub fn mesh_design(
         dir,
         "gmsh.log",
         &[],
-        Duration::from_secs_f64(timeout_s),
+        &Watch::total(Duration::from_secs_f64(timeout_s)),
     )?;
     let log = std::fs::read_to_string(dir.join("gmsh.log")).unwrap_or_default();
     if report.status != 0 || log.contains("Error") {
@@ -323,12 +376,12 @@ pub fn solve_case(
 ) -> Result<CaseOutcome, FeaError> {
     opts.check()?;
     let deck = write_deck(&model.design, &model.mesh, &model.sets, case, &opts.step)?;
-    let run = CcxRun::run(&deck, dir, tools, opts.threads, opts.solve_timeout_s)?;
+    let run = CcxRun::run(&deck, dir, tools, opts)?;
     let two_steps = case.steps() == 2;
     let out_step = if two_steps { 2 } else { 1 };
     let reached = run.reached(out_step);
     let dat_path = dir.join(format!("{JOB}.dat"));
-    if let Some(limit_s) = run.timed_out {
+    if let Some(stop) = run.stopped {
         let tables = match std::fs::read_to_string(&dat_path) {
             Ok(text) => parse_dat_cut_short(&text, &dat_path.display().to_string()),
             Err(_) => Vec::new(),
@@ -337,7 +390,7 @@ pub fn solve_case(
         let gravity_step = (two_steps && reached == 0.0).then(|| run.reached(1));
         return Ok(CaseOutcome {
             points,
-            failure: Some(timeout_reason(case, reached, gravity_step, limit_s)),
+            failure: Some(stop_at_limit_reason(case, reached, gravity_step, stop)),
             limit: None,
             converged_fraction: reached,
             provenance: run.provenance(model, tools, opts.threads),
@@ -381,27 +434,47 @@ struct CcxRun {
     report: RunReport,
     log: String,
     rows: Vec<StaRow>,
-    /// The wall-clock limit `[s]` when ccx ran past it and was killed.
-    timed_out: Option<f64>,
+    /// The limit at which ccx was stopped, if it was.
+    stopped: Option<Stopped>,
+}
+
+/// A limit that stopped a ccx run.
+#[derive(Debug, Clone, Copy)]
+enum Stopped {
+    /// The total wall-clock limit `[s]` (`--timeout`).
+    Total(f64),
+    /// The stall limit `[s]`: no increment converged for that long.
+    Stall(f64),
 }
 
 impl CcxRun {
-    /// Write `deck` to `dir/job.inp` (removing old results), run ccx on it with `threads`
-    /// threads (killed after `timeout_s`) and read its log and `.sta`.
-    fn run(
-        deck: &str,
-        dir: &Path,
-        tools: &Tools,
-        threads: usize,
-        timeout_s: f64,
-    ) -> Result<CcxRun, FeaError> {
+    /// Write `deck` to `dir/job.inp` (removing old results), run ccx on it with `opts.threads`
+    /// threads (stopped at the time limits of `opts`) and read its log and `.sta`.
+    fn run(deck: &str, dir: &Path, tools: &Tools, opts: &FeaOptions) -> Result<CcxRun, FeaError> {
         std::fs::create_dir_all(dir).map_err(|e| FeaError::io(dir, e))?;
         for ext in ["dat", "sta", "frd", "cvg"] {
             let _ = std::fs::remove_file(dir.join(format!("{JOB}.{ext}")));
         }
         let inp = dir.join(format!("{JOB}.inp"));
         std::fs::write(&inp, deck).map_err(|e| FeaError::io(&inp, e))?;
-        let threads = threads.to_string();
+        let threads = opts.threads.to_string();
+        let sta_path = dir.join(format!("{JOB}.sta"));
+        // Progress: the converged increments ccx has written to its `.sta` so far.
+        let progress = || {
+            std::fs::read_to_string(&sta_path)
+                .ok()
+                .and_then(|t| SolveProgress::from_sta(&t))
+                .map_or(0, |p| p.increments)
+        };
+        let (stall_s, adaptive) = opts.stall_limit();
+        let watch = Watch {
+            total: opts.solve_timeout_s.map(Duration::from_secs_f64),
+            stall: Some(Stall {
+                limit: Duration::from_secs_f64(stall_s),
+                adaptive: adaptive.then_some(STALL_GROWTH),
+                progress: &progress,
+            }),
+        };
         let ran = run_logged(
             "ccx",
             &tools.ccx,
@@ -414,10 +487,10 @@ impl CcxRun {
                 ("CCX_NPROC_STIFFNESS", threads.clone()),
                 ("CCX_NPROC_RESULTS", threads),
             ],
-            Duration::from_secs_f64(timeout_s),
+            &watch,
         );
         // A run killed at its limit has still written the increments it converged.
-        let (report, timed_out) = match ran {
+        let (report, stopped) = match ran {
             Ok(report) => (report, None),
             // `run_logged` kills it with SIGKILL: status −9 by `RunReport`'s convention.
             Err(FeaError::Timeout { limit_s, .. }) => (
@@ -425,12 +498,20 @@ impl CcxRun {
                     status: -9,
                     seconds: limit_s,
                 },
-                Some(limit_s),
+                Some(Stopped::Total(limit_s)),
+            ),
+            Err(FeaError::Stalled {
+                limit_s, seconds, ..
+            }) => (
+                RunReport {
+                    status: -9,
+                    seconds,
+                },
+                Some(Stopped::Stall(limit_s)),
             ),
             Err(e) => return Err(e),
         };
         let log = std::fs::read_to_string(dir.join("ccx.log")).unwrap_or_default();
-        let sta_path = dir.join(format!("{JOB}.sta"));
         let rows = match std::fs::read_to_string(&sta_path) {
             Ok(text) => parse_sta(&text, &sta_path.display().to_string())?,
             Err(_) => Vec::new(),
@@ -439,7 +520,7 @@ impl CcxRun {
             report,
             log,
             rows,
-            timed_out,
+            stopped,
         })
     }
 
@@ -562,14 +643,14 @@ fn parse_dat_cut_short(text: &str, file: &str) -> Vec<DatTable> {
     parse_dat(head, file).unwrap_or_default()
 }
 
-/// The failure reason of a ccx run killed at its wall-clock limit after reaching `reached` of
+/// The failure reason of a ccx run stopped at a time limit (`stop`) after reaching `reached` of
 /// the ramp (`gravity_step`: how far the gravity step of a pressure-with-gravity case got, when
 /// the ramp had not started).
-fn timeout_reason(
+fn stop_at_limit_reason(
     case: &LoadCase,
     reached: f64,
     gravity_step: Option<f64>,
-    limit_s: f64,
+    stop: Stopped,
 ) -> String {
     let load = match (case.ramp(), gravity_step) {
         (Ramp::Pressure, None) => {
@@ -581,10 +662,18 @@ fn timeout_reason(
         }
         (Ramp::Gravity, _) => format!("{reached:.3} of gravity"),
     };
-    format!(
-        "failed: ccx ran past its wall-clock limit of {limit_s} s and was killed at {load}; \
-         the output points below were kept; rerun with a larger --timeout and --retry-failed"
-    )
+    match stop {
+        Stopped::Total(limit_s) => format!(
+            "failed: ccx ran past its wall-clock limit of {limit_s} s (--timeout) and was killed \
+             at {load}; the output points below were kept; rerun with a larger --timeout and \
+             --retry-failed"
+        ),
+        Stopped::Stall(limit_s) => format!(
+            "failed: ccx converged no increment for {limit_s:.0} s (the stall limit, \
+             --stall-timeout) and was killed at {load}; the output points below were kept; \
+             rerun with a larger --stall-timeout and --retry-failed"
+        ),
+    }
 }
 
 /// Why a ramp that reached `reached` < 1 stopped, and its limit point when it is one (the

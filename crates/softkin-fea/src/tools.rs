@@ -103,9 +103,66 @@ pub fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst)
 }
 
+/// What stops a tool run besides its own end: a total wall-clock limit, and a stall limit on a
+/// progress count the run grows (ccx's converged increments).
+pub(crate) struct Watch<'a> {
+    /// Killed when the run has lasted this long (→ [`FeaError::Timeout`]).
+    pub total: Option<Duration>,
+    /// Killed when the count has not grown for this long (→ [`FeaError::Stalled`]).
+    pub stall: Option<Stall<'a>>,
+}
+
+impl Watch<'_> {
+    /// A total wall-clock limit only.
+    pub fn total(limit: Duration) -> Watch<'static> {
+        Watch {
+            total: Some(limit),
+            stall: None,
+        }
+    }
+}
+
+/// The stall limit of a [`Watch`].
+pub(crate) struct Stall<'a> {
+    /// The longest time without progress.
+    pub limit: Duration,
+    /// When set, the limit grows to this many times the longest interval between two counts
+    /// seen so far (a run whose every increment is slow is not taken for stalled).
+    pub adaptive: Option<u32>,
+    /// The progress so far (read every [`STALL_POLL`]).
+    pub progress: &'a dyn Fn() -> usize,
+}
+
+/// The state of a stall watch: the count last seen, when it last grew and the longest interval
+/// between two growths (times since the start of the run).
+#[derive(Debug, Default)]
+struct StallClock {
+    count: usize,
+    grew: Duration,
+    longest: Duration,
+}
+
+impl StallClock {
+    /// Take the count read at `now`; the limit that is passed, if the run has stalled.
+    fn observe(&mut self, stall: &Stall<'_>, now: Duration, count: usize) -> Option<Duration> {
+        if count > self.count {
+            self.count = count;
+            self.longest = self.longest.max(now - self.grew);
+            self.grew = now;
+        }
+        let limit = stall
+            .adaptive
+            .map_or(stall.limit, |k| stall.limit.max(self.longest * k));
+        (now - self.grew > limit).then_some(limit)
+    }
+}
+
+/// How often a stall watch reads the progress.
+const STALL_POLL: Duration = Duration::from_secs(1);
+
 /// Run `exe args` in `dir` with stdout and stderr to `dir/log`, the environment extended by
-/// `env`, killed after `limit` (→ [`FeaError::Timeout`]) or when a stop signal arrives
-/// (→ [`FeaError::Interrupted`]). The child gets SIGKILL when the thread that started it dies
+/// `env`, killed at a limit of `watch` (→ [`FeaError::Timeout`], [`FeaError::Stalled`]) or when
+/// a stop signal arrives (→ [`FeaError::Interrupted`]). The child gets SIGKILL when the thread that started it dies
 /// (Linux `PR_SET_PDEATHSIG`): a runner killed with SIGKILL leaves no orphaned ccx or gmsh.
 pub(crate) fn run_logged(
     tool: &'static str,
@@ -114,7 +171,7 @@ pub(crate) fn run_logged(
     dir: &Path,
     log: &str,
     env: &[(&str, String)],
-    limit: Duration,
+    watch: &Watch<'_>,
 ) -> Result<RunReport, FeaError> {
     let log_path = dir.join(log);
     let out = File::create(&log_path).map_err(|e| FeaError::io(&log_path, e))?;
@@ -143,6 +200,8 @@ pub(crate) fn run_logged(
     }
     let start = Instant::now();
     let mut child = cmd.spawn().map_err(|e| FeaError::io(exe, e))?;
+    let mut clock = StallClock::default();
+    let mut polled = start;
     loop {
         match child.try_wait() {
             Ok(Some(status)) => {
@@ -169,7 +228,7 @@ pub(crate) fn run_logged(
                         dir: dir.to_path_buf(),
                     });
                 }
-                if start.elapsed() > limit {
+                if let Some(limit) = watch.total.filter(|&l| start.elapsed() > l) {
                     let _ = child.kill();
                     let _ = child.wait();
                     return Err(FeaError::Timeout {
@@ -177,6 +236,23 @@ pub(crate) fn run_logged(
                         limit_s: limit.as_secs_f64(),
                         dir: dir.to_path_buf(),
                     });
+                }
+                if let Some(stall) = &watch.stall {
+                    if polled.elapsed() >= STALL_POLL {
+                        polled = Instant::now();
+                        if let Some(limit) =
+                            clock.observe(stall, start.elapsed(), (stall.progress)())
+                        {
+                            let _ = child.kill();
+                            let _ = child.wait();
+                            return Err(FeaError::Stalled {
+                                tool,
+                                limit_s: limit.as_secs_f64(),
+                                seconds: start.elapsed().as_secs_f64(),
+                                dir: dir.to_path_buf(),
+                            });
+                        }
+                    }
                 }
                 std::thread::sleep(Duration::from_millis(50));
             }
@@ -189,4 +265,52 @@ pub(crate) fn run_logged(
 pub(crate) fn tail(text: &str, n: usize) -> String {
     let lines: Vec<&str> = text.lines().collect();
     lines[lines.len().saturating_sub(n)..].join("\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Stall, StallClock};
+    use std::time::Duration;
+
+    fn s(x: f64) -> Duration {
+        Duration::from_secs_f64(x)
+    }
+
+    #[test]
+    fn a_fixed_stall_limit_counts_from_the_last_growth() {
+        let never = || 0;
+        let stall = Stall {
+            limit: s(10.0),
+            adaptive: None,
+            progress: &never,
+        };
+        let mut c = StallClock::default();
+        // Growing every 8 s is never a stall, however long the run.
+        for k in 1..=100 {
+            assert_eq!(c.observe(&stall, s(8.0 * f64::from(k)), k as usize), None);
+        }
+        assert_eq!(c.observe(&stall, s(809.0), 100), None);
+        assert_eq!(c.observe(&stall, s(810.5), 100), Some(s(10.0)));
+    }
+
+    #[test]
+    fn an_adaptive_stall_limit_grows_with_the_slowest_increment() {
+        let never = || 0;
+        let stall = Stall {
+            limit: s(10.0),
+            adaptive: Some(3),
+            progress: &never,
+        };
+        let mut c = StallClock::default();
+        // A first increment of 20 s (beyond the base limit: counted when it lands, at 20 s,
+        // so the base limit had ended it at 10 s: a stall before any growth).
+        assert_eq!(c.observe(&stall, s(9.0), 0), None);
+        assert_eq!(c.observe(&stall, s(10.5), 0), Some(s(10.0)));
+        let mut c = StallClock::default();
+        assert_eq!(c.observe(&stall, s(6.0), 1), None);
+        // Then an increment of 9 s: the limit is now 3 × 9 s = 27 s.
+        assert_eq!(c.observe(&stall, s(15.0), 2), None);
+        assert_eq!(c.observe(&stall, s(41.0), 2), None);
+        assert_eq!(c.observe(&stall, s(42.5), 2), Some(s(27.0)));
+    }
 }

@@ -120,7 +120,7 @@ impl CaseRunner for Broken {
     ) -> Result<CaseOutcome, FeaError> {
         Err(FeaError::Timeout {
             tool: "ccx",
-            limit_s: c.options.solve_timeout_s,
+            limit_s: c.options.solve_timeout_s.unwrap_or(3600.0),
             dir: dir.to_path_buf(),
         })
     }
@@ -372,7 +372,7 @@ fn failed_cases_are_redone_only_with_retry_failed_and_a_resume_takes_the_new_tim
     assert_eq!((s.skipped, fake.ran().len()), (3, 0));
     let design = softkin_sim::thick_walls_design();
     let longer = FeaOptions {
-        solve_timeout_s: 7200.0,
+        solve_timeout_s: Some(7200.0),
         ..FeaOptions::default()
     };
     let resumed = Campaign::create_or_resume(
@@ -387,7 +387,7 @@ fn failed_cases_are_redone_only_with_retry_failed_and_a_resume_takes_the_new_tim
             .collect::<Vec<_>>(),
     )
     .unwrap();
-    assert_eq!(resumed.options.solve_timeout_s, 7200.0);
+    assert_eq!(resumed.options.solve_timeout_s, Some(7200.0));
     let retry = RunOptions {
         retry_failed: true,
         ..one_job()
@@ -476,28 +476,32 @@ fn a_locked_case_is_left_to_its_holder_and_a_stale_lock_is_taken_over() {
     assert_eq!((s.done, s.locked.len()), (1, 0), "{s:?}");
     assert!(!dir.path().join("case-0002").join("lock").exists());
 
-    // By age: a lock older than the case's time limits is stale even when its pid lives (a pid
-    // reused) or it is another host's; another host's young lock is respected.
+    // By heartbeat: a lock its holder touched recently is live whatever its start (a long
+    // solve on another host); one not touched for LOCK_STALE_S is stale even when its pid
+    // lives (a pid reused) or it is another host's.
     let lock = dir.path().join("case-0003").join("lock");
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_secs_f64();
-    let write_lock = |host: &str, started: f64| {
+    let write_lock = |host: &str, touched_ago: f64| {
         std::fs::write(
             &lock,
             format!(
-                "{{\"pid\": {}, \"host\": \"{host}\", \"started\": {started}}}",
+                "{{\"pid\": {}, \"host\": \"{host}\", \"started\": 1.0}}",
                 std::process::id()
             ),
         )
-        .unwrap()
+        .unwrap();
+        let t = std::time::SystemTime::now() - std::time::Duration::from_secs_f64(touched_ago);
+        std::fs::File::options()
+            .append(true)
+            .open(&lock)
+            .unwrap()
+            .set_modified(t)
+            .unwrap();
     };
-    write_lock("elsewhere", now);
-    let e = campaign.lock_case("case-0003").err().expect("a young lock");
+    write_lock("elsewhere", 0.5 * softkin_fea::LOCK_STALE_S);
+    let e = campaign.lock_case("case-0003").err().expect("a fresh lock");
     assert!(e.to_string().contains("on elsewhere"), "{e}");
-    for (host, started) in [(host.as_str(), 1.0), ("elsewhere", 1.0)] {
-        write_lock(host, started);
+    for host in [host.as_str(), "elsewhere"] {
+        write_lock(host, 1.5 * softkin_fea::LOCK_STALE_S);
         let taken = campaign.lock_case("case-0003");
         assert!(
             taken.is_ok(),

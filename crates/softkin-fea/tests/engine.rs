@@ -719,7 +719,7 @@ fn a_ccx_run_killed_at_its_time_limit_keeps_the_levels_it_converged() {
     let model = tiny_meshed_model();
     let tools = fake_tools(hanging_ccx(tmp.path()));
     let opts = FeaOptions {
-        solve_timeout_s: 1.0,
+        solve_timeout_s: Some(1.0),
         ..FeaOptions::default()
     };
     let case = LoadCase::pressures(vec![20e3, 0.0, 0.0]);
@@ -732,7 +732,7 @@ fn a_ccx_run_killed_at_its_time_limit_keeps_the_levels_it_converged() {
     );
     let reason = out.failure.as_deref().unwrap();
     assert!(
-        reason.starts_with("failed: ccx ran past its wall-clock limit of 1 s")
+        reason.starts_with("failed: ccx ran past its wall-clock limit of 1 s (--timeout)")
             && reason.contains("0.750 of the load (p = 15.00 kPa)")
             && reason.contains("--retry-failed"),
         "{reason}"
@@ -751,6 +751,82 @@ fn a_ccx_run_killed_at_its_time_limit_keeps_the_levels_it_converged() {
         "{tip}"
     );
     assert_eq!(out.provenance.solve_seconds, 1.0);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_ccx_run_that_stops_converging_is_stopped_at_its_stall_limit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let model = tiny_meshed_model();
+    let tools = fake_tools(hanging_ccx(tmp.path()));
+    // No total limit: the hanging run is ended by the stall limit alone.
+    let opts = FeaOptions {
+        stall_timeout_s: Some(2.0),
+        ..FeaOptions::default()
+    };
+    assert_eq!(opts.solve_timeout_s, None, "no total limit by default");
+    let case = LoadCase::pressures(vec![20e3, 0.0, 0.0]);
+    let dir = tmp.path().join("case");
+    let t0 = std::time::Instant::now();
+    let out = softkin_fea::solve_case(&model, "c1", &case, &dir, &tools, &opts).unwrap();
+    let took = t0.elapsed().as_secs_f64();
+    assert!((2.0..30.0).contains(&took), "stopped after {took} s");
+    let reason = out.failure.as_deref().unwrap();
+    assert!(
+        reason.starts_with("failed: ccx converged no increment for 2 s (the stall limit")
+            && reason.contains("0.750 of the load (p = 15.00 kPa)")
+            && reason.contains("--stall-timeout and --retry-failed"),
+        "{reason}"
+    );
+    assert_eq!(out.converged_fraction, 0.75);
+    let ids: Vec<&str> = out.points.iter().map(|p| p.sample.id.as_str()).collect();
+    assert_eq!(ids, ["c1@0.25", "c1@0.50"]);
+    assert!(out.provenance.solve_seconds >= 2.0);
+}
+
+/// A stand-in for a slow ccx that keeps converging: it adds an increment of 1/100 of the ramp
+/// to its `.sta` every 0.4 s and never finishes.
+#[cfg(unix)]
+fn slow_ccx(dir: &std::path::Path) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let script = dir.join("ccx");
+    std::fs::write(
+        &script,
+        "#!/bin/sh
+printf 'SUMMARY OF JOB INFORMATION\n  STEP      INC     ATT  ITRS     TOT TIME     STEP TIME      INC TIME\n' > job.sta
+         i=1
+while true; do
+  printf '     1   %8d     1     2  %s  %s  0.100000E-01\n' $i 0.$i 0.$i >> job.sta
+  i=$((i+1))
+  sleep 0.4
+done
+",
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    script
+}
+
+#[cfg(unix)]
+#[test]
+fn a_slow_ccx_run_that_keeps_converging_outlives_its_stall_limit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let model = tiny_meshed_model();
+    let tools = fake_tools(slow_ccx(tmp.path()));
+    // A stall limit of 2 s against increments every 0.4 s: only the total limit (6 s) ends it.
+    let opts = FeaOptions {
+        stall_timeout_s: Some(2.0),
+        solve_timeout_s: Some(6.0),
+        ..FeaOptions::default()
+    };
+    let case = LoadCase::pressures(vec![20e3, 0.0, 0.0]);
+    let out = softkin_fea::solve_case(&model, "c1", &case, &tmp.path().join("case"), &tools, &opts)
+        .unwrap();
+    let reason = out.failure.as_deref().unwrap();
+    assert!(
+        reason.starts_with("failed: ccx ran past its wall-clock limit of 6 s (--timeout)"),
+        "{reason}"
+    );
 }
 
 #[cfg(unix)]
