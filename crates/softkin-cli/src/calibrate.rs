@@ -238,19 +238,12 @@ fn row(label: &str, v: &Value) -> String {
 
 /// Refuses an output (`--output`, the report) that is an input, or both outputs in one file.
 fn check_outputs(a: &CalibrateArgs, report_path: &Path) -> Result<()> {
-    let mut inputs: Vec<&Path> = vec![&a.fea];
+    let mut inputs: Vec<(&str, &Path)> = vec![("FEA dataset", &a.fea)];
     if let Some(d) = &a.design {
-        inputs.push(d);
+        inputs.push(("design file", d));
     }
-    for out in [a.output.as_path(), report_path] {
-        if let Some(i) = inputs.iter().find(|i| same_file(i, out)) {
-            bail!(
-                "{} is an input of this command ({}); write the calibration to another file",
-                out.display(),
-                i.display()
-            );
-        }
-    }
+    crate::files::check_output("--output", &a.output, &inputs)?;
+    crate::files::check_output("--report", report_path, &inputs)?;
     if same_file(&a.output, report_path) {
         bail!(
             "--output and --report name the same file {}",

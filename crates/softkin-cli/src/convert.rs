@@ -1,18 +1,13 @@
 //! `softkin convert`.
 
 use crate::args::ConvertArgs;
-use crate::files::{read_dataset, same_file, write_dataset};
+use crate::files::{check_output, read_dataset, write_dataset};
 use crate::output::outln;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use std::process::ExitCode;
 
 pub fn run(a: &ConvertArgs) -> Result<ExitCode> {
-    if same_file(&a.input, &a.output) {
-        bail!(
-            "the output {} is the input; give another name",
-            a.output.display()
-        );
-    }
+    check_output("the output", &a.output, &[("input dataset", &a.input)])?;
     let loaded = read_dataset(&a.input)?;
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");

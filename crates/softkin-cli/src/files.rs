@@ -165,6 +165,7 @@ pub fn write_dataset(path: &Path, dataset: &Dataset) -> Result<()> {
                 .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
             (path.to_path_buf(), dir)
         };
+        let _lock = lock_output(&dir.join("points.csv"))?;
         write_atomic(&dir.join("points.csv"), &points)?;
         return write_atomic(&samples_path, &samples);
     }
@@ -208,18 +209,59 @@ pub fn with_model(path: &Path, model: &str) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Checks an output path before any work: `flag` names it in messages; refused when it is one
-/// of `inputs` (what each is, and its path), or when its folder does not exist.
+/// Checks an output path before any work (the one output rule of every command): `flag`
+/// names it in messages, `inputs` are the command's inputs (what each is, and its path).
+/// Refused when the output — or, for a CSV dataset, either file of its pair — is an input,
+/// contains one (a folder holding an input) or lies inside an input folder (a model or
+/// campaign folder); when it is a device or other special file; when a CSV pair would replace
+/// the `points.csv` of another pair in its folder; or when its folder does not exist.
+///
+/// A dataset input (`what` says "dataset") in the CSV form counts as both its files.
 pub fn check_output(flag: &str, output: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
-    if let Some((what, input)) = inputs.iter().find(|(_, i)| same_file(i, output)) {
-        anyhow::bail!(
-            "{flag} {} would overwrite the {what} {}; give another file name",
-            output.display(),
-            input.display()
-        );
+    let mut all: Vec<(&str, PathBuf)> = Vec::new();
+    for &(what, input) in inputs {
+        if what.contains("dataset") {
+            for f in dataset_files(input) {
+                all.push((what, f));
+            }
+        } else {
+            all.push((what, input.to_path_buf()));
+        }
+    }
+    let csv_pair = has_extension(output, "csv") || output.is_dir();
+    let mut written = vec![output.to_path_buf()];
+    if csv_pair {
+        written = dataset_files(output);
+    }
+    for out in &written {
+        if let Some((what, input)) = all.iter().find(|(_, i)| clashes(out, i)) {
+            let how = if same_file(out, input) {
+                "would overwrite"
+            } else if input.starts_with_canonical(out) {
+                "would write over the folder of"
+            } else {
+                "lies inside"
+            };
+            anyhow::bail!(
+                "{flag} {} {how} the {what} {}; give a file outside the command's inputs",
+                out.display(),
+                input.display()
+            );
+        }
+        if let Some(kind) = special_file(out) {
+            anyhow::bail!(
+                "{flag} {} is {kind}, not a file: softkin writes a file beside its target and \
+                 renames it into place; give a file name",
+                out.display()
+            );
+        }
+    }
+    if csv_pair {
+        check_csv_pair_folder(flag, output)?;
     }
     if output.is_dir() {
-        // A folder is an output for the CSV pair only; the writers say so where it matters.
+        // A folder is an output for the CSV pair or a model; the writers say so where it
+        // matters.
         return Ok(());
     }
     softkin::files::AtomicFile::new(output)
@@ -227,20 +269,174 @@ pub fn check_output(flag: &str, output: &Path, inputs: &[(&str, &Path)]) -> Resu
         .with_context(|| format!("cannot write {flag} {}", output.display()))
 }
 
-/// Whether two paths name the same file (the second may not exist yet).
-pub fn same_file(a: &Path, b: &Path) -> bool {
-    fn canon(p: &Path) -> Option<PathBuf> {
-        if let Ok(c) = p.canonicalize() {
-            return Some(c);
+/// Checks a folder output (a model folder) before any work, by the rule of [`check_output`]:
+/// refused when it is, holds or lies inside an input, or when it exists and is not a folder.
+pub fn check_folder_output(flag: &str, dir: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!(
+            "{flag} {} is a file; a model is written as a folder — give a folder name",
+            dir.display()
+        );
+    }
+    for &(what, input) in inputs {
+        let files = if what.contains("dataset") {
+            dataset_files(input)
+        } else {
+            vec![input.to_path_buf()]
+        };
+        if let Some(f) = files.iter().find(|f| clashes(dir, f)) {
+            anyhow::bail!(
+                "{flag} {} would be written over the {what} {}; give a folder outside the \
+                 command's inputs",
+                dir.display(),
+                f.display()
+            );
         }
-        let name = p.file_name()?;
-        let dir = match p.parent() {
+    }
+    let parent = match dir.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        anyhow::bail!(
+            "cannot write {flag} {}: the folder {} does not exist",
+            dir.display(),
+            parent.display()
+        );
+    }
+    Ok(())
+}
+
+/// Take the write lock of an output ([`softkin::files::OutputLock`]): a second softkin
+/// writing the same model folder or CSV pair at the same time is refused, naming the first.
+pub fn lock_output(output: &Path) -> Result<softkin::files::OutputLock> {
+    softkin::files::OutputLock::take(output).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// The files of a dataset at `path`: itself, or for the CSV form its samples file and the
+/// `points.csv` beside it (a folder: both inside it).
+fn dataset_files(path: &Path) -> Vec<PathBuf> {
+    if path.is_dir() {
+        vec![path.join("samples.csv"), path.join("points.csv")]
+    } else if has_extension(path, "csv") {
+        let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),
         };
-        Some(dir.canonicalize().ok()?.join(name))
+        vec![path.to_path_buf(), dir.join("points.csv")]
+    } else {
+        vec![path.to_path_buf()]
     }
-    match (canon(a), canon(b)) {
+}
+
+/// Refuses a CSV pair `output` (a `NAME.csv` or a folder) whose `points.csv` would replace
+/// the points of another samples file in the same folder.
+fn check_csv_pair_folder(flag: &str, output: &Path) -> Result<()> {
+    let files = dataset_files(output);
+    let (samples, points) = (&files[0], &files[1]);
+    if !points.exists() {
+        return Ok(());
+    }
+    let dir = points.parent().unwrap_or(Path::new("."));
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(());
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if !has_extension(&p, "csv") || same_file(&p, samples) || same_file(&p, points) {
+            continue;
+        }
+        // A samples file of the CSV form begins with its `id` column.
+        let head = std::fs::File::open(&p).ok().and_then(|f| {
+            use std::io::BufRead;
+            let mut line = String::new();
+            std::io::BufReader::new(f).read_line(&mut line).ok()?;
+            Some(line)
+        });
+        if head.is_some_and(|h| h.trim_start_matches('\u{feff}').starts_with("id")) {
+            anyhow::bail!(
+                "{flag} {}: its pair's {} would replace the points of {}, another CSV dataset \
+                 in that folder; write the CSV pair into a folder of its own",
+                output.display(),
+                points.display(),
+                p.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// What a path is when it exists and is neither a file nor a folder (following links): "a
+/// device", "a FIFO", "a socket"; or when it lies in a system folder of devices and processes
+/// (`/dev`, `/proc`, `/sys`: `/dev/stdout` is a link there, which a rename would replace).
+fn special_file(path: &Path) -> Option<&'static str> {
+    let system = |p: &Path| ["/dev", "/proc", "/sys"].iter().any(|d| p.starts_with(d));
+    let absolute = if path.is_absolute() {
+        Some(path.to_path_buf())
+    } else {
+        std::env::current_dir().ok().map(|d| d.join(path))
+    };
+    if absolute.as_deref().is_some_and(system) || canonical(path).as_deref().is_some_and(system) {
+        return Some("in a system folder of devices or processes");
+    }
+    let m = std::fs::metadata(path).ok()?;
+    if m.is_file() || m.is_dir() {
+        return None;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = m.file_type();
+        if t.is_char_device() || t.is_block_device() {
+            return Some("a device");
+        }
+        if t.is_fifo() {
+            return Some("a FIFO");
+        }
+        if t.is_socket() {
+            return Some("a socket");
+        }
+    }
+    Some("a special file")
+}
+
+/// Whether writing `out` touches `input`: the same file, a folder holding it, or a path inside
+/// it (when it is a folder).
+fn clashes(out: &Path, input: &Path) -> bool {
+    same_file(out, input) || input.starts_with_canonical(out) || out.starts_with_canonical(input)
+}
+
+/// Paths compared as the files they name.
+trait CanonicalPrefix {
+    /// Whether `self` lies inside the folder `dir` (both resolved; `self` may not exist yet).
+    fn starts_with_canonical(&self, dir: &Path) -> bool;
+}
+
+impl CanonicalPrefix for Path {
+    fn starts_with_canonical(&self, dir: &Path) -> bool {
+        match (canonical(self), dir.canonicalize().ok()) {
+            (Some(p), Some(d)) => d.is_dir() && p != d && p.starts_with(&d),
+            _ => false,
+        }
+    }
+}
+
+/// A path resolved: itself where it exists, else its resolved folder joined with its name.
+fn canonical(p: &Path) -> Option<PathBuf> {
+    if let Ok(c) = p.canonicalize() {
+        return Some(c);
+    }
+    let name = p.file_name()?;
+    let dir = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    Some(dir.canonicalize().ok()?.join(name))
+}
+
+/// Whether two paths name the same file (the second may not exist yet).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (canonical(a), canonical(b)) {
         (Some(x), Some(y)) => x == y,
         _ => a == b,
     }

@@ -23,27 +23,15 @@ fn models_of(choice: ModelChoice) -> Vec<Model> {
     }
 }
 
-/// Refuses an output that is the dataset being fitted (or, for CSV input, its points.csv).
+/// Refuses an output that is an input: the dataset being fitted (for CSV input, either file
+/// of its pair) or the robot file ([`crate::files::check_output`]).
 fn check_outputs(a: &FitArgs, models: &[Model]) -> Result<()> {
-    let input = a.dataset();
-    let mut inputs = vec![input.to_path_buf()];
-    if input.is_dir() {
-        inputs.extend([input.join("samples.csv"), input.join("points.csv")]);
-    } else if input
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
-    {
-        inputs.push(input.with_file_name("points.csv"));
+    let mut inputs: Vec<(&str, &Path)> = vec![("input dataset", a.dataset())];
+    if let Some(r) = &a.robot {
+        inputs.push(("robot file", r));
     }
     for &m in models {
-        let out = output_path(a, m);
-        if inputs.iter().any(|i| crate::files::same_file(i, &out)) {
-            anyhow::bail!(
-                "--output {} would overwrite the input dataset {}; give another file name",
-                out.display(),
-                input.display()
-            );
-        }
+        crate::files::check_output("--output", &output_path(a, m), &inputs)?;
     }
     Ok(())
 }

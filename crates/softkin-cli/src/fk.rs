@@ -138,13 +138,12 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
         return run_prediction(a, prediction);
     }
     if let Some(out) = &a.output {
-        if let Some(f) = a.fits.iter().find(|f| crate::files::same_file(f, out)) {
-            bail!(
-                "--output {} would overwrite the fits file {}; give another file name",
-                out.display(),
-                f.display()
-            );
+        let mut inputs: Vec<(&str, &Path)> =
+            a.fits.iter().map(|f| ("fits file", f.as_path())).collect();
+        if let Some(r) = &a.robot {
+            inputs.push(("robot file", r));
         }
+        crate::files::check_output("--output", out, &inputs)?;
     }
     let files: Vec<(PathBuf, softkin::FitsFile)> = a
         .fits
@@ -244,13 +243,11 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
 /// model's mountings or (`--robot`) the robot description's.
 fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
     if let Some(out) = &a.output {
-        if crate::files::same_file(path, out) {
-            bail!(
-                "--output {} would overwrite the prediction {}; give another file name",
-                out.display(),
-                path.display()
-            );
+        let mut inputs: Vec<(&str, &Path)> = vec![("prediction", path)];
+        if let Some(r) = &a.robot {
+            inputs.push(("robot file", r));
         }
+        crate::files::check_output("--output", out, &inputs)?;
     }
     if a.sample.is_some() || a.measured_bases {
         bail!("--sample and --measured-bases are for --fits; a prediction is one robot");

@@ -2,7 +2,7 @@
 //! or a trajectory, optionally re-simulated with the rod model (`--verify`).
 
 use crate::args::IkArgs;
-use crate::files::{same_file, write_atomic};
+use crate::files::write_atomic;
 use crate::learn::load;
 use crate::output::outln;
 use crate::simulate::{load_design, parse_pressure, vec3};
@@ -49,13 +49,15 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
         .output
         .as_deref()
         .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
-    if let (Some(out), Some(input)) = (&a.output, &a.targets) {
-        if same_file(out, input) {
-            bail!(
-                "--output {} is the --targets file: it would be overwritten",
-                out.display()
-            );
+    if let Some(out) = &a.output {
+        let mut inputs: Vec<(&str, &std::path::Path)> = vec![("model folder", &a.model)];
+        if let Some(t) = &a.targets {
+            inputs.push(("--targets file", t));
         }
+        if let Some(d) = &a.design {
+            inputs.push(("design file", d));
+        }
+        crate::files::check_output("--output", out, &inputs)?;
     }
     let gravity = a
         .gravity

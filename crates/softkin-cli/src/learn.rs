@@ -77,14 +77,10 @@ fn check_training_size(set: &TrainingSet) -> Result<()> {
     Ok(())
 }
 
-/// Refuse an `--output` that is one of the command's inputs: the model's `files`, and the
-/// dataset when given.
-fn check_not_an_input(
-    output: &Path,
-    files: &[(&'static str, PathBuf)],
-    dataset: Option<&Path>,
-) -> Result<()> {
-    let mut inputs: Vec<(&str, &Path)> = files.iter().map(|(w, p)| (*w, p.as_path())).collect();
+/// Refuse an `--output` that is one of the command's inputs ([`crate::files::check_output`]):
+/// the model folder (any file in it) and the dataset when given.
+fn check_not_an_input(output: &Path, model: &Path, dataset: Option<&Path>) -> Result<()> {
+    let mut inputs: Vec<(&str, &Path)> = vec![("model folder", model)];
     if let Some(d) = dataset {
         inputs.push(("dataset", d));
     }
@@ -284,6 +280,35 @@ fn read_with_robot(dataset: &Path, robot: Option<&Path>) -> Result<softkin::Load
 }
 
 pub fn train(a: &TrainArgs) -> Result<ExitCode> {
+    let models: Vec<Model> = match a.model {
+        ModelChoice::Pcc => vec![Model::Pcc],
+        ModelChoice::Epcc => vec![Model::Epcc],
+        ModelChoice::Hermite => vec![Model::Hermite],
+        ModelChoice::All => Model::ALL.to_vec(),
+    };
+    let dirs: Vec<PathBuf> = models
+        .iter()
+        .map(|model| {
+            if a.model == ModelChoice::All {
+                let mut name = a.output.as_os_str().to_owned();
+                name.push(format!("-{}", model.name()));
+                PathBuf::from(name)
+            } else {
+                a.output.clone()
+            }
+        })
+        .collect();
+    // Every output checked and locked before any work: a second `train` into the same folder
+    // is refused while this one runs.
+    let mut inputs: Vec<(&str, &Path)> = vec![("dataset", &a.dataset)];
+    if let Some(r) = &a.robot {
+        inputs.push(("robot file", r));
+    }
+    let mut locks = Vec::new();
+    for dir in &dirs {
+        crate::files::check_folder_output("--output", dir, &inputs)?;
+        locks.push(crate::files::lock_output(dir)?);
+    }
     let loaded = read_with_robot(&a.dataset, a.robot.as_deref())?;
     let robot = loaded.dataset.samples.iter().any(|s| s.is_robot());
     if a.robot.is_some() && !robot {
@@ -322,22 +347,9 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
         ..TrainParams::default()
     };
     let positions = loaded.file_indices();
-    let models: Vec<Model> = match a.model {
-        ModelChoice::Pcc => vec![Model::Pcc],
-        ModelChoice::Epcc => vec![Model::Epcc],
-        ModelChoice::Hermite => vec![Model::Hermite],
-        ModelChoice::All => Model::ALL.to_vec(),
-    };
     let mut printed = HashSet::new();
     let mut judged: Vec<(Model, EvaluationSummary)> = Vec::new();
-    for model in models {
-        let dir = if a.model == ModelChoice::All {
-            let mut name = a.output.as_os_str().to_owned();
-            name.push(format!("-{}", model.name()));
-            PathBuf::from(name)
-        } else {
-            a.output.clone()
-        };
+    for (model, dir) in models.into_iter().zip(dirs) {
         if robot {
             let networks = match a.networks {
                 NetworksChoice::One => Networks::One,
@@ -393,6 +405,7 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     if let Some(line) = tip_against_pcc(&judged) {
         outln!("{line}");
     }
+    drop(locks);
     // Each sample left out counted once, whichever representations left it out.
     Ok(rejected_status(
         loaded.rejected.len() + printed.len(),
@@ -540,7 +553,7 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
     if RobotModel::is_robot_model(&a.model) {
         return predict_robot(a);
     }
-    check_not_an_input(&a.output, &model_files(&a.model), None)?;
+    check_not_an_input(&a.output, &a.model, None)?;
     let model = load(&a.model, a.representation)?;
     let spec = model.input_spec();
     let inputs = prediction_inputs(a, &model)?;
@@ -587,27 +600,6 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The files of a robot model folder, as inputs an output must not overwrite.
-fn robot_model_files(dir: &Path) -> Vec<(&'static str, PathBuf)> {
-    let mut files = vec![(
-        "robot model's metadata",
-        dir.join(softkin_learn::ROBOT_FILE),
-    )];
-    if let Ok(m) = RobotModel::load(dir) {
-        for f in &m.metadata().folders {
-            files.push((
-                "model's metadata",
-                dir.join(f).join(softkin_learn::METADATA_FILE),
-            ));
-            files.push((
-                "model's weights",
-                dir.join(f).join(softkin_learn::WEIGHTS_FILE),
-            ));
-        }
-    }
-    files
-}
-
 /// Load a robot model folder, checking its representation when one is required.
 fn load_robot_model(dir: &Path, representation: Option<LearnModel>) -> Result<RobotModel> {
     let model = RobotModel::load(dir).context("cannot load the model")?;
@@ -627,7 +619,7 @@ fn load_robot_model(dir: &Path, representation: Option<LearnModel>) -> Result<Ro
 /// `predict` with a robot model: every segment's configuration, the robot chained on the
 /// model's mountings (base at the identity), its backbone and frames.
 fn predict_robot(a: &PredictArgs) -> Result<ExitCode> {
-    check_not_an_input(&a.output, &robot_model_files(&a.model), None)?;
+    check_not_an_input(&a.output, &a.model, None)?;
     let model = load_robot_model(&a.model, a.representation)?;
     if a.points < 2 {
         bail!("--points must be at least 2");
@@ -694,7 +686,7 @@ fn predict_robot(a: &PredictArgs) -> Result<ExitCode> {
 /// `evaluate` with a robot model on a robot dataset: per segment and chained.
 fn evaluate_robot(a: &EvaluateArgs) -> Result<ExitCode> {
     if let Some(out) = &a.output {
-        check_not_an_input(out, &robot_model_files(&a.model), Some(&a.dataset))?;
+        check_not_an_input(out, &a.model, Some(&a.dataset))?;
     }
     let model = load_robot_model(&a.model, a.representation)?;
     let loaded = read_with_robot(&a.dataset, a.robot.as_deref())?;
@@ -896,14 +888,6 @@ fn warn_overlap(model: &TrainedModel, dataset: &softkin::Dataset) {
     }
 }
 
-/// The files of a model folder, as inputs an output must not overwrite.
-fn model_files(dir: &Path) -> [(&'static str, PathBuf); 2] {
-    [
-        ("model's metadata", dir.join(softkin_learn::METADATA_FILE)),
-        ("model's weights", dir.join(softkin_learn::WEIGHTS_FILE)),
-    ]
-}
-
 pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
     if RobotModel::is_robot_model(&a.model) {
         if a.compare.is_some() {
@@ -915,7 +899,7 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
         return evaluate_robot(a);
     }
     if let Some(out) = &a.output {
-        check_not_an_input(out, &model_files(&a.model), Some(&a.dataset))?;
+        check_not_an_input(out, &a.model, Some(&a.dataset))?;
     }
     if a.robot.is_some() {
         bail!(

@@ -22,6 +22,9 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // A signal removes the temporary files of writes in progress (`softkin fea` runs its own
+    // handler, which stops its tools first).
+    softkin::files::remove_temporary_files_on_signals();
     match run(args::Cli::parse()) {
         Ok(code) => code,
         Err(e) => {
@@ -37,7 +40,9 @@ fn describe(e: &anyhow::Error) -> String {
     let mut text = String::new();
     for cause in e.chain() {
         let cause = cause.to_string();
-        if text.is_empty() {
+        if text.is_empty() || cause.starts_with(&text) {
+            // A cause that begins with all said so far (`campaign c` wrapping `campaign c: …`)
+            // says it again in full.
             text = cause;
         } else if !text.contains(&cause) {
             text.push_str(": ");
@@ -98,5 +103,9 @@ mod tests {
             .context("cannot write a.json")
             .unwrap_err();
         assert_eq!(describe(&e), "cannot write a.json: disk full");
+        let e = Err::<(), _>(std::io::Error::other("campaign c: its mesh differs"))
+            .context("campaign c")
+            .unwrap_err();
+        assert_eq!(describe(&e), "campaign c: its mesh differs");
     }
 }

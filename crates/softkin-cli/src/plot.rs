@@ -1,7 +1,7 @@
 //! `softkin plot`.
 
 use crate::args::{PlotCommand, PlotErrorsArgs, PlotIkArgs, PlotShapeArgs, PlotTrainingArgs};
-use crate::files::read_dataset;
+use crate::files::{check_output, read_dataset};
 use crate::output::outln;
 use anyhow::{bail, Context, Result};
 use softkin::{FitsFile, FITS_FORMAT};
@@ -23,6 +23,7 @@ pub fn run(c: &PlotCommand) -> Result<ExitCode> {
 }
 
 fn ik(a: &PlotIkArgs) -> Result<()> {
+    check_output("--output", &a.output, &[("IK results", &a.results)])?;
     render_ik(&ik_trajectory(&a.results)?, &a.output, a.size)?;
     outln!("wrote {}", a.output.display());
     Ok(())
@@ -103,6 +104,9 @@ pub fn read_fits(path: &Path) -> Result<FitsFile> {
 }
 
 fn shape(a: &PlotShapeArgs) -> Result<()> {
+    let mut inputs: Vec<(&str, &Path)> = vec![("dataset", &a.dataset)];
+    inputs.extend(a.fits.iter().map(|f| ("fits file", f.as_path())));
+    check_output("--output", &a.output, &inputs)?;
     let plot = shape_plot(&a.dataset, &a.fits, a.sample.as_deref())?;
     render_shape(&plot, &a.output, a.size)?;
     outln!("wrote {}", a.output.display());
@@ -232,6 +236,8 @@ pub fn error_series(fits: &[std::path::PathBuf]) -> Result<Vec<ErrorSeries>> {
 }
 
 fn errors(a: &PlotErrorsArgs) -> Result<()> {
+    let inputs: Vec<(&str, &Path)> = a.fits.iter().map(|f| ("fits file", f.as_path())).collect();
+    check_output("--output", &a.output, &inputs)?;
     render_errors(&error_series(&a.fits)?, &a.output, a.size)?;
     outln!("wrote {}", a.output.display());
     Ok(())
@@ -304,6 +310,7 @@ pub fn loss_history(dir: &Path) -> Result<LossHistory> {
 }
 
 fn training(a: &PlotTrainingArgs) -> Result<()> {
+    check_output("--output", &a.output, &[("model folder", &a.model)])?;
     render_training(&loss_history(&a.model)?, &a.output, a.size)?;
     outln!("wrote {}", a.output.display());
     Ok(())

@@ -859,7 +859,7 @@ fn plot_commands_and_their_bad_input() {
             "--output",
             "no/dir/e.png",
         ],
-        &["cannot draw"],
+        &["no/dir/e.png", "the folder no/dir does not exist"],
     );
     expect_exit_2(
         dir.path(),
@@ -1043,7 +1043,7 @@ fn train_predict_evaluate_and_their_bad_input() {
             "-o",
             "m/model.json",
         ],
-        &["--output m/model.json would overwrite the model's metadata"],
+        &["--output m/model.json lies inside the model folder m"],
     );
     assert_eq!(
         std::fs::read(dir.path().join("m/model.json")).unwrap(),
@@ -2518,6 +2518,27 @@ fn demo_fea_refuses_a_bad_mesh_size_before_any_work() {
 }
 
 /// `fea --axial-size` takes a length with a unit, like `--mesh-size` (it took only metres).
+#[test]
+fn fea_time_limits_are_refused_by_name_before_any_folder_is_made() {
+    let dir = tempfile::tempdir().unwrap();
+    for (flag, v) in [
+        ("--timeout", "0"),
+        ("--timeout", "-1"),
+        ("--timeout", "NaN"),
+        ("--timeout", "4e7"),
+        ("--stall-timeout", "1e300"),
+    ] {
+        let arg = format!("{flag}={v}");
+        let err = expect_exit_2(
+            dir.path(),
+            &["fea", "--pressure", "1kPa,0,0", &arg, "--campaign", "camp"],
+            &[flag, "a year at most"],
+        );
+        assert!(!err.contains("0000000000"), "a number in 300 digits: {err}");
+        assert!(!dir.path().join("camp").exists(), "{arg}");
+    }
+}
+
 #[test]
 fn fea_axial_size_takes_units_like_the_mesh_size() {
     let dir = tempfile::tempdir().unwrap();

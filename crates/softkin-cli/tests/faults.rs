@@ -768,8 +768,49 @@ fn faults(d: &Path) -> Vec<Fault> {
             fea(&["--pressure", "1kPa,0,0", "--timeout", "0"]),
         ),
         (
+            "timeout negative",
+            fea(&["--pressure", "1kPa,0,0", "--timeout=-5"]),
+        ),
+        (
+            "timeout NaN",
+            fea(&["--pressure", "1kPa,0,0", "--timeout", "NaN"]),
+        ),
+        (
+            "timeout 1e300",
+            fea(&["--pressure", "1kPa,0,0", "--timeout", "1e300"]),
+        ),
+        (
+            "timeout beyond a year",
+            fea(&["--pressure", "1kPa,0,0", "--timeout", "4e7"]),
+        ),
+        (
+            "stall timeout 0",
+            fea(&["--pressure", "1kPa,0,0", "--stall-timeout", "0"]),
+        ),
+        (
+            "stall timeout inf",
+            fea(&["--pressure", "1kPa,0,0", "--stall-timeout", "inf"]),
+        ),
+        (
+            "100000 jobs",
+            fea(&["--pressure", "1kPa,0,0", "--jobs", "100000"]),
+        ),
+        (
+            "1e8 points",
+            fea(&["--pressure", "1kPa,0,0", "--points", "100000000"]),
+        ),
+        ("1e8 cases", fea(&["--cases", "100000000"])),
+        (
+            "find-limit toward zero pressure",
+            fea(&["--find-limit", "--pressure", "0,0,0"]),
+        ),
+        (
             "mesh size 0",
             fea(&["--pressure", "1kPa,0,0", "--mesh-size", "0"]),
+        ),
+        (
+            "mesh size 1e-5",
+            fea(&["--pressure", "1kPa,0,0", "--mesh-size", "1e-5"]),
         ),
         (
             "shard 3/2",

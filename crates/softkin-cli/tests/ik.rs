@@ -272,7 +272,13 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
         d,
     );
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).1.contains("overwritten"), "{:?}", text(&o));
+    assert!(
+        text(&o)
+            .1
+            .contains("--output targets.csv would overwrite the --targets file targets.csv"),
+        "{:?}",
+        text(&o)
+    );
     let o = softkin(&["ik", "--model", "model", "--targets", "nope.csv"], d);
     assert_eq!(o.status.code(), Some(2));
     std::fs::write(d.join("header.csv"), "x,y,q\n0,0,0.1\n").unwrap();

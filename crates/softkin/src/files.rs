@@ -54,6 +54,9 @@ impl AtomicFile {
         let name = name.to_string_lossy();
         remove_stale(&dir, &name, &ext);
         let tmp = dir.join(format!(".{name}.tmp{}{ext}", std::process::id()));
+        in_progress(|temps| {
+            temps.insert(tmp.clone());
+        });
         Ok(AtomicFile {
             path: path.to_path_buf(),
             tmp,
@@ -78,7 +81,186 @@ impl AtomicFile {
         }
         std::fs::rename(&self.tmp, &self.path)?;
         self.committed = true;
+        in_progress(|temps| {
+            temps.remove(&self.tmp);
+        });
         Ok(())
+    }
+}
+
+/// The temporary files of replacements in progress in this process (removed by a stop signal
+/// when [`remove_temporary_files_on_signals`] is in force).
+fn in_progress(f: impl FnOnce(&mut std::collections::HashSet<PathBuf>)) {
+    static TEMPS: std::sync::Mutex<Option<std::collections::HashSet<PathBuf>>> =
+        std::sync::Mutex::new(None);
+    let mut guard = TEMPS.lock().unwrap_or_else(|e| e.into_inner());
+    f(guard.get_or_insert_with(Default::default));
+}
+
+/// Make SIGINT, SIGTERM and SIGHUP remove the temporary files of the replacements in progress
+/// before the process ends by the signal as it would have (a command line's choice: a library
+/// leaves the signals to its host). The handler only writes a byte to a pipe; a thread of its
+/// own removes the files and re-raises the signal with its default action. Installed once;
+/// a later handler of the same signals (a campaign runner's own) takes over from it.
+#[cfg(unix)]
+pub fn remove_temporary_files_on_signals() {
+    static INSTALLED: std::sync::Once = std::sync::Once::new();
+    static PIPE_WRITE: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(-1);
+    extern "C" fn on_signal(sig: libc::c_int) {
+        let fd = PIPE_WRITE.load(std::sync::atomic::Ordering::Relaxed);
+        let byte = sig as u8;
+        // SAFETY: write(2) is async-signal-safe; the buffer is a local byte.
+        unsafe {
+            libc::write(fd, std::ptr::addr_of!(byte).cast(), 1);
+        }
+    }
+    INSTALLED.call_once(|| {
+        let mut fds = [0 as libc::c_int; 2];
+        // SAFETY: pipe(2) fills the two descriptors of a valid array.
+        if unsafe { libc::pipe(fds.as_mut_ptr()) } != 0 {
+            return;
+        }
+        PIPE_WRITE.store(fds[1], std::sync::atomic::Ordering::Relaxed);
+        let read = fds[0];
+        let spawned = std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(move || {
+                let mut byte = 0u8;
+                // SAFETY: read(2) into a local byte from the pipe this thread owns.
+                let n = unsafe { libc::read(read, std::ptr::addr_of_mut!(byte).cast(), 1) };
+                if n != 1 {
+                    return;
+                }
+                in_progress(|temps| {
+                    for t in temps.drain() {
+                        let _ = std::fs::remove_file(t);
+                    }
+                });
+                let sig = libc::c_int::from(byte);
+                // SAFETY: restore the default action and raise the signal again, so the
+                // process ends as the signal asked (status 128 + sig to a shell).
+                unsafe {
+                    libc::signal(sig, libc::SIG_DFL);
+                    libc::raise(sig);
+                }
+            });
+        if spawned.is_err() {
+            return;
+        }
+        for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            // SAFETY: the handler only writes to a pipe (async-signal-safe).
+            unsafe {
+                libc::signal(sig, on_signal as *const () as libc::sighandler_t);
+            }
+        }
+    });
+}
+
+/// No signals to handle off Unix.
+#[cfg(not(unix))]
+pub fn remove_temporary_files_on_signals() {}
+
+/// A lock on an output that one process writes at a time (a model folder, a CSV pair):
+/// `.NAME.lock` beside it, holding the pid; removed when dropped. A second writer of the same
+/// output is refused while the holder lives; a lock whose process is gone is taken over.
+#[derive(Debug)]
+pub struct OutputLock {
+    path: PathBuf,
+}
+
+impl OutputLock {
+    /// Take the lock of `output` (its folder must exist). Fails with
+    /// [`std::io::ErrorKind::WouldBlock`] naming the holder while another live process holds it.
+    ///
+    /// ```
+    /// let dir = std::env::temp_dir().join(format!("softkin-doc-lock-{}", std::process::id()));
+    /// std::fs::create_dir_all(&dir)?;
+    /// let model = dir.join("model");
+    /// let held = softkin::files::OutputLock::take(&model)?;
+    /// // This process holds it: a second take is refused until the first is dropped.
+    /// assert!(softkin::files::OutputLock::take(&model).is_err());
+    /// drop(held);
+    /// assert!(softkin::files::OutputLock::take(&model).is_ok());
+    /// # std::fs::remove_dir_all(&dir)?;
+    /// # Ok::<(), std::io::Error>(())
+    /// ```
+    pub fn take(output: &Path) -> std::io::Result<OutputLock> {
+        let dir = match output.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let name = output
+            .file_name()
+            .map_or_else(|| ".".into(), |n| n.to_string_lossy().into_owned());
+        let path = dir.join(format!(".{name}.lock"));
+        for _ in 0..3 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    f.write_all(format!("{}\n", std::process::id()).as_bytes())?;
+                    return Ok(OutputLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|t| t.trim().parse::<u32>().ok());
+                    if let Some(pid) = holder.filter(|&p| process_alive(p)) {
+                        return Err(std::io::Error::new(
+                            std::io::ErrorKind::WouldBlock,
+                            format!(
+                                "{} is being written by process {pid} (its lock {}); wait for \
+                                 it to end, or write to another place",
+                                output.display(),
+                                path.display()
+                            ),
+                        ));
+                    }
+                    // Empty (a holder between create and write), garbage or dead: a holder
+                    // that is writing its pid gets a moment before the lock is taken over.
+                    if holder.is_none() {
+                        std::thread::sleep(std::time::Duration::from_millis(50));
+                        let now = std::fs::read_to_string(&path).unwrap_or_default();
+                        if now.trim().parse::<u32>().is_ok_and(process_alive) {
+                            continue;
+                        }
+                    }
+                    let _ = std::fs::remove_file(&path);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        Err(std::io::Error::new(
+            std::io::ErrorKind::WouldBlock,
+            format!(
+                "{}: cannot take its lock {}",
+                output.display(),
+                path.display()
+            ),
+        ))
+    }
+}
+
+impl Drop for OutputLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Whether a process lives (signal 0; EPERM: it lives under another user).
+fn process_alive(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        // SAFETY: kill with signal 0 sends nothing.
+        let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
     }
 }
 
@@ -119,6 +301,9 @@ impl Drop for AtomicFile {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_file(&self.tmp);
+            in_progress(|temps| {
+                temps.remove(&self.tmp);
+            });
         }
     }
 }
