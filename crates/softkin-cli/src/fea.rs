@@ -97,6 +97,13 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
 /// was taken, kept and left to a live runner. All datasets are read before any is imported;
 /// each is checked whole before anything of it is written.
 fn import(campaign: &Campaign, datasets: &[std::path::PathBuf]) -> Result<()> {
+    import_loaded(campaign, &read_resume_datasets(datasets)?)
+}
+
+/// Read the datasets to import, each whole (no rejected sample).
+fn read_resume_datasets(
+    datasets: &[std::path::PathBuf],
+) -> Result<Vec<(&std::path::PathBuf, softkin::Dataset)>> {
     let mut loaded = Vec::new();
     for path in datasets {
         let l = crate::files::read_dataset(path)?;
@@ -108,7 +115,15 @@ fn import(campaign: &Campaign, datasets: &[std::path::PathBuf]) -> Result<()> {
         }
         loaded.push((path, l.dataset));
     }
-    for (path, dataset) in &loaded {
+    Ok(loaded)
+}
+
+/// Import datasets read by [`read_resume_datasets`] into `campaign`, saying what was taken.
+fn import_loaded(
+    campaign: &Campaign,
+    loaded: &[(&std::path::PathBuf, softkin::Dataset)],
+) -> Result<()> {
+    for (path, dataset) in loaded {
         let origin = path.display().to_string();
         let s = campaign.import(dataset, &origin)?;
         outln!(
@@ -278,9 +293,18 @@ pub fn run_fea(
     resume_from: &[std::path::PathBuf],
 ) -> Result<RunSummary> {
     let tools = Tools::locate()?;
+    // The datasets to resume from are read before the folder is made; a folder made by this
+    // run is removed again when they do not belong to its campaign.
+    let loaded = read_resume_datasets(resume_from)?;
+    let fresh = !dir.exists();
     let campaign = Campaign::create_or_resume(dir, design, mesh, options, cases)
         .with_context(|| format!("campaign {}", dir.display()))?;
-    import(&campaign, resume_from)?;
+    if let Err(e) = import_loaded(&campaign, &loaded) {
+        if fresh {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+        return Err(e);
+    }
     let runner = CalculixRunner::new(tools);
     let bar = LoadBar::new(&campaign);
     let done = AtomicBool::new(false);

@@ -514,5 +514,14 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         eprintln!("no case was solved (see the failures above); the dataset holds only `failed`");
         return Ok(ExitCode::from(2));
     }
+    if !dataset.failed.is_empty() {
+        eprintln!(
+            "{} of {} case(s) failed (listed above and under `failed` in the dataset, which holds \
+             the solved ones): exit status 3",
+            dataset.failed.len(),
+            cases.len()
+        );
+        return Ok(ExitCode::from(3));
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -80,6 +80,18 @@ fn setup(d: &Path) {
         d.join("design.toml"),
     )
     .unwrap();
+    // A CSV pair in a folder of its own, a campaign folder's record, and a FIFO.
+    std::fs::create_dir(d.join("pair")).unwrap();
+    ok(&["convert", "data.json", "pair/samples.csv"], d);
+    std::fs::create_dir(d.join("camp")).unwrap();
+    std::fs::write(d.join("camp/campaign.json"), "{}").unwrap();
+    std::fs::create_dir(d.join("m2")).unwrap();
+    std::fs::copy(d.join("data.json"), d.join("m2/model.json")).unwrap();
+    let made = std::process::Command::new("mkfifo")
+        .arg(d.join("fifo"))
+        .status()
+        .unwrap();
+    assert!(made.success());
 }
 
 /// The broken stand-ins for an input file: (name, how it is made).
@@ -748,6 +760,128 @@ fn faults(d: &Path) -> Vec<Fault> {
     ] {
         add("plot", what.to_string(), &args, "out.png");
     }
+    // Outputs that would destroy another file the user has: each refused before any work,
+    // the file as it was.
+    for (command, what, args, out) in [
+        (
+            "simulate",
+            "CSV pair into another pair's folder",
+            vec!["simulate", "--cases", "2", "-o", "pair/other.csv"],
+            "pair/points.csv",
+        ),
+        (
+            "convert",
+            "CSV pair over its own input",
+            vec!["convert", "pair/samples.csv", "pair"],
+            "pair/samples.csv",
+        ),
+        (
+            "convert",
+            "JSON over the input's points.csv",
+            vec!["convert", "pair/samples.csv", "pair/points.csv"],
+            "pair/points.csv",
+        ),
+        (
+            "fea collect",
+            "dataset into the campaign's own record",
+            vec![
+                "fea",
+                "collect",
+                "--campaign",
+                "camp",
+                "-o",
+                "camp/campaign.json",
+            ],
+            "camp/campaign.json",
+        ),
+        (
+            "ik",
+            "results into the model folder",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--target",
+                "0,0,0.1",
+                "-o",
+                "model/model.json",
+            ],
+            "model/model.json",
+        ),
+        (
+            "simulate",
+            "dataset over its design file",
+            vec![
+                "simulate",
+                "--design",
+                "design.toml",
+                "--cases",
+                "2",
+                "-o",
+                "design.toml",
+            ],
+            "design.toml",
+        ),
+        (
+            "train",
+            "model folder over its dataset (m2/model.json)",
+            vec![
+                "train",
+                "--dataset",
+                "m2/model.json",
+                "--representation",
+                "pcc",
+                "--epochs",
+                "2",
+                "-o",
+                "m2",
+            ],
+            "m2/model.json",
+        ),
+        (
+            "train",
+            "model onto a file",
+            vec![
+                "train",
+                "--dataset",
+                "data.json",
+                "--representation",
+                "pcc",
+                "--epochs",
+                "2",
+                "-o",
+                "fits.pcc.json",
+            ],
+            "fits.pcc.json",
+        ),
+        (
+            "fit",
+            "fits into a FIFO",
+            vec!["fit", "data.json", "--representation", "pcc", "-o", "fifo"],
+            "fifo",
+        ),
+        (
+            "plot",
+            "figure into the model folder",
+            vec![
+                "plot",
+                "training",
+                "--model",
+                "model",
+                "-o",
+                "model/weights.safetensors",
+            ],
+            "model/weights.safetensors",
+        ),
+        (
+            "calibrate",
+            "calibration over its FEA dataset",
+            vec!["calibrate", "--fea", "data.json", "-o", "data.json"],
+            "data.json",
+        ),
+    ] {
+        add(command, what.to_string(), &args, out);
+    }
     let fea = |extra: &[&'static str]| {
         let mut v = vec!["fea", "--campaign", "out-campaign"];
         v.extend_from_slice(extra);
@@ -923,8 +1057,13 @@ fn faults(d: &Path) -> Vec<Fault> {
     all
 }
 
-/// The state of `path` to compare before and after: its bytes, or a folder's listing.
+/// The state of `path` to compare before and after: its bytes, a folder's listing, or that it
+/// is still a FIFO.
 fn snapshot(path: &Path) -> Option<Vec<u8>> {
+    use std::os::unix::fs::FileTypeExt;
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_fifo()) {
+        return Some(b"a FIFO".to_vec());
+    }
     if path.is_dir() {
         let mut names: Vec<String> = std::fs::read_dir(path)
             .ok()?
@@ -1001,7 +1140,18 @@ fn every_fault_is_refused_cleanly_and_loses_nothing() {
         } else if f.out.ends_with("model") || f.out.ends_with("campaign") {
             std::fs::create_dir_all(&out).unwrap();
             std::fs::write(out.join("keep.txt"), "old").unwrap();
-        } else if f.out != "targets.csv" {
+        } else if ![
+            "targets.csv",
+            "fifo",
+            "model/model.json",
+            "model/weights.safetensors",
+        ]
+        .contains(&f.out)
+            && !f.out.starts_with("pair/")
+            && !f.out.starts_with("m2/")
+            && !["data.json", "fits.pcc.json", "design.toml"].contains(&f.out)
+        {
+            // (Inputs of other faults keep their contents.)
             std::fs::write(&out, "old output").unwrap();
         }
         let before = snapshot(&out);

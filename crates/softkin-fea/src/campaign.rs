@@ -169,6 +169,10 @@ pub struct Campaign {
     pub options: FeaOptions,
     /// The cases, in order.
     pub cases: Vec<CaseSpec>,
+    /// The cases whose `case.json` cannot be read (id, why): their load is not known from the
+    /// folder (their entry in `cases` has no pressures). [`collect`] skips them as corrupt; a
+    /// resume with the campaign's own command rewrites them and solves them again.
+    pub unreadable: Vec<(String, String)>,
 }
 
 fn tetrahedra() -> String {
@@ -201,6 +205,9 @@ fn to_json<T: Serialize>(v: &T) -> String {
     // Plain data without maps keyed by non-strings: serialisation cannot fail.
     serde_json::to_string_pretty(v).expect("campaign records serialise to JSON") + "\n"
 }
+
+/// The most cases a campaign holds.
+pub const MAX_CAMPAIGN_CASES: usize = 1_000_000;
 
 /// Case id of the `i`-th case (0-based): `case-0001`, …
 pub fn case_id(i: usize) -> String {
@@ -251,6 +258,7 @@ impl Campaign {
             mesh: mesh.clone(),
             options: options.clone(),
             cases: specs,
+            unreadable: Vec::new(),
         };
         if dir.join("campaign.json").exists() {
             let existing = Campaign::open(dir)?;
@@ -262,7 +270,13 @@ impl Campaign {
                 Some("its mesh settings differ")
             } else if !same_settings(&existing.options, &wanted.options) {
                 Some("its FEA settings differ (paths, points, resampling or step)")
-            } else if existing.cases != wanted.cases {
+            } else if existing.cases.len() != wanted.cases.len()
+                || existing
+                    .cases
+                    .iter()
+                    .zip(&wanted.cases)
+                    .any(|(e, w)| !existing.is_unreadable(&e.id) && e != w)
+            {
                 Some("its load cases differ")
             } else {
                 None
@@ -271,6 +285,20 @@ impl Campaign {
                 // The time limits and threads are how to run, not what: the new ones apply.
                 None => {
                     let mut existing = existing;
+                    // A case whose case.json was lost gets it back from the command, and is
+                    // solved again (its results cannot be tied to its load).
+                    for (id, _) in std::mem::take(&mut existing.unreadable) {
+                        let Some(i) = existing.cases.iter().position(|c| c.id == id) else {
+                            continue;
+                        };
+                        let cdir = dir.join(&id);
+                        std::fs::create_dir_all(&cdir).map_err(|e| FeaError::io(&cdir, e))?;
+                        for f in ["status.json", "samples.json"] {
+                            let _ = std::fs::remove_file(cdir.join(f));
+                        }
+                        write_atomic(&cdir.join("case.json"), &to_json(&wanted.cases[i]))?;
+                        existing.cases[i] = wanted.cases[i].clone();
+                    }
                     existing.options.solve_timeout_s = wanted.options.solve_timeout_s;
                     existing.options.stall_timeout_s = wanted.options.stall_timeout_s;
                     existing.options.mesh_timeout_s = wanted.options.mesh_timeout_s;
@@ -328,18 +356,42 @@ impl Campaign {
             field: e.key().unwrap_or("design_toml").to_owned(),
             message: format!("{name}: design_toml: {e}"),
         })?;
+        if file.cases > MAX_CAMPAIGN_CASES {
+            return Err(FeaError::parse(
+                name,
+                0,
+                format!(
+                    "cases is {}, beyond the {MAX_CAMPAIGN_CASES} a campaign may hold",
+                    file.cases
+                ),
+            ));
+        }
         let mut cases = Vec::with_capacity(file.cases);
+        let mut unreadable = Vec::new();
         for i in 0..file.cases {
             let id = case_id(i);
-            let spec: CaseSpec = read_json(&dir.join(&id).join("case.json"))?;
-            if spec.id != id {
-                return Err(FeaError::parse(
-                    dir.join(&id).join("case.json").display().to_string(),
-                    0,
-                    format!("id is `{}`, expected `{id}`", spec.id),
-                ));
+            let case_path = dir.join(&id).join("case.json");
+            let spec = read_json::<CaseSpec>(&case_path).and_then(|spec| {
+                if spec.id == id {
+                    Ok(spec)
+                } else {
+                    Err(FeaError::parse(
+                        case_path.display().to_string(),
+                        0,
+                        format!("id is `{}`, expected `{id}`", spec.id),
+                    ))
+                }
+            });
+            match spec {
+                Ok(spec) => cases.push(spec),
+                Err(e) => {
+                    unreadable.push((id.clone(), e.to_string()));
+                    cases.push(CaseSpec {
+                        id,
+                        load: LoadCase::pressures(Vec::new()),
+                    });
+                }
             }
-            cases.push(spec);
         }
         let kind = MeshKind::from_name(&file.mesh_kind).ok_or_else(|| {
             FeaError::parse(
@@ -367,6 +419,7 @@ impl Campaign {
             design,
             options: file.options,
             cases,
+            unreadable,
         })
     }
 
@@ -389,11 +442,24 @@ impl Campaign {
     /// error names the file and what is wrong with it (the case is then redone on resume and
     /// skipped by [`collect`]).
     pub fn health(&self, id: &str) -> Result<CaseStatus, FeaError> {
+        if let Some((_, why)) = self.unreadable.iter().find(|(u, _)| u == id) {
+            return Err(FeaError::Campaign {
+                dir: self.dir.clone(),
+                message: format!(
+                    "{why} (its load is unknown: rerun the campaign's command to solve it again)"
+                ),
+            });
+        }
         let status = self.status(id)?;
         if status.samples > 0 && !matches!(status.state, CaseState::Pending | CaseState::Running) {
             self.samples(id, &status)?;
         }
         Ok(status)
+    }
+
+    /// Whether case `id`'s `case.json` could not be read ([`Campaign::unreadable`]).
+    pub fn is_unreadable(&self, id: &str) -> bool {
+        self.unreadable.iter().any(|(u, _)| u == id)
     }
 
     /// The samples of a finished case (checked against its status's count).
@@ -404,6 +470,21 @@ impl Campaign {
             .map_err(|e| FeaError::parse(name.clone(), 0, e.to_string()))?;
         if let Some(r) = loaded.rejected.first() {
             return Err(FeaError::parse(name, 0, r.to_string()));
+        }
+        if let Some(other) = loaded
+            .dataset
+            .samples
+            .iter()
+            .find(|x| x.id != id && !x.id.starts_with(&format!("{id}@")))
+        {
+            return Err(FeaError::parse(
+                name,
+                0,
+                format!(
+                    "holds sample `{}`, which is not of {id} (its samples are {id}@F and {id})",
+                    other.id
+                ),
+            ));
         }
         if loaded.dataset.samples.len() != status.samples {
             return Err(FeaError::parse(

@@ -746,3 +746,59 @@ fn collect_tells_a_case_being_solved_from_an_interrupted_one() {
     drop(held);
     assert!(!campaign.is_being_solved("case-0002"));
 }
+
+#[test]
+fn a_lost_case_file_costs_its_case_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 3);
+    let fake = Fake::new();
+    run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
+    // case-0002's case.json lost, case-0003's garbled: the campaign still opens and collects
+    // case-0001, the other two are corrupt (skipped) with the reason.
+    std::fs::remove_file(dir.path().join("case-0002/case.json")).unwrap();
+    std::fs::write(dir.path().join("case-0003/case.json"), "{\"id\": 3").unwrap();
+    let d = collect(dir.path()).unwrap();
+    assert_eq!(d.source["counts"]["done"], 1, "{}", d.source);
+    assert_eq!(d.source["counts"]["corrupt"], 2, "{}", d.source);
+    let corrupt = d.source["corrupt"].to_string();
+    assert!(
+        corrupt.contains("case-0002/case.json") && corrupt.contains("rerun the campaign's command"),
+        "{corrupt}"
+    );
+    // The campaign's own command resumes it: the two are rewritten and solved again, nothing
+    // else.
+    let resumed = setup(dir.path(), 3);
+    assert!(resumed.unreadable.is_empty());
+    assert_eq!(resumed.cases, campaign.cases);
+    let again = Fake::new();
+    run_campaign(&resumed, &again, &one_job(), &|_| {}).unwrap();
+    assert_eq!(again.ran(), ["case-0002", "case-0003"]);
+    let d = collect(dir.path()).unwrap();
+    assert_eq!(d.source["counts"]["done"], 3, "{}", d.source);
+    // Another command is still another campaign.
+    std::fs::remove_file(dir.path().join("case-0002/case.json")).unwrap();
+    let design = softkin_sim::thick_walls_design();
+    let e = Campaign::create_or_resume(
+        dir.path(),
+        &design,
+        &MeshSettings::from_design(&design, 3),
+        &FeaOptions::default(),
+        &cases(4),
+    )
+    .err()
+    .expect("another campaign");
+    assert!(e.to_string().contains("load cases differ"), "{e}");
+}
+
+#[test]
+fn a_case_holding_another_cases_samples_is_corrupt() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 2);
+    run_campaign(&campaign, &Fake::new(), &one_job(), &|_| {}).unwrap();
+    let other = std::fs::read(dir.path().join("case-0001/samples.json")).unwrap();
+    std::fs::write(dir.path().join("case-0002/samples.json"), other).unwrap();
+    let d = collect(dir.path()).unwrap();
+    assert_eq!(d.source["counts"]["done"], 1, "{}", d.source);
+    let corrupt = d.source["corrupt"].to_string();
+    assert!(corrupt.contains("which is not of case-0002"), "{corrupt}");
+}
