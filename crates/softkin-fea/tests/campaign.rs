@@ -778,15 +778,15 @@ fn a_lost_case_file_costs_its_case_only() {
     // Another command is still another campaign.
     std::fs::remove_file(dir.path().join("case-0002/case.json")).unwrap();
     let design = softkin_sim::thick_walls_design();
-    let e = Campaign::create_or_resume(
+    let Err(e) = Campaign::create_or_resume(
         dir.path(),
         &design,
         &MeshSettings::from_design(&design, 3),
         &FeaOptions::default(),
         &cases(4),
-    )
-    .err()
-    .expect("another campaign");
+    ) else {
+        panic!("another campaign was resumed");
+    };
     assert!(e.to_string().contains("load cases differ"), "{e}");
 }
 
