@@ -265,6 +265,14 @@ fn read_fea(path: &Path) -> Result<(String, softkin::Dataset)> {
         bail!("{name}: {r}; calibrate on a dataset whose every sample is valid");
     }
     crate::files::refuse_robots(path, &loaded.dataset, "calibrate")?;
+    let kind = loaded.dataset.source.get("kind").and_then(Value::as_str);
+    if kind != Some("fea") {
+        bail!(
+            "{name} is not an FEA dataset (its source.kind is {}): --fea takes what `softkin fea \
+             collect` wrote; calibrating the rod on the rod's own output would fit nothing",
+            kind.map_or_else(|| "missing".to_string(), |k| format!("`{k}`"))
+        );
+    }
     Ok((hash, loaded.dataset))
 }
 
@@ -308,6 +316,15 @@ fn calibrate_on(
     name: &str,
 ) -> Result<Outcome> {
     let (fit_refs, held_refs) = references(ds, design, name, a.partial)?;
+    if fit_refs.iter().all(|r| r.gravity.iter().all(|&g| g == 0.0)) {
+        bail!(
+            "{name}: no sample has gravity; under pressure alone a factor on the chamber force \
+             and the same factor on the bending and axial stiffness give the same shapes, so \
+             the terms cannot be told apart (a fit would wander off to any scale). Calibrate on \
+             a campaign with a known load beside the pressures: `softkin fea … --gravity \
+             0,-9.81,0` (gravity across the axis)"
+        );
+    }
     let solve = SolveOptions {
         steps: a.steps,
         ..SolveOptions::default()

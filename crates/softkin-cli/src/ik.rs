@@ -89,7 +89,7 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
     let rows = rows(a)?;
     let mut verifier = a
         .verify
-        .then(|| Verifier::new(a, &spec, gravity))
+        .then(|| Verifier::new(a, &spec, &model.metadata().source, gravity))
         .transpose()?;
     let outcomes = solve(&mut ik, &rows, verifier.as_mut());
     let unverified = outcomes
@@ -312,7 +312,12 @@ struct Verifier {
 }
 
 impl Verifier {
-    fn new(a: &IkArgs, spec: &InputSpec, gravity: Option<[f64; 3]>) -> Result<Verifier> {
+    fn new(
+        a: &IkArgs,
+        spec: &InputSpec,
+        trained_on: &Value,
+        gravity: Option<[f64; 3]>,
+    ) -> Result<Verifier> {
         if spec.kind != InputKind::Pressure {
             bail!(
                 "--verify re-simulates chamber pressures; this model takes {}",
@@ -320,6 +325,34 @@ impl Verifier {
             );
         }
         let design = load_design(a.design.as_deref())?;
+        // The model's training data says which design it learned: re-simulating another one
+        // would report the distance between two actuators as the IK's error.
+        let which = || {
+            a.design.as_ref().map_or_else(
+                || "the built-in design (no --design given)".to_string(),
+                |d| d.display().to_string(),
+            )
+        };
+        match trained_on.get("design_hash").and_then(Value::as_str) {
+            Some(h) if h != design.physics_hash() => bail!(
+                "--verify: the model {} was trained on {} (design hash {h}), but {} hashes to \
+                 {}: give the model's own design with --design",
+                a.model.display(),
+                trained_on
+                    .get("design")
+                    .and_then(Value::as_str)
+                    .map_or_else(|| "another design".to_string(), |n| format!("\"{n}\"")),
+                which(),
+                design.physics_hash()
+            ),
+            Some(_) => {}
+            None => eprintln!(
+                "warning: --verify: the model {} records no design hash, so nothing checks that \
+                 {} is its design",
+                a.model.display(),
+                which()
+            ),
+        }
         if design.chambers.len() != spec.actuation {
             bail!(
                 "--verify: the design has {} chambers, the model {}",
@@ -338,6 +371,9 @@ impl Verifier {
             .sim
             .solve(&case)
             .map_err(|e| format!("the re-simulation failed: {e}"))?;
+        // A solution the rod model does not hold for is no truth to measure the IK against.
+        sol.within_strain_range()
+            .map_err(|e| format!("the re-simulation is not valid: {e}"))?;
         let p = *sol.backbone.last().expect("a solution has points");
         let d3 = [sol.tip_frame[8], sol.tip_frame[9], sol.tip_frame[10]];
         Ok(Verified {

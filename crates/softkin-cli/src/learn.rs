@@ -462,6 +462,31 @@ fn tip_against_pcc(judged: &[(Model, EvaluationSummary)]) -> Option<String> {
     })
 }
 
+/// Warns (stderr) when a model and a dataset both record a design hash and the two differ: the
+/// model is then judged on another actuator's shapes.
+fn warn_other_design(
+    model: &Path,
+    trained_on: &serde_json::Value,
+    dataset: &Path,
+    source: &serde_json::Value,
+) {
+    let hash = |s: &serde_json::Value| {
+        s.get("design_hash")
+            .and_then(|h| h.as_str())
+            .map(str::to_owned)
+    };
+    if let (Some(m), Some(d)) = (hash(trained_on), hash(source)) {
+        if m != d {
+            eprintln!(
+                "warning: {} was trained on a design with hash {m}, {} is of another design \
+                 (hash {d}): the errors below measure the model against another actuator",
+                model.display(),
+                dataset.display()
+            );
+        }
+    }
+}
+
 /// Exit status 2 when samples were rejected (reported on stderr above), unless allowed — the
 /// rule `fit` follows.
 fn rejected_status(rejected: usize, allowed: bool) -> ExitCode {
@@ -914,6 +939,12 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
         eprintln!("rejected: {r}");
     }
     warn_outside_training(&model, &loaded.dataset);
+    warn_other_design(
+        &a.model,
+        &model.metadata().source,
+        &a.dataset,
+        &loaded.dataset.source,
+    );
     let positions = loaded.file_indices();
     let e = evaluate_on(
         &model,

@@ -63,6 +63,9 @@ fn setup(dir: &Path) {
         samples.push(s);
     }
     a["source"]["holdout"] = serde_json::json!(["case-0003", "grav-0006"]);
+    // The rod solves of the truth stand in for an FEA campaign (calibrate takes only those).
+    std::fs::write(dir.join("rod.json"), a.to_string()).unwrap();
+    a["source"]["kind"] = Value::from("fea");
     std::fs::write(dir.join("data.json"), a.to_string()).unwrap();
 }
 
@@ -220,6 +223,23 @@ fn bad_datasets_are_refused_and_nothing_is_written() {
     std::fs::write(dir.path().join("other.toml"), other).unwrap();
     let e = refused(&run("data.json", "other.toml"));
     assert!(e.contains("another design"), "{e}");
+    // A rod dataset, and FEA without gravity (the terms cannot be told apart).
+    let e = refused(&run("rod.json", "d.toml"));
+    assert!(
+        e.contains("rod.json is not an FEA dataset (its source.kind is `simulate`)"),
+        "{e}"
+    );
+    let mut no_gravity: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("data.json")).unwrap())
+            .unwrap();
+    no_gravity["samples"]
+        .as_array_mut()
+        .unwrap()
+        .retain(|s| s["id"].as_str().unwrap().starts_with("case"));
+    no_gravity["source"]["holdout"] = serde_json::json!(["case-0003"]);
+    std::fs::write(dir.path().join("flat.json"), no_gravity.to_string()).unwrap();
+    let e = refused(&run("flat.json", "d.toml"));
+    assert!(e.contains("no sample has gravity"), "{e}");
     // A failed case, a missing one, a held-out solve that is not there, no design hash.
     let base: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("data.json")).unwrap())
@@ -297,6 +317,7 @@ fn bad_datasets_are_refused_and_nothing_is_written() {
     // Too few solves to determine the terms.
     variant("few.json", &|v| {
         let s = v["samples"].as_array_mut().unwrap();
+        s.retain(|x| x["id"].as_str().unwrap().starts_with("grav"));
         s.truncate(1);
         v["source"]["holdout"] = Value::Null;
     });

@@ -2519,6 +2519,58 @@ fn demo_fea_refuses_a_bad_mesh_size_before_any_work() {
 
 /// `fea --axial-size` takes a length with a unit, like `--mesh-size` (it took only metres).
 #[test]
+fn evaluate_warns_when_the_data_is_of_another_design() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for args in [
+        &[
+            "simulate", "--cases", "30", "--points", "12", "-o", "own.json",
+        ][..],
+        &[
+            "simulate",
+            "--design",
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../designs/thick-walls.toml"
+            ),
+            "--cases",
+            "4",
+            "--points",
+            "12",
+            "-o",
+            "thick.json",
+        ],
+        &[
+            "train",
+            "--dataset",
+            "own.json",
+            "--representation",
+            "pcc",
+            "--epochs",
+            "3",
+            "-o",
+            "m",
+        ],
+    ] {
+        let o = softkin(args, d);
+        assert!(o.status.success(), "{args:?}: {:?}", text(&o));
+    }
+    let o = softkin(&["evaluate", "--model", "m", "--dataset", "own.json"], d);
+    assert!(o.status.success());
+    assert!(!text(&o).1.contains("another design"), "{:?}", text(&o));
+    let o = softkin(&["evaluate", "--model", "m", "--dataset", "thick.json"], d);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(
+        text(&o)
+            .1
+            .contains("warning: m was trained on a design with hash")
+            && text(&o).1.contains("thick.json is of another design"),
+        "{:?}",
+        text(&o)
+    );
+}
+
+#[test]
 fn fea_time_limits_are_refused_by_name_before_any_folder_is_made() {
     let dir = tempfile::tempdir().unwrap();
     for (flag, v) in [

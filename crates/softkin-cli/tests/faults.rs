@@ -80,6 +80,14 @@ fn setup(d: &Path) {
         d.join("design.toml"),
     )
     .unwrap();
+    std::fs::copy(
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../designs/thick-walls.toml"
+        ),
+        d.join("thick.toml"),
+    )
+    .unwrap();
     // A CSV pair in a folder of its own, a campaign folder's record, and a FIFO.
     std::fs::create_dir(d.join("pair")).unwrap();
     ok(&["convert", "data.json", "pair/samples.csv"], d);
@@ -872,6 +880,29 @@ fn faults(d: &Path) -> Vec<Fault> {
                 "model/weights.safetensors",
             ],
             "model/weights.safetensors",
+        ),
+        (
+            "ik",
+            "--verify on another design than the model's",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--target",
+                "0,0,0.1",
+                "--verify",
+                "--design",
+                "thick.toml",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        ),
+        (
+            "calibrate",
+            "a rod dataset as FEA",
+            vec!["calibrate", "--fea", "data.json", "-o", "out.toml"],
+            "out.toml",
         ),
         (
             "calibrate",

@@ -62,8 +62,14 @@ impl TrainedModel {
             .map_err(|e| cannot(&weights, &e))?;
         let mut metadata = self.metadata().clone();
         metadata.weights_checksum = Some(softkin_sim::design::fnv1a64(&written));
-        let json = serde_json::to_string_pretty(&metadata)
-            .map_err(|e| file_error(format!("cannot serialise the model's metadata: {e}")))?;
+        metadata.metadata_checksum = None;
+        let serialise = |e: serde_json::Error| {
+            file_error(format!("cannot serialise the model's metadata: {e}"))
+        };
+        let mut value = serde_json::to_value(&metadata).map_err(serialise)?;
+        let sum = metadata_checksum(&value);
+        value["metadata_checksum"] = serde_json::Value::String(sum);
+        let json = serde_json::to_string_pretty(&value).map_err(serialise)?;
         let meta = dir.join(METADATA_FILE);
         let new_meta = AtomicFile::new(&meta).map_err(|e| cannot(&meta, &e))?;
         std::fs::write(new_meta.temp_path(), json + "\n").map_err(|e| cannot(&meta, &e))?;
@@ -97,6 +103,7 @@ impl TrainedModel {
         if let Some(want) = metadata.weights_checksum.take() {
             check_checksum(&bytes, &want, &weights_path, &meta_path)?;
         }
+        metadata.metadata_checksum = None;
         let layers = layers_from(
             &tensors,
             &metadata.architecture.layer_shapes(),
@@ -162,12 +169,51 @@ fn read_metadata(meta_path: &Path) -> Result<ModelMetadata, LearnError> {
     let value: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| file_error(format!("{} is not valid JSON: {e}", meta_path.display())))?;
     check_format_and_version(&value, meta_path)?;
+    let version = value.get("version").and_then(|v| v.as_u64()).unwrap_or(1);
+    let edited = |what: String| {
+        file_error(format!(
+            "{}: {what}; the file was edited after it was saved (retrain, or restore it)",
+            meta_path.display()
+        ))
+    };
+    match value.get("metadata_checksum") {
+        Some(serde_json::Value::String(want)) => {
+            let got = metadata_checksum(&value);
+            if &got != want {
+                return Err(edited(format!(
+                    "its contents do not match its metadata_checksum ({got}, recorded {want})"
+                )));
+            }
+        }
+        Some(_) => return Err(edited("metadata_checksum is not a string".into())),
+        None if version >= 4 => {
+            return Err(edited(format!(
+                "a version {version} model records a metadata_checksum, and this one has none"
+            )))
+        }
+        None => {}
+    }
+    if version >= 2 && value.get("weights_checksum").is_none() {
+        return Err(edited(format!(
+            "a version {version} model records its weights' weights_checksum, and this one has none"
+        )));
+    }
     serde_json::from_value(value).map_err(|e| {
         file_error(format!(
             "{} is not valid model metadata: {e}",
             meta_path.display()
         ))
     })
+}
+
+/// The checksum of a `model.json` value: FNV-1a 64 of its compact JSON with the
+/// `metadata_checksum` key left out (keys in sorted order).
+fn metadata_checksum(value: &serde_json::Value) -> String {
+    let mut rest = value.clone();
+    if let Some(o) = rest.as_object_mut() {
+        o.remove("metadata_checksum");
+    }
+    softkin_sim::design::fnv1a64(rest.to_string().as_bytes())
 }
 
 /// Check the `format` tag and the `version` (1 to [`MODEL_VERSION`]) of the metadata `value`

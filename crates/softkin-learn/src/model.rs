@@ -8,7 +8,7 @@ use softkin::{Configuration, Model, Params, RejectedSample};
 /// The `format` tag of a model's `model.json`.
 pub const MODEL_FORMAT: &str = "softkin-model";
 /// The model format version this crate reads and writes.
-pub const MODEL_VERSION: u32 = 3;
+pub const MODEL_VERSION: u32 = 4;
 
 /// Everything about a trained model except its weights: stored as `model.json`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -42,6 +42,12 @@ pub struct ModelMetadata {
     /// version 1 models (not checked).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_checksum: Option<String>,
+    /// The FNV-1a 64 checksum of the rest of `model.json` (its JSON value with this key left
+    /// out, written compactly), verified on load: an edit of the metadata (a normalisation, the
+    /// activation, an input range, a deleted `weights_checksum`) is refused. Only in the file,
+    /// as `weights_checksum`; required from version 4.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metadata_checksum: Option<String>,
     /// The inputs trained without (no spread in the training set,
     /// [`crate::TrainParams::drop_constant_inputs`]): the network ignores them, and the model
     /// holds at their training value (`normalisation.input_min`) only.

@@ -727,6 +727,7 @@ fn assemble(
         rejected: set.rejected().to_vec(),
         source: set.source().clone(),
         weights_checksum: None,
+        metadata_checksum: None,
         dropped_inputs: dropped
             .iter()
             .map(|&i| set.input_spec().names[i].clone())

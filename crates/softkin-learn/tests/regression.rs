@@ -338,6 +338,47 @@ fn model_folder_errors_are_clear() {
         err.contains("does not match its metadata: checksum"),
         "{err}"
     );
+    // An edit of model.json is refused by its metadata checksum: a normalisation, the
+    // activation, an input range, a deleted weights checksum; a layout change is not an edit.
+    let edit = |name: &str, change: &dyn Fn(&mut serde_json::Value)| {
+        let d = dir.path().join(name);
+        model.save(&d).unwrap();
+        let mut json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("model.json")).unwrap()).unwrap();
+        change(&mut json);
+        std::fs::write(d.join("model.json"), serde_json::to_string(&json).unwrap()).unwrap();
+        TrainedModel::load(&d).map(drop).map_err(|e| e.to_string())
+    };
+    assert_eq!(edit("compact", &|_| {}), Ok(()));
+    for (name, change) in [
+        (
+            "mean",
+            &(|j: &mut serde_json::Value| {
+                let m = &mut j["normalisation"]["output_mean"][0];
+                *m = serde_json::json!(m.as_f64().unwrap() + 1e-9);
+            }) as &dyn Fn(&mut serde_json::Value),
+        ),
+        ("activation", &|j: &mut serde_json::Value| {
+            j["architecture"]["activation"] = serde_json::json!("relu");
+        }),
+        ("range", &|j: &mut serde_json::Value| {
+            j["normalisation"]["input_max"][0] = serde_json::json!(1e9);
+        }),
+        ("no-weights-sum", &|j: &mut serde_json::Value| {
+            j.as_object_mut().unwrap().remove("weights_checksum");
+        }),
+    ] {
+        let e = edit(name, change).expect_err(name);
+        assert!(
+            e.contains("do not match its metadata_checksum") && e.contains("edited"),
+            "{name}: {e}"
+        );
+    }
+    let e = edit("no-sum", &|j| {
+        j.as_object_mut().unwrap().remove("metadata_checksum");
+    })
+    .unwrap_err();
+    assert!(e.contains("records a metadata_checksum"), "{e}");
     // A version 1 model (no checksum, no training range) still loads.
     let v1 = dir.path().join("v1");
     model.save(&v1).unwrap();
@@ -346,6 +387,7 @@ fn model_folder_errors_are_clear() {
     json["version"] = serde_json::json!(1);
     let o = json.as_object_mut().unwrap();
     o.remove("weights_checksum").unwrap();
+    o.remove("metadata_checksum").unwrap();
     let n = o["normalisation"].as_object_mut().unwrap();
     n.remove("input_min").unwrap();
     n.remove("input_max").unwrap();
@@ -363,6 +405,10 @@ fn model_folder_errors_are_clear() {
     let mut json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(v2.join("model.json")).unwrap()).unwrap();
     json["version"] = serde_json::json!(2);
+    json.as_object_mut()
+        .unwrap()
+        .remove("metadata_checksum")
+        .unwrap();
     let p = json["train_params"].as_object_mut().unwrap();
     for key in ["loss", "optimizer", "keep_unconverged", "tip_weight"] {
         p.remove(key).unwrap();
@@ -417,6 +463,10 @@ fn model_folder_errors_are_clear() {
     let text = std::fs::read_to_string(mismatched.join("model.json")).unwrap();
     let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
     json["architecture"]["hidden"] = serde_json::json!([5]);
+    // Sealed again, as a file written by another training would be.
+    json.as_object_mut().unwrap().remove("metadata_checksum");
+    let sum = softkin_sim::design::fnv1a64(json.to_string().as_bytes());
+    json["metadata_checksum"] = serde_json::json!(sum);
     std::fs::write(mismatched.join("model.json"), json.to_string()).unwrap();
     let err = TrainedModel::load(&mismatched).unwrap_err().to_string();
     assert!(
