@@ -4,12 +4,10 @@ use anyhow::{Context, Result};
 use softkin::{Dataset, LoadedDataset};
 use std::path::{Path, PathBuf};
 
-/// The memory available now `[bytes]` (Linux `MemAvailable`); `None` where it cannot be read.
+/// The memory this process may still take now `[bytes]`
+/// ([`softkin::files::memory_available`]: the machine's, or an address-space limit's).
 pub fn available_memory() -> Option<f64> {
-    let m = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
+    softkin::files::memory_available()
 }
 
 /// Peak memory of reading a dataset per byte of its file(s), rounded up from what was measured
@@ -50,6 +48,22 @@ fn file_size(path: &Path) -> u64 {
 /// samples.csv path with points.csv beside it, or a folder holding both). A dataset too large
 /// for the memory available is refused before it is read.
 pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
+    let loaded = read_dataset_as_is(path)?;
+    // A file with no usable sample is refused whole: there is nothing to do with it.
+    if loaded.dataset.samples.is_empty() {
+        if let Some(first) = loaded.rejected.first() {
+            anyhow::bail!(
+                "{}: no usable sample — all {} rejected; the first: {first}",
+                path.display(),
+                loaded.rejected.len()
+            );
+        }
+    }
+    Ok(loaded)
+}
+
+/// [`read_dataset`] without its refusal of a file whose every sample is rejected.
+fn read_dataset_as_is(path: &Path) -> Result<LoadedDataset> {
     let csv_dir = if path.is_dir() {
         Some(path.to_path_buf())
     } else if path

@@ -22,9 +22,17 @@ pub fn run(c: &PlotCommand) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A plotting error, naming the input a value it cannot draw came from.
+fn named(e: softkin_plot::PlotError, input: &Path) -> anyhow::Error {
+    match e {
+        softkin_plot::PlotError::Value(_) => anyhow::anyhow!("{}: {e}", input.display()),
+        e => e.into(),
+    }
+}
+
 fn ik(a: &PlotIkArgs) -> Result<()> {
     check_output("--output", &a.output, &[("IK results", &a.results)])?;
-    render_ik(&ik_trajectory(&a.results)?, &a.output, a.size)?;
+    render_ik(&ik_trajectory(&a.results)?, &a.output, a.size).map_err(|e| named(e, &a.results))?;
     outln!("wrote {}", a.output.display());
     Ok(())
 }
@@ -311,7 +319,7 @@ pub fn loss_history(dir: &Path) -> Result<LossHistory> {
 
 fn training(a: &PlotTrainingArgs) -> Result<()> {
     check_output("--output", &a.output, &[("model folder", &a.model)])?;
-    render_training(&loss_history(&a.model)?, &a.output, a.size)?;
+    render_training(&loss_history(&a.model)?, &a.output, a.size).map_err(|e| named(e, &a.model))?;
     outln!("wrote {}", a.output.display());
     Ok(())
 }

@@ -220,11 +220,53 @@ pub fn vec3(v: &Option<Vec<f64>>, flag: &str) -> Result<[f64; 3]> {
     match v {
         None => Ok([0.0; 3]),
         Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => Ok([v[0], v[1], v[2]]),
-        Some(v) => bail!(
+        Some(v) if v.len() != 3 => bail!(
             "{flag} needs three finite numbers X,Y,Z, got {} value(s)",
             v.len()
         ),
+        Some(v) => {
+            let (i, x) = v
+                .iter()
+                .enumerate()
+                .find(|(_, x)| !x.is_finite())
+                .expect("a value that is not finite");
+            bail!("{flag} needs three finite numbers X,Y,Z; component {i} is {x}")
+        }
     }
+}
+
+/// The largest tip force `[N]` and tip moment `[N·m]` solved without `--allow-beyond-range`:
+/// far beyond what a soft actuator carries (its own weight is about 1 N).
+pub const TIP_LOAD_BOUND: (f64, f64) = (100.0, 10.0);
+
+/// Refuses a tip force or moment beyond [`TIP_LOAD_BOUND`] unless allowed.
+fn check_tip_load(force: [f64; 3], moment: [f64; 3], allow_beyond_range: bool) -> Result<()> {
+    if allow_beyond_range {
+        return Ok(());
+    }
+    let norm = |v: [f64; 3]| {
+        let big = v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        if big > 0.0 {
+            big * v.iter().map(|x| (x / big).powi(2)).sum::<f64>().sqrt()
+        } else {
+            0.0
+        }
+    };
+    for (flag, v, unit, bound) in [
+        ("--tip-force", force, "N", TIP_LOAD_BOUND.0),
+        ("--tip-moment", moment, "N·m", TIP_LOAD_BOUND.1),
+    ] {
+        let n = norm(v);
+        if n > bound {
+            bail!(
+                "{flag} {:?} is {n:.3e} {unit}, beyond the {bound} {unit} a soft actuator \
+                 plausibly carries (is it in mN or N·mm? the load is in {unit}); \
+                 --allow-beyond-range solves it anyway",
+                v
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The largest gravitational acceleration solved without `--allow-beyond-range` `[m/s²]`.
@@ -435,6 +477,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     check_gravity(gravity, "--gravity", a.allow_beyond_range)?;
     let tip_force = vec3(&a.tip_force, "--tip-force")?;
     let tip_moment = vec3(&a.tip_moment, "--tip-moment")?;
+    check_tip_load(tip_force, tip_moment, a.allow_beyond_range)?;
     let pressures = match &robot {
         Some(r) => robot_pressures(&a.pressure, r, a.allow_beyond_range)?,
         None => design_pressures(&a.pressure, &design, a.allow_beyond_range)?,
@@ -485,9 +528,21 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         failed,
         beyond_range,
     } = simulated;
+    // The load beside the pressures, when there is one: a case that does not converge is said
+    // with all of its load.
+    let mut beside = String::new();
+    for (what, v, unit) in [
+        ("gravity", gravity, "m/s²"),
+        ("tip force", tip_force, "N"),
+        ("tip moment", tip_moment, "N·m"),
+    ] {
+        if v.iter().any(|&x| x != 0.0) {
+            beside.push_str(&format!(", {what} {v:?} {unit}"));
+        }
+    }
     for f in &failed {
         eprintln!(
-            "failed: {} (pressure {:?} Pa): {}",
+            "failed: {} (pressure {:?} Pa{beside}): {}",
             f.id, f.pressure, f.reason
         );
     }

@@ -2519,6 +2519,54 @@ fn demo_fea_refuses_a_bad_mesh_size_before_any_work() {
 
 /// `fea --axial-size` takes a length with a unit, like `--mesh-size` (it took only metres).
 #[test]
+fn implausible_pressures_are_rejected_by_name_and_do_not_widen_the_trained_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = softkin(
+        &[
+            "simulate", "--cases", "30", "--points", "12", "-o", "s.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s.json")).unwrap()).unwrap();
+    v["samples"][0]["pressure"][0] = json!(1e300);
+    v["samples"][1]["pressure"][1] = json!(-5e5);
+    std::fs::write(d.join("bad.json"), v.to_string()).unwrap();
+    let o = softkin(
+        &[
+            "train",
+            "--dataset",
+            "bad.json",
+            "--representation",
+            "pcc",
+            "--epochs",
+            "3",
+            "-o",
+            "m",
+        ],
+        d,
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("sample 0 (\"case-0001\"): pressure[0] is 1e300 Pa, beyond a plausible")
+            && err.contains("sample 1 (\"case-0002\"): pressure[1] is -500000 Pa, below vacuum"),
+        "{err}"
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("m/model.json")).unwrap()).unwrap();
+    let max = m["normalisation"]["input_max"][0].as_f64().unwrap();
+    assert!(max < 1e5, "the recorded range reaches {max} Pa");
+    assert_eq!(
+        m["training"]["train_rows"].as_u64().unwrap()
+            + m["training"]["validation_rows"].as_u64().unwrap(),
+        28
+    );
+}
+
+#[test]
 fn evaluate_warns_when_the_data_is_of_another_design() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -88,6 +88,70 @@ fn setup(d: &Path) {
         d.join("thick.toml"),
     )
     .unwrap();
+    // Designs in wrong units, datasets in millimetres or with absurd pressures, files with
+    // values no axis holds.
+    let design = std::fs::read_to_string(d.join("design.toml")).unwrap();
+    for (name, from, to) in [
+        ("units-density.toml", "density = 1070.0", "density = 1.07"),
+        (
+            "units-range.toml",
+            "max_pressure = 22000.0",
+            "max_pressure = 0.22",
+        ),
+        ("units-length.toml", "length = 0.097 ", "length = 0.0001"),
+        (
+            "units-hoop.toml",
+            "hoop_modulus = 2.0e7",
+            "hoop_modulus = 1e30",
+        ),
+        (
+            "units-calibration.toml",
+            "bending_stiffness = 1.3658843316361389",
+            "bending_stiffness = 1e6",
+        ),
+    ] {
+        assert!(design.contains(from), "{from}");
+        std::fs::write(d.join(name), design.replacen(from, to, 1)).unwrap();
+    }
+    let data: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("data.json")).unwrap()).unwrap();
+    let variant = |name: &str, edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = data.clone();
+        edit(&mut v);
+        std::fs::write(d.join(name), v.to_string()).unwrap();
+    };
+    variant("units-mm.json", &|v| {
+        for s in v["samples"].as_array_mut().unwrap() {
+            for path in s["paths"].as_array_mut().unwrap() {
+                for p in path.as_array_mut().unwrap() {
+                    for c in p.as_array_mut().unwrap() {
+                        *c = serde_json::json!(c.as_f64().unwrap() * 1e3);
+                    }
+                }
+            }
+        }
+    });
+    variant("units-vacuum.json", &|v| {
+        v["samples"][0]["pressure"][0] = serde_json::json!(-5e5);
+    });
+    variant("units-huge.json", &|v| {
+        v["samples"][0]["pressure"][0] = serde_json::json!(1e300);
+    });
+    let mut ik: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("ik.json")).unwrap()).unwrap();
+    ik["results"][0]["position"] = serde_json::json!([1e308, 0.0, 0.0]);
+    std::fs::write(d.join("units-ik.json"), ik.to_string()).unwrap();
+    std::fs::create_dir(d.join("units-model")).unwrap();
+    for f in ["model.json", "model.safetensors"] {
+        std::fs::copy(d.join("model").join(f), d.join("units-model").join(f)).unwrap();
+    }
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("model/model.json")).unwrap())
+            .unwrap();
+    for h in m["training"]["history"].as_array_mut().unwrap() {
+        h["train_loss"] = serde_json::json!(1e308);
+    }
+    std::fs::write(d.join("units-model/model.json"), m.to_string()).unwrap();
     // A CSV pair in a folder of its own, a campaign folder's record, and a FIFO.
     std::fs::create_dir(d.join("pair")).unwrap();
     ok(&["convert", "data.json", "pair/samples.csv"], d);
@@ -215,6 +279,7 @@ fn faults(d: &Path) -> Vec<Fault> {
                     "bad-json",
                     "flipped",
                     "no-weights",
+                    "units-",
                 ]
                 .iter()
                 .any(|k| a.starts_with(k))
@@ -913,6 +978,185 @@ fn faults(d: &Path) -> Vec<Fault> {
     ] {
         add(command, what.to_string(), &args, out);
     }
+    // Absurd input: wrong units, unbounded counts and loads, values no axis holds.
+    for (command, what, args, out) in [
+        (
+            "simulate",
+            "density in g/cm^3",
+            vec![
+                "simulate",
+                "--design",
+                "units-density.toml",
+                "--cases",
+                "2",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        ),
+        (
+            "simulate",
+            "max_pressure in bar",
+            vec![
+                "simulate",
+                "--design",
+                "units-range.toml",
+                "--cases",
+                "2",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        ),
+        (
+            "simulate",
+            "a 0.1 mm body",
+            vec![
+                "simulate",
+                "--design",
+                "units-length.toml",
+                "--cases",
+                "2",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        ),
+        (
+            "simulate",
+            "hoop modulus 1e30",
+            vec![
+                "simulate",
+                "--design",
+                "units-hoop.toml",
+                "--cases",
+                "2",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        ),
+        (
+            "simulate",
+            "calibration factor 1e6",
+            vec![
+                "simulate",
+                "--design",
+                "units-calibration.toml",
+                "--cases",
+                "2",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        ),
+        (
+            "simulate",
+            "tip force 1e6 N",
+            vec![
+                "simulate",
+                "--pressure",
+                "1kPa,0,0",
+                "--tip-force",
+                "1e6,0,0",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        ),
+        (
+            "simulate",
+            "tip moment 1e9 N m",
+            vec![
+                "simulate",
+                "--pressure",
+                "1kPa,0,0",
+                "--tip-moment",
+                "0,1e9,0",
+                "-o",
+                "out.json",
+            ],
+            "out.json",
+        ),
+        (
+            "fit",
+            "a dataset in millimetres",
+            vec![
+                "fit",
+                "units-mm.json",
+                "--representation",
+                "pcc",
+                "-o",
+                "new-fits.json",
+            ],
+            "new-fits.json",
+        ),
+        (
+            "train",
+            "a dataset in millimetres",
+            vec![
+                "train",
+                "--dataset",
+                "units-mm.json",
+                "--representation",
+                "pcc",
+                "--epochs",
+                "2",
+                "-o",
+                "new-model",
+            ],
+            "new-model",
+        ),
+        (
+            "evaluate",
+            "a dataset in millimetres",
+            vec![
+                "evaluate",
+                "--model",
+                "model",
+                "--dataset",
+                "units-mm.json",
+                "-o",
+                "new-e.json",
+            ],
+            "new-e.json",
+        ),
+        (
+            "ik",
+            "1e8 starts",
+            vec![
+                "ik",
+                "--model",
+                "model",
+                "--target",
+                "0,0,0.1",
+                "--starts",
+                "100000000",
+            ],
+            "new-ik.json",
+        ),
+        (
+            "plot ik",
+            "a position of 1e308 m",
+            vec!["plot", "ik", "--results", "units-ik.json", "-o", "out.png"],
+            "out.png",
+        ),
+        (
+            "plot training",
+            "losses of 1e308",
+            vec![
+                "plot",
+                "training",
+                "--model",
+                "units-model",
+                "-o",
+                "out.png",
+            ],
+            "out.png",
+        ),
+    ] {
+        add(command, what.to_string(), &args, out);
+    }
     let fea = |extra: &[&'static str]| {
         let mut v = vec!["fea", "--campaign", "out-campaign"];
         v.extend_from_slice(extra);
@@ -1243,5 +1487,206 @@ fn every_fault_is_refused_cleanly_and_loses_nothing() {
         failures.is_empty(),
         "faults not handled cleanly:\n{}",
         failures.join("\n")
+    );
+}
+
+/// `softkin` run in `dir` under an address-space limit of `kib` KiB (`ulimit -v`), killed
+/// after a minute.
+fn softkin_limited(args: &[&str], dir: &Path, kib: u64) -> std::process::Output {
+    let mut script = format!(
+        "ulimit -v {kib}; exec timeout -s KILL 60 '{}'",
+        env!("CARGO_BIN_EXE_softkin")
+    );
+    for a in args {
+        script.push_str(&format!(" '{a}'"));
+    }
+    std::process::Command::new("sh")
+        .args(["-c", &script])
+        .current_dir(dir)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("run softkin under a memory limit")
+}
+
+#[test]
+fn memory_is_checked_before_it_is_taken() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A compressed NPZ of 200 000 zero samples: under a megabyte on disk, 720 MB inflated.
+    let made = std::process::Command::new("python3")
+        .arg("-c")
+        .arg(
+            r#"
+import struct, zipfile
+n = 200_000
+def head(descr, shape):
+    d = "{'descr': '%s', 'fortran_order': False, 'shape': %s, }" % (descr, repr(shape))
+    h = d + ' ' * (64 - (10 + len(d) + 1) % 64) + '\n'
+    return b'\x93NUMPY\x01\x00' + struct.pack('<H', len(h)) + h.encode()
+with zipfile.ZipFile('bomb.npz', 'w', zipfile.ZIP_DEFLATED) as z:
+    for name, descr, shape, row in [('ids', '<U8', (n,), 32), ('pressure', '<f8', (n, 3), 24),
+                                    ('paths', '<f8', (n, 3, 50, 3), 3600)]:
+        with z.open(name + '.npy', 'w', force_zip64=True) as f:
+            f.write(head(descr, shape))
+            for _ in range(n // 10_000):
+                f.write(bytes(row * 10_000))
+"#,
+        )
+        .current_dir(d)
+        .status()
+        .expect("python3 writes the NPZ");
+    assert!(made.success());
+    assert!(std::fs::metadata(d.join("bomb.npz")).unwrap().len() < 5_000_000);
+    // Under 2 GB of address space: refused by its inflated size, before it is read.
+    for args in [
+        &["fit", "bomb.npz", "--representation", "pcc", "-o", "f.json"][..],
+        &["convert", "bomb.npz", "b.json"],
+    ] {
+        let o = softkin_limited(args, d, 2_000_000);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("bomb.npz") && err.contains("inflate to 0.73 GB"),
+            "{args:?}: {err}"
+        );
+        assert!(!d.join("f.json").exists() && !d.join("b.json").exists());
+    }
+}
+
+#[test]
+fn a_partial_sweep_exits_3_and_keeps_its_solved_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // An axial tip load that the straight actuator carries and the bent ones do not.
+    let o = softkin(
+        &[
+            "simulate",
+            "--pressure",
+            "220mbar,220mbar,220mbar",
+            "--grid",
+            "3",
+            "--tip-force",
+            "0,0,-0.3",
+            "-o",
+            "s.json",
+        ],
+        d,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("tip force [0.0, 0.0, -0.3] N"), "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s.json")).unwrap()).unwrap();
+    let (solved, failed) = (
+        v["samples"].as_array().unwrap().len(),
+        v["failed"].as_array().unwrap().len(),
+    );
+    assert!(
+        solved > 0 && failed > 0 && solved + failed == 27,
+        "{solved} {failed}"
+    );
+    assert!(
+        err.contains(&format!("{failed} of 27 case(s) failed")),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_second_writer_of_a_model_folder_is_refused_while_the_first_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(
+        &[
+            "simulate", "--cases", "40", "--points", "12", "-o", "s.json",
+        ],
+        d,
+    );
+    let train = |epochs: &str| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_softkin"));
+        c.args([
+            "train",
+            "--dataset",
+            "s.json",
+            "--representation",
+            "hermite",
+            "--epochs",
+            epochs,
+            "--patience",
+            "100000",
+            "-o",
+            "m",
+        ])
+        .current_dir(d)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped());
+        c
+    };
+    let mut first = train("100000").spawn().unwrap();
+    // The first holds the lock once it has started.
+    let start = std::time::Instant::now();
+    while !d.join(".m.lock").exists() {
+        assert!(
+            start.elapsed().as_secs() < 30,
+            "the first run never took its lock"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let second = train("2").output().unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("m is being written by process {}", first.id())),
+        "{err}"
+    );
+    first.kill().unwrap();
+    first.wait().unwrap();
+    // Killed outright, it leaves its lock; the next run takes it over and writes a whole model.
+    let third = train("3").output().unwrap();
+    assert!(
+        third.status.success(),
+        "{}",
+        String::from_utf8_lossy(&third.stderr)
+    );
+    let o = softkin(
+        &[
+            "predict",
+            "--model",
+            "m",
+            "--pressure",
+            "0,0,0",
+            "-o",
+            "p.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!d.join(".m.lock").exists());
+}
+
+#[test]
+fn outputs_in_system_folders_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(
+        &["simulate", "--cases", "2", "--points", "12", "-o", "s.json"],
+        d,
+    );
+    // (/proc takes no new files, so a regression here could not replace anything.)
+    let o = softkin(
+        &[
+            "fit",
+            "s.json",
+            "--representation",
+            "pcc",
+            "-o",
+            "/proc/fits.json",
+        ],
+        d,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("/proc/fits.json is in a system folder"),
+        "{err}"
     );
 }

@@ -18,6 +18,11 @@ use softkin::Model;
 /// counts as 0.17 mm.
 pub const DEFAULT_TANGENT_WEIGHT: f64 = 0.01;
 
+/// The most starting points of one cold solve ([`IkOptions::starts`]).
+pub const MAX_STARTS: usize = 10_000;
+/// The most iterations of one solve ([`IkOptions::max_iterations`]).
+pub const MAX_ITERATIONS: usize = 100_000;
+
 /// Where the tip should be.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IkTarget {
@@ -203,6 +208,13 @@ impl InverseKinematics {
         }
         if options.starts == 0 || options.max_iterations == 0 {
             return bad("at least one start and one iteration are needed".into());
+        }
+        if options.starts > MAX_STARTS || options.max_iterations > MAX_ITERATIONS {
+            return bad(format!(
+                "{} starts and {} iterations asked; at most {MAX_STARTS} starts and \
+                 {MAX_ITERATIONS} iterations (a target that needs more is out of reach)",
+                options.starts, options.max_iterations
+            ));
         }
         let n = spec.actuation;
         let (lower, upper) = box_of(model, options.bounds.as_deref())?;

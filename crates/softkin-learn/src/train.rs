@@ -215,6 +215,11 @@ impl TrainParams {
         ];
         for (name, v, lo, hi, lo_open, hi_open, range) in checks {
             if !in_range(v, lo, hi, lo_open, hi_open) {
+                let v = if format!("{v}").len() > 12 {
+                    format!("{v:e}")
+                } else {
+                    format!("{v}")
+                };
                 return bad(format!("{name} must be in {range}: got {v}"));
             }
         }

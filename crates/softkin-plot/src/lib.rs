@@ -41,6 +41,9 @@ pub enum PlotError {
     /// A fits file does not belong to the dataset it is drawn with.
     #[error("{0}")]
     Mismatch(String),
+    /// A value that no axis can hold: not finite, or beyond [`MAX_PLOTTED`] in magnitude.
+    #[error("cannot draw {0}")]
+    Value(String),
     /// Drawing or writing failed.
     #[error("cannot draw {path}: {message}")]
     Draw {
@@ -99,6 +102,28 @@ pub(crate) fn replacement(path: &Path) -> Result<softkin::files::AtomicFile, Plo
         path: path.display().to_string(),
         message: e.to_string(),
     })
+}
+
+/// The largest magnitude a plotted value may have (in its axis unit): beyond it the axis
+/// ranges and tick computations overflow, and no real series of softkin gets near.
+pub const MAX_PLOTTED: f64 = 1e12;
+
+/// Refuses a series value that is not finite or beyond [`MAX_PLOTTED`] (`what` names the
+/// series, `at` the entry).
+pub(crate) fn check_values(
+    what: &str,
+    values: impl IntoIterator<Item = (usize, f64)>,
+) -> Result<(), PlotError> {
+    for (at, v) in values {
+        if !(v.is_finite() && v.abs() <= MAX_PLOTTED) {
+            return Err(PlotError::Value(format!(
+                "{what}: entry {} is {v:e}, not a finite value of at most {MAX_PLOTTED:e} in \
+                 magnitude (the file is damaged, or not what it claims)",
+                at + 1
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Move a finished figure into place; a failed one's temporary file is removed with `file`, so

@@ -31,6 +31,11 @@ pub fn render_training(h: &LossHistory, path: &Path, size: (u32, u32)) -> Result
             "the training history has no epochs".into(),
         ));
     }
+    crate::check_values("the training loss", h.train.iter().copied().enumerate())?;
+    crate::check_values(
+        "the validation loss",
+        h.validation.iter().copied().enumerate(),
+    )?;
     with_backend!(path, size, |root| draw(&root, h, path))
 }
 

@@ -36,6 +36,23 @@ pub fn render_ik(t: &IkTrajectory, path: &Path, size: (u32, u32)) -> Result<(), 
             "the trajectory has no targets, or its series differ in length".into(),
         ));
     }
+    let flat = |v: &[[f64; 3]]| -> Vec<(usize, f64)> {
+        v.iter()
+            .enumerate()
+            .flat_map(|(i, p)| p.iter().map(move |&x| (i, x)))
+            .collect()
+    };
+    crate::check_values("the targets", flat(&t.targets))?;
+    crate::check_values("the model's tips", flat(&t.model_tips))?;
+    let true_tips: Vec<[f64; 3]> = t.true_tips.iter().flatten().copied().collect();
+    crate::check_values("the re-simulated tips", flat(&true_tips))?;
+    crate::check_values(
+        "the actuation",
+        t.actuation
+            .iter()
+            .enumerate()
+            .flat_map(|(i, a)| a.iter().map(move |&x| (i, x))),
+    )?;
     with_backend!(path, size, |root| draw(&root, t, path))
 }
 

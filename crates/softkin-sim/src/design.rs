@@ -815,6 +815,16 @@ impl Design {
         positive("length", self.length)?;
         positive("outer_radius[0]", self.outer_radius_base)?;
         positive("outer_radius[1]", self.outer_radius_tip)?;
+        if self.length < 1e-3 {
+            return Err(invalid(
+                "length",
+                format!(
+                    "{} m is shorter than 1 mm: is the file in other units? Design files are in \
+                     SI units (length = 0.1 for 100 mm)",
+                    self.length
+                ),
+            ));
+        }
         if self.length > 10.0 {
             return Err(invalid(
                 "length",
@@ -1034,6 +1044,16 @@ impl Design {
     fn validate_reinforcement(&self, r: &Reinforcement) -> Result<(), DesignError> {
         positive("reinforcement.thickness", r.thickness)?;
         finite("reinforcement.hoop_modulus", r.hoop_modulus)?;
+        if r.hoop_modulus > PLAUSIBLE_MODULUS.1 {
+            return Err(invalid(
+                "reinforcement.hoop_modulus",
+                format!(
+                    "{:e} Pa is beyond the plausible {:e} Pa (steel is 2e11 Pa); design files are \
+                     in Pa",
+                    r.hoop_modulus, PLAUSIBLE_MODULUS.1
+                ),
+            ));
+        }
         let e = self.body.youngs_modulus();
         if r.hoop_modulus < e {
             return Err(invalid(
@@ -1366,9 +1386,51 @@ fn non_negative(key: &str, v: f64) -> Result<f64, DesignError> {
     }
 }
 
+/// Refuses `v` (of `key`, in `unit`) outside the plausible `[lo, hi]` of a soft actuator's
+/// design, naming the likely unit mistake (`hint_low` for a value too small, `hint_high` for
+/// one too large).
+fn plausible(
+    key: &str,
+    v: f64,
+    unit: &str,
+    (lo, hi): (f64, f64),
+    (hint_low, hint_high): (&str, &str),
+) -> Result<(), DesignError> {
+    if v < lo {
+        return Err(invalid(
+            key,
+            format!("{v} {unit} is below the plausible {lo:e} {unit}: {hint_low}"),
+        ));
+    }
+    if v > hi {
+        return Err(invalid(
+            key,
+            format!("{v:e} {unit} is beyond the plausible {hi:e} {unit}: {hint_high}"),
+        ));
+    }
+    Ok(())
+}
+
+/// The plausible range of a material's small-strain Young's modulus `[Pa]`: a gel to steel.
+pub const PLAUSIBLE_MODULUS: (f64, f64) = (100.0, 1e12);
+/// The plausible range of a material's density `[kg/m³]` when not 0 (weightless).
+pub const PLAUSIBLE_DENSITY: (f64, f64) = (100.0, 25_000.0);
+/// The plausible range of a calibration factor: what a calibration can correct.
+pub const PLAUSIBLE_FACTOR: (f64, f64) = (0.01, 100.0);
+
 /// The working range: a positive `max_pressure`, and a limit point (if known) not below it.
 fn validate_range(r: &WorkingRange) -> Result<(), DesignError> {
     positive("range.max_pressure", r.max_pressure)?;
+    plausible(
+        "range.max_pressure",
+        r.max_pressure,
+        "Pa",
+        (100.0, 1e8),
+        (
+            "is it in bar or MPa? Design files are in Pa (max_pressure = 22000 for 220 mbar)",
+            "no soft actuator holds a thousand bar; design files are in Pa",
+        ),
+    )?;
     if let Some(l) = r.limit_pressure {
         finite("range.limit_pressure", l)?;
         if l < r.max_pressure {
@@ -1414,6 +1476,18 @@ fn validate_calibration(c: &Calibration) -> Result<(), DesignError> {
                 ),
             ));
         }
+        plausible(
+            key,
+            v,
+            "×",
+            PLAUSIBLE_FACTOR,
+            (
+                "a calibration corrects the rod's stiffness and force by a factor, not by orders \
+                 of magnitude: check the design's materials instead",
+                "a calibration corrects the rod's stiffness and force by a factor, not by orders \
+                 of magnitude: check the design's materials instead",
+            ),
+        )?;
     }
     let g = finite("calibration.chamber_force_growth", c.chamber_force_growth)?;
     if g < 0.0 {
@@ -1483,6 +1557,29 @@ fn validate_material(table: &str, m: &Material) -> Result<(), DesignError> {
         ));
     }
     non_negative(&format!("{table}.density"), m.density)?;
+    if m.density != 0.0 {
+        plausible(
+            &format!("{table}.density"),
+            m.density,
+            "kg/m^3",
+            PLAUSIBLE_DENSITY,
+            (
+                "is it in g/cm^3? Design files are in kg/m^3 (density = 1070 for 1.07 g/cm^3)",
+                "no material is that dense; design files are in kg/m^3",
+            ),
+        )?;
+    }
+    plausible(
+        &format!("{table} Young's modulus"),
+        m.youngs_modulus(),
+        "Pa",
+        PLAUSIBLE_MODULUS,
+        (
+            "are the coefficients in MPa? Design files are in Pa (yeoh = [19000.0, …] for \
+             C10 = 0.019 MPa)",
+            "no material is that stiff; design files are in Pa",
+        ),
+    )?;
     Ok(())
 }
 

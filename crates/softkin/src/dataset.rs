@@ -171,7 +171,58 @@ impl LoadedDataset {
             .take(self.dataset.samples.len())
             .collect()
     }
+
+    /// Move the samples whose pressures are implausible ([`implausible_pressure`]) to
+    /// [`LoadedDataset::rejected`], in file order with the others.
+    fn reject_implausible(mut self) -> LoadedDataset {
+        let positions = self.file_indices();
+        let mut kept = Vec::with_capacity(self.dataset.samples.len());
+        for (s, index) in std::mem::take(&mut self.dataset.samples)
+            .into_iter()
+            .zip(positions)
+        {
+            match implausible_pressure(&s.pressure) {
+                Some(reason) => self.rejected.push(RejectedSample {
+                    index,
+                    id: Some(s.id.clone()),
+                    reason,
+                }),
+                None => kept.push(s),
+            }
+        }
+        self.dataset.samples = kept;
+        self.rejected.sort_by_key(|r| r.index);
+        self
+    }
 }
+
+/// The largest chamber pressure a dataset may hold `[Pa]`: 1000 bar, far beyond any soft
+/// actuator (a larger number is in other units, or garbage).
+pub const MAX_PRESSURE: f64 = 1e8;
+
+/// Why chamber pressures (gauge, Pa) are implausible, naming the field: below vacuum, or
+/// beyond [`MAX_PRESSURE`].
+pub fn implausible_pressure(pressure: &[f64]) -> Option<String> {
+    let (i, p) = pressure
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !(-ATMOSPHERE..=MAX_PRESSURE).contains(*p))?;
+    Some(if *p < -ATMOSPHERE {
+        format!(
+            "pressure[{i}] is {p} Pa, below vacuum ({} Pa gauge): pressures are gauge pressures \
+             in Pa",
+            -ATMOSPHERE
+        )
+    } else {
+        format!(
+            "pressure[{i}] is {p:e} Pa, beyond a plausible {MAX_PRESSURE:e} Pa (1000 bar): \
+             pressures are in Pa (23000 for 230 mbar)"
+        )
+    })
+}
+
+/// The atmosphere's pressure `[Pa]`: the lowest gauge pressure (vacuum) is minus it.
+pub const ATMOSPHERE: f64 = 101_325.0;
 
 impl Sample {
     /// A sample that gives only a backbone (measured data: markers or disks along the body).
@@ -327,9 +378,9 @@ fn point(v: &Value, field: &str) -> Result<Point3, String> {
 /// A sample's (or segment's) paths and backbone, borrowed.
 type GeometryRef<'a> = (&'a [Vec<Option<Point3>>], Option<&'a [Point3]>);
 
-/// The largest coordinate magnitude accepted `[m]`: no actuator is a kilometre long, and far
-/// larger numbers overflow the geometry (squared lengths) into ∞.
-pub const MAX_COORDINATE: f64 = 1e3;
+/// The largest coordinate magnitude accepted `[m]`: no soft actuator or robot reaches 10 m, and
+/// a dataset in millimetres (a 100 mm actuator written as 100) does.
+pub const MAX_COORDINATE: f64 = 10.0;
 
 /// The largest point or path index accepted in `points.csv`.
 const MAX_INDEX: usize = 1_000_000;
@@ -338,7 +389,7 @@ fn coordinate(v: &Value, field: &str) -> Result<f64, String> {
     let x = finite(v, field)?;
     if x.abs() > MAX_COORDINATE {
         return Err(format!(
-            "{field} is {x:e} m; coordinates are in metres and at most {MAX_COORDINATE:e} in magnitude"
+            "{field} is {x:e} m; coordinates are in metres and at most {MAX_COORDINATE} m in magnitude (is the dataset in millimetres? divide by 1000)"
         ));
     }
     Ok(x)
@@ -771,6 +822,7 @@ impl Dataset {
             Some(loaded) => loaded,
             None => Self::from_json_tree(text),
         }
+        .map(LoadedDataset::reject_implausible)
     }
 
     /// [`Dataset::from_json_str`] through a `serde_json::Value` tree: slower, and the reference
@@ -1007,7 +1059,7 @@ impl Dataset {
         samples_csv: impl std::io::Read,
         points_csv: impl std::io::Read,
     ) -> Result<LoadedDataset, DatasetError> {
-        csv_pair::read(samples_csv, points_csv)
+        csv_pair::read(samples_csv, points_csv).map(LoadedDataset::reject_implausible)
     }
 }
 

@@ -160,6 +160,48 @@ pub fn remove_temporary_files_on_signals() {
 #[cfg(not(unix))]
 pub fn remove_temporary_files_on_signals() {}
 
+/// The memory this process may still take now `[bytes]`: the machine's available memory
+/// (Linux `MemAvailable`), or less where an address-space limit (`ulimit -v`) leaves less
+/// room; `None` where neither can be read.
+pub fn memory_available() -> Option<f64> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        let line = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
+        let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some(kib * 1024.0)
+    });
+    let headroom = address_space_headroom();
+    match (meminfo, headroom) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// What an address-space limit leaves of room `[bytes]`: the limit less the process's
+/// virtual size now; `None` without a limit.
+fn address_space_headroom() -> Option<f64> {
+    #[cfg(unix)]
+    {
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: getrlimit fills the struct it is given.
+        if unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut lim) } != 0
+            || lim.rlim_cur == libc::RLIM_INFINITY
+        {
+            return None;
+        }
+        let status = std::fs::read_to_string("/proc/self/status").ok()?;
+        let line = status.lines().find(|l| l.starts_with("VmSize:"))?;
+        let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        Some((lim.rlim_cur as f64 - kib * 1024.0).max(0.0))
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
+}
+
 /// A lock on an output that one process writes at a time (a model folder, a CSV pair):
 /// `.NAME.lock` beside it, holding the pid; removed when dropped. A second writer of the same
 /// output is refused while the holder lives; a lock whose process is gone is taken over.

@@ -377,7 +377,7 @@ fn coordinates(xyz: [&str; 3], line: u64) -> Result<Option<Point3>, String> {
             Ok(v) if v.is_finite() && v.abs() <= MAX_COORDINATE => c[a] = v,
             _ => {
                 return Err(format!(
-                    "points.csv line {line}: {name} is {:?}, not a finite coordinate in metres of at most 1e3 in magnitude (leave x, y and z all empty for a missing marker)",
+                    "points.csv line {line}: {name} is {:?}, not a finite coordinate in metres of at most {MAX_COORDINATE} m in magnitude (millimetres? divide by 1000; leave x, y and z all empty for a missing marker)",
                     xyz[a]
                 ))
             }

@@ -253,6 +253,24 @@ fn read_arrays<R: Read + std::io::Seek>(
             "not an NPZ file (a zip of .npy arrays, as np.savez writes): {e}"
         ))
     })?;
+    // The memory the arrays will take, from the sizes the zip records for them (not from the
+    // file's, which a compressed NPZ makes a small fraction of it): refused before anything is
+    // inflated when it does not fit.
+    let inflated: u64 = (0..zip.len())
+        .filter_map(|i| zip.by_index_raw(i).ok().map(|e| e.size()))
+        .fold(0u64, u64::saturating_add);
+    let need = inflated as f64 * NPZ_PEAK_PER_BYTE;
+    if let Some(available) = crate::files::memory_available() {
+        if need > available {
+            return Err(err(format!(
+                "the NPZ file's arrays inflate to {:.2} GB; reading them needs about {:.2} GB of \
+                 memory and {:.2} GB are available — split the dataset into several files",
+                inflated as f64 / 1e9,
+                need / 1e9,
+                available / 1e9
+            )));
+        }
+    }
     let mut arrays = BTreeMap::new();
     for i in 0..zip.len() {
         let mut entry = zip
@@ -275,6 +293,10 @@ fn read_arrays<R: Read + std::io::Seek>(
     }
     Ok(arrays)
 }
+
+/// Peak memory of reading an NPZ dataset per byte of its inflated arrays (the arrays, then
+/// the samples built from them beside them): 4.5 measured on a 6 000-sample sweep, rounded up.
+const NPZ_PEAK_PER_BYTE: f64 = 5.0;
 
 /// One `.npy` entry read from `entry`: float64 bodies are converted as they are read (in
 /// blocks, so that the raw bytes of a large array are never held beside its numbers), the
@@ -319,11 +341,24 @@ fn read_npy(name: &str, entry: &mut impl Read, size: u64) -> Result<Array, Datas
         _ => None,
     };
     let Some((little, shape, already)) = float_body else {
-        // Not float64 (or no valid header): the whole entry, parsed and named as before.
-        entry.read_to_end(&mut head).map_err(io)?;
+        // Not float64 (or no valid header): the whole entry (no more than the zip records for
+        // it), parsed and named as before.
+        entry
+            .take(size.saturating_add(1))
+            .read_to_end(&mut head)
+            .map_err(io)?;
         return parse_npy(name, &head);
     };
-    let count: usize = shape.iter().product();
+    let Some(count) = shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .filter(|&n| n.checked_mul(8).is_some_and(|b| b as u64 <= size))
+    else {
+        return Err(err(format!(
+            "{name} has shape {shape:?}, more float64 data than the {size} bytes the zip \
+             records for it"
+        )));
+    };
     let recorded = usize::try_from(size / 8).unwrap_or(usize::MAX);
     let mut data: Vec<f64> = Vec::with_capacity(count.min(recorded).min(1 << 27));
     // Bytes after the header that came with the preamble.
@@ -451,7 +486,7 @@ fn point(
         }
         if x.abs() > MAX_COORDINATE {
             return Err(format!(
-                "{field}[{j}] is {x:e} m; coordinates are in metres and at most {MAX_COORDINATE:e} in magnitude"
+                "{field}[{j}] is {x:e} m; coordinates are in metres and at most {MAX_COORDINATE} m in magnitude (is the dataset in millimetres? divide by 1000)"
             ));
         }
     }
@@ -846,7 +881,7 @@ impl Dataset {
     ///
     /// Whole-file problems (not a zip of `.npy` arrays, a missing `ids`, a wrong dtype or shape,
     /// a truncated array, no samples) are errors naming the array; a sample with a bad value (a
-    /// non-finite number, a coordinate beyond 1 km, a point NaN in some coordinates only, a
+    /// non-finite number, a coordinate beyond 10 m, a point NaN in some coordinates only, a
     /// `tip_frame` that is not rigid, an empty or repeated id) is rejected with a reason, and
     /// the rest are kept, as for JSON.
     pub fn from_npz_bytes(bytes: &[u8]) -> Result<LoadedDataset, DatasetError> {
@@ -918,7 +953,8 @@ impl Dataset {
                 failed,
             },
             rejected,
-        })
+        }
+        .reject_implausible())
     }
 
     /// The dataset in the NumPy form (`.npz`, uncompressed as `np.savez` writes it).
