@@ -470,8 +470,23 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     if let Some(r) = &a.robot {
         inputs.push(("robot file", r));
     }
-    crate::files::check_output("--output", &a.output, &inputs)?;
     let robot = a.robot.as_deref().map(robot_of).transpose()?;
+    // A robot's segment designs are inputs too (their files, relative to the robot file).
+    let segment_files: Vec<std::path::PathBuf> = match (&robot, &a.robot) {
+        (Some(r), Some(file)) => r
+            .segments
+            .iter()
+            .filter_map(|s| s.design_file.as_deref())
+            .map(|f| file.parent().unwrap_or(Path::new(".")).join(f))
+            .collect(),
+        _ => Vec::new(),
+    };
+    inputs.extend(
+        segment_files
+            .iter()
+            .map(|f| ("segment design file", f.as_path())),
+    );
+    crate::files::check_output("--output", &a.output, &inputs)?;
     let design = load_design(a.design.as_deref())?;
     let gravity = vec3(&a.gravity, "--gravity")?;
     check_gravity(gravity, "--gravity", a.allow_beyond_range)?;

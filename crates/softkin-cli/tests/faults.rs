@@ -152,6 +152,11 @@ fn setup(d: &Path) {
         h["train_loss"] = serde_json::json!(1e308);
     }
     std::fs::write(d.join("units-model/model.json"), m.to_string()).unwrap();
+    std::fs::write(
+        d.join("arm.toml"),
+        "[[segments]]\ndesign = \"design.toml\"\n\n[[segments]]\ndesign = \"design.toml\"\n",
+    )
+    .unwrap();
     // A CSV pair in a folder of its own, a campaign folder's record, and a FIFO.
     std::fs::create_dir(d.join("pair")).unwrap();
     ok(&["convert", "data.json", "pair/samples.csv"], d);
@@ -888,6 +893,20 @@ fn faults(d: &Path) -> Vec<Fault> {
                 "simulate",
                 "--design",
                 "design.toml",
+                "--cases",
+                "2",
+                "-o",
+                "design.toml",
+            ],
+            "design.toml",
+        ),
+        (
+            "simulate",
+            "dataset over a robot segment's design file",
+            vec![
+                "simulate",
+                "--robot",
+                "arm.toml",
                 "--cases",
                 "2",
                 "-o",

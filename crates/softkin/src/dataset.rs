@@ -181,7 +181,7 @@ impl LoadedDataset {
             .into_iter()
             .zip(positions)
         {
-            match implausible_pressure(&s.pressure) {
+            match implausible_pressure(&s.pressure).or_else(|| tip_frame_apart(&s)) {
                 Some(reason) => self.rejected.push(RejectedSample {
                     index,
                     id: Some(s.id.clone()),
@@ -194,6 +194,41 @@ impl LoadedDataset {
         self.rejected.sort_by_key(|r| r.index);
         self
     }
+}
+
+/// Why a sample's `tip_frame` cannot be its tip: its origin lies farther from the tip of its
+/// geometry (the backbone's last point, or the mean of the paths' last points) than a quarter
+/// of the geometry's length, and at least 5 mm — a frame in another unit or another frame.
+fn tip_frame_apart(s: &Sample) -> Option<String> {
+    let frame = s.tip_frame.as_ref()?;
+    let (tip, length) = if let Some(b) = s.backbone.as_ref().filter(|b| b.len() >= 2) {
+        let length: f64 = b.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        (*b.last()?, length)
+    } else {
+        let ends: Vec<Point3> = s.paths.iter().filter_map(|p| *p.last()?).collect();
+        if ends.is_empty() {
+            return None;
+        }
+        let mean = ends.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / ends.len() as f64;
+        let first = s.paths[0]
+            .iter()
+            .flatten()
+            .copied()
+            .collect::<Vec<Point3>>();
+        let length: f64 = first.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        (Point3::from(mean), length)
+    };
+    let origin = Point3::from(frame.translation.vector);
+    let apart = (origin - tip).norm();
+    let allowed = (0.25 * length).max(5e-3);
+    (apart > allowed).then(|| {
+        format!(
+            "tip_frame's origin ({:.4}, {:.4}, {:.4}) m lies {apart:.4} m from the tip of the \
+             sample's geometry, more than {allowed:.4} m: is it in another unit or frame? (the \
+             tip frame is the tip's pose in the base frame, in metres)",
+            origin.x, origin.y, origin.z
+        )
+    })
 }
 
 /// The largest chamber pressure a dataset may hold `[Pa]`: 1000 bar, far beyond any soft

@@ -57,10 +57,16 @@ fn per_sample_problems_are_rejected_with_the_field() {
         {"id": "frame", "backbone": [[0,0,0],[0,0,0.1]], "tip_frame": [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0.1,1]},
         {"id": "grav", "backbone": [[0,0,0],[0,0,0.1]], "gravity": [0, -9.81]},
         {"id": "ok", "backbone": [[0,0,0],[0,0,0.1]]},
-        42
+        42,
+        {"id": "far", "backbone": [[0,0,0],[0,0,0.1]], "tip_frame": [1,0,0,0, 0,1,0,0, 0,0,1,0, 8.6,0,0.1,1]},
+        {"id": "near", "backbone": [[0,0,0],[0,0,0.1]], "tip_frame": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0.004,0,0.1,1]},
+        {"id": "mm", "backbone": [[0,0,0],[0,0,100]]},
+        {"id": "vacuum", "pressure": [-2e5, 0, 0], "backbone": [[0,0,0],[0,0,0.1]]},
+        {"id": "huge", "pressure": [1e300, 0, 0], "backbone": [[0,0,0],[0,0,0.1]]}
     ]}"#;
     let d = Dataset::from_json_str(text).unwrap();
-    assert_eq!(d.dataset.samples.len(), 1);
+    assert_eq!(d.dataset.samples.len(), 2);
+    assert_eq!(d.dataset.samples[1].id, "near");
     let reasons: Vec<String> = d.rejected.iter().map(|r| r.to_string()).collect();
     let want = [
         "sample 1 (\"short\"): backbone has 1 point(s)",
@@ -69,6 +75,12 @@ fn per_sample_problems_are_rejected_with_the_field() {
         "sample 4 (\"grav\"): gravity must have 3 coordinates",
         "sample 6: a sample must be an object, found the number 42",
         "sample 5 (\"ok\"): id is used by an earlier sample",
+        "sample 7 (\"far\"): tip_frame's origin (8.6000, 0.0000, 0.1000) m lies 8.6000 m from \
+         the tip of the sample's geometry, more than 0.0250 m",
+        "sample 9 (\"mm\"): backbone[1][2] is 1e2 m; coordinates are in metres and at most 10 m \
+         in magnitude (is the dataset in millimetres? divide by 1000)",
+        "sample 10 (\"vacuum\"): pressure[0] is -200000 Pa, below vacuum",
+        "sample 11 (\"huge\"): pressure[0] is 1e300 Pa, beyond a plausible 1e8 Pa",
     ];
     for w in want {
         assert!(
