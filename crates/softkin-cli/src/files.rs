@@ -50,14 +50,15 @@ fn file_size(path: &Path) -> u64 {
 pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
     let loaded = read_dataset_as_is(path)?;
     // A file with no usable sample is refused whole: there is nothing to do with it.
-    if loaded.dataset.samples.is_empty() {
-        if let Some(first) = loaded.rejected.first() {
-            anyhow::bail!(
-                "{}: no usable sample — all {} rejected; the first: {first}",
-                path.display(),
-                loaded.rejected.len()
-            );
+    if loaded.dataset.samples.is_empty() && !loaded.rejected.is_empty() {
+        for r in &loaded.rejected {
+            eprintln!("rejected: {r}");
         }
+        anyhow::bail!(
+            "{}: no usable sample — all {} rejected (listed above)",
+            path.display(),
+            loaded.rejected.len()
+        );
     }
     Ok(loaded)
 }

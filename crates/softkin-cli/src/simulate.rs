@@ -235,38 +235,17 @@ pub fn vec3(v: &Option<Vec<f64>>, flag: &str) -> Result<[f64; 3]> {
     }
 }
 
-/// The largest tip force `[N]` and tip moment `[N·m]` solved without `--allow-beyond-range`:
-/// far beyond what a soft actuator carries (its own weight is about 1 N).
-pub const TIP_LOAD_BOUND: (f64, f64) = (100.0, 10.0);
-
-/// Refuses a tip force or moment beyond [`TIP_LOAD_BOUND`] unless allowed.
+/// Refuses a tip force or moment beyond the plausible bounds
+/// ([`softkin_sim::plausible::load`]) unless allowed.
 fn check_tip_load(force: [f64; 3], moment: [f64; 3], allow_beyond_range: bool) -> Result<()> {
     if allow_beyond_range {
         return Ok(());
     }
-    let norm = |v: [f64; 3]| {
-        let big = v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-        if big > 0.0 {
-            big * v.iter().map(|x| (x / big).powi(2)).sum::<f64>().sqrt()
-        } else {
-            0.0
-        }
-    };
-    for (flag, v, unit, bound) in [
-        ("--tip-force", force, "N", TIP_LOAD_BOUND.0),
-        ("--tip-moment", moment, "N·m", TIP_LOAD_BOUND.1),
-    ] {
-        let n = norm(v);
-        if n > bound {
-            bail!(
-                "{flag} {:?} is {n:.3e} {unit}, beyond the {bound} {unit} a soft actuator \
-                 plausibly carries (is it in mN or N·mm? the load is in {unit}); \
-                 --allow-beyond-range solves it anyway",
-                v
-            );
-        }
+    let names = ("--gravity", "--tip-force", "--tip-moment");
+    match softkin_sim::plausible::load([0.0; 3], force, moment, names) {
+        Some(why) => bail!("{why}; --allow-beyond-range solves it anyway"),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// The largest gravitational acceleration solved without `--allow-beyond-range` `[m/s²]`.

@@ -768,13 +768,6 @@ fn host_name() -> String {
         .unwrap_or_else(|_| "unknown".into())
 }
 
-fn pid_alive(pid: u32) -> bool {
-    // Signal 0 checks existence; EPERM means it exists under another user.
-    // SAFETY: kill with signal 0 sends nothing.
-    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
-    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
-}
-
 impl Campaign {
     /// Whether a lock (`h`, the file at `path`) is held: touched within [`LOCK_STALE_S`] and,
     /// on this host, by a live process. No runner's own time limits enter: a long solve on
@@ -786,7 +779,7 @@ impl Campaign {
             .and_then(|t| t.elapsed().ok())
             .is_none_or(|age| age.as_secs_f64() < LOCK_STALE_S);
         if h.host == host_name() {
-            fresh && pid_alive(h.pid)
+            fresh && softkin::files::process_alive(h.pid)
         } else {
             fresh
         }

@@ -260,11 +260,23 @@ fn simulate(
              allow_beyond_range=True solves it anyway"
         )));
     }
+    let (tip_force, tip_moment) = (
+        vec3(tip_force, "tip_force")?,
+        vec3(tip_moment, "tip_moment")?,
+    );
+    if !allow_beyond_range {
+        let names = ("gravity", "tip_force", "tip_moment");
+        if let Some(why) = softkin_sim::plausible::load(gravity, tip_force, tip_moment, names) {
+            return Err(error(format!(
+                "{why}; allow_beyond_range=True solves it anyway"
+            )));
+        }
+    }
     let case = LoadCase {
         pressure,
         gravity,
-        tip_force: vec3(tip_force, "tip_force")?,
-        tip_moment: vec3(tip_moment, "tip_moment")?,
+        tip_force,
+        tip_moment,
     };
     let opts = SolveOptions {
         points,

@@ -122,6 +122,11 @@ def test_simulate_refuses_bad_loads_by_name():
         softkin.simulate(None, [1e12, 0, 0])
     with pytest.raises(softkin.SoftkinError, match="100 g"):
         softkin.simulate(None, [0, 0, 0], gravity=[0, -1e4, 0])
+    # A tip load in the wrong unit, as the CLI refuses it.
+    with pytest.raises(softkin.SoftkinError, match=r"tip_force .* is 1\.000e6 N.*mN"):
+        softkin.simulate(None, [0, 0, 0], tip_force=[1e6, 0, 0])
+    with pytest.raises(softkin.SoftkinError, match=r"tip_moment .* beyond the 10 N·m"):
+        softkin.simulate(None, [0, 0, 0], tip_moment=[0, 1e9, 0])
     # Sizes that could only exhaust the memory are refused, as the CLI's flags are.
     with pytest.raises(softkin.SoftkinError, match="points is at most 100000"):
         softkin.simulate(None, [0, 0, 0], points=10**9)

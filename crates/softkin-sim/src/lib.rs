@@ -32,6 +32,7 @@
 
 pub mod calibrate;
 pub mod design;
+pub mod plausible;
 pub mod robot;
 pub mod rod;
 pub mod samples;

@@ -291,8 +291,8 @@ impl Drop for OutputLock {
     }
 }
 
-/// Whether a process lives (signal 0; EPERM: it lives under another user).
-fn process_alive(pid: u32) -> bool {
+/// Whether a process of this host lives (signal 0; EPERM: it lives under another user).
+pub fn process_alive(pid: u32) -> bool {
     #[cfg(unix)]
     {
         // SAFETY: kill with signal 0 sends nothing.
