@@ -31,11 +31,17 @@ pub fn render_training(h: &LossHistory, path: &Path, size: (u32, u32)) -> Result
             "the training history has no epochs".into(),
         ));
     }
-    crate::check_values("the training loss", h.train.iter().copied().enumerate())?;
-    crate::check_values(
-        "the validation loss",
-        h.validation.iter().copied().enumerate(),
-    )?;
+    // A NaN epoch (a diverged one) is left out of the curve as drawn; an infinite or absurdly
+    // large loss would take the log axis with it.
+    let drawn = |v: &[f64]| -> Vec<(usize, f64)> {
+        v.iter()
+            .copied()
+            .enumerate()
+            .filter(|(_, x)| !x.is_nan())
+            .collect()
+    };
+    crate::check_values("the training loss", drawn(&h.train))?;
+    crate::check_values("the validation loss", drawn(&h.validation))?;
     with_backend!(path, size, |root| draw(&root, h, path))
 }
 
