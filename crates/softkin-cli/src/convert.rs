@@ -1,13 +1,13 @@
 //! `softkin convert`.
 
 use crate::args::ConvertArgs;
-use crate::files::{check_output, read_dataset, write_dataset};
+use crate::files::{check_dataset_output, read_dataset, write_dataset};
 use crate::output::outln;
 use anyhow::Result;
 use std::process::ExitCode;
 
 pub fn run(a: &ConvertArgs) -> Result<ExitCode> {
-    check_output("the output", &a.output, &[("input dataset", &a.input)])?;
+    check_dataset_output("the output", &a.output, &[("input dataset", &a.input)])?;
     let loaded = read_dataset(&a.input)?;
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");

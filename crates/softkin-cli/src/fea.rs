@@ -21,7 +21,11 @@ use std::time::{Duration, Instant};
 pub fn run(a: &FeaArgs) -> Result<ExitCode> {
     match &a.command {
         Some(FeaCommand::Collect(c)) => {
-            crate::files::check_output("--output", &c.output, &[("campaign folder", &c.campaign)])?;
+            crate::files::check_dataset_output(
+                "--output",
+                &c.output,
+                &[("campaign folder", &c.campaign)],
+            )?;
             let mut dataset = collect(&c.campaign)
                 .with_context(|| format!("cannot collect the campaign {}", c.campaign.display()))?;
             if let Some(k) = c.holdout_every {
@@ -388,6 +392,13 @@ fn load_cases(a: &FeaRunArgs, design: &Design) -> Result<Vec<LoadCase>> {
             let text = crate::files::read_text(file, "cases file")?;
             let chambers = design.chambers.len();
             let cases = cases_from_csv(&text, &file.display().to_string(), chambers, g)?;
+            if cases.len() > MAX_FEA_CASES {
+                bail!(
+                    "{}: {} cases; a campaign holds at most {MAX_FEA_CASES}",
+                    file.display(),
+                    cases.len()
+                );
+            }
             check_file_cases(file, &cases, design, a.allow_beyond_range)?;
             cases
         }

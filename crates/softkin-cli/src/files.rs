@@ -224,15 +224,30 @@ pub fn with_model(path: &Path, model: &str) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Checks an output path before any work (the one output rule of every command): `flag`
+/// Checks an output file before any work (the one output rule of every command): `flag`
 /// names it in messages, `inputs` are the command's inputs (what each is, and its path).
-/// Refused when the output — or, for a CSV dataset, either file of its pair — is an input,
-/// contains one (a folder holding an input) or lies inside an input folder (a model or
-/// campaign folder); when it is a device or other special file; when a CSV pair would replace
-/// the `points.csv` of another pair in its folder; or when its folder does not exist.
+/// Refused when the output is an input, contains one (a folder holding an input) or lies
+/// inside an input folder (a model or campaign folder); when it is a folder, a device or other
+/// special file, or lies in a system folder; or when its folder does not exist.
 ///
 /// A dataset input (`what` says "dataset") in the CSV form counts as both its files.
 pub fn check_output(flag: &str, output: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
+    check_output_as(flag, output, inputs, false)
+}
+
+/// [`check_output`] for a dataset output: a `NAME.csv` or a folder is the CSV pair (both of its
+/// files are checked), which is also refused when its `points.csv` would replace the points
+/// of another samples file in the same folder.
+pub fn check_dataset_output(flag: &str, output: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
+    check_output_as(flag, output, inputs, true)
+}
+
+fn check_output_as(
+    flag: &str,
+    output: &Path,
+    inputs: &[(&str, &Path)],
+    dataset: bool,
+) -> Result<()> {
     let mut all: Vec<(&str, PathBuf)> = Vec::new();
     for &(what, input) in inputs {
         if what.contains("dataset") {
@@ -243,7 +258,7 @@ pub fn check_output(flag: &str, output: &Path, inputs: &[(&str, &Path)]) -> Resu
             all.push((what, input.to_path_buf()));
         }
     }
-    let csv_pair = has_extension(output, "csv") || output.is_dir();
+    let csv_pair = dataset && (has_extension(output, "csv") || output.is_dir());
     let mut written = vec![output.to_path_buf()];
     if csv_pair {
         written = dataset_files(output);
@@ -273,11 +288,16 @@ pub fn check_output(flag: &str, output: &Path, inputs: &[(&str, &Path)]) -> Resu
     }
     if csv_pair {
         check_csv_pair_folder(flag, output)?;
-    }
-    if output.is_dir() {
-        // A folder is an output for the CSV pair or a model; the writers say so where it
-        // matters.
-        return Ok(());
+        if output.is_dir() {
+            // The CSV pair goes into the folder.
+            return Ok(());
+        }
+    } else if output.is_dir() {
+        anyhow::bail!(
+            "{flag} {} is a folder; give a file name (e.g. {})",
+            output.display(),
+            output.join("out.json").display()
+        );
     }
     softkin::files::AtomicFile::new(output)
         .map(drop)
@@ -358,17 +378,37 @@ fn check_csv_pair_folder(flag: &str, output: &Path) -> Result<()> {
     };
     for e in entries.flatten() {
         let p = e.path();
-        if !has_extension(&p, "csv") || same_file(&p, samples) || same_file(&p, points) {
+        let hidden = e.file_name().to_string_lossy().starts_with('.');
+        let regular = e.file_type().is_ok_and(|t| t.is_file());
+        if hidden
+            || !regular
+            || !has_extension(&p, "csv")
+            || same_file(&p, samples)
+            || same_file(&p, points)
+        {
             continue;
         }
-        // A samples file of the CSV form begins with its `id` column.
+        // A samples file of the CSV form: an `id` column, then pressures (`p0`, …) or gravity.
         let head = std::fs::File::open(&p).ok().and_then(|f| {
-            use std::io::BufRead;
+            use std::io::Read;
             let mut line = String::new();
-            std::io::BufReader::new(f).read_line(&mut line).ok()?;
-            Some(line)
+            f.take(4096).read_to_string(&mut line).ok()?;
+            Some(line.lines().next().unwrap_or("").to_string())
         });
-        if head.is_some_and(|h| h.trim_start_matches('\u{feff}').starts_with("id")) {
+        let is_samples = head.is_some_and(|h| {
+            let cols: Vec<&str> = h
+                .trim_start_matches('\u{feff}')
+                .split(',')
+                .map(str::trim)
+                .collect();
+            cols.first() == Some(&"id")
+                && cols.iter().any(|c| {
+                    *c == "gx"
+                        || c.strip_prefix('p')
+                            .is_some_and(|k| k.parse::<usize>().is_ok())
+                })
+        });
+        if is_samples {
             anyhow::bail!(
                 "{flag} {}: its pair's {} would replace the points of {}, another CSV dataset \
                  in that folder; write the CSV pair into a folder of its own",
@@ -385,12 +425,16 @@ fn check_csv_pair_folder(flag: &str, output: &Path) -> Result<()> {
 /// device", "a FIFO", "a socket"; or when it lies in a system folder of devices and processes
 /// (`/dev`, `/proc`, `/sys`: `/dev/stdout` is a link there, which a rename would replace).
 fn special_file(path: &Path) -> Option<&'static str> {
-    let system = |p: &Path| ["/dev", "/proc", "/sys"].iter().any(|d| p.starts_with(d));
+    // (`/dev/shm` is a RAM disk for files, not a system folder.)
+    let system = |p: &Path| {
+        ["/dev", "/proc", "/sys"].iter().any(|d| p.starts_with(d)) && !p.starts_with("/dev/shm")
+    };
     let absolute = if path.is_absolute() {
         Some(path.to_path_buf())
     } else {
         std::env::current_dir().ok().map(|d| d.join(path))
     };
+    // The path as given (a link such as /dev/stdout) and as resolved.
     if absolute.as_deref().is_some_and(system) || canonical(path).as_deref().is_some_and(system) {
         return Some("in a system folder of devices or processes");
     }

@@ -80,11 +80,35 @@ fn check_training_size(set: &TrainingSet) -> Result<()> {
 /// Refuse an `--output` that is one of the command's inputs ([`crate::files::check_output`]):
 /// the model folder (any file in it) and the dataset when given.
 fn check_not_an_input(output: &Path, model: &Path, dataset: Option<&Path>) -> Result<()> {
+    check_not_an_input_of(output, model, dataset, &[])
+}
+
+/// [`check_not_an_input`] with the command's `other` inputs (a second model folder, a robot
+/// file).
+fn check_not_an_input_of(
+    output: &Path,
+    model: &Path,
+    dataset: Option<&Path>,
+    other: &[(&str, &Path)],
+) -> Result<()> {
     let mut inputs: Vec<(&str, &Path)> = vec![("model folder", model)];
     if let Some(d) = dataset {
         inputs.push(("dataset", d));
     }
+    inputs.extend_from_slice(other);
     crate::files::check_output("--output", output, &inputs)
+}
+
+/// The inputs of `evaluate` beside its model and dataset: `--compare`'s model, `--robot`.
+fn evaluate_inputs(a: &EvaluateArgs) -> Vec<(&'static str, &Path)> {
+    let mut other: Vec<(&'static str, &Path)> = Vec::new();
+    if let Some(c) = &a.compare {
+        other.push(("--compare model folder", c));
+    }
+    if let Some(r) = &a.robot {
+        other.push(("robot file", r));
+    }
+    other
 }
 
 /// Fit `dataset`, train, save to `dir`; the progress bar shows the losses. Samples left out
@@ -711,7 +735,7 @@ fn predict_robot(a: &PredictArgs) -> Result<ExitCode> {
 /// `evaluate` with a robot model on a robot dataset: per segment and chained.
 fn evaluate_robot(a: &EvaluateArgs) -> Result<ExitCode> {
     if let Some(out) = &a.output {
-        check_not_an_input(out, &a.model, Some(&a.dataset))?;
+        check_not_an_input_of(out, &a.model, Some(&a.dataset), &evaluate_inputs(a))?;
     }
     let model = load_robot_model(&a.model, a.representation)?;
     let loaded = read_with_robot(&a.dataset, a.robot.as_deref())?;
@@ -924,7 +948,7 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
         return evaluate_robot(a);
     }
     if let Some(out) = &a.output {
-        check_not_an_input(out, &a.model, Some(&a.dataset))?;
+        check_not_an_input_of(out, &a.model, Some(&a.dataset), &evaluate_inputs(a))?;
     }
     if a.robot.is_some() {
         bail!(

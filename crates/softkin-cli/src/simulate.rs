@@ -465,7 +465,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
             .iter()
             .map(|f| ("segment design file", f.as_path())),
     );
-    crate::files::check_output("--output", &a.output, &inputs)?;
+    crate::files::check_dataset_output("--output", &a.output, &inputs)?;
     let design = load_design(a.design.as_deref())?;
     let gravity = vec3(&a.gravity, "--gravity")?;
     check_gravity(gravity, "--gravity", a.allow_beyond_range)?;

@@ -948,6 +948,19 @@ fn faults(d: &Path) -> Vec<Fault> {
         ),
         (
             "fit",
+            "fits onto a folder",
+            vec![
+                "fit",
+                "data.json",
+                "--representation",
+                "pcc",
+                "-o",
+                "out-model",
+            ],
+            "out-model",
+        ),
+        (
+            "fit",
             "fits into a FIFO",
             vec!["fit", "data.json", "--representation", "pcc", "-o", "fifo"],
             "fifo",
@@ -1680,6 +1693,70 @@ fn a_second_writer_of_a_model_folder_is_refused_while_the_first_runs() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!d.join(".m.lock").exists());
+}
+
+#[test]
+fn plain_outputs_beside_a_csv_pair_are_not_taken_for_datasets() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(
+        &[
+            "simulate",
+            "--cases",
+            "30",
+            "--points",
+            "12",
+            "-o",
+            "samples.csv",
+        ],
+        d,
+    );
+    ok(
+        &[
+            "train",
+            "--dataset",
+            "samples.csv",
+            "--representation",
+            "pcc",
+            "--epochs",
+            "3",
+            "-o",
+            "m",
+        ],
+        d,
+    );
+    std::fs::write(d.join("targets.csv"), "id,x,y,z\nt,0,0,0.1\n").unwrap();
+    // IK results as CSV beside the pair, and a second CSV dataset that would share its
+    // points.csv (refused), and a new pair in a folder of its own (fine).
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "m",
+            "--targets",
+            "targets.csv",
+            "-o",
+            "ik.csv",
+        ],
+        d,
+    );
+    assert!(
+        matches!(o.status.code(), Some(0 | 3)),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(d.join("ik.csv").exists());
+    let o = softkin(&["simulate", "--cases", "2", "-o", "other.csv"], d);
+    assert_eq!(o.status.code(), Some(2));
+    std::fs::create_dir(d.join("sub")).unwrap();
+    ok(&["simulate", "--cases", "2", "-o", "sub/other.csv"], d);
+    // A temporary file left by a killed write is not another dataset.
+    std::fs::copy(
+        d.join("samples.csv"),
+        d.join("sub/.samples.csv.tmp4242.csv"),
+    )
+    .unwrap();
+    ok(&["simulate", "--cases", "2", "-o", "sub/other.csv"], d);
 }
 
 #[test]

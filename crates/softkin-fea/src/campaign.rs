@@ -382,8 +382,16 @@ impl Campaign {
                     ))
                 }
             });
+            // Lost (no file) or garbled (not a case spec) makes the case unreadable; any other
+            // read error (permissions, a shared folder's hiccup) is the campaign's, and said.
             match spec {
                 Ok(spec) => cases.push(spec),
+                Err(e @ FeaError::Io { .. })
+                    if !matches!(&e, FeaError::Io { source, .. }
+                        if source.kind() == std::io::ErrorKind::NotFound) =>
+                {
+                    return Err(e)
+                }
                 Err(e) => {
                     unreadable.push((id.clone(), e.to_string()));
                     cases.push(CaseSpec {
@@ -730,8 +738,9 @@ impl CaseLock {
                         .append(true)
                         .open(&touched)
                         .and_then(|f| f.set_modified(SystemTime::now()));
-                    if touch.is_err() {
-                        // The lock is gone (taken over as stale): nothing left to keep alive.
+                    // The lock gone (taken over as stale): nothing left to keep alive. Any
+                    // other failure (a shared folder's hiccup) is tried again next beat.
+                    if touch.is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound) {
                         return;
                     }
                 }
@@ -751,7 +760,14 @@ impl Drop for CaseLock {
         if let Some(h) = self.heartbeat.take() {
             let _ = h.join();
         }
-        let _ = std::fs::remove_file(&self.path);
+        // Only a lock that is still this process's: another runner may have taken it over.
+        let ours = std::fs::read_to_string(&self.path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<LockFile>(&t).ok())
+            .is_some_and(|h| h.pid == std::process::id() && h.host == host_name());
+        if ours {
+            let _ = std::fs::remove_file(&self.path);
+        }
     }
 }
 

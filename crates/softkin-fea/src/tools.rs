@@ -91,6 +91,11 @@ extern "C" fn on_signal(_: libc::c_int) {
 /// run (the CLI does); a second signal after that still only sets the flag.
 pub fn stop_on_signals() {
     for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+        // An ignored signal (`nohup`'s SIGHUP) stays ignored: a hang-up does not stop a
+        // campaign started to outlive its terminal.
+        if softkin::files::signal_ignored(sig) {
+            continue;
+        }
         // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
         unsafe {
             libc::signal(sig, on_signal as *const () as libc::sighandler_t);

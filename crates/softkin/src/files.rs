@@ -88,8 +88,8 @@ impl AtomicFile {
     }
 }
 
-/// The temporary files of replacements in progress in this process (removed by a stop signal
-/// when [`remove_temporary_files_on_signals`] is in force).
+/// The temporary files of replacements in progress in this process, and its output locks
+/// (removed by a stop signal when [`remove_temporary_files_on_signals`] is in force).
 fn in_progress(f: impl FnOnce(&mut std::collections::HashSet<PathBuf>)) {
     static TEMPS: std::sync::Mutex<Option<std::collections::HashSet<PathBuf>>> =
         std::sync::Mutex::new(None);
@@ -109,16 +109,30 @@ pub fn remove_temporary_files_on_signals() {
     extern "C" fn on_signal(sig: libc::c_int) {
         let fd = PIPE_WRITE.load(std::sync::atomic::Ordering::Relaxed);
         let byte = sig as u8;
-        // SAFETY: write(2) is async-signal-safe; the buffer is a local byte.
+        // SAFETY: write(2) is async-signal-safe; the buffer is a local byte. errno is kept for
+        // the code the signal interrupted.
         unsafe {
+            #[cfg(target_os = "linux")]
+            let errno = *libc::__errno_location();
             libc::write(fd, std::ptr::addr_of!(byte).cast(), 1);
+            #[cfg(target_os = "linux")]
+            {
+                *libc::__errno_location() = errno;
+            }
         }
     }
     INSTALLED.call_once(|| {
         let mut fds = [0 as libc::c_int; 2];
-        // SAFETY: pipe(2) fills the two descriptors of a valid array.
+        // SAFETY: pipe(2) fills the two descriptors of a valid array. Close-on-exec: the tools
+        // a command runs (gmsh, ccx) do not inherit it.
         if unsafe { libc::pipe(fds.as_mut_ptr()) } != 0 {
             return;
+        }
+        for fd in fds {
+            // SAFETY: fcntl on a descriptor this process just made.
+            unsafe {
+                libc::fcntl(fd, libc::F_SETFD, libc::FD_CLOEXEC);
+            }
         }
         PIPE_WRITE.store(fds[1], std::sync::atomic::Ordering::Relaxed);
         let read = fds[0];
@@ -148,12 +162,34 @@ pub fn remove_temporary_files_on_signals() {
             return;
         }
         for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            // A signal the process was started with ignored (`nohup`, a background job of a
+            // script) stays ignored.
+            if signal_ignored(sig) {
+                continue;
+            }
             // SAFETY: the handler only writes to a pipe (async-signal-safe).
             unsafe {
                 libc::signal(sig, on_signal as *const () as libc::sighandler_t);
             }
         }
     });
+}
+
+/// Whether signal `sig` is ignored now (`SIG_IGN`: `nohup` ignores SIGHUP, a shell ignores
+/// SIGINT in the background jobs of a script); a handler installed over it would undo that.
+#[cfg(unix)]
+pub fn signal_ignored(sig: i32) -> bool {
+    // SAFETY: sigaction with a null new action only reads the current one into `old`.
+    unsafe {
+        let mut old: libc::sigaction = std::mem::zeroed();
+        libc::sigaction(sig, std::ptr::null(), &mut old) == 0 && old.sa_sigaction == libc::SIG_IGN
+    }
+}
+
+/// No signals off Unix.
+#[cfg(not(unix))]
+pub fn signal_ignored(_sig: i32) -> bool {
+    false
 }
 
 /// No signals to handle off Unix.
@@ -242,7 +278,14 @@ impl OutputLock {
                 .open(&path)
             {
                 Ok(mut f) => {
-                    f.write_all(format!("{}\n", std::process::id()).as_bytes())?;
+                    if let Err(e) = f.write_all(format!("{}\n", std::process::id()).as_bytes()) {
+                        let _ = std::fs::remove_file(&path);
+                        return Err(e);
+                    }
+                    // A stop signal removes it with the temporary files.
+                    in_progress(|temps| {
+                        temps.insert(path.clone());
+                    });
                     return Ok(OutputLock { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
@@ -288,6 +331,9 @@ impl OutputLock {
 impl Drop for OutputLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
+        in_progress(|temps| {
+            temps.remove(&self.path);
+        });
     }
 }
 

@@ -69,3 +69,49 @@ fn a_stop_signal_removes_the_temporary_file_of_a_write_in_progress() {
     std::fs::remove_dir_all(&dir).unwrap();
     assert_eq!(left, ["fits.json"], "{left:?}");
 }
+
+/// The child's part for `nohup`: SIGHUP came ignored; after the handlers are installed it must
+/// still be, so the hang-up the parent sends leaves the child running to its end.
+fn nohup_child(dir: &Path) {
+    softkin::files::remove_temporary_files_on_signals();
+    std::fs::write(dir.join("ready"), "").unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    std::fs::write(dir.join("done"), "").unwrap();
+}
+
+#[test]
+fn an_ignored_hang_up_stays_ignored() {
+    if let Some(dir) = std::env::var_os("SOFTKIN_NOHUP_CHILD") {
+        nohup_child(Path::new(&dir));
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("softkin-nohup-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // As `nohup` starts it: SIGHUP ignored across the exec.
+    let exe = std::env::current_exe().unwrap();
+    let mut c = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "trap '' HUP; exec '{}' --exact an_ignored_hang_up_stays_ignored --test-threads=1",
+            exe.display()
+        ))
+        .env("SOFTKIN_NOHUP_CHILD", &dir)
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !dir.join("ready").exists() {
+        assert!(c.try_wait().unwrap().is_none(), "the child ended early");
+        assert!(start.elapsed().as_secs() < 50, "the child never got ready");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let sent = std::process::Command::new("kill")
+        .args(["-HUP", &c.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let status = c.wait().unwrap();
+    let done = dir.join("done").exists();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(status.success() && done, "the hang-up ended it: {status:?}");
+}
