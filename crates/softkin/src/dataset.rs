@@ -197,8 +197,9 @@ impl LoadedDataset {
 }
 
 /// Why a sample's `tip_frame` cannot be its tip: its origin lies farther from the tip of its
-/// geometry (the backbone's last point, or the mean of the paths' last points) than a quarter
-/// of the geometry's length, and at least 5 mm — a frame in another unit or another frame.
+/// geometry (the backbone's last point, or the mean of the paths' last points) than the
+/// geometry's whole length, and at least 10 mm — a frame in another unit or another frame (a
+/// measured backbone that stops short of the tip stays well inside that).
 fn tip_frame_apart(s: &Sample) -> Option<String> {
     let frame = s.tip_frame.as_ref()?;
     let (tip, length) = if let Some(b) = s.backbone.as_ref().filter(|b| b.len() >= 2) {
@@ -220,7 +221,7 @@ fn tip_frame_apart(s: &Sample) -> Option<String> {
     };
     let origin = Point3::from(frame.translation.vector);
     let apart = (origin - tip).norm();
-    let allowed = (0.25 * length).max(5e-3);
+    let allowed = length.max(1e-2);
     (apart > allowed).then(|| {
         format!(
             "tip_frame's origin ({:.4}, {:.4}, {:.4}) m lies {apart:.4} m from the tip of the \

@@ -59,7 +59,7 @@ fn per_sample_problems_are_rejected_with_the_field() {
         {"id": "ok", "backbone": [[0,0,0],[0,0,0.1]]},
         42,
         {"id": "far", "backbone": [[0,0,0],[0,0,0.1]], "tip_frame": [1,0,0,0, 0,1,0,0, 0,0,1,0, 8.6,0,0.1,1]},
-        {"id": "near", "backbone": [[0,0,0],[0,0,0.1]], "tip_frame": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0.004,0,0.1,1]},
+        {"id": "near", "backbone": [[0,0,0],[0,0,0.1]], "tip_frame": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0.05,0,0.1,1]},
         {"id": "mm", "backbone": [[0,0,0],[0,0,100]]},
         {"id": "vacuum", "pressure": [-2e5, 0, 0], "backbone": [[0,0,0],[0,0,0.1]]},
         {"id": "huge", "pressure": [1e300, 0, 0], "backbone": [[0,0,0],[0,0,0.1]]}
@@ -76,7 +76,7 @@ fn per_sample_problems_are_rejected_with_the_field() {
         "sample 6: a sample must be an object, found the number 42",
         "sample 5 (\"ok\"): id is used by an earlier sample",
         "sample 7 (\"far\"): tip_frame's origin (8.6000, 0.0000, 0.1000) m lies 8.6000 m from \
-         the tip of the sample's geometry, more than 0.0250 m",
+         the tip of the sample's geometry, more than 0.1000 m",
         "sample 9 (\"mm\"): backbone[1][2] is 1e2 m; coordinates are in metres and at most 10 m \
          in magnitude (is the dataset in millimetres? divide by 1000)",
         "sample 10 (\"vacuum\"): pressure[0] is -200000 Pa, below vacuum",
