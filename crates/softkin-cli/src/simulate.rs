@@ -255,12 +255,7 @@ pub use softkin_sim::GRAVITY_BOUND;
 /// allowed.
 pub fn check_gravity(g: [f64; 3], what: &str, allow_beyond_range: bool) -> Result<()> {
     // Scaled, so that 1e300 is said as such and not as infinity.
-    let big = g.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-    let norm = if big > 0.0 {
-        big * g.iter().map(|x| (x / big).powi(2)).sum::<f64>().sqrt()
-    } else {
-        0.0
-    };
+    let norm = softkin_sim::plausible::norm(g);
     if norm > GRAVITY_BOUND && !allow_beyond_range {
         bail!(
             "{what}: |g| = {norm:e} m/s² is beyond 100 g ({GRAVITY_BOUND} m/s²); gravity is \
