@@ -4,12 +4,6 @@ use anyhow::{Context, Result};
 use softkin::{Dataset, LoadedDataset};
 use std::path::{Path, PathBuf};
 
-/// The memory this process may still take now `[bytes]`
-/// ([`softkin::files::memory_available`]: the machine's, or an address-space limit's).
-pub fn available_memory() -> Option<f64> {
-    softkin::files::memory_available()
-}
-
 /// Peak memory of reading a dataset per byte of its file(s), rounded up from what was measured
 /// (a 6 000-case sweep of 3 paths + backbone × 50 points, read and written as NPZ, peak RSS):
 /// JSON 1.69×, the CSV pair 2.06×, NPZ 4.5× (the NPZ form is the compact one).
@@ -23,7 +17,7 @@ fn check_fits_in_memory(path: &Path, bytes: u64, form: &str) -> Result<()> {
         .find(|(f, _)| *f == form)
         .map_or(5.0, |(_, k)| *k);
     let need = bytes as f64 * per_byte;
-    if let Some(available) = available_memory() {
+    if let Some(available) = softkin::files::memory_available() {
         if need > available {
             anyhow::bail!(
                 "{}: the dataset is {:.1} GB as {form}; reading it needs about {:.1} GB of memory \
@@ -248,16 +242,7 @@ fn check_output_as(
     inputs: &[(&str, &Path)],
     dataset: bool,
 ) -> Result<()> {
-    let mut all: Vec<(&str, PathBuf)> = Vec::new();
-    for &(what, input) in inputs {
-        if what.contains("dataset") {
-            for f in dataset_files(input) {
-                all.push((what, f));
-            }
-        } else {
-            all.push((what, input.to_path_buf()));
-        }
-    }
+    let all = input_files(inputs);
     let csv_pair = dataset && (has_extension(output, "csv") || output.is_dir());
     let mut written = vec![output.to_path_buf()];
     if csv_pair {
@@ -267,7 +252,7 @@ fn check_output_as(
         if let Some((what, input)) = all.iter().find(|(_, i)| clashes(out, i)) {
             let how = if same_file(out, input) {
                 "would overwrite"
-            } else if input.starts_with_canonical(out) {
+            } else if inside(input, out) {
                 "would write over the folder of"
             } else {
                 "lies inside"
@@ -313,20 +298,16 @@ pub fn check_folder_output(flag: &str, dir: &Path, inputs: &[(&str, &Path)]) -> 
             dir.display()
         );
     }
-    for &(what, input) in inputs {
-        let files = if what.contains("dataset") {
-            dataset_files(input)
-        } else {
-            vec![input.to_path_buf()]
-        };
-        if let Some(f) = files.iter().find(|f| clashes(dir, f)) {
-            anyhow::bail!(
-                "{flag} {} would be written over the {what} {}; give a folder outside the \
-                 command's inputs",
-                dir.display(),
-                f.display()
-            );
-        }
+    if let Some((what, f)) = input_files(inputs)
+        .into_iter()
+        .find(|(_, f)| clashes(dir, f))
+    {
+        anyhow::bail!(
+            "{flag} {} would be written over the {what} {}; give a folder outside the command's \
+             inputs",
+            dir.display(),
+            f.display()
+        );
     }
     let parent = match dir.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -346,6 +327,22 @@ pub fn check_folder_output(flag: &str, dir: &Path, inputs: &[(&str, &Path)]) -> 
 /// writing the same model folder or CSV pair at the same time is refused, naming the first.
 pub fn lock_output(output: &Path) -> Result<softkin::files::OutputLock> {
     softkin::files::OutputLock::take(output).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// The command's inputs as the paths an output must keep clear of: a dataset (`what` says
+/// "dataset") as its files ([`dataset_files`]), anything else as given.
+fn input_files<'a>(inputs: &[(&'a str, &Path)]) -> Vec<(&'a str, PathBuf)> {
+    inputs
+        .iter()
+        .flat_map(|&(what, input)| {
+            let files = if what.contains("dataset") {
+                dataset_files(input)
+            } else {
+                vec![input.to_path_buf()]
+            };
+            files.into_iter().map(move |f| (what, f))
+        })
+        .collect()
 }
 
 /// The files of a dataset at `path`: itself, or for the CSV form its samples file and the
@@ -462,21 +459,14 @@ fn special_file(path: &Path) -> Option<&'static str> {
 /// Whether writing `out` touches `input`: the same file, a folder holding it, or a path inside
 /// it (when it is a folder).
 fn clashes(out: &Path, input: &Path) -> bool {
-    same_file(out, input) || input.starts_with_canonical(out) || out.starts_with_canonical(input)
+    same_file(out, input) || inside(input, out) || inside(out, input)
 }
 
-/// Paths compared as the files they name.
-trait CanonicalPrefix {
-    /// Whether `self` lies inside the folder `dir` (both resolved; `self` may not exist yet).
-    fn starts_with_canonical(&self, dir: &Path) -> bool;
-}
-
-impl CanonicalPrefix for Path {
-    fn starts_with_canonical(&self, dir: &Path) -> bool {
-        match (canonical(self), dir.canonicalize().ok()) {
-            (Some(p), Some(d)) => d.is_dir() && p != d && p.starts_with(&d),
-            _ => false,
-        }
+/// Whether `path` lies inside the folder `dir` (both resolved; `path` may not exist yet).
+fn inside(path: &Path, dir: &Path) -> bool {
+    match (canonical(path), dir.canonicalize().ok()) {
+        (Some(p), Some(d)) => d.is_dir() && p != d && p.starts_with(&d),
+        _ => false,
     }
 }
 

@@ -54,7 +54,7 @@ const BYTES_PER_POINT: f64 = 140.0;
 /// `MemAvailable`; unchecked where that cannot be read), before anything is solved.
 fn check_memory(cases: usize, options: &softkin_sim::SolveOptions) -> Result<()> {
     let need = cases as f64 * ((options.paths + 1) * options.points) as f64 * BYTES_PER_POINT;
-    if let Some(available) = crate::files::available_memory() {
+    if let Some(available) = softkin::files::memory_available() {
         if need > available {
             bail!(
                 "{cases} cases of {} paths × {} points would need about {:.1} GB of memory and \

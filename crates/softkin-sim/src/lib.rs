@@ -42,7 +42,7 @@ pub mod section;
 pub use nalgebra;
 
 /// One standard atmosphere `[Pa]`: a gauge pressure cannot fall below −1 atm (vacuum).
-pub const ATMOSPHERE: f64 = 101_325.0;
+pub use softkin::ATMOSPHERE;
 
 /// The largest gravitational acceleration the front ends solve without `allow_beyond_range`
 /// `[m/s²]`: 100 g, past any test rig (a centrifuge user says so).
