@@ -75,7 +75,7 @@ fn case_of(s: &Sample) -> LoadCase {
 /// the same design (refused otherwise).
 pub fn compare(design: &Design, fea: &Dataset, name: &str) -> Result<Vec<Row>> {
     let hash = design.physics_hash();
-    match fea.source.get("design_hash").and_then(Value::as_str) {
+    match fea.source.design_hash() {
         Some(h) if h == hash => {}
         other => bail!(
             "{name} is not FEA of the design {:?} (its design hash {}, the design's {hash})",
@@ -85,9 +85,9 @@ pub fn compare(design: &Design, fea: &Dataset, name: &str) -> Result<Vec<Row>> {
     }
     let holdout: BTreeSet<&str> = fea
         .source
-        .get("holdout")
-        .and_then(Value::as_array)
-        .map(|a| a.iter().filter_map(Value::as_str).collect())
+        .fea()
+        .and_then(|f| f.holdout.as_ref())
+        .map(|h| h.iter().map(String::as_str).collect())
         .unwrap_or_default();
     let mut uncal = design.clone();
     uncal.calibration = None;

@@ -43,7 +43,7 @@ pub fn references(
     partial: bool,
 ) -> Result<(Vec<Reference>, Vec<Reference>)> {
     let hash = design.physics_hash();
-    match ds.source.get("design_hash").and_then(Value::as_str) {
+    match ds.source.design_hash() {
         None => bail!(
             "{name} records no design_hash in its source, so nothing says which design it was \
              made of; datasets of `softkin fea collect` and `softkin simulate` record it"
@@ -51,19 +51,15 @@ pub fn references(
         Some(h) if h != hash => bail!(
             "{name} was made of another design ({} with hash {h}); this design ({}) hashes to \
              {hash}: calibrate a design on its own FEA",
-            ds.source
-                .get("design")
-                .and_then(Value::as_str)
-                .unwrap_or("unnamed"),
+            ds.source.design_name().unwrap_or("unnamed"),
             design.name
         ),
         Some(_) => {}
     }
-    let unfinished: Vec<&str> = ds
-        .source
-        .get("unfinished")
-        .and_then(Value::as_array)
-        .map(|a| a.iter().filter_map(Value::as_str).collect())
+    let fea = ds.source.fea();
+    let unfinished: Vec<&str> = fea
+        .and_then(|f| f.unfinished.as_ref())
+        .map(|u| u.iter().map(String::as_str).collect())
         .unwrap_or_default();
     let failed: BTreeSet<&str> = ds.failed.iter().map(|f| solve_of(&f.id)).collect();
     if partial {
@@ -108,18 +104,11 @@ pub fn references(
              the campaign and collect again, or calibrate on the finished solves with --partial"
         );
     }
-    let holdout: BTreeSet<String> = match ds.source.get("holdout") {
-        None | Some(Value::Null) => BTreeSet::new(),
-        Some(Value::Array(a)) => a
-            .iter()
-            .map(|v| {
-                v.as_str().map(str::to_owned).ok_or_else(|| {
-                    anyhow!("{name}: source.holdout must list solve ids (strings), found {v}")
-                })
-            })
-            .collect::<Result<_>>()?,
-        Some(other) => bail!("{name}: source.holdout must be an array of solve ids, found {other}"),
-    };
+    let holdout: BTreeSet<String> = fea
+        .and_then(|f| f.holdout.clone())
+        .unwrap_or_default()
+        .into_iter()
+        .collect();
     let solves: BTreeSet<&str> = ds
         .samples
         .iter()
@@ -265,7 +254,7 @@ fn read_fea(path: &Path) -> Result<(String, softkin::Dataset)> {
         bail!("{name}: {r}; calibrate on a dataset whose every sample is valid");
     }
     crate::files::refuse_robots(path, &loaded.dataset, "calibrate")?;
-    let kind = loaded.dataset.source.get("kind").and_then(Value::as_str);
+    let kind = loaded.dataset.source.kind();
     if kind != Some("fea") {
         bail!(
             "{name} is not an FEA dataset (its source.kind is {}): --fea takes what `softkin fea \

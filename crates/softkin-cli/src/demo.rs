@@ -110,7 +110,9 @@ fn simulate(
         eprintln!("failed: {}: {}", f.id, f.reason);
     }
     let mut source = sim.dataset_source(sweep);
-    source["what"] = serde_json::json!(name);
+    if let softkin::Source::Simulated(s) = &mut source {
+        s.what = Some(name.to_owned());
+    }
     let dataset = Dataset {
         source,
         samples,
@@ -280,16 +282,17 @@ fn rod_against_fea(design: &softkin_sim::Design, out: &mut Output) -> Result<()>
             .collect::<std::collections::BTreeSet<_>>()
             .len()
     };
-    let src = &fea.source;
+    let src = fea.source.fea().cloned().unwrap_or_default();
+    let mesh = src.mesh.unwrap_or_default();
     outln!(
         "the rod against CalculiX ({name}, built in: {} solves, {} samples, {} of the solves held \
          out of the calibration; {} {} elements, {}):",
         solves(false) + solves(true),
         rows.len(),
         solves(true),
-        src["mesh"]["elements"],
-        src["mesh"]["element_type"].as_str().unwrap_or("?"),
-        src["solver"].as_str().unwrap_or("?")
+        serde_json::json!(mesh.elements),
+        mesh.element_type.as_deref().unwrap_or("?"),
+        src.solver.as_deref().unwrap_or("?")
     );
     outln!(
         "{}
@@ -352,11 +355,14 @@ fn robot_study(out: &mut Output) -> Result<()> {
     for f in &failed {
         eprintln!("failed: {}: {}", f.id, f.reason);
     }
-    let mut source = sim.dataset_source(serde_json::json!({
+    let sweep = serde_json::json!({
         "kind": "latin_hypercube", "cases": ROBOT_CASES, "seed": ROBOT_SEED,
         "max_pressure": vec![max; chambers],
-    }));
-    source["what"] = serde_json::json!("robot");
+    });
+    let mut source = sim.dataset_source(sweep);
+    if let softkin::Source::Simulated(s) = &mut source {
+        s.what = Some("robot".to_owned());
+    }
     let dataset = Dataset {
         source,
         samples,

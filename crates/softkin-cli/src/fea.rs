@@ -39,28 +39,28 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
                     .filter(|(i, _)| (i + 1) % k == 0)
                     .map(|(_, case)| case.id.clone())
                     .collect();
-                dataset.source["holdout"] = serde_json::json!(ids);
+                if let softkin::Source::Fea(f) = &mut dataset.source {
+                    f.holdout = Some(ids);
+                }
             }
             crate::files::write_dataset(&c.output, &dataset)?;
-            let limit_ids: Vec<&str> =
-                dataset.source["limits"].as_array().map_or(Vec::new(), |l| {
-                    l.iter().filter_map(|x| x["id"].as_str()).collect()
-                });
+            let fea = dataset.source.fea().cloned().unwrap_or_default();
+            let limit_ids: Vec<&str> = fea.limits.iter().flatten().map(|l| l.id.as_str()).collect();
             let is_limit = |id: &str| limit_ids.contains(&id);
-            let n = |k: &str| dataset.source["counts"][k].as_u64().unwrap_or(0);
+            let counts = fea.counts.unwrap_or_default();
             outln!(
                 "collected {} sample(s) from {} → {}; cases: {} done, {} at a limit point, {} failed, \
                  {} being solved, {} interrupted, {} pending, {} corrupt",
                 dataset.samples.len(),
                 c.campaign.display(),
                 c.output.display(),
-                n("done"),
-                n("limit"),
-                n("failed"),
-                n("running"),
-                n("interrupted"),
-                n("pending"),
-                n("corrupt")
+                counts.done,
+                counts.limit,
+                counts.failed,
+                counts.running,
+                counts.interrupted,
+                counts.pending,
+                counts.corrupt
             );
             for f in &dataset.failed {
                 if is_limit(&f.id) {
@@ -69,15 +69,10 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
                     eprintln!("failed: {}: {}", f.id, f.reason);
                 }
             }
-            for x in dataset.source["corrupt"].as_array().into_iter().flatten() {
-                eprintln!(
-                    "corrupt (skipped): {}: {}",
-                    x["id"].as_str().unwrap_or("?"),
-                    x["reason"].as_str().unwrap_or("?")
-                );
+            for x in fea.corrupt.iter().flatten() {
+                eprintln!("corrupt (skipped): {}: {}", x.id, x.reason);
             }
-            let incomplete =
-                n("failed") + n("running") + n("interrupted") + n("pending") + n("corrupt");
+            let incomplete = counts.incomplete();
             if incomplete > 0 && !c.partial {
                 eprintln!(
                     "{incomplete} case(s) neither done nor at a limit point: the dataset is \

@@ -908,7 +908,7 @@ fn warn_outside_training(model: &TrainedModel, dataset: &softkin::Dataset) {
 /// nothing tells its samples from the training ones).
 fn warn_overlap(model: &TrainedModel, dataset: &softkin::Dataset) {
     let meta = model.metadata();
-    if !meta.source.is_null() && meta.source == dataset.source {
+    if !meta.source.is_null() && meta.source == dataset.source.to_value() {
         eprintln!(
             "warning: the test dataset has the training dataset's provenance (source): it is, or \
              repeats, the training data, and the evaluation does not judge unseen cases"
@@ -967,7 +967,7 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<ExitCode> {
         &a.model,
         &model.metadata().source,
         &a.dataset,
-        &loaded.dataset.source,
+        &loaded.dataset.source.to_value(),
     );
     let positions = loaded.file_indices();
     let e = evaluate_on(

@@ -539,8 +539,10 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
     let dataset = Dataset {
         source: {
             let mut source = source;
-            source["tip_force"] = serde_json::json!(tip_force);
-            source["tip_moment"] = serde_json::json!(tip_moment);
+            if let softkin::Source::Simulated(s) = &mut source {
+                s.tip_force = Some(tip_force);
+                s.tip_moment = Some(tip_moment);
+            }
             source
         },
         samples,

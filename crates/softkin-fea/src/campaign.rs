@@ -26,7 +26,9 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
 use serde_json::json;
-use softkin::{Dataset, FailedCase};
+use softkin::{
+    Dataset, FailedCase, FeaCase, FeaCorrupt, FeaCounts, FeaLimit, FeaMesh, FeaSource, Source,
+};
 use softkin_sim::{Design, MeshKind};
 
 use crate::deck::{FeaLoad, LoadCase};
@@ -67,6 +69,19 @@ pub enum CaseState {
     /// Did not reach the full load for another reason (stalled iterations, a tool failed);
     /// see the reason.
     Failed,
+}
+
+impl CaseState {
+    /// The state as `status.json` writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            CaseState::Pending => "pending",
+            CaseState::Running => "running",
+            CaseState::Done => "done",
+            CaseState::Limit => "limit",
+            CaseState::Failed => "failed",
+        }
+    }
 }
 
 /// The content of a case's `status.json`.
@@ -524,47 +539,42 @@ impl Campaign {
     /// or failed one is replaced.
     pub fn import(&self, dataset: &Dataset, origin: &str) -> Result<ImportSummary, FeaError> {
         let bad = |message: String| FeaError::invalid(origin, message);
-        let src = &dataset.source;
-        if src["kind"].as_str() != Some("fea") {
+        let Some(src) = dataset.source.fea() else {
             return Err(bad(
                 "not a collected FEA campaign (its `source.kind` is not `fea`); give a dataset \
                  written by `softkin fea collect`"
                     .into(),
             ));
-        }
+        };
         let hash = self.design.physics_hash();
-        if src["design_hash"].as_str() != Some(hash.as_str()) {
+        if src.design_hash.as_deref() != Some(hash.as_str()) {
             return Err(bad(format!(
                 "FEA of another design: its design hash is {}, this campaign's design `{}` has {hash}",
-                src["design_hash"].as_str().unwrap_or("missing"),
+                src.design_hash.as_deref().unwrap_or("missing"),
                 self.design.name
             )));
         }
-        let mesh = &src["mesh"];
-        let same_mesh = mesh["size"]
-            .as_f64()
-            .is_some_and(|v| same_number(v, self.mesh.size))
-            && mesh["order"].as_u64() == Some(u64::from(self.mesh.order))
-            && mesh["kind"]
-                .as_str()
+        let mesh = src.mesh.clone().unwrap_or_default();
+        let same_mesh = mesh.size.is_some_and(|v| same_number(v, self.mesh.size))
+            && mesh.order == Some(u64::from(self.mesh.order))
+            && mesh
+                .kind
+                .as_deref()
                 .is_none_or(|k| k == self.mesh.kind.name())
-            && mesh["axial_size"]
-                .as_f64()
+            && mesh
+                .axial_size
                 .is_none_or(|v| same_number(v, self.mesh.axial_size));
         if !same_mesh {
             return Err(bad(format!(
                 "solved on another mesh ({}), this campaign meshes {} elements of order {} at {} m",
-                mesh,
+                serde_json::to_value(&src.mesh).unwrap_or_default(),
                 self.mesh.kind.name(),
                 self.mesh.order,
                 self.mesh.size
             )));
         }
         let fractions = self.options.step.fractions();
-        let theirs: Vec<f64> = src["load_fractions"]
-            .as_array()
-            .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
-            .unwrap_or_default();
+        let theirs: Vec<f64> = src.load_fractions.clone().unwrap_or_default();
         if theirs.len() != fractions.len()
             || theirs
                 .iter()
@@ -575,7 +585,7 @@ impl Campaign {
                 "its load fractions {theirs:?} are not this campaign's {fractions:?}"
             )));
         }
-        if let Some(step) = src.get("step") {
+        if let Some(step) = &src.step {
             let mine = serde_json::to_value(&self.options.step).unwrap_or_default();
             if step != &mine {
                 return Err(bad(format!(
@@ -583,22 +593,21 @@ impl Campaign {
                 )));
             }
         }
-        let Some(entries) = src["cases"].as_array() else {
+        let Some(entries) = &src.cases else {
             return Err(bad("lists no cases (`source.cases`)".into()));
         };
-        let strip = |key: &str, prefix: &str| {
-            src[key]
-                .as_str()
+        let strip = |text: &Option<String>, prefix: &str| {
+            text.as_deref()
                 .map(|t| t.strip_prefix(prefix).unwrap_or(t).to_owned())
                 .unwrap_or_default()
         };
         // Check everything first: a bad dataset writes nothing.
         let mut solved = Vec::new();
         for e in entries {
-            if e["state"].as_str() != Some("done") {
+            if e.state != "done" {
                 continue;
             }
-            let id = e["id"].as_str().unwrap_or_default();
+            let id = e.id.as_str();
             let Some(spec) = self.cases.iter().find(|c| c.id == id) else {
                 return Err(bad(format!(
                     "case `{id}` is not a case of this campaign ({} cases, case-0001 … {})",
@@ -644,20 +653,20 @@ impl Campaign {
                     load.gravity
                 )));
             }
-            let count = |k: &str| e[k].as_u64().unwrap_or(0) as usize;
+            let count = |k: Option<u64>| k.unwrap_or(0) as usize;
             let provenance = Provenance {
                 mesh_size: self.mesh.size,
                 element_order: self.mesh.order,
-                element_type: mesh["element_type"].as_str().unwrap_or_default().to_owned(),
-                elements: mesh["elements"].as_u64().unwrap_or(0) as usize,
-                nodes: mesh["nodes"].as_u64().unwrap_or(0) as usize,
-                increments: count("increments"),
-                iterations: count("iterations"),
-                cutbacks: count("cutbacks"),
-                solve_seconds: e["solve_seconds"].as_f64().unwrap_or(0.0),
-                threads: count("threads"),
-                ccx_version: strip("solver", "CalculiX "),
-                gmsh_version: strip("mesher", "gmsh "),
+                element_type: mesh.element_type.clone().unwrap_or_default(),
+                elements: count(mesh.elements),
+                nodes: count(mesh.nodes),
+                increments: count(e.increments),
+                iterations: count(e.iterations),
+                cutbacks: count(e.cutbacks),
+                solve_seconds: e.solve_seconds.unwrap_or(0.0),
+                threads: count(e.threads),
+                ccx_version: strip(&src.solver, "CalculiX "),
+                gmsh_version: strip(&src.mesher, "gmsh "),
             };
             solved.push((id.to_owned(), samples, provenance));
         }
@@ -689,7 +698,11 @@ impl Campaign {
                 ..CaseStatus::pending()
             };
             let ds = Dataset {
-                source: json!({ "kind": "fea", "case": id, "imported_from": origin }),
+                source: Source::Fea(FeaSource {
+                    case: Some(id.clone()),
+                    imported_from: Some(origin.to_owned()),
+                    ..FeaSource::default()
+                }),
                 samples,
                 failed: Vec::new(),
             };
@@ -1349,7 +1362,10 @@ fn record_outcome(
 ) -> Result<(), FeaError> {
     if !out.points.is_empty() {
         let ds = Dataset {
-            source: json!({ "kind": "fea", "case": id }),
+            source: Source::Fea(FeaSource {
+                case: Some(id.to_owned()),
+                ..FeaSource::default()
+            }),
             samples: out.points.iter().map(|p| p.sample.clone()).collect(),
             failed: Vec::new(),
         };
@@ -1393,28 +1409,27 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
     let mut versions: Option<(String, String)> = None;
     let mut mesh_counts = None;
     let mut corrupt = Vec::new();
-    let mut counts = json!({ "done": 0, "limit": 0, "failed": 0, "running": 0, "interrupted": 0,
-        "pending": 0, "corrupt": 0 });
-    let mut count = |key: &str| {
-        counts[key] = json!(counts[key].as_u64().unwrap_or(0) + 1);
-    };
+    let mut counts = FeaCounts::default();
     for c in &campaign.cases {
         let status = match campaign.health(&c.id) {
             Ok(s) => s,
             Err(e) => {
-                count("corrupt");
-                corrupt.push(json!({ "id": c.id, "reason": e.to_string() }));
+                counts.corrupt += 1;
+                corrupt.push(FeaCorrupt {
+                    id: c.id.clone(),
+                    reason: e.to_string(),
+                });
                 continue;
             }
         };
-        match status.state {
-            CaseState::Pending => count("pending"),
-            CaseState::Running if campaign.is_being_solved(&c.id) => count("running"),
-            CaseState::Running => count("interrupted"),
-            CaseState::Done => count("done"),
-            CaseState::Limit => count("limit"),
-            CaseState::Failed => count("failed"),
-        }
+        *match status.state {
+            CaseState::Pending => &mut counts.pending,
+            CaseState::Running if campaign.is_being_solved(&c.id) => &mut counts.running,
+            CaseState::Running => &mut counts.interrupted,
+            CaseState::Done => &mut counts.done,
+            CaseState::Limit => &mut counts.limit,
+            CaseState::Failed => &mut counts.failed,
+        } += 1;
         if matches!(status.state, CaseState::Pending | CaseState::Running) {
             unfinished.push(c.id.clone());
             continue;
@@ -1423,13 +1438,7 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
             samples.extend(campaign.samples(&c.id, &status)?);
         }
         if let Some(l) = &status.limit {
-            limits.push(json!({
-                "id": c.id,
-                "fraction": [l.fraction, l.upper_fraction],
-                "pressure": l.pressure,
-                "upper_pressure": l.upper_pressure,
-                "gravity": c.load.gravity,
-            }));
+            limits.push(limit_record(&c.id, l, c.load.gravity));
         }
         if matches!(status.state, CaseState::Failed | CaseState::Limit) {
             failed.push(FailedCase {
@@ -1442,51 +1451,69 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
         if let Some(p) = &status.provenance {
             versions.get_or_insert((p.ccx_version.clone(), p.gmsh_version.clone()));
             mesh_counts.get_or_insert((p.elements, p.nodes, p.element_type.clone()));
-            let mut entry = json!({
-                "id": c.id,
-                "state": status.state,
-                "increments": p.increments,
-                "iterations": p.iterations,
-                "cutbacks": p.cutbacks,
-                "solve_seconds": p.solve_seconds,
-                "threads": p.threads,
-            });
-            if let Some(from) = &status.imported_from {
-                entry["imported_from"] = json!(from);
-            }
-            cases.push(entry);
-        } else {
-            cases.push(json!({ "id": c.id, "state": status.state }));
         }
+        cases.push(case_record(&c.id, &status));
     }
     let (ccx, gmsh) = versions.unwrap_or_default();
     let (elements, nodes, element_type) = mesh_counts.unwrap_or_default();
-    let source = json!({
-        "kind": "fea",
-        "solver": format!("CalculiX {ccx}"),
-        "mesher": format!("gmsh {gmsh}"),
-        "design": campaign.design.name,
-        "design_hash": campaign.design.physics_hash(),
-        "mesh": {
-            "size": campaign.mesh.size,
-            "order": campaign.mesh.order,
-            "kind": campaign.mesh.kind.name(),
-            "axial_size": campaign.mesh.axial_size,
-            "element_type": element_type,
-            "elements": elements,
-            "nodes": nodes,
-        },
-        "load_fractions": campaign.options.step.fractions(),
-        "step": campaign.options.step,
-        "cases": cases,
-        "limits": limits,
-        "unfinished": unfinished,
-        "corrupt": corrupt,
-        "counts": counts,
+    let source = Source::Fea(FeaSource {
+        solver: Some(format!("CalculiX {ccx}")),
+        mesher: Some(format!("gmsh {gmsh}")),
+        design: Some(campaign.design.name.clone()),
+        design_hash: Some(campaign.design.physics_hash()),
+        mesh: Some(FeaMesh {
+            size: Some(campaign.mesh.size),
+            order: Some(u64::from(campaign.mesh.order)),
+            kind: Some(campaign.mesh.kind.name().to_owned()),
+            axial_size: Some(campaign.mesh.axial_size),
+            element_type: Some(element_type),
+            elements: Some(elements as u64),
+            nodes: Some(nodes as u64),
+            extra: serde_json::Map::new(),
+        }),
+        load_fractions: Some(campaign.options.step.fractions()),
+        step: Some(serde_json::to_value(&campaign.options.step).unwrap_or_default()),
+        cases: Some(cases),
+        limits: Some(limits),
+        unfinished: Some(unfinished),
+        corrupt: Some(corrupt),
+        counts: Some(counts),
+        ..FeaSource::default()
     });
     Ok(Dataset {
         source,
         samples,
         failed,
     })
+}
+
+/// A collected case's record: its state and, when it was solved, the solver's counts.
+fn case_record(id: &str, status: &CaseStatus) -> FeaCase {
+    let mut record = FeaCase {
+        id: id.to_owned(),
+        state: status.state.name().to_owned(),
+        ..FeaCase::default()
+    };
+    if let Some(p) = &status.provenance {
+        record.increments = Some(p.increments as u64);
+        record.iterations = Some(p.iterations as u64);
+        record.cutbacks = Some(p.cutbacks as u64);
+        record.solve_seconds = Some(p.solve_seconds);
+        record.threads = Some(p.threads as u64);
+        record.imported_from.clone_from(&status.imported_from);
+    }
+    record
+}
+
+/// A limit point's record: the bracketing load fractions and pressures, and the case's gravity.
+fn limit_record(id: &str, l: &LimitPoint, gravity: [f64; 3]) -> FeaLimit {
+    let mut extra = serde_json::Map::new();
+    extra.insert("fraction".into(), json!([l.fraction, l.upper_fraction]));
+    extra.insert("pressure".into(), json!(l.pressure));
+    extra.insert("upper_pressure".into(), json!(l.upper_pressure));
+    extra.insert("gravity".into(), json!(gravity));
+    FeaLimit {
+        id: id.to_owned(),
+        extra,
+    }
 }

@@ -467,7 +467,7 @@ fn real_campaign_runs_and_collects() {
     let ds = collect(dir.path()).unwrap();
     assert_eq!(ds.samples.len(), 2 * 4, "4 load fractions per case");
     assert!(ds.failed.is_empty());
-    assert_eq!(ds.source["kind"], "fea");
+    assert_eq!(ds.source.to_value()["kind"], "fea");
     let y = tip(ds.samples.iter().find(|s| s.id == "case-0001").unwrap())[1];
     let x = tip(ds.samples.iter().find(|s| s.id == "case-0002").unwrap())[0];
     assert!(y < 0.0 && x > 0.0, "sags along gravity: {y} {x}");

@@ -217,7 +217,10 @@ fn a_killed_campaign_resumes_without_recomputing_finished_cases() {
     let ds = collect(dir.path()).unwrap();
     assert_eq!(ds.samples.len(), 8);
     assert!(ds.failed.is_empty());
-    assert_eq!(ds.source["unfinished"].as_array().unwrap().len(), 0);
+    assert_eq!(
+        ds.source.to_value()["unfinished"].as_array().unwrap().len(),
+        0
+    );
 }
 
 #[test]
@@ -236,7 +239,7 @@ fn shards_split_the_cases_and_collect_merges_them() {
     let partial = collect(dir.path()).unwrap();
     assert_eq!(partial.samples.len(), 4);
     assert_eq!(
-        partial.source["unfinished"],
+        partial.source.to_value()["unfinished"],
         serde_json::json!(["case-0001", "case-0003", "case-0005"])
     );
     run_campaign(&campaign, &runners[0], &shard(0), &|_| {}).unwrap();
@@ -277,7 +280,8 @@ fn limit_points_are_a_state_of_their_own_and_kept_out_of_the_full_load_samples()
     let ds = collect(dir.path()).unwrap();
     assert_eq!(ds.failed.len(), 1);
     assert_eq!(ds.failed[0].id, "case-0002");
-    let limits = ds.source["limits"].as_array().unwrap();
+    let ds_source = ds.source.to_value();
+    let limits = ds_source["limits"].as_array().unwrap();
     assert_eq!(limits.len(), 1);
     assert_eq!(limits[0]["id"], "case-0002");
     assert_eq!(limits[0]["fraction"][0], 0.5);
@@ -413,7 +417,8 @@ fn a_corrupt_case_is_redone_on_resume_and_skipped_by_collect() {
     .unwrap();
     let ds = collect(dir.path()).unwrap();
     assert_eq!(ds.samples.len(), 4, "the two sound cases' samples");
-    let corrupt: Vec<&str> = ds.source["corrupt"]
+    let ds_source = ds.source.to_value();
+    let corrupt: Vec<&str> = ds_source["corrupt"]
         .as_array()
         .unwrap()
         .iter()
@@ -421,22 +426,25 @@ fn a_corrupt_case_is_redone_on_resume_and_skipped_by_collect() {
         .collect();
     assert_eq!(corrupt, ["case-0002", "case-0003"]);
     assert!(
-        ds.source["corrupt"][0]["reason"]
+        ds.source.to_value()["corrupt"][0]["reason"]
             .as_str()
             .unwrap()
             .contains("samples.json"),
         "{}",
-        ds.source["corrupt"]
+        ds.source.to_value()["corrupt"]
     );
-    assert_eq!(ds.source["counts"]["done"], 2);
-    assert_eq!(ds.source["counts"]["corrupt"], 2);
+    assert_eq!(ds.source.to_value()["counts"]["done"], 2);
+    assert_eq!(ds.source.to_value()["counts"]["corrupt"], 2);
     let fake = Fake::new();
     let s = run_campaign(&campaign, &fake, &one_job(), &|_| {}).unwrap();
     assert_eq!(fake.ran(), ["case-0002", "case-0003"]);
     assert_eq!((s.done, s.skipped), (2, 2));
     let ds = collect(dir.path()).unwrap();
     assert_eq!(
-        (ds.samples.len(), ds.source["counts"]["done"].as_u64()),
+        (
+            ds.samples.len(),
+            ds.source.to_value()["counts"]["done"].as_u64()
+        ),
         (8, Some(4))
     );
 }
@@ -630,12 +638,13 @@ fn a_lost_campaign_folder_resumes_from_its_collected_dataset() {
     // The merged dataset holds the imported samples unchanged and says where they came from.
     let all = collect(second.path()).unwrap();
     assert_eq!(all.samples.len(), 8);
-    assert_eq!(all.source["counts"]["done"], 4);
+    assert_eq!(all.source.to_value()["counts"]["done"], 4);
     for s in &shard.samples {
         let merged = all.samples.iter().find(|m| m.id == s.id).unwrap();
         assert_eq!(merged, s, "{}", s.id);
     }
-    let cases = all.source["cases"].as_array().unwrap();
+    let all_source = all.source.to_value();
+    let cases = all_source["cases"].as_array().unwrap();
     assert_eq!(cases[0]["imported_from"], "shard.json");
     assert_eq!(cases[0]["increments"], 10);
     assert!(cases[1].get("imported_from").is_none(), "{}", cases[1]);
@@ -683,16 +692,32 @@ fn a_dataset_of_another_campaign_is_refused_and_nothing_imported() {
         }
     };
     let mut other = shard.clone();
-    other.source["design_hash"] = serde_json::json!("fnv1a64:0000000000000000");
+    {
+        let mut v = other.source.to_value();
+        v["design_hash"] = serde_json::json!("fnv1a64:0000000000000000");
+        other.source = v.into();
+    }
     refused(&other, "another design");
     let mut other = shard.clone();
-    other.source["mesh"]["size"] = serde_json::json!(0.008);
+    {
+        let mut v = other.source.to_value();
+        v["mesh"]["size"] = serde_json::json!(0.008);
+        other.source = v.into();
+    }
     refused(&other, "another mesh");
     let mut other = shard.clone();
-    other.source["load_fractions"] = serde_json::json!([0.25, 0.5, 0.75, 1.0]);
+    {
+        let mut v = other.source.to_value();
+        v["load_fractions"] = serde_json::json!([0.25, 0.5, 0.75, 1.0]);
+        other.source = v.into();
+    }
     refused(&other, "load fractions");
     let mut other = shard.clone();
-    other.source["step"]["max_increment"] = serde_json::json!(0.025);
+    {
+        let mut v = other.source.to_value();
+        v["step"]["max_increment"] = serde_json::json!(0.025);
+        other.source = v.into();
+    }
     refused(&other, "other load steps");
     let mut other = shard.clone();
     let last = other
@@ -713,13 +738,17 @@ fn a_dataset_of_another_campaign_is_refused_and_nothing_imported() {
     for smp in other.samples.iter_mut() {
         smp.id = smp.id.replace("case-0003", "case-0009");
     }
-    other.source["cases"][2]["id"] = serde_json::json!("case-0009");
+    {
+        let mut v = other.source.to_value();
+        v["cases"][2]["id"] = serde_json::json!("case-0009");
+        other.source = v.into();
+    }
     refused(
         &other,
         "`case-0009` is not a case of this campaign (3 cases",
     );
     let mut sim = shard.clone();
-    sim.source = serde_json::json!({ "kind": "simulator" });
+    sim.source = serde_json::json!({ "kind": "simulator" }).into();
     refused(&sim, "not a collected FEA campaign");
 }
 
@@ -735,7 +764,7 @@ fn collect_tells_a_case_being_solved_from_an_interrupted_one() {
         run_campaign(&campaign, &dying, &one_job(), &|_| {})
     }));
     assert!(killed.is_err());
-    let counts = |c: &Campaign| collect(&c.dir).unwrap().source["counts"].clone();
+    let counts = |c: &Campaign| collect(&c.dir).unwrap().source.to_value()["counts"].clone();
     assert_eq!(counts(&campaign)["interrupted"], 1, "{}", counts(&campaign));
     assert_eq!(counts(&campaign)["running"], 0);
     // A runner (this process) holds it now: it is being solved, not interrupted.
@@ -758,9 +787,10 @@ fn a_lost_case_file_costs_its_case_only() {
     std::fs::remove_file(dir.path().join("case-0002/case.json")).unwrap();
     std::fs::write(dir.path().join("case-0003/case.json"), "{\"id\": 3").unwrap();
     let d = collect(dir.path()).unwrap();
-    assert_eq!(d.source["counts"]["done"], 1, "{}", d.source);
-    assert_eq!(d.source["counts"]["corrupt"], 2, "{}", d.source);
-    let corrupt = d.source["corrupt"].to_string();
+    assert_eq!(d.source.to_value()["counts"]["done"], 1, "{}", d.source);
+    assert_eq!(d.source.to_value()["counts"]["corrupt"], 2, "{}", d.source);
+    let d_source = d.source.to_value();
+    let corrupt = d_source["corrupt"].to_string();
     assert!(
         corrupt.contains("case-0002/case.json") && corrupt.contains("rerun the campaign's command"),
         "{corrupt}"
@@ -774,7 +804,7 @@ fn a_lost_case_file_costs_its_case_only() {
     run_campaign(&resumed, &again, &one_job(), &|_| {}).unwrap();
     assert_eq!(again.ran(), ["case-0002", "case-0003"]);
     let d = collect(dir.path()).unwrap();
-    assert_eq!(d.source["counts"]["done"], 3, "{}", d.source);
+    assert_eq!(d.source.to_value()["counts"]["done"], 3, "{}", d.source);
     // Another command is still another campaign.
     std::fs::remove_file(dir.path().join("case-0002/case.json")).unwrap();
     let design = softkin_sim::thick_walls_design();
@@ -798,7 +828,8 @@ fn a_case_holding_another_cases_samples_is_corrupt() {
     let other = std::fs::read(dir.path().join("case-0001/samples.json")).unwrap();
     std::fs::write(dir.path().join("case-0002/samples.json"), other).unwrap();
     let d = collect(dir.path()).unwrap();
-    assert_eq!(d.source["counts"]["done"], 1, "{}", d.source);
-    let corrupt = d.source["corrupt"].to_string();
+    assert_eq!(d.source.to_value()["counts"]["done"], 1, "{}", d.source);
+    let d_source = d.source.to_value();
+    let corrupt = d_source["corrupt"].to_string();
     assert!(corrupt.contains("which is not of case-0002"), "{corrupt}");
 }

@@ -27,7 +27,7 @@ fn sweep() -> Dataset {
         })
         .collect();
     Dataset {
-        source: serde_json::json!({ "kind": "simulate" }),
+        source: serde_json::json!({ "kind": "simulate" }).into(),
         samples,
         failed: vec![],
     }

@@ -189,7 +189,7 @@ impl TrainingSet {
             ids: Vec::new(),
             inputs: Vec::new(),
             targets: Vec::new(),
-            source: dataset.source.clone(),
+            source: dataset.source.to_value(),
             rejected: Vec::new(),
             spec,
         };
@@ -415,10 +415,8 @@ pub fn input_spec(dataset: &Dataset) -> Result<InputSpec, LearnError> {
         InputKind::Pressure => (0..n).map(|i| format!("p{i}")).collect(),
         _ => dataset
             .source
-            .get("input_names")
-            .and_then(|v| v.as_array())
+            .input_names()
             .filter(|a| a.len() == n)
-            .and_then(|a| a.iter().map(|v| v.as_str().map(String::from)).collect())
             .unwrap_or_else(|| (0..n).map(|i| format!("u{i}")).collect()),
     };
     let g0 = first.gravity;

@@ -175,7 +175,7 @@ impl RobotTrainingSet {
                 inputs,
                 targets,
                 converged,
-                dataset.source.clone(),
+                dataset.source.to_value(),
                 rejected,
             ),
             mountings: all_mountings,

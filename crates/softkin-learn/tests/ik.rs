@@ -47,7 +47,7 @@ fn sweep(n: usize, seed: u64) -> Dataset {
         })
         .collect();
     Dataset {
-        source: serde_json::json!({ "kind": "simulate", "design": "default" }),
+        source: serde_json::json!({ "kind": "simulate", "design": "default" }).into(),
         samples,
         failed: vec![],
     }

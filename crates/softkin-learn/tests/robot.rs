@@ -55,7 +55,7 @@ fn robot_sample(id: String, p: &[f64]) -> Sample {
 
 fn dataset(n: usize, seed: u64) -> Dataset {
     Dataset {
-        source: serde_json::json!({ "kind": "test", "seed": seed }),
+        source: serde_json::json!({ "kind": "test", "seed": seed }).into(),
         samples: latin_hypercube(n, &[(0.0, 1.0); 3], seed)
             .iter()
             .enumerate()

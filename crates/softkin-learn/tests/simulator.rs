@@ -40,7 +40,7 @@ fn sweep(n: usize, seed: u64) -> Dataset {
         .map(|(i, p)| sample(format!("case-{seed}-{i:04}"), p, GRAVITY, &sim))
         .collect();
     Dataset {
-        source: serde_json::json!({ "kind": "simulate", "design": "default", "seed": seed }),
+        source: serde_json::json!({ "kind": "simulate", "design": "default", "seed": seed }).into(),
         samples,
         failed: vec![],
     }
@@ -175,7 +175,7 @@ fn varying_gravity_becomes_an_input() {
         })
         .collect();
     let ds = Dataset {
-        source: serde_json::Value::Null,
+        source: softkin::Source::Other(serde_json::Value::Null),
         samples,
         failed: vec![],
     };
@@ -318,7 +318,7 @@ fn datasets_with_inputs_instead_of_pressures() {
     for s in &mut ds.samples {
         s.inputs = std::mem::take(&mut s.pressure);
     }
-    ds.source = serde_json::json!({ "input_names": ["tendon_a", "tendon_b", "tendon_c"] });
+    ds.source = serde_json::json!({ "input_names": ["tendon_a", "tendon_b", "tendon_c"] }).into();
     let set = TrainingSet::from_dataset(&ds, Model::Hermite, &FitOptions::default()).unwrap();
     let spec = set.input_spec();
     assert_eq!(spec.kind, InputKind::Inputs);

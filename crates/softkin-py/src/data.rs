@@ -327,10 +327,12 @@ impl PyDataset {
         source: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyDataset> {
         let source = match source.filter(|s| !s.is_none()) {
-            None => serde_json::json!({}),
+            None => softkin::Source::default(),
             Some(s) => {
                 let text: String = py.import("json")?.call_method1("dumps", (s,))?.extract()?;
-                serde_json::from_str(&text).map_err(|e| error(format!("source: {e}")))?
+                let value =
+                    serde_json::from_str(&text).map_err(|e| error(format!("source: {e}")))?;
+                softkin::Source::from_value(value).map_err(|e| error(e.to_string()))?
             }
         };
         let samples: Vec<Sample> = samples.iter().map(|s| s.sample.clone()).collect();

@@ -201,39 +201,38 @@ impl RobotSimulator {
     /// solver, the robot's name, and per segment its design (TOML), name and `design_hash`, the
     /// mounting (`twist_deg`, `offset` `[m]`, connector `mass` `[kg]`) and its first chamber's
     /// number across the robot; `sweep` as given.
-    pub fn dataset_source(&self, sweep: serde_json::Value) -> serde_json::Value {
+    pub fn dataset_source(&self, sweep: serde_json::Value) -> softkin::Source {
         let robot = self.robot();
         let offsets = robot.chamber_offsets();
-        let segments: Vec<serde_json::Value> = robot
+        let segments = robot
             .segments
             .iter()
             .zip(offsets)
-            .map(|(seg, first)| {
-                serde_json::json!({
-                    "design_name": seg.design.name,
-                    "design_file": seg.design_file,
-                    "design_hash": seg.design.physics_hash(),
-                    "design": seg.design.to_toml_string(),
-                    "first_chamber": first,
-                    "mounting": {
-                        "twist_deg": seg.mounting.twist.to_degrees(),
-                        "offset": seg.mounting.offset,
-                        "mass": seg.connector_mass,
-                    },
-                })
+            .map(|(seg, first)| softkin::SimulatedSegment {
+                design_name: Some(seg.design.name.clone()),
+                design_file: seg.design_file.clone(),
+                design_hash: Some(seg.design.physics_hash()),
+                design: Some(seg.design.to_toml_string()),
+                first_chamber: Some(first as u64),
+                mounting: Some(serde_json::json!({
+                    "twist_deg": seg.mounting.twist.to_degrees(),
+                    "offset": seg.mounting.offset,
+                    "mass": seg.connector_mass,
+                })),
+                extra: serde_json::Map::new(),
             })
             .collect();
-        serde_json::json!({
-            "kind": "simulate",
-            "solver": format!(
+        softkin::Source::Simulated(softkin::SimulatedSource {
+            solver: Some(format!(
                 "softkin-sim {}: static Simo–Reissner rods chained by block iteration, each RK4 \
                  shooting to residual {:e}",
                 env!("CARGO_PKG_VERSION"),
                 self.tolerance()
-            ),
-            "robot": robot.name,
-            "segments": segments,
-            "sweep": sweep,
+            )),
+            robot: Some(robot.name.clone()),
+            segments: Some(segments),
+            sweep: Some(sweep),
+            ..softkin::SimulatedSource::default()
         })
     }
 }
@@ -304,20 +303,20 @@ impl Simulator {
     /// solver and its settings in words, the design (TOML), its name and `design_hash` (what
     /// `softkin calibrate` checks), and `sweep` as given (how the cases were drawn). Callers add
     /// their own keys (tip loads, what the file is for).
-    pub fn dataset_source(&self, sweep: serde_json::Value) -> serde_json::Value {
+    pub fn dataset_source(&self, sweep: serde_json::Value) -> softkin::Source {
         let (design, options) = (self.design(), self.options());
-        serde_json::json!({
-            "kind": "simulate",
-            "solver": format!(
+        softkin::Source::Simulated(softkin::SimulatedSource {
+            solver: Some(format!(
                 "softkin-sim {}: static Simo–Reissner rod, RK4 {} steps, LM shooting to residual {:e}",
                 env!("CARGO_PKG_VERSION"),
                 options.steps,
                 options.tolerance
-            ),
-            "design": design.to_toml_string(),
-            "design_name": design.name,
-            "design_hash": design.physics_hash(),
-            "sweep": sweep,
+            )),
+            design: Some(design.to_toml_string()),
+            design_name: Some(design.name.clone()),
+            design_hash: Some(design.physics_hash()),
+            sweep: Some(sweep),
+            ..softkin::SimulatedSource::default()
         })
     }
 }

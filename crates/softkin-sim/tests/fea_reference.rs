@@ -15,7 +15,7 @@ fn references() -> (Dataset, Vec<Reference>, Vec<Reference>) {
     let loaded = Dataset::from_json_str(DEFAULT_FEA_DATASET_JSON).unwrap();
     assert!(loaded.rejected.is_empty(), "{:?}", loaded.rejected);
     let ds = loaded.dataset;
-    let holdout: BTreeSet<String> = ds.source["holdout"]
+    let holdout: BTreeSet<String> = ds.source.to_value()["holdout"]
         .as_array()
         .expect("the reference records its held-out solves")
         .iter()
@@ -37,9 +37,9 @@ fn references() -> (Dataset, Vec<Reference>, Vec<Reference>) {
 fn the_reference_is_fea_of_the_built_in_design_and_its_calibration_was_fitted_to_it() {
     let design = default_design();
     let (ds, fit, held) = references();
-    assert_eq!(ds.source["kind"], "fea");
+    assert_eq!(ds.source.to_value()["kind"], "fea");
     assert_eq!(
-        ds.source["design_hash"].as_str(),
+        ds.source.to_value()["design_hash"].as_str(),
         Some(design.physics_hash().as_str()),
         "the committed FEA is of another design than the built-in one"
     );

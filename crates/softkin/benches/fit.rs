@@ -52,7 +52,7 @@ fn bench(c: &mut Criterion) {
     // What `softkin fit` does with a dataset: `fit_dataset` on all cores (rayon).
     let loaded = LoadedDataset {
         dataset: Dataset {
-            source: serde_json::json!({}),
+            source: serde_json::json!({}).into(),
             samples: batch,
             failed: Vec::new(),
         },

@@ -16,7 +16,9 @@ fn main() {
         ("one.npz", vec![shapes::one()]),
     ] {
         let d = Dataset {
-            source: serde_json::json!({"kind": "bench", "shapes": "crates/softkin/benches/shapes.rs"}),
+            source:
+                serde_json::json!({"kind": "bench", "shapes": "crates/softkin/benches/shapes.rs"})
+                    .into(),
             samples,
             failed: Vec::new(),
         };

@@ -10,6 +10,12 @@ use serde_json::{json, Map, Value};
 use std::collections::HashSet;
 
 mod csv_pair;
+mod source;
+pub use source::{
+    Fea as FeaSource, FeaCase, FeaCorrupt, FeaCounts, FeaLimit, FeaMesh,
+    Measured as MeasuredSource, Simulated as SimulatedSource, SimulatedSegment, Source,
+    SourceError,
+};
 mod npz;
 pub use npz::{backbone_from_array, paths_from_array};
 mod typed;
@@ -143,8 +149,8 @@ impl std::fmt::Display for RejectedSample {
 /// A set of samples with its provenance.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Dataset {
-    /// Free-form provenance (`kind`: simulate | fea | measured, design, solver, seed, …).
-    pub source: Value,
+    /// Where the samples came from (`kind`: simulate | fea | measured, design, solver, …).
+    pub source: Source,
     /// The samples.
     pub samples: Vec<Sample>,
     /// Cases that could not be solved.
@@ -883,7 +889,7 @@ impl Dataset {
         }
         Ok(LoadedDataset {
             dataset: Dataset {
-                source: obj.get("source").cloned().unwrap_or_else(|| json!({})),
+                source: read_source(obj.get("source").cloned())?,
                 samples: dedup(good, &mut rejected),
                 failed: failed_cases(obj.get("failed"))?,
             },
@@ -900,7 +906,7 @@ impl Dataset {
         let mut head = Map::new();
         head.insert("format".into(), json!(DATASET_FORMAT));
         head.insert("version".into(), json!(DATASET_VERSION));
-        head.insert("source".into(), self.source.clone());
+        head.insert("source".into(), self.source.to_value());
         out.push_str("{\n");
         for (key, value) in &head {
             out.push_str(&format!("  {}: {},\n", json!(key), value));
@@ -1131,4 +1137,10 @@ fn json_error(text: &str, e: &serde_json::Error) -> DatasetError {
         column,
         message,
     }
+}
+
+/// The `source` record of a dataset file (`{}` when it has none), typed by its kind.
+pub(crate) fn read_source(value: Option<Value>) -> Result<Source, DatasetError> {
+    Source::from_value(value.unwrap_or_else(|| json!({})))
+        .map_err(|e| DatasetError::Format(e.to_string()))
 }

@@ -62,8 +62,9 @@ pub use backbone::{Backbone, BackboneError, ReferenceFrame, TangentSource};
 pub use curve::{Curve, Nearest, DEFAULT_ACCURACY};
 pub use dataset::{
     backbone_from_array, implausible_pressure, paths_from_array, Dataset, DatasetError, FailedCase,
-    LoadedDataset, RejectedSample, Sample, Segment, ATMOSPHERE, DATASET_FORMAT, MAX_COORDINATE,
-    MAX_PRESSURE, MAX_SEGMENTS,
+    FeaCase, FeaCorrupt, FeaCounts, FeaLimit, FeaMesh, FeaSource, LoadedDataset, MeasuredSource,
+    RejectedSample, Sample, Segment, SimulatedSegment, SimulatedSource, Source, SourceError,
+    ATMOSPHERE, DATASET_FORMAT, MAX_COORDINATE, MAX_PRESSURE, MAX_SEGMENTS,
 };
 pub use epcc::ExtendedArc;
 pub use evaluate::{angle_between, distance_to_polyline, evaluate, Evaluation, Summary, TipErrors};

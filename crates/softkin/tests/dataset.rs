@@ -25,7 +25,8 @@ fn json_round_trip_keeps_every_field() {
     b.tip_frame = Some(arc().tip_frame());
     b.inputs = vec![1.5, -0.25];
     let d = Dataset {
-        source: serde_json::json!({ "kind": "measured", "input_names": ["tendon", "motor"] }),
+        source: serde_json::json!({ "kind": "measured", "input_names": ["tendon", "motor"] })
+            .into(),
         samples: vec![s, b],
         failed: vec![FailedCase {
             id: "c3".into(),
@@ -315,7 +316,7 @@ fn npz_round_trip_keeps_every_field() {
     let mut samples = samples;
     samples[1].paths[2][5] = None;
     let d = Dataset {
-        source: serde_json::json!({ "kind": "simulate", "design": "ünïcode ✓" }),
+        source: serde_json::json!({ "kind": "simulate", "design": "ünïcode ✓" }).into(),
         samples,
         failed: vec![FailedCase {
             id: "c9".into(),
@@ -360,14 +361,14 @@ fn npz_written_by_numpy_is_read() {
     assert_eq!(s[0].paths[0][3].unwrap(), Point3::new(0.0175, 0.0, 0.1));
     assert_eq!(s[1].pressure, vec![0.0, 23000.0, 0.0]);
     assert_eq!(s[0].gravity, Vector3::new(0.0, -9.81, 0.0));
-    assert_eq!(d.dataset.source["rig"], "mocap");
+    assert_eq!(d.dataset.source.to_value()["rig"], "mocap");
     // np.savez_compressed: backbones and inputs; the second sample's backbone has a NaN point
     // (a mean over a missing marker), which a backbone cannot have.
     let d = Dataset::from_npz_bytes(&data("numpy-savez-compressed.npz")).unwrap();
     assert_eq!(d.dataset.samples.len(), 1);
     assert_eq!(d.dataset.samples[0].inputs, vec![0.5, 1.0]);
     assert_eq!(
-        d.dataset.source["input_names"],
+        d.dataset.source.to_value()["input_names"],
         serde_json::json!(["tendon_a", "tendon_b"])
     );
     assert_eq!(d.rejected[0].id.as_deref(), Some("m-2"));
@@ -416,7 +417,7 @@ fn csv_round_trip() {
     b.backbone = Some((0..5).map(|i| arc().eval(i as f64 / 4.0)).collect());
     b.pressure = vec![0.0, 1.0, 2.0];
     let d = Dataset {
-        source: serde_json::json!({}),
+        source: serde_json::json!({}).into(),
         samples: vec![s, b],
         failed: vec![],
     };
@@ -443,7 +444,7 @@ fn csv_read_as_a_stream_equals_the_text_reader_and_names_a_bad_byte() {
     b.backbone = Some((0..5).map(|i| arc().eval(i as f64 / 4.0)).collect());
     b.pressure = vec![0.0, 1.0, 2.0];
     let d = Dataset {
-        source: serde_json::json!({}),
+        source: serde_json::json!({}).into(),
         samples: vec![s, b],
         failed: vec![],
     };
@@ -499,7 +500,7 @@ fn fit_dataset_keeps_the_bookkeeping_of_rejections() {
     let mut no_tip = good("c2");
     no_tip.paths[1][7] = None;
     let mut d = Dataset {
-        source: serde_json::json!({}),
+        source: serde_json::json!({}).into(),
         samples: vec![good("c0"), good("c1"), no_tip, good("c3")],
         failed: vec![],
     };

@@ -6,9 +6,8 @@
 use std::collections::{BTreeMap, HashMap};
 use std::io::Read;
 
-use serde_json::json;
-
 use super::{check_geometry, Dataset, DatasetError, LoadedDataset, RejectedSample, Sample};
+use super::{MeasuredSource, Source};
 use super::{MAX_COORDINATE, MAX_INDEX};
 use crate::{Point3, Vector3};
 
@@ -39,7 +38,10 @@ pub(super) fn read(
     rejected.sort_by_key(|r| r.index);
     Ok(LoadedDataset {
         dataset: Dataset {
-            source: json!({ "kind": "measured", "format": "csv" }),
+            source: Source::Measured(MeasuredSource {
+                format: Some("csv".into()),
+                ..MeasuredSource::default()
+            }),
             samples: good,
             failed: Vec::new(),
         },

@@ -901,7 +901,7 @@ impl Dataset {
             return Err(DatasetError::Empty);
         }
         Columns::new(&arrays, n_samples)?;
-        let source = source(&arrays)?;
+        let source = super::read_source(Some(source(&arrays)?))?;
         let failed = failed(&arrays)?;
         // Samples are made in blocks from the last row back, and after each block the rows it
         // read are cut off the per-sample arrays: the numbers are never held twice whole (as
@@ -1113,11 +1113,10 @@ impl Dataset {
         if ci > 0 {
             let data = s.iter().flat_map(|x| x.inputs.iter().copied());
             files.push(("inputs", npy_f64(&[big, ci], data)));
-            if let Some(Value::Array(names)) = self.source.get("input_names") {
-                let names: Vec<&str> = names.iter().filter_map(Value::as_str).collect();
+            if let Some(names) = self.source.input_names() {
                 files.push((
                     "input_names",
-                    npy_str(&[names.len()], names.iter().copied()),
+                    npy_str(&[names.len()], names.iter().map(String::as_str)),
                 ));
             }
         }
@@ -1125,7 +1124,7 @@ impl Dataset {
             .iter()
             .flat_map(|x| [x.gravity.x, x.gravity.y, x.gravity.z]);
         files.push(("gravity", npy_f64(&[big, 3], data)));
-        let source = self.source.to_string();
+        let source = self.source.to_value().to_string();
         files.push(("source", npy_str(&[], std::iter::once(source.as_str()))));
         if !self.failed.is_empty() {
             let failed = serde_json::to_string(&self.failed)

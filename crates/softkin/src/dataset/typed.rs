@@ -14,7 +14,7 @@ use super::{
 use crate::frames::frame_from_column_major;
 use crate::{Point3, Vector3};
 use serde::Deserialize;
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value};
 use std::borrow::Cow;
 
 /// A point `[x, y, z]`, read as three numbers.
@@ -147,7 +147,10 @@ pub(super) fn read<'t>(text: &'t str) -> Option<Result<LoadedDataset, DatasetErr
     };
     Some(Ok(LoadedDataset {
         dataset: Dataset {
-            source: header.remove("source").unwrap_or_else(|| json!({})),
+            source: match super::read_source(header.remove("source")) {
+                Ok(s) => s,
+                Err(e) => return Some(Err(e)),
+            },
             samples: dedup(good, &mut rejected),
             failed,
         },
