@@ -4,45 +4,11 @@ use anyhow::{Context, Result};
 use softkin::{Dataset, LoadedDataset};
 use std::path::{Path, PathBuf};
 
-/// Peak memory of reading a dataset per byte of its file(s), rounded up from what was measured
-/// (a 6 000-case sweep of 3 paths + backbone × 50 points, read and written as NPZ, peak RSS):
-/// JSON 1.69×, the CSV pair 2.06×, NPZ 4.5× (the NPZ form is the compact one).
-const READ_PEAK_PER_BYTE: [(&str, f64); 3] = [("JSON", 2.0), ("CSV", 2.5), ("NPZ", 5.0)];
-
-/// Refuse a dataset whose files (`bytes` in all) would not fit in the memory available now,
-/// before reading it (unchecked where the available memory cannot be read).
-fn check_fits_in_memory(path: &Path, bytes: u64, form: &str) -> Result<()> {
-    let per_byte = READ_PEAK_PER_BYTE
-        .iter()
-        .find(|(f, _)| *f == form)
-        .map_or(5.0, |(_, k)| *k);
-    let need = bytes as f64 * per_byte;
-    if let Some(available) = softkin::files::memory_available() {
-        if need > available {
-            anyhow::bail!(
-                "{}: the dataset is {:.1} GB as {form}; reading it needs about {:.1} GB of memory \
-                 and {:.1} GB are available — split it into several files (e.g. by seed or id \
-                 range) and process them one by one",
-                path.display(),
-                bytes as f64 / 1e9,
-                need / 1e9,
-                available / 1e9
-            );
-        }
-    }
-    Ok(())
-}
-
-/// The size of a file, 0 where it cannot be read (the read itself then says why).
-fn file_size(path: &Path) -> u64 {
-    std::fs::metadata(path).map_or(0, |m| m.len())
-}
-
-/// Read a dataset: softkin-dataset JSON, the NumPy form (`.npz`), or the CSV pair (a
-/// samples.csv path with points.csv beside it, or a folder holding both). A dataset too large
-/// for the memory available is refused before it is read.
+/// Read a dataset ([`softkin::io::read_dataset`]: softkin-dataset JSON, the NumPy form
+/// (`.npz`), or the CSV pair, a samples.csv path with points.csv beside it or a folder holding
+/// both), refusing a file with no usable sample.
 pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
-    let loaded = read_dataset_as_is(path)?;
+    let loaded = softkin::io::read_dataset(path)?;
     // A file with no usable sample is refused whole: there is nothing to do with it.
     if loaded.dataset.samples.is_empty() && !loaded.rejected.is_empty() {
         for r in &loaded.rejected {
@@ -55,71 +21,6 @@ pub fn read_dataset(path: &Path) -> Result<LoadedDataset> {
         );
     }
     Ok(loaded)
-}
-
-/// [`read_dataset`] without its refusal of a file whose every sample is rejected.
-fn read_dataset_as_is(path: &Path) -> Result<LoadedDataset> {
-    let csv_dir = if path.is_dir() {
-        Some(path.to_path_buf())
-    } else if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
-    {
-        Some(
-            path.parent()
-                .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
-        )
-    } else {
-        None
-    };
-    if let Some(dir) = csv_dir {
-        let samples_path = if path.is_dir() {
-            dir.join("samples.csv")
-        } else {
-            path.to_path_buf()
-        };
-        let points_path = dir.join("points.csv");
-        check_fits_in_memory(
-            &dir,
-            file_size(&samples_path) + file_size(&points_path),
-            "CSV",
-        )?;
-        // Parsed as they are read: the files' text is never held whole beside the samples.
-        let open = |p: &Path| std::fs::File::open(p).map(softkin::files::Utf8Reader::new);
-        let samples = open(&samples_path)
-            .with_context(|| format!("cannot read {}", samples_path.display()))?;
-        let points = open(&points_path).with_context(|| {
-            format!(
-                "cannot read {} (the CSV form is samples.csv plus points.csv in the same folder)",
-                points_path.display()
-            )
-        })?;
-        return Dataset::from_csv_readers(samples, points)
-            .with_context(|| format!("{} is not a valid dataset", dir.display()));
-    }
-    if has_extension(path, "npz") {
-        check_fits_in_memory(path, file_size(path), "NPZ")?;
-        // Read from the file: the arrays are decoded as they are decompressed, and the file's
-        // bytes are never held whole beside them.
-        let file = std::fs::File::open(path).map_err(|e| {
-            if path.exists() {
-                anyhow::anyhow!("cannot read {}: {e}", path.display())
-            } else {
-                anyhow::anyhow!("cannot read dataset {}: no such file", path.display())
-            }
-        })?;
-        return Dataset::from_npz_reader(std::io::BufReader::new(file))
-            .with_context(|| format!("{}", path.display()));
-    }
-    check_fits_in_memory(path, file_size(path), "JSON")?;
-    let text = read_utf8(path).map_err(|e| {
-        if path.exists() {
-            e
-        } else {
-            anyhow::anyhow!("cannot read dataset {}: no such file", path.display())
-        }
-    })?;
-    Dataset::from_json_str(&text).with_context(|| format!("{}", path.display()))
 }
 
 /// Read a text file, naming the byte where it stops being UTF-8.
@@ -138,15 +39,7 @@ pub fn read_text(path: &Path, what: &str) -> Result<String> {
 
 /// A file's bytes as text, naming the byte where they stop being UTF-8.
 pub fn utf8(path: &Path, bytes: Vec<u8>) -> Result<String> {
-    String::from_utf8(bytes).map_err(|e| {
-        let at = e.utf8_error().valid_up_to();
-        let b = e.as_bytes()[at];
-        anyhow::anyhow!(
-            "{}: byte {at} (0x{b:02x}) is not UTF-8; softkin reads UTF-8 text (re-save the file \
-             as UTF-8)",
-            path.display()
-        )
-    })
+    Ok(softkin::io::utf8(path, bytes)?)
 }
 
 fn has_extension(path: &Path, ext: &str) -> bool {
@@ -154,32 +47,10 @@ fn has_extension(path: &Path, ext: &str) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case(ext))
 }
 
-/// Write a dataset in the form its path names: `.npz` the NumPy form, `.csv` (or an existing
-/// folder) the CSV pair `samples.csv` + `points.csv` in that folder, anything else JSON.
+/// Write a dataset in the form its path names ([`softkin::io::write_dataset`]): `.npz` the
+/// NumPy form, `.csv` (or an existing folder) the CSV pair, anything else JSON.
 pub fn write_dataset(path: &Path, dataset: &Dataset) -> Result<()> {
-    let refuse = |e: String| anyhow::anyhow!("cannot write {}: {e}", path.display());
-    if has_extension(path, "npz") {
-        let bytes = dataset.to_npz_bytes().map_err(refuse)?;
-        return softkin::files::write_atomic(path, &bytes)
-            .with_context(|| format!("cannot write {}", path.display()));
-    }
-    if has_extension(path, "csv") || path.is_dir() {
-        let (samples, points) = dataset.to_csv_strings().map_err(refuse)?;
-        let (samples_path, dir) = if path.is_dir() {
-            (path.join("samples.csv"), path.to_path_buf())
-        } else {
-            let dir = path
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
-            (path.to_path_buf(), dir)
-        };
-        let _lock = lock_output(&dir.join("points.csv"))?;
-        write_atomic(&dir.join("points.csv"), &points)?;
-        return write_atomic(&samples_path, &samples);
-    }
-    dataset.check_kinds().map_err(refuse)?;
-    write_atomic(path, &dataset.to_json_string())
+    Ok(softkin::io::write_dataset(path, dataset)?)
 }
 
 /// Refuses a dataset of robot samples for a command that takes one actuator's (`what` says

@@ -1,6 +1,6 @@
 //! Datasets (`softkin-dataset` JSON, the NPZ form, the CSV pair) and their samples.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use numpy::PyUntypedArrayMethods;
 use pyo3::prelude::*;
@@ -13,103 +13,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyDataset>()?;
     m.add_class::<PySample>()?;
     Ok(())
-}
-
-fn has_extension(path: &Path, ext: &str) -> bool {
-    path.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case(ext))
-}
-
-fn read(path: &Path) -> Result<Vec<u8>, String> {
-    std::fs::read(path).map_err(|e| {
-        if path.exists() {
-            format!("cannot read {}: {e}", path.display())
-        } else {
-            format!("cannot read dataset {}: no such file", path.display())
-        }
-    })
-}
-
-fn utf8(path: &Path, bytes: Vec<u8>) -> Result<String, String> {
-    String::from_utf8(bytes).map_err(|e| {
-        let at = e.utf8_error().valid_up_to();
-        format!(
-            "{}: byte {at} (0x{:02x}) is not UTF-8; softkin reads UTF-8 text",
-            path.display(),
-            e.as_bytes()[at]
-        )
-    })
-}
-
-/// Read a dataset in the form its path names, as `softkin fit --input` does: a folder or a
-/// `.csv` path is the CSV pair (samples.csv + points.csv), `.npz` the NumPy form, anything else
-/// JSON.
-fn load(path: &Path) -> Result<LoadedDataset, String> {
-    if path.is_dir() || has_extension(path, "csv") {
-        let (dir, samples_path) = if path.is_dir() {
-            (path.to_path_buf(), path.join("samples.csv"))
-        } else {
-            let dir = path
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
-            (dir, path.to_path_buf())
-        };
-        let points_path = dir.join("points.csv");
-        // Parsed as they are read, as the CLI does: the text is never held whole.
-        let open = |p: &Path| {
-            std::fs::File::open(p)
-                .map(softkin::files::Utf8Reader::new)
-                .map_err(|e| format!("cannot read {}: {e}", p.display()))
-        };
-        let samples = open(&samples_path)?;
-        let points = open(&points_path).map_err(|e| {
-            format!("{e} (the CSV form is samples.csv plus points.csv in the same folder)")
-        })?;
-        return Dataset::from_csv_readers(samples, points)
-            .map_err(|e| format!("{} is not a valid dataset: {e}", dir.display()));
-    }
-    if has_extension(path, "npz") {
-        let file = std::fs::File::open(path).map_err(|e| {
-            if path.exists() {
-                format!("cannot read {}: {e}", path.display())
-            } else {
-                format!("cannot read dataset {}: no such file", path.display())
-            }
-        })?;
-        return Dataset::from_npz_reader(std::io::BufReader::new(file))
-            .map_err(|e| format!("{}: {e}", path.display()));
-    }
-    let bytes = read(path)?;
-    Dataset::from_json_str(&utf8(path, bytes)?).map_err(|e| format!("{}: {e}", path.display()))
-}
-
-/// Write a dataset in the form its path names (see `load`), each file atomically.
-fn save(path: &Path, dataset: &Dataset) -> Result<(), String> {
-    let refuse = |e: String| format!("cannot write {}: {e}", path.display());
-    let write = |p: &Path, bytes: &[u8]| {
-        softkin::files::write_atomic(p, bytes)
-            .map_err(|e| format!("cannot write {}: {e}", p.display()))
-    };
-    if has_extension(path, "npz") {
-        return write(path, &dataset.to_npz_bytes().map_err(refuse)?);
-    }
-    if has_extension(path, "csv") || path.is_dir() {
-        let (samples, points) = dataset.to_csv_strings().map_err(refuse)?;
-        let (samples_path, dir) = if path.is_dir() {
-            (path.join("samples.csv"), path.to_path_buf())
-        } else {
-            let dir = path
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
-            (path.to_path_buf(), dir)
-        };
-        write(&dir.join("points.csv"), points.as_bytes())?;
-        return write(&samples_path, samples.as_bytes());
-    }
-    dataset.check_kinds().map_err(refuse)?;
-    write(path, dataset.to_json_string().as_bytes())
 }
 
 /// Paths `(k, n, 3)` as an array, NaN for a missing marker (paths of unequal length are padded
@@ -360,15 +263,17 @@ impl PyDataset {
     /// are listed in `rejected`, not raised.
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyDataset> {
-        let loaded = py.detach(|| load(&path)).map_err(error)?;
+        let loaded = py
+            .detach(|| softkin::io::read_dataset(&path))
+            .map_err(|e| error(e.to_string()))?;
         Ok(PyDataset { loaded })
     }
 
-    /// Write the dataset in the form `path` names (as `load` reads it); the file is replaced
-    /// atomically (a failed write leaves the old one).
+    /// Write the dataset in the form `path` names (as `load` reads it); each file is replaced
+    /// atomically (a failed write leaves the old one), the CSV pair under its write lock.
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        py.detach(|| save(&path, &self.loaded.dataset))
-            .map_err(error)
+        py.detach(|| softkin::io::write_dataset(&path, &self.loaded.dataset))
+            .map_err(|e| error(e.to_string()))
     }
 
     fn __len__(&self) -> usize {

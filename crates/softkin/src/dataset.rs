@@ -9,6 +9,9 @@ use crate::{Frame, Point3, Vector3};
 use serde_json::{json, Map, Value};
 use std::collections::HashSet;
 
+mod arrays;
+pub use arrays::{backbone_from_array, paths_from_array};
+#[cfg(feature = "io")]
 mod csv_pair;
 mod source;
 pub use source::{
@@ -16,8 +19,8 @@ pub use source::{
     Measured as MeasuredSource, Simulated as SimulatedSource, SimulatedSegment, Source,
     SourceError,
 };
+#[cfg(feature = "io")]
 mod npz;
-pub use npz::{backbone_from_array, paths_from_array};
 mod typed;
 
 /// The `format` tag of dataset files.
@@ -425,6 +428,7 @@ type GeometryRef<'a> = (&'a [Vec<Option<Point3>>], Option<&'a [Point3]>);
 pub const MAX_COORDINATE: f64 = 10.0;
 
 /// The largest point or path index accepted in `points.csv`.
+#[cfg(feature = "io")]
 const MAX_INDEX: usize = 1_000_000;
 
 fn coordinate(v: &Value, field: &str) -> Result<f64, String> {
@@ -1086,6 +1090,7 @@ impl Dataset {
     /// backbone, `point` the 0-based index base → tip, and an empty x, y, z is a missing marker; a
     /// row that is absent is a missing marker too. Every sample of `samples.csv` must have
     /// points. Errors in a row reject that row's sample, naming the file and line.
+    #[cfg(feature = "io")]
     pub fn from_csv_str(
         samples_csv: &str,
         points_csv: &str,
@@ -1097,6 +1102,7 @@ impl Dataset {
     /// (a path's points take about half the bytes of their rows). The readers should be buffered
     /// and check UTF-8 as they go — [`crate::files::Utf8Reader`] does both and names the first
     /// byte that is not UTF-8; bytes that are not UTF-8 are refused either way.
+    #[cfg(feature = "io")]
     pub fn from_csv_readers(
         samples_csv: impl std::io::Read,
         points_csv: impl std::io::Read,

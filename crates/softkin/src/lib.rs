@@ -18,9 +18,11 @@
 //! origin with its undeformed axis along +z and the base frame equal to the identity
 //! (n₀ = +x, b₀ = +y, t₀ = +z); frames are `R = [n b t]`.
 //!
-//! The library prints nothing and reads no files: datasets are parsed from text
-//! ([`Dataset::from_json_str`], [`Dataset::from_csv_str`]) and fits are plain values. Its one
-//! file operation is [`files::write_atomic`], the write helper every softkin tool shares.
+//! The library prints nothing. Its kinematics read no files: datasets are parsed from text
+//! ([`Dataset::from_json_str`], and with the `io` feature `Dataset::from_csv_str`) and fits
+//! are plain values. Files are touched in two places only: [`files`], the write helper every
+//! softkin tool shares, and (with the default feature `io`, which brings the CSV and NPZ
+//! forms) `io`, the one reader and writer of datasets by path.
 //!
 //! ```
 //! use softkin::{fit_sample, FitOptions, Model, Point3, Sample};
@@ -51,6 +53,8 @@ pub mod files;
 mod fit;
 mod frames;
 pub mod hermite;
+#[cfg(feature = "io")]
+pub mod io;
 mod pcc;
 #[cfg(test)]
 mod proptest_config;
