@@ -332,35 +332,32 @@ fn check_file_cases(
     design: &Design,
     allow_beyond: bool,
 ) -> Result<()> {
-    let bound = design.pressure_bound();
+    use softkin_sim::plausible::{pressure, PressureIssue};
     for (i, c) in cases.iter().enumerate() {
-        if let Some(p) = c.pressure.iter().find(|&&p| p < -softkin_sim::ATMOSPHERE) {
-            bail!(
-                "{}: case {} (data row {}): {p} Pa is below vacuum (-101325 Pa gauge)",
-                file.display(),
-                softkin_fea::case_id(i),
-                i + 1
-            );
-        }
-        crate::simulate::check_gravity(
-            c.gravity,
-            &format!(
+        let case = || {
+            format!(
                 "{}: case {} (data row {})",
                 file.display(),
                 softkin_fea::case_id(i),
                 i + 1
-            ),
-            allow_beyond,
-        )?;
-        if let Some(p) = c.pressure.iter().find(|&&p| p > bound) {
-            if !allow_beyond {
+            )
+        };
+        // Vacuum first (whatever is allowed), then gravity, then the design's bound.
+        if let Some(p) = pressure(&c.pressure, design, true) {
+            bail!(
+                "{}: {} Pa is below vacuum (-101325 Pa gauge)",
+                case(),
+                p.value
+            );
+        }
+        crate::simulate::check_gravity(c.gravity, &case(), allow_beyond)?;
+        if let Some(p) = pressure(&c.pressure, design, allow_beyond) {
+            if let PressureIssue::BeyondBound(bound) = p.issue {
                 bail!(
-                    "{}: case {} (data row {}): {:.1} mbar is beyond what the design can \
-                     take ({:.1} mbar); --allow-beyond-range solves it anyway",
-                    file.display(),
-                    softkin_fea::case_id(i),
-                    i + 1,
-                    p / 100.0,
+                    "{}: {:.1} mbar is beyond what the design can take ({:.1} mbar); \
+                     --allow-beyond-range solves it anyway",
+                    case(),
+                    p.value / 100.0,
                     bound / 100.0
                 );
             }

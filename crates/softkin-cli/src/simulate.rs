@@ -181,38 +181,41 @@ pub fn robot_pressures(
 }
 
 /// Every pressure of `p` (chambers `first`, `first + 1`, … of `design`) at or above vacuum and,
-/// unless allowed, within the design's plausible bound.
+/// unless allowed, within the design's plausible bound ([`softkin_sim::plausible::pressure`]).
 fn check_pressures(
     p: &[f64],
     design: &Design,
     first: usize,
     allow_beyond_range: bool,
 ) -> Result<()> {
-    for (j, &v) in p.iter().enumerate() {
-        let i = first + j;
-        if v < -softkin_sim::ATMOSPHERE {
-            bail!(
-                "--pressure: {v} Pa in chamber {i} is below vacuum; gauge pressures cannot fall \
-                 below -1 atm (-101325 Pa)"
-            );
-        }
-        let bound = design.pressure_bound();
-        if v > bound && !allow_beyond_range {
-            bail!(
-                "--pressure: {:.1} mbar in chamber {i} is beyond what the design {:?} can take \
-                 ({:.1} mbar: {}); --allow-beyond-range solves it anyway",
-                v / 100.0,
-                design.name,
-                bound / 100.0,
-                if design.range.is_some() {
-                    "twice its working range [range] max_pressure, or its limit point"
-                } else {
-                    "ten times the body's Young's modulus, with no [range] recorded"
-                }
-            );
-        }
+    use softkin_sim::plausible::{ImplausiblePressure, PressureIssue};
+    let Some(ImplausiblePressure {
+        chamber,
+        value: v,
+        issue,
+    }) = softkin_sim::plausible::pressure(p, design, allow_beyond_range)
+    else {
+        return Ok(());
+    };
+    let i = first + chamber;
+    match issue {
+        PressureIssue::BelowVacuum => bail!(
+            "--pressure: {v} Pa in chamber {i} is below vacuum; gauge pressures cannot fall \
+             below -1 atm (-101325 Pa)"
+        ),
+        PressureIssue::BeyondBound(bound) => bail!(
+            "--pressure: {:.1} mbar in chamber {i} is beyond what the design {:?} can take \
+             ({:.1} mbar: {}); --allow-beyond-range solves it anyway",
+            v / 100.0,
+            design.name,
+            bound / 100.0,
+            if design.range.is_some() {
+                "twice its working range [range] max_pressure, or its limit point"
+            } else {
+                "ten times the body's Young's modulus, with no [range] recorded"
+            }
+        ),
     }
-    Ok(())
 }
 
 /// A three-number flag (`X,Y,Z`); zero when absent.
@@ -252,11 +255,12 @@ fn check_tip_load(force: [f64; 3], moment: [f64; 3], allow_beyond_range: bool) -
 pub use softkin_sim::GRAVITY_BOUND;
 
 /// Gravity `g` (from `what`: a flag, or a row of a cases file) within [`GRAVITY_BOUND`] unless
-/// allowed.
+/// allowed ([`softkin_sim::plausible::gravity`]).
 pub fn check_gravity(g: [f64; 3], what: &str, allow_beyond_range: bool) -> Result<()> {
-    // Scaled, so that 1e300 is said as such and not as infinity.
-    let norm = softkin_sim::plausible::norm(g);
-    if norm > GRAVITY_BOUND && !allow_beyond_range {
+    if allow_beyond_range {
+        return Ok(());
+    }
+    if let Some(norm) = softkin_sim::plausible::gravity(g) {
         bail!(
             "{what}: |g| = {norm:e} m/s² is beyond 100 g ({GRAVITY_BOUND} m/s²); gravity is \
              given in m/s² (Earth: 0,-9.81,0); --allow-beyond-range solves it anyway"

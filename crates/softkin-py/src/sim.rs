@@ -2,7 +2,7 @@
 
 use numpy::PyUntypedArrayMethods;
 use pyo3::prelude::*;
-use softkin_sim::{Design, LoadCase, Simulator, SolveOptions, GRAVITY_BOUND};
+use softkin_sim::{Design, LoadCase, Simulator, SolveOptions};
 
 use crate::{c_order, error, float_array, shape_text, to_array, vec3};
 
@@ -242,19 +242,19 @@ fn simulate(
             design.chambers.len()
         )));
     }
-    if !allow_beyond_range {
-        let bound = design.pressure_bound();
-        if let Some((i, v)) = pressure.iter().enumerate().find(|(_, v)| **v > bound) {
+    // A pressure below vacuum is left to the solver, which names it.
+    if let Some(p) = softkin_sim::plausible::pressure(&pressure, &design, allow_beyond_range) {
+        if let softkin_sim::plausible::PressureIssue::BeyondBound(bound) = p.issue {
             return Err(error(format!(
-                "pressure[{i}] = {v} Pa is beyond what the design {:?} can take ({bound} Pa); \
+                "pressure[{}] = {} Pa is beyond what the design {:?} can take ({bound} Pa); \
                  allow_beyond_range=True solves it anyway",
-                design.name
+                p.chamber, p.value, design.name
             )));
         }
     }
     let gravity = vec3(gravity, "gravity")?;
-    let norm = gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if norm > GRAVITY_BOUND && !allow_beyond_range {
+    let norm = softkin_sim::plausible::gravity(gravity);
+    if let Some(norm) = norm.filter(|_| !allow_beyond_range) {
         return Err(error(format!(
             "|gravity| = {norm:e} m/s² is beyond 100 g; gravity is in m/s² (Earth: [0, -9.81, 0]); \
              allow_beyond_range=True solves it anyway"

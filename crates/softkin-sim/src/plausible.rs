@@ -8,8 +8,9 @@
 //!   [`crate::design::PLAUSIBLE_FACTOR`]);
 //! - a dataset's coordinates and pressures: the `softkin` dataset readers (coordinates within
 //!   `softkin::MAX_COORDINATE`, pressures by `softkin::implausible_pressure`);
-//! - the loads of a solve (gravity, tip force, tip moment): [`load`], here; chamber pressures
-//!   against the design's own bound, [`crate::Design::pressure_bound`].
+//! - the loads of a solve: chamber pressures, [`pressure`] (vacuum, and the design's own bound
+//!   [`crate::Design::pressure_bound`]); gravity, [`gravity`]; gravity, tip force and tip
+//!   moment together, [`load`]. Here.
 
 /// The largest tip force `[N]` solved without `allow_beyond_range`: far beyond what a soft
 /// actuator carries (the built-in design weighs about 0.15 N and bends under 0.05 N).
@@ -25,6 +26,78 @@ pub fn norm(v: [f64; 3]) -> f64 {
     } else {
         0.0
     }
+}
+
+/// A chamber pressure a design cannot take, as [`pressure`] finds it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImplausiblePressure {
+    /// The chamber (0-based, in the order the pressures were given).
+    pub chamber: usize,
+    /// Its pressure `[Pa]` (gauge).
+    pub value: f64,
+    /// What is wrong with it.
+    pub issue: PressureIssue,
+}
+
+/// What is wrong with an [`ImplausiblePressure`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PressureIssue {
+    /// Below vacuum: a gauge pressure below −1 atm (−[`crate::ATMOSPHERE`]), which no chamber
+    /// can hold whatever is allowed.
+    BelowVacuum,
+    /// Beyond what the design can take, its [`crate::Design::pressure_bound`] `[Pa]`.
+    BeyondBound(f64),
+}
+
+/// The first chamber pressure of `pressure` (`[Pa]`, gauge, chambers of `design` in order)
+/// that the design cannot take: below vacuum, or — unless `allow_beyond_range` — beyond its
+/// [`crate::Design::pressure_bound`]. Each chamber is checked for both before the next.
+/// `None` when every pressure is plausible. The front end names the value its own way
+/// (`--pressure`, a cases file's row, `pressure[i]`) and says how to solve it anyway.
+///
+/// ```
+/// use softkin_sim::plausible::{pressure, PressureIssue};
+/// let design = softkin_sim::default_design();
+/// assert!(pressure(&[2e4, 0.0, 0.0], &design, false).is_none());
+/// let why = pressure(&[0.0, -2e5, 0.0], &design, true).unwrap();
+/// assert_eq!((why.chamber, why.issue), (1, PressureIssue::BelowVacuum));
+/// let why = pressure(&[1e12, 0.0, 0.0], &design, false).unwrap();
+/// assert_eq!(why.issue, PressureIssue::BeyondBound(design.pressure_bound()));
+/// assert!(pressure(&[1e12, 0.0, 0.0], &design, true).is_none());
+/// ```
+pub fn pressure(
+    pressure: &[f64],
+    design: &crate::Design,
+    allow_beyond_range: bool,
+) -> Option<ImplausiblePressure> {
+    let bound = design.pressure_bound();
+    pressure.iter().enumerate().find_map(|(chamber, &value)| {
+        let issue = if value < -crate::ATMOSPHERE {
+            PressureIssue::BelowVacuum
+        } else if value > bound && !allow_beyond_range {
+            PressureIssue::BeyondBound(bound)
+        } else {
+            return None;
+        };
+        Some(ImplausiblePressure {
+            chamber,
+            value,
+            issue,
+        })
+    })
+}
+
+/// The magnitude of `gravity` `[m/s²]` (by [`norm`]) when it is beyond
+/// [`crate::GRAVITY_BOUND`] (100 g: a unit slip, such as mm/s²); `None` when it is plausible.
+///
+/// ```
+/// assert!(softkin_sim::plausible::gravity([0.0, -9.81, 0.0]).is_none());
+/// assert_eq!(softkin_sim::plausible::gravity([0.0, -9810.0, 0.0]), Some(9810.0));
+/// assert_eq!(softkin_sim::plausible::gravity([1e300, 0.0, 0.0]), Some(1e300));
+/// ```
+pub fn gravity(gravity: [f64; 3]) -> Option<f64> {
+    let g = norm(gravity);
+    (g > crate::GRAVITY_BOUND).then_some(g)
 }
 
 /// Why the loads of a solve are implausible, naming the offending one by `names` (gravity,
@@ -46,8 +119,7 @@ pub fn load(
     tip_moment: [f64; 3],
     (g_name, f_name, m_name): (&str, &str, &str),
 ) -> Option<String> {
-    let g = norm(gravity);
-    if g > crate::GRAVITY_BOUND {
+    if let Some(g) = self::gravity(gravity) {
         return Some(format!(
             "{g_name} {gravity:?} is {g:.3e} m/s², beyond 100 g ({:.0} m/s²): gravity is in m/s² \
              (Earth: 0,-9.81,0)",
