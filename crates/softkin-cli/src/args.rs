@@ -169,8 +169,8 @@ pub struct ConvertArgs {
 
 #[derive(Debug, Args)]
 pub struct FitArgs {
-    /// Representation to fit (`--model` is the older name).
-    #[arg(long = "representation", visible_alias = "model", value_enum)]
+    /// Representation to fit.
+    #[arg(long = "representation", alias = "model", value_enum)]
     pub model: ModelChoice,
     /// Dataset: a softkin-dataset JSON file, a NumPy `.npz`, a samples.csv (with points.csv
     /// beside it), or a folder holding samples.csv and points.csv (`--input` is the older name).
@@ -182,11 +182,11 @@ pub struct FitArgs {
         conflicts_with = "dataset_arg"
     )]
     pub input: Option<PathBuf>,
-    /// The dataset, given without `--dataset` (`softkin fit --model pcc d.json`).
+    /// The dataset, given without `--dataset` (`softkin fit --representation pcc d.json`).
     #[arg(value_name = "DATASET", id = "dataset_arg")]
     pub dataset_arg: Option<PathBuf>,
-    /// Fits file to write. For a single model, exactly this path; for `--model all`, the model's
-    /// name goes before the extension (fits.json → fits.pcc.json, fits.epcc.json,
+    /// Fits file to write. For a single representation, exactly this path; for
+    /// `--representation all`, the representation's name goes before the extension (fits.json → fits.pcc.json, fits.epcc.json,
     /// fits.hermite.json). Default: `<input stem>.<model>.fits.json` in the current folder.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -195,7 +195,7 @@ pub struct FitArgs {
     pub allow_rejected: bool,
     /// What the Hermite fit minimises: the mean deviation (the paper's choice) or the sum of
     /// squared deviations (faster; what the paper's least-squares solver did).
-    #[arg(long, value_enum, default_value_t = ObjectiveChoice::Mean)]
+    #[arg(long, value_enum, default_value_t = ObjectiveChoice::MeanDeviation)]
     pub objective: ObjectiveChoice,
     /// The robot the data were measured on (TOML; docs/robot.md; `--robot` alone: the built-in
     /// arm): its mountings stand in for the base frames of backbone-only segments (no paths,
@@ -216,12 +216,15 @@ impl FitArgs {
     }
 }
 
-/// `--objective` values.
+/// `--objective` values, spelled as `softkin::Objective` names them (and the Python package
+/// takes them); the older spellings stay accepted, unlisted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ObjectiveChoice {
     /// Minimise the mean deviation.
-    Mean,
+    #[value(name = "mean_deviation", alias = "mean", alias = "mean-deviation")]
+    MeanDeviation,
     /// Minimise the sum of squared deviations.
+    #[value(name = "least_squares", alias = "least-squares")]
     LeastSquares,
 }
 
@@ -574,10 +577,9 @@ pub struct TrainArgs {
     /// Training dataset (softkin-dataset JSON, NPZ or the CSV pair); its samples are fitted first.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// Representation whose parameters the network predicts (`--model` is the older name);
-    /// `all` trains one network per representation, into `<output>-pcc`, `<output>-epcc` and
-    /// `<output>-hermite`.
-    #[arg(long = "representation", visible_alias = "model", value_enum)]
+    /// Representation whose parameters the network predicts; `all` trains one network per
+    /// representation, into `<output>-pcc`, `<output>-epcc` and `<output>-hermite`.
+    #[arg(long = "representation", alias = "model", value_enum)]
     pub model: ModelChoice,
     /// Hidden layer widths, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "64,64")]

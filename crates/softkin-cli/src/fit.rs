@@ -108,7 +108,7 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
     }
     let options = FitOptions {
         objective: match a.objective {
-            ObjectiveChoice::Mean => Objective::MeanDeviation,
+            ObjectiveChoice::MeanDeviation => Objective::MeanDeviation,
             ObjectiveChoice::LeastSquares => Objective::LeastSquares,
         },
         ..FitOptions::default()
@@ -142,8 +142,8 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         any_rejected |= !file.rejected.is_empty();
         fitted.push((model, output, file));
     }
-    // All files at the end, each by temp + rename: a `--model all` stopped while fitting
-    // leaves the old set whole (before, pcc of this dataset stood beside hermite of an older
+    // All files at the end, each by temp + rename: a `--representation all` stopped while
+    // fitting leaves the old set whole (not pcc of this dataset beside hermite of an older
     // one); only the renames, microseconds apart, are not one step.
     for (_, output, file) in &fitted {
         // Streamed into the temporary file: the text is never held whole beside the fits.

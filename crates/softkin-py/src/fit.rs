@@ -108,16 +108,12 @@ pub(crate) fn options_from(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<FitOp
                             "objective must be \"mean_deviation\" or \"least_squares\", found {value}"
                         ))
                     })?;
-                    o.objective = match s.as_str() {
-                        "mean_deviation" | "mean" => Objective::MeanDeviation,
-                        "least_squares" => Objective::LeastSquares,
-                        other => {
-                            return Err(error(format!(
-                                "objective {other:?} is unknown; give \"mean_deviation\" (the \
-                                 default) or \"least_squares\""
-                            )))
-                        }
-                    }
+                    o.objective = Objective::from_name(&s).ok_or_else(|| {
+                        error(format!(
+                            "objective {s:?} is unknown; give \"mean_deviation\" (the \
+                             default) or \"least_squares\""
+                        ))
+                    })?
                 }
                 other => {
                     return Err(error(format!(

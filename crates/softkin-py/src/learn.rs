@@ -1,4 +1,4 @@
-//! Learned models: `Model.load` and `Model.predict` (the allocation-free predictor underneath).
+//! Learned models: `TrainedModel.load` and `TrainedModel.predict` (the allocation-free predictor underneath).
 
 use std::path::PathBuf;
 
@@ -19,8 +19,8 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 }
 
 /// A model trained by `softkin train`: actuation (and gravity, when it varied in training) →
-/// a configuration of its representation.
-#[pyclass(name = "Model", module = "softkin")]
+/// a configuration of its representation (`softkin.Model` is its older name).
+#[pyclass(name = "TrainedModel", module = "softkin")]
 pub(crate) struct PyModel {
     model: TrainedModel,
     predictor: Predictor,
@@ -357,7 +357,7 @@ impl PyModel {
 
     fn __repr__(&self) -> String {
         format!(
-            "Model({:?}, {}, inputs {})",
+            "TrainedModel({:?}, {}, inputs {})",
             self.folder.display().to_string(),
             self.representation(),
             self.model.input_spec().names.join(", ")

@@ -24,7 +24,7 @@ from ._native import (
     Dataset,
     Design,
     Fit,
-    Model,
+    TrainedModel,
     RobotModel,
     Prediction,
     RobotFit,
@@ -42,6 +42,9 @@ from ._native import (
 )
 from . import _native
 
+#: The older name of ``TrainedModel`` (a model ``softkin train`` wrote), kept for scripts.
+Model = TrainedModel
+
 __all__ = [
     "BatchFit",
     "Chain",
@@ -49,6 +52,7 @@ __all__ = [
     "Dataset",
     "Design",
     "Fit",
+    "TrainedModel",
     "Model",
     "RobotModel",
     "Prediction",

@@ -414,11 +414,11 @@ class RobotModel:
         a model of other actuation): a ``Chain`` of the predicted configurations on the model's
         mountings, base at the identity."""
 
-class Model:
-    """A model trained by ``softkin train``."""
+class TrainedModel:
+    """A model trained by ``softkin train`` (``softkin.Model`` is its older name)."""
 
     @staticmethod
-    def load(folder: Union[str, "PathLike[str]"]) -> "Model": ...
+    def load(folder: Union[str, "PathLike[str]"]) -> "TrainedModel": ...
     @property
     def representation(self) -> str: ...
     @property

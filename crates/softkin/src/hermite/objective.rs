@@ -21,6 +21,40 @@ pub enum Objective {
     LeastSquares,
 }
 
+impl Objective {
+    /// Both objectives, the default first.
+    pub const ALL: [Objective; 2] = [Objective::MeanDeviation, Objective::LeastSquares];
+
+    /// The objective's name, as files, the command line (`--objective`) and the Python package
+    /// spell it: `mean_deviation`, `least_squares`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::MeanDeviation => "mean_deviation",
+            Objective::LeastSquares => "least_squares",
+        }
+    }
+
+    /// The objective of a name: [`Objective::name`]'s, or an older spelling (`mean`,
+    /// `mean-deviation`, `least-squares`). `None` for any other.
+    ///
+    /// ```
+    /// use softkin::Objective;
+    /// for o in Objective::ALL {
+    ///     assert_eq!(Objective::from_name(o.name()), Some(o));
+    /// }
+    /// assert_eq!(Objective::from_name("mean"), Some(Objective::MeanDeviation));
+    /// assert_eq!(Objective::from_name("least-squares"), Some(Objective::LeastSquares));
+    /// assert_eq!(Objective::from_name("median"), None);
+    /// ```
+    pub fn from_name(name: &str) -> Option<Objective> {
+        match name {
+            "mean_deviation" | "mean" | "mean-deviation" => Some(Objective::MeanDeviation),
+            "least_squares" | "least-squares" => Some(Objective::LeastSquares),
+            _ => None,
+        }
+    }
+}
+
 /// One backbone point's state in the scale fit: its nearest point and the first-order model
 /// of its offset from the spline (read from [`Results`]).
 #[derive(Clone, Copy, Debug, Default)]
