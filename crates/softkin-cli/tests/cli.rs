@@ -82,6 +82,63 @@ fn fit_takes_the_dataset_positionally_and_o_for_output() {
     assert!(text(&none).1.contains("--dataset"), "{}", text(&none).1);
 }
 
+/// One name per concept: `--representation` (its older name `--model` works, unlisted) and the
+/// objective as `mean_deviation` / `least_squares` (the older `mean`, `least-squares` work).
+#[test]
+fn fit_takes_the_older_spellings_of_its_names_unlisted() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("d.json"),
+        dataset(vec![good_sample("a", 5.0)]),
+    )
+    .unwrap();
+    let fit = |args: &[&str], out: &str| -> Value {
+        let mut all = vec!["fit", "d.json", "-o", out];
+        all.extend_from_slice(args);
+        let o = softkin(&all, dir.path());
+        assert!(o.status.success(), "{args:?}: {}", text(&o).1);
+        serde_json::from_str::<Value>(&std::fs::read_to_string(dir.path().join(out)).unwrap())
+            .unwrap()["samples"]
+            .clone()
+    };
+    let hermite = ["--representation", "hermite"];
+    let mean = fit(
+        &[&hermite[..], &["--objective", "mean_deviation"]].concat(),
+        "a.json",
+    );
+    assert_eq!(
+        mean,
+        fit(&["--model", "hermite", "--objective", "mean"], "b.json")
+    );
+    assert_eq!(mean, fit(&hermite, "c.json"));
+    let squares = fit(
+        &[&hermite[..], &["--objective", "least_squares"]].concat(),
+        "d.json",
+    );
+    assert_eq!(
+        squares,
+        fit(
+            &[&hermite[..], &["--objective", "least-squares"]].concat(),
+            "e.json"
+        )
+    );
+    let help = text(&softkin(&["fit", "--help"], dir.path())).0;
+    assert!(help.contains("--representation"), "{help}");
+    assert!(
+        help.contains("mean_deviation") && help.contains("least_squares"),
+        "{help}"
+    );
+    assert!(
+        !help.contains("--model") && !help.contains("least-squares"),
+        "{help}"
+    );
+    let help = text(&softkin(&["train", "--help"], dir.path())).0;
+    assert!(
+        help.contains("--representation") && !help.contains("--model"),
+        "{help}"
+    );
+}
+
 #[test]
 fn fit_all_writes_three_files_and_a_table() {
     let dir = tempfile::tempdir().unwrap();

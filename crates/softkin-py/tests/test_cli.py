@@ -109,6 +109,9 @@ def test_a_learned_model_predicts_as_the_cli_and_warns_out_of_range(cli, tmp_pat
         "--output", "p.json", cwd=tmp_path)
     cli_prediction = json.loads((tmp_path / "p.json").read_text())
     m = softkin.Model.load(tmp_path / "model")
+    # Model is the older name of TrainedModel.
+    assert softkin.Model is softkin.TrainedModel
+    assert isinstance(softkin.TrainedModel.load(tmp_path / "model"), softkin.Model)
     assert m.representation == "hermite" and m.takes_pressure
     assert m.input_names == ["p0", "p1", "p2"]
     with warnings.catch_warnings():

@@ -83,6 +83,9 @@ def test_bad_options_and_models_are_named():
     assert softkin.fit(p, representation="epcc").model == "epcc"
     with pytest.raises(softkin.SoftkinError, match="objective"):
         softkin.fit(p, objective="median")
+    # The objective's name, and its older spellings.
+    for name in ["least_squares", "least-squares"]:
+        assert softkin.fit(p, objective=name).mean_deviation >= 0
     with pytest.raises(softkin.SoftkinError, match="relative_accuracy must be a number"):
         softkin.fit(p, relative_accuracy="fine")
     with pytest.raises(softkin.SoftkinError, match="frame_steps must be a positive integer"):

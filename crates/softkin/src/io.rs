@@ -304,3 +304,96 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), Error> {
         error,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fresh folder under the system's temporary folder, removed when dropped.
+    struct TempDir(PathBuf);
+    impl TempDir {
+        fn new(name: &str) -> TempDir {
+            let dir =
+                std::env::temp_dir().join(format!("softkin-io-{name}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            TempDir(dir)
+        }
+    }
+    impl Drop for TempDir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn one_sample() -> Dataset {
+        let backbone = (0..5)
+            .map(|i| crate::Point3::new(0.0, 0.0, 0.02 * i as f64))
+            .collect();
+        Dataset {
+            samples: vec![crate::Sample::from_backbone("s0", backbone)],
+            ..Dataset::default()
+        }
+    }
+
+    #[test]
+    fn errors_name_the_file_as_the_path_gives_it() {
+        let dir = TempDir::new("errors");
+        let d = &dir.0;
+        let e = read_dataset(&d.join("none.npz")).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "cannot read dataset {}: no such file",
+                d.join("none.npz").display()
+            )
+        );
+        std::fs::write(d.join("bad.json"), b"{\"a\": \"\xff\"}").unwrap();
+        let e = read_dataset(&d.join("bad.json")).unwrap_err().to_string();
+        assert!(e.ends_with("bad.json: byte 7 (0xff) is not UTF-8; softkin reads UTF-8 text (re-save the file as UTF-8)"), "{e}");
+        // A folder without points.csv: the pair's rule is said.
+        std::fs::write(d.join("samples.csv"), "id,p0\ns0,0\n").unwrap();
+        let e = read_dataset(&d.join("samples.csv"))
+            .unwrap_err()
+            .to_string();
+        let points = d.join("points.csv");
+        assert!(
+            e.starts_with(&format!(
+                "cannot read {} (the CSV form is samples.csv plus points.csv in the same folder): ",
+                points.display()
+            )),
+            "{e}"
+        );
+        // The folder as given (with its trailing slash) names an invalid pair.
+        std::fs::write(&points, "id,path\n").unwrap();
+        let given = PathBuf::from(format!("{}/", d.display()));
+        let e = read_dataset(&given).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("{}/ is not a valid dataset: ", d.display())),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn every_form_round_trips_and_refuses_what_it_cannot_hold() {
+        let dir = TempDir::new("forms");
+        let d = &dir.0;
+        let dataset = one_sample();
+        for name in ["d.json", "d.npz", "D.CSV"] {
+            write_dataset(&d.join(name), &dataset).unwrap();
+            let back = read_dataset(&d.join(name)).unwrap();
+            assert_eq!(back.dataset.samples, dataset.samples, "{name}");
+        }
+        assert!(d.join("points.csv").is_file());
+        let mut with_inputs = dataset.clone();
+        with_inputs.samples[0].inputs = vec![1.0];
+        let e = write_dataset(&d.join("e.csv"), &with_inputs)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(&format!("cannot write {}: ", d.join("e.csv").display())),
+            "{e}"
+        );
+        assert!(!d.join("e.csv").exists());
+    }
+}
