@@ -16,10 +16,10 @@ pub struct Cli {
 pub enum Command {
     /// Fit kinematic representations to every sample of a dataset and print the error table.
     ///
-    /// Writes one softkin-fits JSON file per model. A sample that cannot be used (malformed,
-    /// fewer than 3 paths, a missing tip marker…) is listed on stderr with the reason and in the
-    /// fits file's `rejected` list; the other samples are still fitted and written, and the exit
-    /// status is then 2 (0 with --allow-rejected).
+    /// Writes one softkin-fits JSON file per representation. A sample that cannot be used
+    /// (malformed, fewer than 3 paths, a missing tip marker…) is listed on stderr with the reason
+    /// and in the fits file's `rejected` list; the other samples are still fitted and written,
+    /// and the exit status is then 2 (0 with --allow-rejected).
     Fit(FitArgs),
     /// Simulate an actuator design with the built-in Cosserat-rod solver: one load case, or a
     /// sweep of pressures (Latin hypercube with --cases/--seed, or a grid with --grid).
@@ -170,7 +170,12 @@ pub struct ConvertArgs {
 #[derive(Debug, Args)]
 pub struct FitArgs {
     /// Representation to fit.
-    #[arg(long = "representation", alias = "model", value_enum)]
+    #[arg(
+        long = "representation",
+        alias = "model",
+        value_name = "REPRESENTATION",
+        value_enum
+    )]
     pub model: ModelChoice,
     /// Dataset: a softkin-dataset JSON file, a NumPy `.npz`, a samples.csv (with points.csv
     /// beside it), or a folder holding samples.csv and points.csv (`--input` is the older name).
@@ -187,7 +192,7 @@ pub struct FitArgs {
     pub dataset_arg: Option<PathBuf>,
     /// Fits file to write. For a single representation, exactly this path; for
     /// `--representation all`, the representation's name goes before the extension (fits.json → fits.pcc.json, fits.epcc.json,
-    /// fits.hermite.json). Default: `<input stem>.<model>.fits.json` in the current folder.
+    /// fits.hermite.json). Default: `<input stem>.<representation>.fits.json` in the current folder.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// Exit 0 even when some samples were rejected (they are still reported).
@@ -579,7 +584,12 @@ pub struct TrainArgs {
     pub dataset: PathBuf,
     /// Representation whose parameters the network predicts; `all` trains one network per
     /// representation, into `<output>-pcc`, `<output>-epcc` and `<output>-hermite`.
-    #[arg(long = "representation", alias = "model", value_enum)]
+    #[arg(
+        long = "representation",
+        alias = "model",
+        value_name = "REPRESENTATION",
+        value_enum
+    )]
     pub model: ModelChoice,
     /// Hidden layer widths, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "64,64")]

@@ -113,7 +113,7 @@ fn fit_takes_the_older_spellings_of_its_names_unlisted() {
     assert_eq!(mean, fit(&hermite, "c.json"));
     let squares = fit(
         &[&hermite[..], &["--objective", "least_squares"]].concat(),
-        "d.json",
+        "f.json",
     );
     assert_eq!(
         squares,
@@ -129,7 +129,7 @@ fn fit_takes_the_older_spellings_of_its_names_unlisted() {
         "{help}"
     );
     assert!(
-        !help.contains("--model") && !help.contains("least-squares"),
+        !help.contains("--model") && !help.contains("aliases"),
         "{help}"
     );
     let help = text(&softkin(&["train", "--help"], dir.path())).0;
