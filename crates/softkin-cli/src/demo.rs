@@ -4,12 +4,15 @@ use crate::args::DemoArgs;
 use crate::files::{with_model, write_atomic};
 use crate::learn::{evaluate_on, train_model};
 use crate::output::outln;
-use crate::plot::{error_series, loss_history, shape_plot};
+use crate::plot::{error_series_of, loss_history_of, shape_plot_of};
 use crate::simulate::run_cases;
 use crate::table::{comparison_table, summary_table};
 use anyhow::{bail, Context, Result};
 use softkin::{fit_dataset, Dataset, FitOptions, LoadedDataset, Model, SampleFit};
-use softkin_learn::TrainParams;
+use softkin_learn::{
+    solve_targets, IkOptions, IkReport, IkRequest, IkSettings, IkTarget, InverseKinematics,
+    TrainParams, TrainedModel,
+};
 use softkin_plot::{render_errors, render_shape, render_training};
 use softkin_sim::{default_design, LoadCase, Simulator, SolveOptions};
 use std::path::Path;
@@ -72,6 +75,8 @@ fn sweep_cases(
 
 /// Each model's fits of one dataset, in model order.
 type ModelFits = Vec<(Model, Vec<SampleFit>)>;
+/// Each model's fits file of one dataset, in model order.
+type FitsFiles = Vec<(Model, softkin::FitsFile)>;
 
 /// The demo's output folder and the files written into it, listed at the end.
 struct Output {
@@ -128,10 +133,10 @@ fn fit_all_models(
     dataset: Dataset,
     name: &str,
     out: &mut Output,
-) -> Result<(LoadedDataset, ModelFits)> {
+) -> Result<(LoadedDataset, ModelFits, FitsFiles)> {
     let (loaded, files) = fit_files(dataset, name, out)?;
-    let fits = files.into_iter().map(|(m, f)| (m, f.samples)).collect();
-    Ok((loaded, fits))
+    let fits = files.iter().map(|(m, f)| (*m, f.samples.clone())).collect();
+    Ok((loaded, fits, files))
 }
 
 /// [`fit_all_models`] with each model's whole fits file (robot fits included).
@@ -206,15 +211,17 @@ fn report_paper(tips: &[softkin::Vector3], labels: &[&str], fits: &[(Model, Vec<
 /// Learning (paper Sec. VI): the map pressure → configuration under gravity for PCC and the
 /// spline, trained on the sweep and judged by the shape error of the predictions on `test`;
 /// writes `model-<repr>/` and `training-<repr>.png`.
-fn learn(sweep: &Dataset, test: &Dataset, out: &mut Output) -> Result<()> {
+fn learn(sweep: &Dataset, test: &Dataset, out: &mut Output) -> Result<TrainedModel> {
     let params = TrainParams {
         seed: SWEEP_SEED,
         ..TrainParams::default()
     };
     let mut learned = Vec::new();
     let mut left_out = std::collections::HashSet::new();
+    let mut hermite = None;
     for model in [Model::Pcc, Model::Hermite] {
-        let dir = out.dir.join(format!("model-{model}"));
+        let name = format!("model-{model}");
+        let dir = out.dir.join(&name);
         let (trained, _) = train_model(sweep, None, model, &params, &dir, &mut left_out)?;
         let label = format!(
             "learned {model} (trained on the sweep, {} L-BFGS iterations on the shape loss)",
@@ -223,9 +230,11 @@ fn learn(sweep: &Dataset, test: &Dataset, out: &mut Output) -> Result<()> {
         let e = evaluate_on(&trained, test, None, &label)?;
         learned.push(e.summary);
         let path = out.dir.join(format!("training-{model}.png"));
-        render_training(&loss_history(&dir)?, &path, (1000, 650))?;
+        let meta = serde_json::to_value(trained.metadata())?;
+        render_training(&loss_history_of(&meta, &name)?, &path, (1000, 650))?;
         out.files.push(dir);
         out.files.push(path);
+        hermite = Some(trained);
     }
     if let [pcc, hermite] = learned.as_slice() {
         let floor = |s: &softkin_learn::EvaluationSummary| {
@@ -243,23 +252,34 @@ fn learn(sweep: &Dataset, test: &Dataset, out: &mut Output) -> Result<()> {
             hermite.tip_position_error.mean * 1e3
         );
     }
-    Ok(())
+    hermite.context("the demo trains the hermite model last")
 }
 
 /// Figures: the paper's two cases with every model, and the sweep's error distributions.
-fn figures(out: &mut Output) -> Result<()> {
+fn figures(
+    out: &mut Output,
+    paper: &Dataset,
+    paper_fits: &FitsFiles,
+    sweep_fits: &FitsFiles,
+) -> Result<()> {
+    let named = |name: &str, files: &FitsFiles| -> Vec<(String, softkin::FitsFile)> {
+        out.fits_of(name)
+            .iter()
+            .zip(files)
+            .map(|(path, (_, file))| (path.display().to_string(), file.clone()))
+            .collect()
+    };
+    let paper_named = named("paper-cases", paper_fits);
+    let paper_name = out.dir.join("paper-cases.json").display().to_string();
+    let sweep_named = named("sweep", sweep_fits);
     for id in ["paper-1", "paper-2"] {
-        let plot = shape_plot(
-            &out.dir.join("paper-cases.json"),
-            &out.fits_of("paper-cases"),
-            Some(id),
-        )?;
+        let plot = shape_plot_of(&paper_name, paper, &paper_named, Some(id))?;
         let path = out.dir.join(format!("shape-{id}.png"));
         render_shape(&plot, &path, (1400, 1100))?;
         out.files.push(path);
     }
     let path = out.dir.join("errors-sweep.png");
-    render_errors(&error_series(&out.fits_of("sweep"))?, &path, (1200, 900))?;
+    render_errors(&error_series_of(&sweep_named)?, &path, (1200, 900))?;
     out.files.push(path);
     Ok(())
 }
@@ -334,7 +354,7 @@ const ROBOT_SEED: u64 = 3;
 /// The robot hangs from its base: gravity along +z of the base frame `[m/s²]`.
 const HANGING: [f64; 3] = [0.0, 0.0, 9.81];
 
-/// The paper's claim made measurable (issue 11): a hanging three-segment robot over a seeded
+/// The paper's claim made measurable: a hanging three-segment robot over a seeded
 /// sweep of all nine chambers, every representation judged per segment and chained; the table,
 /// the dataset and fits files, and the figure of the case where PCC's chain strays most.
 fn robot_study(out: &mut Output) -> Result<()> {
@@ -370,7 +390,13 @@ fn robot_study(out: &mut Output) -> Result<()> {
     };
     out.write("robot.json", &dataset.to_json_string())?;
     let solved = dataset.samples.len();
-    let (_, files) = fit_files(dataset, "robot", out)?;
+    let (loaded, files) = fit_files(dataset, "robot", out)?;
+    let named: Vec<(String, softkin::FitsFile)> = out
+        .fits_of("robot")
+        .iter()
+        .zip(&files)
+        .map(|(path, (_, file))| (path.display().to_string(), file.clone()))
+        .collect();
     let rows: Vec<_> = files.into_iter().map(|(m, f)| (m, f.robots)).collect();
     outln!(
         "\nrobot: {} — {solved} of {ROBOT_CASES} seeded cases (Latin hypercube, 0–{:.0} mbar in \
@@ -390,11 +416,8 @@ fn robot_study(out: &mut Output) -> Result<()> {
         })
         .map(|f| f.id.clone())
         .context("no robot case was solved")?;
-    let plot = shape_plot(
-        &out.dir.join("robot.json"),
-        &out.fits_of("robot"),
-        Some(&worst),
-    )?;
+    let name = out.dir.join("robot.json").display().to_string();
+    let plot = shape_plot_of(&name, &loaded.dataset, &named, Some(&worst))?;
     let path = out.dir.join("shape-robot.png");
     render_shape(&plot, &path, (1400, 1100))?;
     outln!(
@@ -467,70 +490,69 @@ const IK_RADIUS: f64 = 4e-3;
 /// Inverse kinematics on the learned Hermite model: a circle of targets in the plane normal to
 /// the tip tangent through the tip at mid-range pressures (under the sweep's gravity), solved as a
 /// warm-started trajectory and re-simulated with the rod model; results and one figure.
-fn ik_circle(out: &mut Output, max: f64) -> Result<()> {
+fn ik_circle(out: &mut Output, max: f64, (model, model_dir): (&TrainedModel, &Path)) -> Result<()> {
     let centre_pressure = 0.5 * max;
-    let model_dir = out.dir.join(format!("model-{}", Model::Hermite));
-    let model = softkin_learn::TrainedModel::load(&model_dir)?;
-    let mut solver = softkin_learn::InverseKinematics::new(&model, &Default::default())?;
-    let (centre, tangent) = solver.tip(&[centre_pressure; 3])?;
+    let options = IkOptions {
+        tolerance: 1e-6,
+        starts: 8,
+        max_iterations: 100,
+        ..IkOptions::default()
+    };
+    let (centre, tangent) = InverseKinematics::new(model, &options)?.tip(&[centre_pressure; 3])?;
     // The circle's plane is normal to the tip tangent there: the directions in which bending
     // moves the tip (along the tangent only the actuator's stretch does).
     let t = softkin::Vector3::from(tangent).normalize();
     let e1 = (softkin::Vector3::x() - t * t.x).normalize();
     let e2 = t.cross(&e1);
     let mut csv = String::from("id,x,y,z\n");
+    let mut requests = Vec::new();
     for i in 0..=IK_TARGETS {
         let a = std::f64::consts::TAU * i as f64 / IK_TARGETS as f64;
         let p = softkin::Vector3::from(centre) + (e1 * a.cos() + e2 * a.sin()) * IK_RADIUS;
-        csv += &format!("circle-{i:02},{},{},{}\n", p.x, p.y, p.z);
+        let id = format!("circle-{i:02}");
+        csv += &format!("{id},{},{},{}\n", p.x, p.y, p.z);
+        requests.push(IkRequest {
+            // The row's line in the targets file written beside the results.
+            line: Some(i + 2),
+            ..IkRequest::new(id, IkTarget::position([p.x, p.y, p.z]))
+        });
     }
     let targets = out.dir.join("ik-circle-targets.csv");
     write_atomic(&targets, &csv)?;
-    let results = out.dir.join("ik-circle.json");
-    let args = crate::args::IkArgs {
-        model: model_dir,
-        target: None,
-        tangent: None,
+    let spec = model.input_spec();
+    let check = crate::ik::verifier(None, model_dir, spec, &model.metadata().source, None)?;
+    let mut solver = InverseKinematics::new(model, &options)?;
+    let outcomes = solve_targets(&mut solver, &requests, Some(&check));
+    crate::ik::warn_unverified(&outcomes);
+    let settings = IkSettings {
+        model: model_dir.display().to_string(),
+        tolerance: options.tolerance,
         tangent_weight: softkin_learn::DEFAULT_TANGENT_WEIGHT,
-        targets: Some(targets.clone()),
-        tolerance: 1e-6,
-        starts: 8,
-        max_iterations: 100,
-        min_pressure: None,
-        max_pressure: None,
         gravity: None,
-        verify: true,
-        design: None,
-        representation: None,
-        output: Some(results.clone()),
+        verify_design: None,
     };
-    crate::ik::execute(&args, false)?;
-    let trajectory = crate::plot::ik_trajectory(&results)?;
+    let report = IkReport::new(&settings, &solver, spec, &requests, &outcomes, Some(&check));
+    let results = out.dir.join("ik-circle.json");
+    write_atomic(&results, &report.to_json_string())?;
+    let trajectory = crate::plot::trajectory_of(&report)?;
     let figure = out.dir.join("ik-circle.png");
     softkin_plot::render_ik(&trajectory, &figure, (1400, 650))?;
-    let errors: Vec<f64> = trajectory
-        .targets
+    let mut errors: Vec<f64> = report
+        .results
         .iter()
-        .zip(&trajectory.true_tips)
-        .filter_map(|(g, t)| {
-            t.map(|t| {
-                ((t[0] - g[0]).powi(2) + (t[1] - g[1]).powi(2) + (t[2] - g[2]).powi(2)).sqrt()
-            })
-        })
+        .filter_map(|r| r.verified.as_ref()?.position_error)
         .collect();
-    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&results)?)?;
-    let mut sorted = errors.clone();
-    sorted.sort_by(f64::total_cmp);
+    errors.sort_by(f64::total_cmp);
     outln!(
         "inverse kinematics (hermite model): a circle of radius {:.1} mm in {IK_TARGETS} steps \
          about the tip at {:.0} mbar per chamber, normal to its tangent: {} of {} targets reached \
          by the model; re-simulated tip error median {:.2} mm, max {:.2} mm (ik-circle.png)\n",
         IK_RADIUS * 1e3,
         centre_pressure * 1e-2,
-        doc["summary"]["reached"],
-        doc["summary"]["targets"],
-        sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN) * 1e3,
-        sorted.last().copied().unwrap_or(f64::NAN) * 1e3,
+        report.summary.reached,
+        report.summary.targets,
+        errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN) * 1e3,
+        errors.last().copied().unwrap_or(f64::NAN) * 1e3,
     );
     out.files.extend([targets, results, figure]);
     Ok(())
@@ -566,7 +588,8 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
         bail!("the built-in simulator failed on the paper's cases (see above)");
     }
     let paper_tips = backbone_tips(&paper_data);
-    let (_, paper_fits) = fit_all_models(paper_data, "paper-cases", &mut out)?;
+    let (paper_data, paper_fits, paper_files) =
+        fit_all_models(paper_data, "paper-cases", &mut out)?;
     report_paper(&paper_tips, &labels, &paper_fits);
 
     rod_against_fea(&design, &mut out)?;
@@ -574,7 +597,7 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let max = sweep_max(&design);
     let (cases, record) = sweep_cases("sweep", SWEEP_CASES, SWEEP_SEED, max);
     let sweep = simulate(&sim, "sweep", (&cases, record), &mut out)?;
-    let (sweep, sweep_fits) = fit_all_models(sweep, "sweep", &mut out)?;
+    let (sweep, sweep_fits, sweep_files) = fit_all_models(sweep, "sweep", &mut out)?;
     for (model, fits) in &sweep_fits {
         outln!(
             "sweep of {} cases (seeded Latin hypercube, 0–{:.0} mbar per chamber, gravity −y): {model}",
@@ -595,9 +618,10 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     }
     let (cases, record) = sweep_cases("test", HELD_OUT_CASES, HELD_OUT_SEED, max);
     let test = simulate(&sim, "held-out", (&cases, record), &mut out)?;
-    learn(&sweep.dataset, &test, &mut out)?;
-    figures(&mut out)?;
-    ik_circle(&mut out, max)?;
+    let hermite = learn(&sweep.dataset, &test, &mut out)?;
+    figures(&mut out, &paper_data.dataset, &paper_files, &sweep_files)?;
+    let hermite_dir = out.dir.join(format!("model-{}", Model::Hermite));
+    ik_circle(&mut out, max, (&hermite, &hermite_dir))?;
     robot_study(&mut out)?;
     outln!("files:");
     for p in &out.files {

@@ -7,35 +7,19 @@ use crate::learn::load;
 use crate::output::outln;
 use crate::simulate::{load_design, parse_pressure, vec3};
 use anyhow::{bail, Context, Result};
-use serde_json::{json, Value};
-use softkin::Vector3;
-use softkin_learn::{IkOptions, IkSolution, IkTarget, InputKind, InputSpec, InverseKinematics};
-use softkin_sim::{LoadCase, Simulator, SolveOptions};
+use serde_json::Value;
+use softkin_learn::{
+    solve_targets, IkOptions, IkOutcome, IkReport, IkRequest, IkSettings, IkSolution, IkTarget,
+    InputKind, InputSpec, InverseKinematics, RodCheck,
+};
 use std::path::Path;
 use std::process::ExitCode;
 
 /// Exit status when some targets are not reached (all still written).
 const NOT_REACHED: u8 = 3;
 
-/// One target of the command: from `--target` or a CSV row (its line), or the row's error.
-struct Row {
-    line: Option<usize>,
-    id: Option<String>,
-    target: std::result::Result<IkTarget, String>,
-}
-
-/// The outcome of one row: the solution (or why there is none) and its re-simulation.
-struct Outcome {
-    solution: std::result::Result<IkSolution, String>,
-    verified: Option<std::result::Result<Verified, String>>,
-}
-
-/// The rod model's tip at the pressures found.
-struct Verified {
-    position: [f64; 3],
-    position_error: f64,
-    tangent_error: Option<f64>,
-}
+type Row = IkRequest;
+type Outcome = IkOutcome;
 
 pub fn run(a: &IkArgs) -> Result<ExitCode> {
     execute(a, true)
@@ -87,27 +71,27 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
     let mut ik = InverseKinematics::new(&model, &options)
         .with_context(|| format!("cannot solve with the model {}", a.model.display()))?;
     let rows = rows(a)?;
-    let mut verifier = a
+    let check = a
         .verify
-        .then(|| Verifier::new(a, &spec, &model.metadata().source, gravity))
+        .then(|| {
+            let trained_on = &model.metadata().source;
+            verifier(a.design.as_deref(), &a.model, &spec, trained_on, gravity)
+        })
         .transpose()?;
-    let outcomes = solve(&mut ik, &rows, verifier.as_mut());
-    let unverified = outcomes
-        .iter()
-        .filter(|o| matches!(o.verified, Some(Err(_))))
-        .count();
-    if unverified > 0 {
-        eprintln!(
-            "warning: the rod model did not solve {unverified} of the pressure sets found \
-             (their `verified.failure` says why); the model's results are still written"
-        );
-    }
+    let outcomes = solve_targets(&mut ik, &rows, check.as_ref());
+    warn_unverified(&outcomes);
     let names = &spec.names[..spec.actuation];
     let text = if csv_out {
         csv_text(&rows, &outcomes, names)
     } else {
-        let doc = json_document(a, &ik, &spec, &rows, &outcomes, gravity, &verifier);
-        serde_json::to_string_pretty(&doc)? + "\n"
+        let settings = IkSettings {
+            model: a.model.display().to_string(),
+            tolerance: a.tolerance,
+            tangent_weight: a.tangent_weight,
+            gravity,
+            verify_design: a.design.as_ref().map(|d| d.display().to_string()),
+        };
+        IkReport::new(&settings, &ik, &spec, &rows, &outcomes, check.as_ref()).to_json_string()
     };
     match &a.output {
         Some(path) => {
@@ -127,6 +111,20 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
         }
     }
     Ok(status(&rows, &outcomes))
+}
+
+/// Say on stderr how many of the pressure sets found the rod model did not solve.
+pub fn warn_unverified(outcomes: &[Outcome]) {
+    let unverified = outcomes
+        .iter()
+        .filter(|o| matches!(o.verified, Some(Err(_))))
+        .count();
+    if unverified > 0 {
+        eprintln!(
+            "warning: the rod model did not solve {unverified} of the pressure sets found \
+             (their `verified.failure` says why); the model's results are still written"
+        );
+    }
 }
 
 /// The box from --min-pressure / --max-pressure (one value for all chambers, or one per
@@ -305,217 +303,61 @@ fn parse_row(
     Ok(target)
 }
 
-/// The rod model and gravity of `--verify`.
-struct Verifier {
-    sim: Simulator,
-    gravity: [f64; 3],
-}
-
-impl Verifier {
-    fn new(
-        a: &IkArgs,
-        spec: &InputSpec,
-        trained_on: &Value,
-        gravity: Option<[f64; 3]>,
-    ) -> Result<Verifier> {
-        if spec.kind != InputKind::Pressure {
-            bail!(
-                "--verify re-simulates chamber pressures; this model takes {}",
-                spec.names[..spec.actuation].join(", ")
-            );
-        }
-        let design = load_design(a.design.as_deref())?;
-        // The model's training data says which design it learned: re-simulating another one
-        // would report the distance between two actuators as the IK's error.
-        let which = || {
-            a.design.as_ref().map_or_else(
-                || "the built-in design (no --design given)".to_string(),
-                |d| d.display().to_string(),
-            )
-        };
-        match trained_on.get("design_hash").and_then(Value::as_str) {
-            Some(h) if h != design.physics_hash() => bail!(
-                "--verify: the model {} was trained on {} (design hash {h}), but {} hashes to \
-                 {}: give the model's own design with --design",
-                a.model.display(),
-                trained_on
-                    .get("design")
-                    .and_then(Value::as_str)
-                    .map_or_else(|| "another design".to_string(), |n| format!("\"{n}\"")),
-                which(),
-                design.physics_hash()
-            ),
-            Some(_) => {}
-            None => eprintln!(
-                "warning: --verify: the model {} records no design hash, so nothing checks that \
-                 {} is its design",
-                a.model.display(),
-                which()
-            ),
-        }
-        if design.chambers.len() != spec.actuation {
-            bail!(
-                "--verify: the design has {} chambers, the model {}",
-                design.chambers.len(),
-                spec.actuation
-            );
-        }
-        let sim = Simulator::new(&design, &SolveOptions::default())?;
-        let gravity = gravity.or(spec.gravity).unwrap_or_default();
-        Ok(Verifier { sim, gravity })
-    }
-
-    fn tip(&self, s: &IkSolution, target: &IkTarget) -> std::result::Result<Verified, String> {
-        let case = LoadCase::pressures(s.actuation.clone()).with_gravity(self.gravity);
-        let sol = self
-            .sim
-            .solve(&case)
-            .map_err(|e| format!("the re-simulation failed: {e}"))?;
-        // A solution the rod model does not hold for is no truth to measure the IK against.
-        sol.within_strain_range()
-            .map_err(|e| format!("the re-simulation is not valid: {e}"))?;
-        let p = *sol.backbone.last().expect("a solution has points");
-        let d3 = [sol.tip_frame[8], sol.tip_frame[9], sol.tip_frame[10]];
-        Ok(Verified {
-            position: p,
-            position_error: distance(&p, &target.position),
-            tangent_error: target
-                .tangent
-                .map(|t| softkin::angle_between(&Vector3::from(d3), &Vector3::from(t))),
-        })
-    }
-}
-
-fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    (Vector3::from(*a) - Vector3::from(*b)).norm()
-}
-
-/// Solve the good rows as one trajectory (warm-started in order), then re-simulate.
-fn solve(
-    ik: &mut InverseKinematics,
-    rows: &[Row],
-    verifier: Option<&mut Verifier>,
-) -> Vec<Outcome> {
-    let good: Vec<IkTarget> = rows.iter().filter_map(|r| r.target.clone().ok()).collect();
-    let mut solved = ik.solve_path(&good).into_iter();
-    let outcomes: Vec<Outcome> = rows
-        .iter()
-        .map(|r| Outcome {
-            solution: match &r.target {
-                Ok(_) => solved
-                    .next()
-                    .expect("one result per good row")
-                    .map_err(|e| e.to_string()),
-                Err(e) => Err(e.clone()),
-            },
-            verified: None,
-        })
-        .collect();
-    let Some(v) = verifier else {
-        return outcomes;
-    };
-    outcomes
-        .into_iter()
-        .zip(rows)
-        .map(|(o, r)| {
-            let verified = match (&o.solution, &r.target) {
-                (Ok(s), Ok(t)) => Some(v.tip(s, t)),
-                _ => None,
-            };
-            Outcome { verified, ..o }
-        })
-        .collect()
-}
-
-fn json_document(
-    a: &IkArgs,
-    ik: &InverseKinematics,
+/// The rod model of `--verify`: the model's own design (refused when its hash differs from the
+/// one the model was trained on) under the run's gravity, or the training gravity.
+pub fn verifier(
+    design_file: Option<&Path>,
+    model: &Path,
     spec: &InputSpec,
-    rows: &[Row],
-    outcomes: &[Outcome],
+    trained_on: &Value,
     gravity: Option<[f64; 3]>,
-    verifier: &Option<Verifier>,
-) -> Value {
-    let key = actuation_key(spec.kind);
-    let results: Vec<Value> = rows
-        .iter()
-        .zip(outcomes)
-        .map(|(r, o)| {
-            let mut v = json!({
-                "line": r.line,
-                "id": r.id,
-                "target": r.target.as_ref().ok().map(|t| t.position),
-                "target_tangent": r.target.as_ref().ok().and_then(|t| t.tangent),
-            });
-            match &o.solution {
-                Ok(s) => {
-                    v[key] = json!(s.actuation);
-                    v["position"] = json!(s.position);
-                    v["tangent"] = json!(s.tangent);
-                    v["position_error"] = json!(s.position_error);
-                    v["tangent_error_deg"] = json!(s.tangent_error.map(f64::to_degrees));
-                    v["error"] = json!(s.error);
-                    v["reached"] = json!(s.reached);
-                    v["at_bound"] = json!(s
-                        .at_bound
-                        .iter()
-                        .map(|&j| &spec.names[j])
-                        .collect::<Vec<_>>());
-                    v["iterations"] = json!(s.iterations);
-                    v["starts"] = json!(s.starts);
-                }
-                Err(e) => {
-                    v["reached"] = json!(false);
-                    v["failure"] = json!(e);
-                }
-            }
-            match &o.verified {
-                Some(Ok(t)) => {
-                    v["verified"] = json!({
-                        "position": t.position,
-                        "position_error": t.position_error,
-                        "tangent_error_deg": t.tangent_error.map(f64::to_degrees),
-                    })
-                }
-                Some(Err(e)) => v["verified"] = json!({ "failure": e }),
-                None => {}
-            }
-            v
-        })
-        .collect();
-    let reached = outcomes
-        .iter()
-        .filter(|o| o.solution.as_ref().is_ok_and(|s| s.reached))
-        .count();
-    let bad = outcomes.iter().filter(|o| o.solution.is_err()).count();
-    json!({
-        "format": "softkin-ik",
-        "version": 1,
-        "model": a.model.display().to_string(),
-        "representation": ik.representation(),
-        "input_names": spec.names[..spec.actuation],
-        "bounds": ik.bounds(),
-        "tolerance": a.tolerance,
-        "tangent_weight": a.tangent_weight,
-        // The gravity the pressures are for: the training gravity, unless the model takes it.
-        "gravity": if spec.gravity_input { gravity } else { spec.gravity },
-        "verify": verifier.as_ref().map(|v| json!({
-            "design": a.design.as_ref().map(|d| d.display().to_string()),
-            "gravity": v.gravity,
-        })),
-        "summary": { "targets": rows.len(), "reached": reached, "not_reached": rows.len() - reached - bad, "bad_rows": bad },
-        "results": results,
-    })
-}
-
-/// The key of the actuation in the results: `pressure` (Pa), or `inputs` for a model of other
-/// inputs.
-fn actuation_key(kind: InputKind) -> &'static str {
-    if kind == InputKind::Pressure {
-        "pressure"
-    } else {
-        "inputs"
+) -> Result<RodCheck> {
+    if spec.kind != InputKind::Pressure {
+        bail!(
+            "--verify re-simulates chamber pressures; this model takes {}",
+            spec.names[..spec.actuation].join(", ")
+        );
     }
+    let design = load_design(design_file)?;
+    // The model's training data says which design it learned: re-simulating another one
+    // would report the distance between two actuators as the IK's error.
+    let which = || {
+        design_file.map_or_else(
+            || "the built-in design (no --design given)".to_string(),
+            |d| d.display().to_string(),
+        )
+    };
+    match trained_on.get("design_hash").and_then(Value::as_str) {
+        Some(h) if h != design.physics_hash() => bail!(
+            "--verify: the model {} was trained on {} (design hash {h}), but {} hashes to \
+             {}: give the model's own design with --design",
+            model.display(),
+            trained_on
+                .get("design")
+                .and_then(Value::as_str)
+                .map_or_else(|| "another design".to_string(), |n| format!("\"{n}\"")),
+            which(),
+            design.physics_hash()
+        ),
+        Some(_) => {}
+        None => eprintln!(
+            "warning: --verify: the model {} records no design hash, so nothing checks that \
+             {} is its design",
+            model.display(),
+            which()
+        ),
+    }
+    if design.chambers.len() != spec.actuation {
+        bail!(
+            "--verify: the design has {} chambers, the model {}",
+            design.chambers.len(),
+            spec.actuation
+        );
+    }
+    Ok(RodCheck::new(
+        &design,
+        gravity.or(spec.gravity).unwrap_or_default(),
+    )?)
 }
 
 /// The results as CSV: one row per target, in the input's order.

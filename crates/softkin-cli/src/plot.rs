@@ -49,49 +49,44 @@ pub fn ik_trajectory(path: &Path) -> Result<IkTrajectory> {
             path.display()
         );
     }
-    let point = |v: &serde_json::Value| -> Option<[f64; 3]> {
-        let a = v.as_array()?;
-        let x: Vec<f64> = a.iter().filter_map(serde_json::Value::as_f64).collect();
-        (x.len() == 3).then(|| [x[0], x[1], x[2]])
-    };
-    let names: Vec<String> = doc["input_names"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|n| n.as_str().map(String::from))
-                .collect()
-        })
-        .unwrap_or_default();
+    let report: softkin_learn::IkReport = serde_json::from_value(doc)
+        .with_context(|| format!("{} is not a softkin-ik report", path.display()))?;
+    trajectory_of(&report).with_context(|| path.display().to_string())
+}
+
+/// The trajectory of an IK report: its solved targets in order (rows that failed are left
+/// out), with the true tips where the run re-simulated them.
+pub fn trajectory_of(report: &softkin_learn::IkReport) -> Result<IkTrajectory> {
     let mut t = IkTrajectory {
         title: format!(
             "inverse kinematics: {}",
             // The model folder's name, not its path.
-            doc["model"]
-                .as_str()
-                .and_then(|m| Path::new(m).file_name())
+            Path::new(&report.model)
+                .file_name()
                 .map_or("model".into(), |n| n.to_string_lossy())
         ),
-        names,
+        names: report.input_names.clone(),
         pressures: true,
         ..IkTrajectory::default()
     };
-    for (i, r) in doc["results"].as_array().into_iter().flatten().enumerate() {
-        let (Some(goal), Some(tip)) = (point(&r["target"]), point(&r["position"])) else {
+    for (i, r) in report.results.iter().enumerate() {
+        let (Some(goal), Some(tip)) = (r.target, r.position) else {
             continue; // a row that failed
         };
-        let actuation = r.get("pressure").or_else(|| r.get("inputs"));
-        t.pressures = r.get("pressure").is_some();
-        let actuation: Vec<f64> = actuation
-            .and_then(|a| a.as_array())
-            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
-            .with_context(|| format!("{}: result {} has no pressures", path.display(), i + 1))?;
+        t.pressures = r.pressure.is_some();
+        let actuation = r
+            .pressure
+            .clone()
+            .or_else(|| r.inputs.clone())
+            .with_context(|| format!("result {} has no pressures", i + 1))?;
         t.targets.push(goal);
         t.model_tips.push(tip);
-        t.true_tips.push(point(&r["verified"]["position"]));
+        t.true_tips
+            .push(r.verified.as_ref().and_then(|v| v.position));
         t.actuation.push(actuation);
     }
     if t.targets.is_empty() {
-        bail!("{} has no solved target to draw", path.display());
+        bail!("no solved target to draw");
     }
     Ok(t)
 }
@@ -128,61 +123,75 @@ pub fn shape_plot(
     sample: Option<&str>,
 ) -> Result<ShapePlot> {
     let loaded = read_dataset(dataset)?;
-    let samples = &loaded.dataset.samples;
+    let fits = fits
+        .iter()
+        .map(|f| Ok((f.display().to_string(), read_fits(f)?)))
+        .collect::<Result<Vec<_>>>()?;
+    shape_plot_of(
+        &dataset.display().to_string(),
+        &loaded.dataset,
+        &fits,
+        sample,
+    )
+}
+
+/// The shape figure of one sample of `dataset` (named `name`) with the fits of the named fits
+/// files.
+pub fn shape_plot_of(
+    name: &str,
+    dataset: &softkin::Dataset,
+    fits: &[(String, FitsFile)],
+    sample: Option<&str>,
+) -> Result<ShapePlot> {
+    let samples = &dataset.samples;
     let s = match sample {
         Some(id) => samples.iter().find(|s| s.id == id).with_context(|| {
             let ids: Vec<&str> = samples.iter().take(5).map(|s| s.id.as_str()).collect();
             format!(
-                "{} has no sample {id:?} (its samples are {}{})",
-                dataset.display(),
+                "{name} has no sample {id:?} (its samples are {}{})",
                 ids.join(", "),
                 if samples.len() > 5 { ", …" } else { "" }
             )
         })?,
         None => samples
             .first()
-            .with_context(|| format!("{} has no usable sample", dataset.display()))?,
+            .with_context(|| format!("{name} has no usable sample"))?,
     };
     if s.is_robot() {
         let mut chosen = Vec::new();
-        for f in fits {
-            let file = read_fits(f)?;
+        for (f, file) in fits {
             let fit = file.robots.iter().find(|x| x.id == s.id).with_context(|| {
                 format!(
-                    "{} has no robot fit of sample {:?}: was it fitted to {}?",
-                    f.display(),
-                    s.id,
-                    dataset.display()
+                    "{f} has no robot fit of sample {:?}: was it fitted to {name}?",
+                    s.id
                 )
             })?;
-            chosen.push((f.display().to_string(), fit.clone()));
+            chosen.push((f.clone(), fit.clone()));
         }
-        let title = format!("{} — robot sample {}", file_name(dataset), s.id) + &load_caption(s);
+        let title = format!("{} — robot sample {}", file_name(name), s.id) + &load_caption(s);
         return Ok(ShapePlot::from_robot_fits(title, s, &chosen)?);
     }
     let mut chosen = Vec::new();
-    for f in fits {
-        let file = read_fits(f)?;
+    for (f, file) in fits {
         let fit = file
             .samples
             .iter()
             .find(|x| x.id == s.id)
             .with_context(|| {
                 format!(
-                    "{} has no fit of sample {:?}: was it fitted to {}?",
-                    f.display(),
-                    s.id,
-                    dataset.display()
+                    "{f} has no fit of sample {:?}: was it fitted to {name}?",
+                    s.id
                 )
             })?;
-        chosen.push((f.display().to_string(), fit.clone()));
+        chosen.push((f.clone(), fit.clone()));
     }
-    let title = format!("{} — sample {}", file_name(dataset), s.id) + &load_caption(s);
+    let title = format!("{} — sample {}", file_name(name), s.id) + &load_caption(s);
     Ok(ShapePlot::from_fits(title, s, &chosen)?)
 }
 
-fn file_name(path: &Path) -> String {
-    path.file_name()
+fn file_name(path: &str) -> String {
+    Path::new(path)
+        .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
 }
 
@@ -208,15 +217,22 @@ fn load_caption(s: &softkin::Sample) -> String {
 
 /// Per-model error series of `fits` files.
 pub fn error_series(fits: &[std::path::PathBuf]) -> Result<Vec<ErrorSeries>> {
+    let fits = fits
+        .iter()
+        .map(|f| Ok((f.display().to_string(), read_fits(f)?)))
+        .collect::<Result<Vec<_>>>()?;
+    error_series_of(&fits)
+}
+
+/// Per-model error series of the named fits files.
+pub fn error_series_of(fits: &[(String, FitsFile)]) -> Result<Vec<ErrorSeries>> {
     let mut series = Vec::new();
-    for f in fits {
-        let file = read_fits(f)?;
+    for (f, file) in fits {
         if !file.robots.is_empty() {
             bail!(
-                "{} holds robot fits ({} sample(s) with segments): plot errors draws one \
+                "{f} holds robot fits ({} sample(s) with segments): plot errors draws one \
                  actuator's fits; draw a robot sample with `softkin plot shape` (its table is \
                  what `softkin fit` prints)",
-                f.display(),
                 file.robots.len()
             );
         }
@@ -264,27 +280,27 @@ pub fn loss_history(dir: &Path) -> Result<LossHistory> {
     let text = crate::files::utf8(&path, bytes)?;
     let meta: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    let name = dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    loss_history_of(&meta, &name).with_context(|| path.display().to_string())
+}
+
+/// The loss history of a model's metadata (`model.json`'s content), for the model `name`.
+pub fn loss_history_of(meta: &serde_json::Value, name: &str) -> Result<LossHistory> {
     let history = meta
         .pointer("/training/history")
         .or_else(|| meta.get("history"))
         .and_then(|h| h.as_array())
-        .with_context(|| {
-            format!(
-                "{} has no training history (field training.history)",
-                path.display()
-            )
-        })?;
+        .context("no training history (field training.history)")?;
     let num = |e: &serde_json::Value, keys: &[&str]| {
         keys.iter().find_map(|k| e.get(*k).and_then(|v| v.as_f64()))
     };
     let mut h = LossHistory {
         // The model folder's name, not its path.
         title: format!(
-            "training of {} ({})",
-            dir.file_name().map_or_else(
-                || dir.display().to_string(),
-                |n| n.to_string_lossy().into_owned()
-            ),
+            "training of {name} ({})",
             meta.get("representation")
                 .and_then(|r| r.as_str())
                 .unwrap_or("model")

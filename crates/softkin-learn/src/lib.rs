@@ -50,6 +50,7 @@ pub mod encoding;
 mod error;
 mod evaluate;
 mod ik;
+mod ik_report;
 mod io;
 mod lbfgs;
 mod model;
@@ -66,6 +67,10 @@ pub use evaluate::{
     evaluate_model, shape_spread, EvaluationSummary, ModelEvaluation, SampleEvaluation,
 };
 pub use ik::{IkOptions, IkSolution, IkTarget, InverseKinematics, DEFAULT_TANGENT_WEIGHT};
+pub use ik_report::{
+    solve_targets, IkOutcome, IkReport, IkRequest, IkResult, IkSettings, IkSummary, IkVerified,
+    IkVerifyRecord, RodCheck, VerifiedTip, IK_FORMAT,
+};
 pub use io::{METADATA_FILE, WEIGHTS_FILE};
 pub use model::{ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};
 pub use network::{Activation, Architecture, LayerWeights, Normalisation};
