@@ -5,129 +5,41 @@ use crate::files::write_atomic;
 use crate::output::outln;
 use crate::plot::read_fits;
 use anyhow::{bail, Context, Result};
-use serde_json::{json, Value};
+use serde_json::Value;
 use softkin::{
-    frame_from_column_major, frame_to_column_major, Chain, Configuration, Frame, Model,
-    RobotSampleFit, Station,
+    chain_of_fits, frame_from_column_major, Chain, FittedSegment, FkRecord, FkReport, Model,
+    RobotSampleFit, Stations, FK_FORMAT,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// The `format` tag of the files `fk` writes.
-pub const FK_FORMAT: &str = "softkin-fk";
-
 /// The most points per segment (a million frames is already a 130 MB file).
 const MAX_POINTS: usize = 1_000_000;
 
-/// One segment's fit as the chain needs it.
-struct Part {
-    model: Model,
-    config: Configuration,
-    base: Frame,
-    mounting: Option<Frame>,
-}
-
-/// Segment `k` of `fit` (from `file`) as a [`Part`], or why it cannot be used.
-fn part(fit: &RobotSampleFit, k: usize, model: Model, file: &Path) -> Result<Part> {
-    let seg = fit.segments.get(k).with_context(|| {
-        format!(
-            "{}: sample {:?} has {} segment(s), not {}",
-            file.display(),
-            fit.id,
-            fit.segments.len(),
-            k + 1
-        )
-    })?;
-    let at = |what: &str| {
-        format!(
-            "{}: sample {:?}, segment {k}: {what}",
-            file.display(),
-            fit.id
-        )
-    };
-    let config = seg
-        .fit
-        .params
-        .configuration()
-        .with_context(|| at("its params do not make a curve (non-finite or out of range)"))?;
-    let base = frame_from_column_major(&seg.base_frame)
-        .with_context(|| at("base_frame is not a rigid transform (16 numbers, column-major)"))?;
-    let mounting = match &seg.mounting {
-        Some(m) => Some(
-            frame_from_column_major(m).with_context(|| at("mounting is not a rigid transform"))?,
-        ),
-        None if k > 0 => bail!(at(
-            "it has no `mounting` (a fits file of an older softkin): fit the dataset again"
-        )),
-        None => None,
-    };
-    Ok(Part {
-        model,
-        config,
-        base,
-        mounting,
-    })
-}
-
-/// The chain of `parts`: on the fitted tips and measured mountings, or on the measured bases.
-fn chain(parts: &[Part], measured_bases: bool) -> Result<Chain> {
-    let mountings = (1..parts.len())
-        .map(|k| {
-            if measured_bases {
-                // The mounting that puts segment k on its measured base from the fitted tip
-                // of segment k − 1 on its own.
-                let tip =
-                    softkin::segment_frame(&parts[k - 1].config, 1.0, softkin::CHAIN_FRAME_STEPS);
-                (parts[k - 1].base * tip).inverse() * parts[k].base
-            } else {
-                parts[k].mounting.unwrap_or_else(Frame::identity)
-            }
-        })
-        .collect();
-    let configs = parts.iter().map(|p| p.config).collect();
-    Ok(Chain::new(configs, mountings)?.with_base(parts[0].base)?)
-}
-
-/// The robot sample `fit`'s forward kinematics as a JSON record.
-fn record(a: &FkArgs, id: &str, parts: &[Part]) -> Result<Value> {
-    let chain = chain(parts, a.measured_bases)?;
-    let models: Vec<Model> = parts.iter().map(|p| p.model).collect();
-    chain_record(a, id, &chain, &models)
-}
-
-/// A chain's forward kinematics as a JSON record (`models`: each segment's representation).
-fn chain_record(a: &FkArgs, id: &str, chain: &Chain, models: &[Model]) -> Result<Value> {
-    let n = a.points;
-    let mut segments = Vec::with_capacity(models.len());
-    for (k, model) in models.iter().enumerate() {
-        let mut points = Vec::with_capacity(n);
-        let mut frames = Vec::with_capacity(n);
-        let mut stations = Vec::with_capacity(n);
-        for i in 0..n {
-            let x = i as f64 / (n - 1) as f64;
-            let station = match a.at {
-                StationChoice::Length => Station::LengthFraction(x),
-                StationChoice::Parameter => Station::Parameter(x),
-            };
-            let t = chain.pose(k, station)?;
-            let o = t.translation.vector;
-            points.push(json!([o.x, o.y, o.z]));
-            frames.push(json!(frame_to_column_major(&t)));
-            stations.push(x);
-        }
-        segments.push(json!({
-            "model": model.name(),
-            "base_frame": frame_to_column_major(&chain.base_frame(k)?),
-            "stations": stations,
-            "backbone": points,
-            "frames": frames,
-        }));
+/// Where `--at` takes the poses.
+fn stations(a: &FkArgs) -> Stations {
+    match a.at {
+        StationChoice::Length => Stations::ArcLengthFraction,
+        StationChoice::Parameter => Stations::CurveParameter,
     }
-    Ok(json!({
-        "id": id,
-        "segments": segments,
-        "end_frame": frame_to_column_major(&chain.end_pose()),
-    }))
+}
+
+/// Segment `k` of `fit` (from `file`), or why it cannot be used.
+fn part(fit: &RobotSampleFit, k: usize, model: Model, file: &Path) -> Result<FittedSegment> {
+    FittedSegment::from_fit(fit, k, model).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))
+}
+
+/// The robot sample's forward kinematics.
+fn record(a: &FkArgs, id: &str, parts: &[FittedSegment]) -> Result<FkRecord> {
+    let chain = chain_of_fits(parts, a.measured_bases)?;
+    let models: Vec<Model> = parts.iter().map(|p| p.model).collect();
+    Ok(FkRecord::of_chain(
+        id,
+        &chain,
+        &models,
+        a.points,
+        stations(a),
+    )?)
 }
 
 pub fn run(a: &FkArgs) -> Result<ExitCode> {
@@ -196,7 +108,7 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
                 files.len()
             );
         }
-        let parts: Vec<Part> = (0..segments)
+        let parts: Vec<FittedSegment> = (0..segments)
             .map(|k| {
                 let j = if files.len() == 1 { 0 } else { k };
                 part(fits[j], k, files[j].1.model, &files[j].0)
@@ -204,26 +116,30 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
             .collect::<Result<_>>()?;
         out.push(record(a, id, &parts).with_context(|| format!("sample {id:?}"))?);
     }
-    let doc = json!({
-        "format": FK_FORMAT,
-        "version": 1,
-        "fits": a.fits.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
-        "bases": if a.measured_bases { "measured" } else { "chained" },
-        "stations": match a.at {
-            StationChoice::Length => "arc_length_fraction",
-            StationChoice::Parameter => "curve_parameter",
-        },
-        "samples": out,
-    });
-    let text = serde_json::to_string(&doc)? + "\n";
+    let report = FkReport {
+        format: FK_FORMAT.into(),
+        version: 1,
+        fits: Some(a.fits.iter().map(|f| f.display().to_string()).collect()),
+        prediction: None,
+        bases: if a.measured_bases {
+            "measured"
+        } else {
+            "chained"
+        }
+        .into(),
+        mountings: None,
+        stations: stations(a),
+        samples: out,
+    };
+    let text = report.to_json_string();
     match &a.output {
         Some(path) => {
             write_atomic(path, &text)?;
-            for s in doc["samples"].as_array().into_iter().flatten() {
-                let m: Vec<f64> = serde_json::from_value(s["end_frame"].clone())?;
+            for s in &report.samples {
+                let m = s.end_frame;
                 outln!(
                     "{}: end at ({:.3}, {:.3}, {:.3}) mm, tangent ({:.4}, {:.4}, {:.4})",
-                    s["id"].as_str().unwrap_or(""),
+                    s.id,
                     m[12] * 1e3,
                     m[13] * 1e3,
                     m[14] * 1e3,
@@ -333,21 +249,19 @@ fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
         on = format!("the mountings of {}", robot_path.display());
     }
     let chain = Chain::new(configs, mountings)?;
-    let record = chain_record(a, "prediction", &chain, &models)?;
+    let record = FkRecord::of_chain("prediction", &chain, &models, a.points, stations(a))?;
     let end = chain.end_pose();
-    let doc = json!({
-        "format": FK_FORMAT,
-        "version": 1,
-        "prediction": path.display().to_string(),
-        "bases": "chained",
-        "mountings": if a.robot.is_some() { "robot" } else { "model" },
-        "stations": match a.at {
-            StationChoice::Length => "arc_length_fraction",
-            StationChoice::Parameter => "curve_parameter",
-        },
-        "samples": [record],
-    });
-    let text = serde_json::to_string(&doc)? + "\n";
+    let report = FkReport {
+        format: FK_FORMAT.into(),
+        version: 1,
+        fits: None,
+        prediction: Some(path.display().to_string()),
+        bases: "chained".into(),
+        mountings: Some(if a.robot.is_some() { "robot" } else { "model" }.into()),
+        stations: stations(a),
+        samples: vec![record],
+    };
+    let text = report.to_json_string();
     match &a.output {
         Some(out) => {
             write_atomic(out, &text)?;

@@ -56,6 +56,7 @@ mod pcc;
 mod proptest_config;
 mod robot;
 mod robot_fit;
+mod robot_fk;
 mod synth;
 
 pub use backbone::{Backbone, BackboneError, ReferenceFrame, TangentSource};
@@ -85,6 +86,9 @@ pub use robot_fit::{
     apply_mountings, backbone_tip_frame, fit_chain, fit_robot_sample, judge_chain,
     segment_base_frame, ChainJudgement, ChainedEvaluation, RobotFit, RobotFitError, SegmentFit,
     MOUNTING_LATERAL_TOLERANCE, MOUNTING_TILT_TOLERANCE_DEG,
+};
+pub use robot_fk::{
+    chain_of_fits, FittedSegment, FkRecord, FkReport, FkSegment, Stations, FK_FORMAT,
 };
 pub use synth::{integrate_profile, path_angle, surface_paths, surface_paths_along};
 
