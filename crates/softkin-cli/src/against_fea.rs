@@ -4,142 +4,11 @@
 //! (`source.holdout`). `softkin demo` shows it for the built-in design on its committed FEA
 //! reference.
 
-use crate::calibrate::solve_of;
-use anyhow::{bail, Context, Result};
-use serde_json::{json, Value};
-use softkin::{Dataset, Point3, Sample, Vector3};
+use anyhow::Result;
+use softkin::{Point3, Sample, Vector3};
 use softkin_plot::{ShapePlot, TipTriad};
-use softkin_sim::{Design, LoadCase, Simulator, Solution, SolveOptions};
-use std::collections::BTreeSet;
-
-/// How the rod reproduces one FEA sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Error {
-    /// Distance between the tips `[m]`.
-    pub tip: f64,
-    /// Angle between the tip tangents `[deg]`.
-    pub tangent: f64,
-    /// Mean distance of the FEA backbone's points from the rod's centre line `[m]`.
-    pub mean_deviation: f64,
-}
-
-/// One FEA sample and the rod's errors on it, calibrated and uncalibrated.
-#[derive(Debug, Clone)]
-pub struct Row {
-    /// The sample's id (`case-0007@0.50`).
-    pub id: String,
-    /// Whether its solve was held out of the calibration.
-    pub held_out: bool,
-    /// Chamber pressures `[Pa]` and gravity `[m/s²]`.
-    pub load: (Vec<f64>, [f64; 3]),
-    /// The design's rod as given (its calibration), and without any calibration.
-    pub calibrated: Error,
-    pub uncalibrated: Error,
-}
-
-fn centre_line(sol: &Solution) -> Vec<Point3> {
-    sol.backbone
-        .iter()
-        .map(|p| Point3::new(p[0], p[1], p[2]))
-        .collect()
-}
-
-/// The rod's errors against one FEA sample's condensed backbone and reference tip frame.
-fn error_of(
-    (backbone, frame): (&softkin::Backbone, &softkin::ReferenceFrame),
-    sol: &Solution,
-) -> Error {
-    let line = centre_line(sol);
-    let tip = backbone
-        .points
-        .last()
-        .map_or(Vector3::zeros(), |p| p.coords);
-    let n = backbone.points.len().max(1) as f64;
-    Error {
-        tip: (Vector3::from(sol.tip_position()) - tip).norm(),
-        tangent: softkin::angle_between(&Vector3::from(sol.tip_tangent()), &frame.t).to_degrees(),
-        mean_deviation: backbone
-            .points
-            .iter()
-            .map(|p| softkin::distance_to_polyline(p, &line))
-            .sum::<f64>()
-            / n,
-    }
-}
-
-fn case_of(s: &Sample) -> LoadCase {
-    LoadCase::pressures(s.pressure.clone()).with_gravity([s.gravity.x, s.gravity.y, s.gravity.z])
-}
-
-/// The rod (with `design`'s calibration and without) on every sample of `fea`, a dataset of
-/// the same design (refused otherwise).
-pub fn compare(design: &Design, fea: &Dataset, name: &str) -> Result<Vec<Row>> {
-    let hash = design.physics_hash();
-    match fea.source.design_hash() {
-        Some(h) if h == hash => {}
-        other => bail!(
-            "{name} is not FEA of the design {:?} (its design hash {}, the design's {hash})",
-            design.name,
-            other.unwrap_or("is missing")
-        ),
-    }
-    let holdout: BTreeSet<&str> = fea
-        .source
-        .fea()
-        .and_then(|f| f.holdout.as_ref())
-        .map(|h| h.iter().map(String::as_str).collect())
-        .unwrap_or_default();
-    let mut uncal = design.clone();
-    uncal.calibration = None;
-    let opts = SolveOptions::default();
-    let (cal_sim, uncal_sim) = (
-        Simulator::new(design, &opts)?,
-        Simulator::new(&uncal, &opts)?,
-    );
-    let mut rows = Vec::new();
-    for s in &fea.samples {
-        let case = case_of(s);
-        // Condensed once, judged against both rods.
-        let (backbone, frame) = s
-            .condense()
-            .map_err(|e| anyhow::anyhow!("{name}: sample {}: {e}", s.id))?;
-        if backbone.points.is_empty() {
-            bail!("{name}: sample {} has no backbone", s.id);
-        }
-        let solve = |sim: &Simulator| -> Result<Error> {
-            let sol = sim
-                .solve(&case)
-                .with_context(|| format!("the rod on {name} sample {}", s.id))?;
-            Ok(error_of((&backbone, &frame), &sol))
-        };
-        rows.push(Row {
-            id: s.id.clone(),
-            held_out: holdout.contains(solve_of(&s.id)),
-            load: (s.pressure.clone(), [s.gravity.x, s.gravity.y, s.gravity.z]),
-            calibrated: solve(&cal_sim)?,
-            uncalibrated: solve(&uncal_sim)?,
-        });
-    }
-    Ok(rows)
-}
-
-/// Mean and max of tip error (fraction of `length`) and tangent error, and the mean backbone
-/// deviation, of `errors`.
-fn summary(errors: &[Error], length: f64) -> Option<[f64; 5]> {
-    if errors.is_empty() {
-        return None;
-    }
-    let n = errors.len() as f64;
-    let max = |f: &dyn Fn(&Error) -> f64| errors.iter().map(f).fold(0.0, f64::max);
-    let mean = |f: &dyn Fn(&Error) -> f64| errors.iter().map(f).sum::<f64>() / n;
-    Some([
-        mean(&|e| e.tip) / length,
-        max(&|e| e.tip) / length,
-        mean(&|e| e.tangent),
-        max(&|e| e.tangent),
-        mean(&|e| e.mean_deviation),
-    ])
-}
+use softkin_sim::against_fea::{case_of, centre_line, summary, Error, Row};
+use softkin_sim::{Design, Simulator, Solution, SolveOptions};
 
 /// The table: per split, the uncalibrated and the calibrated rod; then every held-out sample at
 /// its full load.
@@ -213,24 +82,6 @@ pub fn table(rows: &[Row], length: f64) -> String {
     }
     out.push_str("(tip errors in % of the length; backbone: mean distance of the FEA backbone from the rod's centre line)");
     out
-}
-
-/// The rows as JSON (`rod-vs-fea.json` of the demo).
-pub fn to_json(rows: &[Row], design: &Design, dataset: &str) -> Value {
-    let e = |e: &Error| json!({ "tip_error": e.tip, "tangent_error_deg": e.tangent, "mean_deviation": e.mean_deviation });
-    json!({
-        "design": design.name,
-        "dataset": dataset,
-        "length": design.length,
-        "samples": rows.iter().map(|r| json!({
-            "id": r.id,
-            "split": if r.held_out { "held_out" } else { "fitted" },
-            "pressure": r.load.0,
-            "gravity": r.load.1,
-            "calibrated": e(&r.calibrated),
-            "uncalibrated": e(&r.uncalibrated),
-        })).collect::<Vec<_>>(),
-    })
 }
 
 fn triad(sol: &Solution) -> TipTriad {

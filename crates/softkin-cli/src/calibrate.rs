@@ -6,13 +6,9 @@ use crate::files::{same_file, utf8, write_atomic};
 use crate::output::outln;
 use crate::simulate::load_design_text;
 use anyhow::{anyhow, bail, Context, Result};
-use serde_json::{json, Value};
+use softkin_sim::against_fea::{calibrate_on, CalibrationReport, ErrorSummary, Outcome};
 use softkin_sim::design::fnv1a64;
-use softkin_sim::{
-    calibrate, tip_errors, CalibrateOptions, Calibration, CalibrationFit, CalibrationProvenance,
-    Design, Reference, SolveOptions, TipError,
-};
-use std::collections::BTreeSet;
+use softkin_sim::{Calibration, CalibrationProvenance, Design};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -23,154 +19,6 @@ fn default_report(output: &Path) -> PathBuf {
         |s| s.to_string_lossy().into_owned(),
     );
     output.with_file_name(format!("{stem}.report.json"))
-}
-
-/// The solve a sample belongs to: its id up to the load level (`case-0007@0.50` → `case-0007`).
-pub fn solve_of(id: &str) -> &str {
-    id.split('@').next().unwrap_or(id)
-}
-
-/// Reference samples of a dataset for calibrating `design` (checks the design hash, failed and
-/// unfinished cases, the samples' pressures and poses); returns (fitted, held out).
-///
-/// `partial` (a campaign collected before it finished): failed and unfinished cases are left
-/// out instead of refused — every sample of a failed solve, so that a solve is used whole or not
-/// at all — and held-out solves without samples are skipped; each is said on stderr.
-pub fn references(
-    ds: &softkin::Dataset,
-    design: &Design,
-    name: &str,
-    partial: bool,
-) -> Result<(Vec<Reference>, Vec<Reference>)> {
-    let hash = design.physics_hash();
-    match ds.source.design_hash() {
-        None => bail!(
-            "{name} records no design_hash in its source, so nothing says which design it was \
-             made of; datasets of `softkin fea collect` and `softkin simulate` record it"
-        ),
-        Some(h) if h != hash => bail!(
-            "{name} was made of another design ({} with hash {h}); this design ({}) hashes to \
-             {hash}: calibrate a design on its own FEA",
-            ds.source.design_name().unwrap_or("unnamed"),
-            design.name
-        ),
-        Some(_) => {}
-    }
-    let fea = ds.source.fea();
-    let unfinished: Vec<&str> = fea
-        .and_then(|f| f.unfinished.as_ref())
-        .map(|u| u.iter().map(String::as_str).collect())
-        .unwrap_or_default();
-    let failed: BTreeSet<&str> = ds.failed.iter().map(|f| solve_of(&f.id)).collect();
-    if partial {
-        if !failed.is_empty() {
-            eprintln!(
-                "note: {name}: left out {} failed solve(s): {}",
-                failed.len(),
-                failed.iter().copied().collect::<Vec<_>>().join(", ")
-            );
-        }
-        if !unfinished.is_empty() {
-            eprintln!(
-                "note: {name}: {} case(s) were not finished when the campaign was collected \
-                 (first: {}); calibrating on the {} finished",
-                unfinished.len(),
-                unfinished[0],
-                ds.samples
-                    .iter()
-                    .map(|s| solve_of(&s.id))
-                    .filter(|s| !failed.contains(s))
-                    .collect::<BTreeSet<_>>()
-                    .len()
-            );
-        }
-    }
-    if let Some(f) = ds.failed.first().filter(|_| !partial) {
-        bail!(
-            "{name}: case {} did not finish ({}){}; calibrate on a dataset whose every solve \
-             finished (rerun or drop the case and collect again)",
-            f.id,
-            f.reason,
-            if ds.failed.len() > 1 {
-                format!(", and {} more", ds.failed.len() - 1)
-            } else {
-                String::new()
-            }
-        );
-    }
-    if let Some(u) = unfinished.first().filter(|_| !partial) {
-        bail!(
-            "{name}: case {u} is missing (not finished when the campaign was collected); finish \
-             the campaign and collect again, or calibrate on the finished solves with --partial"
-        );
-    }
-    let holdout: BTreeSet<String> = fea
-        .and_then(|f| f.holdout.clone())
-        .unwrap_or_default()
-        .into_iter()
-        .collect();
-    let solves: BTreeSet<&str> = ds
-        .samples
-        .iter()
-        .map(|s| solve_of(&s.id))
-        .filter(|s| !(partial && failed.contains(s)))
-        .collect();
-    let missing: Vec<&str> = holdout
-        .iter()
-        .map(String::as_str)
-        .filter(|h| !solves.contains(h))
-        .collect();
-    match missing.first() {
-        Some(h) if !partial => {
-            bail!("{name}: source.holdout names solve {h}, which has no sample in the dataset")
-        }
-        Some(_) => eprintln!(
-            "note: {name}: held-out solve(s) without samples skipped: {}",
-            missing.join(", ")
-        ),
-        None => {}
-    }
-    let (mut fit, mut held) = (Vec::new(), Vec::new());
-    for s in &ds.samples {
-        if !solves.contains(solve_of(&s.id)) {
-            continue;
-        }
-        if s.pressure.len() != design.chambers.len() {
-            bail!(
-                "{name}: sample {}: {} pressures for a design with {} chambers",
-                s.id,
-                s.pressure.len(),
-                design.chambers.len()
-            );
-        }
-        let r = Reference::from_sample(s).map_err(|e| anyhow!("{name}: sample {}: {e}", s.id))?;
-        if holdout.contains(&r.solve) {
-            held.push(r);
-        } else {
-            fit.push(r);
-        }
-    }
-    if fit.is_empty() {
-        bail!("{name} has no samples to fit (every solve is held out, or there are none)");
-    }
-    Ok((fit, held))
-}
-
-/// Mean and maximum tip error (fraction of `length`) and mean tangent error (degrees).
-fn summary(errors: &[TipError], length: f64) -> Value {
-    if errors.is_empty() {
-        return Value::Null;
-    }
-    let n = errors.len() as f64;
-    let tip: Vec<f64> = errors.iter().map(|e| e.position / length).collect();
-    let ang: Vec<f64> = errors.iter().map(|e| e.tangent.to_degrees()).collect();
-    json!({
-        "samples": errors.len(),
-        "tip_error_mean": tip.iter().sum::<f64>() / n,
-        "tip_error_max": tip.iter().copied().fold(0.0, f64::max),
-        "tangent_error_mean_deg": ang.iter().sum::<f64>() / n,
-        "tangent_error_max_deg": ang.iter().copied().fold(0.0, f64::max),
-    })
 }
 
 /// The design text with its `[calibration]` tables replaced by `table` (comments elsewhere
@@ -211,17 +59,16 @@ pub fn with_calibration(text: &str, table: &str) -> String {
     out
 }
 
-fn row(label: &str, v: &Value) -> String {
-    if v.is_null() {
+fn row(label: &str, v: Option<ErrorSummary>) -> String {
+    let Some(v) = v else {
         return format!("{label:<26} {:>9} {:>9} {:>10} {:>10}", "-", "-", "-", "-");
-    }
-    let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    };
     format!(
         "{label:<26} {:>8.2}% {:>8.2}% {:>9.2}° {:>9.2}°",
-        100.0 * f("tip_error_mean"),
-        100.0 * f("tip_error_max"),
-        f("tangent_error_mean_deg"),
-        f("tangent_error_max_deg")
+        100.0 * v.tip_error_mean,
+        100.0 * v.tip_error_max,
+        v.tangent_error_mean_deg,
+        v.tangent_error_max_deg
     )
 }
 
@@ -265,80 +112,6 @@ fn read_fea(path: &Path) -> Result<(String, softkin::Dataset)> {
     Ok((hash, loaded.dataset))
 }
 
-/// The fit and the tip errors of the rod with and without the fitted terms, on the fitted and
-/// on the held-out references.
-struct Outcome {
-    fit: CalibrationFit,
-    fit_refs: Vec<Reference>,
-    held_refs: Vec<Reference>,
-    held_cal: Vec<TipError>,
-    held_uncal: Vec<TipError>,
-}
-
-impl Outcome {
-    /// Distinct solves of the fitted and of the held-out references.
-    fn solves(&self) -> (usize, usize) {
-        let count = |refs: &[Reference]| {
-            refs.iter()
-                .map(|r| r.solve.as_str())
-                .collect::<BTreeSet<_>>()
-                .len()
-        };
-        (count(&self.fit_refs), count(&self.held_refs))
-    }
-
-    /// The errors the provenance quotes: held out where there are held-out solves, else fitted.
-    fn check(&self) -> &[TipError] {
-        if self.held_cal.is_empty() {
-            &self.fit.fitted
-        } else {
-            &self.held_cal
-        }
-    }
-}
-
-/// Calibrates `design` on the references of `ds` and measures the result on both splits.
-fn calibrate_on(
-    a: &CalibrateArgs,
-    design: &Design,
-    ds: &softkin::Dataset,
-    name: &str,
-) -> Result<Outcome> {
-    let (fit_refs, held_refs) = references(ds, design, name, a.partial)?;
-    if fit_refs.iter().all(|r| r.gravity.iter().all(|&g| g == 0.0)) {
-        bail!(
-            "{name}: no sample has gravity; under pressure alone a factor on the chamber force \
-             and the same factor on the bending and axial stiffness give the same shapes, so \
-             the terms cannot be told apart (a fit would wander off to any scale). Calibrate on \
-             a campaign with a known load beside the pressures: `softkin fea … --gravity \
-             0,-9.81,0` (gravity across the axis)"
-        );
-    }
-    let solve = SolveOptions {
-        steps: a.steps,
-        ..SolveOptions::default()
-    };
-    let opts = CalibrateOptions {
-        solve: solve.clone(),
-        max_iterations: a.max_iterations,
-        ..CalibrateOptions::default()
-    };
-    let fit = calibrate(design, &fit_refs, &opts).map_err(|e| anyhow!("{name}: {e}"))?;
-    let mut uncal = design.clone();
-    uncal.calibration = None;
-    let mut cal = design.clone();
-    cal.calibration = Some(fit.terms.clone());
-    let held_cal = tip_errors(&cal, &held_refs, &solve).map_err(|e| anyhow!("{name}: {e}"))?;
-    let held_uncal = tip_errors(&uncal, &held_refs, &solve).map_err(|e| anyhow!("{name}: {e}"))?;
-    Ok(Outcome {
-        fit,
-        fit_refs,
-        held_refs,
-        held_cal,
-        held_uncal,
-    })
-}
-
 /// The design file's text with the fitted terms and their provenance, checked to read back as
 /// the same design with exactly these terms.
 fn calibrated_text(
@@ -348,7 +121,7 @@ fn calibrated_text(
     (name, hash): (&str, &str),
     report_path: &Path,
 ) -> Result<String> {
-    let s_check = summary(o.check(), design.length);
+    let s_check = ErrorSummary::of(o.check(), design.length);
     let (solves, held_out_solves) = o.solves();
     let provenance = CalibrationProvenance {
         dataset: name.to_string(),
@@ -356,9 +129,9 @@ fn calibrated_text(
         samples: o.fit_refs.len(),
         solves,
         held_out_solves,
-        tip_error_mean: s_check["tip_error_mean"].as_f64(),
-        tip_error_max: s_check["tip_error_max"].as_f64(),
-        tangent_error_mean_deg: s_check["tangent_error_mean_deg"].as_f64(),
+        tip_error_mean: s_check.map(|s| s.tip_error_mean),
+        tip_error_max: s_check.map(|s| s.tip_error_max),
+        tangent_error_mean_deg: s_check.map(|s| s.tangent_error_mean_deg),
         report: Some(report_path.display().to_string()),
     };
     let terms = Calibration {
@@ -374,86 +147,8 @@ fn calibrated_text(
     Ok(text)
 }
 
-/// One row per reference of the report's `samples`: its tip errors with and without the terms.
-fn sample_rows(
-    refs: &[Reference],
-    c: &[TipError],
-    u: &[TipError],
-    split: &str,
-    length: f64,
-) -> Vec<Value> {
-    refs.iter()
-        .zip(c.iter().zip(u))
-        .map(|(r, (c, u))| {
-            json!({
-                "id": r.id,
-                "solve": r.solve,
-                "split": split,
-                "pressure": r.pressure,
-                "gravity": r.gravity,
-                "tip_error": c.position,
-                "tip_error_fraction": c.position / length,
-                "tangent_error_deg": c.tangent.to_degrees(),
-                "uncalibrated_tip_error": u.position,
-                "uncalibrated_tip_error_fraction": u.position / length,
-                "uncalibrated_tangent_error_deg": u.tangent.to_degrees(),
-            })
-        })
-        .collect()
-}
-
-/// The calibration report (`softkin-calibration-report` version 1, docs/formats.md).
-fn report(design: &Design, o: &Outcome, (name, hash): (&str, &str)) -> Value {
-    let length = design.length;
-    let (solves, held_out_solves) = o.solves();
-    let mut samples = sample_rows(
-        &o.fit_refs,
-        &o.fit.fitted,
-        &o.fit.fitted_uncalibrated,
-        "fitted",
-        length,
-    );
-    samples.extend(sample_rows(
-        &o.held_refs,
-        &o.held_cal,
-        &o.held_uncal,
-        "held_out",
-        length,
-    ));
-    let t = &o.fit.terms;
-    json!({
-        "format": "softkin-calibration-report",
-        "version": 1,
-        "design": design.name,
-        "design_hash": design.physics_hash(),
-        "dataset": name,
-        "dataset_hash": hash,
-        "terms": {
-            "bending_stiffness": t.bending_stiffness,
-            "axial_stiffness": t.axial_stiffness,
-            "chamber_force": t.chamber_force,
-            "chamber_force_growth": t.chamber_force_growth,
-            "chamber_force_coupling": t.chamber_force_coupling,
-        },
-        "fit": { "evaluations": o.fit.iterations, "rms_scaled_residual": o.fit.rms },
-        "summary": {
-            "fitted": {
-                "solves": solves,
-                "calibrated": summary(&o.fit.fitted, length),
-                "uncalibrated": summary(&o.fit.fitted_uncalibrated, length),
-            },
-            "held_out": {
-                "solves": held_out_solves,
-                "calibrated": summary(&o.held_cal, length),
-                "uncalibrated": summary(&o.held_uncal, length),
-            },
-        },
-        "samples": samples,
-    })
-}
-
 /// Prints the fitted terms and the table of tip errors with and without them.
-fn print_summary(design: &Design, o: &Outcome, report: &Value) {
+fn print_summary(design: &Design, o: &Outcome, report: &CalibrationReport) {
     let t = &o.fit.terms;
     let (solves, held_out_solves) = o.solves();
     outln!(
@@ -478,14 +173,14 @@ fn print_summary(design: &Design, o: &Outcome, report: &Value) {
         "angle mean",
         "angle max"
     );
-    let r = &report["summary"];
-    for (label, split, which) in [
-        ("fitted, uncalibrated", "fitted", "uncalibrated"),
-        ("fitted, calibrated", "fitted", "calibrated"),
-        ("held out, uncalibrated", "held_out", "uncalibrated"),
-        ("held out, calibrated", "held_out", "calibrated"),
+    let r = &report.summary;
+    for (label, v) in [
+        ("fitted, uncalibrated", r.fitted.uncalibrated),
+        ("fitted, calibrated", r.fitted.calibrated),
+        ("held out, uncalibrated", r.held_out.uncalibrated),
+        ("held out, calibrated", r.held_out.calibrated),
     ] {
-        outln!("{}", row(label, &r[split][which]));
+        outln!("{}", row(label, v));
     }
 }
 
@@ -498,7 +193,13 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
     let (design_text, design) = load_design_text(a.design.as_deref())?;
     let name = a.fea.display().to_string();
     let (hash, ds) = read_fea(&a.fea)?;
-    let outcome = calibrate_on(a, &design, &ds, &name)?;
+    let outcome = calibrate_on(
+        &design,
+        (&ds, &name),
+        a.partial,
+        (a.steps, a.max_iterations),
+        &mut |n| eprintln!("note: {n}"),
+    )?;
     let text = calibrated_text(
         &design_text,
         &design,
@@ -506,8 +207,8 @@ pub fn run(a: &CalibrateArgs) -> Result<ExitCode> {
         (&name, &hash),
         &report_path,
     )?;
-    let report = report(&design, &outcome, (&name, &hash));
-    let report_text = serde_json::to_string_pretty(&report)? + "\n";
+    let report = CalibrationReport::new(&design, &outcome, (&name, &hash));
+    let report_text = report.to_json_string();
     write_atomic(&a.output, &text)?;
     write_atomic(&report_path, &report_text)?;
     print_summary(&design, &outcome, &report);

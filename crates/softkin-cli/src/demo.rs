@@ -294,11 +294,11 @@ fn rod_against_fea(design: &softkin_sim::Design, out: &mut Output) -> Result<()>
     let loaded = Dataset::from_json_str(softkin_sim::DEFAULT_FEA_DATASET_JSON)
         .with_context(|| format!("the built-in FEA reference {name}"))?;
     let fea = loaded.dataset;
-    let rows = crate::against_fea::compare(design, &fea, name)?;
+    let rows = softkin_sim::against_fea::compare(design, &fea, name)?;
     let solves = |held: bool| {
         rows.iter()
             .filter(|r| r.held_out == held)
-            .map(|r| crate::calibrate::solve_of(&r.id))
+            .map(|r| softkin_sim::against_fea::solve_of(&r.id))
             .collect::<std::collections::BTreeSet<_>>()
             .len()
     };
@@ -320,7 +320,8 @@ fn rod_against_fea(design: &softkin_sim::Design, out: &mut Output) -> Result<()>
         crate::against_fea::table(&rows, design.length)
     );
     out.write("fea-reference.json", softkin_sim::DEFAULT_FEA_DATASET_JSON)?;
-    let json = crate::against_fea::to_json(&rows, design, name);
+    let record = softkin_sim::against_fea::RodVsFea::new(&rows, design, name);
+    let json = serde_json::to_value(&record)?;
     out.write(
         "rod-vs-fea.json",
         &(serde_json::to_string_pretty(&json)? + "\n"),

@@ -30,6 +30,7 @@
 
 #![warn(missing_docs)]
 
+pub mod against_fea;
 pub mod calibrate;
 pub mod design;
 pub mod plausible;
