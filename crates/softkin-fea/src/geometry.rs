@@ -58,7 +58,7 @@ impl MeshSettings {
     }
 
     /// Check the settings against the design: size positive, not absurdly small (at most
-    /// 10 000 elements along the length, at most [`MAX_ELEMENTS`] in the actuator's envelope)
+    /// 10 000 elements along the length, at most 2·10⁶ in the actuator's envelope)
     /// nor larger than the actuator's diameter, order 1 or 2, at least 3 paths.
     pub fn check(&self, design: &Design) -> Result<(), FeaError> {
         if !(self.size.is_finite() && self.size > 0.0) {
