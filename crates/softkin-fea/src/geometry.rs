@@ -7,10 +7,11 @@
 //! For tetrahedra (OpenCASCADE kernel) the script builds the body as a cylinder (or cone
 //! frustum) from z = 0 to the cap, minus one prismatic chamber per design chamber (an annular sector between its inner and outer radius,
 //! from `base_length` to `length − cap_length`), plus the cap volume, and fragments the lot with
-//! one straight line per surface path on the outer surface (DESIGN.md path angles: 180°, 300°,
-//! 60° for three paths) so that mesh nodes lie exactly on the paths. Body and cap share their
-//! interface (conformal mesh). The geometry is written in millimetres and scaled to metres on
-//! output (`Mesh.ScalingFactor = 0.001`): the mesh file is in SI units like everything else.
+//! one straight line per surface path on the outer surface (the path angles of
+//! `docs/architecture.md`: 180°, 300°, 60° for three paths) so that mesh nodes lie exactly on the
+//! paths. Body and cap share their interface (conformal mesh). The geometry is written in
+//! millimetres and scaled to metres on output (`Mesh.ScalingFactor = 0.001`): the mesh file is in
+//! SI units like everything else.
 
 use std::fmt::Write as _;
 

@@ -31,10 +31,10 @@
 //!    parallel, resumable, shardable ([`Shard`]), merged into a [`softkin::Dataset`]. The solver
 //!    is a [`CaseRunner`] ([`CalculixRunner`] for real), so tests can inject a fake.
 //!
-//! Conventions (DESIGN.md): SI units in every file and API (the mesh is written in m); the
-//! actuator is clamped at z = 0 with its axis along +z; chamber 0 on +x; surface path 0 on −x,
-//! paths counter-clockwise (180°, 300°, 60° for three). The library prints nothing; progress
-//! comes through a callback ([`Progress`]).
+//! Conventions (`docs/architecture.md`): SI units in every file and API (the mesh is written in m);
+//! the actuator is clamped at z = 0 with its axis along +z; chamber 0 on +x; surface path 0 on −x,
+//! paths counter-clockwise (180°, 300°, 60° for three). The library prints nothing; progress comes
+//! through a callback ([`Progress`]).
 
 #![warn(missing_docs)]
 

@@ -31,7 +31,8 @@ pub enum Resample {
 /// Settings of an FEA run. [`FeaOptions::check`] validates them.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FeaOptions {
-    /// Number of surface paths k ≥ 3 (DESIGN.md angles: 180°, 300°, 60° for 3). Default 3.
+    /// Number of surface paths k ≥ 3 (angles as in `docs/architecture.md`: 180°, 300°, 60° for 3).
+    /// Default 3.
     pub paths: usize,
     /// Points per output path, ≥ 2. Default 50.
     pub points: usize,

@@ -522,8 +522,8 @@ fn frd_fixture_is_what_ccx_writes() {
 /// design's own and a finer one; an extruded mesh's layers scale with the size), printed
 /// as a table with the built-in simulator's tips beside them. Asserts that every case reaches
 /// full load and that each finer mesh moves the tip by less than 1 % of the length (the mesh
-/// convergence DESIGN.md asks of a default mesh). Slow (minutes): run by hand with `--ignored
-/// --nocapture`.
+/// convergence a default mesh must show, `docs/designs.md`). Slow (minutes): run by hand with
+/// `--ignored --nocapture`.
 #[test]
 #[ignore = "minutes of CalculiX; run by hand"]
 fn paper_cases_report() {

@@ -5,8 +5,8 @@
 //! side by side, segment 0 first (outputs `s0.tip_x`, …). Either **one network** learns them
 //! all, or **one network per segment** learns its own segment's outputs from all the inputs
 //! ([`Networks`]); both are plain regressions underneath. The chain is rebuilt from the
-//! predicted configurations' tip frames and the mean of the mountings measured in the training
-//! data (M_k = T_tip,ref(k−1)⁻¹ · T_base(k), DESIGN.md "Multi-segment robots"), recorded with
+//! predicted configurations' tip frames and the mean of the mountings measured in the training data
+//! (M_k = T_tip,ref(k−1)⁻¹ · T_base(k), `docs/robot.md`, "Fitting a robot sample"), recorded with
 //! their spread.
 //!
 //! A robot model folder (`docs/formats.md`): `robot.json` ([`RobotModelMetadata`]) and the

@@ -13,7 +13,9 @@ REPO = pathlib.Path(__file__).resolve().parents[3]
 
 
 def path_angle(k, count):
-    """DESIGN.md: paths equally spaced from 180° (path 0 on −x), counter-clockwise from +z."""
+    """Paths equally spaced from 180° (path 0 on −x), counter-clockwise about +z.
+
+    The convention of docs/architecture.md, "Chambers and paths"."""
     return (np.pi + 2 * np.pi * k / count) % (2 * np.pi)
 
 

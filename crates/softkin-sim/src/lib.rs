@@ -14,10 +14,10 @@
 //! * [`samples`]: solutions as softkin datasets ([`Solution::to_sample`],
 //!   [`Simulator::simulate`], [`numbered_cases`]): the adapter onto the core's types.
 //!
-//! Conventions (softkin's DESIGN.md): SI units everywhere; the base frame is the identity with the
-//! undeformed axis along +z; chamber 0 on +x, chambers numbered counter-clockwise about +z; surface
-//! path 0 on −x (180°), then 300°, 60° for three paths; every curve runs base → tip. The library
-//! does no file I/O and prints nothing.
+//! Conventions (`docs/architecture.md`): SI units everywhere; the base frame is the identity with
+//! the undeformed axis along +z; chamber 0 on +x, chambers numbered counter-clockwise about +z;
+//! surface path 0 on −x (180°), then 300°, 60° for three paths; every curve runs base → tip. The
+//! library does no file I/O and prints nothing.
 //!
 //! ```
 //! use softkin_sim::{default_design, LoadCase, Simulator, SolveOptions};

@@ -5,7 +5,7 @@ use crate::{Frame, Point3, Vector3};
 
 /// The default accuracy of approximate curve routines `[m]`: nearest points and arc lengths are
 /// found to within 1e-10 m, i.e. 1e-9 of a 100 mm actuator — well inside the 1e-6 of the length
-/// that `DESIGN.md` asks of deviations.
+/// that `docs/architecture.md` asks of deviations.
 pub const DEFAULT_ACCURACY: f64 = 1e-10;
 
 /// Number of samples of the coarse scan that seeds the nearest-point search.

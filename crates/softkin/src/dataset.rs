@@ -79,8 +79,8 @@ pub struct Sample {
     pub backbone: Option<Vec<Point3>>,
     /// A measured tip pose.
     pub tip_frame: Option<Frame>,
-    /// A robot sample's segments, base first (`DESIGN.md`, "Multi-segment robots"); empty for
-    /// one actuator. A robot sample gives its geometry here only: its own `paths`, `backbone`
+    /// A robot sample's segments, base first (`docs/robot.md`, "Robot samples in a dataset"); empty
+    /// for one actuator. A robot sample gives its geometry here only: its own `paths`, `backbone`
     /// and `tip_frame` are then empty.
     pub segments: Vec<Segment>,
 }

@@ -367,12 +367,12 @@ fn brent(
 }
 
 impl ExtendedArc {
-    /// The extended arc of `pcc` (its φ and θ, the same tip frame) whose straight-end length
-    /// s ∈ [0, s_max] minimises the mean deviation of `points` from it (DESIGN.md): a scan of
-    /// s on 12 intervals brackets the minimum (the mean is not smooth in s — a point's nearest
-    /// part of the curve changes — and may have several local minima), then Brent's method
-    /// refines the best scan minimum (and the next, if it is within 5 %) to 1e-8·s_max or until
-    /// the bracket's ends are within 1e-11 of the best mean. Returns the arc and the number of mean
+    /// The extended arc of `pcc` (its φ and θ, the same tip frame) whose straight-end length s ∈
+    /// [0, s_max] minimises the mean deviation of `points` from it (`docs/architecture.md`): a scan
+    /// of s on 12 intervals brackets the minimum (the mean is not smooth in s — a point's nearest
+    /// part of the curve changes — and may have several local minima), then Brent's method refines
+    /// the best scan minimum (and the next, if it is within 5 %) to 1e-8·s_max or until the
+    /// bracket's ends are within 1e-11 of the best mean. Returns the arc and the number of mean
     /// evaluations.
     pub fn fit(pcc: &CcArc, points: &[Point3]) -> (ExtendedArc, usize) {
         // At s_max itself the arc shrinks to a corner and its length rounds to zero; stay inside.

@@ -248,8 +248,8 @@ impl Params {
 /// Options of a fit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitOptions {
-    /// Accuracy of distances and nearest points, relative to the backbone's length, in
-    /// (0, 1e-3]. Default [`DEFAULT_RELATIVE_ACCURACY`] (DESIGN.md asks 1e-6 or better).
+    /// Accuracy of distances and nearest points, relative to the backbone's length, in (0, 1e-3].
+    /// Default [`DEFAULT_RELATIVE_ACCURACY`] (`docs/architecture.md` asks 1e-6 or better).
     pub relative_accuracy: f64,
     /// Double-reflection steps per unit parameter for the spline's frames, 1 to 1 000 000.
     /// Default [`DEFAULT_FRAME_STEPS`](crate::DEFAULT_FRAME_STEPS) (64).
@@ -390,7 +390,7 @@ pub struct FitsFile {
 }
 
 /// The fits of one robot sample with one model: per segment, and the chain rebuilt from them
-/// (`DESIGN.md`, "Multi-segment robots").
+/// (`docs/robot.md`, "Fitting a robot sample").
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RobotSampleFit {
     /// The sample's id.
@@ -826,9 +826,9 @@ pub fn fit_sample(
     Ok(fit)
 }
 
-/// Warnings when a backbone breaks the conventions every model assumes (DESIGN.md: points base
-/// → tip, clamped at the origin, leaving along +z, and a total bending below one turn), so that
-/// its fit describes another shape: the fit is then marked unconverged.
+/// Warnings when a backbone breaks the conventions every model assumes (`docs/formats.md`: points
+/// base → tip, clamped at the origin, leaving along +z, and a total bending below one turn), so
+/// that its fit describes another shape: the fit is then marked unconverged.
 fn convention_warnings(points: &[Point3], length: f64) -> Vec<String> {
     let mut out = Vec::new();
     let Some(first) = points.first() else {
@@ -839,7 +839,7 @@ fn convention_warnings(points: &[Point3], length: f64) -> Vec<String> {
     if reversed {
         out.push(format!(
             "the backbone ends at the base origin and starts {:.3} mm from it: its points (or \
-             the paths') run tip → base; list them base → tip (DESIGN.md)",
+             the paths') run tip → base; list them base → tip (docs/formats.md)",
             offset * 1e3
         ));
     } else if offset > 0.01 * length {
@@ -927,7 +927,7 @@ pub(crate) fn total_bending_deg(points: &[Point3]) -> f64 {
     (turns.iter().sum::<f64>() + ends).to_degrees()
 }
 
-/// A warning when the surface paths go clockwise about the body's axis: DESIGN.md numbers them
+/// A warning when the surface paths go clockwise about the body's axis: softkin numbers them
 /// counter-clockwise seen from the tip (about +z, path 0 opposite chamber 0), and the reference
 /// frame's normal and binormal are taken from that order. The base ring (each path's first
 /// present point) is compared with the backbone's first chord; `None` without a ring (fewer than
@@ -956,9 +956,9 @@ fn path_order_warning(paths: &[Vec<Option<Point3>>], backbone: &[Point3]) -> Opt
     // The Newell normal's length is twice the ring's area: a ring seen edge-on has none.
     let along = normal.dot(&axis);
     (along < -0.1 * radius * radius).then(|| {
-        "the surface paths go clockwise about the body's axis seen from the tip; DESIGN.md \
-         numbers them counter-clockwise (path 0 opposite chamber 0), and the normal and \
-         binormal of the reference frame come out mirrored: reorder the paths"
+        "the surface paths go clockwise about the body's axis seen from the tip; softkin \
+         numbers them counter-clockwise (path 0 opposite chamber 0; docs/formats.md), and the \
+         normal and binormal of the reference frame come out mirrored: reorder the paths"
             .to_owned()
     })
 }

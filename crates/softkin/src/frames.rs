@@ -308,7 +308,7 @@ impl RmfWalk {
 }
 
 /// A frame as a 4×4 homogeneous matrix `T = [[R, x], [0, 1]]`, column-major, 16 numbers
-/// (the layout of `DESIGN.md` files).
+/// (the layout of softkin's files, `docs/formats.md`).
 pub fn frame_to_column_major(frame: &Frame) -> [f64; 16] {
     let m = frame.to_homogeneous();
     let mut out = [0.0; 16];

@@ -14,8 +14,8 @@
 //! 4. every configuration is evaluated the same way ([`evaluate`]): the distance of each backbone
 //!    point to the model curve (mean and max deviation) and the tip angle errors of t, n and b.
 //!
-//! Conventions (see `DESIGN.md`): SI units everywhere (m, rad, Pa); the actuator is clamped at the
-//! origin with its undeformed axis along +z and the base frame equal to the identity
+//! Conventions (see `docs/architecture.md`): SI units everywhere (m, rad, Pa); the actuator is
+//! clamped at the origin with its undeformed axis along +z and the base frame equal to the identity
 //! (n₀ = +x, b₀ = +y, t₀ = +z); frames are `R = [n b t]`.
 //!
 //! The library prints nothing and reads no files: datasets are parsed from text

@@ -1,5 +1,5 @@
 //! Multi-segment robots: chains of segments mounted tip to base, and their forward kinematics
-//! (`DESIGN.md`, "Multi-segment robots").
+//! (`docs/robot.md`).
 //!
 //! Segment k has its own configuration (any mix of PCC, EPCC and spline), defined in its own
 //! base frame as for one actuator. The chain composes them: the base of segment 0 is the robot's

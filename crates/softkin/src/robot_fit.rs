@@ -1,5 +1,5 @@
-//! Fitting a robot sample: every segment in its own measured base frame, and the chain rebuilt
-//! from the fitted tip frames (`DESIGN.md`, "Multi-segment robots": the *per segment* and the
+//! Fitting a robot sample: every segment in its own measured base frame, and the chain rebuilt from
+//! the fitted tip frames (`docs/robot.md`, "Fitting a robot sample": the *per segment* and the
 //! *chained* judgement).
 
 use crate::frames::frame_from_nt;

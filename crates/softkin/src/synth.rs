@@ -5,8 +5,9 @@ use crate::frames::{double_reflection, rmf};
 use crate::{Curve, Frame, Point3, Vector3};
 
 /// The angle of surface path `k` of `count` about +z in the material frame `[rad]`, in [0, 2π)
-/// (DESIGN.md: path 0 at 180°, opposite chamber 0, the others counter-clockwise and equally
-/// spaced: π + 2πk/count, so 180°, 300°, 60° for three). `count` 0 is read as 1 (path 0 at 180°).
+/// (`docs/architecture.md`: path 0 at 180°, opposite chamber 0, the others counter-clockwise and
+/// equally spaced: π + 2πk/count, so 180°, 300°, 60° for three). `count` 0 is read as 1 (path 0 at
+/// 180°).
 /// The one definition: the simulator and the FEA mesher use it too (`softkin_sim::path_angle`).
 ///
 /// ```

@@ -6,9 +6,9 @@ condensed to a backbone, fitted with conventional PCC, extended PCC or the cubic
 spline, and judged by the mean deviation and the tip angle errors of tangent, normal and
 binormal; the spline's frames are rotation-minimising (double reflection).
 
-Conventions (DESIGN.md): SI units everywhere (m, rad, Pa, m/s², N); the actuator is clamped at
-the origin with its undeformed axis along +z; frames are 4×4 ``[[n b t, x], [0, 1]]``; arrays
-are float64 (other dtypes and non-contiguous arrays are copied); NaN in all three coordinates
+Conventions (docs/architecture.md): SI units everywhere (m, rad, Pa, m/s², N); the actuator is
+clamped at the origin with its undeformed axis along +z; frames are 4×4 ``[[n b t, x], [0, 1]]``;
+arrays are float64 (other dtypes and non-contiguous arrays are copied); NaN in all three coordinates
 of a path point is a missing marker. Errors raise :class:`SoftkinError`, a ``ValueError``.
 """
 

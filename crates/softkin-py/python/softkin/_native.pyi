@@ -61,7 +61,7 @@ def fit_robot(
     objective: str = ...,
 ) -> "RobotFit":
     """Fit ``model`` to every segment of a robot sample in its own base frame and judge the
-    chain rebuilt from the fits (DESIGN.md, "Multi-segment robots")."""
+    chain rebuilt from the fits (docs/robot.md, "Fitting a robot sample")."""
 
 class RobotFit:
     """A robot sample's fits."""
@@ -221,7 +221,7 @@ class Chain:
         """``(segment, f, frames (m, 4, 4))`` at equal arc-length fractions of each segment."""
 
 class Design:
-    """An actuator design (DESIGN.md, "Design files")."""
+    """An actuator design (docs/formats.md, "Designs")."""
 
     @staticmethod
     def from_toml(source: Union[str, "PathLike[str]"]) -> "Design":

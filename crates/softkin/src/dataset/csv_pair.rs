@@ -1,7 +1,7 @@
-//! The CSV pair (`samples.csv` + `points.csv`, DESIGN.md): read in three passes — the samples'
-//! header and rows, then every point row into its sample, then each sample assembled and checked.
-//! A fault in a row rejects that row's sample (naming the file and line); a fault in a header,
-//! an empty id or an id in `points.csv` that `samples.csv` does not list refuses the file.
+//! The CSV pair (`samples.csv` + `points.csv`, `docs/formats.md`): read in three passes — the
+//! samples' header and rows, then every point row into its sample, then each sample assembled and
+//! checked. A fault in a row rejects that row's sample (naming the file and line); a fault in a
+//! header, an empty id or an id in `points.csv` that `samples.csv` does not list refuses the file.
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::Read;

@@ -11,8 +11,8 @@ use nalgebra::{Matrix2, Vector2};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Objective {
-    /// The mean deviation, Σ dᵢ / N (DESIGN.md's definition; the default). Two phases: least
-    /// squares, then the mean from there.
+    /// The mean deviation, Σ dᵢ / N (the definition of `docs/architecture.md`; the default). Two
+    /// phases: least squares, then the mean from there.
     #[default]
     MeanDeviation,
     /// The sum of squared deviations, Σ dᵢ² (what a least-squares solver does with the vector of
