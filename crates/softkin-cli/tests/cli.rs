@@ -7,8 +7,8 @@ use std::process::Command;
 mod common;
 use common::{softkin, text};
 
-/// The old thick-walled default: the FEA tests' small test design (issue 10 allows one), whose
-/// 10 mm tetrahedra solve in seconds, where the soft default needs its fine extruded mesh.
+/// The thick-walled actuator: the FEA tests' small test design, whose 10 mm tetrahedra solve in
+/// seconds, where the soft default needs its fine extruded mesh.
 const THICK_WALLS: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../designs/thick-walls.toml"

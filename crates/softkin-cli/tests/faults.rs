@@ -1392,8 +1392,8 @@ fn judged(args: &[&str], dir: &Path) -> std::process::Output {
     let Some(bin) = std::env::var_os("SOFTKIN_FAULTS_BIN") else {
         return softkin(args, dir);
     };
-    // The flag names of the first versions (before the CLI vocabulary was unified): `fit
-    // --model M --input D`, `train --model M`, no `-o`.
+    // The flag names of the first versions of the CLI: `fit --model M --input D`,
+    // `train --model M`, no `-o`.
     let mut old: Vec<String> = Vec::new();
     for (i, a) in args.iter().enumerate() {
         let a = *a;

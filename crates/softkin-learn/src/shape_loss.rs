@@ -68,7 +68,7 @@ impl Loss {
         }
     }
 
-    /// The loss of models whose metadata does not record one (trained before it was a choice).
+    /// The loss of models whose metadata does not record one: the parameter loss made them.
     pub(crate) fn unrecorded() -> Loss {
         Loss::Parameters
     }

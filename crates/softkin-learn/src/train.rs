@@ -49,7 +49,7 @@ impl std::str::FromStr for Optimizer {
     }
 }
 
-/// Models trained before unconverged fits were left out kept them.
+/// `keep_unconverged` of a model file that does not record it: such models kept unconverged fits.
 fn kept_unrecorded() -> bool {
     true
 }
@@ -59,7 +59,7 @@ fn kept_unrecorded() -> bool {
 /// The defaults suit the pressure → configuration maps of softkin's datasets (a few hundred to a
 /// few thousand samples, 3–6 inputs, 3–8 outputs).
 /// In model files a missing field takes its default, except `loss`, `optimizer` and
-/// `keep_unconverged`, which take what models were trained with before they were recorded
+/// `keep_unconverged`, which take the regime that made the model files without them
 /// (`parameters`, `adam`, true): a model's metadata says which regime made it.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -257,7 +257,7 @@ pub struct TrainingSummary {
     pub validation_rows: usize,
     /// Ids of the validation rows' samples.
     pub validation_ids: Vec<String>,
-    /// Ids of the training rows' samples (empty in models written before they were recorded):
+    /// Ids of the training rows' samples (empty in model files that do not record them):
     /// with `validation_ids`, what an evaluation checks its test samples against.
     #[serde(default)]
     pub train_ids: Vec<String>,
@@ -1181,9 +1181,9 @@ mod tests {
         assert!(t.history.iter().all(|e| e.validation_loss.is_some()));
     }
 
-    /// A model file of an older softkin, without the regime's fields, says what trained it then
-    /// (the parameter loss, Adam, unconverged fits kept); a new parameter set defaults to the
-    /// shape loss and L-BFGS.
+    /// A model file without the regime's fields reads as the regime that made such files (the
+    /// parameter loss, Adam, unconverged fits kept); a new parameter set defaults to the shape
+    /// loss and L-BFGS.
     #[test]
     fn an_unrecorded_regime_reads_as_the_old_one() {
         let old: TrainParams = serde_json::from_str("{\"epochs\": 10}").unwrap();

@@ -398,7 +398,7 @@ fn model_folder_errors_are_clear() {
         .normalisation
         .out_of_range(&[1e9, 1e9, 1e9])
         .is_empty());
-    // A version 2 model (trained before the regime was recorded) loads, predicts as it did and
+    // A version 2 model (its metadata records no training regime) loads, predicts as it did and
     // says which regime made it: the parameter loss and Adam.
     let v2 = dir.path().join("v2");
     model.save(&v2).unwrap();

@@ -115,7 +115,7 @@ fn predicts_held_out_simulator_cases_well_below_the_spread() {
         );
         // What learning adds to the representation's own error is small against the spread
         // (on the soft default under gravity: 0.26 mm for the spline against a spread of 3.1 mm,
-        // measured 2026-12-22)…
+        // BENCHMARKS.md)…
         assert!(
             s.mean_deviation.mean < floor + 0.1 * spread,
             "{model}: mean deviation {:.3e} m, fit floor {floor:.3e} m, spread {spread:.3e} m",
@@ -131,8 +131,8 @@ fn predicts_held_out_simulator_cases_well_below_the_spread() {
                 s.mean_deviation.mean
             );
             // Trained on the shape error, the spline comes close to what the representation
-            // allows even from 300 samples and a small network (1.21× the floor, measured
-            // 2026-12-25; the parameter loss of before gave 1.8× on twice the data).
+            // allows even from 300 samples and a small network (1.21× the floor; the parameter
+            // loss gives 1.8× on twice the data: BENCHMARKS.md, "The training regime").
             assert!(
                 s.mean_deviation.mean < 1.3 * floor,
                 "{model}: mean deviation {:.3e} m, fit floor {floor:.3e} m",

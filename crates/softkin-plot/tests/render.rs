@@ -292,7 +292,7 @@ fn bad_requests_are_errors() {
 #[test]
 fn a_figure_that_fails_while_drawing_leaves_the_old_file_untouched() {
     // The history has epochs but no drawable loss: the failure comes after the backend is
-    // made, which used to truncate the file to a blank figure.
+    // made, which must not truncate the file to a blank figure.
     let dir = tempfile::tempdir().unwrap();
     let bad = softkin_plot::LossHistory {
         title: "bad".into(),

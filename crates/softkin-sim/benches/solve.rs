@@ -48,7 +48,7 @@ fn single(c: &mut Criterion) {
     let sim = Simulator::new(&design, &opts).expect("default design");
     let mut g = c.benchmark_group("solve");
     paper_cases(&mut g, &sim);
-    // The same solves with the forward-difference Jacobian of before, for comparison.
+    // The same solves with a forward-difference Jacobian, for comparison.
     let fd = Simulator::new(
         &design,
         &SolveOptions {

@@ -111,7 +111,7 @@
 //! each started from the last equilibrium with its base moment extrapolated along the secant of
 //! the last two. A start whose residual is beyond 6 (dimensionless) is not iterated from at all
 //! (such starts stalled every time), except on steps below 1/64 of the load. On the slender soft
-//! design under gravity this takes ~16 iterations where fixed 1, 4 and 16 steps took ~50.
+//! design under gravity this takes ~16 iterations (BENCHMARKS.md, "Built-in simulator").
 //!
 //! ## Sweeps
 //!
@@ -1687,8 +1687,8 @@ const STALL_CHECK_ITERATIONS: usize = 4;
 const STALL_RATIO: f64 = 1e-3;
 
 /// A solve gives up when its iterations, all attempts together, reach this many times
-/// [`SolveOptions::max_iterations`] (the fixed 1 + 4 + 16 attempts of the load steps that the
-/// continuation replaced had that bound).
+/// [`SolveOptions::max_iterations`] (21 = 1 + 4 + 16: the budget of a walk up the load in 1, 4
+/// and 16 steps).
 const CONTINUATION_BUDGETS: usize = 21;
 
 /// The dimensionless residual of a start beyond which an attempt is not made: from so far the

@@ -13,10 +13,10 @@
 //!
 //! the uniaxial stress of the same strain energy the FEA engine uses. Its small-strain slope is
 //! 6·C10; the rod scales it to the material's small-strain Young's modulus E
-//! ([`crate::Material::youngs_modulus`]), σ(e) = E·g(e) with g(e) = P(1 + e)/(6·C10), so the law
-//! reduces to σ = E·e at small strain (where the rod was linear before). A neo-Hookean fibre is
-//! stiffer in compression and softer in tension than the linear law: at e = +0.3 the tangent is
-//! 0.68·E, at −0.25 it is 1.9·E.
+//! ([`crate::Material::youngs_modulus`]), σ(e) = E·g(e) with g(e) = P(1 + e)/(6·C10), so it
+//! reduces to the linear law σ = E·e at small strain. A neo-Hookean fibre is stiffer in compression
+//! and softer in tension than the linear law: at e = +0.3 the tangent is 0.68·E, at −0.25 it is
+//! 1.9·E.
 //!
 //! # Integrated over the section
 //!

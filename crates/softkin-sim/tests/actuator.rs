@@ -1,5 +1,5 @@
-//! The thick-walled actuator (`designs/thick-walls.toml`, the default until 2026-12-22: closed
-//! forms hold for its small bends) under chamber pressure and gravity; the soft default where it
+//! The thick-walled actuator (`designs/thick-walls.toml`: closed forms hold for its small
+//! bends) under chamber pressure and gravity; the soft default where it
 //! differs (step count).
 
 #![allow(clippy::needless_range_loop)] // index loops read like the formulas
@@ -477,8 +477,8 @@ fn solving_near_a_solution_gives_the_same_solution_in_fewer_iterations() {
     assert_eq!(sim.solve_near(&case, &cold).unwrap().iterations, 0);
     // The cold solve needs the load continuation (the direct attempt from the straight rod
     // stalls); it reaches the equilibrium that a walk up the load in 16 even steps, each
-    // started from the last, reaches too — and in fewer iterations than the fixed 1, 4, 16
-    // load steps it replaced (~50).
+    // started from the last, reaches too — and in fewer iterations than a walk in fixed 1, 4
+    // and 16 load steps takes (~50).
     assert!(cold.iterations <= 20, "{} iterations", cold.iterations);
     let mut walk = sim.solve(&LoadCase::pressures(vec![0.0; 3])).unwrap();
     for k in 1..=16 {

@@ -1,8 +1,9 @@
 //! The built-in design against its committed CalculiX reference (`data/fea/bending-actuator.json`,
 //! embedded as `DEFAULT_FEA_DATASET_JSON`): the dataset is FEA of this design, the design's
 //! `[calibration]` was fitted to exactly these bytes, and the calibrated rod reproduces the solves
-//! held out of the fit to issue 10's bounds — tip within 1 % of the length on average and 3 % at
-//! worst, tip tangent within 2° on average — where the uncalibrated rod does not.
+//! held out of the fit to the bounds asked of the built-in design — tip within 1 % of the length on
+//! average and 3 % at worst, tip tangent within 2° on average — where the uncalibrated rod does
+//! not.
 
 use softkin::Dataset;
 use softkin_sim::design::fnv1a64;

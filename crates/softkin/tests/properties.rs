@@ -155,8 +155,9 @@ fn rotation_invariance(theta: f64, phi: f64, alpha: f64, twist: f64) -> Result<(
     Ok(())
 }
 
-/// The input CI's random run found (2026-12-16): the spline's m1 at its bound, where m0 used to
-/// stop short of its minimum by a different amount in each frame (5e-7 of the mean apart).
+/// An input a random run found: the spline's m1 at its bound, where m0 must reach its minimum
+/// in every frame (stopping short by a different amount in each frame puts the means 5e-7
+/// apart).
 #[test]
 fn rotation_invariance_with_a_scale_at_its_bound() {
     rotation_invariance(

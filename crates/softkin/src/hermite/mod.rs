@@ -319,8 +319,8 @@ mod tests {
         }
     }
     /// An S-shaped backbone whose mean wants m1 → 0: m1 ends at its bound and m0 is still the
-    /// minimum along it (before the held scale dropped out of the step, m0 stopped 5e-5
-    /// relative short of it and the same shape turned about z fitted a different m0).
+    /// minimum along it (the held scale drops out of the step; left in, it would stop m0 5e-5
+    /// relative short of the minimum, and the same shape turned about z would fit another m0).
     #[test]
     fn a_scale_at_its_bound_leaves_the_other_minimised() {
         let (pts, tans) = crate::integrate_profile(0.1, 30, |s| {
