@@ -2517,7 +2517,7 @@ fn demo_fea_refuses_a_bad_mesh_size_before_any_work() {
     assert!(!dir.path().join("out").exists());
 }
 
-/// `fea --axial-size` takes a length with a unit, like `--mesh-size` (it took only metres).
+/// `fea --axial-size` takes a length with a unit, like `--mesh-size`.
 #[test]
 fn implausible_pressures_are_rejected_by_name_and_do_not_widen_the_trained_range() {
     let dir = tempfile::tempdir().unwrap();
