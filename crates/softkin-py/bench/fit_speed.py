@@ -1,4 +1,4 @@
-"""Speed of the Python package's fits against the Rust figures (issue 13; BENCHMARKS.md).
+"""Speed of the Python package's fits against the Rust figures (BENCHMARKS.md, "Python package").
 
     cargo run --release -p softkin --example bench_datasets -- /tmp/bench
     pip install ./crates/softkin-py            # the release wheel
