@@ -143,8 +143,8 @@ pub fn run(a: &FitArgs) -> Result<ExitCode> {
         fitted.push((model, output, file));
     }
     // All files at the end, each by temp + rename: a `--model all` stopped while fitting
-    // leaves the old set whole (before, pcc of this dataset stood beside hermite of an older
-    // one); only the renames, microseconds apart, are not one step.
+    // leaves the old set whole, never one model's fits of this dataset beside another's of an
+    // older one; only the renames, microseconds apart, are not one step.
     for (_, output, file) in &fitted {
         // Streamed into the temporary file: the text is never held whole beside the fits.
         softkin::files::write_atomic_with(output, |w| file.write_json(w))
