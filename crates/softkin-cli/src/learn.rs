@@ -9,11 +9,11 @@ use crate::output::outln;
 use crate::simulate::{parse_pressure, vec3};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use softkin::{frame_to_column_major, Curve, Dataset, FitOptions, Model, RejectedSample, Summary};
+use softkin::{Dataset, FitOptions, Model, RejectedSample, Summary, Vector3};
 use softkin_learn::{
     evaluate_model, evaluate_robot_model, fit_with, shape_spread, Activation, EvaluationSummary,
-    ModelEvaluation, Networks, RobotEvaluation, RobotModel, RobotTrainingSet, TrainParams,
-    TrainedModel, TrainingSet,
+    ModelEvaluation, Networks, Prediction, RobotEvaluation, RobotModel, RobotTrainingSet,
+    TrainParams, TrainedModel, TrainingSet,
 };
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -604,35 +604,19 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
     }
     check_not_an_input(&a.output, &a.model, None)?;
     let model = load(&a.model, a.representation)?;
-    let spec = model.input_spec();
     let inputs = prediction_inputs(a, &model)?;
-    let config = model.predictor().predict(&inputs)?;
     if a.points < 2 {
         bail!("--points must be at least 2");
     }
-    let backbone: Vec<[f64; 3]> = (0..a.points)
-        .map(|i| config.eval(i as f64 / (a.points - 1) as f64).coords.into())
-        .collect();
-    let tip = match &config {
-        softkin::Configuration::Hermite(h) => {
-            softkin::rmf(h, &[1.0], FitOptions::default().frame_steps)[0]
-        }
-        other => other.frame(1.0),
-    };
+    let name = a.model.display().to_string();
+    let (prediction, config) = Prediction::of_model(&model, &name, &inputs, a.points)?;
     let params = config.params();
-    let out = serde_json::json!({
-        "format": "softkin-prediction",
-        "version": 1,
-        "model": a.model.display().to_string(),
-        "representation": config.model(),
-        "input_names": spec.names,
-        "inputs": inputs,
-        "params": params,
-        "backbone": backbone,
-        "tip_frame": frame_to_column_major(&tip),
-    });
-    write_atomic(&a.output, &(serde_json::to_string_pretty(&out)? + "\n"))?;
-    let p = tip.translation.vector * 1e3;
+    write_atomic(&a.output, &prediction.to_json_string())?;
+    let p = Vector3::new(
+        prediction.tip_frame[12],
+        prediction.tip_frame[13],
+        prediction.tip_frame[14],
+    ) * 1e3;
     outln!(
         "{} configuration: {}",
         config.model(),
@@ -674,45 +658,12 @@ fn predict_robot(a: &PredictArgs) -> Result<ExitCode> {
         bail!("--points must be at least 2");
     }
     let inputs = prediction_inputs(a, &model.networks()[0])?;
-    let params = model.predict_params(&inputs)?;
-    let chain = model.chain(&inputs)?;
     let meta = model.metadata();
-    let mut segments = Vec::with_capacity(meta.segments);
-    let mut backbone = Vec::new();
-    for (k, p) in params.iter().enumerate() {
-        let points: Vec<[f64; 3]> = (0..a.points)
-            .map(|i| {
-                let x = i as f64 / (a.points - 1) as f64;
-                let t = chain.pose(k, softkin::Station::LengthFraction(x))?;
-                Ok(t.translation.vector.into())
-            })
-            .collect::<Result<_, softkin::ChainError>>()?;
-        backbone.extend(points.iter().copied());
-        let mut seg = serde_json::json!({
-            "params": p,
-            "base_frame": frame_to_column_major(&chain.base_frame(k)?),
-            "tip_frame": frame_to_column_major(&chain.pose(k, softkin::Station::Parameter(1.0))?),
-            "backbone": points,
-        });
-        if k > 0 {
-            seg["mounting"] = serde_json::json!(frame_to_column_major(&model.mountings()[k - 1]));
-        }
-        segments.push(seg);
-    }
-    let end = chain.end_pose();
-    let out = serde_json::json!({
-        "format": "softkin-prediction",
-        "version": 1,
-        "model": a.model.display().to_string(),
-        "representation": meta.representation,
-        "robot": {"segments": meta.segments, "networks": meta.networks},
-        "input_names": meta.inputs.names,
-        "inputs": inputs,
-        "segments": segments,
-        "backbone": backbone,
-        "tip_frame": frame_to_column_major(&end),
-    });
-    write_atomic(&a.output, &(serde_json::to_string_pretty(&out)? + "\n"))?;
+    let prediction =
+        Prediction::of_robot(&model, &a.model.display().to_string(), &inputs, a.points)?;
+    let end = softkin::frame_from_column_major(&prediction.tip_frame)
+        .context("internal: the predicted end frame is not a rigid transform")?;
+    write_atomic(&a.output, &prediction.to_json_string())?;
     let p = end.translation.vector * 1e3;
     let t = end.rotation * softkin::Vector3::z();
     outln!(

@@ -82,6 +82,9 @@ pub enum LearnError {
     /// Training failed inside candle (should not happen on the CPU with checked inputs).
     #[error("training failed: {0}")]
     Candle(#[from] candle_core::Error),
+    /// A predicted robot does not chain (a pose off its segments).
+    #[error("{0}")]
+    Chain(#[from] softkin::ChainError),
     /// A model folder or file is missing, unreadable, corrupt or inconsistent.
     #[error("{0}")]
     ModelFile(String),

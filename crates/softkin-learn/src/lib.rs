@@ -55,6 +55,7 @@ mod io;
 mod lbfgs;
 mod model;
 mod network;
+mod prediction;
 mod predictor;
 mod robot;
 pub mod shape_loss;
@@ -74,6 +75,7 @@ pub use ik_report::{
 pub use io::{METADATA_FILE, WEIGHTS_FILE};
 pub use model::{ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};
 pub use network::{Activation, Architecture, LayerWeights, Normalisation};
+pub use prediction::{PredictedRobot, PredictedSegment, Prediction, PREDICTION_FORMAT};
 pub use predictor::Predictor;
 pub use robot::{
     evaluate_robot_model, MountingSpread, Networks, RobotEvaluation, RobotModel,
