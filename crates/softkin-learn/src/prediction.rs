@@ -126,7 +126,7 @@ impl Prediction {
             backbone.extend(points.iter().copied());
             let tip = chain.pose(k, softkin::Station::Parameter(1.0))?;
             segments.push(PredictedSegment {
-                params: p.clone(),
+                params: *p,
                 base_frame: frame_to_column_major(&chain.base_frame(k)?),
                 tip_frame: frame_to_column_major(&tip),
                 backbone: points,
