@@ -7,8 +7,8 @@ use crate::plot::read_fits;
 use anyhow::{bail, Context, Result};
 use serde_json::Value;
 use softkin::{
-    chain_of_fits, frame_from_column_major, Chain, FittedSegment, FkRecord, FkReport, Model,
-    RobotSampleFit, Stations, FK_FORMAT,
+    chain_of_fits, frame_from_column_major, Chain, Configuration, FittedSegment, FkRecord,
+    FkReport, Frame, Model, RobotSampleFit, Stations, FK_FORMAT,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -42,6 +42,58 @@ fn record(a: &FkArgs, id: &str, parts: &[FittedSegment]) -> Result<FkRecord> {
     )?)
 }
 
+/// The robot samples `--sample` picks from the first fits file (all by default).
+fn ids_of<'a>(a: &'a FkArgs, files: &'a [(PathBuf, softkin::FitsFile)]) -> Result<Vec<&'a str>> {
+    let (first_path, first) = &files[0];
+    Ok(match &a.sample {
+        Some(id) => {
+            if !first.robots.iter().any(|r| &r.id == id) {
+                let some: Vec<&str> = first.robots.iter().take(5).map(|r| r.id.as_str()).collect();
+                bail!(
+                    "{} has no robot sample {id:?} (its samples are {}{})",
+                    first_path.display(),
+                    some.join(", "),
+                    if first.robots.len() > 5 { ", …" } else { "" }
+                );
+            }
+            vec![id.as_str()]
+        }
+        None => first.robots.iter().map(|r| r.id.as_str()).collect(),
+    })
+}
+
+/// The forward kinematics of sample `id`, its segments from the fits files (one file for
+/// every segment, or one per segment in order).
+fn sample_record(a: &FkArgs, files: &[(PathBuf, softkin::FitsFile)], id: &str) -> Result<FkRecord> {
+    let fits: Vec<&RobotSampleFit> = files
+        .iter()
+        .map(|(path, f)| {
+            f.robots.iter().find(|r| r.id == id).with_context(|| {
+                format!(
+                    "{} has no fit of sample {id:?} (it was rejected there, or the file is \
+                     of another dataset)",
+                    path.display()
+                )
+            })
+        })
+        .collect::<Result<_>>()?;
+    let segments = fits[0].segments.len();
+    if files.len() > 1 && files.len() != segments {
+        bail!(
+            "{} fits files given for sample {id:?} of {segments} segments: give one file \
+             for every segment, or one per segment in order",
+            files.len()
+        );
+    }
+    let parts: Vec<FittedSegment> = (0..segments)
+        .map(|k| {
+            let j = if files.len() == 1 { 0 } else { k };
+            part(fits[j], k, files[j].1.model, &files[j].0)
+        })
+        .collect::<Result<_>>()?;
+    record(a, id, &parts).with_context(|| format!("sample {id:?}"))
+}
+
 pub fn run(a: &FkArgs) -> Result<ExitCode> {
     if a.points < 2 || a.points > MAX_POINTS {
         bail!("--points must be between 2 and {MAX_POINTS} (base and tip at least)");
@@ -71,51 +123,10 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
             first.samples.len()
         );
     }
-    let ids: Vec<&str> = match &a.sample {
-        Some(id) => {
-            if !first.robots.iter().any(|r| &r.id == id) {
-                let some: Vec<&str> = first.robots.iter().take(5).map(|r| r.id.as_str()).collect();
-                bail!(
-                    "{} has no robot sample {id:?} (its samples are {}{})",
-                    first_path.display(),
-                    some.join(", "),
-                    if first.robots.len() > 5 { ", …" } else { "" }
-                );
-            }
-            vec![id.as_str()]
-        }
-        None => first.robots.iter().map(|r| r.id.as_str()).collect(),
-    };
-    let mut out = Vec::with_capacity(ids.len());
-    for id in ids {
-        let fits: Vec<&RobotSampleFit> = files
-            .iter()
-            .map(|(path, f)| {
-                f.robots.iter().find(|r| r.id == id).with_context(|| {
-                    format!(
-                        "{} has no fit of sample {id:?} (it was rejected there, or the file is \
-                         of another dataset)",
-                        path.display()
-                    )
-                })
-            })
-            .collect::<Result<_>>()?;
-        let segments = fits[0].segments.len();
-        if files.len() > 1 && files.len() != segments {
-            bail!(
-                "{} fits files given for sample {id:?} of {segments} segments: give one file \
-                 for every segment, or one per segment in order",
-                files.len()
-            );
-        }
-        let parts: Vec<FittedSegment> = (0..segments)
-            .map(|k| {
-                let j = if files.len() == 1 { 0 } else { k };
-                part(fits[j], k, files[j].1.model, &files[j].0)
-            })
-            .collect::<Result<_>>()?;
-        out.push(record(a, id, &parts).with_context(|| format!("sample {id:?}"))?);
-    }
+    let out = ids_of(a, &files)?
+        .into_iter()
+        .map(|id| sample_record(a, &files, id))
+        .collect::<Result<Vec<_>>>()?;
     let report = FkReport {
         format: FK_FORMAT.into(),
         version: 1,
@@ -155,19 +166,9 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `fk --prediction`: the robot of a `softkin predict` prediction of a robot model, on its
-/// model's mountings or (`--robot`) the robot description's.
-fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
-    if let Some(out) = &a.output {
-        let mut inputs: Vec<(&str, &Path)> = vec![("prediction", path)];
-        if let Some(r) = &a.robot {
-            inputs.push(("robot file", r));
-        }
-        crate::files::check_output("--output", out, &inputs)?;
-    }
-    if a.sample.is_some() || a.measured_bases {
-        bail!("--sample and --measured-bases are for --fits; a prediction is one robot");
-    }
+/// A prediction file's segments: their curves and representations, and the mountings it
+/// records; with the file's JSON.
+fn read_prediction(path: &Path) -> Result<(Value, Vec<Configuration>, Vec<Model>, Vec<Frame>)> {
     let text = crate::files::read_text(path, "prediction")?;
     let doc: Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", path.display()))?;
@@ -214,38 +215,66 @@ fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
             mountings.push(m);
         }
     }
+    Ok((doc, configs, models, mountings))
+}
+
+/// The mountings of the robot file `robot_path`, checked to be of the prediction's robot
+/// (`segments` segments, as many chambers as the prediction's pressures).
+fn robot_mountings(
+    robot_path: &Path,
+    doc: &Value,
+    segments: usize,
+    path: &Path,
+) -> Result<Vec<Frame>> {
+    let robot = crate::simulate::robot_of(robot_path)?;
+    if robot.segments.len() != segments {
+        bail!(
+            "{} has {} segments but the prediction {} has {}",
+            robot_path.display(),
+            robot.segments.len(),
+            path.display(),
+            segments
+        );
+    }
+    let chambers = robot.chamber_count();
+    // Pressure inputs are named p0, p1, …; a model of other inputs has none to count.
+    let pressures = doc["input_names"].as_array().map_or(0, |n| {
+        n.iter()
+            .filter_map(Value::as_str)
+            .filter(|s| {
+                s.strip_prefix('p')
+                    .is_some_and(|k| k.parse::<usize>().is_ok())
+            })
+            .count()
+    });
+    if pressures > 0 && pressures != chambers {
+        bail!(
+            "{} has {chambers} chambers but the prediction {} was made from {pressures} \
+             pressures: it is of another robot",
+            robot_path.display(),
+            path.display()
+        );
+    }
+    Ok(robot.mountings())
+}
+
+/// `fk --prediction`: the robot of a `softkin predict` prediction of a robot model, on its
+/// model's mountings or (`--robot`) the robot description's.
+fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
+    if let Some(out) = &a.output {
+        let mut inputs: Vec<(&str, &Path)> = vec![("prediction", path)];
+        if let Some(r) = &a.robot {
+            inputs.push(("robot file", r));
+        }
+        crate::files::check_output("--output", out, &inputs)?;
+    }
+    if a.sample.is_some() || a.measured_bases {
+        bail!("--sample and --measured-bases are for --fits; a prediction is one robot");
+    }
+    let (doc, configs, models, mut mountings) = read_prediction(path)?;
     let mut on = "the model's mountings (measured in its training data)".to_string();
     if let Some(robot_path) = &a.robot {
-        let robot = crate::simulate::robot_of(robot_path)?;
-        if robot.segments.len() != segments.len() {
-            bail!(
-                "{} has {} segments but the prediction {} has {}",
-                robot_path.display(),
-                robot.segments.len(),
-                path.display(),
-                segments.len()
-            );
-        }
-        let chambers = robot.chamber_count();
-        // Pressure inputs are named p0, p1, …; a model of other inputs has none to count.
-        let pressures = doc["input_names"].as_array().map_or(0, |n| {
-            n.iter()
-                .filter_map(Value::as_str)
-                .filter(|s| {
-                    s.strip_prefix('p')
-                        .is_some_and(|k| k.parse::<usize>().is_ok())
-                })
-                .count()
-        });
-        if pressures > 0 && pressures != chambers {
-            bail!(
-                "{} has {chambers} chambers but the prediction {} was made from {pressures} \
-                 pressures: it is of another robot",
-                robot_path.display(),
-                path.display()
-            );
-        }
-        mountings = robot.mountings();
+        mountings = robot_mountings(robot_path, &doc, configs.len(), path)?;
         on = format!("the mountings of {}", robot_path.display());
     }
     let chain = Chain::new(configs, mountings)?;

@@ -21,28 +21,15 @@ const NOT_REACHED: u8 = 3;
 type Row = IkRequest;
 type Outcome = IkOutcome;
 
+/// `softkin ik`.
 pub fn run(a: &IkArgs) -> Result<ExitCode> {
-    execute(a, true)
-}
-
-/// `softkin ik`; with `table` false (the demo) the per-target table and summary are not printed.
-pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
     let model = load(&a.model, a.representation)?;
     let spec = model.input_spec().clone();
     let csv_out = a
         .output
         .as_deref()
         .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
-    if let Some(out) = &a.output {
-        let mut inputs: Vec<(&str, &std::path::Path)> = vec![("model folder", &a.model)];
-        if let Some(t) = &a.targets {
-            inputs.push(("--targets file", t));
-        }
-        if let Some(d) = &a.design {
-            inputs.push(("design file", d));
-        }
-        crate::files::check_output("--output", out, &inputs)?;
-    }
+    check_output(a)?;
     let gravity = a
         .gravity
         .as_ref()
@@ -96,10 +83,8 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
     match &a.output {
         Some(path) => {
             write_atomic(path, &text)?;
-            if table {
-                report(&rows, &outcomes, names, spec.kind);
-                outln!("results → {}", path.display());
-            }
+            report(&rows, &outcomes, names, spec.kind);
+            outln!("results → {}", path.display());
         }
         None => {
             for o in &outcomes {
@@ -111,6 +96,63 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
         }
     }
     Ok(status(&rows, &outcomes))
+}
+
+/// The table's last lines: targets reached, and the re-simulated errors.
+fn summary(rows: &[Row], outcomes: &[Outcome]) {
+    let solved: Vec<&IkSolution> = outcomes
+        .iter()
+        .filter_map(|o| o.solution.as_ref().ok())
+        .collect();
+    let reached = solved.iter().filter(|s| s.reached).count();
+    let bad = rows.len() - solved.len();
+    outln!(
+        "{reached} of {} target(s) reached{}{}",
+        rows.len(),
+        if rows.len() > 20 {
+            " (the first 20 listed)"
+        } else {
+            ""
+        },
+        if bad > 0 {
+            format!("; {bad} bad row(s) listed on stderr")
+        } else {
+            String::new()
+        }
+    );
+    let true_errors: Vec<f64> = outcomes
+        .iter()
+        .filter_map(|o| {
+            o.verified
+                .as_ref()
+                .and_then(|v| v.as_ref().ok())
+                .map(|v| v.position_error)
+        })
+        .collect();
+    if !true_errors.is_empty() {
+        let mut sorted = true_errors.clone();
+        sorted.sort_by(f64::total_cmp);
+        outln!(
+            "re-simulated with the rod model: true tip error at the pressures found median {:.4} mm, max {:.4} mm (the learned model's error made visible)",
+            sorted[sorted.len() / 2] * 1e3,
+            sorted[sorted.len() - 1] * 1e3
+        );
+    }
+}
+
+/// Refuses an `--output` that is one of the inputs.
+fn check_output(a: &IkArgs) -> Result<()> {
+    let Some(out) = &a.output else {
+        return Ok(());
+    };
+    let mut inputs: Vec<(&str, &std::path::Path)> = vec![("model folder", &a.model)];
+    if let Some(t) = &a.targets {
+        inputs.push(("--targets file", t));
+    }
+    if let Some(d) = &a.design {
+        inputs.push(("design file", d));
+    }
+    crate::files::check_output("--output", out, &inputs)
 }
 
 /// Say on stderr how many of the pressure sets found the rod model did not solve.
@@ -401,65 +443,70 @@ fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
         .map(String::from),
     );
     let mut out = head.join(",") + "\n";
-    let num = |v: f64| v.to_string();
     for (r, o) in rows.iter().zip(outcomes) {
-        let mut f: Vec<String> = vec![
-            r.line.map(|l| l.to_string()).unwrap_or_default(),
-            csv_field(r.id.as_deref().unwrap_or_default()),
-        ];
-        match &r.target {
-            Ok(t) => {
-                f.extend(t.position.map(num));
-                match t.tangent {
-                    Some(tangent) => f.extend(tangent.map(num)),
-                    None => f.extend(std::iter::repeat_n(String::new(), 3)),
-                }
-            }
-            Err(_) => f.extend(std::iter::repeat_n(String::new(), 6)),
-        }
-        let (mut failure, mut verify_failure) = (String::new(), String::new());
-        match &o.solution {
-            Ok(s) => {
-                f.extend(s.actuation.iter().map(|&v| num(v)));
-                f.extend(s.position.map(num));
-                f.extend(s.tangent.map(num));
-                f.push(num(s.position_error));
-                f.push(
-                    s.tangent_error
-                        .map(|e| num(e.to_degrees()))
-                        .unwrap_or_default(),
-                );
-                f.push(num(s.error));
-                f.push(s.reached.to_string());
-                // The names of the inputs at a bound, `;`-separated (a CSV field of its own).
-                let at: Vec<&str> = s.at_bound.iter().map(|&j| names[j].as_str()).collect();
-                f.push(at.join(";"));
-                f.push(s.iterations.to_string());
-                f.push(s.starts.to_string());
-            }
-            Err(e) => {
-                f.extend(std::iter::repeat_n(String::new(), names.len() + 9));
-                f.push("false".into());
-                f.extend(std::iter::repeat_n(String::new(), 3));
-                failure = e.clone();
-            }
-        }
-        match &o.verified {
-            Some(Ok(t)) => {
-                f.extend(t.position.map(num));
-                f.push(num(t.position_error));
-            }
-            Some(Err(e)) => {
-                f.extend(std::iter::repeat_n(String::new(), 4));
-                verify_failure = e.clone();
-            }
-            None => f.extend(std::iter::repeat_n(String::new(), 4)),
-        }
-        f.push(csv_field(&failure));
-        f.push(csv_field(&verify_failure));
-        out += &(f.join(",") + "\n");
+        out += &csv_row(r, o, names);
     }
     out
+}
+
+/// One row of the CSV results: the target, the solution and its re-simulation.
+fn csv_row(r: &Row, o: &Outcome, names: &[String]) -> String {
+    let num = |v: f64| v.to_string();
+    let mut f: Vec<String> = vec![
+        r.line.map(|l| l.to_string()).unwrap_or_default(),
+        csv_field(r.id.as_deref().unwrap_or_default()),
+    ];
+    match &r.target {
+        Ok(t) => {
+            f.extend(t.position.map(num));
+            match t.tangent {
+                Some(tangent) => f.extend(tangent.map(num)),
+                None => f.extend(std::iter::repeat_n(String::new(), 3)),
+            }
+        }
+        Err(_) => f.extend(std::iter::repeat_n(String::new(), 6)),
+    }
+    let (mut failure, mut verify_failure) = (String::new(), String::new());
+    match &o.solution {
+        Ok(s) => {
+            f.extend(s.actuation.iter().map(|&v| num(v)));
+            f.extend(s.position.map(num));
+            f.extend(s.tangent.map(num));
+            f.push(num(s.position_error));
+            f.push(
+                s.tangent_error
+                    .map(|e| num(e.to_degrees()))
+                    .unwrap_or_default(),
+            );
+            f.push(num(s.error));
+            f.push(s.reached.to_string());
+            // The names of the inputs at a bound, `;`-separated (a CSV field of its own).
+            let at: Vec<&str> = s.at_bound.iter().map(|&j| names[j].as_str()).collect();
+            f.push(at.join(";"));
+            f.push(s.iterations.to_string());
+            f.push(s.starts.to_string());
+        }
+        Err(e) => {
+            f.extend(std::iter::repeat_n(String::new(), names.len() + 9));
+            f.push("false".into());
+            f.extend(std::iter::repeat_n(String::new(), 3));
+            failure = e.clone();
+        }
+    }
+    match &o.verified {
+        Some(Ok(t)) => {
+            f.extend(t.position.map(num));
+            f.push(num(t.position_error));
+        }
+        Some(Err(e)) => {
+            f.extend(std::iter::repeat_n(String::new(), 4));
+            verify_failure = e.clone();
+        }
+        None => f.extend(std::iter::repeat_n(String::new(), 4)),
+    }
+    f.push(csv_field(&failure));
+    f.push(csv_field(&verify_failure));
+    f.join(",") + "\n"
 }
 
 /// A CSV field, quoted when it holds a comma or a quote.
@@ -520,44 +567,7 @@ fn report(rows: &[Row], outcomes: &[Outcome], names: &[String], kind: InputKind)
             Ok(_) => {}
         }
     }
-    let solved: Vec<&IkSolution> = outcomes
-        .iter()
-        .filter_map(|o| o.solution.as_ref().ok())
-        .collect();
-    let reached = solved.iter().filter(|s| s.reached).count();
-    let bad = rows.len() - solved.len();
-    outln!(
-        "{reached} of {} target(s) reached{}{}",
-        rows.len(),
-        if rows.len() > 20 {
-            " (the first 20 listed)"
-        } else {
-            ""
-        },
-        if bad > 0 {
-            format!("; {bad} bad row(s) listed on stderr")
-        } else {
-            String::new()
-        }
-    );
-    let true_errors: Vec<f64> = outcomes
-        .iter()
-        .filter_map(|o| {
-            o.verified
-                .as_ref()
-                .and_then(|v| v.as_ref().ok())
-                .map(|v| v.position_error)
-        })
-        .collect();
-    if !true_errors.is_empty() {
-        let mut sorted = true_errors.clone();
-        sorted.sort_by(f64::total_cmp);
-        outln!(
-            "re-simulated with the rod model: true tip error at the pressures found median {:.4} mm, max {:.4} mm (the learned model's error made visible)",
-            sorted[sorted.len() / 2] * 1e3,
-            sorted[sorted.len() - 1] * 1e3
-        );
-    }
+    summary(rows, outcomes);
 }
 
 /// 2 when a row was bad, else 3 when a target was not reached, else 0.
