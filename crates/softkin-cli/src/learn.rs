@@ -202,6 +202,56 @@ pub fn validation_summary(trained: &TrainedModel, dataset: &Dataset) -> Option<E
         .map(|e| e.summary)
 }
 
+/// Print what was trained: the robot, its networks, the best losses and the mountings' spread.
+fn say_robot_trained(
+    model: Model,
+    trained: &RobotModel,
+    params: &TrainParams,
+    (networks, count): (Networks, usize),
+    dir: &Path,
+) {
+    let meta = trained.metadata();
+    let losses: Vec<String> = trained
+        .networks()
+        .iter()
+        .map(|n| {
+            let t = &n.metadata().training;
+            match n.metadata().train_params.loss {
+                softkin_learn::Loss::Shape => {
+                    format!(
+                        "shape error {:.4} mm at epoch {}",
+                        t.best_loss * 1e3,
+                        t.best_epoch
+                    )
+                }
+                softkin_learn::Loss::Parameters => {
+                    format!("{:.3e} at epoch {}", t.best_loss, t.best_epoch)
+                }
+            }
+        })
+        .collect();
+    outln!(
+        "{model} robot model: {} segments, {} inputs ({}) → {} outputs per segment, {} ({}), \
+         hidden {:?}; {} samples; best validation loss {}; mountings measured within {:.3}° \
+         and {:.3} mm → {}",
+        meta.segments,
+        meta.inputs.len(),
+        meta.inputs.names.join(", "),
+        softkin_learn::encoding::encoded_len(model),
+        match networks {
+            Networks::One => "one network".to_string(),
+            Networks::PerSegment => format!("{count} networks, one per segment"),
+        },
+        networks.name(),
+        params.hidden,
+        meta.samples,
+        losses.join(", "),
+        meta.mounting_spread.max_angle_deg,
+        meta.mounting_spread.max_offset * 1e3,
+        dir.display()
+    );
+}
+
 /// Fit every segment of a robot dataset, train its networks, save the robot model to `dir`,
 /// and say what was trained (as [`train_model`] for one actuator).
 pub fn train_robot_model(
@@ -249,46 +299,7 @@ pub fn train_robot_model(
     trained
         .save(dir)
         .with_context(|| format!("cannot save the model to {}", dir.display()))?;
-    let meta = trained.metadata();
-    let losses: Vec<String> = trained
-        .networks()
-        .iter()
-        .map(|n| {
-            let t = &n.metadata().training;
-            match n.metadata().train_params.loss {
-                softkin_learn::Loss::Shape => {
-                    format!(
-                        "shape error {:.4} mm at epoch {}",
-                        t.best_loss * 1e3,
-                        t.best_epoch
-                    )
-                }
-                softkin_learn::Loss::Parameters => {
-                    format!("{:.3e} at epoch {}", t.best_loss, t.best_epoch)
-                }
-            }
-        })
-        .collect();
-    outln!(
-        "{model} robot model: {} segments, {} inputs ({}) → {} outputs per segment, {} ({}), \
-         hidden {:?}; {} samples; best validation loss {}; mountings measured within {:.3}° \
-         and {:.3} mm → {}",
-        meta.segments,
-        meta.inputs.len(),
-        meta.inputs.names.join(", "),
-        softkin_learn::encoding::encoded_len(model),
-        match networks {
-            Networks::One => "one network".to_string(),
-            Networks::PerSegment => format!("{count} networks, one per segment"),
-        },
-        networks.name(),
-        params.hidden,
-        meta.samples,
-        losses.join(", "),
-        meta.mounting_spread.max_angle_deg,
-        meta.mounting_spread.max_offset * 1e3,
-        dir.display()
-    );
+    say_robot_trained(model, &trained, params, (networks, count), dir);
     Ok(trained)
 }
 
@@ -303,7 +314,66 @@ fn read_with_robot(dataset: &Path, robot: Option<&Path>) -> Result<softkin::Load
     Ok(loaded)
 }
 
-pub fn train(a: &TrainArgs) -> Result<ExitCode> {
+/// The training parameters of `train`'s flags.
+fn train_params(a: &TrainArgs) -> Result<TrainParams> {
+    let activation: Activation = a
+        .activation
+        .parse()
+        .map_err(|e| anyhow::anyhow!("--activation: {e}"))?;
+    Ok(TrainParams {
+        hidden: a.hidden.clone(),
+        activation,
+        loss: match a.loss {
+            LossChoice::Shape => softkin_learn::Loss::Shape,
+            LossChoice::Parameters => softkin_learn::Loss::Parameters,
+        },
+        optimizer: match a.optimizer {
+            OptimizerChoice::Lbfgs => softkin_learn::Optimizer::Lbfgs,
+            OptimizerChoice::Adam => softkin_learn::Optimizer::Adam,
+        },
+        keep_unconverged: a.keep_unconverged,
+        tip_weight: a.tip_weight,
+        epochs: a.epochs,
+        batch_size: a.batch_size,
+        learning_rate: a.learning_rate,
+        validation_fraction: a.validation_fraction,
+        patience: a.patience,
+        seed: a.seed,
+        drop_constant_inputs: a.drop_constant_inputs,
+        ..TrainParams::default()
+    })
+}
+
+/// Print what was trained: the network, the samples, the epochs and the best loss.
+fn say_trained(model: Model, trained: &TrainedModel, params: &TrainParams, dir: &Path) {
+    let t = &trained.metadata().training;
+    let used = &trained.metadata().train_params;
+    let best = match used.loss {
+        softkin_learn::Loss::Shape => format!("shape error {:.4} mm", t.best_loss * 1e3),
+        softkin_learn::Loss::Parameters => format!("loss {:.3e}", t.best_loss),
+    };
+    outln!(
+        "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
+         {} epochs ({} loss, {}), best {} {best} at epoch {}{} → {}",
+        trained.input_spec().len(),
+        trained.input_spec().names.join(", "),
+        trained.metadata().output_names.len(),
+        params.hidden,
+        t.train_rows,
+        t.validation_rows,
+        t.epochs_run,
+        used.loss.name(),
+        used.optimizer.name(),
+        if t.validation_rows > 0 { "validation" } else { "training" },
+        t.best_epoch,
+        if t.stopped_early { " (stopped early)" } else { "" },
+        dir.display()
+    );
+}
+
+/// The representations `--representation` asks for and each one's model folder (`OUT-<repr>`
+/// for `all`).
+fn models_and_dirs(a: &TrainArgs) -> (Vec<Model>, Vec<PathBuf>) {
     let models: Vec<Model> = match a.model {
         ModelChoice::Pcc => vec![Model::Pcc],
         ModelChoice::Epcc => vec![Model::Epcc],
@@ -322,6 +392,11 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
             }
         })
         .collect();
+    (models, dirs)
+}
+
+pub fn train(a: &TrainArgs) -> Result<ExitCode> {
+    let (models, dirs) = models_and_dirs(a);
     // Every output checked and locked before any work: a second `train` into the same folder
     // is refused while this one runs.
     let mut inputs: Vec<(&str, &Path)> = vec![("dataset", &a.dataset)];
@@ -344,32 +419,7 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
     for r in &loaded.rejected {
         eprintln!("rejected: {r}");
     }
-    let activation: Activation = a
-        .activation
-        .parse()
-        .map_err(|e| anyhow::anyhow!("--activation: {e}"))?;
-    let params = TrainParams {
-        hidden: a.hidden.clone(),
-        activation,
-        loss: match a.loss {
-            LossChoice::Shape => softkin_learn::Loss::Shape,
-            LossChoice::Parameters => softkin_learn::Loss::Parameters,
-        },
-        optimizer: match a.optimizer {
-            OptimizerChoice::Lbfgs => softkin_learn::Optimizer::Lbfgs,
-            OptimizerChoice::Adam => softkin_learn::Optimizer::Adam,
-        },
-        keep_unconverged: a.keep_unconverged,
-        tip_weight: a.tip_weight,
-        epochs: a.epochs,
-        batch_size: a.batch_size,
-        learning_rate: a.learning_rate,
-        validation_fraction: a.validation_fraction,
-        patience: a.patience,
-        seed: a.seed,
-        drop_constant_inputs: a.drop_constant_inputs,
-        ..TrainParams::default()
-    };
+    let params = train_params(a)?;
     let positions = loaded.file_indices();
     let mut printed = HashSet::new();
     let mut judged: Vec<(Model, EvaluationSummary)> = Vec::new();
@@ -398,31 +448,12 @@ pub fn train(a: &TrainArgs) -> Result<ExitCode> {
             &dir,
             &mut printed,
         )?;
-        let t = &trained.metadata().training;
-        let used = &trained.metadata().train_params;
-        let best = match used.loss {
-            softkin_learn::Loss::Shape => format!("shape error {:.4} mm", t.best_loss * 1e3),
-            softkin_learn::Loss::Parameters => format!("loss {:.3e}", t.best_loss),
-        };
-        outln!(
-            "{model} model: {} inputs ({}) → {} outputs, hidden {:?}; {} training and {} validation samples; \
-             {} epochs ({} loss, {}), best {} {best} at epoch {}{} → {}",
-            trained.input_spec().len(),
-            trained.input_spec().names.join(", "),
-            trained.metadata().output_names.len(),
-            params.hidden,
-            t.train_rows,
-            t.validation_rows,
-            t.epochs_run,
-            used.loss.name(),
-            used.optimizer.name(),
-            if t.validation_rows > 0 { "validation" } else { "training" },
-            t.best_epoch,
-            if t.stopped_early { " (stopped early)" } else { "" },
-            dir.display()
-        );
+        say_trained(model, &trained, &params, &dir);
         if let Some(v) = validation_summary(&trained, &loaded.dataset) {
-            outln!("{}", validation_line(model, &v, t.validation_rows == 0));
+            outln!(
+                "{}",
+                validation_line(model, &v, trained.metadata().training.validation_rows == 0)
+            );
             judged.push((model, v));
         }
     }
