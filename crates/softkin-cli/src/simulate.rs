@@ -436,7 +436,29 @@ pub fn robot_of(path: &Path) -> Result<Robot> {
     }
 }
 
-pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
+/// The rod solver's options of `--points`, `--steps` and `--max-iterations`, with the id
+/// prefix checked.
+fn solve_options(a: &SimulateArgs) -> Result<SolveOptions> {
+    if a.points > 100_000 || a.steps > 1_000_000 {
+        bail!("--points is at most 100000 and --steps at most 1000000");
+    }
+    if a.id_prefix.is_empty() || a.id_prefix.contains(|c: char| c.is_control() || c == ',') {
+        bail!(
+            "--id-prefix {:?}: give a non-empty prefix without commas or control characters",
+            a.id_prefix
+        );
+    }
+    Ok(SolveOptions {
+        points: a.points,
+        steps: a.steps,
+        max_iterations: a.max_iterations,
+        ..SolveOptions::default()
+    })
+}
+
+/// The robot of `--robot`, and the output checked against every input file (the design,
+/// the robot file and its segments' design files, relative to it).
+fn robot_and_output(a: &SimulateArgs) -> Result<Option<softkin_sim::Robot>> {
     let mut inputs: Vec<(&str, &Path)> = Vec::new();
     if let Some(d) = &a.design {
         inputs.push(("design file", d));
@@ -461,6 +483,55 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
             .map(|f| ("segment design file", f.as_path())),
     );
     crate::files::check_dataset_output("--output", &a.output, &inputs)?;
+    Ok(robot)
+}
+
+/// Say every failed case on stderr, with the load beside its pressures when there is one
+/// (gravity, tip force and tip moment: the same for every case).
+fn say_failed(failed: &[softkin::FailedCase], (gravity, tip_force, tip_moment): Load3) {
+    // The load beside the pressures, when there is one: a case that does not converge is said
+    // with all of its load.
+    let mut beside = String::new();
+    for (what, v, unit) in [
+        ("gravity", gravity, "m/s²"),
+        ("tip force", tip_force, "N"),
+        ("tip moment", tip_moment, "N·m"),
+    ] {
+        if v.iter().any(|&x| x != 0.0) {
+            beside.push_str(&format!(", {what} {v:?} {unit}"));
+        }
+    }
+    for f in failed {
+        eprintln!(
+            "failed: {} (pressure {:?} Pa{beside}): {}",
+            f.id, f.pressure, f.reason
+        );
+    }
+}
+
+/// 0 when every case was solved, 3 when some failed, 2 when none was solved; said on stderr.
+fn exit_status(dataset: &Dataset, cases: usize) -> ExitCode {
+    if dataset.samples.is_empty() {
+        eprintln!("no case was solved (see the failures above); the dataset holds only `failed`");
+        return ExitCode::from(2);
+    }
+    if !dataset.failed.is_empty() {
+        eprintln!(
+            "{} of {} case(s) failed (listed above and under `failed` in the dataset, which holds \
+             the solved ones): exit status 3",
+            dataset.failed.len(),
+            cases
+        );
+        return ExitCode::from(3);
+    }
+    ExitCode::SUCCESS
+}
+
+/// Gravity `[m/s²]`, tip force `[N]` and tip moment `[N·m]`.
+type Load3 = ([f64; 3], [f64; 3], [f64; 3]);
+
+pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
+    let robot = robot_and_output(a)?;
     let design = load_design(a.design.as_deref())?;
     let gravity = vec3(&a.gravity, "--gravity")?;
     check_gravity(gravity, "--gravity", a.allow_beyond_range)?;
@@ -471,21 +542,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         Some(r) => robot_pressures(&a.pressure, r, a.allow_beyond_range)?,
         None => design_pressures(&a.pressure, &design, a.allow_beyond_range)?,
     };
-    if a.points > 100_000 || a.steps > 1_000_000 {
-        bail!("--points is at most 100000 and --steps at most 1000000");
-    }
-    if a.id_prefix.is_empty() || a.id_prefix.contains(|c: char| c.is_control() || c == ',') {
-        bail!(
-            "--id-prefix {:?}: give a non-empty prefix without commas or control characters",
-            a.id_prefix
-        );
-    }
-    let options = SolveOptions {
-        points: a.points,
-        steps: a.steps,
-        max_iterations: a.max_iterations,
-        ..SolveOptions::default()
-    };
+    let options = solve_options(a)?;
     let designs: Vec<&Design> = match &robot {
         Some(r) => r.segments.iter().map(|s| &s.design).collect(),
         None => vec![&design],
@@ -517,24 +574,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         failed,
         beyond_range,
     } = simulated;
-    // The load beside the pressures, when there is one: a case that does not converge is said
-    // with all of its load.
-    let mut beside = String::new();
-    for (what, v, unit) in [
-        ("gravity", gravity, "m/s²"),
-        ("tip force", tip_force, "N"),
-        ("tip moment", tip_moment, "N·m"),
-    ] {
-        if v.iter().any(|&x| x != 0.0) {
-            beside.push_str(&format!(", {what} {v:?} {unit}"));
-        }
-    }
-    for f in &failed {
-        eprintln!(
-            "failed: {} (pressure {:?} Pa{beside}): {}",
-            f.id, f.pressure, f.reason
-        );
-    }
+    say_failed(&failed, (gravity, tip_force, tip_moment));
     warn_beyond_range(&beyond_range);
     let dataset = Dataset {
         source: {
@@ -556,18 +596,5 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode> {
         dataset.failed.len(),
         a.output.display()
     );
-    if dataset.samples.is_empty() {
-        eprintln!("no case was solved (see the failures above); the dataset holds only `failed`");
-        return Ok(ExitCode::from(2));
-    }
-    if !dataset.failed.is_empty() {
-        eprintln!(
-            "{} of {} case(s) failed (listed above and under `failed` in the dataset, which holds \
-             the solved ones): exit status 3",
-            dataset.failed.len(),
-            cases.len()
-        );
-        return Ok(ExitCode::from(3));
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(exit_status(&dataset, cases.len()))
 }
