@@ -166,9 +166,12 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A prediction's JSON, its segments' curves and representations, and the mountings it records.
+type ReadPrediction = (Value, Vec<Configuration>, Vec<Model>, Vec<Frame>);
+
 /// A prediction file's segments: their curves and representations, and the mountings it
 /// records; with the file's JSON.
-fn read_prediction(path: &Path) -> Result<(Value, Vec<Configuration>, Vec<Model>, Vec<Frame>)> {
+fn read_prediction(path: &Path) -> Result<ReadPrediction> {
     let text = crate::files::read_text(path, "prediction")?;
     let doc: Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", path.display()))?;
