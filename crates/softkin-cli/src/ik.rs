@@ -369,14 +369,14 @@ pub fn verifier(
             |d| d.display().to_string(),
         )
     };
-    match trained_on.get("design_hash").and_then(Value::as_str) {
+    let trained_on = softkin::Source::from(trained_on.clone());
+    match trained_on.design_hash() {
         Some(h) if h != design.physics_hash() => bail!(
             "--verify: the model {} was trained on {} (design hash {h}), but {} hashes to \
              {}: give the model's own design with --design",
             model.display(),
             trained_on
-                .get("design")
-                .and_then(Value::as_str)
+                .design_name()
                 .map_or_else(|| "another design".to_string(), |n| format!("\"{n}\"")),
             which(),
             design.physics_hash()
