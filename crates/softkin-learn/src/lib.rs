@@ -50,6 +50,7 @@ pub mod encoding;
 mod error;
 mod evaluate;
 mod ik;
+mod ik_csv;
 mod ik_report;
 mod io;
 mod lbfgs;
@@ -68,6 +69,7 @@ pub use evaluate::{
     evaluate_model, shape_spread, EvaluationSummary, ModelEvaluation, SampleEvaluation,
 };
 pub use ik::{IkOptions, IkSolution, IkTarget, InverseKinematics, DEFAULT_TANGENT_WEIGHT};
+pub use ik_csv::{csv_text, targets_from_csv};
 pub use ik_report::{
     solve_targets, IkOutcome, IkReport, IkRequest, IkResult, IkSettings, IkSummary, IkVerified,
     IkVerifyRecord, RodCheck, VerifiedTip, IK_FORMAT,
