@@ -401,9 +401,15 @@ fn demo_hermite_beats_pcc_under_gravity() {
         dev(&pcc, 1)
     );
     // Pressure alone bends the actuator away from chamber 0: the tip moves toward −x, far (the
-    // soft default bends past 90° at 230 mbar; CalculiX puts its tip at x = −68.5 mm).
+    // soft default bends past 90° at 230 mbar; CalculiX puts its tip at x = −68.5 mm). The
+    // calibrated rod's tip is off CalculiX's by 1.3 % of the 97 mm length at worst on the
+    // held-out solves (the design's `[calibration]`); the fitted arc's tip lies at −68.54 mm
+    // here, and 2 mm allows for the calibration's error.
     let tip_x = pcc["samples"][0]["tip_frame"][12].as_f64().unwrap();
-    assert!(tip_x < -0.05, "tip x {tip_x}");
+    assert!(
+        (tip_x - -0.0685).abs() < 2e-3,
+        "tip x {tip_x}, CalculiX −0.0685 m"
+    );
     // The inverse-kinematics circle: every target reached by the model, the re-simulated tips
     // within the learned model's error (its held-out tip error is ~0.8 mm on the soft default;
     // the circle has a radius of 4 mm), the figure drawn.
@@ -952,8 +958,45 @@ fn train_predict_evaluate_and_their_bad_input() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("p.json")).unwrap()).unwrap();
     assert_eq!(p["backbone"].as_array().unwrap().len(), 50);
     assert_eq!(p["tip_frame"].as_array().unwrap().len(), 16);
-    // Pressure in chamber 0 bends away from it: the predicted tip lies at x < 0.
-    assert!(p["tip_frame"][12].as_f64().unwrap() < 0.0, "{p}");
+    // Pressure in chamber 0 bends away from it: the predicted tip lies at x < 0, where the rod
+    // puts it. The rod's tip is 28.5 mm off the axis; the model predicts it within 0.5 mm, and
+    // 2 mm (7 % of the deflection) fails a model that bends the wrong amount.
+    let predicted: Vec<f64> = (12..15)
+        .map(|i| p["tip_frame"][i].as_f64().unwrap())
+        .collect();
+    assert!(predicted[0] < 0.0, "{p}");
+    ok(&[
+        "simulate",
+        "--pressure",
+        "100mbar,0,0",
+        "--points",
+        "20",
+        "--output",
+        "one.json",
+    ]);
+    let one: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("one.json")).unwrap())
+            .unwrap();
+    let paths = one["samples"][0]["paths"].as_array().unwrap();
+    let rod_tip: Vec<f64> = (0..3)
+        .map(|i| {
+            paths
+                .iter()
+                .map(|path| path[19][i].as_f64().unwrap())
+                .sum::<f64>()
+                / paths.len() as f64
+        })
+        .collect();
+    let apart = rod_tip
+        .iter()
+        .zip(&predicted)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        apart < 2e-3,
+        "predicted tip {predicted:?}, the rod's {rod_tip:?}: {apart} m apart"
+    );
     // Beyond the training range (0–200 mbar per chamber): predicted, with a warning.
     let o = softkin(
         &[

@@ -77,7 +77,9 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
     assert!(r["error"].as_f64().unwrap() <= 1e-6);
     for (k, p) in pressure.iter().enumerate() {
         let found = r["pressure"][k].as_f64().unwrap();
-        assert!((found - p).abs() < 1e3, "p{k}: {found} Pa against {p} Pa");
+        // ik stops within 1 µm of the target, and the tip moves ~0.3 µm per Pa here: a few Pa
+        // (found: within 0.01 Pa).
+        assert!((found - p).abs() < 10.0, "p{k}: {found} Pa against {p} Pa");
     }
 
     // Re-simulated, as CSV: the true error is the learned model's, well under a millimetre.
@@ -101,7 +103,8 @@ fn ik_reaches_a_predicted_tip_and_reports_trajectories_and_unreachable_targets()
     let col = |name: &str| row[head.iter().position(|h| *h == name).unwrap()];
     assert_eq!(col("reached"), "true");
     let true_error: f64 = col("true_position_error").parse().unwrap();
-    assert!(true_error > 0.0 && true_error < 1e-3, "{true_error}");
+    // 0.03 mm here; 0.2 mm leaves room for another platform's training arithmetic.
+    assert!(true_error > 0.0 && true_error < 2e-4, "{true_error}");
 
     // A trajectory with a malformed row: the good rows solved and written, exit 2.
     let rows: Vec<String> = (0..4)

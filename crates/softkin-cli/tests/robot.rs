@@ -543,7 +543,10 @@ fn a_robot_is_learned_predicted_rebuilt_by_fk_and_evaluated_chained() {
     let end_error = ev["chained"]["tip_position_error"]["mean"]
         .as_f64()
         .unwrap();
-    assert!(end_error > 0.0 && end_error < 0.05, "{end_error}");
+    // The held-out arm ends lie 2.8 mm from their mean on average (4.8 mm at most): a model
+    // that predicted one pose would err that much. The trained one errs 0.27 mm; 1 mm leaves
+    // room for another platform's arithmetic and still fails a model that learned nothing.
+    assert!(end_error > 0.0 && end_error < 1e-3, "{end_error}");
 
     // Bad input, each named: a pressure count of another robot, a one-actuator prediction given
     // to fk, a robot model given to ik, a robot file of another robot.

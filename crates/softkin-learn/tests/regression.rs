@@ -507,7 +507,8 @@ fn a_constant_input_is_refused_by_name_or_dropped_and_then_ignored() {
         |p: &mut softkin_learn::Predictor, x2: f64| p.predict_raw(&[0.3, -0.4, x2]).unwrap()[0];
     let here = at(&mut p, 0.25);
     assert_eq!(here, at(&mut p, 7.0));
-    assert!((here - target(&[0.3, -0.4, 0.25])).abs() < 0.05, "{here}");
+    // Off by 1e-4 here; a model that ignored x0 and x1 too would be off by tenths.
+    assert!((here - target(&[0.3, -0.4, 0.25])).abs() < 0.01, "{here}");
     assert!(model
         .metadata()
         .normalisation
