@@ -1307,6 +1307,10 @@ fn static_increments(deck: std::path::PathBuf) -> Vec<Vec<f64>> {
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
 )]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
+)]
 fn a_failed_case_exits_3_and_retry_failed_redoes_it() {
     use std::os::unix::fs::PermissionsExt;
     if !fea_tools() {
@@ -1394,6 +1398,10 @@ fn a_failed_case_exits_3_and_retry_failed_redoes_it() {
 #[cfg_attr(
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
 )]
 fn fea_campaign_end_to_end_on_a_coarse_mesh() {
     if !fea_tools() {
@@ -1800,6 +1808,10 @@ fn ccx_under(dir: &Path) -> Option<u32> {
 #[cfg_attr(
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
 )]
 fn a_killed_fea_leaves_no_real_ccx_running_and_the_rerun_solves_the_case() {
     if !fea_tools() {

@@ -1,9 +1,10 @@
-//! Tests that run the real gmsh and CalculiX.
+//! Tests that run the real gmsh and CalculiX: the slow tier (README, "The tests"), ignored by
+//! an ordinary `cargo test` and run by `cargo test -- --ignored` (as `.ci/run` does).
 //!
-//! Without the tools at build time these tests are ignored, with the reason (see
-//! `build/fea_tools.rs`); run anyway (`--include-ignored`) they print a note and return. With
-//! `SOFTKIN_FEA_TESTS=1` a missing tool is a failure (CI installs them: `apt-get install -y gmsh
-//! calculix-ccx`). The ccx runs are serialised (one at a time, one thread each).
+//! Without the tools at build time the ignore reason says so (see `build/fea_tools.rs`); run
+//! anyway they print a note and return. With `SOFTKIN_FEA_TESTS=1` a missing tool is a failure
+//! (CI installs them: `apt-get install -y gmsh calculix-ccx`). The ccx runs are serialised (one
+//! at a time, one thread each).
 
 use std::path::Path;
 use std::sync::Mutex;
@@ -49,6 +50,10 @@ fn tip(sample: &softkin::Sample) -> [f64; 3] {
 #[cfg_attr(
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
 )]
 fn coarse_actuator_end_to_end() {
     let Some(tools) = tools() else { return };
@@ -176,6 +181,10 @@ fn coarse_actuator_end_to_end() {
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
 )]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
+)]
 fn cantilever_under_gravity_matches_beam_theory() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -284,6 +293,10 @@ fn outer_hoop_strain(case_dir: &Path, r_out: f64, z: f64) -> f64 {
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
 )]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
+)]
 fn hoop_reinforcement_stops_ballooning_not_bending() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -353,6 +366,10 @@ fn hoop_reinforcement_stops_ballooning_not_bending() {
 #[cfg_attr(
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
 )]
 fn ballooning_ends_at_a_limit_point() {
     let Some(tools) = tools() else { return };
@@ -432,6 +449,10 @@ fn tiny_rod() -> Design {
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
 )]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
+)]
 fn real_campaign_runs_and_collects() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -483,6 +504,10 @@ fn real_campaign_runs_and_collects() {
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
 )]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
+)]
 fn frd_fixture_is_what_ccx_writes() {
     let Some(tools) = tools() else { return };
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -525,7 +550,7 @@ fn frd_fixture_is_what_ccx_writes() {
 /// convergence DESIGN.md asks of a default mesh). Slow (minutes): run by hand with `--ignored
 /// --nocapture`.
 #[test]
-#[ignore = "minutes of CalculiX; run by hand"]
+#[ignore = "minutes of CalculiX; run by hand (the slow tier skips it)"]
 fn paper_cases_report() {
     let tools = Tools::locate().unwrap();
     let _one = CCX.lock().unwrap_or_else(|e| e.into_inner());
@@ -681,6 +706,10 @@ fn bore_design(kind: &str, skin: bool) -> Design {
 #[cfg_attr(
     fea_tools_missing,
     ignore = "gmsh/ccx were not on PATH when this test was built (apt-get install -y gmsh calculix-ccx)"
+)]
+#[cfg_attr(
+    not(fea_tools_missing),
+    ignore = "slow tier: runs gmsh and CalculiX (cargo test -- --ignored)"
 )]
 fn circular_bores_mesh_with_their_walls_on_the_bores() {
     let Some(tools) = tools() else { return };

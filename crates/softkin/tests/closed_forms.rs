@@ -401,6 +401,7 @@ fn epcc_mean(pcc: &CcArc, points: &[Point3], s: f64) -> f64 {
 }
 
 #[test]
+#[ignore = "slow tier: a brute-force scan, tens of seconds (cargo test -- --ignored)"]
 fn epcc_minimises_the_mean_deviation() {
     // Shapes no extended arc matches: curvature falling or rising along the body, a bending
     // plane that turns, bending from 20° to 300°. A scan of 2 000 values of s, each of the
