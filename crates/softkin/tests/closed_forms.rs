@@ -401,7 +401,6 @@ fn epcc_mean(pcc: &CcArc, points: &[Point3], s: f64) -> f64 {
 }
 
 #[test]
-#[ignore = "slow tier: a brute-force scan, tens of seconds (cargo test -- --ignored)"]
 fn epcc_minimises_the_mean_deviation() {
     // Shapes no extended arc matches: curvature falling or rising along the body, a bending
     // plane that turns, bending from 20° to 300°. A scan of 2 000 values of s, each of the
@@ -481,6 +480,7 @@ fn spline_mean(points: &[Point3], tip: Point3, t1: softkin::UnitVector3, m: (f64
 }
 
 #[test]
+#[ignore = "slow tier: a 200 × 200 brute-force grid per shape (cargo test -- --ignored)"]
 fn hermite_on_exact_arcs_reaches_the_brute_force_optimum() {
     // Exact arcs of 20°–300°, and arcs with straight ends: the fitted scales' mean deviation
     // is within 0.1 % of the best of a 200 × 200 grid of (m0, m1) around the fit (a factor
