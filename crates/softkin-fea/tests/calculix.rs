@@ -122,11 +122,16 @@ fn coarse_actuator_end_to_end() {
         t_full[0] < t_half[0],
         "more pressure, more bending: {t_half:?} → {t_full:?}"
     );
+    // The built-in rod under the same load sags 15.7 mm with its tip at z = 99.07 mm; ccx on
+    // this coarse mesh gives 14.4 mm and 99.07 mm. A wrong density or gravity is off by far more.
     assert!(
-        t_full[1] < -1e-3,
-        "gravity -y makes the tip sag along -y: {t_full:?}"
+        (-0.020..-0.010).contains(&t_full[1]),
+        "gravity -y makes the tip sag along -y by 10 to 20 mm: {t_full:?}"
     );
-    assert!(t_full[2] > 0.09, "tip near z = L: {t_full:?}");
+    assert!(
+        (t_full[2] - 0.099).abs() < 1e-3,
+        "tip near z = 99 mm: {t_full:?}"
+    );
     assert!(
         out.provenance.increments >= 10,
         "increment capped at 0.1 of the load"
