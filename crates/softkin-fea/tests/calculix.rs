@@ -1,5 +1,6 @@
-//! Tests that run the real gmsh and CalculiX: the slow tier (README, "The tests"), ignored by
-//! an ordinary `cargo test` and run by `cargo test -- --ignored` (as `.ci/run` does).
+//! Tests that run the real gmsh and CalculiX: the slow tier (README, "Two commands for a
+//! newcomer"), ignored by an ordinary `cargo test` and run by `cargo test -- --ignored` (as
+//! `.ci/run` does).
 //!
 //! Without the tools at build time the ignore reason says so (see `build/fea_tools.rs`); run
 //! anyway they print a note and return. With `SOFTKIN_FEA_TESTS=1` a missing tool is a failure
