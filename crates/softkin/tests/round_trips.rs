@@ -207,7 +207,7 @@ fn failed() -> impl Strategy<Value = Vec<FailedCase>> {
 
 fn dataset(samples: Vec<Sample>, failed: Vec<FailedCase>) -> Dataset {
     Dataset {
-        source: serde_json::json!({ "kind": "measured", "rig": "ünïcode ✓", "n": 1.5 }),
+        source: serde_json::json!({ "kind": "measured", "rig": "ünïcode ✓", "n": 1.5 }).into(),
         samples,
         failed,
     }
