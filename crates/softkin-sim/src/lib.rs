@@ -47,7 +47,7 @@ pub use softkin::ATMOSPHERE;
 
 /// The largest gravitational acceleration the front ends solve without `allow_beyond_range`
 /// `[m/s²]`: 100 g, past any test rig (a centrifuge user says so).
-pub const GRAVITY_BOUND: f64 = 100.0 * 9.80665;
+pub const GRAVITY_BOUND: f64 = softkin::MAX_GRAVITY;
 
 pub use calibrate::{
     calibrate, tip_errors, CalibrateError, CalibrateOptions, CalibrationFit, Reference, TipError,

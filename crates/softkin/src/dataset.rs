@@ -396,6 +396,38 @@ impl Sample {
     }
 }
 
+/// The largest gravity accepted `[m/s²]`: 100 g, what the simulators accept.
+pub const MAX_GRAVITY: f64 = 100.0 * 9.80665;
+
+/// Read a sample's gravity `[gx, gy, gz]` (finite numbers in m/s², each at most 100 g).
+fn gravity_vector(v: &Value) -> Result<Vector3, String> {
+    let a = v.as_array().ok_or_else(|| {
+        format!(
+            "gravity must be a vector [x, y, z] of numbers in m/s², found {}",
+            kind(v)
+        )
+    })?;
+    if a.len() != 3 {
+        return Err(format!(
+            "gravity must have 3 coordinates [x, y, z], found {}",
+            a.len()
+        ));
+    }
+    let mut g = [0.0; 3];
+    for (j, x) in a.iter().enumerate() {
+        let field = format!("gravity[{j}]");
+        g[j] = finite(x, &field)?;
+        if g[j].abs() > MAX_GRAVITY {
+            return Err(format!(
+                "{field} is {:e} m/s²; gravity is in m/s² and at most 100 g ({MAX_GRAVITY} m/s²) \
+                 in magnitude",
+                g[j]
+            ));
+        }
+    }
+    Ok(Vector3::new(g[0], g[1], g[2]))
+}
+
 /// Read a JSON point `[x, y, z]` (finite numbers).
 fn point(v: &Value, field: &str) -> Result<Point3, String> {
     let a = v.as_array().ok_or_else(|| {
@@ -604,7 +636,7 @@ fn sample_from_json(v: &Value, index: usize) -> Result<Sample, RejectedSample> {
     let inputs = opt_numbers("inputs")?;
     let gravity = match field("gravity") {
         None => Vector3::zeros(),
-        Some(v) => point(v, "gravity").map_err(r)?.coords,
+        Some(v) => gravity_vector(v).map_err(r)?,
     };
     let paths = field("paths")
         .map_or(Ok(Vec::new()), json_paths)

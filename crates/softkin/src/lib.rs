@@ -65,7 +65,7 @@ pub use dataset::{
     backbone_from_array, implausible_pressure, paths_from_array, Dataset, DatasetError, FailedCase,
     FeaCase, FeaCorrupt, FeaCounts, FeaLimit, FeaMesh, FeaSource, LoadedDataset, MeasuredSource,
     RejectedSample, Sample, Segment, SimulatedSegment, SimulatedSource, Source, SourceError,
-    ATMOSPHERE, DATASET_FORMAT, MAX_COORDINATE, MAX_PRESSURE, MAX_SEGMENTS,
+    ATMOSPHERE, DATASET_FORMAT, MAX_COORDINATE, MAX_GRAVITY, MAX_PRESSURE, MAX_SEGMENTS,
 };
 pub use epcc::ExtendedArc;
 pub use evaluate::{angle_between, distance_to_polyline, evaluate, Evaluation, Summary, TipErrors};

@@ -881,3 +881,25 @@ fn a_nearly_straight_backbone_is_refitted_without_folding() {
         fit.tip_error_deg
     );
 }
+
+/// Gravity has its own bound, 100 g in m/s², not the 10 m of a coordinate: a centrifuge's 15 m/s²
+/// reads, a gravity in mm/s² is named.
+#[test]
+fn gravity_is_bounded_in_metres_per_second_squared() {
+    let with = |g: &str| {
+        format!(
+            r#"{{"format": "softkin-dataset", "version": 1, "source": {{}}, "samples": [
+            {{"id": "a", "gravity": {g}, "backbone": [[0, 0, 0], [0, 0, 0.1]]}}]}}"#
+        )
+    };
+    let d = Dataset::from_json_str(&with("[0, -15, 0]")).unwrap();
+    assert!(d.rejected.is_empty(), "{:?}", d.rejected);
+    assert_eq!(d.dataset.samples[0].gravity.y, -15.0);
+    let e = Dataset::from_json_str(&with("[0, -9810, 0]")).unwrap();
+    assert_eq!(e.dataset.samples.len(), 0);
+    let why = e.rejected[0].to_string();
+    assert!(
+        why.contains("gravity[1] is -9.81e3 m/s²; gravity is in m/s² and at most 100 g"),
+        "{why}"
+    );
+}
