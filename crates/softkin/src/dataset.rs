@@ -1122,7 +1122,7 @@ impl Dataset {
         samples_csv: &str,
         points_csv: &str,
     ) -> Result<LoadedDataset, DatasetError> {
-        csv_pair::read(samples_csv.as_bytes(), points_csv.as_bytes())
+        Self::from_csv_readers(samples_csv.as_bytes(), points_csv.as_bytes())
     }
 
     /// [`Dataset::from_csv_str`] on the pair as it is read: the files' text is never held whole

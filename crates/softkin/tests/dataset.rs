@@ -903,3 +903,17 @@ fn gravity_is_bounded_in_metres_per_second_squared() {
         "{why}"
     );
 }
+
+/// Both CSV readers judge a sample alike: an implausible pressure is rejected from text as from
+/// a stream.
+#[test]
+fn both_csv_readers_reject_an_implausible_pressure() {
+    let samples = "id,p0\na,1e9\nb,2e4\n";
+    let points = "id,path,point,x,y,z\na,backbone,0,0,0,0\na,backbone,1,0,0,0.1\n\
+                  b,backbone,0,0,0,0\nb,backbone,1,0,0,0.1\n";
+    let text = Dataset::from_csv_str(samples, points).unwrap();
+    let stream = Dataset::from_csv_readers(samples.as_bytes(), points.as_bytes()).unwrap();
+    assert_eq!(text, stream);
+    assert_eq!(text.dataset.samples.len(), 1);
+    assert_eq!(text.rejected.len(), 1, "{:?}", text.rejected);
+}
