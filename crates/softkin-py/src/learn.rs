@@ -185,23 +185,12 @@ impl PyModel {
         let spec = self.model.input_spec().clone();
         let (actuation, what) = actuation_of(&spec, pressure, inputs)?;
         let (rows_in, one) = rows(actuation, what, spec.actuation)?;
-        let gravity_rows: Option<Vec<Vec<f64>>> = match gravity.filter(|g| !g.is_none()) {
-            None => None,
-            Some(g) => {
-                let (g, g_one) = rows(g, "gravity", 3)?;
-                Some(if g_one {
-                    vec![g[0].clone(); rows_in.len()]
-                } else if g.len() == rows_in.len() {
-                    g
-                } else {
-                    return Err(error(format!(
-                        "gravity has {} rows, the {what} {}; give one gravity or one per row",
-                        g.len(),
-                        rows_in.len()
-                    )));
-                })
-            }
-        };
+        let gravity_rows = per_row(gravity, "gravity", rows_in.len(), |g| {
+            format!(
+                "gravity has {g} rows, the {what} {}; give one gravity or one per row",
+                rows_in.len()
+            )
+        })?;
         if spec.gravity_input && gravity_rows.is_none() {
             return Err(error(
                 "this model takes gravity as an input: give gravity=[gx, gy, gz] [m/s²]",
@@ -286,23 +275,12 @@ impl PyModel {
         max_iterations: usize,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (positions, one) = rows(position, "position", 3)?;
-        let tangents = match tangent.filter(|t| !t.is_none()) {
-            None => None,
-            Some(t) => {
-                let (t, t_one) = rows(t, "tangent", 3)?;
-                Some(if t_one {
-                    vec![t[0].clone(); positions.len()]
-                } else if t.len() == positions.len() {
-                    t
-                } else {
-                    return Err(error(format!(
-                        "tangent has {} rows, position {}; give one tangent or one per target",
-                        t.len(),
-                        positions.len()
-                    )));
-                })
-            }
-        };
+        let tangents = per_row(tangent, "tangent", positions.len(), |t| {
+            format!(
+                "tangent has {t} rows, position {}; give one tangent or one per target",
+                positions.len()
+            )
+        })?;
         let gravity = match gravity.filter(|g| !g.is_none()) {
             None => None,
             Some(g) => Some(crate::vec3(Some(g), "gravity")?),
@@ -596,5 +574,26 @@ impl PyRobotModel {
         }
         let chain = self.model.chain(&x).map_err(|e| error(e.to_string()))?;
         Ok(crate::kin::PyChain { chain })
+    }
+}
+
+/// A vector argument given once or once per row (`(3,)` or `(n, 3)`), as `n` rows; none when
+/// not given; `mismatch` says what is wrong with another number of rows.
+fn per_row(
+    v: Option<&Bound<'_, PyAny>>,
+    name: &str,
+    n: usize,
+    mismatch: impl Fn(usize) -> String,
+) -> PyResult<Option<Vec<Vec<f64>>>> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(None);
+    };
+    let (v, one) = rows(v, name, 3)?;
+    if one {
+        Ok(Some(vec![v[0].clone(); n]))
+    } else if v.len() == n {
+        Ok(Some(v))
+    } else {
+        Err(error(mismatch(v.len())))
     }
 }
