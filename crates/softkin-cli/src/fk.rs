@@ -5,129 +5,93 @@ use crate::files::write_atomic;
 use crate::output::outln;
 use crate::plot::read_fits;
 use anyhow::{bail, Context, Result};
-use serde_json::{json, Value};
+use serde_json::Value;
 use softkin::{
-    frame_from_column_major, frame_to_column_major, Chain, Configuration, Frame, Model,
-    RobotSampleFit, Station,
+    chain_of_fits, frame_from_column_major, Chain, Configuration, FittedSegment, FkRecord,
+    FkReport, Frame, Model, RobotSampleFit, Stations, FK_FORMAT,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// The `format` tag of the files `fk` writes.
-pub const FK_FORMAT: &str = "softkin-fk";
-
 /// The most points per segment (a million frames is already a 130 MB file).
 const MAX_POINTS: usize = 1_000_000;
 
-/// One segment's fit as the chain needs it.
-struct Part {
-    model: Model,
-    config: Configuration,
-    base: Frame,
-    mounting: Option<Frame>,
+/// Where `--at` takes the poses.
+fn stations(a: &FkArgs) -> Stations {
+    match a.at {
+        StationChoice::Length => Stations::ArcLengthFraction,
+        StationChoice::Parameter => Stations::CurveParameter,
+    }
 }
 
-/// Segment `k` of `fit` (from `file`) as a [`Part`], or why it cannot be used.
-fn part(fit: &RobotSampleFit, k: usize, model: Model, file: &Path) -> Result<Part> {
-    let seg = fit.segments.get(k).with_context(|| {
-        format!(
-            "{}: sample {:?} has {} segment(s), not {}",
-            file.display(),
-            fit.id,
-            fit.segments.len(),
-            k + 1
-        )
-    })?;
-    let at = |what: &str| {
-        format!(
-            "{}: sample {:?}, segment {k}: {what}",
-            file.display(),
-            fit.id
-        )
-    };
-    let config = seg
-        .fit
-        .params
-        .configuration()
-        .with_context(|| at("its params do not make a curve (non-finite or out of range)"))?;
-    let base = frame_from_column_major(&seg.base_frame)
-        .with_context(|| at("base_frame is not a rigid transform (16 numbers, column-major)"))?;
-    let mounting = match &seg.mounting {
-        Some(m) => Some(
-            frame_from_column_major(m).with_context(|| at("mounting is not a rigid transform"))?,
-        ),
-        None if k > 0 => bail!(at(
-            "it has no `mounting` (a fits file of an older softkin): fit the dataset again"
-        )),
-        None => None,
-    };
-    Ok(Part {
-        model,
-        config,
-        base,
-        mounting,
+/// Segment `k` of `fit` (from `file`), or why it cannot be used.
+fn part(fit: &RobotSampleFit, k: usize, model: Model, file: &Path) -> Result<FittedSegment> {
+    FittedSegment::from_fit(fit, k, model).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))
+}
+
+/// The robot sample's forward kinematics.
+fn record(a: &FkArgs, id: &str, parts: &[FittedSegment]) -> Result<FkRecord> {
+    let chain = chain_of_fits(parts, a.measured_bases)?;
+    let models: Vec<Model> = parts.iter().map(|p| p.model).collect();
+    Ok(FkRecord::of_chain(
+        id,
+        &chain,
+        &models,
+        a.points,
+        stations(a),
+    )?)
+}
+
+/// The robot samples `--sample` picks from the first fits file (all by default).
+fn ids_of<'a>(a: &'a FkArgs, files: &'a [(PathBuf, softkin::FitsFile)]) -> Result<Vec<&'a str>> {
+    let (first_path, first) = &files[0];
+    Ok(match &a.sample {
+        Some(id) => {
+            if !first.robots.iter().any(|r| &r.id == id) {
+                let some: Vec<&str> = first.robots.iter().take(5).map(|r| r.id.as_str()).collect();
+                bail!(
+                    "{} has no robot sample {id:?} (its samples are {}{})",
+                    first_path.display(),
+                    some.join(", "),
+                    if first.robots.len() > 5 { ", …" } else { "" }
+                );
+            }
+            vec![id.as_str()]
+        }
+        None => first.robots.iter().map(|r| r.id.as_str()).collect(),
     })
 }
 
-/// The chain of `parts`: on the fitted tips and measured mountings, or on the measured bases.
-fn chain(parts: &[Part], measured_bases: bool) -> Result<Chain> {
-    let mountings = (1..parts.len())
-        .map(|k| {
-            if measured_bases {
-                // The mounting that puts segment k on its measured base from the fitted tip
-                // of segment k − 1 on its own.
-                let tip =
-                    softkin::segment_frame(&parts[k - 1].config, 1.0, softkin::CHAIN_FRAME_STEPS);
-                (parts[k - 1].base * tip).inverse() * parts[k].base
-            } else {
-                parts[k].mounting.unwrap_or_else(Frame::identity)
-            }
+/// The forward kinematics of sample `id`, its segments from the fits files (one file for
+/// every segment, or one per segment in order).
+fn sample_record(a: &FkArgs, files: &[(PathBuf, softkin::FitsFile)], id: &str) -> Result<FkRecord> {
+    let fits: Vec<&RobotSampleFit> = files
+        .iter()
+        .map(|(path, f)| {
+            f.robots.iter().find(|r| r.id == id).with_context(|| {
+                format!(
+                    "{} has no fit of sample {id:?} (it was rejected there, or the file is \
+                     of another dataset)",
+                    path.display()
+                )
+            })
         })
-        .collect();
-    let configs = parts.iter().map(|p| p.config).collect();
-    Ok(Chain::new(configs, mountings)?.with_base(parts[0].base)?)
-}
-
-/// The robot sample `fit`'s forward kinematics as a JSON record.
-fn record(a: &FkArgs, id: &str, parts: &[Part]) -> Result<Value> {
-    let chain = chain(parts, a.measured_bases)?;
-    let models: Vec<Model> = parts.iter().map(|p| p.model).collect();
-    chain_record(a, id, &chain, &models)
-}
-
-/// A chain's forward kinematics as a JSON record (`models`: each segment's representation).
-fn chain_record(a: &FkArgs, id: &str, chain: &Chain, models: &[Model]) -> Result<Value> {
-    let n = a.points;
-    let mut segments = Vec::with_capacity(models.len());
-    for (k, model) in models.iter().enumerate() {
-        let mut points = Vec::with_capacity(n);
-        let mut frames = Vec::with_capacity(n);
-        let mut stations = Vec::with_capacity(n);
-        for i in 0..n {
-            let x = i as f64 / (n - 1) as f64;
-            let station = match a.at {
-                StationChoice::Length => Station::LengthFraction(x),
-                StationChoice::Parameter => Station::Parameter(x),
-            };
-            let t = chain.pose(k, station)?;
-            let o = t.translation.vector;
-            points.push(json!([o.x, o.y, o.z]));
-            frames.push(json!(frame_to_column_major(&t)));
-            stations.push(x);
-        }
-        segments.push(json!({
-            "model": model.name(),
-            "base_frame": frame_to_column_major(&chain.base_frame(k)?),
-            "stations": stations,
-            "backbone": points,
-            "frames": frames,
-        }));
+        .collect::<Result<_>>()?;
+    let segments = fits[0].segments.len();
+    if files.len() > 1 && files.len() != segments {
+        bail!(
+            "{} fits files given for sample {id:?} of {segments} segments: give one file \
+             for every segment, or one per segment in order",
+            files.len()
+        );
     }
-    Ok(json!({
-        "id": id,
-        "segments": segments,
-        "end_frame": frame_to_column_major(&chain.end_pose()),
-    }))
+    let parts: Vec<FittedSegment> = (0..segments)
+        .map(|k| {
+            let j = if files.len() == 1 { 0 } else { k };
+            part(fits[j], k, files[j].1.model, &files[j].0)
+        })
+        .collect::<Result<_>>()?;
+    record(a, id, &parts).with_context(|| format!("sample {id:?}"))
 }
 
 pub fn run(a: &FkArgs) -> Result<ExitCode> {
@@ -159,71 +123,34 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
             first.samples.len()
         );
     }
-    let ids: Vec<&str> = match &a.sample {
-        Some(id) => {
-            if !first.robots.iter().any(|r| &r.id == id) {
-                let some: Vec<&str> = first.robots.iter().take(5).map(|r| r.id.as_str()).collect();
-                bail!(
-                    "{} has no robot sample {id:?} (its samples are {}{})",
-                    first_path.display(),
-                    some.join(", "),
-                    if first.robots.len() > 5 { ", …" } else { "" }
-                );
-            }
-            vec![id.as_str()]
+    let out = ids_of(a, &files)?
+        .into_iter()
+        .map(|id| sample_record(a, &files, id))
+        .collect::<Result<Vec<_>>>()?;
+    let report = FkReport {
+        format: FK_FORMAT.into(),
+        version: 1,
+        fits: Some(a.fits.iter().map(|f| f.display().to_string()).collect()),
+        prediction: None,
+        bases: if a.measured_bases {
+            "measured"
+        } else {
+            "chained"
         }
-        None => first.robots.iter().map(|r| r.id.as_str()).collect(),
+        .into(),
+        mountings: None,
+        stations: stations(a),
+        samples: out,
     };
-    let mut out = Vec::with_capacity(ids.len());
-    for id in ids {
-        let fits: Vec<&RobotSampleFit> = files
-            .iter()
-            .map(|(path, f)| {
-                f.robots.iter().find(|r| r.id == id).with_context(|| {
-                    format!(
-                        "{} has no fit of sample {id:?} (it was rejected there, or the file is \
-                         of another dataset)",
-                        path.display()
-                    )
-                })
-            })
-            .collect::<Result<_>>()?;
-        let segments = fits[0].segments.len();
-        if files.len() > 1 && files.len() != segments {
-            bail!(
-                "{} fits files given for sample {id:?} of {segments} segments: give one file \
-                 for every segment, or one per segment in order",
-                files.len()
-            );
-        }
-        let parts: Vec<Part> = (0..segments)
-            .map(|k| {
-                let j = if files.len() == 1 { 0 } else { k };
-                part(fits[j], k, files[j].1.model, &files[j].0)
-            })
-            .collect::<Result<_>>()?;
-        out.push(record(a, id, &parts).with_context(|| format!("sample {id:?}"))?);
-    }
-    let doc = json!({
-        "format": FK_FORMAT,
-        "version": 1,
-        "fits": a.fits.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
-        "bases": if a.measured_bases { "measured" } else { "chained" },
-        "stations": match a.at {
-            StationChoice::Length => "arc_length_fraction",
-            StationChoice::Parameter => "curve_parameter",
-        },
-        "samples": out,
-    });
-    let text = serde_json::to_string(&doc)? + "\n";
+    let text = report.to_json_string();
     match &a.output {
         Some(path) => {
             write_atomic(path, &text)?;
-            for s in doc["samples"].as_array().into_iter().flatten() {
-                let m: Vec<f64> = serde_json::from_value(s["end_frame"].clone())?;
+            for s in &report.samples {
+                let m = s.end_frame;
                 outln!(
                     "{}: end at ({:.3}, {:.3}, {:.3}) mm, tangent ({:.4}, {:.4}, {:.4})",
-                    s["id"].as_str().unwrap_or(""),
+                    s.id,
                     m[12] * 1e3,
                     m[13] * 1e3,
                     m[14] * 1e3,
@@ -239,19 +166,12 @@ pub fn run(a: &FkArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `fk --prediction`: the robot of a `softkin predict` prediction of a robot model, on its
-/// model's mountings or (`--robot`) the robot description's.
-fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
-    if let Some(out) = &a.output {
-        let mut inputs: Vec<(&str, &Path)> = vec![("prediction", path)];
-        if let Some(r) = &a.robot {
-            inputs.push(("robot file", r));
-        }
-        crate::files::check_output("--output", out, &inputs)?;
-    }
-    if a.sample.is_some() || a.measured_bases {
-        bail!("--sample and --measured-bases are for --fits; a prediction is one robot");
-    }
+/// A prediction's JSON, its segments' curves and representations, and the mountings it records.
+type ReadPrediction = (Value, Vec<Configuration>, Vec<Model>, Vec<Frame>);
+
+/// A prediction file's segments: their curves and representations, and the mountings it
+/// records; with the file's JSON.
+fn read_prediction(path: &Path) -> Result<ReadPrediction> {
     let text = crate::files::read_text(path, "prediction")?;
     let doc: Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", path.display()))?;
@@ -298,56 +218,82 @@ fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
             mountings.push(m);
         }
     }
+    Ok((doc, configs, models, mountings))
+}
+
+/// The mountings of the robot file `robot_path`, checked to be of the prediction's robot
+/// (`segments` segments, as many chambers as the prediction's pressures).
+fn robot_mountings(
+    robot_path: &Path,
+    doc: &Value,
+    segments: usize,
+    path: &Path,
+) -> Result<Vec<Frame>> {
+    let robot = crate::simulate::robot_of(robot_path)?;
+    if robot.segments.len() != segments {
+        bail!(
+            "{} has {} segments but the prediction {} has {}",
+            robot_path.display(),
+            robot.segments.len(),
+            path.display(),
+            segments
+        );
+    }
+    let chambers = robot.chamber_count();
+    // Pressure inputs are named p0, p1, …; a model of other inputs has none to count.
+    let pressures = doc["input_names"].as_array().map_or(0, |n| {
+        n.iter()
+            .filter_map(Value::as_str)
+            .filter(|s| {
+                s.strip_prefix('p')
+                    .is_some_and(|k| k.parse::<usize>().is_ok())
+            })
+            .count()
+    });
+    if pressures > 0 && pressures != chambers {
+        bail!(
+            "{} has {chambers} chambers but the prediction {} was made from {pressures} \
+             pressures: it is of another robot",
+            robot_path.display(),
+            path.display()
+        );
+    }
+    Ok(robot.mountings())
+}
+
+/// `fk --prediction`: the robot of a `softkin predict` prediction of a robot model, on its
+/// model's mountings or (`--robot`) the robot description's.
+fn run_prediction(a: &FkArgs, path: &Path) -> Result<ExitCode> {
+    if let Some(out) = &a.output {
+        let mut inputs: Vec<(&str, &Path)> = vec![("prediction", path)];
+        if let Some(r) = &a.robot {
+            inputs.push(("robot file", r));
+        }
+        crate::files::check_output("--output", out, &inputs)?;
+    }
+    if a.sample.is_some() || a.measured_bases {
+        bail!("--sample and --measured-bases are for --fits; a prediction is one robot");
+    }
+    let (doc, configs, models, mut mountings) = read_prediction(path)?;
     let mut on = "the model's mountings (measured in its training data)".to_string();
     if let Some(robot_path) = &a.robot {
-        let robot = crate::simulate::robot_of(robot_path)?;
-        if robot.segments.len() != segments.len() {
-            bail!(
-                "{} has {} segments but the prediction {} has {}",
-                robot_path.display(),
-                robot.segments.len(),
-                path.display(),
-                segments.len()
-            );
-        }
-        let chambers = robot.chamber_count();
-        // Pressure inputs are named p0, p1, …; a model of other inputs has none to count.
-        let pressures = doc["input_names"].as_array().map_or(0, |n| {
-            n.iter()
-                .filter_map(Value::as_str)
-                .filter(|s| {
-                    s.strip_prefix('p')
-                        .is_some_and(|k| k.parse::<usize>().is_ok())
-                })
-                .count()
-        });
-        if pressures > 0 && pressures != chambers {
-            bail!(
-                "{} has {chambers} chambers but the prediction {} was made from {pressures} \
-                 pressures: it is of another robot",
-                robot_path.display(),
-                path.display()
-            );
-        }
-        mountings = robot.mountings();
+        mountings = robot_mountings(robot_path, &doc, configs.len(), path)?;
         on = format!("the mountings of {}", robot_path.display());
     }
     let chain = Chain::new(configs, mountings)?;
-    let record = chain_record(a, "prediction", &chain, &models)?;
+    let record = FkRecord::of_chain("prediction", &chain, &models, a.points, stations(a))?;
     let end = chain.end_pose();
-    let doc = json!({
-        "format": FK_FORMAT,
-        "version": 1,
-        "prediction": path.display().to_string(),
-        "bases": "chained",
-        "mountings": if a.robot.is_some() { "robot" } else { "model" },
-        "stations": match a.at {
-            StationChoice::Length => "arc_length_fraction",
-            StationChoice::Parameter => "curve_parameter",
-        },
-        "samples": [record],
-    });
-    let text = serde_json::to_string(&doc)? + "\n";
+    let report = FkReport {
+        format: FK_FORMAT.into(),
+        version: 1,
+        fits: None,
+        prediction: Some(path.display().to_string()),
+        bases: "chained".into(),
+        mountings: Some(if a.robot.is_some() { "robot" } else { "model" }.into()),
+        stations: stations(a),
+        samples: vec![record],
+    };
+    let text = report.to_json_string();
     match &a.output {
         Some(out) => {
             write_atomic(out, &text)?;

@@ -7,58 +7,29 @@ use crate::learn::load;
 use crate::output::outln;
 use crate::simulate::{load_design, parse_pressure, vec3};
 use anyhow::{bail, Context, Result};
-use serde_json::{json, Value};
-use softkin::Vector3;
-use softkin_learn::{IkOptions, IkSolution, IkTarget, InputKind, InputSpec, InverseKinematics};
-use softkin_sim::{LoadCase, Simulator, SolveOptions};
+use serde_json::Value;
+use softkin_learn::{
+    csv_text, solve_targets, targets_from_csv, IkOptions, IkOutcome, IkReport, IkRequest,
+    IkSettings, IkSolution, IkTarget, InputKind, InputSpec, InverseKinematics, RodCheck,
+};
 use std::path::Path;
 use std::process::ExitCode;
 
 /// Exit status when some targets are not reached (all still written).
 const NOT_REACHED: u8 = 3;
 
-/// One target of the command: from `--target` or a CSV row (its line), or the row's error.
-struct Row {
-    line: Option<usize>,
-    id: Option<String>,
-    target: std::result::Result<IkTarget, String>,
-}
+type Row = IkRequest;
+type Outcome = IkOutcome;
 
-/// The outcome of one row: the solution (or why there is none) and its re-simulation.
-struct Outcome {
-    solution: std::result::Result<IkSolution, String>,
-    verified: Option<std::result::Result<Verified, String>>,
-}
-
-/// The rod model's tip at the pressures found.
-struct Verified {
-    position: [f64; 3],
-    position_error: f64,
-    tangent_error: Option<f64>,
-}
-
+/// `softkin ik`.
 pub fn run(a: &IkArgs) -> Result<ExitCode> {
-    execute(a, true)
-}
-
-/// `softkin ik`; with `table` false (the demo) the per-target table and summary are not printed.
-pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
     let model = load(&a.model, a.representation)?;
     let spec = model.input_spec().clone();
     let csv_out = a
         .output
         .as_deref()
         .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
-    if let Some(out) = &a.output {
-        let mut inputs: Vec<(&str, &std::path::Path)> = vec![("model folder", &a.model)];
-        if let Some(t) = &a.targets {
-            inputs.push(("--targets file", t));
-        }
-        if let Some(d) = &a.design {
-            inputs.push(("design file", d));
-        }
-        crate::files::check_output("--output", out, &inputs)?;
-    }
+    check_output(a)?;
     let gravity = a
         .gravity
         .as_ref()
@@ -87,35 +58,33 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
     let mut ik = InverseKinematics::new(&model, &options)
         .with_context(|| format!("cannot solve with the model {}", a.model.display()))?;
     let rows = rows(a)?;
-    let mut verifier = a
+    let check = a
         .verify
-        .then(|| Verifier::new(a, &spec, &model.metadata().source, gravity))
+        .then(|| {
+            let trained_on = &model.metadata().source;
+            verifier(a.design.as_deref(), &a.model, &spec, trained_on, gravity)
+        })
         .transpose()?;
-    let outcomes = solve(&mut ik, &rows, verifier.as_mut());
-    let unverified = outcomes
-        .iter()
-        .filter(|o| matches!(o.verified, Some(Err(_))))
-        .count();
-    if unverified > 0 {
-        eprintln!(
-            "warning: the rod model did not solve {unverified} of the pressure sets found \
-             (their `verified.failure` says why); the model's results are still written"
-        );
-    }
+    let outcomes = solve_targets(&mut ik, &rows, check.as_ref());
+    warn_unverified(&outcomes);
     let names = &spec.names[..spec.actuation];
     let text = if csv_out {
         csv_text(&rows, &outcomes, names)
     } else {
-        let doc = json_document(a, &ik, &spec, &rows, &outcomes, gravity, &verifier);
-        serde_json::to_string_pretty(&doc)? + "\n"
+        let settings = IkSettings {
+            model: a.model.display().to_string(),
+            tolerance: a.tolerance,
+            tangent_weight: a.tangent_weight,
+            gravity,
+            verify_design: a.design.as_ref().map(|d| d.display().to_string()),
+        };
+        IkReport::new(&settings, &ik, &spec, &rows, &outcomes, check.as_ref()).to_json_string()
     };
     match &a.output {
         Some(path) => {
             write_atomic(path, &text)?;
-            if table {
-                report(&rows, &outcomes, names, spec.kind);
-                outln!("results → {}", path.display());
-            }
+            report(&rows, &outcomes, names, spec.kind);
+            outln!("results → {}", path.display());
         }
         None => {
             for o in &outcomes {
@@ -127,6 +96,77 @@ pub fn execute(a: &IkArgs, table: bool) -> Result<ExitCode> {
         }
     }
     Ok(status(&rows, &outcomes))
+}
+
+/// The table's last lines: targets reached, and the re-simulated errors.
+fn summary(rows: &[Row], outcomes: &[Outcome]) {
+    let solved: Vec<&IkSolution> = outcomes
+        .iter()
+        .filter_map(|o| o.solution.as_ref().ok())
+        .collect();
+    let reached = solved.iter().filter(|s| s.reached).count();
+    let bad = rows.len() - solved.len();
+    outln!(
+        "{reached} of {} target(s) reached{}{}",
+        rows.len(),
+        if rows.len() > 20 {
+            " (the first 20 listed)"
+        } else {
+            ""
+        },
+        if bad > 0 {
+            format!("; {bad} bad row(s) listed on stderr")
+        } else {
+            String::new()
+        }
+    );
+    let true_errors: Vec<f64> = outcomes
+        .iter()
+        .filter_map(|o| {
+            o.verified
+                .as_ref()
+                .and_then(|v| v.as_ref().ok())
+                .map(|v| v.position_error)
+        })
+        .collect();
+    if !true_errors.is_empty() {
+        let mut sorted = true_errors.clone();
+        sorted.sort_by(f64::total_cmp);
+        outln!(
+            "re-simulated with the rod model: true tip error at the pressures found median {:.4} mm, max {:.4} mm (the learned model's error made visible)",
+            sorted[sorted.len() / 2] * 1e3,
+            sorted[sorted.len() - 1] * 1e3
+        );
+    }
+}
+
+/// Refuses an `--output` that is one of the inputs.
+fn check_output(a: &IkArgs) -> Result<()> {
+    let Some(out) = &a.output else {
+        return Ok(());
+    };
+    let mut inputs: Vec<(&str, &std::path::Path)> = vec![("model folder", &a.model)];
+    if let Some(t) = &a.targets {
+        inputs.push(("--targets file", t));
+    }
+    if let Some(d) = &a.design {
+        inputs.push(("design file", d));
+    }
+    crate::files::check_output("--output", out, &inputs)
+}
+
+/// Say on stderr how many of the pressure sets found the rod model did not solve.
+pub fn warn_unverified(outcomes: &[Outcome]) {
+    let unverified = outcomes
+        .iter()
+        .filter(|o| matches!(o.verified, Some(Err(_))))
+        .count();
+    if unverified > 0 {
+        eprintln!(
+            "warning: the rod model did not solve {unverified} of the pressure sets found \
+             (their `verified.failure` says why); the model's results are still written"
+        );
+    }
 }
 
 /// The box from --min-pressure / --max-pressure (one value for all chambers, or one per
@@ -175,7 +215,8 @@ fn rows(a: &IkArgs) -> Result<Vec<Row>> {
             );
         }
         let text = crate::files::read_utf8(path)?;
-        return targets_from_csv(&text, path, a.tangent_weight);
+        return targets_from_csv(&text, &path.display().to_string(), a.tangent_weight)
+            .map_err(anyhow::Error::msg);
     }
     let p = vec3(&a.target, "--target")?;
     let mut target = IkTarget::position(p);
@@ -189,444 +230,61 @@ fn rows(a: &IkArgs) -> Result<Vec<Row>> {
     }])
 }
 
-/// The targets of a CSV file: a header naming x, y, z (and optionally tx, ty, tz, id) in any
-/// order, then one target per row. A malformed row becomes an error naming its line; a bad
-/// header fails the whole file.
-fn targets_from_csv(text: &str, path: &Path, weight: f64) -> Result<Vec<Row>> {
-    let file = path.display();
-    // A spreadsheet's UTF-8 byte-order mark is not part of the first column's name, and its
-    // CRLF line ends become LF (the reader's line count is off by one per CRLF line otherwise).
-    let text = text
-        .strip_prefix('\u{feff}')
-        .unwrap_or(text)
-        .replace("\r\n", "\n");
-    let mut records = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes())
-        .into_records()
-        // Comment lines (`#` first) are skipped here rather than by the reader, which would
-        // leave them out of its line count.
-        .filter(|r| {
-            !r.as_ref()
-                .is_ok_and(|r| r.get(0).is_some_and(|f| f.starts_with('#')))
-        });
-    let line_of = |r: &csv::StringRecord| r.position().map_or(0, |p| p.line() as usize);
-    let header = match records.next() {
-        None => bail!("{file}: empty file; expected a header x,y,z (and optionally tx,ty,tz)"),
-        Some(Err(e)) => bail!("{file}: the header cannot be read: {e}"),
-        Some(Ok(h)) => h,
-    };
-    let hline = line_of(&header);
-    let cols: Vec<String> = header.iter().map(str::to_ascii_lowercase).collect();
-    let find = |name: &str| cols.iter().position(|c| c == name);
-    for (k, c) in cols.iter().enumerate() {
-        if !["x", "y", "z", "tx", "ty", "tz", "id"].contains(&c.as_str()) {
-            bail!("{file}:{hline}: unknown column {c:?}; the columns are x, y, z [m], optionally tx, ty, tz and id");
-        }
-        if cols[..k].contains(c) {
-            bail!("{file}:{hline}: the column {c:?} appears twice");
-        }
-    }
-    let position = ["x", "y", "z"].map(find);
-    let tangent = ["tx", "ty", "tz"].map(find);
-    if position.iter().any(Option::is_none) {
+/// The rod model of `--verify`: the model's own design (refused when its hash differs from the
+/// one the model was trained on) under the run's gravity, or the training gravity.
+pub fn verifier(
+    design_file: Option<&Path>,
+    model: &Path,
+    spec: &InputSpec,
+    trained_on: &Value,
+    gravity: Option<[f64; 3]>,
+) -> Result<RodCheck> {
+    if spec.kind != InputKind::Pressure {
         bail!(
-            "{file}:{hline}: the header needs columns x, y and z (metres); found {}",
-            cols.join(", ")
+            "--verify re-simulates chamber pressures; this model takes {}",
+            spec.names[..spec.actuation].join(", ")
         );
     }
-    if tangent.iter().any(Option::is_some) && tangent.iter().any(Option::is_none) {
-        bail!("{file}:{hline}: a tangent needs all three columns tx, ty and tz");
-    }
-    let id = find("id");
-    let rows: Vec<Row> = records
-        .map(|record| match record {
-            Err(e) => Row {
-                line: e.position().map(|p| p.line() as usize),
-                id: None,
-                target: Err(format!("{file}: {e}")),
-            },
-            Ok(r) => {
-                let line = line_of(&r);
-                // Empty fields past the header's width (a trailing comma) are no fields.
-                let mut fields: Vec<&str> = r.iter().collect();
-                while fields.len() > cols.len() && fields.last() == Some(&"") {
-                    fields.pop();
-                }
-                let target = parse_row(&fields, cols.len(), position, tangent, weight)
-                    .map_err(|e| format!("{file}:{line}: {e}"));
-                Row {
-                    line: Some(line),
-                    id: id.and_then(|i| fields.get(i)).map(|s| s.to_string()),
-                    target,
-                }
-            }
-        })
-        .collect();
-    if rows.is_empty() {
-        bail!("{file}: no targets after the header");
-    }
-    Ok(rows)
-}
-
-fn parse_row(
-    fields: &[&str],
-    width: usize,
-    position: [Option<usize>; 3],
-    tangent: [Option<usize>; 3],
-    weight: f64,
-) -> std::result::Result<IkTarget, String> {
-    if fields.len() != width {
-        return Err(format!("{} fields, the header has {width}", fields.len()));
-    }
-    let number = |c: usize, name: &str| -> std::result::Result<f64, String> {
-        match fields[c].parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
-            _ => Err(format!("{name} = {:?} is not a finite number", fields[c])),
-        }
+    let design = load_design(design_file)?;
+    // The model's training data says which design it learned: re-simulating another one
+    // would report the distance between two actuators as the IK's error.
+    let which = || {
+        design_file.map_or_else(
+            || "the built-in design (no --design given)".to_string(),
+            |d| d.display().to_string(),
+        )
     };
-    let p = [0, 1, 2].map(|k| number(position[k].expect("checked"), ["x", "y", "z"][k]));
-    let [Ok(x), Ok(y), Ok(z)] = p else {
-        return Err(p.into_iter().find_map(|r| r.err()).expect("an error"));
-    };
-    let mut target = IkTarget::position([x, y, z]);
-    if tangent[0].is_some() {
-        let t = [0, 1, 2].map(|k| number(tangent[k].expect("checked"), ["tx", "ty", "tz"][k]));
-        let [Ok(tx), Ok(ty), Ok(tz)] = t else {
-            return Err(t.into_iter().find_map(|r| r.err()).expect("an error"));
-        };
-        if tx == 0.0 && ty == 0.0 && tz == 0.0 {
-            return Err("the tangent (0, 0, 0) has no direction".into());
-        }
-        target = target.with_tangent([tx, ty, tz], weight);
+    let trained_on = softkin::Source::from(trained_on.clone());
+    match trained_on.design_hash() {
+        Some(h) if h != design.physics_hash() => bail!(
+            "--verify: the model {} was trained on {} (design hash {h}), but {} hashes to \
+             {}: give the model's own design with --design",
+            model.display(),
+            trained_on
+                .design_name()
+                .map_or_else(|| "another design".to_string(), |n| format!("\"{n}\"")),
+            which(),
+            design.physics_hash()
+        ),
+        Some(_) => {}
+        None => eprintln!(
+            "warning: --verify: the model {} records no design hash, so nothing checks that \
+             {} is its design",
+            model.display(),
+            which()
+        ),
     }
-    Ok(target)
-}
-
-/// The rod model and gravity of `--verify`.
-struct Verifier {
-    sim: Simulator,
-    gravity: [f64; 3],
-}
-
-impl Verifier {
-    fn new(
-        a: &IkArgs,
-        spec: &InputSpec,
-        trained_on: &Value,
-        gravity: Option<[f64; 3]>,
-    ) -> Result<Verifier> {
-        if spec.kind != InputKind::Pressure {
-            bail!(
-                "--verify re-simulates chamber pressures; this model takes {}",
-                spec.names[..spec.actuation].join(", ")
-            );
-        }
-        let design = load_design(a.design.as_deref())?;
-        // The model's training data says which design it learned: re-simulating another one
-        // would report the distance between two actuators as the IK's error.
-        let which = || {
-            a.design.as_ref().map_or_else(
-                || "the built-in design (no --design given)".to_string(),
-                |d| d.display().to_string(),
-            )
-        };
-        match trained_on.get("design_hash").and_then(Value::as_str) {
-            Some(h) if h != design.physics_hash() => bail!(
-                "--verify: the model {} was trained on {} (design hash {h}), but {} hashes to \
-                 {}: give the model's own design with --design",
-                a.model.display(),
-                trained_on
-                    .get("design")
-                    .and_then(Value::as_str)
-                    .map_or_else(|| "another design".to_string(), |n| format!("\"{n}\"")),
-                which(),
-                design.physics_hash()
-            ),
-            Some(_) => {}
-            None => eprintln!(
-                "warning: --verify: the model {} records no design hash, so nothing checks that \
-                 {} is its design",
-                a.model.display(),
-                which()
-            ),
-        }
-        if design.chambers.len() != spec.actuation {
-            bail!(
-                "--verify: the design has {} chambers, the model {}",
-                design.chambers.len(),
-                spec.actuation
-            );
-        }
-        let sim = Simulator::new(&design, &SolveOptions::default())?;
-        let gravity = gravity.or(spec.gravity).unwrap_or_default();
-        Ok(Verifier { sim, gravity })
+    if design.chambers.len() != spec.actuation {
+        bail!(
+            "--verify: the design has {} chambers, the model {}",
+            design.chambers.len(),
+            spec.actuation
+        );
     }
-
-    fn tip(&self, s: &IkSolution, target: &IkTarget) -> std::result::Result<Verified, String> {
-        let case = LoadCase::pressures(s.actuation.clone()).with_gravity(self.gravity);
-        let sol = self
-            .sim
-            .solve(&case)
-            .map_err(|e| format!("the re-simulation failed: {e}"))?;
-        // A solution the rod model does not hold for is no truth to measure the IK against.
-        sol.within_strain_range()
-            .map_err(|e| format!("the re-simulation is not valid: {e}"))?;
-        let p = *sol.backbone.last().expect("a solution has points");
-        let d3 = [sol.tip_frame[8], sol.tip_frame[9], sol.tip_frame[10]];
-        Ok(Verified {
-            position: p,
-            position_error: distance(&p, &target.position),
-            tangent_error: target
-                .tangent
-                .map(|t| softkin::angle_between(&Vector3::from(d3), &Vector3::from(t))),
-        })
-    }
-}
-
-fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    (Vector3::from(*a) - Vector3::from(*b)).norm()
-}
-
-/// Solve the good rows as one trajectory (warm-started in order), then re-simulate.
-fn solve(
-    ik: &mut InverseKinematics,
-    rows: &[Row],
-    verifier: Option<&mut Verifier>,
-) -> Vec<Outcome> {
-    let good: Vec<IkTarget> = rows.iter().filter_map(|r| r.target.clone().ok()).collect();
-    let mut solved = ik.solve_path(&good).into_iter();
-    let outcomes: Vec<Outcome> = rows
-        .iter()
-        .map(|r| Outcome {
-            solution: match &r.target {
-                Ok(_) => solved
-                    .next()
-                    .expect("one result per good row")
-                    .map_err(|e| e.to_string()),
-                Err(e) => Err(e.clone()),
-            },
-            verified: None,
-        })
-        .collect();
-    let Some(v) = verifier else {
-        return outcomes;
-    };
-    outcomes
-        .into_iter()
-        .zip(rows)
-        .map(|(o, r)| {
-            let verified = match (&o.solution, &r.target) {
-                (Ok(s), Ok(t)) => Some(v.tip(s, t)),
-                _ => None,
-            };
-            Outcome { verified, ..o }
-        })
-        .collect()
-}
-
-fn json_document(
-    a: &IkArgs,
-    ik: &InverseKinematics,
-    spec: &InputSpec,
-    rows: &[Row],
-    outcomes: &[Outcome],
-    gravity: Option<[f64; 3]>,
-    verifier: &Option<Verifier>,
-) -> Value {
-    let key = actuation_key(spec.kind);
-    let results: Vec<Value> = rows
-        .iter()
-        .zip(outcomes)
-        .map(|(r, o)| {
-            let mut v = json!({
-                "line": r.line,
-                "id": r.id,
-                "target": r.target.as_ref().ok().map(|t| t.position),
-                "target_tangent": r.target.as_ref().ok().and_then(|t| t.tangent),
-            });
-            match &o.solution {
-                Ok(s) => {
-                    v[key] = json!(s.actuation);
-                    v["position"] = json!(s.position);
-                    v["tangent"] = json!(s.tangent);
-                    v["position_error"] = json!(s.position_error);
-                    v["tangent_error_deg"] = json!(s.tangent_error.map(f64::to_degrees));
-                    v["error"] = json!(s.error);
-                    v["reached"] = json!(s.reached);
-                    v["at_bound"] = json!(s
-                        .at_bound
-                        .iter()
-                        .map(|&j| &spec.names[j])
-                        .collect::<Vec<_>>());
-                    v["iterations"] = json!(s.iterations);
-                    v["starts"] = json!(s.starts);
-                }
-                Err(e) => {
-                    v["reached"] = json!(false);
-                    v["failure"] = json!(e);
-                }
-            }
-            match &o.verified {
-                Some(Ok(t)) => {
-                    v["verified"] = json!({
-                        "position": t.position,
-                        "position_error": t.position_error,
-                        "tangent_error_deg": t.tangent_error.map(f64::to_degrees),
-                    })
-                }
-                Some(Err(e)) => v["verified"] = json!({ "failure": e }),
-                None => {}
-            }
-            v
-        })
-        .collect();
-    let reached = outcomes
-        .iter()
-        .filter(|o| o.solution.as_ref().is_ok_and(|s| s.reached))
-        .count();
-    let bad = outcomes.iter().filter(|o| o.solution.is_err()).count();
-    json!({
-        "format": "softkin-ik",
-        "version": 1,
-        "model": a.model.display().to_string(),
-        "representation": ik.representation(),
-        "input_names": spec.names[..spec.actuation],
-        "bounds": ik.bounds(),
-        "tolerance": a.tolerance,
-        "tangent_weight": a.tangent_weight,
-        // The gravity the pressures are for: the training gravity, unless the model takes it.
-        "gravity": if spec.gravity_input { gravity } else { spec.gravity },
-        "verify": verifier.as_ref().map(|v| json!({
-            "design": a.design.as_ref().map(|d| d.display().to_string()),
-            "gravity": v.gravity,
-        })),
-        "summary": { "targets": rows.len(), "reached": reached, "not_reached": rows.len() - reached - bad, "bad_rows": bad },
-        "results": results,
-    })
-}
-
-/// The key of the actuation in the results: `pressure` (Pa), or `inputs` for a model of other
-/// inputs.
-fn actuation_key(kind: InputKind) -> &'static str {
-    if kind == InputKind::Pressure {
-        "pressure"
-    } else {
-        "inputs"
-    }
-}
-
-/// The results as CSV: one row per target, in the input's order.
-fn csv_text(rows: &[Row], outcomes: &[Outcome], names: &[String]) -> String {
-    let mut head = vec![
-        "line",
-        "id",
-        "x",
-        "y",
-        "z",
-        "target_tx",
-        "target_ty",
-        "target_tz",
-    ]
-    .into_iter()
-    .map(String::from)
-    .collect::<Vec<_>>();
-    head.extend(names.iter().cloned());
-    head.extend(
-        [
-            "tip_x",
-            "tip_y",
-            "tip_z",
-            "tangent_x",
-            "tangent_y",
-            "tangent_z",
-            "position_error",
-            "tangent_error_deg",
-            "error",
-            "reached",
-            "at_bound",
-            "iterations",
-            "starts",
-            "true_x",
-            "true_y",
-            "true_z",
-            "true_position_error",
-            "failure",
-            "verify_failure",
-        ]
-        .map(String::from),
-    );
-    let mut out = head.join(",") + "\n";
-    let num = |v: f64| v.to_string();
-    for (r, o) in rows.iter().zip(outcomes) {
-        let mut f: Vec<String> = vec![
-            r.line.map(|l| l.to_string()).unwrap_or_default(),
-            csv_field(r.id.as_deref().unwrap_or_default()),
-        ];
-        match &r.target {
-            Ok(t) => {
-                f.extend(t.position.map(num));
-                match t.tangent {
-                    Some(tangent) => f.extend(tangent.map(num)),
-                    None => f.extend(std::iter::repeat_n(String::new(), 3)),
-                }
-            }
-            Err(_) => f.extend(std::iter::repeat_n(String::new(), 6)),
-        }
-        let (mut failure, mut verify_failure) = (String::new(), String::new());
-        match &o.solution {
-            Ok(s) => {
-                f.extend(s.actuation.iter().map(|&v| num(v)));
-                f.extend(s.position.map(num));
-                f.extend(s.tangent.map(num));
-                f.push(num(s.position_error));
-                f.push(
-                    s.tangent_error
-                        .map(|e| num(e.to_degrees()))
-                        .unwrap_or_default(),
-                );
-                f.push(num(s.error));
-                f.push(s.reached.to_string());
-                // The names of the inputs at a bound, `;`-separated (a CSV field of its own).
-                let at: Vec<&str> = s.at_bound.iter().map(|&j| names[j].as_str()).collect();
-                f.push(at.join(";"));
-                f.push(s.iterations.to_string());
-                f.push(s.starts.to_string());
-            }
-            Err(e) => {
-                f.extend(std::iter::repeat_n(String::new(), names.len() + 9));
-                f.push("false".into());
-                f.extend(std::iter::repeat_n(String::new(), 3));
-                failure = e.clone();
-            }
-        }
-        match &o.verified {
-            Some(Ok(t)) => {
-                f.extend(t.position.map(num));
-                f.push(num(t.position_error));
-            }
-            Some(Err(e)) => {
-                f.extend(std::iter::repeat_n(String::new(), 4));
-                verify_failure = e.clone();
-            }
-            None => f.extend(std::iter::repeat_n(String::new(), 4)),
-        }
-        f.push(csv_field(&failure));
-        f.push(csv_field(&verify_failure));
-        out += &(f.join(",") + "\n");
-    }
-    out
-}
-
-/// A CSV field, quoted when it holds a comma or a quote.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
+    Ok(RodCheck::new(
+        &design,
+        gravity.or(spec.gravity).unwrap_or_default(),
+    )?)
 }
 
 /// The printed report: each target (up to 20) and a summary, bad rows on stderr.
@@ -678,44 +336,7 @@ fn report(rows: &[Row], outcomes: &[Outcome], names: &[String], kind: InputKind)
             Ok(_) => {}
         }
     }
-    let solved: Vec<&IkSolution> = outcomes
-        .iter()
-        .filter_map(|o| o.solution.as_ref().ok())
-        .collect();
-    let reached = solved.iter().filter(|s| s.reached).count();
-    let bad = rows.len() - solved.len();
-    outln!(
-        "{reached} of {} target(s) reached{}{}",
-        rows.len(),
-        if rows.len() > 20 {
-            " (the first 20 listed)"
-        } else {
-            ""
-        },
-        if bad > 0 {
-            format!("; {bad} bad row(s) listed on stderr")
-        } else {
-            String::new()
-        }
-    );
-    let true_errors: Vec<f64> = outcomes
-        .iter()
-        .filter_map(|o| {
-            o.verified
-                .as_ref()
-                .and_then(|v| v.as_ref().ok())
-                .map(|v| v.position_error)
-        })
-        .collect();
-    if !true_errors.is_empty() {
-        let mut sorted = true_errors.clone();
-        sorted.sort_by(f64::total_cmp);
-        outln!(
-            "re-simulated with the rod model: true tip error at the pressures found median {:.4} mm, max {:.4} mm (the learned model's error made visible)",
-            sorted[sorted.len() / 2] * 1e3,
-            sorted[sorted.len() - 1] * 1e3
-        );
-    }
+    summary(rows, outcomes);
 }
 
 /// 2 when a row was bad, else 3 when a target was not reached, else 0.

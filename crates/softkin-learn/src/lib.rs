@@ -50,10 +50,13 @@ pub mod encoding;
 mod error;
 mod evaluate;
 mod ik;
+mod ik_csv;
+mod ik_report;
 mod io;
 mod lbfgs;
 mod model;
 mod network;
+mod prediction;
 mod predictor;
 mod robot;
 pub mod shape_loss;
@@ -66,9 +69,15 @@ pub use evaluate::{
     evaluate_model, shape_spread, EvaluationSummary, ModelEvaluation, SampleEvaluation,
 };
 pub use ik::{IkOptions, IkSolution, IkTarget, InverseKinematics, DEFAULT_TANGENT_WEIGHT};
+pub use ik_csv::{csv_text, targets_from_csv};
+pub use ik_report::{
+    solve_targets, IkOutcome, IkReport, IkRequest, IkResult, IkSettings, IkSummary, IkVerified,
+    IkVerifyRecord, RodCheck, VerifiedTip, IK_FORMAT,
+};
 pub use io::{METADATA_FILE, WEIGHTS_FILE};
 pub use model::{ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};
 pub use network::{Activation, Architecture, LayerWeights, Normalisation};
+pub use prediction::{PredictedRobot, PredictedSegment, Prediction, PREDICTION_FORMAT};
 pub use predictor::Predictor;
 pub use robot::{
     evaluate_robot_model, MountingSpread, Networks, RobotEvaluation, RobotModel,

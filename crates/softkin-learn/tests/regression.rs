@@ -398,7 +398,7 @@ fn model_folder_errors_are_clear() {
         .normalisation
         .out_of_range(&[1e9, 1e9, 1e9])
         .is_empty());
-    // A version 2 model (trained before the regime was recorded) loads, predicts as it did and
+    // A version 2 model (its metadata records no training regime) loads, predicts as it did and
     // says which regime made it: the parameter loss and Adam.
     let v2 = dir.path().join("v2");
     model.save(&v2).unwrap();
@@ -507,7 +507,8 @@ fn a_constant_input_is_refused_by_name_or_dropped_and_then_ignored() {
         |p: &mut softkin_learn::Predictor, x2: f64| p.predict_raw(&[0.3, -0.4, x2]).unwrap()[0];
     let here = at(&mut p, 0.25);
     assert_eq!(here, at(&mut p, 7.0));
-    assert!((here - target(&[0.3, -0.4, 0.25])).abs() < 0.05, "{here}");
+    // Off by 1e-4 here; a model that ignored x0 and x1 too would be off by tenths.
+    assert!((here - target(&[0.3, -0.4, 0.25])).abs() < 0.01, "{here}");
     assert!(model
         .metadata()
         .normalisation

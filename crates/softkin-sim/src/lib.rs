@@ -14,10 +14,10 @@
 //! * [`samples`]: solutions as softkin datasets ([`Solution::to_sample`],
 //!   [`Simulator::simulate`], [`numbered_cases`]): the adapter onto the core's types.
 //!
-//! Conventions (softkin's DESIGN.md): SI units everywhere; the base frame is the identity with the
-//! undeformed axis along +z; chamber 0 on +x, chambers numbered counter-clockwise about +z; surface
-//! path 0 on −x (180°), then 300°, 60° for three paths; every curve runs base → tip. The library
-//! does no file I/O and prints nothing.
+//! Conventions (`docs/architecture.md`): SI units everywhere; the base frame is the identity with
+//! the undeformed axis along +z; chamber 0 on +x, chambers numbered counter-clockwise about +z;
+//! surface path 0 on −x (180°), then 300°, 60° for three paths; every curve runs base → tip. The
+//! library does no file I/O and prints nothing.
 //!
 //! ```
 //! use softkin_sim::{default_design, LoadCase, Simulator, SolveOptions};
@@ -30,6 +30,7 @@
 
 #![warn(missing_docs)]
 
+pub mod against_fea;
 pub mod calibrate;
 pub mod design;
 pub mod plausible;
@@ -46,7 +47,7 @@ pub use softkin::ATMOSPHERE;
 
 /// The largest gravitational acceleration the front ends solve without `allow_beyond_range`
 /// `[m/s²]`: 100 g, past any test rig (a centrifuge user says so).
-pub const GRAVITY_BOUND: f64 = 100.0 * 9.80665;
+pub const GRAVITY_BOUND: f64 = softkin::MAX_GRAVITY;
 
 pub use calibrate::{
     calibrate, tip_errors, CalibrateError, CalibrateOptions, CalibrationFit, Reference, TipError,

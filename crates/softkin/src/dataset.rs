@@ -88,8 +88,8 @@ pub struct Sample {
     pub backbone: Option<Vec<Point3>>,
     /// A measured tip pose.
     pub tip_frame: Option<Frame>,
-    /// A robot sample's segments, base first (`DESIGN.md`, "Multi-segment robots"); empty for
-    /// one actuator. A robot sample gives its geometry here only: its own `paths`, `backbone`
+    /// A robot sample's segments, base first (`docs/robot.md`, "Robot samples in a dataset"); empty
+    /// for one actuator. A robot sample gives its geometry here only: its own `paths`, `backbone`
     /// and `tip_frame` are then empty.
     pub segments: Vec<Segment>,
 }
@@ -399,6 +399,38 @@ impl Sample {
     }
 }
 
+/// The largest gravity accepted `[m/s²]`: 100 g, what the simulators accept.
+pub const MAX_GRAVITY: f64 = 100.0 * 9.80665;
+
+/// Read a sample's gravity `[gx, gy, gz]` (finite numbers in m/s², each at most 100 g).
+fn gravity_vector(v: &Value) -> Result<Vector3, String> {
+    let a = v.as_array().ok_or_else(|| {
+        format!(
+            "gravity must be a vector [x, y, z] of numbers in m/s², found {}",
+            kind(v)
+        )
+    })?;
+    if a.len() != 3 {
+        return Err(format!(
+            "gravity must have 3 coordinates [x, y, z], found {}",
+            a.len()
+        ));
+    }
+    let mut g = [0.0; 3];
+    for (j, x) in a.iter().enumerate() {
+        let field = format!("gravity[{j}]");
+        g[j] = finite(x, &field)?;
+        if g[j].abs() > MAX_GRAVITY {
+            return Err(format!(
+                "{field} is {:e} m/s²; gravity is in m/s² and at most 100 g ({MAX_GRAVITY} m/s²) \
+                 in magnitude",
+                g[j]
+            ));
+        }
+    }
+    Ok(Vector3::new(g[0], g[1], g[2]))
+}
+
 /// Read a JSON point `[x, y, z]` (finite numbers).
 fn point(v: &Value, field: &str) -> Result<Point3, String> {
     let a = v.as_array().ok_or_else(|| {
@@ -608,7 +640,7 @@ fn sample_from_json(v: &Value, index: usize) -> Result<Sample, RejectedSample> {
     let inputs = opt_numbers("inputs")?;
     let gravity = match field("gravity") {
         None => Vector3::zeros(),
-        Some(v) => point(v, "gravity").map_err(r)?.coords,
+        Some(v) => gravity_vector(v).map_err(r)?,
     };
     let paths = field("paths")
         .map_or(Ok(Vec::new()), json_paths)
@@ -1095,7 +1127,7 @@ impl Dataset {
         samples_csv: &str,
         points_csv: &str,
     ) -> Result<LoadedDataset, DatasetError> {
-        csv_pair::read(samples_csv.as_bytes(), points_csv.as_bytes())
+        Self::from_csv_readers(samples_csv.as_bytes(), points_csv.as_bytes())
     }
 
     /// [`Dataset::from_csv_str`] on the pair as it is read: the files' text is never held whole

@@ -14,8 +14,8 @@
 //! 4. every configuration is evaluated the same way ([`evaluate`]): the distance of each backbone
 //!    point to the model curve (mean and max deviation) and the tip angle errors of t, n and b.
 //!
-//! Conventions (see `DESIGN.md`): SI units everywhere (m, rad, Pa); the actuator is clamped at the
-//! origin with its undeformed axis along +z and the base frame equal to the identity
+//! Conventions (see `docs/architecture.md`): SI units everywhere (m, rad, Pa); the actuator is
+//! clamped at the origin with its undeformed axis along +z and the base frame equal to the identity
 //! (n₀ = +x, b₀ = +y, t₀ = +z); frames are `R = [n b t]`.
 //!
 //! The library prints nothing. Its kinematics read no files: datasets are parsed from text
@@ -60,6 +60,7 @@ mod pcc;
 mod proptest_config;
 mod robot;
 mod robot_fit;
+mod robot_fk;
 mod synth;
 
 pub use backbone::{Backbone, BackboneError, ReferenceFrame, TangentSource};
@@ -68,7 +69,7 @@ pub use dataset::{
     backbone_from_array, implausible_pressure, paths_from_array, Dataset, DatasetError, FailedCase,
     FeaCase, FeaCorrupt, FeaCounts, FeaLimit, FeaMesh, FeaSource, LoadedDataset, MeasuredSource,
     RejectedSample, Sample, Segment, SimulatedSegment, SimulatedSource, Source, SourceError,
-    ATMOSPHERE, DATASET_FORMAT, MAX_COORDINATE, MAX_PRESSURE, MAX_SEGMENTS,
+    ATMOSPHERE, DATASET_FORMAT, MAX_COORDINATE, MAX_GRAVITY, MAX_PRESSURE, MAX_SEGMENTS,
 };
 pub use epcc::ExtendedArc;
 pub use evaluate::{angle_between, distance_to_polyline, evaluate, Evaluation, Summary, TipErrors};
@@ -89,6 +90,9 @@ pub use robot_fit::{
     apply_mountings, backbone_tip_frame, fit_chain, fit_robot_sample, judge_chain,
     segment_base_frame, ChainJudgement, ChainedEvaluation, RobotFit, RobotFitError, SegmentFit,
     MOUNTING_LATERAL_TOLERANCE, MOUNTING_TILT_TOLERANCE_DEG,
+};
+pub use robot_fk::{
+    chain_of_fits, FittedSegment, FkRecord, FkReport, FkSegment, Stations, FK_FORMAT,
 };
 pub use synth::{integrate_profile, path_angle, surface_paths, surface_paths_along};
 

@@ -480,6 +480,7 @@ fn spline_mean(points: &[Point3], tip: Point3, t1: softkin::UnitVector3, m: (f64
 }
 
 #[test]
+#[ignore = "slow tier: a 200 × 200 brute-force grid per shape (cargo test -- --ignored)"]
 fn hermite_on_exact_arcs_reaches_the_brute_force_optimum() {
     // Exact arcs of 20°–300°, and arcs with straight ends: the fitted scales' mean deviation
     // is within 0.1 % of the best of a 200 × 200 grid of (m0, m1) around the fit (a factor

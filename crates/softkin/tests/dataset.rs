@@ -881,3 +881,39 @@ fn a_nearly_straight_backbone_is_refitted_without_folding() {
         fit.tip_error_deg
     );
 }
+
+/// Gravity has its own bound, 100 g in m/s², not the 10 m of a coordinate: a centrifuge's 15 m/s²
+/// reads, a gravity in mm/s² is named.
+#[test]
+fn gravity_is_bounded_in_metres_per_second_squared() {
+    let with = |g: &str| {
+        format!(
+            r#"{{"format": "softkin-dataset", "version": 1, "source": {{}}, "samples": [
+            {{"id": "a", "gravity": {g}, "backbone": [[0, 0, 0], [0, 0, 0.1]]}}]}}"#
+        )
+    };
+    let d = Dataset::from_json_str(&with("[0, -15, 0]")).unwrap();
+    assert!(d.rejected.is_empty(), "{:?}", d.rejected);
+    assert_eq!(d.dataset.samples[0].gravity.y, -15.0);
+    let e = Dataset::from_json_str(&with("[0, -9810, 0]")).unwrap();
+    assert_eq!(e.dataset.samples.len(), 0);
+    let why = e.rejected[0].to_string();
+    assert!(
+        why.contains("gravity[1] is -9.81e3 m/s²; gravity is in m/s² and at most 100 g"),
+        "{why}"
+    );
+}
+
+/// Both CSV readers judge a sample alike: an implausible pressure is rejected from text as from
+/// a stream.
+#[test]
+fn both_csv_readers_reject_an_implausible_pressure() {
+    let samples = "id,p0\na,1e9\nb,2e4\n";
+    let points = "id,path,point,x,y,z\na,backbone,0,0,0,0\na,backbone,1,0,0,0.1\n\
+                  b,backbone,0,0,0,0\nb,backbone,1,0,0,0.1\n";
+    let text = Dataset::from_csv_str(samples, points).unwrap();
+    let stream = Dataset::from_csv_readers(samples.as_bytes(), points.as_bytes()).unwrap();
+    assert_eq!(text, stream);
+    assert_eq!(text.dataset.samples.len(), 1);
+    assert_eq!(text.rejected.len(), 1, "{:?}", text.rejected);
+}
