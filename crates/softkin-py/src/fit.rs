@@ -876,7 +876,7 @@ fn double_reflection<'py>(
 }
 
 /// Fit `model` to every segment of a robot sample in its own base frame, and judge the chain
-/// rebuilt from the fits (DESIGN.md, "Multi-segment robots").
+/// rebuilt from the fits (docs/robot.md).
 #[pyfunction]
 #[pyo3(signature = (sample, model=None, *, representation=None, **options))]
 fn fit_robot(

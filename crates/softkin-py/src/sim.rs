@@ -13,7 +13,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// An actuator design (DESIGN.md, "Design files"): geometry, materials, chambers.
+/// An actuator design (docs/formats.md, "Designs"): geometry, materials, chambers.
 #[pyclass(name = "Design", module = "softkin", frozen)]
 #[derive(Clone)]
 pub(crate) struct PyDesign {
