@@ -339,7 +339,22 @@ fn columns<'py>(
         }
     }
     out.set_item("tip_frame", to_array(py, &[n, 4, 4], frames))?;
-    // Parameters: one column per name (the Python layer packs them into a structured array).
+    out.set_item("params", param_columns(py, model, results)?)?;
+    let (errors, warnings) = messages(py, results)?;
+    out.set_item("errors", errors)?;
+    out.set_item("warnings", warnings)?;
+    out.set_item("model", model.name())?;
+    Ok(out)
+}
+
+/// The parameter columns of a batch: one per name (the Python layer packs them into a
+/// structured array), NaN where a sample failed.
+fn param_columns<'py>(
+    py: Python<'py>,
+    model: Model,
+    results: &[Result<SampleFit, String>],
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = results.len();
     let params = PyDict::new(py);
     for &(name, width) in param_fields(model) {
         let mut col = Vec::with_capacity(n * width);
@@ -352,7 +367,14 @@ fn columns<'py>(
         let shape: &[usize] = if width == 1 { &[n] } else { &[n, width] };
         params.set_item(name, to_array(py, shape, col))?;
     }
-    out.set_item("params", params)?;
+    Ok(params)
+}
+
+/// Per sample of a batch: its error (None when it was fitted) and its fit's warnings.
+fn messages<'py>(
+    py: Python<'py>,
+    results: &[Result<SampleFit, String>],
+) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyList>)> {
     let errors = PyList::empty(py);
     let warnings = PyList::empty(py);
     for r in results {
@@ -367,10 +389,7 @@ fn columns<'py>(
             }
         }
     }
-    out.set_item("errors", errors)?;
-    out.set_item("warnings", warnings)?;
-    out.set_item("model", model.name())?;
-    Ok(out)
+    Ok((errors, warnings))
 }
 
 /// The parameter names of a model and their widths, in the files' order.

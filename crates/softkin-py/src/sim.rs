@@ -200,30 +200,13 @@ impl PySimulation {
     }
 }
 
-/// Solve one load case of `design` in the built-in rod model.
-#[pyfunction]
-#[pyo3(signature = (design, pressure, *, gravity=None, tip_force=None, tip_moment=None, points=50, paths=3, steps=100, allow_beyond_range=false))]
-#[allow(clippy::too_many_arguments)]
-fn simulate(
-    py: Python<'_>,
-    design: Option<&PyDesign>,
+/// The chamber pressures `[Pa]` of `simulate`: one per chamber of `design`, within what it
+/// can take unless `allow_beyond_range`.
+fn design_pressures(
     pressure: &Bound<'_, PyAny>,
-    gravity: Option<&Bound<'_, PyAny>>,
-    tip_force: Option<&Bound<'_, PyAny>>,
-    tip_moment: Option<&Bound<'_, PyAny>>,
-    points: usize,
-    paths: usize,
-    steps: usize,
+    design: &Design,
     allow_beyond_range: bool,
-) -> PyResult<PySimulation> {
-    // As `softkin simulate` bounds its flags: beyond these a solve only runs out of memory.
-    if points > 100_000 || steps > 1_000_000 || paths > 1_000 {
-        return Err(error(format!(
-            "points is at most 100000 (got {points}), steps at most 1000000 (got {steps}) and \
-             paths at most 1000 (got {paths})"
-        )));
-    }
-    let design = design.map_or_else(softkin_sim::default_design, |d| d.design.clone());
+) -> PyResult<Vec<f64>> {
     let p = float_array(pressure, "pressure")?;
     if p.ndim() > 1 {
         return Err(error(format!(
@@ -252,25 +235,59 @@ fn simulate(
             )));
         }
     }
-    let gravity = vec3(gravity, "gravity")?;
-    let norm = softkin_sim::plausible::gravity(gravity);
-    if let Some(norm) = norm.filter(|_| !allow_beyond_range) {
+    Ok(pressure)
+}
+
+/// The load beside the pressures within the plausible (gravity at most 100 g, tip loads
+/// bounded).
+fn check_load(gravity: [f64; 3], tip_force: [f64; 3], tip_moment: [f64; 3]) -> PyResult<()> {
+    if let Some(norm) = softkin_sim::plausible::gravity(gravity) {
         return Err(error(format!(
             "|gravity| = {norm:e} m/s² is beyond 100 g; gravity is in m/s² (Earth: [0, -9.81, 0]); \
              allow_beyond_range=True solves it anyway"
         )));
     }
-    let (tip_force, tip_moment) = (
+    let names = ("gravity", "tip_force", "tip_moment");
+    if let Some(why) = softkin_sim::plausible::load(gravity, tip_force, tip_moment, names) {
+        return Err(error(format!(
+            "{why}; allow_beyond_range=True solves it anyway"
+        )));
+    }
+    Ok(())
+}
+
+/// Solve one load case of `design` in the built-in rod model.
+#[pyfunction]
+#[pyo3(signature = (design, pressure, *, gravity=None, tip_force=None, tip_moment=None, points=50, paths=3, steps=100, allow_beyond_range=false))]
+#[allow(clippy::too_many_arguments)]
+fn simulate(
+    py: Python<'_>,
+    design: Option<&PyDesign>,
+    pressure: &Bound<'_, PyAny>,
+    gravity: Option<&Bound<'_, PyAny>>,
+    tip_force: Option<&Bound<'_, PyAny>>,
+    tip_moment: Option<&Bound<'_, PyAny>>,
+    points: usize,
+    paths: usize,
+    steps: usize,
+    allow_beyond_range: bool,
+) -> PyResult<PySimulation> {
+    // As `softkin simulate` bounds its flags: beyond these a solve only runs out of memory.
+    if points > 100_000 || steps > 1_000_000 || paths > 1_000 {
+        return Err(error(format!(
+            "points is at most 100000 (got {points}), steps at most 1000000 (got {steps}) and \
+             paths at most 1000 (got {paths})"
+        )));
+    }
+    let design = design.map_or_else(softkin_sim::default_design, |d| d.design.clone());
+    let pressure = design_pressures(pressure, &design, allow_beyond_range)?;
+    let (gravity, tip_force, tip_moment) = (
+        vec3(gravity, "gravity")?,
         vec3(tip_force, "tip_force")?,
         vec3(tip_moment, "tip_moment")?,
     );
     if !allow_beyond_range {
-        let names = ("gravity", "tip_force", "tip_moment");
-        if let Some(why) = softkin_sim::plausible::load(gravity, tip_force, tip_moment, names) {
-            return Err(error(format!(
-                "{why}; allow_beyond_range=True solves it anyway"
-            )));
-        }
+        check_load(gravity, tip_force, tip_moment)?;
     }
     let case = LoadCase {
         pressure,
