@@ -226,7 +226,7 @@ fn design_pressures(
         )));
     }
     // A pressure below vacuum is left to the solver, which names it.
-    if let Some(p) = softkin_sim::plausible::pressure(&pressure, &design, allow_beyond_range) {
+    if let Some(p) = softkin_sim::plausible::pressure(&pressure, design, allow_beyond_range) {
         if let softkin_sim::plausible::PressureIssue::BeyondBound(bound) = p.issue {
             return Err(error(format!(
                 "pressure[{}] = {} Pa is beyond what the design {:?} can take ({bound} Pa); \
