@@ -16,12 +16,12 @@
 
 #![warn(missing_docs, clippy::print_stdout, clippy::print_stderr)]
 
-mod errors;
+mod error_boxplots;
 mod shape;
 mod training;
 mod trajectory;
 
-pub use errors::{render_errors, ErrorSeries};
+pub use error_boxplots::{render_errors, ErrorSeries};
 pub use shape::{render_shape, ModelCurve, ShapePlot, TipTriad};
 pub use training::{render_training, LossHistory};
 pub use trajectory::{render_ik, IkTrajectory};

@@ -8,10 +8,10 @@
 //!   integrated over the cross-section) and its strain range [`FIBRE_STRAIN_RANGE`].
 //! * [`rod`]: the shearable, extensible (Simo–Reissner) rod with chamber pressure, gravity and tip
 //!   loads, RK4 + Levenberg–Marquardt shooting: [`solve`], [`Simulator`].
-//! * [`sampling`]: load-case sweeps, [`latin_hypercube`] and [`grid`], with a seeded PRNG.
+//! * [`case_sampling`]: load-case sweeps, [`latin_hypercube`] and [`grid`], with a seeded PRNG.
 //! * [`robot`]: the robot description (TOML): segments, each a design, and the mountings
 //!   between them ([`Robot`]).
-//! * [`samples`]: solutions as softkin datasets ([`Solution::to_sample`],
+//! * [`solution_samples`]: solutions as softkin datasets ([`Solution::to_sample`],
 //!   [`Simulator::simulate`], [`numbered_cases`]): the adapter onto the core's types.
 //!
 //! Conventions (`docs/architecture.md`): SI units everywhere; the base frame is the identity with
@@ -32,13 +32,13 @@
 
 pub mod against_fea;
 pub mod calibrate;
+pub mod case_sampling;
 pub mod design;
 pub mod plausible;
 pub mod robot;
 pub mod rod;
-pub mod samples;
-pub mod sampling;
 pub mod section;
+pub mod solution_samples;
 
 pub use nalgebra;
 
@@ -52,6 +52,7 @@ pub const GRAVITY_BOUND: f64 = softkin::MAX_GRAVITY;
 pub use calibrate::{
     calibrate, tip_errors, CalibrateError, CalibrateOptions, CalibrationFit, Reference, TipError,
 };
+pub use case_sampling::{grid, latin_hypercube, Rng};
 pub use design::{
     default_design, thick_walls_design, Calibration, CalibrationProvenance, Chamber, ChamberShape,
     Design, DesignError, Material, MaterialModel, Mesh, MeshKind, Reinforcement, SectionKind,
@@ -63,9 +64,8 @@ pub use robot::{
     DEFAULT_ROBOT_TOML,
 };
 pub use rod::{solve, LoadCase, ShootingJacobian, SimError, Simulator, Solution, SolveOptions};
-pub use samples::{failed_case, numbered_cases, Simulated};
-pub use sampling::{grid, latin_hypercube, Rng};
 pub use section::{area_moments, uniaxial_stress, AreaMoments, FibreLaw, FIBRE_STRAIN_RANGE};
 /// The angle of surface path `k` of `count` `[rad]`: the core's one definition
 /// ([`softkin::path_angle`]), which the rod's output paths and the FEA mesher's paths share.
 pub use softkin::path_angle;
+pub use solution_samples::{failed_case, numbered_cases, Simulated};
