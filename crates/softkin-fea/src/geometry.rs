@@ -62,6 +62,26 @@ impl MeshSettings {
     /// 10 000 elements along the length, at most 2·10⁶ in the actuator's envelope)
     /// nor larger than the actuator's diameter, order 1 or 2, at least 3 paths.
     pub fn check(&self, design: &Design) -> Result<(), FeaError> {
+        self.check_size(design)?;
+        if !(self.order == 1 || self.order == 2) {
+            return Err(FeaError::invalid(
+                "mesh.order",
+                format!("{} must be 1 or 2", self.order),
+            ));
+        }
+        self.check_kind(design)?;
+        if self.paths < 3 {
+            return Err(FeaError::invalid(
+                "paths",
+                format!("{} surface paths given; at least 3 are needed", self.paths),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The element size: positive, at most 10 000 elements along the length and
+    /// [`MAX_ELEMENTS`] in the envelope, not larger than the actuator's diameter.
+    fn check_size(&self, design: &Design) -> Result<(), FeaError> {
         if !(self.size.is_finite() && self.size > 0.0) {
             return Err(FeaError::invalid(
                 "mesh.size",
@@ -125,12 +145,12 @@ impl MeshSettings {
                 ),
             ));
         }
-        if !(self.order == 1 || self.order == 2) {
-            return Err(FeaError::invalid(
-                "mesh.order",
-                format!("{} must be 1 or 2", self.order),
-            ));
-        }
+        Ok(())
+    }
+
+    /// What the mesh kind needs of the design: an extruded mesh a valid layer thickness, a
+    /// prismatic actuator and chambers of one shape off the axis; a reinforcement an extruded mesh.
+    fn check_kind(&self, design: &Design) -> Result<(), FeaError> {
         if self.kind == MeshKind::Extruded
             && !(self.axial_size.is_finite()
                 && self.axial_size > 0.0
@@ -181,12 +201,6 @@ impl MeshSettings {
                      is a disc inside the smallest inner radius; use kind = \"tetrahedra\"",
                 ));
             }
-        }
-        if self.paths < 3 {
-            return Err(FeaError::invalid(
-                "paths",
-                format!("{} surface paths given; at least 3 are needed", self.paths),
-            ));
         }
         Ok(())
     }
@@ -765,20 +779,7 @@ fn write_bore_section(
     let angles = subdivided_angles(path_angles(settings.paths));
     let na = angles.len();
     let r_body = design.reinforcement.map_or(r_out, |s| r_out - s.thickness);
-    // Arc segment counts at the body's rim, an even total.
-    let mut counts: Vec<usize> = (0..na)
-        .map(|j| {
-            let next = if j + 1 < na {
-                angles[j + 1]
-            } else {
-                angles[0] + std::f64::consts::TAU
-            };
-            segments(r_body * (next - angles[j]), h)
-        })
-        .collect();
-    if counts.iter().sum::<usize>() % 2 == 1 {
-        counts[0] += 1;
-    }
+    let counts = rim_arc_counts(&angles, r_body, h);
     let _ = writeln!(g, "Point(1) = {{0, 0, 0, {}}};", mm(h));
     let mut point = 2;
     let mut ring = |g: &mut String, r: f64| -> Vec<usize> {
@@ -822,77 +823,153 @@ fn write_bore_section(
     if let (Some(outer), Some(skin)) = (&skin_points, &design.reinforcement) {
         let outer_arcs = arcs(g, outer);
         let n = segments(skin.thickness, h) + 1;
-        let radial: Vec<usize> = (0..na)
-            .map(|j| {
-                let _ = writeln!(g, "Line({curve}) = {{{}, {}}};", rim[j], outer[j]);
-                let _ = writeln!(g, "Transfinite Curve{{{curve}}} = {n};");
-                curve += 1;
-                curve - 1
-            })
-            .collect();
-        for j in 0..na {
-            let _ = writeln!(
-                g,
-                "Curve Loop({surface}) = {{{}, {}, -{}, -{}}};",
-                rim_arcs[j],
-                radial[(j + 1) % na],
-                outer_arcs[j],
-                radial[j]
-            );
-            let _ = writeln!(g, "Plane Surface({surface}) = {{{surface}}};");
-            let _ = writeln!(g, "Transfinite Surface{{{surface}}};");
-            surfaces.push(SectionSurface {
-                tag: surface,
-                curves: 4,
-                region: Region::Skin,
-            });
-            surface += 1;
-        }
+        let ring = SkinRing {
+            rim: &rim,
+            outer,
+            rim_arcs: &rim_arcs,
+            outer_arcs: &outer_arcs,
+            radial_nodes: n,
+        };
+        write_skin_ring(g, &ring, &mut curve, &mut surface, &mut surfaces);
     }
     let mut bore_loops = Vec::new();
     for c in &design.chambers {
-        let ([cx, cy], rho) = (c.centroid(), c.bore_radius());
-        let centre = point;
+        write_bore_loop(g, c, h, [&mut point, &mut curve, &mut surface]);
+        bore_loops.push(surface - 1);
+    }
+    write_body_and_bores(g, &rim_arcs, &bore_loops, surface, &mut surfaces);
+    surfaces
+}
+
+/// Segment counts of the arcs between the rim `angles` `[rad]` at radius `r_body` `[m]` for
+/// element size `h` `[m]`, with an even total (so that Blossom recombines completely).
+fn rim_arc_counts(angles: &[f64], r_body: f64, h: f64) -> Vec<usize> {
+    let na = angles.len();
+    let mut counts: Vec<usize> = (0..na)
+        .map(|j| {
+            let next = if j + 1 < na {
+                angles[j + 1]
+            } else {
+                angles[0] + std::f64::consts::TAU
+            };
+            segments(r_body * (next - angles[j]), h)
+        })
+        .collect();
+    if counts.iter().sum::<usize>() % 2 == 1 {
+        counts[0] += 1;
+    }
+    counts
+}
+
+/// The skin ring's points and curves: its inner (`rim`) and outer points, the arcs between
+/// them, and the node count of each radial line.
+struct SkinRing<'a> {
+    rim: &'a [usize],
+    outer: &'a [usize],
+    rim_arcs: &'a [usize],
+    outer_arcs: &'a [usize],
+    radial_nodes: usize,
+}
+
+/// The skin: radial lines from the rim to the outer points and one structured patch between
+/// each pair, numbered from the next free `curve` and `surface` tags.
+fn write_skin_ring(
+    g: &mut String,
+    ring: &SkinRing<'_>,
+    curve: &mut usize,
+    surface: &mut usize,
+    surfaces: &mut Vec<SectionSurface>,
+) {
+    let na = ring.rim.len();
+    let n = ring.radial_nodes;
+    let radial: Vec<usize> = (0..na)
+        .map(|j| {
+            let _ = writeln!(g, "Line({curve}) = {{{}, {}}};", ring.rim[j], ring.outer[j]);
+            let _ = writeln!(g, "Transfinite Curve{{{curve}}} = {n};");
+            *curve += 1;
+            *curve - 1
+        })
+        .collect();
+    for j in 0..na {
         let _ = writeln!(
             g,
-            "Point({centre}) = {{{}, {}, 0, {}}};",
-            mm(cx),
-            mm(cy),
-            mm(h)
+            "Curve Loop({surface}) = {{{}, {}, -{}, -{}}};",
+            ring.rim_arcs[j],
+            radial[(j + 1) % na],
+            ring.outer_arcs[j],
+            radial[j]
         );
-        point += 1;
-        let pts: Vec<usize> = (0..4)
-            .map(|q| {
-                let a = c.angle + q as f64 * std::f64::consts::FRAC_PI_2;
-                let _ = writeln!(
-                    g,
-                    "Point({point}) = {{{}, {}, 0, {}}};",
-                    mm(cx + rho * a.cos()),
-                    mm(cy + rho * a.sin()),
-                    mm(h)
-                );
-                point += 1;
-                point - 1
-            })
-            .collect();
-        let n = segments(std::f64::consts::FRAC_PI_2 * rho, h) + 1;
-        let quarter: Vec<String> = (0..4)
-            .map(|q| {
-                let _ = writeln!(
-                    g,
-                    "Circle({curve}) = {{{}, {centre}, {}}};",
-                    pts[q],
-                    pts[(q + 1) % 4]
-                );
-                let _ = writeln!(g, "Transfinite Curve{{{curve}}} = {n};");
-                curve += 1;
-                (curve - 1).to_string()
-            })
-            .collect();
-        let _ = writeln!(g, "Curve Loop({surface}) = {{{}}};", quarter.join(", "));
-        bore_loops.push(surface);
-        surface += 1;
+        let _ = writeln!(g, "Plane Surface({surface}) = {{{surface}}};");
+        let _ = writeln!(g, "Transfinite Surface{{{surface}}};");
+        surfaces.push(SectionSurface {
+            tag: *surface,
+            curves: 4,
+            region: Region::Skin,
+        });
+        *surface += 1;
     }
+}
+
+/// One bore's circle: its centre, four points and four transfinite arcs, closed into the curve
+/// loop numbered `surface`; `[point, curve, surface]` are the next free tags, advanced past it.
+fn write_bore_loop(
+    g: &mut String,
+    c: &softkin_sim::Chamber,
+    h: f64,
+    [point, curve, surface]: [&mut usize; 3],
+) {
+    let ([cx, cy], rho) = (c.centroid(), c.bore_radius());
+    let centre = *point;
+    let _ = writeln!(
+        g,
+        "Point({centre}) = {{{}, {}, 0, {}}};",
+        mm(cx),
+        mm(cy),
+        mm(h)
+    );
+    *point += 1;
+    let pts: Vec<usize> = (0..4)
+        .map(|q| {
+            let a = c.angle + q as f64 * std::f64::consts::FRAC_PI_2;
+            let _ = writeln!(
+                g,
+                "Point({point}) = {{{}, {}, 0, {}}};",
+                mm(cx + rho * a.cos()),
+                mm(cy + rho * a.sin()),
+                mm(h)
+            );
+            *point += 1;
+            *point - 1
+        })
+        .collect();
+    let n = segments(std::f64::consts::FRAC_PI_2 * rho, h) + 1;
+    let quarter: Vec<String> = (0..4)
+        .map(|q| {
+            let _ = writeln!(
+                g,
+                "Circle({curve}) = {{{}, {centre}, {}}};",
+                pts[q],
+                pts[(q + 1) % 4]
+            );
+            let _ = writeln!(g, "Transfinite Curve{{{curve}}} = {n};");
+            *curve += 1;
+            (*curve - 1).to_string()
+        })
+        .collect();
+    let _ = writeln!(g, "Curve Loop({surface}) = {{{}}};", quarter.join(", "));
+    *surface += 1;
+}
+
+/// The body: a plane surface inside the rim's curve loop (numbered `surface`, the next free
+/// tag) with a hole per bore, then each bore's disc (the cavity in the chambered stage).
+fn write_body_and_bores(
+    g: &mut String,
+    rim_arcs: &[usize],
+    bore_loops: &[usize],
+    mut surface: usize,
+    surfaces: &mut Vec<SectionSurface>,
+) {
+    let na = rim_arcs.len();
     let rim_list: Vec<String> = rim_arcs.iter().map(|a| a.to_string()).collect();
     let _ = writeln!(g, "Curve Loop({surface}) = {{{}}};", rim_list.join(", "));
     let holes: Vec<String> = bore_loops.iter().map(|l| l.to_string()).collect();
@@ -917,7 +994,6 @@ fn write_bore_section(
         });
         surface += 1;
     }
-    surfaces
 }
 
 /// Extrude the section through the three stages (solid base, chambered part, cap) in layers of
