@@ -65,46 +65,88 @@ pub fn cases_from_csv(
     let (hline, header) = lines
         .next()
         .ok_or_else(|| FeaError::parse(file, 0, "empty file; expected a header like p0,p1,p2"))?;
-    let cols: Vec<String> = header
-        .split(',')
-        .map(|c| c.trim().trim_matches('"').to_ascii_lowercase())
-        .collect();
-    let find = |name: &str| cols.iter().position(|c| c == name);
-    let mut p_cols = Vec::with_capacity(chambers);
-    for k in 0..chambers {
-        p_cols.push(find(&format!("p{k}")).ok_or_else(|| {
-            FeaError::parse(
-                file,
-                hline,
-                format!(
-                    "no column `p{k}`; the design has {chambers} chambers (columns p0..p{})",
-                    chambers.saturating_sub(1)
-                ),
-            )
-        })?);
-    }
-    for c in &cols {
-        let known = c == "id"
-            || c == "gx"
-            || c == "gy"
-            || c == "gz"
-            || c.strip_prefix('p')
-                .and_then(|k| k.parse::<usize>().ok())
-                .is_some_and(|k| k < chambers);
-        if !known {
-            return Err(FeaError::parse(
-                file,
-                hline,
-                format!(
-                    "unknown column `{c}`; valid: id, p0..p{}, gx, gy, gz",
-                    chambers.saturating_sub(1)
-                ),
-            ));
-        }
-    }
-    let g_cols = [find("gx"), find("gy"), find("gz")];
+    let cols = CaseColumns::from_header(header, file, hline, chambers)?;
     let mut cases = Vec::new();
     for (line, row) in lines {
+        cases.push(cols.case(row, file, line, default_gravity)?);
+    }
+    if cases.is_empty() {
+        return Err(FeaError::parse(file, 0, "no case rows after the header"));
+    }
+    Ok(cases)
+}
+
+/// The columns of a case CSV: their names (lower case) and where the pressures and the
+/// gravity components are.
+struct CaseColumns {
+    names: Vec<String>,
+    pressure: Vec<usize>,
+    gravity: [Option<usize>; 3],
+}
+
+impl CaseColumns {
+    /// The columns of `header` (on line `hline` of `file`): `p0..p{chambers-1}` required, `gx,
+    /// gy, gz` and `id` optional, nothing else.
+    fn from_header(
+        header: &str,
+        file: &str,
+        hline: usize,
+        chambers: usize,
+    ) -> Result<CaseColumns, FeaError> {
+        let cols: Vec<String> = header
+            .split(',')
+            .map(|c| c.trim().trim_matches('"').to_ascii_lowercase())
+            .collect();
+        let find = |name: &str| cols.iter().position(|c| c == name);
+        let mut p_cols = Vec::with_capacity(chambers);
+        for k in 0..chambers {
+            p_cols.push(find(&format!("p{k}")).ok_or_else(|| {
+                FeaError::parse(
+                    file,
+                    hline,
+                    format!(
+                        "no column `p{k}`; the design has {chambers} chambers (columns p0..p{})",
+                        chambers.saturating_sub(1)
+                    ),
+                )
+            })?);
+        }
+        for c in &cols {
+            let known = c == "id"
+                || c == "gx"
+                || c == "gy"
+                || c == "gz"
+                || c.strip_prefix('p')
+                    .and_then(|k| k.parse::<usize>().ok())
+                    .is_some_and(|k| k < chambers);
+            if !known {
+                return Err(FeaError::parse(
+                    file,
+                    hline,
+                    format!(
+                        "unknown column `{c}`; valid: id, p0..p{}, gx, gy, gz",
+                        chambers.saturating_sub(1)
+                    ),
+                ));
+            }
+        }
+        let gravity = [find("gx"), find("gy"), find("gz")];
+        Ok(CaseColumns {
+            names: cols,
+            pressure: p_cols,
+            gravity,
+        })
+    }
+
+    /// The load case of one data `row` (line `line` of `file`).
+    fn case(
+        &self,
+        row: &str,
+        file: &str,
+        line: usize,
+        default_gravity: [f64; 3],
+    ) -> Result<LoadCase, FeaError> {
+        let cols = &self.names;
         let fields: Vec<&str> = row.split(',').map(str::trim).collect();
         if fields.len() != cols.len() {
             return Err(FeaError::parse(
@@ -129,20 +171,17 @@ pub fn cases_from_csv(
                     )
                 })
         };
-        let pressure = p_cols
+        let pressure = self
+            .pressure
             .iter()
             .map(|&c| num(c))
             .collect::<Result<Vec<_>, _>>()?;
         let mut gravity = default_gravity;
-        for (k, c) in g_cols.iter().enumerate() {
+        for (k, c) in self.gravity.iter().enumerate() {
             if let Some(c) = *c {
                 gravity[k] = num(c)?;
             }
         }
-        cases.push(LoadCase::pressures(pressure).with_gravity(gravity));
+        Ok(LoadCase::pressures(pressure).with_gravity(gravity))
     }
-    if cases.is_empty() {
-        return Err(FeaError::parse(file, 0, "no case rows after the header"));
-    }
-    Ok(cases)
 }

@@ -178,9 +178,44 @@ pub(crate) fn run_logged(
     env: &[(&str, String)],
     watch: &Watch<'_>,
 ) -> Result<RunReport, FeaError> {
-    let log_path = dir.join(log);
-    let out = File::create(&log_path).map_err(|e| FeaError::io(&log_path, e))?;
-    let err = out.try_clone().map_err(|e| FeaError::io(&log_path, e))?;
+    let mut cmd = logged_command(exe, args, dir, &dir.join(log), env)?;
+    let start = Instant::now();
+    let mut child = cmd.spawn().map_err(|e| FeaError::io(exe, e))?;
+    let mut clock = StallClock::default();
+    let mut polled = start;
+    loop {
+        match child.try_wait() {
+            Ok(Some(status)) => {
+                return Ok(RunReport {
+                    status: exit_code(status),
+                    seconds: start.elapsed().as_secs_f64(),
+                });
+            }
+            Ok(None) => {
+                let stop = why_stop(tool, dir, watch, start, &mut clock, &mut polled);
+                if let Some(error) = stop {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return Err(error);
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            Err(e) => return Err(FeaError::io(exe, e)),
+        }
+    }
+}
+
+/// The command `exe args` in `dir`, stdin closed, stdout and stderr to `log_path`, the
+/// environment extended by `env`; on Linux the child is killed when its parent thread dies.
+fn logged_command(
+    exe: &Path,
+    args: &[&str],
+    dir: &Path,
+    log_path: &Path,
+    env: &[(&str, String)],
+) -> Result<Command, FeaError> {
+    let out = File::create(log_path).map_err(|e| FeaError::io(log_path, e))?;
+    let err = out.try_clone().map_err(|e| FeaError::io(log_path, e))?;
     let mut cmd = Command::new(exe);
     cmd.args(args)
         .current_dir(dir)
@@ -203,67 +238,59 @@ pub(crate) fn run_logged(
             });
         }
     }
-    let start = Instant::now();
-    let mut child = cmd.spawn().map_err(|e| FeaError::io(exe, e))?;
-    let mut clock = StallClock::default();
-    let mut polled = start;
-    loop {
-        match child.try_wait() {
-            Ok(Some(status)) => {
-                #[cfg(unix)]
-                let code = {
-                    use std::os::unix::process::ExitStatusExt;
-                    status
-                        .code()
-                        .unwrap_or_else(|| -status.signal().unwrap_or(1))
-                };
-                #[cfg(not(unix))]
-                let code = status.code().unwrap_or(-1);
-                return Ok(RunReport {
-                    status: code,
-                    seconds: start.elapsed().as_secs_f64(),
-                });
-            }
-            Ok(None) => {
-                if interrupted() {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    return Err(FeaError::Interrupted {
-                        tool,
-                        dir: dir.to_path_buf(),
-                    });
-                }
-                if let Some(limit) = watch.total.filter(|&l| start.elapsed() > l) {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    return Err(FeaError::Timeout {
-                        tool,
-                        limit_s: limit.as_secs_f64(),
-                        dir: dir.to_path_buf(),
-                    });
-                }
-                if let Some(stall) = &watch.stall {
-                    if polled.elapsed() >= STALL_POLL {
-                        polled = Instant::now();
-                        if let Some(limit) =
-                            clock.observe(stall, start.elapsed(), (stall.progress)())
-                        {
-                            let _ = child.kill();
-                            let _ = child.wait();
-                            return Err(FeaError::Stalled {
-                                tool,
-                                limit_s: limit.as_secs_f64(),
-                                seconds: start.elapsed().as_secs_f64(),
-                                dir: dir.to_path_buf(),
-                            });
-                        }
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(50));
-            }
-            Err(e) => return Err(FeaError::io(exe, e)),
-        }
+    Ok(cmd)
+}
+
+/// A child's exit status as a number: its exit code, or minus the signal that killed it.
+fn exit_code(status: std::process::ExitStatus) -> i32 {
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        status
+            .code()
+            .unwrap_or_else(|| -status.signal().unwrap_or(1))
     }
+    #[cfg(not(unix))]
+    {
+        status.code().unwrap_or(-1)
+    }
+}
+
+/// Why a child started at `start` must be stopped now, if it must: a stop signal, the total
+/// limit of `watch`, or (read every [`STALL_POLL`], the last read at `polled`) a stall.
+fn why_stop(
+    tool: &'static str,
+    dir: &Path,
+    watch: &Watch<'_>,
+    start: Instant,
+    clock: &mut StallClock,
+    polled: &mut Instant,
+) -> Option<FeaError> {
+    if interrupted() {
+        return Some(FeaError::Interrupted {
+            tool,
+            dir: dir.to_path_buf(),
+        });
+    }
+    if let Some(limit) = watch.total.filter(|&l| start.elapsed() > l) {
+        return Some(FeaError::Timeout {
+            tool,
+            limit_s: limit.as_secs_f64(),
+            dir: dir.to_path_buf(),
+        });
+    }
+    let stall = watch.stall.as_ref()?;
+    if polled.elapsed() < STALL_POLL {
+        return None;
+    }
+    *polled = Instant::now();
+    let limit = clock.observe(stall, start.elapsed(), (stall.progress)())?;
+    Some(FeaError::Stalled {
+        tool,
+        limit_s: limit.as_secs_f64(),
+        seconds: start.elapsed().as_secs_f64(),
+        dir: dir.to_path_buf(),
+    })
 }
 
 /// The last `n` lines of a text, for error messages.
