@@ -375,6 +375,52 @@ pub fn calibrate(
     refs: &[Reference],
     opts: &CalibrateOptions,
 ) -> Result<CalibrationFit, CalibrateError> {
+    check_inputs(design, refs, opts)?;
+    let mut uncal = design.clone();
+    uncal.calibration = None;
+    let fitted_uncalibrated = tip_errors(&uncal, refs, &opts.solve)?;
+    let start = params_of(&opts.start);
+    let mut problem = Problem {
+        design,
+        refs,
+        opts: &opts.solve,
+        scale: scales(design),
+        x: start,
+        r: DVector::zeros(0),
+        best: (start, f64::INFINITY),
+        jacobians: std::cell::Cell::new(0),
+        max_iterations: opts.max_iterations,
+    };
+    problem.set_params(&start);
+    let lm = LevenbergMarquardt::new()
+        .with_patience(opts.max_iterations.max(1))
+        .with_xtol(1e-10)
+        .with_ftol(1e-12);
+    let (problem, report) = lm.minimize(problem);
+    let x = problem.best.0;
+    let r = problem.residual(&x);
+    check_identifiable(&problem, &x, &r)?;
+    let terms = terms_of(&x);
+    let mut cal = design.clone();
+    cal.calibration = Some(terms.clone());
+    let fitted = tip_errors(&cal, refs, &opts.solve)?;
+    let rms = r.norm() / (r.len() as f64).sqrt();
+    Ok(CalibrationFit {
+        terms,
+        fitted,
+        fitted_uncalibrated,
+        iterations: report.number_of_evaluations,
+        rms,
+    })
+}
+
+/// The checks before a fit: a valid design and options, references that fit the design, and
+/// enough of them (two solves or more, some pressure) for the five terms.
+fn check_inputs(
+    design: &Design,
+    refs: &[Reference],
+    opts: &CalibrateOptions,
+) -> Result<(), CalibrateError> {
     design.validate().map_err(SimError::from)?;
     opts.solve.check()?;
     for r in refs {
@@ -400,31 +446,17 @@ pub fn calibrate(
                 .into(),
         ));
     }
-    let mut uncal = design.clone();
-    uncal.calibration = None;
-    let fitted_uncalibrated = tip_errors(&uncal, refs, &opts.solve)?;
-    let start = params_of(&opts.start);
-    let mut problem = Problem {
-        design,
-        refs,
-        opts: &opts.solve,
-        scale: scales(design),
-        x: start,
-        r: DVector::zeros(0),
-        best: (start, f64::INFINITY),
-        jacobians: std::cell::Cell::new(0),
-        max_iterations: opts.max_iterations,
-    };
-    problem.set_params(&start);
-    let lm = LevenbergMarquardt::new()
-        .with_patience(opts.max_iterations.max(1))
-        .with_xtol(1e-10)
-        .with_ftol(1e-12);
-    let (problem, report) = lm.minimize(problem);
-    let x = problem.best.0;
-    let r = problem.residual(&x);
-    // Identifiability: singular values of the scaled Jacobian at the optimum.
-    let j = jacobian(&problem, &x, &r);
+    Ok(())
+}
+
+/// Identifiability: no small singular value of the scaled Jacobian at the optimum `x`
+/// (residual `r`) mixes terms that are not at their bound.
+fn check_identifiable(
+    problem: &Problem<'_>,
+    x: &Params,
+    r: &DVector<f64>,
+) -> Result<(), CalibrateError> {
+    let j = jacobian(problem, x, r);
     let jd = DMatrix::from_iterator(j.nrows(), TERMS.len(), j.iter().copied());
     let svd = jd.svd(false, true);
     let sv = &svd.singular_values;
@@ -450,16 +482,5 @@ pub fn calibrate(
             }
         }
     }
-    let terms = terms_of(&x);
-    let mut cal = design.clone();
-    cal.calibration = Some(terms.clone());
-    let fitted = tip_errors(&cal, refs, &opts.solve)?;
-    let rms = r.norm() / (r.len() as f64).sqrt();
-    Ok(CalibrationFit {
-        terms,
-        fitted,
-        fitted_uncalibrated,
-        iterations: report.number_of_evaluations,
-        rms,
-    })
+    Ok(())
 }

@@ -169,56 +169,7 @@ impl Robot {
         }
         let mut segments = Vec::with_capacity(entries.len());
         for (k, entry) in entries.iter().enumerate() {
-            let prefix = format!("robot.segments[{k}]");
-            let Value::Table(t) = entry else {
-                return Err(DesignError::WrongType {
-                    key: prefix,
-                    expected: "a table",
-                    found: type_name(entry),
-                }
-                .into());
-            };
-            check_keys(t, &prefix, SEGMENT_KEYS)?;
-            let key = format!("{prefix}.design");
-            let (design, design_file) = match t.get("design") {
-                None => {
-                    return Err(DesignError::Missing {
-                        key,
-                        what: "a design file name, or the design inline as [segments.design]",
-                    }
-                    .into())
-                }
-                Some(Value::String(file)) => {
-                    let text = read(file).map_err(|message| RobotError::DesignFile {
-                        key: key.clone(),
-                        file: file.clone(),
-                        message,
-                    })?;
-                    let design = Design::from_toml_str(&text)
-                        .map_err(|source| RobotError::Design { key, source })?;
-                    (design, Some(file.clone()))
-                }
-                Some(Value::Table(inline)) => {
-                    let design = Design::from_toml_table(inline)
-                        .map_err(|source| RobotError::Design { key, source })?;
-                    (design, None)
-                }
-                Some(other) => {
-                    return Err(DesignError::WrongType {
-                        key,
-                        expected: "a file name (string) or an inline design (table)",
-                        found: type_name(other),
-                    }
-                    .into())
-                }
-            };
-            let (mounting, connector_mass) = parse_mounting(t, &prefix, k)?;
-            segments.push(RobotSegment {
-                design,
-                design_file,
-                mounting,
-                connector_mass,
-            });
+            segments.push(parse_segment(entry, k, &mut read)?);
         }
         Ok(Robot { name, segments })
     }
@@ -251,6 +202,65 @@ impl Robot {
             .map(|s| s.mounting.frame())
             .collect()
     }
+}
+
+/// Segment `k` of a robot file (`entry`, the `k`-th `[[segments]]` table): its design, read
+/// through `read` when it names a file, and its mounting.
+fn parse_segment(
+    entry: &Value,
+    k: usize,
+    read: &mut impl FnMut(&str) -> Result<String, String>,
+) -> Result<RobotSegment, RobotError> {
+    let prefix = format!("robot.segments[{k}]");
+    let Value::Table(t) = entry else {
+        return Err(DesignError::WrongType {
+            key: prefix,
+            expected: "a table",
+            found: type_name(entry),
+        }
+        .into());
+    };
+    check_keys(t, &prefix, SEGMENT_KEYS)?;
+    let key = format!("{prefix}.design");
+    let (design, design_file) = match t.get("design") {
+        None => {
+            return Err(DesignError::Missing {
+                key,
+                what: "a design file name, or the design inline as [segments.design]",
+            }
+            .into())
+        }
+        Some(Value::String(file)) => {
+            let text = read(file).map_err(|message| RobotError::DesignFile {
+                key: key.clone(),
+                file: file.clone(),
+                message,
+            })?;
+            let design = Design::from_toml_str(&text)
+                .map_err(|source| RobotError::Design { key, source })?;
+            (design, Some(file.clone()))
+        }
+        Some(Value::Table(inline)) => {
+            let design = Design::from_toml_table(inline)
+                .map_err(|source| RobotError::Design { key, source })?;
+            (design, None)
+        }
+        Some(other) => {
+            return Err(DesignError::WrongType {
+                key,
+                expected: "a file name (string) or an inline design (table)",
+                found: type_name(other),
+            }
+            .into())
+        }
+    };
+    let (mounting, connector_mass) = parse_mounting(t, &prefix, k)?;
+    Ok(RobotSegment {
+        design,
+        design_file,
+        mounting,
+        connector_mass,
+    })
 }
 
 /// A segment's `mounting`: twist (degrees in the file, radians out), connector offset and mass.
@@ -386,35 +396,11 @@ impl RobotSimulator {
     pub fn solve(&self, case: &LoadCase) -> Result<RobotSolution, SimError> {
         case.check(self.robot.chamber_count())?;
         let n = self.sims.len();
-        let g = Vector3::from(case.gravity);
-        let lengths: Vec<f64> = self
-            .robot
-            .segments
-            .iter()
-            .map(|s| s.design.length)
-            .collect();
-        let total: f64 = lengths.iter().sum::<f64>()
-            + self
-                .robot
-                .segments
-                .iter()
-                .map(|s| s.mounting.offset)
-                .sum::<f64>();
-        let mountings: Vec<Frame> = self
-            .robot
-            .segments
-            .iter()
-            .map(|s| s.mounting.frame())
-            .collect();
-        // The straight robot to start from.
-        let mut bases = Vec::with_capacity(n);
-        let mut t = Frame::identity();
-        for k in 0..n {
-            if k > 0 {
-                t = t * Frame::translation(0.0, 0.0, lengths[k - 1]) * mountings[k];
-            }
-            bases.push(t);
-        }
+        let segments = &self.robot.segments;
+        let total: f64 = segments.iter().map(|s| s.design.length).sum::<f64>()
+            + segments.iter().map(|s| s.mounting.offset).sum::<f64>();
+        let mountings: Vec<Frame> = segments.iter().map(|s| s.mounting.frame()).collect();
+        let mut bases = self.straight_bases(&mountings);
         // Each segment's solution and its tip frame (parsed once).
         let mut solutions: Vec<Option<(Solution, Frame)>> = vec![None; n];
         let mut change = f64::INFINITY;
@@ -424,67 +410,8 @@ impl RobotSimulator {
         let mut omega = 1.0;
         for sweep in 1..=MAX_SWEEPS {
             let previous = change;
-            // From the end to the base: the wrench on each segment's tip (robot frame, moment
-            // about the tip point).
-            let mut force = Vector3::from(case.tip_force);
-            let mut moment = Vector3::from(case.tip_moment);
-            for k in (0..n).rev() {
-                let r = bases[k].rotation;
-                let chambers = self.robot.segments[k].design.chambers.len();
-                let local = LoadCase {
-                    pressure: case.pressure[self.offsets[k]..self.offsets[k] + chambers].to_vec(),
-                    gravity: (r.inverse() * g).into(),
-                    tip_force: (r.inverse() * force).into(),
-                    tip_moment: (r.inverse() * moment).into(),
-                };
-                // From the previous sweep's solution of the segment: its loads moved little.
-                let solved = match &solutions[k] {
-                    Some((near, _)) => self.sims[k].solve_near(&local, near),
-                    None => self.sims[k].solve(&local),
-                };
-                let sol = solved.map_err(|e| SimError::Segment {
-                    segment: k,
-                    source: Box::new(e),
-                })?;
-                if k > 0 {
-                    // Across the connector below segment k: from its base point Q down to the
-                    // previous segment's tip P = Q − offset·(axis), its weight at the middle.
-                    let base_force = r * Vector3::from(sol.base_force);
-                    let base_moment = r * Vector3::from(sol.base_moment);
-                    let seg = &self.robot.segments[k];
-                    let axis = bases[k].rotation * Vector3::z();
-                    let lever = axis * seg.mounting.offset;
-                    let weight = g * seg.connector_mass;
-                    force = base_force + weight;
-                    moment = base_moment + lever.cross(&base_force) + (lever * 0.5).cross(&weight);
-                }
-                // A tip frame that is not a frame (NaN) cannot settle.
-                let tip = softkin::frame_from_column_major(&sol.tip_frame).ok_or(
-                    SimError::ChainNotSettled {
-                        change: f64::NAN,
-                        sweeps: sweep,
-                    },
-                )?;
-                solutions[k] = Some((sol, tip));
-            }
-            // From the base to the end: the new base frames.
-            change = 0.0;
-            let mut t = Frame::identity();
-            for k in 0..n {
-                if k > 0 {
-                    let (_, tip) = solutions[k - 1].as_ref().expect("solved");
-                    t = t * tip * mountings[k];
-                }
-                let moved = (t.translation.vector - bases[k].translation.vector).norm() / total;
-                let turned = t.rotation.angle_to(&bases[k].rotation);
-                change = if moved.is_nan() || turned.is_nan() {
-                    f64::NAN
-                } else {
-                    change.max(moved).max(turned)
-                };
-                bases[k] = relax(&bases[k], &t, omega);
-                t = bases[k];
-            }
+            self.solve_segments(case, &bases, &mut solutions, sweep)?;
+            change = rebuild_bases(&mut bases, &solutions, &mountings, total, omega);
             if !change.is_finite() {
                 // A NaN would slip through `max`: refuse rather than settle on it.
                 return Err(SimError::ChainNotSettled {
@@ -516,6 +443,105 @@ impl RobotSimulator {
             sweeps: MAX_SWEEPS,
         })
     }
+
+    /// The base frames of the straight robot, the block iteration's start.
+    fn straight_bases(&self, mountings: &[Frame]) -> Vec<Frame> {
+        let segments = &self.robot.segments;
+        let mut bases = Vec::with_capacity(segments.len());
+        let mut t = Frame::identity();
+        for k in 0..segments.len() {
+            if k > 0 {
+                t = t * Frame::translation(0.0, 0.0, segments[k - 1].design.length) * mountings[k];
+            }
+            bases.push(t);
+        }
+        bases
+    }
+
+    /// One sweep from the end to the base: each segment solved on its current base frame under
+    /// the wrench that the segments above put on its tip (robot frame, moment about the tip
+    /// point), from its previous solution where there is one.
+    fn solve_segments(
+        &self,
+        case: &LoadCase,
+        bases: &[Frame],
+        solutions: &mut [Option<(Solution, Frame)>],
+        sweep: usize,
+    ) -> Result<(), SimError> {
+        let g = Vector3::from(case.gravity);
+        let mut force = Vector3::from(case.tip_force);
+        let mut moment = Vector3::from(case.tip_moment);
+        for k in (0..self.sims.len()).rev() {
+            let r = bases[k].rotation;
+            let chambers = self.robot.segments[k].design.chambers.len();
+            let local = LoadCase {
+                pressure: case.pressure[self.offsets[k]..self.offsets[k] + chambers].to_vec(),
+                gravity: (r.inverse() * g).into(),
+                tip_force: (r.inverse() * force).into(),
+                tip_moment: (r.inverse() * moment).into(),
+            };
+            // From the previous sweep's solution of the segment: its loads moved little.
+            let solved = match &solutions[k] {
+                Some((near, _)) => self.sims[k].solve_near(&local, near),
+                None => self.sims[k].solve(&local),
+            };
+            let sol = solved.map_err(|e| SimError::Segment {
+                segment: k,
+                source: Box::new(e),
+            })?;
+            if k > 0 {
+                // Across the connector below segment k: from its base point Q down to the
+                // previous segment's tip P = Q − offset·(axis), its weight at the middle.
+                let base_force = r * Vector3::from(sol.base_force);
+                let base_moment = r * Vector3::from(sol.base_moment);
+                let seg = &self.robot.segments[k];
+                let axis = bases[k].rotation * Vector3::z();
+                let lever = axis * seg.mounting.offset;
+                let weight = g * seg.connector_mass;
+                force = base_force + weight;
+                moment = base_moment + lever.cross(&base_force) + (lever * 0.5).cross(&weight);
+            }
+            // A tip frame that is not a frame (NaN) cannot settle.
+            let tip = softkin::frame_from_column_major(&sol.tip_frame).ok_or(
+                SimError::ChainNotSettled {
+                    change: f64::NAN,
+                    sweeps: sweep,
+                },
+            )?;
+            solutions[k] = Some((sol, tip));
+        }
+        Ok(())
+    }
+}
+
+/// One sweep from the base to the end: each base frame moved `omega` of the way to the previous
+/// segment's solved tip composed with the mounting. Returns the largest change, the translation
+/// relative to the robot's `total` length `[m]` or the rotation `[rad]` (NaN when either is).
+fn rebuild_bases(
+    bases: &mut [Frame],
+    solutions: &[Option<(Solution, Frame)>],
+    mountings: &[Frame],
+    total: f64,
+    omega: f64,
+) -> f64 {
+    let mut change: f64 = 0.0;
+    let mut t = Frame::identity();
+    for k in 0..bases.len() {
+        if k > 0 {
+            let (_, tip) = solutions[k - 1].as_ref().expect("solved");
+            t = t * tip * mountings[k];
+        }
+        let moved = (t.translation.vector - bases[k].translation.vector).norm() / total;
+        let turned = t.rotation.angle_to(&bases[k].rotation);
+        change = if moved.is_nan() || turned.is_nan() {
+            f64::NAN
+        } else {
+            change.max(moved).max(turned)
+        };
+        bases[k] = relax(&bases[k], &t, omega);
+        t = bases[k];
+    }
+    change
 }
 
 /// The frame `omega` ∈ (0, 1] of the way from `from` to `to` (translation on the line,

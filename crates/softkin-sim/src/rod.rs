@@ -1396,6 +1396,52 @@ const WARM_DECREASE: f64 = 0.9;
 /// its range over the cases, then, within each run of [`sweep_run`] cases, by nearest neighbour
 /// from the run's first case (so consecutive cases are close); and the normalised coordinates.
 fn sweep_order(cases: &[LoadCase]) -> (Vec<usize>, Vec<Vec<f64>>) {
+    let (unit, varying) = unit_load_coordinates(cases);
+    let bits = if varying.is_empty() {
+        0
+    } else {
+        (63 / varying.len()).min(16)
+    };
+    let morton = |u: &[f64]| -> u64 {
+        let q: Vec<u64> = varying
+            .iter()
+            .map(|&k| (u[k] * ((1u64 << bits) - 1) as f64).round() as u64)
+            .collect();
+        let mut code = 0u64;
+        for b in (0..bits).rev() {
+            for &v in &q {
+                code = (code << 1) | ((v >> b) & 1);
+            }
+        }
+        code
+    };
+    let mut order: Vec<usize> = (0..cases.len()).collect();
+    order.sort_by_key(|&i| (morton(&unit[i]), i));
+    let dist = |a: usize, b: usize| -> f64 {
+        unit[a]
+            .iter()
+            .zip(&unit[b])
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum()
+    };
+    for run in order.chunks_mut(sweep_run(cases.len())) {
+        for k in 1..run.len() {
+            let last = run[k - 1];
+            let mut best = k;
+            for m in k + 1..run.len() {
+                if dist(last, run[m]) < dist(last, run[best]) {
+                    best = m;
+                }
+            }
+            run.swap(k, best);
+        }
+    }
+    (order, unit)
+}
+
+/// The load coordinates of `cases` (pressures, gravity, tip force and moment), each normalised
+/// to [0, 1] over its range in the cases, and the coordinates that vary.
+fn unit_load_coordinates(cases: &[LoadCase]) -> (Vec<Vec<f64>>, Vec<usize>) {
     let coords: Vec<Vec<f64>> = cases
         .iter()
         .map(|c| {
@@ -1438,46 +1484,7 @@ fn sweep_order(cases: &[LoadCase]) -> (Vec<usize>, Vec<Vec<f64>>) {
         })
         .collect();
     let varying: Vec<usize> = (0..dims).filter(|&k| hi[k] > lo[k]).collect();
-    let bits = if varying.is_empty() {
-        0
-    } else {
-        (63 / varying.len()).min(16)
-    };
-    let morton = |u: &[f64]| -> u64 {
-        let q: Vec<u64> = varying
-            .iter()
-            .map(|&k| (u[k] * ((1u64 << bits) - 1) as f64).round() as u64)
-            .collect();
-        let mut code = 0u64;
-        for b in (0..bits).rev() {
-            for &v in &q {
-                code = (code << 1) | ((v >> b) & 1);
-            }
-        }
-        code
-    };
-    let mut order: Vec<usize> = (0..cases.len()).collect();
-    order.sort_by_key(|&i| (morton(&unit[i]), i));
-    let dist = |a: usize, b: usize| -> f64 {
-        unit[a]
-            .iter()
-            .zip(&unit[b])
-            .map(|(x, y)| (x - y) * (x - y))
-            .sum()
-    };
-    for run in order.chunks_mut(sweep_run(cases.len())) {
-        for k in 1..run.len() {
-            let last = run[k - 1];
-            let mut best = k;
-            for m in k + 1..run.len() {
-                if dist(last, run[m]) < dist(last, run[best]) {
-                    best = m;
-                }
-            }
-            run.swap(k, best);
-        }
-    }
-    (order, unit)
+    (unit, varying)
 }
 
 /// Rotation matrix of the (not necessarily unit) quaternion y[3..7] = (w, x, y, z).

@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use toml::Value;
 
-use super::{Calibration, Design, Material, MaterialModel, MeshKind};
+use super::{Calibration, Design, Material, MaterialModel, Mesh, MeshKind};
 
 impl Calibration {
     /// The `[calibration]` table (and its `[calibration.provenance]`) as TOML text, the way
@@ -63,25 +63,9 @@ impl Design {
         }
         let _ = writeln!(t, "base_length = {:?}", self.base_length);
         let _ = writeln!(t, "cap_length = {:?}", self.cap_length);
-        let mut material = |name: &str, m: &Material| {
-            let _ = writeln!(t, "\n[{name}]");
-            match m.model {
-                MaterialModel::Yeoh { c10, c20, c30 } => {
-                    let _ = writeln!(t, "yeoh = [{c10:?}, {c20:?}, {c30:?}]");
-                }
-                MaterialModel::NeoHookean { c10 } => {
-                    let _ = writeln!(t, "neo_hookean = {c10:?}");
-                }
-                MaterialModel::LinearElastic { youngs_modulus } => {
-                    let _ = writeln!(t, "youngs_modulus = {youngs_modulus:?}");
-                }
-            }
-            let _ = writeln!(t, "poisson_ratio = {:?}", m.poisson_ratio);
-            let _ = writeln!(t, "density = {:?}", m.density);
-        };
-        material("body", &self.body);
+        write_material(&mut t, "body", &self.body);
         if let Some(cap) = &self.cap {
-            material("cap", cap);
+            write_material(&mut t, "cap", cap);
         }
         for c in &self.chambers {
             let _ = writeln!(t, "\n[[chambers]]");
@@ -113,21 +97,44 @@ impl Design {
             t.push('\n');
             t.push_str(&c.to_toml_string());
         }
-        let _ = writeln!(t, "\n[mesh]");
-        let _ = writeln!(t, "size = {:?}", self.mesh.size);
-        let _ = writeln!(t, "order = {}", self.mesh.order);
-        if self.mesh.kind != MeshKind::default() {
-            let _ = writeln!(t, "kind = \"{}\"", self.mesh.kind.name());
-        }
-        if let Some(a) = self.mesh.axial_size {
-            let _ = writeln!(t, "axial_size = {a:?}");
-        }
-        if let Some(m) = self.mesh.max_increment {
-            let _ = writeln!(t, "max_increment = {m:?}");
-        }
-        if let Some(m) = self.mesh.min_increment {
-            let _ = writeln!(t, "min_increment = {m:?}");
-        }
+        write_mesh(&mut t, &self.mesh);
         t
+    }
+}
+
+/// A material table `[name]`.
+fn write_material(t: &mut String, name: &str, m: &Material) {
+    let _ = writeln!(t, "\n[{name}]");
+    match m.model {
+        MaterialModel::Yeoh { c10, c20, c30 } => {
+            let _ = writeln!(t, "yeoh = [{c10:?}, {c20:?}, {c30:?}]");
+        }
+        MaterialModel::NeoHookean { c10 } => {
+            let _ = writeln!(t, "neo_hookean = {c10:?}");
+        }
+        MaterialModel::LinearElastic { youngs_modulus } => {
+            let _ = writeln!(t, "youngs_modulus = {youngs_modulus:?}");
+        }
+    }
+    let _ = writeln!(t, "poisson_ratio = {:?}", m.poisson_ratio);
+    let _ = writeln!(t, "density = {:?}", m.density);
+}
+
+/// The `[mesh]` table: size and order always, the other keys when set.
+fn write_mesh(t: &mut String, mesh: &Mesh) {
+    let _ = writeln!(t, "\n[mesh]");
+    let _ = writeln!(t, "size = {:?}", mesh.size);
+    let _ = writeln!(t, "order = {}", mesh.order);
+    if mesh.kind != MeshKind::default() {
+        let _ = writeln!(t, "kind = \"{}\"", mesh.kind.name());
+    }
+    if let Some(a) = mesh.axial_size {
+        let _ = writeln!(t, "axial_size = {a:?}");
+    }
+    if let Some(m) = mesh.max_increment {
+        let _ = writeln!(t, "max_increment = {m:?}");
+    }
+    if let Some(m) = mesh.min_increment {
+        let _ = writeln!(t, "min_increment = {m:?}");
     }
 }
