@@ -221,16 +221,7 @@ impl ShapePlot {
     ) -> Result<ShapePlot, PlotError> {
         let empty =
             |e: String| PlotError::Empty(format!("sample {:?} cannot be drawn: {e}", sample.id));
-        let mut data = Vec::with_capacity(sample.segments.len());
-        for k in 0..sample.segments.len() {
-            let seg = sample
-                .segment_sample(k)
-                .ok_or_else(|| empty(format!("no segment {k}")))?;
-            let (backbone, reference) = seg
-                .condense()
-                .map_err(|e| empty(format!("segment {k}: {e}")))?;
-            data.push((backbone, reference));
-        }
+        let data = condensed_segments(sample)?;
         let (last_backbone, reference) = data
             .last()
             .ok_or_else(|| empty("it has no segments".into()))?;
@@ -246,101 +237,14 @@ impl ShapePlot {
                 Some(*s)
             }))
             .collect();
-        let mut models = Vec::new();
-        for (source, fit) in fits {
-            let mismatch = |m: String| PlotError::Mismatch(format!("{source}: {m}"));
-            if fit.id != sample.id {
-                return Err(mismatch(format!(
-                    "the fit is of sample {:?}, not {:?}",
-                    fit.id, sample.id
-                )));
-            }
-            if fit.segments.len() != data.len() {
-                return Err(mismatch(format!(
-                    "the fit has {} segments, the sample {}",
-                    fit.segments.len(),
-                    data.len()
-                )));
-            }
-            let frame = |m: &[f64; 16], what: &str, k: usize| {
-                softkin::frame_from_column_major(m)
-                    .ok_or_else(|| mismatch(format!("segment {k}: an invalid {what}")))
-            };
-            let chained_frames = fit.chained_frames().map_err(mismatch)?;
-            let (mut points, mut deviation) = (Vec::new(), Vec::new());
-            let mut name = Vec::new();
-            let mut j = 0;
-            for (k, seg) in fit.segments.iter().enumerate() {
-                let config = seg
-                    .fit
-                    .params
-                    .configuration()
-                    .ok_or_else(|| mismatch(format!("segment {k} has invalid parameters")))?;
-                let base = frame(&seg.base_frame, "base_frame", k)?;
-                let (backbone, _) = &data[k];
-                let seg_tip = backbone.points[backbone.points.len() - 1];
-                let gap = (base * softkin::Curve::end(&config) - seg_tip).norm();
-                if gap > 1e-6 * backbone.length().max(1e-3) {
-                    return Err(mismatch(format!(
-                        "was not fitted to this dataset: its segment {k} ends {:.3} mm from the \
-                         sample's",
-                        gap * 1e3
-                    )));
-                }
-                let chained = chained_frames[k];
-                points.extend(
-                    (0..=100).map(|i| chained * softkin::Curve::eval(&config, i as f64 / 100.0)),
-                );
-                let to_local = chained.inverse();
-                for p in &backbone.points {
-                    let d = softkin::Curve::nearest(&config, &(to_local * *p), 1e-12).distance;
-                    deviation.push((arc[j], d));
-                    j += 1;
-                }
-                name.push(config.model().to_string());
-            }
-            let end = chained_frames[fit.segments.len()];
-            let r = end.rotation.to_rotation_matrix();
-            let col = |j: usize| r.matrix().column(j).into_owned();
-            name.dedup();
-            models.push(ModelCurve {
-                name: format!("{} (chained)", name.join("+")),
-                points,
-                mean_deviation: fit.chain.mean_deviation,
-                tip: TipTriad {
-                    origin: Point3::from(end.translation.vector),
-                    t: col(2),
-                    n: Some(col(0)),
-                    b: Some(col(1)),
-                },
-                deviation,
-            });
-        }
-        // Each path drawn per segment, broken between segments.
-        let k_paths = sample
-            .segments
+        let models = fits
             .iter()
-            .map(|s| s.paths.len())
-            .max()
-            .unwrap_or(0);
-        let paths = (0..k_paths)
-            .map(|k| {
-                let mut line = Vec::new();
-                for seg in &sample.segments {
-                    if let Some(p) = seg.paths.get(k) {
-                        if !line.is_empty() {
-                            line.push(None);
-                        }
-                        line.extend(p.iter().copied());
-                    }
-                }
-                line
-            })
-            .collect();
+            .map(|(source, fit)| chained_model(source, fit, sample, &data, &arc))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(ShapePlot {
             title,
             backbone: all,
-            paths,
+            paths: robot_paths(sample),
             reference: TipTriad {
                 origin: tip,
                 t: reference.t.into_inner(),
@@ -350,6 +254,126 @@ impl ShapePlot {
             models,
         })
     }
+}
+
+/// Each segment of a robot `sample` as a backbone and reference frame.
+fn condensed_segments(
+    sample: &softkin::Sample,
+) -> Result<Vec<(softkin::Backbone, softkin::ReferenceFrame)>, PlotError> {
+    let empty =
+        |e: String| PlotError::Empty(format!("sample {:?} cannot be drawn: {e}", sample.id));
+    let mut data = Vec::with_capacity(sample.segments.len());
+    for k in 0..sample.segments.len() {
+        let seg = sample
+            .segment_sample(k)
+            .ok_or_else(|| empty(format!("no segment {k}")))?;
+        let (backbone, reference) = seg
+            .condense()
+            .map_err(|e| empty(format!("segment {k}: {e}")))?;
+        data.push((backbone, reference));
+    }
+    Ok(data)
+}
+
+/// One model's chained curve over the robot, its end frame and the deviation of every backbone
+/// point at its arc length `arc` along the robot, from the robot fit `fit` (of file `source`)
+/// of `sample`, whose segments are `data`.
+fn chained_model(
+    source: &str,
+    fit: &softkin::RobotSampleFit,
+    sample: &softkin::Sample,
+    data: &[(softkin::Backbone, softkin::ReferenceFrame)],
+    arc: &[f64],
+) -> Result<ModelCurve, PlotError> {
+    let mismatch = |m: String| PlotError::Mismatch(format!("{source}: {m}"));
+    if fit.id != sample.id {
+        return Err(mismatch(format!(
+            "the fit is of sample {:?}, not {:?}",
+            fit.id, sample.id
+        )));
+    }
+    if fit.segments.len() != data.len() {
+        return Err(mismatch(format!(
+            "the fit has {} segments, the sample {}",
+            fit.segments.len(),
+            data.len()
+        )));
+    }
+    let frame = |m: &[f64; 16], what: &str, k: usize| {
+        softkin::frame_from_column_major(m)
+            .ok_or_else(|| mismatch(format!("segment {k}: an invalid {what}")))
+    };
+    let chained_frames = fit.chained_frames().map_err(mismatch)?;
+    let (mut points, mut deviation) = (Vec::new(), Vec::new());
+    let mut name = Vec::new();
+    let mut j = 0;
+    for (k, seg) in fit.segments.iter().enumerate() {
+        let config = seg
+            .fit
+            .params
+            .configuration()
+            .ok_or_else(|| mismatch(format!("segment {k} has invalid parameters")))?;
+        let base = frame(&seg.base_frame, "base_frame", k)?;
+        let (backbone, _) = &data[k];
+        let seg_tip = backbone.points[backbone.points.len() - 1];
+        let gap = (base * softkin::Curve::end(&config) - seg_tip).norm();
+        if gap > 1e-6 * backbone.length().max(1e-3) {
+            return Err(mismatch(format!(
+                "was not fitted to this dataset: its segment {k} ends {:.3} mm from the \
+                 sample's",
+                gap * 1e3
+            )));
+        }
+        let chained = chained_frames[k];
+        points.extend((0..=100).map(|i| chained * softkin::Curve::eval(&config, i as f64 / 100.0)));
+        let to_local = chained.inverse();
+        for p in &backbone.points {
+            let d = softkin::Curve::nearest(&config, &(to_local * *p), 1e-12).distance;
+            deviation.push((arc[j], d));
+            j += 1;
+        }
+        name.push(config.model().to_string());
+    }
+    let end = chained_frames[fit.segments.len()];
+    let r = end.rotation.to_rotation_matrix();
+    let col = |j: usize| r.matrix().column(j).into_owned();
+    name.dedup();
+    Ok(ModelCurve {
+        name: format!("{} (chained)", name.join("+")),
+        points,
+        mean_deviation: fit.chain.mean_deviation,
+        tip: TipTriad {
+            origin: Point3::from(end.translation.vector),
+            t: col(2),
+            n: Some(col(0)),
+            b: Some(col(1)),
+        },
+        deviation,
+    })
+}
+
+/// Each surface path of a robot `sample`, drawn per segment and broken between segments.
+fn robot_paths(sample: &softkin::Sample) -> Vec<Vec<Option<Point3>>> {
+    let k_paths = sample
+        .segments
+        .iter()
+        .map(|s| s.paths.len())
+        .max()
+        .unwrap_or(0);
+    (0..k_paths)
+        .map(|k| {
+            let mut line = Vec::new();
+            for seg in &sample.segments {
+                if let Some(p) = seg.paths.get(k) {
+                    if !line.is_empty() {
+                        line.push(None);
+                    }
+                    line.extend(p.iter().copied());
+                }
+            }
+            line
+        })
+        .collect()
 }
 
 /// Height of the title and legend band `[px]`.

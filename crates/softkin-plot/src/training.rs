@@ -1,6 +1,7 @@
 //! Training curves.
 
 use crate::{draw_err, font, series_colour, with_backend, PlotError};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -90,6 +91,30 @@ fn draw<DB: DrawingBackend>(
         .axis_desc_style(font(15))
         .draw()
         .map_err(&e)?;
+    draw_losses(&mut chart, h, (x0..=x1, decades(lo, hi)), path)?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(font(14))
+        .draw()
+        .map_err(&e)?;
+    Ok(())
+}
+
+/// A chart of the loss (log scale) against the epoch.
+type LossChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, LogCoord<f64>>>;
+
+/// The training and validation curves (their positive finite losses) and, where it lies in
+/// `epochs`, a vertical line spanning `decades` at the epoch whose weights were kept.
+fn draw_losses<'a, DB: DrawingBackend + 'a>(
+    chart: &mut LossChart<'a, DB>,
+    h: &LossHistory,
+    (epochs, decades): (std::ops::RangeInclusive<f64>, std::ops::Range<f64>),
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
     for (j, (name, series)) in [("training", &h.train), ("validation", &h.validation)]
         .into_iter()
         .enumerate()
@@ -111,8 +136,8 @@ fn draw<DB: DrawingBackend>(
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
-    if let Some(kept) = h.kept_epoch.filter(|k| (x0..=x1).contains(k)) {
-        let std::ops::Range { start: y0, end: y1 } = decades(lo, hi);
+    if let Some(kept) = h.kept_epoch.filter(|k| epochs.contains(k)) {
+        let std::ops::Range { start: y0, end: y1 } = decades;
         let grey = RGBColor(90, 90, 90);
         chart
             .draw_series(std::iter::once(PathElement::new(
@@ -125,14 +150,6 @@ fn draw<DB: DrawingBackend>(
                 PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1))
             });
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(font(14))
-        .draw()
-        .map_err(&e)?;
     Ok(())
 }
 

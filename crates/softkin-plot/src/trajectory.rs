@@ -4,6 +4,7 @@
 use crate::{draw_err, font, series_colour, with_backend, PlotError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use std::ops::Range;
 use std::path::Path;
 
 /// A trajectory solved by inverse kinematics, in the base frame.
@@ -81,20 +82,7 @@ fn plan_view<DB: DrawingBackend>(
     path: &Path,
 ) -> Result<(), PlotError> {
     let e = draw_err(path);
-    // Seen along the axis in which the targets spread least: along the base axis z for a path
-    // across it, along x or y for one in a vertical plane (a tip hanging sideways).
-    let spread = |k: usize| {
-        let v = t.targets.iter().map(|p| p[k]);
-        v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
-    };
-    let along = (0..3)
-        .min_by(|&i, &j| spread(i).total_cmp(&spread(j)).then(j.cmp(&i)))
-        .unwrap_or(2);
-    let (a, b) = match along {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
+    let (along, a, b) = plan_plane(&t.targets);
     let names = ["x", "y", "z"];
     let mm = |p: &[f64; 3]| (p[a] * 1e3, p[b] * 1e3);
     let all: Vec<(f64, f64)> = t
@@ -104,26 +92,7 @@ fn plan_view<DB: DrawingBackend>(
         .chain(t.true_tips.iter().flatten())
         .map(mm)
         .collect();
-    let (x0, x1, y0, y1) = all.iter().fold(
-        (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ),
-        |(a, b, c, d), &(x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)),
-    );
-    // Equal scales: the same span on both axes, about the data's centre.
-    let half = 0.75 * (x1 - x0).max(y1 - y0).max(1e-3);
-    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-    // The plotting area's pixels (the area less margins, labels and caption) set the spans.
-    let (w, h) = area.dim_in_pixel();
-    let plot_w = (w as f64 - 2.0 * 15.0 - 60.0).max(1.0);
-    let plot_h = (h as f64 - 2.0 * 15.0 - 40.0 - 26.0).max(1.0);
-    let (hx, hy) = (
-        half * (plot_w / plot_h).max(1.0),
-        half * (plot_h / plot_w).max(1.0),
-    );
+    let (xs, ys) = equal_scale_ranges(&all, area.dim_in_pixel());
     let mut chart = ChartBuilder::on(area)
         .margin(15)
         .caption(
@@ -136,7 +105,7 @@ fn plan_view<DB: DrawingBackend>(
         )
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(cx - hx..cx + hx, cy - hy..cy + hy)
+        .build_cartesian_2d(xs, ys)
         .map_err(&e)?;
     chart
         .configure_mesh()
@@ -146,6 +115,63 @@ fn plan_view<DB: DrawingBackend>(
         .axis_desc_style(font(14))
         .draw()
         .map_err(&e)?;
+    draw_tips(&mut chart, t, &mm, path)
+}
+
+/// The coordinate axis along which `targets` spread least (the plan view looks along it; ties
+/// go to the later axis, so z for a flat path) and the two axes of the view, as indices 0–2.
+fn plan_plane(targets: &[[f64; 3]]) -> (usize, usize, usize) {
+    // Seen along the axis in which the targets spread least: along the base axis z for a path
+    // across it, along x or y for one in a vertical plane (a tip hanging sideways).
+    let spread = |k: usize| {
+        let v = targets.iter().map(|p| p[k]);
+        v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+    };
+    let along = (0..3)
+        .min_by(|&i, &j| spread(i).total_cmp(&spread(j)).then(j.cmp(&i)))
+        .unwrap_or(2);
+    let (a, b) = match along {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    };
+    (along, a, b)
+}
+
+/// Equal scales: ranges of the same span on both axes `[mm]`, about the centre of `points`,
+/// stretched to the plotting area of a panel of `(w, h)` pixels.
+fn equal_scale_ranges(points: &[(f64, f64)], (w, h): (u32, u32)) -> (Range<f64>, Range<f64>) {
+    let (x0, x1, y0, y1) = points.iter().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), &(x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)),
+    );
+    // Equal scales: the same span on both axes, about the data's centre.
+    let half = 0.75 * (x1 - x0).max(y1 - y0).max(1e-3);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    // The plotting area's pixels (the area less margins, labels and caption) set the spans.
+    let plot_w = (w as f64 - 2.0 * 15.0 - 60.0).max(1.0);
+    let plot_h = (h as f64 - 2.0 * 15.0 - 40.0 - 26.0).max(1.0);
+    let (hx, hy) = (
+        half * (plot_w / plot_h).max(1.0),
+        half * (plot_h / plot_w).max(1.0),
+    );
+    (cx - hx..cx + hx, cy - hy..cy + hy)
+}
+
+/// The targets (a line and circles), the model's tips (crosses) and the true tips (dots) on
+/// the plan view, with the legend; `mm` maps a point to the view's coordinates.
+fn draw_tips<'a, DB: DrawingBackend + 'a>(
+    chart: &mut PathChart<'a, DB>,
+    t: &IkTrajectory,
+    mm: &dyn Fn(&[f64; 3]) -> (f64, f64),
+    path: &Path,
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
     let target = series_colour(2);
     chart
         .draw_series(LineSeries::new(
@@ -289,7 +315,7 @@ fn error_panel<DB: DrawingBackend>(
     Ok(())
 }
 
-/// A chart against the target number, both axes plain numbers.
+/// A chart with both axes plain numbers (against the target number, or a plan view).
 type PathChart<'a, DB> = ChartContext<
     'a,
     DB,
