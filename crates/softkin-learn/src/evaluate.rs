@@ -138,6 +138,25 @@ pub fn evaluate_model(
             fit_mean_deviation: floor,
         });
     }
+    let Some(summary) = summarise(&samples) else {
+        let first = rejected
+            .first()
+            .map(|r| format!(" (first: {r})"))
+            .unwrap_or_default();
+        return Err(LearnError::Dataset(format!(
+            "no sample of the dataset could be evaluated{first}"
+        )));
+    };
+    Ok(ModelEvaluation {
+        model: representation,
+        samples,
+        summary,
+        rejected,
+    })
+}
+
+/// The summary of the evaluated `samples`; `None` when there are none.
+fn summarise(samples: &[SampleEvaluation]) -> Option<EvaluationSummary> {
     let of = |f: &dyn Fn(&SampleEvaluation) -> f64| Summary::of(samples.iter().map(f));
     let of_opt =
         |f: &dyn Fn(&SampleEvaluation) -> Option<f64>| Summary::of(samples.iter().filter_map(f));
@@ -153,15 +172,9 @@ pub fn evaluate_model(
         of(&|s| s.tip_error_deg.tangent),
     )
     else {
-        let first = rejected
-            .first()
-            .map(|r| format!(" (first: {r})"))
-            .unwrap_or_default();
-        return Err(LearnError::Dataset(format!(
-            "no sample of the dataset could be evaluated{first}"
-        )));
+        return None;
     };
-    let summary = EvaluationSummary {
+    Some(EvaluationSummary {
         mean_deviation,
         max_deviation,
         tip_position_error,
@@ -169,12 +182,6 @@ pub fn evaluate_model(
         tip_normal_deg: of_opt(&|s| s.tip_error_deg.normal),
         tip_binormal_deg: of_opt(&|s| s.tip_error_deg.binormal),
         fit_mean_deviation: of_opt(&|s| s.fit_mean_deviation),
-    };
-    Ok(ModelEvaluation {
-        model: representation,
-        samples,
-        summary,
-        rejected,
     })
 }
 

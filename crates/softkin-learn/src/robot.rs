@@ -67,6 +67,68 @@ pub struct RobotTrainingSet {
     mountings: Vec<Vec<Frame>>,
 }
 
+/// The segment count every sample of a robot `dataset` shares (at least one).
+fn robot_segment_count(dataset: &Dataset) -> Result<usize, LearnError> {
+    let first = &dataset.samples[0];
+    let segments = first.segments.len();
+    if let Some(s) = dataset
+        .samples
+        .iter()
+        .find(|s| s.segments.len() != segments || s.segments.is_empty())
+    {
+        return Err(LearnError::Dataset(
+            if segments == 0 || s.segments.is_empty() {
+                format!(
+                    "sample {:?} has no segments: a robot model learns robot samples (with \
+                 `segments`) only",
+                    if segments == 0 { &first.id } else { &s.id }
+                )
+            } else {
+                format!(
+                    "sample {:?} has {} segments but sample {:?} has {segments}: a robot model \
+                 learns one robot",
+                    s.id,
+                    s.segments.len(),
+                    first.id
+                )
+            },
+        ));
+    }
+    Ok(segments)
+}
+
+/// One robot `sample` fitted with `model` segment by segment: its inputs, every segment's
+/// encoded fit side by side, the mountings measured in it, and whether every fit converged;
+/// or why the sample cannot be a row.
+fn fit_row(
+    sample: &softkin::Sample,
+    spec: &InputSpec,
+    model: Model,
+    options: &FitOptions,
+    segments: usize,
+) -> Result<Row, String> {
+    let n = encoded_len(model);
+    let x = spec.sample_inputs(sample).map_err(|e| e.to_string())?;
+    if !x.iter().all(|v| v.is_finite()) {
+        return Err("an input (pressure, input or gravity) is not finite".into());
+    }
+    let fit = fit_robot_sample(sample, model, options)
+        .map_err(|e| format!("the {model} fit failed: {e}"))?;
+    let mut y = Vec::with_capacity(segments * n);
+    let mut mountings = Vec::with_capacity(segments - 1);
+    let converged = fit.segments.iter().all(|seg| seg.fit.converged);
+    for (k, seg) in fit.segments.iter().enumerate() {
+        y.extend(
+            encode(&seg.fit.params)
+                .map_err(|e| format!("segment {k}: the {model} fit cannot be encoded: {e}"))?,
+        );
+        if let Some(m) = seg.mounting.as_ref().and_then(frame_from_column_major) {
+            mountings.push(m);
+        }
+    }
+    Ok((x, y, mountings, converged))
+}
+
 impl RobotTrainingSet {
     /// Fit `model` to every segment of every robot sample of `dataset`
     /// ([`softkin::fit_robot_sample`] with `options`) and lay the encoded fits side by side.
@@ -80,32 +142,7 @@ impl RobotTrainingSet {
         options: &FitOptions,
     ) -> Result<RobotTrainingSet, LearnError> {
         let spec = input_spec(dataset)?;
-        let first = &dataset.samples[0];
-        let segments = first.segments.len();
-        if let Some(s) = dataset
-            .samples
-            .iter()
-            .find(|s| s.segments.len() != segments || s.segments.is_empty())
-        {
-            return Err(LearnError::Dataset(
-                if segments == 0 || s.segments.is_empty() {
-                    format!(
-                        "sample {:?} has no segments: a robot model learns robot samples (with \
-                     `segments`) only",
-                        if segments == 0 { &first.id } else { &s.id }
-                    )
-                } else {
-                    format!(
-                    "sample {:?} has {} segments but sample {:?} has {segments}: a robot model \
-                     learns one robot",
-                    s.id,
-                    s.segments.len(),
-                    first.id
-                )
-                },
-            ));
-        }
-        let n = encoded_len(model);
+        let segments = robot_segment_count(dataset)?;
         let names: Vec<String> = (0..segments)
             .flat_map(|k| output_names(model).iter().map(move |o| format!("s{k}.{o}")))
             .collect();
@@ -114,26 +151,7 @@ impl RobotTrainingSet {
         let rows: Vec<Result<Row, String>> = dataset
             .samples
             .par_iter()
-            .map(|sample| {
-                let x = spec.sample_inputs(sample).map_err(|e| e.to_string())?;
-                if !x.iter().all(|v| v.is_finite()) {
-                    return Err("an input (pressure, input or gravity) is not finite".into());
-                }
-                let fit = fit_robot_sample(sample, model, options)
-                    .map_err(|e| format!("the {model} fit failed: {e}"))?;
-                let mut y = Vec::with_capacity(segments * n);
-                let mut mountings = Vec::with_capacity(segments - 1);
-                let converged = fit.segments.iter().all(|seg| seg.fit.converged);
-                for (k, seg) in fit.segments.iter().enumerate() {
-                    y.extend(encode(&seg.fit.params).map_err(|e| {
-                        format!("segment {k}: the {model} fit cannot be encoded: {e}")
-                    })?);
-                    if let Some(m) = seg.mounting.as_ref().and_then(frame_from_column_major) {
-                        mountings.push(m);
-                    }
-                }
-                Ok((x, y, mountings, converged))
-            })
+            .map(|sample| fit_row(sample, &spec, model, options, segments))
             .collect();
         let (mut ids, mut inputs, mut targets, mut all_mountings, mut rejected) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -558,72 +576,7 @@ impl RobotModel {
                 dir.display()
             )));
         }
-        let bytes = std::fs::read(&path)
-            .map_err(|e| bad(format!("cannot read {}: {e}", path.display())))?;
-        let text = String::from_utf8(bytes).map_err(|e| {
-            let at = e.utf8_error().valid_up_to();
-            bad(format!(
-                "{}: byte {at} (0x{:02x}) is not UTF-8; {ROBOT_FILE} is UTF-8 JSON",
-                path.display(),
-                e.as_bytes()[at]
-            ))
-        })?;
-        let value: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| bad(format!("{} is not valid JSON: {e}", path.display())))?;
-        match value.get("format").and_then(|f| f.as_str()) {
-            Some(ROBOT_MODEL_FORMAT) => {}
-            other => {
-                return Err(bad(format!(
-                    "{} is not a softkin robot model: its `format` is {}, not \
-                     \"{ROBOT_MODEL_FORMAT}\"",
-                    path.display(),
-                    other.map_or("missing".into(), |f| format!("{f:?}"))
-                )))
-            }
-        }
-        match value.get("version").and_then(|v| v.as_u64()) {
-            Some(v) if v == ROBOT_MODEL_VERSION as u64 => {}
-            other => {
-                return Err(bad(format!(
-                    "{} has robot model format version {}; this softkin reads version \
-                     {ROBOT_MODEL_VERSION}",
-                    path.display(),
-                    other.map_or("(missing)".into(), |v| v.to_string())
-                )))
-            }
-        }
-        let metadata: RobotModelMetadata = serde_json::from_value(value).map_err(|e| {
-            bad(format!(
-                "{} is not valid robot model metadata: {e}",
-                path.display()
-            ))
-        })?;
-        if let Some(f) = metadata
-            .folders
-            .iter()
-            .find(|f| f.is_empty() || f.contains(['/', '\\']) || f.starts_with('.'))
-        {
-            return Err(bad(format!(
-                "{}: network folder {f:?} is not a folder name inside the model folder",
-                path.display()
-            )));
-        }
-        if !(1..=softkin::MAX_SEGMENTS).contains(&metadata.segments) {
-            return Err(bad(format!(
-                "{}: {} segments; a robot has 1 to {}",
-                path.display(),
-                metadata.segments,
-                softkin::MAX_SEGMENTS
-            )));
-        }
-        if metadata.network_checksums.len() != metadata.folders.len() {
-            return Err(bad(format!(
-                "{}: {} network checksums for {} network folders",
-                path.display(),
-                metadata.network_checksums.len(),
-                metadata.folders.len()
-            )));
-        }
+        let metadata = read_robot_metadata(&path)?;
         let mut networks = Vec::with_capacity(metadata.folders.len());
         for (f, want) in metadata.folders.iter().zip(&metadata.network_checksums) {
             let folder = dir.join(f);
@@ -644,6 +597,80 @@ impl RobotModel {
         RobotModel::from_parts(metadata, networks)
             .map_err(|e| bad(format!("{}: {e}", dir.display())))
     }
+}
+
+/// The metadata of a robot model's `robot.json` at `path`: UTF-8 JSON of this format and
+/// version, network folders inside the model folder, one checksum each, 1 to
+/// [`softkin::MAX_SEGMENTS`] segments.
+fn read_robot_metadata(path: &Path) -> Result<RobotModelMetadata, LearnError> {
+    let bad = |m: String| LearnError::ModelFile(m);
+    let bytes =
+        std::fs::read(path).map_err(|e| bad(format!("cannot read {}: {e}", path.display())))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        bad(format!(
+            "{}: byte {at} (0x{:02x}) is not UTF-8; {ROBOT_FILE} is UTF-8 JSON",
+            path.display(),
+            e.as_bytes()[at]
+        ))
+    })?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| bad(format!("{} is not valid JSON: {e}", path.display())))?;
+    match value.get("format").and_then(|f| f.as_str()) {
+        Some(ROBOT_MODEL_FORMAT) => {}
+        other => {
+            return Err(bad(format!(
+                "{} is not a softkin robot model: its `format` is {}, not \
+                 \"{ROBOT_MODEL_FORMAT}\"",
+                path.display(),
+                other.map_or("missing".into(), |f| format!("{f:?}"))
+            )))
+        }
+    }
+    match value.get("version").and_then(|v| v.as_u64()) {
+        Some(v) if v == ROBOT_MODEL_VERSION as u64 => {}
+        other => {
+            return Err(bad(format!(
+                "{} has robot model format version {}; this softkin reads version \
+                 {ROBOT_MODEL_VERSION}",
+                path.display(),
+                other.map_or("(missing)".into(), |v| v.to_string())
+            )))
+        }
+    }
+    let metadata: RobotModelMetadata = serde_json::from_value(value).map_err(|e| {
+        bad(format!(
+            "{} is not valid robot model metadata: {e}",
+            path.display()
+        ))
+    })?;
+    if let Some(f) = metadata
+        .folders
+        .iter()
+        .find(|f| f.is_empty() || f.contains(['/', '\\']) || f.starts_with('.'))
+    {
+        return Err(bad(format!(
+            "{}: network folder {f:?} is not a folder name inside the model folder",
+            path.display()
+        )));
+    }
+    if !(1..=softkin::MAX_SEGMENTS).contains(&metadata.segments) {
+        return Err(bad(format!(
+            "{}: {} segments; a robot has 1 to {}",
+            path.display(),
+            metadata.segments,
+            softkin::MAX_SEGMENTS
+        )));
+    }
+    if metadata.network_checksums.len() != metadata.folders.len() {
+        return Err(bad(format!(
+            "{}: {} network checksums for {} network folders",
+            path.display(),
+            metadata.network_checksums.len(),
+            metadata.folders.len()
+        )));
+    }
+    Ok(metadata)
 }
 
 /// The `weights_checksum` a saved network folder's `model.json` records.
@@ -721,7 +748,6 @@ pub fn evaluate_robot_model(
     dataset: &Dataset,
     options: &FitOptions,
 ) -> Result<RobotEvaluation, LearnError> {
-    let spec = model.input_spec();
     let segments = model.metadata.segments;
     let mut predictors = model.predictors();
     let mut samples = Vec::new();
@@ -739,53 +765,10 @@ pub fn evaluate_robot_model(
             )));
             continue;
         }
-        let inputs = spec.sample_inputs(sample)?;
-        let predicted = model
-            .predict_params_with(&mut predictors, &inputs)
-            .and_then(|p| {
-                let c = p
-                    .iter()
-                    .map(|x| {
-                        x.configuration().ok_or_else(|| LearnError::Decode {
-                            model: model.metadata.representation,
-                            reason: "the parameters make no curve".into(),
-                        })
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
-                Ok((p, c))
-            });
-        let (params, configs) = match predicted {
-            Ok(x) => x,
-            Err(e) => {
-                rejected.push(reject(format!("prediction failed: {e}")));
-                continue;
-            }
-        };
-        let judged = match judge_chain(sample, &configs, options) {
-            Ok(j) => j,
-            Err(e) => {
-                rejected.push(reject(e.to_string()));
-                continue;
-            }
-        };
-        samples.push(RobotSampleEvaluation {
-            id: sample.id.clone(),
-            segments: judged
-                .segments
-                .iter()
-                .zip(params)
-                .map(|(e, p)| SampleEvaluation {
-                    id: sample.id.clone(),
-                    params: p,
-                    mean_deviation: e.mean_deviation,
-                    max_deviation: e.max_deviation,
-                    tip_position_error: e.tip_position_error,
-                    tip_error_deg: e.tip_error_deg,
-                    fit_mean_deviation: None,
-                })
-                .collect(),
-            chain: judged.chain,
-        });
+        match evaluate_robot_sample(model, &mut predictors, sample, options)? {
+            Ok(evaluation) => samples.push(evaluation),
+            Err(reason) => rejected.push(reject(reason)),
+        }
     }
     let none = || {
         let first = rejected
@@ -827,4 +810,57 @@ pub fn evaluate_robot_model(
         chained,
         rejected,
     })
+}
+
+/// One robot `sample` evaluated: every segment's configuration predicted from its inputs and
+/// judged with [`softkin::judge_chain`]; `Ok(Err(reason))` when the prediction or the judgement
+/// fails (the sample is rejected), `Err` when its inputs cannot be read.
+fn evaluate_robot_sample(
+    model: &RobotModel,
+    predictors: &mut [Predictor],
+    sample: &softkin::Sample,
+    options: &FitOptions,
+) -> Result<Result<RobotSampleEvaluation, String>, LearnError> {
+    let spec = model.input_spec();
+    let inputs = spec.sample_inputs(sample)?;
+    let predicted = model
+        .predict_params_with(predictors, &inputs)
+        .and_then(|p| {
+            let c = p
+                .iter()
+                .map(|x| {
+                    x.configuration().ok_or_else(|| LearnError::Decode {
+                        model: model.metadata.representation,
+                        reason: "the parameters make no curve".into(),
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok((p, c))
+        });
+    let (params, configs) = match predicted {
+        Ok(x) => x,
+        Err(e) => return Ok(Err(format!("prediction failed: {e}"))),
+    };
+    let judged = match judge_chain(sample, &configs, options) {
+        Ok(j) => j,
+        Err(e) => return Ok(Err(e.to_string())),
+    };
+    Ok(Ok(RobotSampleEvaluation {
+        id: sample.id.clone(),
+        segments: judged
+            .segments
+            .iter()
+            .zip(params)
+            .map(|(e, p)| SampleEvaluation {
+                id: sample.id.clone(),
+                params: p,
+                mean_deviation: e.mean_deviation,
+                max_deviation: e.max_deviation,
+                tip_position_error: e.tip_position_error,
+                tip_error_deg: e.tip_error_deg,
+                fit_mean_deviation: None,
+            })
+            .collect(),
+        chain: judged.chain,
+    }))
 }

@@ -187,6 +187,56 @@ pub(crate) struct ShapeLoss {
     tip_weight: f64,
 }
 
+/// Buffers of the shape Jacobian of one segment's outputs: the shape vectors at ±h, the
+/// perturbed outputs, one column, and the Jacobian (shape length × outputs, row-major).
+struct JacobianScratch {
+    plus: Vec<f64>,
+    minus: Vec<f64>,
+    jac: Vec<f64>,
+    y: Vec<f64>,
+    column: Vec<f64>,
+}
+
+impl JacobianScratch {
+    /// J[:, k] = ∂r/∂y_std,k of the shape vector r of outputs `part` (representation `m`, the
+    /// tangent length and tip weight `(lambda, tip_weight)`) by central differences of steps
+    /// `STEP·std[k]`, each column projected off the point tangents `t`; into `self.jac`.
+    fn jacobian(
+        &mut self,
+        m: Model,
+        part: &[f64],
+        (lambda, tip_weight): (f64, f64),
+        t: &[f64],
+        std: &[f64],
+    ) -> Result<(), LearnError> {
+        let chunk = part.len();
+        let n_shape = self.column.len();
+        let JacobianScratch {
+            plus,
+            minus,
+            jac,
+            y,
+            column,
+        } = self;
+        for k in 0..chunk {
+            let h = STEP * std[k];
+            y.copy_from_slice(part);
+            y[k] = part[k] + h;
+            shape_vector(m, y, lambda, tip_weight, plus)?;
+            y[k] = part[k] - h;
+            shape_vector(m, y, lambda, tip_weight, minus)?;
+            for i in 0..n_shape {
+                column[i] = (plus[i] - minus[i]) / (2.0 * STEP);
+            }
+            project_points(column, t);
+            for i in 0..n_shape {
+                jac[i * chunk + k] = column[i];
+            }
+        }
+        Ok(())
+    }
+}
+
 impl ShapeLoss {
     /// The loss `loss` for every row of `targets` (raw encoded outputs, row-major, `width` per
     /// row) of representation `model` under the standardisation `norm`, the tip weighing
@@ -203,22 +253,7 @@ impl ShapeLoss {
         let rows = targets.len() / width.max(1);
         let model = model.filter(|_| loss == Loss::Shape);
         let Some(m) = model else {
-            let mut metric = vec![0.0; rows * width * width];
-            for g in metric.chunks_mut(width * width) {
-                for k in 0..width {
-                    g[k * width + k] = 1.0 / width as f64;
-                }
-            }
-            return Ok(ShapeLoss {
-                model: None,
-                width,
-                chunk: width,
-                target_shapes: Vec::new(),
-                lambdas: Vec::new(),
-                tangents: Vec::new(),
-                metric,
-                tip_weight,
-            });
+            return Ok(ShapeLoss::parameter_loss(rows, width, tip_weight));
         };
         let chunk = encoded_len(m);
         let n_shape = shape_len();
@@ -232,11 +267,13 @@ impl ShapeLoss {
             metric: vec![0.0; rows * width * width],
             tip_weight,
         };
-        let mut plus = vec![0.0; n_shape];
-        let mut minus = vec![0.0; n_shape];
-        let mut jac = vec![0.0; n_shape * chunk];
-        let mut y = vec![0.0; chunk];
-        let mut column = vec![0.0; n_shape];
+        let mut scratch = JacobianScratch {
+            plus: vec![0.0; n_shape],
+            minus: vec![0.0; n_shape],
+            jac: vec![0.0; n_shape * chunk],
+            y: vec![0.0; chunk],
+            column: vec![0.0; n_shape],
+        };
         for (row, target) in targets.chunks(width).enumerate() {
             let mut shapes = Vec::with_capacity(width);
             let mut lambdas = Vec::with_capacity(width / chunk);
@@ -248,22 +285,9 @@ impl ShapeLoss {
                 let lambda = tangent_length(&r);
                 shape_vector(m, part, lambda, tip_weight, &mut r)?;
                 let t = point_tangents(m, part)?;
-                // J[:, k] = ∂r/∂y_std,k by central differences.
-                for k in 0..chunk {
-                    let h = STEP * norm.output_std[c * chunk + k];
-                    y.copy_from_slice(part);
-                    y[k] = part[k] + h;
-                    shape_vector(m, &y, lambda, tip_weight, &mut plus)?;
-                    y[k] = part[k] - h;
-                    shape_vector(m, &y, lambda, tip_weight, &mut minus)?;
-                    for i in 0..n_shape {
-                        column[i] = (plus[i] - minus[i]) / (2.0 * STEP);
-                    }
-                    project_points(&mut column, &t);
-                    for i in 0..n_shape {
-                        jac[i * chunk + k] = column[i];
-                    }
-                }
+                let std = &norm.output_std[c * chunk..(c + 1) * chunk];
+                scratch.jacobian(m, part, (lambda, tip_weight), &t, std)?;
+                let jac = &scratch.jac;
                 let offset = c * chunk;
                 for a in 0..chunk {
                     for b in 0..chunk {
@@ -282,6 +306,27 @@ impl ShapeLoss {
             out.tangents.push(tangents);
         }
         Ok(out)
+    }
+
+    /// The parameter loss for `rows` rows of `width` outputs: the metric the identity over
+    /// `width` (the mean squared standardised error).
+    fn parameter_loss(rows: usize, width: usize, tip_weight: f64) -> ShapeLoss {
+        let mut metric = vec![0.0; rows * width * width];
+        for g in metric.chunks_mut(width * width) {
+            for k in 0..width {
+                g[k * width + k] = 1.0 / width as f64;
+            }
+        }
+        ShapeLoss {
+            model: None,
+            width,
+            chunk: width,
+            target_shapes: Vec::new(),
+            lambdas: Vec::new(),
+            tangents: Vec::new(),
+            metric,
+            tip_weight,
+        }
     }
 
     /// Whether this is the shape loss (in metres), not the parameter loss.
