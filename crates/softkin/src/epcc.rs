@@ -311,18 +311,9 @@ fn brent(
         }
         let mut golden = true;
         if e.abs() > tol1 {
-            // Parabola through (v, fv), (w, fw), (x, fx).
-            let r = (x - w) * (fx - fv);
-            let q0 = (x - v) * (fx - fw);
-            let mut p = (x - v) * q0 - (x - w) * r;
-            let mut q = 2.0 * (q0 - r);
-            if q > 0.0 {
-                p = -p;
-            }
-            q = q.abs();
-            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
+            if let Some(step) = parabolic_step((x, fx), (w, fw), (v, fv), (a, b), e) {
                 e = d;
-                d = p / q;
+                d = step;
                 let u = x + d;
                 if u - a < tol2 || b - u < tol2 {
                     d = if x < m { tol1 } else { -tol1 };
@@ -364,6 +355,27 @@ fn brent(
         }
     }
     (x, fx, evals)
+}
+
+/// Brent's parabolic step from `x`: to the vertex of the parabola through `(x, fx)`, `(w, fw)`
+/// and `(v, fv)`, when it lies inside the bracket `(a, b)` and is shorter than half the step
+/// `e` before last; `None` when a golden section must be taken instead.
+fn parabolic_step(
+    (x, fx): (f64, f64),
+    (w, fw): (f64, f64),
+    (v, fv): (f64, f64),
+    (a, b): (f64, f64),
+    e: f64,
+) -> Option<f64> {
+    let r = (x - w) * (fx - fv);
+    let q0 = (x - v) * (fx - fw);
+    let mut p = (x - v) * q0 - (x - w) * r;
+    let mut q = 2.0 * (q0 - r);
+    if q > 0.0 {
+        p = -p;
+    }
+    q = q.abs();
+    (p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x)).then(|| p / q)
 }
 
 impl ExtendedArc {

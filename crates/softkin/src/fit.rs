@@ -3,7 +3,7 @@
 use crate::backbone::{Backbone, BackboneError, ReferenceFrame};
 use crate::evaluate::{evaluate, Evaluation, TipErrors};
 use crate::frames::{frame_to_column_major, rmf};
-use crate::hermite::{HermiteSpline, Objective};
+use crate::hermite::{HermiteSpline, Objective, ScaleFitReport};
 use crate::{CcArc, Curve, ExtendedArc, Frame, Nearest, Point3, RejectedSample, Sample, Vector3};
 use nalgebra::Unit;
 use rayon::prelude::*;
@@ -749,49 +749,7 @@ pub fn fit_sample(
     // Data that break a convention every model relies on give a fit of another shape.
     let broken_convention = !warnings.is_empty();
     let (config, iterations, termination, e) = if model == Model::Hermite {
-        // The fit's own final nearest points are the deviations, to the same accuracy.
-        let (h, report) =
-            HermiteSpline::fit(&backbone.points, reference.t, accuracy, options.objective)?;
-        let tip = rmf(&h, &[1.0], options.frame_steps)[0];
-        let deviations = report.nearest.iter().map(|n| n.distance).collect();
-        let e = Evaluation::from_deviations(deviations, &tip, &backbone, &reference);
-        if report.fold_free {
-            warnings.push(format!(
-                "the unbounded fit ran away (a spline more than 3× as long as the backbone, \
-                 folding back onto it: a nearly straight shape, where the deviation hardly \
-                 depends on the scales); refitted with m0, m1 ≤ 3× the backbone's length \
-                 (m0 = {:.3e} m, m1 = {:.3e} m)",
-                h.m0(),
-                h.m1()
-            ));
-        }
-        match report.termination {
-            TerminationReason::AtScaleBound
-                if report.fold_free && h.m0().max(h.m1()) >= 2.999 * length =>
-            {
-                warnings.push(
-                    "a tangent scale is at the refit's bound of 3× the backbone's length".into(),
-                )
-            }
-            TerminationReason::AtScaleBound => warnings.push(format!(
-                "a tangent scale is at its bound (m0 = {:.3e} m, m1 = {:.3e} m, e^±8 of the \
-                 backbone's length): the shape wants a corner or a loop a cubic cannot give",
-                h.m0(),
-                h.m1()
-            )),
-            TerminationReason::TooLong => warnings.push(
-                "the fitted spline is more than 3× as long as the backbone: it runs away \
-                 between the points"
-                    .into(),
-            ),
-            _ => {}
-        }
-        (
-            Configuration::Hermite(h),
-            report.iterations,
-            report.termination,
-            e,
-        )
+        fit_hermite(&backbone, &reference, options, &mut warnings)?
     } else {
         let (config, iterations, converged) = fit_backbone(&backbone, &reference, model, options)?;
         let tip = config.frame(1.0);
@@ -824,6 +782,69 @@ pub fn fit_sample(
         )));
     }
     Ok(fit)
+}
+
+/// The Hermite fit of a condensed sample (`backbone`, `reference`): the spline, its iterations,
+/// why it stopped, and its evaluation from the fit's own final nearest points; warnings about
+/// the spline go to `warnings`.
+fn fit_hermite(
+    backbone: &Backbone,
+    reference: &ReferenceFrame,
+    options: &FitOptions,
+    warnings: &mut Vec<String>,
+) -> Result<(Configuration, usize, TerminationReason, Evaluation), FitError> {
+    let length = backbone.length();
+    let accuracy = options.relative_accuracy * length;
+    // The fit's own final nearest points are the deviations, to the same accuracy.
+    let (h, report) =
+        HermiteSpline::fit(&backbone.points, reference.t, accuracy, options.objective)?;
+    let tip = rmf(&h, &[1.0], options.frame_steps)[0];
+    let deviations = report.nearest.iter().map(|n| n.distance).collect();
+    let e = Evaluation::from_deviations(deviations, &tip, backbone, reference);
+    warnings.extend(hermite_warnings(&h, &report, length));
+    Ok((
+        Configuration::Hermite(h),
+        report.iterations,
+        report.termination,
+        e,
+    ))
+}
+
+/// Warnings about a fitted spline `h` of a backbone of `length` `[m]`: a refit after a run-away,
+/// a tangent scale at its bound, a spline that runs away between the points.
+fn hermite_warnings(h: &HermiteSpline, report: &ScaleFitReport, length: f64) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if report.fold_free {
+        warnings.push(format!(
+            "the unbounded fit ran away (a spline more than 3× as long as the backbone, \
+             folding back onto it: a nearly straight shape, where the deviation hardly \
+             depends on the scales); refitted with m0, m1 ≤ 3× the backbone's length \
+             (m0 = {:.3e} m, m1 = {:.3e} m)",
+            h.m0(),
+            h.m1()
+        ));
+    }
+    match report.termination {
+        TerminationReason::AtScaleBound
+            if report.fold_free && h.m0().max(h.m1()) >= 2.999 * length =>
+        {
+            warnings
+                .push("a tangent scale is at the refit's bound of 3× the backbone's length".into())
+        }
+        TerminationReason::AtScaleBound => warnings.push(format!(
+            "a tangent scale is at its bound (m0 = {:.3e} m, m1 = {:.3e} m, e^±8 of the \
+             backbone's length): the shape wants a corner or a loop a cubic cannot give",
+            h.m0(),
+            h.m1()
+        )),
+        TerminationReason::TooLong => warnings.push(
+            "the fitted spline is more than 3× as long as the backbone: it runs away \
+             between the points"
+                .into(),
+        ),
+        _ => {}
+    }
+    warnings
 }
 
 /// Warnings when a backbone breaks the conventions every model assumes (`docs/formats.md`: points

@@ -78,28 +78,9 @@ pub(super) fn solve_kink_model(
         expand(&x, eta * eta, columns);
     for _ in 0..60 {
         let eta2 = eta * eta;
-        let scale = hess[(0, 0)]
-            .abs()
-            .max(hess[(1, 1)].abs())
-            .max(f64::MIN_POSITIVE);
-        let shift = definite_shift(&hess, scale);
-        let Some(inv) = (hess + Matrix2::identity() * shift).try_inverse() else {
+        let Some((s, decrement)) = boxed_newton_step(&hess, &grad, &x, radius) else {
             break;
         };
-        let mut s = -(inv * grad);
-        // Stay inside the box |x|∞ ≤ radius.
-        let mut room = f64::INFINITY;
-        for i in 0..2 {
-            if s[i] > 0.0 {
-                room = room.min((radius - x[i]) / s[i]);
-            } else if s[i] < 0.0 {
-                room = room.min((-radius - x[i]) / s[i]);
-            }
-        }
-        let decrement = -grad.dot(&s);
-        if room < 1.0 {
-            s *= room.max(0.0);
-        }
         let slope = grad.dot(&s);
         let mut t = 1.0;
         let mut stalled = decrement <= 1e-3 * eta || s.amax() == 0.0;
@@ -139,6 +120,37 @@ pub(super) fn solve_kink_model(
         (f, grad, hess, nearest, nearest_index) = expand(&x, eta * eta, columns);
     }
     x
+}
+
+/// The Newton step at `x` of a model with gradient `grad` and Hessian `hess` (shifted where it
+/// is not positive definite), cut short to stay inside the box |x|∞ ≤ `radius`, and the Newton
+/// decrement −gradᵀs of the uncut step; `None` when the shifted Hessian is singular.
+fn boxed_newton_step(
+    hess: &Matrix2<f64>,
+    grad: &Vector2<f64>,
+    x: &Vector2<f64>,
+    radius: f64,
+) -> Option<(Vector2<f64>, f64)> {
+    let scale = hess[(0, 0)]
+        .abs()
+        .max(hess[(1, 1)].abs())
+        .max(f64::MIN_POSITIVE);
+    let shift = definite_shift(hess, scale);
+    let inv = (hess + Matrix2::identity() * shift).try_inverse()?;
+    let mut s = -(inv * grad);
+    let mut room = f64::INFINITY;
+    for i in 0..2 {
+        if s[i] > 0.0 {
+            room = room.min((radius - x[i]) / s[i]);
+        } else if s[i] < 0.0 {
+            room = room.min((-radius - x[i]) / s[i]);
+        }
+    }
+    let decrement = -grad.dot(&s);
+    if room < 1.0 {
+        s *= room.max(0.0);
+    }
+    Some((s, decrement))
 }
 
 /// The kinks of one model, a column per quantity (so its sums run in SIMD lanes): w = (d, 0)
