@@ -1038,40 +1038,9 @@ impl Dataset {
         } else {
             "id,path,point,x,y,z\n"
         });
-        let quote = |id: &str| {
-            if id.contains([',', '"', '\n', '\r']) || id.trim() != id {
-                format!("\"{}\"", id.replace('"', "\"\""))
-            } else {
-                id.to_string()
-            }
-        };
         for (i, s) in self.samples.iter().enumerate() {
-            if let Some(k) = s
-                .segments
-                .iter()
-                .position(|g| g.tip_frame.is_some() || g.base_frame.is_some())
-            {
-                return Err(format!(
-                    "sample {i} ({:?}), segment {k} has a tip_frame or base_frame; the CSV form \
-                     holds pressures, gravity, paths and backbones only (use JSON or NPZ)",
-                    s.id
-                ));
-            }
-            if !s.inputs.is_empty() || s.tip_frame.is_some() {
-                return Err(format!(
-                    "sample {i} ({:?}) has {}; the CSV form holds pressures, gravity, paths and backbones only (use JSON or NPZ)",
-                    s.id,
-                    if s.inputs.is_empty() { "a tip_frame" } else { "inputs" }
-                ));
-            }
-            if s.pressure.len() != chambers {
-                return Err(format!(
-                    "sample {i} ({:?}) has {} pressure(s) where others have {chambers}; the CSV form needs one count (use JSON)",
-                    s.id,
-                    s.pressure.len()
-                ));
-            }
-            let id = quote(&s.id);
+            check_csv_sample(i, s, chambers)?;
+            let id = csv_quote(&s.id);
             samples.push_str(&id);
             for p in &s.pressure {
                 let _ = write!(samples, ",{p}");
@@ -1094,21 +1063,7 @@ impl Dataset {
                 } else {
                     id.clone()
                 };
-                for (k, path) in paths.iter().enumerate() {
-                    for (j, q) in path.iter().enumerate() {
-                        match q {
-                            Some(q) => {
-                                let _ = writeln!(points, "{head},{k},{j},{},{},{}", q.x, q.y, q.z);
-                            }
-                            None => {
-                                let _ = writeln!(points, "{head},{k},{j},,,");
-                            }
-                        }
-                    }
-                }
-                for (j, q) in backbone.into_iter().flatten().enumerate() {
-                    let _ = writeln!(points, "{head},backbone,{j},{},{},{}", q.x, q.y, q.z);
-                }
+                write_csv_points(&mut points, &head, paths, backbone);
             }
         }
         Ok((samples, points))
@@ -1140,6 +1095,73 @@ impl Dataset {
         points_csv: impl std::io::Read,
     ) -> Result<LoadedDataset, DatasetError> {
         csv_pair::read(samples_csv, points_csv).map(LoadedDataset::reject_implausible)
+    }
+}
+
+/// An id as a CSV field: quoted (quotes doubled) when it holds a comma, a quote, a line break
+/// or surrounding blanks.
+fn csv_quote(id: &str) -> String {
+    if id.contains([',', '"', '\n', '\r']) || id.trim() != id {
+        format!("\"{}\"", id.replace('"', "\"\""))
+    } else {
+        id.to_string()
+    }
+}
+
+/// Why sample `i` (`s`) has no place in the CSV form: frames, inputs, or another number of
+/// pressures than `chambers`.
+fn check_csv_sample(i: usize, s: &Sample, chambers: usize) -> Result<(), String> {
+    if let Some(k) = s
+        .segments
+        .iter()
+        .position(|g| g.tip_frame.is_some() || g.base_frame.is_some())
+    {
+        return Err(format!(
+            "sample {i} ({:?}), segment {k} has a tip_frame or base_frame; the CSV form \
+             holds pressures, gravity, paths and backbones only (use JSON or NPZ)",
+            s.id
+        ));
+    }
+    if !s.inputs.is_empty() || s.tip_frame.is_some() {
+        return Err(format!(
+            "sample {i} ({:?}) has {}; the CSV form holds pressures, gravity, paths and backbones only (use JSON or NPZ)",
+            s.id,
+            if s.inputs.is_empty() { "a tip_frame" } else { "inputs" }
+        ));
+    }
+    if s.pressure.len() != chambers {
+        return Err(format!(
+            "sample {i} ({:?}) has {} pressure(s) where others have {chambers}; the CSV form needs one count (use JSON)",
+            s.id,
+            s.pressure.len()
+        ));
+    }
+    Ok(())
+}
+
+/// The `points.csv` rows of one actuator's (or segment's) `paths` and `backbone`, each row
+/// after `head` (`id` or `id,segment`); a missing marker as empty x, y, z.
+fn write_csv_points(
+    points: &mut String,
+    head: &str,
+    paths: &[Vec<Option<Point3>>],
+    backbone: Option<&[Point3]>,
+) {
+    use std::fmt::Write as _;
+    for (k, path) in paths.iter().enumerate() {
+        for (j, q) in path.iter().enumerate() {
+            match q {
+                Some(q) => {
+                    let _ = writeln!(points, "{head},{k},{j},{},{},{}", q.x, q.y, q.z);
+                }
+                None => {
+                    let _ = writeln!(points, "{head},{k},{j},,,");
+                }
+            }
+        }
+    }
+    for (j, q) in backbone.into_iter().flatten().enumerate() {
+        let _ = writeln!(points, "{head},backbone,{j},{},{},{}", q.x, q.y, q.z);
     }
 }
 

@@ -59,11 +59,64 @@ const BATCH: usize = 64;
 type Parsed = Option<Result<Sample, RejectedSample>>;
 
 /// Read `text` (without a byte-order mark) typed, or `None` to leave it to the tree reader.
-pub(super) fn read<'t>(text: &'t str) -> Option<Result<LoadedDataset, DatasetError>> {
-    // A structural scan splits the file into its top-level values and its samples; every piece
-    // is then parsed (and so checked) by serde_json, the samples in batches on all cores while
-    // the scan goes on. Syntax errors, a root that is not an object, `samples` that is not a
-    // list: the tree reader says what is wrong, with the line and column.
+pub(super) fn read(text: &str) -> Option<Result<LoadedDataset, DatasetError>> {
+    // Syntax errors, a root that is not an object, `samples` that is not a list: the tree
+    // reader says what is wrong, with the line and column.
+    let (top, parsed) = scan_and_parse(text)?;
+    let count = parsed.len();
+    let mut header = Map::new();
+    let mut samples_given = false;
+    for (key, raw) in top {
+        match raw {
+            Some(raw) => {
+                header.insert(key, serde_json::from_str(raw).ok()?);
+            }
+            None => samples_given = true,
+        }
+    }
+    if let Err(e) = check_header(&header) {
+        return Some(Err(e));
+    }
+    // `samples` absent, or given but not a list: the tree reader's message.
+    if !samples_given || header.contains_key("samples") {
+        return None;
+    }
+    if count == 0 {
+        return Some(Err(DatasetError::Empty));
+    }
+    let mut rejected = Vec::new();
+    let mut good = Vec::with_capacity(count);
+    for (index, r) in parsed.into_iter().enumerate() {
+        match r? {
+            Ok(s) => good.push((index, s)),
+            Err(e) => rejected.push(e),
+        }
+    }
+    let failed = match failed_cases(header.get("failed")) {
+        Ok(f) => f,
+        Err(e) => return Some(Err(e)),
+    };
+    Some(Ok(LoadedDataset {
+        dataset: Dataset {
+            source: match super::read_source(header.remove("source")) {
+                Ok(s) => s,
+                Err(e) => return Some(Err(e)),
+            },
+            samples: dedup(good, &mut rejected),
+            failed,
+        },
+        rejected,
+    }))
+}
+
+/// The top-level keys of a dataset file with their raw text (`None` for `samples`).
+type TopLevel<'a> = Vec<(String, Option<&'a str>)>;
+
+/// A structural scan splits the file into its top-level values (each key with its raw text;
+/// `None` for `samples`) and its samples, every sample parsed (and so checked) by serde_json,
+/// in batches on all cores while the scan goes on for a large file. The samples come back in
+/// file order; `None` when the scan fails.
+fn scan_and_parse<'t>(text: &'t str) -> Option<(TopLevel<'t>, Vec<Parsed>)> {
     let batches = std::sync::Mutex::new(Vec::<(usize, Vec<Parsed>)>::new());
     let mut count = 0;
     let top = if text.len() < PARALLEL_FROM {
@@ -111,51 +164,9 @@ pub(super) fn read<'t>(text: &'t str) -> Option<Result<LoadedDataset, DatasetErr
             top
         })
     }?;
-    let mut header = Map::new();
-    let mut samples_given = false;
-    for (key, raw) in top {
-        match raw {
-            Some(raw) => {
-                header.insert(key, serde_json::from_str(raw).ok()?);
-            }
-            None => samples_given = true,
-        }
-    }
-    if let Err(e) = check_header(&header) {
-        return Some(Err(e));
-    }
-    // `samples` absent, or given but not a list: the tree reader's message.
-    if !samples_given || header.contains_key("samples") {
-        return None;
-    }
-    if count == 0 {
-        return Some(Err(DatasetError::Empty));
-    }
     let mut batches = batches.into_inner().unwrap_or_else(|e| e.into_inner());
     batches.sort_unstable_by_key(|(first, _)| *first);
-    let mut rejected = Vec::new();
-    let mut good = Vec::with_capacity(count);
-    for (index, r) in batches.into_iter().flat_map(|(_, b)| b).enumerate() {
-        match r? {
-            Ok(s) => good.push((index, s)),
-            Err(e) => rejected.push(e),
-        }
-    }
-    let failed = match failed_cases(header.get("failed")) {
-        Ok(f) => f,
-        Err(e) => return Some(Err(e)),
-    };
-    Some(Ok(LoadedDataset {
-        dataset: Dataset {
-            source: match super::read_source(header.remove("source")) {
-                Ok(s) => s,
-                Err(e) => return Some(Err(e)),
-            },
-            samples: dedup(good, &mut rejected),
-            failed,
-        },
-        rejected,
-    }))
+    Some((top, batches.into_iter().flat_map(|(_, b)| b).collect()))
 }
 
 /// One sample: typed when it is well-formed, else the tree reader's verdict on it.

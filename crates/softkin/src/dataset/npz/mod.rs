@@ -228,6 +228,15 @@ impl<'a> Columns<'a> {
                 "(N, S, 16), column-major 4×4 frames",
             )?,
         };
+        columns.check_layout()?;
+        Ok(columns)
+    }
+
+    /// One kind per file and the segment count: the `segment_*` arrays all of one S in 1 to
+    /// [`super::MAX_SEGMENTS`] and no one-actuator array beside them; paths or a backbone in
+    /// either kind.
+    fn check_layout(&self) -> Result<(), DatasetError> {
+        let columns = self;
         let robot = [
             ("segment_paths", columns.segment_paths),
             ("segment_backbone", columns.segment_backbone),
@@ -281,7 +290,7 @@ impl<'a> Columns<'a> {
                 "the NPZ file has neither paths (N, k, n, 3) nor backbone (N, n, 3)".into(),
             ));
         }
-        Ok(columns)
+        Ok(())
     }
 
     /// Sample `i`'s segments (robot files), each checked, naming `segment_…[i][g]`.
@@ -491,23 +500,78 @@ impl Dataset {
     /// `segment_tip_frame` and `segment_base_frame` (N, S, 16), NaN rows where absent).
     /// Otherwise the error names the first sample that differs (such datasets stay in JSON).
     pub fn to_npz_bytes(&self) -> Result<Vec<u8>, String> {
-        let s = &self.samples;
-        let first = s.first();
-        let differs = |what: &str, i: usize| {
-            format!(
-                "sample {i} ({:?}) differs from sample 0 in {what}; an NPZ file holds samples of one shape only (use JSON)",
-                s[i].id
-            )
-        };
-        let same = |what: &str, f: &dyn Fn(&Sample) -> usize| -> Result<usize, String> {
-            let want = first.map_or(0, f);
-            match s.iter().position(|x| f(x) != want) {
-                Some(i) => Err(differs(what, i)),
-                None => Ok(want),
-            }
-        };
-        self.check_kinds()?;
-        let robot = first.is_some_and(Sample::is_robot);
+        let shape = NpzShape::of(self)?;
+        let mut files = shape.sample_arrays(&self.samples);
+        files.extend(shape.segment_arrays(&self.samples));
+        files.extend(shape.input_arrays(self));
+        write_zip(files)
+    }
+}
+
+/// The common extents of a dataset's samples, as its NPZ arrays lay them out (0: the array is
+/// not written); backbone extents are the point count + 1 (0: none).
+struct NpzShape {
+    /// Segments per robot sample.
+    segs: usize,
+    /// Paths and points per path of every segment.
+    sk: usize,
+    sn: usize,
+    /// Backbone points of a segment + 1.
+    snb: usize,
+    /// Whether some segment has a tip frame, a base frame.
+    seg_tip: bool,
+    seg_base: bool,
+    /// Paths and points per path of a one-actuator sample.
+    k: usize,
+    n: usize,
+    /// Backbone points + 1.
+    nb: usize,
+    has_tip: bool,
+    /// Pressures, inputs per sample.
+    c: usize,
+    ci: usize,
+}
+
+/// The value of `f` shared by every sample of `s` (that of the first; 0 for none), or the
+/// first sample that differs in `what`.
+fn same_in_all(s: &[Sample], what: &str, f: &dyn Fn(&Sample) -> usize) -> Result<usize, String> {
+    let want = s.first().map_or(0, f);
+    match s.iter().position(|x| f(x) != want) {
+        Some(i) => Err(format!(
+            "sample {i} ({:?}) differs from sample 0 in {what}; an NPZ file holds samples of one shape only (use JSON)",
+            s[i].id
+        )),
+        None => Ok(want),
+    }
+}
+
+/// The value of `f` shared by every segment of every sample of `s` (that of sample 0's
+/// segment 0; 0 for none), or the first segment that differs in `what`.
+fn same_in_segments(
+    s: &[Sample],
+    what: &str,
+    f: &dyn Fn(&super::Segment) -> usize,
+) -> Result<usize, String> {
+    let want = s.first().and_then(|x| x.segments.first()).map_or(0, f);
+    for (i, x) in s.iter().enumerate() {
+        if let Some(g) = x.segments.iter().position(|g| f(g) != want) {
+            return Err(format!(
+                "sample {i} ({:?}), segment {g} differs from sample 0's segment 0 in \
+                 {what}; an NPZ file holds segments of one shape only (use JSON)",
+                x.id
+            ));
+        }
+    }
+    Ok(want)
+}
+
+impl NpzShape {
+    /// The extents of `dataset`, or why its samples do not fit one NPZ file: samples of two
+    /// kinds, or of different extents (naming the first that differs).
+    fn of(dataset: &Dataset) -> Result<NpzShape, String> {
+        let s = &dataset.samples;
+        dataset.check_kinds()?;
+        let robot = s.first().is_some_and(Sample::is_robot);
         if let Some(i) = s.iter().position(|x| x.is_robot() != robot) {
             return Err(format!(
                 "sample {i} ({:?}) is {} where sample 0 is {}; an NPZ file holds one kind (use JSON)",
@@ -517,63 +581,39 @@ impl Dataset {
             ));
         }
         // Robot samples: every segment of every sample of one shape.
-        let segs = same("its number of segments", &|x| x.segments.len())?;
-        let in_segments = |what: &str, f: &dyn Fn(&super::Segment) -> usize| {
-            let want = first.and_then(|x| x.segments.first()).map_or(0, f);
-            for (i, x) in s.iter().enumerate() {
-                if let Some(g) = x.segments.iter().position(|g| f(g) != want) {
-                    return Err(format!(
-                        "sample {i} ({:?}), segment {g} differs from sample 0's segment 0 in \
-                         {what}; an NPZ file holds segments of one shape only (use JSON)",
-                        x.id
-                    ));
-                }
-            }
-            Ok(want)
-        };
-        let sk = in_segments("its number of paths", &|g| g.paths.len())?;
-        let sn = in_segments("its points per path", &|g| {
+        let segs = same_in_all(s, "its number of segments", &|x| x.segments.len())?;
+        let sk = same_in_segments(s, "its number of paths", &|g| g.paths.len())?;
+        let sn = same_in_segments(s, "its points per path", &|g| {
             g.paths.first().map_or(0, Vec::len)
         })?;
-        // Backbones: one point count; a segment without one is a row of NaN.
-        let snb = s
-            .iter()
-            .flat_map(|x| &x.segments)
-            .filter_map(|g| g.backbone.as_ref().map(Vec::len))
-            .max()
-            .unwrap_or(0);
-        if let Some((i, x)) = s.iter().enumerate().find(|(_, x)| {
-            x.segments
-                .iter()
-                .any(|g| g.backbone.as_ref().is_some_and(|b| b.len() != snb))
-        }) {
-            return Err(format!(
-                "sample {i} ({:?}) has a segment backbone of another point count than {snb}; an \
-                 NPZ file holds backbones of one length only (use JSON)",
-                x.id
-            ));
-        }
+        let snb = segment_backbone_points(s)?;
         let snb = if snb > 0 { snb + 1 } else { 0 };
-        let seg_tip = s
-            .iter()
-            .flat_map(|x| &x.segments)
-            .any(|g| g.tip_frame.is_some());
-        let seg_base = s
-            .iter()
-            .flat_map(|x| &x.segments)
-            .any(|g| g.base_frame.is_some());
-        let k = same("its number of paths", &|x| x.paths.len())?;
-        let n = same("its points per path", &|x| {
-            x.paths.first().map_or(0, Vec::len)
-        })?;
-        let nb = same("its backbone (present, and its points)", &|x| {
-            x.backbone.as_ref().map_or(0, |b| b.len() + 1)
-        })?;
-        let has_tip = same("having a tip_frame", &|x| {
-            usize::from(x.tip_frame.is_some())
-        })? == 1;
-        let c = same("its number of pressures", &|x| x.pressure.len())?;
-        let ci = same("its number of inputs", &|x| x.inputs.len())?;
+        let segments = || s.iter().flat_map(|x| &x.segments);
+        Ok(NpzShape {
+            segs,
+            sk,
+            sn,
+            snb,
+            seg_tip: segments().any(|g| g.tip_frame.is_some()),
+            seg_base: segments().any(|g| g.base_frame.is_some()),
+            k: same_in_all(s, "its number of paths", &|x| x.paths.len())?,
+            n: same_in_all(s, "its points per path", &|x| {
+                x.paths.first().map_or(0, Vec::len)
+            })?,
+            nb: same_in_all(s, "its backbone (present, and its points)", &|x| {
+                x.backbone.as_ref().map_or(0, |b| b.len() + 1)
+            })?,
+            has_tip: same_in_all(s, "having a tip_frame", &|x| {
+                usize::from(x.tip_frame.is_some())
+            })? == 1,
+            c: same_in_all(s, "its number of pressures", &|x| x.pressure.len())?,
+            ci: same_in_all(s, "its number of inputs", &|x| x.inputs.len())?,
+        })
+    }
+
+    /// The one-actuator arrays: `ids`, and `paths`, `backbone`, `tip_frame` where given.
+    fn sample_arrays(&self, s: &[Sample]) -> Vec<(&'static str, Vec<u8>)> {
+        let (k, n, nb) = (self.k, self.n, self.nb);
         let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
         let big = s.len();
         files.push(("ids", npy_str(&[big], s.iter().map(|x| x.id.as_str()))));
@@ -592,12 +632,21 @@ impl Dataset {
                 .flat_map(|x| x.backbone.iter().flatten().flat_map(|p| [p.x, p.y, p.z]));
             files.push(("backbone", npy_f64(&[big, nb - 1, 3], data)));
         }
-        if has_tip {
+        if self.has_tip {
             let data = s
                 .iter()
                 .flat_map(|x| frame_to_column_major(&x.tip_frame.expect("checked")));
             files.push(("tip_frame", npy_f64(&[big, 16], data)));
         }
+        files
+    }
+
+    /// The robot arrays, where given: `segment_paths`, `segment_backbone` (a row of NaN for a
+    /// segment without one), `segment_tip_frame`, `segment_base_frame` (likewise).
+    fn segment_arrays(&self, s: &[Sample]) -> Vec<(&'static str, Vec<u8>)> {
+        let (segs, sk, sn, snb) = (self.segs, self.sk, self.sn, self.snb);
+        let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
+        let big = s.len();
         let all_segments = || s.iter().flat_map(|x| &x.segments);
         if sk > 0 {
             let data = all_segments().flat_map(|g| {
@@ -619,18 +668,28 @@ impl Dataset {
             all_segments()
                 .flat_map(move |g| f(g).map_or([f64::NAN; 16], |t| frame_to_column_major(&t)))
         };
-        if seg_tip {
+        if self.seg_tip {
             files.push((
                 "segment_tip_frame",
                 npy_f64(&[big, segs, 16], frames(|g| g.tip_frame)),
             ));
         }
-        if seg_base {
+        if self.seg_base {
             files.push((
                 "segment_base_frame",
                 npy_f64(&[big, segs, 16], frames(|g| g.base_frame)),
             ));
         }
+        files
+    }
+
+    /// The inputs and records: `pressure`, `inputs` with `input_names`, `gravity`, `source`
+    /// and `failed` (when there are failed cases).
+    fn input_arrays(&self, dataset: &Dataset) -> Vec<(&'static str, Vec<u8>)> {
+        let s = &dataset.samples;
+        let (c, ci) = (self.c, self.ci);
+        let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
+        let big = s.len();
         if c > 0 {
             let data = s.iter().flat_map(|x| x.pressure.iter().copied());
             files.push(("pressure", npy_f64(&[big, c], data)));
@@ -638,7 +697,7 @@ impl Dataset {
         if ci > 0 {
             let data = s.iter().flat_map(|x| x.inputs.iter().copied());
             files.push(("inputs", npy_f64(&[big, ci], data)));
-            if let Some(names) = self.source.input_names() {
+            if let Some(names) = dataset.source.input_names() {
                 files.push((
                     "input_names",
                     npy_str(&[names.len()], names.iter().map(String::as_str)),
@@ -649,27 +708,55 @@ impl Dataset {
             .iter()
             .flat_map(|x| [x.gravity.x, x.gravity.y, x.gravity.z]);
         files.push(("gravity", npy_f64(&[big, 3], data)));
-        let source = self.source.to_value().to_string();
+        let source = dataset.source.to_value().to_string();
         files.push(("source", npy_str(&[], std::iter::once(source.as_str()))));
-        if !self.failed.is_empty() {
-            let failed = serde_json::to_string(&self.failed)
+        if !dataset.failed.is_empty() {
+            let failed = serde_json::to_string(&dataset.failed)
                 .expect("failed cases (strings and numbers) serialise to JSON");
             files.push(("failed", npy_str(&[], std::iter::once(failed.as_str()))));
         }
-        let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
-        let options = zip::write::SimpleFileOptions::default()
-            .compression_method(zip::CompressionMethod::Stored)
-            .large_file(true);
-        for (name, bytes) in files {
-            zip.start_file(format!("{name}.npy"), options)
-                .and_then(|()| zip.write_all(&bytes).map_err(Into::into))
-                .map_err(|e| format!("cannot write {name}.npy into the NPZ file: {e}"))?;
-        }
-        let out = zip
-            .finish()
-            .map_err(|e| format!("cannot finish the NPZ file: {e}"))?;
-        Ok(out.into_inner())
+        files
     }
+}
+
+/// The backbone point count of every segment that has a backbone (0 for none), or the first
+/// sample with a segment backbone of another count.
+fn segment_backbone_points(s: &[Sample]) -> Result<usize, String> {
+    let snb = s
+        .iter()
+        .flat_map(|x| &x.segments)
+        .filter_map(|g| g.backbone.as_ref().map(Vec::len))
+        .max()
+        .unwrap_or(0);
+    if let Some((i, x)) = s.iter().enumerate().find(|(_, x)| {
+        x.segments
+            .iter()
+            .any(|g| g.backbone.as_ref().is_some_and(|b| b.len() != snb))
+    }) {
+        return Err(format!(
+            "sample {i} ({:?}) has a segment backbone of another point count than {snb}; an \
+             NPZ file holds backbones of one length only (use JSON)",
+            x.id
+        ));
+    }
+    Ok(snb)
+}
+
+/// The NPZ file of `files` (name without `.npy`, the entry's bytes), stored uncompressed.
+fn write_zip(files: Vec<(&str, Vec<u8>)>) -> Result<Vec<u8>, String> {
+    let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Stored)
+        .large_file(true);
+    for (name, bytes) in files {
+        zip.start_file(format!("{name}.npy"), options)
+            .and_then(|()| zip.write_all(&bytes).map_err(Into::into))
+            .map_err(|e| format!("cannot write {name}.npy into the NPZ file: {e}"))?;
+    }
+    let out = zip
+        .finish()
+        .map_err(|e| format!("cannot finish the NPZ file: {e}"))?;
+    Ok(out.into_inner())
 }
 
 #[cfg(test)]

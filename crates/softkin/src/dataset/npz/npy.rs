@@ -288,9 +288,33 @@ fn read_npy(name: &str, entry: &mut impl Read, size: u64) -> Result<Array, Datas
             "{name} cannot be read from the NPZ file: {e} (truncated?)"
         ))
     };
+    let mut head = read_head(entry).map_err(io)?;
+    let header = read_npy_header(name, &head);
+    let float_body = match &header {
+        Ok(h) if (h.descr == "<f8" || h.descr == ">f8") && !(h.fortran && h.shape.len() > 1) => {
+            Some((h.descr.starts_with('<'), h.shape.clone(), h.body.len()))
+        }
+        _ => None,
+    };
+    let Some((little, shape, already)) = float_body else {
+        // Not float64 (or no valid header): the whole entry (no more than the zip records for
+        // it), parsed and named as before.
+        entry
+            .take(size.saturating_add(1))
+            .read_to_end(&mut head)
+            .map_err(io)?;
+        return parse_npy(name, &head);
+    };
+    let carry = head[head.len() - already..].to_vec();
+    read_f64_body(name, entry, carry, (little, shape), size)
+}
+
+/// The start of an `.npy` entry: the preamble (magic, version, header length) and the header
+/// itself when its length is plausible (at most 1 MiB), less where the entry ends first.
+fn read_head(entry: &mut impl Read) -> std::io::Result<Vec<u8>> {
     // The preamble: magic, version, header length; then the header itself.
     let mut head = vec![0u8; 12];
-    let got = read_full(entry, &mut head).map_err(io)?;
+    let got = read_full(entry, &mut head)?;
     head.truncate(got);
     let start = match head.get(6) {
         Some(2 | 3) => 12,
@@ -308,26 +332,28 @@ fn read_npy(name: &str, entry: &mut impl Read, size: u64) -> Result<Array, Datas
             if head.len() < want {
                 let have = head.len();
                 head.resize(want, 0);
-                let got = read_full(entry, &mut head[have..]).map_err(io)?;
+                let got = read_full(entry, &mut head[have..])?;
                 head.truncate(have + got);
             }
         }
     }
-    let header = read_npy_header(name, &head);
-    let float_body = match &header {
-        Ok(h) if (h.descr == "<f8" || h.descr == ">f8") && !(h.fortran && h.shape.len() > 1) => {
-            Some((h.descr.starts_with('<'), h.shape.clone(), h.body.len()))
-        }
-        _ => None,
-    };
-    let Some((little, shape, already)) = float_body else {
-        // Not float64 (or no valid header): the whole entry (no more than the zip records for
-        // it), parsed and named as before.
-        entry
-            .take(size.saturating_add(1))
-            .read_to_end(&mut head)
-            .map_err(io)?;
-        return parse_npy(name, &head);
+    Ok(head)
+}
+
+/// A float64 body of `shape` (`little`-endian, else big-endian) read from `entry` in blocks,
+/// `carry` its bytes already read with the header; `size` the entry's size as the zip records
+/// it, which the body must fit.
+fn read_f64_body(
+    name: &str,
+    entry: &mut impl Read,
+    mut carry: Vec<u8>,
+    (little, shape): (bool, Vec<usize>),
+    size: u64,
+) -> Result<Array, DatasetError> {
+    let io = |e: std::io::Error| {
+        err(format!(
+            "{name} cannot be read from the NPZ file: {e} (truncated?)"
+        ))
     };
     let Some(count) = shape
         .iter()
@@ -341,8 +367,7 @@ fn read_npy(name: &str, entry: &mut impl Read, size: u64) -> Result<Array, Datas
     };
     let recorded = usize::try_from(size / 8).unwrap_or(usize::MAX);
     let mut data: Vec<f64> = Vec::with_capacity(count.min(recorded).min(1 << 27));
-    // Bytes after the header that came with the preamble.
-    let mut carry: Vec<u8> = head[head.len() - already..].to_vec();
+    let already = carry.len();
     let mut block = vec![0u8; 1 << 16];
     let mut total = already;
     loop {
