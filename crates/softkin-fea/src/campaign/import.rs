@@ -11,7 +11,7 @@ use softkin::{
 use crate::error::FeaError;
 use crate::solve::{LimitPoint, Provenance};
 
-use super::{case_id, write_atomic, Campaign, CaseState, CaseStatus};
+use super::{case_id, write_atomic, Campaign, CaseSpec, CaseState, CaseStatus};
 
 /// What [`Campaign::import`] did with the solved cases of a dataset.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -53,6 +53,25 @@ impl Campaign {
                     .into(),
             ));
         };
+        self.check_import_source(src, origin)?;
+        let Some(entries) = &src.cases else {
+            return Err(bad("lists no cases (`source.cases`)".into()));
+        };
+        // Check everything first: a bad dataset writes nothing.
+        let mut solved = Vec::new();
+        for e in entries {
+            if e.state != "done" {
+                continue;
+            }
+            solved.push(self.imported_case(e, dataset, src, origin)?);
+        }
+        self.write_imported(solved, origin)
+    }
+
+    /// That a collected dataset's `src` is FEA of this campaign: its design hash, its mesh, its
+    /// ramp's load fractions and load steps.
+    fn check_import_source(&self, src: &FeaSource, origin: &str) -> Result<(), FeaError> {
+        let bad = |message: String| FeaError::invalid(origin, message);
         let hash = self.design.physics_hash();
         if src.design_hash.as_deref() != Some(hash.as_str()) {
             return Err(bad(format!(
@@ -100,83 +119,98 @@ impl Campaign {
                 )));
             }
         }
-        let Some(entries) = &src.cases else {
-            return Err(bad("lists no cases (`source.cases`)".into()));
-        };
+        Ok(())
+    }
+
+    /// The `done` case `e` of a collected `dataset` (of source `src`, named `origin`) checked
+    /// against this campaign's case of that id (its load, one sample per load fraction): its
+    /// id, its samples and the provenance its status will record.
+    fn imported_case(
+        &self,
+        e: &FeaCase,
+        dataset: &Dataset,
+        src: &FeaSource,
+        origin: &str,
+    ) -> Result<(String, Vec<softkin::Sample>, Provenance), FeaError> {
+        let bad = |message: String| FeaError::invalid(origin, message);
+        let mesh = src.mesh.clone().unwrap_or_default();
+        let fractions = self.options.step.fractions();
         let strip = |text: &Option<String>, prefix: &str| {
             text.as_deref()
                 .map(|t| t.strip_prefix(prefix).unwrap_or(t).to_owned())
                 .unwrap_or_default()
         };
-        // Check everything first: a bad dataset writes nothing.
-        let mut solved = Vec::new();
-        for e in entries {
-            if e.state != "done" {
-                continue;
-            }
-            let id = e.id.as_str();
-            let Some(spec) = self.cases.iter().find(|c| c.id == id) else {
-                return Err(bad(format!(
-                    "case `{id}` is not a case of this campaign ({} cases, case-0001 … {})",
-                    self.cases.len(),
-                    case_id(self.cases.len() - 1)
-                )));
-            };
-            let below = format!("{id}@");
-            let samples: Vec<softkin::Sample> = dataset
-                .samples
-                .iter()
-                .filter(|s| s.id == id || s.id.starts_with(&below))
-                .cloned()
-                .collect();
-            let Some(full) = samples.iter().find(|s| s.id == id) else {
-                return Err(bad(format!(
-                    "case `{id}` is done but its full-load sample `{id}` is missing"
-                )));
-            };
-            if samples.len() != fractions.len() {
-                return Err(bad(format!(
-                    "case `{id}` has {} samples, a solved case of this campaign has one per \
-                     load fraction ({})",
-                    samples.len(),
-                    fractions.len()
-                )));
-            }
-            let load = &spec.load;
-            let same_load = full.pressure.len() == load.pressure.len()
-                && full
-                    .pressure
-                    .iter()
-                    .zip(&load.pressure)
-                    .all(|(a, b)| same_number(*a, *b))
-                && (0..3).all(|k| same_number(full.gravity[k], load.gravity[k]));
-            if !same_load {
-                return Err(bad(format!(
-                    "case `{id}` was solved at p = {:?} Pa, g = {:?} m/s², this campaign's \
-                     `{id}` is p = {:?} Pa, g = {:?} m/s²: the cases differ",
-                    full.pressure,
-                    full.gravity.as_slice(),
-                    load.pressure,
-                    load.gravity
-                )));
-            }
-            let count = |k: Option<u64>| k.unwrap_or(0) as usize;
-            let provenance = Provenance {
-                mesh_size: self.mesh.size,
-                element_order: self.mesh.order,
-                element_type: mesh.element_type.clone().unwrap_or_default(),
-                elements: count(mesh.elements),
-                nodes: count(mesh.nodes),
-                increments: count(e.increments),
-                iterations: count(e.iterations),
-                cutbacks: count(e.cutbacks),
-                solve_seconds: e.solve_seconds.unwrap_or(0.0),
-                threads: count(e.threads),
-                ccx_version: strip(&src.solver, "CalculiX "),
-                gmsh_version: strip(&src.mesher, "gmsh "),
-            };
-            solved.push((id.to_owned(), samples, provenance));
+        let id = e.id.as_str();
+        let Some(spec) = self.cases.iter().find(|c| c.id == id) else {
+            return Err(bad(format!(
+                "case `{id}` is not a case of this campaign ({} cases, case-0001 … {})",
+                self.cases.len(),
+                case_id(self.cases.len() - 1)
+            )));
+        };
+        let below = format!("{id}@");
+        let samples: Vec<softkin::Sample> = dataset
+            .samples
+            .iter()
+            .filter(|s| s.id == id || s.id.starts_with(&below))
+            .cloned()
+            .collect();
+        let Some(full) = samples.iter().find(|s| s.id == id) else {
+            return Err(bad(format!(
+                "case `{id}` is done but its full-load sample `{id}` is missing"
+            )));
+        };
+        if samples.len() != fractions.len() {
+            return Err(bad(format!(
+                "case `{id}` has {} samples, a solved case of this campaign has one per \
+                 load fraction ({})",
+                samples.len(),
+                fractions.len()
+            )));
         }
+        let load = &spec.load;
+        let same_load = full.pressure.len() == load.pressure.len()
+            && full
+                .pressure
+                .iter()
+                .zip(&load.pressure)
+                .all(|(a, b)| same_number(*a, *b))
+            && (0..3).all(|k| same_number(full.gravity[k], load.gravity[k]));
+        if !same_load {
+            return Err(bad(format!(
+                "case `{id}` was solved at p = {:?} Pa, g = {:?} m/s², this campaign's \
+                 `{id}` is p = {:?} Pa, g = {:?} m/s²: the cases differ",
+                full.pressure,
+                full.gravity.as_slice(),
+                load.pressure,
+                load.gravity
+            )));
+        }
+        let count = |k: Option<u64>| k.unwrap_or(0) as usize;
+        let provenance = Provenance {
+            mesh_size: self.mesh.size,
+            element_order: self.mesh.order,
+            element_type: mesh.element_type.clone().unwrap_or_default(),
+            elements: count(mesh.elements),
+            nodes: count(mesh.nodes),
+            increments: count(e.increments),
+            iterations: count(e.iterations),
+            cutbacks: count(e.cutbacks),
+            solve_seconds: e.solve_seconds.unwrap_or(0.0),
+            threads: count(e.threads),
+            ccx_version: strip(&src.solver, "CalculiX "),
+            gmsh_version: strip(&src.mesher, "gmsh "),
+        };
+        Ok((id.to_owned(), samples, provenance))
+    }
+
+    /// Write the checked `solved` cases (id, samples, provenance) of the dataset `origin` into
+    /// their folders, each under its lock: a case finished here is kept, a locked one left.
+    fn write_imported(
+        &self,
+        solved: Vec<(String, Vec<softkin::Sample>, Provenance)>,
+        origin: &str,
+    ) -> Result<ImportSummary, FeaError> {
         let mut summary = ImportSummary::default();
         for (id, samples, provenance) in solved {
             let _lock = match self.lock_case(&id) {
@@ -234,25 +268,44 @@ impl Campaign {
 /// records the solver, mesher, design, mesh and per-case increments and solve times.
 pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
     let campaign = Campaign::open(dir)?;
-    let mut samples = Vec::new();
-    let mut failed = Vec::new();
-    let mut unfinished = Vec::new();
-    let mut limits = Vec::new();
-    let mut cases = Vec::new();
-    let mut versions: Option<(String, String)> = None;
-    let mut mesh_counts = None;
-    let mut corrupt = Vec::new();
-    let mut counts = FeaCounts::default();
+    let mut collected = Collected::default();
     for c in &campaign.cases {
+        collected.add(&campaign, c)?;
+    }
+    Ok(collected.into_dataset(&campaign))
+}
+
+/// What [`collect`] gathers from a campaign's cases, in case order.
+#[derive(Default)]
+struct Collected {
+    samples: Vec<softkin::Sample>,
+    failed: Vec<FailedCase>,
+    unfinished: Vec<String>,
+    limits: Vec<FeaLimit>,
+    cases: Vec<FeaCase>,
+    /// The ccx and gmsh versions of the first solved case.
+    versions: Option<(String, String)>,
+    /// Elements, nodes and element type of the first solved case's mesh.
+    mesh_counts: Option<(usize, usize, String)>,
+    corrupt: Vec<FeaCorrupt>,
+    counts: FeaCounts,
+}
+
+impl Collected {
+    /// Case `c` of `campaign`, counted by its state: an unreadable one listed as corrupt, an
+    /// unfinished one as unfinished, a finished one's samples, limit point, failure and
+    /// record taken.
+    fn add(&mut self, campaign: &Campaign, c: &CaseSpec) -> Result<(), FeaError> {
+        let counts = &mut self.counts;
         let status = match campaign.health(&c.id) {
             Ok(s) => s,
             Err(e) => {
                 counts.corrupt += 1;
-                corrupt.push(FeaCorrupt {
+                self.corrupt.push(FeaCorrupt {
                     id: c.id.clone(),
                     reason: e.to_string(),
                 });
-                continue;
+                return Ok(());
             }
         };
         *match status.state {
@@ -264,17 +317,17 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
             CaseState::Failed => &mut counts.failed,
         } += 1;
         if matches!(status.state, CaseState::Pending | CaseState::Running) {
-            unfinished.push(c.id.clone());
-            continue;
+            self.unfinished.push(c.id.clone());
+            return Ok(());
         }
         if status.samples > 0 {
-            samples.extend(campaign.samples(&c.id, &status)?);
+            self.samples.extend(campaign.samples(&c.id, &status)?);
         }
         if let Some(l) = &status.limit {
-            limits.push(limit_record(&c.id, l, c.load.gravity));
+            self.limits.push(limit_record(&c.id, l, c.load.gravity));
         }
         if matches!(status.state, CaseState::Failed | CaseState::Limit) {
-            failed.push(FailedCase {
+            self.failed.push(FailedCase {
                 id: c.id.clone(),
                 pressure: c.load.pressure.clone(),
                 gravity: c.load.gravity,
@@ -282,42 +335,49 @@ pub fn collect(dir: &Path) -> Result<Dataset, FeaError> {
             });
         }
         if let Some(p) = &status.provenance {
-            versions.get_or_insert((p.ccx_version.clone(), p.gmsh_version.clone()));
-            mesh_counts.get_or_insert((p.elements, p.nodes, p.element_type.clone()));
+            self.versions
+                .get_or_insert((p.ccx_version.clone(), p.gmsh_version.clone()));
+            self.mesh_counts
+                .get_or_insert((p.elements, p.nodes, p.element_type.clone()));
         }
-        cases.push(case_record(&c.id, &status));
+        self.cases.push(case_record(&c.id, &status));
+        Ok(())
     }
-    let (ccx, gmsh) = versions.unwrap_or_default();
-    let (elements, nodes, element_type) = mesh_counts.unwrap_or_default();
-    let source = Source::Fea(FeaSource {
-        solver: Some(format!("CalculiX {ccx}")),
-        mesher: Some(format!("gmsh {gmsh}")),
-        design: Some(campaign.design.name.clone()),
-        design_hash: Some(campaign.design.physics_hash()),
-        mesh: Some(FeaMesh {
-            size: Some(campaign.mesh.size),
-            order: Some(u64::from(campaign.mesh.order)),
-            kind: Some(campaign.mesh.kind.name().to_owned()),
-            axial_size: Some(campaign.mesh.axial_size),
-            element_type: Some(element_type),
-            elements: Some(elements as u64),
-            nodes: Some(nodes as u64),
-            extra: serde_json::Map::new(),
-        }),
-        load_fractions: Some(campaign.options.step.fractions()),
-        step: Some(serde_json::to_value(&campaign.options.step).unwrap_or_default()),
-        cases: Some(cases),
-        limits: Some(limits),
-        unfinished: Some(unfinished),
-        corrupt: Some(corrupt),
-        counts: Some(counts),
-        ..FeaSource::default()
-    });
-    Ok(Dataset {
-        source,
-        samples,
-        failed,
-    })
+
+    /// The dataset of the gathered cases, its `source` the campaign's FEA provenance.
+    fn into_dataset(self, campaign: &Campaign) -> Dataset {
+        let (ccx, gmsh) = self.versions.unwrap_or_default();
+        let (elements, nodes, element_type) = self.mesh_counts.unwrap_or_default();
+        let source = Source::Fea(FeaSource {
+            solver: Some(format!("CalculiX {ccx}")),
+            mesher: Some(format!("gmsh {gmsh}")),
+            design: Some(campaign.design.name.clone()),
+            design_hash: Some(campaign.design.physics_hash()),
+            mesh: Some(FeaMesh {
+                size: Some(campaign.mesh.size),
+                order: Some(u64::from(campaign.mesh.order)),
+                kind: Some(campaign.mesh.kind.name().to_owned()),
+                axial_size: Some(campaign.mesh.axial_size),
+                element_type: Some(element_type),
+                elements: Some(elements as u64),
+                nodes: Some(nodes as u64),
+                extra: serde_json::Map::new(),
+            }),
+            load_fractions: Some(campaign.options.step.fractions()),
+            step: Some(serde_json::to_value(&campaign.options.step).unwrap_or_default()),
+            cases: Some(self.cases),
+            limits: Some(self.limits),
+            unfinished: Some(self.unfinished),
+            corrupt: Some(self.corrupt),
+            counts: Some(self.counts),
+            ..FeaSource::default()
+        });
+        Dataset {
+            source,
+            samples: self.samples,
+            failed: self.failed,
+        }
+    }
 }
 
 /// A collected case's record: its state and, when it was solved, the solver's counts.

@@ -207,6 +207,50 @@ fn to_json<T: Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).expect("campaign records serialise to JSON") + "\n"
 }
 
+/// Cases whose `case.json` cannot be read: their id and what is wrong.
+type Unreadable = Vec<(String, String)>;
+
+/// The `case.json` of the first `count` cases of the campaign folder `dir`; a case whose file is
+/// lost or garbled is listed as unreadable (id, what is wrong) with an empty load.
+fn read_case_specs(dir: &Path, count: usize) -> Result<(Vec<CaseSpec>, Unreadable), FeaError> {
+    let mut cases = Vec::with_capacity(count);
+    let mut unreadable = Vec::new();
+    for i in 0..count {
+        let id = case_id(i);
+        let case_path = dir.join(&id).join("case.json");
+        let spec = read_json::<CaseSpec>(&case_path).and_then(|spec| {
+            if spec.id == id {
+                Ok(spec)
+            } else {
+                Err(FeaError::parse(
+                    case_path.display().to_string(),
+                    0,
+                    format!("id is `{}`, expected `{id}`", spec.id),
+                ))
+            }
+        });
+        // Lost (no file) or garbled (not a case spec) makes the case unreadable; any other
+        // read error (permissions, a shared folder's hiccup) is the campaign's, and said.
+        match spec {
+            Ok(spec) => cases.push(spec),
+            Err(e @ FeaError::Io { .. })
+                if !matches!(&e, FeaError::Io { source, .. }
+                    if source.kind() == std::io::ErrorKind::NotFound) =>
+            {
+                return Err(e)
+            }
+            Err(e) => {
+                unreadable.push((id.clone(), e.to_string()));
+                cases.push(CaseSpec {
+                    id,
+                    load: LoadCase::pressures(Vec::new()),
+                });
+            }
+        }
+    }
+    Ok((cases, unreadable))
+}
+
 /// The most cases a campaign holds.
 pub const MAX_CAMPAIGN_CASES: usize = 1_000_000;
 
@@ -221,6 +265,22 @@ impl Campaign {
     /// may have changed —, mesh, settings and cases; the thread count and time limits may
     /// differ). A folder holding a different campaign is an error that says so.
     pub fn create_or_resume(
+        dir: &Path,
+        design: &Design,
+        mesh: &MeshSettings,
+        options: &FeaOptions,
+        cases: &[LoadCase],
+    ) -> Result<Campaign, FeaError> {
+        let wanted = Campaign::checked(dir, design, mesh, options, cases)?;
+        if dir.join("campaign.json").exists() {
+            return Campaign::open(dir)?.resumed_as(wanted);
+        }
+        wanted.create()
+    }
+
+    /// The campaign the arguments describe, every one checked (the design meshable, the mesh
+    /// and options valid and agreeing on the paths, the cases of the design); nothing written.
+    fn checked(
         dir: &Path,
         design: &Design,
         mesh: &MeshSettings,
@@ -253,68 +313,79 @@ impl Campaign {
                 })
             })
             .collect::<Result<_, FeaError>>()?;
-        let wanted = Campaign {
+        Ok(Campaign {
             dir: dir.to_path_buf(),
             design: design.clone(),
             mesh: mesh.clone(),
             options: options.clone(),
             cases: specs,
             unreadable: Vec::new(),
+        })
+    }
+
+    /// This campaign (opened from its folder) resumed as `wanted`: an error when it is another
+    /// campaign; else lost case files restored from `wanted` and its run settings taken.
+    fn resumed_as(self, wanted: Campaign) -> Result<Campaign, FeaError> {
+        let existing = self;
+        let dir = &wanted.dir;
+        // The physics, not the file: a design renamed, recalibrated or given a working
+        // range since is the same FEA (the hash datasets carry).
+        let mismatch = if existing.design.physics_hash() != wanted.design.physics_hash() {
+            Some("its design differs (geometry, materials or chambers)")
+        } else if existing.mesh != wanted.mesh {
+            Some("its mesh settings differ")
+        } else if !same_settings(&existing.options, &wanted.options) {
+            Some("its FEA settings differ (paths, points, resampling or step)")
+        } else if existing.cases.len() != wanted.cases.len()
+            || existing
+                .cases
+                .iter()
+                .zip(&wanted.cases)
+                .any(|(e, w)| !existing.is_unreadable(&e.id) && e != w)
+        {
+            Some("its load cases differ")
+        } else {
+            None
         };
-        if dir.join("campaign.json").exists() {
-            let existing = Campaign::open(dir)?;
-            // The physics, not the file: a design renamed, recalibrated or given a working
-            // range since is the same FEA (the hash datasets carry).
-            let mismatch = if existing.design.physics_hash() != wanted.design.physics_hash() {
-                Some("its design differs (geometry, materials or chambers)")
-            } else if existing.mesh != wanted.mesh {
-                Some("its mesh settings differ")
-            } else if !same_settings(&existing.options, &wanted.options) {
-                Some("its FEA settings differ (paths, points, resampling or step)")
-            } else if existing.cases.len() != wanted.cases.len()
-                || existing
-                    .cases
-                    .iter()
-                    .zip(&wanted.cases)
-                    .any(|(e, w)| !existing.is_unreadable(&e.id) && e != w)
-            {
-                Some("its load cases differ")
-            } else {
-                None
-            };
-            return match mismatch {
-                // The time limits and threads are how to run, not what: the new ones apply.
-                None => {
-                    let mut existing = existing;
-                    // A case whose case.json was lost gets it back from the command, and is
-                    // solved again (its results cannot be tied to its load).
-                    for (id, _) in std::mem::take(&mut existing.unreadable) {
-                        let Some(i) = existing.cases.iter().position(|c| c.id == id) else {
-                            continue;
-                        };
-                        let cdir = dir.join(&id);
-                        std::fs::create_dir_all(&cdir).map_err(|e| FeaError::io(&cdir, e))?;
-                        for f in ["status.json", "samples.json"] {
-                            let _ = std::fs::remove_file(cdir.join(f));
-                        }
-                        write_atomic(&cdir.join("case.json"), &to_json(&wanted.cases[i]))?;
-                        existing.cases[i] = wanted.cases[i].clone();
+        match mismatch {
+            // The time limits and threads are how to run, not what: the new ones apply.
+            None => {
+                let mut existing = existing;
+                // A case whose case.json was lost gets it back from the command, and is
+                // solved again (its results cannot be tied to its load).
+                for (id, _) in std::mem::take(&mut existing.unreadable) {
+                    let Some(i) = existing.cases.iter().position(|c| c.id == id) else {
+                        continue;
+                    };
+                    let cdir = dir.join(&id);
+                    std::fs::create_dir_all(&cdir).map_err(|e| FeaError::io(&cdir, e))?;
+                    for f in ["status.json", "samples.json"] {
+                        let _ = std::fs::remove_file(cdir.join(f));
                     }
-                    existing.options.solve_timeout_s = wanted.options.solve_timeout_s;
-                    existing.options.stall_timeout_s = wanted.options.stall_timeout_s;
-                    existing.options.mesh_timeout_s = wanted.options.mesh_timeout_s;
-                    existing.options.threads = wanted.options.threads;
-                    Ok(existing)
+                    write_atomic(&cdir.join("case.json"), &to_json(&wanted.cases[i]))?;
+                    existing.cases[i] = wanted.cases[i].clone();
                 }
-                Some(why) => Err(FeaError::Campaign {
-                    dir: dir.to_path_buf(),
-                    message: format!(
-                        "the folder holds another campaign: {why}; choose a new --campaign folder \
-                         (or delete this one to start over)"
-                    ),
-                }),
-            };
+                existing.options.solve_timeout_s = wanted.options.solve_timeout_s;
+                existing.options.stall_timeout_s = wanted.options.stall_timeout_s;
+                existing.options.mesh_timeout_s = wanted.options.mesh_timeout_s;
+                existing.options.threads = wanted.options.threads;
+                Ok(existing)
+            }
+            Some(why) => Err(FeaError::Campaign {
+                dir: dir.to_path_buf(),
+                message: format!(
+                    "the folder holds another campaign: {why}; choose a new --campaign folder \
+                     (or delete this one to start over)"
+                ),
+            }),
         }
+    }
+
+    /// Write a new campaign's folder: a folder per case with its `case.json` and a pending
+    /// status, then `campaign.json` last (a folder with it is complete).
+    fn create(self) -> Result<Campaign, FeaError> {
+        let wanted = self;
+        let dir = &wanted.dir;
         std::fs::create_dir_all(dir).map_err(|e| FeaError::io(dir, e))?;
         for c in &wanted.cases {
             let cdir = dir.join(&c.id);
@@ -327,13 +398,13 @@ impl Campaign {
         let file = CampaignFile {
             format: CAMPAIGN_FORMAT.into(),
             version: 1,
-            design_name: design.name.clone(),
-            design_toml: design.to_toml_string(),
-            mesh_size: mesh.size,
-            mesh_order: mesh.order,
-            mesh_kind: mesh.kind.name().to_owned(),
-            mesh_axial_size: mesh.axial_size,
-            options: options.clone(),
+            design_name: wanted.design.name.clone(),
+            design_toml: wanted.design.to_toml_string(),
+            mesh_size: wanted.mesh.size,
+            mesh_order: wanted.mesh.order,
+            mesh_kind: wanted.mesh.kind.name().to_owned(),
+            mesh_axial_size: wanted.mesh.axial_size,
+            options: wanted.options.clone(),
             cases: wanted.cases.len(),
         };
         // Written last: a folder with campaign.json is complete.
@@ -367,41 +438,7 @@ impl Campaign {
                 ),
             ));
         }
-        let mut cases = Vec::with_capacity(file.cases);
-        let mut unreadable = Vec::new();
-        for i in 0..file.cases {
-            let id = case_id(i);
-            let case_path = dir.join(&id).join("case.json");
-            let spec = read_json::<CaseSpec>(&case_path).and_then(|spec| {
-                if spec.id == id {
-                    Ok(spec)
-                } else {
-                    Err(FeaError::parse(
-                        case_path.display().to_string(),
-                        0,
-                        format!("id is `{}`, expected `{id}`", spec.id),
-                    ))
-                }
-            });
-            // Lost (no file) or garbled (not a case spec) makes the case unreadable; any other
-            // read error (permissions, a shared folder's hiccup) is the campaign's, and said.
-            match spec {
-                Ok(spec) => cases.push(spec),
-                Err(e @ FeaError::Io { .. })
-                    if !matches!(&e, FeaError::Io { source, .. }
-                        if source.kind() == std::io::ErrorKind::NotFound) =>
-                {
-                    return Err(e)
-                }
-                Err(e) => {
-                    unreadable.push((id.clone(), e.to_string()));
-                    cases.push(CaseSpec {
-                        id,
-                        load: LoadCase::pressures(Vec::new()),
-                    });
-                }
-            }
-        }
+        let (cases, unreadable) = read_case_specs(dir, file.cases)?;
         let kind = MeshKind::from_name(&file.mesh_kind).ok_or_else(|| {
             FeaError::parse(
                 &name,
