@@ -37,29 +37,7 @@ pub fn targets_from_csv(text: &str, file: &str, weight: f64) -> Result<Vec<IkReq
     };
     let hline = line_of(&header);
     let cols: Vec<String> = header.iter().map(str::to_ascii_lowercase).collect();
-    let find = |name: &str| cols.iter().position(|c| c == name);
-    for (k, c) in cols.iter().enumerate() {
-        if !["x", "y", "z", "tx", "ty", "tz", "id"].contains(&c.as_str()) {
-            return Err(format!("{file}:{hline}: unknown column {c:?}; the columns are x, y, z [m], optionally tx, ty, tz and id"));
-        }
-        if cols[..k].contains(c) {
-            return Err(format!("{file}:{hline}: the column {c:?} appears twice"));
-        }
-    }
-    let position = ["x", "y", "z"].map(find);
-    let tangent = ["tx", "ty", "tz"].map(find);
-    if position.iter().any(Option::is_none) {
-        return Err(format!(
-            "{file}:{hline}: the header needs columns x, y and z (metres); found {}",
-            cols.join(", ")
-        ));
-    }
-    if tangent.iter().any(Option::is_some) && tangent.iter().any(Option::is_none) {
-        return Err(format!(
-            "{file}:{hline}: a tangent needs all three columns tx, ty and tz"
-        ));
-    }
-    let id = find("id");
+    let (position, tangent, id) = target_columns(&cols, file, hline)?;
     let rows: Vec<IkRequest> = records
         .map(|record| match record {
             Err(e) => IkRequest {
@@ -88,6 +66,43 @@ pub fn targets_from_csv(text: &str, file: &str, weight: f64) -> Result<Vec<IkReq
         return Err(format!("{file}: no targets after the header"));
     }
     Ok(rows)
+}
+
+/// The columns of three coordinates (x, y, z or tx, ty, tz), each `None` when absent.
+type Xyz = [Option<usize>; 3];
+
+/// The positions of the position (x, y, z), tangent (tx, ty, tz) and id columns in the header
+/// `cols` (lower case, on line `hline` of `file`): x, y, z required, the tangent all or none,
+/// nothing unknown or twice.
+fn target_columns(
+    cols: &[String],
+    file: &str,
+    hline: usize,
+) -> Result<(Xyz, Xyz, Option<usize>), String> {
+    let find = |name: &str| cols.iter().position(|c| c == name);
+    for (k, c) in cols.iter().enumerate() {
+        if !["x", "y", "z", "tx", "ty", "tz", "id"].contains(&c.as_str()) {
+            return Err(format!("{file}:{hline}: unknown column {c:?}; the columns are x, y, z [m], optionally tx, ty, tz and id"));
+        }
+        if cols[..k].contains(c) {
+            return Err(format!("{file}:{hline}: the column {c:?} appears twice"));
+        }
+    }
+    let position = ["x", "y", "z"].map(find);
+    let tangent = ["tx", "ty", "tz"].map(find);
+    if position.iter().any(Option::is_none) {
+        return Err(format!(
+            "{file}:{hline}: the header needs columns x, y and z (metres); found {}",
+            cols.join(", ")
+        ));
+    }
+    if tangent.iter().any(Option::is_some) && tangent.iter().any(Option::is_none) {
+        return Err(format!(
+            "{file}:{hline}: a tangent needs all three columns tx, ty and tz"
+        ));
+    }
+    let id = find("id");
+    Ok((position, tangent, id))
 }
 
 fn parse_row(

@@ -53,6 +53,49 @@ pub fn references(
     partial: bool,
     note: &mut dyn FnMut(String),
 ) -> Result<(Vec<Reference>, Vec<Reference>), FeaReferenceError> {
+    check_design_hash(ds, design, name)?;
+    let fea = ds.source.fea();
+    let unfinished: Vec<&str> = fea
+        .and_then(|f| f.unfinished.as_ref())
+        .map(|u| u.iter().map(String::as_str).collect())
+        .unwrap_or_default();
+    let failed: BTreeSet<&str> = ds.failed.iter().map(|f| solve_of(&f.id)).collect();
+    check_finished(ds, name, partial, (&failed, &unfinished), note)?;
+    let holdout: BTreeSet<String> = fea
+        .and_then(|f| f.holdout.clone())
+        .unwrap_or_default()
+        .into_iter()
+        .collect();
+    let solves: BTreeSet<&str> = ds
+        .samples
+        .iter()
+        .map(|s| solve_of(&s.id))
+        .filter(|s| !(partial && failed.contains(s)))
+        .collect();
+    let missing: Vec<&str> = holdout
+        .iter()
+        .map(String::as_str)
+        .filter(|h| !solves.contains(h))
+        .collect();
+    match missing.first() {
+        Some(h) if !partial => {
+            fail!("{name}: source.holdout names solve {h}, which has no sample in the dataset")
+        }
+        Some(_) => note(format!(
+            "{name}: held-out solve(s) without samples skipped: {}",
+            missing.join(", ")
+        )),
+        None => {}
+    }
+    split_references(ds, design, name, &solves, &holdout)
+}
+
+/// That `ds` (named `name`) records the physics hash of `design`.
+fn check_design_hash(
+    ds: &softkin::Dataset,
+    design: &Design,
+    name: &str,
+) -> Result<(), FeaReferenceError> {
     let hash = design.physics_hash();
     match ds.source.design_hash() {
         None => fail!(
@@ -67,12 +110,18 @@ pub fn references(
         ),
         Some(_) => {}
     }
-    let fea = ds.source.fea();
-    let unfinished: Vec<&str> = fea
-        .and_then(|f| f.unfinished.as_ref())
-        .map(|u| u.iter().map(String::as_str).collect())
-        .unwrap_or_default();
-    let failed: BTreeSet<&str> = ds.failed.iter().map(|f| solve_of(&f.id)).collect();
+    Ok(())
+}
+
+/// The `failed` solves and `unfinished` cases of `ds` (named `name`): refused, or with
+/// `partial` said through `note` (they are left out).
+fn check_finished(
+    ds: &softkin::Dataset,
+    name: &str,
+    partial: bool,
+    (failed, unfinished): (&BTreeSet<&str>, &[&str]),
+    note: &mut dyn FnMut(String),
+) -> Result<(), FeaReferenceError> {
     if partial {
         if !failed.is_empty() {
             note(format!(
@@ -115,32 +164,18 @@ pub fn references(
              the campaign and collect again, or calibrate on the finished solves with --partial"
         );
     }
-    let holdout: BTreeSet<String> = fea
-        .and_then(|f| f.holdout.clone())
-        .unwrap_or_default()
-        .into_iter()
-        .collect();
-    let solves: BTreeSet<&str> = ds
-        .samples
-        .iter()
-        .map(|s| solve_of(&s.id))
-        .filter(|s| !(partial && failed.contains(s)))
-        .collect();
-    let missing: Vec<&str> = holdout
-        .iter()
-        .map(String::as_str)
-        .filter(|h| !solves.contains(h))
-        .collect();
-    match missing.first() {
-        Some(h) if !partial => {
-            fail!("{name}: source.holdout names solve {h}, which has no sample in the dataset")
-        }
-        Some(_) => note(format!(
-            "{name}: held-out solve(s) without samples skipped: {}",
-            missing.join(", ")
-        )),
-        None => {}
-    }
+    Ok(())
+}
+
+/// The references of the samples of `solves` in `ds` (named `name`), each checked against
+/// `design`'s chambers: (fitted, held out by `holdout`); at least one to fit.
+fn split_references(
+    ds: &softkin::Dataset,
+    design: &Design,
+    name: &str,
+    solves: &BTreeSet<&str>,
+    holdout: &BTreeSet<String>,
+) -> Result<(Vec<Reference>, Vec<Reference>), FeaReferenceError> {
     let (mut fit, mut held) = (Vec::new(), Vec::new());
     for s in &ds.samples {
         if !solves.contains(solve_of(&s.id)) {
