@@ -43,8 +43,8 @@ impl Solution {
 }
 
 impl RobotSolution {
-    /// This solution as the robot sample `id` of load case `case` (`DESIGN.md`, "Multi-segment
-    /// robots"): every chamber's pressure, gravity, and per segment its surface paths and centre
+    /// This solution as the robot sample `id` of load case `case` (`docs/robot.md`,
+    /// robot samples): every chamber's pressure, gravity, and per segment its surface paths and centre
     /// line in the robot's base frame. No `base_frame` keys: the paths carry each segment's base
     /// section, from which the fit measures it.
     pub fn to_sample(&self, id: impl Into<String>, case: &LoadCase) -> Sample {
@@ -299,7 +299,7 @@ impl Simulator {
 }
 
 impl Simulator {
-    /// The `source` record of a dataset this simulator made (DESIGN.md): `kind: "simulate"`, the
+    /// The `source` record of a dataset this simulator made (docs/formats.md): `kind: "simulate"`, the
     /// solver and its settings in words, the design (TOML), its name and `design_hash` (what
     /// `softkin calibrate` checks), and `sweep` as given (how the cases were drawn). Callers add
     /// their own keys (tip loads, what the file is for).

@@ -147,7 +147,7 @@ struct CampaignFile {
     design_toml: String,
     mesh_size: f64,
     mesh_order: u8,
-    /// `tetrahedra` (absent in campaigns written before extruded meshes) or `extruded`.
+    /// `tetrahedra` (also what a campaign.json without the key means) or `extruded`.
     #[serde(default = "tetrahedra")]
     mesh_kind: String,
     /// Layer thickness of an extruded mesh `[m]`.

@@ -121,8 +121,7 @@ pub fn default_design() -> Design {
         .expect("designs/bending-actuator.toml is a valid design (checked by the tests)")
 }
 
-/// The thick-walled actuator, `designs/thick-walls.toml`, as text: the default until 2026-12-22
-/// and the segment of the built-in robot ([`crate::default_robot`]).
+/// The thick-walled actuator, `designs/thick-walls.toml`, as text: the segment of the built-in robot ([`crate::default_robot`]).
 pub const THICK_WALLS_TOML: &str = include_str!("../../../../designs/thick-walls.toml");
 
 /// The thick-walled actuator (`designs/thick-walls.toml`: three Ecoflex 00-50 annular-sector

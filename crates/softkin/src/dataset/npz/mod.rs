@@ -1,4 +1,4 @@
-//! The NumPy form of a dataset (`.npz`, DESIGN.md): a zip of `.npy` arrays, no pickled objects.
+//! The NumPy form of a dataset (`.npz`, docs/formats.md): a zip of `.npy` arrays, no pickled objects.
 //!
 //! | array | dtype | shape | |
 //! |---|---|---|---|
@@ -411,7 +411,7 @@ impl<'a> Columns<'a> {
 }
 
 impl Dataset {
-    /// Parse the NumPy form (`.npz` bytes; see the module table in DESIGN.md).
+    /// Parse the NumPy form (`.npz` bytes; see the table in docs/formats.md).
     ///
     /// Whole-file problems (not a zip of `.npy` arrays, a missing `ids`, a wrong dtype or shape,
     /// a truncated array, no samples) are errors naming the array; a sample with a bad value (a

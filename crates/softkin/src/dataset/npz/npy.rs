@@ -298,7 +298,7 @@ fn read_npy(name: &str, entry: &mut impl Read, size: u64) -> Result<Array, Datas
     };
     let Some((little, shape, already)) = float_body else {
         // Not float64 (or no valid header): the whole entry (no more than the zip records for
-        // it), parsed and named as before.
+        // it), parsed and its errors named by the reader of any .npy entry.
         entry
             .take(size.saturating_add(1))
             .read_to_end(&mut head)
