@@ -93,11 +93,15 @@ impl Output {
         Ok(path)
     }
 
-    /// The fits files of every model for dataset `name` (`fits-<name>-<model>.json`).
-    fn fits_of(&self, name: &str) -> Vec<std::path::PathBuf> {
-        Model::ALL
+    /// Each model's fits of dataset `name` under the path it was written to
+    /// (`fits-<name>.<model>.json`), as the figures name them.
+    fn named_fits(&self, name: &str, files: &FitsFiles) -> Vec<(String, softkin::FitsFile)> {
+        files
             .iter()
-            .map(|m| with_model(&self.dir.join(format!("fits-{name}.json")), m.name()))
+            .map(|(m, file)| {
+                let path = with_model(&self.dir.join(format!("fits-{name}.json")), m.name());
+                (path.display().to_string(), file.clone())
+            })
             .collect()
     }
 }
@@ -262,16 +266,9 @@ fn figures(
     paper_fits: &FitsFiles,
     sweep_fits: &FitsFiles,
 ) -> Result<()> {
-    let named = |name: &str, files: &FitsFiles| -> Vec<(String, softkin::FitsFile)> {
-        out.fits_of(name)
-            .iter()
-            .zip(files)
-            .map(|(path, (_, file))| (path.display().to_string(), file.clone()))
-            .collect()
-    };
-    let paper_named = named("paper-cases", paper_fits);
+    let paper_named = out.named_fits("paper-cases", paper_fits);
     let paper_name = out.dir.join("paper-cases.json").display().to_string();
-    let sweep_named = named("sweep", sweep_fits);
+    let sweep_named = out.named_fits("sweep", sweep_fits);
     for id in ["paper-1", "paper-2"] {
         let plot = shape_plot_of(&paper_name, paper, &paper_named, Some(id))?;
         let path = out.dir.join(format!("shape-{id}.png"));
@@ -392,12 +389,7 @@ fn robot_study(out: &mut Output) -> Result<()> {
     out.write("robot.json", &dataset.to_json_string())?;
     let solved = dataset.samples.len();
     let (loaded, files) = fit_files(dataset, "robot", out)?;
-    let named: Vec<(String, softkin::FitsFile)> = out
-        .fits_of("robot")
-        .iter()
-        .zip(&files)
-        .map(|(path, (_, file))| (path.display().to_string(), file.clone()))
-        .collect();
+    let named = out.named_fits("robot", &files);
     let rows: Vec<_> = files.into_iter().map(|(m, f)| (m, f.robots)).collect();
     outln!(
         "\nrobot: {} — {solved} of {ROBOT_CASES} seeded cases (Latin hypercube, 0–{:.0} mbar in \
