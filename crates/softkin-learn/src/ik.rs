@@ -1,22 +1,43 @@
 //! Inverse kinematics on a learned model: the chamber pressures (or other actuation inputs)
-//! that put the predicted tip at a target position, optionally with a target tip tangent.
+//! that put the predicted tip — of one actuator, or the end of a robot — at a target position,
+//! optionally with a target tangent and normal (the whole end frame).
 //!
 //! The forward map is the network composed with the representation's tip pose
-//! ([`crate::tip_pose`]); both are differentiated exactly
-//! ([`Predictor::predict_raw_with_jacobian`]), so the solver needs no finite differences. The
+//! ([`crate::tip_pose`], [`crate::tip_frame`]); for a robot, its networks, every segment's tip
+//! frame and the chain on the model's mountings. All are differentiated exactly
+//! ([`Predictor::predict_raw_with_jacobian`], forward-mode through the frames), so the solver
+//! needs no finite differences. The
 //! solver is a bounded Levenberg–Marquardt method in the box-scaled inputs u ∈ [0, 1]ⁿ
 //! (`p = lo + u·(hi − lo)`): steps are projected onto the box, and an input at a bound whose
 //! gradient pushes outward is held there, so a target outside the reachable set ends at the
 //! closest reachable pose (a local minimum of the error) inside the box.
+//!
+//! **Redundancy.** A robot has more chambers than a pose has coordinates: many pressure sets
+//! reach one target. The solver returns the one closest to a reference (the *rest*,
+//! [`IkOptions::rest`]; by default the previous target's solution on a trajectory, zero for a
+//! first or single target, both clamped into the box): once a target is reached, steps along
+//! the null space of the pose's Jacobian move the inputs toward the rest while a Gauss–Newton
+//! correction keeps the pose on the target (within the tolerance), until the distance to the
+//! rest stops falling. Distances are measured in the box-scaled inputs (each input over its
+//! range); the solution is a local minimum of that distance over the reached set.
 
 #![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
-use crate::{tip_pose, LearnError, Predictor, TrainedModel};
+use crate::ik_forward::{Forward, Pose, RobotForward, POSE_ROWS};
+use crate::{LearnError, RobotModel, TrainedModel};
 use softkin::Model;
 
 /// Default weight of the tangent error against the position error `[m/rad]`: 1° of tangent
 /// counts as 0.17 mm.
 pub const DEFAULT_TANGENT_WEIGHT: f64 = 0.01;
+
+/// Default weight of the normal error against the position error `[m/rad]`, as for the
+/// tangent.
+pub const DEFAULT_NORMAL_WEIGHT: f64 = 0.01;
+
+/// The largest angle `[°]` by which a target normal may miss being perpendicular to the target
+/// tangent (it is then made perpendicular); beyond it the target is refused.
+pub const NORMAL_SLACK_DEG: f64 = 1.0;
 
 /// The most starting points of one cold solve ([`IkOptions::starts`]).
 pub const MAX_STARTS: usize = 10_000;
@@ -33,6 +54,11 @@ pub struct IkTarget {
     /// Weight of the tangent error `[m/rad]` (the residual is `w·(t − t*)`, about `w` times the
     /// angle between the tangents).
     pub tangent_weight: f64,
+    /// Tip normal (with a tangent only: the whole tip frame; normalised and made perpendicular
+    /// to the tangent), or none to leave the twist free.
+    pub normal: Option<[f64; 3]>,
+    /// Weight of the normal error `[m/rad]`, as for the tangent.
+    pub normal_weight: f64,
 }
 
 impl IkTarget {
@@ -42,6 +68,18 @@ impl IkTarget {
             position,
             tangent: None,
             tangent_weight: DEFAULT_TANGENT_WEIGHT,
+            normal: None,
+            normal_weight: DEFAULT_NORMAL_WEIGHT,
+        }
+    }
+
+    /// The target with a tip normal and its weight `[m/rad]` (needs a tangent: the two give
+    /// the whole tip frame).
+    pub fn with_normal(self, normal: [f64; 3], weight: f64) -> IkTarget {
+        IkTarget {
+            normal: Some(normal),
+            normal_weight: weight,
+            ..self
         }
     }
 
@@ -54,9 +92,11 @@ impl IkTarget {
         }
     }
 
-    /// The target with the tangent normalised; errors for a position or tangent that is not
-    /// finite, a tangent of zero length, or a weight that is not finite and positive.
-    fn checked(&self) -> Result<IkTarget, LearnError> {
+    /// The target with the tangent normalised and the normal made a unit vector perpendicular
+    /// to it; errors for a position, tangent or normal that is not finite, of zero length, a
+    /// normal without a tangent or more than [`NORMAL_SLACK_DEG`] from perpendicular to it, or a
+    /// weight that is not finite and positive.
+    pub(crate) fn checked(&self) -> Result<IkTarget, LearnError> {
         let bad = |m: String| Err(LearnError::InvalidTarget(m));
         if !self.position.iter().all(|v| v.is_finite()) {
             return bad(format!(
@@ -65,6 +105,11 @@ impl IkTarget {
             ));
         }
         let Some(t) = self.tangent else {
+            if let Some(n) = self.normal {
+                return bad(format!(
+                    "the target normal {n:?} needs a target tangent (the two give the tip frame)"
+                ));
+            }
             return Ok(*self);
         };
         let norm = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
@@ -79,11 +124,44 @@ impl IkTarget {
                 self.tangent_weight
             ));
         }
+        let t = t.map(|v| v / norm);
+        let normal = self
+            .normal
+            .map(|n| normal_for(n, t, self.normal_weight))
+            .transpose()?;
         Ok(IkTarget {
-            tangent: Some(t.map(|v| v / norm)),
+            tangent: Some(t),
+            normal,
             ..*self
         })
     }
+}
+
+/// The target normal `n` as a unit vector perpendicular to the unit tangent `t`.
+fn normal_for(n: [f64; 3], t: [f64; 3], weight: f64) -> Result<[f64; 3], LearnError> {
+    let bad = |m: String| Err(LearnError::InvalidTarget(m));
+    let norm = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+    if !(norm.is_finite() && norm > 1e-12) {
+        return bad(format!(
+            "the target normal {n:?} has no direction (zero length or not finite)"
+        ));
+    }
+    if !(weight.is_finite() && weight > 0.0) {
+        return bad(format!(
+            "the normal weight {weight} must be a positive number of metres per radian"
+        ));
+    }
+    let along = (n[0] * t[0] + n[1] * t[1] + n[2] * t[2]) / norm;
+    if along.abs() > NORMAL_SLACK_DEG.to_radians().sin() {
+        return bad(format!(
+            "the target normal {n:?} is {:.2}° from perpendicular to the tangent {t:?} (at \
+             most {NORMAL_SLACK_DEG}°): a tip normal is perpendicular to the tip tangent",
+            along.abs().asin().to_degrees()
+        ));
+    }
+    let p = [0, 1, 2].map(|r| n[r] / norm - along * t[r]);
+    let pn = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    Ok(p.map(|v| v / pn))
 }
 
 /// How the solver runs.
@@ -105,6 +183,10 @@ pub struct IkOptions {
     /// Gravity in the base frame `[m/s²]` for a model that takes gravity as an input (needed
     /// then; ignored otherwise, the model being valid for its training gravity only).
     pub gravity: Option<[f64; 3]>,
+    /// The reference actuation a redundant solve stays closest to (clamped into the box), for
+    /// every target; `None`: the previous target's solution on a trajectory, zero for the first
+    /// (see the module documentation).
+    pub rest: Option<Vec<f64>>,
 }
 
 impl Default for IkOptions {
@@ -115,6 +197,7 @@ impl Default for IkOptions {
             max_iterations: 100,
             bounds: None,
             gravity: None,
+            rest: None,
         }
     }
 }
@@ -128,13 +211,18 @@ pub struct IkSolution {
     pub position: [f64; 3],
     /// The model's unit tip tangent there.
     pub tangent: [f64; 3],
+    /// The model's unit tip normal there (of the frame a [`softkin::Chain`] gives).
+    pub normal: [f64; 3],
     /// Distance from the target position `[m]`.
     pub position_error: f64,
     /// Angle between the tip tangent and the target tangent `[rad]`; `None` without a tangent
     /// target.
     pub tangent_error: Option<f64>,
+    /// Angle between the tip normal and the target normal `[rad]`; `None` without a normal
+    /// target.
+    pub normal_error: Option<f64>,
     /// The error compared with the tolerance `[m]`: the position error, combined with
-    /// `weight·|t − t*|` for a tangent target.
+    /// `weight·|t − t*|` for a tangent target and `weight·|n − n*|` for a normal target.
     pub error: f64,
     /// Whether the error is within the tolerance. When not, the solution is the closest
     /// reachable pose found (inside the box).
@@ -148,8 +236,9 @@ pub struct IkSolution {
     pub starts: usize,
 }
 
-/// The inverse-kinematics solver of a trained model, with its buffers: build once, solve many
-/// targets (see [`InverseKinematics::solve`] and [`InverseKinematics::solve_path`]).
+/// The inverse-kinematics solver of a trained model or a robot model, with its buffers: build
+/// once, solve many targets (see [`InverseKinematics::solve`] and
+/// [`InverseKinematics::solve_path`]).
 ///
 /// ```no_run
 /// # fn main() -> Result<(), softkin_learn::LearnError> {
@@ -162,90 +251,190 @@ pub struct IkSolution {
 /// ```
 #[derive(Clone, Debug)]
 pub struct InverseKinematics {
-    predictor: Predictor,
+    forward: Forward,
     model: Model,
+    segments: Option<usize>,
     tolerance: f64,
     starts: usize,
     max_iterations: usize,
     lower: Vec<f64>,
     width: Vec<f64>,
+    /// The reference actuation of [`IkOptions::rest`].
+    rest: Option<Vec<f64>>,
     /// The full input vector: actuation, then gravity when the model takes it.
     inputs: Vec<f64>,
-    /// The network's Jacobian, outputs × inputs.
-    net_jacobian: Vec<f64>,
+    /// The pose's Jacobian, [`POSE_ROWS`] × inputs.
+    pose_jacobian: Vec<f64>,
 }
 
 /// The residual and its Jacobian with respect to the box-scaled inputs at one point.
 struct Evaluation {
-    residual: [f64; 6],
+    residual: [f64; POSE_ROWS],
     rows: usize,
     /// `jacobian[r * n + j]`.
     jacobian: Vec<f64>,
-    position: [f64; 3],
-    tangent: [f64; 3],
+    pose: Pose,
 }
 
 impl Evaluation {
+    fn new(n: usize) -> Evaluation {
+        Evaluation {
+            residual: [0.0; POSE_ROWS],
+            rows: 3,
+            jacobian: vec![0.0; POSE_ROWS * n],
+            pose: Pose::default(),
+        }
+    }
+
     fn cost(&self) -> f64 {
         self.residual[..self.rows].iter().map(|r| r * r).sum()
     }
+}
+
+/// The options' checks shared by both kinds of model.
+fn check_options(options: &IkOptions) -> Result<(), LearnError> {
+    let bad = |m: String| Err(LearnError::InvalidTarget(m));
+    if !(options.tolerance.is_finite() && options.tolerance > 0.0) {
+        return bad(format!(
+            "the tolerance {} must be a positive length in metres",
+            options.tolerance
+        ));
+    }
+    if options.starts == 0 || options.max_iterations == 0 {
+        return bad("at least one start and one iteration are needed".into());
+    }
+    if options.starts > MAX_STARTS || options.max_iterations > MAX_ITERATIONS {
+        return bad(format!(
+            "{} starts and {} iterations asked; at most {MAX_STARTS} starts and \
+             {MAX_ITERATIONS} iterations (a target that needs more is out of reach)",
+            options.starts, options.max_iterations
+        ));
+    }
+    Ok(())
+}
+
+/// The full input vector of a model taking `spec`'s inputs: zeros, then gravity where the
+/// model takes it (needed then).
+fn input_vector(spec: &crate::InputSpec, options: &IkOptions) -> Result<Vec<f64>, LearnError> {
+    let mut inputs = vec![0.0; spec.len()];
+    if spec.gravity_input {
+        let Some(g) = options.gravity else {
+            return Err(LearnError::InvalidTarget(
+                "the model takes gravity as an input: give the gravity".into(),
+            ));
+        };
+        if !g.iter().all(|v| v.is_finite()) {
+            return Err(LearnError::InvalidTarget(format!(
+                "the gravity {g:?} is not finite"
+            )));
+        }
+        inputs[spec.actuation..].copy_from_slice(&g);
+    }
+    Ok(inputs)
 }
 
 impl InverseKinematics {
     /// The solver of `model` under `options`. Errors for a plain-regression model, a model
     /// that records no training range (version 1) when no bounds are given, bounds of the wrong
     /// count, not finite, empty or outside the training range, a gravity-input model without
-    /// gravity, and a tolerance that is not positive or no starts.
+    /// gravity, a rest of the wrong count or not finite, and a tolerance that is not positive
+    /// or no starts.
     pub fn new(model: &TrainedModel, options: &IkOptions) -> Result<InverseKinematics, LearnError> {
         let representation = model.representation().ok_or(LearnError::NoRepresentation)?;
+        check_options(options)?;
         let spec = model.input_spec();
-        let bad = |m: String| Err(LearnError::InvalidTarget(m));
-        if !(options.tolerance.is_finite() && options.tolerance > 0.0) {
-            return bad(format!(
-                "the tolerance {} must be a positive length in metres",
-                options.tolerance
-            ));
-        }
-        if options.starts == 0 || options.max_iterations == 0 {
-            return bad("at least one start and one iteration are needed".into());
-        }
-        if options.starts > MAX_STARTS || options.max_iterations > MAX_ITERATIONS {
-            return bad(format!(
-                "{} starts and {} iterations asked; at most {MAX_STARTS} starts and \
-                 {MAX_ITERATIONS} iterations (a target that needs more is out of reach)",
-                options.starts, options.max_iterations
-            ));
-        }
-        let n = spec.actuation;
-        let (lower, upper) = box_of(model, options.bounds.as_deref())?;
-        let mut inputs = vec![0.0; spec.len()];
-        if spec.gravity_input {
-            let Some(g) = options.gravity else {
-                return bad("the model takes gravity as an input: give the gravity".into());
-            };
-            if !g.iter().all(|v| v.is_finite()) {
-                return bad(format!("the gravity {g:?} is not finite"));
-            }
-            inputs[n..].copy_from_slice(&g);
-        }
+        let (lower, upper) = box_of(
+            spec,
+            &model.metadata().normalisation,
+            options.bounds.as_deref(),
+        )?;
+        let inputs = input_vector(spec, options)?;
         let predictor = model.predictor();
         let net_jacobian = vec![0.0; predictor.input_len() * predictor.output_len()];
-        Ok(InverseKinematics {
-            predictor,
+        let forward = Forward::Actuator {
+            predictor: Box::new(predictor),
             model: representation,
+            net_jacobian,
+        };
+        InverseKinematics::build(forward, representation, None, options, lower, upper, inputs)
+    }
+
+    /// The solver of a robot model: every chamber of every segment at once, the end pose
+    /// through the chain of the predicted segments on the model's mean mountings (the base at
+    /// the identity). Errors as [`InverseKinematics::new`].
+    pub fn of_robot(
+        model: &RobotModel,
+        options: &IkOptions,
+    ) -> Result<InverseKinematics, LearnError> {
+        check_options(options)?;
+        let spec = model.input_spec();
+        let meta = model.metadata();
+        let (lower, upper) = box_of(
+            spec,
+            &model.networks()[0].metadata().normalisation,
+            options.bounds.as_deref(),
+        )?;
+        let inputs = input_vector(spec, options)?;
+        let forward = Forward::Robot(Box::new(RobotForward::new(
+            model.predictors(),
+            meta.representation,
+            meta.segments,
+            model.mountings(),
+        )));
+        InverseKinematics::build(
+            forward,
+            meta.representation,
+            Some(meta.segments),
+            options,
+            lower,
+            upper,
+            inputs,
+        )
+    }
+
+    fn build(
+        forward: Forward,
+        model: Model,
+        segments: Option<usize>,
+        options: &IkOptions,
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+        inputs: Vec<f64>,
+    ) -> Result<InverseKinematics, LearnError> {
+        let n_in = forward.input_len();
+        let mut ik = InverseKinematics {
+            forward,
+            model,
+            segments,
             tolerance: options.tolerance,
             starts: options.starts,
             max_iterations: options.max_iterations,
             width: upper.iter().zip(&lower).map(|(h, l)| h - l).collect(),
             lower,
+            rest: None,
             inputs,
-            net_jacobian,
-        })
+            pose_jacobian: vec![0.0; POSE_ROWS * n_in],
+        };
+        if let Some(rest) = &options.rest {
+            ik.scaled(rest).map_err(|_| {
+                LearnError::InvalidTarget(format!(
+                    "the rest {rest:?} is not {} finite numbers (one per actuation input)",
+                    ik.lower.len()
+                ))
+            })?;
+            ik.rest = Some(rest.clone());
+        }
+        Ok(ik)
     }
 
-    /// The representation whose tip is placed.
+    /// The representation whose tip (or every segment's) is placed.
     pub fn representation(&self) -> Model {
         self.model
+    }
+
+    /// The number of segments of a robot model's solver; `None` for one actuator.
+    pub fn segments(&self) -> Option<usize> {
+        self.segments
     }
 
     /// The box per actuation input, `(min, max)`.
@@ -257,8 +446,21 @@ impl InverseKinematics {
             .collect()
     }
 
-    /// The model's tip position and tangent at `actuation` (a forward evaluation).
+    /// The model's tip (a robot's end) position and tangent at `actuation` (a forward
+    /// evaluation).
     pub fn tip(&mut self, actuation: &[f64]) -> Result<([f64; 3], [f64; 3]), LearnError> {
+        let pose = self.pose_at(actuation)?;
+        Ok((pose.position, pose.tangent))
+    }
+
+    /// The model's tip (a robot's end) frame at `actuation`: columns normal, binormal, tangent
+    /// and position, as a 4×4 column-major matrix (the layout of softkin's files).
+    pub fn tip_frame(&mut self, actuation: &[f64]) -> Result<[f64; 16], LearnError> {
+        let pose = self.pose_at(actuation)?;
+        Ok(column_major(&pose))
+    }
+
+    fn pose_at(&mut self, actuation: &[f64]) -> Result<Pose, LearnError> {
         let n = self.lower.len();
         if actuation.len() != n {
             return Err(LearnError::InvalidTarget(format!(
@@ -267,62 +469,44 @@ impl InverseKinematics {
             )));
         }
         self.inputs[..n].copy_from_slice(actuation);
-        let y = self.predictor.predict_raw(&self.inputs)?;
-        let pose = tip_pose(self.model, y)?;
-        Ok((pose.position, pose.tangent))
+        self.forward.pose(&self.inputs)
     }
 
     /// Solve for one target. With `warm` (a previous solution's actuation, clamped into the box)
     /// one start from there; without, a cold solve over the starts of [`IkOptions::starts`],
-    /// ending at the first that reaches the target (else the closest of them).
+    /// ending at the first that reaches the target (else the closest of them). A redundant
+    /// solve then moves toward the rest ([`IkOptions::rest`], else `warm`, else zero).
     pub fn solve(
         &mut self,
         target: &IkTarget,
         warm: Option<&[f64]>,
     ) -> Result<IkSolution, LearnError> {
         let target = target.checked()?;
-        match warm {
+        let found = match warm {
             Some(w) => {
                 let u = self.scaled(w)?;
-                self.run(&target, u, 1)
+                self.run(&target, u, 1)?
             }
-            None => self.cold(&target, None),
-        }
+            None => self.cold(&target, None)?,
+        };
+        let rest = self.rest_for(warm)?;
+        self.toward_rest(&target, found, &rest)
     }
 
     /// Solve a trajectory: the first target cold, each next one warm-started from the previous
     /// solution; when the warm start does not reach its target, a cold solve follows and, of the
     /// starts that reach it, the one closest to the previous actuation is taken (the pressures
-    /// change smoothly where the path does). A bad target gives its error in its place; the
-    /// others are still solved (the next one warm-started from the last solution).
+    /// change smoothly where the path does). A redundant solve then moves toward the rest
+    /// ([`IkOptions::rest`], else the previous solution). A bad target gives its error in its
+    /// place; the others are still solved (the next one warm-started from the last solution).
     pub fn solve_path(&mut self, targets: &[IkTarget]) -> Vec<Result<IkSolution, LearnError>> {
         let mut previous: Option<Vec<f64>> = None;
         let mut out = Vec::with_capacity(targets.len());
         for target in targets {
-            let found = target.checked().and_then(|t| match &previous {
-                None => self.cold(&t, None),
-                Some(p) => {
-                    let u = self.scaled(p)?;
-                    let warm = self.run(&t, u, 1)?;
-                    if warm.reached {
-                        Ok(warm)
-                    } else {
-                        let cold = self.cold(&t, Some(p))?;
-                        Ok(if cold.reached || cold.error < warm.error {
-                            IkSolution {
-                                iterations: cold.iterations + warm.iterations,
-                                starts: cold.starts + 1,
-                                ..cold
-                            }
-                        } else {
-                            IkSolution {
-                                iterations: cold.iterations + warm.iterations,
-                                starts: cold.starts + 1,
-                                ..warm
-                            }
-                        })
-                    }
-                }
+            let found = target.checked().and_then(|t| {
+                let found = self.path_step(&t, previous.as_deref())?;
+                let rest = self.rest_for(previous.as_deref())?;
+                self.toward_rest(&t, found, &rest)
             });
             // A bad target leaves the previous solution as the next warm start.
             if let Ok(s) = &found {
@@ -331,6 +515,43 @@ impl InverseKinematics {
             out.push(found);
         }
         out
+    }
+
+    /// One target of a trajectory, before the move toward the rest.
+    fn path_step(
+        &mut self,
+        t: &IkTarget,
+        previous: Option<&[f64]>,
+    ) -> Result<IkSolution, LearnError> {
+        let Some(p) = previous else {
+            return self.cold(t, None);
+        };
+        let u = self.scaled(p)?;
+        let warm = self.run(t, u, 1)?;
+        if warm.reached {
+            return Ok(warm);
+        }
+        let cold = self.cold(t, Some(p))?;
+        let (iterations, starts) = (cold.iterations + warm.iterations, cold.starts + 1);
+        let best = if cold.reached || cold.error < warm.error {
+            cold
+        } else {
+            warm
+        };
+        Ok(IkSolution {
+            iterations,
+            starts,
+            ..best
+        })
+    }
+
+    /// The box-scaled rest of a solve: the options' rest, else `previous`, else zero.
+    fn rest_for(&self, previous: Option<&[f64]>) -> Result<Vec<f64>, LearnError> {
+        match (&self.rest, previous) {
+            (Some(r), _) => self.scaled(r),
+            (None, Some(p)) => self.scaled(p),
+            (None, None) => self.scaled(&vec![0.0; self.lower.len()]),
+        }
     }
 
     /// Box-scaled coordinates of an actuation, clamped into [0, 1].
@@ -432,31 +653,35 @@ impl InverseKinematics {
         for j in 0..n {
             self.inputs[j] = self.lower[j] + u[j] * self.width[j];
         }
-        let y = self
-            .predictor
-            .predict_raw_with_jacobian(&self.inputs, &mut self.net_jacobian)?;
-        let pose = tip_pose(self.model, y)?;
         let n_in = self.inputs.len();
-        let outputs = y.len();
-        e.position = pose.position;
-        e.tangent = pose.tangent;
-        e.rows = if target.tangent.is_some() { 6 } else { 3 };
-        for r in 0..e.rows {
-            let (value, goal, weight) = if r < 3 {
-                (pose.position[r], target.position[r], 1.0)
-            } else {
-                let t = target.tangent.expect("six rows only with a tangent");
-                (pose.tangent[r - 3], t[r - 3], target.tangent_weight)
-            };
-            e.residual[r] = weight * (value - goal);
+        e.pose = self.forward.pose_with_jacobian(
+            &self.inputs,
+            target.normal.is_some(),
+            &mut self.pose_jacobian,
+        )?;
+        let mut rows = 0;
+        let mut row = |pose_row: usize, value: f64, goal: f64, weight: f64| {
+            e.residual[rows] = weight * (value - goal);
+            let d = &self.pose_jacobian[pose_row * n_in..pose_row * n_in + n_in];
             for j in 0..n {
-                let mut d = 0.0;
-                for (o, &dpose) in pose.jacobian[r][..outputs].iter().enumerate() {
-                    d += dpose * self.net_jacobian[o * n_in + j];
-                }
-                e.jacobian[r * n + j] = weight * d * self.width[j];
+                e.jacobian[rows * n + j] = weight * d[j] * self.width[j];
+            }
+            rows += 1;
+        };
+        for r in 0..3 {
+            row(r, e.pose.position[r], target.position[r], 1.0);
+        }
+        if let Some(t) = target.tangent {
+            for r in 0..3 {
+                row(3 + r, e.pose.tangent[r], t[r], target.tangent_weight);
             }
         }
+        if let Some(nt) = target.normal {
+            for r in 0..3 {
+                row(6 + r, e.pose.normal[r], nt[r], target.normal_weight);
+            }
+        }
+        e.rows = rows;
         Ok(())
     }
 
@@ -469,14 +694,7 @@ impl InverseKinematics {
         starts: usize,
     ) -> Result<IkSolution, LearnError> {
         let n = u.len();
-        let blank = || Evaluation {
-            residual: [0.0; 6],
-            rows: 3,
-            jacobian: vec![0.0; 6 * n],
-            position: [0.0; 3],
-            tangent: [0.0; 3],
-        };
-        let (mut here, mut trial) = (blank(), blank());
+        let (mut here, mut trial) = (Evaluation::new(n), Evaluation::new(n));
         self.evaluate(target, &u, &mut here)?;
         let mut cost = here.cost();
         let mut lambda = 1e-3;
@@ -536,35 +754,41 @@ impl InverseKinematics {
                 break;
             }
         }
-        Ok(self.solution(target, &u, &here, iterations, starts))
+        self.solution(target, &u, &here, iterations, starts)
     }
 
     fn solution(
-        &self,
+        &mut self,
         target: &IkTarget,
         u: &[f64],
         e: &Evaluation,
         iterations: usize,
         starts: usize,
-    ) -> IkSolution {
+    ) -> Result<IkSolution, LearnError> {
         let position_error = e.residual[..3].iter().map(|r| r * r).sum::<f64>().sqrt();
-        let tangent_error = target.tangent.map(|t| {
-            softkin::angle_between(
-                &softkin::Vector3::from(t),
-                &softkin::Vector3::from(e.tangent),
-            )
-        });
+        let angle = |a: [f64; 3], b: [f64; 3]| {
+            softkin::angle_between(&softkin::Vector3::from(a), &softkin::Vector3::from(b))
+        };
+        let actuation: Vec<f64> = u
+            .iter()
+            .zip(self.lower.iter().zip(&self.width))
+            .map(|(&u, (&l, &w))| l + u * w)
+            .collect();
+        // The evaluation has the normal only with a normal target.
+        let normal = if target.normal.is_some() {
+            e.pose.normal
+        } else {
+            self.pose_at(&actuation)?.normal
+        };
         let error = e.cost().sqrt();
-        IkSolution {
-            actuation: u
-                .iter()
-                .zip(self.lower.iter().zip(&self.width))
-                .map(|(&u, (&l, &w))| l + u * w)
-                .collect(),
-            position: e.position,
-            tangent: e.tangent,
+        Ok(IkSolution {
+            actuation,
+            position: e.pose.position,
+            tangent: e.pose.tangent,
+            normal,
             position_error,
-            tangent_error,
+            tangent_error: target.tangent.map(|t| angle(t, e.pose.tangent)),
+            normal_error: target.normal.map(|n| angle(n, normal)),
             error,
             reached: error <= self.tolerance,
             at_bound: (0..u.len())
@@ -572,8 +796,173 @@ impl InverseKinematics {
                 .collect(),
             iterations,
             starts,
+        })
+    }
+
+    /// A reached solution moved toward the box-scaled `rest` along the reached set (module
+    /// documentation, "Redundancy"): each step is the null-space part of the way to the rest
+    /// (`(I − J⁺J)(rest − u)`, inputs at a bound that it would push out held) plus the
+    /// Gauss–Newton correction `−J⁺r` back onto the target, halved until the target stays
+    /// reached and the distance to the rest falls. Unchanged when the solution is not reached
+    /// or there are no more free inputs than residual rows.
+    fn toward_rest(
+        &mut self,
+        target: &IkTarget,
+        found: IkSolution,
+        rest: &[f64],
+    ) -> Result<IkSolution, LearnError> {
+        let n = self.lower.len();
+        let free_inputs = self.width.iter().filter(|&&w| w > 0.0).count();
+        let mut e = Evaluation::new(n);
+        let mut u = self.scaled(&found.actuation)?;
+        self.evaluate(target, &u, &mut e)?;
+        if !found.reached || free_inputs <= e.rows {
+            return Ok(found);
+        }
+        let tol2 = self.tolerance * self.tolerance;
+        let distance =
+            |u: &[f64]| -> f64 { u.iter().zip(rest).map(|(a, b)| (a - b).powi(2)).sum() };
+        let mut here = distance(&u);
+        let mut trial = Evaluation::new(n);
+        let mut candidate = vec![0.0; n];
+        let (mut step, mut correction) = (vec![0.0; n], vec![0.0; n]);
+        let mut iterations = 0;
+        for _ in 0..REST_ITERATIONS {
+            // Inputs fixed, or at a bound the way to the rest would push them past, are held.
+            let free: Vec<bool> = (0..n)
+                .map(|j| {
+                    let g = rest[j] - u[j];
+                    self.width[j] > 0.0 && !((u[j] <= 0.0 && g < 0.0) || (u[j] >= 1.0 && g > 0.0))
+                })
+                .collect();
+            let toward: Vec<f64> = (0..n)
+                .map(|j| if free[j] { rest[j] - u[j] } else { 0.0 })
+                .collect();
+            // Null-space part of `toward` and the correction, both by the minimum-norm solve
+            // J⁺ = Jᵀ(JJᵀ)⁻¹ on the free inputs.
+            let jg: Vec<f64> = (0..e.rows)
+                .map(|r| {
+                    (0..n)
+                        .filter(|&j| free[j])
+                        .map(|j| e.jacobian[r * n + j] * toward[j])
+                        .sum()
+                })
+                .collect();
+            let r: Vec<f64> = e.residual[..e.rows].to_vec();
+            if !minimum_norm(&e, &free, &jg, &mut step)
+                || !minimum_norm(&e, &free, &r, &mut correction)
+            {
+                break;
+            }
+            let mut alpha = 1.0;
+            let mut moved = false;
+            while alpha > 1e-3 {
+                for j in 0..n {
+                    let null = if free[j] { toward[j] - step[j] } else { 0.0 };
+                    candidate[j] = (u[j] + alpha * null - correction[j]).clamp(0.0, 1.0);
+                }
+                let d = distance(&candidate);
+                let ok =
+                    self.evaluate(target, &candidate, &mut trial).is_ok() && trial.cost() <= tol2;
+                if ok && d < here {
+                    std::mem::swap(&mut e, &mut trial);
+                    u.copy_from_slice(&candidate);
+                    let gain = here - d;
+                    here = d;
+                    iterations += 1;
+                    moved = gain > 1e-12 * (here + 1e-12);
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !moved {
+                break;
+            }
+        }
+        if iterations == 0 {
+            return Ok(found);
+        }
+        let mut moved =
+            self.solution(target, &u, &e, found.iterations + iterations, found.starts)?;
+        moved.iterations = found.iterations + iterations;
+        Ok(moved)
+    }
+}
+
+/// The most steps toward the rest after a redundant solve.
+const REST_ITERATIONS: usize = 30;
+
+/// `out = J⁺ rhs` on the free columns of the evaluation's Jacobian J (rows × n), the
+/// minimum-norm solution of `J δ = rhs`: `Jᵀ (J Jᵀ + ε·tr·I)⁻¹ rhs` (ε = 1e-12 against a
+/// rank-deficient J), 0 on the held inputs. False when the Gram matrix cannot be factored.
+fn minimum_norm(e: &Evaluation, free: &[bool], rhs: &[f64], out: &mut [f64]) -> bool {
+    let (rows, n) = (e.rows, free.len());
+    let jac = |r: usize, j: usize| if free[j] { e.jacobian[r * n + j] } else { 0.0 };
+    let mut gram = [0.0; POSE_ROWS * POSE_ROWS];
+    for a in 0..rows {
+        for b in 0..=a {
+            let v: f64 = (0..n).map(|j| jac(a, j) * jac(b, j)).sum();
+            gram[a * rows + b] = v;
+            gram[b * rows + a] = v;
         }
     }
+    let trace: f64 = (0..rows).map(|a| gram[a * rows + a]).sum();
+    for a in 0..rows {
+        gram[a * rows + a] += 1e-12 * trace + f64::MIN_POSITIVE;
+    }
+    // Cholesky in place (lower triangle), then the two triangular solves.
+    for a in 0..rows {
+        for b in 0..=a {
+            let mut v = gram[a * rows + b];
+            for k in 0..b {
+                v -= gram[a * rows + k] * gram[b * rows + k];
+            }
+            if a == b {
+                if v.is_nan() || v <= 0.0 {
+                    return false;
+                }
+                gram[a * rows + a] = v.sqrt();
+            } else {
+                gram[a * rows + b] = v / gram[b * rows + b];
+            }
+        }
+    }
+    let mut z = [0.0; POSE_ROWS];
+    for a in 0..rows {
+        let mut v = rhs[a];
+        for k in 0..a {
+            v -= gram[a * rows + k] * z[k];
+        }
+        z[a] = v / gram[a * rows + a];
+    }
+    for a in (0..rows).rev() {
+        let mut v = z[a];
+        for k in a + 1..rows {
+            v -= gram[k * rows + a] * z[k];
+        }
+        z[a] = v / gram[a * rows + a];
+    }
+    for j in 0..n {
+        out[j] = (0..rows).map(|r| jac(r, j) * z[r]).sum();
+    }
+    out.iter().all(|v| v.is_finite())
+}
+
+/// A pose as a 4×4 column-major frame: n, b = t × n, t, position.
+fn column_major(p: &Pose) -> [f64; 16] {
+    let (n, t) = (p.normal, p.tangent);
+    let b = [
+        t[1] * n[2] - t[2] * n[1],
+        t[2] * n[0] - t[0] * n[2],
+        t[0] * n[1] - t[1] * n[0],
+    ];
+    let mut m = [0.0; 16];
+    m[..3].copy_from_slice(&n);
+    m[4..7].copy_from_slice(&b);
+    m[8..11].copy_from_slice(&t);
+    m[12..15].copy_from_slice(&p.position);
+    m[15] = 1.0;
+    m
 }
 
 /// The j-th prime (j = 0: 2): the Halton base of input j.
@@ -685,11 +1074,10 @@ fn damped_step(
 /// The solver's box: the given bounds (checked against the training range) or the training
 /// range of the actuation inputs.
 fn box_of(
-    model: &TrainedModel,
+    spec: &crate::InputSpec,
+    norm: &crate::Normalisation,
     bounds: Option<&[(f64, f64)]>,
 ) -> Result<(Vec<f64>, Vec<f64>), LearnError> {
-    let spec = model.input_spec();
-    let norm = &model.metadata().normalisation;
     let n = spec.actuation;
     let name = |j: usize| {
         spec.names

@@ -46,11 +46,13 @@
 pub use softkin;
 
 mod data;
+mod dual;
 pub mod encoding;
 mod error;
 mod evaluate;
 mod ik;
 mod ik_csv;
+mod ik_forward;
 mod ik_report;
 mod io;
 mod lbfgs;
@@ -61,6 +63,7 @@ mod predictor;
 mod robot;
 pub mod shape_loss;
 mod tip;
+mod tip_frame;
 mod train;
 
 pub use data::{input_spec, InputKind, InputSpec, TrainingSet};
@@ -68,7 +71,10 @@ pub use error::LearnError;
 pub use evaluate::{
     evaluate_model, shape_spread, EvaluationSummary, ModelEvaluation, SampleEvaluation,
 };
-pub use ik::{IkOptions, IkSolution, IkTarget, InverseKinematics, DEFAULT_TANGENT_WEIGHT};
+pub use ik::{
+    IkOptions, IkSolution, IkTarget, InverseKinematics, DEFAULT_NORMAL_WEIGHT,
+    DEFAULT_TANGENT_WEIGHT, NORMAL_SLACK_DEG,
+};
 pub use ik_csv::{csv_text, targets_from_csv};
 pub use ik_report::{
     solve_targets, IkOutcome, IkReport, IkRequest, IkResult, IkSettings, IkSummary, IkVerified,
@@ -86,4 +92,5 @@ pub use robot::{
 };
 pub use shape_loss::Loss;
 pub use tip::{tip_pose, TipPose};
+pub use tip_frame::{tip_frame, TipFrame};
 pub use train::{fit, fit_with, EpochReport, Optimizer, TrainParams, TrainingSummary};

@@ -42,16 +42,16 @@ fn series(q: f64, first: u32, shift: u32, weight: impl Fn(u32) -> f64) -> f64 {
 
 /// The arc functions of q = θ² (θ = κℓ the bending angle), all smooth in q:
 /// `F = sin θ/θ`, `F′ = dF/dq`, `G = (1 − cos θ)/θ²`, `G′ = dG/dq`, `C = cos θ` (`C′ = −F/2`).
-struct ArcFunctions {
-    f: f64,
-    df: f64,
-    g: f64,
-    dg: f64,
+pub(crate) struct ArcFunctions {
+    pub(crate) f: f64,
+    pub(crate) df: f64,
+    pub(crate) g: f64,
+    pub(crate) dg: f64,
     c: f64,
 }
 
 impl ArcFunctions {
-    fn of(q: f64) -> ArcFunctions {
+    pub(crate) fn of(q: f64) -> ArcFunctions {
         let theta = q.sqrt();
         let half = 0.5 * theta;
         let sinc = |x: f64| if x == 0.0 { 1.0 } else { x.sin() / x };
