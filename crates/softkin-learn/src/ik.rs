@@ -800,11 +800,11 @@ impl InverseKinematics {
     }
 
     /// A reached solution moved toward the box-scaled `rest` along the reached set (module
-    /// documentation, "Redundancy"): each step is the null-space part of the way to the rest
-    /// (`(I − J⁺J)(rest − u)`, inputs at a bound that it would push out held) plus the
-    /// Gauss–Newton correction `−J⁺r` back onto the target, halved until the target stays
-    /// reached and the distance to the rest falls. Unchanged when the solution is not reached
-    /// or there are no more free inputs than residual rows.
+    /// documentation, "Redundancy"): each step goes the null-space part of the way to the rest
+    /// (`(I − J⁺J)(rest − u)`, inputs at a bound that it would push out held), then back onto
+    /// the target by Gauss–Newton corrections `−J⁺r`; a step is halved until the target is
+    /// reached again and the distance to the rest falls. Unchanged when the solution is not
+    /// reached or there are no more free inputs than residual rows.
     fn toward_rest(
         &mut self,
         target: &IkTarget,
@@ -819,78 +819,155 @@ impl InverseKinematics {
         if !found.reached || free_inputs <= e.rows {
             return Ok(found);
         }
-        let tol2 = self.tolerance * self.tolerance;
         let distance =
             |u: &[f64]| -> f64 { u.iter().zip(rest).map(|(a, b)| (a - b).powi(2)).sum() };
         let mut here = distance(&u);
         let mut trial = Evaluation::new(n);
         let mut candidate = vec![0.0; n];
-        let (mut step, mut correction) = (vec![0.0; n], vec![0.0; n]);
-        let mut iterations = 0;
+        let mut step = vec![0.0; n];
+        let mut null = vec![0.0; n];
+        let (mut iterations, mut alpha) = (0, 1.0f64);
         for _ in 0..REST_ITERATIONS {
-            // Inputs fixed, or at a bound the way to the rest would push them past, are held.
-            let free: Vec<bool> = (0..n)
-                .map(|j| {
-                    let g = rest[j] - u[j];
-                    self.width[j] > 0.0 && !((u[j] <= 0.0 && g < 0.0) || (u[j] >= 1.0 && g > 0.0))
-                })
-                .collect();
-            let toward: Vec<f64> = (0..n)
-                .map(|j| if free[j] { rest[j] - u[j] } else { 0.0 })
-                .collect();
-            // Null-space part of `toward` and the correction, both by the minimum-norm solve
-            // J⁺ = Jᵀ(JJᵀ)⁻¹ on the free inputs.
-            let jg: Vec<f64> = (0..e.rows)
-                .map(|r| {
-                    (0..n)
-                        .filter(|&j| free[j])
-                        .map(|j| e.jacobian[r * n + j] * toward[j])
-                        .sum()
-                })
-                .collect();
-            let r: Vec<f64> = e.residual[..e.rows].to_vec();
-            if !minimum_norm(&e, &free, &jg, &mut step)
-                || !minimum_norm(&e, &free, &r, &mut correction)
-            {
-                break;
-            }
-            let mut alpha = 1.0;
-            let mut moved = false;
-            while alpha > 1e-3 {
-                for j in 0..n {
-                    let null = if free[j] { toward[j] - step[j] } else { 0.0 };
-                    candidate[j] = (u[j] + alpha * null - correction[j]).clamp(0.0, 1.0);
-                }
-                let d = distance(&candidate);
-                let ok =
-                    self.evaluate(target, &candidate, &mut trial).is_ok() && trial.cost() <= tol2;
-                if ok && d < here {
-                    std::mem::swap(&mut e, &mut trial);
-                    u.copy_from_slice(&candidate);
-                    let gain = here - d;
-                    here = d;
-                    iterations += 1;
-                    moved = gain > 1e-12 * (here + 1e-12);
+            // The null-space part of the way to the rest: inputs fixed, or at a bound it would
+            // push past, held (each found adds to the held set, and the step is redone).
+            let mut free: Vec<bool> = self.width.iter().map(|&w| w > 0.0).collect();
+            let mut solved = false;
+            for _ in 0..=n {
+                let toward: Vec<f64> = (0..n)
+                    .map(|j| if free[j] { rest[j] - u[j] } else { 0.0 })
+                    .collect();
+                let jg: Vec<f64> = (0..e.rows)
+                    .map(|r| (0..n).map(|j| e.jacobian[r * n + j] * toward[j]).sum())
+                    .collect();
+                if !minimum_norm(&e, &free, &jg, &mut step) {
                     break;
                 }
-                alpha *= 0.5;
+                for j in 0..n {
+                    null[j] = toward[j] - step[j];
+                }
+                // Within BOUND_MARGIN of a bound counts as on it (the corrections leave an input
+                // a hair inside).
+                let outward = (0..n).find(|&j| {
+                    free[j]
+                        && ((u[j] <= BOUND_MARGIN && null[j] < 0.0)
+                            || (u[j] >= 1.0 - BOUND_MARGIN && null[j] > 0.0))
+                });
+                match outward {
+                    Some(j) => free[j] = false,
+                    None => {
+                        solved = true;
+                        break;
+                    }
+                }
             }
-            if !moved {
+            if !solved {
+                break;
+            }
+            // Stationary: the part of the way to the rest along the reached set is below
+            // REST_STATIONARY of it (a full step would shorten the distance by its square,
+            // 1e-4 of it), or below 1e-6 of the box.
+            let along = null.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if along <= REST_STATIONARY * here.sqrt() || along < 1e-6 {
+                break;
+            }
+            // No further than the first bound met (it is then held at the next step).
+            let to_bound = (0..n)
+                .filter(|&j| null[j] != 0.0)
+                .map(|j| {
+                    if null[j] > 0.0 {
+                        (1.0 - u[j]) / null[j]
+                    } else {
+                        -u[j] / null[j]
+                    }
+                })
+                .fold(1.0f64, f64::min);
+            let mut accepted = false;
+            let mut alpha_try = alpha.min(to_bound);
+            while alpha_try > 1e-4 * to_bound.min(1.0) {
+                for j in 0..n {
+                    candidate[j] = (u[j] + alpha_try * null[j]).clamp(0.0, 1.0);
+                }
+                let d = self.project(target, &mut candidate, &mut trial)
+                    && distance(&candidate) < here * (1.0 - 1e-12);
+                if d {
+                    std::mem::swap(&mut e, &mut trial);
+                    u.copy_from_slice(&candidate);
+                    here = distance(&u);
+                    iterations += 1;
+                    accepted = true;
+                    // A step cut short by a bound says nothing of the step length that works.
+                    if alpha_try < to_bound {
+                        alpha = (2.0 * alpha_try).min(1.0);
+                    }
+                    break;
+                }
+                alpha_try *= 0.5;
+            }
+            if !accepted {
                 break;
             }
         }
         if iterations == 0 {
             return Ok(found);
         }
-        let mut moved =
-            self.solution(target, &u, &e, found.iterations + iterations, found.starts)?;
-        moved.iterations = found.iterations + iterations;
-        Ok(moved)
+        self.solution(target, &u, &e, found.iterations + iterations, found.starts)
+    }
+
+    /// `u` moved back onto the target by up to [`PROJECTION_STEPS`] Gauss–Newton corrections
+    /// (`u ← u − J⁺r`, clamped into the box); true when it ends within the tolerance, with its
+    /// evaluation in `e`.
+    fn project(&mut self, target: &IkTarget, u: &mut [f64], e: &mut Evaluation) -> bool {
+        let n = u.len();
+        // Onto the target well inside the tolerance, so that the distances compared are those
+        // of points on the reached set, not of its tolerance band.
+        let tol2 = self.tolerance * self.tolerance;
+        let close = 1e-4 * tol2;
+        let mut correction = vec![0.0; n];
+        for k in 0..=PROJECTION_STEPS {
+            if self.evaluate(target, u, e).is_err() {
+                return false;
+            }
+            if e.cost() <= close || (k == PROJECTION_STEPS && e.cost() <= tol2) {
+                return true;
+            }
+            if k == PROJECTION_STEPS {
+                break;
+            }
+            // Inputs at a bound the correction would push past are held, as for the step.
+            let r = e.residual;
+            let mut free: Vec<bool> = self.width.iter().map(|&w| w > 0.0).collect();
+            loop {
+                if !minimum_norm(e, &free, &r[..e.rows], &mut correction) {
+                    return false;
+                }
+                let outward = (0..n).find(|&j| {
+                    free[j]
+                        && ((u[j] <= 0.0 && correction[j] > 0.0)
+                            || (u[j] >= 1.0 && correction[j] < 0.0))
+                });
+                match outward {
+                    Some(j) => free[j] = false,
+                    None => break,
+                }
+            }
+            for j in 0..n {
+                u[j] = (u[j] - correction[j]).clamp(0.0, 1.0);
+            }
+        }
+        false
     }
 }
 
 /// The most steps toward the rest after a redundant solve.
-const REST_ITERATIONS: usize = 30;
+const REST_ITERATIONS: usize = 100;
+/// How near a bound (box-scaled) an input counts as on it for the steps toward the rest.
+const BOUND_MARGIN: f64 = 1e-6;
+/// The part of the way to the rest that may lie along the reached set at a solution: the
+/// distance is then within about its square (1e-4) of a local minimum's, which is finer than
+/// the target's tolerance lets the steps resolve.
+const REST_STATIONARY: f64 = 1e-2;
+/// The most Gauss–Newton corrections back onto the target after a step toward the rest.
+const PROJECTION_STEPS: usize = 4;
 
 /// `out = J⁺ rhs` on the free columns of the evaluation's Jacobian J (rows × n), the
 /// minimum-norm solution of `J δ = rhs`: `Jᵀ (J Jᵀ + ε·tr·I)⁻¹ rhs` (ε = 1e-12 against a
