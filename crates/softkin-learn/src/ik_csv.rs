@@ -5,8 +5,20 @@ use crate::{IkOutcome, IkRequest, IkTarget};
 
 /// The targets of a CSV file: a header naming x, y, z (and optionally tx, ty, tz, id) in any
 /// order, then one target per row. A malformed row becomes an error naming its line; a bad
-/// header fails the whole file.
+/// header fails the whole file. Normals (nx, ny, nz) get [`crate::DEFAULT_NORMAL_WEIGHT`]
+/// (see [`targets_from_csv_weighted`]).
 pub fn targets_from_csv(text: &str, file: &str, weight: f64) -> Result<Vec<IkRequest>, String> {
+    targets_from_csv_weighted(text, file, weight, crate::DEFAULT_NORMAL_WEIGHT)
+}
+
+/// [`targets_from_csv`] with the normals' weight: columns nx, ny, nz (all three, with a
+/// tangent) give each target's tip normal.
+pub fn targets_from_csv_weighted(
+    text: &str,
+    file: &str,
+    weight: f64,
+    normal_weight: f64,
+) -> Result<Vec<IkRequest>, String> {
     // A spreadsheet's UTF-8 byte-order mark is not part of the first column's name, and its
     // CRLF line ends become LF (the reader's line count is off by one per CRLF line otherwise).
     let text = text
@@ -37,7 +49,7 @@ pub fn targets_from_csv(text: &str, file: &str, weight: f64) -> Result<Vec<IkReq
     };
     let hline = line_of(&header);
     let cols: Vec<String> = header.iter().map(str::to_ascii_lowercase).collect();
-    let (position, tangent, id) = target_columns(&cols, file, hline)?;
+    let (position, tangent, normal, id) = target_columns(&cols, file, hline)?;
     let rows: Vec<IkRequest> = records
         .map(|record| match record {
             Err(e) => IkRequest {
@@ -52,8 +64,13 @@ pub fn targets_from_csv(text: &str, file: &str, weight: f64) -> Result<Vec<IkReq
                 while fields.len() > cols.len() && fields.last() == Some(&"") {
                     fields.pop();
                 }
-                let target = parse_row(&fields, cols.len(), position, tangent, weight)
-                    .map_err(|e| format!("{file}:{line}: {e}"));
+                let target = parse_row(
+                    &fields,
+                    cols.len(),
+                    [position, tangent, normal],
+                    (weight, normal_weight),
+                )
+                .map_err(|e| format!("{file}:{line}: {e}"));
                 IkRequest {
                     line: Some(line),
                     id: id.and_then(|i| fields.get(i)).map(|s| s.to_string()),
@@ -78,11 +95,11 @@ fn target_columns(
     cols: &[String],
     file: &str,
     hline: usize,
-) -> Result<(Xyz, Xyz, Option<usize>), String> {
+) -> Result<(Xyz, Xyz, Xyz, Option<usize>), String> {
     let find = |name: &str| cols.iter().position(|c| c == name);
     for (k, c) in cols.iter().enumerate() {
-        if !["x", "y", "z", "tx", "ty", "tz", "id"].contains(&c.as_str()) {
-            return Err(format!("{file}:{hline}: unknown column {c:?}; the columns are x, y, z [m], optionally tx, ty, tz and id"));
+        if !["x", "y", "z", "tx", "ty", "tz", "nx", "ny", "nz", "id"].contains(&c.as_str()) {
+            return Err(format!("{file}:{hline}: unknown column {c:?}; the columns are x, y, z [m], optionally tx, ty, tz, nx, ny, nz and id"));
         }
         if cols[..k].contains(c) {
             return Err(format!("{file}:{hline}: the column {c:?} appears twice"));
@@ -101,16 +118,27 @@ fn target_columns(
             "{file}:{hline}: a tangent needs all three columns tx, ty and tz"
         ));
     }
+    let normal = ["nx", "ny", "nz"].map(find);
+    if normal.iter().any(Option::is_some) && normal.iter().any(Option::is_none) {
+        return Err(format!(
+            "{file}:{hline}: a normal needs all three columns nx, ny and nz"
+        ));
+    }
+    if normal[0].is_some() && tangent[0].is_none() {
+        return Err(format!(
+            "{file}:{hline}: a normal (nx, ny, nz) needs a tangent (tx, ty, tz): the two give \
+             the tip frame"
+        ));
+    }
     let id = find("id");
-    Ok((position, tangent, id))
+    Ok((position, tangent, normal, id))
 }
 
 fn parse_row(
     fields: &[&str],
     width: usize,
-    position: [Option<usize>; 3],
-    tangent: [Option<usize>; 3],
-    weight: f64,
+    [position, tangent, normal]: [Xyz; 3],
+    (weight, normal_weight): (f64, f64),
 ) -> std::result::Result<IkTarget, String> {
     if fields.len() != width {
         return Err(format!("{} fields, the header has {width}", fields.len()));
@@ -136,7 +164,91 @@ fn parse_row(
         }
         target = target.with_tangent([tx, ty, tz], weight);
     }
+    if normal[0].is_some() {
+        let n = [0, 1, 2].map(|k| number(normal[k].expect("checked"), ["nx", "ny", "nz"][k]));
+        let [Ok(nx), Ok(ny), Ok(nz)] = n else {
+            return Err(n.into_iter().find_map(|r| r.err()).expect("an error"));
+        };
+        target = target.with_normal([nx, ny, nz], normal_weight);
+        // Checked here so that the row's error names its line.
+        target.checked().map_err(|e| e.to_string())?;
+    }
     Ok(target)
+}
+
+/// The results as CSV: one row per target, in the input's order. When a target has a normal
+/// or `frames` (a robot model), the columns of the normal follow (`target_nx` … `normal_z`,
+/// `normal_error_deg`, `true_tangent_error_deg`, `true_normal_error_deg`).
+pub fn csv_text_with(
+    rows: &[IkRequest],
+    outcomes: &[IkOutcome],
+    names: &[String],
+    frames: bool,
+) -> String {
+    let extended = frames
+        || rows
+            .iter()
+            .any(|r| r.target.as_ref().is_ok_and(|t| t.normal.is_some()));
+    let mut text = String::new();
+    for (i, line) in csv_text(rows, outcomes, names).lines().enumerate() {
+        text += line;
+        if extended {
+            text += ",";
+            text += &if i == 0 {
+                [
+                    "target_nx",
+                    "target_ny",
+                    "target_nz",
+                    "normal_x",
+                    "normal_y",
+                    "normal_z",
+                    "normal_error_deg",
+                    "true_tangent_error_deg",
+                    "true_normal_error_deg",
+                ]
+                .join(",")
+            } else {
+                normal_fields(&rows[i - 1], &outcomes[i - 1])
+            };
+        }
+        text += "\n";
+    }
+    text
+}
+
+/// The normal's columns of one row.
+fn normal_fields(r: &IkRequest, o: &IkOutcome) -> String {
+    let num = |v: f64| v.to_string();
+    let blank3 = || vec![String::new(); 3];
+    let mut f = match r
+        .target
+        .as_ref()
+        .ok()
+        .and_then(|t| t.checked().ok()?.normal)
+    {
+        Some(n) => n.map(num).to_vec(),
+        None => blank3(),
+    };
+    match &o.solution {
+        Ok(s) => {
+            f.extend(s.normal.map(num));
+            f.push(
+                s.normal_error
+                    .map(|e| num(e.to_degrees()))
+                    .unwrap_or_default(),
+            );
+        }
+        Err(_) => f.extend(vec![String::new(); 4]),
+    }
+    let deg = |e: Option<f64>| e.map(|e| num(e.to_degrees())).unwrap_or_default();
+    match &o.verified {
+        Some(Ok(t)) => {
+            f.push(deg(t.tangent_error));
+            f.push(deg(t.normal_error));
+        }
+        _ => f.extend(vec![String::new(); 2]),
+    }
+    f.join(",")
 }
 
 /// The results as CSV: one row per target, in the input's order.

@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 use softkin::Vector3;
-use softkin_sim::{Design, LoadCase, SimError, Simulator, SolveOptions};
+use softkin_sim::{Design, LoadCase, Robot, RobotSimulator, SimError, Simulator, SolveOptions};
 
 use crate::{IkSolution, IkTarget, InputKind, InputSpec, InverseKinematics};
 
@@ -36,7 +36,7 @@ impl IkRequest {
     }
 }
 
-/// The rod model's tip at the pressures found.
+/// The rod model's tip (a robot's end) at the pressures found.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct VerifiedTip {
     /// The rod's tip `[m]`.
@@ -45,6 +45,12 @@ pub struct VerifiedTip {
     pub position_error: f64,
     /// The angle between its tangent and the target tangent, when there is one `[rad]`.
     pub tangent_error: Option<f64>,
+    /// The angle between its normal and the target normal, when there is one `[rad]`.
+    #[serde(default)]
+    pub normal_error: Option<f64>,
+    /// The rod's tip frame, 4×4 column-major (in the robot's base frame for a robot).
+    #[serde(default)]
+    pub frame: Option<[f64; 16]>,
 }
 
 /// The outcome of one request: the solution (or why there is none) and its re-simulation.
@@ -56,41 +62,79 @@ pub struct IkOutcome {
     pub verified: Option<Result<VerifiedTip, String>>,
 }
 
-/// The rod model and gravity that re-simulate the pressures found.
+/// The rod model and gravity that re-simulate the pressures found: of one actuator, or of a
+/// whole robot.
 pub struct RodCheck {
-    sim: Simulator,
+    sim: Rod,
     /// The gravity of the re-simulation `[m/s²]`.
     pub gravity: [f64; 3],
+}
+
+enum Rod {
+    One(Simulator),
+    Robot(Box<RobotSimulator>),
 }
 
 impl RodCheck {
     /// The rod model of `design` under `gravity`.
     pub fn new(design: &Design, gravity: [f64; 3]) -> Result<RodCheck, SimError> {
         Ok(RodCheck {
-            sim: Simulator::new(design, &SolveOptions::default())?,
+            sim: Rod::One(Simulator::new(design, &SolveOptions::default())?),
             gravity,
         })
     }
 
-    /// The rod's tip at the pressures of `s`, judged against `target`; an error when the rod
-    /// does not solve or its solution leaves the strain range it holds for.
+    /// The rod model of a whole `robot` under `gravity` (in the robot's base frame): the
+    /// pressures found are every chamber of every segment.
+    pub fn robot(robot: &Robot, gravity: [f64; 3]) -> Result<RodCheck, SimError> {
+        Ok(RodCheck {
+            sim: Rod::Robot(Box::new(RobotSimulator::new(
+                robot,
+                &SolveOptions::default(),
+            )?)),
+            gravity,
+        })
+    }
+
+    /// The rod's tip (a robot's end) at the pressures of `s`, judged against `target`; an
+    /// error when the rod does not solve or its solution leaves the strain range it holds for.
     pub fn tip(&self, s: &IkSolution, target: &IkTarget) -> Result<VerifiedTip, String> {
         let case = LoadCase::pressures(s.actuation.clone()).with_gravity(self.gravity);
-        let sol = self
-            .sim
-            .solve(&case)
-            .map_err(|e| format!("the re-simulation failed: {e}"))?;
+        let failed = |e: SimError| format!("the re-simulation failed: {e}");
         // A solution the rod model does not hold for is no truth to measure the IK against.
-        sol.within_strain_range()
-            .map_err(|e| format!("the re-simulation is not valid: {e}"))?;
-        let p = *sol.backbone.last().expect("a solution has points");
-        let d3 = [sol.tip_frame[8], sol.tip_frame[9], sol.tip_frame[10]];
+        let invalid = |e: SimError| format!("the re-simulation is not valid: {e}");
+        let (p, frame, with_frame) = match &self.sim {
+            Rod::One(sim) => {
+                let sol = sim.solve(&case).map_err(failed)?;
+                sol.within_strain_range().map_err(invalid)?;
+                (
+                    *sol.backbone.last().expect("a solution has points"),
+                    sol.tip_frame,
+                    false,
+                )
+            }
+            Rod::Robot(sim) => {
+                let sol = sim.solve(&case).map_err(failed)?;
+                for (k, seg) in sol.segments.iter().enumerate() {
+                    seg.within_strain_range()
+                        .map_err(|e| format!("segment {k}: {}", invalid(e)))?;
+                }
+                let end = sol.segments.last().expect("a robot has segments");
+                (
+                    *end.backbone.last().expect("a solution has points"),
+                    end.tip_frame,
+                    true,
+                )
+            }
+        };
+        let column = |c: usize| Vector3::new(frame[4 * c], frame[4 * c + 1], frame[4 * c + 2]);
+        let angle = |a: &Vector3, b: [f64; 3]| softkin::angle_between(a, &Vector3::from(b));
         Ok(VerifiedTip {
             position: p,
             position_error: (Vector3::from(p) - Vector3::from(target.position)).norm(),
-            tangent_error: target
-                .tangent
-                .map(|t| softkin::angle_between(&Vector3::from(d3), &Vector3::from(t))),
+            tangent_error: target.tangent.map(|t| angle(&column(2), t)),
+            normal_error: target.normal.map(|n| angle(&column(0), n)),
+            frame: with_frame.then_some(frame),
         })
     }
 }
@@ -139,13 +183,26 @@ pub struct IkSettings {
     pub gravity: Option<[f64; 3]>,
     /// The design the re-simulation used (its file; none for the built-in design).
     pub verify_design: Option<String>,
+    /// The normal weight of the targets `[m/rad]` (recorded when a target has a normal).
+    pub normal_weight: f64,
+    /// The rest given for every target ([`crate::IkOptions::rest`]), if any.
+    pub rest: Option<Vec<f64>>,
+    /// For a robot model: the first actuation input of each segment (segment k's pressures
+    /// are inputs `first[k] .. first[k + 1]`).
+    pub segment_inputs: Option<Vec<usize>>,
+    /// For a robot model's re-simulation: the robot file (none: the robot the model records).
+    pub verify_robot: Option<String>,
 }
 
-/// The `verify` record: the rod model's design and gravity.
+/// The `verify` record: the rod model's design (or robot) and gravity.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IkVerifyRecord {
-    /// The design file (none: the built-in design).
+    /// The design file (none: the built-in design, or a robot).
     pub design: Option<String>,
+    /// A robot model's re-simulation: the robot file, or `recorded` for the robot the model's
+    /// training data record.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<String>,
     /// The gravity of the re-simulation `[m/s²]`.
     pub gravity: [f64; 3],
 }
@@ -175,6 +232,12 @@ pub struct IkVerified {
     /// The angle between its tangent and the target's `[°]` (null without a target tangent).
     #[serde(default, skip_serializing_if = "is_absent")]
     pub tangent_error_deg: Option<Option<f64>>,
+    /// The angle between its normal and the target's `[°]` (with a target normal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal_error_deg: Option<f64>,
+    /// A robot's re-simulated end frame, 4×4 column-major in the robot's base frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame: Option<[f64; 16]>,
     /// Why the rod gives no tip.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
@@ -191,24 +254,36 @@ pub struct IkResult {
     pub target: Option<[f64; 3]>,
     /// The target tangent.
     pub target_tangent: Option<[f64; 3]>,
+    /// The target normal (perpendicular to the tangent, unit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_normal: Option<[f64; 3]>,
     /// The chamber pressures found `[Pa]` (a pressure model).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pressure: Option<Vec<f64>>,
     /// The inputs found (a model of other inputs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inputs: Option<Vec<f64>>,
+    /// A robot's pressures (or inputs) found, segment by segment.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segment_pressure: Option<Vec<Vec<f64>>>,
     /// The model's tip there `[m]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub position: Option<[f64; 3]>,
     /// The model's tip tangent there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tangent: Option<[f64; 3]>,
+    /// The model's tip normal there (a robot's end, or with a target normal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal: Option<[f64; 3]>,
     /// The model's tip distance from the target `[m]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub position_error: Option<f64>,
     /// The angle between the model's tangent and the target's `[°]`.
     #[serde(default, skip_serializing_if = "is_absent")]
     pub tangent_error_deg: Option<Option<f64>>,
+    /// The angle between the model's normal and the target's `[°]` (with a target normal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal_error_deg: Option<f64>,
     /// The residual norm.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<f64>,
@@ -254,6 +329,16 @@ pub struct IkReport {
     pub tolerance: f64,
     /// The targets' tangent weight `[m/rad]`.
     pub tangent_weight: f64,
+    /// The targets' normal weight `[m/rad]` (when a target has a normal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal_weight: Option<f64>,
+    /// A robot model's segment count.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segments: Option<usize>,
+    /// The rest of every solve, when given (else each target's rest is the previous solution,
+    /// or zero).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rest: Option<Vec<f64>>,
     /// The gravity the pressures are for: the training gravity, unless the model takes it.
     pub gravity: Option<[f64; 3]>,
     /// The re-simulation's design and gravity.
@@ -265,18 +350,29 @@ pub struct IkReport {
 }
 
 impl IkResult {
-    fn new(r: &IkRequest, o: &IkOutcome, spec: &InputSpec) -> IkResult {
+    fn new(
+        r: &IkRequest,
+        o: &IkOutcome,
+        spec: &InputSpec,
+        segment_inputs: Option<&[usize]>,
+    ) -> IkResult {
+        let target = r.target.as_ref().ok();
+        let checked = target.and_then(|t| t.checked().ok());
         let mut v = IkResult {
             line: r.line,
             id: r.id.clone(),
-            target: r.target.as_ref().ok().map(|t| t.position),
-            target_tangent: r.target.as_ref().ok().and_then(|t| t.tangent),
+            target: target.map(|t| t.position),
+            target_tangent: target.and_then(|t| t.tangent),
+            target_normal: checked.and_then(|t| t.normal),
             pressure: None,
             inputs: None,
+            segment_pressure: None,
             position: None,
             tangent: None,
+            normal: None,
             position_error: None,
             tangent_error_deg: None,
+            normal_error_deg: None,
             error: None,
             reached: false,
             at_bound: None,
@@ -292,10 +388,26 @@ impl IkResult {
                 } else {
                     v.inputs = Some(s.actuation.clone());
                 }
+                if let Some(first) = segment_inputs {
+                    v.segment_pressure = Some(
+                        first
+                            .iter()
+                            .enumerate()
+                            .map(|(k, &a)| {
+                                let b = first.get(k + 1).copied().unwrap_or(s.actuation.len());
+                                s.actuation[a.min(b)..b].to_vec()
+                            })
+                            .collect(),
+                    );
+                }
                 v.position = Some(s.position);
                 v.tangent = Some(s.tangent);
+                if segment_inputs.is_some() || s.normal_error.is_some() {
+                    v.normal = Some(s.normal);
+                }
                 v.position_error = Some(s.position_error);
                 v.tangent_error_deg = Some(s.tangent_error.map(f64::to_degrees));
+                v.normal_error_deg = s.normal_error.map(f64::to_degrees);
                 v.error = Some(s.error);
                 v.reached = s.reached;
                 v.at_bound = Some(s.at_bound.iter().map(|&j| spec.names[j].clone()).collect());
@@ -309,12 +421,16 @@ impl IkResult {
                 position: Some(t.position),
                 position_error: Some(t.position_error),
                 tangent_error_deg: Some(t.tangent_error.map(f64::to_degrees)),
+                normal_error_deg: t.normal_error.map(f64::to_degrees),
+                frame: t.frame,
                 failure: None,
             },
             Err(e) => IkVerified {
                 position: None,
                 position_error: None,
                 tangent_error_deg: None,
+                normal_error_deg: None,
+                frame: None,
                 failure: Some(e.clone()),
             },
         });
@@ -335,7 +451,7 @@ impl IkReport {
         let results: Vec<IkResult> = requests
             .iter()
             .zip(outcomes)
-            .map(|(r, o)| IkResult::new(r, o, spec))
+            .map(|(r, o)| IkResult::new(r, o, spec, settings.segment_inputs.as_deref()))
             .collect();
         let reached = outcomes
             .iter()
@@ -351,6 +467,12 @@ impl IkReport {
             bounds: ik.bounds(),
             tolerance: settings.tolerance,
             tangent_weight: settings.tangent_weight,
+            normal_weight: requests
+                .iter()
+                .any(|r| r.target.as_ref().is_ok_and(|t| t.normal.is_some()))
+                .then_some(settings.normal_weight),
+            segments: ik.segments(),
+            rest: settings.rest.clone(),
             gravity: if spec.gravity_input {
                 settings.gravity
             } else {
@@ -358,6 +480,7 @@ impl IkReport {
             },
             verify: check.map(|c| IkVerifyRecord {
                 design: settings.verify_design.clone(),
+                robot: settings.verify_robot.clone(),
                 gravity: c.gravity,
             }),
             summary: IkSummary {

@@ -75,7 +75,7 @@ pub use ik::{
     IkOptions, IkSolution, IkTarget, InverseKinematics, DEFAULT_NORMAL_WEIGHT,
     DEFAULT_TANGENT_WEIGHT, NORMAL_SLACK_DEG,
 };
-pub use ik_csv::{csv_text, targets_from_csv};
+pub use ik_csv::{csv_text, csv_text_with, targets_from_csv, targets_from_csv_weighted};
 pub use ik_report::{
     solve_targets, IkOutcome, IkReport, IkRequest, IkResult, IkSettings, IkSummary, IkVerified,
     IkVerifyRecord, RodCheck, VerifiedTip, IK_FORMAT,

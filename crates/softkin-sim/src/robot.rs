@@ -204,6 +204,97 @@ impl Robot {
     }
 }
 
+impl Robot {
+    /// The robot a simulated robot dataset records in its `source` (each segment's design as
+    /// TOML and its mounting: what `softkin simulate --robot` writes); `None` when the source is
+    /// not of a simulated robot. Errors name the segment whose record is incomplete or invalid.
+    pub fn from_source(source: &softkin::Source) -> Result<Option<Robot>, String> {
+        let softkin::Source::Simulated(sim) = source else {
+            return Ok(None);
+        };
+        let Some(records) = &sim.segments else {
+            return Ok(None);
+        };
+        let mut segments = Vec::with_capacity(records.len());
+        for (k, r) in records.iter().enumerate() {
+            let text = r
+                .design
+                .as_deref()
+                .ok_or_else(|| format!("segment {k} records no design"))?;
+            let design = Design::from_toml_str(text)
+                .map_err(|e| format!("segment {k}'s recorded design: {e}"))?;
+            let number = |key: &str| -> Result<f64, String> {
+                match r.mounting.as_ref().and_then(|m| m.get(key)) {
+                    None if k == 0 => Ok(0.0),
+                    None => Err(format!("segment {k} records no mounting {key}")),
+                    Some(v) => v
+                        .as_f64()
+                        .ok_or_else(|| format!("segment {k}'s mounting {key} is not a number")),
+                }
+            };
+            segments.push(RobotSegment {
+                design,
+                design_file: r.design_file.clone(),
+                mounting: Mounting {
+                    twist: number("twist_deg")?.to_radians(),
+                    offset: number("offset")?,
+                },
+                connector_mass: number("mass")?,
+            });
+        }
+        if segments.is_empty() {
+            return Err("the record has no segments".into());
+        }
+        Ok(Some(Robot {
+            name: sim.robot.clone().unwrap_or_else(|| "recorded robot".into()),
+            segments,
+        }))
+    }
+
+    /// Whether this robot is the one `source` records (each segment's design by its physics
+    /// hash, and the mountings to 1e-9): `Err` says which segment differs and how. A source that
+    /// records no robot is not checked (`Ok`).
+    pub fn check_against(&self, source: &softkin::Source) -> Result<(), String> {
+        let Some(recorded) = Robot::from_source(source)? else {
+            return Ok(());
+        };
+        if recorded.segments.len() != self.segments.len() {
+            return Err(format!(
+                "{} segments, the recorded robot {}",
+                self.segments.len(),
+                recorded.segments.len()
+            ));
+        }
+        for (k, (a, b)) in self.segments.iter().zip(&recorded.segments).enumerate() {
+            let (ha, hb) = (a.design.physics_hash(), b.design.physics_hash());
+            if ha != hb {
+                return Err(format!(
+                    "segment {k}'s design \"{}\" hashes to {ha}, the recorded one (\"{}\") to {hb}",
+                    a.design.name, b.design.name
+                ));
+            }
+            let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
+            if k > 0
+                && !(close(a.mounting.twist, b.mounting.twist)
+                    && close(a.mounting.offset, b.mounting.offset)
+                    && close(a.connector_mass, b.connector_mass))
+            {
+                return Err(format!(
+                    "segment {k} is mounted with twist {:.6}°, offset {} m, connector {} kg; \
+                     the recorded robot with {:.6}°, {} m, {} kg",
+                    a.mounting.twist.to_degrees(),
+                    a.mounting.offset,
+                    a.connector_mass,
+                    b.mounting.twist.to_degrees(),
+                    b.mounting.offset,
+                    b.connector_mass
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Segment `k` of a robot file (`entry`, the `k`-th `[[segments]]` table): its design, read
 /// through `read` when it names a file, and its mounting.
 fn parse_segment(
