@@ -721,7 +721,8 @@ pub struct PredictArgs {
 
 #[derive(Debug, Args)]
 pub struct IkArgs {
-    /// Model folder written by `softkin train`.
+    /// Model folder written by `softkin train`: one actuator's, or a robot model (all
+    /// chambers of all segments, the robot's end placed).
     #[arg(long)]
     pub model: PathBuf,
     /// One target tip position X,Y,Z in the base frame (metres, or with a unit: 2mm,0,95mm).
@@ -730,6 +731,28 @@ pub struct IkArgs {
     /// Target tip tangent TX,TY,TZ for --target (any length; normalised).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
     pub tangent: Option<Vec<f64>>,
+    /// Target tip normal NX,NY,NZ for --target, with --tangent (the whole tip frame; made
+    /// perpendicular to the tangent, within 1° of it).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        num_args = 1,
+        requires = "tangent"
+    )]
+    pub normal: Option<Vec<f64>>,
+    /// Weight of the normal error against the position error [m/rad], as --tangent-weight.
+    #[arg(long, default_value_t = softkin_learn::DEFAULT_NORMAL_WEIGHT)]
+    pub normal_weight: f64,
+    /// The pressures a redundant solve stays closest to (one value for every chamber or one
+    /// per chamber; units as for simulate). Default: the previous target's solution, zero for
+    /// the first.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub rest: Option<Vec<String>>,
+    /// For a robot model's --verify: the robot file to re-simulate (refused when it is not the
+    /// robot the model was trained on). Default: the robot the model's training data record.
+    #[arg(long, requires = "verify", conflicts_with = "design", num_args = 0..=1, default_missing_value = BUILT_IN_ROBOT)]
+    pub robot: Option<PathBuf>,
     /// Weight of the tangent error against the position error [m/rad] (0.01: 1° counts as
     /// 0.17 mm).
     #[arg(long, default_value_t = softkin_learn::DEFAULT_TANGENT_WEIGHT)]

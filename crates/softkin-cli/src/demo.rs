@@ -523,6 +523,7 @@ fn ik_circle(out: &mut Output, max: f64, (model, model_dir): (&TrainedModel, &Pa
         tangent_weight: softkin_learn::DEFAULT_TANGENT_WEIGHT,
         gravity: None,
         verify_design: None,
+        ..IkSettings::default()
     };
     let report = IkReport::new(&settings, &solver, spec, &requests, &outcomes, Some(&check));
     let results = out.dir.join("ik-circle.json");

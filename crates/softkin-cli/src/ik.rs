@@ -3,15 +3,17 @@
 
 use crate::args::IkArgs;
 use crate::files::write_atomic;
-use crate::learn::load;
+use crate::learn::{load, load_robot_model};
 use crate::output::outln;
-use crate::simulate::{load_design, parse_pressure, vec3};
+use crate::simulate::{load_design, parse_pressure, robot_of, vec3};
 use anyhow::{bail, Context, Result};
 use serde_json::Value;
 use softkin_learn::{
-    csv_text, solve_targets, targets_from_csv, IkOptions, IkOutcome, IkReport, IkRequest,
-    IkSettings, IkSolution, IkTarget, InputKind, InputSpec, InverseKinematics, RodCheck,
+    csv_text_with, solve_targets, targets_from_csv_weighted, IkOptions, IkOutcome, IkReport,
+    IkRequest, IkSettings, IkSolution, IkTarget, InputKind, InputSpec, InverseKinematics,
+    RobotModel, RodCheck,
 };
+use softkin_sim::Robot;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -21,55 +23,53 @@ const NOT_REACHED: u8 = 3;
 type Row = IkRequest;
 type Outcome = IkOutcome;
 
+/// What a run solves with: the solver, the inputs it takes and, for a robot model, where each
+/// segment's inputs start and the robot of the re-simulation.
+struct Solver {
+    ik: InverseKinematics,
+    spec: InputSpec,
+    check: Option<RodCheck>,
+    segment_inputs: Option<Vec<usize>>,
+    verify_robot: Option<String>,
+}
+
 /// `softkin ik`.
 pub fn run(a: &IkArgs) -> Result<ExitCode> {
-    let model = load(&a.model, a.representation)?;
-    let spec = model.input_spec().clone();
-    let csv_out = a
-        .output
-        .as_deref()
-        .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
     check_output(a)?;
     let gravity = a
         .gravity
         .as_ref()
         .map(|_| vec3(&a.gravity, "--gravity"))
         .transpose()?;
-    if let (Some(trained), Some(g), false) = (spec.gravity, gravity, spec.gravity_input) {
-        if trained != g {
-            eprintln!(
-                "warning: the model was trained under gravity {trained:?} m/s² only and does not \
-                 take it as an input: its pressures are for that gravity{}",
-                if a.verify {
-                    format!("; the re-simulation uses --gravity {g:?}")
-                } else {
-                    String::new()
-                }
-            );
-        }
+    let robot_model = RobotModel::is_robot_model(&a.model);
+    if !robot_model && a.robot.is_some() {
+        bail!(
+            "--robot re-simulates a robot model; {} is one actuator's model (its design is \
+             --design)",
+            a.model.display()
+        );
     }
-    let options = IkOptions {
-        tolerance: a.tolerance,
-        starts: a.starts,
-        max_iterations: a.max_iterations,
-        bounds: bounds(a, &model)?,
-        gravity,
+    let Solver {
+        mut ik,
+        spec,
+        check,
+        segment_inputs,
+        verify_robot,
+    } = if robot_model {
+        robot_solver(a, gravity)?
+    } else {
+        actuator_solver(a, gravity)?
     };
-    let mut ik = InverseKinematics::new(&model, &options)
-        .with_context(|| format!("cannot solve with the model {}", a.model.display()))?;
     let rows = rows(a)?;
-    let check = a
-        .verify
-        .then(|| {
-            let trained_on = &model.metadata().source;
-            verifier(a.design.as_deref(), &a.model, &spec, trained_on, gravity)
-        })
-        .transpose()?;
     let outcomes = solve_targets(&mut ik, &rows, check.as_ref());
     warn_unverified(&outcomes);
     let names = &spec.names[..spec.actuation];
+    let csv_out = a
+        .output
+        .as_deref()
+        .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
     let text = if csv_out {
-        csv_text(&rows, &outcomes, names)
+        csv_text_with(&rows, &outcomes, names, robot_model)
     } else {
         let settings = IkSettings {
             model: a.model.display().to_string(),
@@ -77,6 +77,10 @@ pub fn run(a: &IkArgs) -> Result<ExitCode> {
             tangent_weight: a.tangent_weight,
             gravity,
             verify_design: a.design.as_ref().map(|d| d.display().to_string()),
+            normal_weight: a.normal_weight,
+            rest: rest(a, &spec)?,
+            segment_inputs,
+            verify_robot,
         };
         IkReport::new(&settings, &ik, &spec, &rows, &outcomes, check.as_ref()).to_json_string()
     };
@@ -96,6 +100,146 @@ pub fn run(a: &IkArgs) -> Result<ExitCode> {
         }
     }
     Ok(status(&rows, &outcomes))
+}
+
+/// The warning for a model trained under one gravity only, asked for another.
+fn warn_gravity(spec: &InputSpec, gravity: Option<[f64; 3]>, verify: bool) {
+    if let (Some(trained), Some(g), false) = (spec.gravity, gravity, spec.gravity_input) {
+        if trained != g {
+            eprintln!(
+                "warning: the model was trained under gravity {trained:?} m/s² only and does not \
+                 take it as an input: its pressures are for that gravity{}",
+                if verify {
+                    format!("; the re-simulation uses --gravity {g:?}")
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+}
+
+/// The solver options of the flags; `norm` is the training range the box defaults to.
+fn options(
+    a: &IkArgs,
+    spec: &InputSpec,
+    norm: &softkin_learn::Normalisation,
+    gravity: Option<[f64; 3]>,
+) -> Result<IkOptions> {
+    Ok(IkOptions {
+        tolerance: a.tolerance,
+        starts: a.starts,
+        max_iterations: a.max_iterations,
+        bounds: bounds(a, spec, norm)?,
+        gravity,
+        rest: rest(a, spec)?,
+    })
+}
+
+/// One actuator's model: its solver and, with --verify, its design's rod model.
+fn actuator_solver(a: &IkArgs, gravity: Option<[f64; 3]>) -> Result<Solver> {
+    let model = load(&a.model, a.representation)?;
+    let spec = model.input_spec().clone();
+    warn_gravity(&spec, gravity, a.verify);
+    let options = options(a, &spec, &model.metadata().normalisation, gravity)?;
+    let ik = InverseKinematics::new(&model, &options)
+        .with_context(|| format!("cannot solve with the model {}", a.model.display()))?;
+    let check = a
+        .verify
+        .then(|| {
+            let trained_on = &model.metadata().source;
+            verifier(a.design.as_deref(), &a.model, &spec, trained_on, gravity)
+        })
+        .transpose()?;
+    Ok(Solver {
+        ik,
+        spec,
+        check,
+        segment_inputs: None,
+        verify_robot: None,
+    })
+}
+
+/// A robot model: its solver (every chamber of every segment) and, with --verify, the rod
+/// model of the whole robot: `--robot FILE` (refused unless it is the robot the model was
+/// trained on), else the robot its training data record.
+fn robot_solver(a: &IkArgs, gravity: Option<[f64; 3]>) -> Result<Solver> {
+    if a.design.is_some() {
+        bail!(
+            "{} is a robot model: --verify re-simulates the whole robot, given by --robot FILE \
+             (default: the robot the model records), not --design",
+            a.model.display()
+        );
+    }
+    let model = load_robot_model(&a.model, a.representation)?;
+    let spec = model.input_spec().clone();
+    warn_gravity(&spec, gravity, a.verify);
+    let norm = &model.networks()[0].metadata().normalisation;
+    let options = options(a, &spec, norm, gravity)?;
+    let ik = InverseKinematics::of_robot(&model, &options)
+        .with_context(|| format!("cannot solve with the robot model {}", a.model.display()))?;
+    let source = softkin::Source::from(model.metadata().source.clone());
+    let recorded = Robot::from_source(&source).map_err(|e| {
+        anyhow::anyhow!(
+            "the robot model {} records its robot incompletely: {e}",
+            a.model.display()
+        )
+    })?;
+    let robot = match (&a.robot, recorded) {
+        (Some(file), _) => {
+            let robot = robot_of(file)?;
+            robot.check_against(&source).map_err(|e| {
+                anyhow::anyhow!(
+                    "--robot {}: not the robot the model {} was trained on: {e}",
+                    file.display(),
+                    a.model.display()
+                )
+            })?;
+            Some(robot)
+        }
+        (None, recorded) => recorded,
+    };
+    let segment_inputs = robot
+        .as_ref()
+        .map(Robot::chamber_offsets)
+        .filter(|o| o.last().is_some_and(|&l| l < spec.actuation))
+        .or_else(|| {
+            let k = model.metadata().segments;
+            spec.actuation
+                .is_multiple_of(k)
+                .then(|| (0..k).map(|i| i * spec.actuation / k).collect())
+        });
+    let (check, verify_robot) = if a.verify {
+        let Some(robot) = robot else {
+            bail!(
+                "--verify: the robot model {} records no robot (its training data were not \
+                 simulated by softkin): give the robot file with --robot FILE",
+                a.model.display()
+            );
+        };
+        if robot.chamber_count() != spec.actuation {
+            bail!(
+                "--verify: the robot has {} chambers, the model {}",
+                robot.chamber_count(),
+                spec.actuation
+            );
+        }
+        let g = gravity.or(spec.gravity).unwrap_or_default();
+        let name = a
+            .robot
+            .as_ref()
+            .map_or_else(|| "recorded".to_string(), |f| f.display().to_string());
+        (Some(RodCheck::robot(&robot, g)?), Some(name))
+    } else {
+        (None, None)
+    };
+    Ok(Solver {
+        ik,
+        spec,
+        check,
+        segment_inputs,
+        verify_robot,
+    })
 }
 
 /// The table's last lines: targets reached, and the re-simulated errors.
@@ -171,11 +315,14 @@ pub fn warn_unverified(outcomes: &[Outcome]) {
 
 /// The box from --min-pressure / --max-pressure (one value for all chambers, or one per
 /// chamber); the bound not given is the training range's.
-fn bounds(a: &IkArgs, model: &softkin_learn::TrainedModel) -> Result<Option<Vec<(f64, f64)>>> {
+fn bounds(
+    a: &IkArgs,
+    spec: &InputSpec,
+    norm: &softkin_learn::Normalisation,
+) -> Result<Option<Vec<(f64, f64)>>> {
     if a.min_pressure.is_none() && a.max_pressure.is_none() {
         return Ok(None);
     }
-    let spec = model.input_spec();
     if spec.kind != InputKind::Pressure {
         bail!(
             "--min-pressure/--max-pressure need a model trained on pressures; this one takes {}",
@@ -183,7 +330,6 @@ fn bounds(a: &IkArgs, model: &softkin_learn::TrainedModel) -> Result<Option<Vec<
         );
     }
     let n = spec.actuation;
-    let norm = &model.metadata().normalisation;
     let per_chamber = |list: &Option<Vec<String>>,
                        flag: &str,
                        trained: &[f64]|
@@ -206,22 +352,57 @@ fn bounds(a: &IkArgs, model: &softkin_learn::TrainedModel) -> Result<Option<Vec<
     Ok(Some(lo.into_iter().zip(hi).collect()))
 }
 
-/// The targets: `--target` (with `--tangent`) or the rows of `--targets`.
+/// The rest of `--rest`: one pressure for every chamber, or one per chamber.
+fn rest(a: &IkArgs, spec: &InputSpec) -> Result<Option<Vec<f64>>> {
+    let Some(list) = &a.rest else {
+        return Ok(None);
+    };
+    let n = spec.actuation;
+    let p: Vec<f64> = list
+        .iter()
+        .map(|s| {
+            if spec.kind == InputKind::Pressure {
+                parse_pressure(s).context("--rest")
+            } else {
+                s.parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .with_context(|| format!("--rest: {s:?} is not a finite number"))
+            }
+        })
+        .collect::<Result<_>>()?;
+    match p.len() {
+        1 => Ok(Some(vec![p[0]; n])),
+        len if len == n => Ok(Some(p)),
+        len => bail!("--rest has {len} values; give one for every chamber or {n} (one per input)"),
+    }
+}
+
+/// The targets: `--target` (with `--tangent`, `--normal`) or the rows of `--targets`.
 fn rows(a: &IkArgs) -> Result<Vec<Row>> {
     if let Some(path) = &a.targets {
-        if a.tangent.is_some() {
+        if a.tangent.is_some() || a.normal.is_some() {
             bail!(
-                "--tangent goes with --target; a --targets file gives tangents in columns tx,ty,tz"
+                "--tangent and --normal go with --target; a --targets file gives tangents in \
+                 columns tx,ty,tz and normals in nx,ny,nz"
             );
         }
         let text = crate::files::read_utf8(path)?;
-        return targets_from_csv(&text, &path.display().to_string(), a.tangent_weight)
-            .map_err(anyhow::Error::msg);
+        return targets_from_csv_weighted(
+            &text,
+            &path.display().to_string(),
+            a.tangent_weight,
+            a.normal_weight,
+        )
+        .map_err(anyhow::Error::msg);
     }
     let p = vec3(&a.target, "--target")?;
     let mut target = IkTarget::position(p);
     if let Some(t) = &a.tangent {
         target = target.with_tangent(vec3(&Some(t.clone()), "--tangent")?, a.tangent_weight);
+    }
+    if let Some(n) = &a.normal {
+        target = target.with_normal(vec3(&Some(n.clone()), "--normal")?, a.normal_weight);
     }
     Ok(vec![Row {
         line: None,

@@ -560,8 +560,7 @@ pub fn load(dir: &Path, representation: Option<LearnModel>) -> Result<TrainedMod
     if RobotModel::is_robot_model(dir) {
         bail!(
             "{} is a robot model (robot.json): this command takes one actuator's model; \
-             predict, evaluate and fk read robot models (robot inverse kinematics is not built \
-             yet)",
+             predict, evaluate, fk and ik read robot models",
             dir.display()
         );
     }
@@ -665,7 +664,7 @@ pub fn predict(a: &PredictArgs) -> Result<ExitCode> {
 }
 
 /// Load a robot model folder, checking its representation when one is required.
-fn load_robot_model(dir: &Path, representation: Option<LearnModel>) -> Result<RobotModel> {
+pub fn load_robot_model(dir: &Path, representation: Option<LearnModel>) -> Result<RobotModel> {
     let model = RobotModel::load(dir).context("cannot load the model")?;
     if let Some(r) = representation {
         let found = model.metadata().representation;

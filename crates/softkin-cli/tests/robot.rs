@@ -549,20 +549,11 @@ fn a_robot_is_learned_predicted_rebuilt_by_fk_and_evaluated_chained() {
     assert!(end_error > 0.0 && end_error < 1e-3, "{end_error}");
 
     // Bad input, each named: a pressure count of another robot, a one-actuator prediction given
-    // to fk, a robot model given to ik, a robot file of another robot.
+    // to fk, a robot file of another robot.
     let o = softkin(&["predict", "--model", "one", "--pressure", "0,0,0"], d);
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("9 inputs"), "{err}");
-    let o = softkin(
-        &[
-            "ik", "--model", "one", "--target", "0,0,0.2", "-o", "ik.json",
-        ],
-        d,
-    );
-    let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("is a robot model (robot.json)"), "{err}");
     std::fs::write(
         d.join("single.json"),
         r#"{"format": "softkin-prediction", "version": 1, "params": {}}"#,
@@ -691,4 +682,184 @@ fn backbone_only_robot_data_is_learned_with_the_robot_file() {
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("--robot is for robot datasets"), "{err}");
+}
+
+#[test]
+fn robot_ik_places_the_end_of_the_chain_and_is_verified_on_the_recorded_robot() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let arm = arm();
+    let arm = arm.to_str().unwrap();
+    let o = softkin(
+        &[
+            "simulate",
+            "--robot",
+            arm,
+            "--cases",
+            "60",
+            "--seed",
+            "1",
+            "--gravity",
+            "0,0,9.81",
+            "--points",
+            "12",
+            "-o",
+            "train.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = softkin(
+        &[
+            "train",
+            "--dataset",
+            "train.json",
+            "--representation",
+            "hermite",
+            "--epochs",
+            "60",
+            "-o",
+            "arm-model",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    // The model's own end at some pressures is a reachable target, frame and all.
+    let o = softkin(
+        &[
+            "predict",
+            "--model",
+            "arm-model",
+            "--pressure",
+            "100mbar,0,50mbar,0,120mbar,0,80mbar,0,20mbar",
+            "-o",
+            "pred.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let tip: Vec<f64> = serde_json::from_value(read(d, "pred.json")["tip_frame"].clone()).unwrap();
+    let v = |c: usize| format!("{},{},{}", tip[4 * c], tip[4 * c + 1], tip[4 * c + 2]);
+    let (target, tangent, normal) = (v(3), v(2), v(0));
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "arm-model",
+            "--target",
+            &target,
+            "--tangent",
+            &tangent,
+            "--normal",
+            &normal,
+            "--verify",
+            "-o",
+            "ik.json",
+        ],
+        d,
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("1 of 1 target(s) reached"), "{out}");
+    let ik = read(d, "ik.json");
+    assert_eq!(ik["segments"], 3);
+    assert_eq!(ik["verify"]["robot"], "recorded");
+    let r = &ik["results"][0];
+    assert_eq!(r["reached"], true, "{r}");
+    assert!(r["normal_error_deg"].as_f64().unwrap() < 0.01, "{r}");
+    let per_segment = r["segment_pressure"].as_array().unwrap();
+    assert_eq!(per_segment.len(), 3);
+    assert!(per_segment.iter().all(|s| s.as_array().unwrap().len() == 3));
+    // The re-simulated end: its frame, and its distance from the target (the model's error,
+    // a small network trained briefly: below 5 mm on an arm of 0.33 m).
+    let frame = r["verified"]["frame"].as_array().unwrap();
+    assert_eq!(frame.len(), 16);
+    let true_error = r["verified"]["position_error"].as_f64().unwrap();
+    assert!(true_error > 0.0 && true_error < 5e-3, "{true_error}");
+    // The same robot file given by name is accepted; another robot is refused by its hashes.
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "arm-model",
+            "--target",
+            &target,
+            "--verify",
+            "--robot",
+            arm,
+            "-o",
+            "ik2.json",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let design = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../designs/soft-plain.toml");
+    let other = std::fs::read_to_string(arm)
+        .unwrap()
+        .replace("../thick-walls.toml", &design.display().to_string());
+    std::fs::write(d.join("other.toml"), other).unwrap();
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "arm-model",
+            "--target",
+            &target,
+            "--verify",
+            "--robot",
+            "other.toml",
+        ],
+        d,
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("not the robot the model"), "{err}");
+    assert!(err.contains("hashes to"), "{err}");
+    // A trajectory from a file, with the CSV results: every target reached, warm-started.
+    let csv = format!("id,x,y,z\na,{target}\nb,{}\n", {
+        let p: Vec<f64> = target.split(',').map(|x| x.parse().unwrap()).collect();
+        format!("{},{},{}", p[0] + 5e-4, p[1], p[2])
+    });
+    std::fs::write(d.join("path.csv"), csv).unwrap();
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "arm-model",
+            "--targets",
+            "path.csv",
+            "-o",
+            "path-out.csv",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let table = std::fs::read_to_string(d.join("path-out.csv")).unwrap();
+    let header: Vec<&str> = table.lines().next().unwrap().split(',').collect();
+    assert!(
+        header.contains(&"p8") && header.contains(&"normal_z"),
+        "{header:?}"
+    );
+    assert_eq!(table.lines().count(), 3);
+    // Out of reach: the closest pose, exit status 3. Not a number, a --design: refused.
+    let o = softkin(&["ik", "--model", "arm-model", "--target", "0,0,1"], d);
+    assert_eq!(o.status.code(), Some(3), "{:?}", text(&o));
+    let o = softkin(&["ik", "--model", "arm-model", "--target", "nan,0,0.3"], d);
+    assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "arm-model",
+            "--target",
+            &target,
+            "--verify",
+            "--design",
+            design.to_str().unwrap(),
+        ],
+        d,
+    );
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("is a robot model"), "{err}");
 }

@@ -194,6 +194,23 @@ pub struct IkSettings {
     pub verify_robot: Option<String>,
 }
 
+impl Default for IkSettings {
+    /// No model name, the default tolerance and weights, nothing else.
+    fn default() -> Self {
+        IkSettings {
+            model: String::new(),
+            tolerance: crate::IkOptions::default().tolerance,
+            tangent_weight: crate::DEFAULT_TANGENT_WEIGHT,
+            gravity: None,
+            verify_design: None,
+            normal_weight: crate::DEFAULT_NORMAL_WEIGHT,
+            rest: None,
+            segment_inputs: None,
+            verify_robot: None,
+        }
+    }
+}
+
 /// The `verify` record: the rod model's design (or robot) and gravity.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IkVerifyRecord {
