@@ -71,7 +71,7 @@ pub struct RodCheck {
 }
 
 enum Rod {
-    One(Simulator),
+    One(Box<Simulator>),
     Robot(Box<RobotSimulator>),
 }
 
@@ -79,7 +79,7 @@ impl RodCheck {
     /// The rod model of `design` under `gravity`.
     pub fn new(design: &Design, gravity: [f64; 3]) -> Result<RodCheck, SimError> {
         Ok(RodCheck {
-            sim: Rod::One(Simulator::new(design, &SolveOptions::default())?),
+            sim: Rod::One(Box::new(Simulator::new(design, &SolveOptions::default())?)),
             gravity,
         })
     }

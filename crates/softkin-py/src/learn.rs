@@ -256,81 +256,44 @@ impl PyModel {
     /// Inverse kinematics on the model: the actuation (inside the training range, or
     /// `bounds`) that puts the predicted tip at `position` `[m]` — `(3,)` for one target, or
     /// `(N, 3)` for a trajectory solved warm-started point to point — optionally with a tip
-    /// `tangent` (`(3,)` or `(N, 3)`) weighted by `tangent_weight` `[m/rad]`. Returns a dict (a
-    /// list of dicts for a trajectory): `actuation` [Pa for pressures], `position`, `tangent`,
-    /// `position_error` [m], `tangent_error` [rad] (None without a tangent target), `error`,
-    /// `reached`, `at_bound`, `iterations`, `starts`.
-    #[pyo3(signature = (position, tangent=None, *, tangent_weight=softkin_learn::DEFAULT_TANGENT_WEIGHT, gravity=None, bounds=None, tolerance=1e-6, starts=8, max_iterations=100))]
+    /// `tangent` (`(3,)` or `(N, 3)`) weighted by `tangent_weight` `[m/rad]`, and with a tangent
+    /// a tip `normal` (the whole tip frame) weighted by `normal_weight`. A redundant solve
+    /// stays closest to `rest` (`(c,)`, default the previous solution, zero for the first).
+    /// Returns a dict (a list of dicts for a trajectory): `actuation` [Pa for pressures],
+    /// `position`, `tangent`, `normal`, `position_error` [m], `tangent_error` and
+    /// `normal_error` [rad] (None without such a target), `error`, `reached`, `at_bound`,
+    /// `iterations`, `starts`.
+    #[pyo3(signature = (position, tangent=None, *, normal=None, tangent_weight=softkin_learn::DEFAULT_TANGENT_WEIGHT, normal_weight=softkin_learn::DEFAULT_NORMAL_WEIGHT, rest=None, gravity=None, bounds=None, tolerance=1e-6, starts=8, max_iterations=100))]
     #[allow(clippy::too_many_arguments)]
     fn inverse<'py>(
         &self,
         py: Python<'py>,
         position: &Bound<'py, PyAny>,
         tangent: Option<&Bound<'py, PyAny>>,
+        normal: Option<&Bound<'py, PyAny>>,
         tangent_weight: f64,
+        normal_weight: f64,
+        rest: Option<Vec<f64>>,
         gravity: Option<&Bound<'py, PyAny>>,
         bounds: Option<Vec<(f64, f64)>>,
         tolerance: f64,
         starts: usize,
         max_iterations: usize,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (positions, one) = rows(position, "position", 3)?;
-        let tangents = per_row(tangent, "tangent", positions.len(), |t| {
-            format!(
-                "tangent has {t} rows, position {}; give one tangent or one per target",
-                positions.len()
-            )
-        })?;
-        let gravity = match gravity.filter(|g| !g.is_none()) {
-            None => None,
-            Some(g) => Some(crate::vec3(Some(g), "gravity")?),
-        };
-        let options = softkin_learn::IkOptions {
-            tolerance,
-            starts,
-            max_iterations,
-            bounds,
+        let request = IkCall {
+            position,
+            tangent,
+            normal,
+            weights: (tangent_weight, normal_weight),
+            rest,
             gravity,
+            bounds,
+            solver: (tolerance, starts, max_iterations),
         };
-        let targets: Vec<softkin_learn::IkTarget> = positions
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let t = softkin_learn::IkTarget::position([p[0], p[1], p[2]]);
-                match &tangents {
-                    Some(ts) => t.with_tangent([ts[i][0], ts[i][1], ts[i][2]], tangent_weight),
-                    None => t,
-                }
-            })
-            .collect();
         let model = &self.model;
-        let solved = py.detach(|| -> Result<_, softkin_learn::LearnError> {
-            let mut ik = softkin_learn::InverseKinematics::new(model, &options)?;
-            Ok(if one {
-                vec![ik.solve(&targets[0], None)]
-            } else {
-                ik.solve_path(&targets)
-            })
-        });
-        let solved = solved.map_err(|e| error(e.to_string()))?;
-        let json = py.import("json")?;
-        let mut out = Vec::with_capacity(solved.len());
-        for (i, s) in solved.into_iter().enumerate() {
-            let s = s.map_err(|e| {
-                error(if one {
-                    e.to_string()
-                } else {
-                    format!("target {i}: {e}")
-                })
-            })?;
-            let text = serde_json::to_string(&s).map_err(|e| error(e.to_string()))?;
-            out.push(json.call_method1("loads", (text,))?);
-        }
-        if one {
-            Ok(out.swap_remove(0))
-        } else {
-            Ok(PyList::new(py, out)?.into_any())
-        }
+        inverse_with(py, request, None, |o| {
+            softkin_learn::InverseKinematics::new(model, o)
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -574,6 +537,166 @@ impl PyRobotModel {
         }
         let chain = self.model.chain(&x).map_err(|e| error(e.to_string()))?;
         Ok(crate::kin::PyChain { chain })
+    }
+
+    /// Inverse kinematics of the robot: every chamber of every segment at once (inside the
+    /// training range, or `bounds`), the end of the predicted chain placed at `position` `[m]`
+    /// (`(3,)`, or `(N, 3)` for a trajectory), optionally with the end's `tangent` and, with a
+    /// tangent, its `normal`; options as `TrainedModel.inverse`. A robot has more chambers than
+    /// a pose has coordinates: the solution is the one closest to `rest` (default the previous
+    /// solution, zero for the first; docs/robot.md, "Robot inverse kinematics"). Returns the
+    /// dicts of `TrainedModel.inverse`, with `segments`: each segment's pressures.
+    #[pyo3(signature = (position, tangent=None, *, normal=None, tangent_weight=softkin_learn::DEFAULT_TANGENT_WEIGHT, normal_weight=softkin_learn::DEFAULT_NORMAL_WEIGHT, rest=None, gravity=None, bounds=None, tolerance=1e-6, starts=8, max_iterations=100))]
+    #[allow(clippy::too_many_arguments)]
+    fn inverse<'py>(
+        &self,
+        py: Python<'py>,
+        position: &Bound<'py, PyAny>,
+        tangent: Option<&Bound<'py, PyAny>>,
+        normal: Option<&Bound<'py, PyAny>>,
+        tangent_weight: f64,
+        normal_weight: f64,
+        rest: Option<Vec<f64>>,
+        gravity: Option<&Bound<'py, PyAny>>,
+        bounds: Option<Vec<(f64, f64)>>,
+        tolerance: f64,
+        starts: usize,
+        max_iterations: usize,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let request = IkCall {
+            position,
+            tangent,
+            normal,
+            weights: (tangent_weight, normal_weight),
+            rest,
+            gravity,
+            bounds,
+            solver: (tolerance, starts, max_iterations),
+        };
+        let model = &self.model;
+        let segments = model.metadata().segments;
+        let actuation = model.input_spec().actuation;
+        let source = softkin::Source::from(model.metadata().source.clone());
+        let first = softkin_sim::Robot::from_source(&source)
+            .ok()
+            .flatten()
+            .map(|r| r.chamber_offsets())
+            .or_else(|| {
+                actuation
+                    .is_multiple_of(segments)
+                    .then(|| (0..segments).map(|k| k * actuation / segments).collect())
+            });
+        inverse_with(py, request, first, |o| {
+            softkin_learn::InverseKinematics::of_robot(model, o)
+        })
+    }
+}
+
+/// The arguments of an `inverse` call, as Python gave them.
+struct IkCall<'a, 'py> {
+    position: &'a Bound<'py, PyAny>,
+    tangent: Option<&'a Bound<'py, PyAny>>,
+    normal: Option<&'a Bound<'py, PyAny>>,
+    /// Tangent and normal weights `[m/rad]`.
+    weights: (f64, f64),
+    rest: Option<Vec<f64>>,
+    gravity: Option<&'a Bound<'py, PyAny>>,
+    bounds: Option<Vec<(f64, f64)>>,
+    /// Tolerance, starts, iterations.
+    solver: (f64, usize, usize),
+}
+
+/// Solve `call` with the solver `build` makes from its options: one target, or a trajectory;
+/// dicts of the solutions, with each segment's share of the actuation under `segments` when
+/// `segment_inputs` (a robot) gives where each starts.
+fn inverse_with<'py>(
+    py: Python<'py>,
+    call: IkCall<'_, 'py>,
+    segment_inputs: Option<Vec<usize>>,
+    build: impl FnOnce(
+            &softkin_learn::IkOptions,
+        ) -> Result<softkin_learn::InverseKinematics, softkin_learn::LearnError>
+        + Send,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (positions, one) = rows(call.position, "position", 3)?;
+    let n = positions.len();
+    let mismatch = |name: &'static str| {
+        move |t: usize| {
+            format!("{name} has {t} rows, position {n}; give one {name} or one per target")
+        }
+    };
+    let tangents = per_row(call.tangent, "tangent", n, mismatch("tangent"))?;
+    let normals = per_row(call.normal, "normal", n, mismatch("normal"))?;
+    if normals.is_some() && tangents.is_none() {
+        return Err(error(
+            "a normal needs a tangent (the two give the tip frame): give tangent=[tx, ty, tz]",
+        ));
+    }
+    let gravity = match call.gravity.filter(|g| !g.is_none()) {
+        None => None,
+        Some(g) => Some(crate::vec3(Some(g), "gravity")?),
+    };
+    let (tolerance, starts, max_iterations) = call.solver;
+    let options = softkin_learn::IkOptions {
+        tolerance,
+        starts,
+        max_iterations,
+        bounds: call.bounds,
+        gravity,
+        rest: call.rest,
+    };
+    let (tw, nw) = call.weights;
+    let targets: Vec<softkin_learn::IkTarget> = positions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut t = softkin_learn::IkTarget::position([p[0], p[1], p[2]]);
+            if let Some(ts) = &tangents {
+                t = t.with_tangent([ts[i][0], ts[i][1], ts[i][2]], tw);
+            }
+            if let Some(ns) = &normals {
+                t = t.with_normal([ns[i][0], ns[i][1], ns[i][2]], nw);
+            }
+            t
+        })
+        .collect();
+    let solved = py.detach(|| -> Result<_, softkin_learn::LearnError> {
+        let mut ik = build(&options)?;
+        Ok(if one {
+            vec![ik.solve(&targets[0], None)]
+        } else {
+            ik.solve_path(&targets)
+        })
+    });
+    let solved = solved.map_err(|e| error(e.to_string()))?;
+    let json = py.import("json")?;
+    let mut out = Vec::with_capacity(solved.len());
+    for (i, s) in solved.into_iter().enumerate() {
+        let s = s.map_err(|e| {
+            error(if one {
+                e.to_string()
+            } else {
+                format!("target {i}: {e}")
+            })
+        })?;
+        let mut value = serde_json::to_value(&s).map_err(|e| error(e.to_string()))?;
+        if let Some(first) = &segment_inputs {
+            let shares: Vec<Vec<f64>> = first
+                .iter()
+                .enumerate()
+                .map(|(k, &a)| {
+                    let b = first.get(k + 1).copied().unwrap_or(s.actuation.len());
+                    s.actuation[a.min(b)..b].to_vec()
+                })
+                .collect();
+            value["segments"] = serde_json::json!(shares);
+        }
+        out.push(json.call_method1("loads", (value.to_string(),))?);
+    }
+    if one {
+        Ok(out.swap_remove(0))
+    } else {
+        Ok(PyList::new(py, out)?.into_any())
     }
 }
 

@@ -207,3 +207,23 @@ def test_a_robot_model_predicts_the_robot_the_cli_predicts(cli, tmp_path):
         m.predict([0.0, 0.0, 0.0])
     with pytest.raises(softkin.SoftkinError, match="no robot.json"):
         softkin.RobotModel.load(tmp_path)
+    # Inverse kinematics of the robot, as `softkin ik` solves it: the model's own end at the
+    # pressures above is reached, its frame too; each segment's pressures are listed.
+    end = chain.end_pose
+    found = m.inverse(end[:3, 3], end[:3, 2], normal=end[:3, 0])
+    assert found["reached"] and found["normal_error"] < 1e-4, found
+    assert [len(s) for s in found["segments"]] == [3, 3, 3]
+    np.testing.assert_allclose(m.predict(found["actuation"]).end_pose[:3, 3], end[:3, 3],
+                               atol=2e-6)
+    run(cli, "ik", "--model", "arm-model", "--target", ",".join(repr(float(v)) for v in end[:3, 3]),
+        "--output", "ik.json", cwd=tmp_path)
+    cli_found = json.loads((tmp_path / "ik.json").read_text())["results"][0]
+    np.testing.assert_allclose(found["position"], cli_found["position"], atol=2e-6)
+    # A trajectory, warm-started, nearest to a given rest.
+    path = np.array([end[:3, 3] + [1e-4 * i, 0.0, 0.0] for i in range(4)])
+    steps = m.inverse(path, rest=[5000.0] * 9)
+    assert len(steps) == 4 and all(s["reached"] for s in steps)
+    with pytest.raises(softkin.SoftkinError, match="needs a tangent"):
+        m.inverse(end[:3, 3], normal=[1.0, 0.0, 0.0])
+    with pytest.raises(softkin.SoftkinError, match=r"position\[0\] must be a finite number"):
+        m.inverse([np.nan, 0.0, 0.3])
