@@ -418,7 +418,132 @@ fn robot_study(out: &mut Output) -> Result<()> {
         path.display()
     );
     out.files.push(path);
+    robot_ik(out, &loaded.dataset, &robot, max)?;
     Ok(())
+}
+
+/// L-BFGS iterations of the demo's robot models (a few seconds each; more change the
+/// re-simulated errors by hundredths of a millimetre).
+const ROBOT_EPOCHS: usize = 300;
+/// Targets on the arm's end-effector circle and its radius `[m]` (the hanging arm's end reaches
+/// about ±5 mm sideways over the working range).
+const ARM_TARGETS: usize = 24;
+const ARM_RADIUS: f64 = 1.5e-3;
+/// The circle's centre: the end at these fractions of the range in each segment's chambers 0,
+/// 1, 2 (every segment bent, so that the arcs' errors show: about the straight arm, where
+/// gravity bends nothing, an arc is exact).
+const ARM_CENTRE: [f64; 3] = [0.8, 0.2, 0.5];
+
+/// Robot inverse kinematics, the paper's error-propagation claim in control terms: a spline
+/// robot model and a PCC robot model learned from the robot sweep, the arm's end sent round a
+/// circle (in the plane normal to the end tangent, about the spline model's end at
+/// [`ARM_CENTRE`]) by each, every pressure set re-simulated with the rod model of the whole arm; the
+/// table of true end errors, `ik-arm-<repr>.json` and the figures `ik-arm-<repr>.png`.
+fn robot_ik(
+    out: &mut Output,
+    dataset: &Dataset,
+    robot: &softkin_sim::Robot,
+    max: f64,
+) -> Result<()> {
+    let params = TrainParams {
+        seed: ROBOT_SEED,
+        epochs: ROBOT_EPOCHS,
+        ..TrainParams::default()
+    };
+    let check = softkin_learn::RodCheck::robot(robot, HANGING)?;
+    let mut printed = std::collections::HashSet::new();
+    let mut requests: Option<Vec<IkRequest>> = None;
+    let mut rows = Vec::new();
+    for model in [Model::Hermite, Model::Pcc] {
+        let name = format!("model-robot-{model}");
+        let dir = out.dir.join(&name);
+        let trained = crate::learn::train_robot_model(
+            dataset,
+            None,
+            model,
+            &params,
+            softkin_learn::Networks::One,
+            &dir,
+            &mut printed,
+        )?;
+        out.files.push(dir.clone());
+        let mut ik = InverseKinematics::of_robot(&trained, &IkOptions::default())?;
+        if requests.is_none() {
+            let centre: Vec<f64> = (0..robot.chamber_count())
+                .map(|j| ARM_CENTRE[j % 3] * max)
+                .collect();
+            requests = Some(arm_circle(ik.tip(&centre)?));
+        }
+        let requests = requests.as_deref().expect("made above");
+        let outcomes = solve_targets(&mut ik, requests, Some(&check));
+        crate::ik::warn_unverified(&outcomes);
+        let settings = IkSettings {
+            model: dir.display().to_string(),
+            gravity: Some(HANGING),
+            segment_inputs: Some(robot.chamber_offsets()),
+            verify_robot: Some("recorded".into()),
+            ..IkSettings::default()
+        };
+        let spec = trained.input_spec();
+        let report = IkReport::new(&settings, &ik, spec, requests, &outcomes, Some(&check));
+        out.write(&format!("ik-arm-{model}.json"), &report.to_json_string())?;
+        let figure = out.dir.join(format!("ik-arm-{model}.png"));
+        softkin_plot::render_ik(&crate::plot::trajectory_of(&report)?, &figure, (1400, 650))?;
+        out.files.push(figure);
+        rows.push((model, report));
+    }
+    outln!(
+        "robot inverse kinematics: the arm's end round a circle of radius {:.1} mm in {ARM_TARGETS} \
+         steps (all 9 chambers, warm-started), each model learned from the robot sweep and its \
+         pressures re-simulated with the rod model of the whole arm (ik-arm-<model>.png):",
+        ARM_RADIUS * 1e3
+    );
+    outln!("{}\n", arm_table(&rows));
+    Ok(())
+}
+
+/// The circle's targets about the end `(centre, tangent)`, in the plane normal to the tangent.
+fn arm_circle((centre, tangent): ([f64; 3], [f64; 3])) -> Vec<IkRequest> {
+    let t = softkin::Vector3::from(tangent).normalize();
+    let e1 = (softkin::Vector3::x() - t * t.x).normalize();
+    let e2 = t.cross(&e1);
+    (0..=ARM_TARGETS)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / ARM_TARGETS as f64;
+            let p = softkin::Vector3::from(centre) + (e1 * a.cos() + e2 * a.sin()) * ARM_RADIUS;
+            IkRequest::new(format!("arm-{i:02}"), IkTarget::position([p.x, p.y, p.z]))
+        })
+        .collect()
+}
+
+/// One row per robot model: targets reached by the model, and the re-simulated end's distance
+/// from the target (median, max).
+fn arm_table(rows: &[(Model, IkReport)]) -> String {
+    let mut out = format!(
+        "  {:<8} {:>8} {:>22} {:>22}\n",
+        "model", "reached", "true end error median", "true end error max"
+    );
+    for (model, report) in rows {
+        let mut e: Vec<f64> = report
+            .results
+            .iter()
+            .filter_map(|r| r.verified.as_ref()?.position_error)
+            .collect();
+        e.sort_by(f64::total_cmp);
+        let at = |i: usize| e.get(i).map_or(f64::NAN, |v| v * 1e3);
+        out += &format!(
+            "  {:<8} {:>8} {:>19.3} mm {:>19.3} mm\n",
+            model.name(),
+            format!("{}/{}", report.summary.reached, report.summary.targets),
+            at(e.len() / 2),
+            at(e.len().saturating_sub(1))
+        );
+    }
+    out.push_str(
+        "  (the model's end is on each target within 1 µm; the true end errs by what the \
+         representation and its network miss, propagated along the chain)",
+    );
+    out
 }
 
 /// One row per model of the robot study: the per-segment error (each segment on its measured
