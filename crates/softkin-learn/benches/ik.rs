@@ -1,13 +1,22 @@
 //! Benchmarks of inverse kinematics on models learned from the built-in simulator (3 chambers
 //! up to 1 bar, gravity −y, the default 3→64→64→n network): one network Jacobian, a
-//! warm-started target 1 mm from the previous one along a circle, and a cold target.
+//! warm-started target 1 mm from the previous one along a circle, and a cold target. Then the
+//! same for robot models of the built-in three-segment arm (9 chambers, hanging, the demo's
+//! 200 cases): the end pose with its Jacobian through the chain, a warm-started target on the
+//! demo's end-effector circle (0.39 mm from the one before), and a cold target.
 //!
 //! `cargo bench -p softkin-learn --bench ik`
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use softkin::{Dataset, FitOptions, Model};
-use softkin_learn::{IkOptions, IkTarget, InverseKinematics, TrainParams, TrainingSet};
-use softkin_sim::{default_design, latin_hypercube, LoadCase, Simulator, SolveOptions};
+use softkin_learn::{
+    IkOptions, IkTarget, InverseKinematics, Networks, RobotModel, RobotTrainingSet, TrainParams,
+    TrainingSet,
+};
+use softkin_sim::{
+    default_design, default_robot, latin_hypercube, numbered_cases, LoadCase, RobotSimulator,
+    Simulator, SolveOptions,
+};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -101,5 +110,83 @@ fn ik(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, ik);
+/// The demo's robot sweep: the built-in arm hanging (gravity +z), 200 cases of 0–250 mbar in
+/// each of its 9 chambers.
+fn robot_sweep() -> Dataset {
+    let robot = default_robot();
+    let sim = RobotSimulator::new(&robot, &SolveOptions::default()).unwrap();
+    let pressures = latin_hypercube(200, &[(0.0, 25_000.0); 9], 3);
+    let cases = numbered_cases("robot", pressures, |p| {
+        LoadCase::pressures(p).with_gravity([0.0, 0.0, 9.81])
+    });
+    let (samples, failed) = sim.simulate(&cases, &|| {});
+    assert!(failed.is_empty());
+    Dataset {
+        source: sim.dataset_source(serde_json::json!({})),
+        samples,
+        failed,
+    }
+}
+
+fn robot_ik(c: &mut Criterion) {
+    let data = robot_sweep();
+    for model in [Model::Hermite, Model::Pcc] {
+        let set = RobotTrainingSet::from_dataset(&data, model, &FitOptions::default()).unwrap();
+        let params = TrainParams {
+            epochs: 300,
+            seed: 3,
+            ..TrainParams::default()
+        };
+        let trained = RobotModel::train(&set, &params, Networks::One, |_, _| {}).unwrap();
+        let mut ik = InverseKinematics::of_robot(&trained, &IkOptions::default()).unwrap();
+        // The demo's circle: radius 1.5 mm in 24 steps about the end at 80/20/50 % of the
+        // range in each segment's chambers, normal to the end tangent.
+        let centre: Vec<f64> = (0..9).map(|j| [0.8, 0.2, 0.5][j % 3] * 25_000.0).collect();
+        let (x, t) = ik.tip(&centre).unwrap();
+        let t = softkin::Vector3::from(t);
+        let e1 = (softkin::Vector3::x() - t * t.x).normalize();
+        let e2 = t.cross(&e1);
+        let targets: Vec<IkTarget> = (0..24)
+            .map(|i| {
+                let a = std::f64::consts::TAU * i as f64 / 24.0;
+                let p = softkin::Vector3::from(x) + (e1 * a.cos() + e2 * a.sin()) * 1.5e-3;
+                IkTarget::position([p.x, p.y, p.z])
+            })
+            .collect();
+        let path: Vec<_> = ik
+            .solve_path(&targets)
+            .into_iter()
+            .map(Result::unwrap)
+            .collect();
+        assert!(
+            path.iter().all(|s| s.reached),
+            "the bench circle must be reachable"
+        );
+        let name = format!("robot-3x3/{model}");
+        let mut g = c.benchmark_group("ik");
+        g.sample_size(20).measurement_time(Duration::from_secs(4));
+        g.bench_function(format!("{name}/end-pose"), |b| {
+            b.iter(|| ik.tip_frame(black_box(&centre)).unwrap()[12])
+        });
+        let mut k = 0;
+        let mut previous = path.last().unwrap().actuation.clone();
+        g.bench_function(format!("{name}/warm"), |b| {
+            b.iter(|| {
+                let found = ik.solve(&targets[k], Some(&previous)).unwrap();
+                k = (k + 1) % targets.len();
+                previous.copy_from_slice(&found.actuation);
+                found.error
+            })
+        });
+        g.bench_function(format!("{name}/cold"), |b| {
+            b.iter(|| {
+                k = (k + 7) % targets.len();
+                ik.solve(black_box(&targets[k]), None).unwrap().error
+            })
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, ik, robot_ik);
 criterion_main!(benches);
