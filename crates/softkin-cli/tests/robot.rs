@@ -863,3 +863,98 @@ fn robot_ik_places_the_end_of_the_chain_and_is_verified_on_the_recorded_robot() 
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("is a robot model"), "{err}");
 }
+
+/// The measure of robot IK: 20 targets drawn by re-simulating random pressures on the
+/// hanging built-in arm, solved by a spline robot model and re-simulated.
+#[test]
+#[ignore = "slow tier: trains a robot model on 400 simulated arms (cargo test -- --ignored)"]
+fn robot_ik_reaches_re_simulated_targets_within_a_millimetre() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (cases, seed, name) in [("400", "1", "train.json"), ("20", "9", "test.json")] {
+        let o = softkin(
+            &[
+                "simulate",
+                "--robot",
+                "--cases",
+                cases,
+                "--seed",
+                seed,
+                "--gravity",
+                "0,0,9.81",
+                "-o",
+                name,
+            ],
+            d,
+        );
+        assert!(o.status.success(), "{:?}", text(&o));
+    }
+    let o = softkin(
+        &[
+            "train",
+            "--dataset",
+            "train.json",
+            "--representation",
+            "hermite",
+            "--epochs",
+            "300",
+            "-o",
+            "arm-model",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{:?}", text(&o));
+    let test = read(d, "test.json");
+    let mut csv = String::from("id,x,y,z\n");
+    for s in test["samples"].as_array().unwrap() {
+        let end = point(
+            s["segments"][2]["backbone"]
+                .as_array()
+                .unwrap()
+                .last()
+                .unwrap(),
+        );
+        csv += &format!(
+            "{},{},{},{}\n",
+            s["id"].as_str().unwrap(),
+            end[0],
+            end[1],
+            end[2]
+        );
+    }
+    std::fs::write(d.join("targets.csv"), csv).unwrap();
+    let o = softkin(
+        &[
+            "ik",
+            "--model",
+            "arm-model",
+            "--targets",
+            "targets.csv",
+            "--verify",
+            "-o",
+            "ik.json",
+        ],
+        d,
+    );
+    let report = read(d, "ik.json");
+    assert!(
+        o.status.success() || o.status.code() == Some(3),
+        "{:?}",
+        text(&o)
+    );
+    let reached = report["summary"]["reached"].as_u64().unwrap();
+    assert!(reached >= 19, "{reached} of 20 reached");
+    let mut errors: Vec<f64> = report["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["verified"]["position_error"].as_f64().unwrap())
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    // Measured 0.08–0.10 mm (median) on the project's VM; the target is 1 mm.
+    assert!(
+        errors[10] <= 1e-3,
+        "median re-simulated end error {:e} m",
+        errors[10]
+    );
+}

@@ -1,5 +1,5 @@
 //! Benchmarks of inverse kinematics on models learned from the built-in simulator (3 chambers
-//! up to 1 bar, gravity −y, the default 3→64→64→n network): one network Jacobian, a
+//! over the built-in design's working range, gravity −y, the default 3→64→64→n network): one network Jacobian, a
 //! warm-started target 1 mm from the previous one along a circle, and a cold target. Then the
 //! same for robot models of the built-in three-segment arm (9 chambers, hanging, the demo's
 //! 200 cases): the end pose with its Jacobian through the chain, a warm-started target on the
@@ -21,11 +21,15 @@ use std::hint::black_box;
 use std::time::Duration;
 
 const GRAVITY: [f64; 3] = [0.0, -9.81, 0.0];
-const P_MAX: f64 = 100_000.0;
+
+/// The built-in design's working range per chamber `[Pa]` (what the demo sweeps).
+fn p_max() -> f64 {
+    default_design().range.map_or(25_000.0, |r| r.max_pressure)
+}
 
 fn sweep() -> Dataset {
     let sim = Simulator::new(&default_design(), &SolveOptions::default()).unwrap();
-    let samples = latin_hypercube(200, &[(0.0, P_MAX); 3], 1)
+    let samples = latin_hypercube(200, &[(0.0, p_max()); 3], 1)
         .into_iter()
         .enumerate()
         .map(|(i, p)| {
@@ -45,7 +49,7 @@ fn sweep() -> Dataset {
 /// Targets 1 mm apart on a circle of radius 4 mm about the tip at the box centre, in the plane
 /// normal to the base axis.
 fn circle(ik: &mut InverseKinematics) -> Vec<IkTarget> {
-    let centre = ik.tip(&[0.5 * P_MAX; 3]).unwrap().0;
+    let centre = ik.tip(&[0.5 * p_max(); 3]).unwrap().0;
     let r = 4e-3;
     let n = (std::f64::consts::TAU * r / 1e-3).round() as usize;
     (0..n)

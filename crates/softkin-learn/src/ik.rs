@@ -1212,6 +1212,49 @@ mod tests {
     use super::*;
 
     #[test]
+    fn minimum_norm_is_the_pseudo_inverse_on_the_free_inputs() {
+        // A 3 × 9 Jacobian (a robot's position rows), inputs 2 and 5 held.
+        let (rows, n) = (3, 9);
+        let mut e = Evaluation::new(n);
+        e.rows = rows;
+        for (k, v) in e.jacobian[..rows * n].iter_mut().enumerate() {
+            *v = ((k * 7919 % 97) as f64 / 97.0 - 0.5) * 0.1;
+        }
+        let free: Vec<bool> = (0..n).map(|j| j != 2 && j != 5).collect();
+        let rhs = [1e-3, -2e-3, 5e-4];
+        let mut out = vec![0.0; n];
+        assert!(minimum_norm(&e, &free, &rhs, &mut out));
+        let j =
+            nalgebra::DMatrix::from_fn(
+                rows,
+                n,
+                |r, c| {
+                    if free[c] {
+                        e.jacobian[r * n + c]
+                    } else {
+                        0.0
+                    }
+                },
+            );
+        let want =
+            j.clone().pseudo_inverse(1e-15).unwrap() * nalgebra::DVector::from_row_slice(&rhs);
+        for c in 0..n {
+            assert!(
+                (out[c] - want[c]).abs() < 1e-9 * want.amax(),
+                "{c}: {} vs {}",
+                out[c],
+                want[c]
+            );
+        }
+        assert_eq!((out[2], out[5]), (0.0, 0.0));
+        // It solves J δ = rhs.
+        let jd = &j * nalgebra::DVector::from_column_slice(&out);
+        for r in 0..rows {
+            assert!((jd[r] - rhs[r]).abs() < 1e-12, "{r}: {}", jd[r]);
+        }
+    }
+
+    #[test]
     fn damped_step_solves_the_damped_normal_equations_on_the_free_inputs() {
         // A = JᵀJ of a pseudo-random 20 × 15 J (positive definite), any size (robots have more
         // than a handful of chambers); inputs 3 and 7 held.

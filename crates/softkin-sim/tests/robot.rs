@@ -232,3 +232,46 @@ fn a_hanging_arm_is_fitted_per_segment_and_chained() {
     );
     assert!(h.mean_deviation < 1e-5);
 }
+
+#[test]
+fn the_robot_a_dataset_records_is_rebuilt_and_another_is_told_apart() {
+    let arm = softkin_sim::default_robot();
+    let sim = RobotSimulator::new(&arm, &opts()).unwrap();
+    let source = sim.dataset_source(serde_json::json!({}));
+    let back = Robot::from_source(&source)
+        .unwrap()
+        .expect("a simulated robot");
+    assert_eq!(back.segments.len(), 3);
+    for (a, b) in back.segments.iter().zip(&arm.segments) {
+        assert_eq!(a.design.physics_hash(), b.design.physics_hash());
+        assert!((a.mounting.twist - b.mounting.twist).abs() < 1e-12);
+        assert_eq!(
+            (a.mounting.offset, a.connector_mass),
+            (b.mounting.offset, b.connector_mass)
+        );
+    }
+    assert_eq!(back.mountings(), arm.mountings());
+    arm.check_against(&source).unwrap();
+    // Another twist, another design: each named.
+    let mut twisted = arm.clone();
+    twisted.segments[2].mounting.twist += 1e-3;
+    let e = twisted.check_against(&source).unwrap_err();
+    assert!(e.contains("segment 2 is mounted with twist"), "{e}");
+    let mut other = arm.clone();
+    other.segments[1].design = softkin_sim::default_design();
+    let e = other.check_against(&source).unwrap_err();
+    assert!(
+        e.contains("segment 1's design") && e.contains("hashes to"),
+        "{e}"
+    );
+    let mut short = arm.clone();
+    short.segments.pop();
+    assert!(short
+        .check_against(&source)
+        .unwrap_err()
+        .contains("2 segments"));
+    // A source of no robot: nothing to rebuild, nothing to check.
+    let plain = softkin::Source::default();
+    assert_eq!(Robot::from_source(&plain).unwrap(), None);
+    arm.check_against(&plain).unwrap();
+}
