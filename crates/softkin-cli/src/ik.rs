@@ -202,13 +202,7 @@ fn robot_solver(a: &IkArgs, gravity: Option<[f64; 3]>) -> Result<Solver> {
     let segment_inputs = robot
         .as_ref()
         .map(Robot::chamber_offsets)
-        .filter(|o| o.last().is_some_and(|&l| l < spec.actuation))
-        .or_else(|| {
-            let k = model.metadata().segments;
-            spec.actuation
-                .is_multiple_of(k)
-                .then(|| (0..k).map(|i| i * spec.actuation / k).collect())
-        });
+        .or_else(|| model.segment_inputs());
     let (check, verify_robot) = if a.verify {
         let Some(robot) = robot else {
             bail!(

@@ -485,7 +485,7 @@ impl InverseKinematics {
         let found = match warm {
             Some(w) => {
                 let u = self.scaled(w)?;
-                self.run(&target, u, 1)?
+                self.warm_run(&target, u)?
             }
             None => self.cold(&target, None)?,
         };
@@ -527,7 +527,7 @@ impl InverseKinematics {
             return self.cold(t, None);
         };
         let u = self.scaled(p)?;
-        let warm = self.run(t, u, 1)?;
+        let warm = self.warm_run(t, u)?;
         if warm.reached {
             return Ok(warm);
         }
@@ -685,6 +685,23 @@ impl InverseKinematics {
         Ok(())
     }
 
+    /// A warm start from `u` (box-scaled): for a redundant target, minimum-norm Gauss–Newton
+    /// steps first (the least change of the inputs that reaches the target, to first order —
+    /// what a trajectory warm-started from its previous solution wants); when they do not reach
+    /// it, and for a target of as many rows as inputs, a Levenberg–Marquardt run.
+    fn warm_run(&mut self, target: &IkTarget, u: Vec<f64>) -> Result<IkSolution, LearnError> {
+        let rows = 3 + 3 * target.tangent.is_some() as usize + 3 * target.normal.is_some() as usize;
+        let free_inputs = self.width.iter().filter(|&&w| w > 0.0).count();
+        if free_inputs > rows {
+            let mut moved = u.clone();
+            let mut e = Evaluation::new(u.len());
+            if let Some(steps) = self.project(target, &mut moved, &mut e) {
+                return self.solution(target, &moved, &e, steps, 1);
+            }
+        }
+        self.run(target, u, 1)
+    }
+
     /// One bounded Levenberg–Marquardt run from `u` (box-scaled). `starts` is recorded in the
     /// solution (1 for a warm start, 0 when the cold solve counts).
     fn run(
@@ -824,43 +841,10 @@ impl InverseKinematics {
         let mut here = distance(&u);
         let mut trial = Evaluation::new(n);
         let mut candidate = vec![0.0; n];
-        let mut step = vec![0.0; n];
-        let mut null = vec![0.0; n];
+        let (mut step, mut null) = (vec![0.0; n], vec![0.0; n]);
         let (mut iterations, mut alpha) = (0, 1.0f64);
         for _ in 0..REST_ITERATIONS {
-            // The null-space part of the way to the rest: inputs fixed, or at a bound it would
-            // push past, held (each found adds to the held set, and the step is redone).
-            let mut free: Vec<bool> = self.width.iter().map(|&w| w > 0.0).collect();
-            let mut solved = false;
-            for _ in 0..=n {
-                let toward: Vec<f64> = (0..n)
-                    .map(|j| if free[j] { rest[j] - u[j] } else { 0.0 })
-                    .collect();
-                let jg: Vec<f64> = (0..e.rows)
-                    .map(|r| (0..n).map(|j| e.jacobian[r * n + j] * toward[j]).sum())
-                    .collect();
-                if !minimum_norm(&e, &free, &jg, &mut step) {
-                    break;
-                }
-                for j in 0..n {
-                    null[j] = toward[j] - step[j];
-                }
-                // Within BOUND_MARGIN of a bound counts as on it (the corrections leave an input
-                // a hair inside).
-                let outward = (0..n).find(|&j| {
-                    free[j]
-                        && ((u[j] <= BOUND_MARGIN && null[j] < 0.0)
-                            || (u[j] >= 1.0 - BOUND_MARGIN && null[j] > 0.0))
-                });
-                match outward {
-                    Some(j) => free[j] = false,
-                    None => {
-                        solved = true;
-                        break;
-                    }
-                }
-            }
-            if !solved {
+            if !null_step(&e, &u, rest, &self.width, (&mut step, &mut null)) {
                 break;
             }
             // Stationary: the part of the way to the rest along the reached set is below
@@ -887,7 +871,7 @@ impl InverseKinematics {
                 for j in 0..n {
                     candidate[j] = (u[j] + alpha_try * null[j]).clamp(0.0, 1.0);
                 }
-                let d = self.project(target, &mut candidate, &mut trial)
+                let d = self.project(target, &mut candidate, &mut trial).is_some()
                     && distance(&candidate) < here * (1.0 - 1e-12);
                 if d {
                     std::mem::swap(&mut e, &mut trial);
@@ -913,10 +897,10 @@ impl InverseKinematics {
         self.solution(target, &u, &e, found.iterations + iterations, found.starts)
     }
 
-    /// `u` moved back onto the target by up to [`PROJECTION_STEPS`] Gauss–Newton corrections
-    /// (`u ← u − J⁺r`, clamped into the box); true when it ends within the tolerance, with its
-    /// evaluation in `e`.
-    fn project(&mut self, target: &IkTarget, u: &mut [f64], e: &mut Evaluation) -> bool {
+    /// `u` moved onto the target by up to [`PROJECTION_STEPS`] minimum-norm Gauss–Newton steps
+    /// (`u ← u − J⁺r`, clamped into the box): the corrections taken when it ends within the
+    /// tolerance, with its evaluation in `e`; `None` when it does not.
+    fn project(&mut self, target: &IkTarget, u: &mut [f64], e: &mut Evaluation) -> Option<usize> {
         let n = u.len();
         // Onto the target well inside the tolerance, so that the distances compared are those
         // of points on the reached set, not of its tolerance band.
@@ -925,10 +909,10 @@ impl InverseKinematics {
         let mut correction = vec![0.0; n];
         for k in 0..=PROJECTION_STEPS {
             if self.evaluate(target, u, e).is_err() {
-                return false;
+                return None;
             }
             if e.cost() <= close || (k == PROJECTION_STEPS && e.cost() <= tol2) {
-                return true;
+                return Some(k);
             }
             if k == PROJECTION_STEPS {
                 break;
@@ -938,7 +922,7 @@ impl InverseKinematics {
             let mut free: Vec<bool> = self.width.iter().map(|&w| w > 0.0).collect();
             loop {
                 if !minimum_norm(e, &free, &r[..e.rows], &mut correction) {
-                    return false;
+                    return None;
                 }
                 let outward = (0..n).find(|&j| {
                     free[j]
@@ -954,8 +938,48 @@ impl InverseKinematics {
                 u[j] = (u[j] - correction[j]).clamp(0.0, 1.0);
             }
         }
-        false
+        None
     }
+}
+
+/// The null-space part of the way from `u` to `rest` (box-scaled) at the evaluation `e`,
+/// `(I − J⁺J)(rest − u)`, into `null` (`step` is scratch): inputs fixed (`width` 0), or on a
+/// bound (within [`BOUND_MARGIN`]: the corrections leave an input a hair inside) that it would
+/// push past, are held, each one found adding to the held set and the step redone. False when
+/// the minimum-norm solve fails.
+fn null_step(
+    e: &Evaluation,
+    u: &[f64],
+    rest: &[f64],
+    width: &[f64],
+    (step, null): (&mut [f64], &mut [f64]),
+) -> bool {
+    let n = u.len();
+    let mut free: Vec<bool> = width.iter().map(|&w| w > 0.0).collect();
+    for _ in 0..=n {
+        let toward: Vec<f64> = (0..n)
+            .map(|j| if free[j] { rest[j] - u[j] } else { 0.0 })
+            .collect();
+        let jg: Vec<f64> = (0..e.rows)
+            .map(|r| (0..n).map(|j| e.jacobian[r * n + j] * toward[j]).sum())
+            .collect();
+        if !minimum_norm(e, &free, &jg, step) {
+            return false;
+        }
+        for j in 0..n {
+            null[j] = toward[j] - step[j];
+        }
+        let outward = (0..n).find(|&j| {
+            free[j]
+                && ((u[j] <= BOUND_MARGIN && null[j] < 0.0)
+                    || (u[j] >= 1.0 - BOUND_MARGIN && null[j] > 0.0))
+        });
+        match outward {
+            Some(j) => free[j] = false,
+            None => return true,
+        }
+    }
+    false
 }
 
 /// The most steps toward the rest after a redundant solve.

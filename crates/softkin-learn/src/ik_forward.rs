@@ -87,6 +87,21 @@ impl RobotForward {
     }
 }
 
+/// The tip frame of the configuration that `y` decodes to, as a chain takes it.
+fn frame_of(model: Model, y: &[f64]) -> Result<Frame, LearnError> {
+    let config = crate::encoding::decode(model, y)?
+        .configuration()
+        .ok_or_else(|| LearnError::Decode {
+            model,
+            reason: "the parameters make no curve".into(),
+        })?;
+    Ok(softkin::segment_frame(
+        &config,
+        1.0,
+        softkin::CHAIN_FRAME_STEPS,
+    ))
+}
+
 /// A frame as rotation matrix and translation.
 fn rigid(f: &Frame) -> (Matrix3<f64>, Vector3<f64>) {
     (
@@ -119,19 +134,14 @@ impl Forward {
         }
     }
 
-    /// The pose at `inputs`, without derivatives.
+    /// The pose at `inputs`, without derivatives (the chain's own frames, in f64).
     pub fn pose(&mut self, inputs: &[f64]) -> Result<Pose, LearnError> {
         match self {
             Forward::Actuator {
                 predictor, model, ..
             } => {
                 let y = predictor.predict_raw(inputs)?;
-                let f = tip_frame(*model, y, softkin::CHAIN_FRAME_STEPS)?;
-                Ok(Pose {
-                    position: f.columns[3],
-                    tangent: f.columns[2],
-                    normal: f.columns[0],
-                })
+                Ok(pose_of(&rigid(&frame_of(*model, y)?)))
             }
             Forward::Robot(r) => {
                 let mut at = 0;
@@ -146,12 +156,8 @@ impl Forward {
                     if k > 0 {
                         end = compose(&end, &r.mountings[k - 1]);
                     }
-                    let f = tip_frame(
-                        r.model,
-                        &r.outputs[k * n..(k + 1) * n],
-                        softkin::CHAIN_FRAME_STEPS,
-                    )?;
-                    end = compose(&end, &of_tip(&f));
+                    let f = frame_of(r.model, &r.outputs[k * n..(k + 1) * n])?;
+                    end = compose(&end, &rigid(&f));
                 }
                 Ok(pose_of(&end))
             }

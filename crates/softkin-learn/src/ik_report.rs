@@ -405,18 +405,8 @@ impl IkResult {
                 } else {
                     v.inputs = Some(s.actuation.clone());
                 }
-                if let Some(first) = segment_inputs {
-                    v.segment_pressure = Some(
-                        first
-                            .iter()
-                            .enumerate()
-                            .map(|(k, &a)| {
-                                let b = first.get(k + 1).copied().unwrap_or(s.actuation.len());
-                                s.actuation[a.min(b)..b].to_vec()
-                            })
-                            .collect(),
-                    );
-                }
+                v.segment_pressure =
+                    segment_inputs.map(|first| segment_shares(&s.actuation, first));
                 v.position = Some(s.position);
                 v.tangent = Some(s.tangent);
                 if segment_inputs.is_some() || s.normal_error.is_some() {
@@ -433,7 +423,15 @@ impl IkResult {
             }
             Err(e) => v.failure = Some(e.clone()),
         }
-        v.verified = o.verified.as_ref().map(|t| match t {
+        v.verified = o.verified.as_ref().map(IkVerified::of);
+        v
+    }
+}
+
+impl IkVerified {
+    /// The record of a re-simulation: the rod's tip (degrees for the angles), or why none.
+    fn of(t: &Result<VerifiedTip, String>) -> IkVerified {
+        match t {
             Ok(t) => IkVerified {
                 position: Some(t.position),
                 position_error: Some(t.position_error),
@@ -450,9 +448,30 @@ impl IkResult {
                 frame: None,
                 failure: Some(e.clone()),
             },
-        });
-        v
+        }
     }
+}
+
+/// A robot's actuation split segment by segment: `first[k]` is segment k's first input, the
+/// last segment's run to the end.
+///
+/// ```
+/// let shares = softkin_learn::segment_shares(&[1.0, 2.0, 3.0, 4.0, 5.0], &[0, 2]);
+/// assert_eq!(shares, vec![vec![1.0, 2.0], vec![3.0, 4.0, 5.0]]);
+/// ```
+pub fn segment_shares(actuation: &[f64], first: &[usize]) -> Vec<Vec<f64>> {
+    first
+        .iter()
+        .enumerate()
+        .map(|(k, &a)| {
+            let b = first
+                .get(k + 1)
+                .copied()
+                .unwrap_or(actuation.len())
+                .min(actuation.len());
+            actuation[a.min(b)..b].to_vec()
+        })
+        .collect()
 }
 
 impl IkReport {

@@ -77,8 +77,8 @@ pub use ik::{
 };
 pub use ik_csv::{csv_text, csv_text_with, targets_from_csv, targets_from_csv_weighted};
 pub use ik_report::{
-    solve_targets, IkOutcome, IkReport, IkRequest, IkResult, IkSettings, IkSummary, IkVerified,
-    IkVerifyRecord, RodCheck, VerifiedTip, IK_FORMAT,
+    segment_shares, solve_targets, IkOutcome, IkReport, IkRequest, IkResult, IkSettings, IkSummary,
+    IkVerified, IkVerifyRecord, RodCheck, VerifiedTip, IK_FORMAT,
 };
 pub use io::{METADATA_FILE, WEIGHTS_FILE};
 pub use model::{ModelMetadata, TrainedModel, MODEL_FORMAT, MODEL_VERSION};

@@ -469,6 +469,33 @@ impl RobotModel {
         &self.metadata.inputs
     }
 
+    /// Where each segment's actuation inputs start (segment k's are `first[k] .. first[k + 1]`):
+    /// the first chambers the training data record (a robot simulated by softkin), else an even
+    /// split when the inputs divide evenly among the segments; `None` otherwise.
+    pub fn segment_inputs(&self) -> Option<Vec<usize>> {
+        let actuation = self.metadata.inputs.actuation;
+        let segments = self.metadata.segments;
+        let recorded = match softkin::Source::from(self.metadata.source.clone()) {
+            softkin::Source::Simulated(s) => s.segments.and_then(|segs| {
+                segs.iter()
+                    .map(|g| g.first_chamber.map(|c| c as usize))
+                    .collect::<Option<Vec<usize>>>()
+            }),
+            _ => None,
+        };
+        recorded
+            .filter(|f| {
+                f.len() == segments
+                    && f.windows(2).all(|w| w[0] < w[1])
+                    && f.last().is_some_and(|&l| l < actuation)
+            })
+            .or_else(|| {
+                actuation
+                    .is_multiple_of(segments)
+                    .then(|| (0..segments).map(|k| k * actuation / segments).collect())
+            })
+    }
+
     /// Every segment's predicted parameters for `inputs`.
     pub fn predict_params(&self, inputs: &[f64]) -> Result<Vec<Params>, LearnError> {
         self.predict_params_with(&mut self.predictors(), inputs)

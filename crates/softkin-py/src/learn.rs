@@ -574,18 +574,7 @@ impl PyRobotModel {
             solver: (tolerance, starts, max_iterations),
         };
         let model = &self.model;
-        let segments = model.metadata().segments;
-        let actuation = model.input_spec().actuation;
-        let source = softkin::Source::from(model.metadata().source.clone());
-        let first = softkin_sim::Robot::from_source(&source)
-            .ok()
-            .flatten()
-            .map(|r| r.chamber_offsets())
-            .or_else(|| {
-                actuation
-                    .is_multiple_of(segments)
-                    .then(|| (0..segments).map(|k| k * actuation / segments).collect())
-            });
+        let first = model.segment_inputs();
         inverse_with(py, request, first, |o| {
             softkin_learn::InverseKinematics::of_robot(model, o)
         })
@@ -606,18 +595,10 @@ struct IkCall<'a, 'py> {
     solver: (f64, usize, usize),
 }
 
-/// Solve `call` with the solver `build` makes from its options: one target, or a trajectory;
-/// dicts of the solutions, with each segment's share of the actuation under `segments` when
-/// `segment_inputs` (a robot) gives where each starts.
-fn inverse_with<'py>(
-    py: Python<'py>,
-    call: IkCall<'_, 'py>,
-    segment_inputs: Option<Vec<usize>>,
-    build: impl FnOnce(
-            &softkin_learn::IkOptions,
-        ) -> Result<softkin_learn::InverseKinematics, softkin_learn::LearnError>
-        + Send,
-) -> PyResult<Bound<'py, PyAny>> {
+/// The targets of `call` (one row, or a trajectory: `one` says which) and the solver options.
+fn ik_request(
+    call: IkCall<'_, '_>,
+) -> PyResult<(Vec<softkin_learn::IkTarget>, bool, softkin_learn::IkOptions)> {
     let (positions, one) = rows(call.position, "position", 3)?;
     let n = positions.len();
     let mismatch = |name: &'static str| {
@@ -660,6 +641,22 @@ fn inverse_with<'py>(
             t
         })
         .collect();
+    Ok((targets, one, options))
+}
+
+/// Solve `call` with the solver `build` makes from its options: one target, or a trajectory;
+/// dicts of the solutions, with each segment's share of the actuation under `segments` when
+/// `segment_inputs` (a robot) gives where each starts.
+fn inverse_with<'py>(
+    py: Python<'py>,
+    call: IkCall<'_, 'py>,
+    segment_inputs: Option<Vec<usize>>,
+    build: impl FnOnce(
+            &softkin_learn::IkOptions,
+        ) -> Result<softkin_learn::InverseKinematics, softkin_learn::LearnError>
+        + Send,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (targets, one, options) = ik_request(call)?;
     let solved = py.detach(|| -> Result<_, softkin_learn::LearnError> {
         let mut ik = build(&options)?;
         Ok(if one {
@@ -681,15 +678,8 @@ fn inverse_with<'py>(
         })?;
         let mut value = serde_json::to_value(&s).map_err(|e| error(e.to_string()))?;
         if let Some(first) = &segment_inputs {
-            let shares: Vec<Vec<f64>> = first
-                .iter()
-                .enumerate()
-                .map(|(k, &a)| {
-                    let b = first.get(k + 1).copied().unwrap_or(s.actuation.len());
-                    s.actuation[a.min(b)..b].to_vec()
-                })
-                .collect();
-            value["segments"] = serde_json::json!(shares);
+            value["segments"] =
+                serde_json::json!(softkin_learn::segment_shares(&s.actuation, first));
         }
         out.push(json.call_method1("loads", (value.to_string(),))?);
     }
