@@ -514,6 +514,33 @@ fn demo_hermite_beats_pcc_under_gravity() {
     let (p, h) = (median_end(&robot("pcc")), median_end(&robot("hermite")));
     assert!(p > 100.0 * h, "pcc {p:e} m vs hermite {h:e} m");
     assert!(dir.path().join("out/shape-robot.png").exists());
+    // Robot IK: the arm's end round the circle with both robot models, re-simulated; every
+    // target reached by each model, the spline's true end nearer the targets than PCC's.
+    assert!(
+        out.contains("robot inverse kinematics: the arm's end round a circle"),
+        "{out}"
+    );
+    let true_median = |m: &str| -> f64 {
+        let report: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(format!("out/ik-arm-{m}.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(report["segments"], 3);
+        assert_eq!(report["summary"]["reached"], 25, "{m}");
+        let mut e: Vec<f64> = report["results"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["verified"]["position_error"].as_f64().unwrap())
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e[12]
+    };
+    let (h, p) = (true_median("hermite"), true_median("pcc"));
+    // Measured 0.15 mm and 0.36 mm.
+    assert!(h < 0.3e-3 && p > 1.5 * h, "hermite {h:e} m, pcc {p:e} m");
+    assert!(dir.path().join("out/ik-arm-hermite.png").exists());
+    assert!(dir.path().join("out/model-robot-pcc/robot.json").exists());
 }
 
 #[test]
