@@ -93,7 +93,8 @@ impl IkTarget {
     }
 
     /// The target with the tangent normalised and the normal made a unit vector perpendicular
-    /// to it; errors for a position, tangent or normal that is not finite, of zero length, a
+    /// to it; errors for a position, tangent or normal that is not finite, a position beyond
+    /// [`softkin::MAX_COORDINATE`] of the base, a tangent or normal of zero length, a
     /// normal without a tangent or more than [`NORMAL_SLACK_DEG`] from perpendicular to it, or a
     /// weight that is not finite and positive.
     pub(crate) fn checked(&self) -> Result<IkTarget, LearnError> {
@@ -102,6 +103,18 @@ impl IkTarget {
             return bad(format!(
                 "the target position {:?} is not finite",
                 self.position
+            ));
+        }
+        if self
+            .position
+            .iter()
+            .any(|v| v.abs() > softkin::MAX_COORDINATE)
+        {
+            return bad(format!(
+                "the target position {:?} m lies beyond {} m of the base: no soft actuator or \
+                 robot reaches there (is it in millimetres? give metres, or a unit: 95mm)",
+                self.position,
+                softkin::MAX_COORDINATE
             ));
         }
         let Some(t) = self.tangent else {

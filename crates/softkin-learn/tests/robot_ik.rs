@@ -232,6 +232,9 @@ fn unreachable_and_malformed_targets() {
     assert!(!far.reached && far.position_error > 0.5);
     let bad = ik.solve(&IkTarget::position([f64::NAN, 0.0, 0.1]), None);
     assert!(bad.unwrap_err().to_string().contains("not finite"));
+    // A target in millimetres (95 m away): refused, not searched for.
+    let absurd = ik.solve(&IkTarget::position([0.0, 0.0, 95.0]), None);
+    assert!(absurd.unwrap_err().to_string().contains("in millimetres?"));
     let no_tangent = ik.solve(
         &IkTarget::position([0.0, 0.0, 0.2]).with_normal([1.0, 0.0, 0.0], 0.01),
         None,
