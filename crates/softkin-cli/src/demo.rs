@@ -659,6 +659,7 @@ fn fea_cases(
         threads: softkin_fea::threads_per_job(jobs),
         shard: softkin_fea::Shard::ALL,
         retry_failed: false,
+        wait_for_locked: false,
     };
     outln!(
         "FEA: the paper's two cases with CalculiX, {:.2} mm elements (tens of minutes on the \

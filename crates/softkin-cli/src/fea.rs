@@ -242,12 +242,22 @@ impl<'a> LoadBar<'a> {
         }
     }
 
+    /// A line above the bar; on stderr as it is when the bar is hidden (not a terminal: a
+    /// cluster job's log).
+    fn say(&self, line: String) {
+        if self.bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            self.bar.println(line);
+        }
+    }
+
     /// Follows the campaign's progress events.
     fn on(&self, p: &Progress) {
         match p {
             Progress::Started { total, to_run } => {
                 self.bar.set_length(*to_run as u64 * 1000);
-                self.bar.println(format!(
+                self.say(format!(
                     "{total} case(s) in this shard, {} already finished, {to_run} to run",
                     total - to_run
                 ));
@@ -258,6 +268,9 @@ impl<'a> LoadBar<'a> {
                     .unwrap_or_else(|e| e.into_inner())
                     .push((id.clone(), Instant::now()));
                 self.show();
+                if self.bar.is_hidden() {
+                    eprintln!("{id}: started");
+                }
             }
             Progress::CaseFinished {
                 id,
@@ -272,11 +285,16 @@ impl<'a> LoadBar<'a> {
                     .retain(|(r, _)| r != id);
                 *self.finished.lock().unwrap_or_else(|e| e.into_inner()) += 1;
                 self.show();
-                self.bar.println(match reason {
+                self.say(match reason {
                     Some(r) => format!("{id}: {state:?} after {seconds:.0} s: {r}"),
                     None => format!("{id}: {state:?} in {seconds:.0} s"),
                 });
             }
+            Progress::Waiting { ids } => self.say(format!(
+                "waiting for {} case(s) other runners hold: {}",
+                ids.len(),
+                ids.join(", ")
+            )),
         }
     }
 }
@@ -490,6 +508,7 @@ fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions
             None => Shard::ALL,
         },
         retry_failed: a.retry_failed,
+        wait_for_locked: false,
     };
     Ok((mesh, options, run))
 }

@@ -53,8 +53,8 @@ pub use softkin_sim;
 
 pub use campaign::{
     case_id, collect, remove_stale_mesh_folders, run_campaign, threads_per_job, CalculixRunner,
-    Campaign, CaseRunner, CaseSpec, CaseState, CaseStatus, ImportSummary, Progress, RunOptions,
-    RunSummary, Shard, CAMPAIGN_FORMAT, LOCK_HEARTBEAT_S, LOCK_STALE_S,
+    Campaign, CaseLock, CaseRunner, CaseSpec, CaseState, CaseStatus, ImportSummary, Progress,
+    RunOptions, RunSummary, Shard, CAMPAIGN_FORMAT, LOCK_HEARTBEAT_S, LOCK_POLL_S, LOCK_STALE_S,
 };
 pub use cases::{cases_from_csv, latin_hypercube_cases};
 pub use deck::{

@@ -486,6 +486,7 @@ fn real_campaign_runs_and_collects() {
         threads: 1,
         shard: Shard::ALL,
         retry_failed: false,
+        wait_for_locked: false,
     };
     let summary = run_campaign(&campaign, &runner, &run, &|_| {}).unwrap();
     assert_eq!((summary.done, summary.failed), (2, 0), "{summary:?}");

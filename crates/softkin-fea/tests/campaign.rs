@@ -156,6 +156,7 @@ fn one_job() -> RunOptions {
         threads: 1,
         shard: Shard::ALL,
         retry_failed: false,
+        wait_for_locked: false,
     }
 }
 
@@ -233,6 +234,7 @@ fn shards_split_the_cases_and_collect_merges_them() {
         threads: 1,
         shard: Shard { index: i, count: 2 },
         retry_failed: false,
+        wait_for_locked: false,
     };
     run_campaign(&campaign, &runners[1], &shard(1), &|_| {}).unwrap();
     assert_eq!(runners[1].ran(), ["case-0002", "case-0004"]);
@@ -832,4 +834,65 @@ fn a_case_holding_another_cases_samples_is_corrupt() {
     let d_source = d.source.to_value();
     let corrupt = d_source["corrupt"].to_string();
     assert!(corrupt.contains("which is not of case-0002"), "{corrupt}");
+}
+
+#[test]
+fn a_waiting_runner_solves_the_cases_others_held_once_they_let_go() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = setup(dir.path(), 3);
+    // Another runner (here: this process, from the test) holds case-0002 and case-0003.
+    let held2 = campaign.lock_case("case-0002").unwrap();
+    let held3 = campaign.lock_case("case-0003").unwrap();
+    let fake = Fake::new();
+    let waited = Mutex::new(Vec::new());
+    let wait = RunOptions {
+        wait_for_locked: true,
+        ..one_job()
+    };
+    let s = std::thread::scope(|scope| {
+        let run = scope.spawn(|| {
+            run_campaign(&campaign, &fake, &wait, &|p| {
+                if let Progress::Waiting { ids } = p {
+                    waited.lock().unwrap().push(ids.clone());
+                }
+            })
+        });
+        // Until its holders let go, the runner waits for both.
+        while waited.lock().unwrap().is_empty() {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        assert_eq!(waited.lock().unwrap()[0], ["case-0002", "case-0003"]);
+        // The holder of case-0002 finishes it; the holder of case-0003 dies (its lock is
+        // released unsolved, as a killed runner's goes stale).
+        std::fs::write(
+            dir.path().join("case-0002/status.json"),
+            r#"{"state": "done", "samples": 0}"#,
+        )
+        .unwrap();
+        drop(held2);
+        drop(held3);
+        run.join().unwrap()
+    })
+    .unwrap();
+    assert_eq!(
+        fake.ran(),
+        ["case-0001", "case-0003"],
+        "case-0002 was finished by its holder: not solved again"
+    );
+    assert!(s.locked.is_empty(), "{s:?}");
+    assert_eq!((s.done, s.skipped), (2, 1), "{s:?}");
+}
+
+#[test]
+fn a_case_whose_load_is_unknown_is_not_solved_from_an_opened_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    setup(dir.path(), 3);
+    std::fs::write(dir.path().join("case-0002/case.json"), "{garbled").unwrap();
+    let opened = Campaign::open(dir.path()).unwrap();
+    assert!(opened.is_unreadable("case-0002"));
+    let fake = Fake::new();
+    let s = run_campaign(&opened, &fake, &one_job(), &|_| {}).unwrap();
+    assert_eq!(fake.ran(), ["case-0001", "case-0003"]);
+    assert_eq!(s.unreadable, ["case-0002"]);
+    assert_eq!((s.done, s.skipped), (2, 0), "{s:?}");
 }

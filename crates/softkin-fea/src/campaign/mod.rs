@@ -15,16 +15,20 @@
 //! ```
 //!
 //! Rerunning a campaign resumes it: `done` and `failed` cases are kept, `pending` ones run, and a
-//! case left `running` (the run was interrupted) is redone. A shard `i/N` runs the cases whose
-//! 0-based index is ≡ i (mod N), so that a cluster job array can split a campaign; [`collect`]
-//! merges whatever all shards have finished.
+//! case left `running` (the run was interrupted) is redone. Runners share a folder by the
+//! cases' locks (`case-0001/lock` while one solves it; the rule and what it needs of a shared
+//! file system: [`CaseLock`]): any number of them, on this host or on the nodes
+//! of a cluster, each taking the cases no other holds — a cluster job array's tasks
+//! are such runners. A shard `i/N` runs only the cases whose
+//! 0-based index is ≡ i (mod N), for splitting a campaign between folders; [`collect`] merges
+//! whatever all runners have finished.
 
 mod import;
 mod lock;
 mod run;
 
 pub use import::{collect, ImportSummary};
-pub use lock::{LOCK_HEARTBEAT_S, LOCK_STALE_S};
+pub use lock::{CaseLock, LOCK_HEARTBEAT_S, LOCK_POLL_S, LOCK_STALE_S};
 pub use run::{
     remove_stale_mesh_folders, run_campaign, threads_per_job, CalculixRunner, CaseRunner, Progress,
     RunOptions, RunSummary,

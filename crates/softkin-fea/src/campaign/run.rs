@@ -12,7 +12,9 @@ use crate::error::FeaError;
 use crate::solve::{load_mesh, mesh_design, solve_case, CaseOutcome, MeshedModel, MESH_FILE};
 use crate::tools::Tools;
 
-use super::{now_unix, write_atomic, Campaign, CaseSpec, CaseState, CaseStatus, Shard};
+use super::{
+    now_unix, write_atomic, Campaign, CaseSpec, CaseState, CaseStatus, Shard, LOCK_POLL_S,
+};
 
 /// How a campaign is run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,6 +27,12 @@ pub struct RunOptions {
     pub shard: Shard,
     /// Redo the cases that failed before (a limit point is not a failure and is kept).
     pub retry_failed: bool,
+    /// When the cases left are held by other runners, wait for them (looking every
+    /// [`LOCK_POLL_S`]) instead of returning: each ends finished by its holder, or its lock goes
+    /// stale (the holder killed: at once on this host, after [`LOCK_STALE_S`](super::LOCK_STALE_S) without a
+    /// heartbeat on another) and this runner solves it. What a job array's tasks do, so that a
+    /// task killed mid-case loses only that case, which another task redoes.
+    pub wait_for_locked: bool,
 }
 
 impl Default for RunOptions {
@@ -34,6 +42,7 @@ impl Default for RunOptions {
             threads: threads_per_job(1),
             shard: Shard::ALL,
             retry_failed: false,
+            wait_for_locked: false,
         }
     }
 }
@@ -203,6 +212,12 @@ pub enum Progress {
         /// Cases of this run in all.
         to_run: usize,
     },
+    /// The runner waits for cases other runners hold ([`RunOptions::wait_for_locked`]); sent
+    /// when the set of them changes.
+    Waiting {
+        /// Their ids.
+        ids: Vec<String>,
+    },
 }
 
 /// What a [`run_campaign`] call did.
@@ -218,6 +233,9 @@ pub struct RunSummary {
     pub failed: usize,
     /// Cases left alone because another runner holds their lock: who holds each.
     pub locked: Vec<String>,
+    /// Cases not run because their `case.json` cannot be read (their load is unknown; the
+    /// campaign's own command rewrites it, see [`Campaign::unreadable`]).
+    pub unreadable: Vec<String>,
     /// Wall time `[s]`.
     pub seconds: f64,
 }
@@ -241,8 +259,16 @@ pub fn run_campaign(
     let (todo, total) = cases_to_run(campaign, opts);
     let to_run = todo.len();
     progress(&Progress::Started { total, to_run });
+    let unreadable: Vec<String> = campaign
+        .cases
+        .iter()
+        .enumerate()
+        .filter(|(i, c)| opts.shard.contains(*i) && campaign.is_unreadable(&c.id))
+        .map(|(_, c)| c.id.clone())
+        .collect();
     let mut summary = RunSummary {
-        skipped: total - to_run,
+        skipped: total - to_run - unreadable.len(),
+        unreadable,
         ..RunSummary::default()
     };
     if todo.is_empty() {
@@ -264,11 +290,10 @@ pub fn run_campaign(
         .map_err(|e| {
             FeaError::invalid("jobs", format!("cannot start {} workers: {e}", opts.jobs))
         })?;
-    let results: Vec<Result<(), FeaError>> = pool.install(|| {
-        use rayon::prelude::*;
-        todo.par_iter().map(|c| run.case(c)).collect()
-    });
-    results.into_iter().collect::<Result<Vec<()>, FeaError>>()?;
+    run.cases(&pool, &todo)?;
+    if opts.wait_for_locked {
+        run.wait_for_locked(&pool)?;
+    }
     if crate::tools::interrupted() {
         return Err(FeaError::Interrupted {
             tool: "softkin fea",
@@ -280,8 +305,9 @@ pub fn run_campaign(
     Ok(summary)
 }
 
-/// The cases of the shard that are to run (pending, interrupted, unreadable, or failed when
-/// retrying), and how many cases the shard has in all.
+/// The cases of the shard that are to run (pending, interrupted, with files that cannot be
+/// read, or failed when retrying; never one whose load is unknown), and how many cases the
+/// shard has in all.
 fn cases_to_run<'a>(campaign: &'a Campaign, opts: &RunOptions) -> (Vec<&'a CaseSpec>, usize) {
     let mut todo = Vec::new();
     let mut total = 0;
@@ -290,6 +316,9 @@ fn cases_to_run<'a>(campaign: &'a Campaign, opts: &RunOptions) -> (Vec<&'a CaseS
             continue;
         }
         total += 1;
+        if campaign.is_unreadable(&c.id) {
+            continue;
+        }
         match campaign.health(&c.id) {
             // A finished case whose files cannot be read is redone.
             Err(_) => todo.push(c),
@@ -312,8 +341,8 @@ struct Tally {
     /// Set when no new case may start: a runner panicked (a bug, or a test simulating a killed
     /// process) or was interrupted, which stops the campaign like a kill would.
     stop: AtomicBool,
-    /// Who holds the lock of each case left alone.
-    locked: std::sync::Mutex<Vec<String>>,
+    /// The cases left alone: each one's id and who holds its lock.
+    locked: std::sync::Mutex<Vec<(String, String)>>,
     /// Cases found finished by another runner once their lock was taken.
     elsewhere: AtomicUsize,
 }
@@ -336,7 +365,13 @@ impl Tally {
     /// Fill in the summary's counts and locked cases.
     fn add_to(self, summary: &mut RunSummary) {
         summary.skipped += self.elsewhere.load(Ordering::SeqCst);
-        summary.locked = self.locked.into_inner().unwrap_or_default();
+        summary.locked = self
+            .locked
+            .into_inner()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(_, holder)| holder)
+            .collect();
         summary.done = self.done.load(Ordering::SeqCst);
         summary.limit = self.limits.load(Ordering::SeqCst);
         summary.failed = self.finished.load(Ordering::SeqCst) - summary.done - summary.limit;
@@ -357,17 +392,75 @@ struct CampaignRun<'a> {
 }
 
 impl CampaignRun<'_> {
+    /// Run `cases`, `opts.jobs` at a time.
+    fn cases(&self, pool: &rayon::ThreadPool, cases: &[&CaseSpec]) -> Result<(), FeaError> {
+        let results: Vec<Result<(), FeaError>> = pool.install(|| {
+            use rayon::prelude::*;
+            cases.par_iter().map(|c| self.case(c)).collect()
+        });
+        results.into_iter().collect::<Result<Vec<()>, FeaError>>()?;
+        Ok(())
+    }
+
+    /// Wait for the cases left alone because other runners held them: look at their locks
+    /// every [`LOCK_POLL_S`] and run each that is free (finished meanwhile, it is skipped), until
+    /// none is left or the run is stopped.
+    fn wait_for_locked(&self, pool: &rayon::ThreadPool) -> Result<(), FeaError> {
+        let mut shown: Vec<String> = Vec::new();
+        loop {
+            let waiting: Vec<(String, String)> = self
+                .tally
+                .locked
+                .lock()
+                .map(|mut l| std::mem::take(&mut *l))
+                .unwrap_or_default();
+            if waiting.is_empty() {
+                return Ok(());
+            }
+            let ids: Vec<String> = waiting.iter().map(|(id, _)| id.clone()).collect();
+            if ids != shown {
+                (self.progress)(&Progress::Waiting { ids: ids.clone() });
+                shown = ids;
+            }
+            let deadline = Instant::now() + Duration::from_secs_f64(LOCK_POLL_S);
+            while Instant::now() < deadline && !self.stopped() {
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            if self.stopped() {
+                // Still left to their holders.
+                self.tally.locked.lock().map(|mut l| *l = waiting).ok();
+                return Ok(());
+            }
+            let cases: Vec<&CaseSpec> = self
+                .campaign
+                .cases
+                .iter()
+                .filter(|c| shown.contains(&c.id))
+                .collect();
+            self.cases(pool, &cases)?;
+        }
+    }
+
+    /// Whether no new case may start (a runner panicked, or a signal came).
+    fn stopped(&self) -> bool {
+        self.tally.stop.load(Ordering::SeqCst) || crate::tools::interrupted()
+    }
+
     /// Run case `c` under its lock (left alone when another runner holds it), recording its
     /// status before and after.
     fn case(&self, c: &CaseSpec) -> Result<(), FeaError> {
-        if self.tally.stop.load(Ordering::SeqCst) || crate::tools::interrupted() {
+        if self.stopped() {
             return Ok(());
         }
         let campaign = self.campaign;
         let _lock = match campaign.lock_case(&c.id) {
             Ok(l) => l,
             Err(FeaError::Locked { message }) => {
-                self.tally.locked.lock().map(|mut l| l.push(message)).ok();
+                self.tally
+                    .locked
+                    .lock()
+                    .map(|mut l| l.push((c.id.clone(), message)))
+                    .ok();
                 return Ok(());
             }
             Err(e) => return Err(e),
