@@ -167,7 +167,9 @@ const STALL_POLL: Duration = Duration::from_secs(1);
 
 /// Run `exe args` in `dir` with stdout and stderr to `dir/log`, the environment extended by
 /// `env`, killed at a limit of `watch` (→ [`FeaError::Timeout`], [`FeaError::Stalled`]) or when
-/// a stop signal arrives (→ [`FeaError::Interrupted`]). The child gets SIGKILL when the thread that started it dies
+/// a stop signal arrives (→ [`FeaError::Interrupted`]; also when the child itself dies of a stop
+/// signal that reaches this process within [`SIGNAL_SPREAD`], as a scheduler's signal to every
+/// process of a job does). The child gets SIGKILL when the thread that started it dies
 /// (Linux `PR_SET_PDEATHSIG`): a runner killed with SIGKILL leaves no orphaned ccx or gmsh.
 pub(crate) fn run_logged(
     tool: &'static str,
@@ -186,8 +188,15 @@ pub(crate) fn run_logged(
     loop {
         match child.try_wait() {
             Ok(Some(status)) => {
+                let code = exit_code(status);
+                if STOP_SIGNALS.iter().any(|&s| code == -s) && interrupted_within(SIGNAL_SPREAD) {
+                    return Err(FeaError::Interrupted {
+                        tool,
+                        dir: dir.to_path_buf(),
+                    });
+                }
                 return Ok(RunReport {
-                    status: exit_code(status),
+                    status: code,
                     seconds: start.elapsed().as_secs_f64(),
                 });
             }
@@ -203,6 +212,22 @@ pub(crate) fn run_logged(
             Err(e) => return Err(FeaError::io(exe, e)),
         }
     }
+}
+
+/// The signals that stop a campaign ([`stop_on_signals`]), as numbers.
+const STOP_SIGNALS: [i32; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
+
+/// How long after a tool died of a stop signal this process's own may still arrive: a signal
+/// sent to every process of a job (Slurm's `scancel`, a time limit) reaches them one by one.
+const SIGNAL_SPREAD: Duration = Duration::from_secs(2);
+
+/// Whether a stop signal has arrived, or arrives within `limit`.
+fn interrupted_within(limit: Duration) -> bool {
+    let until = Instant::now() + limit;
+    while !interrupted() && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    interrupted()
 }
 
 /// The command `exe args` in `dir`, stdin closed, stdout and stderr to `log_path`, the
