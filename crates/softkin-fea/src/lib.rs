@@ -30,6 +30,8 @@
 //! 4. [`Campaign`], [`run_campaign`], [`collect`]: many cases, each in its own folder, in
 //!    parallel, resumable, shardable ([`Shard`]), merged into a [`softkin::Dataset`]. The solver
 //!    is a [`CaseRunner`] ([`CalculixRunner`] for real), so tests can inject a fake.
+//! 5. [`SlurmJob`]: a campaign on a Slurm cluster, as a job array of runners sharing the
+//!    campaign folder by its case locks, and a collect job after it.
 //!
 //! Conventions (`docs/architecture.md`): SI units in every file and API (the mesh is written in m);
 //! the actuator is clamped at z = 0 with its axis along +z; chamber 0 on +x; surface path 0 on −x,
@@ -45,6 +47,7 @@ mod error;
 mod geometry;
 mod mesh;
 mod results;
+mod slurm;
 mod solve;
 mod tools;
 
@@ -67,6 +70,7 @@ pub use results::{
     converged_displacement_increments, parse_dat, parse_frd, parse_sta, DatTable, Frd, FrdBlock,
     SolveProgress, StaRow,
 };
+pub use slurm::{parse_sbatch_job_id, SlurmJob, SlurmScripts, SlurmTime, MAX_SLURM_TASKS};
 pub use solve::{
     check_timeout, load_mesh, mesh_design, resample_path, sample_id, solve_case, CaseOutcome,
     FeaOptions, LimitPoint, LoadPoint, MeshedModel, Provenance, Resample, GEO_FILE, JOB,

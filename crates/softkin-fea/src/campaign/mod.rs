@@ -18,8 +18,8 @@
 //! case left `running` (the run was interrupted) is redone. Runners share a folder by the
 //! cases' locks (`case-0001/lock` while one solves it; the rule and what it needs of a shared
 //! file system: [`CaseLock`]): any number of them, on this host or on the nodes
-//! of a cluster, each taking the cases no other holds — a cluster job array's tasks
-//! are such runners. A shard `i/N` runs only the cases whose
+//! of a cluster, each taking the cases no other holds — a Slurm job array's tasks
+//! ([`SlurmJob`](crate::SlurmJob)) are such runners. A shard `i/N` runs only the cases whose
 //! 0-based index is ≡ i (mod N), for splitting a campaign between folders; [`collect`] merges
 //! whatever all runners have finished.
 
