@@ -366,6 +366,49 @@ pub enum FeaCommand {
     /// the campaign's; only its `done` cases are taken, a case the folder finished itself is
     /// kept. To create the folder and import in one go, run the campaign with --resume-from.
     Import(FeaImportArgs),
+    /// Run the campaign on a Slurm cluster: write the campaign folder and a job array whose
+    /// tasks are runners sharing it (each solves whole cases, taking those no other task holds,
+    /// with --cpus-per-task threads for ccx), plus a collect job that merges the dataset once
+    /// the array has ended (--dependency=afterany); print how to submit them, or submit them.
+    ///
+    /// Takes the campaign options of `softkin fea`. The folder must be on a file system every
+    /// node sees at the same path (README, "Running on a cluster"). A task cancelled, requeued
+    /// or killed loses only its case in flight: another task, or the next submission of the
+    /// same command, redoes it.
+    Slurm(Box<FeaSlurmArgs>),
+}
+
+#[derive(Debug, Args)]
+pub struct FeaSlurmArgs {
+    #[command(flatten)]
+    pub run: FeaRunArgs,
+    /// Array tasks: runners over the shared campaign folder (at most the number of cases).
+    #[arg(long)]
+    pub tasks: usize,
+    /// CPUs of each task; each of its ccx runs gets cpus-per-task / --jobs threads.
+    #[arg(long, default_value_t = 1)]
+    pub cpus_per_task: usize,
+    /// The partition to run in (default: the cluster's).
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Time limit of each array task, as sbatch takes it: MINUTES, MINUTES:SECONDS,
+    /// HOURS:MINUTES:SECONDS, DAYS-HOURS, DAYS-HOURS:MINUTES or DAYS-HOURS:MINUTES:SECONDS
+    /// (default: the partition's). A task stopped at its limit loses its case in flight only.
+    #[arg(long)]
+    pub time: Option<String>,
+    /// An extra #SBATCH option for both jobs, as sbatch takes it (--sbatch=--account=proj,
+    /// --sbatch=--mem=4G, --sbatch=--requeue); may be given more than once.
+    #[arg(long = "sbatch", value_name = "OPTION", allow_hyphen_values = true)]
+    pub sbatch: Vec<String>,
+    /// The softkin binary the jobs run, as the nodes see it (default: this one).
+    #[arg(long)]
+    pub softkin: Option<PathBuf>,
+    /// The dataset the collect job writes (default: CAMPAIGN.json beside the folder).
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// Submit the jobs with sbatch and print their ids.
+    #[arg(long)]
+    pub submit: bool,
 }
 
 #[derive(Debug, Args)]
@@ -425,12 +468,22 @@ pub struct FeaRunArgs {
     /// Element size [m; or with a unit: 8mm, 0.8cm] (default: the design's [mesh] size).
     #[arg(long, value_parser = crate::simulate::parse_length)]
     pub mesh_size: Option<f64>,
-    /// Points per output path.
-    #[arg(long, default_value_t = 50)]
-    pub points: usize,
+    /// Points per output path [default: 50].
+    #[arg(long)]
+    pub points: Option<usize>,
     /// Cases solved at the same time; each ccx gets cores/jobs threads.
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
+    /// Threads of each ccx run (OMP_NUM_THREADS and CalculiX's CCX_NPROC_*), 1 to 1024
+    /// (default: the machine's cores / --jobs).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// When the cases left are held by other runners sharing the folder (another process, or
+    /// a cluster's node), wait for them instead of returning: each is finished by its holder,
+    /// or taken over and solved once its lock goes stale (its runner killed: at once on this
+    /// host, after 10 min without a heartbeat on another). What `fea slurm`'s tasks do.
+    #[arg(long)]
+    pub wait_locked: bool,
     /// Run only every N-th case, starting at i (`i/N`), for a cluster's job array.
     #[arg(long)]
     pub shard: Option<String>,
@@ -470,7 +523,8 @@ pub struct FeaRunArgs {
     /// is the design.
     #[arg(long)]
     pub retry_failed: bool,
-    /// The campaign folder (created, or resumed when it holds the same campaign).
+    /// The campaign folder (created, or resumed when it holds the same campaign). Given alone
+    /// (no load, design or mesh options), an existing folder is resumed as it was created.
     #[arg(long)]
     pub campaign: Option<PathBuf>,
     /// Before running, take the solved cases of this dataset, collected earlier from the same

@@ -1,6 +1,6 @@
-//! `softkin fea` and `softkin fea collect`.
+//! `softkin fea`, `softkin fea collect`, `softkin fea import` and `softkin fea slurm`.
 
-use crate::args::{FeaArgs, FeaCommand, FeaRunArgs};
+use crate::args::{FeaArgs, FeaCommand, FeaRunArgs, FeaSlurmArgs};
 use crate::output::outln;
 use crate::simulate::{design_pressures, load_design, sweep_max_pressure, vec3};
 use anyhow::{bail, Context, Result};
@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use softkin_fea::{
     cases_from_csv, collect, latin_hypercube_cases, run_campaign, threads_per_job, CalculixRunner,
     Campaign, CaseState, FeaLoad, FeaOptions, LoadCase, MeshSettings, Progress, RunOptions,
-    RunSummary, Shard, SolveProgress, Tools,
+    RunSummary, Shard, SlurmJob, SlurmTime, SolveProgress, Tools,
 };
 use softkin_sim::Design;
 use std::collections::HashMap;
@@ -88,6 +88,7 @@ pub fn run(a: &FeaArgs) -> Result<ExitCode> {
             import(&campaign, &i.datasets)?;
             Ok(ExitCode::SUCCESS)
         }
+        Some(FeaCommand::Slurm(s)) => slurm(s),
         None => campaign(&a.run),
     }
 }
@@ -310,8 +311,21 @@ pub fn run_fea(
     resume_from: &[std::path::PathBuf],
 ) -> Result<RunSummary> {
     let tools = Tools::locate()?;
-    // The datasets to resume from are read before the folder is made; a folder made by this
-    // run is removed again when they do not belong to its campaign.
+    let campaign = write_campaign(dir, design, mesh, options, cases, resume_from)?;
+    run_written(&campaign, tools, run)
+}
+
+/// Create or resume the campaign folder `dir` and import the datasets `resume_from` into it.
+/// The datasets are read before the folder is made; a folder made here is removed again when
+/// they do not belong to its campaign.
+fn write_campaign(
+    dir: &Path,
+    design: &softkin_sim::Design,
+    mesh: &MeshSettings,
+    options: &FeaOptions,
+    cases: &[LoadCase],
+    resume_from: &[std::path::PathBuf],
+) -> Result<Campaign> {
     let loaded = read_resume_datasets(resume_from)?;
     let fresh = !dir.exists();
     let campaign = Campaign::create_or_resume(dir, design, mesh, options, cases)
@@ -322,8 +336,13 @@ pub fn run_fea(
         }
         return Err(e);
     }
+    Ok(campaign)
+}
+
+/// Run a written campaign's unfinished cases with CalculiX, showing progress.
+fn run_written(campaign: &Campaign, tools: Tools, run: &RunOptions) -> Result<RunSummary> {
     let runner = CalculixRunner::new(tools);
-    let bar = LoadBar::new(&campaign);
+    let bar = LoadBar::new(campaign);
     let done = AtomicBool::new(false);
     bar.bar
         .set_message("meshing the design with gmsh (kept in the campaign for later runs)");
@@ -334,7 +353,7 @@ pub fn run_fea(
                 bar.show();
             }
         });
-        let summary = run_campaign(&campaign, &runner, run, &|p: &Progress| bar.on(p));
+        let summary = run_campaign(campaign, &runner, run, &|p: &Progress| bar.on(p));
         done.store(true, Ordering::Relaxed);
         summary
     })?;
@@ -445,32 +464,17 @@ fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions
         mesh.axial_size = axial;
     }
     // Checked before the campaign folder is made (it is never made for bad options).
-    if a.jobs == 0 || a.jobs > MAX_JOBS {
-        bail!(
-            "--jobs: {} cases at a time; give 1 to {MAX_JOBS} (each case runs its own ccx; \
-             more than the machine's cores only slows each one)",
-            a.jobs
-        );
+    let points = a.points.unwrap_or(DEFAULT_POINTS);
+    if !(2..=MAX_POINTS).contains(&points) {
+        bail!("--points: {points} points per path; give 2 to {MAX_POINTS}");
     }
-    if !(2..=MAX_POINTS).contains(&a.points) {
-        bail!(
-            "--points: {} points per path; give 2 to {MAX_POINTS}",
-            a.points
-        );
-    }
-    for (flag, v) in [
-        ("--timeout", a.timeout),
-        ("--stall-timeout", a.stall_timeout),
-    ] {
-        if let Some(v) = v {
-            softkin_fea::check_timeout(flag, v)?;
-        }
-    }
+    let threads = ccx_threads(a)?;
+    check_time_limits(a)?;
     let mut options = FeaOptions {
-        points: a.points,
+        points,
         solve_timeout_s: a.timeout,
         stall_timeout_s: a.stall_timeout,
-        threads: threads_per_job(a.jobs),
+        threads,
         // The design's own increments ([mesh] max_increment, min_increment) where it has them.
         step: softkin_fea::StepOptions::from_design(design),
         ..FeaOptions::default()
@@ -500,28 +504,279 @@ fn settings(a: &FeaRunArgs, design: &Design) -> Result<(MeshSettings, FeaOptions
         }
         options.step.min_increment = m;
     }
-    let run = RunOptions {
+    Ok((mesh, options, run_options(a, threads)?))
+}
+
+/// The run settings of `a` (how to run, not what), with `threads` per ccx run.
+fn run_options(a: &FeaRunArgs, threads: usize) -> Result<RunOptions> {
+    Ok(RunOptions {
         jobs: a.jobs,
-        threads: threads_per_job(a.jobs),
+        threads,
         shard: match &a.shard {
             Some(s) => Shard::parse(s)?,
             None => Shard::ALL,
         },
         retry_failed: a.retry_failed,
-        wait_for_locked: false,
+        wait_for_locked: a.wait_locked,
+    })
+}
+
+/// The most threads of one ccx run (`--threads`).
+const MAX_THREADS: usize = 1024;
+/// Points per output path without `--points`.
+const DEFAULT_POINTS: usize = 50;
+
+/// `--jobs` checked, and the threads of each ccx run: `--threads`, or the machine's cores
+/// over `--jobs`.
+fn ccx_threads(a: &FeaRunArgs) -> Result<usize> {
+    if a.jobs == 0 || a.jobs > MAX_JOBS {
+        bail!(
+            "--jobs: {} cases at a time; give 1 to {MAX_JOBS} (each case runs its own ccx; \
+             more than the machine's cores only slows each one)",
+            a.jobs
+        );
+    }
+    match a.threads {
+        Some(t) if t == 0 || t > MAX_THREADS => {
+            bail!("--threads: {t} threads per ccx run; give 1 to {MAX_THREADS}")
+        }
+        Some(t) => Ok(t),
+        None => Ok(threads_per_job(a.jobs)),
+    }
+}
+
+/// `--timeout` and `--stall-timeout` checked.
+fn check_time_limits(a: &FeaRunArgs) -> Result<()> {
+    for (flag, v) in [
+        ("--timeout", a.timeout),
+        ("--stall-timeout", a.stall_timeout),
+    ] {
+        if let Some(v) = v {
+            softkin_fea::check_timeout(flag, v)?;
+        }
+    }
+    Ok(())
+}
+
+/// Whether `a` resumes the campaign folder `dir` as it was created: no load given, and the
+/// folder holds a campaign. Design, mesh or solver options without a load are refused (they
+/// would not be used).
+fn resumes_the_folder_as_it_is(a: &FeaRunArgs, dir: &Path) -> Result<bool> {
+    let load = a.pressure.is_some() || a.cases.is_some() || a.cases_file.is_some();
+    if load {
+        return Ok(false);
+    }
+    if !dir.join("campaign.json").exists() {
+        // No load and no campaign to resume: say what to give (the load's own message, and
+        // where the folder is expected when it should have been there).
+        if dir.exists() && !a.find_limit {
+            bail!(
+                "{} holds no campaign (no campaign.json) to resume; give the load to create \
+                 one: --pressure P0,P1,P2, --cases N [--seed S], or --cases-file CSV",
+                dir.display()
+            );
+        }
+        return Ok(false);
+    }
+    let physics = [
+        ("--design", a.design.is_some()),
+        ("--gravity", a.gravity.is_some()),
+        ("--mesh-size", a.mesh_size.is_some()),
+        ("--axial-size", a.axial_size.is_some()),
+        ("--points", a.points.is_some()),
+        ("--max-increment", a.max_increment.is_some()),
+        ("--min-increment", a.min_increment.is_some()),
+        ("--find-limit", a.find_limit),
+    ];
+    if let Some((flag, _)) = physics.iter().find(|(_, given)| *given) {
+        bail!(
+            "{flag} without a load: give the campaign's whole command (with its load: \
+             --pressure, --cases or --cases-file), or --campaign alone to resume {} as it was \
+             created",
+            dir.display()
+        );
+    }
+    check_time_limits(a)?;
+    Ok(true)
+}
+
+/// A library option error as the flag that set it: `cpus_per_task: …` → `--cpus-per-task: …`.
+fn as_flag(e: softkin_fea::FeaError) -> anyhow::Error {
+    match e {
+        softkin_fea::FeaError::Invalid { field, message } => {
+            let name = field.split('[').next().unwrap_or(&field).replace('_', "-");
+            anyhow::anyhow!("--{name}: {message}")
+        }
+        e => e.into(),
+    }
+}
+
+/// `softkin fea slurm`: the campaign folder and its Slurm jobs; submitted with `--submit`.
+fn slurm(s: &FeaSlurmArgs) -> Result<ExitCode> {
+    let a = &s.run;
+    let Some(dir) = &a.campaign else {
+        bail!("give --campaign DIR: the campaign folder, on a file system every node sees");
     };
-    Ok((mesh, options, run))
+    if a.shard.is_some() {
+        bail!(
+            "--shard: the array's tasks share the campaign's cases by their locks (each takes \
+             the next case no task holds); run `fea slurm` without --shard"
+        );
+    }
+    if a.threads.is_some() {
+        bail!("--threads: each array task's ccx threads are --cpus-per-task / --jobs");
+    }
+    // Every option is checked before anything is written.
+    let design = load_design(a.design.as_deref())?;
+    let cases = load_cases(a, &design)?;
+    let (mesh, options, _) = settings(a, &design)?;
+    let time = s
+        .time
+        .as_deref()
+        .map(SlurmTime::parse)
+        .transpose()
+        .map_err(as_flag)?;
+    let campaign_dir =
+        std::path::absolute(dir).with_context(|| format!("--campaign: {}", dir.display()))?;
+    let softkin = match &s.softkin {
+        Some(p) => std::path::absolute(p).with_context(|| format!("--softkin: {}", p.display()))?,
+        None => std::env::current_exe().context("cannot find the running softkin binary")?,
+    };
+    if !softkin.is_file() {
+        bail!(
+            "--softkin: {} is not a file (give the softkin binary the nodes run)",
+            softkin.display()
+        );
+    }
+    let mut job = SlurmJob::new(&campaign_dir, &softkin, s.tasks);
+    if let Some(d) = &s.dataset {
+        job.dataset =
+            std::path::absolute(d).with_context(|| format!("--dataset: {}", d.display()))?;
+    }
+    job.cpus_per_task = s.cpus_per_task;
+    job.jobs = a.jobs;
+    job.partition = s.partition.clone();
+    job.time = time;
+    job.sbatch = s.sbatch.clone();
+    job.solve_timeout_s = a.timeout;
+    job.stall_timeout_s = a.stall_timeout;
+    job.retry_failed = a.retry_failed;
+    job.check().map_err(as_flag)?;
+    if s.tasks > cases.len() {
+        bail!(
+            "--tasks: {} tasks for {} case(s); give at most {} (each task solves whole cases)",
+            s.tasks,
+            cases.len(),
+            cases.len()
+        );
+    }
+    crate::files::check_dataset_output("--dataset", &job.dataset, &[("campaign folder", dir)])?;
+    let campaign = write_campaign(dir, &design, &mesh, &options, &cases, &a.resume_from)?;
+    let scripts = job.write()?;
+    let unfinished = campaign
+        .cases
+        .iter()
+        .filter(|c| {
+            campaign.status(&c.id).map_or(true, |st| match st.state {
+                CaseState::Done | CaseState::Limit => false,
+                CaseState::Failed => a.retry_failed,
+                CaseState::Pending | CaseState::Running => true,
+            })
+        })
+        .count();
+    outln!(
+        "{}: {} case(s), {unfinished} to solve by {} array task(s) of {} CPU(s); scripts in {}",
+        dir.display(),
+        campaign.cases.len(),
+        s.tasks,
+        s.cpus_per_task,
+        job.script_dir().display()
+    );
+    if !s.submit {
+        outln!(
+            "submit with: {}
+(that is: sbatch --parsable {}, then sbatch \
+             --dependency=afterany:ARRAY_ID {}); the dataset goes to {}",
+            scripts.submit.display(),
+            scripts.array.display(),
+            scripts.collect.display(),
+            job.dataset.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let array = sbatch(&[scripts.array.as_os_str()])?;
+    let dependency = format!("--dependency=afterany:{array}");
+    let collect =
+        sbatch(&[dependency.as_ref(), scripts.collect.as_os_str()]).with_context(|| {
+            format!(
+                "the array job {array} is submitted, its collect job is not; submit it with \
+             `sbatch {dependency} {}`",
+                scripts.collect.display()
+            )
+        })?;
+    outln!(
+        "submitted array job {array} ({} tasks) and collect job {collect} (after the array \
+         ends; the dataset goes to {}); follow them with `squeue -j {array},{collect}`, logs in {}",
+        s.tasks,
+        job.dataset.display(),
+        job.script_dir().display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Run `sbatch --parsable ARGS…` and return the job id it printed.
+fn sbatch(args: &[&std::ffi::OsStr]) -> Result<String> {
+    let out = std::process::Command::new("sbatch")
+        .arg("--parsable")
+        .args(args)
+        .output()
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "--submit: cannot run sbatch ({e}); run this on a Slurm login node, or submit \
+                 the scripts there"
+            )
+        })?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        bail!(
+            "sbatch failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    softkin_fea::parse_sbatch_job_id(&stdout)
+        .ok_or_else(|| anyhow::anyhow!("sbatch printed no job id: {}", stdout.trim()))
 }
 
 fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     let Some(dir) = &a.campaign else {
         bail!("give --campaign DIR (the campaign folder), or use `softkin fea collect`");
     };
-    let design = load_design(a.design.as_deref())?;
-    let cases = load_cases(a, &design)?;
-    let (mesh, options, run) = settings(a, &design)?;
-    softkin_fea::stop_on_signals();
-    let summary = match run_fea(dir, &design, &mesh, &options, &cases, &run, &a.resume_from) {
+    let result = if resumes_the_folder_as_it_is(a, dir)? {
+        let threads = ccx_threads(a)?;
+        let run = run_options(a, threads)?;
+        let tools = Tools::locate()?;
+        let mut campaign =
+            Campaign::open(dir).with_context(|| format!("campaign {}", dir.display()))?;
+        // How to run comes from the command; what to solve from the folder.
+        if a.timeout.is_some() {
+            campaign.options.solve_timeout_s = a.timeout;
+        }
+        if a.stall_timeout.is_some() {
+            campaign.options.stall_timeout_s = a.stall_timeout;
+        }
+        campaign.options.threads = threads;
+        import(&campaign, &a.resume_from)?;
+        softkin_fea::stop_on_signals();
+        run_written(&campaign, tools, &run)
+    } else {
+        let design = load_design(a.design.as_deref())?;
+        let cases = load_cases(a, &design)?;
+        let (mesh, options, run) = settings(a, &design)?;
+        softkin_fea::stop_on_signals();
+        run_fea(dir, &design, &mesh, &options, &cases, &run, &a.resume_from)
+    };
+    let summary = match result {
         Ok(s) => s,
         Err(e)
             if matches!(
@@ -540,6 +795,13 @@ fn campaign(a: &FeaRunArgs) -> Result<ExitCode> {
     };
     for l in &summary.locked {
         eprintln!("skipped: {l}");
+    }
+    if !summary.unreadable.is_empty() {
+        eprintln!(
+            "not run: {} (their case.json cannot be read, so their load is unknown); run the \
+             campaign's own command, with its load options, to rewrite and solve them",
+            summary.unreadable.join(", ")
+        );
     }
     outln!(
         "{}: {} done, {} at a limit point, {} failed, {} already finished (skipped), {:.0} s; merge with `softkin fea collect --campaign {} --output DATASET`",

@@ -2815,3 +2815,162 @@ fn train_refuses_one_shape_under_every_input_and_writes_nothing() {
     );
     assert!(!dir.path().join("m").exists(), "nothing is written");
 }
+
+/// The campaign options of the `fea slurm` tests (a small Latin hypercube of the test design).
+const SLURM_CAMPAIGN: &[&str] = &[
+    "fea",
+    "slurm",
+    "--design",
+    THICK_WALLS,
+    "--mesh-size",
+    "0.010",
+    "--cases",
+    "4",
+    "--campaign",
+    "camp",
+];
+
+#[test]
+fn fea_slurm_refuses_bad_options_naming_the_flag_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad: &[(&[&str], &str)] = &[
+        (&["--tasks", "0"], "--tasks: 0 array tasks"),
+        (&["--tasks", "5"], "--tasks: 5 tasks for 4 case(s)"),
+        (
+            &["--tasks", "2", "--time", "2h"],
+            "--time: `2h` is not a Slurm time",
+        ),
+        (
+            &["--tasks", "2", "--time", "0"],
+            "--time: 0 s is not a time limit",
+        ),
+        (
+            &["--tasks", "2", "--cpus-per-task", "0"],
+            "--cpus-per-task: 0 CPUs",
+        ),
+        (
+            &["--tasks", "2", "--jobs", "2"],
+            "--jobs: 2 cases at a time in a task of 1 CPU",
+        ),
+        (
+            &["--tasks", "2", "--partition", "a b"],
+            "--partition: `a b`",
+        ),
+        (
+            &["--tasks", "2", "--sbatch=--array=0-9"],
+            "--sbatch: `--array=0-9`",
+        ),
+        (
+            &["--tasks", "2", "--sbatch", "mem=4G"],
+            "--sbatch: `mem=4G` is not an sbatch option",
+        ),
+        (
+            &["--tasks", "2", "--shard", "0/2"],
+            "--shard: the array's tasks share",
+        ),
+        (
+            &["--tasks", "2", "--threads", "4"],
+            "--threads: each array task's",
+        ),
+        (
+            &["--tasks", "2", "--softkin", "no-such-binary"],
+            "--softkin: ",
+        ),
+    ];
+    for (extra, needle) in bad {
+        let mut args = SLURM_CAMPAIGN.to_vec();
+        args.extend_from_slice(extra);
+        expect_exit_2(dir.path(), &args, &[needle]);
+        assert!(
+            !dir.path().join("camp").exists(),
+            "{extra:?} wrote the folder"
+        );
+    }
+    // An existing folder of another campaign is refused and kept as it was.
+    let mut args = SLURM_CAMPAIGN.to_vec();
+    args.extend_from_slice(&["--tasks", "2"]);
+    let o = softkin(&args, dir.path());
+    assert!(o.status.success(), "{:?}", text(&o));
+    let array = std::fs::read_to_string(dir.path().join("camp/slurm/array.sbatch")).unwrap();
+    let mut other = args.clone();
+    other.extend_from_slice(&["--seed", "9", "--time", "90"]);
+    expect_exit_2(dir.path(), &other, &["the folder holds another campaign"]);
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("camp/slurm/array.sbatch")).unwrap(),
+        array
+    );
+}
+
+#[test]
+fn fea_slurm_writes_the_campaign_and_its_jobs_and_says_how_to_submit() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = SLURM_CAMPAIGN.to_vec();
+    args.extend_from_slice(&[
+        "--tasks",
+        "2",
+        "--cpus-per-task",
+        "4",
+        "--jobs",
+        "2",
+        "--time",
+        "1-12",
+        "--partition",
+        "long",
+        "--sbatch=--account=proj",
+        "--timeout",
+        "3600",
+    ]);
+    let o = softkin(&args, dir.path());
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out} {err}");
+    let camp = dir.path().canonicalize().unwrap().join("camp");
+    assert!(
+        out.contains("4 case(s), 4 to solve by 2 array task(s) of 4 CPU(s)"),
+        "{out}"
+    );
+    assert!(
+        out.contains(&format!("submit with: {}/slurm/submit.sh", camp.display())),
+        "{out}"
+    );
+    assert!(camp.join("campaign.json").exists());
+    let array = std::fs::read_to_string(camp.join("slurm/array.sbatch")).unwrap();
+    for line in [
+        "#SBATCH --array=0-1\n",
+        "#SBATCH --cpus-per-task=4\n",
+        "#SBATCH --time=1-12:00:00\n",
+        "#SBATCH --partition=long\n",
+        "#SBATCH --account=proj\n",
+        "threads=$(( ${SLURM_CPUS_PER_TASK:-4} / 2 ))\n",
+    ] {
+        assert!(array.contains(line), "{line:?} not in\n{array}");
+    }
+    // The running binary, by its absolute path, resumes the folder as it was created.
+    let exe = Path::new(env!("CARGO_BIN_EXE_softkin"))
+        .canonicalize()
+        .unwrap();
+    assert!(
+        array.contains(&format!(
+            "exec '{}' fea --campaign '{}' --jobs 2 --threads \"$threads\" --wait-locked \
+             --timeout 3600\n",
+            exe.display(),
+            camp.display()
+        )),
+        "{array}"
+    );
+    let collect = std::fs::read_to_string(camp.join("slurm/collect.sbatch")).unwrap();
+    assert!(
+        collect.contains(&format!("--output '{}.json'", camp.display())),
+        "{collect}"
+    );
+    // The folder alone resumes; a design or mesh option without the load is refused.
+    expect_exit_2(
+        dir.path(),
+        &["fea", "--campaign", "camp", "--mesh-size", "0.008"],
+        &["--mesh-size without a load"],
+    );
+    expect_exit_2(
+        dir.path(),
+        &["fea", "--campaign", "camp", "--threads", "0"],
+        &["--threads: 0 threads"],
+    );
+}
