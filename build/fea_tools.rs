@@ -5,7 +5,8 @@
 //! `cfg(fea_tools_missing)` and those tests are marked ignored with the reason (`cargo test`
 //! lists them as `ignored, gmsh/ccx not on PATH …`). With `SOFTKIN_FEA_TESTS=1` (CI) they are
 //! never ignored, and a missing tool fails them. Installing a tool into a `PATH` folder rebuilds
-//! (the folders are watched while a tool is missing).
+//! (the folders are watched while a tool is missing). Likewise `cfg(slurm_missing)` for the
+//! tests that start a Slurm cluster (munged, slurmctld, slurmd and Slurm's commands).
 
 use std::env;
 use std::path::PathBuf;
@@ -24,6 +25,27 @@ fn main() {
     let required = env::var("SOFTKIN_FEA_TESTS").as_deref() == Ok("1");
     if !have && !required {
         println!("cargo::rustc-cfg=fea_tools_missing");
+    }
+    // The tests against a real Slurm (softkin-cli's `tests/slurm.rs`) start their own
+    // single-node cluster: they need its daemons and commands (Debian: slurm-wlm, munge).
+    println!("cargo::rustc-check-cfg=cfg(slurm_missing)");
+    let slurm = [
+        "munged",
+        "slurmctld",
+        "slurmd",
+        "sbatch",
+        "squeue",
+        "scancel",
+        "scontrol",
+        "sinfo",
+    ];
+    let have_slurm = slurm
+        .iter()
+        .all(|tool| dirs.iter().any(|d| d.join(tool).is_file()));
+    if !have_slurm && !required {
+        println!("cargo::rustc-cfg=slurm_missing");
+    }
+    if (!have || !have_slurm) && !required {
         for d in &dirs {
             println!("cargo::rerun-if-changed={}", d.display());
         }
