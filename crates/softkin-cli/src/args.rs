@@ -96,8 +96,43 @@ pub enum Command {
     /// model-hermite), and the figures (shape-paper-1.png, shape-paper-2.png, errors-sweep.png,
     /// training-*.png). Last, inverse kinematics on the Hermite model: a circle of targets
     /// (ik-circle-targets.csv), the pressures found and their re-simulated tips
-    /// (ik-circle.json, ik-circle.png). About ten seconds on two cores (release build).
+    /// (ik-circle.json, ik-circle.png). Then the robot study, and view.html: the sweep in 3-D
+    /// with every model and the IK circle (`softkin view`). About ten seconds on two cores
+    /// (release build).
     Demo(DemoArgs),
+    /// An interactive 3-D view of a dataset in one self-contained HTML page: every sample's
+    /// backbone, surface paths, each model's curve in its colour and the tip frames (t, n, b)
+    /// of the data and the models, with a slider over the samples (the arrow keys step it).
+    ///
+    /// The page embeds plotly.js and opens in any browser without network access. Robots are
+    /// drawn segment by segment with their models chained; --fk adds a robot's forward
+    /// kinematics, --ik an IK result's targets and tips. A dataset of many samples is shown by
+    /// an evenly spaced subset (the page says which) so that the page stays under ~16 MB.
+    View(ViewArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// The dataset to show (JSON, .npz, or the CSV pair).
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// softkin-fits files of the dataset (one per model), drawn in the shape figures' colours.
+    #[arg(long, num_args = 1..)]
+    pub fits: Vec<PathBuf>,
+    /// A softkin-fk file (`softkin fk`) of the dataset's robots, or of a robot prediction
+    /// (shown with every sample).
+    #[arg(long)]
+    pub fk: Option<PathBuf>,
+    /// A softkin-ik JSON file (`softkin ik --output ….json`): its targets, the model's tips and
+    /// (with `--verify`) the re-simulated tips.
+    #[arg(long)]
+    pub ik: Option<PathBuf>,
+    /// The sample the page opens on (default: the dataset's first); always among those shown.
+    #[arg(long)]
+    pub sample: Option<String>,
+    /// HTML file to write (.html).
+    #[arg(short, long)]
+    pub output: PathBuf,
 }
 
 /// The representations `fit` and `train` can use.

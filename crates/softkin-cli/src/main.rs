@@ -17,6 +17,7 @@ mod plot;
 mod progress;
 mod simulate;
 mod table;
+mod view;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -66,6 +67,7 @@ fn run(cli: args::Cli) -> anyhow::Result<ExitCode> {
         args::Command::Calibrate(a) => calibrate::run(&a),
         args::Command::Convert(a) => convert::run(&a),
         args::Command::Demo(a) => demo::run(&a),
+        args::Command::View(a) => view::run(&a),
     }
 }
 

@@ -6,8 +6,8 @@ use crate::output::outln;
 use anyhow::{bail, Context, Result};
 use softkin::{FitsFile, FITS_FORMAT};
 use softkin_plot::{
-    render_errors, render_ik, render_shape, render_training, ErrorSeries, IkTrajectory,
-    LossHistory, ShapePlot,
+    load_caption, render_errors, render_ik, render_shape, render_training, ErrorSeries,
+    IkTrajectory, LossHistory, ShapePlot,
 };
 use std::path::Path;
 use std::process::ExitCode;
@@ -193,26 +193,6 @@ fn file_name(path: &str) -> String {
     Path::new(path)
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
-}
-
-/// The load of a sample for a figure's title: its pressures in mbar and its gravity.
-fn load_caption(s: &softkin::Sample) -> String {
-    let mut out = String::new();
-    if !s.pressure.is_empty() {
-        let p: Vec<String> = s
-            .pressure
-            .iter()
-            .map(|p| format!("{:.0}", p / 100.0))
-            .collect();
-        out.push_str(&format!(", pressure [{}] mbar", p.join(", ")));
-    }
-    if s.gravity.norm() > 0.0 {
-        out.push_str(&format!(
-            ", gravity ({:.2}, {:.2}, {:.2}) m/s²",
-            s.gravity.x, s.gravity.y, s.gravity.z
-        ));
-    }
-    out
 }
 
 /// Per-model error series of `fits` files.

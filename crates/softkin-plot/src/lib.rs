@@ -9,7 +9,10 @@
 //!   of the tip tangent, normal and binormal errors;
 //! * [`render_training`]: training and validation loss per epoch (log scale);
 //! * [`render_ik`]: an inverse-kinematics trajectory — targets, the model's and the true tips
-//!   (equal scales), the pressures found and the true tip error along the path.
+//!   (equal scales), the pressures found and the true tip error along the path;
+//! * [`render_view`]: an interactive 3-D view of a dataset in one self-contained HTML page
+//!   (plotly.js embedded) — each sample's backbone, surface paths, models and tip frames, a
+//!   slider over the samples, robots, forward kinematics and IK targets.
 //!
 //! PNG text uses DejaVu Sans, embedded in the binary (`fonts/`, Bitstream Vera licence), so no
 //! system font discovery and no desktop are needed.
@@ -20,11 +23,15 @@ mod error_boxplots;
 mod shape;
 mod training;
 mod trajectory;
+mod view;
 
 pub use error_boxplots::{render_errors, ErrorSeries};
 pub use shape::{render_shape, ModelCurve, ShapePlot, TipTriad};
 pub use training::{render_training, LossHistory};
 pub use trajectory::{render_ik, IkTrajectory};
+pub use view::{
+    render_view, view_html, FkCurve, View, ViewOptions, ViewSample, DEFAULT_POINT_BUDGET,
+};
 
 use plotters::prelude::*;
 use std::path::Path;
@@ -184,6 +191,27 @@ pub(crate) fn series_colour(i: usize) -> RGBColor {
         RGBColor(140, 86, 75),
     ];
     C[i % C.len()]
+}
+
+/// The load of a sample for a figure's title: `, pressure [230, 0, 0] mbar, gravity (0.00,
+/// -9.81, 0.00) m/s²` (each part only where the sample has it).
+pub fn load_caption(s: &softkin::Sample) -> String {
+    let mut out = String::new();
+    if !s.pressure.is_empty() {
+        let p: Vec<String> = s
+            .pressure
+            .iter()
+            .map(|p| format!("{:.0}", p / 100.0))
+            .collect();
+        out.push_str(&format!(", pressure [{}] mbar", p.join(", ")));
+    }
+    if s.gravity.norm() > 0.0 {
+        out.push_str(&format!(
+            ", gravity ({:.2}, {:.2}, {:.2}) m/s²",
+            s.gravity.x, s.gravity.y, s.gravity.z
+        ));
+    }
+    out
 }
 
 /// A figure font of `size` pixels.

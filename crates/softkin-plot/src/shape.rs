@@ -481,7 +481,7 @@ fn draw<DB: DrawingBackend>(
 
 /// For each model, the earlier model its curve coincides with (within 0.1 % of the data's
 /// extent everywhere): it is drawn dashed over that one and named in the legend.
-fn coinciding(plot: &ShapePlot) -> Vec<Option<usize>> {
+pub(crate) fn coinciding(plot: &ShapePlot) -> Vec<Option<usize>> {
     let extent = plot
         .backbone
         .iter()
