@@ -616,6 +616,20 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let hermite_dir = out.dir.join(format!("model-{}", Model::Hermite));
     ik_circle(&mut out, max, (&hermite, &hermite_dir))?;
     robot_study(&mut out)?;
+    // The sweep in 3-D, every model and the IK circle: one page to open in a browser.
+    let view = out.dir.join("view.html");
+    let sweep_name = out.dir.join("sweep.json").display().to_string();
+    let sweep_named = out.named_fits("sweep", &sweep_files);
+    let ik = crate::plot::ik_trajectory(&out.dir.join("ik-circle.json"))?;
+    crate::view::write(
+        &view,
+        (&sweep_name, &sweep.dataset),
+        &sweep_named,
+        None,
+        Some(ik),
+        None,
+    )?;
+    out.files.push(view);
     outln!("files:");
     for p in &out.files {
         outln!("  {}", p.display());
