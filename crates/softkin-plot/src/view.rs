@@ -540,7 +540,7 @@ fn thinned(points: &[Point3], n: usize) -> Vec<&Point3> {
     let step = points.len().div_ceil(n.max(2)).max(1);
     let mut out: Vec<&Point3> = points.iter().step_by(step).collect();
     if let Some(last) = points.last() {
-        if points.len() > 1 && (points.len() - 1) % step != 0 {
+        if points.len() > 1 && !(points.len() - 1).is_multiple_of(step) {
             out.push(last);
         }
     }
