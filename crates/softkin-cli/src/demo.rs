@@ -607,8 +607,13 @@ const IK_RADIUS: f64 = 4e-3;
 
 /// Inverse kinematics on the learned Hermite model: a circle of targets in the plane normal to
 /// the tip tangent through the tip at mid-range pressures (under the sweep's gravity), solved as a
-/// warm-started trajectory and re-simulated with the rod model; results and one figure.
-fn ik_circle(out: &mut Output, max: f64, (model, model_dir): (&TrainedModel, &Path)) -> Result<()> {
+/// warm-started trajectory and re-simulated with the rod model; results and one figure, and the
+/// report (for the 3-D view).
+fn ik_circle(
+    out: &mut Output,
+    max: f64,
+    (model, model_dir): (&TrainedModel, &Path),
+) -> Result<IkReport> {
     let centre_pressure = 0.5 * max;
     let options = IkOptions {
         tolerance: 1e-6,
@@ -674,7 +679,7 @@ fn ik_circle(out: &mut Output, max: f64, (model, model_dir): (&TrainedModel, &Pa
         errors.last().copied().unwrap_or(f64::NAN) * 1e3,
     );
     out.files.extend([targets, results, figure]);
-    Ok(())
+    Ok(report)
 }
 
 pub fn run(a: &DemoArgs) -> Result<ExitCode> {
@@ -740,13 +745,13 @@ pub fn run(a: &DemoArgs) -> Result<ExitCode> {
     let hermite = learn(&sweep.dataset, &test, &mut out)?;
     figures(&mut out, &paper_data.dataset, &paper_files, &sweep_files)?;
     let hermite_dir = out.dir.join(format!("model-{}", Model::Hermite));
-    ik_circle(&mut out, max, (&hermite, &hermite_dir))?;
+    let circle = ik_circle(&mut out, max, (&hermite, &hermite_dir))?;
     robot_study(&mut out)?;
     // The sweep in 3-D, every model and the IK circle: one page to open in a browser.
     let view = out.dir.join("view.html");
     let sweep_name = out.dir.join("sweep.json").display().to_string();
     let sweep_named = out.named_fits("sweep", &sweep_files);
-    let ik = crate::plot::ik_trajectory(&out.dir.join("ik-circle.json"))?;
+    let ik = crate::plot::trajectory_of(&circle)?;
     crate::view::write(
         &view,
         (&sweep_name, &sweep.dataset),
